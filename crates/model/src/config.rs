@@ -1,0 +1,671 @@
+//! The project's single configuration: every number of `shared/spec/problem.md` is a default here.
+//!
+//! The file format is TOML (`config/paper.toml` holds the defaults). Angles in the file are in
+//! degrees where the key says `_deg`; everything else is SI. [`Config::limits`] converts the file's
+//! values to the SI [`Limits`] the numerical code uses.
+//!
+//! Loading refuses an unknown key, a wrong type, a non-finite number, a non-positive horizon or time
+//! step and a bound with `min > max`, with an error that names the key and the value.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+/// A closed interval `[min, max]` in the unit named by its key.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Bound {
+    /// Lower end.
+    pub min: f64,
+    /// Upper end.
+    pub max: f64,
+}
+
+impl Bound {
+    /// The symmetric interval `[-a, a]`.
+    pub const fn sym(a: f64) -> Self {
+        Self { min: -a, max: a }
+    }
+
+    /// The interval scaled by `k > 0` (a unit conversion).
+    pub fn scaled(self, k: f64) -> Self {
+        Self {
+            min: self.min * k,
+            max: self.max * k,
+        }
+    }
+
+    /// How far `v` lies outside the interval (0 inside), in the interval's unit.
+    pub fn violation(self, v: f64) -> f64 {
+        (self.min - v).max(v - self.max).max(0.0)
+    }
+
+    /// `v` clamped into the interval.
+    pub fn clamp(self, v: f64) -> f64 {
+        v.clamp(self.min, self.max)
+    }
+}
+
+/// Time base and physics of the platform (spec section 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlatformConfig {
+    /// Control and simulation step `Ts`, s.
+    pub ts_s: f64,
+    /// Time constant `tau` of the first-order lag from commanded to actual acceleration, s.
+    pub lag_tau_s: f64,
+    /// Gravitational acceleration `g`, m/s^2.
+    pub gravity_mps2: f64,
+}
+
+/// Hard limits of the platform (spec section 2, constraint table), as written in the file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LimitsConfig {
+    /// Pitch tilt rate, deg/s.
+    pub omega_long_deg_s: Bound,
+    /// Roll tilt rate, deg/s.
+    pub omega_lat_deg_s: Bound,
+    /// Pitch tilt angle, deg.
+    pub theta_long_deg: Bound,
+    /// Roll tilt angle, deg.
+    pub theta_lat_deg: Bound,
+    /// Surge velocity, m/s.
+    pub v_long_mps: Bound,
+    /// Sway velocity, m/s.
+    pub v_lat_mps: Bound,
+    /// Surge acceleration (state), m/s^2.
+    pub a_long_tran_mps2: Bound,
+    /// Sway acceleration (state), m/s^2.
+    pub a_lat_tran_mps2: Bound,
+    /// Commanded surge acceleration (input), m/s^2.
+    pub a_cmd_long_tran_mps2: Bound,
+    /// Commanded pitch angular acceleration (input), deg/s^2.
+    pub a_cmd_long_rot_deg_s2: Bound,
+    /// Commanded sway acceleration (input), m/s^2.
+    pub a_cmd_lat_tran_mps2: Bound,
+    /// Commanded roll angular acceleration (input), deg/s^2.
+    pub a_cmd_lat_rot_deg_s2: Bound,
+    /// Radius of the workspace circle `sqrt(s_long^2 + s_lat^2) <= r`, m.
+    pub displacement_radius_m: f64,
+    /// Radius of the braking-displacement circle, m.
+    pub braking_displacement_radius_m: f64,
+    /// Braking pitch tilt, deg.
+    pub braking_theta_long_deg: Bound,
+    /// Braking roll tilt, deg.
+    pub braking_theta_lat_deg: Bound,
+}
+
+/// Fang's braking constraint parameters (spec section 2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BrakingConfig {
+    /// Velocity factor `c_v`.
+    pub c_v: f64,
+    /// Tilt-rate factor `c_w`.
+    pub c_w: f64,
+    /// Acceleration factor `c_u`.
+    pub c_u: f64,
+    /// Braking time of the translation `T_brk_p`, s.
+    pub t_brk_p_s: f64,
+    /// Braking time of the tilt `T_brk_theta`, s.
+    pub t_brk_theta_s: f64,
+}
+
+/// The implicit MPC's cost weights (spec section 2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CostConfig {
+    /// Diagonal of `W_f`, weights of the specific-force error `[long, lat]`.
+    pub w_f: [f64; 2],
+    /// Diagonal of `W_u`, weights of the four inputs.
+    pub w_u: [f64; 4],
+    /// Adaptive displacement weight `w_s1..w_s5` (`w_s5` in m).
+    pub washout_s: [f64; 5],
+    /// Adaptive tilt-rate weight `w_w1..w_w5` (`w_w5` in deg/s).
+    pub washout_omega: [f64; 5],
+}
+
+/// How the reference is extended over the horizon.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceMode {
+    /// `r_k = y_ref(t)` for every k (a simulator does not know the future).
+    Hold,
+    /// `r_k = y_ref(t + k Ts)` (offline studies).
+    Preview,
+}
+
+/// Settings of the implicit MPC that belong to the problem (the solver's own settings live in
+/// its crate).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NmpcConfig {
+    /// Horizon `N`, steps.
+    pub horizon: i64,
+    /// How the reference is extended over the horizon.
+    pub reference: ReferenceMode,
+}
+
+/// The classical washout baseline: a second-order high-pass on the translational channel with a
+/// return-to-centre feedback, and low-pass tilt coordination limited to the tilt-rate thresholds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WashoutConfig {
+    /// Break frequency of the translational high-pass, Hz.
+    pub hp_cutoff_hz: f64,
+    /// Damping ratio of the translational high-pass.
+    pub hp_damping: f64,
+    /// Return-to-centre stiffness `k_s` in `a_cmd = a_hp - k_s s - k_v v`, 1/s^2.
+    pub return_stiffness_1_s2: f64,
+    /// Return-to-centre damping `k_v`, 1/s.
+    pub return_damping_1_s: f64,
+    /// Break frequency of the tilt-coordination low-pass, Hz.
+    pub lp_cutoff_hz: f64,
+    /// Damping ratio of the tilt-coordination low-pass.
+    pub lp_damping: f64,
+    /// Gain from tilt error to tilt-rate demand, 1/s.
+    pub tilt_gain_1_s: f64,
+    /// Gain from tilt-rate error to commanded angular acceleration, 1/s.
+    pub tilt_rate_gain_1_s: f64,
+    /// Share (0..1] of the tilt-rate threshold the tilt-rate demand is limited to.
+    pub tilt_rate_margin: f64,
+}
+
+/// The whole configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Time base and physics.
+    pub platform: PlatformConfig,
+    /// Hard limits.
+    pub limits: LimitsConfig,
+    /// Braking constraint parameters.
+    pub braking: BrakingConfig,
+    /// Implicit MPC cost.
+    pub cost: CostConfig,
+    /// Implicit MPC problem settings.
+    pub nmpc: NmpcConfig,
+    /// Classical washout baseline.
+    pub washout: WashoutConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Self {
+            platform: PlatformConfig {
+                ts_s: 0.01,
+                lag_tau_s: 0.01,
+                gravity_mps2: 9.81,
+            },
+            limits: LimitsConfig {
+                omega_long_deg_s: Bound::sym(3.0),
+                omega_lat_deg_s: Bound::sym(2.6),
+                theta_long_deg: Bound::sym(30.0),
+                theta_lat_deg: Bound::sym(30.0),
+                v_long_mps: Bound::sym(7.2),
+                v_lat_mps: Bound::sym(7.2),
+                a_long_tran_mps2: Bound::sym(9.81),
+                a_lat_tran_mps2: Bound::sym(9.81),
+                a_cmd_long_tran_mps2: Bound::sym(5.0),
+                a_cmd_long_rot_deg_s2: Bound::sym(300.0),
+                a_cmd_lat_tran_mps2: Bound::sym(5.0),
+                a_cmd_lat_rot_deg_s2: Bound::sym(300.0),
+                displacement_radius_m: 0.5,
+                braking_displacement_radius_m: 0.5,
+                braking_theta_long_deg: Bound::sym(30.0),
+                braking_theta_lat_deg: Bound::sym(30.0),
+            },
+            braking: BrakingConfig {
+                c_v: 1.0,
+                c_w: 1.0,
+                c_u: 0.45,
+                t_brk_p_s: 2.5,
+                t_brk_theta_s: 0.5,
+            },
+            cost: CostConfig {
+                w_f: [1.0, 1.0],
+                w_u: [1e-3; 4],
+                washout_s: [0.01, 20.0, 20.0, 20.0, 0.5],
+                washout_omega: [0.0001, 0.7, 0.7, 0.7, 3.0],
+            },
+            nmpc: NmpcConfig {
+                horizon: 50,
+                reference: ReferenceMode::Hold,
+            },
+            washout: WashoutConfig {
+                hp_cutoff_hz: 0.4,
+                hp_damping: 1.0,
+                return_stiffness_1_s2: 1.0,
+                return_damping_1_s: 2.0,
+                lp_cutoff_hz: 0.5,
+                lp_damping: 1.0,
+                tilt_gain_1_s: 2.0,
+                tilt_rate_gain_1_s: 20.0,
+                tilt_rate_margin: 0.95,
+            },
+        }
+    }
+}
+
+impl Default for PlatformConfig {
+    fn default() -> Self {
+        Config::default().platform
+    }
+}
+
+impl Default for LimitsConfig {
+    fn default() -> Self {
+        Config::default().limits
+    }
+}
+
+impl Default for BrakingConfig {
+    fn default() -> Self {
+        Config::default().braking
+    }
+}
+
+impl Default for CostConfig {
+    fn default() -> Self {
+        Config::default().cost
+    }
+}
+
+impl Default for NmpcConfig {
+    fn default() -> Self {
+        Config::default().nmpc
+    }
+}
+
+impl Default for WashoutConfig {
+    fn default() -> Self {
+        Config::default().washout
+    }
+}
+
+/// A configuration that could not be loaded or is not valid.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read config file {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML for this configuration (unknown key, wrong type, ...).
+    #[error("config {origin}: key `{key}`: {message}")]
+    Parse {
+        /// The file or `<string>`.
+        origin: String,
+        /// Dotted path of the offending key.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A value parsed but is not acceptable.
+    #[error("config {origin}: key `{key}` = {value}: {reason}")]
+    Invalid {
+        /// The file or `<string>`.
+        origin: String,
+        /// Dotted path of the offending key.
+        key: String,
+        /// The value as written.
+        value: String,
+        /// Why it is refused.
+        reason: String,
+    },
+}
+
+/// A refusal found by [`Config::validate`], before the origin is known.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Invalid {
+    /// Dotted key.
+    pub key: String,
+    /// The value, formatted.
+    pub value: String,
+    /// Why.
+    pub reason: String,
+}
+
+impl Invalid {
+    fn new(key: &str, value: impl std::fmt::Display, reason: &str) -> Self {
+        Self {
+            key: key.to_owned(),
+            value: value.to_string(),
+            reason: reason.to_owned(),
+        }
+    }
+}
+
+fn finite(key: &str, v: f64) -> Result<(), Invalid> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(Invalid::new(key, v, "must be a finite number"))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<(), Invalid> {
+    finite(key, v)?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(Invalid::new(key, v, "must be positive"))
+    }
+}
+
+fn non_negative(key: &str, v: f64) -> Result<(), Invalid> {
+    finite(key, v)?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(Invalid::new(key, v, "must not be negative"))
+    }
+}
+
+fn bound(key: &str, b: Bound) -> Result<(), Invalid> {
+    finite(&format!("{key}.min"), b.min)?;
+    finite(&format!("{key}.max"), b.max)?;
+    if b.min > b.max {
+        return Err(Invalid::new(
+            key,
+            format!("{{ min = {}, max = {} }}", b.min, b.max),
+            "min is greater than max",
+        ));
+    }
+    Ok(())
+}
+
+impl Config {
+    /// Parses and validates a TOML text; `origin` names it in errors (a path or `<string>`).
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        let de = toml::Deserializer::new(text);
+        let cfg: Config = serde_path_to_error::deserialize(de).map_err(|e| {
+            let key = e.path().to_string();
+            let inner = e.into_inner();
+            ConfigError::Parse {
+                origin: origin.to_owned(),
+                key,
+                message: inner.message().to_owned()
+                    + &inner
+                        .span()
+                        .map(|s| format!(" (line {})", line_of(text, s.start)))
+                        .unwrap_or_default(),
+            }
+        })?;
+        cfg.validate().map_err(|i| ConfigError::Invalid {
+            origin: origin.to_owned(),
+            key: i.key,
+            value: i.value,
+            reason: i.reason,
+        })?;
+        Ok(cfg)
+    }
+
+    /// Reads, parses and validates a TOML file.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// The configuration as TOML, in the layout of `config/paper.toml`.
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot serialise: {e}\n"))
+    }
+
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        let p = &self.platform;
+        positive("platform.ts_s", p.ts_s)?;
+        positive("platform.lag_tau_s", p.lag_tau_s)?;
+        positive("platform.gravity_mps2", p.gravity_mps2)?;
+
+        let l = &self.limits;
+        for (key, b) in [
+            ("limits.omega_long_deg_s", l.omega_long_deg_s),
+            ("limits.omega_lat_deg_s", l.omega_lat_deg_s),
+            ("limits.theta_long_deg", l.theta_long_deg),
+            ("limits.theta_lat_deg", l.theta_lat_deg),
+            ("limits.v_long_mps", l.v_long_mps),
+            ("limits.v_lat_mps", l.v_lat_mps),
+            ("limits.a_long_tran_mps2", l.a_long_tran_mps2),
+            ("limits.a_lat_tran_mps2", l.a_lat_tran_mps2),
+            ("limits.a_cmd_long_tran_mps2", l.a_cmd_long_tran_mps2),
+            ("limits.a_cmd_long_rot_deg_s2", l.a_cmd_long_rot_deg_s2),
+            ("limits.a_cmd_lat_tran_mps2", l.a_cmd_lat_tran_mps2),
+            ("limits.a_cmd_lat_rot_deg_s2", l.a_cmd_lat_rot_deg_s2),
+            ("limits.braking_theta_long_deg", l.braking_theta_long_deg),
+            ("limits.braking_theta_lat_deg", l.braking_theta_lat_deg),
+        ] {
+            bound(key, b)?;
+        }
+        positive("limits.displacement_radius_m", l.displacement_radius_m)?;
+        positive(
+            "limits.braking_displacement_radius_m",
+            l.braking_displacement_radius_m,
+        )?;
+
+        let b = &self.braking;
+        non_negative("braking.c_v", b.c_v)?;
+        non_negative("braking.c_w", b.c_w)?;
+        non_negative("braking.c_u", b.c_u)?;
+        non_negative("braking.t_brk_p_s", b.t_brk_p_s)?;
+        non_negative("braking.t_brk_theta_s", b.t_brk_theta_s)?;
+
+        let c = &self.cost;
+        for (i, w) in c.w_f.iter().enumerate() {
+            non_negative(&format!("cost.w_f[{i}]"), *w)?;
+        }
+        for (i, w) in c.w_u.iter().enumerate() {
+            positive(&format!("cost.w_u[{i}]"), *w)?;
+        }
+        for (name, ws) in [
+            ("cost.washout_s", c.washout_s),
+            ("cost.washout_omega", c.washout_omega),
+        ] {
+            for (i, w) in ws[..4].iter().enumerate() {
+                non_negative(&format!("{name}[{i}]"), *w)?;
+            }
+            positive(&format!("{name}[4]"), ws[4])?;
+        }
+
+        if self.nmpc.horizon <= 0 {
+            return Err(Invalid::new(
+                "nmpc.horizon",
+                self.nmpc.horizon,
+                "must be a positive number of steps",
+            ));
+        }
+
+        let w = &self.washout;
+        positive("washout.hp_cutoff_hz", w.hp_cutoff_hz)?;
+        positive("washout.hp_damping", w.hp_damping)?;
+        non_negative("washout.return_stiffness_1_s2", w.return_stiffness_1_s2)?;
+        non_negative("washout.return_damping_1_s", w.return_damping_1_s)?;
+        positive("washout.lp_cutoff_hz", w.lp_cutoff_hz)?;
+        positive("washout.lp_damping", w.lp_damping)?;
+        positive("washout.tilt_gain_1_s", w.tilt_gain_1_s)?;
+        positive("washout.tilt_rate_gain_1_s", w.tilt_rate_gain_1_s)?;
+        positive("washout.tilt_rate_margin", w.tilt_rate_margin)?;
+        if w.tilt_rate_margin > 1.0 {
+            return Err(Invalid::new(
+                "washout.tilt_rate_margin",
+                w.tilt_rate_margin,
+                "must be at most 1",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The horizon as a count (validated positive).
+    pub fn horizon(&self) -> usize {
+        self.nmpc.horizon.max(1) as usize
+    }
+
+    /// The limits in SI units.
+    pub fn limits(&self) -> Limits {
+        let l = &self.limits;
+        let d = std::f64::consts::PI / 180.0;
+        Limits {
+            omega_long: l.omega_long_deg_s.scaled(d),
+            omega_lat: l.omega_lat_deg_s.scaled(d),
+            theta_long: l.theta_long_deg.scaled(d),
+            theta_lat: l.theta_lat_deg.scaled(d),
+            v_long: l.v_long_mps,
+            v_lat: l.v_lat_mps,
+            a_long_tran: l.a_long_tran_mps2,
+            a_lat_tran: l.a_lat_tran_mps2,
+            u: [
+                l.a_cmd_long_tran_mps2,
+                l.a_cmd_long_rot_deg_s2.scaled(d),
+                l.a_cmd_lat_tran_mps2,
+                l.a_cmd_lat_rot_deg_s2.scaled(d),
+            ],
+            displacement_radius: l.displacement_radius_m,
+            braking_displacement_radius: l.braking_displacement_radius_m,
+            braking_theta_long: l.braking_theta_long_deg.scaled(d),
+            braking_theta_lat: l.braking_theta_lat_deg.scaled(d),
+        }
+    }
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// The platform's hard limits in SI units (rad, rad/s, rad/s^2, m, m/s, m/s^2).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// Pitch tilt rate, rad/s.
+    pub omega_long: Bound,
+    /// Roll tilt rate, rad/s.
+    pub omega_lat: Bound,
+    /// Pitch tilt, rad.
+    pub theta_long: Bound,
+    /// Roll tilt, rad.
+    pub theta_lat: Bound,
+    /// Surge velocity, m/s.
+    pub v_long: Bound,
+    /// Sway velocity, m/s.
+    pub v_lat: Bound,
+    /// Surge acceleration (state), m/s^2.
+    pub a_long_tran: Bound,
+    /// Sway acceleration (state), m/s^2.
+    pub a_lat_tran: Bound,
+    /// Input bounds in the input layout (m/s^2 and rad/s^2).
+    pub u: [Bound; 4],
+    /// Workspace circle radius, m.
+    pub displacement_radius: f64,
+    /// Braking-displacement circle radius, m.
+    pub braking_displacement_radius: f64,
+    /// Braking pitch tilt, rad.
+    pub braking_theta_long: Bound,
+    /// Braking roll tilt, rad.
+    pub braking_theta_lat: Bound,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper() -> String {
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/paper.toml"))
+            .expect("config/paper.toml")
+    }
+
+    #[test]
+    fn shipped_file_equals_defaults() {
+        let cfg = Config::from_toml_str(&paper(), "paper.toml").expect("valid");
+        assert_eq!(cfg, Config::default());
+    }
+
+    #[test]
+    fn round_trip_through_toml() {
+        let text = Config::default().to_toml();
+        assert_eq!(
+            Config::from_toml_str(&text, "<s>").expect("valid"),
+            Config::default()
+        );
+    }
+
+    fn err(text: &str) -> String {
+        Config::from_toml_str(text, "test.toml")
+            .expect_err("must be refused")
+            .to_string()
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let text = paper().replace("ts_s = 0.01", "ts_s = 0.01\nfoo_bar = 3");
+        let e = err(&text);
+        assert!(e.contains("foo_bar"), "{e}");
+        assert!(e.contains("platform"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_named() {
+        let text = paper().replace("ts_s = 0.01", "ts_s = \"fast\"");
+        let e = err(&text);
+        assert!(e.contains("platform.ts_s"), "{e}");
+        assert!(e.contains("fast"), "{e}");
+    }
+
+    #[test]
+    fn nan_is_refused() {
+        let text = paper().replace("gravity_mps2 = 9.81", "gravity_mps2 = nan");
+        let e = err(&text);
+        assert!(e.contains("platform.gravity_mps2"), "{e}");
+        assert!(e.contains("NaN"), "{e}");
+    }
+
+    #[test]
+    fn nan_inside_a_bound_is_refused() {
+        let text = paper().replace(
+            "v_long_mps = { min = -7.2, max = 7.2 }",
+            "v_long_mps = { min = nan, max = 7.2 }",
+        );
+        let e = err(&text);
+        assert!(e.contains("limits.v_long_mps.min"), "{e}");
+    }
+
+    #[test]
+    fn negative_horizon_is_refused() {
+        let text = paper().replace("horizon = 50", "horizon = -5");
+        let e = err(&text);
+        assert!(e.contains("nmpc.horizon"), "{e}");
+        assert!(e.contains("-5"), "{e}");
+    }
+
+    #[test]
+    fn negative_time_step_is_refused() {
+        let text = paper().replace("ts_s = 0.01", "ts_s = -0.01");
+        let e = err(&text);
+        assert!(e.contains("platform.ts_s"), "{e}");
+        assert!(e.contains("-0.01"), "{e}");
+    }
+
+    #[test]
+    fn inverted_bound_is_refused() {
+        let text = paper().replace(
+            "theta_lat_deg = { min = -30.0, max = 30.0 }",
+            "theta_lat_deg = { min = 30.0, max = -30.0 }",
+        );
+        let e = err(&text);
+        assert!(e.contains("limits.theta_lat_deg"), "{e}");
+        assert!(e.contains("min is greater than max"), "{e}");
+    }
+
+    #[test]
+    fn partial_file_takes_defaults_for_the_rest() {
+        let cfg = Config::from_toml_str("[nmpc]\nhorizon = 20\n", "<s>").expect("valid");
+        assert_eq!(cfg.nmpc.horizon, 20);
+        assert_eq!(cfg.platform, Config::default().platform);
+        assert_eq!(cfg.limits, Config::default().limits);
+    }
+}

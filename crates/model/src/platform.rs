@@ -1,0 +1,637 @@
+//! The 12-state platform model of spec section 1: layout, exact discretisation, specific force.
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::config::{BrakingConfig, Config, CostConfig, Limits};
+
+/// Number of states.
+pub const NX: usize = 12;
+/// Number of inputs.
+pub const NU: usize = 4;
+/// Number of outputs (specific force, long and lat).
+pub const NY: usize = 2;
+
+/// A platform state in the public layout of [`ix`].
+pub type State = SVector<f64, NX>;
+/// Commanded accelerations in the layout of [`iu`].
+pub type Input = SVector<f64, NU>;
+/// Specific force `[f_long, f_lat]`, m/s^2.
+pub type Output = SVector<f64, NY>;
+
+/// State indices (the project's public layout for files and interfaces).
+pub mod ix {
+    /// Pitch tilt rate, rad/s.
+    pub const OMEGA_LONG: usize = 0;
+    /// Pitch tilt angle, rad.
+    pub const THETA_LONG: usize = 1;
+    /// Surge velocity, m/s.
+    pub const V_LONG: usize = 2;
+    /// Surge displacement, m.
+    pub const S_LONG: usize = 3;
+    /// Roll tilt rate, rad/s.
+    pub const OMEGA_LAT: usize = 4;
+    /// Roll tilt angle, rad.
+    pub const THETA_LAT: usize = 5;
+    /// Sway velocity, m/s.
+    pub const V_LAT: usize = 6;
+    /// Sway displacement, m.
+    pub const S_LAT: usize = 7;
+    /// Surge acceleration, m/s^2.
+    pub const A_LONG_TRAN: usize = 8;
+    /// Pitch angular acceleration, rad/s^2.
+    pub const A_LONG_ROT: usize = 9;
+    /// Sway acceleration, m/s^2.
+    pub const A_LAT_TRAN: usize = 10;
+    /// Roll angular acceleration, rad/s^2.
+    pub const A_LAT_ROT: usize = 11;
+}
+
+/// Input indices.
+pub mod iu {
+    /// Commanded surge acceleration, m/s^2.
+    pub const LONG_TRAN: usize = 0;
+    /// Commanded pitch angular acceleration, rad/s^2.
+    pub const LONG_ROT: usize = 1;
+    /// Commanded sway acceleration, m/s^2.
+    pub const LAT_TRAN: usize = 2;
+    /// Commanded roll angular acceleration, rad/s^2.
+    pub const LAT_ROT: usize = 3;
+}
+
+/// State names in layout order (column names of traces).
+pub const STATE_NAMES: [&str; NX] = [
+    "omega_long",
+    "theta_long",
+    "v_long",
+    "s_long",
+    "omega_lat",
+    "theta_lat",
+    "v_lat",
+    "s_lat",
+    "a_long_tran",
+    "a_long_rot",
+    "a_lat_tran",
+    "a_lat_rot",
+];
+
+/// Input names in layout order.
+pub const INPUT_NAMES: [&str; NU] = [
+    "a_cmd_long_tran",
+    "a_cmd_long_rot",
+    "a_cmd_lat_tran",
+    "a_cmd_lat_rot",
+];
+
+/// The indices of one motion channel (a translation and a tilt).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Channel {
+    /// Tilt rate.
+    pub omega: usize,
+    /// Tilt angle.
+    pub theta: usize,
+    /// Translational velocity.
+    pub v: usize,
+    /// Displacement.
+    pub s: usize,
+    /// Translational acceleration (state).
+    pub a_tran: usize,
+    /// Angular acceleration (state).
+    pub a_rot: usize,
+    /// Commanded translational acceleration (input).
+    pub u_tran: usize,
+    /// Commanded angular acceleration (input).
+    pub u_rot: usize,
+}
+
+/// The longitudinal channel (surge and pitch).
+pub const LONG: Channel = Channel {
+    omega: ix::OMEGA_LONG,
+    theta: ix::THETA_LONG,
+    v: ix::V_LONG,
+    s: ix::S_LONG,
+    a_tran: ix::A_LONG_TRAN,
+    a_rot: ix::A_LONG_ROT,
+    u_tran: iu::LONG_TRAN,
+    u_rot: iu::LONG_ROT,
+};
+
+/// The lateral channel (sway and roll).
+pub const LAT: Channel = Channel {
+    omega: ix::OMEGA_LAT,
+    theta: ix::THETA_LAT,
+    v: ix::V_LAT,
+    s: ix::S_LAT,
+    a_tran: ix::A_LAT_TRAN,
+    a_rot: ix::A_LAT_ROT,
+    u_tran: iu::LAT_TRAN,
+    u_rot: iu::LAT_ROT,
+};
+
+/// Both channels.
+pub const CHANNELS: [Channel; 2] = [LONG, LAT];
+
+/// Coefficients of one exactly discretised chain `q' = r, r' = a, a' = (u - a)/tau` over `h`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChainCoefficients {
+    /// `e = exp(-h/tau)`: `a+ = e a + (1-e) u`.
+    pub a_a: f64,
+    /// `1 - e`.
+    pub a_u: f64,
+    /// `tau (1-e)`: coefficient of `a` in `r+`.
+    pub r_a: f64,
+    /// `h - tau (1-e)`: coefficient of `u` in `r+`.
+    pub r_u: f64,
+    /// `tau h - tau^2 (1-e)`: coefficient of `a` in `q+`.
+    pub q_a: f64,
+    /// `h^2/2 - tau h + tau^2 (1-e)`: coefficient of `u` in `q+`.
+    pub q_u: f64,
+    /// `h`: coefficient of `r` in `q+`.
+    pub q_r: f64,
+}
+
+impl ChainCoefficients {
+    /// The closed form of spec section 1 (with `1 - e` by `expm1` for accuracy).
+    pub fn new(h: f64, tau: f64) -> Self {
+        let one_minus_e = -(-h / tau).exp_m1();
+        Self {
+            a_a: 1.0 - one_minus_e,
+            a_u: one_minus_e,
+            r_a: tau * one_minus_e,
+            r_u: h - tau * one_minus_e,
+            q_a: tau * h - tau * tau * one_minus_e,
+            q_u: h * h / 2.0 - tau * h + tau * tau * one_minus_e,
+            q_r: h,
+        }
+    }
+}
+
+/// The platform model: exact zero-order-hold discretisation and the specific-force output.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlatformModel {
+    /// Step, s.
+    pub ts: f64,
+    /// Acceleration lag, s.
+    pub tau: f64,
+    /// Gravity, m/s^2.
+    pub g: f64,
+    /// Discrete state matrix.
+    pub ad: SMatrix<f64, NX, NX>,
+    /// Discrete input matrix.
+    pub bd: SMatrix<f64, NX, NU>,
+}
+
+impl PlatformModel {
+    /// The model of a configuration.
+    pub fn new(cfg: &Config) -> Self {
+        Self::with_step(
+            cfg.platform.ts_s,
+            cfg.platform.lag_tau_s,
+            cfg.platform.gravity_mps2,
+        )
+    }
+
+    /// The model for a step `ts`, lag `tau` and gravity `g`.
+    pub fn with_step(ts: f64, tau: f64, g: f64) -> Self {
+        let c = ChainCoefficients::new(ts, tau);
+        let mut ad = SMatrix::<f64, NX, NX>::identity();
+        let mut bd = SMatrix::<f64, NX, NU>::zeros();
+        for ch in CHANNELS {
+            for (q, r, a, u) in [
+                (ch.theta, ch.omega, ch.a_rot, ch.u_rot),
+                (ch.s, ch.v, ch.a_tran, ch.u_tran),
+            ] {
+                ad[(a, a)] = c.a_a;
+                bd[(a, u)] = c.a_u;
+                ad[(r, a)] = c.r_a;
+                bd[(r, u)] = c.r_u;
+                ad[(q, r)] = c.q_r;
+                ad[(q, a)] = c.q_a;
+                bd[(q, u)] = c.q_u;
+            }
+        }
+        Self { ts, tau, g, ad, bd }
+    }
+
+    /// The continuous-time matrices `(A, B)` of `x' = A x + B u`.
+    pub fn continuous(&self) -> (SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        let mut a = SMatrix::<f64, NX, NX>::zeros();
+        let mut b = SMatrix::<f64, NX, NU>::zeros();
+        for ch in CHANNELS {
+            for (q, r, acc, u) in [
+                (ch.theta, ch.omega, ch.a_rot, ch.u_rot),
+                (ch.s, ch.v, ch.a_tran, ch.u_tran),
+            ] {
+                a[(q, r)] = 1.0;
+                a[(r, acc)] = 1.0;
+                a[(acc, acc)] = -1.0 / self.tau;
+                b[(acc, u)] = 1.0 / self.tau;
+            }
+        }
+        (a, b)
+    }
+
+    /// One step of the plant: `Ad x + Bd u`.
+    pub fn step(&self, x: &State, u: &Input) -> State {
+        self.ad * x + self.bd * u
+    }
+
+    /// Specific force felt by the driver, m/s^2:
+    /// `f_long = a_long_tran + g sin(theta_long)`,
+    /// `f_lat = a_lat_tran - g cos(theta_long) sin(theta_lat)`.
+    pub fn output(&self, x: &State) -> Output {
+        let (tl, ta) = (x[ix::THETA_LONG], x[ix::THETA_LAT]);
+        Output::new(
+            x[ix::A_LONG_TRAN] + self.g * tl.sin(),
+            x[ix::A_LAT_TRAN] - self.g * tl.cos() * ta.sin(),
+        )
+    }
+
+    /// Jacobian `dy/dx` of [`Self::output`].
+    pub fn output_jacobian(&self, x: &State) -> SMatrix<f64, NY, NX> {
+        let (tl, ta) = (x[ix::THETA_LONG], x[ix::THETA_LAT]);
+        let mut c = SMatrix::<f64, NY, NX>::zeros();
+        c[(0, ix::A_LONG_TRAN)] = 1.0;
+        c[(0, ix::THETA_LONG)] = self.g * tl.cos();
+        c[(1, ix::A_LAT_TRAN)] = 1.0;
+        c[(1, ix::THETA_LONG)] = self.g * tl.sin() * ta.sin();
+        c[(1, ix::THETA_LAT)] = -self.g * tl.cos() * ta.cos();
+        c
+    }
+}
+
+/// The adaptive washout weight `W(z) = w1 + w2 (z/w5) + w3 (z/w5)^2 + w4 (z/w5)^4` and its
+/// least-squares residual `rho(z) = sqrt(W(|z|)) z` (continuously differentiable).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WashoutWeight {
+    /// `w1..w4`.
+    pub w: [f64; 4],
+    /// `w5` expressed in the SI unit of the state (m, or rad/s for a tilt rate).
+    pub scale: f64,
+}
+
+impl WashoutWeight {
+    /// The displacement weight of a cost configuration (`z` in m).
+    pub fn displacement(c: &CostConfig) -> Self {
+        let w = c.washout_s;
+        Self {
+            w: [w[0], w[1], w[2], w[3]],
+            scale: w[4],
+        }
+    }
+
+    /// The tilt-rate weight (`w5` given in deg/s, applied to `|omega|` in rad/s).
+    pub fn tilt_rate(c: &CostConfig) -> Self {
+        let w = c.washout_omega;
+        Self {
+            w: [w[0], w[1], w[2], w[3]],
+            scale: w[4].to_radians(),
+        }
+    }
+
+    /// `W(|z|)`.
+    pub fn weight(&self, z: f64) -> f64 {
+        let t = z.abs() / self.scale;
+        let t2 = t * t;
+        self.w[0] + self.w[1] * t + self.w[2] * t2 + self.w[3] * t2 * t2
+    }
+
+    /// `dW/d|z|` at `|z|`.
+    pub fn weight_derivative(&self, z: f64) -> f64 {
+        let t = z.abs() / self.scale;
+        (self.w[1] + 2.0 * self.w[2] * t + 4.0 * self.w[3] * t * t * t) / self.scale
+    }
+
+    /// The residual `rho(z) = sqrt(W(|z|)) z` and its derivative `d rho / dz`.
+    ///
+    /// `d rho/dz = sqrt(W) + z sign(z) W'(|z|) / (2 sqrt W) = sqrt(W) + |z| W' / (2 sqrt W)`.
+    pub fn residual(&self, z: f64) -> (f64, f64) {
+        let w = self.weight(z).max(f64::MIN_POSITIVE);
+        let sw = w.sqrt();
+        (sw * z, sw + z.abs() * self.weight_derivative(z) / (2.0 * sw))
+    }
+}
+
+/// Fang's braking quantities of a state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Braking {
+    /// Braking surge displacement, m.
+    pub s_long: f64,
+    /// Braking sway displacement, m.
+    pub s_lat: f64,
+    /// Braking pitch tilt, rad.
+    pub theta_long: f64,
+    /// Braking roll tilt, rad.
+    pub theta_lat: f64,
+}
+
+/// Coefficients of the braking quantities as linear functions of the state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BrakingCoefficients {
+    /// `c_v T_brk_p`: coefficient of `v` in `s_br`.
+    pub s_v: f64,
+    /// `0.5 c_u T_brk_p^2`: coefficient of `a_tran` in `s_br`.
+    pub s_a: f64,
+    /// `c_w T_brk_theta`: coefficient of `omega` in `theta_br`.
+    pub theta_omega: f64,
+    /// `0.5 c_u T_brk_theta^2`: coefficient of `a_rot` in `theta_br`.
+    pub theta_a: f64,
+}
+
+impl BrakingCoefficients {
+    /// From the configuration.
+    pub fn new(b: &BrakingConfig) -> Self {
+        Self {
+            s_v: b.c_v * b.t_brk_p_s,
+            s_a: 0.5 * b.c_u * b.t_brk_p_s * b.t_brk_p_s,
+            theta_omega: b.c_w * b.t_brk_theta_s,
+            theta_a: 0.5 * b.c_u * b.t_brk_theta_s * b.t_brk_theta_s,
+        }
+    }
+
+    /// `s_br` of a channel.
+    pub fn s(&self, x: &State, ch: Channel) -> f64 {
+        x[ch.s] + self.s_v * x[ch.v] + self.s_a * x[ch.a_tran]
+    }
+
+    /// `theta_br` of a channel.
+    pub fn theta(&self, x: &State, ch: Channel) -> f64 {
+        x[ch.theta] + self.theta_omega * x[ch.omega] + self.theta_a * x[ch.a_rot]
+    }
+
+    /// All four braking quantities.
+    pub fn eval(&self, x: &State) -> Braking {
+        Braking {
+            s_long: self.s(x, LONG),
+            s_lat: self.s(x, LAT),
+            theta_long: self.theta(x, LONG),
+            theta_lat: self.theta(x, LAT),
+        }
+    }
+}
+
+/// The state constraints of the spec's table, in a fixed order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StateConstraint {
+    /// Pitch tilt rate bound.
+    OmegaLong,
+    /// Roll tilt rate bound.
+    OmegaLat,
+    /// Pitch tilt bound.
+    ThetaLong,
+    /// Roll tilt bound.
+    ThetaLat,
+    /// Surge velocity bound.
+    VLong,
+    /// Sway velocity bound.
+    VLat,
+    /// Surge acceleration bound.
+    ALongTran,
+    /// Sway acceleration bound.
+    ALatTran,
+    /// Braking displacement circle.
+    BrakingDisplacement,
+    /// Braking pitch tilt bound.
+    BrakingThetaLong,
+    /// Braking roll tilt bound.
+    BrakingThetaLat,
+    /// Workspace circle.
+    Displacement,
+}
+
+impl StateConstraint {
+    /// Every state constraint.
+    pub const ALL: [StateConstraint; 12] = [
+        Self::OmegaLong,
+        Self::OmegaLat,
+        Self::ThetaLong,
+        Self::ThetaLat,
+        Self::VLong,
+        Self::VLat,
+        Self::ALongTran,
+        Self::ALatTran,
+        Self::BrakingDisplacement,
+        Self::BrakingThetaLong,
+        Self::BrakingThetaLat,
+        Self::Displacement,
+    ];
+
+    /// A short name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::OmegaLong => "omega_long",
+            Self::OmegaLat => "omega_lat",
+            Self::ThetaLong => "theta_long",
+            Self::ThetaLat => "theta_lat",
+            Self::VLong => "v_long",
+            Self::VLat => "v_lat",
+            Self::ALongTran => "a_long_tran",
+            Self::ALatTran => "a_lat_tran",
+            Self::BrakingDisplacement => "braking_displacement",
+            Self::BrakingThetaLong => "braking_theta_long",
+            Self::BrakingThetaLat => "braking_theta_lat",
+            Self::Displacement => "displacement",
+        }
+    }
+
+    /// The SI unit its value and violation are in.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Self::OmegaLong | Self::OmegaLat => "rad/s",
+            Self::ThetaLong | Self::ThetaLat | Self::BrakingThetaLong | Self::BrakingThetaLat => {
+                "rad"
+            }
+            Self::VLong | Self::VLat => "m/s",
+            Self::ALongTran | Self::ALatTran => "m/s^2",
+            Self::BrakingDisplacement | Self::Displacement => "m",
+        }
+    }
+}
+
+/// Every hard limit of the platform with what is needed to evaluate it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Constraints {
+    /// The limits in SI units.
+    pub limits: Limits,
+    /// Braking coefficients.
+    pub braking: BrakingCoefficients,
+}
+
+impl Constraints {
+    /// From the configuration.
+    pub fn new(cfg: &Config) -> Self {
+        Self {
+            limits: cfg.limits(),
+            braking: BrakingCoefficients::new(&cfg.braking),
+        }
+    }
+
+    /// The value of one constraint's quantity (a circle gives its radius) and its violation, both
+    /// in the constraint's unit.
+    pub fn eval(&self, c: StateConstraint, x: &State) -> (f64, f64) {
+        let l = &self.limits;
+        let b = &self.braking;
+        let boxed = |v: f64, bound: crate::config::Bound| (v, bound.violation(v));
+        match c {
+            StateConstraint::OmegaLong => boxed(x[ix::OMEGA_LONG], l.omega_long),
+            StateConstraint::OmegaLat => boxed(x[ix::OMEGA_LAT], l.omega_lat),
+            StateConstraint::ThetaLong => boxed(x[ix::THETA_LONG], l.theta_long),
+            StateConstraint::ThetaLat => boxed(x[ix::THETA_LAT], l.theta_lat),
+            StateConstraint::VLong => boxed(x[ix::V_LONG], l.v_long),
+            StateConstraint::VLat => boxed(x[ix::V_LAT], l.v_lat),
+            StateConstraint::ALongTran => boxed(x[ix::A_LONG_TRAN], l.a_long_tran),
+            StateConstraint::ALatTran => boxed(x[ix::A_LAT_TRAN], l.a_lat_tran),
+            StateConstraint::BrakingDisplacement => {
+                let r = b.s(x, LONG).hypot(b.s(x, LAT));
+                (r, (r - l.braking_displacement_radius).max(0.0))
+            }
+            StateConstraint::BrakingThetaLong => boxed(b.theta(x, LONG), l.braking_theta_long),
+            StateConstraint::BrakingThetaLat => boxed(b.theta(x, LAT), l.braking_theta_lat),
+            StateConstraint::Displacement => {
+                let r = x[ix::S_LONG].hypot(x[ix::S_LAT]);
+                (r, (r - l.displacement_radius).max(0.0))
+            }
+        }
+    }
+
+    /// The largest state-constraint violation and which constraint it is (each in its own unit).
+    pub fn max_state_violation(&self, x: &State) -> (f64, StateConstraint) {
+        let mut worst = (0.0, StateConstraint::OmegaLong);
+        for c in StateConstraint::ALL {
+            let (_, v) = self.eval(c, x);
+            if v > worst.0 || v.is_nan() {
+                worst = (v, c);
+            }
+        }
+        worst
+    }
+
+    /// The largest input-bound violation (m/s^2 or rad/s^2).
+    pub fn max_input_violation(&self, u: &Input) -> f64 {
+        let mut worst: f64 = 0.0;
+        for (i, b) in self.limits.u.iter().enumerate() {
+            let v = b.violation(u[i]);
+            worst = if v.is_nan() { f64::NAN } else { worst.max(v) };
+        }
+        worst
+    }
+
+    /// `u` clamped into the input bounds; returns whether anything was clamped. A non-finite entry
+    /// becomes 0 (inside every bound that contains 0, else the nearer end).
+    pub fn clamp_input(&self, u: &mut Input) -> bool {
+        let mut clamped = false;
+        for (i, b) in self.limits.u.iter().enumerate() {
+            let v = if u[i].is_finite() { u[i] } else { 0.0 };
+            let c = b.clamp(v);
+            if c != u[i] {
+                clamped = true;
+            }
+            u[i] = c;
+        }
+        clamped
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    /// The closed form equals the matrix exponential of the augmented system `[[A, B], [0, 0]] h`
+    /// (Van Loan), to a few ulps of the entries' size: nalgebra's Pade approximation is accurate to
+    /// about 1e-15 relative for this well-scaled matrix.
+    #[test]
+    fn closed_form_matches_matrix_exponential() {
+        for (ts, tau) in [(0.01, 0.01), (0.25, 0.01), (0.01, 0.05), (0.1, 0.3)] {
+            let m = PlatformModel::with_step(ts, tau, 9.81);
+            let (a, b) = m.continuous();
+            let mut aug = SMatrix::<f64, 16, 16>::zeros();
+            aug.fixed_view_mut::<NX, NX>(0, 0).copy_from(&(a * ts));
+            aug.fixed_view_mut::<NX, NU>(0, NX).copy_from(&(b * ts));
+            let e = aug.exp();
+            let ad = e.fixed_view::<NX, NX>(0, 0).into_owned();
+            let bd = e.fixed_view::<NX, NU>(0, NX).into_owned();
+            assert_relative_eq!(ad, m.ad, epsilon = 1e-13, max_relative = 1e-11);
+            assert_relative_eq!(bd, m.bd, epsilon = 1e-13, max_relative = 1e-11);
+        }
+    }
+
+    #[test]
+    fn output_jacobian_matches_finite_differences() {
+        let m = PlatformModel::new(&Config::default());
+        let mut x = State::zeros();
+        for (i, v) in x.iter_mut().enumerate() {
+            *v = 0.1 * (i as f64 + 1.0).sin();
+        }
+        let j = m.output_jacobian(&x);
+        // central differences: error O(h^2 |y'''|) ~ 1e-12 with h = 1e-6; 1e-8 leaves room for
+        // rounding (eps / h ~ 1e-10 times g).
+        let h = 1e-6;
+        for k in 0..NX {
+            let mut xp = x;
+            let mut xm = x;
+            xp[k] += h;
+            xm[k] -= h;
+            let d = (m.output(&xp) - m.output(&xm)) / (2.0 * h);
+            for r in 0..NY {
+                assert_relative_eq!(j[(r, k)], d[r], epsilon = 1e-8);
+            }
+        }
+    }
+
+    #[test]
+    fn washout_residual_derivative_matches_finite_differences() {
+        let c = Config::default().cost;
+        for w in [WashoutWeight::displacement(&c), WashoutWeight::tilt_rate(&c)] {
+            for z in [-0.4, -0.05, -1e-3, 1e-3, 0.02, 0.3, 0.7] {
+                let z = z * w.scale;
+                let (_, d) = w.residual(z);
+                let h = 1e-7 * w.scale;
+                let fd = (w.residual(z + h).0 - w.residual(z - h).0) / (2.0 * h);
+                assert_relative_eq!(d, fd, max_relative = 1e-6);
+                // the weight derivative too
+                let fdw = (w.weight(z.abs() + h) - w.weight(z.abs() - h)) / (2.0 * h);
+                assert_relative_eq!(w.weight_derivative(z), fdw, max_relative = 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn washout_weight_at_scale_is_sum_of_coefficients() {
+        let w = WashoutWeight::displacement(&Config::default().cost);
+        // at z = w5 every term is its coefficient: 0.01 + 20 + 20 + 20
+        assert_relative_eq!(w.weight(0.5), 60.01, max_relative = 1e-14);
+        assert_relative_eq!(w.weight(-0.5), 60.01, max_relative = 1e-14);
+        assert_relative_eq!(w.weight(0.0), 0.01);
+    }
+
+    #[test]
+    fn braking_quantities_and_violations() {
+        let c = Constraints::new(&Config::default());
+        let mut x = State::zeros();
+        x[ix::S_LONG] = 0.1;
+        x[ix::V_LONG] = 0.1;
+        x[ix::A_LONG_TRAN] = 0.2;
+        // s_br = 0.1 + 0.1*2.5 + 0.5*0.45*0.2*6.25 = 0.63125
+        let (r, v) = c.eval(StateConstraint::BrakingDisplacement, &x);
+        assert_relative_eq!(r, 0.63125, max_relative = 1e-14);
+        assert_relative_eq!(v, 0.13125, max_relative = 1e-12);
+        x[ix::OMEGA_LAT] = 3.0_f64.to_radians();
+        let (_, v) = c.eval(StateConstraint::OmegaLat, &x);
+        assert_relative_eq!(v, 0.4_f64.to_radians(), max_relative = 1e-12);
+        x[ix::S_LAT] = 0.6;
+        let (_, v) = c.eval(StateConstraint::Displacement, &x);
+        assert_relative_eq!(v, (0.01f64 + 0.36).sqrt() - 0.5, max_relative = 1e-12);
+    }
+
+    #[test]
+    fn clamp_input_respects_bounds_and_replaces_nan() {
+        let c = Constraints::new(&Config::default());
+        let mut u = Input::new(7.0, f64::NAN, -1.0, -100.0);
+        assert!(c.clamp_input(&mut u));
+        assert_eq!(u[0], 5.0);
+        assert_eq!(u[1], 0.0);
+        assert_eq!(u[2], -1.0);
+        assert_eq!(u[3], -300.0_f64.to_radians());
+        assert_eq!(c.max_input_violation(&u), 0.0);
+    }
+}
