@@ -1,1 +1,373 @@
-//! placeholder
+//! # mca-scenarios: reference signals
+//!
+//! A scenario is the specific force `[f_long, f_lat]` (m/s^2) the driver should feel, sampled at the
+//! controller's step `Ts` from `t = 0`. The paper's test set (spec section 5) applies the same
+//! signal to both channels, so that they compete for the shared circular workspace:
+//!
+//! - `sine`: `A sin(2 pi f t)`;
+//! - `step`: `A` from `t = 1 s` on;
+//! - `multi-event`: 0.5 from 1 s to 8 s, then `0.5 sin(2 pi 0.25 (t - 10))` from 10 s to 18 s.
+//!
+//! A reference file `csv:PATH` has the columns `t,f_long,f_lat` (s, m/s^2; any order, other
+//! columns ignored) and is resampled to `Ts` by linear interpolation; its first time maps to `t = 0`.
+//!
+//! ```
+//! use mca_scenarios::{Scenario, ScenarioParams};
+//! let s = Scenario::parse("sine", &ScenarioParams { amplitude: Some(1.0), ..Default::default() }).unwrap();
+//! let r = s.reference(0.01).unwrap();
+//! assert_eq!(r.len(), 1001);
+//! ```
+#![warn(missing_docs)]
+
+mod csvref;
+
+use std::path::PathBuf;
+
+use mca_model::Output;
+
+pub use csvref::{read_reference_csv, resample};
+
+/// A reference signal sampled at a fixed step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reference {
+    /// Step between samples, s.
+    pub ts: f64,
+    /// `[f_long, f_lat]` at `t_k = k ts`, m/s^2.
+    pub samples: Vec<Output>,
+}
+
+impl Reference {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.samples.is_empty()
+    }
+
+    /// From a function of time, at `t_k = k ts` for `t_k <= duration` (both ends included).
+    pub fn from_fn(ts: f64, duration_s: f64, f: impl Fn(f64) -> f64) -> Self {
+        let n = (duration_s / ts + 1e-9).floor() as usize + 1;
+        let samples = (0..n)
+            .map(|k| {
+                let v = f(k as f64 * ts);
+                Output::new(v, v)
+            })
+            .collect();
+        Self { ts, samples }
+    }
+}
+
+/// Optional parameters given on the command line.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ScenarioParams {
+    /// Amplitude, m/s^2.
+    pub amplitude: Option<f64>,
+    /// Frequency, Hz.
+    pub frequency: Option<f64>,
+    /// Duration, s.
+    pub duration: Option<f64>,
+}
+
+/// A reference signal to track.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Scenario {
+    /// `A sin(2 pi f t)` on both channels.
+    Sine {
+        /// Amplitude, m/s^2.
+        amplitude: f64,
+        /// Frequency, Hz.
+        frequency_hz: f64,
+        /// Duration, s.
+        duration_s: f64,
+    },
+    /// `A` from 1 s on, both channels.
+    Step {
+        /// Amplitude, m/s^2.
+        amplitude: f64,
+        /// Duration, s.
+        duration_s: f64,
+    },
+    /// The paper's figure: a plateau and a sine.
+    MultiEvent {
+        /// Duration, s.
+        duration_s: f64,
+    },
+    /// A reference file with columns `t,f_long,f_lat`.
+    Csv {
+        /// The file.
+        path: PathBuf,
+    },
+}
+
+/// A scenario that cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// No such scenario name.
+    #[error("unknown scenario `{0}` (try `mca scenarios`)")]
+    Unknown(String),
+    /// A parameter out of range or not applicable.
+    #[error("scenario `{scenario}`: parameter {param} = {value}: {reason}")]
+    Param {
+        /// Scenario name.
+        scenario: String,
+        /// Parameter name.
+        param: &'static str,
+        /// The value.
+        value: f64,
+        /// Why it is refused.
+        reason: &'static str,
+    },
+    /// A reference file that could not be read.
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong, with line and column where known.
+        message: String,
+    },
+}
+
+/// Description of a built-in scenario for `mca scenarios`.
+#[derive(Clone, Copy, Debug)]
+pub struct ScenarioInfo {
+    /// Name on the command line.
+    pub name: &'static str,
+    /// What it is.
+    pub description: &'static str,
+    /// Parameters and their defaults.
+    pub parameters: &'static str,
+}
+
+/// The built-in scenarios.
+pub const SCENARIOS: [ScenarioInfo; 4] = [
+    ScenarioInfo {
+        name: "sine",
+        description: "A sin(2 pi f t) on both channels",
+        parameters: "--amplitude 1 (m/s^2), --frequency 0.2 (Hz), --duration 10 (s)",
+    },
+    ScenarioInfo {
+        name: "step",
+        description: "A from t = 1 s to the end, both channels",
+        parameters: "--amplitude 1 (m/s^2), --duration 10 (s)",
+    },
+    ScenarioInfo {
+        name: "multi-event",
+        description: "the paper's figure: 0.5 from 1 s to 8 s, 0.5 sin(2 pi 0.25 (t-10)) from 10 s to 18 s",
+        parameters: "--duration 20 (s)",
+    },
+    ScenarioInfo {
+        name: "csv:PATH",
+        description: "reference file with columns t,f_long,f_lat (s, m/s^2), linearly resampled",
+        parameters: "--duration (s, optional cut)",
+    },
+];
+
+fn check(
+    scenario: &str,
+    param: &'static str,
+    value: f64,
+    positive: bool,
+) -> Result<f64, ScenarioError> {
+    let bad = |reason| ScenarioError::Param {
+        scenario: scenario.to_owned(),
+        param,
+        value,
+        reason,
+    };
+    if !value.is_finite() {
+        return Err(bad("must be finite"));
+    }
+    if positive && value <= 0.0 {
+        return Err(bad("must be positive"));
+    }
+    Ok(value)
+}
+
+impl Scenario {
+    /// A scenario from its command-line name and parameters.
+    pub fn parse(name: &str, p: &ScenarioParams) -> Result<Self, ScenarioError> {
+        let not_applicable = |param: &'static str, value: Option<f64>| match value {
+            Some(v) => Err(ScenarioError::Param {
+                scenario: name.to_owned(),
+                param,
+                value: v,
+                reason: "does not apply to this scenario",
+            }),
+            None => Ok(()),
+        };
+        let duration = |default: f64| check(name, "--duration", p.duration.unwrap_or(default), true);
+        match name {
+            "sine" => Ok(Self::Sine {
+                amplitude: check(name, "--amplitude", p.amplitude.unwrap_or(1.0), false)?,
+                frequency_hz: check(name, "--frequency", p.frequency.unwrap_or(0.2), true)?,
+                duration_s: duration(10.0)?,
+            }),
+            "step" => {
+                not_applicable("--frequency", p.frequency)?;
+                Ok(Self::Step {
+                    amplitude: check(name, "--amplitude", p.amplitude.unwrap_or(1.0), false)?,
+                    duration_s: duration(10.0)?,
+                })
+            }
+            "multi-event" => {
+                not_applicable("--amplitude", p.amplitude)?;
+                not_applicable("--frequency", p.frequency)?;
+                Ok(Self::MultiEvent {
+                    duration_s: duration(20.0)?,
+                })
+            }
+            _ => match name.strip_prefix("csv:") {
+                Some(path) if !path.is_empty() => {
+                    not_applicable("--amplitude", p.amplitude)?;
+                    not_applicable("--frequency", p.frequency)?;
+                    not_applicable("--duration", p.duration)?;
+                    Ok(Self::Csv { path: path.into() })
+                }
+                _ => Err(ScenarioError::Unknown(name.to_owned())),
+            },
+        }
+    }
+
+    /// The paper's test set (spec section 5): 16 sines, 4 steps and the multi-event scenario.
+    pub fn paper_test_set() -> Vec<Self> {
+        let amps = [0.5, 1.0, 1.5, 2.0];
+        let mut v = Vec::new();
+        for a in amps {
+            for f in [0.1, 0.2, 0.4, 0.8] {
+                v.push(Self::Sine {
+                    amplitude: a,
+                    frequency_hz: f,
+                    duration_s: 10.0,
+                });
+            }
+        }
+        for a in amps {
+            v.push(Self::Step {
+                amplitude: a,
+                duration_s: 10.0,
+            });
+        }
+        v.push(Self::MultiEvent { duration_s: 20.0 });
+        v
+    }
+
+    /// A short label naming the scenario and its parameters (`sine-A1-f0.2`).
+    pub fn label(&self) -> String {
+        match self {
+            Self::Sine {
+                amplitude,
+                frequency_hz,
+                ..
+            } => format!("sine-A{amplitude}-f{frequency_hz}"),
+            Self::Step { amplitude, .. } => format!("step-A{amplitude}"),
+            Self::MultiEvent { .. } => "multi-event".to_owned(),
+            Self::Csv { path } => format!("csv:{}", path.display()),
+        }
+    }
+
+    /// The reference sampled at `ts`.
+    pub fn reference(&self, ts: f64) -> Result<Reference, ScenarioError> {
+        use std::f64::consts::PI;
+        Ok(match *self {
+            Self::Sine {
+                amplitude,
+                frequency_hz,
+                duration_s,
+            } => Reference::from_fn(ts, duration_s, |t| {
+                amplitude * (2.0 * PI * frequency_hz * t).sin()
+            }),
+            Self::Step {
+                amplitude,
+                duration_s,
+            } => Reference::from_fn(ts, duration_s, |t| if t >= 1.0 { amplitude } else { 0.0 }),
+            Self::MultiEvent { duration_s } => Reference::from_fn(ts, duration_s, multi_event),
+            Self::Csv { ref path } => {
+                let (t, f) = read_reference_csv(path)?;
+                Reference {
+                    ts,
+                    samples: resample(&t, &f, ts),
+                }
+            }
+        })
+    }
+}
+
+/// The paper's multi-event signal at time `t`, m/s^2.
+pub fn multi_event(t: f64) -> f64 {
+    if (1.0..8.0).contains(&t) {
+        0.5
+    } else if (10.0..18.0).contains(&t) {
+        0.5 * (2.0 * std::f64::consts::PI * 0.25 * (t - 10.0)).sin()
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn paper_set_has_21_scenarios() {
+        assert_eq!(Scenario::paper_test_set().len(), 21);
+    }
+
+    #[test]
+    fn multi_event_pieces() {
+        let r = Scenario::parse("multi-event", &ScenarioParams::default())
+            .unwrap()
+            .reference(0.01)
+            .unwrap();
+        assert_eq!(r.len(), 2001);
+        assert_eq!(r.samples[99][0], 0.0);
+        assert_eq!(r.samples[100][0], 0.5);
+        assert_eq!(r.samples[799][1], 0.5);
+        assert_eq!(r.samples[800][1], 0.0);
+        // t = 11 s: 0.5 sin(pi/2) = 0.5
+        assert_relative_eq!(r.samples[1100][0], 0.5, max_relative = 1e-12);
+        assert_eq!(r.samples[1800][0], 0.0);
+    }
+
+    #[test]
+    fn sine_and_step_values() {
+        let p = ScenarioParams {
+            amplitude: Some(2.0),
+            frequency: Some(0.25),
+            duration: Some(4.0),
+        };
+        let r = Scenario::parse("sine", &p).unwrap().reference(0.01).unwrap();
+        assert_eq!(r.len(), 401);
+        assert_relative_eq!(r.samples[100][0], 2.0, max_relative = 1e-12);
+        let p = ScenarioParams {
+            amplitude: Some(1.5),
+            ..Default::default()
+        };
+        let r = Scenario::parse("step", &p).unwrap().reference(0.01).unwrap();
+        assert_eq!(r.samples[99][1], 0.0);
+        assert_eq!(r.samples[100][1], 1.5);
+    }
+
+    #[test]
+    fn bad_parameters_are_named() {
+        let p = ScenarioParams {
+            duration: Some(-1.0),
+            ..Default::default()
+        };
+        let e = Scenario::parse("sine", &p).unwrap_err().to_string();
+        assert!(e.contains("--duration") && e.contains("-1"), "{e}");
+        let p = ScenarioParams {
+            frequency: Some(1.0),
+            ..Default::default()
+        };
+        let e = Scenario::parse("step", &p).unwrap_err().to_string();
+        assert!(e.contains("--frequency"), "{e}");
+        let e = Scenario::parse("zigzag", &ScenarioParams::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("zigzag"), "{e}");
+    }
+}
