@@ -305,8 +305,15 @@ mod tests {
         assert_eq!(s.iterations.mean, Some(1.5));
         assert_eq!(s.solve_us.p50, Some(50.0));
         let json: serde_json::Value = serde_json::to_value(&s).unwrap();
-        let keys: Vec<&String> = json.as_object().unwrap().keys().collect();
-        assert_eq!(keys.len(), 17);
+        let mut keys: Vec<&str> = json.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        keys.sort_unstable();
+        let mut expected = vec![
+            "scenario", "controller", "strategy", "mode", "steps", "rmse_long", "rmse_lat",
+            "corr_long", "corr_lat", "iterations", "qp_iterations", "solve_us", "max_violation",
+            "cap_hits", "deadline_misses", "explicit_misses",
+        ];
+        expected.sort_unstable();
+        assert_eq!(keys, expected);
         assert!(json["explicit_misses"].is_null());
         assert!(json["iterations"]["mean"].is_number());
     }
