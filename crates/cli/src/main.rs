@@ -1,1 +1,244 @@
-fn main() {}
+//! `mca`: the motion cueing command-line tool.
+
+mod plot;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use mca_cueing::{washout::ClassicalWashout, Controller};
+use mca_model::{Config, Constraints, PlatformModel, State};
+use mca_scenarios::{Scenario, ScenarioParams, SCENARIOS};
+use mca_sim::metrics::{summarize, Summary, SummaryContext};
+
+/// Motion cueing for driving simulators by model predictive control.
+#[derive(Parser, Debug)]
+#[command(name = "mca", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Run one controller in closed loop on one scenario; writes trace.csv, summary.json and
+    /// tracking.svg.
+    Run(RunArgs),
+    /// List the built-in scenarios and their parameters.
+    Scenarios,
+    /// Inspect the configuration.
+    Config {
+        #[command(subcommand)]
+        action: ConfigAction,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum ConfigAction {
+    /// Print the effective configuration (the defaults, or FILE validated).
+    Show {
+        /// A TOML configuration file (defaults: config/paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum ControllerKind {
+    /// Classical washout filter with tilt coordination (the baseline).
+    Washout,
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    /// Scenario name (`mca scenarios` lists them), or csv:PATH.
+    #[arg(long, default_value = "multi-event")]
+    scenario: String,
+    /// Amplitude, m/s^2.
+    #[arg(long)]
+    amplitude: Option<f64>,
+    /// Frequency, Hz.
+    #[arg(long)]
+    frequency: Option<f64>,
+    /// Duration, s.
+    #[arg(long)]
+    duration: Option<f64>,
+    /// The controller.
+    #[arg(long, value_enum, default_value_t = ControllerKind::Washout)]
+    controller: ControllerKind,
+    /// A TOML configuration file (defaults: config/paper.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+}
+
+type CliResult<T> = Result<T, Box<dyn std::error::Error>>;
+
+fn load_config(path: Option<&Path>) -> CliResult<Config> {
+    Ok(match path {
+        Some(p) => Config::load(p)?,
+        None => Config::default(),
+    })
+}
+
+fn progress(n: usize, what: &str) -> ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(n as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps ({eta})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    pb.set_message(what.to_owned());
+    pb
+}
+
+fn run(args: &RunArgs) -> CliResult<()> {
+    let cfg = load_config(args.config.as_deref())?;
+    let params = ScenarioParams {
+        amplitude: args.amplitude,
+        frequency: args.frequency,
+        duration: args.duration,
+    };
+    let scenario = Scenario::parse(&args.scenario, &params)?;
+    let reference = scenario.reference(cfg.platform.ts_s)?;
+    let model = PlatformModel::new(&cfg);
+    let cons = Constraints::new(&cfg);
+    let mut controller: Box<dyn Controller> = match args.controller {
+        ControllerKind::Washout => Box::new(ClassicalWashout::new(&cfg)),
+    };
+    let label = scenario.label();
+    let pb = progress(reference.len(), &label);
+    let trace = mca_sim::simulate(
+        controller.as_mut(),
+        &model,
+        &reference,
+        State::zeros(),
+        cfg.horizon(),
+        |k| {
+            if k % 64 == 0 {
+                pb.set_position(k as u64)
+            }
+        },
+    );
+    pb.finish_and_clear();
+    let summary = summarize(
+        &trace,
+        &cons,
+        &SummaryContext {
+            scenario: &label,
+            controller: controller.name(),
+            strategy: controller.strategy(),
+            mode: controller.mode(),
+            uses_table: false,
+            deadline_us: cfg.platform.ts_s * 1e6,
+        },
+    );
+    write_outputs(&args.out, &trace, &summary, &cfg)?;
+    print_summary(&summary, &args.out);
+    Ok(())
+}
+
+fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) -> CliResult<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| format!("cannot create output folder {}: {e}", out.display()))?;
+    let trace_path = out.join("trace.csv");
+    let f = std::fs::File::create(&trace_path)
+        .map_err(|e| format!("cannot write {}: {e}", trace_path.display()))?;
+    trace.write_csv(std::io::BufWriter::new(f))?;
+    let json = serde_json::to_string_pretty(s)?;
+    std::fs::write(out.join("summary.json"), json + "\n")?;
+    let title = format!(
+        "{} / {}{}",
+        s.scenario,
+        s.controller,
+        s.strategy
+            .as_deref()
+            .map(|x| format!(" ({x})"))
+            .unwrap_or_default()
+    );
+    plot::tracking_svg(&out.join("tracking.svg"), &title, trace, &cfg.limits())
+        .map_err(|e| format!("cannot draw tracking.svg: {e}"))?;
+    Ok(())
+}
+
+fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    v.map(|v| format!("{v:.digits$}"))
+        .unwrap_or_else(|| "-".into())
+}
+
+fn print_summary(s: &Summary, out: &Path) {
+    println!("{} / {}: {} steps", s.scenario, s.controller, s.steps);
+    println!(
+        "  rmse  long {} lat {} m/s^2   corr long {} lat {}",
+        fmt_opt(s.rmse_long, 4),
+        fmt_opt(s.rmse_lat, 4),
+        fmt_opt(s.corr_long, 3),
+        fmt_opt(s.corr_lat, 3)
+    );
+    if s.iterations.mean.is_some() {
+        println!(
+            "  iterations mean {} std {} max {}   qp iterations mean {} max {}",
+            fmt_opt(s.iterations.mean, 2),
+            fmt_opt(s.iterations.std, 2),
+            fmt_opt(s.iterations.max, 0),
+            fmt_opt(s.qp_iterations.mean, 1),
+            fmt_opt(s.qp_iterations.max, 0)
+        );
+    }
+    println!(
+        "  step time p50 {} us  p99 {} us  max {} us   deadline misses {}  cap hits {}",
+        fmt_opt(s.solve_us.p50, 1),
+        fmt_opt(s.solve_us.p99, 1),
+        fmt_opt(s.solve_us.max, 1),
+        s.deadline_misses,
+        s.cap_hits
+    );
+    println!(
+        "  max violation {:.3e}{}   clamped commands {}",
+        s.max_violation,
+        s.worst_constraint
+            .map(|c| format!(" ({c})"))
+            .unwrap_or_default(),
+        s.clamped
+    );
+    if let Some(m) = s.explicit_misses {
+        println!("  explicit table misses {m}");
+    }
+    println!(
+        "  wrote {0}/trace.csv, {0}/summary.json, {0}/tracking.svg",
+        out.display()
+    );
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match &cli.command {
+        Command::Run(a) => run(a),
+        Command::Scenarios => {
+            for s in SCENARIOS {
+                println!(
+                    "{:<12} {}\n{:<12} parameters: {}",
+                    s.name, s.description, "", s.parameters
+                );
+            }
+            Ok(())
+        }
+        Command::Config {
+            action: ConfigAction::Show { config },
+        } => load_config(config.as_deref()).map(|c| print!("{}", c.to_toml())),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

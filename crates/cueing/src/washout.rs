@@ -35,17 +35,7 @@ impl SecondOrderFilter {
     pub fn new(cutoff_hz: f64, zeta: f64, ts: f64) -> Self {
         let w = 2.0 * std::f64::consts::PI * cutoff_hz;
         // z = [y, y'], z' = [y', w^2 (r - y) - 2 zeta w y']; Van Loan's augmented exponential.
-        let m = Matrix3::new(
-            0.0,
-            1.0,
-            0.0,
-            -w * w,
-            -2.0 * zeta * w,
-            w * w,
-            0.0,
-            0.0,
-            0.0,
-        ) * ts;
+        let m = Matrix3::new(0.0, 1.0, 0.0, -w * w, -2.0 * zeta * w, w * w, 0.0, 0.0, 0.0) * ts;
         let e = m.exp();
         Self {
             ad: e.fixed_view::<2, 2>(0, 0).into_owned(),
@@ -122,9 +112,11 @@ impl Controller for ClassicalWashout {
 
         // tilt targets from the sustained part
         let sin_max_long = l.theta_long.max.abs().min(l.theta_long.min.abs()).sin();
-        let theta_long_d = l
-            .theta_long
-            .clamp((self.lp[0].low() / self.g).clamp(-sin_max_long, sin_max_long).asin());
+        let theta_long_d = l.theta_long.clamp(
+            (self.lp[0].low() / self.g)
+                .clamp(-sin_max_long, sin_max_long)
+                .asin(),
+        );
         let cos_long = x[LONG.theta].cos().max(0.5);
         let sin_max_lat = l.theta_lat.max.abs().min(l.theta_lat.min.abs()).sin();
         let theta_lat_d = l.theta_lat.clamp(
@@ -143,8 +135,10 @@ impl Controller for ClassicalWashout {
             u[ch.u_tran] = self.hp[k].high(r[k])
                 - p.return_stiffness_1_s2 * x[ch.s]
                 - p.return_damping_1_s * x[ch.v];
-            let omega_d = (p.tilt_gain_1_s * (theta_d - x[ch.theta]))
-                .clamp(omega_bound.min * p.tilt_rate_margin, omega_bound.max * p.tilt_rate_margin);
+            let omega_d = (p.tilt_gain_1_s * (theta_d - x[ch.theta])).clamp(
+                omega_bound.min * p.tilt_rate_margin,
+                omega_bound.max * p.tilt_rate_margin,
+            );
             u[ch.u_rot] = p.tilt_rate_gain_1_s * (omega_d - x[ch.omega]);
             self.hp[k].advance(r[k]);
             self.lp[k].advance(r[k]);
@@ -218,11 +212,7 @@ mod tests {
         let cfg = Config::default();
         let mut c = ClassicalWashout::new(&cfg);
         let mut u = Input::new(9.0, 0.0, 0.0, 0.0);
-        let rep = c.step(
-            &State::zeros(),
-            &[Output::new(f64::NAN, 0.0)],
-            &mut u,
-        );
+        let rep = c.step(&State::zeros(), &[Output::new(f64::NAN, 0.0)], &mut u);
         assert_eq!(rep.status, StepStatus::NonFinite);
         assert!(rep.clamped);
         assert_eq!(u[0], 5.0);

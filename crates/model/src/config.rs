@@ -234,13 +234,13 @@ impl Default for Config {
                 reference: ReferenceMode::Hold,
             },
             washout: WashoutConfig {
-                hp_cutoff_hz: 0.4,
+                hp_cutoff_hz: 0.2,
                 hp_damping: 1.0,
                 return_stiffness_1_s2: 1.0,
                 return_damping_1_s: 2.0,
-                lp_cutoff_hz: 0.5,
+                lp_cutoff_hz: 1.0,
                 lp_damping: 1.0,
-                tilt_gain_1_s: 2.0,
+                tilt_gain_1_s: 10.0,
                 tilt_rate_gain_1_s: 20.0,
                 tilt_rate_margin: 0.95,
             },
@@ -575,8 +575,11 @@ mod tests {
     use super::*;
 
     fn paper() -> String {
-        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/paper.toml"))
-            .expect("config/paper.toml")
+        std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/paper.toml"
+        ))
+        .expect("config/paper.toml")
     }
 
     #[test]

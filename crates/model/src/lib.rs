@@ -30,7 +30,7 @@ pub mod platform;
 
 pub use config::{Bound, Config, ConfigError, Limits, ReferenceMode};
 pub use platform::{
-    iu, ix, Braking, BrakingCoefficients, Channel, ChainCoefficients, Constraints, Input, Output,
-    PlatformModel, State, StateConstraint, WashoutWeight, CHANNELS, INPUT_NAMES, LAT, LONG, NU,
-    NX, NY, STATE_NAMES,
+    iu, ix, Braking, BrakingCoefficients, ChainCoefficients, Channel, Constraints, Input, Output,
+    PlatformModel, State, StateConstraint, WashoutWeight, CHANNELS, INPUT_NAMES, LAT, LONG, NU, NX,
+    NY, STATE_NAMES,
 };

@@ -307,7 +307,10 @@ impl WashoutWeight {
     pub fn residual(&self, z: f64) -> (f64, f64) {
         let w = self.weight(z).max(f64::MIN_POSITIVE);
         let sw = w.sqrt();
-        (sw * z, sw + z.abs() * self.weight_derivative(z) / (2.0 * sw))
+        (
+            sw * z,
+            sw + z.abs() * self.weight_derivative(z) / (2.0 * sw),
+        )
     }
 }
 
@@ -581,7 +584,10 @@ mod tests {
     #[test]
     fn washout_residual_derivative_matches_finite_differences() {
         let c = Config::default().cost;
-        for w in [WashoutWeight::displacement(&c), WashoutWeight::tilt_rate(&c)] {
+        for w in [
+            WashoutWeight::displacement(&c),
+            WashoutWeight::tilt_rate(&c),
+        ] {
             for z in [-0.4, -0.05, -1e-3, 1e-3, 0.02, 0.3, 0.7] {
                 let z = z * w.scale;
                 let (_, d) = w.residual(z);

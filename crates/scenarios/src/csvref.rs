@@ -165,13 +165,19 @@ mod tests {
     fn non_numeric_value_names_line_and_column() {
         let e = err("nn.csv", "t,f_long,f_lat\n0,1,1\n0.1,abc,1\n");
         assert!(e.contains("nn.csv"), "{e}");
-        assert!(e.contains("line 3") && e.contains("`f_long`") && e.contains("abc"), "{e}");
+        assert!(
+            e.contains("line 3") && e.contains("`f_long`") && e.contains("abc"),
+            "{e}"
+        );
     }
 
     #[test]
     fn non_finite_value_names_line_and_column() {
         let e = err("inf.csv", "t,f_long,f_lat\n0,1,1\n0.1,1,inf\n0.2,1,1\n");
-        assert!(e.contains("line 3") && e.contains("`f_lat`") && e.contains("not finite"), "{e}");
+        assert!(
+            e.contains("line 3") && e.contains("`f_lat`") && e.contains("not finite"),
+            "{e}"
+        );
         let e = err("nan.csv", "t,f_long,f_lat\n0,1,1\n0.1,NaN,1\n");
         assert!(e.contains("line 3") && e.contains("not finite"), "{e}");
     }
@@ -179,7 +185,10 @@ mod tests {
     #[test]
     fn time_that_does_not_increase_is_refused() {
         let e = err("time.csv", "t,f_long,f_lat\n0,1,1\n0.1,1,1\n0.1,1,1\n");
-        assert!(e.contains("time.csv") && e.contains("line 4") && e.contains("`t`"), "{e}");
+        assert!(
+            e.contains("time.csv") && e.contains("line 4") && e.contains("`t`"),
+            "{e}"
+        );
         assert!(e.contains("does not increase"), "{e}");
     }
 

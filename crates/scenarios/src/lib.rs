@@ -155,7 +155,8 @@ pub const SCENARIOS: [ScenarioInfo; 4] = [
     },
     ScenarioInfo {
         name: "multi-event",
-        description: "the paper's figure: 0.5 from 1 s to 8 s, 0.5 sin(2 pi 0.25 (t-10)) from 10 s to 18 s",
+        description:
+            "the paper's figure: 0.5 from 1 s to 8 s, 0.5 sin(2 pi 0.25 (t-10)) from 10 s to 18 s",
         parameters: "--duration 20 (s)",
     },
     ScenarioInfo {
@@ -198,7 +199,8 @@ impl Scenario {
             }),
             None => Ok(()),
         };
-        let duration = |default: f64| check(name, "--duration", p.duration.unwrap_or(default), true);
+        let duration =
+            |default: f64| check(name, "--duration", p.duration.unwrap_or(default), true);
         match name {
             "sine" => Ok(Self::Sine {
                 amplitude: check(name, "--amplitude", p.amplitude.unwrap_or(1.0), false)?,
@@ -339,14 +341,20 @@ mod tests {
             frequency: Some(0.25),
             duration: Some(4.0),
         };
-        let r = Scenario::parse("sine", &p).unwrap().reference(0.01).unwrap();
+        let r = Scenario::parse("sine", &p)
+            .unwrap()
+            .reference(0.01)
+            .unwrap();
         assert_eq!(r.len(), 401);
         assert_relative_eq!(r.samples[100][0], 2.0, max_relative = 1e-12);
         let p = ScenarioParams {
             amplitude: Some(1.5),
             ..Default::default()
         };
-        let r = Scenario::parse("step", &p).unwrap().reference(0.01).unwrap();
+        let r = Scenario::parse("step", &p)
+            .unwrap()
+            .reference(0.01)
+            .unwrap();
         assert_eq!(r.samples[99][1], 0.0);
         assert_eq!(r.samples[100][1], 1.5);
     }

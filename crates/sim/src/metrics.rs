@@ -203,9 +203,7 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         deadline_misses: count(&|r| {
             r.report.status == StepStatus::Deadline || r.solve_us > ctx.deadline_us
         }),
-        explicit_misses: ctx
-            .uses_table
-            .then(|| count(&|r| r.report.explicit_miss)),
+        explicit_misses: ctx.uses_table.then(|| count(&|r| r.report.explicit_miss)),
         clamped: count(&|r| r.report.clamped),
         worst_constraint: worst,
     }
@@ -305,12 +303,30 @@ mod tests {
         assert_eq!(s.iterations.mean, Some(1.5));
         assert_eq!(s.solve_us.p50, Some(50.0));
         let json: serde_json::Value = serde_json::to_value(&s).unwrap();
-        let mut keys: Vec<&str> = json.as_object().unwrap().keys().map(|k| k.as_str()).collect();
+        let mut keys: Vec<&str> = json
+            .as_object()
+            .unwrap()
+            .keys()
+            .map(|k| k.as_str())
+            .collect();
         keys.sort_unstable();
         let mut expected = vec![
-            "scenario", "controller", "strategy", "mode", "steps", "rmse_long", "rmse_lat",
-            "corr_long", "corr_lat", "iterations", "qp_iterations", "solve_us", "max_violation",
-            "cap_hits", "deadline_misses", "explicit_misses",
+            "scenario",
+            "controller",
+            "strategy",
+            "mode",
+            "steps",
+            "rmse_long",
+            "rmse_lat",
+            "corr_long",
+            "corr_lat",
+            "iterations",
+            "qp_iterations",
+            "solve_us",
+            "max_violation",
+            "cap_hits",
+            "deadline_misses",
+            "explicit_misses",
         ];
         expected.sort_unstable();
         assert_eq!(keys, expected);

@@ -1,0 +1,100 @@
+//! End-to-end checks of the `mca` binary.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn mca() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mca"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mca-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn run_writes_trace_summary_and_plot() {
+    let out = tmp("run");
+    let o = mca()
+        .args([
+            "run",
+            "--scenario",
+            "multi-event",
+            "--controller",
+            "washout",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let header = trace.lines().next().unwrap();
+    assert!(header.starts_with("t,f_ref_long,f_ref_lat,f_long,f_lat,omega_long,theta_long"));
+    assert!(header.ends_with("a_cmd_lat_rot,iterations,qp_iterations,solve_us,status"));
+    assert_eq!(trace.lines().count(), 2002); // header + 20 s at 100 Hz, both ends
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["controller"], "washout");
+    assert_eq!(s["steps"], 2001);
+    assert!(s["rmse_long"].as_f64().unwrap() < 0.5);
+    let svg = std::fs::read_to_string(out.join("tracking.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("f_long (m/s^2)") && svg.contains("s_lat (m)"));
+}
+
+#[test]
+fn bad_config_names_key_and_value() {
+    let d = tmp("cfg");
+    let p = d.join("bad.toml");
+    std::fs::write(&p, "[platform]\nts_s = -0.01\n").unwrap();
+    let o = mca()
+        .args(["config", "show", "--config"])
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("platform.ts_s") && e.contains("-0.01") && e.contains("bad.toml"),
+        "{e}"
+    );
+}
+
+#[test]
+fn config_show_prints_a_loadable_configuration() {
+    let o = mca().args(["config", "show"]).output().unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    let cfg = mca_model::Config::from_toml_str(&text, "<stdout>").unwrap();
+    assert_eq!(cfg, mca_model::Config::default());
+}
+
+#[test]
+fn bad_reference_file_names_file_line_and_column() {
+    let d = tmp("csv");
+    let p = d.join("ref.csv");
+    std::fs::write(&p, "t,f_long,f_lat\n0,0,0\n0.5,x1,0\n").unwrap();
+    let o = mca()
+        .args(["run", "--out"])
+        .arg(d.join("o"))
+        .arg("--scenario")
+        .arg(format!("csv:{}", p.display()))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("ref.csv") && e.contains("line 3") && e.contains("f_long"),
+        "{e}"
+    );
+}
+
+#[test]
+fn scenarios_are_listed() {
+    let o = mca().arg("scenarios").output().unwrap();
+    let text = String::from_utf8(o.stdout).unwrap();
+    for name in ["sine", "step", "multi-event", "csv:PATH"] {
+        assert!(text.contains(name), "{text}");
+    }
+}
