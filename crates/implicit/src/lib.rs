@@ -1,0 +1,34 @@
+//! # mca-implicit: the implicit nonlinear MPC
+//!
+//! The optimal control problem of `shared/spec/problem.md` section 2, solved every `Ts` by
+//! sequential quadratic programming over a multiple-shooting horizon of `N` stages:
+//!
+//! ```text
+//! minimise    sum_{k<N} l(x_k, u_k, r_k) + l_N(x_N, r_N)
+//! subject to  x_0 = x0,  x_{k+1} = Ad x_k + Bd u_k,  u_min <= u_k <= u_max,  x_k in X (k >= 1)
+//! ```
+//!
+//! with the tracking, adaptive-washout and input residuals of [`ocp`], the state constraints `X`
+//! softened by an exact L1 (plus small L2) penalty so that a disturbed state still yields a
+//! solution, and each QP solved by the Riccati interior-point method of [`qp`].
+//!
+//! Units: SI (rad, rad/s, m, m/s, m/s^2, rad/s^2).
+//!
+//! ```
+//! use mca_implicit::{NmpcProblem, NmpcSettings, NmpcSolver, Mode, SolveStatus};
+//! use mca_model::{Config, Output, State};
+//! let cfg = Config::default();
+//! let mut solver = NmpcSolver::new(NmpcProblem::new(&cfg), NmpcSettings::default()).unwrap();
+//! let report = solver.solve(&State::zeros(), &[Output::new(0.5, 0.5)]);
+//! assert_eq!(report.status, SolveStatus::Converged);
+//! assert!(solver.inputs()[0][0] > 0.0);
+//! ```
+#![warn(missing_docs)]
+
+pub mod ocp;
+pub mod qp;
+pub mod sqp;
+
+pub use ocp::NmpcProblem;
+pub use qp::{IpmSettings, OcpQp, QpReport, QpRow, QpStage, QpStatus, RiccatiIpm};
+pub use sqp::{KktResiduals, Mode, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus};

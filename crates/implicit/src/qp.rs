@@ -1,0 +1,1064 @@
+//! A primal-dual interior-point solver for OCP-structured QPs, with Riccati-recursion Newton steps.
+//!
+//! Hand-written because no Rust crate solves stage-wise QPs: a generic sparse solver (Clarabel,
+//! kept as the test oracle) needs milliseconds for this size, where the Riccati recursion costs
+//! `O(N (nx^3 + nu^3))` per Newton step on fixed-size blocks. The method follows HPIPM's IPM:
+//!
+//! ```text
+//! minimise    sum_{k=0}^{N} 1/2 z_k' H_k z_k + g_k' z_k  +  sum_{soft i} rho1 xi_i + rho2/2 xi_i^2
+//! subject to  x_0 = x0 (fixed),   x_{k+1} = A x_k + B u_k + b_k        (k = 0..N-1)
+//!             c_i' z_k <= ub_i    (hard rows)
+//!             c_i' z_k <= ub_i + xi_i,  xi_i >= 0   (soft rows)
+//! ```
+//!
+//! with `z_k = [x_k; u_k]` (`u_N` is not a variable: stage `N` may weigh and constrain only `x_N`).
+//! Each row is sparse (at most [`MAX_ROW_NNZ`] entries). Per row the slack `t`, the multiplier
+//! `lambda`, and for soft rows `xi` and its multiplier `nu` are eliminated from the Newton system,
+//! which leaves a diagonal weight `w_i = 1 / (1/(rho2 + nu/xi) + t/lambda)` (`lambda/t` for hard
+//! rows) on `c_i c_i'`; the resulting equality-constrained QP is solved by a Riccati recursion.
+//! Mehrotra's predictor-corrector uses one factorisation for both solves.
+//!
+//! All memory is allocated in [`RiccatiIpm::new`]; [`RiccatiIpm::solve`] allocates nothing.
+
+use std::time::Instant;
+
+use mca_model::{NU, NX};
+use nalgebra::{SMatrix, SVector};
+
+/// Stage variables `[x; u]`.
+pub const NZ: usize = NX + NU;
+/// Most nonzeros of one constraint row.
+pub const MAX_ROW_NNZ: usize = 6;
+/// Most one-sided rows of one stage.
+pub const MAX_ROWS: usize = 48;
+
+type MatX = SMatrix<f64, NX, NX>;
+type MatUX = SMatrix<f64, NU, NX>;
+type MatU = SMatrix<f64, NU, NU>;
+type MatZ = SMatrix<f64, NZ, NZ>;
+type VecX = SVector<f64, NX>;
+type VecU = SVector<f64, NU>;
+/// A stage vector `[x; u]`.
+pub type VecZ = SVector<f64, NZ>;
+
+/// One sparse one-sided row `c' z <= ub` (soft: `<= ub + xi`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpRow {
+    /// Indices into `z = [x; u]`.
+    pub idx: [u8; MAX_ROW_NNZ],
+    /// Coefficients.
+    pub coef: [f64; MAX_ROW_NNZ],
+    /// Number of used entries.
+    pub nnz: u8,
+    /// Upper bound.
+    pub ub: f64,
+    /// Whether the row is softened by a penalised slack.
+    pub soft: bool,
+}
+
+impl Default for QpRow {
+    fn default() -> Self {
+        Self {
+            idx: [0; MAX_ROW_NNZ],
+            coef: [0.0; MAX_ROW_NNZ],
+            nnz: 0,
+            ub: 0.0,
+            soft: false,
+        }
+    }
+}
+
+impl QpRow {
+    /// A row from `(index, coefficient)` pairs (at most [`MAX_ROW_NNZ`]; more are ignored).
+    pub fn new(entries: &[(usize, f64)], ub: f64, soft: bool) -> Self {
+        let mut r = Self {
+            ub,
+            soft,
+            ..Self::default()
+        };
+        for &(i, c) in entries.iter().take(MAX_ROW_NNZ) {
+            r.push(i, c);
+        }
+        r
+    }
+
+    /// Adds an entry (no-op when full or `i >= NZ`).
+    pub fn push(&mut self, i: usize, c: f64) {
+        let n = self.nnz as usize;
+        if n < MAX_ROW_NNZ && i < NZ {
+            self.idx[n] = i as u8;
+            self.coef[n] = c;
+            self.nnz += 1;
+        }
+    }
+
+    /// `c' z`.
+    #[inline]
+    pub fn dot(&self, z: &VecZ) -> f64 {
+        let mut s = 0.0;
+        for j in 0..self.nnz as usize {
+            s += self.coef[j] * z[self.idx[j] as usize];
+        }
+        s
+    }
+
+    /// `out += a c`.
+    #[inline]
+    pub fn axpy(&self, a: f64, out: &mut VecZ) {
+        for j in 0..self.nnz as usize {
+            out[self.idx[j] as usize] += a * self.coef[j];
+        }
+    }
+
+    #[inline]
+    fn add_outer(&self, w: f64, m: &mut MatZ) {
+        let n = self.nnz as usize;
+        for a in 0..n {
+            let ia = self.idx[a] as usize;
+            let ca = w * self.coef[a];
+            for b in 0..n {
+                m[(ia, self.idx[b] as usize)] += ca * self.coef[b];
+            }
+        }
+    }
+}
+
+/// The data of one stage.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QpStage {
+    /// Hessian of `z_k = [x; u]` (symmetric positive semidefinite; its `u` block definite).
+    pub h: MatZ,
+    /// Gradient.
+    pub g: VecZ,
+    /// Offset of the transition to the next stage: `x_{k+1} = A x_k + B u_k + b_k`.
+    pub b: VecX,
+    /// Rows; only `rows[..n_rows]` are used.
+    pub rows: [QpRow; MAX_ROWS],
+    /// Number of rows.
+    pub n_rows: usize,
+}
+
+impl Default for QpStage {
+    fn default() -> Self {
+        Self {
+            h: MatZ::zeros(),
+            g: VecZ::zeros(),
+            b: VecX::zeros(),
+            rows: [QpRow::default(); MAX_ROWS],
+            n_rows: 0,
+        }
+    }
+}
+
+impl QpStage {
+    /// Appends a row; returns false when the stage is full.
+    pub fn push_row(&mut self, r: QpRow) -> bool {
+        if self.n_rows < MAX_ROWS {
+            self.rows[self.n_rows] = r;
+            self.n_rows += 1;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// An OCP-structured QP over `N` stages (`stages.len() == N + 1`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OcpQp {
+    /// State transition matrix.
+    pub a: MatX,
+    /// Input matrix.
+    pub bm: SMatrix<f64, NX, NU>,
+    /// The fixed initial state.
+    pub x0: VecX,
+    /// Stages `0..=N`.
+    pub stages: Vec<QpStage>,
+    /// L1 penalty of a soft row's slack.
+    pub rho_l1: f64,
+    /// L2 penalty of a soft row's slack.
+    pub rho_l2: f64,
+}
+
+impl OcpQp {
+    /// An empty QP over `n` stages (`n + 1` stage records).
+    pub fn new(n: usize, a: MatX, bm: SMatrix<f64, NX, NU>) -> Self {
+        Self {
+            a,
+            bm,
+            x0: VecX::zeros(),
+            stages: vec![QpStage::default(); n + 1],
+            rho_l1: 1e3,
+            rho_l2: 1.0,
+        }
+    }
+
+    /// Horizon `N`.
+    pub fn horizon(&self) -> usize {
+        self.stages.len().saturating_sub(1)
+    }
+}
+
+/// Settings of the interior-point method.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IpmSettings {
+    /// Most iterations.
+    pub max_iterations: u32,
+    /// Tolerance on the infinity norms of the equality and inequality residuals, and of the
+    /// stationarity residual relative to `1 + |g|_inf`.
+    pub tol_residual: f64,
+    /// Tolerance on the mean complementarity `mu`.
+    pub tol_mu: f64,
+    /// Fraction of the distance to the boundary a step may go.
+    pub fraction_to_boundary: f64,
+    /// A multiplier above this marks the problem infeasible.
+    pub infeasible_multiplier: f64,
+}
+
+impl Default for IpmSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 60,
+            tol_residual: 1e-9,
+            tol_mu: 1e-10,
+            fraction_to_boundary: 0.995,
+            infeasible_multiplier: 1e9,
+        }
+    }
+}
+
+/// How a QP solve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QpStatus {
+    /// Every residual below its tolerance.
+    Solved,
+    /// The iteration cap was hit first.
+    MaxIterations,
+    /// The time budget was used up first.
+    Deadline,
+    /// The problem has no feasible point (multipliers diverge while the rows stay violated).
+    Infeasible,
+    /// A non-finite number appeared (or the Newton system was not definite).
+    NonFinite,
+}
+
+/// What a QP solve did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpReport {
+    /// Outcome.
+    pub status: QpStatus,
+    /// Iterations.
+    pub iterations: u32,
+    /// Final residuals `(stationarity, equality, inequality, mu)`.
+    pub residuals: [f64; 4],
+    /// Objective value (with the slack penalties).
+    pub objective: f64,
+}
+
+#[derive(Clone, Debug)]
+struct StageWork {
+    n_rows: usize,
+    z: VecZ,
+    dz: VecZ,
+    pi: VecX,
+    dpi: VecX,
+    lam: [f64; MAX_ROWS],
+    t: [f64; MAX_ROWS],
+    xi: [f64; MAX_ROWS],
+    nu: [f64; MAX_ROWS],
+    dlam: [f64; MAX_ROWS],
+    dt: [f64; MAX_ROWS],
+    dxi: [f64; MAX_ROWS],
+    dnu: [f64; MAX_ROWS],
+    w: [f64; MAX_ROWS],
+    rhat: [f64; MAX_ROWS],
+    /// `1 / (rho2 + nu/xi)` for soft rows, 0 for hard.
+    inv_dxi: [f64; MAX_ROWS],
+    rp: [f64; MAX_ROWS],
+    rxi: [f64; MAX_ROWS],
+    rt: [f64; MAX_ROWS],
+    rnu: [f64; MAX_ROWS],
+    rz: VecZ,
+    rdyn: VecX,
+    gmod: VecZ,
+    hmod: MatZ,
+    p: MatX,
+    pvec: VecX,
+    k: MatUX,
+    kff: VecU,
+    re_l: MatU,
+}
+
+impl StageWork {
+    fn new() -> Self {
+        let z = [0.0; MAX_ROWS];
+        Self {
+            n_rows: 0,
+            z: VecZ::zeros(),
+            dz: VecZ::zeros(),
+            pi: VecX::zeros(),
+            dpi: VecX::zeros(),
+            lam: z,
+            t: z,
+            xi: z,
+            nu: z,
+            dlam: z,
+            dt: z,
+            dxi: z,
+            dnu: z,
+            w: z,
+            rhat: z,
+            inv_dxi: z,
+            rp: z,
+            rxi: z,
+            rt: z,
+            rnu: z,
+            rz: VecZ::zeros(),
+            rdyn: VecX::zeros(),
+            gmod: VecZ::zeros(),
+            hmod: MatZ::zeros(),
+            p: MatX::zeros(),
+            pvec: VecX::zeros(),
+            k: MatUX::zeros(),
+            kff: VecU::zeros(),
+            re_l: MatU::zeros(),
+        }
+    }
+}
+
+/// Sparsity of a fixed matrix: its nonzero entries `(row, col, value)`.
+#[derive(Clone, Debug, PartialEq)]
+struct Sparse<const R: usize, const C: usize> {
+    nz: Vec<(usize, usize, f64)>,
+}
+
+impl<const R: usize, const C: usize> Sparse<R, C> {
+    fn of(m: &SMatrix<f64, R, C>) -> Self {
+        let mut nz = Vec::new();
+        for j in 0..C {
+            for i in 0..R {
+                if m[(i, j)] != 0.0 {
+                    nz.push((i, j, m[(i, j)]));
+                }
+            }
+        }
+        Self { nz }
+    }
+
+    /// `P M` for symmetric `P` (R x R).
+    #[inline]
+    fn right_mul(&self, p: &SMatrix<f64, R, R>, out: &mut SMatrix<f64, R, C>) {
+        out.fill(0.0);
+        for &(k, j, v) in &self.nz {
+            for i in 0..R {
+                out[(i, j)] += p[(i, k)] * v;
+            }
+        }
+    }
+
+    /// `M' X` for `X` (R x D).
+    #[inline]
+    fn tr_mul<const D: usize>(&self, x: &SMatrix<f64, R, D>, out: &mut SMatrix<f64, C, D>) {
+        out.fill(0.0);
+        for &(k, i, v) in &self.nz {
+            for j in 0..D {
+                out[(i, j)] += v * x[(k, j)];
+            }
+        }
+    }
+
+    /// `M' v`.
+    #[inline]
+    fn tr_mul_vec(&self, v: &SVector<f64, R>, out: &mut SVector<f64, C>) {
+        out.fill(0.0);
+        for &(k, i, a) in &self.nz {
+            out[i] += a * v[k];
+        }
+    }
+
+    /// `out += M v`.
+    #[inline]
+    fn mul_vec_add(&self, v: &SVector<f64, C>, out: &mut SVector<f64, R>) {
+        for &(i, j, a) in &self.nz {
+            out[i] += a * v[j];
+        }
+    }
+}
+
+/// The interior-point solver and its workspace for one horizon.
+#[derive(Clone, Debug)]
+pub struct RiccatiIpm {
+    /// Settings.
+    pub settings: IpmSettings,
+    work: Vec<StageWork>,
+    a_sp: Sparse<NX, NX>,
+    b_sp: Sparse<NX, NU>,
+    a_cache: MatX,
+    b_cache: SMatrix<f64, NX, NU>,
+    // scratch
+    pa: MatX,
+    pb: SMatrix<f64, NX, NU>,
+    atpa: MatX,
+    btpa: MatUX,
+    btpb: MatU,
+}
+
+/// Cholesky factor (lower) of a 4x4 symmetric matrix; `None` if not positive definite.
+#[inline]
+fn chol4(m: &MatU, l: &mut MatU) -> bool {
+    l.fill(0.0);
+    for j in 0..NU {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..NU {
+            let mut s = m[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / d;
+        }
+    }
+    true
+}
+
+/// Solves `L L' x = b` in place for a column vector.
+#[inline]
+fn chol4_solve(l: &MatU, b: &mut VecU) {
+    for i in 0..NU {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[(i, k)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+    for i in (0..NU).rev() {
+        let mut s = b[i];
+        for k in i + 1..NU {
+            s -= l[(k, i)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+}
+
+fn inf_norm<const D: usize>(v: &SVector<f64, D>) -> f64 {
+    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+}
+
+impl RiccatiIpm {
+    /// A solver for QPs of horizon `n` with transition matrices `a`, `b`, whose sparsity the
+    /// Riccati recursion exploits (a QP with other matrices is re-analysed, see [`Self::solve`]).
+    pub fn new(n: usize, a: &MatX, b: &SMatrix<f64, NX, NU>, settings: IpmSettings) -> Self {
+        Self {
+            settings,
+            work: (0..=n).map(|_| StageWork::new()).collect(),
+            a_sp: Sparse::of(a),
+            b_sp: Sparse::of(b),
+            a_cache: *a,
+            b_cache: *b,
+            pa: MatX::zeros(),
+            pb: SMatrix::zeros(),
+            atpa: MatX::zeros(),
+            btpa: MatUX::zeros(),
+            btpb: MatU::zeros(),
+        }
+    }
+
+    /// Horizon this workspace was made for.
+    pub fn horizon(&self) -> usize {
+        self.work.len() - 1
+    }
+
+    /// The primal solution of stage `k`, `[x_k; u_k]`.
+    pub fn z(&self, k: usize) -> &VecZ {
+        &self.work[k].z
+    }
+
+    /// The multiplier of the transition into stage `k` (`k >= 1`).
+    pub fn pi(&self, k: usize) -> &VecX {
+        &self.work[k].pi
+    }
+
+    /// The multipliers of stage `k`'s rows.
+    pub fn lambda(&self, k: usize) -> &[f64] {
+        &self.work[k].lam
+    }
+
+    /// The slacks of stage `k`'s soft rows (0 for hard rows).
+    pub fn xi(&self, k: usize) -> &[f64] {
+        &self.work[k].xi
+    }
+
+    /// Sets the primal starting point of every stage (`x_0` is taken from the QP).
+    pub fn set_primal(&mut self, k: usize, z: &VecZ) {
+        if let Some(w) = self.work.get_mut(k) {
+            w.z = *z;
+        }
+    }
+
+    /// Solves `qp` from the primal point set by [`Self::set_primal`] (or zero); `deadline` stops
+    /// it early with [`QpStatus::Deadline`]. Allocates nothing (unless `qp`'s transition matrices
+    /// differ from the ones given at set-up, which re-analyses their sparsity once).
+    pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpReport {
+        let n = self.horizon();
+        let mut report = QpReport {
+            status: QpStatus::NonFinite,
+            iterations: 0,
+            residuals: [f64::INFINITY; 4],
+            objective: f64::NAN,
+        };
+        if qp.horizon() != n {
+            return report;
+        }
+        if qp.a != self.a_cache || qp.bm != self.b_cache {
+            self.a_sp = Sparse::of(&qp.a);
+            self.b_sp = Sparse::of(&qp.bm);
+            self.a_cache = qp.a;
+            self.b_cache = qp.bm;
+        }
+        self.initialise(qp);
+        let s = self.settings;
+        // stationarity is tested relative to the gradient's size
+        let gscale = 1.0
+            + qp.stages
+                .iter()
+                .fold(0.0f64, |m, st| m.max(inf_norm(&st.g)));
+        for it in 0..=s.max_iterations {
+            let (rs, re, ri, mu, lam_max) = self.residuals(qp);
+            report.residuals = [rs, re, ri, mu];
+            report.iterations = it;
+            if !(rs.is_finite() && re.is_finite() && ri.is_finite() && mu.is_finite()) {
+                report.status = QpStatus::NonFinite;
+                return report;
+            }
+            // Converged: complementarity at its tolerance and the residuals within 100 times
+            // theirs. Past that point the iterations only add rounding (the weights lambda/t
+            // reach 1e15), so there is nothing to gain by insisting on the strict level.
+            if mu <= s.tol_mu
+                && rs <= 100.0 * s.tol_residual * gscale
+                && re <= 100.0 * s.tol_residual
+                && ri <= 100.0 * s.tol_residual
+            {
+                report.status = QpStatus::Solved;
+                report.objective = self.objective(qp);
+                return report;
+            }
+            if lam_max > s.infeasible_multiplier && ri > s.tol_residual.sqrt() {
+                report.status = QpStatus::Infeasible;
+                return report;
+            }
+            if it == s.max_iterations {
+                break;
+            }
+            if let Some(d) = deadline {
+                if Instant::now() >= d {
+                    report.status = QpStatus::Deadline;
+                    report.objective = self.objective(qp);
+                    return report;
+                }
+            }
+            // Near the end the Newton systems lose accuracy (weights lambda/t of 1e15): a
+            // failure there with residuals at an acceptable level (100 times the tolerances)
+            // ends the solve as solved rather than throwing the point away.
+            let acceptable = rs <= 100.0 * s.tol_residual * gscale
+                && re <= 100.0 * s.tol_residual
+                && ri <= 100.0 * s.tol_residual
+                && mu <= 100.0 * s.tol_mu;
+            let fail = |report: &mut QpReport, me: &Self| {
+                report.status = if acceptable {
+                    report.objective = me.objective(qp);
+                    QpStatus::Solved
+                } else {
+                    QpStatus::NonFinite
+                };
+            };
+            // predictor
+            self.set_complementarity_rhs(0.0, 0.0, false);
+            if !self.factor_and_solve(qp, true) {
+                fail(&mut report, self);
+                return report;
+            }
+            let alpha_aff = self.max_step(1.0);
+            let mu_aff = self.mu_after(alpha_aff);
+            let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
+            // corrector; the centring target is kept above a tenth of the tolerance so that the
+            // complementarity products are not driven into rounding
+            let target = (sigma * mu).max(0.1 * s.tol_mu);
+            self.set_complementarity_rhs(1.0, target, true);
+            if !self.factor_and_solve(qp, false) {
+                fail(&mut report, self);
+                return report;
+            }
+            let alpha = self.max_step(s.fraction_to_boundary);
+            self.take_step(alpha);
+        }
+        let (rs, re, ri, mu, lam_max) = self.residuals(qp);
+        let acceptable = rs <= 100.0 * s.tol_residual * gscale
+            && re <= 100.0 * s.tol_residual
+            && ri <= 100.0 * s.tol_residual
+            && mu <= 100.0 * s.tol_mu;
+        report.status = if acceptable {
+            QpStatus::Solved
+        } else if ri > s.tol_residual.sqrt() && lam_max > s.infeasible_multiplier.sqrt() {
+            QpStatus::Infeasible
+        } else {
+            QpStatus::MaxIterations
+        };
+        report.objective = self.objective(qp);
+        report
+    }
+
+    fn initialise(&mut self, qp: &OcpQp) {
+        let n = self.horizon();
+        for k in 0..=n {
+            let st = &qp.stages[k];
+            let w = &mut self.work[k];
+            if k == 0 {
+                w.z.fixed_rows_mut::<NX>(0).copy_from(&qp.x0);
+            }
+            if k == n {
+                w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
+            }
+            w.pi.fill(0.0);
+            w.n_rows = st.n_rows;
+            for i in 0..st.n_rows {
+                let r = &st.rows[i];
+                let v = r.dot(&w.z) - r.ub;
+                w.lam[i] = 1.0;
+                if r.soft {
+                    w.xi[i] = v.max(0.0) + 1.0;
+                    w.t[i] = w.xi[i] - v;
+                    w.nu[i] = 1.0;
+                } else {
+                    w.xi[i] = 0.0;
+                    w.nu[i] = 0.0;
+                    w.t[i] = (-v).max(1.0);
+                }
+            }
+        }
+    }
+
+    /// Residuals; returns (stationarity, equality, inequality, mu, max multiplier).
+    fn residuals(&mut self, qp: &OcpQp) -> (f64, f64, f64, f64, f64) {
+        let n = self.horizon();
+        let (mut rs, mut re, mut ri) = (0.0f64, 0.0f64, 0.0f64);
+        let mut comp = 0.0;
+        let mut m = 0usize;
+        let mut lam_max = 0.0f64;
+        let mut tmp_x = VecX::zeros();
+        let mut tmp_u = VecU::zeros();
+        for k in 0..=n {
+            let st = &qp.stages[k];
+            // split borrow: the next stage's pi
+            let pi_next = if k < n {
+                self.work[k + 1].pi
+            } else {
+                VecX::zeros()
+            };
+            let x_next = if k < n {
+                self.work[k + 1].z.fixed_rows::<NX>(0).into_owned()
+            } else {
+                VecX::zeros()
+            };
+            let w = &mut self.work[k];
+            w.rz = st.h * w.z + st.g;
+            for i in 0..st.n_rows {
+                let r = &st.rows[i];
+                r.axpy(w.lam[i], &mut w.rz);
+                w.rp[i] = r.dot(&w.z) - r.ub - w.xi[i] + w.t[i];
+                if r.soft {
+                    w.rxi[i] = qp.rho_l1 + qp.rho_l2 * w.xi[i] - w.lam[i] - w.nu[i];
+                    ri = ri.max(w.rxi[i].abs() / (1.0 + qp.rho_l1));
+                    comp += w.xi[i] * w.nu[i];
+                    m += 1;
+                } else {
+                    w.rxi[i] = 0.0;
+                }
+                ri = ri.max(w.rp[i].abs());
+                comp += w.t[i] * w.lam[i];
+                m += 1;
+                lam_max = lam_max.max(w.lam[i]);
+            }
+            if k < n {
+                self.a_sp.tr_mul_vec(&pi_next, &mut tmp_x);
+                self.b_sp.tr_mul_vec(&pi_next, &mut tmp_u);
+                let w = &mut self.work[k];
+                for i in 0..NX {
+                    w.rz[i] += tmp_x[i] - w.pi[i];
+                }
+                for i in 0..NU {
+                    w.rz[NX + i] += tmp_u[i];
+                }
+                // dynamics residual
+                let x = w.z.fixed_rows::<NX>(0).into_owned();
+                let u = w.z.fixed_rows::<NU>(NX).into_owned();
+                let mut rd = st.b - x_next;
+                self.a_sp.mul_vec_add(&x, &mut rd);
+                self.b_sp.mul_vec_add(&u, &mut rd);
+                w.rdyn = rd;
+                re = re.max(inf_norm(&rd));
+            } else {
+                let w = &mut self.work[k];
+                for i in 0..NX {
+                    w.rz[i] -= w.pi[i];
+                }
+                w.rz.fixed_rows_mut::<NU>(NX).fill(0.0);
+            }
+            let w = &mut self.work[k];
+            if k == 0 {
+                w.rz.fixed_rows_mut::<NX>(0).fill(0.0);
+            }
+            rs = rs.max(inf_norm(&w.rz));
+        }
+        let mu = if m > 0 { comp / m as f64 } else { 0.0 };
+        (rs, re, ri, mu, lam_max)
+    }
+
+    /// Sets the complementarity right-hand sides: predictor (`corrector == false`: `t lambda`) or
+    /// corrector (`t lambda + dt dlambda - sigma mu`, the affine step's products).
+    fn set_complementarity_rhs(&mut self, sigma: f64, mu: f64, corrector: bool) {
+        for w in &mut self.work {
+            for i in 0..w.n_rows {
+                let mut rt = w.t[i] * w.lam[i];
+                let mut rn = w.xi[i] * w.nu[i];
+                if corrector {
+                    rt += w.dt[i] * w.dlam[i] - sigma * mu;
+                    rn += w.dxi[i] * w.dnu[i] - sigma * mu;
+                }
+                w.rt[i] = rt;
+                w.rnu[i] = rn;
+            }
+        }
+    }
+
+    /// Builds the condensed stage systems, factors them when `factor`, and computes the step.
+    fn factor_and_solve(&mut self, qp: &OcpQp, factor: bool) -> bool {
+        let n = self.horizon();
+        // condensed stage data
+        for k in 0..=n {
+            let st = &qp.stages[k];
+            let w = &mut self.work[k];
+            if factor {
+                w.hmod = st.h;
+            }
+            w.gmod = w.rz;
+            for i in 0..st.n_rows {
+                let r = &st.rows[i];
+                let inv_lam = 1.0 / w.lam[i];
+                let (wi, rhat) = if r.soft {
+                    let dxi = qp.rho_l2 + w.nu[i] / w.xi[i];
+                    let inv_d = 1.0 / dxi;
+                    w.inv_dxi[i] = inv_d;
+                    let rxi_t = w.rxi[i] + w.rnu[i] / w.xi[i];
+                    (
+                        1.0 / (inv_d + w.t[i] * inv_lam),
+                        w.rp[i] - w.rt[i] * inv_lam + rxi_t * inv_d,
+                    )
+                } else {
+                    w.inv_dxi[i] = 0.0;
+                    (w.lam[i] / w.t[i], w.rp[i] - w.rt[i] * inv_lam)
+                };
+                w.w[i] = wi;
+                w.rhat[i] = rhat;
+                if factor {
+                    r.add_outer(wi, &mut w.hmod);
+                }
+                r.axpy(wi * rhat, &mut w.gmod);
+            }
+        }
+        if factor && !self.factor() {
+            return false;
+        }
+        self.backward_vectors();
+        self.forward(qp)
+    }
+
+    /// Riccati factorisation of the condensed Hessians.
+    fn factor(&mut self) -> bool {
+        let n = self.horizon();
+        {
+            let w = &mut self.work[n];
+            w.p = w.hmod.fixed_view::<NX, NX>(0, 0).into_owned();
+        }
+        for k in (0..n).rev() {
+            let p_next = self.work[k + 1].p;
+            self.a_sp.right_mul(&p_next, &mut self.pa);
+            self.b_sp.right_mul(&p_next, &mut self.pb);
+            self.b_sp.tr_mul(&self.pb, &mut self.btpb);
+            self.b_sp.tr_mul(&self.pa, &mut self.btpa);
+            let w = &mut self.work[k];
+            let re = w.hmod.fixed_view::<NU, NU>(NX, NX) + self.btpb;
+            let se = w.hmod.fixed_view::<NU, NX>(NX, 0) + self.btpa;
+            if !chol4(&re, &mut w.re_l) {
+                // lost definiteness to rounding (weights of 1e15 near the end): regularise once
+                let d = 1e-12 * (1.0 + re.diagonal().amax());
+                let reg = re + MatU::identity() * d;
+                if !chol4(&reg, &mut w.re_l) {
+                    return false;
+                }
+            }
+            // K = -Re^{-1} Se, column by column
+            for j in 0..NX {
+                let mut c = -se.column(j).into_owned();
+                chol4_solve(&w.re_l, &mut c);
+                w.k.set_column(j, &c);
+            }
+            if k > 0 {
+                self.a_sp.tr_mul(&self.pa, &mut self.atpa);
+                let mut p = w.hmod.fixed_view::<NX, NX>(0, 0) + self.atpa;
+                p += se.transpose() * w.k;
+                // symmetrise against rounding
+                let pt = p.transpose();
+                w.p = (p + pt) * 0.5;
+            }
+        }
+        true
+    }
+
+    /// Backward pass of the vectors for the current right-hand side.
+    fn backward_vectors(&mut self) {
+        let n = self.horizon();
+        {
+            let w = &mut self.work[n];
+            w.pvec = w.gmod.fixed_rows::<NX>(0).into_owned();
+        }
+        let mut atv = VecX::zeros();
+        let mut btv = VecU::zeros();
+        for k in (0..n).rev() {
+            let (p_next, pvec_next) = {
+                let w1 = &self.work[k + 1];
+                (w1.p, w1.pvec)
+            };
+            let w = &mut self.work[k];
+            let e = p_next * w.rdyn + pvec_next;
+            self.b_sp.tr_mul_vec(&e, &mut btv);
+            let re = w.gmod.fixed_rows::<NU>(NX) + btv;
+            let mut kff = -re;
+            chol4_solve(&w.re_l, &mut kff);
+            w.kff = kff;
+            if k > 0 {
+                self.a_sp.tr_mul_vec(&e, &mut atv);
+                w.pvec = w.gmod.fixed_rows::<NX>(0) + atv + w.k.transpose() * re;
+            }
+        }
+    }
+
+    /// Forward pass: the primal step, the transition multipliers and the row variables.
+    fn forward(&mut self, qp: &OcpQp) -> bool {
+        let n = self.horizon();
+        let mut dx = VecX::zeros();
+        let mut ok = true;
+        for k in 0..=n {
+            let st = &qp.stages[k];
+            let w = &mut self.work[k];
+            if k > 0 {
+                w.dpi = w.p * dx + w.pvec;
+            }
+            let du = if k < n {
+                w.k * dx + w.kff
+            } else {
+                VecU::zeros()
+            };
+            w.dz.fixed_rows_mut::<NX>(0).copy_from(&dx);
+            w.dz.fixed_rows_mut::<NU>(NX).copy_from(&du);
+            for i in 0..st.n_rows {
+                let r = &st.rows[i];
+                let dl = w.w[i] * (r.dot(&w.dz) + w.rhat[i]);
+                w.dlam[i] = dl;
+                w.dt[i] = -(w.rt[i] + w.t[i] * dl) / w.lam[i];
+                if r.soft {
+                    let rxi_t = w.rxi[i] + w.rnu[i] / w.xi[i];
+                    let dxi = (dl - rxi_t) * w.inv_dxi[i];
+                    w.dxi[i] = dxi;
+                    w.dnu[i] = -(w.rnu[i] + w.nu[i] * dxi) / w.xi[i];
+                } else {
+                    w.dxi[i] = 0.0;
+                    w.dnu[i] = 0.0;
+                }
+            }
+            if k < n {
+                let mut nx = w.rdyn;
+                self.a_sp.mul_vec_add(&dx, &mut nx);
+                self.b_sp.mul_vec_add(&du, &mut nx);
+                dx = nx;
+            }
+            ok &= w.dz.iter().all(|v| v.is_finite());
+        }
+        ok
+    }
+
+    /// Largest step in (0, 1] keeping `t, lambda, xi, nu` above `(1 - tau)` of their values.
+    fn max_step(&self, tau: f64) -> f64 {
+        let mut alpha = 1.0f64;
+        let mut limit = |v: f64, d: f64| {
+            if d < 0.0 {
+                alpha = alpha.min(-tau * v / d);
+            }
+        };
+        for w in &self.work {
+            for i in 0..w.n_rows {
+                limit(w.t[i], w.dt[i]);
+                limit(w.lam[i], w.dlam[i]);
+                if w.inv_dxi[i] > 0.0 {
+                    limit(w.xi[i], w.dxi[i]);
+                    limit(w.nu[i], w.dnu[i]);
+                }
+            }
+        }
+        alpha
+    }
+
+    fn mu_after(&self, alpha: f64) -> f64 {
+        let mut comp = 0.0;
+        let mut m = 0usize;
+        for w in &self.work {
+            for i in 0..w.n_rows {
+                comp += (w.t[i] + alpha * w.dt[i]) * (w.lam[i] + alpha * w.dlam[i]);
+                m += 1;
+                if w.inv_dxi[i] > 0.0 {
+                    comp += (w.xi[i] + alpha * w.dxi[i]) * (w.nu[i] + alpha * w.dnu[i]);
+                    m += 1;
+                }
+            }
+        }
+        if m > 0 {
+            comp / m as f64
+        } else {
+            0.0
+        }
+    }
+
+    fn take_step(&mut self, alpha: f64) {
+        let n = self.horizon();
+        for (k, w) in self.work.iter_mut().enumerate() {
+            if k > 0 {
+                w.z += w.dz * alpha;
+                w.pi += w.dpi * alpha;
+            } else {
+                let du = w.dz.fixed_rows::<NU>(NX) * alpha;
+                let mut u = w.z.fixed_rows_mut::<NU>(NX);
+                u += du;
+            }
+            if k == n {
+                w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
+            }
+            for i in 0..w.n_rows {
+                w.t[i] += alpha * w.dt[i];
+                w.lam[i] += alpha * w.dlam[i];
+                w.xi[i] += alpha * w.dxi[i];
+                w.nu[i] += alpha * w.dnu[i];
+            }
+        }
+    }
+
+    /// Objective of the current iterate, slack penalties included.
+    pub fn objective(&self, qp: &OcpQp) -> f64 {
+        let mut f = 0.0;
+        for (k, w) in self.work.iter().enumerate() {
+            let st = &qp.stages[k];
+            f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
+            for i in 0..st.n_rows {
+                if st.rows[i].soft {
+                    f += qp.rho_l1 * w.xi[i] + 0.5 * qp.rho_l2 * w.xi[i] * w.xi[i];
+                }
+            }
+        }
+        f
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Riccati recursion solves the condensed Newton system: its residual, scaled by the
+    /// system's size `n`, `eps` and the sizes of the data and the solution, stays of order one
+    /// (a backward-stable solve).
+    #[test]
+    fn riccati_solves_the_newton_system() {
+        let n = 30;
+        let mut seed = 0x1234_5678_9abc_def1u64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut a = MatX::identity();
+        for v in a.iter_mut() {
+            *v += 0.2 * rnd();
+        }
+        let mut b = SMatrix::<f64, NX, NU>::zeros();
+        for v in b.iter_mut() {
+            *v = rnd();
+        }
+        let mut qp = OcpQp::new(n, a, b);
+        for st in qp.stages.iter_mut() {
+            let mut m = MatZ::zeros();
+            for v in m.iter_mut() {
+                *v = rnd();
+            }
+            st.h = m * m.transpose() + MatZ::identity() * 0.1;
+            for v in st.g.iter_mut() {
+                *v = rnd();
+            }
+            for v in st.b.iter_mut() {
+                *v = rnd();
+            }
+            for j in 0..6 {
+                st.push_row(QpRow::new(&[(j, 1.0), (j + 3, rnd())], 0.5, j % 2 == 0));
+            }
+        }
+        let mut ipm = RiccatiIpm::new(n, &a, &b, IpmSettings::default());
+        ipm.initialise(&qp);
+        let _ = ipm.residuals(&qp);
+        ipm.set_complementarity_rhs(0.0, 0.0, false);
+        assert!(ipm.factor_and_solve(&qp, true));
+
+        let mut worst = 0.0f64;
+        let mut scale = 0.0f64;
+        for k in 0..=n {
+            let w = &ipm.work[k];
+            let mut r = w.hmod * w.dz + w.gmod;
+            if k < n {
+                let dpi1 = ipm.work[k + 1].dpi;
+                let atp = a.transpose() * dpi1;
+                let btp = b.transpose() * dpi1;
+                for i in 0..NX {
+                    r[i] += atp[i];
+                }
+                for i in 0..NU {
+                    r[NX + i] += btp[i];
+                }
+                let dx = w.dz.fixed_rows::<NX>(0).into_owned();
+                let du = w.dz.fixed_rows::<NU>(NX).into_owned();
+                let next = ipm.work[k + 1].dz.fixed_rows::<NX>(0).into_owned();
+                let rd = a * dx + b * du + w.rdyn - next;
+                worst = worst.max(rd.amax());
+            } else {
+                r.fixed_rows_mut::<NU>(NX).fill(0.0);
+            }
+            if k > 0 {
+                for i in 0..NX {
+                    r[i] -= w.dpi[i];
+                }
+            } else {
+                r.fixed_rows_mut::<NX>(0).fill(0.0);
+            }
+            worst = worst.max(r.amax());
+            scale = scale
+                .max(w.hmod.amax() * w.dz.amax())
+                .max(w.gmod.amax())
+                .max(w.dpi.amax() * (1.0 + a.amax()));
+        }
+        let dim = (n * (NX + NU)) as f64;
+        let ratio = worst / (dim * f64::EPSILON * scale);
+        assert!(ratio < 1.0, "scaled residual {ratio} (residual {worst:e})");
+    }
+}

@@ -1,0 +1,659 @@
+//! The SQP solver of the NMPC: Gauss-Newton Hessian, constraints linearised at each iterate,
+//! Riccati interior-point QPs, and a backtracking line search on an exact-penalty merit function.
+//!
+//! The problem it solves is the OCP of [`crate::ocp`] with its state constraints softened:
+//! `minimise f(w) + sum_i psi(max(g_i(w), 0))`, `psi(v) = rho1 v + rho2/2 v^2`, under the
+//! dynamics and the hard input bounds. With `rho1` above the largest multiplier of the hard
+//! problem, its solutions equal the hard problem's wherever that is feasible (exact penalty).
+//!
+//! KKT residuals (the convergence test of `sqp` mode), at an iterate `w` with the multipliers
+//! `(lambda, pi)` of the last QP:
+//! - stationarity: `|grad f + sum lambda_i grad g_i + (dynamics)' pi|_inf / (1 + |grad f|_inf)`;
+//! - primal feasibility: the largest dynamics defect and hard-row violation (normalised rows);
+//! - complementarity: `max |lambda_i g_i|` over rows with `g_i <= 0`, and for a soft row with
+//!   `g_i > 0` the distance `|lambda_i - (rho1 + rho2 g_i)|`, divided by `1 + rho1`.
+//!
+//! All three below `tol` (default 1e-6) is `Converged`.
+
+use std::time::{Duration, Instant};
+
+use mca_model::{Input, Output, State, NU, NX};
+
+use crate::ocp::NmpcProblem;
+use crate::qp::{IpmSettings, OcpQp, QpStage, QpStatus, RiccatiIpm, VecZ, MAX_ROWS};
+
+/// One SQP iteration per control step, or iterations to convergence.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Mode {
+    /// Real-time iteration: one QP per step, full step.
+    Rti,
+    /// Iterate until the KKT residuals are below the tolerance or the cap.
+    Sqp,
+}
+
+impl Mode {
+    /// The name used on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Rti => "rti",
+            Self::Sqp => "sqp",
+        }
+    }
+}
+
+/// Settings of the NMPC solver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NmpcSettings {
+    /// `rti` or `sqp`.
+    pub mode: Mode,
+    /// SQP iteration cap (the paper's 200).
+    pub max_iterations: u32,
+    /// Tolerance of the scaled KKT residuals.
+    pub tol: f64,
+    /// L1 penalty of a soft state constraint's (normalised) violation.
+    pub rho_l1: f64,
+    /// L2 penalty of a soft state constraint's violation.
+    pub rho_l2: f64,
+    /// Armijo constant of the line search.
+    pub armijo: f64,
+    /// Most halvings of the step.
+    pub max_backtracks: u32,
+    /// Time budget of one solve; `None` for none.
+    pub time_budget: Option<Duration>,
+    /// The inner QP solver's settings.
+    pub qp: IpmSettings,
+}
+
+impl Default for NmpcSettings {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Rti,
+            max_iterations: 200,
+            tol: 1e-6,
+            rho_l1: 1e3,
+            rho_l2: 1.0,
+            armijo: 1e-4,
+            max_backtracks: 30,
+            time_budget: None,
+            qp: IpmSettings::default(),
+        }
+    }
+}
+
+/// Misuse found at set-up.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SetupError {
+    /// A setting out of range.
+    #[error("NMPC setting {name} = {value}: {reason}")]
+    Setting {
+        /// Setting.
+        name: &'static str,
+        /// Value.
+        value: f64,
+        /// Why.
+        reason: &'static str,
+    },
+    /// A guess of the wrong length.
+    #[error("guess has {got} {what}, the horizon needs {want}")]
+    GuessLength {
+        /// States or inputs.
+        what: &'static str,
+        /// Given.
+        got: usize,
+        /// Needed.
+        want: usize,
+    },
+}
+
+impl NmpcSettings {
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        let bad = |name, value, reason| {
+            Err(SetupError::Setting {
+                name,
+                value,
+                reason,
+            })
+        };
+        if !(self.tol > 0.0 && self.tol.is_finite()) {
+            return bad("tol", self.tol, "must be positive");
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.rho_l1 > 0.0 && self.rho_l1.is_finite()) {
+            return bad("rho_l1", self.rho_l1, "must be positive");
+        }
+        if !(self.rho_l2 >= 0.0 && self.rho_l2.is_finite()) {
+            return bad("rho_l2", self.rho_l2, "must not be negative");
+        }
+        if !(self.armijo > 0.0 && self.armijo < 0.5) {
+            return bad("armijo", self.armijo, "must be in (0, 0.5)");
+        }
+        if self.qp.max_iterations == 0 {
+            return bad("qp.max_iterations", 0.0, "must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// How a solve ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SolveStatus {
+    /// `sqp`: the KKT residuals are below the tolerance; `rti`: the one QP was solved.
+    Converged,
+    /// The SQP (or, in `rti`, the QP) hit its iteration cap; the last iterate is used.
+    MaxIterations,
+    /// The time budget ran out; the best iterate so far is used.
+    Deadline,
+    /// The QP was found infeasible; the solution was left as the guess.
+    Infeasible,
+    /// A non-finite state, reference or number; the solution was left as it was.
+    NonFinite,
+}
+
+/// The KKT residuals of the section docs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct KktResiduals {
+    /// Scaled stationarity.
+    pub stationarity: f64,
+    /// Primal feasibility.
+    pub feasibility: f64,
+    /// Scaled complementarity.
+    pub complementarity: f64,
+}
+
+impl KktResiduals {
+    /// The largest of the three.
+    pub fn max(&self) -> f64 {
+        self.stationarity
+            .max(self.feasibility)
+            .max(self.complementarity)
+    }
+}
+
+/// What one solve did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SolveReport {
+    /// Outcome.
+    pub status: SolveStatus,
+    /// SQP iterations (QPs solved).
+    pub iterations: u32,
+    /// Interior-point iterations of all QPs.
+    pub qp_iterations: u32,
+    /// Objective (with the soft-constraint penalties) at the solution.
+    pub cost: f64,
+    /// KKT residuals at the solution (`sqp`: of the last test; `rti`: of the QP's step at the new
+    /// iterate is not evaluated, these are at the guess).
+    pub kkt: KktResiduals,
+    /// Wall-clock time of the solve.
+    pub solve_time: Duration,
+}
+
+/// The NMPC solver: problem, settings, and all memory, allocated in [`NmpcSolver::new`].
+#[derive(Clone, Debug)]
+pub struct NmpcSolver {
+    problem: NmpcProblem,
+    settings: NmpcSettings,
+    qp: OcpQp,
+    ipm: RiccatiIpm,
+    /// Current iterate / solution.
+    x: Vec<State>,
+    u: Vec<Input>,
+    lam: Vec<[f64; MAX_ROWS]>,
+    pi: Vec<State>,
+    duals_valid: bool,
+    refs: Vec<Output>,
+    // trial point of the line search
+    xt: Vec<State>,
+    ut: Vec<Input>,
+    scratch: QpStage,
+}
+
+impl NmpcSolver {
+    /// Allocates the solver for `problem`.
+    pub fn new(problem: NmpcProblem, settings: NmpcSettings) -> Result<Self, SetupError> {
+        settings.validate()?;
+        let n = problem.horizon;
+        if n == 0 {
+            return Err(SetupError::Setting {
+                name: "horizon",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        let mut qp = OcpQp::new(n, problem.model.ad, problem.model.bd);
+        qp.rho_l1 = settings.rho_l1;
+        qp.rho_l2 = settings.rho_l2;
+        let ipm = RiccatiIpm::new(n, &problem.model.ad, &problem.model.bd, settings.qp);
+        Ok(Self {
+            qp,
+            ipm,
+            x: vec![State::zeros(); n + 1],
+            u: vec![Input::zeros(); n],
+            lam: vec![[0.0; MAX_ROWS]; n + 1],
+            pi: vec![State::zeros(); n + 1],
+            duals_valid: false,
+            refs: vec![Output::zeros(); n + 1],
+            xt: vec![State::zeros(); n + 1],
+            ut: vec![Input::zeros(); n],
+            scratch: QpStage::default(),
+            problem,
+            settings,
+        })
+    }
+
+    /// The problem.
+    pub fn problem(&self) -> &NmpcProblem {
+        &self.problem
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &NmpcSettings {
+        &self.settings
+    }
+
+    /// Changes the settings (validated).
+    pub fn set_settings(&mut self, s: NmpcSettings) -> Result<(), SetupError> {
+        s.validate()?;
+        self.settings = s;
+        self.qp.rho_l1 = s.rho_l1;
+        self.qp.rho_l2 = s.rho_l2;
+        self.ipm.settings = s.qp;
+        Ok(())
+    }
+
+    /// Horizon `N`.
+    pub fn horizon(&self) -> usize {
+        self.problem.horizon
+    }
+
+    /// The solution (or guess): states `x_0..x_N`.
+    pub fn states(&self) -> &[State] {
+        &self.x
+    }
+
+    /// The solution (or guess): inputs `u_0..u_{N-1}`.
+    pub fn inputs(&self) -> &[Input] {
+        &self.u
+    }
+
+    /// Mutable access to the guess of the next solve (states and inputs); the duals are
+    /// discarded (use [`Self::shift`] to keep them).
+    pub fn guess_mut(&mut self) -> (&mut [State], &mut [Input]) {
+        self.duals_valid = false;
+        (&mut self.x, &mut self.u)
+    }
+
+    /// Sets a full primal guess.
+    pub fn set_guess(&mut self, x: &[State], u: &[Input]) -> Result<(), SetupError> {
+        let n = self.horizon();
+        if x.len() != n + 1 {
+            return Err(SetupError::GuessLength {
+                what: "states",
+                got: x.len(),
+                want: n + 1,
+            });
+        }
+        if u.len() != n {
+            return Err(SetupError::GuessLength {
+                what: "inputs",
+                got: u.len(),
+                want: n,
+            });
+        }
+        self.x.copy_from_slice(x);
+        self.u.copy_from_slice(u);
+        self.duals_valid = false;
+        Ok(())
+    }
+
+    /// Sets the duals of the guess: per stage the row multipliers (in the order of
+    /// [`NmpcProblem::linearise_rows`]) and the transition multipliers.
+    pub fn set_duals(&mut self, lam: &[[f64; MAX_ROWS]], pi: &[State]) -> Result<(), SetupError> {
+        let n = self.horizon();
+        if lam.len() != n + 1 || pi.len() != n + 1 {
+            return Err(SetupError::GuessLength {
+                what: "dual stages",
+                got: lam.len().min(pi.len()),
+                want: n + 1,
+            });
+        }
+        self.lam.copy_from_slice(lam);
+        self.pi.copy_from_slice(pi);
+        self.duals_valid = true;
+        Ok(())
+    }
+
+    /// The row multipliers of the solution.
+    pub fn row_multipliers(&self) -> &[[f64; MAX_ROWS]] {
+        &self.lam
+    }
+
+    /// The transition multipliers of the solution.
+    pub fn transition_multipliers(&self) -> &[State] {
+        &self.pi
+    }
+
+    /// Shifts the solution by one step (primal and dual), repeating the last stage: the usual
+    /// NMPC warm start.
+    pub fn shift(&mut self) {
+        let n = self.horizon();
+        self.x.copy_within(1..=n, 0);
+        self.u.copy_within(1..n, 0);
+        self.lam.copy_within(1..=n, 0);
+        self.pi.copy_within(1..=n, 0);
+        if n >= 2 {
+            self.u[n - 1] = self.u[n - 2];
+        }
+        // stage 0 has only input rows, the later stages have input rows first: stage 1's
+        // input-row multipliers moved to stage 0 stay meaningful; the rest is ignored there.
+    }
+
+    /// Replaces the states of the guess by the rollout of the model from `x0` under its inputs.
+    pub fn rollout(&mut self, x0: &State) {
+        self.x[0] = *x0;
+        for k in 0..self.horizon() {
+            self.x[k + 1] = self.problem.model.step(&self.x[k], &self.u[k]);
+        }
+    }
+
+    /// Builds the QP at the current iterate; returns the largest `|grad f|`.
+    fn build_qp(&mut self) -> f64 {
+        let n = self.horizon();
+        let p = &self.problem;
+        let mut gmax: f64 = 0.0;
+        for k in 0..=n {
+            let mut z = VecZ::zeros();
+            z.fixed_rows_mut::<NX>(0).copy_from(&self.x[k]);
+            if k < n {
+                z.fixed_rows_mut::<NU>(NX).copy_from(&self.u[k]);
+            }
+            let st = &mut self.qp.stages[k];
+            p.cost_derivatives(&z, &self.refs[k], k == n, &mut st.h, &mut st.g);
+            if k == 0 {
+                st.g.fixed_rows_mut::<NX>(0).fill(0.0);
+            }
+            for (i, v) in st.g.iter().enumerate() {
+                if k > 0 || i >= NX {
+                    gmax = gmax.max(v.abs());
+                }
+            }
+            p.linearise_rows(k, &z, st);
+            if k < n {
+                st.b = p.model.step(&self.x[k], &self.u[k]) - self.x[k + 1];
+            }
+        }
+        self.qp.x0.fill(0.0);
+        gmax
+    }
+
+    /// KKT residuals at the current iterate with the stored multipliers (QP built there).
+    fn kkt(&self, gmax: f64) -> KktResiduals {
+        let n = self.horizon();
+        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        let ad = &self.problem.model.ad;
+        let bd = &self.problem.model.bd;
+        let mut r = KktResiduals::default();
+        for k in 0..=n {
+            let st = &self.qp.stages[k];
+            let mut s = st.g;
+            for i in 0..st.n_rows {
+                st.rows[i].axpy(self.lam[k][i], &mut s);
+                let gi = -st.rows[i].ub;
+                let li = self.lam[k][i];
+                let c = if st.rows[i].soft && gi > 0.0 {
+                    (li - (rho1 + rho2 * gi)).abs() / (1.0 + rho1)
+                } else {
+                    (li * gi).abs()
+                };
+                r.complementarity = r.complementarity.max(c);
+                if !st.rows[i].soft {
+                    r.feasibility = r.feasibility.max(gi.max(0.0));
+                }
+            }
+            if k < n {
+                let atp = ad.transpose() * self.pi[k + 1];
+                let btp = bd.transpose() * self.pi[k + 1];
+                for i in 0..NX {
+                    s[i] += atp[i];
+                }
+                for i in 0..NU {
+                    s[NX + i] += btp[i];
+                }
+                r.feasibility = r.feasibility.max(st.b.amax());
+            } else {
+                s.fixed_rows_mut::<NU>(NX).fill(0.0);
+            }
+            if k > 0 {
+                for i in 0..NX {
+                    s[i] -= self.pi[k][i];
+                }
+            } else {
+                s.fixed_rows_mut::<NX>(0).fill(0.0);
+            }
+            r.stationarity = r.stationarity.max(s.amax());
+        }
+        r.stationarity /= 1.0 + gmax;
+        r
+    }
+
+    /// The merit function `f + sum psi(max(g, 0)) + nu_dyn |defects|_1` at `(x, u)`, and the
+    /// penalised objective without the defect term.
+    fn merit(&mut self, trial: bool, nu_dyn: f64) -> (f64, f64) {
+        let n = self.horizon();
+        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        let (x, u) = if trial {
+            (&self.xt, &self.ut)
+        } else {
+            (&self.x, &self.u)
+        };
+        let p = &self.problem;
+        let mut f = 0.0;
+        let mut defect = 0.0;
+        for k in 0..=n {
+            let mut z = VecZ::zeros();
+            z.fixed_rows_mut::<NX>(0).copy_from(&x[k]);
+            if k < n {
+                z.fixed_rows_mut::<NU>(NX).copy_from(&u[k]);
+                f += p.stage_cost(&x[k], Some(&u[k]), &self.refs[k]);
+                defect += (p.model.step(&x[k], &u[k]) - x[k + 1]).lp_norm(1);
+            } else {
+                f += p.stage_cost(&x[k], None, &self.refs[k]);
+            }
+            p.linearise_rows(k, &z, &mut self.scratch);
+            for i in 0..self.scratch.n_rows {
+                let row = &self.scratch.rows[i];
+                if row.soft {
+                    let v = (-row.ub).max(0.0);
+                    f += rho1 * v + 0.5 * rho2 * v * v;
+                }
+            }
+        }
+        (f + nu_dyn * defect, f)
+    }
+
+    /// The QP model's predicted change of the merit function for the step in the IPM.
+    fn predicted_decrease(&self, nu_dyn: f64) -> f64 {
+        let n = self.horizon();
+        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        let mut d = 0.0;
+        for k in 0..=n {
+            let st = &self.qp.stages[k];
+            let dz = self.ipm.z(k);
+            d += 0.5 * dz.dot(&(st.h * dz)) + st.g.dot(dz);
+            for i in 0..st.n_rows {
+                let row = &st.rows[i];
+                if row.soft {
+                    let v0 = (-row.ub).max(0.0);
+                    let v1 = (row.dot(dz) - row.ub).max(0.0);
+                    d += rho1 * (v1 - v0) + 0.5 * rho2 * (v1 * v1 - v0 * v0);
+                }
+            }
+            if k < n {
+                d -= nu_dyn * st.b.lp_norm(1);
+            }
+        }
+        d
+    }
+
+    /// Solves the OCP for the measured state `x0` and the reference window (`window[0]` is now),
+    /// from the current guess. Allocates nothing.
+    pub fn solve(&mut self, x0: &State, window: &[Output]) -> SolveReport {
+        let start = Instant::now();
+        let deadline = self.settings.time_budget.map(|b| start + b);
+        let mut report = SolveReport {
+            status: SolveStatus::NonFinite,
+            iterations: 0,
+            qp_iterations: 0,
+            cost: f64::NAN,
+            kkt: KktResiduals::default(),
+            solve_time: Duration::ZERO,
+        };
+        if window.is_empty()
+            || !x0.iter().all(|v| v.is_finite())
+            || !window.iter().all(|r| r.iter().all(|v| v.is_finite()))
+        {
+            report.solve_time = start.elapsed();
+            return report;
+        }
+        let n = self.horizon();
+        for k in 0..=n {
+            self.refs[k] = self.problem.stage_reference(window, k);
+        }
+        // a non-finite guess is replaced by a cold start
+        let finite = self.x.iter().all(|x| x.iter().all(|v| v.is_finite()))
+            && self.u.iter().all(|u| u.iter().all(|v| v.is_finite()));
+        if !finite {
+            self.u.iter_mut().for_each(|u| u.fill(0.0));
+            self.rollout(x0);
+            self.duals_valid = false;
+        }
+        self.x[0] = *x0;
+        // keep the input guess within its bounds
+        let lim = self.problem.limits.u;
+        for u in &mut self.u {
+            for j in 0..NU {
+                u[j] = lim[j].clamp(u[j]);
+            }
+        }
+
+        let max_it = match self.settings.mode {
+            Mode::Rti => 1,
+            Mode::Sqp => self.settings.max_iterations,
+        };
+        report.status = SolveStatus::MaxIterations;
+        loop {
+            let gmax = self.build_qp();
+            if self.duals_valid {
+                report.kkt = self.kkt(gmax);
+                if self.settings.mode == Mode::Sqp && report.kkt.max() <= self.settings.tol {
+                    report.status = SolveStatus::Converged;
+                    break;
+                }
+            }
+            if report.iterations >= max_it {
+                break;
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                report.status = SolveStatus::Deadline;
+                break;
+            }
+            for k in 0..=n {
+                self.ipm.set_primal(k, &VecZ::zeros());
+            }
+            let qr = self.ipm.solve(&self.qp, deadline);
+            report.qp_iterations += qr.iterations;
+            match qr.status {
+                QpStatus::Solved | QpStatus::MaxIterations => {}
+                QpStatus::Deadline => {
+                    report.status = SolveStatus::Deadline;
+                    break;
+                }
+                QpStatus::Infeasible => {
+                    report.status = SolveStatus::Infeasible;
+                    break;
+                }
+                QpStatus::NonFinite => {
+                    report.status = SolveStatus::NonFinite;
+                    break;
+                }
+            }
+            report.iterations += 1;
+            // step length
+            let mut alpha = 1.0;
+            if self.settings.mode == Mode::Sqp {
+                let mut pimax: f64 = 0.0;
+                for k in 1..=n {
+                    pimax = pimax.max(self.ipm.pi(k).amax());
+                }
+                let nu_dyn = 2.0 * pimax + 1.0;
+                let (m0, _) = self.merit(false, nu_dyn);
+                let d = self.predicted_decrease(nu_dyn).min(0.0);
+                let mut accepted = false;
+                for _ in 0..=self.settings.max_backtracks {
+                    self.trial(alpha);
+                    let (m1, _) = self.merit(true, nu_dyn);
+                    if m1 <= m0 + self.settings.armijo * alpha * d || d > -1e-14 * (1.0 + m0.abs())
+                    {
+                        accepted = true;
+                        break;
+                    }
+                    alpha *= 0.5;
+                }
+                if !accepted {
+                    // no decrease along the step: stay, but take the duals
+                    alpha = 0.0;
+                }
+            }
+            self.trial(alpha);
+            std::mem::swap(&mut self.x, &mut self.xt);
+            std::mem::swap(&mut self.u, &mut self.ut);
+            for k in 0..=n {
+                let lam = self.ipm.lambda(k);
+                self.lam[k].copy_from_slice(lam);
+                self.pi[k] = if k > 0 {
+                    *self.ipm.pi(k)
+                } else {
+                    State::zeros()
+                };
+            }
+            self.duals_valid = true;
+            if self.settings.mode == Mode::Rti {
+                report.status = if qr.status == QpStatus::Solved {
+                    SolveStatus::Converged
+                } else {
+                    SolveStatus::MaxIterations
+                };
+                break;
+            }
+            if alpha == 0.0 && report.iterations > 1 {
+                // stalled: report the cap honestly rather than loop
+                report.status = SolveStatus::MaxIterations;
+                break;
+            }
+        }
+        let (_, f) = self.merit(false, 0.0);
+        report.cost = f;
+        report.solve_time = start.elapsed();
+        report
+    }
+
+    /// `(xt, ut) = (x, u) + alpha (dx, du)`, inputs kept within their bounds.
+    fn trial(&mut self, alpha: f64) {
+        let n = self.horizon();
+        let lim = self.problem.limits.u;
+        for k in 0..=n {
+            let dz = self.ipm.z(k);
+            self.xt[k] = self.x[k] + dz.fixed_rows::<NX>(0) * alpha;
+            if k < n {
+                let mut u = self.u[k] + dz.fixed_rows::<NU>(NX) * alpha;
+                for j in 0..NU {
+                    u[j] = lim[j].clamp(u[j]);
+                }
+                self.ut[k] = u;
+            }
+        }
+        self.xt[0] = self.x[0];
+    }
+}

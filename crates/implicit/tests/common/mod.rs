@@ -1,0 +1,271 @@
+//! Test helpers: random OCP-structured QPs and Clarabel as the oracle.
+#![allow(dead_code)]
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use mca_implicit::qp::{OcpQp, QpRow, NZ};
+use mca_model::{NU, NX};
+use nalgebra::{SMatrix, SVector};
+
+/// A small deterministic generator (xorshift64*), seeded by proptest.
+pub struct Rng(u64);
+
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    }
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    /// Uniform in [-1, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n as u64) as usize
+    }
+}
+
+/// A random OCP QP: random (marginally stable) dynamics, PSD state and PD input Hessians, input
+/// boxes that bind, random sparse state rows (hard, or soft when `soft`) that bind.
+pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQp {
+    let mut g = Rng::new(seed);
+    let mut a = SMatrix::<f64, NX, NX>::identity();
+    for i in 0..NX {
+        for j in 0..NX {
+            if g.below(4) == 0 {
+                a[(i, j)] += 0.15 * g.unit();
+            }
+        }
+    }
+    let mut b = SMatrix::<f64, NX, NU>::zeros();
+    for v in b.iter_mut() {
+        *v = 0.5 * g.unit();
+    }
+    let mut qp = OcpQp::new(n, a, b);
+    qp.rho_l1 = 50.0;
+    qp.rho_l2 = 2.0;
+    for v in qp.x0.iter_mut() {
+        *v = g.unit();
+    }
+    for k in 0..=n {
+        let st = &mut qp.stages[k];
+        let mut m = SMatrix::<f64, NZ, NZ>::zeros();
+        for v in m.iter_mut() {
+            *v = g.unit();
+        }
+        let mut h = m * m.transpose() * 0.1;
+        // strictly convex (smallest eigenvalue >= 0.05), so the solution is unique and can be
+        // compared entry by entry
+        for i in 0..NX {
+            h[(i, i)] += 0.05 + 0.05 * (g.unit() + 1.0);
+        }
+        for i in NX..NZ {
+            h[(i, i)] += 0.5;
+        }
+        if k == n {
+            for i in NX..NZ {
+                for j in 0..NZ {
+                    h[(i, j)] = 0.0;
+                    h[(j, i)] = 0.0;
+                }
+                h[(i, i)] = 1.0;
+            }
+        }
+        st.h = h;
+        for i in 0..NZ {
+            st.g[i] = if k == n && i >= NX {
+                0.0
+            } else {
+                3.0 * g.unit()
+            };
+        }
+        for i in 0..NX {
+            st.b[i] = 0.1 * g.unit();
+        }
+        if k < n {
+            for j in 0..NU {
+                let ub = 0.3 + 0.5 * (g.unit() + 1.0);
+                st.push_row(QpRow::new(&[(NX + j, 1.0)], ub, false));
+                st.push_row(QpRow::new(&[(NX + j, -1.0)], ub, false));
+            }
+        }
+        if k > 0 {
+            for _ in 0..rows_per_stage {
+                let nnz = 1 + g.below(4);
+                let mut entries = [(0usize, 0.0f64); 4];
+                for e in entries.iter_mut().take(nnz) {
+                    *e = (g.below(NX), g.unit());
+                }
+                let ub = 0.2 + 0.3 * (g.unit() + 1.0);
+                st.push_row(QpRow::new(&entries[..nnz], ub, soft));
+            }
+        }
+    }
+    qp
+}
+
+/// The QP's solution by Clarabel: (objective, z per stage, status).
+pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) {
+    let n = qp.horizon();
+    // variables: x_1..x_N (NX each), u_0..u_{N-1} (NU each), then one slack per soft row
+    let xi = |k: usize| (k - 1) * NX;
+    let ui = |k: usize| n * NX + k * NU;
+    let mut n_soft = 0;
+    for st in &qp.stages {
+        n_soft += st.rows[..st.n_rows].iter().filter(|r| r.soft).count();
+    }
+    let nv = n * (NX + NU) + n_soft;
+    let mut p = vec![vec![0.0; nv]; nv];
+    let mut q = vec![0.0; nv];
+    let mut const_obj = 0.0;
+    // map stage index entry -> variable (None: fixed x_0 or absent u_N)
+    let var = |k: usize, i: usize| -> Option<usize> {
+        if i < NX {
+            (k > 0).then(|| xi(k) + i)
+        } else {
+            (k < n).then(|| ui(k) + i - NX)
+        }
+    };
+    let fixed = |k: usize, i: usize| -> f64 {
+        if k == 0 && i < NX {
+            qp.x0[i]
+        } else {
+            0.0
+        }
+    };
+    for (k, st) in qp.stages.iter().enumerate() {
+        for i in 0..NZ {
+            match var(k, i) {
+                Some(vi) => {
+                    q[vi] += st.g[i];
+                    for j in 0..NZ {
+                        match var(k, j) {
+                            Some(vj) => p[vi][vj] += st.h[(i, j)],
+                            None => q[vi] += st.h[(i, j)] * fixed(k, j),
+                        }
+                    }
+                }
+                None => {
+                    const_obj += st.g[i] * fixed(k, i);
+                    for j in 0..NZ {
+                        if var(k, j).is_none() {
+                            const_obj += 0.5 * st.h[(i, j)] * fixed(k, i) * fixed(k, j);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut s_idx = n * (NX + NU);
+    let mut a_rows: Vec<Vec<f64>> = Vec::new();
+    let mut b_vec: Vec<f64> = Vec::new();
+    // equalities x_{k+1} - A x_k - B u_k = b_k
+    for k in 0..n {
+        for r in 0..NX {
+            let mut row = vec![0.0; nv];
+            row[xi(k + 1) + r] = 1.0;
+            let mut rhs = qp.stages[k].b[r];
+            for c in 0..NX {
+                if k == 0 {
+                    rhs += qp.a[(r, c)] * qp.x0[c];
+                } else {
+                    row[xi(k) + c] -= qp.a[(r, c)];
+                }
+            }
+            for c in 0..NU {
+                row[ui(k) + c] -= qp.bm[(r, c)];
+            }
+            a_rows.push(row);
+            b_vec.push(rhs);
+        }
+    }
+    let n_eq = a_rows.len();
+    let mut soft_slack = Vec::new();
+    for (k, st) in qp.stages.iter().enumerate() {
+        for r in &st.rows[..st.n_rows] {
+            let mut row = vec![0.0; nv];
+            let mut rhs = r.ub;
+            for j in 0..r.nnz as usize {
+                let i = r.idx[j] as usize;
+                match var(k, i) {
+                    Some(v) => row[v] += r.coef[j],
+                    None => rhs -= r.coef[j] * fixed(k, i),
+                }
+            }
+            if r.soft {
+                row[s_idx] = -1.0;
+                soft_slack.push(s_idx);
+                s_idx += 1;
+            }
+            a_rows.push(row);
+            b_vec.push(rhs);
+        }
+    }
+    for &s in &soft_slack {
+        let mut row = vec![0.0; nv];
+        row[s] = -1.0;
+        a_rows.push(row);
+        b_vec.push(0.0);
+        q[s] += qp.rho_l1;
+        p[s][s] += qp.rho_l2;
+    }
+    let n_ineq = a_rows.len() - n_eq;
+    let p_csc = dense_to_csc(&p, true);
+    let a_csc = dense_to_csc(&a_rows, false);
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-12)
+        .tol_gap_rel(1e-12)
+        .tol_feas(1e-12)
+        .max_iter(400)
+        .build()
+        .unwrap();
+    let cones = [
+        SupportedConeT::ZeroConeT(n_eq),
+        SupportedConeT::NonnegativeConeT(n_ineq),
+    ];
+    let mut solver = DefaultSolver::new(&p_csc, &q, &a_csc, &b_vec, &cones, settings).unwrap();
+    solver.solve();
+    let x = &solver.solution.x;
+    let mut zs = vec![SVector::<f64, NZ>::zeros(); n + 1];
+    for (k, z) in zs.iter_mut().enumerate() {
+        for i in 0..NZ {
+            z[i] = match var(k, i) {
+                Some(v) => x[v],
+                None => fixed(k, i),
+            };
+        }
+    }
+    (
+        solver.solution.obj_val + const_obj,
+        zs,
+        solver.solution.status,
+    )
+}
+
+fn dense_to_csc(m: &[Vec<f64>], upper: bool) -> CscMatrix<f64> {
+    let rows = m.len();
+    let cols = if rows > 0 { m[0].len() } else { 0 };
+    let mut colptr = vec![0usize];
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    for j in 0..cols {
+        for (i, row) in m.iter().enumerate() {
+            if upper && i > j {
+                continue;
+            }
+            if row[j] != 0.0 {
+                rowval.push(i);
+                nzval.push(row[j]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(rows, cols, colptr, rowval, nzval)
+}

@@ -1,0 +1,106 @@
+//! The Riccati interior-point QP solver against Clarabel on random OCP-structured QPs.
+
+mod common;
+
+use clarabel::solver::SolverStatus;
+use common::{clarabel_solve, random_qp};
+use mca_implicit::qp::{IpmSettings, QpStatus, RiccatiIpm, VecZ};
+use proptest::prelude::*;
+
+/// Tight settings: near-degenerate active rows make the solution error about `sqrt(mu)`, so a
+/// 1e-6 comparison needs `mu` near 1e-13 (the defaults stop at 1e-10, ample for the SQP).
+fn tight() -> IpmSettings {
+    IpmSettings {
+        tol_mu: 1e-13,
+        ..IpmSettings::default()
+    }
+}
+
+fn solve_ipm(qp: &mca_implicit::OcpQp) -> (mca_implicit::QpReport, Vec<VecZ>) {
+    let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, tight());
+    let rep = ipm.solve(qp, None);
+    let zs = (0..=qp.horizon()).map(|k| *ipm.z(k)).collect();
+    (rep, zs)
+}
+
+/// Relative 1e-6 agreement of the solutions (the requirement); both solvers are run to
+/// about 1e-12 gaps, so a 1e-6 difference would mean a different solution, not rounding.
+fn check_against_clarabel(
+    seed: u64,
+    n: usize,
+    soft: bool,
+    rows: usize,
+) -> Result<(), TestCaseError> {
+    let qp = random_qp(seed, n, soft, rows);
+    let (rep, z) = solve_ipm(&qp);
+    let (obj, zc, st) = clarabel_solve(&qp);
+    if st == SolverStatus::PrimalInfeasible {
+        prop_assert_eq!(rep.status, QpStatus::Infeasible, "{:?}", rep);
+        return Ok(());
+    }
+    prop_assert_eq!(st, SolverStatus::Solved);
+    prop_assert_eq!(rep.status, QpStatus::Solved, "{:?}", rep);
+    let scale = zc.iter().fold(1.0f64, |m, v| m.max(v.amax()));
+    let mut err = 0.0f64;
+    for k in 0..=n {
+        err = err.max((z[k] - zc[k]).amax());
+    }
+    prop_assert!(
+        err <= 1e-6 * scale,
+        "max difference {} (scale {})",
+        err,
+        scale
+    );
+    prop_assert!(
+        (rep.objective - obj).abs() <= 1e-6 * (1.0 + obj.abs()),
+        "objective {} vs {}",
+        rep.objective,
+        obj
+    );
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(48))]
+
+    #[test]
+    fn hard_rows_equal_clarabel(seed in any::<u64>()) {
+        check_against_clarabel(seed, 8, false, 6)?;
+    }
+
+    #[test]
+    fn soft_rows_equal_clarabel(seed in any::<u64>()) {
+        check_against_clarabel(seed, 8, true, 10)?;
+    }
+}
+
+#[test]
+fn some_rows_are_active() {
+    // guard that the random problems exercise the inequality handling
+    let qp = random_qp(7, 8, false, 6);
+    let (_, z) = solve_ipm(&qp);
+    let mut active = 0;
+    for (k, st) in qp.stages.iter().enumerate() {
+        for r in &st.rows[..st.n_rows] {
+            if (r.dot(&z[k]) - r.ub).abs() < 1e-6 {
+                active += 1;
+            }
+        }
+    }
+    assert!(active >= 3, "only {active} active rows");
+}
+
+#[test]
+fn infeasible_problem_is_detected() {
+    use mca_implicit::qp::QpRow;
+    for seed in 0..5u64 {
+        let mut qp = random_qp(seed, 6, false, 2);
+        // x_3[0] >= 1e3 cannot be reached with |u| <= 1.3 from |x0| <= 1 in three steps
+        let st = &mut qp.stages[3];
+        st.push_row(QpRow::new(&[(0, -1.0)], -1e3, false));
+        let (rep, _) = solve_ipm(&qp);
+        let (_, _, cst) = clarabel_solve(&qp);
+        assert_eq!(cst, SolverStatus::PrimalInfeasible);
+        assert_eq!(rep.status, QpStatus::Infeasible, "seed {seed}: {rep:?}");
+    }
+}
