@@ -8,7 +8,11 @@ use std::process::ExitCode;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::time::Duration;
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::{washout::ClassicalWashout, Controller};
+use mca_implicit::{Mode, NmpcSettings};
 use mca_model::{Config, Constraints, PlatformModel, State};
 use mca_scenarios::{Scenario, ScenarioParams, SCENARIOS};
 use mca_sim::metrics::{summarize, Summary, SummaryContext};
@@ -49,6 +53,26 @@ enum ConfigAction {
 enum ControllerKind {
     /// Classical washout filter with tilt coordination (the baseline).
     Washout,
+    /// The implicit nonlinear MPC.
+    Nmpc,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum ModeArg {
+    /// One SQP iteration per step (real-time iteration).
+    Rti,
+    /// SQP to the KKT tolerance or the iteration cap.
+    Sqp,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum StrategyArg {
+    /// All inputs zero.
+    Cold,
+    /// The previous first input held over the horizon.
+    HoldFirst,
+    /// The previous solution shifted by one step.
+    Shift,
 }
 
 #[derive(Args, Debug)]
@@ -66,8 +90,17 @@ struct RunArgs {
     #[arg(long)]
     duration: Option<f64>,
     /// The controller.
-    #[arg(long, value_enum, default_value_t = ControllerKind::Washout)]
+    #[arg(long, value_enum, default_value_t = ControllerKind::Nmpc)]
     controller: ControllerKind,
+    /// NMPC solver mode (default: the config's `nmpc.mode`).
+    #[arg(long, value_enum)]
+    mode: Option<ModeArg>,
+    /// NMPC warm start.
+    #[arg(long, value_enum, default_value_t = StrategyArg::Shift)]
+    strategy: StrategyArg,
+    /// Time budget of one NMPC solve, ms (default: the config's `nmpc.time_budget_ms`).
+    #[arg(long)]
+    time_budget_ms: Option<f64>,
     /// A TOML configuration file (defaults: config/paper.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -110,9 +143,7 @@ fn run(args: &RunArgs) -> CliResult<()> {
     let reference = scenario.reference(cfg.platform.ts_s)?;
     let model = PlatformModel::new(&cfg);
     let cons = Constraints::new(&cfg);
-    let mut controller: Box<dyn Controller> = match args.controller {
-        ControllerKind::Washout => Box::new(ClassicalWashout::new(&cfg)),
-    };
+    let mut controller = make_controller(args, &cfg)?;
     let label = scenario.label();
     let pb = progress(reference.len(), &label);
     let trace = mca_sim::simulate(
@@ -143,6 +174,34 @@ fn run(args: &RunArgs) -> CliResult<()> {
     write_outputs(&args.out, &trace, &summary, &cfg)?;
     print_summary(&summary, &args.out);
     Ok(())
+}
+
+fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Controller>> {
+    Ok(match args.controller {
+        ControllerKind::Washout => Box::new(ClassicalWashout::new(cfg)),
+        ControllerKind::Nmpc => {
+            let mut settings = NmpcSettings::from_config(cfg);
+            match args.mode {
+                Some(ModeArg::Rti) => settings.mode = Mode::Rti,
+                Some(ModeArg::Sqp) => settings.mode = Mode::Sqp,
+                None => {}
+            }
+            if let Some(ms) = args.time_budget_ms {
+                if !(ms.is_finite() && ms >= 0.0) {
+                    return Err(
+                        format!("--time-budget-ms {ms}: must be a non-negative number").into(),
+                    );
+                }
+                settings.time_budget = (ms > 0.0).then(|| Duration::from_secs_f64(ms * 1e-3));
+            }
+            let strategy = match args.strategy {
+                StrategyArg::Cold => WarmStart::Cold,
+                StrategyArg::HoldFirst => WarmStart::HoldFirst,
+                StrategyArg::Shift => WarmStart::Shift,
+            };
+            Box::new(NmpcController::new(cfg, settings, strategy)?)
+        }
+    })
 }
 
 fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) -> CliResult<()> {

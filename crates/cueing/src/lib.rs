@@ -6,9 +6,11 @@
 //! [`StepStatus`], never an error or a panic; the command written is always within the platform's
 //! input bounds.
 //!
-//! The first controller is the classical washout baseline ([`washout::ClassicalWashout`]).
+//! Controllers: the classical washout baseline ([`washout::ClassicalWashout`]) and the implicit
+//! NMPC ([`nmpc::NmpcController`]).
 #![warn(missing_docs)]
 
+pub mod nmpc;
 pub mod washout;
 
 use mca_model::{Input, Output, State};

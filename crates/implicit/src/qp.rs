@@ -274,6 +274,8 @@ struct StageWork {
     rhat: [f64; MAX_ROWS],
     /// `1 / (rho2 + nu/xi)` for soft rows, 0 for hard.
     inv_dxi: [f64; MAX_ROWS],
+    inv_lam: [f64; MAX_ROWS],
+    inv_xi: [f64; MAX_ROWS],
     rp: [f64; MAX_ROWS],
     rxi: [f64; MAX_ROWS],
     rt: [f64; MAX_ROWS],
@@ -309,6 +311,8 @@ impl StageWork {
             w: z,
             rhat: z,
             inv_dxi: z,
+            inv_lam: z,
+            inv_xi: z,
             rp: z,
             rxi: z,
             rt: z,
@@ -322,6 +326,30 @@ impl StageWork {
             k: MatUX::zeros(),
             kff: VecU::zeros(),
             re_l: MatU::zeros(),
+        }
+    }
+}
+
+/// A copy of an iterate (primal, transition multipliers, row variables).
+#[derive(Clone, Debug)]
+struct Snapshot {
+    z: VecZ,
+    pi: VecX,
+    lam: [f64; MAX_ROWS],
+    t: [f64; MAX_ROWS],
+    xi: [f64; MAX_ROWS],
+    nu: [f64; MAX_ROWS],
+}
+
+impl Snapshot {
+    fn new() -> Self {
+        Self {
+            z: VecZ::zeros(),
+            pi: VecX::zeros(),
+            lam: [0.0; MAX_ROWS],
+            t: [0.0; MAX_ROWS],
+            xi: [0.0; MAX_ROWS],
+            nu: [0.0; MAX_ROWS],
         }
     }
 }
@@ -391,6 +419,8 @@ pub struct RiccatiIpm {
     /// Settings.
     pub settings: IpmSettings,
     work: Vec<StageWork>,
+    best: Vec<Snapshot>,
+    have_best: bool,
     a_sp: Sparse<NX, NX>,
     b_sp: Sparse<NX, NU>,
     a_cache: MatX,
@@ -458,6 +488,8 @@ impl RiccatiIpm {
         Self {
             settings,
             work: (0..=n).map(|_| StageWork::new()).collect(),
+            best: (0..=n).map(|_| Snapshot::new()).collect(),
+            have_best: false,
             a_sp: Sparse::of(a),
             b_sp: Sparse::of(b),
             a_cache: *a,
@@ -529,60 +561,51 @@ impl RiccatiIpm {
             + qp.stages
                 .iter()
                 .fold(0.0f64, |m, st| m.max(inf_norm(&st.g)));
-        for it in 0..=s.max_iterations {
+        // The best iterate at the acceptable level (every residual within 100 times its
+        // tolerance) is kept: near the end the Newton systems lose accuracy (weights lambda/t of
+        // 1e15), and a later iterate can be worse or the factorisation can fail.
+        self.have_best = false;
+        let mut best_score = f64::INFINITY;
+        let mut it = 0;
+        let status = loop {
             let (rs, re, ri, mu, lam_max) = self.residuals(qp);
             report.residuals = [rs, re, ri, mu];
             report.iterations = it;
             if !(rs.is_finite() && re.is_finite() && ri.is_finite() && mu.is_finite()) {
-                report.status = QpStatus::NonFinite;
-                return report;
+                break QpStatus::NonFinite;
             }
-            // Converged: complementarity at its tolerance and the residuals within 100 times
-            // theirs. Past that point the iterations only add rounding (the weights lambda/t
-            // reach 1e15), so there is nothing to gain by insisting on the strict level.
-            if mu <= s.tol_mu
-                && rs <= 100.0 * s.tol_residual * gscale
-                && re <= 100.0 * s.tol_residual
-                && ri <= 100.0 * s.tol_residual
-            {
-                report.status = QpStatus::Solved;
-                report.objective = self.objective(qp);
-                return report;
+            let score = (rs / (gscale * s.tol_residual))
+                .max(re / s.tol_residual)
+                .max(ri / s.tol_residual)
+                .max(mu / s.tol_mu);
+            // converged: complementarity at its tolerance, the residuals acceptable
+            if mu <= s.tol_mu && score <= 100.0 {
+                self.have_best = false;
+                break QpStatus::Solved;
             }
+            if score <= 100.0 && score < best_score {
+                best_score = score;
+                self.save_best();
+            }
+            let last_infeasible =
+                lam_max > s.infeasible_multiplier.sqrt() && ri > s.tol_residual.sqrt();
             if lam_max > s.infeasible_multiplier && ri > s.tol_residual.sqrt() {
-                report.status = QpStatus::Infeasible;
-                return report;
+                break QpStatus::Infeasible;
             }
             if it == s.max_iterations {
-                break;
-            }
-            if let Some(d) = deadline {
-                if Instant::now() >= d {
-                    report.status = QpStatus::Deadline;
-                    report.objective = self.objective(qp);
-                    return report;
-                }
-            }
-            // Near the end the Newton systems lose accuracy (weights lambda/t of 1e15): a
-            // failure there with residuals at an acceptable level (100 times the tolerances)
-            // ends the solve as solved rather than throwing the point away.
-            let acceptable = rs <= 100.0 * s.tol_residual * gscale
-                && re <= 100.0 * s.tol_residual
-                && ri <= 100.0 * s.tol_residual
-                && mu <= 100.0 * s.tol_mu;
-            let fail = |report: &mut QpReport, me: &Self| {
-                report.status = if acceptable {
-                    report.objective = me.objective(qp);
-                    QpStatus::Solved
+                break if last_infeasible {
+                    QpStatus::Infeasible
                 } else {
-                    QpStatus::NonFinite
+                    QpStatus::MaxIterations
                 };
-            };
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                break QpStatus::Deadline;
+            }
             // predictor
             self.set_complementarity_rhs(0.0, 0.0, false);
             if !self.factor_and_solve(qp, true) {
-                fail(&mut report, self);
-                return report;
+                break QpStatus::NonFinite;
             }
             let alpha_aff = self.max_step(1.0);
             let mu_aff = self.mu_after(alpha_aff);
@@ -592,26 +615,51 @@ impl RiccatiIpm {
             let target = (sigma * mu).max(0.1 * s.tol_mu);
             self.set_complementarity_rhs(1.0, target, true);
             if !self.factor_and_solve(qp, false) {
-                fail(&mut report, self);
-                return report;
+                break QpStatus::NonFinite;
             }
             let alpha = self.max_step(s.fraction_to_boundary);
             self.take_step(alpha);
-        }
-        let (rs, re, ri, mu, lam_max) = self.residuals(qp);
-        let acceptable = rs <= 100.0 * s.tol_residual * gscale
-            && re <= 100.0 * s.tol_residual
-            && ri <= 100.0 * s.tol_residual
-            && mu <= 100.0 * s.tol_mu;
-        report.status = if acceptable {
-            QpStatus::Solved
-        } else if ri > s.tol_residual.sqrt() && lam_max > s.infeasible_multiplier.sqrt() {
-            QpStatus::Infeasible
-        } else {
-            QpStatus::MaxIterations
+            it += 1;
         };
-        report.objective = self.objective(qp);
+        report.status = status;
+        if status != QpStatus::Solved && status != QpStatus::Infeasible && self.have_best {
+            self.restore_best();
+            let (rs, re, ri, mu, _) = self.residuals(qp);
+            report.residuals = [rs, re, ri, mu];
+            report.status = QpStatus::Solved;
+        }
+        if matches!(
+            report.status,
+            QpStatus::Solved | QpStatus::MaxIterations | QpStatus::Deadline
+        ) {
+            report.objective = self.objective(qp);
+        }
         report
+    }
+
+    fn save_best(&mut self) {
+        for (w, b) in self.work.iter().zip(self.best.iter_mut()) {
+            b.z = w.z;
+            b.pi = w.pi;
+            let m = w.n_rows;
+            b.lam[..m].copy_from_slice(&w.lam[..m]);
+            b.t[..m].copy_from_slice(&w.t[..m]);
+            b.xi[..m].copy_from_slice(&w.xi[..m]);
+            b.nu[..m].copy_from_slice(&w.nu[..m]);
+        }
+        self.have_best = true;
+    }
+
+    fn restore_best(&mut self) {
+        for (w, b) in self.work.iter_mut().zip(self.best.iter()) {
+            w.z = b.z;
+            w.pi = b.pi;
+            let m = w.n_rows;
+            w.lam[..m].copy_from_slice(&b.lam[..m]);
+            w.t[..m].copy_from_slice(&b.t[..m]);
+            w.xi[..m].copy_from_slice(&b.xi[..m]);
+            w.nu[..m].copy_from_slice(&b.nu[..m]);
+        }
     }
 
     fn initialise(&mut self, qp: &OcpQp) {
@@ -630,11 +678,15 @@ impl RiccatiIpm {
             for i in 0..st.n_rows {
                 let r = &st.rows[i];
                 let v = r.dot(&w.z) - r.ub;
+                // Starting point: a soft row's slack barely positive and its bound multiplier
+                // `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish; with
+                // `nu = 1` instead the first iterations only grow `nu` towards `rho1`
+                // (measured on the multi-event scenario: 25 iterations per QP against 7).
                 w.lam[i] = 1.0;
                 if r.soft {
-                    w.xi[i] = v.max(0.0) + 1.0;
+                    w.xi[i] = v.max(0.0) + 1e-2;
                     w.t[i] = w.xi[i] - v;
-                    w.nu[i] = 1.0;
+                    w.nu[i] = (qp.rho_l1 + qp.rho_l2 * w.xi[i] - 1.0).max(1.0);
                 } else {
                     w.xi[i] = 0.0;
                     w.nu[i] = 0.0;
@@ -645,6 +697,7 @@ impl RiccatiIpm {
     }
 
     /// Residuals; returns (stationarity, equality, inequality, mu, max multiplier).
+    #[inline(never)]
     fn residuals(&mut self, qp: &OcpQp) -> (f64, f64, f64, f64, f64) {
         let n = self.horizon();
         let (mut rs, mut re, mut ri) = (0.0f64, 0.0f64, 0.0f64);
@@ -748,28 +801,33 @@ impl RiccatiIpm {
                 w.hmod = st.h;
             }
             w.gmod = w.rz;
-            for i in 0..st.n_rows {
-                let r = &st.rows[i];
-                let inv_lam = 1.0 / w.lam[i];
-                let (wi, rhat) = if r.soft {
-                    let dxi = qp.rho_l2 + w.nu[i] / w.xi[i];
-                    let inv_d = 1.0 / dxi;
-                    w.inv_dxi[i] = inv_d;
-                    let rxi_t = w.rxi[i] + w.rnu[i] / w.xi[i];
-                    (
-                        1.0 / (inv_d + w.t[i] * inv_lam),
-                        w.rp[i] - w.rt[i] * inv_lam + rxi_t * inv_d,
-                    )
-                } else {
-                    w.inv_dxi[i] = 0.0;
-                    (w.lam[i] / w.t[i], w.rp[i] - w.rt[i] * inv_lam)
-                };
-                w.w[i] = wi;
-                w.rhat[i] = rhat;
-                if factor {
-                    r.add_outer(wi, &mut w.hmod);
+            // the weights depend only on the iterate: computed with the factorisation, reused
+            // by the corrector and the forward pass (divisions are the costly part here)
+            if factor {
+                for i in 0..st.n_rows {
+                    let inv_lam = 1.0 / w.lam[i];
+                    w.inv_lam[i] = inv_lam;
+                    if st.rows[i].soft {
+                        let inv_xi = 1.0 / w.xi[i];
+                        w.inv_xi[i] = inv_xi;
+                        let inv_d = 1.0 / (qp.rho_l2 + w.nu[i] * inv_xi);
+                        w.inv_dxi[i] = inv_d;
+                        w.w[i] = 1.0 / (inv_d + w.t[i] * inv_lam);
+                    } else {
+                        w.inv_xi[i] = 0.0;
+                        w.inv_dxi[i] = 0.0;
+                        w.w[i] = w.lam[i] / w.t[i];
+                    }
+                    st.rows[i].add_outer(w.w[i], &mut w.hmod);
                 }
-                r.axpy(wi * rhat, &mut w.gmod);
+            }
+            for i in 0..st.n_rows {
+                let mut rhat = w.rp[i] - w.rt[i] * w.inv_lam[i];
+                if st.rows[i].soft {
+                    rhat += (w.rxi[i] + w.rnu[i] * w.inv_xi[i]) * w.inv_dxi[i];
+                }
+                w.rhat[i] = rhat;
+                st.rows[i].axpy(w.w[i] * rhat, &mut w.gmod);
             }
         }
         if factor && !self.factor() {
@@ -780,6 +838,7 @@ impl RiccatiIpm {
     }
 
     /// Riccati factorisation of the condensed Hessians.
+    #[inline(never)]
     fn factor(&mut self) -> bool {
         let n = self.horizon();
         {
@@ -787,12 +846,13 @@ impl RiccatiIpm {
             w.p = w.hmod.fixed_view::<NX, NX>(0, 0).into_owned();
         }
         for k in (0..n).rev() {
-            let p_next = self.work[k + 1].p;
-            self.a_sp.right_mul(&p_next, &mut self.pa);
-            self.b_sp.right_mul(&p_next, &mut self.pb);
+            let (head, tail) = self.work.split_at_mut(k + 1);
+            let p_next = &tail[0].p;
+            let w = &mut head[k];
+            self.a_sp.right_mul(p_next, &mut self.pa);
+            self.b_sp.right_mul(p_next, &mut self.pb);
             self.b_sp.tr_mul(&self.pb, &mut self.btpb);
             self.b_sp.tr_mul(&self.pa, &mut self.btpa);
-            let w = &mut self.work[k];
             let re = w.hmod.fixed_view::<NU, NU>(NX, NX) + self.btpb;
             let se = w.hmod.fixed_view::<NU, NX>(NX, 0) + self.btpa;
             if !chol4(&re, &mut w.re_l) {
@@ -803,25 +863,44 @@ impl RiccatiIpm {
                     return false;
                 }
             }
-            // K = -Re^{-1} Se, column by column
+            // Y = L^{-1} Se, K = -L^{-T} Y, P = Qe - Y'Y (symmetric by construction)
+            let l = &w.re_l;
+            let mut y = se;
             for j in 0..NX {
-                let mut c = -se.column(j).into_owned();
-                chol4_solve(&w.re_l, &mut c);
-                w.k.set_column(j, &c);
+                for i in 0..NU {
+                    let mut v = y[(i, j)];
+                    for m in 0..i {
+                        v -= l[(i, m)] * y[(m, j)];
+                    }
+                    y[(i, j)] = v / l[(i, i)];
+                }
+                for i in (0..NU).rev() {
+                    let mut v = -y[(i, j)];
+                    for m in i + 1..NU {
+                        v -= l[(m, i)] * w.k[(m, j)];
+                    }
+                    w.k[(i, j)] = v / l[(i, i)];
+                }
             }
             if k > 0 {
                 self.a_sp.tr_mul(&self.pa, &mut self.atpa);
-                let mut p = w.hmod.fixed_view::<NX, NX>(0, 0) + self.atpa;
-                p += se.transpose() * w.k;
-                // symmetrise against rounding
-                let pt = p.transpose();
-                w.p = (p + pt) * 0.5;
+                for j in 0..NX {
+                    for i in 0..=j {
+                        let mut v = w.hmod[(i, j)] + self.atpa[(i, j)];
+                        for m in 0..NU {
+                            v -= y[(m, i)] * y[(m, j)];
+                        }
+                        w.p[(i, j)] = v;
+                        w.p[(j, i)] = v;
+                    }
+                }
             }
         }
         true
     }
 
     /// Backward pass of the vectors for the current right-hand side.
+    #[inline(never)]
     fn backward_vectors(&mut self) {
         let n = self.horizon();
         {
@@ -850,6 +929,7 @@ impl RiccatiIpm {
     }
 
     /// Forward pass: the primal step, the transition multipliers and the row variables.
+    #[inline(never)]
     fn forward(&mut self, qp: &OcpQp) -> bool {
         let n = self.horizon();
         let mut dx = VecX::zeros();
@@ -871,12 +951,12 @@ impl RiccatiIpm {
                 let r = &st.rows[i];
                 let dl = w.w[i] * (r.dot(&w.dz) + w.rhat[i]);
                 w.dlam[i] = dl;
-                w.dt[i] = -(w.rt[i] + w.t[i] * dl) / w.lam[i];
+                w.dt[i] = -(w.rt[i] + w.t[i] * dl) * w.inv_lam[i];
                 if r.soft {
-                    let rxi_t = w.rxi[i] + w.rnu[i] / w.xi[i];
+                    let rxi_t = w.rxi[i] + w.rnu[i] * w.inv_xi[i];
                     let dxi = (dl - rxi_t) * w.inv_dxi[i];
                     w.dxi[i] = dxi;
-                    w.dnu[i] = -(w.rnu[i] + w.nu[i] * dxi) / w.xi[i];
+                    w.dnu[i] = -(w.rnu[i] + w.nu[i] * dxi) * w.inv_xi[i];
                 } else {
                     w.dxi[i] = 0.0;
                     w.dnu[i] = 0.0;
@@ -894,11 +974,13 @@ impl RiccatiIpm {
     }
 
     /// Largest step in (0, 1] keeping `t, lambda, xi, nu` above `(1 - tau)` of their values.
+    #[inline(never)]
     fn max_step(&self, tau: f64) -> f64 {
         let mut alpha = 1.0f64;
+        // divide only where the bound would shorten the step: tau v + alpha d < 0
         let mut limit = |v: f64, d: f64| {
-            if d < 0.0 {
-                alpha = alpha.min(-tau * v / d);
+            if tau * v + alpha * d < 0.0 {
+                alpha = -tau * v / d;
             }
         };
         for w in &self.work {

@@ -106,6 +106,28 @@ pub enum SetupError {
 }
 
 impl NmpcSettings {
+    /// The settings of a (validated) configuration's `[nmpc]` section.
+    pub fn from_config(cfg: &mca_model::Config) -> Self {
+        let n = &cfg.nmpc;
+        Self {
+            mode: match n.mode {
+                mca_model::SolverMode::Rti => Mode::Rti,
+                mca_model::SolverMode::Sqp => Mode::Sqp,
+            },
+            max_iterations: n.max_iterations.clamp(1, u32::MAX as i64) as u32,
+            tol: n.tol,
+            rho_l1: n.soft_l1,
+            rho_l2: n.soft_l2,
+            time_budget: (n.time_budget_ms > 0.0)
+                .then(|| Duration::from_secs_f64(n.time_budget_ms * 1e-3)),
+            qp: IpmSettings {
+                max_iterations: n.qp_max_iterations.clamp(1, u32::MAX as i64) as u32,
+                ..IpmSettings::default()
+            },
+            ..Self::default()
+        }
+    }
+
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SetupError> {
         let bad = |name, value, reason| {

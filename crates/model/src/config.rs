@@ -145,6 +145,30 @@ pub struct NmpcConfig {
     pub horizon: i64,
     /// How the reference is extended over the horizon.
     pub reference: ReferenceMode,
+    /// `rti` (one SQP iteration per step) or `sqp` (iterate to the tolerance).
+    pub mode: SolverMode,
+    /// SQP iteration cap (`sqp` mode).
+    pub max_iterations: i64,
+    /// Tolerance of the scaled KKT residuals (`sqp` mode).
+    pub tol: f64,
+    /// L1 penalty of a (normalised) soft state-constraint violation.
+    pub soft_l1: f64,
+    /// L2 penalty of a soft state-constraint violation.
+    pub soft_l2: f64,
+    /// Time budget of one solve, ms; 0 for none.
+    pub time_budget_ms: f64,
+    /// Interior-point iteration cap of one QP.
+    pub qp_max_iterations: i64,
+}
+
+/// The implicit MPC's solver mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverMode {
+    /// Real-time iteration: one QP per control step.
+    Rti,
+    /// Sequential quadratic programming to convergence.
+    Sqp,
 }
 
 /// The classical washout baseline: a second-order high-pass on the translational channel with a
@@ -232,6 +256,13 @@ impl Default for Config {
             nmpc: NmpcConfig {
                 horizon: 50,
                 reference: ReferenceMode::Hold,
+                mode: SolverMode::Rti,
+                max_iterations: 200,
+                tol: 1e-6,
+                soft_l1: 1e3,
+                soft_l2: 1.0,
+                time_budget_ms: 0.0,
+                qp_max_iterations: 60,
             },
             washout: WashoutConfig {
                 hp_cutoff_hz: 0.2,
@@ -482,6 +513,26 @@ impl Config {
                 "must be a positive number of steps",
             ));
         }
+
+        let nm = &self.nmpc;
+        if nm.max_iterations <= 0 {
+            return Err(Invalid::new(
+                "nmpc.max_iterations",
+                nm.max_iterations,
+                "must be a positive number",
+            ));
+        }
+        if nm.qp_max_iterations <= 0 {
+            return Err(Invalid::new(
+                "nmpc.qp_max_iterations",
+                nm.qp_max_iterations,
+                "must be a positive number",
+            ));
+        }
+        positive("nmpc.tol", nm.tol)?;
+        positive("nmpc.soft_l1", nm.soft_l1)?;
+        non_negative("nmpc.soft_l2", nm.soft_l2)?;
+        non_negative("nmpc.time_budget_ms", nm.time_budget_ms)?;
 
         let w = &self.washout;
         positive("washout.hp_cutoff_hz", w.hp_cutoff_hz)?;
