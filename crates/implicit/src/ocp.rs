@@ -2,7 +2,9 @@
 //!
 //! Cost per stage (no factor 1/2): `|sqrt(W_f) (y(x) - r)|^2 + sum rho(z)^2 + |sqrt(W_u) u|^2` with
 //! the washout residuals `rho(z) = sqrt(W(|z|)) z` of `s_long, s_lat, omega_long, omega_lat`; the
-//! terminal stage has no input term. The Gauss-Newton Hessian is `2 J' J`, the gradient `2 J' res`.
+//! terminal stage has no input term. The Hessian is Gauss-Newton, `2 J' J`, for the tracking and
+//! input residuals, and exact for the washout terms `W(|z|) z^2` (convex in `z`; a generalised
+//! Gauss-Newton Hessian, still positive semidefinite); the gradient is exact.
 //!
 //! Constraints, each written `g(z) <= 0` and normalised so that its bound is 1 (a box row is
 //! divided by the larger end of its interval, a circle by `R^2`, an octagon row by `R`):
@@ -114,7 +116,7 @@ impl NmpcProblem {
         c
     }
 
-    /// The Gauss-Newton Hessian `2 J'J` and the gradient `2 J' res` of the stage cost at `z`
+    /// The (generalised) Gauss-Newton Hessian and the exact gradient of the stage cost at `z`
     /// (`terminal`: no input term; the input block then holds an identity so that it stays
     /// definite, and its gradient is zero).
     pub fn cost_derivatives(
@@ -144,10 +146,14 @@ impl NmpcProblem {
                 }
             }
         }
+        // the washout terms are convex scalar functions: their exact second derivative keeps
+        // the Hessian semidefinite and gives the SQP its fast local convergence (with the
+        // Gauss-Newton `2 rho'^2` instead, which underestimates it by about a quarter, the
+        // iterations converge only linearly: 10-80 per step on the multi-event scenario)
         for (i, w) in self.washout_terms() {
-            let (rho, d) = w.residual(x[i]);
-            h[(i, i)] += 2.0 * d * d;
-            g[i] += 2.0 * d * rho;
+            let (_, d1, d2) = w.term(x[i]);
+            h[(i, i)] += d2;
+            g[i] += d1;
         }
         for j in 0..NU {
             if terminal {
@@ -288,6 +294,58 @@ impl NmpcProblem {
     }
 }
 
+impl NmpcProblem {
+    /// Index of the braking-displacement circle's row in stage `k` (the displacement circle's is
+    /// 9 further): after the input rows (8, stages before `N`), the state boxes (16) and the
+    /// braking tilts (4).
+    pub fn circle_row(&self, k: usize) -> usize {
+        if k < self.horizon {
+            28
+        } else {
+            20
+        }
+    }
+
+    /// Adds the curvature of the two circle constraints, weighted by their multipliers, to the
+    /// stage Hessian `h` (the exact Lagrangian Hessian of those rows; positive semidefinite since
+    /// the circles are convex and the multipliers nonnegative). Without it the SQP converges only
+    /// linearly along the workspace boundary.
+    pub fn add_circle_curvature(&self, k: usize, lam: &[f64], h: &mut SMatrix<f64, NZ, NZ>) {
+        if k == 0 {
+            return;
+        }
+        let base = self.circle_row(k);
+        let l = &self.limits;
+        for (row, p_long, p_lat, r) in [
+            (
+                base,
+                self.braking_s(LONG),
+                self.braking_s(LAT),
+                l.braking_displacement_radius,
+            ),
+            (
+                base + 9,
+                Self::displacement(LONG),
+                Self::displacement(LAT),
+                l.displacement_radius,
+            ),
+        ] {
+            let m = lam.get(row).copied().unwrap_or(0.0).max(0.0);
+            if m == 0.0 {
+                continue;
+            }
+            let w = 2.0 * m / (r * r);
+            for p in [p_long, p_lat] {
+                for a in 0..p.n {
+                    for b in 0..p.n {
+                        h[(p.idx[a], p.idx[b])] += w * p.coef[a] * p.coef[b];
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Pushes the two rows of `lo <= v <= hi` on `z[i]`, normalised by the larger end.
 fn push_box(stage: &mut QpStage, i: usize, v: f64, b: Bound, soft: bool) {
     let scale = b.min.abs().max(b.max.abs()).max(f64::MIN_POSITIVE);
@@ -330,6 +388,28 @@ mod tests {
             let fd = (f(&zp) - f(&zm)) / (2.0 * hstep);
             // central difference error O(h^2) ~ 1e-12 and rounding eps f / h ~ 1e-10
             assert_relative_eq!(g[i], fd, epsilon = 1e-7, max_relative = 1e-6);
+        }
+    }
+
+    #[test]
+    fn circle_rows_are_where_the_curvature_expects_them() {
+        let p = NmpcProblem::new(&Config::default());
+        let mut z = z_sample();
+        z[ix::S_LONG] = 0.3;
+        z[ix::S_LAT] = -0.2;
+        for k in [1, p.horizon] {
+            let mut st = QpStage::default();
+            p.linearise_rows(k, &z, &mut st);
+            let c = p.circle_row(k);
+            // the displacement circle: value (0.09 + 0.04) / 0.25 - 1
+            assert!((-st.rows[c + 9].ub - (0.13 / 0.25 - 1.0)).abs() < 1e-12);
+            // its curvature: 2 m / R^2 on s_long and s_lat
+            let mut lam = [0.0; crate::qp::MAX_ROWS];
+            lam[c + 9] = 0.5;
+            let mut h = SMatrix::zeros();
+            p.add_circle_curvature(k, &lam, &mut h);
+            assert!((h[(ix::S_LONG, ix::S_LONG)] - 4.0).abs() < 1e-12);
+            assert!((h[(ix::S_LAT, ix::S_LAT)] - 4.0).abs() < 1e-12);
         }
     }
 

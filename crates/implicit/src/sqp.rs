@@ -10,8 +10,9 @@
 //! `(lambda, pi)` of the last QP:
 //! - stationarity: `|grad f + sum lambda_i grad g_i + (dynamics)' pi|_inf / (1 + |grad f|_inf)`;
 //! - primal feasibility: the largest dynamics defect and hard-row violation (normalised rows);
-//! - complementarity: `max |lambda_i g_i|` over rows with `g_i <= 0`, and for a soft row with
-//!   `g_i > 0` the distance `|lambda_i - (rho1 + rho2 g_i)|`, divided by `1 + rho1`.
+//! - complementarity: `max |lambda_i g_i|` over rows with `g_i <= tol`, and for a soft row with
+//!   `g_i > tol` the distance `|lambda_i - (rho1 + rho2 g_i)|`, divided by `1 + rho1` (a soft row
+//!   violated by less than `tol`, normalised, counts as on its bound: the penalty's kink).
 //!
 //! All three below `tol` (default 1e-6) is `Converged`.
 
@@ -402,6 +403,9 @@ impl NmpcSolver {
                 }
             }
             p.linearise_rows(k, &z, st);
+            if self.duals_valid {
+                p.add_circle_curvature(k, &self.lam[k], &mut st.h);
+            }
             if k < n {
                 st.b = p.model.step(&self.x[k], &self.u[k]) - self.x[k + 1];
             }
@@ -424,7 +428,9 @@ impl NmpcSolver {
                 st.rows[i].axpy(self.lam[k][i], &mut s);
                 let gi = -st.rows[i].ub;
                 let li = self.lam[k][i];
-                let c = if st.rows[i].soft && gi > 0.0 {
+                // a soft row violated by less than the tolerance counts as on its bound, where
+                // any multiplier in [0, rho1] is stationary (the penalty's kink)
+                let c = if st.rows[i].soft && gi > self.settings.tol {
                     (li - (rho1 + rho2 * gi)).abs() / (1.0 + rho1)
                 } else {
                     (li * gi).abs()

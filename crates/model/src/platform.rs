@@ -301,6 +301,26 @@ impl WashoutWeight {
         (self.w[1] + 2.0 * self.w[2] * t + 4.0 * self.w[3] * t * t * t) / self.scale
     }
 
+    /// `d^2 W / d|z|^2` at `|z|`.
+    pub fn weight_second_derivative(&self, z: f64) -> f64 {
+        let t = z.abs() / self.scale;
+        (2.0 * self.w[2] + 12.0 * self.w[3] * t * t) / (self.scale * self.scale)
+    }
+
+    /// The washout term `phi(z) = W(|z|) z^2` with its first and second derivatives.
+    ///
+    /// With `t = |z|`: `phi' = (W'(t) t + 2 W(t)) z`, `phi'' = W''(t) t^2 + 4 W'(t) t + 2 W(t)`,
+    /// which is never negative for nonnegative coefficients: the term is convex.
+    pub fn term(&self, z: f64) -> (f64, f64, f64) {
+        let t = z.abs();
+        let (w, d1, d2) = (
+            self.weight(z),
+            self.weight_derivative(z),
+            self.weight_second_derivative(z),
+        );
+        (w * z * z, (d1 * t + 2.0 * w) * z, d2 * t * t + 4.0 * d1 * t + 2.0 * w)
+    }
+
     /// The residual `rho(z) = sqrt(W(|z|)) z` and its derivative `d rho / dz`.
     ///
     /// `d rho/dz = sqrt(W) + z sign(z) W'(|z|) / (2 sqrt W) = sqrt(W) + |z| W' / (2 sqrt W)`.
@@ -597,6 +617,26 @@ mod tests {
                 // the weight derivative too
                 let fdw = (w.weight(z.abs() + h) - w.weight(z.abs() - h)) / (2.0 * h);
                 assert_relative_eq!(w.weight_derivative(z), fdw, max_relative = 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn washout_term_derivatives_match_finite_differences() {
+        let c = Config::default().cost;
+        for w in [WashoutWeight::displacement(&c), WashoutWeight::tilt_rate(&c)] {
+            for z in [-0.4, -0.05, -1e-3, 1e-3, 0.02, 0.3, 0.7] {
+                let z = z * w.scale;
+                let (f, d1, d2) = w.term(z);
+                let (rho, _) = w.residual(z);
+                assert_relative_eq!(f, rho * rho, max_relative = 1e-12);
+                let h = 1e-6 * w.scale;
+                let fd1 = (w.term(z + h).0 - w.term(z - h).0) / (2.0 * h);
+                let fd2 = (w.term(z + h).1 - w.term(z - h).1) / (2.0 * h);
+                // central differences: relative error O(h^2) plus rounding eps/h ~ 1e-10
+                assert_relative_eq!(d1, fd1, max_relative = 1e-6);
+                assert_relative_eq!(d2, fd2, max_relative = 1e-6);
+                assert!(d2 > 0.0);
             }
         }
     }
