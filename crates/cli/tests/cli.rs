@@ -98,3 +98,33 @@ fn scenarios_are_listed() {
         assert!(text.contains(name), "{text}");
     }
 }
+
+#[test]
+fn nmpc_run_fills_the_solver_figures() {
+    let out = tmp("nmpc");
+    let o = mca()
+        .args([
+            "run",
+            "--scenario",
+            "step",
+            "--duration",
+            "2",
+            "--controller",
+            "nmpc",
+        ])
+        .args(["--mode", "rti", "--strategy", "cold", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["controller"], "nmpc");
+    assert_eq!(s["strategy"], "cold");
+    assert_eq!(s["mode"], "rti");
+    assert_eq!(s["iterations"]["mean"], 1.0);
+    assert!(s["qp_iterations"]["mean"].as_f64().unwrap() >= 1.0);
+    assert!(s["solve_us"]["p50"].as_f64().unwrap() > 0.0);
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    assert!(trace.lines().nth(1).unwrap().ends_with(",converged"));
+}

@@ -15,10 +15,17 @@ fn main() {
     let steps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(2001);
     let verbose = args.next().is_some();
     let cfg = Config::default();
-    let settings = NmpcSettings {
+    let mut settings = NmpcSettings {
         mode,
         ..NmpcSettings::from_config(&cfg)
     };
+    if let Some(t) = std::env::var("QPTOL")
+        .ok()
+        .and_then(|s| s.parse::<f64>().ok())
+    {
+        settings.qp.tol_mu = t;
+        settings.qp.tol_residual = t * 10.0;
+    }
     let problem = NmpcProblem::new(&cfg);
     let model = problem.model.clone();
     let mut solver = NmpcSolver::new(problem, settings).expect("settings");

@@ -318,7 +318,11 @@ impl WashoutWeight {
             self.weight_derivative(z),
             self.weight_second_derivative(z),
         );
-        (w * z * z, (d1 * t + 2.0 * w) * z, d2 * t * t + 4.0 * d1 * t + 2.0 * w)
+        (
+            w * z * z,
+            (d1 * t + 2.0 * w) * z,
+            d2 * t * t + 4.0 * d1 * t + 2.0 * w,
+        )
     }
 
     /// The residual `rho(z) = sqrt(W(|z|)) z` and its derivative `d rho / dz`.
@@ -624,7 +628,10 @@ mod tests {
     #[test]
     fn washout_term_derivatives_match_finite_differences() {
         let c = Config::default().cost;
-        for w in [WashoutWeight::displacement(&c), WashoutWeight::tilt_rate(&c)] {
+        for w in [
+            WashoutWeight::displacement(&c),
+            WashoutWeight::tilt_rate(&c),
+        ] {
             for z in [-0.4, -0.05, -1e-3, 1e-3, 0.02, 0.3, 0.7] {
                 let z = z * w.scale;
                 let (f, d1, d2) = w.term(z);

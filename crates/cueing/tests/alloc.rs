@@ -1,0 +1,78 @@
+//! The control step allocates nothing after the first: a counting global allocator.
+//! (One test in this binary, so that no other test allocates meanwhile.)
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::washout::ClassicalWashout;
+use mca_cueing::Controller;
+use mca_implicit::{Mode, NmpcSettings};
+use mca_model::{Config, Input, PlatformModel, State};
+use mca_scenarios::{Scenario, ScenarioParams};
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations_per_run(c: &mut dyn Controller, steps: usize) -> usize {
+    let cfg = Config::default();
+    let model = PlatformModel::new(&cfg);
+    let reference = Scenario::parse("multi-event", &ScenarioParams::default())
+        .unwrap()
+        .reference(cfg.platform.ts_s)
+        .unwrap();
+    let mut x = State::zeros();
+    let mut u = Input::zeros();
+    // first step: allowed to allocate (nothing should, but that is not the claim)
+    c.step(&x, &reference.samples[..51], &mut u);
+    x = model.step(&x, &u);
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for k in 1..steps {
+        // the plateau from 1 s on activates constraints
+        let k = k + 90;
+        c.step(&x, &reference.samples[k..k + 51], &mut u);
+        x = model.step(&x, &u);
+    }
+    ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
+#[test]
+fn control_steps_allocate_nothing() {
+    // the counter sees allocations (the test is not vacuous)
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let v = std::hint::black_box(vec![1u8; 64]);
+    assert!(ALLOCATIONS.load(Ordering::SeqCst) > before);
+    drop(v);
+    let cfg = Config::default();
+    for mode in [Mode::Rti, Mode::Sqp] {
+        for strategy in [WarmStart::Cold, WarmStart::HoldFirst, WarmStart::Shift] {
+            let settings = NmpcSettings {
+                mode,
+                ..NmpcSettings::from_config(&cfg)
+            };
+            let mut c = NmpcController::new(&cfg, settings, strategy).unwrap();
+            let n = allocations_per_run(&mut c, 60);
+            assert_eq!(n, 0, "{mode:?} {strategy:?}: {n} allocations");
+        }
+    }
+    let mut w = ClassicalWashout::new(&cfg);
+    assert_eq!(allocations_per_run(&mut w, 200), 0);
+}

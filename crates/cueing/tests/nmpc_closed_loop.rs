@@ -1,0 +1,134 @@
+//! The NMPC in closed loop: every command within its bound exactly, every hard state constraint
+//! within 1e-6 (sqp mode), and a disturbed platform brought back.
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::{Controller, StepStatus};
+use mca_implicit::{Mode, NmpcSettings};
+use mca_model::{ix, Config, Constraints, Input, Output, PlatformModel, State, StateConstraint};
+use mca_scenarios::Scenario;
+
+fn controller(mode: Mode, strategy: WarmStart) -> NmpcController {
+    let cfg = Config::default();
+    let settings = NmpcSettings {
+        mode,
+        ..NmpcSettings::from_config(&cfg)
+    };
+    NmpcController::new(&cfg, settings, strategy).unwrap()
+}
+
+/// Returns (largest input violation, largest state violation, worst constraint).
+fn run(c: &mut NmpcController, s: &Scenario) -> (f64, f64, &'static str) {
+    let cfg = Config::default();
+    let model = PlatformModel::new(&cfg);
+    let cons = Constraints::new(&cfg);
+    let r = s.reference(cfg.platform.ts_s).unwrap();
+    let mut x = State::zeros();
+    let mut u = Input::zeros();
+    let (mut du, mut dx, mut worst) = (0.0f64, 0.0f64, "");
+    for k in 0..r.len() {
+        let end = (k + 51).min(r.len());
+        let rep = c.step(&x, &r.samples[k..end], &mut u);
+        assert!(
+            matches!(rep.status, StepStatus::Converged),
+            "{} step {k}: {:?}",
+            s.label(),
+            rep.status
+        );
+        // the solver's own first input, before the controller's clamp, is within bounds too
+        let raw = c.solver().inputs()[0];
+        du = du
+            .max(cons.max_input_violation(&u))
+            .max(cons.max_input_violation(&raw));
+        x = model.step(&x, &u);
+        let (v, which) = cons.max_state_violation(&x);
+        if v > dx {
+            dx = v;
+            worst = which.name();
+        }
+    }
+    (du, dx, worst)
+}
+
+fn paper_set_part(amplitude: f64) {
+    for s in Scenario::paper_test_set() {
+        let a = match s {
+            Scenario::Sine { amplitude, .. } | Scenario::Step { amplitude, .. } => amplitude,
+            _ => 0.5,
+        };
+        let include_multi = amplitude == 0.5 && matches!(s, Scenario::MultiEvent { .. });
+        if a != amplitude && !include_multi {
+            continue;
+        }
+        if matches!(s, Scenario::MultiEvent { .. }) && !include_multi {
+            continue;
+        }
+        let mut c = controller(Mode::Sqp, WarmStart::Shift);
+        let (du, dx, worst) = run(&mut c, &s);
+        assert_eq!(du, 0.0, "{}: input violation", s.label());
+        assert!(dx <= 1e-6, "{}: {worst} violated by {dx:e}", s.label());
+    }
+}
+
+#[test]
+fn paper_set_amplitude_0_5_and_multi_event() {
+    paper_set_part(0.5);
+}
+
+#[test]
+fn paper_set_amplitude_1() {
+    paper_set_part(1.0);
+}
+
+#[test]
+fn paper_set_amplitude_1_5() {
+    paper_set_part(1.5);
+}
+
+#[test]
+fn paper_set_amplitude_2() {
+    paper_set_part(2.0);
+}
+
+#[test]
+fn rti_commands_stay_within_bounds_on_the_multi_event_scenario() {
+    // rti: one QP per step; inputs exact, states up to the linearisation error of the circles
+    let mut c = controller(Mode::Rti, WarmStart::Shift);
+    let (du, dx, _) = run(&mut c, &Scenario::MultiEvent { duration_s: 20.0 });
+    assert_eq!(du, 0.0);
+    assert!(dx <= 1e-2, "rti violation {dx:e}");
+}
+
+#[test]
+fn platform_outside_the_workspace_is_brought_back() {
+    let cfg = Config::default();
+    let model = PlatformModel::new(&cfg);
+    let cons = Constraints::new(&cfg);
+    for mode in [Mode::Rti, Mode::Sqp] {
+        let mut c = controller(mode, WarmStart::Shift);
+        // 0.67 m off centre, moving outwards, tilted beyond the rate limit
+        let mut x = State::zeros();
+        x[ix::S_LONG] = 0.6;
+        x[ix::S_LAT] = -0.3;
+        x[ix::V_LONG] = 0.4;
+        x[ix::OMEGA_LAT] = 0.08;
+        let mut u = Input::zeros();
+        let r = [Output::new(0.0, 0.0)];
+        let mut last_violation = f64::INFINITY;
+        for k in 0..500 {
+            let rep = c.step(&x, &r, &mut u);
+            assert!(
+                u.iter().all(|v| v.is_finite()),
+                "{mode:?} step {k}: {rep:?}"
+            );
+            assert_eq!(cons.max_input_violation(&u), 0.0, "{mode:?} step {k}");
+            x = model.step(&x, &u);
+            last_violation = cons.max_state_violation(&x).0;
+        }
+        let (_, disp) = cons.eval(StateConstraint::Displacement, &x);
+        assert_eq!(disp, 0.0, "{mode:?}: still outside the workspace: {x:?}");
+        assert!(
+            last_violation <= 1e-6,
+            "{mode:?}: violation {last_violation:e} after 5 s"
+        );
+    }
+}
