@@ -1,1 +1,54 @@
-fn main() {}
+//! Benchmarks of one NMPC solve (rti and sqp) and of one QP, at a state of the multi-event
+//! scenario's plateau (t = 1.5 s) where the braking and workspace constraints are active.
+
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use mca_implicit::{IpmSettings, Mode, NmpcProblem, NmpcSettings, NmpcSolver, RiccatiIpm};
+use mca_model::{Config, State};
+use mca_scenarios::{Scenario, ScenarioParams};
+
+fn warmed_up(mode: Mode) -> (NmpcSolver, State, Vec<mca_model::Output>) {
+    let cfg = Config::default();
+    let settings = NmpcSettings {
+        mode,
+        ..NmpcSettings::from_config(&cfg)
+    };
+    let problem = NmpcProblem::new(&cfg);
+    let model = problem.model.clone();
+    let mut s = NmpcSolver::new(problem, settings).unwrap();
+    let r = Scenario::parse("multi-event", &ScenarioParams::default())
+        .unwrap()
+        .reference(cfg.platform.ts_s)
+        .unwrap();
+    let mut x = State::zeros();
+    let k_end = 150;
+    for k in 0..k_end {
+        if k > 0 {
+            s.shift();
+        }
+        s.solve(&x, &r.samples[k..k + 51]);
+        x = model.step(&x, &s.inputs()[0]);
+    }
+    s.shift();
+    (s, x, r.samples[k_end..k_end + 51].to_vec())
+}
+
+fn bench(c: &mut Criterion) {
+    for mode in [Mode::Rti, Mode::Sqp] {
+        let (s, x, r) = warmed_up(mode);
+        c.bench_function(&format!("nmpc_solve_{}", mode.as_str()), |b| {
+            b.iter_batched_ref(
+                || s.clone(),
+                |s| s.solve(&x, &r),
+                BatchSize::LargeInput,
+            )
+        });
+    }
+    let (mut s, x, r) = warmed_up(Mode::Rti);
+    s.solve(&x, &r);
+    let qp = s.last_qp().clone();
+    let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings::default());
+    c.bench_function("riccati_ipm_qp_n50", |b| b.iter(|| ipm.solve(&qp, None)));
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -291,6 +291,11 @@ impl NmpcSolver {
         self.problem.horizon
     }
 
+    /// The QP of the last SQP iteration (its linearisation), e.g. for benchmarks.
+    pub fn last_qp(&self) -> &OcpQp {
+        &self.qp
+    }
+
     /// The solution (or guess): states `x_0..x_N`.
     pub fn states(&self) -> &[State] {
         &self.x
