@@ -36,11 +36,7 @@ fn bench(c: &mut Criterion) {
     for mode in [Mode::Rti, Mode::Sqp] {
         let (s, x, r) = warmed_up(mode);
         c.bench_function(&format!("nmpc_solve_{}", mode.as_str()), |b| {
-            b.iter_batched_ref(
-                || s.clone(),
-                |s| s.solve(&x, &r),
-                BatchSize::LargeInput,
-            )
+            b.iter_batched_ref(|| s.clone(), |s| s.solve(&x, &r), BatchSize::LargeInput)
         });
     }
     let (mut s, x, r) = warmed_up(Mode::Rti);
