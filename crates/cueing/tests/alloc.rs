@@ -1,7 +1,9 @@
-//! The control step allocates nothing after the first: a counting global allocator.
-//! (One test in this binary, so that no other test allocates meanwhile.)
+//! The control step allocates nothing after the first: a counting global allocator that counts
+//! only the allocations of the thread that asked for it (the test harness's own threads allocate
+//! at times of their choosing).
 
 use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use mca_cueing::nmpc::{NmpcController, WarmStart};
@@ -15,16 +17,27 @@ struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
+thread_local! {
+    // const-initialised, no destructor: reading it never allocates
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.try_with(Cell::get).unwrap_or(false) {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+    }
+}
+
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        count();
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }
@@ -56,6 +69,7 @@ fn allocations_per_run(c: &mut dyn Controller, steps: usize) -> usize {
 
 #[test]
 fn control_steps_allocate_nothing() {
+    COUNTING.with(|c| c.set(true));
     // the counter sees allocations (the test is not vacuous)
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let v = std::hint::black_box(vec![1u8; 64]);

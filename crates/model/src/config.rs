@@ -196,6 +196,29 @@ pub struct WashoutConfig {
     pub tilt_rate_margin: f64,
 }
 
+/// The explicit MPC's linear problem (spec section 3): the 8-state model without the lag, its
+/// horizon and its bounds; the tilt-rate, tilt and velocity bounds are those of `[limits]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ExplicitConfig {
+    /// Step `Ts_e`, s.
+    pub ts_s: f64,
+    /// Horizon `Np_e`, steps.
+    pub horizon: i64,
+    /// Weights of the specific-force error `[long, lat]`.
+    pub w_y: [f64; 2],
+    /// Weight of every input.
+    pub w_u: f64,
+    /// Displacement bound per channel, m.
+    pub s_bound_m: f64,
+    /// Translational input bound, m/s^2.
+    pub a_tran_bound_mps2: f64,
+    /// Rotational input bound, deg/s^2.
+    pub a_rot_bound_deg_s2: f64,
+    /// Range of the reference parameters `r_long, r_lat` the table covers, m/s^2.
+    pub reference_bound_mps2: f64,
+}
+
 /// The whole configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -210,6 +233,8 @@ pub struct Config {
     pub cost: CostConfig,
     /// Implicit MPC problem settings.
     pub nmpc: NmpcConfig,
+    /// Explicit MPC problem.
+    pub explicit: ExplicitConfig,
     /// Classical washout baseline.
     pub washout: WashoutConfig,
 }
@@ -264,6 +289,16 @@ impl Default for Config {
                 time_budget_ms: 0.0,
                 qp_max_iterations: 60,
             },
+            explicit: ExplicitConfig {
+                ts_s: 0.25,
+                horizon: 2,
+                w_y: [1.0, 1.0],
+                w_u: 1e-3,
+                s_bound_m: 0.35,
+                a_tran_bound_mps2: 9.81,
+                a_rot_bound_deg_s2: 300.0,
+                reference_bound_mps2: 6.0,
+            },
             washout: WashoutConfig {
                 hp_cutoff_hz: 0.2,
                 hp_damping: 1.0,
@@ -312,6 +347,12 @@ impl Default for NmpcConfig {
 impl Default for WashoutConfig {
     fn default() -> Self {
         Config::default().washout
+    }
+}
+
+impl Default for ExplicitConfig {
+    fn default() -> Self {
+        Config::default().explicit
     }
 }
 
@@ -533,6 +574,23 @@ impl Config {
         positive("nmpc.soft_l1", nm.soft_l1)?;
         non_negative("nmpc.soft_l2", nm.soft_l2)?;
         non_negative("nmpc.time_budget_ms", nm.time_budget_ms)?;
+
+        let e = &self.explicit;
+        positive("explicit.ts_s", e.ts_s)?;
+        if e.horizon <= 0 {
+            return Err(Invalid::new(
+                "explicit.horizon",
+                e.horizon,
+                "must be a positive number of steps",
+            ));
+        }
+        non_negative("explicit.w_y[0]", e.w_y[0])?;
+        non_negative("explicit.w_y[1]", e.w_y[1])?;
+        positive("explicit.w_u", e.w_u)?;
+        positive("explicit.s_bound_m", e.s_bound_m)?;
+        positive("explicit.a_tran_bound_mps2", e.a_tran_bound_mps2)?;
+        positive("explicit.a_rot_bound_deg_s2", e.a_rot_bound_deg_s2)?;
+        positive("explicit.reference_bound_mps2", e.reference_bound_mps2)?;
 
         let w = &self.washout;
         positive("washout.hp_cutoff_hz", w.hp_cutoff_hz)?;

@@ -1,0 +1,29 @@
+//! Builds the paper's explicit MPC and prints its size: `cargo run --release -p mca-explicit --example build -- [horizon] [ts]`
+use mca_explicit::{mpqp, LinearMpc};
+use mca_model::Config;
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let mut cfg = Config::default();
+    if let Some(n) = args.next().and_then(|s| s.parse().ok()) {
+        cfg.explicit.horizon = n;
+    }
+    if let Some(t) = args.next().and_then(|s| s.parse().ok()) {
+        cfg.explicit.ts_s = t;
+    }
+    let qp = LinearMpc::paper(&cfg).condense();
+    let t = std::time::Instant::now();
+    let sol = mpqp::solve(&qp, &mut |_| {});
+    let dt = t.elapsed();
+    for b in &sol {
+        println!(
+            "block u {:?} p {:?}: {} rows kept, {} regions, {} LPs",
+            b.u_idx,
+            b.p_idx,
+            b.rows.len(),
+            b.regions.len(),
+            b.lps
+        );
+    }
+    println!("built in {:?}", dt);
+}

@@ -1,0 +1,295 @@
+//! Linear MPC problems and their condensed multi-parametric QP.
+//!
+//! A [`LinearMpc`] is `x+ = A x + B u`, `y = C x + D u`, cost
+//! `sum_{k<N} (y_k - r)' W_y (y_k - r) + u_k' W_u u_k`, bounds on `x_1..x_N` and on the inputs,
+//! parameter `p = [x_0, r]` (the reference held over the horizon). Condensing the states away gives
+//! the mpQP `min 1/2 U'HU + (F p + f)'U  s.t.  G U <= w + S p` over `U = [u_0; ..; u_{N-1}]`
+//! ([`MpQp`]), for `p` in a box.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use mca_model::Config;
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// A linear MPC (see the module docs). Bounds are `(min, max)`; `None` for an unbounded state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LinearMpc {
+    /// State matrix (nx x nx).
+    pub a: DMatrix<f64>,
+    /// Input matrix (nx x nu).
+    pub b: DMatrix<f64>,
+    /// Output matrix (ny x nx).
+    pub c: DMatrix<f64>,
+    /// Feedthrough (ny x nu).
+    pub d: DMatrix<f64>,
+    /// Horizon `N`.
+    pub horizon: usize,
+    /// Output-error weights (diagonal of `W_y`).
+    pub w_y: Vec<f64>,
+    /// Input weights (diagonal of `W_u`).
+    pub w_u: Vec<f64>,
+    /// Bounds of each state on `x_1..x_N`.
+    pub x_bounds: Vec<Option<(f64, f64)>>,
+    /// Bounds of each input.
+    pub u_bounds: Vec<(f64, f64)>,
+    /// The parameter box the table covers: states, then references.
+    pub param_box: Vec<(f64, f64)>,
+}
+
+/// `min 1/2 U'HU + (F p + f)'U  s.t.  G U <= w + S p`, `p` in `param_box`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MpQp {
+    /// Hessian (nU x nU), positive definite.
+    pub h: DMatrix<f64>,
+    /// Parameter gradient (nU x np).
+    pub f: DMatrix<f64>,
+    /// Constant gradient (nU).
+    pub f0: DVector<f64>,
+    /// Constraint matrix (m x nU).
+    pub g: DMatrix<f64>,
+    /// Constraint offsets (m).
+    pub w: DVector<f64>,
+    /// Constraint parameter matrix (m x np).
+    pub s: DMatrix<f64>,
+    /// Parameter box.
+    pub param_box: Vec<(f64, f64)>,
+}
+
+impl LinearMpc {
+    /// The paper's 8-state problem (spec section 3) from a configuration.
+    pub fn paper(cfg: &Config) -> Self {
+        let e = &cfg.explicit;
+        let h = e.ts_s;
+        let g = cfg.platform.gravity_mps2;
+        let mut a = DMatrix::identity(8, 8);
+        let mut b = DMatrix::zeros(8, 4);
+        // per channel: [omega, theta, v, s], inputs [a_tran, a_rot]
+        for ch in 0..2 {
+            let (o, t, v, s) = (4 * ch, 4 * ch + 1, 4 * ch + 2, 4 * ch + 3);
+            let (ut, ur) = (2 * ch, 2 * ch + 1);
+            a[(t, o)] = h;
+            a[(s, v)] = h;
+            b[(o, ur)] = h;
+            b[(t, ur)] = h * h / 2.0;
+            b[(v, ut)] = h;
+            b[(s, ut)] = h * h / 2.0;
+        }
+        let mut c = DMatrix::zeros(2, 8);
+        let mut d = DMatrix::zeros(2, 4);
+        c[(0, 1)] = g;
+        c[(1, 5)] = -g;
+        d[(0, 0)] = 1.0;
+        d[(1, 2)] = 1.0;
+        let l = cfg.limits();
+        let sb = (-e.s_bound_m, e.s_bound_m);
+        let x_bounds = vec![
+            Some((l.omega_long.min, l.omega_long.max)),
+            Some((l.theta_long.min, l.theta_long.max)),
+            Some((l.v_long.min, l.v_long.max)),
+            Some(sb),
+            Some((l.omega_lat.min, l.omega_lat.max)),
+            Some((l.theta_lat.min, l.theta_lat.max)),
+            Some((l.v_lat.min, l.v_lat.max)),
+            Some(sb),
+        ];
+        let at = e.a_tran_bound_mps2;
+        let ar = e.a_rot_bound_deg_s2.to_radians();
+        let u_bounds = vec![(-at, at), (-ar, ar), (-at, at), (-ar, ar)];
+        let rb = e.reference_bound_mps2;
+        let mut param_box: Vec<(f64, f64)> =
+            x_bounds.iter().map(|b| b.unwrap_or((-1.0, 1.0))).collect();
+        param_box.push((-rb, rb));
+        param_box.push((-rb, rb));
+        Self {
+            a,
+            b,
+            c,
+            d,
+            horizon: e.horizon.max(1) as usize,
+            w_y: e.w_y.to_vec(),
+            w_u: vec![e.w_u; 4],
+            x_bounds,
+            u_bounds,
+            param_box,
+        }
+    }
+
+    /// Number of states.
+    pub fn nx(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// Number of inputs.
+    pub fn nu(&self) -> usize {
+        self.b.ncols()
+    }
+
+    /// Number of outputs (and references).
+    pub fn ny(&self) -> usize {
+        self.c.nrows()
+    }
+
+    /// The condensed mpQP.
+    pub fn condense(&self) -> MpQp {
+        let (nx, nu, ny, n) = (self.nx(), self.nu(), self.ny(), self.horizon);
+        let np = nx + ny;
+        let nuu = nu * n;
+        // powers of A
+        let mut apow = vec![DMatrix::identity(nx, nx)];
+        for k in 1..=n {
+            let next = &self.a * &apow[k - 1];
+            apow.push(next);
+        }
+        let wy = DMatrix::from_diagonal(&DVector::from_vec(self.w_y.clone()));
+        let mut h = DMatrix::zeros(nuu, nuu);
+        let mut f = DMatrix::zeros(nuu, np);
+        for k in 0..n {
+            // residual_k = E_k p + Gamma_k U
+            let mut e = DMatrix::zeros(ny, np);
+            e.view_mut((0, 0), (ny, nx))
+                .copy_from(&(&self.c * &apow[k]));
+            for i in 0..ny {
+                e[(i, nx + i)] = -1.0;
+            }
+            let mut gam = DMatrix::zeros(ny, nuu);
+            for j in 0..k {
+                gam.view_mut((0, j * nu), (ny, nu))
+                    .copy_from(&(&self.c * &apow[k - 1 - j] * &self.b));
+            }
+            gam.view_mut((0, k * nu), (ny, nu)).copy_from(&self.d);
+            h += gam.transpose() * &wy * &gam * 2.0;
+            f += gam.transpose() * &wy * &e * 2.0;
+        }
+        for k in 0..n {
+            for i in 0..nu {
+                h[(k * nu + i, k * nu + i)] += 2.0 * self.w_u[i];
+            }
+        }
+        let mut g_rows: Vec<Vec<f64>> = Vec::new();
+        let mut w = Vec::new();
+        let mut s_rows: Vec<Vec<f64>> = Vec::new();
+        for k in 1..=n {
+            for (i, bound) in self.x_bounds.iter().enumerate() {
+                let Some((lo, hi)) = *bound else { continue };
+                let mut grow = vec![0.0; nuu];
+                for j in 0..k {
+                    let m = &apow[k - 1 - j] * &self.b;
+                    for c in 0..nu {
+                        grow[j * nu + c] = m[(i, c)];
+                    }
+                }
+                let mut srow = vec![0.0; np];
+                for c in 0..nx {
+                    srow[c] = -apow[k][(i, c)];
+                }
+                // x <= hi: G U <= hi + S p with S = -A^k row
+                g_rows.push(grow.clone());
+                w.push(hi);
+                s_rows.push(srow.clone());
+                // -x <= -lo
+                g_rows.push(grow.iter().map(|v| -v).collect());
+                w.push(-lo);
+                s_rows.push(srow.iter().map(|v| -v).collect());
+            }
+        }
+        for k in 0..n {
+            for (i, &(lo, hi)) in self.u_bounds.iter().enumerate() {
+                let mut grow = vec![0.0; nuu];
+                grow[k * nu + i] = 1.0;
+                g_rows.push(grow.clone());
+                w.push(hi);
+                s_rows.push(vec![0.0; np]);
+                g_rows.push(grow.iter().map(|v| -v).collect());
+                w.push(-lo);
+                s_rows.push(vec![0.0; np]);
+            }
+        }
+        let m = g_rows.len();
+        MpQp {
+            h: (h.clone() + h.transpose()) * 0.5,
+            f,
+            f0: DVector::zeros(nuu),
+            g: DMatrix::from_fn(m, nuu, |r, c| g_rows[r][c]),
+            w: DVector::from_vec(w),
+            s: DMatrix::from_fn(m, np, |r, c| s_rows[r][c]),
+            param_box: self.param_box.clone(),
+        }
+    }
+}
+
+impl MpQp {
+    /// Number of decision variables.
+    pub fn n_u(&self) -> usize {
+        self.h.nrows()
+    }
+
+    /// Number of parameters.
+    pub fn n_p(&self) -> usize {
+        self.f.ncols()
+    }
+
+    /// Number of constraints.
+    pub fn n_rows(&self) -> usize {
+        self.g.nrows()
+    }
+
+    /// The objective `1/2 U'HU + (F p + f)'U`.
+    pub fn objective(&self, p: &[f64], u: &[f64]) -> f64 {
+        let pv = DVector::from_column_slice(p);
+        let uv = DVector::from_column_slice(u);
+        0.5 * uv.dot(&(&self.h * &uv)) + (&self.f * pv + &self.f0).dot(&uv)
+    }
+
+    /// The QP at `p` solved by Clarabel (the oracle): `Some((U, objective))`, or `None` where it is
+    /// infeasible.
+    pub fn solve_oracle(&self, p: &[f64]) -> Option<(Vec<f64>, f64)> {
+        let (nu, m) = (self.n_u(), self.n_rows());
+        let pv = DVector::from_column_slice(p);
+        let q = &self.f * &pv + &self.f0;
+        let b = &self.w + &self.s * &pv;
+        let pm = csc(&self.h, true);
+        let am = csc(&self.g, false);
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .tol_gap_abs(1e-12)
+            .tol_gap_rel(1e-12)
+            .tol_feas(1e-12)
+            .max_iter(300)
+            .build()
+            .ok()?;
+        let cones = [SupportedConeT::NonnegativeConeT(m)];
+        let mut solver =
+            DefaultSolver::new(&pm, q.as_slice(), &am, b.as_slice(), &cones, settings).ok()?;
+        solver.solve();
+        match solver.solution.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {
+                let u = solver.solution.x[..nu].to_vec();
+                let obj = self.objective(p, &u);
+                Some((u, obj))
+            }
+            _ => None,
+        }
+    }
+}
+
+fn csc(m: &DMatrix<f64>, upper: bool) -> CscMatrix<f64> {
+    let mut colptr = vec![0usize];
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    for j in 0..m.ncols() {
+        for i in 0..m.nrows() {
+            if upper && i > j {
+                continue;
+            }
+            if m[(i, j)] != 0.0 {
+                rowval.push(i);
+                nzval.push(m[(i, j)]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(m.nrows(), m.ncols(), colptr, rowval, nzval)
+}

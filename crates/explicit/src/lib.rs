@@ -1,0 +1,17 @@
+//! # mca-explicit: the explicit MPC
+//!
+//! The offline half of the hybrid scheme (spec section 3): a linear MPC condensed to the mpQP
+//! `min 1/2 U'HU + (F p + f)'U  s.t.  G U <= w + S p` over the parameter `p = [x (8 states),
+//! r_long, r_lat]`, solved for every `p` at once ([`mpqp`]). Its piecewise-affine solution
+//! `U(p) = F_i p + G_i  if  H_i p <= k_i` is stored as a look-up [`table::Table`] per independent
+//! block (the paper's linearised channels), and located online without allocating.
+//!
+//! Units: SI (rad, rad/s, m, m/s, m/s^2); the inputs are accelerations `[a_long_tran,
+//! a_long_rot, a_lat_tran, a_lat_rot]`.
+#![warn(missing_docs)]
+
+pub mod formulation;
+pub mod lp;
+pub mod mpqp;
+
+pub use formulation::{LinearMpc, MpQp};
