@@ -266,12 +266,89 @@ impl MpQp {
         solver.solve();
         match solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
-                let u = solver.solution.x[..nu].to_vec();
+                let mut u = solver.solution.x[..nu].to_vec();
+                // polish: solve the KKT system of the active set exactly (an interior point
+                // leaves about 1e-6 in the weakly weighted inputs, see the spec's note)
+                if let Some(up) = self.polish(&q, &b, &u, &solver.solution.z) {
+                    u = up;
+                }
                 let obj = self.objective(p, &u);
                 Some((u, obj))
             }
             _ => None,
         }
+    }
+}
+
+impl MpQp {
+    /// Refines an interior-point solution to the exact optimum: a primal-dual active-set
+    /// iteration from the rows tight at `u` (solve the equality-constrained QP, drop a negative
+    /// multiplier or add the most violated row, repeat). `None` if it does not settle.
+    fn polish(
+        &self,
+        q: &DVector<f64>,
+        b: &DVector<f64>,
+        u: &[f64],
+        _z: &[f64],
+    ) -> Option<Vec<f64>> {
+        let (nu, m) = (self.n_u(), self.n_rows());
+        let uv = DVector::from_column_slice(u);
+        let slack = b - &self.g * &uv;
+        let mut active: Vec<usize> = (0..m)
+            .filter(|&i| slack[i] < 1e-7 * (1.0 + b[i].abs()))
+            .collect();
+        let tol = 1e-11 * (1.0 + b.amax());
+        for _ in 0..4 * m {
+            let na = active.len();
+            let mut k = DMatrix::zeros(nu + na, nu + na);
+            k.view_mut((0, 0), (nu, nu)).copy_from(&self.h);
+            for (t, &i) in active.iter().enumerate() {
+                for j in 0..nu {
+                    k[(nu + t, j)] = self.g[(i, j)];
+                    k[(j, nu + t)] = self.g[(i, j)];
+                }
+            }
+            let mut rhs = DVector::zeros(nu + na);
+            for j in 0..nu {
+                rhs[j] = -q[j];
+            }
+            for (t, &i) in active.iter().enumerate() {
+                rhs[nu + t] = b[i];
+            }
+            let sol = k.lu().solve(&rhs)?;
+            if !sol.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            // the multipliers of G U <= b are the last entries (sign: H U + q + G_A' lambda = 0)
+            let (t_min, l_min) = (0..na).fold((0, 0.0f64), |(bt, bl), t| {
+                if sol[nu + t] < bl {
+                    (t, sol[nu + t])
+                } else {
+                    (bt, bl)
+                }
+            });
+            if l_min < -1e-10 {
+                active.remove(t_min);
+                continue;
+            }
+            let up = DVector::from_iterator(nu, sol.iter().take(nu).copied());
+            let viol = &self.g * &up - b;
+            let (i_max, v_max) =
+                (0..m)
+                    .filter(|i| !active.contains(i))
+                    .fold((usize::MAX, tol), |(bi, bv), i| {
+                        if viol[i] > bv {
+                            (i, viol[i])
+                        } else {
+                            (bi, bv)
+                        }
+                    });
+            if i_max == usize::MAX || v_max <= tol {
+                return Some(up.iter().copied().collect());
+            }
+            active.push(i_max);
+        }
+        None
     }
 }
 

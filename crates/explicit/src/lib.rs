@@ -15,3 +15,15 @@ pub mod lp;
 pub mod mpqp;
 
 pub use formulation::{LinearMpc, MpQp};
+pub mod table;
+
+pub use mpqp::Progress;
+pub use table::{Lookup, Table, TableError};
+
+/// Builds the table of a linear MPC: condense, solve the mpQP, store. `observer` sees progress.
+pub fn build(mpc: &LinearMpc, observer: &mut dyn FnMut(Progress)) -> Table {
+    let start = std::time::Instant::now();
+    let qp = mpc.condense();
+    let solved = mpqp::solve(&qp, observer);
+    Table::from_solution(mpc, &solved, start.elapsed().as_secs_f64() * 1e3)
+}

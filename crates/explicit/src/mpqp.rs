@@ -48,6 +48,8 @@ pub struct Region {
     pub active: Vec<usize>,
     /// Non-redundant half-planes `h' q <= k` (unit `h`), with their origin.
     pub halfplanes: Vec<(Vec<f64>, f64, Facet)>,
+    /// Origins of half-planes that coincide with a facet (dropped as duplicates).
+    pub also: Vec<Facet>,
     /// The law `U = K q + k`.
     pub k_mat: DMatrix<f64>,
     /// Its offset.
@@ -231,11 +233,20 @@ impl Local {
             e[c] = -1.0;
             hps.push((e, 1.0, Facet::Box));
         }
+        // a numerically singular active set shows as non-finite rows: treat it as degenerate
+        if !hps
+            .iter()
+            .all(|(h, k, _)| k.is_finite() && h.iter().all(|v| v.is_finite()))
+        {
+            return Outcome::Licq;
+        }
         // normalise; drop zero rows (refuse the region if one is violated)
         let mut kept: Vec<(Vec<f64>, f64, Facet)> = Vec::with_capacity(hps.len());
         for (mut h, mut k, tag) in hps {
+            // a row whose coefficients vanish to rounding carries no direction: it holds
+            // everywhere or nowhere
             let n = h.iter().map(|v| v * v).sum::<f64>().sqrt();
-            if n < 1e-12 {
+            if n < 1e-9 * (1.0 + k.abs()) {
                 if k < -1e-9 {
                     return Outcome::Empty;
                 }
@@ -300,9 +311,28 @@ impl Local {
                 _ => {}
             }
         }
+        // half-planes that coincide with a facet (parallel constraints, or a dual and a primal
+        // facet on the same hyperplane) lead to neighbours too: keep their origins
+        let mut coincident = Vec::new();
+        for &j in &facets {
+            for (i, row) in kept.iter().enumerate() {
+                if i != j
+                    && (row.1 - kept[j].1).abs() < 1e-8
+                    && row
+                        .0
+                        .iter()
+                        .zip(&kept[j].0)
+                        .all(|(x, y)| (x - y).abs() < 1e-8)
+                {
+                    coincident.push((j, row.2));
+                }
+            }
+        }
+        let also: Vec<Facet> = coincident.iter().map(|c| c.1).collect();
         let halfplanes = facets.into_iter().map(|j| kept[j].clone()).collect();
         Outcome::Found(Region {
             active: active.to_vec(),
+            also,
             halfplanes,
             k_mat,
             k_vec,
@@ -355,8 +385,8 @@ fn non_redundant_rows(
         let mut bb = b.clone();
         bb[t] += 1.0 + b[t].abs();
         *lps += 1;
-        match maximize(&c, &a, &bb) {
-            LpResult::Optimal { value, .. } if value <= b[t] + 1e-9 * (1.0 + b[t].abs()) => {}
+        match crate::lp::maximize_clarabel(&c, &a, &bb) {
+            LpResult::Optimal { value, .. } if value <= b[t] - 1e-7 * (1.0 + b[t].abs()) => {}
             _ => keep.push(r),
         }
     }
@@ -371,37 +401,8 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
     for (bi, (u_idx, p_idx, rows)) in bl.into_iter().enumerate() {
         let mut lps = 0;
         let rows = non_redundant_rows(qp, &u_idx, &p_idx, &rows, &mut lps);
-        let (nu, np, m) = (u_idx.len(), p_idx.len(), rows.len());
-        let centre: Vec<f64> = p_idx
-            .iter()
-            .map(|&l| 0.5 * (qp.param_box[l].0 + qp.param_box[l].1))
-            .collect();
-        let half: Vec<f64> = p_idx
-            .iter()
-            .map(|&l| (0.5 * (qp.param_box[l].1 - qp.param_box[l].0)).max(1e-300))
-            .collect();
-        let h = DMatrix::from_fn(nu, nu, |r, c| qp.h[(u_idx[r], u_idx[c])]);
-        let h_inv = match h.clone().cholesky() {
-            Some(c) => c.inverse(),
-            None => h
-                .clone()
-                .try_inverse()
-                .unwrap_or_else(|| DMatrix::identity(nu, nu)),
-        };
-        // scaled parameters: p = centre + half q
-        let f_raw = DMatrix::from_fn(nu, np, |r, c| qp.f[(u_idx[r], p_idx[c])]);
-        let s_raw = DMatrix::from_fn(m, np, |r, c| qp.s[(rows[r], p_idx[c])]);
-        let cvec = DVector::from_vec(centre.clone());
-        let dmat = DMatrix::from_diagonal(&DVector::from_vec(half.clone()));
-        let local = Local {
-            f: &f_raw * &dmat,
-            f0: DVector::from_fn(nu, |r, _| qp.f0[u_idx[r]]) + &f_raw * &cvec,
-            g: DMatrix::from_fn(m, nu, |r, c| qp.g[(rows[r], u_idx[c])]),
-            w: DVector::from_fn(m, |r, _| qp.w[rows[r]]) + &s_raw * &cvec,
-            s: &s_raw * &dmat,
-            h_inv,
-            np,
-        };
+        let (nu, np) = (u_idx.len(), p_idx.len());
+        let (local, centre, half) = local_problem(qp, &u_idx, &p_idx, &rows);
         let mut regions: Vec<Region> = Vec::new();
         let mut seen: HashSet<Vec<usize>> = HashSet::new();
         let mut queue: VecDeque<Vec<usize>> = VecDeque::new();
@@ -417,7 +418,12 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
                 let Outcome::Found(reg) = local.region(&a, &mut lps) else {
                     continue;
                 };
-                for (hh, k, tag) in &reg.halfplanes {
+                let tags = reg
+                    .halfplanes
+                    .iter()
+                    .map(|(h, k, t)| (Some((h, *k)), *t))
+                    .chain(reg.also.iter().map(|t| (None, *t)));
+                for (geom, tag) in tags {
                     let mut found = false;
                     let push = |cand: Vec<usize>,
                                 seen: &mut HashSet<Vec<usize>>,
@@ -426,7 +432,7 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
                             q.push_back(cand);
                         }
                     };
-                    match *tag {
+                    match tag {
                         Facet::Box => continue,
                         Facet::Dual(i) => {
                             let cand: Vec<usize> = a.iter().copied().filter(|&j| j != i).collect();
@@ -456,6 +462,7 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
                         }
                     }
                     let _ = found;
+                    let Some((hh, k)) = geom else { continue };
                     // a point just across the facet, for the oracle fallback
                     let d = dot(hh, &reg.centre) - k;
                     let step = -d + 1e-6;
@@ -508,6 +515,100 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
         });
     }
     out
+}
+
+/// The block-local problem in scaled parameters `q` (`p = centre + half q`).
+fn local_problem(
+    qp: &MpQp,
+    u_idx: &[usize],
+    p_idx: &[usize],
+    rows: &[usize],
+) -> (Local, Vec<f64>, Vec<f64>) {
+    let (nu, np, m) = (u_idx.len(), p_idx.len(), rows.len());
+    let centre: Vec<f64> = p_idx
+        .iter()
+        .map(|&l| 0.5 * (qp.param_box[l].0 + qp.param_box[l].1))
+        .collect();
+    let half: Vec<f64> = p_idx
+        .iter()
+        .map(|&l| (0.5 * (qp.param_box[l].1 - qp.param_box[l].0)).max(1e-300))
+        .collect();
+    let h = DMatrix::from_fn(nu, nu, |r, c| qp.h[(u_idx[r], u_idx[c])]);
+    let h_inv = match h.clone().cholesky() {
+        Some(c) => c.inverse(),
+        None => h
+            .clone()
+            .try_inverse()
+            .unwrap_or_else(|| DMatrix::identity(nu, nu)),
+    };
+    let f_raw = DMatrix::from_fn(nu, np, |r, c| qp.f[(u_idx[r], p_idx[c])]);
+    let s_raw = DMatrix::from_fn(m, np, |r, c| qp.s[(rows[r], p_idx[c])]);
+    let cvec = DVector::from_vec(centre.clone());
+    let dmat = DMatrix::from_diagonal(&DVector::from_vec(half.clone()));
+    let local = Local {
+        f: &f_raw * &dmat,
+        f0: DVector::from_fn(nu, |r, _| qp.f0[u_idx[r]]) + &f_raw * &cvec,
+        g: DMatrix::from_fn(m, nu, |r, c| qp.g[(rows[r], u_idx[c])]),
+        w: DVector::from_fn(m, |r, _| qp.w[rows[r]]) + &s_raw * &cvec,
+        s: &s_raw * &dmat,
+        h_inv,
+        np,
+    };
+    (local, centre, half)
+}
+
+/// Brute force, for tests on small problems: every active set of at most `n_u` rows whose
+/// critical region is full-dimensional (the whole problem as one block, no redundancy removal).
+pub fn enumerate_all(qp: &MpQp) -> Vec<Vec<usize>> {
+    let (nu, np, m) = (qp.n_u(), qp.n_p(), qp.n_rows());
+    let (local, _, _) = local_problem(
+        qp,
+        &(0..nu).collect::<Vec<_>>(),
+        &(0..np).collect::<Vec<_>>(),
+        &(0..m).collect::<Vec<_>>(),
+    );
+    let mut out = Vec::new();
+    let mut lps = 0;
+    let mut set: Vec<usize> = Vec::new();
+    fn rec(
+        start: usize,
+        m: usize,
+        nu: usize,
+        set: &mut Vec<usize>,
+        local: &Local,
+        lps: &mut usize,
+        out: &mut Vec<Vec<usize>>,
+    ) {
+        if let Outcome::Found(_) = local.region(set, lps) {
+            out.push(set.clone());
+        }
+        if set.len() == nu {
+            return;
+        }
+        for i in start..m {
+            set.push(i);
+            rec(i + 1, m, nu, set, local, lps, out);
+            set.pop();
+        }
+    }
+    rec(0, m, nu, &mut set, &local, &mut lps, &mut out);
+    out
+}
+
+/// The critical region of one active set of the whole problem taken as one block (scaled
+/// parameters), or `None` where LICQ fails or the region is not full-dimensional.
+pub fn region_of(qp: &MpQp, active: &[usize]) -> Option<Region> {
+    let (nu, np, m) = (qp.n_u(), qp.n_p(), qp.n_rows());
+    let (local, _, _) = local_problem(
+        qp,
+        &(0..nu).collect::<Vec<_>>(),
+        &(0..np).collect::<Vec<_>>(),
+        &(0..m).collect::<Vec<_>>(),
+    );
+    match local.region(active, &mut 0) {
+        Outcome::Found(r) => Some(r),
+        _ => None,
+    }
 }
 
 /// Whether scaled point `q` satisfies every half-plane of `r` within `tol`.

@@ -1,0 +1,633 @@
+//! The look-up table: per block, regions `H q <= k` with affine laws `U = F q + g`, in scaled
+//! parameters `q = (p - centre) / half_width`; its file format; point location.
+//!
+//! Half-planes are stored once and shared by the regions that use them (a facet between two
+//! regions is one half-plane, referenced with opposite signs); identical laws are stored once.
+//! Large blocks carry a k-d tree over the regions' bounding boxes, so that a lookup tests a few
+//! regions instead of all.
+//!
+//! File: `MCATABLE` | format version (u32, little endian) | FNV-1a 64 checksum of the payload |
+//! payload (postcard: the linear MPC it was built from, build metadata, the blocks).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::formulation::LinearMpc;
+use crate::lp::{maximize, LpResult};
+use crate::mpqp::SolvedBlock;
+
+/// The file format version this build reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+const MAGIC: &[u8; 8] = b"MCATABLE";
+/// Most parameters of one block (a lookup keeps them on the stack).
+pub const MAX_BLOCK_PARAMS: usize = 16;
+/// A half-plane may be violated by this much (in scaled parameters) and still count as inside.
+pub const LOOKUP_TOL: f64 = 1e-9;
+const LEAF_SIZE: usize = 8;
+
+/// One region: a slice of signed half-plane references and a law.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableRegion {
+    /// First reference in [`TableBlock::refs`].
+    pub start: u32,
+    /// Number of references.
+    pub len: u32,
+    /// Index of the law.
+    pub law: u32,
+}
+
+/// A k-d tree node over the regions' bounding boxes.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Node {
+    /// Split on `q[axis] <= value`: regions reaching below go left, above go right.
+    Split {
+        /// Parameter axis.
+        axis: u16,
+        /// Split value.
+        value: f64,
+        /// Child for `q[axis] <= value`.
+        left: u32,
+        /// Child for `q[axis] > value`.
+        right: u32,
+    },
+    /// Candidate regions.
+    Leaf {
+        /// First index in [`TableBlock::leaf_regions`].
+        start: u32,
+        /// Count.
+        len: u32,
+    },
+}
+
+/// The table of one independent block.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableBlock {
+    /// Parameters of the full problem this block reads.
+    pub p_idx: Vec<u16>,
+    /// Inputs of the full sequence it writes.
+    pub u_idx: Vec<u16>,
+    /// Centre of the parameter box.
+    pub centre: Vec<f64>,
+    /// `1 / half_width` of the parameter box.
+    pub inv_half: Vec<f64>,
+    /// Unique half-planes, `np` coefficients each.
+    pub h: Vec<f64>,
+    /// Their offsets.
+    pub k: Vec<f64>,
+    /// Signed references: `+(i+1)` is `h_i q <= k_i`, `-(i+1)` is `h_i q >= k_i`.
+    pub refs: Vec<i32>,
+    /// Regions.
+    pub regions: Vec<TableRegion>,
+    /// Unique laws, `nu * np + nu` numbers each (`F` row-major, then `g`).
+    pub laws: Vec<f64>,
+    /// The k-d tree (empty: sequential search).
+    pub tree: Vec<Node>,
+    /// Region lists of the tree's leaves.
+    pub leaf_regions: Vec<u32>,
+}
+
+/// What the table was built from and how long it took.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TableMeta {
+    /// Build time, ms.
+    pub build_ms: f64,
+    /// LPs solved.
+    pub lps: u64,
+}
+
+/// The look-up table of an explicit MPC.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Table {
+    /// The problem it solves.
+    pub mpc: LinearMpc,
+    /// Build metadata.
+    pub meta: TableMeta,
+    /// Number of parameters of the full problem.
+    pub n_p: usize,
+    /// Number of inputs of the full sequence.
+    pub n_u: usize,
+    /// The blocks.
+    pub blocks: Vec<TableBlock>,
+}
+
+/// Result of a lookup.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lookup {
+    /// Inside a region: its index (blocks combined in mixed radix, block 0 fastest).
+    Inside(usize),
+    /// Outside every region (the QP is infeasible there, or the parameter is outside the box).
+    Outside,
+}
+
+/// A table file that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum TableError {
+    /// Reading or writing failed.
+    #[error("table file {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Not a table file.
+    #[error("table file {0}: not a motion-cueing table (bad magic bytes)")]
+    NotATable(String),
+    /// Another format version.
+    #[error("table file {path}: format version {found}, this build reads version {expected}")]
+    Version {
+        /// The file.
+        path: String,
+        /// In the file.
+        found: u32,
+        /// Supported.
+        expected: u32,
+    },
+    /// The checksum does not match: the file is corrupted.
+    #[error("table file {0}: corrupted (checksum mismatch)")]
+    Corrupt(String),
+    /// The payload does not decode.
+    #[error("table file {path}: cannot decode: {message}")]
+    Decode {
+        /// The file.
+        path: String,
+        /// Why.
+        message: String,
+    },
+    /// Built for another configuration.
+    #[error("table file {path} was built for another configuration: {differences}")]
+    Config {
+        /// The file.
+        path: String,
+        /// Which parts differ.
+        differences: String,
+    },
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn key(v: &[f64], k: f64) -> Vec<i64> {
+    v.iter()
+        .chain(std::iter::once(&k))
+        .map(|x| (x * 1e9).round() as i64)
+        .collect()
+}
+
+impl Table {
+    /// The table of a solved mpQP.
+    pub fn from_solution(mpc: &LinearMpc, solved: &[SolvedBlock], build_ms: f64) -> Self {
+        let n_p = mpc.nx() + mpc.ny();
+        let n_u = mpc.nu() * mpc.horizon;
+        let mut lps = 0u64;
+        let mut blocks = Vec::with_capacity(solved.len());
+        for sb in solved {
+            let np = sb.p_idx.len();
+            let nu = sb.u_idx.len();
+            let mut hp_index: std::collections::HashMap<Vec<i64>, i32> = Default::default();
+            let mut law_index: std::collections::HashMap<Vec<i64>, u32> = Default::default();
+            let mut b = TableBlock {
+                p_idx: sb.p_idx.iter().map(|&i| i as u16).collect(),
+                u_idx: sb.u_idx.iter().map(|&i| i as u16).collect(),
+                centre: sb.centre.clone(),
+                inv_half: sb.half_width.iter().map(|h| 1.0 / h).collect(),
+                h: Vec::new(),
+                k: Vec::new(),
+                refs: Vec::new(),
+                regions: Vec::new(),
+                laws: Vec::new(),
+                tree: Vec::new(),
+                leaf_regions: Vec::new(),
+            };
+            for reg in &sb.regions {
+                let start = b.refs.len() as u32;
+                for (h, k, _) in &reg.halfplanes {
+                    let pos = key(h, *k);
+                    let neg: Vec<i64> = pos.iter().map(|v| -v).collect();
+                    let r = if let Some(&i) = hp_index.get(&pos) {
+                        i
+                    } else if let Some(&i) = hp_index.get(&neg) {
+                        -i
+                    } else {
+                        b.h.extend_from_slice(h);
+                        b.k.push(*k);
+                        let i = b.k.len() as i32;
+                        hp_index.insert(pos, i);
+                        i
+                    };
+                    b.refs.push(r);
+                }
+                let mut law = Vec::with_capacity(nu * np + nu);
+                for r in 0..nu {
+                    for c in 0..np {
+                        law.push(reg.k_mat[(r, c)]);
+                    }
+                }
+                law.extend(reg.k_vec.iter());
+                let lk = key(&law, 0.0);
+                let li = *law_index.entry(lk).or_insert_with(|| {
+                    let i = (b.laws.len() / (nu * np + nu)) as u32;
+                    b.laws.extend_from_slice(&law);
+                    i
+                });
+                b.regions.push(TableRegion {
+                    start,
+                    len: b.refs.len() as u32 - start,
+                    law: li,
+                });
+            }
+            if b.regions.len() > 2 * LEAF_SIZE {
+                lps += b.build_tree();
+            }
+            blocks.push(b);
+        }
+        let lps = lps + solved.iter().map(|b| b.lps as u64).sum::<u64>();
+        Self {
+            mpc: mpc.clone(),
+            meta: TableMeta { build_ms, lps },
+            n_p,
+            n_u,
+            blocks,
+        }
+    }
+
+    /// Locates `p` (length [`Self::n_p`]) and writes the whole input sequence into `u` (length
+    /// [`Self::n_u`]). Allocates nothing. On `Outside`, `u` is left as it was.
+    pub fn evaluate(&self, p: &[f64], u: &mut [f64]) -> Lookup {
+        if p.len() < self.n_p || u.len() < self.n_u {
+            return Lookup::Outside;
+        }
+        let mut index = 0usize;
+        let mut radix = 1usize;
+        // locate every block first so that `u` is untouched on a miss
+        let mut found = [0u32; 8];
+        for (bi, b) in self.blocks.iter().enumerate() {
+            let mut q = [0.0f64; MAX_BLOCK_PARAMS];
+            let np = b.p_idx.len().min(MAX_BLOCK_PARAMS);
+            for t in 0..np {
+                q[t] = (p[b.p_idx[t] as usize] - b.centre[t]) * b.inv_half[t];
+            }
+            let Some(r) = b.locate(&q[..np]) else {
+                return Lookup::Outside;
+            };
+            if bi < found.len() {
+                found[bi] = r;
+            }
+            index += r as usize * radix;
+            radix *= b.regions.len().max(1);
+        }
+        for (bi, b) in self.blocks.iter().enumerate() {
+            let np = b.p_idx.len().min(MAX_BLOCK_PARAMS);
+            let mut q = [0.0f64; MAX_BLOCK_PARAMS];
+            for t in 0..np {
+                q[t] = (p[b.p_idx[t] as usize] - b.centre[t]) * b.inv_half[t];
+            }
+            let r = if bi < found.len() {
+                found[bi]
+            } else {
+                match b.locate(&q[..np]) {
+                    Some(r) => r,
+                    None => return Lookup::Outside,
+                }
+            };
+            b.apply_law(b.regions[r as usize].law, &q[..np], u);
+        }
+        Lookup::Inside(index)
+    }
+
+    /// Total regions over the blocks.
+    pub fn region_count(&self) -> usize {
+        self.blocks.iter().map(|b| b.regions.len()).sum()
+    }
+
+    /// The file bytes.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let payload = postcard::to_allocvec(self).unwrap_or_default();
+        let mut out = Vec::with_capacity(payload.len() + 20);
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
+        out.extend_from_slice(&payload);
+        out
+    }
+
+    /// Decodes file bytes (`origin` names the file in errors).
+    pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, TableError> {
+        if bytes.len() < 20 || &bytes[..8] != MAGIC {
+            return Err(TableError::NotATable(origin.to_owned()));
+        }
+        let version = u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]);
+        if version != FORMAT_VERSION {
+            return Err(TableError::Version {
+                path: origin.to_owned(),
+                found: version,
+                expected: FORMAT_VERSION,
+            });
+        }
+        let mut sum = [0u8; 8];
+        sum.copy_from_slice(&bytes[12..20]);
+        let payload = &bytes[20..];
+        if u64::from_le_bytes(sum) != fnv1a(payload) {
+            return Err(TableError::Corrupt(origin.to_owned()));
+        }
+        postcard::from_bytes(payload).map_err(|e| TableError::Decode {
+            path: origin.to_owned(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Writes the table file.
+    pub fn save(&self, path: &Path) -> Result<(), TableError> {
+        std::fs::write(path, self.to_bytes()).map_err(|source| TableError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+
+    /// Reads a table file and checks that it was built for `expected`.
+    pub fn load(path: &Path, expected: &LinearMpc) -> Result<Self, TableError> {
+        let origin = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| TableError::Io {
+            path: origin.clone(),
+            source,
+        })?;
+        let t = Self::from_bytes(&bytes, &origin)?;
+        let diff = differences(&t.mpc, expected);
+        if !diff.is_empty() {
+            return Err(TableError::Config {
+                path: origin,
+                differences: diff.join(", "),
+            });
+        }
+        Ok(t)
+    }
+}
+
+/// The parts in which two problems differ, named.
+pub fn differences(a: &LinearMpc, b: &LinearMpc) -> Vec<String> {
+    let mut d = Vec::new();
+    if a.horizon != b.horizon {
+        d.push(format!("horizon {} (expected {})", a.horizon, b.horizon));
+    }
+    if a.a != b.a || a.b != b.b {
+        d.push("model matrices (time step)".to_owned());
+    }
+    if a.c != b.c || a.d != b.d {
+        d.push("output matrices (gravity)".to_owned());
+    }
+    if a.w_y != b.w_y || a.w_u != b.w_u {
+        d.push("weights".to_owned());
+    }
+    if a.x_bounds != b.x_bounds {
+        d.push("state bounds".to_owned());
+    }
+    if a.u_bounds != b.u_bounds {
+        d.push("input bounds".to_owned());
+    }
+    if a.param_box != b.param_box {
+        d.push("parameter box (reference bound)".to_owned());
+    }
+    d
+}
+
+impl TableBlock {
+    #[inline]
+    fn halfplane_ok(&self, r: i32, q: &[f64]) -> bool {
+        let np = q.len();
+        let i = (r.unsigned_abs() - 1) as usize;
+        let h = &self.h[i * np..(i + 1) * np];
+        let mut v = 0.0;
+        for t in 0..np {
+            v += h[t] * q[t];
+        }
+        if r > 0 {
+            v <= self.k[i] + LOOKUP_TOL
+        } else {
+            v >= self.k[i] - LOOKUP_TOL
+        }
+    }
+
+    #[inline]
+    fn region_contains(&self, ri: usize, q: &[f64]) -> bool {
+        let reg = &self.regions[ri];
+        let refs = &self.refs[reg.start as usize..(reg.start + reg.len) as usize];
+        refs.iter().all(|&r| self.halfplane_ok(r, q))
+    }
+
+    /// The region containing scaled point `q`, if any.
+    pub fn locate(&self, q: &[f64]) -> Option<u32> {
+        if q.iter().any(|v| !(v.abs() <= 1.0 + LOOKUP_TOL)) {
+            return None;
+        }
+        if self.tree.is_empty() {
+            return (0..self.regions.len())
+                .find(|&ri| self.region_contains(ri, q))
+                .map(|ri| ri as u32);
+        }
+        let mut node = 0usize;
+        loop {
+            match self.tree.get(node)? {
+                Node::Split {
+                    axis,
+                    value,
+                    left,
+                    right,
+                } => {
+                    node = if q[*axis as usize] <= *value {
+                        *left as usize
+                    } else {
+                        *right as usize
+                    };
+                }
+                Node::Leaf { start, len } => {
+                    let list = &self.leaf_regions[*start as usize..(*start + *len) as usize];
+                    return list
+                        .iter()
+                        .copied()
+                        .find(|&ri| self.region_contains(ri as usize, q));
+                }
+            }
+        }
+    }
+
+    #[inline]
+    fn apply_law(&self, law: u32, q: &[f64], u: &mut [f64]) {
+        let (nu, np) = (self.u_idx.len(), q.len());
+        let stride = nu * np + nu;
+        let l = &self.laws[law as usize * stride..(law as usize + 1) * stride];
+        for r in 0..nu {
+            let mut v = l[nu * np + r];
+            for c in 0..np {
+                v += l[r * np + c] * q[c];
+            }
+            u[self.u_idx[r] as usize] = v;
+        }
+    }
+
+    /// The bounding box of a region, by LPs; returns the LP count.
+    fn bounding_box(&self, ri: usize, lo: &mut [f64], hi: &mut [f64]) -> u64 {
+        let np = self.p_idx.len();
+        let reg = &self.regions[ri];
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        for &r in &self.refs[reg.start as usize..(reg.start + reg.len) as usize] {
+            let i = (r.unsigned_abs() - 1) as usize;
+            let s = if r > 0 { 1.0 } else { -1.0 };
+            a.extend(self.h[i * np..(i + 1) * np].iter().map(|v| s * v));
+            b.push(s * self.k[i]);
+        }
+        for t in 0..np {
+            let mut e = vec![0.0; np];
+            e[t] = 1.0;
+            a.extend_from_slice(&e);
+            b.push(1.0);
+            e[t] = -1.0;
+            a.extend_from_slice(&e);
+            b.push(1.0);
+        }
+        for t in 0..np {
+            let mut c = vec![0.0; np];
+            c[t] = 1.0;
+            hi[t] = match maximize(&c, &a, &b) {
+                LpResult::Optimal { value, .. } => value,
+                _ => 1.0,
+            };
+            c[t] = -1.0;
+            lo[t] = match maximize(&c, &a, &b) {
+                LpResult::Optimal { value, .. } => -value,
+                _ => -1.0,
+            };
+        }
+        2 * np as u64
+    }
+
+    /// Builds the k-d tree over the regions' bounding boxes; returns the LP count.
+    fn build_tree(&mut self) -> u64 {
+        let np = self.p_idx.len();
+        let n = self.regions.len();
+        let mut lo = vec![0.0; n * np];
+        let mut hi = vec![0.0; n * np];
+        let mut lps = 0;
+        for ri in 0..n {
+            let (l, h) = (
+                &mut lo[ri * np..(ri + 1) * np],
+                &mut hi[ri * np..(ri + 1) * np],
+            );
+            // split borrows: compute into temporaries
+            let mut lt = vec![0.0; np];
+            let mut ht = vec![0.0; np];
+            lps += self.bounding_box(ri, &mut lt, &mut ht);
+            l.copy_from_slice(&lt);
+            h.copy_from_slice(&ht);
+        }
+        let all: Vec<u32> = (0..n as u32).collect();
+        let mut tree = Vec::new();
+        let mut leaves = Vec::new();
+        let bounds_lo = vec![-1.0; np];
+        let bounds_hi = vec![1.0; np];
+        build_node(
+            &all,
+            &lo,
+            &hi,
+            np,
+            &bounds_lo,
+            &bounds_hi,
+            0,
+            &mut tree,
+            &mut leaves,
+        );
+        self.tree = tree;
+        self.leaf_regions = leaves;
+        lps
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_node(
+    regions: &[u32],
+    lo: &[f64],
+    hi: &[f64],
+    np: usize,
+    cell_lo: &[f64],
+    cell_hi: &[f64],
+    depth: usize,
+    tree: &mut Vec<Node>,
+    leaves: &mut Vec<u32>,
+) -> u32 {
+    let me = tree.len() as u32;
+    tree.push(Node::Leaf { start: 0, len: 0 });
+    let leaf = |tree: &mut Vec<Node>, leaves: &mut Vec<u32>| {
+        let start = leaves.len() as u32;
+        leaves.extend_from_slice(regions);
+        tree[me as usize] = Node::Leaf {
+            start,
+            len: regions.len() as u32,
+        };
+        me
+    };
+    if regions.len() <= LEAF_SIZE || depth >= 24 {
+        return leaf(tree, leaves);
+    }
+    // the axis and value (a median of box ends) that best balance the two sides
+    let mut best: Option<(usize, f64, usize)> = None;
+    for axis in 0..np {
+        let mut ends: Vec<f64> = regions
+            .iter()
+            .flat_map(|&r| [lo[r as usize * np + axis], hi[r as usize * np + axis]])
+            .filter(|v| *v > cell_lo[axis] && *v < cell_hi[axis])
+            .collect();
+        if ends.is_empty() {
+            continue;
+        }
+        ends.sort_by(f64::total_cmp);
+        let value = ends[ends.len() / 2];
+        let left = regions
+            .iter()
+            .filter(|&&r| lo[r as usize * np + axis] <= value)
+            .count();
+        let right = regions
+            .iter()
+            .filter(|&&r| hi[r as usize * np + axis] > value)
+            .count();
+        let cost = left.max(right);
+        if best.is_none_or(|b| cost < b.2) {
+            best = Some((axis, value, cost));
+        }
+    }
+    let Some((axis, value, cost)) = best else {
+        return leaf(tree, leaves);
+    };
+    if cost >= regions.len() {
+        return leaf(tree, leaves);
+    }
+    let left: Vec<u32> = regions
+        .iter()
+        .copied()
+        .filter(|&r| lo[r as usize * np + axis] <= value)
+        .collect();
+    let right: Vec<u32> = regions
+        .iter()
+        .copied()
+        .filter(|&r| hi[r as usize * np + axis] > value)
+        .collect();
+    let mut lhi = cell_hi.to_vec();
+    lhi[axis] = value;
+    let mut rlo = cell_lo.to_vec();
+    rlo[axis] = value;
+    let l = build_node(&left, lo, hi, np, cell_lo, &lhi, depth + 1, tree, leaves);
+    let r = build_node(&right, lo, hi, np, &rlo, cell_hi, depth + 1, tree, leaves);
+    tree[me as usize] = Node::Split {
+        axis: axis as u16,
+        value,
+        left: l,
+        right: r,
+    };
+    me
+}
