@@ -92,8 +92,11 @@ pub struct Progress {
     pub queued: usize,
 }
 
+/// An independent block: `(inputs, parameters, rows)` of the full problem.
+pub type BlockSpec = (Vec<usize>, Vec<usize>, Vec<usize>);
+
 /// Splits an mpQP into independent blocks: `(u_idx, p_idx, rows)` per block.
-pub fn blocks(qp: &MpQp) -> Vec<(Vec<usize>, Vec<usize>, Vec<usize>)> {
+pub fn blocks(qp: &MpQp) -> Vec<BlockSpec> {
     let (nu, np, m) = (qp.n_u(), qp.n_p(), qp.n_rows());
     let mut parent: Vec<usize> = (0..nu + np).collect();
     fn find(p: &mut [usize], i: usize) -> usize {
@@ -136,7 +139,9 @@ pub fn blocks(qp: &MpQp) -> Vec<(Vec<usize>, Vec<usize>, Vec<usize>)> {
             union(&mut parent, w[0], w[1]);
         }
     }
-    let mut out: Vec<(usize, Vec<usize>, Vec<usize>, Vec<usize>)> = Vec::new();
+    // (root, inputs, parameters, rows) per component
+    type Component = (usize, Vec<usize>, Vec<usize>, Vec<usize>);
+    let mut out: Vec<Component> = Vec::new();
     for i in 0..nu {
         let root = find(&mut parent, i);
         match out.iter_mut().find(|b| b.0 == root) {
@@ -180,6 +185,30 @@ enum Outcome {
 }
 
 impl Local {
+    /// Whether the rows of `active` satisfy LICQ (`G_A H^-1 G_A'` safely definite).
+    fn licq(&self, active: &[usize]) -> bool {
+        let (nu, na) = (self.h_inv.nrows(), active.len());
+        if na == 0 {
+            return true;
+        }
+        if na > nu {
+            return false;
+        }
+        let ga = DMatrix::from_fn(na, nu, |r, c| self.g[(active[r], c)]);
+        let mm = &ga * &self.h_inv * ga.transpose();
+        let scale = mm.diagonal().amax().max(1e-300);
+        match mm.cholesky() {
+            Some(ch) => {
+                ch.l()
+                    .diagonal()
+                    .iter()
+                    .fold(f64::INFINITY, |a, v| a.min(v * v))
+                    >= 1e-10 * scale
+            }
+            None => false,
+        }
+    }
+
     fn region(&self, active: &[usize], lps: &mut usize) -> Outcome {
         let (nu, np, m) = (self.h_inv.nrows(), self.np, self.g.nrows());
         let na = active.len();
@@ -414,75 +443,106 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
             fallback_points.push(vec![0.0; np]);
         }
         loop {
-            while let Some(a) = queue.pop_front() {
-                let Outcome::Found(reg) = local.region(&a, &mut lps) else {
-                    continue;
-                };
-                let tags = reg
-                    .halfplanes
-                    .iter()
-                    .map(|(h, k, t)| (Some((h, *k)), *t))
-                    .chain(reg.also.iter().map(|t| (None, *t)));
-                for (geom, tag) in tags {
-                    let mut found = false;
-                    let push = |cand: Vec<usize>,
-                                seen: &mut HashSet<Vec<usize>>,
-                                q: &mut VecDeque<Vec<usize>>| {
-                        if seen.insert(cand.clone()) {
-                            q.push_back(cand);
-                        }
-                    };
-                    match tag {
-                        Facet::Box => continue,
-                        Facet::Dual(i) => {
-                            let cand: Vec<usize> = a.iter().copied().filter(|&j| j != i).collect();
-                            push(cand, &mut seen, &mut queue);
-                            found = true;
-                        }
-                        Facet::Primal(i) => {
-                            let mut cand = a.clone();
-                            cand.push(i);
-                            cand.sort_unstable();
-                            if cand.len() <= nu {
-                                if let Outcome::Licq = local.region(&cand, &mut lps) {
-                                } else {
-                                    found = true;
-                                }
-                                push(cand.clone(), &mut seen, &mut queue);
-                            }
-                            if !found {
-                                // degenerate: exchange one active constraint for i
-                                for &j in &a {
-                                    let mut c2: Vec<usize> =
-                                        cand.iter().copied().filter(|&x| x != j).collect();
-                                    c2.sort_unstable();
-                                    push(c2, &mut seen, &mut queue);
-                                }
-                            }
-                        }
-                    }
-                    let _ = found;
-                    let Some((hh, k)) = geom else { continue };
-                    // a point just across the facet, for the oracle fallback
-                    let d = dot(hh, &reg.centre) - k;
-                    let step = -d + 1e-6;
-                    let q: Vec<f64> = reg
-                        .centre
-                        .iter()
-                        .zip(hh)
-                        .map(|(c, h)| c + step * h)
+            while !queue.is_empty() {
+                // a wave of candidates, their regions computed in parallel (the region of an
+                // active set depends on nothing else), then merged in order
+                let wave: Vec<Vec<usize>> = queue.drain(..).collect();
+                let threads = std::thread::available_parallelism()
+                    .map_or(1, |n| n.get())
+                    .min(wave.len())
+                    .max(1);
+                let chunk = wave.len().div_ceil(threads);
+                let results: Vec<(Vec<usize>, Outcome, usize)> = std::thread::scope(|sc| {
+                    let handles: Vec<_> = wave
+                        .chunks(chunk)
+                        .map(|part| {
+                            let local = &local;
+                            sc.spawn(move || {
+                                part.iter()
+                                    .map(|a| {
+                                        let mut n = 0;
+                                        let o = local.region(a, &mut n);
+                                        (a.clone(), o, n)
+                                    })
+                                    .collect::<Vec<_>>()
+                            })
+                        })
                         .collect();
-                    if q.iter().all(|v| v.abs() <= 1.0) {
-                        fallback_points.push(q);
-                    }
-                }
-                regions.push(reg);
-                observer(Progress {
-                    block: bi,
-                    blocks: nb,
-                    regions: regions.len(),
-                    queued: queue.len(),
+                    handles
+                        .into_iter()
+                        .flat_map(|h| h.join().unwrap_or_default())
+                        .collect()
                 });
+                for (a, outcome, n) in results {
+                    lps += n;
+                    let Outcome::Found(reg) = outcome else {
+                        continue;
+                    };
+                    let tags = reg
+                        .halfplanes
+                        .iter()
+                        .map(|(h, k, t)| (Some((h, *k)), *t))
+                        .chain(reg.also.iter().map(|t| (None, *t)));
+                    for (geom, tag) in tags {
+                        let mut found = false;
+                        let push =
+                            |cand: Vec<usize>,
+                             seen: &mut HashSet<Vec<usize>>,
+                             q: &mut VecDeque<Vec<usize>>| {
+                                if seen.insert(cand.clone()) {
+                                    q.push_back(cand);
+                                }
+                            };
+                        match tag {
+                            Facet::Box => continue,
+                            Facet::Dual(i) => {
+                                let cand: Vec<usize> =
+                                    a.iter().copied().filter(|&j| j != i).collect();
+                                push(cand, &mut seen, &mut queue);
+                                found = true;
+                            }
+                            Facet::Primal(i) => {
+                                let mut cand = a.clone();
+                                cand.push(i);
+                                cand.sort_unstable();
+                                if cand.len() <= nu {
+                                    found = local.licq(&cand);
+                                    push(cand.clone(), &mut seen, &mut queue);
+                                }
+                                if !found {
+                                    // degenerate: exchange one active constraint for i
+                                    for &j in &a {
+                                        let mut c2: Vec<usize> =
+                                            cand.iter().copied().filter(|&x| x != j).collect();
+                                        c2.sort_unstable();
+                                        push(c2, &mut seen, &mut queue);
+                                    }
+                                }
+                            }
+                        }
+                        let _ = found;
+                        let Some((hh, k)) = geom else { continue };
+                        // a point just across the facet, for the oracle fallback
+                        let d = dot(hh, &reg.centre) - k;
+                        let step = -d + 1e-6;
+                        let q: Vec<f64> = reg
+                            .centre
+                            .iter()
+                            .zip(hh)
+                            .map(|(c, h)| c + step * h)
+                            .collect();
+                        if q.iter().all(|v| v.abs() <= 1.0) {
+                            fallback_points.push(q);
+                        }
+                    }
+                    regions.push(reg);
+                    observer(Progress {
+                        block: bi,
+                        blocks: nb,
+                        regions: regions.len(),
+                        queued: queue.len(),
+                    });
+                }
             }
             // fallback: points across facets not covered by any region get the QP's active set
             let mut added = false;

@@ -423,7 +423,8 @@ impl TableBlock {
 
     /// The region containing scaled point `q`, if any.
     pub fn locate(&self, q: &[f64]) -> Option<u32> {
-        if q.iter().any(|v| !(v.abs() <= 1.0 + LOOKUP_TOL)) {
+        // (a NaN fails the comparison and is refused too)
+        if !q.iter().all(|v| v.abs() <= 1.0 + LOOKUP_TOL) {
             return None;
         }
         if self.tree.is_empty() {
