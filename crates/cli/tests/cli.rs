@@ -128,3 +128,42 @@ fn nmpc_run_fills_the_solver_figures() {
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     assert!(trace.lines().nth(1).unwrap().ends_with(",converged"));
 }
+
+#[test]
+fn table_build_info_check_and_a_corrupted_file() {
+    let d = tmp("table");
+    let file = d.join("paper.mcat");
+    let o = mca().args(["table", "build", "--out"]).arg(&file).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mca().args(["table", "info"]).arg(&file).output().unwrap();
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(text.contains("block 1") && text.contains("regions") && text.contains("bytes"), "{text}");
+    let o = mca()
+        .args(["table", "check", "--samples", "300"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let text = String::from_utf8(o.stdout).unwrap();
+    assert!(o.status.success(), "{text}");
+    assert!(text.contains("inside a region") && text.contains("(100.00%)"), "{text}");
+    // another configuration is refused with the difference named
+    let cfg = d.join("np3.toml");
+    std::fs::write(&cfg, "[explicit]\nhorizon = 3\n").unwrap();
+    let o = mca()
+        .args(["table", "check", "--samples", "10", "--config"])
+        .arg(&cfg)
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("another configuration") && e.contains("horizon"), "{e}");
+    // a flipped byte is refused as corrupted
+    let mut bytes = std::fs::read(&file).unwrap();
+    let n = bytes.len();
+    bytes[n / 2] ^= 1;
+    std::fs::write(&file, bytes).unwrap();
+    let o = mca().args(["table", "info"]).arg(&file).output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("corrupted"));
+}

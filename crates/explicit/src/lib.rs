@@ -10,6 +10,7 @@
 //! a_long_rot, a_lat_tran, a_lat_rot]`.
 #![warn(missing_docs)]
 
+pub mod check;
 pub mod formulation;
 pub mod lp;
 pub mod mpqp;
