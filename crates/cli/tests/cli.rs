@@ -133,11 +133,18 @@ fn nmpc_run_fills_the_solver_figures() {
 fn table_build_info_check_and_a_corrupted_file() {
     let d = tmp("table");
     let file = d.join("paper.mcat");
-    let o = mca().args(["table", "build", "--out"]).arg(&file).output().unwrap();
+    let o = mca()
+        .args(["table", "build", "--out"])
+        .arg(&file)
+        .output()
+        .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let o = mca().args(["table", "info"]).arg(&file).output().unwrap();
     let text = String::from_utf8(o.stdout).unwrap();
-    assert!(text.contains("block 1") && text.contains("regions") && text.contains("bytes"), "{text}");
+    assert!(
+        text.contains("block 1") && text.contains("regions") && text.contains("bytes"),
+        "{text}"
+    );
     let o = mca()
         .args(["table", "check", "--samples", "300"])
         .arg(&file)
@@ -145,7 +152,10 @@ fn table_build_info_check_and_a_corrupted_file() {
         .unwrap();
     let text = String::from_utf8(o.stdout).unwrap();
     assert!(o.status.success(), "{text}");
-    assert!(text.contains("inside a region") && text.contains("(100.00%)"), "{text}");
+    assert!(
+        text.contains("inside a region") && text.contains("(100.00%)"),
+        "{text}"
+    );
     // another configuration is refused with the difference named
     let cfg = d.join("np3.toml");
     std::fs::write(&cfg, "[explicit]\nhorizon = 3\n").unwrap();
@@ -157,7 +167,10 @@ fn table_build_info_check_and_a_corrupted_file() {
         .unwrap();
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
-    assert!(e.contains("another configuration") && e.contains("horizon"), "{e}");
+    assert!(
+        e.contains("another configuration") && e.contains("horizon"),
+        "{e}"
+    );
     // a flipped byte is refused as corrupted
     let mut bytes = std::fs::read(&file).unwrap();
     let n = bytes.len();
