@@ -93,6 +93,8 @@ enum ControllerKind {
     Washout,
     /// The implicit nonlinear MPC.
     Nmpc,
+    /// The implicit NMPC warm-started by the explicit MPC's table (the paper's scheme).
+    Hybrid,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -111,6 +113,10 @@ enum StrategyArg {
     HoldFirst,
     /// The previous solution shifted by one step.
     Shift,
+    /// The explicit law's first input held (hybrid controller).
+    HybridFirst,
+    /// Every explicit input held for Ts_e / Ts steps (hybrid controller).
+    HybridAll,
 }
 
 #[derive(Args, Debug)]
@@ -139,6 +145,9 @@ struct RunArgs {
     /// Time budget of one NMPC solve, ms (default: the config's `nmpc.time_budget_ms`).
     #[arg(long)]
     time_budget_ms: Option<f64>,
+    /// The explicit table for the hybrid controller (default: built and cached in .mca-cache/).
+    #[arg(long)]
+    table: Option<PathBuf>,
     /// A TOML configuration file (defaults: config/paper.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -205,7 +214,7 @@ fn run(args: &RunArgs) -> CliResult<()> {
             controller: controller.name(),
             strategy: controller.strategy(),
             mode: controller.mode(),
-            uses_table: false,
+            uses_table: controller.name() == "hybrid",
             deadline_us: cfg.platform.ts_s * 1e6,
         },
     );
@@ -217,7 +226,7 @@ fn run(args: &RunArgs) -> CliResult<()> {
 fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Controller>> {
     Ok(match args.controller {
         ControllerKind::Washout => Box::new(ClassicalWashout::new(cfg)),
-        ControllerKind::Nmpc => {
+        ControllerKind::Nmpc | ControllerKind::Hybrid => {
             let mut settings = NmpcSettings::from_config(cfg);
             match args.mode {
                 Some(ModeArg::Rti) => settings.mode = Mode::Rti,
@@ -236,10 +245,51 @@ fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Controller
                 StrategyArg::Cold => WarmStart::Cold,
                 StrategyArg::HoldFirst => WarmStart::HoldFirst,
                 StrategyArg::Shift => WarmStart::Shift,
+                StrategyArg::HybridFirst => WarmStart::HybridFirst,
+                StrategyArg::HybridAll => WarmStart::HybridAll,
             };
-            Box::new(NmpcController::new(cfg, settings, strategy)?)
+            if args.controller == ControllerKind::Hybrid {
+                let table = table_for(cfg, args.table.as_deref())?;
+                Box::new(NmpcController::hybrid(cfg, settings, strategy, table)?)
+            } else if strategy.uses_table() {
+                return Err(format!(
+                    "--strategy {} needs the explicit table: use --controller hybrid",
+                    strategy.as_str()
+                )
+                .into());
+            } else {
+                Box::new(NmpcController::new(cfg, settings, strategy)?)
+            }
         }
     })
+}
+
+/// The table of a configuration: the given file (checked against it), else the cached build in
+/// `.mca-cache/`, else a fresh build (then cached).
+fn table_for(cfg: &Config, file: Option<&Path>) -> CliResult<Table> {
+    let mpc = LinearMpc::paper(cfg);
+    if let Some(f) = file {
+        return Ok(Table::load(f, &mpc)?);
+    }
+    let key = {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in format!("{mpc:?}").bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        h
+    };
+    let dir = PathBuf::from(".mca-cache");
+    let path = dir.join(format!("table-{key:016x}.mcat"));
+    if let Ok(t) = Table::load(&path, &mpc) {
+        return Ok(t);
+    }
+    let t = mca_explicit::build(&mpc, &mut |_| {});
+    if std::fs::create_dir_all(&dir).is_ok() {
+        // a cache that cannot be written is only slower next time
+        let _ = t.save(&path);
+    }
+    Ok(t)
 }
 
 fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) -> CliResult<()> {

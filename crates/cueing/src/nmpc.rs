@@ -1,7 +1,9 @@
-//! The implicit NMPC as a controller, with the warm starts that need no explicit table.
+//! The implicit NMPC as a controller, alone (`nmpc`) or warm-started by the explicit table
+//! (`hybrid`, the paper's scheme), with the warm-start strategies of spec section 4.
 
+use mca_explicit::{Lookup, Table};
 use mca_implicit::{NmpcProblem, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus};
-use mca_model::{Config, Constraints, Input, Output, State};
+use mca_model::{Config, Constraints, Input, Output, State, NU};
 
 use crate::{Controller, StepReport, StepStatus};
 
@@ -14,6 +16,10 @@ pub enum WarmStart {
     HoldFirst,
     /// The previous solution shifted by one step (primal and dual), last stage repeated.
     Shift,
+    /// The explicit law's first input held over the horizon (needs a table).
+    HybridFirst,
+    /// Every explicit input `k` held for `Ts_e / Ts` steps (needs a table).
+    HybridAll,
 }
 
 impl WarmStart {
@@ -23,7 +29,23 @@ impl WarmStart {
             Self::Cold => "cold",
             Self::HoldFirst => "hold-first",
             Self::Shift => "shift",
+            Self::HybridFirst => "hybrid-first",
+            Self::HybridAll => "hybrid-all",
         }
+    }
+
+    /// Every strategy, in the order of the paper's comparison.
+    pub const ALL: [WarmStart; 5] = [
+        Self::Cold,
+        Self::HoldFirst,
+        Self::HybridFirst,
+        Self::HybridAll,
+        Self::Shift,
+    ];
+
+    /// Whether the strategy reads the explicit table.
+    pub fn uses_table(self) -> bool {
+        matches!(self, Self::HybridFirst | Self::HybridAll)
     }
 }
 
@@ -38,17 +60,28 @@ pub fn step_status(s: SolveStatus) -> StepStatus {
     }
 }
 
-/// The implicit NMPC controller.
+/// The implicit NMPC controller, optionally with the explicit table (the hybrid controller).
 ///
-/// Fallbacks: a non-finite state or reference keeps the previous command; an `Infeasible` or
-/// `NonFinite` solve commands the previous solution's next input (the shifted solution), or zero
-/// without one; `MaxIterations` and `Deadline` use the best iterate. The command is always clamped
-/// into the input bounds.
+/// Each step with a table, the parameter `[x0[0..8], r_long, r_lat]` is located in it; the
+/// `hybrid-*` strategies build their guess from the explicit inputs, and a miss falls back to
+/// `hold-first` for that step (counted in the report).
+///
+/// Fallbacks: a non-finite state or reference keeps the previous command. Without a table, an
+/// `Infeasible` or `NonFinite` solve commands the previous solution's next input (the shifted
+/// solution), or zero without one, and `MaxIterations` and `Deadline` use the best iterate. With
+/// a table, every one of those four outcomes commands the explicit law's first input where the
+/// parameter is inside the table, else the shifted previous solution. The command is always
+/// clamped into the input bounds.
 #[derive(Clone, Debug)]
 pub struct NmpcController {
     solver: NmpcSolver,
     strategy: WarmStart,
     constraints: Constraints,
+    table: Option<Table>,
+    /// Steps of `Ts` per explicit step `Ts_e`.
+    hold_steps: usize,
+    param: Vec<f64>,
+    explicit_u: Vec<f64>,
     has_previous: bool,
     previous_first: Input,
     previous_next: Input,
@@ -62,15 +95,76 @@ impl NmpcController {
         settings: NmpcSettings,
         strategy: WarmStart,
     ) -> Result<Self, SetupError> {
+        let hold_steps = (cfg.explicit.ts_s / cfg.platform.ts_s).round().max(1.0) as usize;
         Ok(Self {
             solver: NmpcSolver::new(NmpcProblem::new(cfg), settings)?,
             strategy,
             constraints: Constraints::new(cfg),
+            table: None,
+            hold_steps,
+            param: Vec::new(),
+            explicit_u: Vec::new(),
             has_previous: false,
             previous_first: Input::zeros(),
             previous_next: Input::zeros(),
             last: None,
         })
+    }
+
+    /// The hybrid controller: the NMPC with the explicit table (any strategy; the `hybrid-*`
+    /// ones read the table for their guess, every one uses it for its fallback).
+    pub fn hybrid(
+        cfg: &Config,
+        settings: NmpcSettings,
+        strategy: WarmStart,
+        table: Table,
+    ) -> Result<Self, SetupError> {
+        let mut c = Self::new(cfg, settings, strategy)?;
+        c.param = vec![0.0; table.n_p];
+        c.explicit_u = vec![0.0; table.n_u];
+        c.table = Some(table);
+        Ok(c)
+    }
+
+    /// Locates the step's parameter in the table; true when inside (its inputs are then in
+    /// `explicit_u`).
+    fn locate(&mut self, x: &State, r: &Output) -> bool {
+        let Some(t) = &self.table else {
+            return false;
+        };
+        let nx = t.n_p.saturating_sub(2).min(self.param.len()).min(8);
+        for i in 0..nx {
+            self.param[i] = x[i];
+        }
+        if self.param.len() >= nx + 2 {
+            self.param[nx] = r[0];
+            self.param[nx + 1] = r[1];
+        }
+        matches!(
+            t.evaluate(&self.param, &mut self.explicit_u),
+            Lookup::Inside(_)
+        )
+    }
+
+    /// The explicit law's input `k` of its horizon (the last one beyond it).
+    pub fn explicit_input(&self, k: usize) -> Input {
+        let mut u = Input::zeros();
+        let n = self.explicit_u.len() / NU;
+        if n > 0 {
+            let k = k.min(n - 1);
+            for j in 0..NU {
+                u[j] = self.explicit_u[k * NU + j];
+            }
+        }
+        u
+    }
+
+    /// Locates `(x, r)` in the table and builds the strategy's guess (as a step would); returns
+    /// whether the parameter was inside the table. For tests and inspection.
+    pub fn guess_for(&mut self, x: &State, r: &Output) -> bool {
+        let inside = self.locate(x, r);
+        self.prepare_guess(x, inside);
+        inside
     }
 
     /// The solver (its solution, settings).
@@ -88,27 +182,60 @@ impl NmpcController {
         self.last.as_ref()
     }
 
-    fn prepare_guess(&mut self, x: &State) {
-        match (self.strategy, self.has_previous) {
-            (WarmStart::Shift, true) => self.solver.shift(),
-            (WarmStart::HoldFirst, true) => {
-                let u0 = self.previous_first;
+    /// Builds the guess of the strategy for the measured state `x` (states rolled out from `x`
+    /// where the strategy names only inputs). `inside`: the table located this step's parameter.
+    /// Returns whether the strategy fell back because of a table miss.
+    pub fn prepare_guess(&mut self, x: &State, inside: bool) -> bool {
+        let hold = |c: &mut Self, u0: Input| {
+            let (_, u) = c.solver.guess_mut();
+            u.iter_mut().for_each(|u| *u = u0);
+            c.solver.rollout(x);
+        };
+        let mut miss = false;
+        match self.strategy {
+            WarmStart::Shift if self.has_previous => self.solver.shift(),
+            WarmStart::HybridFirst | WarmStart::HybridAll if inside => {
+                let all = self.strategy == WarmStart::HybridAll;
+                let steps = self.hold_steps;
+                // the explicit inputs (at most 16 explicit steps are kept on the stack; a longer
+                // explicit horizon holds its 16th input)
+                let ne = (self.explicit_u.len() / NU).clamp(1, 16);
+                let mut inputs = [Input::zeros(); 16];
+                for (k, v) in inputs.iter_mut().enumerate().take(ne) {
+                    *v = self.explicit_input(k);
+                }
                 let (_, u) = self.solver.guess_mut();
-                u.iter_mut().for_each(|u| *u = u0);
+                for (k, u) in u.iter_mut().enumerate() {
+                    *u = if all {
+                        inputs[(k / steps).min(ne - 1)]
+                    } else {
+                        inputs[0]
+                    };
+                }
                 self.solver.rollout(x);
             }
-            _ => {
-                let (_, u) = self.solver.guess_mut();
-                u.iter_mut().for_each(|u| u.fill(0.0));
-                self.solver.rollout(x);
+            WarmStart::HoldFirst | WarmStart::HybridFirst | WarmStart::HybridAll
+                if self.has_previous =>
+            {
+                miss = self.strategy.uses_table();
+                hold(self, self.previous_first);
+            }
+            s => {
+                miss = s.uses_table();
+                hold(self, Input::zeros());
             }
         }
+        miss
     }
 }
 
 impl Controller for NmpcController {
     fn name(&self) -> &'static str {
-        "nmpc"
+        if self.table.is_some() {
+            "hybrid"
+        } else {
+            "nmpc"
+        }
     }
 
     fn strategy(&self) -> Option<&str> {
@@ -127,24 +254,32 @@ impl Controller for NmpcController {
             let clamped = self.constraints.clamp_input(u);
             return StepReport::simple(StepStatus::NonFinite, clamped);
         }
-        self.prepare_guess(x);
+        let inside = self.locate(x, &reference[0]);
+        let miss = self.prepare_guess(x, inside) || (self.table.is_some() && !inside);
         let rep = self.solver.solve(x, reference);
         self.last = Some(rep);
         let status = step_status(rep.status);
-        match rep.status {
-            SolveStatus::Converged | SolveStatus::MaxIterations | SolveStatus::Deadline => {
-                let sol = self.solver.inputs();
-                *u = sol[0];
-                self.previous_first = sol[0];
-                self.previous_next = if sol.len() > 1 { sol[1] } else { sol[0] };
-                self.has_previous = true;
-            }
-            SolveStatus::Infeasible | SolveStatus::NonFinite => {
-                *u = if self.has_previous {
-                    self.previous_next
-                } else {
-                    Input::zeros()
-                };
+        let usable = matches!(
+            rep.status,
+            SolveStatus::Converged | SolveStatus::MaxIterations | SolveStatus::Deadline
+        );
+        let converged = rep.status == SolveStatus::Converged;
+        if converged || (usable && self.table.is_none()) {
+            let sol = self.solver.inputs();
+            *u = sol[0];
+            self.previous_first = sol[0];
+            self.previous_next = if sol.len() > 1 { sol[1] } else { sol[0] };
+            self.has_previous = true;
+        } else if self.table.is_some() && inside {
+            // the hybrid fallback: the explicit law's first input
+            *u = self.explicit_input(0);
+        } else {
+            *u = if self.has_previous {
+                self.previous_next
+            } else {
+                Input::zeros()
+            };
+            if !usable {
                 // the next step starts afresh
                 self.has_previous = false;
             }
@@ -155,7 +290,7 @@ impl Controller for NmpcController {
             iterations: Some(rep.iterations),
             qp_iterations: Some(rep.qp_iterations),
             clamped,
-            explicit_miss: false,
+            explicit_miss: self.table.is_some() && miss,
         }
     }
 
