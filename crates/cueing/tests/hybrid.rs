@@ -1,0 +1,208 @@
+//! The hybrid controller: each strategy's guess matches its definition, every strategy reaches
+//! the same optimum in sqp mode, and every fallback yields a finite command within the limits.
+
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::{Controller, StepStatus};
+use mca_explicit::{build, LinearMpc, Table};
+use mca_implicit::{Mode, NmpcSettings};
+use mca_model::{ix, Config, Constraints, Input, Output, PlatformModel, State};
+use mca_scenarios::Scenario;
+
+fn table() -> Table {
+    static T: OnceLock<Table> = OnceLock::new();
+    T.get_or_init(|| build(&LinearMpc::paper(&Config::default()), &mut |_| {}))
+        .clone()
+}
+
+fn hybrid(mode: Mode, strategy: WarmStart) -> NmpcController {
+    let cfg = Config::default();
+    let settings = NmpcSettings {
+        mode,
+        ..NmpcSettings::from_config(&cfg)
+    };
+    NmpcController::hybrid(&cfg, settings, strategy, table()).unwrap()
+}
+
+fn moving_state() -> State {
+    let mut x = State::zeros();
+    x[ix::V_LONG] = 0.05;
+    x[ix::THETA_LAT] = -0.01;
+    x
+}
+
+fn assert_rollout(c: &NmpcController, x0: &State) {
+    let model = PlatformModel::new(&Config::default());
+    let (xs, us) = (c.solver().states(), c.solver().inputs());
+    assert_eq!(xs[0], *x0);
+    for k in 0..us.len() {
+        let next = model.step(&xs[k], &us[k]);
+        assert!((next - xs[k + 1]).amax() <= 1e-12, "rollout breaks at {k}");
+    }
+}
+
+#[test]
+fn hybrid_all_holds_each_explicit_input_for_25_steps() {
+    let mut c = hybrid(Mode::Rti, WarmStart::HybridAll);
+    let x = moving_state();
+    assert!(c.guess_for(&x, &Output::new(0.8, -0.4)));
+    let (e0, e1) = (c.explicit_input(0), c.explicit_input(1));
+    assert!(
+        (e0 - e1).amax() > 1e-6,
+        "the two explicit inputs differ here"
+    );
+    let u = c.solver().inputs();
+    for (k, uk) in u.iter().enumerate() {
+        let want = if k < 25 { e0 } else { e1 };
+        assert_eq!(*uk, want, "step {k}");
+    }
+    assert_rollout(&c, &x);
+}
+
+#[test]
+fn hybrid_first_holds_the_first_explicit_input() {
+    let mut c = hybrid(Mode::Rti, WarmStart::HybridFirst);
+    let x = moving_state();
+    assert!(c.guess_for(&x, &Output::new(0.8, -0.4)));
+    let e0 = c.explicit_input(0);
+    assert!(c.solver().inputs().iter().all(|u| *u == e0));
+    assert_rollout(&c, &x);
+}
+
+#[test]
+fn cold_and_hold_first_guesses() {
+    let x = moving_state();
+    let r = [Output::new(0.8, -0.4)];
+    let mut c = hybrid(Mode::Rti, WarmStart::Cold);
+    c.guess_for(&x, &r[0]);
+    assert!(c.solver().inputs().iter().all(|u| *u == Input::zeros()));
+    assert_rollout(&c, &x);
+    let mut c = hybrid(Mode::Rti, WarmStart::HoldFirst);
+    let mut u = Input::zeros();
+    c.step(&x, &r, &mut u);
+    let first = c.solver().inputs()[0];
+    c.guess_for(&x, &r[0]);
+    assert!(c.solver().inputs().iter().all(|v| *v == first));
+    assert_rollout(&c, &x);
+}
+
+#[test]
+fn shift_repeats_the_last_stage() {
+    let mut c = hybrid(Mode::Rti, WarmStart::Shift);
+    let x = moving_state();
+    let mut u = Input::zeros();
+    c.step(&x, &[Output::new(0.8, -0.4)], &mut u);
+    let (xs, us) = (c.solver().states().to_vec(), c.solver().inputs().to_vec());
+    c.guess_for(&x, &Output::new(0.8, -0.4));
+    let (xs2, us2) = (c.solver().states(), c.solver().inputs());
+    let n = us.len();
+    for k in 0..n - 1 {
+        assert_eq!(us2[k], us[k + 1]);
+        assert_eq!(xs2[k], xs[k + 1]);
+    }
+    assert_eq!(us2[n - 1], us[n - 1]);
+    assert_eq!(xs2[n], xs[n]);
+}
+
+/// In sqp mode every strategy converges to the same optimum each step, so the closed loops are
+/// the same and their RMSEs agree (to 1%, the figure; they agree far closer).
+#[test]
+fn every_strategy_reaches_the_same_tracking_in_sqp_mode() {
+    let cfg = Config::default();
+    let model = PlatformModel::new(&cfg);
+    let r = Scenario::MultiEvent { duration_s: 6.0 }
+        .reference(0.01)
+        .unwrap();
+    let mut rmse = Vec::new();
+    for s in WarmStart::ALL {
+        let mut c = hybrid(Mode::Sqp, s);
+        let mut x = State::zeros();
+        let mut u = Input::zeros();
+        let mut se = 0.0;
+        for k in 0..r.len() {
+            let end = (k + 51).min(r.len());
+            c.step(&x, &r.samples[k..end], &mut u);
+            let f = model.output(&x);
+            se += (f[0] - r.samples[k][0]).powi(2);
+            x = model.step(&x, &u);
+        }
+        rmse.push((s, (se / r.len() as f64).sqrt()));
+    }
+    let base = rmse[0].1;
+    for (s, v) in &rmse {
+        assert!(
+            (v - base).abs() <= 0.01 * base,
+            "{}: rmse {v} vs cold {base}",
+            s.as_str()
+        );
+    }
+}
+
+fn bounded(u: &Input) -> bool {
+    let cons = Constraints::new(&Config::default());
+    u.iter().all(|v| v.is_finite()) && cons.max_input_violation(u) == 0.0
+}
+
+#[test]
+fn nan_reference_keeps_a_bounded_command() {
+    let mut c = hybrid(Mode::Rti, WarmStart::HybridAll);
+    let mut u = Input::new(7.0, 0.0, 0.0, 0.0);
+    let rep = c.step(&State::zeros(), &[Output::new(f64::NAN, 0.0)], &mut u);
+    assert_eq!(rep.status, StepStatus::NonFinite);
+    assert!(bounded(&u));
+}
+
+#[test]
+fn state_outside_the_table_is_a_counted_miss() {
+    let mut c = hybrid(Mode::Rti, WarmStart::HybridAll);
+    let mut x = State::zeros();
+    x[ix::V_LONG] = 7.0; // fast, near the displacement bound: no explicit solution
+    x[ix::S_LONG] = 0.3;
+    let mut u = Input::zeros();
+    let rep = c.step(&x, &[Output::new(0.5, 0.5)], &mut u);
+    assert!(rep.explicit_miss);
+    assert!(bounded(&u));
+    // and inside, no miss
+    let rep = c.step(&State::zeros(), &[Output::new(0.5, 0.5)], &mut u);
+    assert!(!rep.explicit_miss);
+}
+
+#[test]
+fn iteration_cap_of_one_commands_the_explicit_first_input() {
+    let cfg = Config::default();
+    let settings = NmpcSettings {
+        mode: Mode::Sqp,
+        max_iterations: 1,
+        ..NmpcSettings::from_config(&cfg)
+    };
+    let mut c = NmpcController::hybrid(&cfg, settings, WarmStart::Cold, table()).unwrap();
+    let x = moving_state();
+    let mut u = Input::zeros();
+    let rep = c.step(&x, &[Output::new(1.5, -1.5)], &mut u);
+    assert_eq!(rep.status, StepStatus::MaxIterations);
+    let mut e = c.explicit_input(0);
+    Constraints::new(&cfg).clamp_input(&mut e);
+    assert_eq!(u, e);
+    assert!(bounded(&u));
+}
+
+#[test]
+fn zero_deadline_commands_a_bounded_fallback() {
+    let cfg = Config::default();
+    let settings = NmpcSettings {
+        mode: Mode::Sqp,
+        time_budget: Some(Duration::ZERO),
+        ..NmpcSettings::from_config(&cfg)
+    };
+    for strategy in [WarmStart::HybridAll, WarmStart::Shift] {
+        let mut c = NmpcController::hybrid(&cfg, settings, strategy, table()).unwrap();
+        let mut u = Input::zeros();
+        for _ in 0..3 {
+            let rep = c.step(&moving_state(), &[Output::new(1.0, 1.0)], &mut u);
+            assert_eq!(rep.status, StepStatus::Deadline);
+            assert!(bounded(&u));
+        }
+    }
+}
