@@ -1,5 +1,6 @@
 //! `mca`: the motion cueing command-line tool.
 
+mod compare;
 mod plot;
 
 use std::io::IsTerminal;
@@ -38,11 +39,122 @@ enum Command {
         #[command(subcommand)]
         action: ConfigAction,
     },
+    /// Run every warm-start strategy on every scenario of a grid (the paper's experiment).
+    Compare(CompareArgs),
     /// Build, inspect and check the explicit MPC's look-up table.
     Table {
         #[command(subcommand)]
         action: TableAction,
     },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum GridArg {
+    /// The paper's test set: 16 sines, 4 steps, multi-event.
+    Paper,
+    /// Multi-event and four sines.
+    Quick,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum QpArg {
+    /// The Riccati interior-point QP solver.
+    Ipm,
+    /// A warm-started active-set QP solver (not built yet).
+    ActiveSet,
+    /// Both.
+    Both,
+}
+
+#[derive(Args, Debug)]
+struct CompareArgs {
+    /// The scenario grid.
+    #[arg(long, value_enum, default_value_t = GridArg::Paper)]
+    grid: GridArg,
+    /// NMPC mode.
+    #[arg(long, value_enum, default_value_t = ModeArg::Sqp)]
+    mode: ModeArg,
+    /// Inner QP solver.
+    #[arg(long, value_enum, default_value_t = QpArg::Ipm)]
+    qp: QpArg,
+    /// Cap every scenario's duration, s (for a quicker look).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// The explicit table (default: built and cached in .mca-cache/).
+    #[arg(long)]
+    table: Option<PathBuf>,
+    /// A TOML configuration file (defaults: config/paper.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out/compare")]
+    out: PathBuf,
+}
+
+fn compare_command(a: &CompareArgs) -> CliResult<()> {
+    if a.qp != QpArg::Ipm {
+        return Err(
+            "--qp active-set: the active-set QP solver is not built yet; use --qp ipm".into(),
+        );
+    }
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(format!("--duration {d}: must be a positive number of seconds").into());
+        }
+    }
+    let cfg = load_config(a.config.as_deref())?;
+    let table = table_for(&cfg, a.table.as_deref())?;
+    let mut settings = NmpcSettings::from_config(&cfg);
+    settings.mode = match a.mode {
+        ModeArg::Rti => Mode::Rti,
+        ModeArg::Sqp => Mode::Sqp,
+    };
+    let grid_name = match a.grid {
+        GridArg::Paper => "paper",
+        GridArg::Quick => "quick",
+    };
+    let scenarios = compare::grid(grid_name, a.duration)?;
+    let total = scenarios.len() * WarmStart::ALL.len();
+    let pb = progress(total, "compare");
+    let mut rows = Vec::with_capacity(total);
+    let mut multi: Vec<(WarmStart, mca_sim::Trace)> = Vec::new();
+    for sc in &scenarios {
+        for s in WarmStart::ALL {
+            pb.set_message(format!("{} / {}", sc.label(), s.as_str()));
+            let (r, trace) = compare::run_one(&cfg, settings, s, &table, sc)?;
+            if matches!(sc, Scenario::MultiEvent { .. }) {
+                multi.push((s, trace));
+            }
+            rows.push(("ipm".to_owned(), r));
+            pb.inc(1);
+        }
+    }
+    pb.finish_and_clear();
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("cannot create output folder {}: {e}", a.out.display()))?;
+    compare::write_csv(&a.out.join("compare.csv"), &rows)?;
+    let pooled = compare::pool(&rows);
+    let md = compare::markdown(&pooled, grid_name, settings.mode, "ipm", rows.len());
+    std::fs::write(a.out.join("compare.md"), &md)?;
+    compare::iterations_svg(&a.out.join("iterations.svg"), &pooled)
+        .map_err(|e| format!("cannot draw iterations.svg: {e}"))?;
+    if !multi.is_empty() {
+        compare::tracking_channel_svg(&a.out.join("multi-event-long.svg"), 0, &multi)
+            .map_err(|e| format!("cannot draw multi-event-long.svg: {e}"))?;
+        compare::tracking_channel_svg(&a.out.join("multi-event-lat.svg"), 1, &multi)
+            .map_err(|e| format!("cannot draw multi-event-lat.svg: {e}"))?;
+    }
+    print!("{md}");
+    println!(
+        "wrote {0}/compare.csv, {0}/compare.md, {0}/iterations.svg{1}",
+        a.out.display(),
+        if multi.is_empty() {
+            ""
+        } else {
+            ", multi-event-long.svg, multi-event-lat.svg"
+        }
+    );
+    Ok(())
 }
 
 #[derive(Subcommand, Debug)]
@@ -483,6 +595,7 @@ fn main() -> ExitCode {
             action: ConfigAction::Show { config },
         } => load_config(config.as_deref()).map(|c| print!("{}", c.to_toml())),
         Command::Table { action } => table_command(action),
+        Command::Compare(a) => compare_command(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

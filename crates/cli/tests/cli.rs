@@ -180,3 +180,52 @@ fn table_build_info_check_and_a_corrupted_file() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("corrupted"));
 }
+
+#[test]
+fn compare_writes_its_table_csv_and_figures() {
+    let out = tmp("compare");
+    let o = mca()
+        .args([
+            "compare",
+            "--grid",
+            "quick",
+            "--mode",
+            "rti",
+            "--duration",
+            "0.5",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    // header + 5 scenarios x 5 strategies
+    assert_eq!(csv.lines().count(), 26);
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .starts_with("scenario,strategy,qp,mode,steps,rmse_long"));
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    for s in ["cold", "hold-first", "hybrid-first", "hybrid-all", "shift"] {
+        assert!(md.contains(&format!("| {s} |")), "{md}");
+    }
+    for f in [
+        "iterations.svg",
+        "multi-event-long.svg",
+        "multi-event-lat.svg",
+    ] {
+        assert!(std::fs::read_to_string(out.join(f))
+            .unwrap()
+            .contains("<svg"));
+    }
+    // the active-set QP is refused clearly rather than silently replaced
+    let o = mca()
+        .args(["compare", "--qp", "active-set", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("active-set"));
+}

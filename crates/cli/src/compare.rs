@@ -1,0 +1,377 @@
+//! `mca compare`: every warm-start strategy on every scenario of a grid, one run after another.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::Controller;
+use mca_explicit::Table;
+use mca_implicit::{Mode, NmpcSettings};
+use mca_model::{Config, Constraints, PlatformModel, State};
+use mca_scenarios::Scenario;
+use mca_sim::metrics::{percentile, summarize, Summary, SummaryContext};
+use mca_sim::Trace;
+use plotters::prelude::*;
+
+/// One run's figures with what pooling needs.
+pub struct RunResult {
+    /// The summary of the run.
+    pub summary: Summary,
+    /// Per-step iterations, QP iterations, step times (us).
+    pub iterations: Vec<f64>,
+    /// QP iterations per step.
+    pub qp_iterations: Vec<f64>,
+    /// Step times, us.
+    pub solve_us: Vec<f64>,
+}
+
+/// The scenarios of a grid, durations capped at `duration` where given.
+pub fn grid(name: &str, duration: Option<f64>) -> Result<Vec<Scenario>, String> {
+    let mut v = match name {
+        "paper" => Scenario::paper_test_set(),
+        "quick" => {
+            let mut v = vec![Scenario::MultiEvent { duration_s: 20.0 }];
+            for (a, f) in [(0.5, 0.1), (1.0, 0.2), (1.5, 0.4), (2.0, 0.8)] {
+                v.push(Scenario::Sine {
+                    amplitude: a,
+                    frequency_hz: f,
+                    duration_s: 10.0,
+                });
+            }
+            v
+        }
+        other => return Err(format!("unknown grid `{other}` (paper, quick)")),
+    };
+    if let Some(d) = duration {
+        for s in &mut v {
+            match s {
+                Scenario::Sine { duration_s, .. }
+                | Scenario::Step { duration_s, .. }
+                | Scenario::MultiEvent { duration_s } => *duration_s = duration_s.min(d),
+                Scenario::Csv { .. } => {}
+            }
+        }
+    }
+    Ok(v)
+}
+
+/// Runs one strategy on one scenario; returns its result and trace.
+pub fn run_one(
+    cfg: &Config,
+    settings: NmpcSettings,
+    strategy: WarmStart,
+    table: &Table,
+    scenario: &Scenario,
+) -> Result<(RunResult, Trace), Box<dyn std::error::Error>> {
+    let model = PlatformModel::new(cfg);
+    let cons = Constraints::new(cfg);
+    let reference = scenario.reference(cfg.platform.ts_s)?;
+    let mut c = NmpcController::hybrid(cfg, settings, strategy, table.clone())?;
+    let trace = mca_sim::simulate(
+        &mut c,
+        &model,
+        &reference,
+        State::zeros(),
+        cfg.horizon(),
+        |_| {},
+    );
+    let label = scenario.label();
+    let summary = summarize(
+        &trace,
+        &cons,
+        &SummaryContext {
+            scenario: &label,
+            controller: c.name(),
+            strategy: c.strategy(),
+            mode: c.mode(),
+            uses_table: true,
+            deadline_us: cfg.platform.ts_s * 1e6,
+        },
+    );
+    let col = |f: &dyn Fn(&mca_sim::Row) -> Option<f64>| trace.rows.iter().filter_map(f).collect();
+    let result = RunResult {
+        summary,
+        iterations: col(&|r| r.report.iterations.map(f64::from)),
+        qp_iterations: col(&|r| r.report.qp_iterations.map(f64::from)),
+        solve_us: col(&|r| Some(r.solve_us)),
+    };
+    Ok((result, trace))
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map(|v| format!("{v}")).unwrap_or_default()
+}
+
+/// `compare.csv`: one row per scenario x strategy x qp solver x mode.
+pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<()> {
+    let mut s = String::from(
+        "scenario,strategy,qp,mode,steps,rmse_long,rmse_lat,corr_long,corr_lat,iterations_mean,iterations_std,iterations_max,qp_iterations_mean,qp_iterations_std,qp_iterations_max,solve_us_p50,solve_us_p99,solve_us_max,max_violation,cap_hits,deadline_misses,explicit_misses\n",
+    );
+    for (qp, r) in rows {
+        let m = &r.summary;
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            m.scenario,
+            m.strategy.as_deref().unwrap_or(""),
+            qp,
+            m.mode.as_deref().unwrap_or(""),
+            m.steps,
+            opt(m.rmse_long),
+            opt(m.rmse_lat),
+            opt(m.corr_long),
+            opt(m.corr_lat),
+            opt(m.iterations.mean),
+            opt(m.iterations.std),
+            opt(m.iterations.max),
+            opt(m.qp_iterations.mean),
+            opt(m.qp_iterations.std),
+            opt(m.qp_iterations.max),
+            opt(m.solve_us.p50),
+            opt(m.solve_us.p99),
+            opt(m.solve_us.max),
+            m.max_violation,
+            m.cap_hits,
+            m.deadline_misses,
+            m.explicit_misses.map(|v| v.to_string()).unwrap_or_default()
+        );
+    }
+    std::fs::write(path, s)
+}
+
+/// Pooled figures of one strategy over the grid.
+pub struct Pooled {
+    /// Strategy.
+    pub strategy: WarmStart,
+    /// Mean and std of the SQP iterations per step.
+    pub it: (f64, f64),
+    /// Mean and std of the QP iterations per step.
+    pub qp: (f64, f64),
+    /// Mean RMSE over the runs, long and lat.
+    pub rmse: (f64, f64),
+    /// Median and p99 step time, us.
+    pub time: (f64, f64),
+    /// Steps that hit the cap, table misses.
+    pub cap_hits: usize,
+    /// Table misses.
+    pub misses: usize,
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len().max(1) as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / n;
+    (m, var.sqrt())
+}
+
+/// Pools the runs of each strategy.
+pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
+    let mut out = Vec::new();
+    for s in WarmStart::ALL {
+        let runs: Vec<&RunResult> = rows
+            .iter()
+            .map(|r| &r.1)
+            .filter(|r| r.summary.strategy.as_deref() == Some(s.as_str()))
+            .collect();
+        if runs.is_empty() {
+            continue;
+        }
+        let cat = |f: &dyn Fn(&RunResult) -> &Vec<f64>| -> Vec<f64> {
+            runs.iter().flat_map(|r| f(r).iter().copied()).collect()
+        };
+        let it = cat(&|r| &r.iterations);
+        let qp = cat(&|r| &r.qp_iterations);
+        let t = cat(&|r| &r.solve_us);
+        let n = runs.len() as f64;
+        out.push(Pooled {
+            strategy: s,
+            it: mean_std(&it),
+            qp: mean_std(&qp),
+            rmse: (
+                runs.iter().filter_map(|r| r.summary.rmse_long).sum::<f64>() / n,
+                runs.iter().filter_map(|r| r.summary.rmse_lat).sum::<f64>() / n,
+            ),
+            time: (
+                percentile(&t, 50.0).unwrap_or(0.0),
+                percentile(&t, 99.0).unwrap_or(0.0),
+            ),
+            cap_hits: runs.iter().map(|r| r.summary.cap_hits).sum(),
+            misses: runs.iter().filter_map(|r| r.summary.explicit_misses).sum(),
+        });
+    }
+    out
+}
+
+fn pct(v: f64, base: f64) -> String {
+    if base.abs() < 1e-300 {
+        "-".into()
+    } else {
+        format!("{:+.1}%", 100.0 * (v - base) / base)
+    }
+}
+
+/// `compare.md`: the paper's comparison as a table.
+pub fn markdown(pooled: &[Pooled], grid: &str, mode: Mode, qp: &str, runs: usize) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "Grid `{grid}`, mode `{}`, QP `{qp}`, {runs} runs. Iterations are per control step, pooled over every step of every scenario; RMSE is the mean over the scenarios; the change is against `cold`.\n",
+        mode.as_str()
+    );
+    s.push_str("| strategy | SQP iterations mean (std) | change | QP iterations mean (std) | change | RMSE long / lat (m/s^2) | change long / lat | step time p50 / p99 (ms) | cap hits | table misses |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    let base = pooled.iter().find(|p| p.strategy == WarmStart::Cold);
+    for p in pooled {
+        let (bi, bq, bl, ba) = base.map_or((0.0, 0.0, 0.0, 0.0), |b| {
+            (b.it.0, b.qp.0, b.rmse.0, b.rmse.1)
+        });
+        let _ = writeln!(
+            s,
+            "| {} | {:.2} ({:.2}) | {} | {:.1} ({:.1}) | {} | {:.4} / {:.4} | {} / {} | {:.2} / {:.2} | {} | {} |",
+            p.strategy.as_str(),
+            p.it.0,
+            p.it.1,
+            pct(p.it.0, bi),
+            p.qp.0,
+            p.qp.1,
+            pct(p.qp.0, bq),
+            p.rmse.0,
+            p.rmse.1,
+            pct(p.rmse.0, bl),
+            pct(p.rmse.1, ba),
+            p.time.0 / 1e3,
+            p.time.1 / 1e3,
+            p.cap_hits,
+            p.misses
+        );
+    }
+    s
+}
+
+type PlotResult = Result<(), Box<dyn std::error::Error>>;
+
+/// `iterations.svg`: mean iterations per strategy with standard-deviation bars.
+pub fn iterations_svg(path: &Path, pooled: &[Pooled]) -> PlotResult {
+    let root = SVGBackend::new(path, (900, 500)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let areas = root.split_evenly((1, 2));
+    for (area, (title, get)) in areas.iter().zip([
+        (
+            "SQP iterations per step",
+            &(|p: &Pooled| p.it) as &dyn Fn(&Pooled) -> (f64, f64),
+        ),
+        ("QP iterations per step", &|p: &Pooled| p.qp),
+    ]) {
+        let top = pooled
+            .iter()
+            .map(|p| get(p).0 + get(p).1)
+            .fold(1.0, f64::max)
+            * 1.1;
+        let n = pooled.len();
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, ("sans-serif", 16))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..n as f64, 0.0..top)?;
+        let names: Vec<&str> = pooled.iter().map(|p| p.strategy.as_str()).collect();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&|x| {
+                let i = x.floor() as usize;
+                names.get(i).map(|s| s.to_string()).unwrap_or_default()
+            })
+            .y_desc("iterations (mean, std bar)")
+            .draw()?;
+        for (i, p) in pooled.iter().enumerate() {
+            let (m, sd) = get(p);
+            let x0 = i as f64 + 0.2;
+            let x1 = i as f64 + 0.8;
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(x0, 0.0), (x1, m)],
+                BLUE.mix(0.6).filled(),
+            )))?;
+            let xc = i as f64 + 0.5;
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(xc, (m - sd).max(0.0)), (xc, m + sd)],
+                BLACK.stroke_width(2),
+            )))?;
+        }
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// `multi-event-long.svg` / `-lat.svg`: reference and the specific force of each strategy.
+pub fn tracking_channel_svg(
+    path: &Path,
+    channel: usize,
+    traces: &[(WarmStart, Trace)],
+) -> PlotResult {
+    let root = SVGBackend::new(path, (1000, 450)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let Some((_, first)) = traces.first() else {
+        return Ok(());
+    };
+    let t_end = first.rows.last().map_or(1.0, |r| r.t);
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (_, tr) in traces {
+        for r in &tr.rows {
+            for v in [r.f[channel], r.f_ref[channel]] {
+                lo = lo.min(v);
+                hi = hi.max(v);
+            }
+        }
+    }
+    let pad = ((hi - lo) * 0.1).max(1e-3);
+    let name = if channel == 0 {
+        "longitudinal"
+    } else {
+        "lateral"
+    };
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            format!("multi-event: {name} specific force"),
+            ("sans-serif", 18),
+        )
+        .margin(10)
+        .x_label_area_size(35)
+        .y_label_area_size(55)
+        .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))?;
+    chart
+        .configure_mesh()
+        .x_desc("t (s)")
+        .y_desc(if channel == 0 {
+            "f_long (m/s^2)"
+        } else {
+            "f_lat (m/s^2)"
+        })
+        .draw()?;
+    chart
+        .draw_series(LineSeries::new(
+            first.rows.iter().map(|r| (r.t, r.f_ref[channel])),
+            BLACK.stroke_width(2),
+        ))?
+        .label("reference")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(2)));
+    let colors = [BLUE, RED, GREEN, MAGENTA, CYAN];
+    for (i, (s, tr)) in traces.iter().enumerate() {
+        let c = colors[i % colors.len()];
+        chart
+            .draw_series(LineSeries::new(
+                tr.rows.iter().map(|r| (r.t, r.f[channel])),
+                c.stroke_width(1),
+            ))?
+            .label(s.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK.mix(0.3))
+        .draw()?;
+    root.present()?;
+    Ok(())
+}
