@@ -278,10 +278,15 @@ pub fn iterations_svg(path: &Path, pooled: &[Pooled]) -> PlotResult {
         chart
             .configure_mesh()
             .disable_x_mesh()
-            .x_labels(n)
+            .x_labels(2 * n + 1)
             .x_label_formatter(&|x| {
+                // labels at the bars' centres (i + 0.5), none at the integers
                 let i = x.floor() as usize;
-                names.get(i).map(|s| s.to_string()).unwrap_or_default()
+                if (x - x.floor() - 0.5).abs() < 1e-6 {
+                    names.get(i).map(|s| s.to_string()).unwrap_or_default()
+                } else {
+                    String::new()
+                }
             })
             .y_desc("iterations (mean, std bar)")
             .draw()?;
