@@ -617,16 +617,17 @@ fn local_problem(
     (local, centre, half)
 }
 
+/// The whole problem as one block, every row kept.
+fn whole(qp: &MpQp) -> Local {
+    let all = |n: usize| (0..n).collect::<Vec<_>>();
+    local_problem(qp, &all(qp.n_u()), &all(qp.n_p()), &all(qp.n_rows())).0
+}
+
 /// Brute force, for tests on small problems: every active set of at most `n_u` rows whose
 /// critical region is full-dimensional (the whole problem as one block, no redundancy removal).
 pub fn enumerate_all(qp: &MpQp) -> Vec<Vec<usize>> {
-    let (nu, np, m) = (qp.n_u(), qp.n_p(), qp.n_rows());
-    let (local, _, _) = local_problem(
-        qp,
-        &(0..nu).collect::<Vec<_>>(),
-        &(0..np).collect::<Vec<_>>(),
-        &(0..m).collect::<Vec<_>>(),
-    );
+    let (nu, m) = (qp.n_u(), qp.n_rows());
+    let local = whole(qp);
     let mut out = Vec::new();
     let mut lps = 0;
     let mut set: Vec<usize> = Vec::new();
@@ -658,13 +659,7 @@ pub fn enumerate_all(qp: &MpQp) -> Vec<Vec<usize>> {
 /// The critical region of one active set of the whole problem taken as one block (scaled
 /// parameters), or `None` where LICQ fails or the region is not full-dimensional.
 pub fn region_of(qp: &MpQp, active: &[usize]) -> Option<Region> {
-    let (nu, np, m) = (qp.n_u(), qp.n_p(), qp.n_rows());
-    let (local, _, _) = local_problem(
-        qp,
-        &(0..nu).collect::<Vec<_>>(),
-        &(0..np).collect::<Vec<_>>(),
-        &(0..m).collect::<Vec<_>>(),
-    );
+    let local = whole(qp);
     match local.region(active, &mut 0) {
         Outcome::Found(r) => Some(r),
         _ => None,

@@ -1,48 +1,11 @@
 //! The dense LP solver against Clarabel on random bounded LPs, degenerate ones included.
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
-use mca_explicit::lp::{maximize, LpResult};
+use mca_explicit::lp::{maximize, maximize_clarabel, LpResult};
 use proptest::prelude::*;
 
 fn clarabel_max(c: &[f64], a: &[f64], b: &[f64]) -> Option<f64> {
-    let d = c.len();
-    let m = b.len();
-    let p = CscMatrix::<f64>::zeros((d, d));
-    let mut colptr = vec![0];
-    let mut rowval = vec![];
-    let mut nzval = vec![];
-    for j in 0..d {
-        for i in 0..m {
-            if a[i * d + j] != 0.0 {
-                rowval.push(i);
-                nzval.push(a[i * d + j]);
-            }
-        }
-        colptr.push(rowval.len());
-    }
-    let am = CscMatrix::new(m, d, colptr, rowval, nzval);
-    let q: Vec<f64> = c.iter().map(|v| -v).collect();
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .tol_gap_abs(1e-11)
-        .tol_gap_rel(1e-11)
-        .build()
-        .unwrap();
-    let mut s = DefaultSolver::new(
-        &p,
-        &q,
-        &am,
-        b,
-        &[SupportedConeT::NonnegativeConeT(m)],
-        settings,
-    )
-    .unwrap();
-    s.solve();
-    match s.solution.status {
-        SolverStatus::Solved => Some(-s.solution.obj_val),
+    match maximize_clarabel(c, a, b) {
+        LpResult::Optimal { value, .. } => Some(value),
         _ => None,
     }
 }
