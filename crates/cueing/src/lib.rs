@@ -7,7 +7,17 @@
 //! input bounds.
 //!
 //! Controllers: the classical washout baseline ([`washout::ClassicalWashout`]) and the implicit
-//! NMPC ([`nmpc::NmpcController`]).
+//! NMPC ([`nmpc::NmpcController`]), alone or with the explicit table (the hybrid controller).
+//!
+//! ```
+//! use mca_cueing::{washout::ClassicalWashout, Controller, StepStatus};
+//! use mca_model::{Config, Input, Output, State};
+//! let mut c = ClassicalWashout::new(&Config::default());
+//! let mut u = Input::zeros();
+//! let report = c.step(&State::zeros(), &[Output::new(1.0, 0.0)], &mut u);
+//! assert_eq!(report.status, StepStatus::Ok);
+//! assert!(u[0] > 0.0 && u[0] <= 5.0);
+//! ```
 #![warn(missing_docs)]
 
 pub mod nmpc;

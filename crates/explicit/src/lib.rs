@@ -8,6 +8,21 @@
 //!
 //! Units: SI (rad, rad/s, m, m/s, m/s^2); the inputs are accelerations `[a_long_tran,
 //! a_long_rot, a_lat_tran, a_lat_rot]`.
+//!
+//! ```
+//! use mca_explicit::{build, LinearMpc, Lookup};
+//! use mca_model::Config;
+//! let mpc = LinearMpc::paper(&Config::default());
+//! let table = build(&mpc, &mut |_| {});
+//! assert_eq!(table.blocks.len(), 2); // the two channels
+//! // at rest, asked for 0.5 m/s^2 on both channels
+//! let mut p = [0.0; 10];
+//! p[8] = 0.5;
+//! p[9] = 0.5;
+//! let mut u = [0.0; 8];
+//! assert!(matches!(table.evaluate(&p, &mut u), Lookup::Inside(_)));
+//! assert!(u[0] > 0.0); // surge acceleration first
+//! ```
 #![warn(missing_docs)]
 
 pub mod check;

@@ -7,6 +7,17 @@
 //! plant moves to `x_{k+1} = Ad x_k + Bd u_k`.
 //!
 //! [`metrics::Summary`] holds the figures of spec section 6.
+//!
+//! ```
+//! use mca_cueing::washout::ClassicalWashout;
+//! use mca_model::{Config, PlatformModel, State};
+//! use mca_scenarios::Scenario;
+//! let cfg = Config::default();
+//! let r = Scenario::Step { amplitude: 1.0, duration_s: 2.0 }.reference(0.01).unwrap();
+//! let mut c = ClassicalWashout::new(&cfg);
+//! let trace = mca_sim::simulate(&mut c, &PlatformModel::new(&cfg), &r, State::zeros(), 50, |_| {});
+//! assert_eq!(trace.rows.len(), 201);
+//! ```
 #![warn(missing_docs)]
 
 pub mod metrics;
