@@ -22,6 +22,8 @@ pub const FORMAT_VERSION: u32 = 1;
 const MAGIC: &[u8; 8] = b"MCATABLE";
 /// Most parameters of one block (a lookup keeps them on the stack).
 pub const MAX_BLOCK_PARAMS: usize = 16;
+/// Most blocks of a table a lookup handles.
+pub const MAX_BLOCKS: usize = 8;
 /// A half-plane may be violated by this much (in scaled parameters) and still count as inside.
 pub const LOOKUP_TOL: f64 = 1e-9;
 const LEAF_SIZE: usize = 8;
@@ -264,40 +266,30 @@ impl Table {
         if p.len() < self.n_p || u.len() < self.n_u {
             return Lookup::Outside;
         }
+        // locate every block first (scaled parameters kept on the stack), so that `u` is
+        // untouched on a miss; tables with more than MAX_BLOCKS blocks are refused at lookup
+        if self.blocks.len() > MAX_BLOCKS {
+            return Lookup::Outside;
+        }
+        let mut q = [[0.0f64; MAX_BLOCK_PARAMS]; MAX_BLOCKS];
+        let mut found = [0u32; MAX_BLOCKS];
         let mut index = 0usize;
         let mut radix = 1usize;
-        // locate every block first so that `u` is untouched on a miss
-        let mut found = [0u32; 8];
         for (bi, b) in self.blocks.iter().enumerate() {
-            let mut q = [0.0f64; MAX_BLOCK_PARAMS];
             let np = b.p_idx.len().min(MAX_BLOCK_PARAMS);
             for t in 0..np {
-                q[t] = (p[b.p_idx[t] as usize] - b.centre[t]) * b.inv_half[t];
+                q[bi][t] = (p[b.p_idx[t] as usize] - b.centre[t]) * b.inv_half[t];
             }
-            let Some(r) = b.locate(&q[..np]) else {
+            let Some(r) = b.locate(&q[bi][..np]) else {
                 return Lookup::Outside;
             };
-            if bi < found.len() {
-                found[bi] = r;
-            }
+            found[bi] = r;
             index += r as usize * radix;
             radix *= b.regions.len().max(1);
         }
         for (bi, b) in self.blocks.iter().enumerate() {
             let np = b.p_idx.len().min(MAX_BLOCK_PARAMS);
-            let mut q = [0.0f64; MAX_BLOCK_PARAMS];
-            for t in 0..np {
-                q[t] = (p[b.p_idx[t] as usize] - b.centre[t]) * b.inv_half[t];
-            }
-            let r = if bi < found.len() {
-                found[bi]
-            } else {
-                match b.locate(&q[..np]) {
-                    Some(r) => r,
-                    None => return Lookup::Outside,
-                }
-            };
-            b.apply_law(b.regions[r as usize].law, &q[..np], u);
+            b.apply_law(b.regions[found[bi] as usize].law, &q[bi][..np], u);
         }
         Lookup::Inside(index)
     }
