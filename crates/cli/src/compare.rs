@@ -151,7 +151,7 @@ pub struct Pooled {
     pub rmse: (f64, f64),
     /// Median and p99 step time, us.
     pub time: (f64, f64),
-    /// Steps that hit the cap, table misses.
+    /// Steps that hit the iteration cap.
     pub cap_hits: usize,
     /// Table misses.
     pub misses: usize,

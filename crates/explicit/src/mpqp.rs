@@ -484,7 +484,6 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
                         .map(|(h, k, t)| (Some((h, *k)), *t))
                         .chain(reg.also.iter().map(|t| (None, *t)));
                     for (geom, tag) in tags {
-                        let mut found = false;
                         let push =
                             |cand: Vec<usize>,
                              seen: &mut HashSet<Vec<usize>>,
@@ -499,17 +498,16 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
                                 let cand: Vec<usize> =
                                     a.iter().copied().filter(|&j| j != i).collect();
                                 push(cand, &mut seen, &mut queue);
-                                found = true;
                             }
                             Facet::Primal(i) => {
                                 let mut cand = a.clone();
                                 cand.push(i);
                                 cand.sort_unstable();
+                                let independent = cand.len() <= nu && local.licq(&cand);
                                 if cand.len() <= nu {
-                                    found = local.licq(&cand);
                                     push(cand.clone(), &mut seen, &mut queue);
                                 }
-                                if !found {
+                                if !independent {
                                     // degenerate: exchange one active constraint for i
                                     for &j in &a {
                                         let mut c2: Vec<usize> =
@@ -520,7 +518,6 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
                                 }
                             }
                         }
-                        let _ = found;
                         let Some((hh, k)) = geom else { continue };
                         // a point just across the facet, for the oracle fallback
                         let d = dot(hh, &reg.centre) - k;

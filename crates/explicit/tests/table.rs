@@ -245,6 +245,9 @@ fn coupled_problem_gives_the_laws_of_its_blocks() {
             inside += 1;
             for j in 0..uc.len() {
                 assert!(
+                    // the coupled laws are the blocks' laws composed with the rotation: equal up
+                    // to the rounding of solving a 4x4 instead of two 2x2 KKT systems (~1e-12);
+                    // 1e-7 leaves room and still catches a wrong law (differences of order 1)
                     (uc[j] - ub[j]).abs() <= 1e-7 * (1.0 + ub[j].abs()),
                     "u[{j}] {} vs {}",
                     uc[j],

@@ -206,8 +206,8 @@ pub struct SolveReport {
     pub qp_iterations: u32,
     /// Objective (with the soft-constraint penalties) at the solution.
     pub cost: f64,
-    /// KKT residuals at the solution (`sqp`: of the last test; `rti`: of the QP's step at the new
-    /// iterate is not evaluated, these are at the guess).
+    /// KKT residuals of the last test: in `sqp` mode at the returned solution; in `rti` mode at
+    /// the guess (with the previous step's multipliers), since the new iterate is not re-tested.
     pub kkt: KktResiduals,
     /// Wall-clock time of the solve.
     pub solve_time: Duration,
