@@ -213,6 +213,11 @@ pub struct IpmSettings {
     pub fraction_to_boundary: f64,
     /// A multiplier above this marks the problem infeasible.
     pub infeasible_multiplier: f64,
+    /// Below this mean complementarity each step gets one round of iterative refinement of the
+    /// stationarity equations: the barrier weights `lambda / t` then reach 1e10 and more, the
+    /// Riccati factors lose that many digits, and without refinement the stationarity residual
+    /// grows again while `mu` falls (measured: 1e-7 at `mu` = 1e-10, 5e-6 at 1e-14).
+    pub refine_below_mu: f64,
 }
 
 impl Default for IpmSettings {
@@ -223,6 +228,7 @@ impl Default for IpmSettings {
             tol_mu: 1e-10,
             fraction_to_boundary: 0.995,
             infeasible_multiplier: 1e9,
+            refine_below_mu: 1e-8,
         }
     }
 }
@@ -270,6 +276,8 @@ struct StageWork {
     dt: [f64; MAX_ROWS],
     dxi: [f64; MAX_ROWS],
     dnu: [f64; MAX_ROWS],
+    /// The step before refinement (see [`RiccatiIpm::refine`]).
+    saved: StepCopy,
     w: [f64; MAX_ROWS],
     rhat: [f64; MAX_ROWS],
     /// `1 / (rho2 + nu/xi)` for soft rows, 0 for hard.
@@ -308,6 +316,7 @@ impl StageWork {
             dt: z,
             dxi: z,
             dnu: z,
+            saved: StepCopy::new(),
             w: z,
             rhat: z,
             inv_dxi: z,
@@ -326,6 +335,31 @@ impl StageWork {
             k: MatUX::zeros(),
             kff: VecU::zeros(),
             re_l: MatU::zeros(),
+        }
+    }
+}
+
+/// A copy of a Newton step.
+#[derive(Clone, Debug)]
+struct StepCopy {
+    dz: VecZ,
+    dpi: VecX,
+    dlam: [f64; MAX_ROWS],
+    dt: [f64; MAX_ROWS],
+    dxi: [f64; MAX_ROWS],
+    dnu: [f64; MAX_ROWS],
+}
+
+impl StepCopy {
+    fn new() -> Self {
+        let z = [0.0; MAX_ROWS];
+        Self {
+            dz: VecZ::zeros(),
+            dpi: VecX::zeros(),
+            dlam: z,
+            dt: z,
+            dxi: z,
+            dnu: z,
         }
     }
 }
@@ -617,6 +651,9 @@ impl RiccatiIpm {
             if !self.factor_and_solve(qp, false) {
                 break QpStatus::NonFinite;
             }
+            if mu < s.refine_below_mu && !self.refine(qp) {
+                break QpStatus::NonFinite;
+            }
             let alpha = self.max_step(s.fraction_to_boundary);
             self.take_step(alpha);
             it += 1;
@@ -835,6 +872,82 @@ impl RiccatiIpm {
         }
         self.backward_vectors();
         self.forward(qp)
+    }
+
+    /// One round of iterative refinement of the step just computed. The condensed system is
+    /// exact in every equation but stationarity (the row, complementarity, slack and dynamics
+    /// equations are solved for their variables in the forward pass), so the error is
+    /// `e = H dz + sum r dlambda + [A' dpi+ - dpi; B' dpi+] + rz`; the correction solves the same
+    /// system with `e` as its only right-hand side and is added to the step. Overwrites the
+    /// residual arrays, so it must be the last solve before the step is taken.
+    #[inline(never)]
+    fn refine(&mut self, qp: &OcpQp) -> bool {
+        let n = self.horizon();
+        let mut tmp_x = VecX::zeros();
+        let mut tmp_u = VecU::zeros();
+        for k in 0..=n {
+            let st = &qp.stages[k];
+            let dpi_next = if k < n {
+                self.work[k + 1].dpi
+            } else {
+                VecX::zeros()
+            };
+            if k < n {
+                self.a_sp.tr_mul_vec(&dpi_next, &mut tmp_x);
+                self.b_sp.tr_mul_vec(&dpi_next, &mut tmp_u);
+            }
+            let w = &mut self.work[k];
+            let mut e = st.h * w.dz + w.rz;
+            for i in 0..st.n_rows {
+                st.rows[i].axpy(w.dlam[i], &mut e);
+            }
+            if k < n {
+                for i in 0..NX {
+                    e[i] += tmp_x[i];
+                }
+                for i in 0..NU {
+                    e[NX + i] += tmp_u[i];
+                }
+            } else {
+                e.fixed_rows_mut::<NU>(NX).fill(0.0);
+            }
+            if k > 0 {
+                for i in 0..NX {
+                    e[i] -= w.dpi[i];
+                }
+            } else {
+                e.fixed_rows_mut::<NX>(0).fill(0.0);
+            }
+            let m = st.n_rows;
+            w.saved.dz = w.dz;
+            w.saved.dpi = w.dpi;
+            w.saved.dlam[..m].copy_from_slice(&w.dlam[..m]);
+            w.saved.dt[..m].copy_from_slice(&w.dt[..m]);
+            w.saved.dxi[..m].copy_from_slice(&w.dxi[..m]);
+            w.saved.dnu[..m].copy_from_slice(&w.dnu[..m]);
+            w.gmod = e;
+            w.rdyn.fill(0.0);
+            w.rhat[..m].fill(0.0);
+            w.rt[..m].fill(0.0);
+            w.rxi[..m].fill(0.0);
+            w.rnu[..m].fill(0.0);
+        }
+        self.backward_vectors();
+        if !self.forward(qp) {
+            return false;
+        }
+        for w in &mut self.work {
+            let m = w.n_rows;
+            w.dz += w.saved.dz;
+            w.dpi += w.saved.dpi;
+            for i in 0..m {
+                w.dlam[i] += w.saved.dlam[i];
+                w.dt[i] += w.saved.dt[i];
+                w.dxi[i] += w.saved.dxi[i];
+                w.dnu[i] += w.saved.dnu[i];
+            }
+        }
+        true
     }
 
     /// Riccati factorisation of the condensed Hessians.

@@ -232,7 +232,16 @@ pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) 
     ];
     let mut solver = DefaultSolver::new(&p_csc, &q, &a_csc, &b_vec, &cones, settings).unwrap();
     solver.solve();
-    let x = &solver.solution.x;
+    let polished = polish(
+        &p,
+        &q,
+        &a_rows,
+        &b_vec,
+        n_eq,
+        &solver.solution.z,
+        &solver.solution.s,
+    );
+    let x = polished.as_ref().unwrap_or(&solver.solution.x);
     let mut zs = vec![SVector::<f64, NZ>::zeros(); n + 1];
     for (k, z) in zs.iter_mut().enumerate() {
         for i in 0..NZ {
@@ -242,11 +251,66 @@ pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) 
             };
         }
     }
-    (
-        solver.solution.obj_val + const_obj,
-        zs,
-        solver.solution.status,
-    )
+    let obj = match &polished {
+        Some(x) => {
+            let mut f = 0.0;
+            for i in 0..nv {
+                f += q[i] * x[i];
+                for j in 0..nv {
+                    f += 0.5 * x[i] * p[i][j] * x[j];
+                }
+            }
+            f
+        }
+        None => solver.solution.obj_val,
+    };
+    (obj + const_obj, zs, solver.solution.status)
+}
+
+/// Clarabel's solution refined to the exact optimum of its active set: an interior-point
+/// solution is accurate to its tolerance only, and on problems with large transition multipliers
+/// (500 here) a 1e-12 infeasibility moves the primal by 1e-5. The rows whose multiplier exceeds
+/// their slack are taken as equalities and the KKT system is solved densely (LU); the result is
+/// kept only if it is primal feasible and dual feasible, which makes it the exact optimum.
+fn polish(
+    p: &[Vec<f64>],
+    q: &[f64],
+    a: &[Vec<f64>],
+    b: &[f64],
+    n_eq: usize,
+    z: &[f64],
+    s: &[f64],
+) -> Option<Vec<f64>> {
+    let nv = q.len();
+    let active: Vec<usize> = (0..a.len()).filter(|&i| i < n_eq || z[i] > s[i]).collect();
+    let m = active.len();
+    let dim = nv + m;
+    let mut kkt = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+    let mut rhs = nalgebra::DVector::<f64>::zeros(dim);
+    for i in 0..nv {
+        for j in 0..nv {
+            kkt[(i, j)] = p[i][j];
+        }
+        rhs[i] = -q[i];
+    }
+    for (r, &i) in active.iter().enumerate() {
+        for j in 0..nv {
+            kkt[(nv + r, j)] = a[i][j];
+            kkt[(j, nv + r)] = a[i][j];
+        }
+        rhs[nv + r] = b[i];
+    }
+    let sol = kkt.lu().solve(&rhs)?;
+    let x: Vec<f64> = sol.iter().take(nv).copied().collect();
+    let feasible = (n_eq..a.len()).all(|i| {
+        let v: f64 = (0..nv).map(|j| a[i][j] * x[j]).sum();
+        v <= b[i] + 1e-9
+    });
+    let dual_ok = active
+        .iter()
+        .enumerate()
+        .all(|(r, &i)| i < n_eq || sol[nv + r] >= -1e-9);
+    (feasible && dual_ok && x.iter().all(|v| v.is_finite())).then_some(x)
 }
 
 fn dense_to_csc(m: &[Vec<f64>], upper: bool) -> CscMatrix<f64> {
