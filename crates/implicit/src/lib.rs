@@ -25,10 +25,12 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod active;
 pub mod ocp;
 pub mod qp;
 pub mod sqp;
 
+pub use active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 pub use ocp::NmpcProblem;
 pub use qp::{IpmSettings, OcpQp, QpReport, QpRow, QpStage, QpStatus, RiccatiIpm};
 pub use sqp::{KktResiduals, Mode, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus};

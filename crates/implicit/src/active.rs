@@ -1,0 +1,717 @@
+//! A dual active-set solver for OCP-structured QPs, warm-started with a working set.
+//!
+//! Why a second QP solver: an interior-point method hardly profits from a good guess (its
+//! iterates must stay interior), while an active-set method started from the right working set
+//! has nothing left to do. This is the method of DAQP (Arnström, Bemporad and Axehill, 2022) in
+//! its range-space form, written on the Riccati recursion of the stage-wise problem instead of a
+//! condensed Hessian, because no Rust crate solves QPs by active sets on this structure:
+//!
+//! - `z(lambda) = z_u + sum_{j in W} lambda_j d_j`: the unconstrained (dynamics only) minimiser
+//!   `z_u` plus, per working row `j` with normal `c_j`, the primal response `d_j = -H^-1 c_j`
+//!   (`H` the Hessian reduced to the dynamics, applied by one Riccati vector pass; the Riccati
+//!   factors of the stage Hessians are computed once per QP);
+//! - the working rows are equalities: `M lambda* = c_W(z_u)` with `M_ij = -c_i' d_j`, positive
+//!   definite while the working normals are independent, Cholesky-factored and updated as rows
+//!   enter (a new last row) and leave (the rows after it refactored);
+//! - `lambda* >= 0`: the primal `z(lambda*)` is checked and the most violated row enters; else
+//!   the multipliers move from `lambda` towards `lambda*` until one reaches zero, and that row
+//!   leaves. A row dependent on the working set enters by the dual ray (the working multipliers
+//!   move along `-M^-1 m_p`, pushing one out); without a blocking row the QP is infeasible.
+//!
+//! Soft rows are treated as hard: a QP whose hard version is infeasible is reported
+//! [`QpStatus::Infeasible`], and the SQP solver then solves it with the interior-point method.
+//!
+//! One iteration is one pass of the loop above (a solve for `lambda*` and a row entering, a row
+//! leaving, or the optimality test), so a warm start from the optimal working set takes exactly
+//! one. All memory is allocated in [`ActiveSetQp::new`]; [`ActiveSetQp::solve`] allocates nothing.
+
+use std::time::Instant;
+
+use mca_model::{NU, NX};
+use nalgebra::{SMatrix, SVector};
+
+use crate::qp::{OcpQp, QpReport, QpStatus, VecZ, MAX_ROWS, NZ};
+
+type MatX = SMatrix<f64, NX, NX>;
+type MatUX = SMatrix<f64, NU, NX>;
+type MatU = SMatrix<f64, NU, NU>;
+type VecX = SVector<f64, NX>;
+type VecU = SVector<f64, NU>;
+
+/// Settings of the active-set method.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ActiveSetSettings {
+    /// Most iterations (passes of the loop).
+    pub max_iterations: u32,
+    /// A row violated by at most this is satisfied.
+    pub tol_primal: f64,
+    /// A row whose Cholesky pivot is below this share of its diagonal is dependent.
+    pub tol_pivot: f64,
+    /// Rows with slack below this at the linearisation point form the working set that
+    /// [`WarmSet::FromData`] starts from.
+    pub tol_active: f64,
+    /// A multiplier above this marks the QP infeasible: near-dependent rows can pass the pivot
+    /// test, and the dual ray then shows as multipliers that grow without bound.
+    pub infeasible_multiplier: f64,
+}
+
+impl Default for ActiveSetSettings {
+    fn default() -> Self {
+        Self {
+            max_iterations: 1000,
+            tol_primal: 1e-9,
+            tol_pivot: 1e-10,
+            tol_active: 1e-6,
+            infeasible_multiplier: 1e9,
+        }
+    }
+}
+
+/// The working set the next solve starts from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WarmSet {
+    /// No rows: a cold start.
+    Empty,
+    /// The last solve's final working set (the next SQP iteration of the same problem).
+    Keep,
+    /// The last solve's final working set moved one stage earlier, the last stages repeated
+    /// (the next control step after a shift of the solution).
+    Shift,
+    /// The rows the QP's data make active: `ub >= -tol_active`, i.e. the rows active (or
+    /// violated) at the point the QP was linearised at (the guess).
+    FromData,
+}
+
+/// The solver and its workspace for one horizon.
+#[derive(Clone, Debug)]
+pub struct ActiveSetQp {
+    /// Settings.
+    pub settings: ActiveSetSettings,
+    /// Where the next solve starts.
+    pub warm: WarmSet,
+    n: usize,
+    cap: usize,
+    // Riccati factors of the stage Hessians
+    p: Vec<MatX>,
+    k: Vec<MatUX>,
+    l: Vec<MatU>,
+    pvec: Vec<VecX>,
+    kff: Vec<VecU>,
+    // unconstrained minimiser and current solution
+    z0: Vec<VecZ>,
+    pi0: Vec<VecX>,
+    z: Vec<VecZ>,
+    pi: Vec<VecX>,
+    lam_rows: Vec<[f64; MAX_ROWS]>,
+    zero_rows: [f64; MAX_ROWS],
+    // working set, by position; `slot` indexes the response pool
+    ws: Vec<(usize, usize)>,
+    slot: Vec<usize>,
+    free: Vec<usize>,
+    in_ws: Vec<[bool; MAX_ROWS]>,
+    start: Vec<[bool; MAX_ROWS]>,
+    dz: Vec<VecZ>,
+    dpi: Vec<VecX>,
+    m: Vec<f64>,
+    chol: Vec<f64>,
+    lam: Vec<f64>,
+    lam_star: Vec<f64>,
+    c0: Vec<f64>,
+    col: Vec<f64>,
+}
+
+/// Cholesky factor (lower) of a 4x4 symmetric matrix; false if not positive definite.
+fn chol4(m: &MatU, l: &mut MatU) -> bool {
+    l.fill(0.0);
+    for j in 0..NU {
+        let mut d = m[(j, j)];
+        for q in 0..j {
+            d -= l[(j, q)] * l[(j, q)];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..NU {
+            let mut s = m[(i, j)];
+            for q in 0..j {
+                s -= l[(i, q)] * l[(j, q)];
+            }
+            l[(i, j)] = s / d;
+        }
+    }
+    true
+}
+
+/// Solves `L L' x = b` in place.
+fn chol4_solve(l: &MatU, b: &mut VecU) {
+    for i in 0..NU {
+        let mut s = b[i];
+        for q in 0..i {
+            s -= l[(i, q)] * b[q];
+        }
+        b[i] = s / l[(i, i)];
+    }
+    for i in (0..NU).rev() {
+        let mut s = b[i];
+        for q in i + 1..NU {
+            s -= l[(q, i)] * b[q];
+        }
+        b[i] = s / l[(i, i)];
+    }
+}
+
+impl ActiveSetQp {
+    /// A solver for QPs of horizon `n`.
+    pub fn new(n: usize, settings: ActiveSetSettings) -> Self {
+        // independent rows in the reduced space are at most its dimension, N nu
+        let cap = n * NU + 1;
+        Self {
+            settings,
+            warm: WarmSet::Empty,
+            n,
+            cap,
+            p: vec![MatX::zeros(); n + 1],
+            k: vec![MatUX::zeros(); n + 1],
+            l: vec![MatU::zeros(); n + 1],
+            pvec: vec![VecX::zeros(); n + 1],
+            kff: vec![VecU::zeros(); n + 1],
+            z0: vec![VecZ::zeros(); n + 1],
+            pi0: vec![VecX::zeros(); n + 1],
+            z: vec![VecZ::zeros(); n + 1],
+            pi: vec![VecX::zeros(); n + 1],
+            lam_rows: vec![[0.0; MAX_ROWS]; n + 1],
+            zero_rows: [0.0; MAX_ROWS],
+            ws: Vec::with_capacity(cap),
+            slot: Vec::with_capacity(cap),
+            free: Vec::with_capacity(cap),
+            in_ws: vec![[false; MAX_ROWS]; n + 1],
+            start: vec![[false; MAX_ROWS]; n + 1],
+            dz: vec![VecZ::zeros(); cap * (n + 1)],
+            dpi: vec![VecX::zeros(); cap * (n + 1)],
+            m: vec![0.0; cap * cap],
+            chol: vec![0.0; cap * cap],
+            lam: vec![0.0; cap],
+            lam_star: vec![0.0; cap],
+            c0: vec![0.0; cap],
+            col: vec![0.0; cap],
+        }
+    }
+
+    /// Horizon.
+    pub fn horizon(&self) -> usize {
+        self.n
+    }
+
+    /// The primal solution of stage `k`.
+    pub fn z(&self, k: usize) -> &VecZ {
+        &self.z[k]
+    }
+
+    /// The multiplier of the transition into stage `k` (`k >= 1`).
+    pub fn pi(&self, k: usize) -> &VecX {
+        &self.pi[k]
+    }
+
+    /// The multipliers of stage `k`'s rows (zero off the working set).
+    pub fn lambda(&self, k: usize) -> &[f64] {
+        &self.lam_rows[k]
+    }
+
+    /// The slacks of stage `k`'s soft rows: always zero (soft rows are kept hard).
+    pub fn xi(&self, _k: usize) -> &[f64] {
+        &self.zero_rows
+    }
+
+    /// Size of the final working set of the last solve.
+    pub fn working_set_size(&self) -> usize {
+        self.ws.len()
+    }
+
+    /// Whether row `i` of stage `k` is in the final working set of the last solve.
+    pub fn in_working_set(&self, k: usize, i: usize) -> bool {
+        self.in_ws.get(k).is_some_and(|s| i < MAX_ROWS && s[i])
+    }
+
+    /// Riccati factors of the stage Hessians under the dynamics (no rows).
+    fn factor(&mut self, qp: &OcpQp) -> bool {
+        let n = self.n;
+        let (a, b) = (&qp.a, &qp.bm);
+        self.p[n] = qp.stages[n].h.fixed_view::<NX, NX>(0, 0).into_owned();
+        for k in (0..n).rev() {
+            let h = &qp.stages[k].h;
+            let pa = self.p[k + 1] * a;
+            let pb = self.p[k + 1] * b;
+            let re = h.fixed_view::<NU, NU>(NX, NX) + b.transpose() * pb;
+            let se = h.fixed_view::<NU, NX>(NX, 0) + b.transpose() * pa;
+            if !chol4(&re, &mut self.l[k]) {
+                return false;
+            }
+            let mut kk = MatUX::zeros();
+            for j in 0..NX {
+                let mut c = -se.column(j).into_owned();
+                chol4_solve(&self.l[k], &mut c);
+                kk.set_column(j, &c);
+            }
+            self.k[k] = kk;
+            let mut pk = h.fixed_view::<NX, NX>(0, 0) + a.transpose() * pa + se.transpose() * kk;
+            pk = (pk + pk.transpose()) * 0.5;
+            self.p[k] = pk;
+        }
+        true
+    }
+
+    /// One Riccati vector pass: the minimiser of `1/2 z'Hz + g'z` under the dynamics (offsets
+    /// `b_k` when `offsets`, initial state `x0`), into `z_out`, `pi_out`. With `only` set, the
+    /// gradient is the single row `(stage, row)` of the QP and the offsets and `x0` are zero.
+    fn vector_pass(&mut self, qp: &OcpQp, only: Option<(usize, usize)>, z_out: Out) -> bool {
+        let n = self.n;
+        let (a, b) = (&qp.a, &qp.bm);
+        let grad = |k: usize| -> VecZ {
+            match only {
+                None => qp.stages[k].g,
+                Some((s, i)) if s == k => {
+                    let mut g = VecZ::zeros();
+                    qp.stages[k].rows[i].axpy(1.0, &mut g);
+                    g
+                }
+                Some(_) => VecZ::zeros(),
+            }
+        };
+        let top = only.map_or(n, |(s, _)| s);
+        for k in top + 1..=n {
+            self.pvec[k].fill(0.0);
+            self.kff[k].fill(0.0);
+        }
+        if top == n {
+            self.pvec[n] = grad(n).fixed_rows::<NX>(0).into_owned();
+        }
+        // backward from `top` (or N - 1) down to 0
+        let first = if top == n { n } else { top + 1 };
+        for k in (0..first).rev() {
+            let g = grad(k);
+            let mut e = self.pvec[k + 1];
+            if only.is_none() {
+                e += self.p[k + 1] * qp.stages[k].b;
+            }
+            let re = g.fixed_rows::<NU>(NX) + b.transpose() * e;
+            let mut kf = -re;
+            chol4_solve(&self.l[k], &mut kf);
+            self.kff[k] = kf;
+            self.pvec[k] = g.fixed_rows::<NX>(0) + a.transpose() * e + self.k[k].transpose() * re;
+        }
+        // forward
+        let (zs, pis) = match z_out {
+            Out::Unconstrained => (&mut self.z0[..], &mut self.pi0[..]),
+            Out::Slot(s) => {
+                let w = n + 1;
+                (
+                    &mut self.dz[s * w..(s + 1) * w],
+                    &mut self.dpi[s * w..(s + 1) * w],
+                )
+            }
+        };
+        let mut x = if only.is_none() { qp.x0 } else { VecX::zeros() };
+        let mut ok = true;
+        for k in 0..=n {
+            let u = if k < n {
+                self.k[k] * x + self.kff[k]
+            } else {
+                VecU::zeros()
+            };
+            zs[k].fixed_rows_mut::<NX>(0).copy_from(&x);
+            zs[k].fixed_rows_mut::<NU>(NX).copy_from(&u);
+            pis[k] = if k > 0 {
+                self.p[k] * x + self.pvec[k]
+            } else {
+                VecX::zeros()
+            };
+            ok &= zs[k].iter().all(|v| v.is_finite());
+            if k < n {
+                let mut xn = a * x + b * u;
+                if only.is_none() {
+                    xn += qp.stages[k].b;
+                }
+                x = xn;
+            }
+        }
+        ok
+    }
+
+    fn row_value(qp: &OcpQp, k: usize, i: usize, z: &VecZ) -> f64 {
+        qp.stages[k].rows[i].dot(z)
+    }
+
+    /// Adds row `(k, i)` at the end of the working set if it is independent of it; returns
+    /// false (and leaves the set unchanged) otherwise. `col` holds `M`'s new column on return.
+    fn try_append(&mut self, qp: &OcpQp, k: usize, i: usize) -> Result<bool, ()> {
+        let q = self.ws.len();
+        if q >= self.cap {
+            return Ok(false);
+        }
+        let Some(s) = self.free.pop() else {
+            return Ok(false);
+        };
+        if !self.vector_pass(qp, Some((k, i)), Out::Slot(s)) {
+            self.free.push(s);
+            return Err(());
+        }
+        let w = self.n + 1;
+        let d = &self.dz[s * w..(s + 1) * w];
+        for (j, &(kj, ij)) in self.ws.iter().enumerate() {
+            self.col[j] = -Self::row_value(qp, kj, ij, &d[kj]);
+        }
+        let mpp = -Self::row_value(qp, k, i, &d[k]);
+        // forward substitution L y = col, pivot mpp - y'y
+        let cap = self.cap;
+        let mut piv = mpp;
+        for j in 0..q {
+            let mut v = self.col[j];
+            for c in 0..j {
+                v -= self.chol[j * cap + c] * self.chol[q * cap + c];
+            }
+            let y = v / self.chol[j * cap + j];
+            self.chol[q * cap + j] = y;
+            piv -= y * y;
+        }
+        if piv.is_nan() || piv <= self.settings.tol_pivot * mpp.abs() || !piv.is_finite() {
+            self.free.push(s);
+            return Ok(false);
+        }
+        self.chol[q * cap + q] = piv.sqrt();
+        for j in 0..q {
+            self.m[q * cap + j] = self.col[j];
+            self.m[j * cap + q] = self.col[j];
+        }
+        self.m[q * cap + q] = mpp;
+        self.ws.push((k, i));
+        self.slot.push(s);
+        self.lam[q] = 0.0;
+        self.c0[q] = Self::row_value(qp, k, i, &self.z0[k]) - qp.stages[k].rows[i].ub;
+        self.in_ws[k][i] = true;
+        Ok(true)
+    }
+
+    /// Removes working position `j` and refactors the rows after it.
+    fn remove(&mut self, j: usize) -> bool {
+        let q = self.ws.len();
+        let cap = self.cap;
+        let (k, i) = self.ws[j];
+        self.in_ws[k][i] = false;
+        self.free.push(self.slot[j]);
+        self.ws.remove(j);
+        self.slot.remove(j);
+        for r in j..q - 1 {
+            self.lam[r] = self.lam[r + 1];
+            self.c0[r] = self.c0[r + 1];
+        }
+        // compact M: drop row and column j
+        for r in 0..q {
+            if r == j {
+                continue;
+            }
+            let rr = if r > j { r - 1 } else { r };
+            for c in 0..q {
+                if c == j {
+                    continue;
+                }
+                let cc = if c > j { c - 1 } else { c };
+                self.m[rr * cap + cc] = self.m[r * cap + c];
+            }
+        }
+        // L's leading j x j block is unchanged; recompute rows j..q-1
+        for r in j..q - 1 {
+            for c in 0..=r {
+                let mut v = self.m[r * cap + c];
+                for t in 0..c {
+                    v -= self.chol[r * cap + t] * self.chol[c * cap + t];
+                }
+                if c < r {
+                    self.chol[r * cap + c] = v / self.chol[c * cap + c];
+                } else {
+                    if v.is_nan() || v <= 0.0 {
+                        return false;
+                    }
+                    self.chol[r * cap + r] = v.sqrt();
+                }
+            }
+        }
+        true
+    }
+
+    /// Solves `M x = rhs` (the first `q` entries) with the Cholesky factor, in place.
+    #[allow(clippy::needless_range_loop)]
+    fn chol_solve(&self, x: &mut [f64]) {
+        let q = self.ws.len();
+        let cap = self.cap;
+        for r in 0..q {
+            let mut v = x[r];
+            for c in 0..r {
+                v -= self.chol[r * cap + c] * x[c];
+            }
+            x[r] = v / self.chol[r * cap + r];
+        }
+        for r in (0..q).rev() {
+            let mut v = x[r];
+            for c in r + 1..q {
+                v -= self.chol[c * cap + r] * x[c];
+            }
+            x[r] = v / self.chol[r * cap + r];
+        }
+    }
+
+    /// `z = z0 + sum lambda_j d_j` (and `pi`).
+    fn primal(&mut self) {
+        let w = self.n + 1;
+        self.z.copy_from_slice(&self.z0);
+        self.pi.copy_from_slice(&self.pi0);
+        for (j, &s) in self.slot.iter().enumerate() {
+            let l = self.lam[j];
+            if l == 0.0 {
+                continue;
+            }
+            for k in 0..w {
+                self.z[k] += self.dz[s * w + k] * l;
+                self.pi[k] += self.dpi[s * w + k] * l;
+            }
+        }
+    }
+
+    /// The starting working set for [`WarmSet`] `warm`.
+    fn choose_start(&mut self, qp: &OcpQp) {
+        let n = self.n;
+        match self.warm {
+            WarmSet::Empty => self.start.iter_mut().for_each(|s| *s = [false; MAX_ROWS]),
+            WarmSet::Keep => self.start.copy_from_slice(&self.in_ws),
+            WarmSet::Shift => {
+                for k in 0..n {
+                    self.start[k] = if k + 1 < n {
+                        self.in_ws[k + 1]
+                    } else {
+                        self.in_ws[k]
+                    };
+                }
+                self.start[n] = self.in_ws[n];
+            }
+            WarmSet::FromData => {
+                for (k, st) in qp.stages.iter().enumerate() {
+                    self.start[k] = [false; MAX_ROWS];
+                    for i in 0..st.n_rows {
+                        self.start[k][i] = st.rows[i].ub >= -self.settings.tol_active;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Solves `qp` from the working set chosen by [`Self::warm`]; `deadline` stops it with
+    /// [`QpStatus::Deadline`]. Allocates nothing.
+    pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpReport {
+        let n = self.n;
+        let mut report = QpReport {
+            status: QpStatus::NonFinite,
+            iterations: 0,
+            residuals: [f64::INFINITY; 4],
+            objective: f64::NAN,
+        };
+        if qp.horizon() != n {
+            return report;
+        }
+        self.choose_start(qp);
+        self.ws.clear();
+        self.slot.clear();
+        self.free.clear();
+        self.free.extend((0..self.cap).rev());
+        self.in_ws.iter_mut().for_each(|s| *s = [false; MAX_ROWS]);
+        if !self.factor(qp) || !self.vector_pass(qp, None, Out::Unconstrained) {
+            return report;
+        }
+        // the starting working set, its dependent rows left out
+        for k in 0..=n {
+            for i in 0..qp.stages[k].n_rows {
+                if self.start[k][i] && self.try_append(qp, k, i).is_err() {
+                    return report;
+                }
+            }
+        }
+        let mut it = 0u32;
+        let status = loop {
+            if it >= self.settings.max_iterations {
+                break QpStatus::MaxIterations;
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                break QpStatus::Deadline;
+            }
+            it += 1;
+            let q = self.ws.len();
+            self.lam_star[..q].copy_from_slice(&self.c0[..q]);
+            let mut ls = std::mem::take(&mut self.lam_star);
+            self.chol_solve(&mut ls);
+            self.lam_star = ls;
+            if !self.lam_star[..q].iter().all(|v| v.is_finite()) {
+                break QpStatus::NonFinite;
+            }
+            let big = self.settings.infeasible_multiplier;
+            if self.lam_star[..q].iter().any(|v| *v > big) || self.lam[..q].iter().any(|v| *v > big)
+            {
+                break QpStatus::Infeasible;
+            }
+            // blocking: the first multiplier to reach zero on the way to lambda*
+            let mut block = None;
+            let mut t_min = 1.0f64;
+            for j in 0..q {
+                let ls = self.lam_star[j];
+                if ls < 0.0 {
+                    let t = self.lam[j] / (self.lam[j] - ls);
+                    if t < t_min {
+                        t_min = t;
+                        block = Some(j);
+                    }
+                }
+            }
+            if let Some(j) = block {
+                for r in 0..q {
+                    self.lam[r] += t_min * (self.lam_star[r] - self.lam[r]);
+                }
+                if !self.remove(j) {
+                    break QpStatus::NonFinite;
+                }
+                continue;
+            }
+            self.lam[..q].copy_from_slice(&self.lam_star[..q]);
+            self.primal();
+            // most violated row outside the working set
+            let mut worst = self.settings.tol_primal;
+            let mut enter = None;
+            for (k, st) in qp.stages.iter().enumerate() {
+                for i in 0..st.n_rows {
+                    if self.in_ws[k][i] {
+                        continue;
+                    }
+                    let v = st.rows[i].dot(&self.z[k]) - st.rows[i].ub;
+                    if v > worst {
+                        worst = v;
+                        enter = Some((k, i));
+                    }
+                }
+            }
+            let Some((k, i)) = enter else {
+                break QpStatus::Solved;
+            };
+            match self.try_append(qp, k, i) {
+                Err(()) => break QpStatus::NonFinite,
+                Ok(true) => {}
+                Ok(false) => {
+                    // dependent: the dual ray alpha = M^-1 m_p; the working multipliers move
+                    // along -alpha while the new one grows, until one reaches zero
+                    let mut alpha = std::mem::take(&mut self.col);
+                    self.chol_solve(&mut alpha);
+                    let mut block = None;
+                    let mut t_min = f64::INFINITY;
+                    for (j, &a) in alpha.iter().enumerate().take(q) {
+                        if a > 1e-12 {
+                            let t = self.lam[j] / a;
+                            if t < t_min {
+                                t_min = t;
+                                block = Some(j);
+                            }
+                        }
+                    }
+                    let Some(jb) = block else {
+                        self.col = alpha;
+                        break QpStatus::Infeasible;
+                    };
+                    for (l, a) in self.lam.iter_mut().zip(alpha.iter()).take(q) {
+                        *l -= t_min * a;
+                    }
+                    self.col = alpha;
+                    if !self.remove(jb) {
+                        break QpStatus::NonFinite;
+                    }
+                    match self.try_append(qp, k, i) {
+                        Ok(true) => {
+                            let q = self.ws.len();
+                            self.lam[q - 1] = t_min;
+                        }
+                        // still dependent: the next pass re-tests from lambda*
+                        Ok(false) => {}
+                        Err(()) => break QpStatus::NonFinite,
+                    }
+                }
+            }
+        };
+        report.status = status;
+        report.iterations = it;
+        self.primal();
+        self.lam_rows.iter_mut().for_each(|l| *l = [0.0; MAX_ROWS]);
+        for (j, &(k, i)) in self.ws.iter().enumerate() {
+            self.lam_rows[k][i] = self.lam[j].max(0.0);
+        }
+        report.residuals = self.residuals(qp);
+        if matches!(
+            status,
+            QpStatus::Solved | QpStatus::MaxIterations | QpStatus::Deadline
+        ) {
+            let mut f = 0.0;
+            for (k, st) in qp.stages.iter().enumerate() {
+                f += 0.5 * self.z[k].dot(&(st.h * self.z[k])) + st.g.dot(&self.z[k]);
+            }
+            report.objective = f;
+        }
+        report
+    }
+
+    /// `(stationarity, dynamics, row violation, complementarity)` of the current solution.
+    fn residuals(&self, qp: &OcpQp) -> [f64; 4] {
+        let n = self.n;
+        let (mut rs, mut re, mut ri, mut rc) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for (k, st) in qp.stages.iter().enumerate() {
+            let z = &self.z[k];
+            let mut s = st.h * z + st.g;
+            for i in 0..st.n_rows {
+                let r = &st.rows[i];
+                let l = self.lam_rows[k][i];
+                r.axpy(l, &mut s);
+                let v = r.dot(z) - r.ub;
+                ri = ri.max(v);
+                rc = rc.max((l * v).abs());
+            }
+            if k < n {
+                let pn = &self.pi[k + 1];
+                let atp = qp.a.transpose() * pn;
+                let btp = qp.bm.transpose() * pn;
+                for i in 0..NX {
+                    s[i] += atp[i];
+                }
+                for i in 0..NU {
+                    s[NX + i] += btp[i];
+                }
+                let x = z.fixed_rows::<NX>(0);
+                let u = z.fixed_rows::<NU>(NX);
+                let d = qp.a * x + qp.bm * u + st.b - self.z[k + 1].fixed_rows::<NX>(0);
+                re = re.max(d.amax());
+            } else {
+                s.fixed_rows_mut::<NU>(NX).fill(0.0);
+            }
+            if k > 0 {
+                for i in 0..NX {
+                    s[i] -= self.pi[k][i];
+                }
+            } else {
+                s.fixed_rows_mut::<NX>(0).fill(0.0);
+            }
+            rs = rs.max(s.amax());
+        }
+        [rs, re, ri.max(0.0), rc]
+    }
+}
+
+/// Where a vector pass writes.
+#[derive(Clone, Copy)]
+enum Out {
+    Unconstrained,
+    Slot(usize),
+}
+
+const _: () = assert!(NZ == NX + NU);

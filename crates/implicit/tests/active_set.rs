@@ -1,0 +1,93 @@
+//! The dual active-set QP solver against Clarabel and the interior-point solver on random
+//! OCP-structured QPs, and its working-set warm start.
+
+mod common;
+
+use clarabel::solver::SolverStatus;
+use common::{clarabel_solve, random_qp};
+use mca_implicit::qp::{IpmSettings, QpStatus, RiccatiIpm};
+use mca_implicit::{ActiveSetQp, ActiveSetSettings, WarmSet};
+use proptest::prelude::*;
+
+fn solve_active(qp: &mca_implicit::OcpQp, warm: WarmSet) -> (ActiveSetQp, mca_implicit::QpReport) {
+    let mut s = ActiveSetQp::new(qp.horizon(), ActiveSetSettings::default());
+    s.warm = warm;
+    let rep = s.solve(qp, None);
+    (s, rep)
+}
+
+fn max_diff(a: &ActiveSetQp, z: &[mca_implicit::qp::VecZ]) -> f64 {
+    (0..z.len()).fold(0.0f64, |m, k| m.max((a.z(k) - z[k]).amax()))
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// Equal to Clarabel (1e-6 relative) where the QP is feasible, `Infeasible` where not.
+    #[test]
+    fn active_set_equals_clarabel(seed in any::<u64>()) {
+        let qp = random_qp(seed, 8, false, 6);
+        let (a, rep) = solve_active(&qp, WarmSet::Empty);
+        let (obj, zc, st) = clarabel_solve(&qp);
+        if st == SolverStatus::PrimalInfeasible {
+            prop_assert_eq!(rep.status, QpStatus::Infeasible, "{:?}", rep);
+            return Ok(());
+        }
+        prop_assert_eq!(st, SolverStatus::Solved);
+        prop_assert_eq!(rep.status, QpStatus::Solved, "{:?}", rep);
+        let scale = zc.iter().fold(1.0f64, |m, v| m.max(v.amax()));
+        let err = max_diff(&a, &zc);
+        prop_assert!(err <= 1e-6 * scale, "max difference {} (scale {})", err, scale);
+        prop_assert!((rep.objective - obj).abs() <= 1e-8 * (1.0 + obj.abs()), "{} vs {}", rep.objective, obj);
+        // KKT residuals of its own solution (multipliers >= 0 by construction)
+        prop_assert!(rep.residuals.iter().all(|r| *r <= 1e-8), "{:?}", rep.residuals);
+        let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings { tol_mu: 1e-13, ..IpmSettings::default() });
+        let ri = ipm.solve(&qp, None);
+        // (multipliers need not be unique where rows are degenerate: compared through the
+        // residuals above, the primal against the IPM here)
+        let zi: Vec<_> = (0..=qp.horizon()).map(|k| *ipm.z(k)).collect();
+        if ri.status == QpStatus::Solved {
+            prop_assert!(max_diff(&a, &zi) <= 1e-6 * scale);
+        }
+    }
+
+    /// From the optimal working set (kept, or implied by the data after moving the QP to its
+    /// solution) the solver finishes in one iteration with the same solution.
+    #[test]
+    fn warm_start_from_the_optimal_working_set_takes_one_iteration(seed in any::<u64>()) {
+        let qp = random_qp(seed, 8, false, 4);
+        let (mut a, rep) = solve_active(&qp, WarmSet::Empty);
+        if rep.status != QpStatus::Solved {
+            // infeasible draws are covered by the Clarabel comparison
+            return Ok(());
+        }
+        let z: Vec<_> = (0..=qp.horizon()).map(|k| *a.z(k)).collect();
+        let size = a.working_set_size();
+        a.warm = WarmSet::Keep;
+        let again = a.solve(&qp, None);
+        prop_assert_eq!(again.status, QpStatus::Solved);
+        prop_assert!(again.iterations <= 1, "{} iterations from the optimal set ({} rows; cold took {})", again.iterations, size, rep.iterations);
+        prop_assert!(max_diff(&a, &z) <= 1e-9);
+    }
+}
+
+/// A cold start needs many iterations on these problems (the warm-start test is not vacuous).
+#[test]
+fn cold_start_needs_iterations() {
+    let qp = random_qp(7, 8, false, 6);
+    let (a, rep) = solve_active(&qp, WarmSet::Empty);
+    assert_eq!(rep.status, QpStatus::Solved);
+    assert!(a.working_set_size() >= 3, "{} rows", a.working_set_size());
+    assert!(rep.iterations as usize > a.working_set_size(), "{rep:?}");
+}
+
+#[test]
+fn infeasible_problem_is_detected() {
+    use mca_implicit::qp::QpRow;
+    for seed in 0..5u64 {
+        let mut qp = random_qp(seed, 6, false, 2);
+        qp.stages[3].push_row(QpRow::new(&[(0, -1.0)], -1e3, false));
+        let (_, rep) = solve_active(&qp, WarmSet::Empty);
+        assert_eq!(rep.status, QpStatus::Infeasible, "seed {seed}: {rep:?}");
+    }
+}
