@@ -143,6 +143,8 @@ pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<(
 pub struct Pooled {
     /// Strategy.
     pub strategy: WarmStart,
+    /// Inner QP solver.
+    pub qp_solver: String,
     /// Mean and std of the SQP iterations per step.
     pub it: (f64, f64),
     /// Mean and std of the QP iterations per step.
@@ -164,12 +166,22 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
     (m, var.sqrt())
 }
 
-/// Pools the runs of each strategy.
+/// Pools the runs of each qp solver and strategy (qp solvers in their first-seen order).
 pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
+    let mut qps: Vec<&str> = Vec::new();
+    for (q, _) in rows {
+        if !qps.contains(&q.as_str()) {
+            qps.push(q);
+        }
+    }
     let mut out = Vec::new();
-    for s in WarmStart::ALL {
+    for (q, s) in qps
+        .iter()
+        .flat_map(|q| WarmStart::ALL.iter().map(move |s| (*q, *s)))
+    {
         let runs: Vec<&RunResult> = rows
             .iter()
+            .filter(|r| r.0 == q)
             .map(|r| &r.1)
             .filter(|r| r.summary.strategy.as_deref() == Some(s.as_str()))
             .collect();
@@ -185,6 +197,7 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
         let n = runs.len() as f64;
         out.push(Pooled {
             strategy: s,
+            qp_solver: q.to_owned(),
             it: mean_std(&it),
             qp: mean_std(&qp),
             rmse: (
@@ -210,18 +223,32 @@ fn pct(v: f64, base: f64) -> String {
     }
 }
 
-/// `compare.md`: the paper's comparison as a table.
-pub fn markdown(pooled: &[Pooled], grid: &str, mode: Mode, qp: &str, runs: usize) -> String {
+/// `compare.md`: the paper's comparison as a table per qp solver.
+pub fn markdown(pooled: &[Pooled], grid: &str, mode: Mode, runs: usize) -> String {
     let mut s = String::new();
+    let mut qps: Vec<&str> = Vec::new();
+    for p in pooled {
+        if !qps.contains(&p.qp_solver.as_str()) {
+            qps.push(&p.qp_solver);
+        }
+    }
+    for q in qps {
+        let part: Vec<&Pooled> = pooled.iter().filter(|p| p.qp_solver == q).collect();
+        markdown_one(&mut s, &part, grid, mode, q, runs);
+    }
+    s
+}
+
+fn markdown_one(s: &mut String, pooled: &[&Pooled], grid: &str, mode: Mode, qp: &str, runs: usize) {
     let _ = writeln!(
         s,
-        "Grid `{grid}`, mode `{}`, QP `{qp}`, {runs} runs. Iterations are per control step, pooled over every step of every scenario; RMSE is the mean over the scenarios; the change is against `cold`.\n",
+        "Grid `{grid}`, mode `{}`, QP `{qp}`, {runs} runs in all. Iterations are per control step, pooled over every step of every scenario (QP iterations: interior-point iterations, or active-set iterations plus those of any QP the IPM solved instead); RMSE is the mean over the scenarios; the change is against `cold`.\n",
         mode.as_str()
     );
     s.push_str("| strategy | SQP iterations mean (std) | change | QP iterations mean (std) | change | RMSE long / lat (m/s^2) | change long / lat | step time p50 / p99 (ms) | cap hits | table misses |\n");
     s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     let base = pooled.iter().find(|p| p.strategy == WarmStart::Cold);
-    for p in pooled {
+    for p in pooled.iter() {
         let (bi, bq, bl, ba) = base.map_or((0.0, 0.0, 0.0, 0.0), |b| {
             (b.it.0, b.qp.0, b.rmse.0, b.rmse.1)
         });
@@ -245,7 +272,15 @@ pub fn markdown(pooled: &[Pooled], grid: &str, mode: Mode, qp: &str, runs: usize
             p.misses
         );
     }
-    s
+    s.push('\n');
+}
+
+fn short_qp(q: &str) -> &str {
+    if q == "active-set" {
+        "as"
+    } else {
+        q
+    }
 }
 
 type PlotResult = Result<(), Box<dyn std::error::Error>>;
@@ -274,7 +309,17 @@ pub fn iterations_svg(path: &Path, pooled: &[Pooled]) -> PlotResult {
             .x_label_area_size(40)
             .y_label_area_size(50)
             .build_cartesian_2d(0.0..n as f64, 0.0..top)?;
-        let names: Vec<&str> = pooled.iter().map(|p| p.strategy.as_str()).collect();
+        let several = pooled.iter().any(|p| p.qp_solver != pooled[0].qp_solver);
+        let names: Vec<String> = pooled
+            .iter()
+            .map(|p| {
+                if several {
+                    format!("{} ({})", p.strategy.as_str(), short_qp(&p.qp_solver))
+                } else {
+                    p.strategy.as_str().to_owned()
+                }
+            })
+            .collect();
         chart
             .configure_mesh()
             .disable_x_mesh()

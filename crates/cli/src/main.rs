@@ -15,7 +15,7 @@ use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::{washout::ClassicalWashout, Controller};
 use mca_explicit::{LinearMpc, Table};
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{Config, Constraints, PlatformModel, State};
+use mca_model::{Config, Constraints, PlatformModel, QpSolverKind, State};
 use mca_scenarios::{Scenario, ScenarioParams, SCENARIOS};
 use mca_sim::metrics::{summarize, Summary, SummaryContext};
 
@@ -60,10 +60,21 @@ enum GridArg {
 enum QpArg {
     /// The Riccati interior-point QP solver.
     Ipm,
-    /// A warm-started active-set QP solver (not built yet).
+    /// The dual active-set QP solver, warm-started with a working set.
     ActiveSet,
-    /// Both.
+    /// Both, one after the other (compare only).
     Both,
+}
+
+impl QpArg {
+    /// The solvers this choice runs.
+    fn kinds(self) -> &'static [QpSolverKind] {
+        match self {
+            Self::Ipm => &[QpSolverKind::Ipm],
+            Self::ActiveSet => &[QpSolverKind::ActiveSet],
+            Self::Both => &[QpSolverKind::Ipm, QpSolverKind::ActiveSet],
+        }
+    }
 }
 
 #[derive(Args, Debug)]
@@ -92,11 +103,6 @@ struct CompareArgs {
 }
 
 fn compare_command(a: &CompareArgs) -> CliResult<()> {
-    if a.qp != QpArg::Ipm {
-        return Err(
-            "--qp active-set: the active-set QP solver is not built yet; use --qp ipm".into(),
-        );
-    }
     if let Some(d) = a.duration {
         if !(d.is_finite() && d > 0.0) {
             return Err(format!("--duration {d}: must be a positive number of seconds").into());
@@ -114,19 +120,29 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
         GridArg::Quick => "quick",
     };
     let scenarios = compare::grid(grid_name, a.duration)?;
-    let total = scenarios.len() * WarmStart::ALL.len();
+    let kinds = a.qp.kinds();
+    let total = scenarios.len() * WarmStart::ALL.len() * kinds.len();
     let pb = progress(total, "compare");
     let mut rows = Vec::with_capacity(total);
     let mut multi: Vec<(WarmStart, mca_sim::Trace)> = Vec::new();
-    for sc in &scenarios {
-        for s in WarmStart::ALL {
-            pb.set_message(format!("{} / {}", sc.label(), s.as_str()));
-            let (r, trace) = compare::run_one(&cfg, settings, s, &table, sc)?;
-            if matches!(sc, Scenario::MultiEvent { .. }) {
-                multi.push((s, trace));
+    for (qi, &kind) in kinds.iter().enumerate() {
+        settings.qp_solver = kind;
+        for sc in &scenarios {
+            for s in WarmStart::ALL {
+                pb.set_message(format!(
+                    "{} / {} / {}",
+                    sc.label(),
+                    s.as_str(),
+                    kind.as_str()
+                ));
+                let (r, trace) = compare::run_one(&cfg, settings, s, &table, sc)?;
+                // the tracking figures show the first qp solver's runs
+                if qi == 0 && matches!(sc, Scenario::MultiEvent { .. }) {
+                    multi.push((s, trace));
+                }
+                rows.push((kind.as_str().to_owned(), r));
+                pb.inc(1);
             }
-            rows.push(("ipm".to_owned(), r));
-            pb.inc(1);
         }
     }
     pb.finish_and_clear();
@@ -134,7 +150,7 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
         .map_err(|e| format!("cannot create output folder {}: {e}", a.out.display()))?;
     compare::write_csv(&a.out.join("compare.csv"), &rows)?;
     let pooled = compare::pool(&rows);
-    let md = compare::markdown(&pooled, grid_name, settings.mode, "ipm", rows.len());
+    let md = compare::markdown(&pooled, grid_name, settings.mode, rows.len());
     std::fs::write(a.out.join("compare.md"), &md)?;
     compare::iterations_svg(&a.out.join("iterations.svg"), &pooled)
         .map_err(|e| format!("cannot draw iterations.svg: {e}"))?;
@@ -254,6 +270,9 @@ struct RunArgs {
     /// NMPC warm start.
     #[arg(long, value_enum, default_value_t = StrategyArg::Shift)]
     strategy: StrategyArg,
+    /// The NMPC's inner QP solver (default: the config's `nmpc.qp`).
+    #[arg(long, value_enum)]
+    qp: Option<QpArg>,
     /// Time budget of one NMPC solve, ms (default: the config's `nmpc.time_budget_ms`).
     #[arg(long)]
     time_budget_ms: Option<f64>,
@@ -343,6 +362,15 @@ fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Controller
             match args.mode {
                 Some(ModeArg::Rti) => settings.mode = Mode::Rti,
                 Some(ModeArg::Sqp) => settings.mode = Mode::Sqp,
+                None => {}
+            }
+            match args.qp {
+                Some(QpArg::Ipm) => settings.qp_solver = QpSolverKind::Ipm,
+                Some(QpArg::ActiveSet) => settings.qp_solver = QpSolverKind::ActiveSet,
+                Some(QpArg::Both) => return Err(
+                    "--qp both: a single run uses one QP solver; `mca compare --qp both` runs both"
+                        .into(),
+                ),
                 None => {}
             }
             if let Some(ms) = args.time_budget_ms {

@@ -2,7 +2,9 @@
 //! (`hybrid`, the paper's scheme), with the warm-start strategies of spec section 4.
 
 use mca_explicit::{Lookup, Table};
-use mca_implicit::{NmpcProblem, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus};
+use mca_implicit::{
+    NmpcProblem, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus, WarmSet,
+};
 use mca_model::{Config, Constraints, Input, Output, State, NU};
 
 use crate::{Controller, StepReport, StepStatus};
@@ -225,6 +227,15 @@ impl NmpcController {
                 hold(self, Input::zeros());
             }
         }
+        // the active-set QP's working set follows the guess: the shifted one for `shift`, none
+        // for `cold`, else the rows the (rolled-out) guess makes active, which for the hybrid
+        // strategies are the explicit law's saturated inputs and the states its rollout puts
+        // on their limits
+        self.solver.set_qp_warm_start(match self.strategy {
+            WarmStart::Shift if self.has_previous => WarmSet::Shift,
+            WarmStart::Cold => WarmSet::Empty,
+            _ => WarmSet::FromData,
+        });
         miss
     }
 }

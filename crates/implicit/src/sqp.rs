@@ -20,8 +20,10 @@ use std::time::{Duration, Instant};
 
 use mca_model::{Input, Output, State, NU, NX};
 
+use crate::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 use crate::ocp::NmpcProblem;
 use crate::qp::{IpmSettings, OcpQp, QpStage, QpStatus, RiccatiIpm, VecZ, MAX_ROWS};
+pub use mca_model::QpSolverKind;
 
 /// One SQP iteration per control step, or iterations to convergence.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -61,8 +63,12 @@ pub struct NmpcSettings {
     pub max_backtracks: u32,
     /// Time budget of one solve; `None` for none.
     pub time_budget: Option<Duration>,
-    /// The inner QP solver's settings.
+    /// The inner QP solver.
+    pub qp_solver: QpSolverKind,
+    /// The interior-point QP solver's settings.
     pub qp: IpmSettings,
+    /// The active-set QP solver's settings.
+    pub active: ActiveSetSettings,
 }
 
 impl Default for NmpcSettings {
@@ -76,7 +82,9 @@ impl Default for NmpcSettings {
             armijo: 1e-4,
             max_backtracks: 30,
             time_budget: None,
+            qp_solver: QpSolverKind::Ipm,
             qp: IpmSettings::default(),
+            active: ActiveSetSettings::default(),
         }
     }
 }
@@ -125,6 +133,7 @@ impl NmpcSettings {
                 max_iterations: n.qp_max_iterations.clamp(1, u32::MAX as i64) as u32,
                 ..IpmSettings::default()
             },
+            qp_solver: n.qp,
             ..Self::default()
         }
     }
@@ -220,6 +229,12 @@ pub struct NmpcSolver {
     settings: NmpcSettings,
     qp: OcpQp,
     ipm: RiccatiIpm,
+    active: ActiveSetQp,
+    /// Which solver produced the last QP solution (the active-set one, or the IPM).
+    from_active: bool,
+    /// The working set the first QP of the next solve starts from (active-set solver).
+    first_warm: WarmSet,
+    qp_fallbacks: u64,
     /// Current iterate / solution.
     x: Vec<State>,
     u: Vec<Input>,
@@ -249,9 +264,15 @@ impl NmpcSolver {
         qp.rho_l1 = settings.rho_l1;
         qp.rho_l2 = settings.rho_l2;
         let ipm = RiccatiIpm::new(n, &problem.model.ad, &problem.model.bd, settings.qp);
+        let mut active = ActiveSetQp::new(n, settings.active);
+        active.warm = WarmSet::Empty;
         Ok(Self {
             qp,
             ipm,
+            active,
+            from_active: false,
+            first_warm: WarmSet::FromData,
+            qp_fallbacks: 0,
             x: vec![State::zeros(); n + 1],
             u: vec![Input::zeros(); n],
             lam: vec![[0.0; MAX_ROWS]; n + 1],
@@ -283,7 +304,45 @@ impl NmpcSolver {
         self.qp.rho_l1 = s.rho_l1;
         self.qp.rho_l2 = s.rho_l2;
         self.ipm.settings = s.qp;
+        self.active.settings = s.active;
         Ok(())
+    }
+
+    /// The working set the active-set QP solver starts the next solve from (later SQP
+    /// iterations of that solve keep the previous QP's). Ignored by the IPM.
+    pub fn set_qp_warm_start(&mut self, warm: WarmSet) {
+        self.first_warm = warm;
+    }
+
+    /// How many QPs the active-set solver could not solve (its hard version infeasible, its cap
+    /// or a numerical failure) and the IPM solved instead, since set-up.
+    pub fn qp_fallbacks(&self) -> u64 {
+        self.qp_fallbacks
+    }
+
+    /// The last QP solution's step of stage `k`.
+    fn qp_z(&self, k: usize) -> &VecZ {
+        if self.from_active {
+            self.active.z(k)
+        } else {
+            self.ipm.z(k)
+        }
+    }
+
+    fn qp_pi(&self, k: usize) -> &State {
+        if self.from_active {
+            self.active.pi(k)
+        } else {
+            self.ipm.pi(k)
+        }
+    }
+
+    fn qp_lambda(&self, k: usize) -> &[f64] {
+        if self.from_active {
+            self.active.lambda(k)
+        } else {
+            self.ipm.lambda(k)
+        }
     }
 
     /// Horizon `N`.
@@ -513,7 +572,7 @@ impl NmpcSolver {
         let mut d = 0.0;
         for k in 0..=n {
             let st = &self.qp.stages[k];
-            let dz = self.ipm.z(k);
+            let dz = self.qp_z(k);
             d += 0.5 * dz.dot(&(st.h * dz)) + st.g.dot(dz);
             for i in 0..st.n_rows {
                 let row = &st.rows[i];
@@ -592,11 +651,34 @@ impl NmpcSolver {
                 report.status = SolveStatus::Deadline;
                 break;
             }
-            for k in 0..=n {
-                self.ipm.set_primal(k, &VecZ::zeros());
+            let mut qr = None;
+            if self.settings.qp_solver == QpSolverKind::ActiveSet {
+                self.active.warm = if report.iterations == 0 {
+                    self.first_warm
+                } else {
+                    WarmSet::Keep
+                };
+                let r = self.active.solve(&self.qp, deadline);
+                report.qp_iterations += r.iterations;
+                match r.status {
+                    QpStatus::Solved | QpStatus::Deadline => qr = Some(r),
+                    // the hard QP infeasible (soft rows needed), the cap or a numerical
+                    // failure: the interior-point method solves this QP
+                    _ => self.qp_fallbacks += 1,
+                }
             }
-            let qr = self.ipm.solve(&self.qp, deadline);
-            report.qp_iterations += qr.iterations;
+            self.from_active = qr.is_some();
+            let qr = match qr {
+                Some(r) => r,
+                None => {
+                    for k in 0..=n {
+                        self.ipm.set_primal(k, &VecZ::zeros());
+                    }
+                    let r = self.ipm.solve(&self.qp, deadline);
+                    report.qp_iterations += r.iterations;
+                    r
+                }
+            };
             match qr.status {
                 QpStatus::Solved | QpStatus::MaxIterations => {}
                 QpStatus::Deadline => {
@@ -618,7 +700,7 @@ impl NmpcSolver {
             if self.settings.mode == Mode::Sqp {
                 let mut pimax: f64 = 0.0;
                 for k in 1..=n {
-                    pimax = pimax.max(self.ipm.pi(k).amax());
+                    pimax = pimax.max(self.qp_pi(k).amax());
                 }
                 let nu_dyn = 2.0 * pimax + 1.0;
                 let (m0, _) = self.merit(false, nu_dyn);
@@ -643,10 +725,11 @@ impl NmpcSolver {
             std::mem::swap(&mut self.x, &mut self.xt);
             std::mem::swap(&mut self.u, &mut self.ut);
             for k in 0..=n {
-                let lam = self.ipm.lambda(k);
-                self.lam[k].copy_from_slice(lam);
+                let mut lam = [0.0; MAX_ROWS];
+                lam.copy_from_slice(self.qp_lambda(k));
+                self.lam[k] = lam;
                 self.pi[k] = if k > 0 {
-                    *self.ipm.pi(k)
+                    *self.qp_pi(k)
                 } else {
                     State::zeros()
                 };
@@ -677,7 +760,7 @@ impl NmpcSolver {
         let n = self.horizon();
         let lim = self.problem.limits.u;
         for k in 0..=n {
-            let dz = self.ipm.z(k);
+            let dz = *self.qp_z(k);
             self.xt[k] = self.x[k] + dz.fixed_rows::<NX>(0) * alpha;
             if k < n {
                 let mut u = self.u[k] + dz.fixed_rows::<NU>(NX) * alpha;

@@ -159,6 +159,28 @@ pub struct NmpcConfig {
     pub time_budget_ms: f64,
     /// Interior-point iteration cap of one QP.
     pub qp_max_iterations: i64,
+    /// The inner QP solver: `ipm` (interior point) or `active-set` (dual active set).
+    pub qp: QpSolverKind,
+}
+
+/// The NMPC's inner QP solver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolverKind {
+    /// The Riccati interior-point method.
+    Ipm,
+    /// The dual active-set method, warm-started with a working set.
+    ActiveSet,
+}
+
+impl QpSolverKind {
+    /// The name used in files and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Ipm => "ipm",
+            Self::ActiveSet => "active-set",
+        }
+    }
 }
 
 /// The implicit MPC's solver mode.
@@ -288,6 +310,7 @@ impl Default for Config {
                 soft_l2: 1.0,
                 time_budget_ms: 0.0,
                 qp_max_iterations: 60,
+                qp: QpSolverKind::Ipm,
             },
             explicit: ExplicitConfig {
                 ts_s: 0.25,

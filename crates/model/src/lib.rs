@@ -28,7 +28,9 @@
 pub mod config;
 pub mod platform;
 
-pub use config::{Bound, Config, ConfigError, ExplicitConfig, Limits, ReferenceMode, SolverMode};
+pub use config::{
+    Bound, Config, ConfigError, ExplicitConfig, Limits, QpSolverKind, ReferenceMode, SolverMode,
+};
 pub use platform::{
     iu, ix, Braking, BrakingCoefficients, ChainCoefficients, Channel, Constraints, Input, Output,
     PlatformModel, State, StateConstraint, WashoutWeight, CHANNELS, INPUT_NAMES, LAT, LONG, NU, NX,
