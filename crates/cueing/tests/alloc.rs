@@ -10,7 +10,7 @@ use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::Controller;
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{Config, Input, PlatformModel, State};
+use mca_model::{Config, Input, PlatformModel, QpSolverKind, State};
 use mca_scenarios::{Scenario, ScenarioParams};
 
 struct Counting;
@@ -76,15 +76,18 @@ fn control_steps_allocate_nothing() {
     assert!(ALLOCATIONS.load(Ordering::SeqCst) > before);
     drop(v);
     let cfg = Config::default();
-    for mode in [Mode::Rti, Mode::Sqp] {
-        for strategy in [WarmStart::Cold, WarmStart::HoldFirst, WarmStart::Shift] {
-            let settings = NmpcSettings {
-                mode,
-                ..NmpcSettings::from_config(&cfg)
-            };
-            let mut c = NmpcController::new(&cfg, settings, strategy).unwrap();
-            let n = allocations_per_run(&mut c, 60);
-            assert_eq!(n, 0, "{mode:?} {strategy:?}: {n} allocations");
+    for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
+        for mode in [Mode::Rti, Mode::Sqp] {
+            for strategy in [WarmStart::Cold, WarmStart::HoldFirst, WarmStart::Shift] {
+                let settings = NmpcSettings {
+                    mode,
+                    qp_solver,
+                    ..NmpcSettings::from_config(&cfg)
+                };
+                let mut c = NmpcController::new(&cfg, settings, strategy).unwrap();
+                let n = allocations_per_run(&mut c, 60);
+                assert_eq!(n, 0, "{qp_solver:?} {mode:?} {strategy:?}: {n} allocations");
+            }
         }
     }
     let mut w = ClassicalWashout::new(&cfg);

@@ -8,7 +8,7 @@ use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::{Controller, StepStatus};
 use mca_explicit::{build, LinearMpc, Table};
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{ix, Config, Constraints, Input, Output, PlatformModel, State};
+use mca_model::{ix, Config, Constraints, Input, Output, PlatformModel, QpSolverKind, State};
 use mca_scenarios::Scenario;
 
 fn table() -> Table {
@@ -18,9 +18,14 @@ fn table() -> Table {
 }
 
 fn hybrid(mode: Mode, strategy: WarmStart) -> NmpcController {
+    hybrid_with(mode, strategy, QpSolverKind::Ipm)
+}
+
+fn hybrid_with(mode: Mode, strategy: WarmStart, qp: QpSolverKind) -> NmpcController {
     let cfg = Config::default();
     let settings = NmpcSettings {
         mode,
+        qp_solver: qp,
         ..NmpcSettings::from_config(&cfg)
     };
     NmpcController::hybrid(&cfg, settings, strategy, table()).unwrap()
@@ -107,9 +112,20 @@ fn shift_repeats_the_last_stage() {
 }
 
 /// In sqp mode every strategy converges to the same optimum each step, so the closed loops are
-/// the same and their RMSEs agree (to 1%, the figure; they agree far closer).
+/// the same and their RMSEs agree (to 1%, the figure; they agree far closer), with
+/// either inner QP solver.
 #[test]
 fn every_strategy_reaches_the_same_tracking_in_sqp_mode() {
+    let base = same_tracking(QpSolverKind::Ipm);
+    let with_active_set = same_tracking(QpSolverKind::ActiveSet);
+    assert!(
+        (with_active_set - base).abs() <= 1e-3 * base,
+        "active-set {with_active_set} vs ipm {base}"
+    );
+}
+
+/// The strategies' RMSEs (long) agree to 1%; returns cold's.
+fn same_tracking(qp: QpSolverKind) -> f64 {
     let cfg = Config::default();
     let model = PlatformModel::new(&cfg);
     let r = Scenario::MultiEvent { duration_s: 6.0 }
@@ -117,7 +133,7 @@ fn every_strategy_reaches_the_same_tracking_in_sqp_mode() {
         .unwrap();
     let mut rmse = Vec::new();
     for s in WarmStart::ALL {
-        let mut c = hybrid(Mode::Sqp, s);
+        let mut c = hybrid_with(Mode::Sqp, s, qp);
         let mut x = State::zeros();
         let mut u = Input::zeros();
         let mut se = 0.0;
@@ -134,10 +150,11 @@ fn every_strategy_reaches_the_same_tracking_in_sqp_mode() {
     for (s, v) in &rmse {
         assert!(
             (v - base).abs() <= 0.01 * base,
-            "{}: rmse {v} vs cold {base}",
+            "{} ({qp:?}): rmse {v} vs cold {base}",
             s.as_str()
         );
     }
+    base
 }
 
 fn bounded(u: &Input) -> bool {

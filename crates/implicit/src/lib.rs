@@ -33,4 +33,7 @@ pub mod sqp;
 pub use active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 pub use ocp::NmpcProblem;
 pub use qp::{IpmSettings, OcpQp, QpReport, QpRow, QpStage, QpStatus, RiccatiIpm};
-pub use sqp::{KktResiduals, Mode, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus};
+pub use sqp::{
+    KktResiduals, Mode, NmpcSettings, NmpcSolver, QpSolverKind, SetupError, SolveReport,
+    SolveStatus,
+};

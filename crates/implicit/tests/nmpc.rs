@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use mca_implicit::qp::{QpStage, VecZ, NZ};
-use mca_implicit::{Mode, NmpcProblem, NmpcSettings, NmpcSolver, SolveStatus};
+use mca_implicit::{Mode, NmpcProblem, NmpcSettings, NmpcSolver, QpSolverKind, SolveStatus};
 use mca_model::{ix, Config, Input, Output, State, NU, NX};
 
 fn solver(mode: Mode) -> NmpcSolver {
@@ -198,6 +198,49 @@ fn sqp_reaches_the_same_optimum_from_different_warm_starts() {
             }
         }
     }
+}
+
+/// The active-set inner QP solver reaches the interior-point one's optimum, and its solution
+/// satisfies the KKT conditions checked by finite differences.
+#[test]
+fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
+    let x0 = demanding_state();
+    let r = Output::new(1.0, 0.5);
+    let mut sols = Vec::new();
+    for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
+        let cfg = Config::default();
+        let settings = NmpcSettings {
+            mode: Mode::Sqp,
+            qp_solver,
+            ..NmpcSettings::from_config(&cfg)
+        };
+        let mut s = NmpcSolver::new(NmpcProblem::new(&cfg), settings).unwrap();
+        s.rollout(&x0);
+        let rep = s.solve(&x0, &[r]);
+        assert_eq!(rep.status, SolveStatus::Converged, "{qp_solver:?}: {rep:?}");
+        assert!(fd_stationarity(&s, r) <= 1e-5, "{qp_solver:?}");
+        if qp_solver == QpSolverKind::ActiveSet {
+            assert_eq!(
+                s.qp_fallbacks(),
+                0,
+                "every QP solved by the active-set method"
+            );
+        }
+        sols.push((rep.cost, s.inputs().to_vec(), s.problem().limits.u));
+    }
+    let (c0, u0, lim) = &sols[0];
+    let (c1, u1, _) = &sols[1];
+    assert!(
+        (c0 - c1).abs() <= 1e-6 * c0.abs().max(1.0),
+        "cost {c1} vs {c0}"
+    );
+    let mut diff = 0.0f64;
+    for (a, b) in u0.iter().zip(u1) {
+        for j in 0..NU {
+            diff = diff.max((a[j] - b[j]).abs() / lim[j].max);
+        }
+    }
+    assert!(diff <= 1e-5, "inputs differ by {diff:e} of their bounds");
 }
 
 #[test]
