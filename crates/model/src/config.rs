@@ -241,6 +241,66 @@ pub struct ExplicitConfig {
     pub reference_bound_mps2: f64,
 }
 
+/// Track drives: the quasi-steady-state speed profile along a track's centre line.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackConfig {
+    /// Top speed, km/h.
+    pub v_max_kmh: f64,
+    /// Largest lateral acceleration, m/s^2.
+    pub a_lat_max_mps2: f64,
+    /// Largest longitudinal acceleration (driving), m/s^2.
+    pub a_long_max_mps2: f64,
+    /// Largest deceleration (braking), m/s^2, positive.
+    pub a_brake_max_mps2: f64,
+    /// Combine the lateral and longitudinal limits in a friction ellipse
+    /// `(a_long / a_long_limit)^2 + (a_lat / a_lat_max)^2 <= 1` instead of applying each alone.
+    pub friction_ellipse: bool,
+    /// Arc-length step of the resampled centre line, m.
+    pub step_m: f64,
+    /// Length of the periodic Gaussian (its standard deviation) smoothing the centre line, m.
+    pub smoothing_m: f64,
+}
+
+/// The otolith perception model `K (1 + tau_a s) / ((1 + tau_L s)(1 + tau_s s))` applied to a
+/// drive's specific force to form the reference.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PerceptionConfig {
+    /// Apply the model (false: the vehicle's specific force, times `scale`, is the reference).
+    pub enabled: bool,
+    /// Static gain `K`.
+    pub k: f64,
+    /// Lead time constant `tau_a`, s.
+    pub tau_a_s: f64,
+    /// Lag time constant `tau_L`, s.
+    pub tau_l_s: f64,
+    /// Short lag time constant `tau_s`, s.
+    pub tau_s_s: f64,
+    /// `exact` (zero-order hold) or `tustin` (bilinear).
+    pub discretisation: Discretisation,
+    /// An extra factor on the reference.
+    pub scale: f64,
+}
+
+/// How a continuous filter is discretised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Discretisation {
+    /// Exact for inputs held over each step (zero-order hold).
+    Exact,
+    /// The bilinear (Tustin) transform.
+    Tustin,
+}
+
+/// Drive logs (`drive:PATH`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DriveConfig {
+    /// Cut-off of the zero-phase low-pass applied to the logged accelerations, Hz; 0 for none.
+    pub lowpass_hz: f64,
+}
+
 /// The whole configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -259,6 +319,12 @@ pub struct Config {
     pub explicit: ExplicitConfig,
     /// Classical washout baseline.
     pub washout: WashoutConfig,
+    /// Track drives.
+    pub track: TrackConfig,
+    /// The perception model of track drives and drive logs.
+    pub perception: PerceptionConfig,
+    /// Drive logs.
+    pub drive: DriveConfig,
 }
 
 impl Default for Config {
@@ -333,7 +399,44 @@ impl Default for Config {
                 tilt_rate_gain_1_s: 20.0,
                 tilt_rate_margin: 0.95,
             },
+            track: TrackConfig {
+                v_max_kmh: 120.0,
+                a_lat_max_mps2: 8.0,
+                a_long_max_mps2: 4.0,
+                a_brake_max_mps2: 8.0,
+                friction_ellipse: false,
+                step_m: 1.0,
+                smoothing_m: 10.0,
+            },
+            perception: PerceptionConfig {
+                enabled: true,
+                k: 0.4,
+                tau_a_s: 10.0,
+                tau_l_s: 5.0,
+                tau_s_s: 0.016,
+                discretisation: Discretisation::Exact,
+                scale: 1.0,
+            },
+            drive: DriveConfig { lowpass_hz: 0.0 },
         }
+    }
+}
+
+impl Default for TrackConfig {
+    fn default() -> Self {
+        Config::default().track
+    }
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Config::default().perception
+    }
+}
+
+impl Default for DriveConfig {
+    fn default() -> Self {
+        Config::default().drive
     }
 }
 
@@ -632,6 +735,29 @@ impl Config {
                 "must be at most 1",
             ));
         }
+
+        let t = &self.track;
+        positive("track.v_max_kmh", t.v_max_kmh)?;
+        positive("track.a_lat_max_mps2", t.a_lat_max_mps2)?;
+        positive("track.a_long_max_mps2", t.a_long_max_mps2)?;
+        positive("track.a_brake_max_mps2", t.a_brake_max_mps2)?;
+        positive("track.step_m", t.step_m)?;
+        non_negative("track.smoothing_m", t.smoothing_m)?;
+
+        let q = &self.perception;
+        positive("perception.k", q.k)?;
+        non_negative("perception.tau_a_s", q.tau_a_s)?;
+        positive("perception.tau_l_s", q.tau_l_s)?;
+        positive("perception.tau_s_s", q.tau_s_s)?;
+        if (q.tau_l_s - q.tau_s_s).abs() <= 1e-9 * q.tau_l_s {
+            return Err(Invalid::new(
+                "perception.tau_s_s",
+                q.tau_s_s,
+                "must differ from perception.tau_l_s",
+            ));
+        }
+        finite("perception.scale", q.scale)?;
+        non_negative("drive.lowpass_hz", self.drive.lowpass_hz)?;
         Ok(())
     }
 

@@ -29,7 +29,8 @@ pub mod config;
 pub mod platform;
 
 pub use config::{
-    Bound, Config, ConfigError, ExplicitConfig, Limits, QpSolverKind, ReferenceMode, SolverMode,
+    Bound, Config, ConfigError, Discretisation, DriveConfig, ExplicitConfig, Limits,
+    PerceptionConfig, QpSolverKind, ReferenceMode, SolverMode, TrackConfig,
 };
 pub use platform::{
     iu, ix, Braking, BrakingCoefficients, ChainCoefficients, Channel, Constraints, Input, Output,

@@ -20,12 +20,16 @@
 #![warn(missing_docs)]
 
 mod csvref;
+pub mod perception;
+pub mod track;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use mca_model::Output;
+use mca_model::{Config, Output};
 
-pub use csvref::{read_reference_csv, resample};
+pub use csvref::{read_columns, read_reference_csv, resample};
+pub use perception::{otolith_gain, zero_phase_lowpass, Otolith};
+pub use track::{Lap, Track};
 
 /// A reference signal sampled at a fixed step.
 #[derive(Clone, Debug, PartialEq)]
@@ -100,6 +104,21 @@ pub enum Scenario {
         /// The file.
         path: PathBuf,
     },
+    /// A flying lap of a track through the perception model: the built-in Hockenheim centre
+    /// line (`path` None) or a track file with columns `x_m,y_m`.
+    Track {
+        /// The track file; None for the built-in Hockenheim.
+        path: Option<PathBuf>,
+        /// Cut the lap after this many seconds.
+        duration_s: Option<f64>,
+    },
+    /// A drive log with columns `t,a_long,a_lat[,speed]` through the perception model.
+    Drive {
+        /// The log.
+        path: PathBuf,
+        /// Cut after this many seconds.
+        duration_s: Option<f64>,
+    },
 }
 
 /// A scenario that cannot be made.
@@ -142,7 +161,7 @@ pub struct ScenarioInfo {
 }
 
 /// The built-in scenarios.
-pub const SCENARIOS: [ScenarioInfo; 4] = [
+pub const SCENARIOS: [ScenarioInfo; 7] = [
     ScenarioInfo {
         name: "sine",
         description: "A sin(2 pi f t) on both channels",
@@ -162,6 +181,21 @@ pub const SCENARIOS: [ScenarioInfo; 4] = [
     ScenarioInfo {
         name: "csv:PATH",
         description: "reference file with columns t,f_long,f_lat (s, m/s^2), linearly resampled",
+        parameters: "--duration (s, optional cut)",
+    },
+    ScenarioInfo {
+        name: "hockenheim",
+        description: "a flying lap of Hockenheim at up to 120 km/h ([track]), through the otolith model ([perception])",
+        parameters: "--duration (s, optional cut of the ~170 s lap)",
+    },
+    ScenarioInfo {
+        name: "track:PATH",
+        description: "a flying lap of a closed track file with columns x_m,y_m (m), as hockenheim",
+        parameters: "--duration (s, optional cut)",
+    },
+    ScenarioInfo {
+        name: "drive:PATH",
+        description: "a drive log with columns t,a_long,a_lat[,speed] (s, m/s^2, m/s), resampled, optionally low-passed ([drive]), through the otolith model",
         parameters: "--duration (s, optional cut)",
     },
 ];
@@ -221,15 +255,43 @@ impl Scenario {
                     duration_s: duration(20.0)?,
                 })
             }
-            _ => match name.strip_prefix("csv:") {
-                Some(path) if !path.is_empty() => {
+            _ => {
+                let file = |prefix: &str| {
+                    name.strip_prefix(prefix)
+                        .filter(|p| !p.is_empty())
+                        .map(PathBuf::from)
+                };
+                let cut = || -> Result<Option<f64>, ScenarioError> {
+                    not_applicable("--amplitude", p.amplitude)?;
+                    not_applicable("--frequency", p.frequency)?;
+                    p.duration
+                        .map(|d| check(name, "--duration", d, true))
+                        .transpose()
+                };
+                if name == "hockenheim" {
+                    Ok(Self::Track {
+                        path: None,
+                        duration_s: cut()?,
+                    })
+                } else if let Some(path) = file("track:") {
+                    Ok(Self::Track {
+                        path: Some(path),
+                        duration_s: cut()?,
+                    })
+                } else if let Some(path) = file("drive:") {
+                    Ok(Self::Drive {
+                        path,
+                        duration_s: cut()?,
+                    })
+                } else if let Some(path) = file("csv:") {
                     not_applicable("--amplitude", p.amplitude)?;
                     not_applicable("--frequency", p.frequency)?;
                     not_applicable("--duration", p.duration)?;
-                    Ok(Self::Csv { path: path.into() })
+                    Ok(Self::Csv { path })
+                } else {
+                    Err(ScenarioError::Unknown(name.to_owned()))
                 }
-                _ => Err(ScenarioError::Unknown(name.to_owned())),
-            },
+            }
         }
     }
 
@@ -267,12 +329,24 @@ impl Scenario {
             Self::Step { amplitude, .. } => format!("step-A{amplitude}"),
             Self::MultiEvent { .. } => "multi-event".to_owned(),
             Self::Csv { path } => format!("csv:{}", path.display()),
+            Self::Track { path: None, .. } => "hockenheim".to_owned(),
+            Self::Track { path: Some(p), .. } => format!("track:{}", p.display()),
+            Self::Drive { path, .. } => format!("drive:{}", path.display()),
         }
     }
 
-    /// The reference sampled at `ts`.
+    /// The reference sampled at `ts`, with the default track, perception and drive settings.
     pub fn reference(&self, ts: f64) -> Result<Reference, ScenarioError> {
+        let mut cfg = Config::default();
+        cfg.platform.ts_s = ts;
+        self.reference_for(&cfg)
+    }
+
+    /// The reference sampled at the config's `Ts`, track drives and drive logs built with its
+    /// `[track]`, `[perception]` and `[drive]` settings.
+    pub fn reference_for(&self, cfg: &Config) -> Result<Reference, ScenarioError> {
         use std::f64::consts::PI;
+        let ts = cfg.platform.ts_s;
         Ok(match *self {
             Self::Sine {
                 amplitude,
@@ -293,7 +367,101 @@ impl Scenario {
                     samples: resample(&t, &f, ts),
                 }
             }
+            Self::Track {
+                ref path,
+                duration_s,
+            } => {
+                let track = match path {
+                    None => Track::hockenheim(),
+                    Some(p) => Track::load(p)?,
+                };
+                let vehicle = track.lap(&cfg.track).sampled(ts);
+                perceived(cfg, vehicle, duration_s)
+            }
+            Self::Drive {
+                ref path,
+                duration_s,
+            } => {
+                let log = read_drive_log(path)?;
+                let mut vehicle = resample(&log.t, &log.a, ts);
+                if cfg.drive.lowpass_hz > 0.0 {
+                    for ch in 0..2 {
+                        let x: Vec<f64> = vehicle.iter().map(|f| f[ch]).collect();
+                        let y = zero_phase_lowpass(&x, cfg.drive.lowpass_hz, ts);
+                        for (f, v) in vehicle.iter_mut().zip(y) {
+                            f[ch] = v;
+                        }
+                    }
+                }
+                perceived(cfg, vehicle, duration_s)
+            }
         })
+    }
+}
+
+/// The perceived reference of a vehicle's specific force (per channel through the otolith model
+/// when `[perception] enabled`, times its scale either way), cut to `duration_s`.
+fn perceived(cfg: &Config, mut vehicle: Vec<Output>, duration_s: Option<f64>) -> Reference {
+    let ts = cfg.platform.ts_s;
+    if let Some(d) = duration_s {
+        vehicle.truncate((d / ts + 1e-9).floor() as usize + 1);
+    }
+    let p = &cfg.perception;
+    for ch in 0..2 {
+        let x: Vec<f64> = vehicle.iter().map(|f| f[ch]).collect();
+        let y = if p.enabled {
+            Otolith::new(p, ts).filter(&x)
+        } else {
+            x.iter().map(|v| v * p.scale).collect()
+        };
+        for (f, v) in vehicle.iter_mut().zip(y) {
+            f[ch] = v;
+        }
+    }
+    Reference {
+        ts,
+        samples: vehicle,
+    }
+}
+
+/// A drive log: times and `[a_long, a_lat]` (vehicle frame, gravity excluded), and the speed
+/// where the log has it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DriveLog {
+    /// Times, s (strictly increasing).
+    pub t: Vec<f64>,
+    /// `[a_long, a_lat]`, m/s^2.
+    pub a: Vec<Output>,
+    /// Speed, m/s, when the log has a `speed` column.
+    pub speed: Option<Vec<f64>>,
+}
+
+/// Reads a drive log with columns `t,a_long,a_lat` and optionally `speed` (any order, other
+/// columns ignored); errors name the file, the line and the column.
+pub fn read_drive_log(path: &Path) -> Result<DriveLog, ScenarioError> {
+    match read_columns(path, "t", ["a_long", "a_lat", "speed"]) {
+        Ok((t, rows)) => {
+            if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r[2] < 0.0) {
+                return Err(ScenarioError::File {
+                    path: path.display().to_string(),
+                    message: format!("data row {}, column `speed`: {} is negative", k + 1, r[2]),
+                });
+            }
+            Ok(DriveLog {
+                a: rows.iter().map(|r| Output::new(r[0], r[1])).collect(),
+                speed: Some(rows.iter().map(|r| r[2]).collect()),
+                t,
+            })
+        }
+        Err(ScenarioError::File { message, .. }) if message.contains("missing column `speed`") => {
+            let (t, rows) = read_columns(path, "t", ["a_long", "a_lat"])?;
+            Ok(DriveLog {
+                a: rows.iter().map(|r| Output::new(r[0], r[1])).collect(),
+                speed: None,
+                t,
+            })
+        }
+        Err(e) => Err(e),
     }
 }
 

@@ -1,0 +1,197 @@
+//! Track drives and drive logs as scenarios: the round trip of a log, the perception model on
+//! the reference, the built-in Hockenheim lap.
+
+use mca_model::Config;
+use mca_scenarios::{read_drive_log, Scenario, ScenarioParams, Track};
+
+fn write(name: &str, text: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("mca-drive-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn no_perception() -> Config {
+    let mut cfg = Config::default();
+    cfg.perception.enabled = false;
+    cfg
+}
+
+fn drive(path: &std::path::Path) -> Scenario {
+    Scenario::parse(
+        &format!("drive:{}", path.display()),
+        &ScenarioParams::default(),
+    )
+    .unwrap()
+}
+
+/// A known piecewise-linear signal written at 20 Hz comes back exactly at the 100 Hz step.
+#[test]
+fn drive_log_round_trip() {
+    let mut text = String::from("t,a_lat,speed,a_long\n");
+    for k in 0..=200 {
+        let t = 0.05 * k as f64;
+        text += &format!("{t},{},{},{}\n", 2.0 - 0.5 * t, 10.0 + t, 0.3 * t);
+    }
+    let p = write("round.csv", &text);
+    let log = read_drive_log(&p).unwrap();
+    assert_eq!(log.t.len(), 201);
+    assert_eq!(log.speed.as_ref().map(Vec::len), Some(201));
+    let r = drive(&p).reference_for(&no_perception()).unwrap();
+    assert_eq!(r.len(), 1001);
+    for (k, f) in r.samples.iter().enumerate() {
+        let t = 0.01 * k as f64;
+        assert!((f[0] - 0.3 * t).abs() < 1e-9, "t {t}: {}", f[0]);
+        assert!((f[1] - (2.0 - 0.5 * t)).abs() < 1e-9, "t {t}: {}", f[1]);
+    }
+}
+
+#[test]
+fn drive_log_without_speed_and_cut() {
+    let p = write("nospeed.csv", "t,a_long,a_lat\n0,1,2\n1,1,2\n2,1,2\n");
+    assert!(read_drive_log(&p).unwrap().speed.is_none());
+    let s = Scenario::parse(
+        &format!("drive:{}", p.display()),
+        &ScenarioParams {
+            duration: Some(1.5),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(s.reference_for(&no_perception()).unwrap().len(), 151);
+}
+
+#[test]
+fn perception_scales_a_sustained_force_to_k() {
+    let mut text = String::from("t,a_long,a_lat\n");
+    for k in 0..=100 {
+        text += &format!("{},1.0,-2.0\n", k as f64);
+    }
+    let p = write("const.csv", &text);
+    let cfg = Config::default();
+    let r = drive(&p).reference_for(&cfg).unwrap();
+    let last = r.samples.last().unwrap();
+    assert!(
+        (last[0] - 0.4).abs() < 1e-6 && (last[1] + 0.8).abs() < 1e-6,
+        "{last:?}"
+    );
+    // the onset is perceived at about K tau_a / tau_L = 0.8 of the step: the step response
+    // c_L (1 - exp(-t / tau_L)) + c_s (1 - exp(-t / tau_s)) of the partial fractions, at 0.2 s
+    // (the exact discretisation is exact at the samples for a held input)
+    let (k, ta, tl, tsh) = (0.4, 10.0, 5.0, 0.016);
+    let step = |t: f64| {
+        k * (tl - ta) / (tl - tsh) * (1.0 - (-t / tl).exp())
+            + k * (ta - tsh) / (tl - tsh) * (1.0 - (-t / tsh).exp())
+    };
+    let early = r.samples[20];
+    assert!((early[0] - step(0.2)).abs() < 1e-6, "{early:?}");
+    assert!((early[0] - 0.8).abs() < 0.02);
+    let mut scaled = cfg.clone();
+    scaled.perception.scale = 0.5;
+    let r2 = drive(&p).reference_for(&scaled).unwrap();
+    assert!((r2.samples.last().unwrap()[0] - 0.2).abs() < 1e-6);
+}
+
+/// A 10 Hz vibration on a log is removed by the low-pass at 1 Hz, the level kept.
+#[test]
+fn lowpass_removes_vibration_from_a_log() {
+    let mut text = String::from("t,a_long,a_lat\n");
+    for k in 0..=1000 {
+        let t = 0.01 * k as f64;
+        let buzz = (2.0 * std::f64::consts::PI * 10.0 * t).sin();
+        text += &format!("{t},{},0\n", 1.0 + buzz);
+    }
+    let p = write("buzz.csv", &text);
+    let raw = drive(&p).reference_for(&no_perception()).unwrap();
+    let mut cfg = no_perception();
+    cfg.drive.lowpass_hz = 1.0;
+    let r = drive(&p).reference_for(&cfg).unwrap();
+    let spread = |r: &mca_scenarios::Reference| {
+        r.samples[200..800]
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), f| {
+                (lo.min(f[0]), hi.max(f[0]))
+            })
+    };
+    let (lo, hi) = spread(&raw);
+    assert!(hi - lo > 1.9);
+    let (lo, hi) = spread(&r);
+    assert!(hi - lo < 0.02 && (lo - 1.0).abs() < 0.01, "{lo} {hi}");
+}
+
+#[test]
+fn bad_drive_logs_are_refused_with_file_line_and_column() {
+    let e = read_drive_log(&write("miss.csv", "t,a_long\n0,1\n1,1\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("miss.csv") && e.contains("`a_lat`"), "{e}");
+    let e = read_drive_log(&write("nn.csv", "t,a_long,a_lat\n0,1,1\n1,x,1\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("line 3") && e.contains("`a_long`") && e.contains('x'),
+        "{e}"
+    );
+    let e = read_drive_log(&write("tt.csv", "t,a_long,a_lat\n0,1,1\n0,1,1\n"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("line 3") && e.contains("does not increase"),
+        "{e}"
+    );
+    let e = read_drive_log(&write(
+        "sp.csv",
+        "t,a_long,a_lat,speed\n0,1,1,3\n1,1,1,nan\n",
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("line 3") && e.contains("`speed`"), "{e}");
+    let e = read_drive_log(&write(
+        "neg.csv",
+        "t,a_long,a_lat,speed\n0,1,1,3\n1,1,1,-2\n",
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("`speed`") && e.contains("negative"), "{e}");
+}
+
+#[test]
+fn hockenheim_lap_reference() {
+    let cfg = Config::default();
+    let lap = Track::hockenheim().lap(&cfg.track);
+    let s = Scenario::parse("hockenheim", &ScenarioParams::default()).unwrap();
+    assert_eq!(s.label(), "hockenheim");
+    let r = s.reference_for(&cfg).unwrap();
+    assert_eq!(r.len(), (lap.lap_time / 0.01 + 1e-9).floor() as usize + 1);
+    // the reference is the lap's accelerations through the otolith model, channel by channel
+    let vehicle = lap.sampled(0.01);
+    for ch in 0..2 {
+        let x: Vec<f64> = vehicle.iter().map(|f| f[ch]).collect();
+        let y = mca_scenarios::Otolith::new(&cfg.perception, 0.01).filter(&x);
+        for (f, v) in r.samples.iter().zip(&y) {
+            assert_eq!(f[ch], *v);
+        }
+    }
+    // perceived below the car's: a sustained corner at 0.4 of its lateral acceleration
+    let peak = |ch: usize| r.samples.iter().fold(0.0f64, |m, f| m.max(f[ch].abs()));
+    let car = vehicle.iter().fold(0.0f64, |m, f| m.max(f[1].abs()));
+    assert!((car - cfg.track.a_lat_max_mps2).abs() < 1e-3, "{car}");
+    assert!(peak(1) < car && peak(1) > 2.0, "{}", peak(1));
+    let cut = Scenario::parse(
+        "hockenheim",
+        &ScenarioParams {
+            duration: Some(10.0),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(cut.reference_for(&cfg).unwrap().len(), 1001);
+    // a track file: the race line, through `track:PATH`
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../data/tracks/Hockenheim_raceline.csv"
+    );
+    let t = Scenario::parse(&format!("track:{path}"), &ScenarioParams::default()).unwrap();
+    assert!(t.reference_for(&cfg).unwrap().len() > 10_000);
+}
