@@ -40,7 +40,11 @@ pub fn grid(name: &str, duration: Option<f64>) -> Result<Vec<Scenario>, String> 
             }
             v
         }
-        other => return Err(format!("unknown grid `{other}` (paper, quick)")),
+        "track" => vec![Scenario::Track {
+            path: None,
+            duration_s: None,
+        }],
+        other => return Err(format!("unknown grid `{other}` (paper, quick, track)")),
     };
     if let Some(d) = duration {
         for s in &mut v {
@@ -48,6 +52,9 @@ pub fn grid(name: &str, duration: Option<f64>) -> Result<Vec<Scenario>, String> 
                 Scenario::Sine { duration_s, .. }
                 | Scenario::Step { duration_s, .. }
                 | Scenario::MultiEvent { duration_s } => *duration_s = duration_s.min(d),
+                Scenario::Track { duration_s, .. } | Scenario::Drive { duration_s, .. } => {
+                    *duration_s = Some(duration_s.map_or(d, |x| x.min(d)))
+                }
                 Scenario::Csv { .. } => {}
             }
         }
@@ -65,7 +72,7 @@ pub fn run_one(
 ) -> Result<(RunResult, Trace), Box<dyn std::error::Error>> {
     let model = PlatformModel::new(cfg);
     let cons = Constraints::new(cfg);
-    let reference = scenario.reference(cfg.platform.ts_s)?;
+    let reference = scenario.reference_for(cfg)?;
     let mut c = NmpcController::hybrid(cfg, settings, strategy, table.clone())?;
     let trace = mca_sim::simulate(
         &mut c,
@@ -354,12 +361,18 @@ pub fn iterations_svg(path: &Path, pooled: &[Pooled]) -> PlotResult {
     Ok(())
 }
 
-/// `multi-event-long.svg` / `-lat.svg`: reference and the specific force of each strategy.
+/// `<scenario>-long.svg` / `-lat.svg`: reference and the specific force of each strategy.
 pub fn tracking_channel_svg(
     path: &Path,
     channel: usize,
     traces: &[(WarmStart, Trace)],
 ) -> PlotResult {
+    let scenario = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(|s| s.rsplit_once('-'))
+        .map_or("", |(a, _)| a)
+        .to_owned();
     let root = SVGBackend::new(path, (1000, 450)).into_drawing_area();
     root.fill(&WHITE)?;
     let Some((_, first)) = traces.first() else {
@@ -383,7 +396,7 @@ pub fn tracking_channel_svg(
     };
     let mut chart = ChartBuilder::on(&root)
         .caption(
-            format!("multi-event: {name} specific force"),
+            format!("{scenario}: {name} specific force"),
             ("sans-serif", 18),
         )
         .margin(10)

@@ -46,6 +46,96 @@ enum Command {
         #[command(subcommand)]
         action: TableAction,
     },
+    /// Inspect a track drive.
+    Track {
+        #[command(subcommand)]
+        action: TrackAction,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+enum TrackAction {
+    /// Length, lap time, speeds and accelerations of a lap at the config's speed profile.
+    Info {
+        /// `hockenheim`, `track:PATH`, or a track file's path.
+        name: String,
+        /// A TOML configuration file (defaults: config/paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+}
+
+fn track_info(name: &str, config: Option<&Path>) -> CliResult<()> {
+    let cfg = load_config(config)?;
+    let track = match name {
+        "hockenheim" => mca_scenarios::Track::hockenheim(),
+        other => {
+            mca_scenarios::Track::load(Path::new(other.strip_prefix("track:").unwrap_or(other)))?
+        }
+    };
+    let lap = track.lap(&cfg.track);
+    let n = lap.speed.len() as f64;
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    let peak = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let (vmin, vmax) = lap
+        .speed
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
+            (lo.min(*v), hi.max(*v))
+        });
+    let scenario = Scenario::Track {
+        path: (name != "hockenheim")
+            .then(|| PathBuf::from(name.strip_prefix("track:").unwrap_or(name))),
+        duration_s: None,
+    };
+    let r = scenario.reference_for(&cfg)?;
+    let ch = |c: usize| r.samples.iter().map(|f| f[c]).collect::<Vec<f64>>();
+    let (pl, pa) = (ch(0), ch(1));
+    let rn = pl.len() as f64;
+    let rrms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / rn).sqrt();
+    let t = &cfg.track;
+    println!("track       {} ({} points)", track.name, track.points.len());
+    println!(
+        "length      {:.1} m (resampled every {:.3} m)",
+        track.length(),
+        lap.ds
+    );
+    println!(
+        "limits      {} km/h, lateral {} m/s^2, longitudinal +{} / -{} m/s^2{}",
+        t.v_max_kmh,
+        t.a_lat_max_mps2,
+        t.a_long_max_mps2,
+        t.a_brake_max_mps2,
+        if t.friction_ellipse {
+            ", friction ellipse"
+        } else {
+            ""
+        }
+    );
+    println!("lap time    {:.2} s", lap.lap_time);
+    println!(
+        "speed       top {:.1} km/h, lowest {:.1} km/h",
+        vmax * 3.6,
+        vmin * 3.6
+    );
+    println!(
+        "car         a_long peak {:.2} rms {:.2} m/s^2, a_lat peak {:.2} rms {:.2} m/s^2",
+        peak(&lap.a_long),
+        rms(&lap.a_long),
+        peak(&lap.a_lat),
+        rms(&lap.a_lat)
+    );
+    println!(
+        "reference   f_long peak {:.2} rms {:.2} m/s^2, f_lat peak {:.2} rms {:.2} m/s^2 ({}, {} samples at {} s)",
+        peak(&pl),
+        rrms(&pl),
+        peak(&pa),
+        rrms(&pa),
+        if cfg.perception.enabled { "through the otolith model" } else { "perception off" },
+        r.len(),
+        cfg.platform.ts_s
+    );
+    Ok(())
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -54,6 +144,8 @@ enum GridArg {
     Paper,
     /// Multi-event and four sines.
     Quick,
+    /// A flying lap of Hockenheim (the paper's track test).
+    Track,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -118,6 +210,7 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
     let grid_name = match a.grid {
         GridArg::Paper => "paper",
         GridArg::Quick => "quick",
+        GridArg::Track => "track",
     };
     let scenarios = compare::grid(grid_name, a.duration)?;
     let kinds = a.qp.kinds();
@@ -125,6 +218,7 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
     let pb = progress(total, "compare");
     let mut rows = Vec::with_capacity(total);
     let mut multi: Vec<(WarmStart, mca_sim::Trace)> = Vec::new();
+    let mut figure_name = String::new();
     for (qi, &kind) in kinds.iter().enumerate() {
         settings.qp_solver = kind;
         for sc in &scenarios {
@@ -137,7 +231,8 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
                 ));
                 let (r, trace) = compare::run_one(&cfg, settings, s, &table, sc)?;
                 // the tracking figures show the first qp solver's runs
-                if qi == 0 && matches!(sc, Scenario::MultiEvent { .. }) {
+                if qi == 0 && matches!(sc, Scenario::MultiEvent { .. } | Scenario::Track { .. }) {
+                    figure_name = sc.label();
                     multi.push((s, trace));
                 }
                 rows.push((kind.as_str().to_owned(), r));
@@ -154,21 +249,19 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
     std::fs::write(a.out.join("compare.md"), &md)?;
     compare::iterations_svg(&a.out.join("iterations.svg"), &pooled)
         .map_err(|e| format!("cannot draw iterations.svg: {e}"))?;
+    let mut figures = String::new();
     if !multi.is_empty() {
-        compare::tracking_channel_svg(&a.out.join("multi-event-long.svg"), 0, &multi)
-            .map_err(|e| format!("cannot draw multi-event-long.svg: {e}"))?;
-        compare::tracking_channel_svg(&a.out.join("multi-event-lat.svg"), 1, &multi)
-            .map_err(|e| format!("cannot draw multi-event-lat.svg: {e}"))?;
+        for (ch, side) in [(0, "long"), (1, "lat")] {
+            let name = format!("{figure_name}-{side}.svg");
+            compare::tracking_channel_svg(&a.out.join(&name), ch, &multi)
+                .map_err(|e| format!("cannot draw {name}: {e}"))?;
+            figures += &format!(", {name}");
+        }
     }
     print!("{md}");
     println!(
-        "wrote {0}/compare.csv, {0}/compare.md, {0}/iterations.svg{1}",
-        a.out.display(),
-        if multi.is_empty() {
-            ""
-        } else {
-            ", multi-event-long.svg, multi-event-lat.svg"
-        }
+        "wrote {0}/compare.csv, {0}/compare.md, {0}/iterations.svg{figures}",
+        a.out.display()
     );
     Ok(())
 }
@@ -318,7 +411,7 @@ fn run(args: &RunArgs) -> CliResult<()> {
         duration: args.duration,
     };
     let scenario = Scenario::parse(&args.scenario, &params)?;
-    let reference = scenario.reference(cfg.platform.ts_s)?;
+    let reference = scenario.reference_for(&cfg)?;
     let model = PlatformModel::new(&cfg);
     let cons = Constraints::new(&cfg);
     let mut controller = make_controller(args, &cfg)?;
@@ -624,6 +717,9 @@ fn main() -> ExitCode {
         } => load_config(config.as_deref()).map(|c| print!("{}", c.to_toml())),
         Command::Table { action } => table_command(action),
         Command::Compare(a) => compare_command(a),
+        Command::Track {
+            action: TrackAction::Info { name, config },
+        } => track_info(name, config.as_deref()),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

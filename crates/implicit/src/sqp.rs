@@ -65,8 +65,13 @@ pub struct NmpcSettings {
     pub time_budget: Option<Duration>,
     /// The inner QP solver.
     pub qp_solver: QpSolverKind,
-    /// The interior-point QP solver's settings.
+    /// The interior-point QP solver's settings (`sqp` mode).
     pub qp: IpmSettings,
+    /// In `rti` mode, the interior-point QP's complementarity tolerance (instead of
+    /// `qp.tol_mu`): one QP per step is an inexact step anyway, and a looser QP costs fewer
+    /// iterations at the same tracking (measured on multi-event: 6.2 against 7.8 iterations at
+    /// 1e-7 and 1e-10, RMSE equal to 1e-5). `sqp` mode needs exact QP steps to converge.
+    pub rti_qp_tol_mu: f64,
     /// The active-set QP solver's settings.
     pub active: ActiveSetSettings,
 }
@@ -84,6 +89,7 @@ impl Default for NmpcSettings {
             time_budget: None,
             qp_solver: QpSolverKind::Ipm,
             qp: IpmSettings::default(),
+            rti_qp_tol_mu: 1e-7,
             active: ActiveSetSettings::default(),
         }
     }
@@ -134,6 +140,7 @@ impl NmpcSettings {
                 ..IpmSettings::default()
             },
             qp_solver: n.qp,
+            rti_qp_tol_mu: n.rti_qp_tol_mu,
             ..Self::default()
         }
     }
@@ -164,6 +171,9 @@ impl NmpcSettings {
         }
         if self.qp.max_iterations == 0 {
             return bad("qp.max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.rti_qp_tol_mu > 0.0 && self.rti_qp_tol_mu.is_finite()) {
+            return bad("rti_qp_tol_mu", self.rti_qp_tol_mu, "must be positive");
         }
         Ok(())
     }
@@ -633,6 +643,10 @@ impl NmpcSolver {
         let max_it = match self.settings.mode {
             Mode::Rti => 1,
             Mode::Sqp => self.settings.max_iterations,
+        };
+        self.ipm.settings.tol_mu = match self.settings.mode {
+            Mode::Rti => self.settings.rti_qp_tol_mu,
+            Mode::Sqp => self.settings.qp.tol_mu,
         };
         report.status = SolveStatus::MaxIterations;
         loop {

@@ -159,6 +159,10 @@ pub struct NmpcConfig {
     pub time_budget_ms: f64,
     /// Interior-point iteration cap of one QP.
     pub qp_max_iterations: i64,
+    /// In `rti` mode, the interior-point QP's tolerance on the mean complementarity: the QP
+    /// solution's distance from optimality (its constraints hold to the residual tolerance 1e-9
+    /// either way). `sqp` mode solves its QPs to 1e-10: inexact steps stall its convergence.
+    pub rti_qp_tol_mu: f64,
     /// The inner QP solver: `ipm` (interior point) or `active-set` (dual active set).
     pub qp: QpSolverKind,
 }
@@ -376,6 +380,7 @@ impl Default for Config {
                 soft_l2: 1.0,
                 time_budget_ms: 0.0,
                 qp_max_iterations: 60,
+                rti_qp_tol_mu: 1e-7,
                 qp: QpSolverKind::Ipm,
             },
             explicit: ExplicitConfig {
@@ -697,6 +702,7 @@ impl Config {
             ));
         }
         positive("nmpc.tol", nm.tol)?;
+        positive("nmpc.rti_qp_tol_mu", nm.rti_qp_tol_mu)?;
         positive("nmpc.soft_l1", nm.soft_l1)?;
         non_negative("nmpc.soft_l2", nm.soft_l2)?;
         non_negative("nmpc.time_budget_ms", nm.time_budget_ms)?;
