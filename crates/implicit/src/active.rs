@@ -77,8 +77,10 @@ pub enum WarmSet {
     /// The last solve's final working set moved one stage earlier, the last stages repeated
     /// (the next control step after a shift of the solution).
     Shift,
-    /// The rows the QP's data make active: `ub >= -tol_active`, i.e. the rows active (or
-    /// violated) at the point the QP was linearised at (the guess).
+    /// The rows the QP's data make active: `|ub| <= tol_active`, i.e. the rows active at the
+    /// point the QP was linearised at (the guess). Rows the guess violates are left out: a guess
+    /// rolled out far from the solution violates hundreds of rows, most of them inactive at the
+    /// optimum (measured: 465 iterations per QP with them, for a `hybrid-all` guess on a sine).
     FromData,
 }
 
@@ -498,7 +500,7 @@ impl ActiveSetQp {
                 for (k, st) in qp.stages.iter().enumerate() {
                     self.start[k] = [false; MAX_ROWS];
                     for i in 0..st.n_rows {
-                        self.start[k][i] = st.rows[i].ub >= -self.settings.tol_active;
+                        self.start[k][i] = st.rows[i].ub.abs() <= self.settings.tol_active;
                     }
                 }
             }
