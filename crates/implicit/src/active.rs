@@ -30,7 +30,7 @@ use std::time::Instant;
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
-use crate::qp::{OcpQp, QpReport, QpStatus, VecZ, MAX_ROWS, NZ};
+use crate::qp::{OcpQp, QpReport, QpStatus, Sparse, VecZ, MAX_ROWS, NZ};
 
 type MatX = SMatrix<f64, NX, NX>;
 type MatUX = SMatrix<f64, NU, NX>;
@@ -101,7 +101,6 @@ pub struct ActiveSetQp {
     kff: Vec<VecU>,
     // unconstrained minimiser and current solution
     z0: Vec<VecZ>,
-    pi0: Vec<VecX>,
     z: Vec<VecZ>,
     pi: Vec<VecX>,
     lam_rows: Vec<[f64; MAX_ROWS]>,
@@ -113,13 +112,15 @@ pub struct ActiveSetQp {
     in_ws: Vec<[bool; MAX_ROWS]>,
     start: Vec<[bool; MAX_ROWS]>,
     dz: Vec<VecZ>,
-    dpi: Vec<VecX>,
-    m: Vec<f64>,
     chol: Vec<f64>,
     lam: Vec<f64>,
     lam_star: Vec<f64>,
     c0: Vec<f64>,
     col: Vec<f64>,
+    a_sp: Sparse<NX, NX>,
+    b_sp: Sparse<NX, NU>,
+    a_cache: MatX,
+    b_cache: SMatrix<f64, NX, NU>,
 }
 
 /// Cholesky factor (lower) of a 4x4 symmetric matrix; false if not positive definite.
@@ -180,7 +181,6 @@ impl ActiveSetQp {
             pvec: vec![VecX::zeros(); n + 1],
             kff: vec![VecU::zeros(); n + 1],
             z0: vec![VecZ::zeros(); n + 1],
-            pi0: vec![VecX::zeros(); n + 1],
             z: vec![VecZ::zeros(); n + 1],
             pi: vec![VecX::zeros(); n + 1],
             lam_rows: vec![[0.0; MAX_ROWS]; n + 1],
@@ -191,13 +191,15 @@ impl ActiveSetQp {
             in_ws: vec![[false; MAX_ROWS]; n + 1],
             start: vec![[false; MAX_ROWS]; n + 1],
             dz: vec![VecZ::zeros(); cap * (n + 1)],
-            dpi: vec![VecX::zeros(); cap * (n + 1)],
-            m: vec![0.0; cap * cap],
             chol: vec![0.0; cap * cap],
             lam: vec![0.0; cap],
             lam_star: vec![0.0; cap],
             c0: vec![0.0; cap],
             col: vec![0.0; cap],
+            a_sp: Sparse::of(&MatX::zeros()),
+            b_sp: Sparse::of(&SMatrix::zeros()),
+            a_cache: MatX::zeros(),
+            b_cache: SMatrix::zeros(),
         }
     }
 
@@ -265,11 +267,11 @@ impl ActiveSetQp {
     }
 
     /// One Riccati vector pass: the minimiser of `1/2 z'Hz + g'z` under the dynamics (offsets
-    /// `b_k` when `offsets`, initial state `x0`), into `z_out`, `pi_out`. With `only` set, the
-    /// gradient is the single row `(stage, row)` of the QP and the offsets and `x0` are zero.
-    fn vector_pass(&mut self, qp: &OcpQp, only: Option<(usize, usize)>, z_out: Out) -> bool {
+    /// `b_k` and initial state `x0` of the QP) into `z0`; with `only = (stage, row)` the gradient
+    /// is that single row of the QP, the offsets and `x0` are zero, and the result goes to the
+    /// response pool's `slot` (the sparse transition matrices are used throughout).
+    fn vector_pass(&mut self, qp: &OcpQp, only: Option<(usize, usize)>, slot: usize) -> bool {
         let n = self.n;
-        let (a, b) = (&qp.a, &qp.bm);
         let grad = |k: usize| -> VecZ {
             match only {
                 None => qp.stages[k].g,
@@ -291,28 +293,29 @@ impl ActiveSetQp {
         }
         // backward from `top` (or N - 1) down to 0
         let first = if top == n { n } else { top + 1 };
+        let mut atv = VecX::zeros();
+        let mut btv = VecU::zeros();
         for k in (0..first).rev() {
             let g = grad(k);
             let mut e = self.pvec[k + 1];
             if only.is_none() {
                 e += self.p[k + 1] * qp.stages[k].b;
             }
-            let re = g.fixed_rows::<NU>(NX) + b.transpose() * e;
+            self.b_sp.tr_mul_vec(&e, &mut btv);
+            let re = g.fixed_rows::<NU>(NX) + btv;
             let mut kf = -re;
             chol4_solve(&self.l[k], &mut kf);
             self.kff[k] = kf;
-            self.pvec[k] = g.fixed_rows::<NX>(0) + a.transpose() * e + self.k[k].transpose() * re;
+            if k > 0 {
+                self.a_sp.tr_mul_vec(&e, &mut atv);
+                self.pvec[k] = g.fixed_rows::<NX>(0) + atv + self.k[k].transpose() * re;
+            }
         }
         // forward
-        let (zs, pis) = match z_out {
-            Out::Unconstrained => (&mut self.z0[..], &mut self.pi0[..]),
-            Out::Slot(s) => {
-                let w = n + 1;
-                (
-                    &mut self.dz[s * w..(s + 1) * w],
-                    &mut self.dpi[s * w..(s + 1) * w],
-                )
-            }
+        let w = n + 1;
+        let zs = match only {
+            None => &mut self.z0[..],
+            Some(_) => &mut self.dz[slot * w..(slot + 1) * w],
         };
         let mut x = if only.is_none() { qp.x0 } else { VecX::zeros() };
         let mut ok = true;
@@ -324,21 +327,41 @@ impl ActiveSetQp {
             };
             zs[k].fixed_rows_mut::<NX>(0).copy_from(&x);
             zs[k].fixed_rows_mut::<NU>(NX).copy_from(&u);
-            pis[k] = if k > 0 {
-                self.p[k] * x + self.pvec[k]
-            } else {
-                VecX::zeros()
-            };
             ok &= zs[k].iter().all(|v| v.is_finite());
             if k < n {
-                let mut xn = a * x + b * u;
-                if only.is_none() {
-                    xn += qp.stages[k].b;
-                }
+                let mut xn = if only.is_none() {
+                    qp.stages[k].b
+                } else {
+                    VecX::zeros()
+                };
+                self.a_sp.mul_vec_add(&x, &mut xn);
+                self.b_sp.mul_vec_add(&u, &mut xn);
                 x = xn;
             }
         }
         ok
+    }
+
+    /// The transition multipliers of the solution, from stationarity in the states, backwards:
+    /// `pi_k = H_xx x_k + H_xu u_k + g_x + sum lambda_i c_i,x + A' pi_{k+1}` (`pi_N` without the
+    /// last term).
+    fn multipliers(&mut self, qp: &OcpQp) {
+        let n = self.n;
+        let mut atp = VecX::zeros();
+        for k in (1..=n).rev() {
+            let st = &qp.stages[k];
+            let mut s = st.h * self.z[k] + st.g;
+            for i in 0..st.n_rows {
+                st.rows[i].axpy(self.lam_rows[k][i], &mut s);
+            }
+            let mut pk = s.fixed_rows::<NX>(0).into_owned();
+            if k < n {
+                self.a_sp.tr_mul_vec(&self.pi[k + 1], &mut atp);
+                pk += atp;
+            }
+            self.pi[k] = pk;
+        }
+        self.pi[0].fill(0.0);
     }
 
     fn row_value(qp: &OcpQp, k: usize, i: usize, z: &VecZ) -> f64 {
@@ -355,7 +378,7 @@ impl ActiveSetQp {
         let Some(s) = self.free.pop() else {
             return Ok(false);
         };
-        if !self.vector_pass(qp, Some((k, i)), Out::Slot(s)) {
+        if !self.vector_pass(qp, Some((k, i)), s) {
             self.free.push(s);
             return Err(());
         }
@@ -382,11 +405,6 @@ impl ActiveSetQp {
             return Ok(false);
         }
         self.chol[q * cap + q] = piv.sqrt();
-        for j in 0..q {
-            self.m[q * cap + j] = self.col[j];
-            self.m[j * cap + q] = self.col[j];
-        }
-        self.m[q * cap + q] = mpp;
         self.ws.push((k, i));
         self.slot.push(s);
         self.lam[q] = 0.0;
@@ -395,7 +413,8 @@ impl ActiveSetQp {
         Ok(true)
     }
 
-    /// Removes working position `j` and refactors the rows after it.
+    /// Removes working position `j`: the factor's row and column `j` are dropped and the
+    /// trailing block gets the rank-one update by the dropped column (`O(q^2)`, no refactoring).
     fn remove(&mut self, j: usize) -> bool {
         let q = self.ws.len();
         let cap = self.cap;
@@ -408,35 +427,33 @@ impl ActiveSetQp {
             self.lam[r] = self.lam[r + 1];
             self.c0[r] = self.c0[r + 1];
         }
-        // compact M: drop row and column j
-        for r in 0..q {
-            if r == j {
-                continue;
-            }
-            let rr = if r > j { r - 1 } else { r };
-            for c in 0..q {
-                if c == j {
-                    continue;
-                }
-                let cc = if c > j { c - 1 } else { c };
-                self.m[rr * cap + cc] = self.m[r * cap + c];
-            }
+        // the dropped column below the diagonal, then the rows after j moved up, their column j
+        // dropped
+        let v = &mut self.col;
+        for r in j + 1..q {
+            v[r - j - 1] = self.chol[r * cap + j];
         }
-        // L's leading j x j block is unchanged; recompute rows j..q-1
-        for r in j..q - 1 {
-            for c in 0..=r {
-                let mut v = self.m[r * cap + c];
-                for t in 0..c {
-                    v -= self.chol[r * cap + t] * self.chol[c * cap + t];
-                }
-                if c < r {
-                    self.chol[r * cap + c] = v / self.chol[c * cap + c];
-                } else {
-                    if v.is_nan() || v <= 0.0 {
-                        return false;
-                    }
-                    self.chol[r * cap + r] = v.sqrt();
-                }
+        for r in j + 1..q {
+            let (src, dst) = (r * cap, (r - 1) * cap);
+            self.chol.copy_within(src..src + j, dst);
+            self.chol.copy_within(src + j + 1..src + r + 1, dst + j);
+        }
+        // L33' L33'^T = L33 L33^T + v v^T (the classical update by rotations)
+        let m = q - 1 - j;
+        for a in 0..m {
+            let ia = (j + a) * cap + j + a;
+            let d = self.chol[ia];
+            let r = d.hypot(v[a]);
+            if !(r > 0.0 && r.is_finite()) {
+                return false;
+            }
+            let (c, s) = (r / d, v[a] / d);
+            self.chol[ia] = r;
+            for b in a + 1..m {
+                let ib = (j + b) * cap + j + a;
+                let l = (self.chol[ib] + s * v[b]) / c;
+                self.chol[ib] = l;
+                v[b] = c * v[b] - s * l;
             }
         }
         true
@@ -463,19 +480,17 @@ impl ActiveSetQp {
         }
     }
 
-    /// `z = z0 + sum lambda_j d_j` (and `pi`).
+    /// `z = z0 + sum lambda_j d_j`.
     fn primal(&mut self) {
         let w = self.n + 1;
         self.z.copy_from_slice(&self.z0);
-        self.pi.copy_from_slice(&self.pi0);
         for (j, &s) in self.slot.iter().enumerate() {
             let l = self.lam[j];
             if l == 0.0 {
                 continue;
             }
-            for k in 0..w {
-                self.z[k] += self.dz[s * w + k] * l;
-                self.pi[k] += self.dpi[s * w + k] * l;
+            for (z, d) in self.z.iter_mut().zip(&self.dz[s * w..(s + 1) * w]) {
+                *z += d * l;
             }
         }
     }
@@ -526,7 +541,13 @@ impl ActiveSetQp {
         self.free.clear();
         self.free.extend((0..self.cap).rev());
         self.in_ws.iter_mut().for_each(|s| *s = [false; MAX_ROWS]);
-        if !self.factor(qp) || !self.vector_pass(qp, None, Out::Unconstrained) {
+        if qp.a != self.a_cache || qp.bm != self.b_cache {
+            self.a_sp = Sparse::of(&qp.a);
+            self.b_sp = Sparse::of(&qp.bm);
+            self.a_cache = qp.a;
+            self.b_cache = qp.bm;
+        }
+        if !self.factor(qp) || !self.vector_pass(qp, None, 0) {
             return report;
         }
         // the starting working set, its dependent rows left out
@@ -650,6 +671,7 @@ impl ActiveSetQp {
         for (j, &(k, i)) in self.ws.iter().enumerate() {
             self.lam_rows[k][i] = self.lam[j].max(0.0);
         }
+        self.multipliers(qp);
         report.residuals = self.residuals(qp);
         if matches!(
             status,
@@ -707,13 +729,6 @@ impl ActiveSetQp {
         }
         [rs, re, ri.max(0.0), rc]
     }
-}
-
-/// Where a vector pass writes.
-#[derive(Clone, Copy)]
-enum Out {
-    Unconstrained,
-    Slot(usize),
 }
 
 const _: () = assert!(NZ == NX + NU);

@@ -390,12 +390,12 @@ impl Snapshot {
 
 /// Sparsity of a fixed matrix: its nonzero entries `(row, col, value)`.
 #[derive(Clone, Debug, PartialEq)]
-struct Sparse<const R: usize, const C: usize> {
+pub(crate) struct Sparse<const R: usize, const C: usize> {
     nz: Vec<(usize, usize, f64)>,
 }
 
 impl<const R: usize, const C: usize> Sparse<R, C> {
-    fn of(m: &SMatrix<f64, R, C>) -> Self {
+    pub(crate) fn of(m: &SMatrix<f64, R, C>) -> Self {
         let mut nz = Vec::new();
         for j in 0..C {
             for i in 0..R {
@@ -431,7 +431,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
 
     /// `M' v`.
     #[inline]
-    fn tr_mul_vec(&self, v: &SVector<f64, R>, out: &mut SVector<f64, C>) {
+    pub(crate) fn tr_mul_vec(&self, v: &SVector<f64, R>, out: &mut SVector<f64, C>) {
         out.fill(0.0);
         for &(k, i, a) in &self.nz {
             out[i] += a * v[k];
@@ -440,7 +440,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
 
     /// `out += M v`.
     #[inline]
-    fn mul_vec_add(&self, v: &SVector<f64, C>, out: &mut SVector<f64, R>) {
+    pub(crate) fn mul_vec_add(&self, v: &SVector<f64, C>, out: &mut SVector<f64, R>) {
         for &(i, j, a) in &self.nz {
             out[i] += a * v[j];
         }
