@@ -270,6 +270,7 @@ impl ActiveSetQp {
     /// `b_k` and initial state `x0` of the QP) into `z0`; with `only = (stage, row)` the gradient
     /// is that single row of the QP, the offsets and `x0` are zero, and the result goes to the
     /// response pool's `slot` (the sparse transition matrices are used throughout).
+    #[allow(clippy::needless_range_loop)]
     fn vector_pass(&mut self, qp: &OcpQp, only: Option<(usize, usize)>, slot: usize) -> bool {
         let n = self.n;
         let grad = |k: usize| -> VecZ {
@@ -415,6 +416,7 @@ impl ActiveSetQp {
 
     /// Removes working position `j`: the factor's row and column `j` are dropped and the
     /// trailing block gets the rank-one update by the dropped column (`O(q^2)`, no refactoring).
+    #[allow(clippy::needless_range_loop)]
     fn remove(&mut self, j: usize) -> bool {
         let q = self.ws.len();
         let cap = self.cap;
