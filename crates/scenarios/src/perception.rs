@@ -253,9 +253,9 @@ mod tests {
             .collect();
         let y = zero_phase_lowpass(&x, 2.0, ts);
         // mid-signal: the 0.2 Hz part passes without delay, the 20 Hz part is gone
-        for k in 1000..3000 {
+        for (k, v) in y.iter().enumerate().take(3000).skip(1000) {
             let slow = (2.0 * PI * 0.2 * k as f64 * ts).sin();
-            assert!((y[k] - slow).abs() < 0.01, "k {k}: {} vs {slow}", y[k]);
+            assert!((v - slow).abs() < 0.01, "k {k}: {v} vs {slow}");
         }
     }
 }
