@@ -220,12 +220,92 @@ fn compare_writes_its_table_csv_and_figures() {
             .unwrap()
             .contains("<svg"));
     }
-    // the active-set QP is refused clearly rather than silently replaced
+    // both QP solvers: a row per solver, a table per solver
+    let both = tmp("compare-both");
     let o = mca()
-        .args(["compare", "--qp", "active-set", "--out"])
+        .args([
+            "compare",
+            "--grid",
+            "quick",
+            "--mode",
+            "sqp",
+            "--qp",
+            "both",
+            "--duration",
+            "0.3",
+            "--out",
+        ])
+        .arg(&both)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(both.join("compare.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 51);
+    assert_eq!(
+        csv.lines()
+            .filter(|l| l.contains(",active-set,sqp,"))
+            .count(),
+        25
+    );
+    let md = std::fs::read_to_string(both.join("compare.md")).unwrap();
+    assert!(
+        md.contains("QP `ipm`") && md.contains("QP `active-set`"),
+        "{md}"
+    );
+}
+
+#[test]
+fn track_info_and_a_track_run() {
+    let o = mca()
+        .args(["track", "info", "hockenheim"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for key in ["length", "lap time", "top", "lowest", "peak", "rms"] {
+        assert!(text.contains(key), "{text}");
+    }
+    assert!(text.contains("4569.2 m"), "{text}");
+    let bad = tmp("track-bad").join("t.csv");
+    std::fs::write(&bad, "x_m,y_m\n0,0\n1,zz\n2,2\n").unwrap();
+    let o = mca()
+        .args(["track", "info"])
+        .arg(format!("track:{}", bad.display()))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("t.csv") && e.contains("line 3") && e.contains("`y_m`"),
+        "{e}"
+    );
+    // a short drive on the lap with the active-set QP
+    let out = tmp("track-run");
+    let o = mca()
+        .args([
+            "run",
+            "--scenario",
+            "hockenheim",
+            "--duration",
+            "2",
+            "--qp",
+            "active-set",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["scenario"], "hockenheim");
+    assert_eq!(s["steps"], 201);
+    // one run uses one QP solver
+    let o = mca()
+        .args(["run", "--qp", "both", "--out"])
         .arg(&out)
         .output()
         .unwrap();
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("active-set"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--qp both"));
 }
