@@ -929,6 +929,33 @@ mod tests {
     }
 
     #[test]
+    fn track_perception_and_drive_values_are_checked() {
+        let e = err("[track]\nv_max_kmh = -120.0\n");
+        assert!(e.contains("track.v_max_kmh") && e.contains("-120"), "{e}");
+        let e = err("[perception]\ntau_s_s = 5.0\n");
+        assert!(
+            e.contains("perception.tau_s_s") && e.contains("tau_l_s"),
+            "{e}"
+        );
+        let e = err("[perception]\ndiscretisation = \"euler\"\n");
+        assert!(
+            e.contains("perception.discretisation") && e.contains("euler"),
+            "{e}"
+        );
+        let e = err("[drive]\nlowpass_hz = -1.0\n");
+        assert!(e.contains("drive.lowpass_hz"), "{e}");
+        let e = err("[nmpc]\nqp = \"simplex\"\n");
+        assert!(e.contains("nmpc.qp") && e.contains("simplex"), "{e}");
+        let cfg = Config::from_toml_str(
+            "[nmpc]\nqp = \"active-set\"\n[perception]\ndiscretisation = \"tustin\"\n",
+            "<s>",
+        )
+        .expect("valid");
+        assert_eq!(cfg.nmpc.qp, QpSolverKind::ActiveSet);
+        assert_eq!(cfg.perception.discretisation, Discretisation::Tustin);
+    }
+
+    #[test]
     fn partial_file_takes_defaults_for_the_rest() {
         let cfg = Config::from_toml_str("[nmpc]\nhorizon = 20\n", "<s>").expect("valid");
         assert_eq!(cfg.nmpc.horizon, 20);
