@@ -30,7 +30,7 @@ use std::time::Instant;
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
-use crate::qp::{OcpQp, QpReport, QpStatus, Sparse, VecZ, MAX_ROWS, NZ};
+use crate::qp::{chol4, chol4_solve, OcpQp, QpReport, QpStatus, Sparse, VecZ, MAX_ROWS, NZ};
 
 type MatX = SMatrix<f64, NX, NX>;
 type MatUX = SMatrix<f64, NU, NX>;
@@ -121,48 +121,6 @@ pub struct ActiveSetQp {
     b_sp: Sparse<NX, NU>,
     a_cache: MatX,
     b_cache: SMatrix<f64, NX, NU>,
-}
-
-/// Cholesky factor (lower) of a 4x4 symmetric matrix; false if not positive definite.
-fn chol4(m: &MatU, l: &mut MatU) -> bool {
-    l.fill(0.0);
-    for j in 0..NU {
-        let mut d = m[(j, j)];
-        for q in 0..j {
-            d -= l[(j, q)] * l[(j, q)];
-        }
-        if d <= 0.0 || !d.is_finite() {
-            return false;
-        }
-        let d = d.sqrt();
-        l[(j, j)] = d;
-        for i in j + 1..NU {
-            let mut s = m[(i, j)];
-            for q in 0..j {
-                s -= l[(i, q)] * l[(j, q)];
-            }
-            l[(i, j)] = s / d;
-        }
-    }
-    true
-}
-
-/// Solves `L L' x = b` in place.
-fn chol4_solve(l: &MatU, b: &mut VecU) {
-    for i in 0..NU {
-        let mut s = b[i];
-        for q in 0..i {
-            s -= l[(i, q)] * b[q];
-        }
-        b[i] = s / l[(i, i)];
-    }
-    for i in (0..NU).rev() {
-        let mut s = b[i];
-        for q in i + 1..NU {
-            s -= l[(q, i)] * b[q];
-        }
-        b[i] = s / l[(i, i)];
-    }
 }
 
 impl ActiveSetQp {

@@ -469,7 +469,7 @@ pub struct RiccatiIpm {
 
 /// Cholesky factor (lower) of a 4x4 symmetric matrix; `None` if not positive definite.
 #[inline]
-fn chol4(m: &MatU, l: &mut MatU) -> bool {
+pub(crate) fn chol4(m: &MatU, l: &mut MatU) -> bool {
     l.fill(0.0);
     for j in 0..NU {
         let mut d = m[(j, j)];
@@ -494,7 +494,7 @@ fn chol4(m: &MatU, l: &mut MatU) -> bool {
 
 /// Solves `L L' x = b` in place for a column vector.
 #[inline]
-fn chol4_solve(l: &MatU, b: &mut VecU) {
+pub(crate) fn chol4_solve(l: &MatU, b: &mut VecU) {
     for i in 0..NU {
         let mut s = b[i];
         for k in 0..i {
