@@ -2,7 +2,10 @@
 //! scenario's plateau (t = 1.5 s) where the braking and workspace constraints are active.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
-use mca_implicit::{IpmSettings, Mode, NmpcProblem, NmpcSettings, NmpcSolver, RiccatiIpm};
+use mca_implicit::{
+    ActiveSetQp, ActiveSetSettings, IpmSettings, Mode, NmpcProblem, NmpcSettings, NmpcSolver,
+    RiccatiIpm, WarmSet,
+};
 use mca_model::{Config, State};
 use mca_scenarios::{Scenario, ScenarioParams};
 
@@ -44,6 +47,16 @@ fn bench(c: &mut Criterion) {
     let qp = s.last_qp().clone();
     let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings::default());
     c.bench_function("riccati_ipm_qp_n50", |b| b.iter(|| ipm.solve(&qp, None)));
+    // the active-set QP on the same QP: cold, and from its own optimal working set
+    let mut active = ActiveSetQp::new(qp.horizon(), ActiveSetSettings::default());
+    active.warm = WarmSet::Empty;
+    c.bench_function("active_set_qp_n50_cold", |b| {
+        b.iter(|| active.solve(&qp, None))
+    });
+    active.warm = WarmSet::Keep;
+    c.bench_function("active_set_qp_n50_optimal_working_set", |b| {
+        b.iter(|| active.solve(&qp, None))
+    });
 }
 
 criterion_group!(benches, bench);
