@@ -364,15 +364,10 @@ pub fn iterations_svg(path: &Path, pooled: &[Pooled]) -> PlotResult {
 /// `<scenario>-long.svg` / `-lat.svg`: reference and the specific force of each strategy.
 pub fn tracking_channel_svg(
     path: &Path,
+    scenario: &str,
     channel: usize,
     traces: &[(WarmStart, Trace)],
 ) -> PlotResult {
-    let scenario = path
-        .file_stem()
-        .and_then(|s| s.to_str())
-        .and_then(|s| s.rsplit_once('-'))
-        .map_or("", |(a, _)| a)
-        .to_owned();
     let root = SVGBackend::new(path, (1000, 450)).into_drawing_area();
     root.fill(&WHITE)?;
     let Some((_, first)) = traces.first() else {

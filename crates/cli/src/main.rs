@@ -67,15 +67,19 @@ enum TrackAction {
 
 fn track_info(name: &str, config: Option<&Path>) -> CliResult<()> {
     let cfg = load_config(config)?;
-    let track = match name {
-        "hockenheim" => mca_scenarios::Track::hockenheim(),
-        other => {
-            mca_scenarios::Track::load(Path::new(other.strip_prefix("track:").unwrap_or(other)))?
-        }
+    // `hockenheim`, `track:PATH`, or a bare path
+    let spec = if name == "hockenheim" || name.starts_with("track:") {
+        name.to_owned()
+    } else {
+        format!("track:{name}")
+    };
+    let scenario = Scenario::parse(&spec, &ScenarioParams::default())?;
+    let track = match &scenario {
+        Scenario::Track { path: Some(p), .. } => mca_scenarios::Track::load(p)?,
+        _ => mca_scenarios::Track::hockenheim(),
     };
     let lap = track.lap(&cfg.track);
-    let n = lap.speed.len() as f64;
-    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
     let peak = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let (vmin, vmax) = lap
         .speed
@@ -83,16 +87,9 @@ fn track_info(name: &str, config: Option<&Path>) -> CliResult<()> {
         .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
             (lo.min(*v), hi.max(*v))
         });
-    let scenario = Scenario::Track {
-        path: (name != "hockenheim")
-            .then(|| PathBuf::from(name.strip_prefix("track:").unwrap_or(name))),
-        duration_s: None,
-    };
     let r = scenario.reference_for(&cfg)?;
     let ch = |c: usize| r.samples.iter().map(|f| f[c]).collect::<Vec<f64>>();
     let (pl, pa) = (ch(0), ch(1));
-    let rn = pl.len() as f64;
-    let rrms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / rn).sqrt();
     let t = &cfg.track;
     println!("track       {} ({} points)", track.name, track.points.len());
     println!(
@@ -128,9 +125,9 @@ fn track_info(name: &str, config: Option<&Path>) -> CliResult<()> {
     println!(
         "reference   f_long peak {:.2} rms {:.2} m/s^2, f_lat peak {:.2} rms {:.2} m/s^2 ({}, {} samples at {} s)",
         peak(&pl),
-        rrms(&pl),
+        rms(&pl),
         peak(&pa),
-        rrms(&pa),
+        rms(&pa),
         if cfg.perception.enabled { "through the otolith model" } else { "perception off" },
         r.len(),
         cfg.platform.ts_s
@@ -253,7 +250,7 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
     if !multi.is_empty() {
         for (ch, side) in [(0, "long"), (1, "lat")] {
             let name = format!("{figure_name}-{side}.svg");
-            compare::tracking_channel_svg(&a.out.join(&name), ch, &multi)
+            compare::tracking_channel_svg(&a.out.join(&name), &figure_name, ch, &multi)
                 .map_err(|e| format!("cannot draw {name}: {e}"))?;
             figures += &format!(", {name}");
         }

@@ -118,6 +118,9 @@ fn shift_repeats_the_last_stage() {
 fn every_strategy_reaches_the_same_tracking_in_sqp_mode() {
     let base = same_tracking(QpSolverKind::Ipm);
     let with_active_set = same_tracking(QpSolverKind::ActiveSet);
+    // both solve every step's OCP to the KKT tolerance (1e-6), so the closed loops coincide up to
+    // the SQP's different paths to it (on multi-event the RMSEs agreed to 1e-6); 1e-3 is a
+    // bound well inside the strategies' 1%
     assert!(
         (with_active_set - base).abs() <= 1e-3 * base,
         "active-set {with_active_set} vs ipm {base}"

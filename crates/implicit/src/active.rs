@@ -30,7 +30,7 @@ use std::time::Instant;
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
-use crate::qp::{chol4, chol4_solve, OcpQp, QpReport, QpStatus, Sparse, VecZ, MAX_ROWS, NZ};
+use crate::qp::{chol4, chol4_solve, OcpQp, QpReport, QpStatus, Transitions, VecZ, MAX_ROWS};
 
 type MatX = SMatrix<f64, NX, NX>;
 type MatUX = SMatrix<f64, NU, NX>;
@@ -117,10 +117,7 @@ pub struct ActiveSetQp {
     lam_star: Vec<f64>,
     c0: Vec<f64>,
     col: Vec<f64>,
-    a_sp: Sparse<NX, NX>,
-    b_sp: Sparse<NX, NU>,
-    a_cache: MatX,
-    b_cache: SMatrix<f64, NX, NU>,
+    tr: Transitions,
 }
 
 impl ActiveSetQp {
@@ -154,10 +151,7 @@ impl ActiveSetQp {
             lam_star: vec![0.0; cap],
             c0: vec![0.0; cap],
             col: vec![0.0; cap],
-            a_sp: Sparse::of(&MatX::zeros()),
-            b_sp: Sparse::of(&SMatrix::zeros()),
-            a_cache: MatX::zeros(),
-            b_cache: SMatrix::zeros(),
+            tr: Transitions::new(&MatX::zeros(), &SMatrix::zeros()),
         }
     }
 
@@ -260,13 +254,13 @@ impl ActiveSetQp {
             if only.is_none() {
                 e += self.p[k + 1] * qp.stages[k].b;
             }
-            self.b_sp.tr_mul_vec(&e, &mut btv);
+            self.tr.b.tr_mul_vec(&e, &mut btv);
             let re = g.fixed_rows::<NU>(NX) + btv;
             let mut kf = -re;
             chol4_solve(&self.l[k], &mut kf);
             self.kff[k] = kf;
             if k > 0 {
-                self.a_sp.tr_mul_vec(&e, &mut atv);
+                self.tr.a.tr_mul_vec(&e, &mut atv);
                 self.pvec[k] = g.fixed_rows::<NX>(0) + atv + self.k[k].transpose() * re;
             }
         }
@@ -293,8 +287,8 @@ impl ActiveSetQp {
                 } else {
                     VecX::zeros()
                 };
-                self.a_sp.mul_vec_add(&x, &mut xn);
-                self.b_sp.mul_vec_add(&u, &mut xn);
+                self.tr.a.mul_vec_add(&x, &mut xn);
+                self.tr.b.mul_vec_add(&u, &mut xn);
                 x = xn;
             }
         }
@@ -315,7 +309,7 @@ impl ActiveSetQp {
             }
             let mut pk = s.fixed_rows::<NX>(0).into_owned();
             if k < n {
-                self.a_sp.tr_mul_vec(&self.pi[k + 1], &mut atp);
+                self.tr.a.tr_mul_vec(&self.pi[k + 1], &mut atp);
                 pk += atp;
             }
             self.pi[k] = pk;
@@ -421,22 +415,21 @@ impl ActiveSetQp {
 
     /// Solves `M x = rhs` (the first `q` entries) with the Cholesky factor, in place.
     #[allow(clippy::needless_range_loop)]
-    fn chol_solve(&self, x: &mut [f64]) {
-        let q = self.ws.len();
-        let cap = self.cap;
+    /// (The factor `chol`, row stride `cap`, of a working set of `q` rows.)
+    fn chol_solve(chol: &[f64], cap: usize, q: usize, x: &mut [f64]) {
         for r in 0..q {
             let mut v = x[r];
             for c in 0..r {
-                v -= self.chol[r * cap + c] * x[c];
+                v -= chol[r * cap + c] * x[c];
             }
-            x[r] = v / self.chol[r * cap + r];
+            x[r] = v / chol[r * cap + r];
         }
         for r in (0..q).rev() {
             let mut v = x[r];
             for c in r + 1..q {
-                v -= self.chol[c * cap + r] * x[c];
+                v -= chol[c * cap + r] * x[c];
             }
-            x[r] = v / self.chol[r * cap + r];
+            x[r] = v / chol[r * cap + r];
         }
     }
 
@@ -486,12 +479,7 @@ impl ActiveSetQp {
     /// [`QpStatus::Deadline`]. Allocates nothing.
     pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpReport {
         let n = self.n;
-        let mut report = QpReport {
-            status: QpStatus::NonFinite,
-            iterations: 0,
-            residuals: [f64::INFINITY; 4],
-            objective: f64::NAN,
-        };
+        let mut report = QpReport::failed();
         if qp.horizon() != n {
             return report;
         }
@@ -501,12 +489,7 @@ impl ActiveSetQp {
         self.free.clear();
         self.free.extend((0..self.cap).rev());
         self.in_ws.iter_mut().for_each(|s| *s = [false; MAX_ROWS]);
-        if qp.a != self.a_cache || qp.bm != self.b_cache {
-            self.a_sp = Sparse::of(&qp.a);
-            self.b_sp = Sparse::of(&qp.bm);
-            self.a_cache = qp.a;
-            self.b_cache = qp.bm;
-        }
+        self.tr.refresh(qp);
         if !self.factor(qp) || !self.vector_pass(qp, None, 0) {
             return report;
         }
@@ -529,9 +512,7 @@ impl ActiveSetQp {
             it += 1;
             let q = self.ws.len();
             self.lam_star[..q].copy_from_slice(&self.c0[..q]);
-            let mut ls = std::mem::take(&mut self.lam_star);
-            self.chol_solve(&mut ls);
-            self.lam_star = ls;
+            Self::chol_solve(&self.chol, self.cap, q, &mut self.lam_star);
             if !self.lam_star[..q].iter().all(|v| v.is_finite()) {
                 break QpStatus::NonFinite;
             }
@@ -588,8 +569,8 @@ impl ActiveSetQp {
                 Ok(false) => {
                     // dependent: the dual ray alpha = M^-1 m_p; the working multipliers move
                     // along -alpha while the new one grows, until one reaches zero
-                    let mut alpha = std::mem::take(&mut self.col);
-                    self.chol_solve(&mut alpha);
+                    Self::chol_solve(&self.chol, self.cap, q, &mut self.col);
+                    let alpha = &self.col;
                     let mut block = None;
                     let mut t_min = f64::INFINITY;
                     for (j, &a) in alpha.iter().enumerate().take(q) {
@@ -602,13 +583,11 @@ impl ActiveSetQp {
                         }
                     }
                     let Some(jb) = block else {
-                        self.col = alpha;
                         break QpStatus::Infeasible;
                     };
-                    for (l, a) in self.lam.iter_mut().zip(alpha.iter()).take(q) {
+                    for (l, a) in self.lam.iter_mut().zip(&self.col).take(q) {
                         *l -= t_min * a;
                     }
-                    self.col = alpha;
                     if !self.remove(jb) {
                         break QpStatus::NonFinite;
                     }
@@ -690,5 +669,3 @@ impl ActiveSetQp {
         [rs, re, ri.max(0.0), rc]
     }
 }
-
-const _: () = assert!(NZ == NX + NU);

@@ -216,7 +216,8 @@ pub struct IpmSettings {
     /// Below this mean complementarity each step gets one round of iterative refinement of the
     /// stationarity equations: the barrier weights `lambda / t` then reach 1e10 and more, the
     /// Riccati factors lose that many digits, and without refinement the stationarity residual
-    /// grows again while `mu` falls (measured: 1e-7 at `mu` = 1e-10, 5e-6 at 1e-14).
+    /// grows again while `mu` falls (measured on one random QP: 3e-7 at `mu` = 3e-9, 1e-6 at
+    /// 2e-10, 5e-6 at 1e-14, where the factorisation then failed).
     pub refine_below_mu: f64,
 }
 
@@ -259,6 +260,18 @@ pub struct QpReport {
     pub residuals: [f64; 4],
     /// Objective value (with the slack penalties).
     pub objective: f64,
+}
+
+impl QpReport {
+    /// The report a solve starts from: `NonFinite`, nothing done, residuals infinite.
+    pub(crate) fn failed() -> Self {
+        Self {
+            status: QpStatus::NonFinite,
+            iterations: 0,
+            residuals: [f64::INFINITY; 4],
+            objective: f64::NAN,
+        }
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -395,7 +408,7 @@ pub(crate) struct Sparse<const R: usize, const C: usize> {
 }
 
 impl<const R: usize, const C: usize> Sparse<R, C> {
-    pub(crate) fn of(m: &SMatrix<f64, R, C>) -> Self {
+    fn of(m: &SMatrix<f64, R, C>) -> Self {
         let mut nz = Vec::new();
         for j in 0..C {
             for i in 0..R {
@@ -447,6 +460,35 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
     }
 }
 
+/// A QP's transition matrices by their nonzeros (the Riccati recursions' products), with the
+/// dense matrices they were taken from, to notice when a QP brings other ones.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Transitions {
+    pub(crate) a: Sparse<NX, NX>,
+    pub(crate) b: Sparse<NX, NU>,
+    a_dense: MatX,
+    b_dense: SMatrix<f64, NX, NU>,
+}
+
+impl Transitions {
+    pub(crate) fn new(a: &MatX, b: &SMatrix<f64, NX, NU>) -> Self {
+        Self {
+            a: Sparse::of(a),
+            b: Sparse::of(b),
+            a_dense: *a,
+            b_dense: *b,
+        }
+    }
+
+    /// Re-analyses the sparsity if `qp`'s matrices differ from the last ones (allocates only
+    /// then).
+    pub(crate) fn refresh(&mut self, qp: &OcpQp) {
+        if qp.a != self.a_dense || qp.bm != self.b_dense {
+            *self = Self::new(&qp.a, &qp.bm);
+        }
+    }
+}
+
 /// The interior-point solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
 pub struct RiccatiIpm {
@@ -455,10 +497,7 @@ pub struct RiccatiIpm {
     work: Vec<StageWork>,
     best: Vec<Snapshot>,
     have_best: bool,
-    a_sp: Sparse<NX, NX>,
-    b_sp: Sparse<NX, NU>,
-    a_cache: MatX,
-    b_cache: SMatrix<f64, NX, NU>,
+    tr: Transitions,
     // scratch
     pa: MatX,
     pb: SMatrix<f64, NX, NU>,
@@ -524,10 +563,7 @@ impl RiccatiIpm {
             work: (0..=n).map(|_| StageWork::new()).collect(),
             best: (0..=n).map(|_| Snapshot::new()).collect(),
             have_best: false,
-            a_sp: Sparse::of(a),
-            b_sp: Sparse::of(b),
-            a_cache: *a,
-            b_cache: *b,
+            tr: Transitions::new(a, b),
             pa: MatX::zeros(),
             pb: SMatrix::zeros(),
             atpa: MatX::zeros(),
@@ -573,21 +609,11 @@ impl RiccatiIpm {
     /// differ from the ones given at set-up, which re-analyses their sparsity once).
     pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpReport {
         let n = self.horizon();
-        let mut report = QpReport {
-            status: QpStatus::NonFinite,
-            iterations: 0,
-            residuals: [f64::INFINITY; 4],
-            objective: f64::NAN,
-        };
+        let mut report = QpReport::failed();
         if qp.horizon() != n {
             return report;
         }
-        if qp.a != self.a_cache || qp.bm != self.b_cache {
-            self.a_sp = Sparse::of(&qp.a);
-            self.b_sp = Sparse::of(&qp.bm);
-            self.a_cache = qp.a;
-            self.b_cache = qp.bm;
-        }
+        self.tr.refresh(qp);
         self.initialise(qp);
         let s = self.settings;
         // stationarity is tested relative to the gradient's size
@@ -776,8 +802,8 @@ impl RiccatiIpm {
                 lam_max = lam_max.max(w.lam[i]);
             }
             if k < n {
-                self.a_sp.tr_mul_vec(&pi_next, &mut tmp_x);
-                self.b_sp.tr_mul_vec(&pi_next, &mut tmp_u);
+                self.tr.a.tr_mul_vec(&pi_next, &mut tmp_x);
+                self.tr.b.tr_mul_vec(&pi_next, &mut tmp_u);
                 let w = &mut self.work[k];
                 for i in 0..NX {
                     w.rz[i] += tmp_x[i] - w.pi[i];
@@ -789,8 +815,8 @@ impl RiccatiIpm {
                 let x = w.z.fixed_rows::<NX>(0).into_owned();
                 let u = w.z.fixed_rows::<NU>(NX).into_owned();
                 let mut rd = st.b - x_next;
-                self.a_sp.mul_vec_add(&x, &mut rd);
-                self.b_sp.mul_vec_add(&u, &mut rd);
+                self.tr.a.mul_vec_add(&x, &mut rd);
+                self.tr.b.mul_vec_add(&u, &mut rd);
                 w.rdyn = rd;
                 re = re.max(inf_norm(&rd));
             } else {
@@ -893,8 +919,8 @@ impl RiccatiIpm {
                 VecX::zeros()
             };
             if k < n {
-                self.a_sp.tr_mul_vec(&dpi_next, &mut tmp_x);
-                self.b_sp.tr_mul_vec(&dpi_next, &mut tmp_u);
+                self.tr.a.tr_mul_vec(&dpi_next, &mut tmp_x);
+                self.tr.b.tr_mul_vec(&dpi_next, &mut tmp_u);
             }
             let w = &mut self.work[k];
             let mut e = st.h * w.dz + w.rz;
@@ -962,10 +988,10 @@ impl RiccatiIpm {
             let (head, tail) = self.work.split_at_mut(k + 1);
             let p_next = &tail[0].p;
             let w = &mut head[k];
-            self.a_sp.right_mul(p_next, &mut self.pa);
-            self.b_sp.right_mul(p_next, &mut self.pb);
-            self.b_sp.tr_mul(&self.pb, &mut self.btpb);
-            self.b_sp.tr_mul(&self.pa, &mut self.btpa);
+            self.tr.a.right_mul(p_next, &mut self.pa);
+            self.tr.b.right_mul(p_next, &mut self.pb);
+            self.tr.b.tr_mul(&self.pb, &mut self.btpb);
+            self.tr.b.tr_mul(&self.pa, &mut self.btpa);
             let re = w.hmod.fixed_view::<NU, NU>(NX, NX) + self.btpb;
             let se = w.hmod.fixed_view::<NU, NX>(NX, 0) + self.btpa;
             if !chol4(&re, &mut w.re_l) {
@@ -996,7 +1022,7 @@ impl RiccatiIpm {
                 }
             }
             if k > 0 {
-                self.a_sp.tr_mul(&self.pa, &mut self.atpa);
+                self.tr.a.tr_mul(&self.pa, &mut self.atpa);
                 for j in 0..NX {
                     for i in 0..=j {
                         let mut v = w.hmod[(i, j)] + self.atpa[(i, j)];
@@ -1029,13 +1055,13 @@ impl RiccatiIpm {
             };
             let w = &mut self.work[k];
             let e = p_next * w.rdyn + pvec_next;
-            self.b_sp.tr_mul_vec(&e, &mut btv);
+            self.tr.b.tr_mul_vec(&e, &mut btv);
             let re = w.gmod.fixed_rows::<NU>(NX) + btv;
             let mut kff = -re;
             chol4_solve(&w.re_l, &mut kff);
             w.kff = kff;
             if k > 0 {
-                self.a_sp.tr_mul_vec(&e, &mut atv);
+                self.tr.a.tr_mul_vec(&e, &mut atv);
                 w.pvec = w.gmod.fixed_rows::<NX>(0) + atv + w.k.transpose() * re;
             }
         }
@@ -1077,8 +1103,8 @@ impl RiccatiIpm {
             }
             if k < n {
                 let mut nx = w.rdyn;
-                self.a_sp.mul_vec_add(&dx, &mut nx);
-                self.b_sp.mul_vec_add(&du, &mut nx);
+                self.tr.a.mul_vec_add(&dx, &mut nx);
+                self.tr.b.mul_vec_add(&du, &mut nx);
                 dx = nx;
             }
             ok &= w.dz.iter().all(|v| v.is_finite());

@@ -3,8 +3,7 @@
 
 mod common;
 
-use clarabel::solver::SolverStatus;
-use common::{clarabel_solve, random_qp};
+use common::{check_against_clarabel, random_qp};
 use mca_implicit::qp::{IpmSettings, QpStatus, RiccatiIpm};
 use mca_implicit::{ActiveSetQp, ActiveSetSettings, WarmSet};
 use proptest::prelude::*;
@@ -23,22 +22,17 @@ fn max_diff(a: &ActiveSetQp, z: &[mca_implicit::qp::VecZ]) -> f64 {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 
-    /// Equal to Clarabel (1e-6 relative) where the QP is feasible, `Infeasible` where not.
+    /// Equal to Clarabel (1e-6 relative; the objective to 1e-8, Clarabel's solution being
+    /// polished to its active set's exact optimum) where the QP is feasible, `Infeasible` where
+    /// not; and equal to the IPM's.
     #[test]
     fn active_set_equals_clarabel(seed in any::<u64>()) {
         let qp = random_qp(seed, 8, false, 6);
         let (a, rep) = solve_active(&qp, WarmSet::Empty);
-        let (obj, zc, st) = clarabel_solve(&qp);
-        if st == SolverStatus::PrimalInfeasible {
-            prop_assert_eq!(rep.status, QpStatus::Infeasible, "{:?}", rep);
+        let z: Vec<_> = (0..=qp.horizon()).map(|k| *a.z(k)).collect();
+        let Some(scale) = check_against_clarabel(&qp, &rep, &z, 1e-8)? else {
             return Ok(());
-        }
-        prop_assert_eq!(st, SolverStatus::Solved);
-        prop_assert_eq!(rep.status, QpStatus::Solved, "{:?}", rep);
-        let scale = zc.iter().fold(1.0f64, |m, v| m.max(v.amax()));
-        let err = max_diff(&a, &zc);
-        prop_assert!(err <= 1e-6 * scale, "max difference {} (scale {})", err, scale);
-        prop_assert!((rep.objective - obj).abs() <= 1e-8 * (1.0 + obj.abs()), "{} vs {}", rep.objective, obj);
+        };
         // KKT residuals of its own solution (multipliers >= 0 by construction)
         prop_assert!(rep.residuals.iter().all(|r| *r <= 1e-8), "{:?}", rep.residuals);
         let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings { tol_mu: 1e-13, ..IpmSettings::default() });
@@ -51,8 +45,8 @@ proptest! {
         }
     }
 
-    /// From the optimal working set (kept, or implied by the data after moving the QP to its
-    /// solution) the solver finishes in one iteration with the same solution.
+    /// From the optimal working set (the last solve's, kept) the solver finishes in one
+    /// iteration with the same solution.
     #[test]
     fn warm_start_from_the_optimal_working_set_takes_one_iteration(seed in any::<u64>()) {
         let qp = random_qp(seed, 8, false, 4);

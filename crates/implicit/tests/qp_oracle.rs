@@ -3,7 +3,7 @@
 mod common;
 
 use clarabel::solver::SolverStatus;
-use common::{clarabel_solve, random_qp};
+use common::{check_against_clarabel, clarabel_solve, random_qp};
 use mca_implicit::qp::{IpmSettings, QpStatus, RiccatiIpm, VecZ};
 use proptest::prelude::*;
 
@@ -23,40 +23,11 @@ fn solve_ipm(qp: &mca_implicit::OcpQp) -> (mca_implicit::QpReport, Vec<VecZ>) {
     (rep, zs)
 }
 
-/// Relative 1e-6 agreement of the solutions (the requirement); both solvers are run to
-/// about 1e-12 gaps, so a 1e-6 difference would mean a different solution, not rounding.
-fn check_against_clarabel(
-    seed: u64,
-    n: usize,
-    soft: bool,
-    rows: usize,
-) -> Result<(), TestCaseError> {
+/// Relative 1e-6 agreement with Clarabel (the requirement), objective to 1e-6.
+fn check(seed: u64, n: usize, soft: bool, rows: usize) -> Result<(), TestCaseError> {
     let qp = random_qp(seed, n, soft, rows);
     let (rep, z) = solve_ipm(&qp);
-    let (obj, zc, st) = clarabel_solve(&qp);
-    if st == SolverStatus::PrimalInfeasible {
-        prop_assert_eq!(rep.status, QpStatus::Infeasible, "{:?}", rep);
-        return Ok(());
-    }
-    prop_assert_eq!(st, SolverStatus::Solved);
-    prop_assert_eq!(rep.status, QpStatus::Solved, "{:?}", rep);
-    let scale = zc.iter().fold(1.0f64, |m, v| m.max(v.amax()));
-    let mut err = 0.0f64;
-    for k in 0..=n {
-        err = err.max((z[k] - zc[k]).amax());
-    }
-    prop_assert!(
-        err <= 1e-6 * scale,
-        "max difference {} (scale {})",
-        err,
-        scale
-    );
-    prop_assert!(
-        (rep.objective - obj).abs() <= 1e-6 * (1.0 + obj.abs()),
-        "objective {} vs {}",
-        rep.objective,
-        obj
-    );
+    check_against_clarabel(&qp, &rep, &z, 1e-6)?;
     Ok(())
 }
 
@@ -65,12 +36,12 @@ proptest! {
 
     #[test]
     fn hard_rows_equal_clarabel(seed in any::<u64>()) {
-        check_against_clarabel(seed, 8, false, 6)?;
+        check(seed, 8, false, 6)?;
     }
 
     #[test]
     fn soft_rows_equal_clarabel(seed in any::<u64>()) {
-        check_against_clarabel(seed, 8, true, 10)?;
+        check(seed, 8, true, 10)?;
     }
 }
 

@@ -6,6 +6,23 @@ use mca_model::Output;
 
 use crate::ScenarioError;
 
+/// Whether the CSV file's header (its first line that is not a `#` comment) names `col`.
+pub fn has_column(path: &Path, col: &str) -> Result<bool, ScenarioError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .from_path(path)
+        .map_err(|e| ScenarioError::File {
+            path: path.display().to_string(),
+            message: format!("cannot open: {e}"),
+        })?;
+    let headers = rdr.headers().map_err(|e| ScenarioError::File {
+        path: path.display().to_string(),
+        message: format!("cannot read the header: {e}"),
+    })?;
+    Ok(headers.iter().any(|h| h == col))
+}
+
 /// Reads the named numeric columns of a CSV file in which `time_col` strictly increases.
 ///
 /// Returns the times and, per row, the values of `cols` in their order. Errors name the file, the

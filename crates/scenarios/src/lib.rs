@@ -27,7 +27,7 @@ use std::path::{Path, PathBuf};
 
 use mca_model::{Config, Output};
 
-pub use csvref::{read_columns, read_reference_csv, resample};
+pub use csvref::{has_column, read_columns, read_reference_csv, resample};
 pub use perception::{otolith_gain, zero_phase_lowpass, Otolith};
 pub use track::{Lap, Track};
 
@@ -439,30 +439,26 @@ pub struct DriveLog {
 /// Reads a drive log with columns `t,a_long,a_lat` and optionally `speed` (any order, other
 /// columns ignored); errors name the file, the line and the column.
 pub fn read_drive_log(path: &Path) -> Result<DriveLog, ScenarioError> {
-    match read_columns(path, "t", ["a_long", "a_lat", "speed"]) {
-        Ok((t, rows)) => {
-            if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r[2] < 0.0) {
-                return Err(ScenarioError::File {
-                    path: path.display().to_string(),
-                    message: format!("data row {}, column `speed`: {} is negative", k + 1, r[2]),
-                });
-            }
-            Ok(DriveLog {
-                a: rows.iter().map(|r| Output::new(r[0], r[1])).collect(),
-                speed: Some(rows.iter().map(|r| r[2]).collect()),
-                t,
-            })
-        }
-        Err(ScenarioError::File { message, .. }) if message.contains("missing column `speed`") => {
-            let (t, rows) = read_columns(path, "t", ["a_long", "a_lat"])?;
-            Ok(DriveLog {
-                a: rows.iter().map(|r| Output::new(r[0], r[1])).collect(),
-                speed: None,
-                t,
-            })
-        }
-        Err(e) => Err(e),
+    if !has_column(path, "speed")? {
+        let (t, rows) = read_columns(path, "t", ["a_long", "a_lat"])?;
+        return Ok(DriveLog {
+            a: rows.iter().map(|r| Output::new(r[0], r[1])).collect(),
+            speed: None,
+            t,
+        });
     }
+    let (t, rows) = read_columns(path, "t", ["a_long", "a_lat", "speed"])?;
+    if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r[2] < 0.0) {
+        return Err(ScenarioError::File {
+            path: path.display().to_string(),
+            message: format!("data row {}, column `speed`: {} is negative", k + 1, r[2]),
+        });
+    }
+    Ok(DriveLog {
+        a: rows.iter().map(|r| Output::new(r[0], r[1])).collect(),
+        speed: Some(rows.iter().map(|r| r[2]).collect()),
+        t,
+    })
 }
 
 /// The paper's multi-event signal at time `t`, m/s^2.

@@ -304,7 +304,7 @@ fn periodic_gaussian(x: &[f64], sigma: f64) -> Vec<f64> {
         .map(|i| {
             let mut s = w[0] * x[i];
             for (j, wj) in w.iter().enumerate().skip(1) {
-                s += wj * (x[(i + j) % n] + x[(i + n - j % n) % n]);
+                s += wj * (x[(i + j) % n] + x[(i + n - j) % n]);
             }
             s / norm
         })

@@ -110,6 +110,46 @@ pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQ
     qp
 }
 
+/// Checks a solver's result on `qp` against Clarabel's (polished) solution: `Infeasible` where
+/// Clarabel finds the QP infeasible (returns `None`); else `Solved`, every entry of `z` within
+/// 1e-6 of the solution's largest entry (both solvers run to gaps near 1e-12, so a 1e-6
+/// difference would be another solution, not rounding) and the objective within `obj_tol`
+/// relative (returns that largest entry).
+pub fn check_against_clarabel(
+    qp: &OcpQp,
+    rep: &mca_implicit::QpReport,
+    z: &[SVector<f64, NZ>],
+    obj_tol: f64,
+) -> Result<Option<f64>, proptest::test_runner::TestCaseError> {
+    use mca_implicit::QpStatus;
+    use proptest::{prop_assert, prop_assert_eq};
+    let (obj, zc, st) = clarabel_solve(qp);
+    if st == SolverStatus::PrimalInfeasible {
+        prop_assert_eq!(rep.status, QpStatus::Infeasible, "{:?}", rep);
+        return Ok(None);
+    }
+    prop_assert_eq!(st, SolverStatus::Solved);
+    prop_assert_eq!(rep.status, QpStatus::Solved, "{:?}", rep);
+    let scale = zc.iter().fold(1.0f64, |m, v| m.max(v.amax()));
+    let err = z
+        .iter()
+        .zip(&zc)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).amax()));
+    prop_assert!(
+        err <= 1e-6 * scale,
+        "max difference {} (scale {})",
+        err,
+        scale
+    );
+    prop_assert!(
+        (rep.objective - obj).abs() <= obj_tol * (1.0 + obj.abs()),
+        "objective {} vs {}",
+        rep.objective,
+        obj
+    );
+    Ok(Some(scale))
+}
+
 /// The QP's solution by Clarabel: (objective, z per stage, status).
 pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) {
     let n = qp.horizon();
