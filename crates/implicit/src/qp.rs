@@ -402,6 +402,11 @@ impl Snapshot {
 }
 
 /// Sparsity of a fixed matrix: its nonzero entries `(row, col, value)`.
+///
+/// The products below index the dense operands without bounds checks: these 12x12 products are
+/// the Riccati recursion's inner loops, and the checks (two compares per entry, nalgebra's
+/// `(i, j)` indexing) cost a tenth of the solve. Sound because `nz` is private and built only by
+/// [`Sparse::of`], whose entries lie within `R x C`.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Sparse<const R: usize, const C: usize> {
     nz: Vec<(usize, usize, f64)>,
@@ -423,10 +428,14 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
     /// `P M` for symmetric `P` (R x R).
     #[inline]
     fn right_mul(&self, p: &SMatrix<f64, R, R>, out: &mut SMatrix<f64, R, C>) {
-        out.fill(0.0);
+        let o = out.as_mut_slice();
+        o.fill(0.0);
+        let p = p.as_slice();
         for &(k, j, v) in &self.nz {
-            for i in 0..R {
-                out[(i, j)] += p[(i, k)] * v;
+            // column j of the product gains v times column k of P
+            let (pc, oc) = (&p[k * R..k * R + R], &mut o[j * R..j * R + R]);
+            for (a, b) in oc.iter_mut().zip(pc) {
+                *a += b * v;
             }
         }
     }
@@ -434,10 +443,16 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
     /// `M' X` for `X` (R x D).
     #[inline]
     fn tr_mul<const D: usize>(&self, x: &SMatrix<f64, R, D>, out: &mut SMatrix<f64, C, D>) {
-        out.fill(0.0);
-        for &(k, i, v) in &self.nz {
-            for j in 0..D {
-                out[(i, j)] += v * x[(k, j)];
+        let o = out.as_mut_slice();
+        o.fill(0.0);
+        let x = x.as_slice();
+        for j in 0..D {
+            let (xc, oc) = (&x[j * R..j * R + R], &mut o[j * C..j * C + C]);
+            for &(k, i, v) in &self.nz {
+                // SAFETY: k < R and i < C for every entry (see the type's docs)
+                unsafe {
+                    *oc.get_unchecked_mut(i) += v * xc.get_unchecked(k);
+                }
             }
         }
     }
@@ -445,17 +460,27 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
     /// `M' v`.
     #[inline]
     pub(crate) fn tr_mul_vec(&self, v: &SVector<f64, R>, out: &mut SVector<f64, C>) {
-        out.fill(0.0);
+        let o = out.as_mut_slice();
+        o.fill(0.0);
+        let v = v.as_slice();
         for &(k, i, a) in &self.nz {
-            out[i] += a * v[k];
+            // SAFETY: k < R and i < C for every entry (see the type's docs)
+            unsafe {
+                *o.get_unchecked_mut(i) += a * v.get_unchecked(k);
+            }
         }
     }
 
     /// `out += M v`.
     #[inline]
     pub(crate) fn mul_vec_add(&self, v: &SVector<f64, C>, out: &mut SVector<f64, R>) {
+        let o = out.as_mut_slice();
+        let v = v.as_slice();
         for &(i, j, a) in &self.nz {
-            out[i] += a * v[j];
+            // SAFETY: i < R and j < C for every entry (see the type's docs)
+            unsafe {
+                *o.get_unchecked_mut(i) += a * v.get_unchecked(j);
+            }
         }
     }
 }
@@ -627,8 +652,19 @@ impl RiccatiIpm {
         self.have_best = false;
         let mut best_score = f64::INFINITY;
         let mut it = 0;
+        // After a step of length alpha every linear residual (stationarity, dynamics, rows,
+        // soft-slack) is (1 - alpha) times the last one, since the Newton step solves those
+        // equations exactly; only the complementarity changes otherwise. So the residuals are
+        // carried by the step (`carried`: their norms, the arrays scaled in `take_step`) and
+        // recomputed from the iterate only before a decision to stop, or after a refined step
+        // (whose solve overwrites the arrays). Saves a tenth of the solve time on the lap.
+        let mut carried: Option<(f64, f64, f64, f64, f64)> = None;
         let status = loop {
-            let (rs, re, ri, mu, lam_max) = self.residuals(qp);
+            let was_carried = carried.is_some();
+            let (rs, re, ri, mu, lam_max) = match carried.take() {
+                Some(c) => c,
+                None => self.residuals(qp),
+            };
             report.residuals = [rs, re, ri, mu];
             report.iterations = it;
             if !(rs.is_finite() && re.is_finite() && ri.is_finite() && mu.is_finite()) {
@@ -638,8 +674,20 @@ impl RiccatiIpm {
                 .max(re / s.tol_residual)
                 .max(ri / s.tol_residual)
                 .max(mu / s.tol_mu);
+            let converged = mu <= s.tol_mu && score <= 100.0;
+            let last_infeasible =
+                lam_max > s.infeasible_multiplier.sqrt() && ri > s.tol_residual.sqrt();
+            let infeasible = lam_max > s.infeasible_multiplier && ri > s.tol_residual.sqrt();
+            let stop = converged
+                || infeasible
+                || it == s.max_iterations
+                || deadline.is_some_and(|d| Instant::now() >= d);
+            if stop && was_carried {
+                // decide on the residuals of the iterate itself
+                continue;
+            }
             // converged: complementarity at its tolerance, the residuals acceptable
-            if mu <= s.tol_mu && score <= 100.0 {
+            if converged {
                 self.have_best = false;
                 break QpStatus::Solved;
             }
@@ -647,9 +695,7 @@ impl RiccatiIpm {
                 best_score = score;
                 self.save_best();
             }
-            let last_infeasible =
-                lam_max > s.infeasible_multiplier.sqrt() && ri > s.tol_residual.sqrt();
-            if lam_max > s.infeasible_multiplier && ri > s.tol_residual.sqrt() {
+            if infeasible {
                 break QpStatus::Infeasible;
             }
             if it == s.max_iterations {
@@ -677,11 +723,16 @@ impl RiccatiIpm {
             if !self.factor_and_solve(qp, false) {
                 break QpStatus::NonFinite;
             }
-            if mu < s.refine_below_mu && !self.refine(qp) {
+            let refined = mu < s.refine_below_mu;
+            if refined && !self.refine(qp) {
                 break QpStatus::NonFinite;
             }
             let alpha = self.max_step(s.fraction_to_boundary);
-            self.take_step(alpha);
+            let (mu, lam_max) = self.take_step(alpha, !refined);
+            if !refined {
+                let c = 1.0 - alpha;
+                carried = Some((c * rs, c * re, c * ri, mu, lam_max));
+            }
             it += 1;
         };
         report.status = status;
@@ -1155,8 +1206,15 @@ impl RiccatiIpm {
         }
     }
 
-    fn take_step(&mut self, alpha: f64) {
+    /// Takes the step of length `alpha`; with `carry`, scales the linear residual arrays by
+    /// `1 - alpha` (see [`Self::solve`]). Returns the new mean complementarity and the largest
+    /// multiplier.
+    fn take_step(&mut self, alpha: f64, carry: bool) -> (f64, f64) {
         let n = self.horizon();
+        let c = 1.0 - alpha;
+        let mut comp = 0.0;
+        let mut m = 0usize;
+        let mut lam_max = 0.0f64;
         for (k, w) in self.work.iter_mut().enumerate() {
             if k > 0 {
                 w.z += w.dz * alpha;
@@ -1174,8 +1232,25 @@ impl RiccatiIpm {
                 w.lam[i] += alpha * w.dlam[i];
                 w.xi[i] += alpha * w.dxi[i];
                 w.nu[i] += alpha * w.dnu[i];
+                comp += w.t[i] * w.lam[i];
+                m += 1;
+                if w.inv_dxi[i] > 0.0 {
+                    comp += w.xi[i] * w.nu[i];
+                    m += 1;
+                }
+                lam_max = lam_max.max(w.lam[i]);
+            }
+            if carry {
+                w.rz *= c;
+                w.rdyn *= c;
+                for i in 0..w.n_rows {
+                    w.rp[i] *= c;
+                    w.rxi[i] *= c;
+                }
             }
         }
+        let mu = if m > 0 { comp / m as f64 } else { 0.0 };
+        (mu, lam_max)
     }
 
     /// Objective of the current iterate, slack penalties included.
