@@ -514,6 +514,65 @@ impl Transitions {
     }
 }
 
+/// The complementarity right-hand side of a Newton step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Rhs {
+    /// The affine step: `t lambda` (and `xi nu`).
+    Predictor,
+    /// The centred step: `t lambda - target`, plus the predictor's products `dt dlambda` when
+    /// `second_order` (Mehrotra's corrector).
+    Corrector { target: f64, second_order: bool },
+}
+
+/// What the forward pass learns of a step on the way (saving two passes over the rows): the
+/// longest step in (0, 1] that keeps every `t, lambda, xi, nu` above `1 - tau` of its value, and
+/// the sum of the complementarity products along the step, `c0 + c1 alpha + c2 alpha^2`.
+#[derive(Clone, Copy, Debug)]
+struct StepScan {
+    alpha: f64,
+    c0: f64,
+    c1: f64,
+    c2: f64,
+    m: usize,
+}
+
+impl StepScan {
+    fn new() -> Self {
+        Self {
+            alpha: 1.0,
+            c0: 0.0,
+            c1: 0.0,
+            c2: 0.0,
+            m: 0,
+        }
+    }
+
+    /// Adds the pair `(t + alpha dt)(lambda + alpha dlambda)`.
+    #[inline]
+    fn add(&mut self, tau: f64, t: f64, dt: f64, lam: f64, dlam: f64) {
+        // divide only where the bound would shorten the step: tau v + alpha d < 0
+        if tau * t + self.alpha * dt < 0.0 {
+            self.alpha = -tau * t / dt;
+        }
+        if tau * lam + self.alpha * dlam < 0.0 {
+            self.alpha = -tau * lam / dlam;
+        }
+        self.c0 += t * lam;
+        self.c1 += t * dlam + dt * lam;
+        self.c2 += dt * dlam;
+        self.m += 1;
+    }
+
+    /// The mean complementarity after a step of length `alpha`.
+    fn mu(&self, alpha: f64) -> f64 {
+        if self.m > 0 {
+            (self.c0 + alpha * (self.c1 + alpha * self.c2)) / self.m as f64
+        } else {
+            0.0
+        }
+    }
+}
+
 /// The interior-point solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
 pub struct RiccatiIpm {
@@ -635,7 +694,8 @@ impl RiccatiIpm {
     pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpReport {
         let n = self.horizon();
         let mut report = QpReport::failed();
-        if qp.horizon() != n {
+        // a stage with more rows than its arrays hold is malformed (the fields are public)
+        if qp.horizon() != n || qp.stages.iter().any(|st| st.n_rows > MAX_ROWS) {
             return report;
         }
         self.tr.refresh(qp);
@@ -675,9 +735,13 @@ impl RiccatiIpm {
                 .max(ri / s.tol_residual)
                 .max(mu / s.tol_mu);
             let converged = mu <= s.tol_mu && score <= 100.0;
+            // infeasible: the multipliers diverge while the primal residuals stay beyond their
+            // acceptable level (a QP infeasible by 1e-5 keeps them near 1e-5, with multipliers
+            // of 1e60 after the cap: seen on a random QP)
+            let primal = re.max(ri);
             let last_infeasible =
-                lam_max > s.infeasible_multiplier.sqrt() && ri > s.tol_residual.sqrt();
-            let infeasible = lam_max > s.infeasible_multiplier && ri > s.tol_residual.sqrt();
+                lam_max > s.infeasible_multiplier.sqrt() && primal > 100.0 * s.tol_residual;
+            let infeasible = lam_max > s.infeasible_multiplier && primal > 100.0 * s.tol_residual;
             let stop = converged
                 || infeasible
                 || it == s.max_iterations
@@ -709,29 +773,42 @@ impl RiccatiIpm {
                 break QpStatus::Deadline;
             }
             // predictor
-            self.set_complementarity_rhs(0.0, 0.0, false);
-            if !self.factor_and_solve(qp, true) {
+            let Some(affine) = self.factor_and_solve(qp, Rhs::Predictor, 1.0) else {
                 break QpStatus::NonFinite;
-            }
-            let alpha_aff = self.max_step(1.0);
-            let mu_aff = self.mu_after(alpha_aff);
+            };
+            let mu_aff = affine.mu(affine.alpha);
             let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
             // corrector; the centring target is kept above a tenth of the tolerance so that the
             // complementarity products are not driven into rounding
             let target = (sigma * mu).max(0.1 * s.tol_mu);
-            self.set_complementarity_rhs(1.0, target, true);
-            if !self.factor_and_solve(qp, false) {
+            // Mehrotra's second-order term, except after a short predictor (below 0.1) at a
+            // primal-feasible iterate: there it is a poor guess, and on one random QP (1 in
+            // about 2000) it made `mu` cycle between 2e-4 and 4e-4 until the cap (17 iterations
+            // without it). Kept while the rows are violated: on infeasible QPs it drives the
+            // multipliers to the divergence that reports them, where pure centring creeps.
+            let rhs = Rhs::Corrector {
+                target,
+                second_order: affine.alpha >= 0.1 || re.max(ri) > s.tol_residual.sqrt(),
+            };
+            let Some(step) = self.factor_and_solve(qp, rhs, s.fraction_to_boundary) else {
                 break QpStatus::NonFinite;
-            }
+            };
             let refined = mu < s.refine_below_mu;
             if refined && !self.refine(qp) {
                 break QpStatus::NonFinite;
             }
-            let alpha = self.max_step(s.fraction_to_boundary);
+            let alpha = if refined {
+                self.max_step(s.fraction_to_boundary)
+            } else {
+                step.alpha
+            };
             let (mu, lam_max) = self.take_step(alpha, !refined);
-            if !refined {
-                let c = 1.0 - alpha;
-                carried = Some((c * rs, c * re, c * ri, mu, lam_max));
+            // carried only while every residual stays above its acceptable level: near it the
+            // rounding the scaling leaves out matters (one random QP failed without this)
+            let c = 1.0 - alpha;
+            let (rs, re, ri) = (c * rs, c * re, c * ri);
+            if !refined && (rs / gscale).min(re).min(ri) > 100.0 * s.tol_residual {
+                carried = Some((rs, re, ri, mu, lam_max));
             }
             it += 1;
         };
@@ -789,7 +866,7 @@ impl RiccatiIpm {
             }
             w.pi.fill(0.0);
             w.n_rows = st.n_rows;
-            for i in 0..st.n_rows {
+            for i in 0..st.n_rows.min(MAX_ROWS) {
                 let r = &st.rows[i];
                 let v = r.dot(&w.z) - r.ub;
                 // Starting point: a soft row's slack barely positive and its bound multiplier
@@ -835,7 +912,7 @@ impl RiccatiIpm {
             };
             let w = &mut self.work[k];
             w.rz = st.h * w.z + st.g;
-            for i in 0..st.n_rows {
+            for i in 0..st.n_rows.min(MAX_ROWS) {
                 let r = &st.rows[i];
                 r.axpy(w.lam[i], &mut w.rz);
                 w.rp[i] = r.dot(&w.z) - r.ub - w.xi[i] + w.t[i];
@@ -887,26 +964,13 @@ impl RiccatiIpm {
         (rs, re, ri, mu, lam_max)
     }
 
-    /// Sets the complementarity right-hand sides: predictor (`corrector == false`: `t lambda`) or
-    /// corrector (`t lambda + dt dlambda - sigma mu`, the affine step's products).
-    fn set_complementarity_rhs(&mut self, sigma: f64, mu: f64, corrector: bool) {
-        for w in &mut self.work {
-            for i in 0..w.n_rows {
-                let mut rt = w.t[i] * w.lam[i];
-                let mut rn = w.xi[i] * w.nu[i];
-                if corrector {
-                    rt += w.dt[i] * w.dlam[i] - sigma * mu;
-                    rn += w.dxi[i] * w.dnu[i] - sigma * mu;
-                }
-                w.rt[i] = rt;
-                w.rnu[i] = rn;
-            }
-        }
-    }
-
-    /// Builds the condensed stage systems, factors them when `factor`, and computes the step.
-    fn factor_and_solve(&mut self, qp: &OcpQp, factor: bool) -> bool {
+    /// Builds the condensed stage systems for the right-hand side `rhs` (the predictor factors
+    /// them, the corrector reuses the factors) and computes the step. Returns the forward pass's
+    /// scan of the step with fraction to boundary `tau` (`None`: not finite, or the
+    /// factorisation failed).
+    fn factor_and_solve(&mut self, qp: &OcpQp, rhs: Rhs, tau: f64) -> Option<StepScan> {
         let n = self.horizon();
+        let factor = rhs == Rhs::Predictor;
         // condensed stage data
         for k in 0..=n {
             let st = &qp.stages[k];
@@ -918,15 +982,17 @@ impl RiccatiIpm {
             // the weights depend only on the iterate: computed with the factorisation, reused
             // by the corrector and the forward pass (divisions are the costly part here)
             if factor {
-                for i in 0..st.n_rows {
-                    let inv_lam = 1.0 / w.lam[i];
-                    w.inv_lam[i] = inv_lam;
+                for i in 0..st.n_rows.min(MAX_ROWS) {
+                    let lam = w.lam[i];
+                    w.inv_lam[i] = 1.0 / lam;
                     if st.rows[i].soft {
-                        let inv_xi = 1.0 / w.xi[i];
-                        w.inv_xi[i] = inv_xi;
-                        let inv_d = 1.0 / (qp.rho_l2 + w.nu[i] * inv_xi);
-                        w.inv_dxi[i] = inv_d;
-                        w.w[i] = 1.0 / (inv_d + w.t[i] * inv_lam);
+                        // 1/(rho2 + nu/xi) = xi/d and 1/(xi/d + t/lam) = lam d/(xi lam + t d)
+                        // with d = rho2 xi + nu: independent divisions rather than a chain
+                        let (xi, t) = (w.xi[i], w.t[i]);
+                        let d = qp.rho_l2 * xi + w.nu[i];
+                        w.inv_xi[i] = 1.0 / xi;
+                        w.inv_dxi[i] = xi / d;
+                        w.w[i] = lam * d / (xi * lam + t * d);
                     } else {
                         w.inv_xi[i] = 0.0;
                         w.inv_dxi[i] = 0.0;
@@ -935,20 +1001,36 @@ impl RiccatiIpm {
                     st.rows[i].add_outer(w.w[i], &mut w.hmod);
                 }
             }
-            for i in 0..st.n_rows {
-                let mut rhat = w.rp[i] - w.rt[i] * w.inv_lam[i];
+            for i in 0..st.n_rows.min(MAX_ROWS) {
+                let (rt, rn) = match rhs {
+                    Rhs::Predictor => (w.t[i] * w.lam[i], w.xi[i] * w.nu[i]),
+                    Rhs::Corrector {
+                        target,
+                        second_order: false,
+                    } => (w.t[i] * w.lam[i] - target, w.xi[i] * w.nu[i] - target),
+                    Rhs::Corrector {
+                        target,
+                        second_order: true,
+                    } => (
+                        w.t[i] * w.lam[i] + w.dt[i] * w.dlam[i] - target,
+                        w.xi[i] * w.nu[i] + w.dxi[i] * w.dnu[i] - target,
+                    ),
+                };
+                w.rt[i] = rt;
+                w.rnu[i] = rn;
+                let mut rhat = w.rp[i] - rt * w.inv_lam[i];
                 if st.rows[i].soft {
-                    rhat += (w.rxi[i] + w.rnu[i] * w.inv_xi[i]) * w.inv_dxi[i];
+                    rhat += (w.rxi[i] + rn * w.inv_xi[i]) * w.inv_dxi[i];
                 }
                 w.rhat[i] = rhat;
                 st.rows[i].axpy(w.w[i] * rhat, &mut w.gmod);
             }
         }
         if factor && !self.factor() {
-            return false;
+            return None;
         }
         self.backward_vectors();
-        self.forward(qp)
+        self.forward(qp, tau)
     }
 
     /// One round of iterative refinement of the step just computed. The condensed system is
@@ -975,7 +1057,7 @@ impl RiccatiIpm {
             }
             let w = &mut self.work[k];
             let mut e = st.h * w.dz + w.rz;
-            for i in 0..st.n_rows {
+            for i in 0..st.n_rows.min(MAX_ROWS) {
                 st.rows[i].axpy(w.dlam[i], &mut e);
             }
             if k < n {
@@ -1010,7 +1092,7 @@ impl RiccatiIpm {
             w.rnu[..m].fill(0.0);
         }
         self.backward_vectors();
-        if !self.forward(qp) {
+        if self.forward(qp, 1.0).is_none() {
             return false;
         }
         for w in &mut self.work {
@@ -1118,12 +1200,14 @@ impl RiccatiIpm {
         }
     }
 
-    /// Forward pass: the primal step, the transition multipliers and the row variables.
+    /// Forward pass: the primal step, the transition multipliers and the row variables, and on
+    /// the way the step's scan with fraction to boundary `tau` (`None`: not finite).
     #[inline(never)]
-    fn forward(&mut self, qp: &OcpQp) -> bool {
+    fn forward(&mut self, qp: &OcpQp, tau: f64) -> Option<StepScan> {
         let n = self.horizon();
         let mut dx = VecX::zeros();
         let mut ok = true;
+        let mut scan = StepScan::new();
         for k in 0..=n {
             let st = &qp.stages[k];
             let w = &mut self.work[k];
@@ -1137,16 +1221,20 @@ impl RiccatiIpm {
             };
             w.dz.fixed_rows_mut::<NX>(0).copy_from(&dx);
             w.dz.fixed_rows_mut::<NU>(NX).copy_from(&du);
-            for i in 0..st.n_rows {
+            for i in 0..st.n_rows.min(MAX_ROWS) {
                 let r = &st.rows[i];
                 let dl = w.w[i] * (r.dot(&w.dz) + w.rhat[i]);
                 w.dlam[i] = dl;
-                w.dt[i] = -(w.rt[i] + w.t[i] * dl) * w.inv_lam[i];
+                let dt = -(w.rt[i] + w.t[i] * dl) * w.inv_lam[i];
+                w.dt[i] = dt;
+                scan.add(tau, w.t[i], dt, w.lam[i], dl);
                 if r.soft {
                     let rxi_t = w.rxi[i] + w.rnu[i] * w.inv_xi[i];
                     let dxi = (dl - rxi_t) * w.inv_dxi[i];
                     w.dxi[i] = dxi;
-                    w.dnu[i] = -(w.rnu[i] + w.nu[i] * dxi) * w.inv_xi[i];
+                    let dnu = -(w.rnu[i] + w.nu[i] * dxi) * w.inv_xi[i];
+                    w.dnu[i] = dnu;
+                    scan.add(tau, w.xi[i], dxi, w.nu[i], dnu);
                 } else {
                     w.dxi[i] = 0.0;
                     w.dnu[i] = 0.0;
@@ -1160,7 +1248,7 @@ impl RiccatiIpm {
             }
             ok &= w.dz.iter().all(|v| v.is_finite());
         }
-        ok
+        ok.then_some(scan)
     }
 
     /// Largest step in (0, 1] keeping `t, lambda, xi, nu` above `(1 - tau)` of their values.
@@ -1174,7 +1262,7 @@ impl RiccatiIpm {
             }
         };
         for w in &self.work {
-            for i in 0..w.n_rows {
+            for i in 0..w.n_rows.min(MAX_ROWS) {
                 limit(w.t[i], w.dt[i]);
                 limit(w.lam[i], w.dlam[i]);
                 if w.inv_dxi[i] > 0.0 {
@@ -1184,26 +1272,6 @@ impl RiccatiIpm {
             }
         }
         alpha
-    }
-
-    fn mu_after(&self, alpha: f64) -> f64 {
-        let mut comp = 0.0;
-        let mut m = 0usize;
-        for w in &self.work {
-            for i in 0..w.n_rows {
-                comp += (w.t[i] + alpha * w.dt[i]) * (w.lam[i] + alpha * w.dlam[i]);
-                m += 1;
-                if w.inv_dxi[i] > 0.0 {
-                    comp += (w.xi[i] + alpha * w.dxi[i]) * (w.nu[i] + alpha * w.dnu[i]);
-                    m += 1;
-                }
-            }
-        }
-        if m > 0 {
-            comp / m as f64
-        } else {
-            0.0
-        }
     }
 
     /// Takes the step of length `alpha`; with `carry`, scales the linear residual arrays by
@@ -1227,7 +1295,7 @@ impl RiccatiIpm {
             if k == n {
                 w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
             }
-            for i in 0..w.n_rows {
+            for i in 0..w.n_rows.min(MAX_ROWS) {
                 w.t[i] += alpha * w.dt[i];
                 w.lam[i] += alpha * w.dlam[i];
                 w.xi[i] += alpha * w.dxi[i];
@@ -1243,7 +1311,7 @@ impl RiccatiIpm {
             if carry {
                 w.rz *= c;
                 w.rdyn *= c;
-                for i in 0..w.n_rows {
+                for i in 0..w.n_rows.min(MAX_ROWS) {
                     w.rp[i] *= c;
                     w.rxi[i] *= c;
                 }
@@ -1259,7 +1327,7 @@ impl RiccatiIpm {
         for (k, w) in self.work.iter().enumerate() {
             let st = &qp.stages[k];
             f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
-            for i in 0..st.n_rows {
+            for i in 0..st.n_rows.min(MAX_ROWS) {
                 if st.rows[i].soft {
                     f += qp.rho_l1 * w.xi[i] + 0.5 * qp.rho_l2 * w.xi[i] * w.xi[i];
                 }
@@ -1314,8 +1382,7 @@ mod tests {
         let mut ipm = RiccatiIpm::new(n, &a, &b, IpmSettings::default());
         ipm.initialise(&qp);
         let _ = ipm.residuals(&qp);
-        ipm.set_complementarity_rhs(0.0, 0.0, false);
-        assert!(ipm.factor_and_solve(&qp, true));
+        assert!(ipm.factor_and_solve(&qp, Rhs::Predictor, 1.0).is_some());
 
         let mut worst = 0.0f64;
         let mut scale = 0.0f64;

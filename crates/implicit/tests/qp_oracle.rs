@@ -75,3 +75,13 @@ fn infeasible_problem_is_detected() {
         assert_eq!(rep.status, QpStatus::Infeasible, "seed {seed}: {rep:?}");
     }
 }
+
+/// A known limit, kept visible: on this near-degenerate random QP the IPM stops at `mu` 8e-12
+/// (below that the barrier weights of 1e14 make each step's multipliers lose their digits, the
+/// stationarity residual grows to 1e-6, refinement or not) and its solution is 1.3e-5 from
+/// Clarabel's (objectives equal to 3e-11). About 1 in 3000 random cases; run with `--ignored`.
+#[test]
+#[ignore]
+fn degenerate_case_at_the_accuracy_limit() {
+    check(13_623_249_587_416_598_316, 8, false, 6).unwrap();
+}
