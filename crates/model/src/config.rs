@@ -380,7 +380,7 @@ impl Default for Config {
                 soft_l2: 1.0,
                 time_budget_ms: 0.0,
                 qp_max_iterations: 60,
-                rti_qp_tol_mu: 1e-6,
+                rti_qp_tol_mu: 1e-4,
                 qp: QpSolverKind::Ipm,
             },
             explicit: ExplicitConfig {
