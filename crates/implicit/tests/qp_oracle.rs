@@ -76,12 +76,13 @@ fn infeasible_problem_is_detected() {
     }
 }
 
-/// A known limit, kept visible: on this near-degenerate random QP the IPM stops at `mu` 8e-12
-/// (below that the barrier weights of 1e14 make each step's multipliers lose their digits, the
-/// stationarity residual grows to 1e-6, refinement or not) and its solution is 1.3e-5 from
-/// Clarabel's (objectives equal to 3e-11). About 1 in 3000 random cases; run with `--ignored`.
+/// A known limit, kept visible: on this near-degenerate random QP with soft rows the IPM solves
+/// to `mu` 1e-14 (stationarity 2e-8) and its solution is 1.24e-6 relative from Clarabel's, just
+/// beyond the 1e-6 asked; below `mu` 1e-13 the barrier weights of 1e14 leave each step's
+/// multipliers few digits, and refinement does not recover them. About 1 in 10 000 random cases;
+/// run with `--ignored`.
 #[test]
 #[ignore]
 fn degenerate_case_at_the_accuracy_limit() {
-    check(13_623_249_587_416_598_316, 8, false, 6).unwrap();
+    check(5_517_634_010_490_801_484, 8, true, 10).unwrap();
 }

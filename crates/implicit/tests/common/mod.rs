@@ -304,7 +304,13 @@ pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) 
         }
         None => solver.solution.obj_val,
     };
-    (obj + const_obj, zs, solver.solution.status)
+    // a polished solution satisfies the KKT conditions exactly (checked in `polish`), which
+    // certifies it where Clarabel stopped at its reduced tolerances (seen: 1 in 10 000 QPs)
+    let status = match solver.solution.status {
+        SolverStatus::AlmostSolved if polished.is_some() => SolverStatus::Solved,
+        st => st,
+    };
+    (obj + const_obj, zs, status)
 }
 
 /// Clarabel's solution refined to the exact optimum of its active set: an interior-point
