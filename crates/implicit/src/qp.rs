@@ -715,9 +715,10 @@ impl RiccatiIpm {
         // After a step of length alpha every linear residual (stationarity, dynamics, rows,
         // soft-slack) is (1 - alpha) times the last one, since the Newton step solves those
         // equations exactly; only the complementarity changes otherwise. So the residuals are
-        // carried by the step (`carried`: their norms, the arrays scaled in `take_step`) and
-        // recomputed from the iterate only before a decision to stop, or after a refined step
-        // (whose solve overwrites the arrays). Saves a tenth of the solve time on the lap.
+        // carried by the step (`carried`: their norms, the arrays scaled in `take_step`) while
+        // they are above their acceptable level, and recomputed from the iterate before a
+        // decision to stop, near that level, and after a refined step (whose solve overwrites
+        // the arrays). Saves 3.5% of the step time on the lap (rti, median of five runs).
         let mut carried: Option<(f64, f64, f64, f64, f64)> = None;
         let status = loop {
             let was_carried = carried.is_some();
@@ -736,8 +737,8 @@ impl RiccatiIpm {
                 .max(mu / s.tol_mu);
             let converged = mu <= s.tol_mu && score <= 100.0;
             // infeasible: the multipliers diverge while the primal residuals stay beyond their
-            // acceptable level (a QP infeasible by 1e-5 keeps them near 1e-5, with multipliers
-            // of 1e60 after the cap: seen on a random QP)
+            // acceptable level (a random QP infeasible by 1e-5 kept them near 1e-5, its
+            // complementarity at 1e67 after the iteration cap)
             let primal = re.max(ri);
             let last_infeasible =
                 lam_max > s.infeasible_multiplier.sqrt() && primal > 100.0 * s.tol_residual;
