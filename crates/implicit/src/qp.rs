@@ -803,12 +803,13 @@ impl RiccatiIpm {
             } else {
                 step.alpha
             };
-            let (mu, lam_max) = self.take_step(alpha, !refined);
             // carried only while every residual stays above its acceptable level: near it the
             // rounding the scaling leaves out matters (one random QP failed without this)
             let c = 1.0 - alpha;
             let (rs, re, ri) = (c * rs, c * re, c * ri);
-            if !refined && (rs / gscale).min(re).min(ri) > 100.0 * s.tol_residual {
+            let carry = !refined && (rs / gscale).min(re).min(ri) > 100.0 * s.tol_residual;
+            let (mu, lam_max) = self.take_step(alpha, carry);
+            if carry {
                 carried = Some((rs, re, ri, mu, lam_max));
             }
             it += 1;
@@ -867,7 +868,7 @@ impl RiccatiIpm {
             }
             w.pi.fill(0.0);
             w.n_rows = st.n_rows;
-            for i in 0..st.n_rows.min(MAX_ROWS) {
+            for i in 0..st.n_rows {
                 let r = &st.rows[i];
                 let v = r.dot(&w.z) - r.ub;
                 // Starting point: a soft row's slack barely positive and its bound multiplier
@@ -913,7 +914,7 @@ impl RiccatiIpm {
             };
             let w = &mut self.work[k];
             w.rz = st.h * w.z + st.g;
-            for i in 0..st.n_rows.min(MAX_ROWS) {
+            for i in 0..st.n_rows {
                 let r = &st.rows[i];
                 r.axpy(w.lam[i], &mut w.rz);
                 w.rp[i] = r.dot(&w.z) - r.ub - w.xi[i] + w.t[i];
@@ -983,7 +984,7 @@ impl RiccatiIpm {
             // the weights depend only on the iterate: computed with the factorisation, reused
             // by the corrector and the forward pass (divisions are the costly part here)
             if factor {
-                for i in 0..st.n_rows.min(MAX_ROWS) {
+                for i in 0..st.n_rows {
                     let lam = w.lam[i];
                     w.inv_lam[i] = 1.0 / lam;
                     if st.rows[i].soft {
@@ -1002,7 +1003,7 @@ impl RiccatiIpm {
                     st.rows[i].add_outer(w.w[i], &mut w.hmod);
                 }
             }
-            for i in 0..st.n_rows.min(MAX_ROWS) {
+            for i in 0..st.n_rows {
                 let (rt, rn) = match rhs {
                     Rhs::Predictor => (w.t[i] * w.lam[i], w.xi[i] * w.nu[i]),
                     Rhs::Corrector {
@@ -1058,7 +1059,7 @@ impl RiccatiIpm {
             }
             let w = &mut self.work[k];
             let mut e = st.h * w.dz + w.rz;
-            for i in 0..st.n_rows.min(MAX_ROWS) {
+            for i in 0..st.n_rows {
                 st.rows[i].axpy(w.dlam[i], &mut e);
             }
             if k < n {
@@ -1222,7 +1223,7 @@ impl RiccatiIpm {
             };
             w.dz.fixed_rows_mut::<NX>(0).copy_from(&dx);
             w.dz.fixed_rows_mut::<NU>(NX).copy_from(&du);
-            for i in 0..st.n_rows.min(MAX_ROWS) {
+            for i in 0..st.n_rows {
                 let r = &st.rows[i];
                 let dl = w.w[i] * (r.dot(&w.dz) + w.rhat[i]);
                 w.dlam[i] = dl;
@@ -1263,7 +1264,7 @@ impl RiccatiIpm {
             }
         };
         for w in &self.work {
-            for i in 0..w.n_rows.min(MAX_ROWS) {
+            for i in 0..w.n_rows {
                 limit(w.t[i], w.dt[i]);
                 limit(w.lam[i], w.dlam[i]);
                 if w.inv_dxi[i] > 0.0 {
@@ -1296,7 +1297,7 @@ impl RiccatiIpm {
             if k == n {
                 w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
             }
-            for i in 0..w.n_rows.min(MAX_ROWS) {
+            for i in 0..w.n_rows {
                 w.t[i] += alpha * w.dt[i];
                 w.lam[i] += alpha * w.dlam[i];
                 w.xi[i] += alpha * w.dxi[i];
@@ -1312,7 +1313,7 @@ impl RiccatiIpm {
             if carry {
                 w.rz *= c;
                 w.rdyn *= c;
-                for i in 0..w.n_rows.min(MAX_ROWS) {
+                for i in 0..w.n_rows {
                     w.rp[i] *= c;
                     w.rxi[i] *= c;
                 }
@@ -1328,7 +1329,7 @@ impl RiccatiIpm {
         for (k, w) in self.work.iter().enumerate() {
             let st = &qp.stages[k];
             f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
-            for i in 0..st.n_rows.min(MAX_ROWS) {
+            for i in 0..st.n_rows {
                 if st.rows[i].soft {
                     f += qp.rho_l1 * w.xi[i] + 0.5 * qp.rho_l2 * w.xi[i] * w.xi[i];
                 }
