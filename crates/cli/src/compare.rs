@@ -4,12 +4,12 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use mca_cueing::nmpc::{NmpcController, WarmStart};
-use mca_cueing::Controller;
 use mca_explicit::Table;
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{Config, Constraints, PlatformModel, State};
+use mca_model::Config;
 use mca_scenarios::Scenario;
-use mca_sim::metrics::{percentile, summarize, Summary, SummaryContext};
+use mca_sim::faults::Faults;
+use mca_sim::metrics::{percentile, Summary};
 use mca_sim::Trace;
 use plotters::prelude::*;
 
@@ -70,31 +70,11 @@ pub fn run_one(
     table: &Table,
     scenario: &Scenario,
 ) -> Result<(RunResult, Trace), Box<dyn std::error::Error>> {
-    let model = PlatformModel::new(cfg);
-    let cons = Constraints::new(cfg);
     let reference = scenario.reference_for(cfg)?;
     let mut c = NmpcController::hybrid(cfg, settings, strategy, table.clone())?;
-    let trace = mca_sim::simulate(
-        &mut c,
-        &model,
-        &reference,
-        State::zeros(),
-        cfg.horizon(),
-        |_| {},
-    );
     let label = scenario.label();
-    let summary = summarize(
-        &trace,
-        &cons,
-        &SummaryContext {
-            scenario: &label,
-            controller: c.name(),
-            strategy: c.strategy(),
-            mode: c.mode(),
-            uses_table: true,
-            deadline_us: cfg.platform.ts_s * 1e6,
-        },
-    );
+    let (trace, summary) =
+        crate::runner::run(cfg, &mut c, &label, &reference, &Faults::none(), |_| {})?;
     let col = |f: &dyn Fn(&mca_sim::Row) -> Option<f64>| trace.rows.iter().filter_map(f).collect();
     let result = RunResult {
         summary,

@@ -2,6 +2,8 @@
 
 mod compare;
 mod plot;
+mod runner;
+mod soak;
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -15,9 +17,9 @@ use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::{washout::ClassicalWashout, Controller};
 use mca_explicit::{LinearMpc, Table};
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{Config, Constraints, PlatformModel, QpSolverKind, State};
+use mca_model::{Config, QpSolverKind};
 use mca_scenarios::{Scenario, ScenarioParams, SCENARIOS};
-use mca_sim::metrics::{summarize, Summary, SummaryContext};
+use mca_sim::metrics::Summary;
 
 /// Motion cueing for driving simulators by model predictive control.
 #[derive(Parser, Debug)]
@@ -78,6 +80,7 @@ fn track_info(name: &str, config: Option<&Path>) -> CliResult<()> {
         Scenario::Track { path: Some(p), .. } => mca_scenarios::Track::load(p)?,
         _ => mca_scenarios::Track::hockenheim(),
     };
+    track.check_size(&cfg.track)?;
     let lap = track.lap(&cfg.track);
     let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt();
     let peak = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
@@ -369,6 +372,10 @@ struct RunArgs {
     /// The explicit table for the hybrid controller (default: built and cached in .mca-cache/).
     #[arg(long)]
     table: Option<PathBuf>,
+    /// Faults to inject: comma-separated `nan@T`, `spike@T:VALUE`, `stall@T:DURATION`,
+    /// `solver-slow@T:DURATION`, `state-jump@T:VALUE` (T and DURATION in s, VALUE in m/s^2 or m).
+    #[arg(long)]
+    faults: Option<String>,
     /// A TOML configuration file (defaults: config/paper.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -408,39 +415,41 @@ fn run(args: &RunArgs) -> CliResult<()> {
         duration: args.duration,
     };
     let scenario = Scenario::parse(&args.scenario, &params)?;
+    if let Some(f) = scenario.highest_frequency_hz() {
+        let nyquist = 0.5 / cfg.platform.ts_s;
+        if f >= nyquist {
+            eprintln!(
+                "warning: {}: its content at {f} Hz lies at or above the Nyquist frequency \
+                 {nyquist} Hz of the {} s step; sampled, it aliases (a sine at exactly the \
+                 Nyquist frequency samples to zeros)",
+                scenario.label(),
+                cfg.platform.ts_s
+            );
+        }
+    }
+    let faults = match &args.faults {
+        Some(spec) => mca_sim::faults::Faults::parse(spec)?,
+        None => mca_sim::faults::Faults::none(),
+    };
     let reference = scenario.reference_for(&cfg)?;
-    let model = PlatformModel::new(&cfg);
-    let cons = Constraints::new(&cfg);
     let mut controller = make_controller(args, &cfg)?;
     let label = scenario.label();
     let pb = progress(reference.len(), &label);
-    let trace = mca_sim::simulate(
+    let (trace, summary) = runner::run(
+        &cfg,
         controller.as_mut(),
-        &model,
+        &label,
         &reference,
-        State::zeros(),
-        cfg.horizon(),
+        &faults,
         |k| {
             if k % 64 == 0 {
                 pb.set_position(k as u64)
             }
         },
-    );
+    )?;
     pb.finish_and_clear();
-    let summary = summarize(
-        &trace,
-        &cons,
-        &SummaryContext {
-            scenario: &label,
-            controller: controller.name(),
-            strategy: controller.strategy(),
-            mode: controller.mode(),
-            uses_table: controller.name() == "hybrid",
-            deadline_us: cfg.platform.ts_s * 1e6,
-        },
-    );
     write_outputs(&args.out, &trace, &summary, &cfg)?;
-    print_summary(&summary, &args.out);
+    print_summary(&summary, &trace, &args.out);
     Ok(())
 }
 
@@ -529,6 +538,10 @@ fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) 
     let f = std::fs::File::create(&trace_path)
         .map_err(|e| format!("cannot write {}: {e}", trace_path.display()))?;
     trace.write_csv(std::io::BufWriter::new(f))?;
+    let events_path = out.join("events.csv");
+    let f = std::fs::File::create(&events_path)
+        .map_err(|e| format!("cannot write {}: {e}", events_path.display()))?;
+    trace.write_events_csv(std::io::BufWriter::new(f))?;
     let json = serde_json::to_string_pretty(s)?;
     std::fs::write(out.join("summary.json"), json + "\n")?;
     let title = format!(
@@ -550,7 +563,7 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
         .unwrap_or_else(|| "-".into())
 }
 
-fn print_summary(s: &Summary, out: &Path) {
+fn print_summary(s: &Summary, trace: &mca_sim::Trace, out: &Path) {
     println!("{} / {}: {} steps", s.scenario, s.controller, s.steps);
     println!(
         "  rmse  long {} lat {} m/s^2   corr long {} lat {}",
@@ -570,26 +583,49 @@ fn print_summary(s: &Summary, out: &Path) {
         );
     }
     println!(
-        "  step time p50 {} us  p99 {} us  max {} us   deadline misses {}  cap hits {}",
+        "  step time p50 {} us  p99 {} us  max {} us   deadline misses (> Ts) {}  budget hits {}  cap hits {}",
         fmt_opt(s.solve_us.p50, 1),
         fmt_opt(s.solve_us.p99, 1),
         fmt_opt(s.solve_us.max, 1),
         s.deadline_misses,
+        s.budget_hits,
         s.cap_hits
     );
     println!(
-        "  max violation {:.3e}{}   clamped commands {}",
+        "  max violation {:.3e}{}   commanded {:.3e}   clamped commands {}",
         s.max_violation,
         s.worst_constraint
             .map(|c| format!(" ({c})"))
             .unwrap_or_default(),
+        s.max_commanded_violation,
         s.clamped
     );
+    let f = &s.fallbacks;
+    println!(
+        "  commands: primary {}  best-iterate {}  table {}  previous-plan {}  brake {}   not admissible {}",
+        f.primary, f.best_iterate, f.table, f.previous_plan, f.brake, s.inadmissible
+    );
+    let g = &s.guard;
+    if g.replaced + g.clipped + g.rate_limited + s.faults > 0 {
+        println!(
+            "  faults injected {}   guard: replaced {}  clipped {}  rate-limited {}",
+            s.faults, g.replaced, g.clipped, g.rate_limited
+        );
+    }
+    for e in &trace.events {
+        println!(
+            "  supervisor {:>9.2} s  {} -> {}  ({})",
+            e.t,
+            e.from.as_str(),
+            e.to.as_str(),
+            e.cause.as_str()
+        );
+    }
     if let Some(m) = s.explicit_misses {
         println!("  explicit table misses {m}");
     }
     println!(
-        "  wrote {0}/trace.csv, {0}/summary.json, {0}/tracking.svg",
+        "  wrote {0}/trace.csv, {0}/summary.json, {0}/events.csv, {0}/tracking.svg",
         out.display()
     );
 }

@@ -32,7 +32,11 @@ fn run_writes_trace_summary_and_plot() {
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
     let header = trace.lines().next().unwrap();
     assert!(header.starts_with("t,f_ref_long,f_ref_lat,f_long,f_lat,omega_long,theta_long"));
-    assert!(header.ends_with("a_cmd_lat_rot,iterations,qp_iterations,solve_us,status"));
+    assert!(header.ends_with(
+        "a_cmd_lat_rot,iterations,qp_iterations,solve_us,status,fallback,supervisor,fault"
+    ));
+    let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
+    assert!(events.starts_with("t,from,to,cause"), "{events}");
     assert_eq!(trace.lines().count(), 2002); // header + 20 s at 100 Hz, both ends
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
@@ -122,11 +126,22 @@ fn nmpc_run_fills_the_solver_figures() {
     assert_eq!(s["controller"], "nmpc");
     assert_eq!(s["strategy"], "cold");
     assert_eq!(s["mode"], "rti");
-    assert_eq!(s["iterations"]["mean"], 1.0);
+    // rti: one QP a step, a second one where the next state would leave a circle
+    let it = s["iterations"]["mean"].as_f64().unwrap();
+    assert!((1.0..1.5).contains(&it), "{it}");
     assert!(s["qp_iterations"]["mean"].as_f64().unwrap() >= 1.0);
     assert!(s["solve_us"]["p50"].as_f64().unwrap() > 0.0);
+    assert_eq!(s["fallbacks"]["brake"], 0);
     let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
-    assert!(trace.lines().nth(1).unwrap().ends_with(",converged"));
+    assert!(
+        trace
+            .lines()
+            .nth(1)
+            .unwrap()
+            .ends_with(",converged,primary,engaged,"),
+        "{}",
+        trace.lines().nth(1).unwrap()
+    );
 }
 
 #[test]

@@ -21,6 +21,7 @@
 #![warn(missing_docs)]
 
 pub mod nmpc;
+pub mod supervisor;
 pub mod washout;
 
 use mca_model::{Input, Output, State};
@@ -36,9 +37,10 @@ pub enum StepStatus {
     MaxIterations,
     /// The solver hit its time budget; the best iterate was used.
     Deadline,
-    /// The problem was found infeasible; a fallback command was used.
+    /// The problem was found infeasible; the command is not usable.
     Infeasible,
-    /// A state or reference was not finite; the previous command was kept.
+    /// A state or reference was not finite, or the solver met a non-finite number; the command
+    /// is not usable (the supervisor's fallback chain replaces it).
     NonFinite,
 }
 
@@ -108,4 +110,19 @@ pub trait Controller {
 
     /// Forgets every internal state (filters, warm starts).
     fn reset(&mut self);
+
+    /// A fallback command of the supervisor's chain, where the controller has one: the explicit
+    /// table's law at the current parameter ([`supervisor::Rung::Table`]) or the previous plan's
+    /// input for this step ([`supervisor::Rung::PreviousPlan`]). Writes it into `u` and returns
+    /// true, or returns false. Called after [`Self::step`] in the same control step.
+    fn fallback(&mut self, rung: supervisor::Rung, x: &State, u: &mut Input) -> bool {
+        let _ = (rung, x, u);
+        false
+    }
+
+    /// Forces the solver's time budget to zero (`true`) or back to its setting (`false`): the
+    /// `solver-slow` fault. A controller without a solver ignores it.
+    fn force_deadline(&mut self, on: bool) {
+        let _ = on;
+    }
 }

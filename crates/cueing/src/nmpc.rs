@@ -7,6 +7,7 @@ use mca_implicit::{
 };
 use mca_model::{Config, Constraints, Input, Output, State, NU};
 
+use crate::supervisor::Rung;
 use crate::{Controller, StepReport, StepStatus};
 
 /// The initial guess handed to the NMPC each step (spec section 4).
@@ -68,12 +69,11 @@ pub fn step_status(s: SolveStatus) -> StepStatus {
 /// `hybrid-*` strategies build their guess from the explicit inputs, and a miss falls back to
 /// `hold-first` for that step (counted in the report).
 ///
-/// Fallbacks: a non-finite state or reference keeps the previous command. Without a table, an
-/// `Infeasible` or `NonFinite` solve commands the previous solution's next input (the shifted
-/// solution), or zero without one, and `MaxIterations` and `Deadline` use the best iterate. With
-/// a table, every one of those four outcomes commands the explicit law's first input where the
-/// parameter is inside the table, else the shifted previous solution. The command is always
-/// clamped into the input bounds.
+/// The command of a step is the solution's first input for `Converged`, the best iterate's for
+/// `MaxIterations` and `Deadline`, and zero (not usable) for `Infeasible` and `NonFinite`; the
+/// supervisor ([`crate::supervisor`]) decides what is sent, asking [`Controller::fallback`] for
+/// the table's law (hybrid) and the previous plan's input for this step (the last converged
+/// solution, `k` steps on). The command is always clamped into the input bounds.
 #[derive(Clone, Debug)]
 pub struct NmpcController {
     solver: NmpcSolver,
@@ -86,8 +86,14 @@ pub struct NmpcController {
     explicit_u: Vec<f64>,
     has_previous: bool,
     previous_first: Input,
-    previous_next: Input,
     last: Option<SolveReport>,
+    /// The inputs of the last converged solve, and how many steps ago it was made.
+    plan: Vec<Input>,
+    plan_age: usize,
+    has_plan: bool,
+    inside: bool,
+    budget: Option<std::time::Duration>,
+    forced: bool,
 }
 
 impl NmpcController {
@@ -108,8 +114,13 @@ impl NmpcController {
             explicit_u: Vec::new(),
             has_previous: false,
             previous_first: Input::zeros(),
-            previous_next: Input::zeros(),
             last: None,
+            plan: vec![Input::zeros(); cfg.horizon()],
+            plan_age: 0,
+            has_plan: false,
+            inside: false,
+            budget: settings.time_budget,
+            forced: false,
         })
     }
 
@@ -258,14 +269,17 @@ impl Controller for NmpcController {
     }
 
     fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
+        self.plan_age = self.plan_age.saturating_add(1);
+        self.inside = false;
         let finite = x.iter().all(|v| v.is_finite())
             && !reference.is_empty()
             && reference.iter().all(|r| r.iter().all(|v| v.is_finite()));
         if !finite {
-            let clamped = self.constraints.clamp_input(u);
-            return StepReport::simple(StepStatus::NonFinite, clamped);
+            u.fill(0.0);
+            return StepReport::simple(StepStatus::NonFinite, false);
         }
         let inside = self.locate(x, &reference[0]);
+        self.inside = inside;
         let miss = self.prepare_guess(x, inside) || (self.table.is_some() && !inside);
         let rep = self.solver.solve(x, reference);
         self.last = Some(rep);
@@ -275,25 +289,23 @@ impl Controller for NmpcController {
             SolveStatus::Converged | SolveStatus::MaxIterations | SolveStatus::Deadline
         );
         let converged = rep.status == SolveStatus::Converged;
-        if converged || (usable && self.table.is_none()) {
-            let sol = self.solver.inputs();
-            *u = sol[0];
-            self.previous_first = sol[0];
-            self.previous_next = if sol.len() > 1 { sol[1] } else { sol[0] };
-            self.has_previous = true;
-        } else if self.table.is_some() && inside {
-            // the hybrid fallback: the explicit law's first input
-            *u = self.explicit_input(0);
+        if usable {
+            // the solution, or the best iterate of a solve cut short
+            *u = self.solver.inputs()[0];
         } else {
-            *u = if self.has_previous {
-                self.previous_next
-            } else {
-                Input::zeros()
-            };
-            if !usable {
-                // the next step starts afresh
-                self.has_previous = false;
-            }
+            u.fill(0.0);
+        }
+        if converged || (usable && self.table.is_none()) {
+            self.previous_first = self.solver.inputs()[0];
+            self.has_previous = true;
+        } else if !usable {
+            // the next step starts afresh
+            self.has_previous = false;
+        }
+        if converged {
+            self.plan.copy_from_slice(self.solver.inputs());
+            self.plan_age = 0;
+            self.has_plan = true;
         }
         let clamped = self.constraints.clamp_input(u);
         StepReport {
@@ -305,10 +317,41 @@ impl Controller for NmpcController {
         }
     }
 
+    fn fallback(&mut self, rung: Rung, _x: &State, u: &mut Input) -> bool {
+        match rung {
+            Rung::Table if self.table.is_some() && self.inside => {
+                *u = self.explicit_input(0);
+            }
+            Rung::PreviousPlan if self.has_plan && self.plan_age < self.plan.len() => {
+                *u = self.plan[self.plan_age];
+            }
+            _ => return false,
+        }
+        self.constraints.clamp_input(u);
+        true
+    }
+
+    fn force_deadline(&mut self, on: bool) {
+        if on == self.forced {
+            return;
+        }
+        self.forced = on;
+        let mut s = *self.solver.settings();
+        s.time_budget = if on {
+            Some(std::time::Duration::ZERO)
+        } else {
+            self.budget
+        };
+        // the same settings but the budget: valid
+        let _ = self.solver.set_settings(s);
+    }
+
     fn reset(&mut self) {
         self.has_previous = false;
         self.previous_first = Input::zeros();
-        self.previous_next = Input::zeros();
         self.last = None;
+        self.has_plan = false;
+        self.plan_age = 0;
+        self.inside = false;
     }
 }

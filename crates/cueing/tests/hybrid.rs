@@ -5,6 +5,7 @@ use std::sync::OnceLock;
 use std::time::Duration;
 
 use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::supervisor::Rung;
 use mca_cueing::{Controller, StepStatus};
 use mca_explicit::{build, LinearMpc, Table};
 use mca_implicit::{Mode, NmpcSettings};
@@ -190,7 +191,7 @@ fn state_outside_the_table_is_a_counted_miss() {
 }
 
 #[test]
-fn iteration_cap_of_one_commands_the_explicit_first_input() {
+fn iteration_cap_of_one_gives_the_best_iterate_and_the_table_as_fallback() {
     let cfg = Config::default();
     let settings = NmpcSettings {
         mode: Mode::Sqp,
@@ -202,10 +203,20 @@ fn iteration_cap_of_one_commands_the_explicit_first_input() {
     let mut u = Input::zeros();
     let rep = c.step(&x, &[Output::new(1.5, -1.5)], &mut u);
     assert_eq!(rep.status, StepStatus::MaxIterations);
+    // the command is the best iterate's first input
+    let mut best = c.solver().inputs()[0];
+    Constraints::new(&cfg).clamp_input(&mut best);
+    assert_eq!(u, best);
+    assert!(bounded(&u));
+    // the supervisor's table rung is the explicit law's first input at this parameter
     let mut e = c.explicit_input(0);
     Constraints::new(&cfg).clamp_input(&mut e);
-    assert_eq!(u, e);
-    assert!(bounded(&u));
+    let mut f = Input::zeros();
+    assert!(c.fallback(Rung::Table, &x, &mut f));
+    assert_eq!(f, e);
+    assert!(bounded(&f));
+    // no converged plan yet: no previous-plan rung
+    assert!(!c.fallback(Rung::PreviousPlan, &x, &mut f));
 }
 
 #[test]

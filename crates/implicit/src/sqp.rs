@@ -75,6 +75,15 @@ pub struct NmpcSettings {
     /// `sqp` mode needs exact QP steps to converge (with 1e-7 its iterations per step went from
     /// 2.5 to 11).
     pub rti_qp_tol_mu: f64,
+    /// In `rti` mode, the most QPs of one step: after the first, another SQP iteration
+    /// (re-linearised at the new iterate) is taken while the next state `x_1` leaves one of the
+    /// two circles by more than [`Self::rti_circle_tol_m`]. One QP linearises each circle at the
+    /// guess (and keeps the outer octagon), so a step along the circle can leave it by up to the
+    /// octagon's vertex (4.1 cm at r = 0.5 m); the second linearisation at the new point cuts
+    /// that off. 1 gives plain real-time iteration.
+    pub rti_max_iterations: u32,
+    /// In `rti` mode, the largest excess of `x_1` over a circle (m) that ends the step.
+    pub rti_circle_tol_m: f64,
     /// The active-set QP solver's settings.
     pub active: ActiveSetSettings,
 }
@@ -93,6 +102,8 @@ impl Default for NmpcSettings {
             qp_solver: QpSolverKind::Ipm,
             qp: IpmSettings::default(),
             rti_qp_tol_mu: 1e-4,
+            rti_max_iterations: 4,
+            rti_circle_tol_m: 5e-4,
             active: ActiveSetSettings::default(),
         }
     }
@@ -144,6 +155,8 @@ impl NmpcSettings {
             },
             qp_solver: n.qp,
             rti_qp_tol_mu: n.rti_qp_tol_mu,
+            rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
+            rti_circle_tol_m: n.rti_circle_tol_m,
             ..Self::default()
         }
     }
@@ -177,6 +190,16 @@ impl NmpcSettings {
         }
         if !(self.rti_qp_tol_mu > 0.0 && self.rti_qp_tol_mu.is_finite()) {
             return bad("rti_qp_tol_mu", self.rti_qp_tol_mu, "must be positive");
+        }
+        if self.rti_max_iterations == 0 {
+            return bad("rti_max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.rti_circle_tol_m >= 0.0 && self.rti_circle_tol_m.is_finite()) {
+            return bad(
+                "rti_circle_tol_m",
+                self.rti_circle_tol_m,
+                "must not be negative",
+            );
         }
         Ok(())
     }
@@ -644,7 +667,7 @@ impl NmpcSolver {
         }
 
         let max_it = match self.settings.mode {
-            Mode::Rti => 1,
+            Mode::Rti => self.settings.rti_max_iterations,
             Mode::Sqp => self.settings.max_iterations,
         };
         self.ipm.settings.tol_mu = match self.settings.mode {
@@ -758,7 +781,16 @@ impl NmpcSolver {
                 } else {
                     SolveStatus::MaxIterations
                 };
-                break;
+                if self.circle_excess_at_next_state() <= self.settings.rti_circle_tol_m {
+                    break;
+                }
+                if report.iterations >= max_it {
+                    // the circles still left after the last QP allowed: not a solution
+                    report.status = SolveStatus::MaxIterations;
+                    break;
+                }
+                // another QP, linearised at the new iterate
+                continue;
             }
             if alpha == 0.0 && report.iterations > 1 {
                 // stalled: report the cap honestly rather than loop
@@ -770,6 +802,23 @@ impl NmpcSolver {
         report.cost = f;
         report.solve_time = start.elapsed();
         report
+    }
+
+    /// How far the iterate's next state `x_1` lies outside the braking-displacement and the
+    /// displacement circle, m (0 inside both).
+    fn circle_excess_at_next_state(&self) -> f64 {
+        let Some(x1) = self.x.get(1) else {
+            return 0.0;
+        };
+        let (p, l) = (&self.problem, &self.problem.limits);
+        let br = p
+            .braking
+            .s(x1, mca_model::LONG)
+            .hypot(p.braking.s(x1, mca_model::LAT));
+        let d = x1[mca_model::ix::S_LONG].hypot(x1[mca_model::ix::S_LAT]);
+        (br - l.braking_displacement_radius)
+            .max(d - l.displacement_radius)
+            .max(0.0)
     }
 
     /// `(xt, ut) = (x, u) + alpha (dx, du)`, inputs kept within their bounds.

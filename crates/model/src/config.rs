@@ -117,12 +117,16 @@ pub struct BrakingConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct CostConfig {
     /// Diagonal of `W_f`, weights of the specific-force error `[long, lat]`.
+    #[serde(deserialize_with = "exact_array")]
     pub w_f: [f64; 2],
     /// Diagonal of `W_u`, weights of the four inputs.
+    #[serde(deserialize_with = "exact_array")]
     pub w_u: [f64; 4],
     /// Adaptive displacement weight `w_s1..w_s5` (`w_s5` in m).
+    #[serde(deserialize_with = "exact_array")]
     pub washout_s: [f64; 5],
     /// Adaptive tilt-rate weight `w_w1..w_w5` (`w_w5` in deg/s).
+    #[serde(deserialize_with = "exact_array")]
     pub washout_omega: [f64; 5],
 }
 
@@ -163,6 +167,12 @@ pub struct NmpcConfig {
     /// solution's distance from optimality (its constraints hold to the residual tolerance 1e-9
     /// either way). `sqp` mode solves its QPs to 1e-10: inexact steps stall its convergence.
     pub rti_qp_tol_mu: f64,
+    /// In `rti` mode, the most QPs of one step: a further SQP iteration is taken while the
+    /// next state leaves a circle by more than `rti_circle_tol_m` (1: plain real-time
+    /// iteration).
+    pub rti_max_iterations: i64,
+    /// In `rti` mode, the largest excess of the next state over a circle that ends the step, m.
+    pub rti_circle_tol_m: f64,
     /// The inner QP solver: `ipm` (interior point) or `active-set` (dual active set).
     pub qp: QpSolverKind,
 }
@@ -232,6 +242,7 @@ pub struct ExplicitConfig {
     /// Horizon `Np_e`, steps.
     pub horizon: i64,
     /// Weights of the specific-force error `[long, lat]`.
+    #[serde(deserialize_with = "exact_array")]
     pub w_y: [f64; 2],
     /// Weight of every input.
     pub w_u: f64,
@@ -305,6 +316,89 @@ pub struct DriveConfig {
     pub lowpass_hz: f64,
 }
 
+/// The safety supervisor between every controller and the platform (`mca_cueing::supervisor`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SupervisorConfig {
+    /// How far a state may lie outside a hard limit and still count as inside, in the limit's
+    /// own SI unit (m, rad, rad/s, m/s, m/s^2).
+    pub tolerance: f64,
+    /// Whether a run starts engaged (`true`, the paper's figures) or idle, engaging at once
+    /// through the ramp.
+    pub start_engaged: bool,
+    /// The engaging ramp: the reference fades in from 0 over this time, s.
+    pub engage_s: f64,
+    /// A reference that has not updated for longer than this washes out, s.
+    pub stale_s: f64,
+    /// A reference that has been invalid (non-finite) for longer than this washes out, s.
+    pub invalid_s: f64,
+    /// Consecutive steps on the `previous-plan` or `brake` rung that wash out.
+    pub max_fallbacks: i64,
+    /// A parked platform engages again after this long of valid, fresh input, s; 0: stays parked.
+    pub reengage_s: f64,
+    /// Whether a command must also leave the braking law a way to rest inside the limits
+    /// (checked by rolling the law out from the next state); `false`: the next state only.
+    pub stop_check: bool,
+    /// The longest rollout of the braking law that the check allows, s.
+    pub stop_horizon_s: f64,
+    /// Braking law: decay rate of the braking displacement, 1/s.
+    pub brake_rate_1_s: f64,
+    /// Braking law: tilt to tilt-rate demand time constant, s.
+    pub brake_tilt_time_s: f64,
+    /// Braking law: tilt-rate error to angular acceleration time constant, s.
+    pub brake_tilt_rate_time_s: f64,
+    /// Braking law: share of the tilt-rate limits the tilt-rate demand stays within.
+    pub brake_tilt_rate_share: f64,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-3,
+            start_engaged: true,
+            engage_s: 1.0,
+            stale_s: 0.1,
+            invalid_s: 0.1,
+            max_fallbacks: 50,
+            reengage_s: 2.0,
+            stop_check: true,
+            stop_horizon_s: 30.0,
+            brake_rate_1_s: 1.0,
+            brake_tilt_time_s: 1.0,
+            brake_tilt_rate_time_s: 0.01,
+            brake_tilt_rate_share: 0.8,
+        }
+    }
+}
+
+/// The guard on the reference samples, before any controller sees them.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GuardConfig {
+    /// Plausible bound of a reference sample, m/s^2 (2 g); beyond it a sample is clipped.
+    pub max_mps2: f64,
+    /// Largest change of a sample per second, m/s^3; a larger jump is limited.
+    pub max_rate_mps3: f64,
+    /// A non-finite sample is replaced by the last valid one for this long, s, then decays.
+    pub hold_s: f64,
+    /// Time constant of the decay to zero after the hold, s.
+    pub decay_s: f64,
+    /// Anti-alias first-order low-pass of the reference, Hz; 0: off.
+    pub lowpass_hz: f64,
+}
+
+impl Default for GuardConfig {
+    fn default() -> Self {
+        Self {
+            max_mps2: 2.0 * 9.81,
+            max_rate_mps3: 500.0,
+            hold_s: 0.05,
+            decay_s: 0.2,
+            lowpass_hz: 0.0,
+        }
+    }
+}
+
 /// The whole configuration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -329,6 +423,10 @@ pub struct Config {
     pub perception: PerceptionConfig,
     /// Drive logs.
     pub drive: DriveConfig,
+    /// `[supervisor]`.
+    pub supervisor: SupervisorConfig,
+    /// `[guard]`.
+    pub guard: GuardConfig,
 }
 
 impl Default for Config {
@@ -381,6 +479,8 @@ impl Default for Config {
                 time_budget_ms: 0.0,
                 qp_max_iterations: 60,
                 rti_qp_tol_mu: 1e-4,
+                rti_max_iterations: 4,
+                rti_circle_tol_m: 5e-4,
                 qp: QpSolverKind::Ipm,
             },
             explicit: ExplicitConfig {
@@ -423,6 +523,8 @@ impl Default for Config {
                 scale: 1.0,
             },
             drive: DriveConfig { lowpass_hz: 0.0 },
+            supervisor: SupervisorConfig::default(),
+            guard: GuardConfig::default(),
         }
     }
 }
@@ -579,8 +681,45 @@ fn bound(key: &str, b: Bound) -> Result<(), Invalid> {
             "min is greater than max",
         ));
     }
+    if b.min > 0.0 || b.max < 0.0 {
+        return Err(Invalid::new(
+            key,
+            format!("{{ min = {}, max = {} }}", b.min, b.max),
+            "must contain 0, the platform's neutral point (it must be able to rest there)",
+        ));
+    }
     Ok(())
 }
+
+/// A fixed-length array read from a TOML array of exactly that length (serde's own reading of
+/// `[f64; N]` from TOML drops the extra entries without a word).
+fn exact_array<'de, D, const N: usize>(d: D) -> Result<[f64; N], D::Error>
+where
+    D: serde::Deserializer<'de>,
+{
+    let v: Vec<f64> = Vec::deserialize(d)?;
+    let len = v.len();
+    v.try_into().map_err(|_| {
+        serde::de::Error::invalid_length(len, &format!("an array of exactly {N} numbers").as_str())
+    })
+}
+
+fn in_range(key: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), Invalid> {
+    finite(key, v)?;
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(Invalid::new(
+            key,
+            v,
+            &format!("must be between {lo} and {hi} {unit}"),
+        ))
+    }
+}
+
+/// The longest NMPC horizon a configuration may ask for, steps (10 s at the default step; the
+/// solver's memory grows linearly with it).
+pub const MAX_HORIZON: i64 = 1000;
 
 impl Config {
     /// Parses and validates a TOML text; `origin` names it in errors (a path or `<string>`).
@@ -626,7 +765,9 @@ impl Config {
     pub fn validate(&self) -> Result<(), Invalid> {
         let p = &self.platform;
         positive("platform.ts_s", p.ts_s)?;
+        in_range("platform.ts_s", p.ts_s, 1e-4, 1.0, "s")?;
         positive("platform.lag_tau_s", p.lag_tau_s)?;
+        in_range("platform.lag_tau_s", p.lag_tau_s, 1e-5, 10.0, "s")?;
         positive("platform.gravity_mps2", p.gravity_mps2)?;
 
         let l = &self.limits;
@@ -685,6 +826,13 @@ impl Config {
                 "must be a positive number of steps",
             ));
         }
+        if self.nmpc.horizon > MAX_HORIZON {
+            return Err(Invalid::new(
+                "nmpc.horizon",
+                self.nmpc.horizon,
+                &format!("must be at most {MAX_HORIZON} steps"),
+            ));
+        }
 
         let nm = &self.nmpc;
         if nm.max_iterations <= 0 {
@@ -703,6 +851,14 @@ impl Config {
         }
         positive("nmpc.tol", nm.tol)?;
         positive("nmpc.rti_qp_tol_mu", nm.rti_qp_tol_mu)?;
+        if !(1..=50).contains(&nm.rti_max_iterations) {
+            return Err(Invalid::new(
+                "nmpc.rti_max_iterations",
+                nm.rti_max_iterations,
+                "must be between 1 and 50",
+            ));
+        }
+        non_negative("nmpc.rti_circle_tol_m", nm.rti_circle_tol_m)?;
         positive("nmpc.soft_l1", nm.soft_l1)?;
         non_negative("nmpc.soft_l2", nm.soft_l2)?;
         non_negative("nmpc.time_budget_ms", nm.time_budget_ms)?;
@@ -764,6 +920,68 @@ impl Config {
         }
         finite("perception.scale", q.scale)?;
         non_negative("drive.lowpass_hz", self.drive.lowpass_hz)?;
+
+        let sv = &self.supervisor;
+        in_range("supervisor.tolerance", sv.tolerance, 0.0, 0.1, "(SI units)")?;
+        in_range("supervisor.engage_s", sv.engage_s, 0.0, 600.0, "s")?;
+        in_range("supervisor.stale_s", sv.stale_s, 0.0, 60.0, "s")?;
+        in_range("supervisor.invalid_s", sv.invalid_s, 0.0, 60.0, "s")?;
+        if !(1..=1_000_000).contains(&sv.max_fallbacks) {
+            return Err(Invalid::new(
+                "supervisor.max_fallbacks",
+                sv.max_fallbacks,
+                "must be between 1 and 1000000 steps",
+            ));
+        }
+        in_range("supervisor.reengage_s", sv.reengage_s, 0.0, 3600.0, "s")?;
+        in_range(
+            "supervisor.stop_horizon_s",
+            sv.stop_horizon_s,
+            0.1,
+            600.0,
+            "s",
+        )?;
+        in_range(
+            "supervisor.brake_rate_1_s",
+            sv.brake_rate_1_s,
+            0.01,
+            100.0,
+            "1/s",
+        )?;
+        in_range(
+            "supervisor.brake_tilt_time_s",
+            sv.brake_tilt_time_s,
+            0.01,
+            100.0,
+            "s",
+        )?;
+        in_range(
+            "supervisor.brake_tilt_rate_time_s",
+            sv.brake_tilt_rate_time_s,
+            0.01,
+            100.0,
+            "s",
+        )?;
+        in_range(
+            "supervisor.brake_tilt_rate_share",
+            sv.brake_tilt_rate_share,
+            0.01,
+            1.0,
+            "",
+        )?;
+        let g = &self.guard;
+        positive("guard.max_mps2", g.max_mps2)?;
+        positive("guard.max_rate_mps3", g.max_rate_mps3)?;
+        in_range("guard.hold_s", g.hold_s, 0.0, 60.0, "s")?;
+        in_range("guard.decay_s", g.decay_s, 1e-3, 60.0, "s")?;
+        non_negative("guard.lowpass_hz", g.lowpass_hz)?;
+        if g.lowpass_hz > 0.0 && g.lowpass_hz >= 0.5 / p.ts_s {
+            return Err(Invalid::new(
+                "guard.lowpass_hz",
+                g.lowpass_hz,
+                "must lie below the Nyquist frequency 1 / (2 platform.ts_s)",
+            ));
+        }
         Ok(())
     }
 

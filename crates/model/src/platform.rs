@@ -520,6 +520,32 @@ impl Constraints {
         }
     }
 
+    /// How far `x` lies inside one constraint (its distance to the nearer end of a box, the
+    /// radius left in a circle), in the constraint's unit; negative outside (minus the
+    /// violation).
+    pub fn margin(&self, c: StateConstraint, x: &State) -> f64 {
+        let l = &self.limits;
+        let (v, viol) = self.eval(c, x);
+        if viol > 0.0 || v.is_nan() {
+            return -viol;
+        }
+        let b = match c {
+            StateConstraint::OmegaLong => l.omega_long,
+            StateConstraint::OmegaLat => l.omega_lat,
+            StateConstraint::ThetaLong => l.theta_long,
+            StateConstraint::ThetaLat => l.theta_lat,
+            StateConstraint::VLong => l.v_long,
+            StateConstraint::VLat => l.v_lat,
+            StateConstraint::ALongTran => l.a_long_tran,
+            StateConstraint::ALatTran => l.a_lat_tran,
+            StateConstraint::BrakingThetaLong => l.braking_theta_long,
+            StateConstraint::BrakingThetaLat => l.braking_theta_lat,
+            StateConstraint::BrakingDisplacement => return l.braking_displacement_radius - v,
+            StateConstraint::Displacement => return l.displacement_radius - v,
+        };
+        (v - b.min).min(b.max - v)
+    }
+
     /// The largest state-constraint violation and which constraint it is (each in its own unit).
     pub fn max_state_violation(&self, x: &State) -> (f64, StateConstraint) {
         let mut worst = (0.0, StateConstraint::OmegaLong);

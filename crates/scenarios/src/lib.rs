@@ -147,6 +147,40 @@ pub enum ScenarioError {
         /// What is wrong, with line and column where known.
         message: String,
     },
+    /// A reference that would exceed the most samples a run may hold.
+    #[error("{what}: {span_s} s at a {ts} s step is {samples:.3e} samples, more than the {max} a reference may hold (27.8 hours at 100 Hz)")]
+    TooLong {
+        /// The scenario or file.
+        what: String,
+        /// Its time span, s.
+        span_s: f64,
+        /// The step, s.
+        ts: f64,
+        /// Samples it would need.
+        samples: f64,
+        /// [`MAX_SAMPLES`].
+        max: usize,
+    },
+}
+
+/// The most samples a reference may hold (160 MB).
+pub const MAX_SAMPLES: usize = 10_000_000;
+
+/// Refuses a span that would need more than [`MAX_SAMPLES`] samples at `ts` (before anything
+/// is allocated).
+pub fn check_span(what: &str, span_s: f64, ts: f64) -> Result<(), ScenarioError> {
+    let samples = span_s / ts;
+    if samples.is_finite() && samples < MAX_SAMPLES as f64 {
+        Ok(())
+    } else {
+        Err(ScenarioError::TooLong {
+            what: what.to_owned(),
+            span_s,
+            ts,
+            samples,
+            max: MAX_SAMPLES,
+        })
+    }
 }
 
 /// Description of a built-in scenario for `mca scenarios`.
@@ -318,6 +352,14 @@ impl Scenario {
         v
     }
 
+    /// The highest frequency of a built-in scenario's content, Hz, where it has one (a sine's).
+    pub fn highest_frequency_hz(&self) -> Option<f64> {
+        match self {
+            Self::Sine { frequency_hz, .. } => Some(*frequency_hz),
+            _ => None,
+        }
+    }
+
     /// A short label naming the scenario and its parameters (`sine-A1-f0.2`).
     pub fn label(&self) -> String {
         match self {
@@ -347,6 +389,21 @@ impl Scenario {
     pub fn reference_for(&self, cfg: &Config) -> Result<Reference, ScenarioError> {
         use std::f64::consts::PI;
         let ts = cfg.platform.ts_s;
+        let label = self.label();
+        match *self {
+            Self::Sine { duration_s, .. }
+            | Self::Step { duration_s, .. }
+            | Self::MultiEvent { duration_s } => check_span(&label, duration_s, ts)?,
+            Self::Track {
+                duration_s: Some(d),
+                ..
+            }
+            | Self::Drive {
+                duration_s: Some(d),
+                ..
+            } => check_span(&label, d, ts).map(|_| ())?,
+            _ => {}
+        }
         Ok(match *self {
             Self::Sine {
                 amplitude,
@@ -362,6 +419,9 @@ impl Scenario {
             Self::MultiEvent { duration_s } => Reference::from_fn(ts, duration_s, multi_event),
             Self::Csv { ref path } => {
                 let (t, f) = read_reference_csv(path)?;
+                if let (Some(a), Some(b)) = (t.first(), t.last()) {
+                    check_span(&label, b - a, ts)?;
+                }
                 Reference {
                     ts,
                     samples: resample(&t, &f, ts),
@@ -375,7 +435,10 @@ impl Scenario {
                     None => Track::hockenheim(),
                     Some(p) => Track::load(p)?,
                 };
-                let vehicle = track.lap(&cfg.track).sampled(ts);
+                track.check_size(&cfg.track)?;
+                let lap = track.lap(&cfg.track);
+                check_span(&label, lap.lap_time, ts)?;
+                let vehicle = lap.sampled(ts);
                 perceived(cfg, vehicle, duration_s)
             }
             Self::Drive {
@@ -383,6 +446,9 @@ impl Scenario {
                 duration_s,
             } => {
                 let log = read_drive_log(path)?;
+                if let (Some(a), Some(b)) = (log.t.first(), log.t.last()) {
+                    check_span(&label, b - a, ts)?;
+                }
                 let mut vehicle = resample(&log.t, &log.a, ts);
                 if cfg.drive.lowpass_hz > 0.0 {
                     for ch in 0..2 {

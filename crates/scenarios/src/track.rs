@@ -56,6 +56,9 @@ pub struct Lap {
     pub lap_time: f64,
 }
 
+/// The most points a resampled track may have (2000 km at 1 m).
+pub const MAX_TRACK_POINTS: usize = 2_000_000;
+
 impl Track {
     /// The built-in Hockenheim centre line.
     pub fn hockenheim() -> Self {
@@ -140,6 +143,24 @@ impl Track {
             return Err(err("the points do not span any length".into()));
         }
         Ok(t)
+    }
+
+    /// Refuses a track whose resampled centre line would hold more than
+    /// [`MAX_TRACK_POINTS`] points at `cfg.step_m` (before anything is allocated).
+    pub fn check_size(&self, cfg: &TrackConfig) -> Result<(), ScenarioError> {
+        let n = self.length() / cfg.step_m;
+        if n.is_finite() && n <= MAX_TRACK_POINTS as f64 {
+            Ok(())
+        } else {
+            Err(ScenarioError::File {
+                path: self.name.clone(),
+                message: format!(
+                    "a lap of {:.3e} m at track.step_m = {} m is {n:.3e} points, more than the {MAX_TRACK_POINTS} a track may have",
+                    self.length(),
+                    cfg.step_m
+                ),
+            })
+        }
     }
 
     /// Length of the closed polyline, m.

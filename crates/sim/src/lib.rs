@@ -1,34 +1,44 @@
 //! # mca-sim: closed-loop simulation
 //!
 //! The plant is the 12-state model itself, discretised exactly, starting at rest (spec section 5).
-//! Each step `k` at `t_k = k Ts`: the controller sees `x_k` and the reference from `t_k` on, and
-//! commands `u_k`; the recorder stores `t_k`, the reference, the achieved specific force
-//! `y(x_k)`, `x_k`, `u_k`, the step report and the wall-clock time of the controller's step; the
-//! plant moves to `x_{k+1} = Ad x_k + Bd u_k`.
+//! Each step `k` at `t_k = k Ts`: the faults due at `t_k` are applied ([`faults`]); the
+//! supervisor ([`mca_cueing::supervisor`]) sees `x_k` and the reference from `t_k` on, steps the
+//! controller where its state lets it, and sends `u_k`; the recorder stores `t_k`, the
+//! reference, the achieved specific force `y(x_k)`, `x_k`, `u_k`, the step's reports and the
+//! wall-clock time of the supervised step; the plant moves to `x_{k+1} = Ad x_k + Bd u_k`.
 //!
-//! [`metrics::Summary`] holds the figures of spec section 6.
+//! [`metrics::Summary`] holds the figures of spec section 6 and the supervisor's;
+//! [`metrics::SafetyStats`] the limits' violations and margins, as they stream.
 //!
 //! ```
-//! use mca_cueing::washout::ClassicalWashout;
+//! use mca_cueing::{supervisor::Supervisor, washout::ClassicalWashout};
 //! use mca_model::{Config, PlatformModel, State};
 //! use mca_scenarios::Scenario;
+//! use mca_sim::{faults::Faults, Setup};
 //! let cfg = Config::default();
 //! let r = Scenario::Step { amplitude: 1.0, duration_s: 2.0 }.reference(0.01).unwrap();
 //! let mut c = ClassicalWashout::new(&cfg);
-//! let trace = mca_sim::simulate(&mut c, &PlatformModel::new(&cfg), &r, State::zeros(), 50, |_| {});
+//! let mut sup = Supervisor::new(&cfg, 50).unwrap();
+//! let model = PlatformModel::new(&cfg);
+//! let faults = Faults::none();
+//! let setup = Setup { model: &model, reference: &r, x0: State::zeros(), preview: 50, faults: &faults };
+//! let trace = mca_sim::simulate(&mut c, &mut sup, &setup, |_| {});
 //! assert_eq!(trace.rows.len(), 201);
 //! ```
 #![warn(missing_docs)]
 
+pub mod faults;
 pub mod metrics;
 pub mod trace;
 
 use std::time::Instant;
 
+use mca_cueing::supervisor::{GuardFlags, Request, Rung, Supervisor, SupervisorState, Transition};
 use mca_cueing::{Controller, StepReport};
-use mca_model::{Input, Output, PlatformModel, State};
+use mca_model::{ix, Input, Output, PlatformModel, State};
 use mca_scenarios::Reference;
 
+use faults::{FaultKind, Faults};
 pub use metrics::Summary;
 pub use trace::Trace;
 
@@ -37,7 +47,7 @@ pub use trace::Trace;
 pub struct Row {
     /// Time, s.
     pub t: f64,
-    /// Reference specific force, m/s^2.
+    /// Reference specific force (as given, before the guard), m/s^2.
     pub f_ref: Output,
     /// Achieved specific force `y(x_k)`, m/s^2.
     pub f: Output,
@@ -45,48 +55,183 @@ pub struct Row {
     pub x: State,
     /// Command sent.
     pub u: Input,
-    /// The controller's report.
+    /// The controller's report (a plain `ok` where the supervisor did not step it).
     pub report: StepReport,
-    /// Wall-clock time of the controller's step, us.
+    /// The rung of the fallback chain that was sent.
+    pub rung: Rung,
+    /// The supervisor's state after the step.
+    pub state: SupervisorState,
+    /// Whether the command sent was admissible.
+    pub admissible: bool,
+    /// The guard's work on the reference.
+    pub guard: GuardFlags,
+    /// The fault injected at this step (its index in [`faults::FAULT_KINDS`]), if any.
+    pub fault: Option<usize>,
+    /// Wall-clock time of the supervised step, us.
     pub solve_us: f64,
 }
 
-/// Runs `controller` in closed loop over the whole reference, starting from `x0`.
-///
-/// `preview` is how many future samples the controller is shown besides the current one (the
-/// horizon); `on_step` is called after every step with its index (for a progress bar).
+/// What a closed-loop run needs besides the controller and the supervisor.
+#[derive(Clone, Copy, Debug)]
+pub struct Setup<'a> {
+    /// The plant.
+    pub model: &'a PlatformModel,
+    /// The reference.
+    pub reference: &'a Reference,
+    /// The initial state.
+    pub x0: State,
+    /// How many future samples the controller is shown besides the current one (the horizon).
+    pub preview: usize,
+    /// The faults to inject.
+    pub faults: &'a Faults,
+}
+
+/// The closed loop, one step at a time (for runs that stream instead of recording).
+#[derive(Clone, Debug)]
+pub struct ClosedLoop {
+    x: State,
+    u: Input,
+    k: usize,
+    next_fault: usize,
+    stall_until: Option<(usize, usize)>,
+    slow_until: Option<usize>,
+    window: Vec<Output>,
+    /// The supervisor's transition of the last step, if any (taken by the caller).
+    pub last_transition: Option<Transition>,
+}
+
+impl ClosedLoop {
+    /// A loop from `setup.x0` at step 0.
+    pub fn new(setup: &Setup) -> Self {
+        Self {
+            x: setup.x0,
+            u: Input::zeros(),
+            k: 0,
+            next_fault: 0,
+            stall_until: None,
+            slow_until: None,
+            window: vec![Output::zeros(); setup.preview + 1],
+            last_transition: None,
+        }
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> usize {
+        self.k
+    }
+
+    /// The plant's state.
+    pub fn state(&self) -> &State {
+        &self.x
+    }
+
+    /// One step; `None` past the reference's end.
+    pub fn step(
+        &mut self,
+        controller: &mut dyn Controller,
+        supervisor: &mut Supervisor,
+        setup: &Setup,
+        request: Request,
+    ) -> Option<Row> {
+        let reference = setup.reference;
+        let n = reference.len();
+        let k = self.k;
+        if k >= n {
+            return None;
+        }
+        let ts = reference.ts;
+        let steps = |d: f64| ((d / ts).round() as usize).max(1);
+        // faults due now
+        let mut fault = None;
+        let mut sample_override = None;
+        while let Some(f) = setup.faults.list.get(self.next_fault) {
+            if (f.t / ts).round() as usize > k {
+                break;
+            }
+            self.next_fault += 1;
+            fault = Some(f.kind.index());
+            match f.kind {
+                FaultKind::Nan => sample_override = Some(Output::new(f64::NAN, f64::NAN)),
+                FaultKind::Spike(v) => sample_override = Some(Output::new(v, v)),
+                FaultKind::Stall(d) => self.stall_until = Some((k, k + steps(d))),
+                FaultKind::SolverSlow(d) => {
+                    self.slow_until = Some(k + steps(d));
+                    controller.force_deadline(true);
+                }
+                FaultKind::StateJump(v) => self.x[ix::S_LONG] += v,
+            }
+        }
+        if let Some(end) = self.slow_until {
+            if k >= end {
+                self.slow_until = None;
+                controller.force_deadline(false);
+            }
+        }
+        let (start, fresh) = match self.stall_until {
+            Some((from, end)) if k < end => (from, false),
+            _ => {
+                self.stall_until = None;
+                (k, true)
+            }
+        };
+        let end = (start + setup.preview + 1).min(n);
+        let len = end - start;
+        self.window[..len].copy_from_slice(&reference.samples[start..end]);
+        if let Some(s) = sample_override {
+            self.window[0] = s;
+        }
+        let clock = Instant::now();
+        let (report, sup) = supervisor.step(
+            controller,
+            &self.x,
+            &self.window[..len],
+            fresh,
+            request,
+            &mut self.u,
+        );
+        let solve_us = clock.elapsed().as_secs_f64() * 1e6;
+        let row = Row {
+            t: k as f64 * ts,
+            f_ref: self.window[0],
+            f: setup.model.output(&self.x),
+            x: self.x,
+            u: self.u,
+            report,
+            rung: sup.rung,
+            state: sup.state,
+            admissible: sup.admissible,
+            guard: sup.guard,
+            fault,
+            solve_us,
+        };
+        self.last_transition = sup.transition;
+        self.x = setup.model.step(&self.x, &self.u);
+        self.k += 1;
+        Some(row)
+    }
+}
+
+/// Runs `controller` under `supervisor` in closed loop over the whole reference; `on_step` is
+/// called after every step with its index (for a progress bar).
 pub fn simulate(
     controller: &mut dyn Controller,
-    model: &PlatformModel,
-    reference: &Reference,
-    x0: State,
-    preview: usize,
+    supervisor: &mut Supervisor,
+    setup: &Setup,
     mut on_step: impl FnMut(usize),
 ) -> Trace {
-    let n = reference.len();
-    let mut rows = Vec::with_capacity(n);
-    let mut x = x0;
-    let mut u = Input::zeros();
-    for k in 0..n {
-        let end = (k + preview + 1).min(n);
-        let window = &reference.samples[k..end];
-        let start = Instant::now();
-        let report = controller.step(&x, window, &mut u);
-        let solve_us = start.elapsed().as_secs_f64() * 1e6;
-        rows.push(Row {
-            t: k as f64 * reference.ts,
-            f_ref: reference.samples[k],
-            f: model.output(&x),
-            x,
-            u,
-            report,
-            solve_us,
-        });
-        x = model.step(&x, &u);
-        on_step(k);
+    let mut rows = Vec::with_capacity(setup.reference.len());
+    let mut events: Vec<Transition> = Vec::new();
+    let mut lp = ClosedLoop::new(setup);
+    while let Some(row) = lp.step(controller, supervisor, setup, Request::None) {
+        if let Some(t) = lp.last_transition.take() {
+            events.push(t);
+        }
+        rows.push(row);
+        on_step(rows.len() - 1);
     }
     Trace {
-        ts: reference.ts,
+        ts: setup.reference.ts,
         rows,
+        events,
     }
 }

@@ -5,11 +5,145 @@
 //! nearest rank (`p`-th: the `ceil(p n / 100)`-th smallest); the largest violation of any hard
 //! limit over the closed-loop trajectory, each limit in its own SI unit (m, rad, m/s, ...).
 
+use mca_cueing::supervisor::Rung;
 use mca_cueing::StepStatus;
-use mca_model::Constraints;
+use mca_model::{Constraints, Input, PlatformModel, State, StateConstraint};
 use serde::Serialize;
 
-use crate::Trace;
+use crate::{Row, Trace};
+
+/// The limits' figures of a run as it streams: per hard limit the largest violation and the
+/// smallest margin of every state the commands led to, counted only from states that were
+/// themselves inside the limits (to the tolerance): a state a disturbance put outside is the
+/// disturbance's, and is counted apart.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SafetyStats {
+    cons: Constraints,
+    tolerance: f64,
+    /// Steps seen.
+    pub steps: u64,
+    /// Per limit (order of [`StateConstraint::ALL`]) the largest violation of a commanded next
+    /// state, in the limit's unit.
+    pub max_violation: [f64; 12],
+    /// Per limit the smallest margin of a commanded next state (negative: a violation).
+    pub min_margin: [f64; 12],
+    /// The largest input-bound violation of a command.
+    pub max_input_violation: f64,
+    /// Commands with a non-finite entry.
+    pub non_finite_commands: u64,
+    /// Steps whose measured state was outside the limits (after a disturbance).
+    pub steps_outside: u64,
+    /// Steps per rung (order of [`Rung::ALL`]).
+    pub rungs: [u64; 5],
+    /// Steps whose command was not admissible.
+    pub inadmissible: u64,
+}
+
+impl SafetyStats {
+    /// Empty figures for these limits.
+    pub fn new(cons: &Constraints, tolerance: f64) -> Self {
+        Self {
+            cons: *cons,
+            tolerance,
+            steps: 0,
+            max_violation: [0.0; 12],
+            min_margin: [f64::INFINITY; 12],
+            max_input_violation: 0.0,
+            non_finite_commands: 0,
+            steps_outside: 0,
+            rungs: [0; 5],
+            inadmissible: 0,
+        }
+    }
+
+    /// Adds a step: the state `x`, the command `u` sent there, its rung and admissibility.
+    pub fn push(&mut self, model: &PlatformModel, x: &State, u: &Input, rung: Rung, ok: bool) {
+        self.steps += 1;
+        self.rungs[rung.index()] += 1;
+        if !ok {
+            self.inadmissible += 1;
+        }
+        if !u.iter().all(|v| v.is_finite()) {
+            self.non_finite_commands += 1;
+        }
+        let vu = self.cons.max_input_violation(u);
+        self.max_input_violation = if vu.is_nan() {
+            f64::INFINITY
+        } else {
+            self.max_input_violation.max(vu)
+        };
+        let (v, _) = self.cons.max_state_violation(x);
+        if !(v <= self.tolerance) {
+            self.steps_outside += 1;
+            return;
+        }
+        let x1 = model.step(x, u);
+        for (i, c) in StateConstraint::ALL.iter().enumerate() {
+            let m = self.cons.margin(*c, &x1);
+            let m = if m.is_nan() { f64::NEG_INFINITY } else { m };
+            self.min_margin[i] = self.min_margin[i].min(m);
+            self.max_violation[i] = self.max_violation[i].max(-m);
+        }
+    }
+
+    /// The largest commanded violation of any limit, and which.
+    pub fn worst(&self) -> (f64, StateConstraint) {
+        let mut w = (0.0, StateConstraint::ALL[0]);
+        for (i, c) in StateConstraint::ALL.iter().enumerate() {
+            if self.max_violation[i] > w.0 {
+                w = (self.max_violation[i], *c);
+            }
+        }
+        w
+    }
+
+    /// Whether every commanded next state kept every limit to the tolerance and every command was
+    /// finite and inside its bounds.
+    pub fn held(&self) -> bool {
+        self.worst().0 <= self.tolerance
+            && self.non_finite_commands == 0
+            && self.max_input_violation == 0.0
+    }
+}
+
+/// Steps per rung of the fallback chain.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct RungCounts {
+    /// The controller's own command.
+    pub primary: u64,
+    /// The best iterate of a solve cut short.
+    pub best_iterate: u64,
+    /// The explicit table's law.
+    pub table: u64,
+    /// The previous plan's input.
+    pub previous_plan: u64,
+    /// The braking law.
+    pub brake: u64,
+}
+
+impl RungCounts {
+    /// From counts in the order of [`Rung::ALL`].
+    pub fn of(c: &[u64; 5]) -> Self {
+        Self {
+            primary: c[0],
+            best_iterate: c[1],
+            table: c[2],
+            previous_plan: c[3],
+            brake: c[4],
+        }
+    }
+}
+
+/// What the input guard did over a run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct GuardCounts {
+    /// Non-finite samples replaced.
+    pub replaced: usize,
+    /// Samples clipped to the plausible bound.
+    pub clipped: usize,
+    /// Jumps limited to the rate bound.
+    pub rate_limited: usize,
+}
 
 /// Mean, standard deviation and maximum of a per-step count (`null` where it does not apply).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -121,8 +255,24 @@ pub struct Summary {
     pub max_violation: f64,
     /// Steps that hit the iteration cap.
     pub cap_hits: usize,
-    /// Steps that hit the deadline or took longer than it.
+    /// Steps whose supervised step took longer than the real-time deadline `Ts`.
     pub deadline_misses: usize,
+    /// Steps whose solve ran out of its time budget (status `deadline`).
+    pub budget_hits: usize,
+    /// Steps per rung of the fallback chain.
+    pub fallbacks: RungCounts,
+    /// Steps whose command was not admissible (only where nothing was: a state outside the
+    /// limits, a fault).
+    pub inadmissible: u64,
+    /// The largest violation of any hard limit by a state a command led to from a state inside
+    /// the limits (the rule's figure; `max_violation` also counts disturbances).
+    pub max_commanded_violation: f64,
+    /// What the input guard did.
+    pub guard: GuardCounts,
+    /// Faults injected.
+    pub faults: usize,
+    /// The supervisor's state changes.
+    pub events: usize,
     /// Steps whose parameter was outside every region of the explicit table (`null` without one).
     pub explicit_misses: Option<usize>,
     /// Steps whose command was clamped (not in `summary.json`).
@@ -148,6 +298,10 @@ pub struct SummaryContext<'a> {
     pub uses_table: bool,
     /// Real-time deadline per step, us.
     pub deadline_us: f64,
+    /// The plant, for the commanded next states.
+    pub model: &'a PlatformModel,
+    /// The supervisor's tolerance.
+    pub tolerance: f64,
 }
 
 /// The summary of a trace.
@@ -181,6 +335,10 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         }
     }
     let count = |p: &dyn Fn(&crate::Row) -> bool| trace.rows.iter().filter(|r| p(r)).count();
+    let mut safety = SafetyStats::new(cons, ctx.tolerance);
+    for r in &trace.rows {
+        safety.push(ctx.model, &r.x, &r.u, r.rung, r.admissible);
+    }
     Summary {
         scenario: ctx.scenario.to_owned(),
         controller: ctx.controller.to_owned(),
@@ -200,9 +358,18 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         },
         max_violation,
         cap_hits: count(&|r| r.report.status == StepStatus::MaxIterations),
-        deadline_misses: count(&|r| {
-            r.report.status == StepStatus::Deadline || r.solve_us > ctx.deadline_us
-        }),
+        deadline_misses: count(&|r| r.solve_us > ctx.deadline_us),
+        budget_hits: count(&|r| r.report.status == StepStatus::Deadline),
+        fallbacks: RungCounts::of(&safety.rungs),
+        inadmissible: safety.inadmissible,
+        max_commanded_violation: safety.worst().0.max(safety.max_input_violation),
+        guard: GuardCounts {
+            replaced: count(&|r: &Row| r.guard.replaced),
+            clipped: count(&|r: &Row| r.guard.clipped),
+            rate_limited: count(&|r: &Row| r.guard.rate_limited),
+        },
+        faults: count(&|r| r.fault.is_some()),
+        events: trace.events.len(),
         explicit_misses: ctx.uses_table.then(|| count(&|r| r.report.explicit_miss)),
         clamped: count(&|r| r.report.clamped),
         worst_constraint: worst,
@@ -280,10 +447,20 @@ mod tests {
                 x,
                 u: Input::zeros(),
                 report,
+                rung: if k == 1 { Rung::Brake } else { Rung::Primary },
+                state: mca_cueing::supervisor::SupervisorState::Engaged,
+                admissible: true,
+                guard: Default::default(),
+                fault: None,
                 solve_us: [100.0, 20000.0, 50.0, 10.0][k as usize],
             });
         }
-        let trace = Trace { ts: 0.01, rows };
+        let trace = Trace {
+            ts: 0.01,
+            rows,
+            events: Vec::new(),
+        };
+        let model = mca_model::PlatformModel::new(&cfg);
         let ctx = SummaryContext {
             scenario: "s",
             controller: "c",
@@ -291,8 +468,15 @@ mod tests {
             mode: None,
             uses_table: false,
             deadline_us: 10_000.0,
+            model: &model,
+            tolerance: 1e-3,
         };
         let s = summarize(&trace, &cons, &ctx);
+        // the state outside the limits (row 2) is not a command's
+        assert_eq!(s.max_commanded_violation, 0.0);
+        assert_eq!(s.fallbacks.brake, 1);
+        assert_eq!(s.fallbacks.primary, 3);
+        assert_eq!(s.budget_hits, 0);
         assert_relative_eq!(s.max_violation, 1f64.to_radians(), max_relative = 1e-12);
         assert_eq!(s.worst_constraint, Some("theta_long"));
         assert_eq!(s.cap_hits, 1);
@@ -327,6 +511,13 @@ mod tests {
             "cap_hits",
             "deadline_misses",
             "explicit_misses",
+            "budget_hits",
+            "fallbacks",
+            "inadmissible",
+            "max_commanded_violation",
+            "guard",
+            "faults",
+            "events",
         ];
         expected.sort_unstable();
         assert_eq!(keys, expected);
