@@ -73,7 +73,7 @@ impl SafetyStats {
             self.max_input_violation.max(vu)
         };
         let (v, _) = self.cons.max_state_violation(x);
-        if !(v <= self.tolerance) {
+        if v.is_nan() || v > self.tolerance {
             self.steps_outside += 1;
             return;
         }
