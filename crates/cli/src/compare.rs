@@ -358,12 +358,15 @@ pub fn tracking_channel_svg(
     for (_, tr) in traces {
         for r in &tr.rows {
             for v in [r.f[channel], r.f_ref[channel]] {
-                lo = lo.min(v);
-                hi = hi.max(v);
+                if v.is_finite() {
+                    lo = lo.min(v);
+                    hi = hi.max(v);
+                }
             }
         }
     }
-    let pad = ((hi - lo) * 0.1).max(1e-3);
+    let (lo, hi) = crate::plot::value_range(lo, hi, 0.1, 1e-3);
+    let t_end = t_end.clamp(1e-3, crate::plot::CLIP);
     let name = if channel == 0 {
         "longitudinal"
     } else {
@@ -377,7 +380,7 @@ pub fn tracking_channel_svg(
         .margin(10)
         .x_label_area_size(35)
         .y_label_area_size(55)
-        .build_cartesian_2d(0.0..t_end, (lo - pad)..(hi + pad))?;
+        .build_cartesian_2d(0.0..t_end, lo..hi)?;
     chart
         .configure_mesh()
         .x_desc("t (s)")
@@ -389,7 +392,7 @@ pub fn tracking_channel_svg(
         .draw()?;
     chart
         .draw_series(LineSeries::new(
-            first.rows.iter().map(|r| (r.t, r.f_ref[channel])),
+            crate::plot::drawable(first.rows.iter().map(|r| (r.t, r.f_ref[channel]))),
             BLACK.stroke_width(2),
         ))?
         .label("reference")
@@ -399,7 +402,7 @@ pub fn tracking_channel_svg(
         let c = colors[i % colors.len()];
         chart
             .draw_series(LineSeries::new(
-                tr.rows.iter().map(|r| (r.t, r.f[channel])),
+                crate::plot::drawable(tr.rows.iter().map(|r| (r.t, r.f[channel]))),
                 c.stroke_width(1),
             ))?
             .label(s.as_str())

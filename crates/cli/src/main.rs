@@ -48,6 +48,9 @@ enum Command {
         #[command(subcommand)]
         action: TableAction,
     },
+    /// Random faults of every kind on random references, on a virtual clock: the limits'
+    /// figures of the supervised controller.
+    Soak(SoakArgs),
     /// Inspect a track drive.
     Track {
         #[command(subcommand)]
@@ -338,6 +341,21 @@ enum StrategyArg {
     HybridFirst,
     /// Every explicit input held for Ts_e / Ts steps (hybrid controller).
     HybridAll,
+}
+
+#[derive(Args, Debug)]
+struct SoakArgs {
+    /// Simulated hours.
+    #[arg(long, default_value_t = 1.0)]
+    hours: f64,
+    /// Seed of the random references and faults.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Mean time between faults, s.
+    #[arg(long, default_value_t = 10.0)]
+    fault_every: f64,
+    #[command(flatten)]
+    run: RunArgs,
 }
 
 #[derive(Args, Debug)]
@@ -732,7 +750,19 @@ fn print_table_info(t: &Table, path: &Path) {
     );
 }
 
+/// Printing into a closed pipe (`mca track info hockenheim | head -1`) ends the process quietly,
+/// as other command-line tools do, instead of a panic in `println!`: Rust starts with SIGPIPE
+/// ignored, so the write fails; the default action is restored here.
+fn quiet_on_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: setting a signal's disposition to its default before any thread is started.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    quiet_on_closed_pipe();
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Run(a) => run(a),
@@ -750,6 +780,7 @@ fn main() -> ExitCode {
         } => load_config(config.as_deref()).map(|c| print!("{}", c.to_toml())),
         Command::Table { action } => table_command(action),
         Command::Compare(a) => compare_command(a),
+        Command::Soak(a) => soak::command(a.hours, a.seed, a.fault_every, &a.run),
         Command::Track {
             action: TrackAction::Info { name, config },
         } => track_info(name, config.as_deref()),

@@ -1,1 +1,103 @@
 //! `mca soak`: random faults of every kind on random references, on a virtual clock.
+
+use mca_model::StateConstraint;
+use mca_sim::faults::FAULT_KINDS;
+use mca_sim::soak::{soak, SoakSettings};
+
+use crate::{load_config, make_controller, progress, CliResult, RunArgs};
+
+/// The longest soak, hours (the random reference is held: 5.8 MB an hour).
+pub const MAX_HOURS: f64 = 100.0;
+
+/// Runs the soak and prints its figures; fails (exit 1) when a limit was broken beyond the
+/// tolerance or a command was not finite.
+pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> CliResult<()> {
+    if !(hours.is_finite() && hours > 0.0 && hours <= MAX_HOURS) {
+        return Err(format!("--hours {hours}: must be positive and at most {MAX_HOURS}").into());
+    }
+    if !(fault_every_s.is_finite() && fault_every_s >= 0.1) {
+        return Err(format!("--fault-every {fault_every_s}: must be at least 0.1 s").into());
+    }
+    let cfg = load_config(args.config.as_deref())?;
+    let mut controller = make_controller(args, &cfg)?;
+    let duration_s = hours * 3600.0;
+    let steps = (duration_s / cfg.platform.ts_s) as usize + 1;
+    let pb = progress(steps, "soak");
+    let settings = SoakSettings {
+        duration_s,
+        seed,
+        fault_every_s,
+    };
+    let r = soak(&cfg, controller.as_mut(), &settings, |k| {
+        if k % 256 == 0 {
+            pb.set_position(k as u64)
+        }
+    })
+    .ok_or("the supervisor's braking law does not bring this configuration's platform to rest")?;
+    pb.finish_and_clear();
+    let s = &r.safety;
+    println!(
+        "soak {} h of {} ({}{}), seed {seed}: {} steps in {:.1} s wall ({:.1}x real time)",
+        hours,
+        controller.name(),
+        controller.mode().unwrap_or("-"),
+        controller
+            .strategy()
+            .map(|s| format!(", {s}"))
+            .unwrap_or_default(),
+        s.steps,
+        r.wall_s,
+        duration_s / r.wall_s.max(1e-9)
+    );
+    let faults: Vec<String> = FAULT_KINDS
+        .iter()
+        .zip(r.faults)
+        .map(|(k, n)| format!("{k} {n}"))
+        .collect();
+    println!(
+        "  faults injected {} ({})",
+        r.faults.iter().sum::<u64>(),
+        faults.join(", ")
+    );
+    println!(
+        "  commands: primary {}  best-iterate {}  table {}  previous-plan {}  brake {}   not admissible {}",
+        s.rungs[0], s.rungs[1], s.rungs[2], s.rungs[3], s.rungs[4], s.inadmissible
+    );
+    println!(
+        "  supervisor: {} transitions, {} fault resets; steps engaged {} engaging {} washing-out {} parked {}",
+        r.transitions, r.resets, r.states[2], r.states[1], r.states[3], r.states[4]
+    );
+    println!(
+        "  step time p50 {:.1} us  p99 {:.1} us  max {:.1} us",
+        r.step_us[0], r.step_us[1], r.step_us[2]
+    );
+    println!(
+        "  non-finite commands {}   largest input-bound violation {:.3e}   steps with the state outside after a disturbance {}",
+        s.non_finite_commands, s.max_input_violation, s.steps_outside
+    );
+    println!(
+        "  per limit (tolerance {:e}): largest violation / smallest margin of the commanded next states",
+        cfg.supervisor.tolerance
+    );
+    for (i, c) in StateConstraint::ALL.iter().enumerate() {
+        println!(
+            "    {:<22} {:>10.3e} / {:>10.3e} {}",
+            c.name(),
+            s.max_violation[i],
+            s.min_margin[i],
+            c.unit()
+        );
+    }
+    if s.held() {
+        println!("  every limit held to the tolerance");
+        Ok(())
+    } else {
+        let (v, c) = s.worst();
+        Err(format!(
+            "a limit was broken: {} by {v:.3e} {} (or a command was not finite or out of bounds)",
+            c.name(),
+            c.unit()
+        )
+        .into())
+    }
+}

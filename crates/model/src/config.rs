@@ -645,11 +645,21 @@ impl Invalid {
     }
 }
 
+/// A number as a person would write it: plainly, or in exponent form where it is very small or
+/// very large (`1e-300`, not three hundred zeros).
+fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e9).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 fn finite(key: &str, v: f64) -> Result<(), Invalid> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(Invalid::new(key, v, "must be a finite number"))
+        Err(Invalid::new(key, num(v), "must be a finite number"))
     }
 }
 
@@ -658,7 +668,7 @@ fn positive(key: &str, v: f64) -> Result<(), Invalid> {
     if v > 0.0 {
         Ok(())
     } else {
-        Err(Invalid::new(key, v, "must be positive"))
+        Err(Invalid::new(key, num(v), "must be positive"))
     }
 }
 
@@ -667,7 +677,7 @@ fn non_negative(key: &str, v: f64) -> Result<(), Invalid> {
     if v >= 0.0 {
         Ok(())
     } else {
-        Err(Invalid::new(key, v, "must not be negative"))
+        Err(Invalid::new(key, num(v), "must not be negative"))
     }
 }
 
@@ -711,7 +721,7 @@ fn in_range(key: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), Inval
     } else {
         Err(Invalid::new(
             key,
-            v,
+            num(v),
             &format!("must be between {lo} and {hi} {unit}"),
         ))
     }

@@ -29,6 +29,7 @@
 
 pub mod faults;
 pub mod metrics;
+pub mod soak;
 pub mod trace;
 
 use std::time::Instant;
