@@ -20,7 +20,8 @@ pub const CLIP: f64 = 1e9;
 /// smallest and its largest, so peaks survive).
 pub fn drawable(points: impl ExactSizeIterator<Item = (f64, f64)>) -> Vec<(f64, f64)> {
     let n = points.len();
-    let clip = |(t, v): (f64, f64)| (t.is_finite() && !v.is_nan()).then(|| (t, v.clamp(-CLIP, CLIP)));
+    let clip =
+        |(t, v): (f64, f64)| (t.is_finite() && !v.is_nan()).then(|| (t, v.clamp(-CLIP, CLIP)));
     if n <= MAX_POINTS {
         return points.filter_map(clip).collect();
     }
@@ -29,8 +30,14 @@ pub fn drawable(points: impl ExactSizeIterator<Item = (f64, f64)>) -> Vec<(f64, 
     let mut buf: Vec<(f64, f64)> = Vec::with_capacity(bucket);
     let flush = |buf: &mut Vec<(f64, f64)>, out: &mut Vec<(f64, f64)>| {
         if let Some(&first) = buf.first() {
-            let lo = buf.iter().copied().fold(first, |a, b| if b.1 < a.1 { b } else { a });
-            let hi = buf.iter().copied().fold(first, |a, b| if b.1 > a.1 { b } else { a });
+            let lo = buf
+                .iter()
+                .copied()
+                .fold(first, |a, b| if b.1 < a.1 { b } else { a });
+            let hi = buf
+                .iter()
+                .copied()
+                .fold(first, |a, b| if b.1 > a.1 { b } else { a });
             let mut three = [first, lo, hi];
             three.sort_by(|a, b| a.0.total_cmp(&b.0));
             out.extend(three);

@@ -4,7 +4,7 @@
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::washout::ClassicalWashout;
@@ -15,18 +15,29 @@ use mca_scenarios::{Scenario, ScenarioParams};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
     // const-initialised, no destructor: reading it never allocates
     static COUNTING: Cell<bool> = const { Cell::new(false) };
+    // per thread, so that two tests running at once do not count each other's allocations
+    static COUNT: Cell<usize> = const { Cell::new(0) };
 }
 
 fn count() {
     if COUNTING.try_with(Cell::get).unwrap_or(false) {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        let _ = COUNT.try_with(|c| c.set(c.get() + 1));
     }
 }
+
+/// This thread's allocations so far.
+struct Allocations;
+
+impl Allocations {
+    fn load(&self, _: Ordering) -> usize {
+        COUNT.with(Cell::get)
+    }
+}
+
+static ALLOCATIONS: Allocations = Allocations;
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
@@ -92,4 +103,46 @@ fn control_steps_allocate_nothing() {
     }
     let mut w = ClassicalWashout::new(&cfg);
     assert_eq!(allocations_per_run(&mut w, 200), 0);
+}
+
+/// The supervised step (guard, controller, rule, fallback chain, braking law, transitions)
+/// allocates nothing either, through faults: a NaN reference, a forced deadline, a stale input.
+#[test]
+fn supervised_steps_allocate_nothing() {
+    use mca_cueing::supervisor::{Request, Supervisor};
+    COUNTING.with(|c| c.set(true));
+    let cfg = Config::default();
+    let model = PlatformModel::new(&cfg);
+    let reference = Scenario::parse("multi-event", &ScenarioParams::default())
+        .unwrap()
+        .reference(cfg.platform.ts_s)
+        .unwrap();
+    let settings = NmpcSettings::from_config(&cfg);
+    let mut controllers: Vec<Box<dyn Controller>> = vec![
+        Box::new(NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap()),
+        Box::new(ClassicalWashout::new(&cfg)),
+    ];
+    for c in &mut controllers {
+        let mut sup = Supervisor::new(&cfg, cfg.horizon()).unwrap();
+        let mut x = State::zeros();
+        let mut u = Input::zeros();
+        let mut window = vec![mca_model::Output::zeros(); 51];
+        let mut before = 0;
+        for k in 0..400 {
+            if k == 1 {
+                before = ALLOCATIONS.load(Ordering::SeqCst);
+            }
+            let j = k + 90;
+            window.copy_from_slice(&reference.samples[j..j + 51]);
+            if k % 37 == 5 {
+                window[0] = mca_model::Output::new(f64::NAN, 1e30);
+            }
+            c.force_deadline((120..140).contains(&k));
+            let fresh = !(200..230).contains(&k);
+            sup.step(c.as_mut(), &x, &window, fresh, Request::None, &mut u);
+            x = model.step(&x, &u);
+        }
+        let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        assert_eq!(n, 0, "{}: {n} allocations", c.name());
+    }
 }

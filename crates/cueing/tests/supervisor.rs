@@ -1,0 +1,476 @@
+//! The supervisor: each rung of the fallback chain and each state transition triggered on purpose
+//! (with a scripted controller), the braking law's rest set and recursive admissibility, and the
+//! real controllers under faults that used to throw the platform out of its workspace.
+
+use std::time::Duration;
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::supervisor::{
+    BrakingLaw, Cause, InputGuard, Request, Rung, SafetyRule, Supervisor, SupervisorState,
+};
+use mca_cueing::washout::ClassicalWashout;
+use mca_cueing::{Controller, StepReport, StepStatus};
+use mca_implicit::{Mode, NmpcSettings};
+use mca_model::{ix, Config, Constraints, Input, Output, PlatformModel, State};
+
+/// A controller whose outcome the test sets.
+struct Scripted {
+    status: StepStatus,
+    command: Input,
+    table: Option<Input>,
+    plan: Option<Input>,
+    resets: usize,
+}
+
+impl Scripted {
+    fn new(status: StepStatus, command: Input) -> Self {
+        Self {
+            status,
+            command,
+            table: None,
+            plan: None,
+            resets: 0,
+        }
+    }
+}
+
+impl Controller for Scripted {
+    fn name(&self) -> &'static str {
+        "scripted"
+    }
+    fn step(&mut self, _x: &State, _r: &[Output], u: &mut Input) -> StepReport {
+        *u = self.command;
+        StepReport::simple(self.status, false)
+    }
+    fn reset(&mut self) {
+        self.resets += 1;
+    }
+    fn fallback(&mut self, rung: Rung, _x: &State, u: &mut Input) -> bool {
+        let v = match rung {
+            Rung::Table => self.table,
+            Rung::PreviousPlan => self.plan,
+            _ => None,
+        };
+        if let Some(v) = v {
+            *u = v;
+        }
+        v.is_some()
+    }
+}
+
+fn cfg() -> Config {
+    Config::default()
+}
+
+/// The command sent is finite, inside the input bounds, and the next state inside the limits.
+fn assert_safe(cfg: &Config, x: &State, u: &Input) {
+    let cons = Constraints::new(cfg);
+    assert!(u.iter().all(|v| v.is_finite()), "{u:?}");
+    assert_eq!(cons.max_input_violation(u), 0.0, "{u:?}");
+    let x1 = PlatformModel::new(cfg).step(x, u);
+    let (v, c) = cons.max_state_violation(&x1);
+    assert!(v <= cfg.supervisor.tolerance, "{} by {v}", c.name());
+}
+
+/// A state moving fast towards the workspace edge: surge 0.2 m at 0.2 m/s.
+fn moving() -> State {
+    let mut x = State::zeros();
+    x[ix::S_LONG] = 0.2;
+    x[ix::V_LONG] = 0.1;
+    x
+}
+
+/// A command that throws the platform out: full surge acceleration.
+fn runaway() -> Input {
+    Input::new(5.0, 0.0, 0.0, 0.0)
+}
+
+fn one_step(c: &mut dyn Controller, x: &State) -> (Input, Rung, bool) {
+    let cfg = cfg();
+    let mut sup = Supervisor::new(&cfg, 50).unwrap();
+    let mut u = Input::zeros();
+    let (_, r) = sup.step(c, x, &[Output::new(1.0, 1.0)], true, Request::None, &mut u);
+    assert_safe(&cfg, x, &u);
+    (u, r.rung, r.admissible)
+}
+
+#[test]
+fn each_rung_of_the_chain() {
+    let x = moving();
+    let small = Input::new(-0.1, 0.0, 0.0, 0.0);
+    let cases = [
+        // (status, command, table, plan) -> rung
+        (StepStatus::Converged, small, None, None, Rung::Primary),
+        (StepStatus::Ok, small, None, None, Rung::Primary),
+        (StepStatus::Deadline, small, None, None, Rung::BestIterate),
+        (
+            StepStatus::MaxIterations,
+            small,
+            None,
+            None,
+            Rung::BestIterate,
+        ),
+        // the best iterate breaks the rule: the table
+        (
+            StepStatus::Deadline,
+            runaway(),
+            Some(small),
+            None,
+            Rung::Table,
+        ),
+        // an unusable solve: its command is not even tried
+        (
+            StepStatus::Infeasible,
+            small,
+            Some(small * 0.5),
+            None,
+            Rung::Table,
+        ),
+        // the table's law breaks the rule too: the previous plan
+        (
+            StepStatus::NonFinite,
+            small,
+            Some(runaway()),
+            Some(small),
+            Rung::PreviousPlan,
+        ),
+        // nothing admissible: the braking law
+        (
+            StepStatus::Converged,
+            runaway(),
+            Some(runaway()),
+            Some(runaway()),
+            Rung::Brake,
+        ),
+        (StepStatus::Infeasible, small, None, None, Rung::Brake),
+    ];
+    for (status, command, table, plan, want) in cases {
+        let mut c = Scripted::new(status, command);
+        c.table = table;
+        c.plan = plan;
+        let (u, rung, ok) = one_step(&mut c, &x);
+        assert_eq!(rung, want, "{status:?}");
+        assert!(ok);
+        if want == Rung::Brake {
+            let mut b = Input::zeros();
+            SafetyRule::new(&cfg()).unwrap().law().command(&x, &mut b);
+            assert_eq!(u, b);
+        }
+    }
+}
+
+#[test]
+fn a_non_finite_command_is_never_sent() {
+    let mut c = Scripted::new(
+        StepStatus::Converged,
+        Input::new(f64::NAN, 0.0, f64::INFINITY, 0.0),
+    );
+    let (_, rung, _) = one_step(&mut c, &moving());
+    assert_eq!(rung, Rung::Brake);
+}
+
+#[test]
+fn the_held_runaway_command_is_refused_every_step() {
+    // a controller that keeps its last command (the defect this supervisor exists for): the
+    // platform stays inside its limits for 20 s
+    let cfg = cfg();
+    let model = PlatformModel::new(&cfg);
+    let mut c = Scripted::new(StepStatus::Converged, Input::new(2.0, 0.3, -2.0, -0.3));
+    let mut sup = Supervisor::new(&cfg, 50).unwrap();
+    let mut x = State::zeros();
+    let mut u = Input::zeros();
+    let mut refused = 0;
+    for _ in 0..2000 {
+        let (_, r) = sup.step(
+            &mut c,
+            &x,
+            &[Output::new(1.0, 1.0)],
+            true,
+            Request::None,
+            &mut u,
+        );
+        assert_safe(&cfg, &x, &u);
+        refused += usize::from(r.rung != Rung::Primary);
+        x = model.step(&x, &u);
+    }
+    assert!(refused > 100, "{refused}");
+}
+
+#[test]
+fn braking_law_rests_and_stays_admissible_from_every_certified_state() {
+    // recursive admissibility: from a state whose way to stop is certified, the braking law's
+    // command is admissible, step after step, until rest
+    let cfg = cfg();
+    let rule = SafetyRule::new(&cfg).unwrap();
+    let law = rule.law();
+    let model = PlatformModel::new(&cfg);
+    let mut certified = 0;
+    for seed in 0..200u64 {
+        let mut x = State::zeros();
+        let h = |i: u64| ((seed * 7919 + i * 104_729) % 1000) as f64 / 500.0 - 1.0;
+        x[ix::S_LONG] = 0.3 * h(1);
+        x[ix::S_LAT] = 0.3 * h(2);
+        x[ix::V_LONG] = 0.1 * h(3);
+        x[ix::V_LAT] = 0.1 * h(4);
+        x[ix::THETA_LONG] = 0.4 * h(5);
+        x[ix::THETA_LAT] = 0.4 * h(6);
+        x[ix::OMEGA_LONG] = 0.04 * h(7);
+        x[ix::OMEGA_LAT] = 0.03 * h(8);
+        x[ix::A_LONG_TRAN] = 0.2 * h(9);
+        x[ix::A_LONG_ROT] = 0.5 * h(10);
+        if !(rule.inside(&x) && rule.way_to_stop(&x).is_ok()) {
+            continue;
+        }
+        certified += 1;
+        let mut u = Input::zeros();
+        let mut k = 0;
+        while !law.at_rest(&x) {
+            law.command(&x, &mut u);
+            assert!(rule.check(&x, &u).is_ok(), "seed {seed}, step {k}");
+            x = model.step(&x, &u);
+            k += 1;
+            assert!(k < 3000, "seed {seed}: no rest in 30 s");
+        }
+        // and in the rest set the law keeps every limit and decays
+        for _ in 0..500 {
+            law.command(&x, &mut u);
+            x = model.step(&x, &u);
+            assert!(law.at_rest(&x) || x.amax() < 1.0);
+            assert!(rule.inside(&x));
+        }
+    }
+    assert!(certified > 50, "{certified}");
+}
+
+#[test]
+fn braking_law_of_the_defaults_exists_and_its_rest_set_is_not_empty() {
+    let law = BrakingLaw::new(&cfg()).unwrap();
+    for chain in law.rest_set() {
+        assert!(chain.iter().all(|w| *w > 0.0 && w.is_finite()), "{chain:?}");
+    }
+    assert!(law.at_rest(&State::zeros()));
+}
+
+fn run(
+    sup: &mut Supervisor,
+    c: &mut dyn Controller,
+    x: &mut State,
+    steps: usize,
+    input: impl Fn(usize) -> (Output, bool, Request),
+) -> Vec<(f64, SupervisorState, SupervisorState, Cause)> {
+    let cfg = cfg();
+    let model = PlatformModel::new(&cfg);
+    let mut u = Input::zeros();
+    let mut events = Vec::new();
+    for k in 0..steps {
+        let (r, fresh, req) = input(k);
+        let (_, rep) = sup.step(c, x, &[r], fresh, req, &mut u);
+        assert_safe(&cfg, x, &u);
+        if let Some(t) = rep.transition {
+            events.push((t.t, t.from, t.to, t.cause));
+        }
+        *x = model.step(x, &u);
+    }
+    events
+}
+
+#[test]
+fn every_transition() {
+    use SupervisorState as S;
+    let mut cfg = cfg();
+    cfg.supervisor.start_engaged = false;
+    let mut sup = Supervisor::new(&cfg, 50).unwrap();
+    let mut w = ClassicalWashout::new(&cfg);
+    let mut x = State::zeros();
+    let r = Output::new(0.5, -0.5);
+    // idle -> engaging at once, engaging -> engaged after the 1 s ramp
+    let e = run(&mut sup, &mut w, &mut x, 150, |_| (r, true, Request::None));
+    assert_eq!(
+        (e[0].1, e[0].2, e[0].3),
+        (S::Idle, S::Engaging, Cause::EngageRequest)
+    );
+    assert_eq!(
+        (e[1].1, e[1].2, e[1].3),
+        (S::Engaging, S::Engaged, Cause::Ramped)
+    );
+    assert!((e[1].0 - 1.0).abs() < 0.015, "{}", e[1].0);
+    // engaged -> washing-out on request -> parked at rest; no re-engaging on request until
+    // parked
+    let e = run(&mut sup, &mut w, &mut x, 1500, |k| {
+        (
+            r,
+            false,
+            if k == 0 {
+                Request::Washout
+            } else {
+                Request::None
+            },
+        )
+    });
+    assert_eq!(
+        (e[0].1, e[0].2, e[0].3),
+        (S::Engaged, S::WashingOut, Cause::WashoutRequest)
+    );
+    assert_eq!(
+        (e[1].1, e[1].2, e[1].3),
+        (S::WashingOut, S::Parked, Cause::AtRest)
+    );
+    // parked -> engaging on request
+    let e = run(&mut sup, &mut w, &mut x, 120, |k| {
+        (
+            r,
+            true,
+            if k == 0 {
+                Request::Engage
+            } else {
+                Request::None
+            },
+        )
+    });
+    assert_eq!(
+        (e[0].1, e[0].2, e[0].3),
+        (S::Parked, S::Engaging, Cause::EngageRequest)
+    );
+    // stale input -> washing-out
+    let e = run(&mut sup, &mut w, &mut x, 30, |_| (r, false, Request::None));
+    assert_eq!(e.last().unwrap().3, Cause::StaleInput);
+    assert_eq!(sup.state(), S::WashingOut);
+    // at rest, then valid fresh input for 2 s: parked -> engaging (re-engage)
+    let e = run(&mut sup, &mut w, &mut x, 3000, |_| (r, true, Request::None));
+    assert!(e
+        .iter()
+        .any(|e| e.1 == S::Parked && e.2 == S::Engaging && e.3 == Cause::Reengage));
+    // invalid input for longer than 0.1 s -> washing-out
+    let nan = Output::new(f64::NAN, 0.0);
+    let e = run(&mut sup, &mut w, &mut x, 30, |_| (nan, true, Request::None));
+    assert_eq!(e.last().unwrap().3, Cause::InvalidInput);
+    // too many fallbacks -> washing-out
+    let mut sup = Supervisor::new(&Config::default(), 50).unwrap();
+    let mut bad = Scripted::new(StepStatus::Infeasible, Input::zeros());
+    let mut x = State::zeros();
+    let e = run(&mut sup, &mut bad, &mut x, 60, |_| (r, true, Request::None));
+    assert_eq!(
+        (e[0].1, e[0].2, e[0].3),
+        (S::Engaged, S::WashingOut, Cause::Fallbacks)
+    );
+    assert!((e[0].0 - 0.49).abs() < 0.015, "{}", e[0].0);
+    // a state outside the limits (a disturbance) -> washing-out
+    let mut sup = Supervisor::new(&Config::default(), 50).unwrap();
+    let mut x = State::zeros();
+    x[ix::S_LONG] = 0.6;
+    let mut u = Input::zeros();
+    let (_, rep) = sup.step(&mut w, &x, &[r], true, Request::None, &mut u);
+    assert_eq!(rep.transition.unwrap().cause, Cause::StateOutside);
+    assert_eq!(rep.rung, Rung::Brake);
+    // a non-finite state -> fault, latched: the braking law on the prediction
+    let mut sup = Supervisor::new(&Config::default(), 50).unwrap();
+    let mut x = moving();
+    x[ix::V_LONG] = f64::NAN;
+    let (_, rep) = sup.step(&mut w, &x, &[r], true, Request::None, &mut u);
+    assert_eq!(rep.state, S::Fault);
+    assert_eq!(rep.transition.unwrap().cause, Cause::NonFiniteState);
+    assert!(u.iter().all(|v| v.is_finite()));
+    let (_, rep) = sup.step(&mut w, &State::zeros(), &[r], true, Request::Engage, &mut u);
+    assert_eq!(rep.state, S::Fault, "a fault latches");
+    sup.reset();
+    assert_eq!(sup.state(), S::Engaged);
+}
+
+#[test]
+fn engaging_resets_the_controller_and_ramps_the_reference() {
+    let mut cfg = cfg();
+    cfg.supervisor.start_engaged = false;
+    let mut sup = Supervisor::new(&cfg, 50).unwrap();
+    let mut c = Scripted::new(StepStatus::Converged, Input::zeros());
+    let mut u = Input::zeros();
+    sup.step(
+        &mut c,
+        &State::zeros(),
+        &[Output::new(1.0, 1.0)],
+        true,
+        Request::None,
+        &mut u,
+    );
+    assert_eq!(c.resets, 1);
+    assert_eq!(sup.state(), SupervisorState::Engaging);
+}
+
+#[test]
+fn guard_replaces_clips_and_limits() {
+    let cfg = cfg();
+    let mut g = InputGuard::new(&cfg.guard, 0.01);
+    let (v, f) = g.filter(&Output::new(1.0, -1.0));
+    assert_eq!(v, Output::new(1.0, -1.0));
+    assert_eq!(f, Default::default());
+    // a NaN: held for 50 ms, then decays to zero (time constant 0.2 s)
+    for _ in 0..5 {
+        let (v, f) = g.filter(&Output::new(f64::NAN, 0.0));
+        assert!(f.replaced);
+        assert_eq!(v, Output::new(1.0, -1.0));
+    }
+    let mut last = 1.0;
+    for _ in 0..200 {
+        let (v, _) = g.filter(&Output::new(f64::NAN, f64::NAN));
+        assert!(v[0] < last && v[0] > 0.0);
+        last = v[0];
+    }
+    assert!(last < 1e-3);
+    // a spike: clipped to 2 g and its jump limited to 500 m/s^3 (5 m/s^2 a step)
+    let mut g = InputGuard::new(&cfg.guard, 0.01);
+    g.filter(&Output::zeros());
+    let (v, f) = g.filter(&Output::new(1e30, -1e30));
+    assert!(f.clipped && f.rate_limited);
+    assert_eq!(v, Output::new(5.0, -5.0));
+    let (v, _) = g.filter(&Output::new(1e30, -1e30));
+    assert_eq!(v, Output::new(10.0, -10.0));
+    for _ in 0..5 {
+        g.filter(&Output::new(1e30, -1e30));
+    }
+    let (v, _) = g.filter(&Output::new(1e30, -1e30));
+    assert!((v[0] - 19.62).abs() < 1e-12);
+    // the paper's steps (2 m/s^2 in one step) pass untouched
+    let mut g = InputGuard::new(&cfg.guard, 0.01);
+    g.filter(&Output::zeros());
+    let (v, f) = g.filter(&Output::new(2.0, 2.0));
+    assert_eq!((v, f), (Output::new(2.0, 2.0), Default::default()));
+    // the optional low-pass: a first-order filter
+    let mut c2 = cfg.clone();
+    c2.guard.lowpass_hz = 1.0;
+    let mut g = InputGuard::new(&c2.guard, 0.01);
+    let (v, _) = g.filter(&Output::new(1.0, 1.0));
+    let k = 1.0 - (-2.0 * std::f64::consts::PI * 0.01f64).exp();
+    assert!((v[0] - k).abs() < 1e-12);
+}
+
+fn nmpc(cfg: &Config, mode: Mode, budget: Option<Duration>) -> NmpcController {
+    let settings = NmpcSettings {
+        mode,
+        time_budget: budget,
+        ..NmpcSettings::from_config(cfg)
+    };
+    NmpcController::new(cfg, settings, WarmStart::Shift).unwrap()
+}
+
+/// The first case, made deterministic: a zero time budget (every solve ends `deadline`
+/// before its first QP; a 1 ms budget did so on most steps) used to freeze the command and throw
+/// the platform 2.5 m out in sqp mode.
+#[test]
+fn zero_budget_keeps_the_platform_inside() {
+    let cfg = cfg();
+    let model = PlatformModel::new(&cfg);
+    let r = mca_scenarios::Scenario::MultiEvent { duration_s: 20.0 }
+        .reference(0.01)
+        .unwrap();
+    for mode in [Mode::Sqp, Mode::Rti] {
+        let mut c = nmpc(&cfg, mode, Some(Duration::ZERO));
+        let mut sup = Supervisor::new(&cfg, 50).unwrap();
+        let mut x = State::zeros();
+        let mut u = Input::zeros();
+        for k in 0..r.len() {
+            let end = (k + 51).min(r.len());
+            sup.step(&mut c, &x, &r.samples[k..end], true, Request::None, &mut u);
+            assert_safe(&cfg, &x, &u);
+            x = model.step(&x, &u);
+        }
+    }
+}

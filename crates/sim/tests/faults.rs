@@ -1,0 +1,284 @@
+//! Faults injected into supervised closed loops: each kind on purpose, random faults under
+//! random references and budgets (a property test), and a short soak of every controller.
+//! Every command sent must be finite, inside the input bounds, and lead from a state inside the
+//! limits to a state inside them to the supervisor's tolerance.
+
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::supervisor::{Rung, Supervisor, SupervisorState};
+use mca_cueing::washout::ClassicalWashout;
+use mca_cueing::Controller;
+use mca_explicit::{build, LinearMpc, Table};
+use mca_implicit::{Mode, NmpcSettings};
+use mca_model::{Config, Constraints, PlatformModel, State};
+use mca_scenarios::Scenario;
+use mca_sim::faults::{Fault, FaultKind, Faults};
+use mca_sim::metrics::SafetyStats;
+use mca_sim::soak::{soak, SoakSettings};
+use mca_sim::{simulate, Setup, Trace};
+use proptest::prelude::*;
+
+fn table() -> Table {
+    static T: OnceLock<Table> = OnceLock::new();
+    T.get_or_init(|| build(&LinearMpc::paper(&Config::default()), &mut |_| {}))
+        .clone()
+}
+
+fn nmpc(mode: Mode, budget: Option<Duration>) -> NmpcController {
+    let cfg = Config::default();
+    let settings = NmpcSettings {
+        mode,
+        time_budget: budget,
+        ..NmpcSettings::from_config(&cfg)
+    };
+    NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap()
+}
+
+fn run(c: &mut dyn Controller, scenario: Scenario, faults: &Faults) -> (Trace, SafetyStats) {
+    let cfg = Config::default();
+    let model = PlatformModel::new(&cfg);
+    let r = scenario.reference(cfg.platform.ts_s).unwrap();
+    let mut sup = Supervisor::new(&cfg, cfg.horizon()).unwrap();
+    let setup = Setup {
+        model: &model,
+        reference: &r,
+        x0: State::zeros(),
+        preview: cfg.horizon(),
+        faults,
+    };
+    let trace = simulate(c, &mut sup, &setup, |_| {});
+    let mut s = SafetyStats::new(&Constraints::new(&cfg), cfg.supervisor.tolerance);
+    for row in &trace.rows {
+        s.push(&model, &row.x, &row.u, row.rung, row.admissible);
+    }
+    (trace, s)
+}
+
+fn assert_held(s: &SafetyStats, what: &str) {
+    let (v, c) = s.worst();
+    assert!(s.held(), "{what}: {} by {v:.3e}, {s:?}", c.name());
+}
+
+#[test]
+fn each_fault_kind_keeps_the_platform_inside() {
+    let me = Scenario::MultiEvent { duration_s: 12.0 };
+    let cases: [(&str, FaultKind); 6] = [
+        ("nan", FaultKind::Nan),
+        ("spike", FaultKind::Spike(1e30)),
+        ("spike-negative", FaultKind::Spike(-50.0)),
+        ("stall", FaultKind::Stall(0.5)),
+        ("solver-slow", FaultKind::SolverSlow(1.0)),
+        ("state-jump", FaultKind::StateJump(0.05)),
+    ];
+    for (name, kind) in cases {
+        let faults = Faults::new(vec![Fault { t: 3.0, kind }]);
+        let mut c = nmpc(Mode::Rti, None);
+        let (trace, s) = run(&mut c, me.clone(), &faults);
+        assert_held(&s, name);
+        let k = trace.rows.iter().position(|r| r.fault.is_some()).unwrap();
+        assert_eq!(k, 300, "{name}");
+        let after = &trace.rows[k..k + 150];
+        match kind {
+            FaultKind::Nan => assert!(trace.rows[k].guard.replaced),
+            FaultKind::Spike(_) => assert!(trace.rows[k].guard.clipped),
+            // 0.5 s without a fresh sample: washed out (stale after 0.1 s)
+            FaultKind::Stall(_) => {
+                assert!(after.iter().any(|r| r.state == SupervisorState::WashingOut));
+                assert!(trace
+                    .events
+                    .iter()
+                    .any(|e| e.cause.as_str() == "stale input"));
+            }
+            // every solve ends at its deadline: the best iterate (the shifted plan), or a rung
+            // below it, never the controller's primary command
+            FaultKind::SolverSlow(_) => {
+                assert!(after[..90].iter().all(|r| r.rung != Rung::Primary));
+                assert!(after[..90].iter().all(|r| {
+                    r.report.status == mca_cueing::StepStatus::Deadline
+                        || r.state != SupervisorState::Engaged
+                }));
+            }
+            FaultKind::StateJump(v) => {
+                let dx = trace.rows[k].x[mca_model::ix::S_LONG]
+                    - trace.rows[k - 1].x[mca_model::ix::S_LONG];
+                assert!((dx - v).abs() < 0.02, "{dx}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_jump_out_of_the_workspace_is_brought_back() {
+    let faults = Faults::new(vec![Fault {
+        t: 2.0,
+        kind: FaultKind::StateJump(0.6),
+    }]);
+    let mut c = nmpc(Mode::Rti, None);
+    let (trace, s) = run(&mut c, Scenario::MultiEvent { duration_s: 20.0 }, &faults);
+    assert_held(&s, "jump");
+    assert!(s.steps_outside > 0);
+    assert!(trace
+        .events
+        .iter()
+        .any(|e| e.cause.as_str() == "state outside the limits"));
+    // back inside, and engaged again, before the end
+    let cfg = Config::default();
+    let cons = Constraints::new(&cfg);
+    let last = trace.rows.last().unwrap();
+    assert!(cons.max_state_violation(&last.x).0 <= 1e-3);
+    assert!(trace
+        .rows
+        .iter()
+        .skip(1000)
+        .any(|r| r.state == SupervisorState::Engaged));
+}
+
+/// The hybrid case (1 ms budget, hybrid-all: a frozen command, 78.8 m of drift) made
+/// deterministic with a zero budget.
+#[test]
+fn hybrid_with_no_time_keeps_the_platform_inside() {
+    let cfg = Config::default();
+    for mode in [Mode::Rti, Mode::Sqp] {
+        let settings = NmpcSettings {
+            mode,
+            time_budget: Some(Duration::ZERO),
+            ..NmpcSettings::from_config(&cfg)
+        };
+        let mut c = NmpcController::hybrid(&cfg, settings, WarmStart::HybridAll, table()).unwrap();
+        let (_, s) = run(
+            &mut c,
+            Scenario::MultiEvent { duration_s: 20.0 },
+            &Faults::none(),
+        );
+        assert_held(&s, "hybrid-all, zero budget");
+    }
+}
+
+/// In rti mode every hard state limit holds to 1 mm (1e-3 rad, 1e-3 rad/s) by the controller's
+/// own commands (the `primary` rung), every strategy.
+#[test]
+fn rti_keeps_the_workspace_on_every_strategy() {
+    let cfg = Config::default();
+    let cons = Constraints::new(&cfg);
+    let model = PlatformModel::new(&cfg);
+    for strategy in WarmStart::ALL {
+        let settings = NmpcSettings::from_config(&cfg);
+        let mut c: Box<dyn Controller> = if strategy.uses_table() {
+            Box::new(NmpcController::hybrid(&cfg, settings, strategy, table()).unwrap())
+        } else {
+            Box::new(NmpcController::new(&cfg, settings, strategy).unwrap())
+        };
+        let (trace, s) = run(
+            c.as_mut(),
+            Scenario::MultiEvent { duration_s: 20.0 },
+            &Faults::none(),
+        );
+        assert_held(&s, strategy.as_str());
+        for r in trace.rows.iter().filter(|r| r.rung == Rung::Primary) {
+            let (v, c) = cons.max_state_violation(&model.step(&r.x, &r.u));
+            assert!(v <= 1e-3, "{}: {} by {v}", strategy.as_str(), c.name());
+        }
+    }
+}
+
+#[test]
+fn the_washout_baseline_goes_through_the_supervisor_on_the_lap() {
+    let mut w = ClassicalWashout::new(&Config::default());
+    let (_, s) = run(
+        &mut w,
+        Scenario::Track {
+            path: None,
+            duration_s: Some(40.0),
+        },
+        &Faults::none(),
+    );
+    assert_held(&s, "washout on the lap");
+    // it leaves the workspace by metres alone: the supervisor had to brake
+    assert!(s.rungs[Rung::Brake.index()] > 100);
+}
+
+fn arb_faults() -> impl Strategy<Value = Vec<(f64, u8, f64)>> {
+    proptest::collection::vec((0.0..6.0f64, 0u8..5, 0.0..1.0f64), 0..6)
+}
+
+fn faults_of(v: &[(f64, u8, f64)]) -> Faults {
+    Faults::new(
+        v.iter()
+            .map(|&(t, k, x)| Fault {
+                t,
+                kind: match k {
+                    0 => FaultKind::Nan,
+                    1 => FaultKind::Spike((x - 0.5) * 1e6),
+                    2 => FaultKind::Stall(0.05 + x),
+                    3 => FaultKind::SolverSlow(0.05 + 2.0 * x),
+                    _ => FaultKind::StateJump((x - 0.5) * 0.1),
+                },
+            })
+            .collect(),
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
+
+    /// Random sines and steps, random faults, a random (deterministic) budget: zero or none, in
+    /// both modes and for the washout.
+    #[test]
+    fn never_a_violation_nor_a_non_finite_command(
+        amp in -3.0..3.0f64,
+        freq in 0.05..2.0f64,
+        sine in any::<bool>(),
+        faults in arb_faults(),
+        which in 0u8..4,
+    ) {
+        let scenario = if sine {
+            Scenario::Sine { amplitude: amp, frequency_hz: freq, duration_s: 6.0 }
+        } else {
+            Scenario::Step { amplitude: amp, duration_s: 6.0 }
+        };
+        let faults = faults_of(&faults);
+        let mut c: Box<dyn Controller> = match which {
+            0 => Box::new(nmpc(Mode::Rti, None)),
+            1 => Box::new(nmpc(Mode::Rti, Some(Duration::ZERO))),
+            2 => Box::new(nmpc(Mode::Sqp, None)),
+            _ => Box::new(ClassicalWashout::new(&Config::default())),
+        };
+        let (_, s) = run(c.as_mut(), scenario, &faults);
+        let (v, con) = s.worst();
+        prop_assert!(s.held(), "{} by {:.3e}: {:?}", con.name(), v, s);
+    }
+}
+
+/// Two simulated minutes of random faults on random references per controller.
+#[test]
+fn short_soak_of_every_controller() {
+    let cfg = Config::default();
+    let settings = SoakSettings {
+        duration_s: 120.0,
+        seed: 7,
+        fault_every_s: 5.0,
+    };
+    let base = NmpcSettings::from_config(&cfg);
+    let mut controllers: Vec<(&str, Box<dyn Controller>)> = vec![
+        ("washout", Box::new(ClassicalWashout::new(&cfg))),
+        ("nmpc rti", Box::new(nmpc(Mode::Rti, None))),
+        ("nmpc sqp", Box::new(nmpc(Mode::Sqp, None))),
+        (
+            "hybrid rti",
+            Box::new(NmpcController::hybrid(&cfg, base, WarmStart::HybridAll, table()).unwrap()),
+        ),
+    ];
+    for (name, c) in &mut controllers {
+        let r = soak(&cfg, c.as_mut(), &settings, |_| {}).unwrap();
+        assert_held(&r.safety, name);
+        assert_eq!(r.safety.steps, 12_001);
+        assert!(r.faults.iter().sum::<u64>() > 10, "{name}: {:?}", r.faults);
+        assert!(
+            r.faults.iter().all(|n| *n > 0),
+            "{name}: every kind: {:?}",
+            r.faults
+        );
+    }
+}
