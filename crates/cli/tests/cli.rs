@@ -324,3 +324,218 @@ fn track_info_and_a_track_run() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--qp both"));
 }
+
+fn run_ok(args: &[&str], out: &std::path::Path) -> (serde_json::Value, String) {
+    let o = mca().args(args).arg("--out").arg(out).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    (s, String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+fn refused(args: &[&str]) -> String {
+    let o = mca().args(args).output().unwrap();
+    assert!(!o.status.success(), "{args:?} must be refused");
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!e.contains("panicked"), "{e}");
+    e
+}
+
+/// The supervisor's figure: every command led from a state inside the limits to one inside them
+/// to 1e-3 (m, rad, rad/s, ...), and no command was out of its bounds.
+fn assert_inside(s: &serde_json::Value) {
+    let v = s["max_commanded_violation"].as_f64().unwrap();
+    assert!(v <= 1e-3, "{v}: {s}");
+}
+
+#[test]
+fn a_huge_reference_is_guarded_and_plotted() {
+    let d = tmp("huge");
+    let p = d.join("huge.csv");
+    std::fs::write(
+        &p,
+        "t,f_long,f_lat\n0,0,0\n1,1e30,1.7e308\n2,-1.7e308,0\n3,0,0\n",
+    )
+    .unwrap();
+    let (s, _) = run_ok(&["run", "--scenario", &format!("csv:{}", p.display())], &d);
+    assert_inside(&s);
+    assert!(s["guard"]["clipped"].as_u64().unwrap() > 0);
+    assert!(s["max_violation"].as_f64().unwrap() <= 1e-3);
+    let svg = std::fs::read_to_string(d.join("tracking.svg")).unwrap();
+    assert!(svg.contains("<svg"));
+    // as a drive log (through the perception model) too
+    let p = d.join("log.csv");
+    std::fs::write(&p, "t,a_long,a_lat\n0,0,0\n1,1e30,1e30\n2,0,0\n3,0,0\n").unwrap();
+    let (s, _) = run_ok(
+        &["run", "--scenario", &format!("drive:{}", p.display())],
+        &d,
+    );
+    assert_inside(&s);
+}
+
+#[test]
+fn a_tight_time_budget_keeps_the_platform_inside_and_says_so() {
+    let d = tmp("budget");
+    for args in [
+        &[
+            "run",
+            "--time-budget-ms",
+            "0.05",
+            "--controller",
+            "hybrid",
+            "--strategy",
+            "hybrid-all",
+        ][..],
+        &["run", "--mode", "sqp", "--time-budget-ms", "0.05"][..],
+    ] {
+        let (s, out) = run_ok(args, &d);
+        assert_inside(&s);
+        assert!(s["max_violation"].as_f64().unwrap() <= 1e-3, "{s}");
+        // (how many steps hit the budget depends on this machine's speed: the counts are
+        // printed, not asserted; the zero-budget library tests are the deterministic ones)
+        for k in ["primary", "best_iterate", "table", "previous_plan", "brake"] {
+            assert!(s["fallbacks"][k].is_u64(), "{s}");
+        }
+        assert!(s["budget_hits"].is_u64());
+        assert!(out.contains("commands: primary"), "{out}");
+    }
+}
+
+#[test]
+fn faults_on_the_command_line() {
+    let d = tmp("faults");
+    let (s, out) = run_ok(
+        &[
+            "run",
+            "--faults",
+            "nan@2,spike@3:1e30,stall@4:0.5,solver-slow@6:1,state-jump@8:0.05",
+        ],
+        &d,
+    );
+    assert_inside(&s);
+    assert_eq!(s["faults"], 5);
+    assert!(out.contains("stale input"), "{out}");
+    let events = std::fs::read_to_string(d.join("events.csv")).unwrap();
+    assert!(
+        events.contains("engaged,washing-out,stale input"),
+        "{events}"
+    );
+    let e = refused(&["run", "--faults", "boom@1"]);
+    assert!(e.contains("boom@1") && e.contains("unknown kind"), "{e}");
+}
+
+#[test]
+fn the_washout_baseline_stays_inside_on_the_lap() {
+    let d = tmp("washout-lap");
+    let (s, _) = run_ok(
+        &[
+            "run",
+            "--scenario",
+            "hockenheim",
+            "--duration",
+            "60",
+            "--controller",
+            "washout",
+        ],
+        &d,
+    );
+    assert_inside(&s);
+    assert!(s["max_violation"].as_f64().unwrap() <= 1e-3, "{s}");
+}
+
+#[test]
+fn configurations_and_sizes_that_could_hurt_are_refused() {
+    let d = tmp("refuse");
+    let cfg = |name: &str, text: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.display().to_string()
+    };
+    let cases = [
+        (
+            cfg(
+                "zero.toml",
+                "[limits]\na_cmd_long_tran_mps2 = {min = 1, max = 2}\n",
+            ),
+            "must contain 0",
+        ),
+        (cfg("ts.toml", "[platform]\nts_s = 1e-300\n"), "1e-300"),
+        (cfg("n.toml", "[nmpc]\nhorizon = 100000\n"), "at most 1000"),
+        (cfg("wf.toml", "[cost]\nw_f = [1, 2, 3]\n"), "exactly 2"),
+    ];
+    for (p, want) in &cases {
+        let e = refused(&["run", "--config", p]);
+        assert!(e.contains(want), "{e}");
+    }
+    let e = refused(&["run", "--duration", "1e9"]);
+    assert!(e.contains("more than") && e.contains("samples"), "{e}");
+    let p = d.join("late.csv");
+    std::fs::write(&p, "t,f_long,f_lat\n0,0,0\n1e12,1,1\n").unwrap();
+    let e = refused(&["run", "--scenario", &format!("csv:{}", p.display())]);
+    assert!(e.contains("late.csv") && e.contains("more than"), "{e}");
+    // a circle of radius 1e11 m
+    let mut text = String::from("x_m,y_m\n");
+    for k in 0..64 {
+        let a = k as f64 * std::f64::consts::TAU / 64.0;
+        text += &format!("{},{}\n", 1e11 * a.cos(), 1e11 * a.sin());
+    }
+    let p = d.join("huge-track.csv");
+    std::fs::write(&p, text).unwrap();
+    let e = refused(&["run", "--scenario", &format!("track:{}", p.display())]);
+    assert!(e.contains("huge-track.csv") && e.contains("points"), "{e}");
+    let e = refused(&["soak", "--hours", "1e9"]);
+    assert!(e.contains("--hours"), "{e}");
+}
+
+#[test]
+fn content_above_nyquist_is_announced() {
+    let d = tmp("nyquist");
+    let o = mca()
+        .args([
+            "run",
+            "--scenario",
+            "sine",
+            "--frequency",
+            "50",
+            "--duration",
+            "1",
+        ])
+        .args(["--controller", "washout", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("Nyquist") && e.contains("50 Hz"), "{e}");
+}
+
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_quietly() {
+    use std::process::Stdio;
+    let mut child = mca()
+        .args(["track", "info", "hockenheim"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // close the reading end before the tool writes
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!e.contains("panicked"), "{e}");
+    assert_ne!(o.status.code(), Some(101));
+}
+
+#[test]
+fn a_short_soak_of_the_washout_holds() {
+    let o = mca()
+        .args(["soak", "--hours", "0.02", "--controller", "washout"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("every limit held"), "{out}");
+    assert!(out.contains("faults injected"), "{out}");
+    assert!(out.contains("braking_displacement"), "{out}");
+}
