@@ -80,13 +80,8 @@ pub fn random_reference(rng: &mut StdRng, duration_s: f64, ts: f64) -> Reference
                 let t = j as f64 * ts;
                 s[ch] = match kind {
                     0 => a * (2.0 * std::f64::consts::PI * f * t).sin(),
-                    1 => {
-                        if t >= 1.0 {
-                            a
-                        } else {
-                            0.0
-                        }
-                    }
+                    1 if t >= 1.0 => a,
+                    1 => 0.0,
                     2 => {
                         walk += rng.random_range(-1.0..1.0) * 0.3;
                         walk *= 0.999;
