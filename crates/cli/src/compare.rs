@@ -92,13 +92,13 @@ fn opt(v: Option<f64>) -> String {
 /// `compare.csv`: one row per scenario x strategy x qp solver x mode.
 pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<()> {
     let mut s = String::from(
-        "scenario,strategy,qp,mode,steps,rmse_long,rmse_lat,corr_long,corr_lat,iterations_mean,iterations_std,iterations_max,qp_iterations_mean,qp_iterations_std,qp_iterations_max,solve_us_p50,solve_us_p99,solve_us_max,max_violation,cap_hits,deadline_misses,explicit_misses\n",
+        "scenario,strategy,qp,mode,steps,rmse_long,rmse_lat,corr_long,corr_lat,iterations_mean,iterations_std,iterations_max,qp_iterations_mean,qp_iterations_std,qp_iterations_max,solve_us_p50,solve_us_p99,solve_us_max,max_violation,max_commanded_violation,cap_hits,deadline_misses,budget_hits,explicit_misses,primary,best_iterate,table,previous_plan,brake\n",
     );
     for (qp, r) in rows {
         let m = &r.summary;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             m.scenario,
             m.strategy.as_deref().unwrap_or(""),
             qp,
@@ -118,9 +118,16 @@ pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<(
             opt(m.solve_us.p99),
             opt(m.solve_us.max),
             m.max_violation,
+            m.max_commanded_violation,
             m.cap_hits,
             m.deadline_misses,
-            m.explicit_misses.map(|v| v.to_string()).unwrap_or_default()
+            m.budget_hits,
+            m.explicit_misses.map(|v| v.to_string()).unwrap_or_default(),
+            m.fallbacks.primary,
+            m.fallbacks.best_iterate,
+            m.fallbacks.table,
+            m.fallbacks.previous_plan,
+            m.fallbacks.brake,
         );
     }
     std::fs::write(path, s)
