@@ -8,6 +8,10 @@
 //!
 //! Controllers: the classical washout baseline ([`washout::ClassicalWashout`]) and the implicit
 //! NMPC ([`nmpc::NmpcController`]), alone or with the explicit table (the hybrid controller).
+//! None of them talks to the platform directly: the [`supervisor::Supervisor`] sits between
+//! every controller and the platform, guards the reference, checks each command against the rule
+//! (the next state inside the hard limits and a certified way to stop), and walks the fallback
+//! chain down to its braking law when a command breaks it.
 //!
 //! ```
 //! use mca_cueing::{washout::ClassicalWashout, Controller, StepStatus};
