@@ -1184,6 +1184,69 @@ mod tests {
     }
 
     #[test]
+    fn bounds_must_contain_the_neutral_point() {
+        let e = err("[limits]\na_cmd_long_tran_mps2 = { min = 1.0, max = 2.0 }\n");
+        assert!(
+            e.contains("limits.a_cmd_long_tran_mps2") && e.contains("must contain 0"),
+            "{e}"
+        );
+        let e = err("[limits]\ntheta_lat_deg = { min = -30.0, max = -1.0 }\n");
+        assert!(e.contains("limits.theta_lat_deg"), "{e}");
+        // an end at 0 is allowed
+        Config::from_toml_str("[limits]\nv_long_mps = { min = 0.0, max = 7.2 }\n", "<s>")
+            .expect("valid");
+    }
+
+    #[test]
+    fn arrays_of_the_wrong_length_are_refused() {
+        for (text, key) in [
+            ("[cost]\nw_f = [1.0, 2.0, 3.0]\n", "cost.w_f"),
+            ("[cost]\nw_u = [1.0]\n", "cost.w_u"),
+            (
+                "[cost]\nwashout_s = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]\n",
+                "cost.washout_s",
+            ),
+            ("[explicit]\nw_y = []\n", "explicit.w_y"),
+        ] {
+            let e = err(text);
+            assert!(e.contains(key) && e.contains("exactly"), "{e}");
+        }
+    }
+
+    #[test]
+    fn sizes_outside_their_ranges_are_refused() {
+        for (text, key, want) in [
+            ("[nmpc]\nhorizon = 100000\n", "nmpc.horizon", "at most 1000"),
+            ("[platform]\nts_s = 1e-300\n", "platform.ts_s", "1e-300"),
+            ("[platform]\nts_s = 5.0\n", "platform.ts_s", "between"),
+            (
+                "[nmpc]\nrti_max_iterations = 0\n",
+                "nmpc.rti_max_iterations",
+                "between",
+            ),
+            (
+                "[supervisor]\ntolerance = 1.0\n",
+                "supervisor.tolerance",
+                "between",
+            ),
+            (
+                "[supervisor]\nmax_fallbacks = 0\n",
+                "supervisor.max_fallbacks",
+                "between",
+            ),
+            ("[guard]\nmax_mps2 = -1.0\n", "guard.max_mps2", "positive"),
+            (
+                "[guard]\nlowpass_hz = 60.0\n",
+                "guard.lowpass_hz",
+                "Nyquist",
+            ),
+        ] {
+            let e = err(text);
+            assert!(e.contains(key) && e.contains(want), "{e}");
+        }
+    }
+
+    #[test]
     fn partial_file_takes_defaults_for_the_rest() {
         let cfg = Config::from_toml_str("[nmpc]\nhorizon = 20\n", "<s>").expect("valid");
         assert_eq!(cfg.nmpc.horizon, 20);

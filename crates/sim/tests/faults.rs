@@ -282,3 +282,25 @@ fn short_soak_of_every_controller() {
         );
     }
 }
+
+/// The lap case: rti's own commands kept the braking circle to 41 mm only; now to 1 mm
+/// (the lap's first 30 s, `shift` and `cold`).
+#[test]
+fn rti_keeps_the_workspace_on_the_lap() {
+    let cfg = Config::default();
+    let cons = Constraints::new(&cfg);
+    let model = PlatformModel::new(&cfg);
+    for strategy in [WarmStart::Shift, WarmStart::Cold] {
+        let mut c = NmpcController::new(&cfg, NmpcSettings::from_config(&cfg), strategy).unwrap();
+        let lap = Scenario::Track {
+            path: None,
+            duration_s: Some(30.0),
+        };
+        let (trace, s) = run(&mut c, lap, &Faults::none());
+        assert_held(&s, strategy.as_str());
+        for r in trace.rows.iter().filter(|r| r.rung == Rung::Primary) {
+            let (v, c) = cons.max_state_violation(&model.step(&r.x, &r.u));
+            assert!(v <= 1e-3, "{}: {} by {v}", strategy.as_str(), c.name());
+        }
+    }
+}
