@@ -578,6 +578,26 @@ impl SafetyRule {
                 if !(th.violation(q) <= tol && om.violation(r) <= tol && thb.violation(tb) <= tol) {
                     return Err(Refusal::NoWayToStop(k));
                 }
+                // cruise: with the demand saturated, the tilt rate on it and the angular
+                // acceleration gone (to 1e-12), every further step only moves the tilt by
+                // `Ts omega` towards 0 (the command is 0 to rounding) until the demand leaves
+                // saturation. The tilt, the rate and the braking tilt are linear in the tilt
+                // along that stretch, so their extremes are at its two ends: the stretch is
+                // skipped and its end checked (the lap's tilted states: 35 us -> a few us)
+                let d = -q / law.t_theta;
+                let od_q = od.clamp(d);
+                if od_q != d && a.abs() <= 1e-12 && (r - od_q).abs() <= 1e-12 && r * q < 0.0 {
+                    let q_b = od_q.abs() * law.t_theta;
+                    let n = ((q.abs() - q_b) / (r.abs() * c.q_r)).floor() - 1.0;
+                    if n >= 1.0 && n < max as f64 {
+                        q += n * c.q_r * r;
+                        k += n as usize;
+                        let tb = q + b.theta_omega * r;
+                        if !(th.violation(q) <= tol && thb.violation(tb) <= tol) {
+                            return Err(Refusal::NoWayToStop(k));
+                        }
+                    }
+                }
             }
         }
         // translational chains, together

@@ -474,3 +474,52 @@ fn zero_budget_keeps_the_platform_inside() {
         }
     }
 }
+
+/// The rule's rollout (chain by chain, squared radii, the tilt's cruise skipped) gives the verdict
+/// of a plain rollout of the braking law on the 12-state model with the full constraint set.
+#[test]
+fn the_fast_rollout_agrees_with_a_plain_one() {
+    let cfg = cfg();
+    let rule = SafetyRule::new(&cfg).unwrap();
+    let law = rule.law();
+    let model = PlatformModel::new(&cfg);
+    let cons = Constraints::new(&cfg);
+    let plain = |x0: &State| -> bool {
+        let mut x = *x0;
+        let mut u = Input::zeros();
+        for _ in 0..3000 {
+            if law.at_rest(&x) {
+                return true;
+            }
+            law.command(&x, &mut u);
+            x = model.step(&x, &u);
+            if cons.max_state_violation(&x).0 > cfg.supervisor.tolerance {
+                return false;
+            }
+        }
+        false
+    };
+    let (mut agree, mut ok) = (0, 0);
+    for seed in 0..400u64 {
+        let h = |i: u64| ((seed * 6007 + i * 7_368_787) % 10_007) as f64 / 5003.5 - 1.0;
+        let mut x = State::zeros();
+        x[ix::S_LONG] = 0.3 * h(1);
+        x[ix::S_LAT] = 0.3 * h(2);
+        x[ix::V_LONG] = 0.1 * h(3);
+        x[ix::V_LAT] = 0.1 * h(4);
+        x[ix::THETA_LONG] = 0.5 * h(5);
+        x[ix::THETA_LAT] = 0.5 * h(6);
+        x[ix::OMEGA_LONG] = 0.05 * h(7);
+        x[ix::OMEGA_LAT] = 0.045 * h(8);
+        x[ix::A_LONG_TRAN] = 0.2 * h(9);
+        x[ix::A_LAT_TRAN] = 0.2 * h(10);
+        x[ix::A_LONG_ROT] = 0.5 * h(11);
+        x[ix::A_LAT_ROT] = 0.5 * h(12);
+        let fast = rule.way_to_stop(&x).is_ok();
+        assert_eq!(fast, plain(&x), "seed {seed}: {x:?}");
+        agree += 1;
+        ok += usize::from(fast);
+    }
+    // both verdicts occur
+    assert!(ok > 20 && ok < agree - 20, "{ok} of {agree}");
+}
