@@ -468,6 +468,24 @@ fn run(args: &RunArgs) -> CliResult<()> {
     pb.finish_and_clear();
     write_outputs(&args.out, &trace, &summary, &cfg)?;
     print_summary(&summary, &trace, &args.out);
+    let tol = cfg.supervisor.tolerance;
+    let broken = |v: f64| v.is_nan() || v > tol;
+    if broken(summary.max_commanded_violation) {
+        // never report success when a command took the platform out
+        return Err(format!(
+            "a command broke a hard limit by {:.3e} (tolerance {tol:e}): see {}/trace.csv",
+            summary.max_commanded_violation,
+            args.out.display()
+        )
+        .into());
+    }
+    if broken(summary.max_violation) {
+        eprintln!(
+            "warning: the state left a hard limit by {:.3e} ({}), by a disturbance and not by a command",
+            summary.max_violation,
+            summary.worst_constraint.unwrap_or("?")
+        );
+    }
     Ok(())
 }
 

@@ -420,6 +420,15 @@ fn faults_on_the_command_line() {
         events.contains("engaged,washing-out,stale input"),
         "{events}"
     );
+    // a jump out of the workspace: brought back, the run succeeds and says who left the limits
+    let o = mca()
+        .args(["run", "--faults", "state-jump@2:0.6", "--out"])
+        .arg(&d)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("by a disturbance and not by a command"), "{e}");
     let e = refused(&["run", "--faults", "boom@1"]);
     assert!(e.contains("boom@1") && e.contains("unknown kind"), "{e}");
 }
