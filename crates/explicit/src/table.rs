@@ -157,6 +157,15 @@ pub enum TableError {
         /// Why.
         message: String,
     },
+    /// Decoded, but its contents break an invariant the lookup relies on (an index out of
+    /// range, a non-finite number, a tree that does not descend).
+    #[error("table file {path}: invalid contents: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// Which invariant, where.
+        message: String,
+    },
     /// Built for another configuration.
     #[error("table file {path} was built for another configuration: {differences}")]
     Config {
@@ -284,8 +293,8 @@ impl Table {
                 return Lookup::Outside;
             };
             found[bi] = r;
-            index += r as usize * radix;
-            radix *= b.regions.len().max(1);
+            index = index.saturating_add((r as usize).saturating_mul(radix));
+            radix = radix.saturating_mul(b.regions.len().max(1));
         }
         for (bi, b) in self.blocks.iter().enumerate() {
             let np = b.p_idx.len().min(MAX_BLOCK_PARAMS);
@@ -329,10 +338,40 @@ impl Table {
         if u64::from_le_bytes(sum) != fnv1a(payload) {
             return Err(TableError::Corrupt(origin.to_owned()));
         }
-        postcard::from_bytes(payload).map_err(|e| TableError::Decode {
+        let t: Self = postcard::from_bytes(payload).map_err(|e| TableError::Decode {
             path: origin.to_owned(),
             message: e.to_string(),
-        })
+        })?;
+        // a valid checksum says the bytes are the ones written, not that what was written is
+        // sound (a file made by another tool, or mutated and re-summed): every index and number
+        // the lookup reads is checked once here, so that a lookup cannot panic
+        t.validate().map_err(|message| TableError::Invalid {
+            path: origin.to_owned(),
+            message,
+        })?;
+        Ok(t)
+    }
+
+    /// Checks every invariant [`Self::evaluate`] relies on; the error names the block and part.
+    pub fn validate(&self) -> Result<(), String> {
+        let (n_p, n_u) = (
+            self.mpc.nx() + self.mpc.ny(),
+            self.mpc.nu() * self.mpc.horizon,
+        );
+        if self.n_p != n_p || self.n_u != n_u {
+            return Err(format!(
+                "{} parameters and {} inputs, its problem has {n_p} and {n_u}",
+                self.n_p, self.n_u
+            ));
+        }
+        if self.blocks.is_empty() || self.blocks.len() > MAX_BLOCKS {
+            return Err(format!("{} blocks (1 to {MAX_BLOCKS})", self.blocks.len()));
+        }
+        for (bi, b) in self.blocks.iter().enumerate() {
+            b.validate(n_p, n_u)
+                .map_err(|e| format!("block {bi}: {e}"))?;
+        }
+        Ok(())
     }
 
     /// Writes the table file.
@@ -407,6 +446,91 @@ impl TableBlock {
     }
 
     #[inline]
+    /// Checks the block's invariants against a problem of `n_p` parameters and `n_u` inputs.
+    pub fn validate(&self, n_p: usize, n_u: usize) -> Result<(), String> {
+        let np = self.p_idx.len();
+        let nu = self.u_idx.len();
+        if np == 0 || np > MAX_BLOCK_PARAMS {
+            return Err(format!("{np} parameters (1 to {MAX_BLOCK_PARAMS})"));
+        }
+        if nu == 0 {
+            return Err("no inputs".into());
+        }
+        if let Some(i) = self.p_idx.iter().find(|&&i| i as usize >= n_p) {
+            return Err(format!("parameter index {i} (the problem has {n_p})"));
+        }
+        if let Some(i) = self.u_idx.iter().find(|&&i| i as usize >= n_u) {
+            return Err(format!("input index {i} (the problem has {n_u})"));
+        }
+        if self.centre.len() != np || self.inv_half.len() != np {
+            return Err("box centre or width of the wrong length".into());
+        }
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !finite(&self.centre) || !finite(&self.inv_half) || !finite(&self.h) {
+            return Err("a non-finite box or half-plane number".into());
+        }
+        if !finite(&self.k) || !finite(&self.laws) {
+            return Err("a non-finite offset or law number".into());
+        }
+        let n_h = self.k.len();
+        if self.h.len() != n_h * np {
+            return Err(format!(
+                "{} half-plane coefficients for {n_h} half-planes of {np}",
+                self.h.len()
+            ));
+        }
+        if let Some(r) = self
+            .refs
+            .iter()
+            .find(|&&r| r == 0 || r.unsigned_abs() as usize > n_h)
+        {
+            return Err(format!("half-plane reference {r} ({n_h} half-planes)"));
+        }
+        let stride = nu * np + nu;
+        if !self.laws.len().is_multiple_of(stride) {
+            return Err(format!(
+                "{} law numbers, not a multiple of {stride}",
+                self.laws.len()
+            ));
+        }
+        let n_laws = self.laws.len() / stride;
+        for (ri, r) in self.regions.iter().enumerate() {
+            if u64::from(r.start) + u64::from(r.len) > self.refs.len() as u64 {
+                return Err(format!("region {ri}: references beyond the list"));
+            }
+            if r.law as usize >= n_laws {
+                return Err(format!("region {ri}: law {} ({n_laws} laws)", r.law));
+            }
+        }
+        let n_r = self.regions.len();
+        if let Some(r) = self.leaf_regions.iter().find(|&&r| r as usize >= n_r) {
+            return Err(format!("tree leaf region {r} ({n_r} regions)"));
+        }
+        let n_t = self.tree.len();
+        for (ni, node) in self.tree.iter().enumerate() {
+            match *node {
+                Node::Split {
+                    axis,
+                    value,
+                    left,
+                    right,
+                } => {
+                    // children come after their parent: the descent ends
+                    let child = |c: u32| (c as usize) > ni && (c as usize) < n_t;
+                    if axis as usize >= np || !value.is_finite() || !child(left) || !child(right) {
+                        return Err(format!("tree node {ni}: a bad split"));
+                    }
+                }
+                Node::Leaf { start, len } => {
+                    if u64::from(start) + u64::from(len) > self.leaf_regions.len() as u64 {
+                        return Err(format!("tree node {ni}: a leaf beyond the region list"));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
     fn region_contains(&self, ri: usize, q: &[f64]) -> bool {
         let reg = &self.regions[ri];
         let refs = &self.refs[reg.start as usize..(reg.start + reg.len) as usize];

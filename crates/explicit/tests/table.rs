@@ -295,3 +295,87 @@ fn file_round_trip_and_refusals() {
         Err(TableError::NotATable(_))
     ));
 }
+
+/// The FNV-1a 64 checksum of the file format (a mutated file re-summed, as a tool or an attacker
+/// would, passes the checksum; only the contents' validation stands between it and a lookup).
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn resummed(mut bytes: Vec<u8>) -> Vec<u8> {
+    let sum = fnv1a(&bytes[20..]);
+    bytes[12..20].copy_from_slice(&sum.to_le_bytes());
+    bytes
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 3000, ..ProptestConfig::default() })]
+
+    /// A mutated, re-summed table file is refused with an error or, where it decodes into a
+    /// valid table, looked up without a panic.
+    #[test]
+    fn mutated_files_never_panic(
+        pos in 0usize..1_000_000,
+        byte in any::<u8>(),
+        pos2 in 0usize..1_000_000,
+        byte2 in any::<u8>(),
+        unit in proptest::collection::vec(-0.2f64..1.2, 10),
+    ) {
+        let (_, qp, table) = paper();
+        let mut bytes = table.to_bytes();
+        let n = bytes.len() - 20;
+        bytes[20 + pos % n] = byte;
+        bytes[20 + pos2 % n] = byte2;
+        let bytes = resummed(bytes);
+        match Table::from_bytes(&bytes, "mutated.mcat") {
+            Ok(t) => {
+                let p = param(qp, &unit);
+                let mut u = vec![0.0; t.n_u];
+                let _ = t.evaluate(&p, &mut u);
+                let _ = t.to_bytes();
+            }
+            Err(e) => prop_assert!(e.to_string().contains("mutated.mcat")),
+        }
+    }
+}
+
+#[test]
+fn a_decoded_table_with_a_bad_index_is_refused_by_name() {
+    let (_, _, table) = paper();
+    let mut t = table.clone();
+    t.blocks[0].regions[3].law = 1_000_000;
+    let e = Table::from_bytes(&t.to_bytes(), "bad.mcat")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("bad.mcat") && e.contains("block 0") && e.contains("region 3"),
+        "{e}"
+    );
+    let mut t = table.clone();
+    t.blocks[1].refs[0] = 0;
+    let e = Table::from_bytes(&t.to_bytes(), "bad.mcat")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("block 1") && e.contains("reference 0"), "{e}");
+    let mut t = table.clone();
+    if let Some(n) = t.blocks[0]
+        .tree
+        .iter_mut()
+        .find(|n| matches!(n, mca_explicit::table::Node::Split { .. }))
+    {
+        if let mca_explicit::table::Node::Split { left, .. } = n {
+            *left = 0;
+        }
+    }
+    let e = Table::from_bytes(&t.to_bytes(), "bad.mcat")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("tree node"), "{e}");
+    // the built table itself is valid
+    assert!(table.validate().is_ok());
+}
