@@ -363,14 +363,12 @@ fn a_decoded_table_with_a_bad_index_is_refused_by_name() {
         .to_string();
     assert!(e.contains("block 1") && e.contains("reference 0"), "{e}");
     let mut t = table.clone();
-    if let Some(n) = t.blocks[0]
+    if let Some(mca_explicit::table::Node::Split { left, .. }) = t.blocks[0]
         .tree
         .iter_mut()
         .find(|n| matches!(n, mca_explicit::table::Node::Split { .. }))
     {
-        if let mca_explicit::table::Node::Split { left, .. } = n {
-            *left = 0;
-        }
+        *left = 0;
     }
     let e = Table::from_bytes(&t.to_bytes(), "bad.mcat")
         .unwrap_err()
