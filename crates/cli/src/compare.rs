@@ -209,8 +209,10 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
     out
 }
 
+/// The change of `v` against `base` in percent; `-` where `base` is too close to zero for a
+/// ratio to mean anything (a change of +3e18% against a `cold` figure of 1e-19).
 fn pct(v: f64, base: f64) -> String {
-    if base.abs() < 1e-300 {
+    if base.is_nan() || base.abs() < 1e-12 {
         "-".into()
     } else {
         format!("{:+.1}%", 100.0 * (v - base) / base)
@@ -226,9 +228,11 @@ pub fn markdown(pooled: &[Pooled], grid: &str, mode: Mode, runs: usize) -> Strin
             qps.push(&p.qp_solver);
         }
     }
+    // the runs are split evenly between the qp solvers
+    let per_solver = runs / qps.len().max(1);
     for q in qps {
         let part: Vec<&Pooled> = pooled.iter().filter(|p| p.qp_solver == q).collect();
-        markdown_one(&mut s, &part, grid, mode, q, runs);
+        markdown_one(&mut s, &part, grid, mode, q, per_solver);
     }
     s
 }
@@ -422,4 +426,18 @@ pub fn tracking_channel_svg(
         .draw()?;
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::pct;
+
+    #[test]
+    fn change_against_a_near_zero_base_is_not_a_number() {
+        assert_eq!(pct(1.5, 1.0), "+50.0%");
+        assert_eq!(pct(0.5, 1.0), "-50.0%");
+        assert_eq!(pct(1.0, 3e-19), "-");
+        assert_eq!(pct(1.0, 0.0), "-");
+        assert_eq!(pct(1.0, f64::NAN), "-");
+    }
 }

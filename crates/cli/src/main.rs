@@ -64,7 +64,7 @@ enum TrackAction {
     Info {
         /// `hockenheim`, `track:PATH`, or a track file's path.
         name: String,
-        /// A TOML configuration file (defaults: config/paper.toml).
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
         #[arg(long)]
         config: Option<PathBuf>,
     },
@@ -189,7 +189,7 @@ struct CompareArgs {
     /// The explicit table (default: built and cached in .mca-cache/).
     #[arg(long)]
     table: Option<PathBuf>,
-    /// A TOML configuration file (defaults: config/paper.toml).
+    /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Output folder.
@@ -218,7 +218,7 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
     let scenarios = compare::grid(grid_name, a.duration)?;
     let kinds = a.qp.kinds();
     let total = scenarios.len() * WarmStart::ALL.len() * kinds.len();
-    let pb = progress(total, "compare");
+    let pb = progress(total, "compare", "runs");
     let mut rows = Vec::with_capacity(total);
     let mut multi: Vec<(WarmStart, mca_sim::Trace)> = Vec::new();
     let mut figure_name = String::new();
@@ -273,7 +273,7 @@ fn compare_command(a: &CompareArgs) -> CliResult<()> {
 enum TableAction {
     /// Solve the explicit MPC's mpQP and write its table.
     Build {
-        /// A TOML configuration file (defaults: config/paper.toml).
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
         #[arg(long)]
         config: Option<PathBuf>,
         /// The table file to write.
@@ -292,7 +292,7 @@ enum TableAction {
         /// Number of random parameters.
         #[arg(long, default_value_t = 10_000)]
         samples: usize,
-        /// The configuration the table must match (defaults: config/paper.toml).
+        /// The configuration the table must match (default: the built-in values, those of config/paper.toml).
         #[arg(long)]
         config: Option<PathBuf>,
         /// Seed of the random parameters.
@@ -305,7 +305,7 @@ enum TableAction {
 enum ConfigAction {
     /// Print the effective configuration (the defaults, or FILE validated).
     Show {
-        /// A TOML configuration file (defaults: config/paper.toml).
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
         #[arg(long)]
         config: Option<PathBuf>,
     },
@@ -394,7 +394,7 @@ struct RunArgs {
     /// `solver-slow@T:DURATION`, `state-jump@T:VALUE` (T and DURATION in s, VALUE in m/s^2 or m).
     #[arg(long)]
     faults: Option<String>,
-    /// A TOML configuration file (defaults: config/paper.toml).
+    /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
     #[arg(long)]
     config: Option<PathBuf>,
     /// Output folder.
@@ -411,15 +411,17 @@ fn load_config(path: Option<&Path>) -> CliResult<Config> {
     })
 }
 
-fn progress(n: usize, what: &str) -> ProgressBar {
+fn progress(n: usize, what: &str, unit: &str) -> ProgressBar {
     if !std::io::stderr().is_terminal() {
         return ProgressBar::hidden();
     }
     let pb = ProgressBar::new(n as u64);
     pb.set_style(
-        ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} steps ({eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
+        ProgressStyle::with_template(&format!(
+            "{{msg}} [{{bar:40}}] {{pos}}/{{len}} {unit} ({{eta}})"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
     );
     pb.set_message(what.to_owned());
     pb
@@ -452,7 +454,7 @@ fn run(args: &RunArgs) -> CliResult<()> {
     let reference = scenario.reference_for(&cfg)?;
     let mut controller = make_controller(args, &cfg)?;
     let label = scenario.label();
-    let pb = progress(reference.len(), &label);
+    let pb = progress(reference.len(), &label, "steps");
     let (trace, summary) = runner::run(
         &cfg,
         controller.as_mut(),

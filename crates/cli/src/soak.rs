@@ -22,7 +22,7 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
     let mut controller = make_controller(args, &cfg)?;
     let duration_s = hours * 3600.0;
     let steps = (duration_s / cfg.platform.ts_s) as usize + 1;
-    let pb = progress(steps, "soak");
+    let pb = progress(steps, "soak", "steps");
     let settings = SoakSettings {
         duration_s,
         seed,

@@ -267,6 +267,9 @@ fn compare_writes_its_table_csv_and_figures() {
         md.contains("QP `ipm`") && md.contains("QP `active-set`"),
         "{md}"
     );
+    // each table counts its own runs
+    assert_eq!(md.matches("25 runs in all").count(), 2, "{md}");
+    assert!(!md.contains("50 runs in all"), "{md}");
 }
 
 #[test]

@@ -220,7 +220,7 @@ pub const SCENARIOS: [ScenarioInfo; 7] = [
     ScenarioInfo {
         name: "hockenheim",
         description: "a flying lap of Hockenheim at up to 120 km/h ([track]), through the otolith model ([perception])",
-        parameters: "--duration (s, optional cut of the ~170 s lap)",
+        parameters: "--duration (s, optional cut of the 161.9 s lap at the default [track])",
     },
     ScenarioInfo {
         name: "track:PATH",
