@@ -55,7 +55,9 @@ pub fn grid(name: &str, duration: Option<f64>) -> Result<Vec<Scenario>, String> 
                 Scenario::Track { duration_s, .. } | Scenario::Drive { duration_s, .. } => {
                     *duration_s = Some(duration_s.map_or(d, |x| x.min(d)))
                 }
-                Scenario::Csv { .. } => {}
+                Scenario::Csv { duration_s, .. } => {
+                    *duration_s = Some(duration_s.map_or(d, |x| x.min(d)))
+                }
             }
         }
     }

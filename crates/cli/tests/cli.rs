@@ -551,3 +551,28 @@ fn a_short_soak_of_the_washout_holds() {
     assert!(out.contains("faults injected"), "{out}");
     assert!(out.contains("braking_displacement"), "{out}");
 }
+
+#[test]
+fn a_reference_file_can_be_cut() {
+    let d = tmp("csv-cut");
+    let p = d.join("ref.csv");
+    std::fs::write(&p, "t,f_long,f_lat\n0,0,0\n5,1,-1\n10,0,0\n").unwrap();
+    let (s, _) = run_ok(
+        &[
+            "run",
+            "--controller",
+            "washout",
+            "--scenario",
+            &format!("csv:{}", p.display()),
+            "--duration",
+            "2",
+        ],
+        &d,
+    );
+    assert_eq!(s["steps"], 201);
+    let trace = std::fs::read_to_string(d.join("trace.csv")).unwrap();
+    let last = trace.lines().last().unwrap();
+    // at 2 s the reference is 2/5 of the way to 1
+    let f: f64 = last.split(',').nth(1).unwrap().parse().unwrap();
+    assert!((f - 0.4).abs() < 1e-9, "{last}");
+}

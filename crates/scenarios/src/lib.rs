@@ -103,6 +103,8 @@ pub enum Scenario {
     Csv {
         /// The file.
         path: PathBuf,
+        /// Cut after this many seconds.
+        duration_s: Option<f64>,
     },
     /// A flying lap of a track through the perception model: the built-in Hockenheim centre
     /// line (`path` None) or a track file with columns `x_m,y_m`.
@@ -318,10 +320,10 @@ impl Scenario {
                         duration_s: cut()?,
                     })
                 } else if let Some(path) = file("csv:") {
-                    not_applicable("--amplitude", p.amplitude)?;
-                    not_applicable("--frequency", p.frequency)?;
-                    not_applicable("--duration", p.duration)?;
-                    Ok(Self::Csv { path })
+                    Ok(Self::Csv {
+                        path,
+                        duration_s: cut()?,
+                    })
                 } else {
                     Err(ScenarioError::Unknown(name.to_owned()))
                 }
@@ -370,7 +372,7 @@ impl Scenario {
             } => format!("sine-A{amplitude}-f{frequency_hz}"),
             Self::Step { amplitude, .. } => format!("step-A{amplitude}"),
             Self::MultiEvent { .. } => "multi-event".to_owned(),
-            Self::Csv { path } => format!("csv:{}", path.display()),
+            Self::Csv { path, .. } => format!("csv:{}", path.display()),
             Self::Track { path: None, .. } => "hockenheim".to_owned(),
             Self::Track { path: Some(p), .. } => format!("track:{}", p.display()),
             Self::Drive { path, .. } => format!("drive:{}", path.display()),
@@ -417,15 +419,29 @@ impl Scenario {
                 duration_s,
             } => Reference::from_fn(ts, duration_s, |t| if t >= 1.0 { amplitude } else { 0.0 }),
             Self::MultiEvent { duration_s } => Reference::from_fn(ts, duration_s, multi_event),
-            Self::Csv { ref path } => {
-                let (t, f) = read_reference_csv(path)?;
+            Self::Csv {
+                ref path,
+                duration_s,
+            } => {
+                let (mut t, mut f) = read_reference_csv(path)?;
+                if let (Some(d), Some(&t0)) = (duration_s, t.first()) {
+                    // keep the samples up to the cut and the first one past it (for the
+                    // interpolation up to the cut)
+                    let keep = t
+                        .iter()
+                        .position(|&x| x - t0 > d)
+                        .map_or(t.len(), |i| i + 1);
+                    t.truncate(keep);
+                    f.truncate(keep);
+                }
                 if let (Some(a), Some(b)) = (t.first(), t.last()) {
                     check_span(&label, b - a, ts)?;
                 }
-                Reference {
-                    ts,
-                    samples: resample(&t, &f, ts),
+                let mut samples = resample(&t, &f, ts);
+                if let Some(d) = duration_s {
+                    samples.truncate((d / ts + 1e-9).floor() as usize + 1);
                 }
+                Reference { ts, samples }
             }
             Self::Track {
                 ref path,
