@@ -253,6 +253,11 @@ fn chains() -> [Chain; 4] {
     ]
 }
 
+/// `v` clamped into `b`, a non-finite `v` taken as 0.
+fn finite_clamp(v: f64, b: Bound) -> f64 {
+    b.clamp(if v.is_finite() { v } else { 0.0 })
+}
+
 /// The smaller distance from 0 to an end of a bound (bounds contain 0, validated).
 fn reach(b: Bound) -> f64 {
     (-b.min).min(b.max).max(0.0)
@@ -368,28 +373,21 @@ impl BrakingLaw {
                 };
                 (reach(th), reach(om), f64::INFINITY, reach(thb), reach(od))
             };
-            let (bt, bo) = if tran {
-                (1.0, 0.0)
+            let braking_row = if tran {
+                [1.0, s_v, s_a]
             } else {
-                (bc.theta_omega, bc.theta_a)
+                [1.0, bc.theta_omega, bc.theta_a]
             };
             let rows: [([f64; 3], f64); 6] = [
                 ([1.0, 0.0, 0.0], bq),
                 ([0.0, 1.0, 0.0], br),
                 ([0.0, 0.0, 1.0], ba),
-                (if tran { [1.0, s_v, s_a] } else { [1.0, bt, bo] }, bb),
+                (braking_row, bb),
                 (k, reach(ub)),
                 ([-1.0 / law.t_theta, 0.0, 0.0], bd),
             ];
-            // closed loop per chain
-            let step = |z: [f64; 3]| -> [f64; 3] {
-                let u = k[0] * z[0] + k[1] * z[1] + k[2] * z[2];
-                [
-                    z[0] + c.q_r * z[1] + c.q_a * z[2] + c.q_u * u,
-                    z[1] + c.r_a * z[2] + c.r_u * u,
-                    c.a_a * z[2] + c.a_u * u,
-                ]
-            };
+            // closed loop per chain (the law unclamped)
+            let step = |z: [f64; 3]| c.advance(z, k[0] * z[0] + k[1] * z[1] + k[2] * z[2]);
             // m[row][j]: the largest |g_row' M^k e_j| over k
             let mut m = [[0.0f64; 3]; 6];
             let mut decayed = [false; 3];
@@ -434,25 +432,35 @@ impl BrakingLaw {
             if !w.iter().all(|v| v.is_finite() && *v > 0.0) {
                 return None;
             }
-            let delta = 1.0;
-            law.rest[i] = [delta * w[0], delta * w[1], delta * w[2]];
+            law.rest[i] = w;
         }
         Some(law)
+    }
+
+    /// The translational command at `[s, v, a_tran]`: `s_br(x+) = rho s_br(x)`, clamped into `ub`.
+    fn tran_command(&self, [q, r, a]: [f64; 3], ub: Bound) -> f64 {
+        let sb = q + self.s_v * r + self.s_a * a;
+        let free = self.free[0] * q + self.free[1] * r + self.free[2] * a;
+        finite_clamp((self.rho * sb - free) / self.gain, ub)
+    }
+
+    /// The tilt command of channel `ch` (0 long, 1 lat) at `[theta, omega, a_rot]`, clamped into
+    /// `ub`.
+    fn rot_command(&self, ch: usize, [q, r, a]: [f64; 3], ub: Bound) -> f64 {
+        let od = self.omega_d[ch].clamp(-q / self.t_theta);
+        finite_clamp((od - (r + self.tau * a)) / self.t_omega, ub)
     }
 
     /// The braking command at `x`.
     pub fn command(&self, x: &State, u: &mut Input) {
         for (i, ch) in chains().iter().enumerate() {
-            let (q, r, a) = (x[ch.q], x[ch.r], x[ch.a]);
-            let v = if i % 2 == 0 {
-                let sb = q + self.s_v * r + self.s_a * a;
-                let free = self.free[0] * q + self.free[1] * r + self.free[2] * a;
-                (self.rho * sb - free) / self.gain
+            let z = [x[ch.q], x[ch.r], x[ch.a]];
+            let ub = self.u_bounds[ch.u];
+            u[ch.u] = if i % 2 == 0 {
+                self.tran_command(z, ub)
             } else {
-                let od = self.omega_d[i / 2].clamp(-q / self.t_theta);
-                (od - (r + self.tau * a)) / self.t_omega
+                self.rot_command(i / 2, z, ub)
             };
-            u[ch.u] = self.u_bounds[ch.u].clamp(if v.is_finite() { v } else { 0.0 });
         }
     }
 
@@ -566,13 +574,8 @@ impl SafetyRule {
                 if k >= max {
                     return Err(Refusal::NoWayToStop(k));
                 }
-                let v = (od.clamp(-q / law.t_theta) - (r + law.tau * a)) / law.t_omega;
-                let u = ub.clamp(if v.is_finite() { v } else { 0.0 });
-                (q, r, a) = (
-                    q + c.q_r * r + c.q_a * a + c.q_u * u,
-                    r + c.r_a * a + c.r_u * u,
-                    c.a_a * a + c.a_u * u,
-                );
+                let u = law.rot_command(i / 2, [q, r, a], ub);
+                [q, r, a] = c.advance([q, r, a], u);
                 k += 1;
                 let tb = q + b.theta_omega * r + b.theta_a * a;
                 if !(th.violation(q) <= tol && om.violation(r) <= tol && thb.violation(tb) <= tol) {
@@ -618,16 +621,7 @@ impl SafetyRule {
             }
             let mut sbr = [0.0; 2];
             for (zc, (vb, ab, ub)) in z.iter_mut().zip(bounds) {
-                let [q, r, a] = *zc;
-                let sb = q + law.s_v * r + law.s_a * a;
-                let free = law.free[0] * q + law.free[1] * r + law.free[2] * a;
-                let v = (law.rho * sb - free) / law.gain;
-                let u = ub.clamp(if v.is_finite() { v } else { 0.0 });
-                *zc = [
-                    q + c.q_r * r + c.q_a * a + c.q_u * u,
-                    r + c.r_a * a + c.r_u * u,
-                    c.a_a * a + c.a_u * u,
-                ];
+                *zc = c.advance(*zc, law.tran_command(*zc, ub));
                 if !(vb.violation(zc[1]) <= tol && ab.violation(zc[2]) <= tol) {
                     return Err(Refusal::NoWayToStop(k + 1));
                 }
@@ -751,7 +745,6 @@ pub enum Request {
 pub struct Supervisor {
     rule: SafetyRule,
     guard: InputGuard,
-    model: PlatformModel,
     ts: f64,
     engage_steps: usize,
     stale_steps_max: usize,
@@ -779,7 +772,6 @@ impl Supervisor {
         let mut s = Self {
             rule: SafetyRule::new(cfg)?,
             guard: InputGuard::new(&cfg.guard, ts),
-            model: PlatformModel::new(cfg),
             ts,
             engage_steps: steps(sv.engage_s),
             stale_steps_max: steps(sv.stale_s),
@@ -960,8 +952,7 @@ impl Supervisor {
                 StepStatus::Infeasible | StepStatus::NonFinite => None,
             };
             if let Some(r) = first {
-                let chk = self.rule.check(&xs, u);
-                if chk.is_ok() {
+                if self.rule.check(&xs, u).is_ok() {
                     rung = r;
                     admissible = true;
                 }
@@ -991,14 +982,10 @@ impl Supervisor {
         {
             self.go(S::WashingOut, Cause::Fallbacks, &mut tr, ctrl);
         }
-        // never a non-finite command or one outside the bounds
-        if !u.iter().all(|v| v.is_finite()) {
-            u.fill(0.0);
-        }
-        for (i, b) in self.rule.constraints.limits.u.iter().enumerate() {
-            u[i] = b.clamp(u[i]);
-        }
-        self.predicted = Some(self.model.step(&xs, u));
+        // never a non-finite command or one outside the bounds (the chain's commands are both
+        // already; this is the last line of defence)
+        self.rule.constraints.clamp_input(u);
+        self.predicted = Some(self.rule.model.step(&xs, u));
         self.step_index += 1;
         self.in_state += 1;
         (

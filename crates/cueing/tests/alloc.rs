@@ -56,13 +56,17 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+fn multi_event(cfg: &Config) -> mca_scenarios::Reference {
+    Scenario::parse("multi-event", &ScenarioParams::default())
+        .unwrap()
+        .reference(cfg.platform.ts_s)
+        .unwrap()
+}
+
 fn allocations_per_run(c: &mut dyn Controller, steps: usize) -> usize {
     let cfg = Config::default();
     let model = PlatformModel::new(&cfg);
-    let reference = Scenario::parse("multi-event", &ScenarioParams::default())
-        .unwrap()
-        .reference(cfg.platform.ts_s)
-        .unwrap();
+    let reference = multi_event(&cfg);
     let mut x = State::zeros();
     let mut u = Input::zeros();
     // first step: allowed to allocate (nothing should, but that is not the claim)
@@ -113,10 +117,7 @@ fn supervised_steps_allocate_nothing() {
     COUNTING.with(|c| c.set(true));
     let cfg = Config::default();
     let model = PlatformModel::new(&cfg);
-    let reference = Scenario::parse("multi-event", &ScenarioParams::default())
-        .unwrap()
-        .reference(cfg.platform.ts_s)
-        .unwrap();
+    let reference = multi_event(&cfg);
     let settings = NmpcSettings::from_config(&cfg);
     let mut controllers: Vec<Box<dyn Controller>> = vec![
         Box::new(NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap()),

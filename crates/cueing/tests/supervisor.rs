@@ -231,13 +231,19 @@ fn braking_law_rests_and_stays_admissible_from_every_certified_state() {
             k += 1;
             assert!(k < 3000, "seed {seed}: no rest in 30 s");
         }
-        // and in the rest set the law keeps every limit and decays
+        // and from the rest set the law keeps every limit and decays (its slowest mode,
+        // about 0.6/s, takes 5 s down to a twentieth; a third is asked)
+        let entry = x.amax();
         for _ in 0..500 {
             law.command(&x, &mut u);
             x = model.step(&x, &u);
-            assert!(law.at_rest(&x) || x.amax() < 1.0);
-            assert!(rule.inside(&x));
+            assert!(rule.inside(&x), "seed {seed}");
         }
+        assert!(
+            x.amax() <= entry / 3.0,
+            "seed {seed}: {} from {entry}",
+            x.amax()
+        );
     }
     assert!(certified > 50, "{certified}");
 }

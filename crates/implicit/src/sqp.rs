@@ -810,15 +810,13 @@ impl NmpcSolver {
         let Some(x1) = self.x.get(1) else {
             return 0.0;
         };
-        let (p, l) = (&self.problem, &self.problem.limits);
-        let br = p
-            .braking
-            .s(x1, mca_model::LONG)
-            .hypot(p.braking.s(x1, mca_model::LAT));
-        let d = x1[mca_model::ix::S_LONG].hypot(x1[mca_model::ix::S_LAT]);
-        (br - l.braking_displacement_radius)
-            .max(d - l.displacement_radius)
-            .max(0.0)
+        let cons = mca_model::Constraints {
+            limits: self.problem.limits,
+            braking: self.problem.braking,
+        };
+        let (_, braking) = cons.eval(mca_model::StateConstraint::BrakingDisplacement, x1);
+        let (_, workspace) = cons.eval(mca_model::StateConstraint::Displacement, x1);
+        braking.max(workspace)
     }
 
     /// `(xt, ut) = (x, u) + alpha (dx, du)`, inputs kept within their bounds.

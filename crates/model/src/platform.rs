@@ -163,6 +163,15 @@ impl ChainCoefficients {
             q_r: h,
         }
     }
+
+    /// One step of the chain from `[q, r, a]` under the command `u`.
+    pub fn advance(&self, [q, r, a]: [f64; 3], u: f64) -> [f64; 3] {
+        [
+            q + self.q_r * r + self.q_a * a + self.q_u * u,
+            r + self.r_a * a + self.r_u * u,
+            self.a_a * a + self.a_u * u,
+        ]
+    }
 }
 
 /// The platform model: exact zero-order-hold discretisation and the specific-force output.

@@ -66,6 +66,8 @@ pub struct Row {
     pub admissible: bool,
     /// The guard's work on the reference.
     pub guard: GuardFlags,
+    /// The supervisor's state change at this step, if any.
+    pub transition: Option<Transition>,
     /// The fault injected at this step (its index in [`faults::FAULT_KINDS`]), if any.
     pub fault: Option<usize>,
     /// Wall-clock time of the supervised step, us.
@@ -97,8 +99,6 @@ pub struct ClosedLoop {
     stall_until: Option<(usize, usize)>,
     slow_until: Option<usize>,
     window: Vec<Output>,
-    /// The supervisor's transition of the last step, if any (taken by the caller).
-    pub last_transition: Option<Transition>,
 }
 
 impl ClosedLoop {
@@ -112,7 +112,6 @@ impl ClosedLoop {
             stall_until: None,
             slow_until: None,
             window: vec![Output::zeros(); setup.preview + 1],
-            last_transition: None,
         }
     }
 
@@ -202,10 +201,10 @@ impl ClosedLoop {
             state: sup.state,
             admissible: sup.admissible,
             guard: sup.guard,
+            transition: sup.transition,
             fault,
             solve_us,
         };
-        self.last_transition = sup.transition;
         self.x = setup.model.step(&self.x, &self.u);
         self.k += 1;
         Some(row)
@@ -221,15 +220,12 @@ pub fn simulate(
     mut on_step: impl FnMut(usize),
 ) -> Trace {
     let mut rows = Vec::with_capacity(setup.reference.len());
-    let mut events: Vec<Transition> = Vec::new();
     let mut lp = ClosedLoop::new(setup);
     while let Some(row) = lp.step(controller, supervisor, setup, Request::None) {
-        if let Some(t) = lp.last_transition.take() {
-            events.push(t);
-        }
         rows.push(row);
         on_step(rows.len() - 1);
     }
+    let events = rows.iter().filter_map(|r| r.transition).collect();
     Trace {
         ts: setup.reference.ts,
         rows,

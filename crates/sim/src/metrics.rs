@@ -451,6 +451,7 @@ mod tests {
                 state: mca_cueing::supervisor::SupervisorState::Engaged,
                 admissible: true,
                 guard: Default::default(),
+                transition: None,
                 fault: None,
                 solve_us: [100.0, 20000.0, 50.0, 10.0][k as usize],
             });

@@ -147,26 +147,17 @@ pub fn soak(
     };
     let mut safety = SafetyStats::new(&Constraints::new(cfg), cfg.supervisor.tolerance);
     let mut lp = ClosedLoop::new(&setup);
-    let mut report = SoakReport {
-        safety: SafetyStats::new(&Constraints::new(cfg), cfg.supervisor.tolerance),
-        faults: [0; 5],
-        transitions: 0,
-        resets: 0,
-        states: [0; 6],
-        step_us: [0.0; 3],
-        wall_s: 0.0,
-    };
+    let (mut faults_seen, mut transitions, mut resets) = ([0u64; 5], 0u64, 0u64);
+    let mut states = [0u64; 6];
     let mut times = Vec::with_capacity(reference.len());
     let mut fault_steps = 0usize;
     while let Some(row) = lp.step(controller, &mut sup, &setup, Request::None) {
         safety.push(&model, &row.x, &row.u, row.rung, row.admissible);
         if let Some(f) = row.fault {
-            report.faults[f] += 1;
+            faults_seen[f] += 1;
         }
-        if lp.last_transition.take().is_some() {
-            report.transitions += 1;
-        }
-        report.states[state_index(row.state)] += 1;
+        transitions += u64::from(row.transition.is_some());
+        states[state_index(row.state)] += 1;
         times.push(row.solve_us);
         // an operator resets a latched fault once the platform rests
         if row.state == SupervisorState::Fault {
@@ -174,18 +165,24 @@ pub fn soak(
             if fault_steps as f64 * ts > 2.0 && sup.rule().law().at_rest(lp.state()) {
                 sup.reset();
                 controller.reset();
-                report.resets += 1;
+                resets += 1;
                 fault_steps = 0;
             }
         }
         on_step(lp.steps());
     }
-    report.safety = safety;
-    report.step_us = [
-        percentile(&times, 50.0).unwrap_or(0.0),
-        percentile(&times, 99.0).unwrap_or(0.0),
-        percentile(&times, 100.0).unwrap_or(0.0),
-    ];
-    report.wall_s = clock.elapsed().as_secs_f64();
+    let report = SoakReport {
+        safety,
+        faults: faults_seen,
+        transitions,
+        resets,
+        states,
+        step_us: [
+            percentile(&times, 50.0).unwrap_or(0.0),
+            percentile(&times, 99.0).unwrap_or(0.0),
+            percentile(&times, 100.0).unwrap_or(0.0),
+        ],
+        wall_s: clock.elapsed().as_secs_f64(),
+    };
     Some(report)
 }

@@ -103,6 +103,7 @@ fn each_fault_kind_keeps_the_platform_inside() {
             FaultKind::StateJump(v) => {
                 let dx = trace.rows[k].x[mca_model::ix::S_LONG]
                     - trace.rows[k - 1].x[mca_model::ix::S_LONG];
+                // the step's own motion adds |v| Ts, a few mm at multi-event's speeds
                 assert!((dx - v).abs() < 0.02, "{dx}");
             }
         }
