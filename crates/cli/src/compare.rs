@@ -76,7 +76,7 @@ pub fn run_one(
     let mut c = NmpcController::hybrid(cfg, settings, strategy, table.clone())?;
     let label = scenario.label();
     let (trace, summary) =
-        crate::runner::run(cfg, &mut c, &label, &reference, &Faults::none(), |_| {})?;
+        mca_sim::runner::run(cfg, &mut c, &label, &reference, &Faults::none(), |_| {})?;
     let col = |f: &dyn Fn(&mca_sim::Row) -> Option<f64>| trace.rows.iter().filter_map(f).collect();
     let result = RunResult {
         summary,

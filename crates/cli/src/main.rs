@@ -2,7 +2,6 @@
 
 mod compare;
 mod plot;
-mod runner;
 mod soak;
 
 use std::io::IsTerminal;
@@ -455,7 +454,7 @@ fn run(args: &RunArgs) -> CliResult<()> {
     let mut controller = make_controller(args, &cfg)?;
     let label = scenario.label();
     let pb = progress(reference.len(), &label, "steps");
-    let (trace, summary) = runner::run(
+    let (trace, summary) = mca_sim::runner::run(
         &cfg,
         controller.as_mut(),
         &label,

@@ -37,11 +37,11 @@ fn run_writes_trace_summary_and_plot() {
     ));
     let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
     assert!(events.starts_with("t,from,to,cause"), "{events}");
-    assert_eq!(trace.lines().count(), 2002); // header + 20 s at 100 Hz, both ends
+    assert_eq!(trace.lines().count(), 2001); // header + the 2000 steps of 10 ms that cover 20 s
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["controller"], "washout");
-    assert_eq!(s["steps"], 2001);
+    assert_eq!(s["steps"], 2000);
     assert!(s["rmse_long"].as_f64().unwrap() < 0.5);
     let svg = std::fs::read_to_string(out.join("tracking.svg")).unwrap();
     assert!(svg.contains("<svg") && svg.contains("f_long (m/s^2)") && svg.contains("s_lat (m)"));
@@ -317,7 +317,7 @@ fn track_info_and_a_track_run() {
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(s["scenario"], "hockenheim");
-    assert_eq!(s["steps"], 201);
+    assert_eq!(s["steps"], 200);
     // one run uses one QP solver
     let o = mca()
         .args(["run", "--qp", "both", "--out"])
@@ -569,10 +569,10 @@ fn a_reference_file_can_be_cut() {
         ],
         &d,
     );
-    assert_eq!(s["steps"], 201);
+    assert_eq!(s["steps"], 200);
     let trace = std::fs::read_to_string(d.join("trace.csv")).unwrap();
     let last = trace.lines().last().unwrap();
-    // at 2 s the reference is 2/5 of the way to 1
+    // the last step starts at 1.99 s, where the reference is 1.99/5 of the way to 1
     let f: f64 = last.split(',').nth(1).unwrap().parse().unwrap();
-    assert!((f - 0.4).abs() < 1e-9, "{last}");
+    assert!((f - 0.398).abs() < 1e-9, "{last}");
 }

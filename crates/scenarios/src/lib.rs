@@ -15,7 +15,7 @@
 //! use mca_scenarios::{Scenario, ScenarioParams};
 //! let s = Scenario::parse("sine", &ScenarioParams { amplitude: Some(1.0), ..Default::default() }).unwrap();
 //! let r = s.reference(0.01).unwrap();
-//! assert_eq!(r.len(), 1001);
+//! assert_eq!(r.len(), 1000);
 //! ```
 #![warn(missing_docs)]
 
@@ -51,9 +51,9 @@ impl Reference {
         self.samples.is_empty()
     }
 
-    /// From a function of time, at `t_k = k ts` for `t_k <= duration` (both ends included).
+    /// From a function of time, at `t_k = k ts` for the [`steps`] that cover `[0, duration)`.
     pub fn from_fn(ts: f64, duration_s: f64, f: impl Fn(f64) -> f64) -> Self {
-        let n = (duration_s / ts + 1e-9).floor() as usize + 1;
+        let n = steps(duration_s, ts);
         let samples = (0..n)
             .map(|k| {
                 let v = f(k as f64 * ts);
@@ -62,6 +62,15 @@ impl Reference {
             .collect();
         Self { ts, samples }
     }
+}
+
+/// The control steps that cover a span of `span_s` at a step of `ts`: `t_k = k ts` for
+/// `t_k < span` (at least one). A 20 s scenario at 10 ms is 2000 steps, `t` = 0 to 19.99 s; the
+/// sample at `t = span` would start a step beyond the span (a decision: before, both ends were
+/// included, 2001 steps, and the extra step moved the RMSE in the fifth digit against an
+/// independent solver's 2000).
+pub fn steps(span_s: f64, ts: f64) -> usize {
+    ((span_s / ts + 1e-9).floor() as usize).max(1)
 }
 
 /// Optional parameters given on the command line.
@@ -438,9 +447,11 @@ impl Scenario {
                     check_span(&label, b - a, ts)?;
                 }
                 let mut samples = resample(&t, &f, ts);
-                if let Some(d) = duration_s {
-                    samples.truncate((d / ts + 1e-9).floor() as usize + 1);
-                }
+                let span = match (t.first(), t.last()) {
+                    (Some(a), Some(b)) => b - a,
+                    _ => 0.0,
+                };
+                samples.truncate(steps(duration_s.map_or(span, |d| d.min(span)), ts));
                 Reference { ts, samples }
             }
             Self::Track {
@@ -455,7 +466,7 @@ impl Scenario {
                 let lap = track.lap(&cfg.track);
                 check_span(&label, lap.lap_time, ts)?;
                 let vehicle = lap.sampled(ts);
-                perceived(cfg, vehicle, duration_s)
+                perceived(cfg, vehicle, lap.lap_time, duration_s)
             }
             Self::Drive {
                 ref path,
@@ -465,6 +476,10 @@ impl Scenario {
                 if let (Some(a), Some(b)) = (log.t.first(), log.t.last()) {
                     check_span(&label, b - a, ts)?;
                 }
+                let span = match (log.t.first(), log.t.last()) {
+                    (Some(a), Some(b)) => b - a,
+                    _ => 0.0,
+                };
                 let mut vehicle = resample(&log.t, &log.a, ts);
                 if cfg.drive.lowpass_hz > 0.0 {
                     for ch in 0..2 {
@@ -475,19 +490,23 @@ impl Scenario {
                         }
                     }
                 }
-                perceived(cfg, vehicle, duration_s)
+                perceived(cfg, vehicle, span, duration_s)
             }
         })
     }
 }
 
 /// The perceived reference of a vehicle's specific force (per channel through the otolith model
-/// when `[perception] enabled`, times its scale either way), cut to `duration_s`.
-fn perceived(cfg: &Config, mut vehicle: Vec<Output>, duration_s: Option<f64>) -> Reference {
+/// when `[perception] enabled`, times its scale either way) over the steps that cover its span
+/// `span_s`, cut to `duration_s`.
+fn perceived(
+    cfg: &Config,
+    mut vehicle: Vec<Output>,
+    span_s: f64,
+    duration_s: Option<f64>,
+) -> Reference {
     let ts = cfg.platform.ts_s;
-    if let Some(d) = duration_s {
-        vehicle.truncate((d / ts + 1e-9).floor() as usize + 1);
-    }
+    vehicle.truncate(steps(duration_s.map_or(span_s, |d| d.min(span_s)), ts));
     let p = &cfg.perception;
     for ch in 0..2 {
         let x: Vec<f64> = vehicle.iter().map(|f| f[ch]).collect();
@@ -570,7 +589,7 @@ mod tests {
             .unwrap()
             .reference(0.01)
             .unwrap();
-        assert_eq!(r.len(), 2001);
+        assert_eq!(r.len(), 2000);
         assert_eq!(r.samples[99][0], 0.0);
         assert_eq!(r.samples[100][0], 0.5);
         assert_eq!(r.samples[799][1], 0.5);
@@ -591,7 +610,7 @@ mod tests {
             .unwrap()
             .reference(0.01)
             .unwrap();
-        assert_eq!(r.len(), 401);
+        assert_eq!(r.len(), 400);
         assert_relative_eq!(r.samples[100][0], 2.0, max_relative = 1e-12);
         let p = ScenarioParams {
             amplitude: Some(1.5),

@@ -39,7 +39,7 @@ fn drive_log_round_trip() {
     assert_eq!(log.t.len(), 201);
     assert_eq!(log.speed.as_ref().map(Vec::len), Some(201));
     let r = drive(&p).reference_for(&no_perception()).unwrap();
-    assert_eq!(r.len(), 1001);
+    assert_eq!(r.len(), 1000);
     for (k, f) in r.samples.iter().enumerate() {
         let t = 0.01 * k as f64;
         assert!((f[0] - 0.3 * t).abs() < 1e-9, "t {t}: {}", f[0]);
@@ -59,7 +59,7 @@ fn drive_log_without_speed_and_cut() {
         },
     )
     .unwrap();
-    assert_eq!(s.reference_for(&no_perception()).unwrap().len(), 151);
+    assert_eq!(s.reference_for(&no_perception()).unwrap().len(), 150);
 }
 
 #[test]
@@ -163,14 +163,35 @@ fn hockenheim_lap_reference() {
     let s = Scenario::parse("hockenheim", &ScenarioParams::default()).unwrap();
     assert_eq!(s.label(), "hockenheim");
     let r = s.reference_for(&cfg).unwrap();
-    assert_eq!(r.len(), (lap.lap_time / 0.01 + 1e-9).floor() as usize + 1);
-    // the reference is the lap's accelerations through the otolith model, channel by channel
+    assert_eq!(r.len(), (lap.lap_time / 0.01 + 1e-9).floor() as usize);
+    // the reference is the lap's accelerations through the otolith model
+    // K (tau_a s + 1) / ((tau_L s + 1)(tau_s s + 1)), checked against an independent solution of
+    // that ODE: RK4 in 100 substeps per step with the input held (the exact discretisation's
+    // assumption), in controllable canonical form
     let vehicle = lap.sampled(0.01);
+    let p = &cfg.perception;
+    assert_eq!(p.discretisation, mca_model::Discretisation::Exact);
+    let (k, ta, tl, tsh) = (p.k, p.tau_a_s, p.tau_l_s, p.tau_s_s);
     for ch in 0..2 {
-        let x: Vec<f64> = vehicle.iter().map(|f| f[ch]).collect();
-        let y = mca_scenarios::Otolith::new(&cfg.perception, 0.01).filter(&x);
-        for (f, v) in r.samples.iter().zip(&y) {
-            assert_eq!(f[ch], *v);
+        let (mut x1, mut x2) = (0.0f64, 0.0f64);
+        let h = 0.01 / 100.0;
+        let f = |x1: f64, x2: f64, u: f64| (x2, (u - x1 - (tl + tsh) * x2) / (tl * tsh));
+        for (i, (fr, fv)) in r.samples.iter().zip(&vehicle).enumerate() {
+            let y = k * (x1 + ta * x2);
+            assert!(
+                (fr[ch] - y).abs() < 1e-7,
+                "channel {ch}, step {i}: {} vs {y}",
+                fr[ch]
+            );
+            let u = fv[ch];
+            for _ in 0..100 {
+                let (a1, a2) = f(x1, x2, u);
+                let (b1, b2) = f(x1 + 0.5 * h * a1, x2 + 0.5 * h * a2, u);
+                let (c1, c2) = f(x1 + 0.5 * h * b1, x2 + 0.5 * h * b2, u);
+                let (d1, d2) = f(x1 + h * c1, x2 + h * c2, u);
+                x1 += h / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1);
+                x2 += h / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2);
+            }
         }
     }
     // perceived below the car's: a sustained corner at 0.4 of its lateral acceleration
@@ -186,7 +207,10 @@ fn hockenheim_lap_reference() {
         },
     )
     .unwrap();
-    assert_eq!(cut.reference_for(&cfg).unwrap().len(), 1001);
+    let cut = cut.reference_for(&cfg).unwrap();
+    assert_eq!(cut.len(), 1000);
+    // the filter is causal: the cut lap is the whole lap's first 10 s, sample for sample
+    assert_eq!(cut.samples[..], r.samples[..1000]);
     // a track file: the race line, through `track:PATH`
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),

@@ -23,12 +23,13 @@
 //! let faults = Faults::none();
 //! let setup = Setup { model: &model, reference: &r, x0: State::zeros(), preview: 50, faults: &faults };
 //! let trace = mca_sim::simulate(&mut c, &mut sup, &setup, |_| {});
-//! assert_eq!(trace.rows.len(), 201);
+//! assert_eq!(trace.rows.len(), 200);
 //! ```
 #![warn(missing_docs)]
 
 pub mod faults;
 pub mod metrics;
+pub mod runner;
 pub mod soak;
 pub mod trace;
 

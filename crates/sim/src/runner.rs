@@ -1,24 +1,44 @@
-//! One supervised closed-loop run, shared by `mca run` and `mca compare`.
+//! One supervised closed-loop run of a configuration, recorded and summarised: the runner that
+//! `mca run`, `mca compare` and the pinned-figure tests share.
 
 use mca_cueing::supervisor::Supervisor;
 use mca_cueing::Controller;
 use mca_model::{Config, Constraints, PlatformModel, State};
 use mca_scenarios::Reference;
-use mca_sim::faults::Faults;
-use mca_sim::metrics::{summarize, Summary, SummaryContext};
-use mca_sim::{Setup, Trace};
+
+use crate::faults::Faults;
+use crate::metrics::{summarize, Summary, SummaryContext};
+use crate::{Setup, Trace};
+
+/// Why a run could not start.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RunError {
+    /// The reference is longer than a recorded run may be.
+    #[error(
+        "{label}: {steps} steps exceed the {MAX_RUN_STEPS} a recorded run may take \
+         (shorten it with --duration, or use `mca soak`)"
+    )]
+    TooLong {
+        /// The run's label.
+        label: String,
+        /// Its steps.
+        steps: usize,
+    },
+    /// The configuration's braking law does not bring the platform to rest.
+    #[error(
+        "the supervisor's braking law does not bring this configuration's platform to rest \
+         (check [braking] and [supervisor])"
+    )]
+    NoSupervisor,
+}
 
 /// The most steps one recorded run may take (the trace is held in memory, about 250 bytes a
 /// step: 1 GB at this cap, 27.8 hours at 100 Hz); `mca soak` streams and has no such cap.
 pub const MAX_RUN_STEPS: usize = 4_000_000;
 
 /// The supervisor of a configuration, or an error that says why there is none.
-pub fn supervisor(cfg: &Config) -> Result<Supervisor, Box<dyn std::error::Error>> {
-    Supervisor::new(cfg, cfg.horizon()).ok_or_else(|| {
-        "the supervisor's braking law does not bring this configuration's platform to rest \
-         (check [braking] and [supervisor])"
-            .into()
-    })
+pub fn supervisor(cfg: &Config) -> Result<Supervisor, RunError> {
+    Supervisor::new(cfg, cfg.horizon()).ok_or(RunError::NoSupervisor)
 }
 
 /// Runs `controller` under the configuration's supervisor on `reference` with `faults`.
@@ -29,14 +49,12 @@ pub fn run(
     reference: &Reference,
     faults: &Faults,
     on_step: impl FnMut(usize),
-) -> Result<(Trace, Summary), Box<dyn std::error::Error>> {
+) -> Result<(Trace, Summary), RunError> {
     if reference.len() > MAX_RUN_STEPS {
-        return Err(format!(
-            "{label}: {} steps exceed the {MAX_RUN_STEPS} a recorded run may take \
-             (shorten it with --duration, or use `mca soak`)",
-            reference.len()
-        )
-        .into());
+        return Err(RunError::TooLong {
+            label: label.to_string(),
+            steps: reference.len(),
+        });
     }
     let model = PlatformModel::new(cfg);
     let cons = Constraints::new(cfg);
@@ -48,7 +66,7 @@ pub fn run(
         preview: cfg.horizon(),
         faults,
     };
-    let trace = mca_sim::simulate(controller, &mut sup, &setup, on_step);
+    let trace = crate::simulate(controller, &mut sup, &setup, on_step);
     let summary = summarize(
         &trace,
         &cons,

@@ -1,0 +1,117 @@
+//! The figures the redesign must keep: the multi-event scenario's RMSE and iteration counts in
+//! `rti` and `sqp` with both QP solvers, a hybrid run, and the explicit table's region counts,
+//! pinned as they were measured before the redesign (issue 11). A change to any of them must be
+//! intended, and written in `docs/decisions.md` with the new figure.
+//!
+//! Tolerances: the RMSE to 2e-6 m/s^2 (a reordered sum in a solver moves it by 1e-9; a changed
+//! iterate by 1e-5 and more); the SQP iterations per step to 0.01 (exact for the same algorithm);
+//! the QP iterations per step to 2% (a solver may reorder its arithmetic and, on a few of 2000
+//! QPs, stop one iteration sooner or later).
+#![allow(clippy::approx_constant)] // 6.28 iterations per step is a measurement, not tau
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::Controller;
+use mca_explicit::{build, LinearMpc};
+use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
+use mca_model::Config;
+use mca_scenarios::Scenario;
+use mca_sim::faults::Faults;
+use mca_sim::metrics::Summary;
+
+fn run(c: &mut dyn Controller) -> Summary {
+    let cfg = Config::default();
+    let r = Scenario::MultiEvent { duration_s: 20.0 }
+        .reference(cfg.platform.ts_s)
+        .unwrap();
+    let (_, s) = mca_sim::runner::run(&cfg, c, "multi-event", &r, &Faults::none(), |_| {}).unwrap();
+    s
+}
+
+fn settings(mode: Mode, qp: QpSolverKind) -> NmpcSettings {
+    NmpcSettings {
+        mode,
+        qp_solver: qp,
+        ..NmpcSettings::from_config(&Config::default())
+    }
+}
+
+/// `(rmse_long, rmse_lat, sqp iterations per step, qp iterations per step)`.
+fn figures(s: &Summary) -> (f64, f64, f64, f64) {
+    (
+        s.rmse_long.unwrap(),
+        s.rmse_lat.unwrap(),
+        s.iterations.mean.unwrap(),
+        s.qp_iterations.mean.unwrap(),
+    )
+}
+
+fn assert_pinned(what: &str, got: (f64, f64, f64, f64), want: (f64, f64, f64, f64)) {
+    eprintln!("PIN {what}: {got:?}");
+    let ok = (got.0 - want.0).abs() <= 2e-6
+        && (got.1 - want.1).abs() <= 2e-6
+        && (got.2 - want.2).abs() <= 0.01
+        && (got.3 - want.3).abs() <= 0.02 * want.3;
+    if std::env::var("PIN_PRINT").is_err() {
+        assert!(ok, "{what}: got {got:?}, pinned {want:?}");
+    }
+}
+
+#[test]
+fn multi_event_figures_are_kept() {
+    let cfg = Config::default();
+    let cases = [
+        (Mode::Rti, QpSolverKind::Ipm, PIN_RTI_IPM),
+        (Mode::Rti, QpSolverKind::ActiveSet, PIN_RTI_AS),
+        (Mode::Sqp, QpSolverKind::Ipm, PIN_SQP_IPM),
+        (Mode::Sqp, QpSolverKind::ActiveSet, PIN_SQP_AS),
+    ];
+    for (mode, qp, want) in cases {
+        let mut c = NmpcController::new(&cfg, settings(mode, qp), WarmStart::Shift).unwrap();
+        let s = run(&mut c);
+        assert_eq!(s.steps, 2000);
+        assert!(
+            s.max_commanded_violation <= cfg.supervisor.tolerance,
+            "{mode:?} {qp:?}"
+        );
+        assert_pinned(&format!("{mode:?} {qp:?}"), figures(&s), want);
+    }
+}
+
+#[test]
+fn hybrid_figures_are_kept() {
+    let cfg = Config::default();
+    let table = build(&LinearMpc::paper(&cfg), &mut |_| {});
+    let mut c = NmpcController::hybrid(
+        &cfg,
+        settings(Mode::Sqp, QpSolverKind::Ipm),
+        WarmStart::HybridFirst,
+        table,
+    )
+    .unwrap();
+    let s = run(&mut c);
+    assert_pinned("hybrid-first sqp", figures(&s), PIN_HYBRID_FIRST_SQP);
+    assert_eq!(s.explicit_misses, Some(PIN_HYBRID_MISSES));
+}
+
+#[test]
+fn table_region_counts_are_kept() {
+    let t = build(&LinearMpc::paper(&Config::default()), &mut |_| {});
+    let counts: Vec<(usize, usize)> = t
+        .blocks
+        .iter()
+        .map(|b| {
+            let laws: std::collections::HashSet<_> = b.regions.iter().map(|r| r.law).collect();
+            (b.regions.len(), laws.len())
+        })
+        .collect();
+    assert_eq!(counts, [(139, 111), (139, 111)]);
+}
+
+// measured on 2026-12-16 at commit "pinned figures" (2000 steps: the 20 s scenario without the
+// step at t = 20 s, see `mca_scenarios::steps`)
+const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192041325, 0.203408196, 1.0, 4.0765);
+const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
+const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994139, 0.203506620, 2.4735, 19.975);
+const PIN_SQP_AS: (f64, f64, f64, f64) = (0.191994073, 0.203506802, 2.485, 5.6665);
+const PIN_HYBRID_FIRST_SQP: (f64, f64, f64, f64) = (0.191991137, 0.203508569, 6.28, 54.7935);
+const PIN_HYBRID_MISSES: usize = 0;
