@@ -105,7 +105,7 @@ impl NmpcController {
     ) -> Result<Self, SetupError> {
         let hold_steps = (cfg.explicit.ts_s / cfg.platform.ts_s).round().max(1.0) as usize;
         Ok(Self {
-            solver: NmpcSolver::new(NmpcProblem::new(cfg), settings)?,
+            solver: NmpcSolver::new(NmpcProblem::new(cfg)?, settings)?,
             strategy,
             constraints: Constraints::new(cfg),
             table: None,

@@ -15,7 +15,7 @@ fn warmed_up(mode: Mode) -> (NmpcSolver, State, Vec<mca_model::Output>) {
         mode,
         ..NmpcSettings::from_config(&cfg)
     };
-    let problem = NmpcProblem::new(&cfg);
+    let problem = NmpcProblem::new(&cfg).unwrap();
     let model = problem.model.clone();
     let mut s = NmpcSolver::new(problem, settings).unwrap();
     let r = Scenario::parse("multi-event", &ScenarioParams::default())

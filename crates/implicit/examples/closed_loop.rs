@@ -26,7 +26,7 @@ fn main() {
         settings.qp.tol_mu = t;
         settings.qp.tol_residual = t * 10.0;
     }
-    let problem = NmpcProblem::new(&cfg);
+    let problem = NmpcProblem::new(&cfg).unwrap();
     let model = problem.model.clone();
     let mut solver = NmpcSolver::new(problem, settings).expect("settings");
     let reference = Scenario::parse("multi-event", &ScenarioParams::default())

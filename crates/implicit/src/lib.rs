@@ -18,7 +18,7 @@
 //! use mca_implicit::{NmpcProblem, NmpcSettings, NmpcSolver, Mode, SolveStatus};
 //! use mca_model::{Config, Output, State};
 //! let cfg = Config::default();
-//! let mut solver = NmpcSolver::new(NmpcProblem::new(&cfg), NmpcSettings::default()).unwrap();
+//! let mut solver = NmpcSolver::new(NmpcProblem::new(&cfg).unwrap(), NmpcSettings::default()).unwrap();
 //! let report = solver.solve(&State::zeros(), &[Output::new(0.5, 0.5)]);
 //! assert_eq!(report.status, SolveStatus::Converged);
 //! assert!(solver.inputs()[0][0] > 0.0);
@@ -31,7 +31,7 @@ pub mod qp;
 pub mod sqp;
 
 pub use active::{ActiveSetQp, ActiveSetSettings, WarmSet};
-pub use ocp::NmpcProblem;
+pub use ocp::{NmpcProblem, RowKind, RowLayout};
 pub use qp::{IpmSettings, OcpQp, QpReport, QpRow, QpStage, QpStatus, RiccatiIpm};
 pub use sqp::{
     KktResiduals, Mode, NmpcSettings, NmpcSolver, QpSolverKind, SetupError, SolveReport,

@@ -18,12 +18,13 @@
 //!   solution).
 
 use mca_model::{
-    config::Bound, iu, ix, BrakingCoefficients, Channel, Config, Input, Limits, Output,
-    PlatformModel, ReferenceMode, State, WashoutWeight, LAT, LONG, NU, NX,
+    ix, Bound, Config, ConstraintShape, Constraints, Input, Limits, LinearForm, Output,
+    PlatformModel, ReferenceMode, State, StateConstraint, WashoutWeight, NU, NX,
 };
 use nalgebra::SMatrix;
 
 use crate::qp::{QpRow, QpStage, VecZ, MAX_ROW_NNZ, NZ};
+use crate::sqp::SetupError;
 
 /// The problem data: model, weights, limits, horizon.
 #[derive(Clone, Debug, PartialEq)]
@@ -42,40 +43,45 @@ pub struct NmpcProblem {
     pub washout_s: WashoutWeight,
     /// Adaptive tilt-rate weight.
     pub washout_omega: WashoutWeight,
-    /// Hard limits (SI).
-    pub limits: Limits,
-    /// Braking coefficients.
-    pub braking: BrakingCoefficients,
-}
-
-/// A linear function of the state, `sum coef x[idx]` (at most 3 entries).
-#[derive(Clone, Copy, Debug)]
-struct Lin {
-    idx: [usize; 3],
-    coef: [f64; 3],
-    n: usize,
-}
-
-impl Lin {
-    fn eval(&self, x: &State) -> f64 {
-        (0..self.n).map(|j| self.coef[j] * x[self.idx[j]]).sum()
-    }
+    /// The hard limits and the braking coefficients the rows were built from.
+    constraints: Constraints,
+    /// The constraint rows of each stage.
+    layout: RowLayout,
 }
 
 impl NmpcProblem {
-    /// The problem of a (validated) configuration.
-    pub fn new(cfg: &Config) -> Self {
-        Self {
+    /// The problem of a (validated) configuration; fails when its rows do not fit a stage.
+    pub fn new(cfg: &Config) -> Result<Self, SetupError> {
+        let constraints = Constraints::new(cfg);
+        let horizon = cfg.horizon();
+        if horizon == 0 {
+            return Err(SetupError::Setting {
+                name: "horizon",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        Ok(Self {
             model: PlatformModel::new(cfg),
-            horizon: cfg.horizon(),
+            horizon,
             reference: cfg.nmpc.reference,
             w_f: cfg.cost.w_f,
             w_u: cfg.cost.w_u,
             washout_s: WashoutWeight::displacement(&cfg.cost),
             washout_omega: WashoutWeight::tilt_rate(&cfg.cost),
-            limits: cfg.limits(),
-            braking: BrakingCoefficients::new(&cfg.braking),
-        }
+            layout: RowLayout::new(&constraints, horizon)?,
+            constraints,
+        })
+    }
+
+    /// The hard limits (SI).
+    pub fn limits(&self) -> &Limits {
+        &self.constraints.limits
+    }
+
+    /// The hard limits and braking coefficients.
+    pub fn constraints(&self) -> &Constraints {
+        &self.constraints
     }
 
     /// The reference of stage `k` from the window given to the controller (`window[0]` is now).
@@ -165,180 +171,39 @@ impl NmpcProblem {
         }
     }
 
-    fn braking_s(&self, ch: Channel) -> Lin {
-        Lin {
-            idx: [ch.s, ch.v, ch.a_tran],
-            coef: [1.0, self.braking.s_v, self.braking.s_a],
-            n: 3,
-        }
+    /// The row layout of the stages' constraints.
+    pub fn layout(&self) -> &RowLayout {
+        &self.layout
     }
 
-    fn braking_theta(&self, ch: Channel) -> Lin {
-        Lin {
-            idx: [ch.theta, ch.omega, ch.a_rot],
-            coef: [1.0, self.braking.theta_omega, self.braking.theta_a],
-            n: 3,
-        }
-    }
-
-    fn displacement(ch: Channel) -> Lin {
-        Lin {
-            idx: [ch.s, 0, 0],
-            coef: [1.0, 0.0, 0.0],
-            n: 1,
-        }
-    }
-
-    /// Writes the linearisation at `z` of stage `k`'s constraints into `stage.rows`: each row is
-    /// `grad g(z)' dz <= -g(z)`, so `-ub` is the constraint's value at `z`.
+    /// Writes the linearisation at `z` of stage `k`'s constraints into `stage.rows`, in the
+    /// order of [`RowLayout::rows`]: each row is `grad g(z)' dz <= -g(z)`, so `-ub` is the
+    /// constraint's value at `z`.
     pub fn linearise_rows(&self, k: usize, z: &VecZ, stage: &mut QpStage) {
-        stage.n_rows = 0;
         let x: State = z.fixed_rows::<NX>(0).into_owned();
-        let l = &self.limits;
-        if k < self.horizon {
-            for (j, b) in [
-                (iu::LONG_TRAN, l.u[0]),
-                (iu::LONG_ROT, l.u[1]),
-                (iu::LAT_TRAN, l.u[2]),
-                (iu::LAT_ROT, l.u[3]),
-            ] {
-                push_box(stage, NX + j, z[NX + j], b, false);
-            }
-        }
-        if k == 0 {
-            return;
-        }
-        for (i, b) in [
-            (ix::OMEGA_LONG, l.omega_long),
-            (ix::OMEGA_LAT, l.omega_lat),
-            (ix::THETA_LONG, l.theta_long),
-            (ix::THETA_LAT, l.theta_lat),
-            (ix::V_LONG, l.v_long),
-            (ix::V_LAT, l.v_lat),
-            (ix::A_LONG_TRAN, l.a_long_tran),
-            (ix::A_LAT_TRAN, l.a_lat_tran),
-        ] {
-            push_box(stage, i, x[i], b, true);
-        }
-        for (ch, b) in [(LONG, l.braking_theta_long), (LAT, l.braking_theta_lat)] {
-            let lin = self.braking_theta(ch);
-            let v = lin.eval(&x);
-            let scale = b.min.abs().max(b.max.abs()).max(f64::MIN_POSITIVE);
-            let mut up = QpRow {
-                ub: -(v - b.max) / scale,
-                soft: true,
-                ..QpRow::default()
-            };
-            let mut lo = QpRow {
-                ub: -(b.min - v) / scale,
-                soft: true,
-                ..QpRow::default()
-            };
-            for j in 0..lin.n {
-                up.push(lin.idx[j], lin.coef[j] / scale);
-                lo.push(lin.idx[j], -lin.coef[j] / scale);
-            }
-            stage.push_row(up);
-            stage.push_row(lo);
-        }
-        for (p_long, p_lat, r) in [
-            (
-                self.braking_s(LONG),
-                self.braking_s(LAT),
-                l.braking_displacement_radius,
-            ),
-            (
-                Self::displacement(LONG),
-                Self::displacement(LAT),
-                l.displacement_radius,
-            ),
-        ] {
-            let (pl, pa) = (p_long.eval(&x), p_lat.eval(&x));
-            // circle
-            let r2 = r * r;
-            let mut circ = QpRow {
-                ub: -(pl * pl + pa * pa - r2) / r2,
-                soft: true,
-                ..QpRow::default()
-            };
-            for j in 0..p_long.n {
-                circ.push(p_long.idx[j], 2.0 * pl * p_long.coef[j] / r2);
-            }
-            for j in 0..p_lat.n {
-                circ.push(p_lat.idx[j], 2.0 * pa * p_lat.coef[j] / r2);
-            }
-            stage.push_row(circ);
-            // octagon
-            for j in 0..8 {
-                let phi = j as f64 * std::f64::consts::FRAC_PI_4;
-                let (s, c) = phi.sin_cos();
-                let mut row = QpRow {
-                    ub: -(c * pl + s * pa - r) / r,
-                    soft: true,
-                    ..QpRow::default()
-                };
-                for m in 0..p_long.n {
-                    if c.abs() > 1e-12 {
-                        row.push(p_long.idx[m], c * p_long.coef[m] / r);
-                    }
-                }
-                for m in 0..p_lat.n {
-                    if s.abs() > 1e-12 {
-                        row.push(p_lat.idx[m], s * p_lat.coef[m] / r);
-                    }
-                }
-                debug_assert!(row.nnz as usize <= MAX_ROW_NNZ);
-                stage.push_row(row);
-            }
-        }
-    }
-}
-
-impl NmpcProblem {
-    /// Index of the braking-displacement circle's row in stage `k` (the displacement circle's is
-    /// 9 further): after the input rows (8, stages before `N`), the state boxes (16) and the
-    /// braking tilts (4).
-    pub fn circle_row(&self, k: usize) -> usize {
-        if k < self.horizon {
-            28
-        } else {
-            20
+        let rows = self.layout.defs(k);
+        // the layout was checked against the capacity when it was made
+        stage.n_rows = rows.len();
+        for (row, def) in stage.rows.iter_mut().zip(rows) {
+            *row = def.linearise(z, &x);
         }
     }
 
-    /// Adds the curvature of the two circle constraints, weighted by their multipliers, to the
-    /// stage Hessian `h` (the exact Lagrangian Hessian of those rows; positive semidefinite since
-    /// the circles are convex and the multipliers nonnegative). Without it the SQP converges only
+    /// Adds the curvature of the disc constraints, weighted by their multipliers, to the stage
+    /// Hessian `h` (the exact Lagrangian Hessian of those rows; positive semidefinite since the
+    /// discs are convex and the multipliers nonnegative). Without it the SQP converges only
     /// linearly along the workspace boundary.
     pub fn add_circle_curvature(&self, k: usize, lam: &[f64], h: &mut SMatrix<f64, NZ, NZ>) {
-        if k == 0 {
-            return;
-        }
-        let base = self.circle_row(k);
-        let l = &self.limits;
-        for (row, p_long, p_lat, r) in [
-            (
-                base,
-                self.braking_s(LONG),
-                self.braking_s(LAT),
-                l.braking_displacement_radius,
-            ),
-            (
-                base + 9,
-                Self::displacement(LONG),
-                Self::displacement(LAT),
-                l.displacement_radius,
-            ),
-        ] {
+        for &(row, long, lat, r) in self.layout.discs(k) {
             let m = lam.get(row).copied().unwrap_or(0.0).max(0.0);
             if m == 0.0 {
                 continue;
             }
             let w = 2.0 * m / (r * r);
-            for p in [p_long, p_lat] {
-                for a in 0..p.n {
-                    for b in 0..p.n {
-                        h[(p.idx[a], p.idx[b])] += w * p.coef[a] * p.coef[b];
+            for p in [long, lat] {
+                for &(a, ca) in p.terms() {
+                    for &(b, cb) in p.terms() {
+                        h[(a, b)] += w * ca * cb;
                     }
                 }
             }
@@ -346,11 +211,298 @@ impl NmpcProblem {
     }
 }
 
-/// Pushes the two rows of `lo <= v <= hi` on `z[i]`, normalised by the larger end.
-fn push_box(stage: &mut QpStage, i: usize, v: f64, b: Bound, soft: bool) {
-    let scale = b.min.abs().max(b.max.abs()).max(f64::MIN_POSITIVE);
-    stage.push_row(QpRow::new(&[(i, 1.0 / scale)], -(v - b.max) / scale, soft));
-    stage.push_row(QpRow::new(&[(i, -1.0 / scale)], -(b.min - v) / scale, soft));
+/// What one constraint row of a stage's QP constrains.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RowKind {
+    /// The upper (`upper`) or lower end of input `input`'s box (stages before `N`, hard).
+    Input {
+        /// Index into the input vector ([`mca_model::iu`]).
+        input: usize,
+        /// Upper end.
+        upper: bool,
+    },
+    /// An end of an interval state constraint (stages after 0, soft).
+    Interval {
+        /// The constraint.
+        constraint: StateConstraint,
+        /// Upper end.
+        upper: bool,
+    },
+    /// A disc constraint `(|p|^2 - R^2) / R^2 <= 0`, linearised (stages after 0, soft).
+    Disc(StateConstraint),
+    /// Tangent `tangent` (of 8, at `phi = tangent pi/4`) of the octagon around a disc,
+    /// `(cos phi p_long + sin phi p_lat - R) / R <= 0` (stages after 0, soft; implied by the
+    /// disc, it keeps the disc visible to a QP linearised at its centre, where the disc's
+    /// gradient vanishes).
+    Octagon {
+        /// The disc.
+        constraint: StateConstraint,
+        /// Which tangent.
+        tangent: u8,
+    },
+}
+
+/// The most rows a stage's QP holds.
+pub use crate::qp::MAX_ROWS;
+
+/// A row's definition: what [`NmpcProblem::linearise_rows`] evaluates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum RowDef {
+    /// `sign (v - end) / scale <= 0` for `v = form(z)`.
+    End {
+        form: LinearForm,
+        /// Index offset of the form's terms in `z` (0 for states, `NX` for inputs).
+        offset: usize,
+        end: f64,
+        sign: f64,
+        scale: f64,
+        soft: bool,
+    },
+    Disc {
+        long: LinearForm,
+        lat: LinearForm,
+        radius: f64,
+    },
+    Tangent {
+        long: LinearForm,
+        lat: LinearForm,
+        radius: f64,
+        cos: f64,
+        sin: f64,
+    },
+}
+
+impl RowDef {
+    fn linearise(&self, z: &VecZ, x: &State) -> QpRow {
+        match *self {
+            Self::End {
+                form,
+                offset,
+                end,
+                sign,
+                scale,
+                soft,
+            } => {
+                let v: f64 = form.terms().iter().map(|&(i, c)| c * z[offset + i]).sum();
+                let mut row = QpRow {
+                    ub: -(sign * (v - end)) / scale,
+                    soft,
+                    ..QpRow::default()
+                };
+                for &(i, c) in form.terms() {
+                    row.push(offset + i, sign * c / scale);
+                }
+                row
+            }
+            Self::Disc { long, lat, radius } => {
+                let (pl, pa) = (long.eval(x), lat.eval(x));
+                let r2 = radius * radius;
+                let mut row = QpRow {
+                    ub: -(pl * pl + pa * pa - r2) / r2,
+                    soft: true,
+                    ..QpRow::default()
+                };
+                for &(i, c) in long.terms() {
+                    row.push(i, 2.0 * pl * c / r2);
+                }
+                for &(i, c) in lat.terms() {
+                    row.push(i, 2.0 * pa * c / r2);
+                }
+                row
+            }
+            Self::Tangent {
+                long,
+                lat,
+                radius,
+                cos,
+                sin,
+            } => {
+                let (pl, pa) = (long.eval(x), lat.eval(x));
+                let mut row = QpRow {
+                    ub: -(cos * pl + sin * pa - radius) / radius,
+                    soft: true,
+                    ..QpRow::default()
+                };
+                if cos.abs() > 1e-12 {
+                    for &(i, c) in long.terms() {
+                        row.push(i, cos * c / radius);
+                    }
+                }
+                if sin.abs() > 1e-12 {
+                    for &(i, c) in lat.terms() {
+                        row.push(i, sin * c / radius);
+                    }
+                }
+                row
+            }
+        }
+    }
+
+    fn nnz(&self) -> usize {
+        match self {
+            Self::End { form, .. } => form.terms().len(),
+            Self::Disc { long, lat, .. } => long.terms().len() + lat.terms().len(),
+            Self::Tangent {
+                long,
+                lat,
+                cos,
+                sin,
+                ..
+            } => {
+                usize::from(cos.abs() > 1e-12) * long.terms().len()
+                    + usize::from(sin.abs() > 1e-12) * lat.terms().len()
+            }
+        }
+    }
+}
+
+/// The rows of each stage, built from the constraints when the problem is made: stage 0 holds
+/// the input rows (its state is fixed), stages `1..N-1` the input rows and then the state
+/// rows, stage `N` the state rows. Rows are found by what they constrain ([`Self::find`]), never
+/// by position; a layout that does not fit a stage's capacity is a set-up error.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RowLayout {
+    horizon: usize,
+    /// Per stage class (first, middle, last): kinds and definitions, in row order.
+    kinds: [Vec<RowKind>; 3],
+    defs: [Vec<RowDef>; 3],
+    /// Per stage class: the disc rows with their coordinates and radius.
+    discs: [Vec<(usize, LinearForm, LinearForm, f64)>; 3],
+}
+
+impl RowLayout {
+    /// The layout of the platform's constraints over `horizon` stages.
+    pub fn new(cons: &Constraints, horizon: usize) -> Result<Self, SetupError> {
+        Self::with_capacity(cons, horizon, MAX_ROWS)
+    }
+
+    fn with_capacity(
+        cons: &Constraints,
+        horizon: usize,
+        capacity: usize,
+    ) -> Result<Self, SetupError> {
+        let mut inputs = Vec::new();
+        let mut input_defs = Vec::new();
+        for (j, b) in cons.limits.u.iter().enumerate() {
+            for upper in [true, false] {
+                inputs.push(RowKind::Input { input: j, upper });
+                input_defs.push(end_def(LinearForm::of(&[(j, 1.0)]), NX, *b, upper, false));
+            }
+        }
+        let mut states = Vec::new();
+        let mut state_defs = Vec::new();
+        let mut discs = Vec::new();
+        // intervals first, then each disc with its octagon (the order of the spec's table)
+        for c in StateConstraint::ALL {
+            if let ConstraintShape::Interval { form, bound } = cons.shape(c) {
+                for upper in [true, false] {
+                    states.push(RowKind::Interval {
+                        constraint: c,
+                        upper,
+                    });
+                    state_defs.push(end_def(form, 0, bound, upper, true));
+                }
+            }
+        }
+        for c in StateConstraint::ALL {
+            if let ConstraintShape::Disc { long, lat, radius } = cons.shape(c) {
+                discs.push((states.len(), long, lat, radius));
+                states.push(RowKind::Disc(c));
+                state_defs.push(RowDef::Disc { long, lat, radius });
+                for t in 0..8u8 {
+                    let (sin, cos) = (f64::from(t) * std::f64::consts::FRAC_PI_4).sin_cos();
+                    states.push(RowKind::Octagon {
+                        constraint: c,
+                        tangent: t,
+                    });
+                    state_defs.push(RowDef::Tangent {
+                        long,
+                        lat,
+                        radius,
+                        cos,
+                        sin,
+                    });
+                }
+            }
+        }
+        let n_in = inputs.len();
+        let shifted: Vec<_> = discs
+            .iter()
+            .map(|&(i, a, b, r)| (i + n_in, a, b, r))
+            .collect();
+        let layout = Self {
+            horizon,
+            kinds: [
+                inputs.clone(),
+                [inputs.clone(), states.clone()].concat(),
+                states.clone(),
+            ],
+            defs: [
+                input_defs.clone(),
+                [input_defs, state_defs.clone()].concat(),
+                state_defs,
+            ],
+            discs: [Vec::new(), shifted, discs],
+        };
+        for (class, defs) in layout.defs.iter().enumerate() {
+            let stage = ["0", "1..N-1", "N"][class];
+            if defs.len() > capacity {
+                return Err(SetupError::TooManyRows {
+                    stage,
+                    rows: defs.len(),
+                    capacity,
+                });
+            }
+            if let Some(d) = defs.iter().find(|d| d.nnz() > MAX_ROW_NNZ) {
+                return Err(SetupError::RowTooLong {
+                    stage,
+                    entries: d.nnz(),
+                    capacity: MAX_ROW_NNZ,
+                });
+            }
+        }
+        Ok(layout)
+    }
+
+    fn class(&self, k: usize) -> usize {
+        if k == 0 {
+            0
+        } else if k < self.horizon {
+            1
+        } else {
+            2
+        }
+    }
+
+    /// The rows of stage `k`, in order.
+    pub fn rows(&self, k: usize) -> &[RowKind] {
+        &self.kinds[self.class(k)]
+    }
+
+    fn defs(&self, k: usize) -> &[RowDef] {
+        &self.defs[self.class(k)]
+    }
+
+    fn discs(&self, k: usize) -> &[(usize, LinearForm, LinearForm, f64)] {
+        &self.discs[self.class(k)]
+    }
+
+    /// The index of the row of stage `k` that constrains `kind` (`None`: that stage has none).
+    pub fn find(&self, k: usize, kind: RowKind) -> Option<usize> {
+        self.rows(k).iter().position(|&r| r == kind)
+    }
+}
+
+/// The row of one end of `lo <= form <= hi`, normalised by the larger end.
+fn end_def(form: LinearForm, offset: usize, b: Bound, upper: bool, soft: bool) -> RowDef {
+    RowDef::End {
+        form,
+        offset,
+        end: if upper { b.max } else { b.min },
+        sign: if upper { 1.0 } else { -1.0 },
+        scale: b.min.abs().max(b.max.abs()).max(f64::MIN_POSITIVE),
+        soft,
+    }
 }
 
 #[cfg(test)]
@@ -368,7 +520,7 @@ mod tests {
 
     #[test]
     fn gradient_matches_finite_differences() {
-        let p = NmpcProblem::new(&Config::default());
+        let p = NmpcProblem::new(&Config::default()).unwrap();
         let z = z_sample();
         let r = Output::new(0.4, -0.2);
         let mut h = SMatrix::zeros();
@@ -392,30 +544,73 @@ mod tests {
     }
 
     #[test]
-    fn circle_rows_are_where_the_curvature_expects_them() {
-        let p = NmpcProblem::new(&Config::default());
+    fn rows_are_found_by_what_they_constrain() {
+        let p = NmpcProblem::new(&Config::default()).unwrap();
         let mut z = z_sample();
         z[ix::S_LONG] = 0.3;
         z[ix::S_LAT] = -0.2;
+        let disc = RowKind::Disc(StateConstraint::Displacement);
+        assert_eq!(p.layout().find(0, disc), None);
         for k in [1, p.horizon] {
             let mut st = QpStage::default();
             p.linearise_rows(k, &z, &mut st);
-            let c = p.circle_row(k);
+            let c = p.layout().find(k, disc).unwrap();
             // the displacement circle: value (0.09 + 0.04) / 0.25 - 1
-            assert!((-st.rows[c + 9].ub - (0.13 / 0.25 - 1.0)).abs() < 1e-12);
-            // its curvature: 2 m / R^2 on s_long and s_lat
+            assert!((-st.rows[c].ub - (0.13 / 0.25 - 1.0)).abs() < 1e-12);
+            // its curvature: 2 m / R^2 on s_long and s_lat, and on nothing else
             let mut lam = [0.0; crate::qp::MAX_ROWS];
-            lam[c + 9] = 0.5;
+            lam[c] = 0.5;
             let mut h = SMatrix::zeros();
             p.add_circle_curvature(k, &lam, &mut h);
             assert!((h[(ix::S_LONG, ix::S_LONG)] - 4.0).abs() < 1e-12);
             assert!((h[(ix::S_LAT, ix::S_LAT)] - 4.0).abs() < 1e-12);
+            assert_eq!(h.iter().filter(|v| **v != 0.0).count(), 2);
+            // an input's upper end: (u - 3) / 3 at u_long_tran = z[NX]
+            let up = p
+                .layout()
+                .find(
+                    k.min(p.horizon - 1),
+                    RowKind::Input {
+                        input: 0,
+                        upper: true,
+                    },
+                )
+                .unwrap();
+            if k < p.horizon {
+                let b = p.limits().u[0];
+                assert!(
+                    (-st.rows[up].ub - (z[NX] - b.max) / b.max.abs().max(b.min.abs())).abs()
+                        < 1e-12
+                );
+                assert!(!st.rows[up].soft);
+            }
         }
     }
 
     #[test]
+    fn a_layout_beyond_the_capacity_is_a_set_up_error() {
+        // the middle stages hold 8 + 16 + 4 + 18 = 46 rows
+        let p = NmpcProblem::new(&Config::default()).unwrap();
+        assert_eq!(p.layout().rows(0).len(), 8);
+        assert_eq!(p.layout().rows(1).len(), 46);
+        assert_eq!(p.layout().rows(p.horizon).len(), 38);
+        let cons = Constraints::new(&Config::default());
+        assert!(RowLayout::with_capacity(&cons, 50, 46).is_ok());
+        let e = RowLayout::with_capacity(&cons, 50, 45).unwrap_err();
+        assert_eq!(
+            e,
+            SetupError::TooManyRows {
+                stage: "1..N-1",
+                rows: 46,
+                capacity: 45
+            }
+        );
+        assert!(e.to_string().contains("46 constraint rows"), "{e}");
+    }
+
+    #[test]
     fn row_gradients_match_finite_differences() {
-        let p = NmpcProblem::new(&Config::default());
+        let p = NmpcProblem::new(&Config::default()).unwrap();
         let z = z_sample();
         let mut st = QpStage::default();
         p.linearise_rows(3, &z, &mut st);

@@ -151,7 +151,9 @@ impl Default for QpStage {
 }
 
 impl QpStage {
-    /// Appends a row; returns false when the stage is full.
+    /// Appends a row; returns false when the stage is full (the NMPC's rows are written by
+    /// their layout, checked against the capacity at set-up; this is for hand-made QPs).
+    #[must_use = "a full stage drops the row"]
     pub fn push_row(&mut self, r: QpRow) -> bool {
         if self.n_rows < MAX_ROWS {
             self.rows[self.n_rows] = r;
@@ -1378,7 +1380,7 @@ mod tests {
                 *v = rnd();
             }
             for j in 0..6 {
-                st.push_row(QpRow::new(&[(j, 1.0), (j + 3, rnd())], 0.5, j % 2 == 0));
+                assert!(st.push_row(QpRow::new(&[(j, 1.0), (j + 3, rnd())], 0.5, j % 2 == 0)));
             }
         }
         let mut ipm = RiccatiIpm::new(n, &a, &b, IpmSettings::default());

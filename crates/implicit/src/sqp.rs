@@ -122,6 +122,26 @@ pub enum SetupError {
         /// Why.
         reason: &'static str,
     },
+    /// A stage's constraint rows do not fit its QP.
+    #[error("stage {stage} needs {rows} constraint rows, the QP holds {capacity}")]
+    TooManyRows {
+        /// The stages.
+        stage: &'static str,
+        /// Rows needed.
+        rows: usize,
+        /// Rows a stage holds.
+        capacity: usize,
+    },
+    /// A constraint row has more entries than a QP row holds.
+    #[error("a constraint row of stage {stage} has {entries} entries, a QP row holds {capacity}")]
+    RowTooLong {
+        /// The stages.
+        stage: &'static str,
+        /// Entries needed.
+        entries: usize,
+        /// Entries a row holds.
+        capacity: usize,
+    },
     /// A guess of the wrong length.
     #[error("guess has {got} {what}, the horizon needs {want}")]
     GuessLength {
@@ -659,7 +679,7 @@ impl NmpcSolver {
         }
         self.x[0] = *x0;
         // keep the input guess within its bounds
-        let lim = self.problem.limits.u;
+        let lim = self.problem.limits().u;
         for u in &mut self.u {
             for j in 0..NU {
                 u[j] = lim[j].clamp(u[j]);
@@ -810,10 +830,7 @@ impl NmpcSolver {
         let Some(x1) = self.x.get(1) else {
             return 0.0;
         };
-        let cons = mca_model::Constraints {
-            limits: self.problem.limits,
-            braking: self.problem.braking,
-        };
+        let cons = self.problem.constraints();
         let (_, braking) = cons.eval(mca_model::StateConstraint::BrakingDisplacement, x1);
         let (_, workspace) = cons.eval(mca_model::StateConstraint::Displacement, x1);
         braking.max(workspace)
@@ -822,7 +839,7 @@ impl NmpcSolver {
     /// `(xt, ut) = (x, u) + alpha (dx, du)`, inputs kept within their bounds.
     fn trial(&mut self, alpha: f64) {
         let n = self.horizon();
-        let lim = self.problem.limits.u;
+        let lim = self.problem.limits().u;
         for k in 0..=n {
             let dz = *self.qp_z(k);
             self.xt[k] = self.x[k] + dz.fixed_rows::<NX>(0) * alpha;

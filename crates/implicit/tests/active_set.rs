@@ -80,7 +80,7 @@ fn infeasible_problem_is_detected() {
     use mca_implicit::qp::QpRow;
     for seed in 0..5u64 {
         let mut qp = random_qp(seed, 6, false, 2);
-        qp.stages[3].push_row(QpRow::new(&[(0, -1.0)], -1e3, false));
+        assert!(qp.stages[3].push_row(QpRow::new(&[(0, -1.0)], -1e3, false)));
         let (_, rep) = solve_active(&qp, WarmSet::Empty);
         assert_eq!(rep.status, QpStatus::Infeasible, "seed {seed}: {rep:?}");
     }

@@ -13,7 +13,7 @@ fn solver(mode: Mode) -> NmpcSolver {
         mode,
         ..NmpcSettings::from_config(&cfg)
     };
-    NmpcSolver::new(NmpcProblem::new(&cfg), settings).unwrap()
+    NmpcSolver::new(NmpcProblem::new(&cfg).unwrap(), settings).unwrap()
 }
 
 /// A state near the workspace boundary, moving outwards: the circles and the braking
@@ -175,7 +175,7 @@ fn sqp_reaches_the_same_optimum_from_different_warm_starts() {
         s.rollout(&x0);
         let rep = s.solve(&x0, &[r]);
         assert_eq!(rep.status, SolveStatus::Converged, "guess {guess}: {rep:?}");
-        let lim = s.problem().limits.u;
+        let lim = s.problem().limits().u;
         let u = s.inputs().to_vec();
         match &reference {
             None => reference = Some((rep.cost, u)),
@@ -214,7 +214,7 @@ fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
             qp_solver,
             ..NmpcSettings::from_config(&cfg)
         };
-        let mut s = NmpcSolver::new(NmpcProblem::new(&cfg), settings).unwrap();
+        let mut s = NmpcSolver::new(NmpcProblem::new(&cfg).unwrap(), settings).unwrap();
         s.rollout(&x0);
         let rep = s.solve(&x0, &[r]);
         assert_eq!(rep.status, SolveStatus::Converged, "{qp_solver:?}: {rep:?}");
@@ -226,7 +226,7 @@ fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
                 "every QP solved by the active-set method"
             );
         }
-        sols.push((rep.cost, s.inputs().to_vec(), s.problem().limits.u));
+        sols.push((rep.cost, s.inputs().to_vec(), s.problem().limits().u));
     }
     let (c0, u0, lim) = &sols[0];
     let (c1, u1, _) = &sols[1];
@@ -268,7 +268,7 @@ fn zero_time_budget_reports_deadline_with_a_bounded_iterate() {
     s.set_settings(settings).unwrap();
     let rep = s.solve(&demanding_state(), &[Output::new(2.0, 2.0)]);
     assert_eq!(rep.status, SolveStatus::Deadline);
-    let lim = s.problem().limits.u;
+    let lim = s.problem().limits().u;
     for u in s.inputs() {
         for j in 0..NU {
             assert!(u[j].is_finite() && u[j] >= lim[j].min && u[j] <= lim[j].max);

@@ -68,7 +68,7 @@ fn infeasible_problem_is_detected() {
         let mut qp = random_qp(seed, 6, false, 2);
         // x_3[0] >= 1e3 cannot be reached with |u| <= 1.3 from |x0| <= 1 in three steps
         let st = &mut qp.stages[3];
-        st.push_row(QpRow::new(&[(0, -1.0)], -1e3, false));
+        assert!(st.push_row(QpRow::new(&[(0, -1.0)], -1e3, false)));
         let (rep, _) = solve_ipm(&qp);
         let (_, _, cst) = clarabel_solve(&qp);
         assert_eq!(cst, SolverStatus::PrimalInfeasible);

@@ -33,7 +33,7 @@ pub use config::{
     PerceptionConfig, QpSolverKind, ReferenceMode, SolverMode, TrackConfig,
 };
 pub use platform::{
-    iu, ix, Braking, BrakingCoefficients, ChainCoefficients, Channel, Constraints, Input, Output,
-    PlatformModel, State, StateConstraint, WashoutWeight, CHANNELS, INPUT_NAMES, LAT, LONG, NU, NX,
-    NY, STATE_NAMES,
+    iu, ix, Braking, BrakingCoefficients, ChainCoefficients, Channel, ConstraintShape, Constraints,
+    Input, LinearForm, Output, PlatformModel, State, StateConstraint, WashoutWeight, CHANNELS,
+    INPUT_NAMES, LAT, LONG, NU, NX, NY, STATE_NAMES,
 };

@@ -2,7 +2,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::config::{BrakingConfig, Config, CostConfig, Limits};
+use crate::config::{Bound, BrakingConfig, Config, CostConfig, Limits};
 
 /// Number of states.
 pub const NX: usize = 12;
@@ -405,6 +405,61 @@ impl BrakingCoefficients {
     }
 }
 
+/// A linear function of the state, `sum coef x[index]`, of at most three terms.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearForm {
+    terms: [(usize, f64); 3],
+    len: usize,
+}
+
+impl LinearForm {
+    /// From `(state index, coefficient)` pairs (at most three, indices below [`NX`]; checked in
+    /// debug builds: every form is written in [`Constraints::shape`]).
+    pub fn of(terms: &[(usize, f64)]) -> Self {
+        debug_assert!(terms.len() <= 3 && terms.iter().all(|&(i, _)| i < NX));
+        let mut t = [(0, 0.0); 3];
+        let len = terms.len().min(3);
+        t[..len].copy_from_slice(&terms[..len]);
+        Self { terms: t, len }
+    }
+
+    /// Its terms.
+    pub fn terms(&self) -> &[(usize, f64)] {
+        &self.terms[..self.len]
+    }
+
+    /// Its value at `x`.
+    #[inline]
+    pub fn eval(&self, x: &State) -> f64 {
+        let mut v = 0.0;
+        for &(i, c) in self.terms() {
+            v += c * x[i];
+        }
+        v
+    }
+}
+
+/// What a state constraint bounds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ConstraintShape {
+    /// `bound.min <= form(x) <= bound.max`.
+    Interval {
+        /// The bounded quantity.
+        form: LinearForm,
+        /// Its bounds.
+        bound: Bound,
+    },
+    /// `|(long(x), lat(x))| <= radius`.
+    Disc {
+        /// The longitudinal coordinate.
+        long: LinearForm,
+        /// The lateral coordinate.
+        lat: LinearForm,
+        /// The radius, m.
+        radius: f64,
+    },
+}
+
 /// The state constraints of the spec's table, in a fixed order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum StateConstraint {
@@ -504,28 +559,58 @@ impl Constraints {
     /// The value of one constraint's quantity (a circle gives its radius) and its violation, both
     /// in the constraint's unit.
     pub fn eval(&self, c: StateConstraint, x: &State) -> (f64, f64) {
+        match self.shape(c) {
+            ConstraintShape::Interval { form, bound } => {
+                let v = form.eval(x);
+                (v, bound.violation(v))
+            }
+            ConstraintShape::Disc { long, lat, radius } => {
+                let r = long.eval(x).hypot(lat.eval(x));
+                (r, (r - radius).max(0.0))
+            }
+        }
+    }
+
+    /// The definition of one state constraint: what it bounds and by how much. The one place a
+    /// limit is written; [`Self::eval`], the supervisor's checks and the NMPC's constraint rows
+    /// all read it.
+    pub fn shape(&self, c: StateConstraint) -> ConstraintShape {
         let l = &self.limits;
         let b = &self.braking;
-        let boxed = |v: f64, bound: crate::config::Bound| (v, bound.violation(v));
+        let state = |i: usize, bound: Bound| ConstraintShape::Interval {
+            form: LinearForm::of(&[(i, 1.0)]),
+            bound,
+        };
+        let s_br = |ch: Channel| LinearForm::of(&[(ch.s, 1.0), (ch.v, b.s_v), (ch.a_tran, b.s_a)]);
+        let theta_br = |ch: Channel, bound: Bound| ConstraintShape::Interval {
+            form: LinearForm::of(&[
+                (ch.theta, 1.0),
+                (ch.omega, b.theta_omega),
+                (ch.a_rot, b.theta_a),
+            ]),
+            bound,
+        };
         match c {
-            StateConstraint::OmegaLong => boxed(x[ix::OMEGA_LONG], l.omega_long),
-            StateConstraint::OmegaLat => boxed(x[ix::OMEGA_LAT], l.omega_lat),
-            StateConstraint::ThetaLong => boxed(x[ix::THETA_LONG], l.theta_long),
-            StateConstraint::ThetaLat => boxed(x[ix::THETA_LAT], l.theta_lat),
-            StateConstraint::VLong => boxed(x[ix::V_LONG], l.v_long),
-            StateConstraint::VLat => boxed(x[ix::V_LAT], l.v_lat),
-            StateConstraint::ALongTran => boxed(x[ix::A_LONG_TRAN], l.a_long_tran),
-            StateConstraint::ALatTran => boxed(x[ix::A_LAT_TRAN], l.a_lat_tran),
-            StateConstraint::BrakingDisplacement => {
-                let r = b.s(x, LONG).hypot(b.s(x, LAT));
-                (r, (r - l.braking_displacement_radius).max(0.0))
-            }
-            StateConstraint::BrakingThetaLong => boxed(b.theta(x, LONG), l.braking_theta_long),
-            StateConstraint::BrakingThetaLat => boxed(b.theta(x, LAT), l.braking_theta_lat),
-            StateConstraint::Displacement => {
-                let r = x[ix::S_LONG].hypot(x[ix::S_LAT]);
-                (r, (r - l.displacement_radius).max(0.0))
-            }
+            StateConstraint::OmegaLong => state(ix::OMEGA_LONG, l.omega_long),
+            StateConstraint::OmegaLat => state(ix::OMEGA_LAT, l.omega_lat),
+            StateConstraint::ThetaLong => state(ix::THETA_LONG, l.theta_long),
+            StateConstraint::ThetaLat => state(ix::THETA_LAT, l.theta_lat),
+            StateConstraint::VLong => state(ix::V_LONG, l.v_long),
+            StateConstraint::VLat => state(ix::V_LAT, l.v_lat),
+            StateConstraint::ALongTran => state(ix::A_LONG_TRAN, l.a_long_tran),
+            StateConstraint::ALatTran => state(ix::A_LAT_TRAN, l.a_lat_tran),
+            StateConstraint::BrakingDisplacement => ConstraintShape::Disc {
+                long: s_br(LONG),
+                lat: s_br(LAT),
+                radius: l.braking_displacement_radius,
+            },
+            StateConstraint::BrakingThetaLong => theta_br(LONG, l.braking_theta_long),
+            StateConstraint::BrakingThetaLat => theta_br(LAT, l.braking_theta_lat),
+            StateConstraint::Displacement => ConstraintShape::Disc {
+                long: LinearForm::of(&[(ix::S_LONG, 1.0)]),
+                lat: LinearForm::of(&[(ix::S_LAT, 1.0)]),
+                radius: l.displacement_radius,
+            },
         }
     }
 

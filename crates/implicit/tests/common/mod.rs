@@ -91,8 +91,8 @@ pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQ
         if k < n {
             for j in 0..NU {
                 let ub = 0.3 + 0.5 * (g.unit() + 1.0);
-                st.push_row(QpRow::new(&[(NX + j, 1.0)], ub, false));
-                st.push_row(QpRow::new(&[(NX + j, -1.0)], ub, false));
+                assert!(st.push_row(QpRow::new(&[(NX + j, 1.0)], ub, false)));
+                assert!(st.push_row(QpRow::new(&[(NX + j, -1.0)], ub, false)));
             }
         }
         if k > 0 {
@@ -103,7 +103,7 @@ pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQ
                     *e = (g.below(NX), g.unit());
                 }
                 let ub = 0.2 + 0.3 * (g.unit() + 1.0);
-                st.push_row(QpRow::new(&entries[..nnz], ub, soft));
+                assert!(st.push_row(QpRow::new(&entries[..nnz], ub, soft)));
             }
         }
     }
