@@ -30,11 +30,10 @@ use std::time::Instant;
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
-use crate::qp::{chol4, chol4_solve, OcpQp, QpReport, QpStatus, Transitions, VecZ, MAX_ROWS};
+use crate::qp::{OcpQp, QpReport, QpStatus, VecZ, MAX_ROWS};
+use crate::riccati::{self, Scratch, StageFactor, Transitions};
 
 type MatX = SMatrix<f64, NX, NX>;
-type MatUX = SMatrix<f64, NU, NX>;
-type MatU = SMatrix<f64, NU, NU>;
 type VecX = SVector<f64, NX>;
 type VecU = SVector<f64, NU>;
 
@@ -94,9 +93,8 @@ pub struct ActiveSetQp {
     n: usize,
     cap: usize,
     // Riccati factors of the stage Hessians
-    p: Vec<MatX>,
-    k: Vec<MatUX>,
-    l: Vec<MatU>,
+    f: Vec<StageFactor>,
+    scratch: Scratch,
     pvec: Vec<VecX>,
     kff: Vec<VecU>,
     // unconstrained minimiser and current solution
@@ -130,9 +128,8 @@ impl ActiveSetQp {
             warm: WarmSet::Empty,
             n,
             cap,
-            p: vec![MatX::zeros(); n + 1],
-            k: vec![MatUX::zeros(); n + 1],
-            l: vec![MatU::zeros(); n + 1],
+            f: vec![StageFactor::new(); n + 1],
+            scratch: Scratch::new(),
             pvec: vec![VecX::zeros(); n + 1],
             kff: vec![VecU::zeros(); n + 1],
             z0: vec![VecZ::zeros(); n + 1],
@@ -193,27 +190,20 @@ impl ActiveSetQp {
     /// Riccati factors of the stage Hessians under the dynamics (no rows).
     fn factor(&mut self, qp: &OcpQp) -> bool {
         let n = self.n;
-        let (a, b) = (&qp.a, &qp.bm);
-        self.p[n] = qp.stages[n].h.fixed_view::<NX, NX>(0, 0).into_owned();
+        self.f[n].p = qp.stages[n].h.fixed_view::<NX, NX>(0, 0).into_owned();
         for k in (0..n).rev() {
+            let (head, tail) = self.f.split_at_mut(k + 1);
             let h = &qp.stages[k].h;
-            let pa = self.p[k + 1] * a;
-            let pb = self.p[k + 1] * b;
-            let re = h.fixed_view::<NU, NU>(NX, NX) + b.transpose() * pb;
-            let se = h.fixed_view::<NU, NX>(NX, 0) + b.transpose() * pa;
-            if !chol4(&re, &mut self.l[k]) {
+            if !riccati::factor_stage(
+                &self.tr,
+                h,
+                &tail[0].p,
+                &mut self.scratch,
+                &mut head[k],
+                true,
+            ) {
                 return false;
             }
-            let mut kk = MatUX::zeros();
-            for j in 0..NX {
-                let mut c = -se.column(j).into_owned();
-                chol4_solve(&self.l[k], &mut c);
-                kk.set_column(j, &c);
-            }
-            self.k[k] = kk;
-            let mut pk = h.fixed_view::<NX, NX>(0, 0) + a.transpose() * pa + se.transpose() * kk;
-            pk = (pk + pk.transpose()) * 0.5;
-            self.p[k] = pk;
         }
         true
     }
@@ -246,23 +236,21 @@ impl ActiveSetQp {
         }
         // backward from `top` (or N - 1) down to 0
         let first = if top == n { n } else { top + 1 };
-        let mut atv = VecX::zeros();
-        let mut btv = VecU::zeros();
         for k in (0..first).rev() {
             let g = grad(k);
-            let mut e = self.pvec[k + 1];
-            if only.is_none() {
-                e += self.p[k + 1] * qp.stages[k].b;
-            }
-            self.tr.b.tr_mul_vec(&e, &mut btv);
-            let re = g.fixed_rows::<NU>(NX) + btv;
-            let mut kf = -re;
-            chol4_solve(&self.l[k], &mut kf);
-            self.kff[k] = kf;
-            if k > 0 {
-                self.tr.a.tr_mul_vec(&e, &mut atv);
-                self.pvec[k] = g.fixed_rows::<NX>(0) + atv + self.k[k].transpose() * re;
-            }
+            let (head, tail) = self.pvec.split_at_mut(k + 1);
+            let offset = only.is_none().then_some(&qp.stages[k].b);
+            let pvec = (k > 0).then_some(&mut head[k]);
+            riccati::backward_stage(
+                &self.tr,
+                &self.f[k + 1].p,
+                &tail[0],
+                offset,
+                &g,
+                &self.f[k],
+                &mut self.kff[k],
+                pvec,
+            );
         }
         // forward
         let w = n + 1;
@@ -274,7 +262,7 @@ impl ActiveSetQp {
         let mut ok = true;
         for k in 0..=n {
             let u = if k < n {
-                self.k[k] * x + self.kff[k]
+                self.f[k].k * x + self.kff[k]
             } else {
                 VecU::zeros()
             };
@@ -489,7 +477,7 @@ impl ActiveSetQp {
         self.free.clear();
         self.free.extend((0..self.cap).rev());
         self.in_ws.iter_mut().for_each(|s| *s = [false; MAX_ROWS]);
-        self.tr.refresh(qp);
+        self.tr.refresh(&qp.a, &qp.bm);
         if !self.factor(qp) || !self.vector_pass(qp, None, 0) {
             return report;
         }

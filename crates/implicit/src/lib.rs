@@ -28,6 +28,7 @@
 pub mod active;
 pub mod ocp;
 pub mod qp;
+mod riccati;
 pub mod sqp;
 
 pub use active::{ActiveSetQp, ActiveSetSettings, WarmSet};

@@ -25,6 +25,8 @@ use std::time::Instant;
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
+use crate::riccati::{self, Transitions};
+
 /// Stage variables `[x; u]`.
 pub const NZ: usize = NX + NU;
 /// Most nonzeros of one constraint row.
@@ -33,8 +35,6 @@ pub const MAX_ROW_NNZ: usize = 6;
 pub const MAX_ROWS: usize = 48;
 
 type MatX = SMatrix<f64, NX, NX>;
-type MatUX = SMatrix<f64, NU, NX>;
-type MatU = SMatrix<f64, NU, NU>;
 type MatZ = SMatrix<f64, NZ, NZ>;
 type VecX = SVector<f64, NX>;
 type VecU = SVector<f64, NU>;
@@ -307,11 +307,9 @@ struct StageWork {
     rdyn: VecX,
     gmod: VecZ,
     hmod: MatZ,
-    p: MatX,
+    f: riccati::StageFactor,
     pvec: VecX,
-    k: MatUX,
     kff: VecU,
-    re_l: MatU,
 }
 
 impl StageWork {
@@ -345,11 +343,9 @@ impl StageWork {
             rdyn: VecX::zeros(),
             gmod: VecZ::zeros(),
             hmod: MatZ::zeros(),
-            p: MatX::zeros(),
+            f: riccati::StageFactor::new(),
             pvec: VecX::zeros(),
-            k: MatUX::zeros(),
             kff: VecU::zeros(),
-            re_l: MatU::zeros(),
         }
     }
 }
@@ -399,119 +395,6 @@ impl Snapshot {
             t: [0.0; MAX_ROWS],
             xi: [0.0; MAX_ROWS],
             nu: [0.0; MAX_ROWS],
-        }
-    }
-}
-
-/// Sparsity of a fixed matrix: its nonzero entries `(row, col, value)`.
-///
-/// The products below index the dense operands without bounds checks: these 12x12 products are
-/// the Riccati recursion's inner loops, and the checks (two compares per entry, nalgebra's
-/// `(i, j)` indexing) cost a tenth of the solve. Sound because `nz` is private and built only by
-/// [`Sparse::of`], whose entries lie within `R x C`.
-#[derive(Clone, Debug, PartialEq)]
-pub(crate) struct Sparse<const R: usize, const C: usize> {
-    nz: Vec<(usize, usize, f64)>,
-}
-
-impl<const R: usize, const C: usize> Sparse<R, C> {
-    fn of(m: &SMatrix<f64, R, C>) -> Self {
-        let mut nz = Vec::new();
-        for j in 0..C {
-            for i in 0..R {
-                if m[(i, j)] != 0.0 {
-                    nz.push((i, j, m[(i, j)]));
-                }
-            }
-        }
-        Self { nz }
-    }
-
-    /// `P M` for symmetric `P` (R x R).
-    #[inline]
-    fn right_mul(&self, p: &SMatrix<f64, R, R>, out: &mut SMatrix<f64, R, C>) {
-        let o = out.as_mut_slice();
-        o.fill(0.0);
-        let p = p.as_slice();
-        for &(k, j, v) in &self.nz {
-            // column j of the product gains v times column k of P
-            let (pc, oc) = (&p[k * R..k * R + R], &mut o[j * R..j * R + R]);
-            for (a, b) in oc.iter_mut().zip(pc) {
-                *a += b * v;
-            }
-        }
-    }
-
-    /// `M' X` for `X` (R x D).
-    #[inline]
-    fn tr_mul<const D: usize>(&self, x: &SMatrix<f64, R, D>, out: &mut SMatrix<f64, C, D>) {
-        let o = out.as_mut_slice();
-        o.fill(0.0);
-        let x = x.as_slice();
-        for j in 0..D {
-            let (xc, oc) = (&x[j * R..j * R + R], &mut o[j * C..j * C + C]);
-            for &(k, i, v) in &self.nz {
-                // SAFETY: k < R and i < C for every entry (see the type's docs)
-                unsafe {
-                    *oc.get_unchecked_mut(i) += v * xc.get_unchecked(k);
-                }
-            }
-        }
-    }
-
-    /// `M' v`.
-    #[inline]
-    pub(crate) fn tr_mul_vec(&self, v: &SVector<f64, R>, out: &mut SVector<f64, C>) {
-        let o = out.as_mut_slice();
-        o.fill(0.0);
-        let v = v.as_slice();
-        for &(k, i, a) in &self.nz {
-            // SAFETY: k < R and i < C for every entry (see the type's docs)
-            unsafe {
-                *o.get_unchecked_mut(i) += a * v.get_unchecked(k);
-            }
-        }
-    }
-
-    /// `out += M v`.
-    #[inline]
-    pub(crate) fn mul_vec_add(&self, v: &SVector<f64, C>, out: &mut SVector<f64, R>) {
-        let o = out.as_mut_slice();
-        let v = v.as_slice();
-        for &(i, j, a) in &self.nz {
-            // SAFETY: i < R and j < C for every entry (see the type's docs)
-            unsafe {
-                *o.get_unchecked_mut(i) += a * v.get_unchecked(j);
-            }
-        }
-    }
-}
-
-/// A QP's transition matrices by their nonzeros (the Riccati recursions' products), with the
-/// dense matrices they were taken from, to notice when a QP brings other ones.
-#[derive(Clone, Debug, PartialEq)]
-pub(crate) struct Transitions {
-    pub(crate) a: Sparse<NX, NX>,
-    pub(crate) b: Sparse<NX, NU>,
-    a_dense: MatX,
-    b_dense: SMatrix<f64, NX, NU>,
-}
-
-impl Transitions {
-    pub(crate) fn new(a: &MatX, b: &SMatrix<f64, NX, NU>) -> Self {
-        Self {
-            a: Sparse::of(a),
-            b: Sparse::of(b),
-            a_dense: *a,
-            b_dense: *b,
-        }
-    }
-
-    /// Re-analyses the sparsity if `qp`'s matrices differ from the last ones (allocates only
-    /// then).
-    pub(crate) fn refresh(&mut self, qp: &OcpQp) {
-        if qp.a != self.a_dense || qp.bm != self.b_dense {
-            *self = Self::new(&qp.a, &qp.bm);
         }
     }
 }
@@ -584,56 +467,7 @@ pub struct RiccatiIpm {
     best: Vec<Snapshot>,
     have_best: bool,
     tr: Transitions,
-    // scratch
-    pa: MatX,
-    pb: SMatrix<f64, NX, NU>,
-    atpa: MatX,
-    btpa: MatUX,
-    btpb: MatU,
-}
-
-/// Cholesky factor (lower) of a 4x4 symmetric matrix; `None` if not positive definite.
-#[inline]
-pub(crate) fn chol4(m: &MatU, l: &mut MatU) -> bool {
-    l.fill(0.0);
-    for j in 0..NU {
-        let mut d = m[(j, j)];
-        for k in 0..j {
-            d -= l[(j, k)] * l[(j, k)];
-        }
-        if d <= 0.0 || !d.is_finite() {
-            return false;
-        }
-        let d = d.sqrt();
-        l[(j, j)] = d;
-        for i in j + 1..NU {
-            let mut s = m[(i, j)];
-            for k in 0..j {
-                s -= l[(i, k)] * l[(j, k)];
-            }
-            l[(i, j)] = s / d;
-        }
-    }
-    true
-}
-
-/// Solves `L L' x = b` in place for a column vector.
-#[inline]
-pub(crate) fn chol4_solve(l: &MatU, b: &mut VecU) {
-    for i in 0..NU {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[(i, k)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
-    }
-    for i in (0..NU).rev() {
-        let mut s = b[i];
-        for k in i + 1..NU {
-            s -= l[(k, i)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
-    }
+    scratch: riccati::Scratch,
 }
 
 fn inf_norm<const D: usize>(v: &SVector<f64, D>) -> f64 {
@@ -650,11 +484,7 @@ impl RiccatiIpm {
             best: (0..=n).map(|_| Snapshot::new()).collect(),
             have_best: false,
             tr: Transitions::new(a, b),
-            pa: MatX::zeros(),
-            pb: SMatrix::zeros(),
-            atpa: MatX::zeros(),
-            btpa: MatUX::zeros(),
-            btpb: MatU::zeros(),
+            scratch: riccati::Scratch::new(),
         }
     }
 
@@ -700,7 +530,7 @@ impl RiccatiIpm {
         if qp.horizon() != n || qp.stages.iter().any(|st| st.n_rows > MAX_ROWS) {
             return report;
         }
-        self.tr.refresh(qp);
+        self.tr.refresh(&qp.a, &qp.bm);
         self.initialise(qp);
         let s = self.settings;
         // stationarity is tested relative to the gradient's size
@@ -1119,57 +949,20 @@ impl RiccatiIpm {
         let n = self.horizon();
         {
             let w = &mut self.work[n];
-            w.p = w.hmod.fixed_view::<NX, NX>(0, 0).into_owned();
+            w.f.p = w.hmod.fixed_view::<NX, NX>(0, 0).into_owned();
         }
         for k in (0..n).rev() {
             let (head, tail) = self.work.split_at_mut(k + 1);
-            let p_next = &tail[0].p;
             let w = &mut head[k];
-            self.tr.a.right_mul(p_next, &mut self.pa);
-            self.tr.b.right_mul(p_next, &mut self.pb);
-            self.tr.b.tr_mul(&self.pb, &mut self.btpb);
-            self.tr.b.tr_mul(&self.pa, &mut self.btpa);
-            let re = w.hmod.fixed_view::<NU, NU>(NX, NX) + self.btpb;
-            let se = w.hmod.fixed_view::<NU, NX>(NX, 0) + self.btpa;
-            if !chol4(&re, &mut w.re_l) {
-                // lost definiteness to rounding (weights of 1e15 near the end): regularise once
-                let d = 1e-12 * (1.0 + re.diagonal().amax());
-                let reg = re + MatU::identity() * d;
-                if !chol4(&reg, &mut w.re_l) {
-                    return false;
-                }
-            }
-            // Y = L^{-1} Se, K = -L^{-T} Y, P = Qe - Y'Y (symmetric by construction)
-            let l = &w.re_l;
-            let mut y = se;
-            for j in 0..NX {
-                for i in 0..NU {
-                    let mut v = y[(i, j)];
-                    for m in 0..i {
-                        v -= l[(i, m)] * y[(m, j)];
-                    }
-                    y[(i, j)] = v / l[(i, i)];
-                }
-                for i in (0..NU).rev() {
-                    let mut v = -y[(i, j)];
-                    for m in i + 1..NU {
-                        v -= l[(m, i)] * w.k[(m, j)];
-                    }
-                    w.k[(i, j)] = v / l[(i, i)];
-                }
-            }
-            if k > 0 {
-                self.tr.a.tr_mul(&self.pa, &mut self.atpa);
-                for j in 0..NX {
-                    for i in 0..=j {
-                        let mut v = w.hmod[(i, j)] + self.atpa[(i, j)];
-                        for m in 0..NU {
-                            v -= y[(m, i)] * y[(m, j)];
-                        }
-                        w.p[(i, j)] = v;
-                        w.p[(j, i)] = v;
-                    }
-                }
+            if !riccati::factor_stage(
+                &self.tr,
+                &w.hmod,
+                &tail[0].f.p,
+                &mut self.scratch,
+                &mut w.f,
+                k > 0,
+            ) {
+                return false;
             }
         }
         true
@@ -1183,24 +976,20 @@ impl RiccatiIpm {
             let w = &mut self.work[n];
             w.pvec = w.gmod.fixed_rows::<NX>(0).into_owned();
         }
-        let mut atv = VecX::zeros();
-        let mut btv = VecU::zeros();
         for k in (0..n).rev() {
-            let (p_next, pvec_next) = {
-                let w1 = &self.work[k + 1];
-                (w1.p, w1.pvec)
-            };
-            let w = &mut self.work[k];
-            let e = p_next * w.rdyn + pvec_next;
-            self.tr.b.tr_mul_vec(&e, &mut btv);
-            let re = w.gmod.fixed_rows::<NU>(NX) + btv;
-            let mut kff = -re;
-            chol4_solve(&w.re_l, &mut kff);
-            w.kff = kff;
-            if k > 0 {
-                self.tr.a.tr_mul_vec(&e, &mut atv);
-                w.pvec = w.gmod.fixed_rows::<NX>(0) + atv + w.k.transpose() * re;
-            }
+            let (head, tail) = self.work.split_at_mut(k + 1);
+            let (w, next) = (&mut head[k], &tail[0]);
+            let pvec = (k > 0).then_some(&mut w.pvec);
+            riccati::backward_stage(
+                &self.tr,
+                &next.f.p,
+                &next.pvec,
+                Some(&w.rdyn),
+                &w.gmod,
+                &w.f,
+                &mut w.kff,
+                pvec,
+            );
         }
     }
 
@@ -1216,10 +1005,10 @@ impl RiccatiIpm {
             let st = &qp.stages[k];
             let w = &mut self.work[k];
             if k > 0 {
-                w.dpi = w.p * dx + w.pvec;
+                w.dpi = w.f.p * dx + w.pvec;
             }
             let du = if k < n {
-                w.k * dx + w.kff
+                w.f.k * dx + w.kff
             } else {
                 VecU::zeros()
             };

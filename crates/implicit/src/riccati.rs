@@ -1,0 +1,319 @@
+//! The Riccati recursion of an OCP-structured QP, shared by the interior-point and the
+//! active-set solver: for the equality-constrained stage problem
+//!
+//! ```text
+//! minimise sum_k 1/2 z_k' H_k z_k + g_k' z_k   subject to  x_{k+1} = A x_k + B u_k + b_k
+//! ```
+//!
+//! the backward factorisation `R_e = H_uu + B'PB = L L'`, `S_e = H_ux + B'PA`, `K = -R_e^{-1} S_e`,
+//! `P_k = H_xx + A'PA - S_e' R_e^{-1} S_e` ([`factor_stage`]), the backward vector pass
+//! `e = P b + p`, `k_ff = -R_e^{-1} (g_u + B'e)`, `p_k = g_x + A'e + K'(g_u + B'e)`
+//! ([`backward_stage`]), and the forward pass `u = K x + k_ff`, `x+ = A x + B u + b` (in each
+//! solver, since each carries other variables along). The products with `A` and `B` run over
+//! their nonzeros ([`Sparse`]).
+
+use mca_model::{NU, NX};
+use nalgebra::{SMatrix, SVector};
+
+use crate::qp::NZ;
+
+type MatX = SMatrix<f64, NX, NX>;
+type MatUX = SMatrix<f64, NU, NX>;
+type MatU = SMatrix<f64, NU, NU>;
+type MatZ = SMatrix<f64, NZ, NZ>;
+type VecX = SVector<f64, NX>;
+type VecU = SVector<f64, NU>;
+type VecZ = SVector<f64, NZ>;
+
+/// Sparsity of a fixed matrix: its nonzero entries `(row, col, value)`.
+///
+/// The products below index the dense operands without bounds checks: these 12x12 products are
+/// the Riccati recursion's inner loops, and the checks (two compares per entry, nalgebra's
+/// `(i, j)` indexing) cost a tenth of the solve. Sound because `nz` is private and built only by
+/// [`Sparse::of`], whose entries lie within `R x C`.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Sparse<const R: usize, const C: usize> {
+    nz: Vec<(usize, usize, f64)>,
+}
+
+impl<const R: usize, const C: usize> Sparse<R, C> {
+    pub(crate) fn of(m: &SMatrix<f64, R, C>) -> Self {
+        let mut nz = Vec::new();
+        for j in 0..C {
+            for i in 0..R {
+                if m[(i, j)] != 0.0 {
+                    nz.push((i, j, m[(i, j)]));
+                }
+            }
+        }
+        Self { nz }
+    }
+
+    /// `P M` for symmetric `P` (R x R).
+    #[inline]
+    pub(crate) fn right_mul(&self, p: &SMatrix<f64, R, R>, out: &mut SMatrix<f64, R, C>) {
+        let o = out.as_mut_slice();
+        o.fill(0.0);
+        let p = p.as_slice();
+        for &(k, j, v) in &self.nz {
+            // column j of the product gains v times column k of P
+            let (pc, oc) = (&p[k * R..k * R + R], &mut o[j * R..j * R + R]);
+            for (a, b) in oc.iter_mut().zip(pc) {
+                *a += b * v;
+            }
+        }
+    }
+
+    /// `M' X` for `X` (R x D).
+    #[inline]
+    pub(crate) fn tr_mul<const D: usize>(
+        &self,
+        x: &SMatrix<f64, R, D>,
+        out: &mut SMatrix<f64, C, D>,
+    ) {
+        let o = out.as_mut_slice();
+        o.fill(0.0);
+        let x = x.as_slice();
+        for j in 0..D {
+            let (xc, oc) = (&x[j * R..j * R + R], &mut o[j * C..j * C + C]);
+            for &(k, i, v) in &self.nz {
+                // SAFETY: k < R and i < C for every entry (see the type's docs)
+                unsafe {
+                    *oc.get_unchecked_mut(i) += v * xc.get_unchecked(k);
+                }
+            }
+        }
+    }
+
+    /// `M' v`.
+    #[inline]
+    pub(crate) fn tr_mul_vec(&self, v: &SVector<f64, R>, out: &mut SVector<f64, C>) {
+        let o = out.as_mut_slice();
+        o.fill(0.0);
+        let v = v.as_slice();
+        for &(k, i, a) in &self.nz {
+            // SAFETY: k < R and i < C for every entry (see the type's docs)
+            unsafe {
+                *o.get_unchecked_mut(i) += a * v.get_unchecked(k);
+            }
+        }
+    }
+
+    /// `out += M v`.
+    #[inline]
+    pub(crate) fn mul_vec_add(&self, v: &SVector<f64, C>, out: &mut SVector<f64, R>) {
+        let o = out.as_mut_slice();
+        let v = v.as_slice();
+        for &(i, j, a) in &self.nz {
+            // SAFETY: i < R and j < C for every entry (see the type's docs)
+            unsafe {
+                *o.get_unchecked_mut(i) += a * v.get_unchecked(j);
+            }
+        }
+    }
+}
+
+/// A QP's transition matrices by their nonzeros (the Riccati recursions' products), with the
+/// dense matrices they were taken from, to notice when a QP brings other ones.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Transitions {
+    pub(crate) a: Sparse<NX, NX>,
+    pub(crate) b: Sparse<NX, NU>,
+    a_dense: MatX,
+    b_dense: SMatrix<f64, NX, NU>,
+}
+
+impl Transitions {
+    pub(crate) fn new(a: &MatX, b: &SMatrix<f64, NX, NU>) -> Self {
+        Self {
+            a: Sparse::of(a),
+            b: Sparse::of(b),
+            a_dense: *a,
+            b_dense: *b,
+        }
+    }
+
+    /// Re-analyses the sparsity if `qp`'s matrices differ from the last ones (allocates only
+    /// then).
+    pub(crate) fn refresh(&mut self, a: &MatX, b: &SMatrix<f64, NX, NU>) {
+        if *a != self.a_dense || *b != self.b_dense {
+            *self = Self::new(a, b);
+        }
+    }
+}
+
+/// Cholesky factor (lower) of a 4x4 symmetric matrix; `None` if not positive definite.
+#[inline]
+pub(crate) fn chol4(m: &MatU, l: &mut MatU) -> bool {
+    l.fill(0.0);
+    for j in 0..NU {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d <= 0.0 || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..NU {
+            let mut s = m[(i, j)];
+            for k in 0..j {
+                s -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = s / d;
+        }
+    }
+    true
+}
+
+/// Solves `L L' x = b` in place for a column vector.
+#[inline]
+pub(crate) fn chol4_solve(l: &MatU, b: &mut VecU) {
+    for i in 0..NU {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[(i, k)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+    for i in (0..NU).rev() {
+        let mut s = b[i];
+        for k in i + 1..NU {
+            s -= l[(k, i)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+}
+
+/// The factors of one stage: `P_k`, the feedback `K_k` and the Cholesky factor `L_k` of `R_e`.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct StageFactor {
+    pub(crate) p: MatX,
+    pub(crate) k: MatUX,
+    pub(crate) l: MatU,
+}
+
+impl StageFactor {
+    pub(crate) fn new() -> Self {
+        Self {
+            p: MatX::zeros(),
+            k: MatUX::zeros(),
+            l: MatU::zeros(),
+        }
+    }
+}
+
+/// Products the factorisation needs, kept between stages to avoid reallocation.
+#[derive(Clone, Debug)]
+pub(crate) struct Scratch {
+    pa: MatX,
+    pb: SMatrix<f64, NX, NU>,
+    atpa: MatX,
+    btpa: MatUX,
+    btpb: MatU,
+}
+
+impl Scratch {
+    pub(crate) fn new() -> Self {
+        Self {
+            pa: MatX::zeros(),
+            pb: SMatrix::zeros(),
+            atpa: MatX::zeros(),
+            btpa: MatUX::zeros(),
+            btpb: MatU::zeros(),
+        }
+    }
+}
+
+/// One step of the backward factorisation: the factors of stage `k` from its Hessian `h` and
+/// `P_{k+1}`; `need_p` false skips `P_k` (stage 0, whose state is fixed). False when `R_e` is
+/// not definite even after a regularisation of `1e-12 (1 + max diag)` (near the end of an IPM
+/// the weights reach 1e15 and rounding can take the definiteness).
+#[inline]
+pub(crate) fn factor_stage(
+    tr: &Transitions,
+    h: &MatZ,
+    p_next: &MatX,
+    s: &mut Scratch,
+    f: &mut StageFactor,
+    need_p: bool,
+) -> bool {
+    tr.a.right_mul(p_next, &mut s.pa);
+    tr.b.right_mul(p_next, &mut s.pb);
+    tr.b.tr_mul(&s.pb, &mut s.btpb);
+    tr.b.tr_mul(&s.pa, &mut s.btpa);
+    let re = h.fixed_view::<NU, NU>(NX, NX) + s.btpb;
+    let se = h.fixed_view::<NU, NX>(NX, 0) + s.btpa;
+    if !chol4(&re, &mut f.l) {
+        let d = 1e-12 * (1.0 + re.diagonal().amax());
+        let reg = re + MatU::identity() * d;
+        if !chol4(&reg, &mut f.l) {
+            return false;
+        }
+    }
+    // Y = L^{-1} Se, K = -L^{-T} Y, P = Qe - Y'Y (symmetric by construction)
+    let l = &f.l;
+    let mut y = se;
+    for j in 0..NX {
+        for i in 0..NU {
+            let mut v = y[(i, j)];
+            for m in 0..i {
+                v -= l[(i, m)] * y[(m, j)];
+            }
+            y[(i, j)] = v / l[(i, i)];
+        }
+        for i in (0..NU).rev() {
+            let mut v = -y[(i, j)];
+            for m in i + 1..NU {
+                v -= l[(m, i)] * f.k[(m, j)];
+            }
+            f.k[(i, j)] = v / l[(i, i)];
+        }
+    }
+    if need_p {
+        tr.a.tr_mul(&s.pa, &mut s.atpa);
+        for j in 0..NX {
+            for i in 0..=j {
+                let mut v = h[(i, j)] + s.atpa[(i, j)];
+                for m in 0..NU {
+                    v -= y[(m, i)] * y[(m, j)];
+                }
+                f.p[(i, j)] = v;
+                f.p[(j, i)] = v;
+            }
+        }
+    }
+    true
+}
+
+/// One step of the backward vector pass: `k_ff` of stage `k` and, where asked, `p_k`, from
+/// `P_{k+1}`, `p_{k+1}`, the transition's offset (`None`: zero) and the stage gradient `g`.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn backward_stage(
+    tr: &Transitions,
+    p_next: &MatX,
+    pvec_next: &VecX,
+    offset: Option<&VecX>,
+    g: &VecZ,
+    f: &StageFactor,
+    kff: &mut VecU,
+    pvec: Option<&mut VecX>,
+) {
+    let e = match offset {
+        Some(b) => p_next * b + pvec_next,
+        None => *pvec_next,
+    };
+    let mut btv = VecU::zeros();
+    tr.b.tr_mul_vec(&e, &mut btv);
+    let re = g.fixed_rows::<NU>(NX) + btv;
+    let mut k = -re;
+    chol4_solve(&f.l, &mut k);
+    *kff = k;
+    if let Some(pv) = pvec {
+        let mut atv = VecX::zeros();
+        tr.a.tr_mul_vec(&e, &mut atv);
+        *pv = g.fixed_rows::<NX>(0) + atv + f.k.transpose() * re;
+    }
+}
