@@ -30,7 +30,9 @@ use std::time::Instant;
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
-use crate::qp::{OcpQp, QpReport, QpStatus, VecZ, MAX_ROWS};
+use crate::qp::{
+    stage_stationarity, OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStatus, VecZ, MAX_ROWS,
+};
 use crate::riccati::{self, Scratch, StageFactor, Transitions};
 
 type MatX = SMatrix<f64, NX, NX>;
@@ -99,9 +101,8 @@ pub struct ActiveSetQp {
     kff: Vec<VecU>,
     // unconstrained minimiser and current solution
     z0: Vec<VecZ>,
-    z: Vec<VecZ>,
-    pi: Vec<VecX>,
-    lam_rows: Vec<[f64; MAX_ROWS]>,
+    /// The solution: `z`, `pi` and the row multipliers (zero off the working set).
+    sol: QpSolution,
     zero_rows: [f64; MAX_ROWS],
     // working set, by position; `slot` indexes the response pool
     ws: Vec<(usize, usize)>,
@@ -133,9 +134,7 @@ impl ActiveSetQp {
             pvec: vec![VecX::zeros(); n + 1],
             kff: vec![VecU::zeros(); n + 1],
             z0: vec![VecZ::zeros(); n + 1],
-            z: vec![VecZ::zeros(); n + 1],
-            pi: vec![VecX::zeros(); n + 1],
-            lam_rows: vec![[0.0; MAX_ROWS]; n + 1],
+            sol: QpSolution::zeros(n),
             zero_rows: [0.0; MAX_ROWS],
             ws: Vec::with_capacity(cap),
             slot: Vec::with_capacity(cap),
@@ -155,21 +154,6 @@ impl ActiveSetQp {
     /// Horizon.
     pub fn horizon(&self) -> usize {
         self.n
-    }
-
-    /// The primal solution of stage `k`.
-    pub fn z(&self, k: usize) -> &VecZ {
-        &self.z[k]
-    }
-
-    /// The multiplier of the transition into stage `k` (`k >= 1`).
-    pub fn pi(&self, k: usize) -> &VecX {
-        &self.pi[k]
-    }
-
-    /// The multipliers of stage `k`'s rows (zero off the working set).
-    pub fn lambda(&self, k: usize) -> &[f64] {
-        &self.lam_rows[k]
     }
 
     /// The slacks of stage `k`'s soft rows: always zero (soft rows are kept hard).
@@ -291,18 +275,18 @@ impl ActiveSetQp {
         let mut atp = VecX::zeros();
         for k in (1..=n).rev() {
             let st = &qp.stages[k];
-            let mut s = st.h * self.z[k] + st.g;
+            let mut s = st.h * self.sol.z[k] + st.g;
             for i in 0..st.n_rows {
-                st.rows[i].axpy(self.lam_rows[k][i], &mut s);
+                st.rows[i].axpy(self.sol.lambda[k][i], &mut s);
             }
             let mut pk = s.fixed_rows::<NX>(0).into_owned();
             if k < n {
-                self.tr.a.tr_mul_vec(&self.pi[k + 1], &mut atp);
+                self.tr.a.tr_mul_vec(&self.sol.pi[k + 1], &mut atp);
                 pk += atp;
             }
-            self.pi[k] = pk;
+            self.sol.pi[k] = pk;
         }
-        self.pi[0].fill(0.0);
+        self.sol.pi[0].fill(0.0);
     }
 
     fn row_value(qp: &OcpQp, k: usize, i: usize, z: &VecZ) -> f64 {
@@ -424,13 +408,13 @@ impl ActiveSetQp {
     /// `z = z0 + sum lambda_j d_j`.
     fn primal(&mut self) {
         let w = self.n + 1;
-        self.z.copy_from_slice(&self.z0);
+        self.sol.z.copy_from_slice(&self.z0);
         for (j, &s) in self.slot.iter().enumerate() {
             let l = self.lam[j];
             if l == 0.0 {
                 continue;
             }
-            for (z, d) in self.z.iter_mut().zip(&self.dz[s * w..(s + 1) * w]) {
+            for (z, d) in self.sol.z.iter_mut().zip(&self.dz[s * w..(s + 1) * w]) {
                 *z += d * l;
             }
         }
@@ -465,9 +449,9 @@ impl ActiveSetQp {
 
     /// Solves `qp` from the working set chosen by [`Self::warm`]; `deadline` stops it with
     /// [`QpStatus::Deadline`]. Allocates nothing.
-    pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpReport {
+    pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo {
         let n = self.n;
-        let mut report = QpReport::failed();
+        let mut report = QpInfo::failed();
         if qp.horizon() != n {
             return report;
         }
@@ -541,7 +525,7 @@ impl ActiveSetQp {
                     if self.in_ws[k][i] {
                         continue;
                     }
-                    let v = st.rows[i].dot(&self.z[k]) - st.rows[i].ub;
+                    let v = st.rows[i].dot(&self.sol.z[k]) - st.rows[i].ub;
                     if v > worst {
                         worst = v;
                         enter = Some((k, i));
@@ -594,9 +578,12 @@ impl ActiveSetQp {
         report.status = status;
         report.iterations = it;
         self.primal();
-        self.lam_rows.iter_mut().for_each(|l| *l = [0.0; MAX_ROWS]);
+        self.sol
+            .lambda
+            .iter_mut()
+            .for_each(|l| *l = [0.0; MAX_ROWS]);
         for (j, &(k, i)) in self.ws.iter().enumerate() {
-            self.lam_rows[k][i] = self.lam[j].max(0.0);
+            self.sol.lambda[k][i] = self.lam[j].max(0.0);
         }
         self.multipliers(qp);
         report.residuals = self.residuals(qp);
@@ -606,54 +593,63 @@ impl ActiveSetQp {
         ) {
             let mut f = 0.0;
             for (k, st) in qp.stages.iter().enumerate() {
-                f += 0.5 * self.z[k].dot(&(st.h * self.z[k])) + st.g.dot(&self.z[k]);
+                f += 0.5 * self.sol.z[k].dot(&(st.h * self.sol.z[k])) + st.g.dot(&self.sol.z[k]);
             }
             report.objective = f;
         }
         report
     }
 
-    /// `(stationarity, dynamics, row violation, complementarity)` of the current solution.
-    fn residuals(&self, qp: &OcpQp) -> [f64; 4] {
+    /// The residuals of the current solution (complementarity: the largest
+    /// `|lambda_i (c_i' z - ub_i)|`).
+    fn residuals(&self, qp: &OcpQp) -> QpResiduals {
         let n = self.n;
+        let zero = VecX::zeros();
         let (mut rs, mut re, mut ri, mut rc) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         for (k, st) in qp.stages.iter().enumerate() {
-            let z = &self.z[k];
-            let mut s = st.h * z + st.g;
-            for i in 0..st.n_rows {
-                let r = &st.rows[i];
-                let l = self.lam_rows[k][i];
-                r.axpy(l, &mut s);
+            let z = &self.sol.z[k];
+            let lam = &self.sol.lambda[k];
+            for (r, &l) in st.rows[..st.n_rows].iter().zip(lam) {
                 let v = r.dot(z) - r.ub;
                 ri = ri.max(v);
                 rc = rc.max((l * v).abs());
             }
-            if k < n {
-                let pn = &self.pi[k + 1];
-                let atp = qp.a.transpose() * pn;
-                let btp = qp.bm.transpose() * pn;
-                for i in 0..NX {
-                    s[i] += atp[i];
-                }
-                for i in 0..NU {
-                    s[NX + i] += btp[i];
-                }
-                let x = z.fixed_rows::<NX>(0);
-                let u = z.fixed_rows::<NU>(NX);
-                let d = qp.a * x + qp.bm * u + st.b - self.z[k + 1].fixed_rows::<NX>(0);
-                re = re.max(d.amax());
-            } else {
-                s.fixed_rows_mut::<NU>(NX).fill(0.0);
-            }
-            if k > 0 {
-                for i in 0..NX {
-                    s[i] -= self.pi[k][i];
-                }
-            } else {
-                s.fixed_rows_mut::<NX>(0).fill(0.0);
-            }
+            let pi_next = self.sol.pi.get(k + 1).unwrap_or(&zero);
+            let s = stage_stationarity(qp, &self.tr, k, z, lam, &self.sol.pi[k], pi_next);
             rs = rs.max(s.amax());
+            if k < n {
+                let mut d = st.b - self.sol.z[k + 1].fixed_rows::<NX>(0);
+                self.tr
+                    .a
+                    .mul_vec_add(&z.fixed_rows::<NX>(0).into_owned(), &mut d);
+                self.tr
+                    .b
+                    .mul_vec_add(&z.fixed_rows::<NU>(NX).into_owned(), &mut d);
+                re = re.max(d.amax());
+            }
         }
-        [rs, re, ri.max(0.0), rc]
+        QpResiduals {
+            stationarity: rs,
+            equality: re,
+            inequality: ri.max(0.0),
+            complementarity: rc,
+        }
+    }
+}
+
+impl ActiveSetQp {
+    /// The solution (or the last iterate) of the last solve.
+    pub fn solution(&self) -> &QpSolution {
+        &self.sol
+    }
+}
+
+impl QpSolver for ActiveSetQp {
+    fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo {
+        ActiveSetQp::solve(self, qp, deadline)
+    }
+
+    fn solution(&self) -> &QpSolution {
+        ActiveSetQp::solution(self)
     }
 }

@@ -26,14 +26,16 @@
 #![warn(missing_docs)]
 
 pub mod active;
+pub mod ipm;
 pub mod ocp;
 pub mod qp;
 mod riccati;
 pub mod sqp;
 
 pub use active::{ActiveSetQp, ActiveSetSettings, WarmSet};
+pub use ipm::{IpmSettings, RiccatiIpm};
 pub use ocp::{NmpcProblem, RowKind, RowLayout};
-pub use qp::{IpmSettings, OcpQp, QpReport, QpRow, QpStage, QpStatus, RiccatiIpm};
+pub use qp::{OcpQp, QpInfo, QpResiduals, QpRow, QpSolution, QpSolver, QpStage, QpStatus};
 pub use sqp::{
     KktResiduals, Mode, NmpcSettings, NmpcSolver, QpSolverKind, SetupError, SolveReport,
     SolveStatus,

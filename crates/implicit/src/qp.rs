@@ -1,8 +1,6 @@
-//! A primal-dual interior-point solver for OCP-structured QPs, with Riccati-recursion Newton steps.
-//!
-//! Hand-written because no Rust crate solves stage-wise QPs: a generic sparse solver (Clarabel,
-//! kept as the test oracle) needs milliseconds for this size, where the Riccati recursion costs
-//! `O(N (nx^3 + nu^3))` per Newton step on fixed-size blocks. The method follows HPIPM's IPM:
+//! The OCP-structured QP, the layer between the NMPC and its QP solvers (the shape of HPIPM's
+//! `ocp_qp`): per stage `z_k = [x_k; u_k]` with the Hessian `H_k`, the gradient `g_k`, the
+//! transition offset `b_k` and sparse one-sided rows, some of them soft:
 //!
 //! ```text
 //! minimise    sum_{k=0}^{N} 1/2 z_k' H_k z_k + g_k' z_k  +  sum_{soft i} rho1 xi_i + rho2/2 xi_i^2
@@ -11,21 +9,18 @@
 //!             c_i' z_k <= ub_i + xi_i,  xi_i >= 0   (soft rows)
 //! ```
 //!
-//! with `z_k = [x_k; u_k]` (`u_N` is not a variable: stage `N` may weigh and constrain only `x_N`).
-//! Each row is sparse (at most [`MAX_ROW_NNZ`] entries). Per row the slack `t`, the multiplier
-//! `lambda`, and for soft rows `xi` and its multiplier `nu` are eliminated from the Newton system,
-//! which leaves a diagonal weight `w_i = 1 / (1/(rho2 + nu/xi) + t/lambda)` (`lambda/t` for hard
-//! rows) on `c_i c_i'`; the resulting equality-constrained QP is solved by a Riccati recursion.
-//! Mehrotra's predictor-corrector uses one factorisation for both solves.
-//!
-//! All memory is allocated in [`RiccatiIpm::new`]; [`RiccatiIpm::solve`] allocates nothing.
+//! (`u_N` is not a variable: stage `N` may weigh and constrain only `x_N`.) Beside the data:
+//! the solution ([`QpSolution`]), the named residuals and the outcome of a solve ([`QpInfo`],
+//! [`QpStatus`]), the one implementation of a stage's stationarity residual
+//! ([`stage_stationarity`]), and the trait both solvers implement ([`QpSolver`]): the
+//! interior-point method of [`crate::ipm`] and the active-set method of [`crate::active`].
 
 use std::time::Instant;
 
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
-use crate::riccati::{self, Transitions};
+use crate::riccati::Transitions;
 
 /// Stage variables `[x; u]`.
 pub const NZ: usize = NX + NU;
@@ -111,7 +106,7 @@ impl QpRow {
     }
 
     #[inline]
-    fn add_outer(&self, w: f64, m: &mut MatZ) {
+    pub(crate) fn add_outer(&self, w: f64, m: &mut MatZ) {
         let n = self.nnz as usize;
         for a in 0..n {
             let ia = self.idx[a] as usize;
@@ -201,46 +196,14 @@ impl OcpQp {
     }
 }
 
-/// Settings of the interior-point method.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct IpmSettings {
-    /// Most iterations.
-    pub max_iterations: u32,
-    /// Tolerance on the infinity norms of the equality and inequality residuals, and of the
-    /// stationarity residual relative to `1 + |g|_inf`.
-    pub tol_residual: f64,
-    /// Tolerance on the mean complementarity `mu`.
-    pub tol_mu: f64,
-    /// Fraction of the distance to the boundary a step may go.
-    pub fraction_to_boundary: f64,
-    /// A multiplier above this marks the problem infeasible.
-    pub infeasible_multiplier: f64,
-    /// Below this mean complementarity each step gets one round of iterative refinement of the
-    /// stationarity equations: the barrier weights `lambda / t` then reach 1e10 and more, the
-    /// Riccati factors lose that many digits, and without refinement the stationarity residual
-    /// grows again while `mu` falls (measured on one random QP: 3e-7 at `mu` = 3e-9, 1e-6 at
-    /// 2e-10, 5e-6 at 1e-14, where the factorisation then failed).
-    pub refine_below_mu: f64,
-}
-
-impl Default for IpmSettings {
-    fn default() -> Self {
-        Self {
-            max_iterations: 60,
-            tol_residual: 1e-9,
-            tol_mu: 1e-10,
-            fraction_to_boundary: 0.995,
-            infeasible_multiplier: 1e9,
-            refine_below_mu: 1e-8,
-        }
-    }
-}
-
 /// How a QP solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum QpStatus {
     /// Every residual below its tolerance.
     Solved,
+    /// Every residual within 100 times its tolerance (the best such iterate, where the solver
+    /// could not get further: the IPM's last Newton systems lose digits to weights of 1e15).
+    AlmostSolved,
     /// The iteration cap was hit first.
     MaxIterations,
     /// The time budget was used up first.
@@ -251,970 +214,138 @@ pub enum QpStatus {
     NonFinite,
 }
 
+impl QpStatus {
+    /// Solved, or almost.
+    pub fn is_solved(self) -> bool {
+        matches!(self, Self::Solved | Self::AlmostSolved)
+    }
+}
+
+/// The residuals of a QP iterate, by name (infinity norms).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpResiduals {
+    /// Stationarity of the Lagrangian.
+    pub stationarity: f64,
+    /// Dynamics defects.
+    pub equality: f64,
+    /// Row residuals (violation, or with slacks the slack equations).
+    pub inequality: f64,
+    /// Mean complementarity (IPM) or the largest `|lambda_i (c_i' z - ub_i)|` (active set).
+    pub complementarity: f64,
+}
+
+impl QpResiduals {
+    /// All infinite: nothing computed yet.
+    pub const UNKNOWN: Self = Self {
+        stationarity: f64::INFINITY,
+        equality: f64::INFINITY,
+        inequality: f64::INFINITY,
+        complementarity: f64::INFINITY,
+    };
+
+    /// The largest of the four.
+    pub fn max(&self) -> f64 {
+        self.stationarity
+            .max(self.equality)
+            .max(self.inequality)
+            .max(self.complementarity)
+    }
+}
+
 /// What a QP solve did.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct QpReport {
+pub struct QpInfo {
     /// Outcome.
     pub status: QpStatus,
     /// Iterations.
     pub iterations: u32,
-    /// Final residuals `(stationarity, equality, inequality, mu)`.
-    pub residuals: [f64; 4],
-    /// Objective value (with the slack penalties).
+    /// Final residuals.
+    pub residuals: QpResiduals,
+    /// Objective value (with the slack penalties; NaN where no iterate is returned).
     pub objective: f64,
 }
 
-impl QpReport {
+impl QpInfo {
     /// The report a solve starts from: `NonFinite`, nothing done, residuals infinite.
     pub(crate) fn failed() -> Self {
         Self {
             status: QpStatus::NonFinite,
             iterations: 0,
-            residuals: [f64::INFINITY; 4],
+            residuals: QpResiduals::UNKNOWN,
             objective: f64::NAN,
         }
     }
 }
 
-#[derive(Clone, Debug)]
-struct StageWork {
-    n_rows: usize,
-    z: VecZ,
-    dz: VecZ,
-    pi: VecX,
-    dpi: VecX,
-    lam: [f64; MAX_ROWS],
-    t: [f64; MAX_ROWS],
-    xi: [f64; MAX_ROWS],
-    nu: [f64; MAX_ROWS],
-    dlam: [f64; MAX_ROWS],
-    dt: [f64; MAX_ROWS],
-    dxi: [f64; MAX_ROWS],
-    dnu: [f64; MAX_ROWS],
-    /// The step before refinement (see [`RiccatiIpm::refine`]).
-    saved: StepCopy,
-    w: [f64; MAX_ROWS],
-    rhat: [f64; MAX_ROWS],
-    /// `1 / (rho2 + nu/xi)` for soft rows, 0 for hard.
-    inv_dxi: [f64; MAX_ROWS],
-    inv_lam: [f64; MAX_ROWS],
-    inv_xi: [f64; MAX_ROWS],
-    rp: [f64; MAX_ROWS],
-    rxi: [f64; MAX_ROWS],
-    rt: [f64; MAX_ROWS],
-    rnu: [f64; MAX_ROWS],
-    rz: VecZ,
-    rdyn: VecX,
-    gmod: VecZ,
-    hmod: MatZ,
-    f: riccati::StageFactor,
-    pvec: VecX,
-    kff: VecU,
+/// A QP's primal-dual solution, per stage `0..=N`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QpSolution {
+    /// `[x_k; u_k]` (`u_N` zero).
+    pub z: Vec<VecZ>,
+    /// Multiplier of the transition into stage `k` (`pi_0` zero).
+    pub pi: Vec<VecX>,
+    /// Multipliers of stage `k`'s rows (entries past its rows zero).
+    pub lambda: Vec<[f64; MAX_ROWS]>,
 }
 
-impl StageWork {
-    fn new() -> Self {
-        let z = [0.0; MAX_ROWS];
+impl QpSolution {
+    /// Zeros over `n` stages.
+    pub fn zeros(n: usize) -> Self {
         Self {
-            n_rows: 0,
-            z: VecZ::zeros(),
-            dz: VecZ::zeros(),
-            pi: VecX::zeros(),
-            dpi: VecX::zeros(),
-            lam: z,
-            t: z,
-            xi: z,
-            nu: z,
-            dlam: z,
-            dt: z,
-            dxi: z,
-            dnu: z,
-            saved: StepCopy::new(),
-            w: z,
-            rhat: z,
-            inv_dxi: z,
-            inv_lam: z,
-            inv_xi: z,
-            rp: z,
-            rxi: z,
-            rt: z,
-            rnu: z,
-            rz: VecZ::zeros(),
-            rdyn: VecX::zeros(),
-            gmod: VecZ::zeros(),
-            hmod: MatZ::zeros(),
-            f: riccati::StageFactor::new(),
-            pvec: VecX::zeros(),
-            kff: VecU::zeros(),
+            z: vec![VecZ::zeros(); n + 1],
+            pi: vec![VecX::zeros(); n + 1],
+            lambda: vec![[0.0; MAX_ROWS]; n + 1],
         }
     }
 }
 
-/// A copy of a Newton step.
-#[derive(Clone, Debug)]
-struct StepCopy {
-    dz: VecZ,
-    dpi: VecX,
-    dlam: [f64; MAX_ROWS],
-    dt: [f64; MAX_ROWS],
-    dxi: [f64; MAX_ROWS],
-    dnu: [f64; MAX_ROWS],
+/// A solver of OCP-structured QPs. `solve` allocates nothing.
+pub trait QpSolver {
+    /// Solves `qp` (of the horizon the solver was made for); `deadline` stops it early with
+    /// [`QpStatus::Deadline`].
+    fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo;
+    /// The solution (or the last iterate) of the last solve.
+    fn solution(&self) -> &QpSolution;
 }
 
-impl StepCopy {
-    fn new() -> Self {
-        let z = [0.0; MAX_ROWS];
-        Self {
-            dz: VecZ::zeros(),
-            dpi: VecX::zeros(),
-            dlam: z,
-            dt: z,
-            dxi: z,
-            dnu: z,
-        }
+/// The stationarity residual of stage `k` of `qp` at `z_k` with row multipliers `lam`,
+/// transition multipliers `pi` (into `k`) and `pi_next` (into `k + 1`; ignored at `N`):
+/// `H z + g + sum lambda_i c_i + [A' pi_next - pi; B' pi_next]`, with the fixed `x_0`'s part
+/// and `u_N`'s part zero. The one implementation of the residual: the IPM, the active-set
+/// solver's report and the SQP's KKT test read it.
+pub(crate) fn stage_stationarity(
+    qp: &OcpQp,
+    tr: &Transitions,
+    k: usize,
+    z: &VecZ,
+    lam: &[f64],
+    pi: &VecX,
+    pi_next: &VecX,
+) -> VecZ {
+    let st = &qp.stages[k];
+    let mut r = st.h * z + st.g;
+    for (row, &l) in st.rows[..st.n_rows].iter().zip(lam) {
+        row.axpy(l, &mut r);
     }
-}
-
-/// A copy of an iterate (primal, transition multipliers, row variables).
-#[derive(Clone, Debug)]
-struct Snapshot {
-    z: VecZ,
-    pi: VecX,
-    lam: [f64; MAX_ROWS],
-    t: [f64; MAX_ROWS],
-    xi: [f64; MAX_ROWS],
-    nu: [f64; MAX_ROWS],
-}
-
-impl Snapshot {
-    fn new() -> Self {
-        Self {
-            z: VecZ::zeros(),
-            pi: VecX::zeros(),
-            lam: [0.0; MAX_ROWS],
-            t: [0.0; MAX_ROWS],
-            xi: [0.0; MAX_ROWS],
-            nu: [0.0; MAX_ROWS],
+    if k < qp.horizon() {
+        let (mut atp, mut btp) = (VecX::zeros(), VecU::zeros());
+        tr.a.tr_mul_vec(pi_next, &mut atp);
+        tr.b.tr_mul_vec(pi_next, &mut btp);
+        for i in 0..NX {
+            r[i] += atp[i];
         }
+        for i in 0..NU {
+            r[NX + i] += btp[i];
+        }
+    } else {
+        r.fixed_rows_mut::<NU>(NX).fill(0.0);
     }
-}
-
-/// The complementarity right-hand side of a Newton step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum Rhs {
-    /// The affine step: `t lambda` (and `xi nu`).
-    Predictor,
-    /// The centred step: `t lambda - target`, plus the predictor's products `dt dlambda` when
-    /// `second_order` (Mehrotra's corrector).
-    Corrector { target: f64, second_order: bool },
-}
-
-/// What the forward pass learns of a step on the way (saving two passes over the rows): the
-/// longest step in (0, 1] that keeps every `t, lambda, xi, nu` above `1 - tau` of its value, and
-/// the sum of the complementarity products along the step, `c0 + c1 alpha + c2 alpha^2`.
-#[derive(Clone, Copy, Debug)]
-struct StepScan {
-    alpha: f64,
-    c0: f64,
-    c1: f64,
-    c2: f64,
-    m: usize,
-}
-
-impl StepScan {
-    fn new() -> Self {
-        Self {
-            alpha: 1.0,
-            c0: 0.0,
-            c1: 0.0,
-            c2: 0.0,
-            m: 0,
+    if k > 0 {
+        for i in 0..NX {
+            r[i] -= pi[i];
         }
+    } else {
+        r.fixed_rows_mut::<NX>(0).fill(0.0);
     }
-
-    /// Adds the pair `(t + alpha dt)(lambda + alpha dlambda)`.
-    #[inline]
-    fn add(&mut self, tau: f64, t: f64, dt: f64, lam: f64, dlam: f64) {
-        // divide only where the bound would shorten the step: tau v + alpha d < 0
-        if tau * t + self.alpha * dt < 0.0 {
-            self.alpha = -tau * t / dt;
-        }
-        if tau * lam + self.alpha * dlam < 0.0 {
-            self.alpha = -tau * lam / dlam;
-        }
-        self.c0 += t * lam;
-        self.c1 += t * dlam + dt * lam;
-        self.c2 += dt * dlam;
-        self.m += 1;
-    }
-
-    /// The mean complementarity after a step of length `alpha`.
-    fn mu(&self, alpha: f64) -> f64 {
-        if self.m > 0 {
-            (self.c0 + alpha * (self.c1 + alpha * self.c2)) / self.m as f64
-        } else {
-            0.0
-        }
-    }
-}
-
-/// The interior-point solver and its workspace for one horizon.
-#[derive(Clone, Debug)]
-pub struct RiccatiIpm {
-    /// Settings.
-    pub settings: IpmSettings,
-    work: Vec<StageWork>,
-    best: Vec<Snapshot>,
-    have_best: bool,
-    tr: Transitions,
-    scratch: riccati::Scratch,
-}
-
-fn inf_norm<const D: usize>(v: &SVector<f64, D>) -> f64 {
-    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
-}
-
-impl RiccatiIpm {
-    /// A solver for QPs of horizon `n` with transition matrices `a`, `b`, whose sparsity the
-    /// Riccati recursion exploits (a QP with other matrices is re-analysed, see [`Self::solve`]).
-    pub fn new(n: usize, a: &MatX, b: &SMatrix<f64, NX, NU>, settings: IpmSettings) -> Self {
-        Self {
-            settings,
-            work: (0..=n).map(|_| StageWork::new()).collect(),
-            best: (0..=n).map(|_| Snapshot::new()).collect(),
-            have_best: false,
-            tr: Transitions::new(a, b),
-            scratch: riccati::Scratch::new(),
-        }
-    }
-
-    /// Horizon this workspace was made for.
-    pub fn horizon(&self) -> usize {
-        self.work.len() - 1
-    }
-
-    /// The primal solution of stage `k`, `[x_k; u_k]`.
-    pub fn z(&self, k: usize) -> &VecZ {
-        &self.work[k].z
-    }
-
-    /// The multiplier of the transition into stage `k` (`k >= 1`).
-    pub fn pi(&self, k: usize) -> &VecX {
-        &self.work[k].pi
-    }
-
-    /// The multipliers of stage `k`'s rows.
-    pub fn lambda(&self, k: usize) -> &[f64] {
-        &self.work[k].lam
-    }
-
-    /// The slacks of stage `k`'s soft rows (0 for hard rows).
-    pub fn xi(&self, k: usize) -> &[f64] {
-        &self.work[k].xi
-    }
-
-    /// Sets the primal starting point of every stage (`x_0` is taken from the QP).
-    pub fn set_primal(&mut self, k: usize, z: &VecZ) {
-        if let Some(w) = self.work.get_mut(k) {
-            w.z = *z;
-        }
-    }
-
-    /// Solves `qp` from the primal point set by [`Self::set_primal`] (or zero); `deadline` stops
-    /// it early with [`QpStatus::Deadline`]. Allocates nothing (unless `qp`'s transition matrices
-    /// differ from the ones given at set-up, which re-analyses their sparsity once).
-    pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpReport {
-        let n = self.horizon();
-        let mut report = QpReport::failed();
-        // a stage with more rows than its arrays hold is malformed (the fields are public)
-        if qp.horizon() != n || qp.stages.iter().any(|st| st.n_rows > MAX_ROWS) {
-            return report;
-        }
-        self.tr.refresh(&qp.a, &qp.bm);
-        self.initialise(qp);
-        let s = self.settings;
-        // stationarity is tested relative to the gradient's size
-        let gscale = 1.0
-            + qp.stages
-                .iter()
-                .fold(0.0f64, |m, st| m.max(inf_norm(&st.g)));
-        // The best iterate at the acceptable level (every residual within 100 times its
-        // tolerance) is kept: near the end the Newton systems lose accuracy (weights lambda/t of
-        // 1e15), and a later iterate can be worse or the factorisation can fail.
-        self.have_best = false;
-        let mut best_score = f64::INFINITY;
-        let mut it = 0;
-        // After a step of length alpha every linear residual (stationarity, dynamics, rows,
-        // soft-slack) is (1 - alpha) times the last one, since the Newton step solves those
-        // equations exactly; only the complementarity changes otherwise. So the residuals are
-        // carried by the step (`carried`: their norms, the arrays scaled in `take_step`) while
-        // they are above their acceptable level, and recomputed from the iterate before a
-        // decision to stop, near that level, and after a refined step (whose solve overwrites
-        // the arrays). Saves 3.5% of the step time on the lap (rti, median of five runs).
-        let mut carried: Option<(f64, f64, f64, f64, f64)> = None;
-        let status = loop {
-            let was_carried = carried.is_some();
-            let (rs, re, ri, mu, lam_max) = match carried.take() {
-                Some(c) => c,
-                None => self.residuals(qp),
-            };
-            report.residuals = [rs, re, ri, mu];
-            report.iterations = it;
-            if !(rs.is_finite() && re.is_finite() && ri.is_finite() && mu.is_finite()) {
-                break QpStatus::NonFinite;
-            }
-            let score = (rs / (gscale * s.tol_residual))
-                .max(re / s.tol_residual)
-                .max(ri / s.tol_residual)
-                .max(mu / s.tol_mu);
-            let converged = mu <= s.tol_mu && score <= 100.0;
-            // infeasible: the multipliers diverge while the primal residuals stay beyond their
-            // acceptable level (a random QP infeasible by 1e-5 kept them near 1e-5, its
-            // complementarity at 1e67 after the iteration cap)
-            let primal = re.max(ri);
-            let last_infeasible =
-                lam_max > s.infeasible_multiplier.sqrt() && primal > 100.0 * s.tol_residual;
-            let infeasible = lam_max > s.infeasible_multiplier && primal > 100.0 * s.tol_residual;
-            let stop = converged
-                || infeasible
-                || it == s.max_iterations
-                || deadline.is_some_and(|d| Instant::now() >= d);
-            if stop && was_carried {
-                // decide on the residuals of the iterate itself
-                continue;
-            }
-            // converged: complementarity at its tolerance, the residuals acceptable
-            if converged {
-                self.have_best = false;
-                break QpStatus::Solved;
-            }
-            if score <= 100.0 && score < best_score {
-                best_score = score;
-                self.save_best();
-            }
-            if infeasible {
-                break QpStatus::Infeasible;
-            }
-            if it == s.max_iterations {
-                break if last_infeasible {
-                    QpStatus::Infeasible
-                } else {
-                    QpStatus::MaxIterations
-                };
-            }
-            if deadline.is_some_and(|d| Instant::now() >= d) {
-                break QpStatus::Deadline;
-            }
-            // predictor
-            let Some(affine) = self.factor_and_solve(qp, Rhs::Predictor, 1.0) else {
-                break QpStatus::NonFinite;
-            };
-            let mu_aff = affine.mu(affine.alpha);
-            let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
-            // corrector; the centring target is kept above a tenth of the tolerance so that the
-            // complementarity products are not driven into rounding
-            let target = (sigma * mu).max(0.1 * s.tol_mu);
-            // Mehrotra's second-order term, except after a short predictor (below 0.1) at a
-            // primal-feasible iterate: there it is a poor guess, and on one random QP (1 in
-            // about 2000) it made `mu` cycle between 2e-4 and 4e-4 until the cap (17 iterations
-            // without it). Kept while the rows are violated: on infeasible QPs it drives the
-            // multipliers to the divergence that reports them, where pure centring creeps.
-            let rhs = Rhs::Corrector {
-                target,
-                second_order: affine.alpha >= 0.1 || re.max(ri) > s.tol_residual.sqrt(),
-            };
-            let Some(step) = self.factor_and_solve(qp, rhs, s.fraction_to_boundary) else {
-                break QpStatus::NonFinite;
-            };
-            let refined = mu < s.refine_below_mu;
-            if refined && !self.refine(qp) {
-                break QpStatus::NonFinite;
-            }
-            let alpha = if refined {
-                self.max_step(s.fraction_to_boundary)
-            } else {
-                step.alpha
-            };
-            // carried only while every residual stays above its acceptable level: near it the
-            // rounding the scaling leaves out matters (one random QP failed without this)
-            let c = 1.0 - alpha;
-            let (rs, re, ri) = (c * rs, c * re, c * ri);
-            let carry = !refined && (rs / gscale).min(re).min(ri) > 100.0 * s.tol_residual;
-            let (mu, lam_max) = self.take_step(alpha, carry);
-            if carry {
-                carried = Some((rs, re, ri, mu, lam_max));
-            }
-            it += 1;
-        };
-        report.status = status;
-        if status != QpStatus::Solved && status != QpStatus::Infeasible && self.have_best {
-            self.restore_best();
-            let (rs, re, ri, mu, _) = self.residuals(qp);
-            report.residuals = [rs, re, ri, mu];
-            report.status = QpStatus::Solved;
-        }
-        if matches!(
-            report.status,
-            QpStatus::Solved | QpStatus::MaxIterations | QpStatus::Deadline
-        ) {
-            report.objective = self.objective(qp);
-        }
-        report
-    }
-
-    fn save_best(&mut self) {
-        for (w, b) in self.work.iter().zip(self.best.iter_mut()) {
-            b.z = w.z;
-            b.pi = w.pi;
-            let m = w.n_rows;
-            b.lam[..m].copy_from_slice(&w.lam[..m]);
-            b.t[..m].copy_from_slice(&w.t[..m]);
-            b.xi[..m].copy_from_slice(&w.xi[..m]);
-            b.nu[..m].copy_from_slice(&w.nu[..m]);
-        }
-        self.have_best = true;
-    }
-
-    fn restore_best(&mut self) {
-        for (w, b) in self.work.iter_mut().zip(self.best.iter()) {
-            w.z = b.z;
-            w.pi = b.pi;
-            let m = w.n_rows;
-            w.lam[..m].copy_from_slice(&b.lam[..m]);
-            w.t[..m].copy_from_slice(&b.t[..m]);
-            w.xi[..m].copy_from_slice(&b.xi[..m]);
-            w.nu[..m].copy_from_slice(&b.nu[..m]);
-        }
-    }
-
-    fn initialise(&mut self, qp: &OcpQp) {
-        let n = self.horizon();
-        for k in 0..=n {
-            let st = &qp.stages[k];
-            let w = &mut self.work[k];
-            if k == 0 {
-                w.z.fixed_rows_mut::<NX>(0).copy_from(&qp.x0);
-            }
-            if k == n {
-                w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
-            }
-            w.pi.fill(0.0);
-            w.n_rows = st.n_rows;
-            for i in 0..st.n_rows {
-                let r = &st.rows[i];
-                let v = r.dot(&w.z) - r.ub;
-                // Starting point: a soft row's slack barely positive and its bound multiplier
-                // `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish; with
-                // `nu = 1` instead the first iterations only grow `nu` towards `rho1`
-                // (measured on the multi-event scenario: 25 iterations per QP against 7).
-                w.lam[i] = 1.0;
-                if r.soft {
-                    w.xi[i] = v.max(0.0) + 1e-2;
-                    w.t[i] = w.xi[i] - v;
-                    w.nu[i] = (qp.rho_l1 + qp.rho_l2 * w.xi[i] - 1.0).max(1.0);
-                } else {
-                    w.xi[i] = 0.0;
-                    w.nu[i] = 0.0;
-                    w.t[i] = (-v).max(1.0);
-                }
-            }
-        }
-    }
-
-    /// Residuals; returns (stationarity, equality, inequality, mu, max multiplier).
-    #[inline(never)]
-    fn residuals(&mut self, qp: &OcpQp) -> (f64, f64, f64, f64, f64) {
-        let n = self.horizon();
-        let (mut rs, mut re, mut ri) = (0.0f64, 0.0f64, 0.0f64);
-        let mut comp = 0.0;
-        let mut m = 0usize;
-        let mut lam_max = 0.0f64;
-        let mut tmp_x = VecX::zeros();
-        let mut tmp_u = VecU::zeros();
-        for k in 0..=n {
-            let st = &qp.stages[k];
-            // split borrow: the next stage's pi
-            let pi_next = if k < n {
-                self.work[k + 1].pi
-            } else {
-                VecX::zeros()
-            };
-            let x_next = if k < n {
-                self.work[k + 1].z.fixed_rows::<NX>(0).into_owned()
-            } else {
-                VecX::zeros()
-            };
-            let w = &mut self.work[k];
-            w.rz = st.h * w.z + st.g;
-            for i in 0..st.n_rows {
-                let r = &st.rows[i];
-                r.axpy(w.lam[i], &mut w.rz);
-                w.rp[i] = r.dot(&w.z) - r.ub - w.xi[i] + w.t[i];
-                if r.soft {
-                    w.rxi[i] = qp.rho_l1 + qp.rho_l2 * w.xi[i] - w.lam[i] - w.nu[i];
-                    ri = ri.max(w.rxi[i].abs() / (1.0 + qp.rho_l1));
-                    comp += w.xi[i] * w.nu[i];
-                    m += 1;
-                } else {
-                    w.rxi[i] = 0.0;
-                }
-                ri = ri.max(w.rp[i].abs());
-                comp += w.t[i] * w.lam[i];
-                m += 1;
-                lam_max = lam_max.max(w.lam[i]);
-            }
-            if k < n {
-                self.tr.a.tr_mul_vec(&pi_next, &mut tmp_x);
-                self.tr.b.tr_mul_vec(&pi_next, &mut tmp_u);
-                let w = &mut self.work[k];
-                for i in 0..NX {
-                    w.rz[i] += tmp_x[i] - w.pi[i];
-                }
-                for i in 0..NU {
-                    w.rz[NX + i] += tmp_u[i];
-                }
-                // dynamics residual
-                let x = w.z.fixed_rows::<NX>(0).into_owned();
-                let u = w.z.fixed_rows::<NU>(NX).into_owned();
-                let mut rd = st.b - x_next;
-                self.tr.a.mul_vec_add(&x, &mut rd);
-                self.tr.b.mul_vec_add(&u, &mut rd);
-                w.rdyn = rd;
-                re = re.max(inf_norm(&rd));
-            } else {
-                let w = &mut self.work[k];
-                for i in 0..NX {
-                    w.rz[i] -= w.pi[i];
-                }
-                w.rz.fixed_rows_mut::<NU>(NX).fill(0.0);
-            }
-            let w = &mut self.work[k];
-            if k == 0 {
-                w.rz.fixed_rows_mut::<NX>(0).fill(0.0);
-            }
-            rs = rs.max(inf_norm(&w.rz));
-        }
-        let mu = if m > 0 { comp / m as f64 } else { 0.0 };
-        (rs, re, ri, mu, lam_max)
-    }
-
-    /// Builds the condensed stage systems for the right-hand side `rhs` (the predictor factors
-    /// them, the corrector reuses the factors) and computes the step. Returns the forward pass's
-    /// scan of the step with fraction to boundary `tau` (`None`: not finite, or the
-    /// factorisation failed).
-    fn factor_and_solve(&mut self, qp: &OcpQp, rhs: Rhs, tau: f64) -> Option<StepScan> {
-        let n = self.horizon();
-        let factor = rhs == Rhs::Predictor;
-        // condensed stage data
-        for k in 0..=n {
-            let st = &qp.stages[k];
-            let w = &mut self.work[k];
-            if factor {
-                w.hmod = st.h;
-            }
-            w.gmod = w.rz;
-            // the weights depend only on the iterate: computed with the factorisation, reused
-            // by the corrector and the forward pass (divisions are the costly part here)
-            if factor {
-                for i in 0..st.n_rows {
-                    let lam = w.lam[i];
-                    w.inv_lam[i] = 1.0 / lam;
-                    if st.rows[i].soft {
-                        // 1/(rho2 + nu/xi) = xi/d and 1/(xi/d + t/lam) = lam d/(xi lam + t d)
-                        // with d = rho2 xi + nu: independent divisions rather than a chain
-                        let (xi, t) = (w.xi[i], w.t[i]);
-                        let d = qp.rho_l2 * xi + w.nu[i];
-                        w.inv_xi[i] = 1.0 / xi;
-                        w.inv_dxi[i] = xi / d;
-                        w.w[i] = lam * d / (xi * lam + t * d);
-                    } else {
-                        w.inv_xi[i] = 0.0;
-                        w.inv_dxi[i] = 0.0;
-                        w.w[i] = w.lam[i] / w.t[i];
-                    }
-                    st.rows[i].add_outer(w.w[i], &mut w.hmod);
-                }
-            }
-            for i in 0..st.n_rows {
-                let (rt, rn) = match rhs {
-                    Rhs::Predictor => (w.t[i] * w.lam[i], w.xi[i] * w.nu[i]),
-                    Rhs::Corrector {
-                        target,
-                        second_order: false,
-                    } => (w.t[i] * w.lam[i] - target, w.xi[i] * w.nu[i] - target),
-                    Rhs::Corrector {
-                        target,
-                        second_order: true,
-                    } => (
-                        w.t[i] * w.lam[i] + w.dt[i] * w.dlam[i] - target,
-                        w.xi[i] * w.nu[i] + w.dxi[i] * w.dnu[i] - target,
-                    ),
-                };
-                w.rt[i] = rt;
-                w.rnu[i] = rn;
-                let mut rhat = w.rp[i] - rt * w.inv_lam[i];
-                if st.rows[i].soft {
-                    rhat += (w.rxi[i] + rn * w.inv_xi[i]) * w.inv_dxi[i];
-                }
-                w.rhat[i] = rhat;
-                st.rows[i].axpy(w.w[i] * rhat, &mut w.gmod);
-            }
-        }
-        if factor && !self.factor() {
-            return None;
-        }
-        self.backward_vectors();
-        self.forward(qp, tau)
-    }
-
-    /// One round of iterative refinement of the step just computed. The condensed system is
-    /// exact in every equation but stationarity (the row, complementarity, slack and dynamics
-    /// equations are solved for their variables in the forward pass), so the error is
-    /// `e = H dz + sum r dlambda + [A' dpi+ - dpi; B' dpi+] + rz`; the correction solves the same
-    /// system with `e` as its only right-hand side and is added to the step. Overwrites the
-    /// residual arrays, so it must be the last solve before the step is taken.
-    #[inline(never)]
-    fn refine(&mut self, qp: &OcpQp) -> bool {
-        let n = self.horizon();
-        let mut tmp_x = VecX::zeros();
-        let mut tmp_u = VecU::zeros();
-        for k in 0..=n {
-            let st = &qp.stages[k];
-            let dpi_next = if k < n {
-                self.work[k + 1].dpi
-            } else {
-                VecX::zeros()
-            };
-            if k < n {
-                self.tr.a.tr_mul_vec(&dpi_next, &mut tmp_x);
-                self.tr.b.tr_mul_vec(&dpi_next, &mut tmp_u);
-            }
-            let w = &mut self.work[k];
-            let mut e = st.h * w.dz + w.rz;
-            for i in 0..st.n_rows {
-                st.rows[i].axpy(w.dlam[i], &mut e);
-            }
-            if k < n {
-                for i in 0..NX {
-                    e[i] += tmp_x[i];
-                }
-                for i in 0..NU {
-                    e[NX + i] += tmp_u[i];
-                }
-            } else {
-                e.fixed_rows_mut::<NU>(NX).fill(0.0);
-            }
-            if k > 0 {
-                for i in 0..NX {
-                    e[i] -= w.dpi[i];
-                }
-            } else {
-                e.fixed_rows_mut::<NX>(0).fill(0.0);
-            }
-            let m = st.n_rows;
-            w.saved.dz = w.dz;
-            w.saved.dpi = w.dpi;
-            w.saved.dlam[..m].copy_from_slice(&w.dlam[..m]);
-            w.saved.dt[..m].copy_from_slice(&w.dt[..m]);
-            w.saved.dxi[..m].copy_from_slice(&w.dxi[..m]);
-            w.saved.dnu[..m].copy_from_slice(&w.dnu[..m]);
-            w.gmod = e;
-            w.rdyn.fill(0.0);
-            w.rhat[..m].fill(0.0);
-            w.rt[..m].fill(0.0);
-            w.rxi[..m].fill(0.0);
-            w.rnu[..m].fill(0.0);
-        }
-        self.backward_vectors();
-        if self.forward(qp, 1.0).is_none() {
-            return false;
-        }
-        for w in &mut self.work {
-            let m = w.n_rows;
-            w.dz += w.saved.dz;
-            w.dpi += w.saved.dpi;
-            for i in 0..m {
-                w.dlam[i] += w.saved.dlam[i];
-                w.dt[i] += w.saved.dt[i];
-                w.dxi[i] += w.saved.dxi[i];
-                w.dnu[i] += w.saved.dnu[i];
-            }
-        }
-        true
-    }
-
-    /// Riccati factorisation of the condensed Hessians.
-    #[inline(never)]
-    fn factor(&mut self) -> bool {
-        let n = self.horizon();
-        {
-            let w = &mut self.work[n];
-            w.f.p = w.hmod.fixed_view::<NX, NX>(0, 0).into_owned();
-        }
-        for k in (0..n).rev() {
-            let (head, tail) = self.work.split_at_mut(k + 1);
-            let w = &mut head[k];
-            if !riccati::factor_stage(
-                &self.tr,
-                &w.hmod,
-                &tail[0].f.p,
-                &mut self.scratch,
-                &mut w.f,
-                k > 0,
-            ) {
-                return false;
-            }
-        }
-        true
-    }
-
-    /// Backward pass of the vectors for the current right-hand side.
-    #[inline(never)]
-    fn backward_vectors(&mut self) {
-        let n = self.horizon();
-        {
-            let w = &mut self.work[n];
-            w.pvec = w.gmod.fixed_rows::<NX>(0).into_owned();
-        }
-        for k in (0..n).rev() {
-            let (head, tail) = self.work.split_at_mut(k + 1);
-            let (w, next) = (&mut head[k], &tail[0]);
-            let pvec = (k > 0).then_some(&mut w.pvec);
-            riccati::backward_stage(
-                &self.tr,
-                &next.f.p,
-                &next.pvec,
-                Some(&w.rdyn),
-                &w.gmod,
-                &w.f,
-                &mut w.kff,
-                pvec,
-            );
-        }
-    }
-
-    /// Forward pass: the primal step, the transition multipliers and the row variables, and on
-    /// the way the step's scan with fraction to boundary `tau` (`None`: not finite).
-    #[inline(never)]
-    fn forward(&mut self, qp: &OcpQp, tau: f64) -> Option<StepScan> {
-        let n = self.horizon();
-        let mut dx = VecX::zeros();
-        let mut ok = true;
-        let mut scan = StepScan::new();
-        for k in 0..=n {
-            let st = &qp.stages[k];
-            let w = &mut self.work[k];
-            if k > 0 {
-                w.dpi = w.f.p * dx + w.pvec;
-            }
-            let du = if k < n {
-                w.f.k * dx + w.kff
-            } else {
-                VecU::zeros()
-            };
-            w.dz.fixed_rows_mut::<NX>(0).copy_from(&dx);
-            w.dz.fixed_rows_mut::<NU>(NX).copy_from(&du);
-            for i in 0..st.n_rows {
-                let r = &st.rows[i];
-                let dl = w.w[i] * (r.dot(&w.dz) + w.rhat[i]);
-                w.dlam[i] = dl;
-                let dt = -(w.rt[i] + w.t[i] * dl) * w.inv_lam[i];
-                w.dt[i] = dt;
-                scan.add(tau, w.t[i], dt, w.lam[i], dl);
-                if r.soft {
-                    let rxi_t = w.rxi[i] + w.rnu[i] * w.inv_xi[i];
-                    let dxi = (dl - rxi_t) * w.inv_dxi[i];
-                    w.dxi[i] = dxi;
-                    let dnu = -(w.rnu[i] + w.nu[i] * dxi) * w.inv_xi[i];
-                    w.dnu[i] = dnu;
-                    scan.add(tau, w.xi[i], dxi, w.nu[i], dnu);
-                } else {
-                    w.dxi[i] = 0.0;
-                    w.dnu[i] = 0.0;
-                }
-            }
-            if k < n {
-                let mut nx = w.rdyn;
-                self.tr.a.mul_vec_add(&dx, &mut nx);
-                self.tr.b.mul_vec_add(&du, &mut nx);
-                dx = nx;
-            }
-            ok &= w.dz.iter().all(|v| v.is_finite());
-        }
-        ok.then_some(scan)
-    }
-
-    /// Largest step in (0, 1] keeping `t, lambda, xi, nu` above `(1 - tau)` of their values.
-    #[inline(never)]
-    fn max_step(&self, tau: f64) -> f64 {
-        let mut alpha = 1.0f64;
-        // divide only where the bound would shorten the step: tau v + alpha d < 0
-        let mut limit = |v: f64, d: f64| {
-            if tau * v + alpha * d < 0.0 {
-                alpha = -tau * v / d;
-            }
-        };
-        for w in &self.work {
-            for i in 0..w.n_rows {
-                limit(w.t[i], w.dt[i]);
-                limit(w.lam[i], w.dlam[i]);
-                if w.inv_dxi[i] > 0.0 {
-                    limit(w.xi[i], w.dxi[i]);
-                    limit(w.nu[i], w.dnu[i]);
-                }
-            }
-        }
-        alpha
-    }
-
-    /// Takes the step of length `alpha`; with `carry`, scales the linear residual arrays by
-    /// `1 - alpha` (see [`Self::solve`]). Returns the new mean complementarity and the largest
-    /// multiplier.
-    fn take_step(&mut self, alpha: f64, carry: bool) -> (f64, f64) {
-        let n = self.horizon();
-        let c = 1.0 - alpha;
-        let mut comp = 0.0;
-        let mut m = 0usize;
-        let mut lam_max = 0.0f64;
-        for (k, w) in self.work.iter_mut().enumerate() {
-            if k > 0 {
-                w.z += w.dz * alpha;
-                w.pi += w.dpi * alpha;
-            } else {
-                let du = w.dz.fixed_rows::<NU>(NX) * alpha;
-                let mut u = w.z.fixed_rows_mut::<NU>(NX);
-                u += du;
-            }
-            if k == n {
-                w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
-            }
-            for i in 0..w.n_rows {
-                w.t[i] += alpha * w.dt[i];
-                w.lam[i] += alpha * w.dlam[i];
-                w.xi[i] += alpha * w.dxi[i];
-                w.nu[i] += alpha * w.dnu[i];
-                comp += w.t[i] * w.lam[i];
-                m += 1;
-                if w.inv_dxi[i] > 0.0 {
-                    comp += w.xi[i] * w.nu[i];
-                    m += 1;
-                }
-                lam_max = lam_max.max(w.lam[i]);
-            }
-            if carry {
-                w.rz *= c;
-                w.rdyn *= c;
-                for i in 0..w.n_rows {
-                    w.rp[i] *= c;
-                    w.rxi[i] *= c;
-                }
-            }
-        }
-        let mu = if m > 0 { comp / m as f64 } else { 0.0 };
-        (mu, lam_max)
-    }
-
-    /// Objective of the current iterate, slack penalties included.
-    pub fn objective(&self, qp: &OcpQp) -> f64 {
-        let mut f = 0.0;
-        for (k, w) in self.work.iter().enumerate() {
-            let st = &qp.stages[k];
-            f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
-            for i in 0..st.n_rows {
-                if st.rows[i].soft {
-                    f += qp.rho_l1 * w.xi[i] + 0.5 * qp.rho_l2 * w.xi[i] * w.xi[i];
-                }
-            }
-        }
-        f
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The Riccati recursion solves the condensed Newton system: its residual, scaled by the
-    /// system's size `n`, `eps` and the sizes of the data and the solution, stays of order one
-    /// (a backward-stable solve).
-    #[test]
-    fn riccati_solves_the_newton_system() {
-        let n = 30;
-        let mut seed = 0x1234_5678_9abc_def1u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
-        let mut a = MatX::identity();
-        for v in a.iter_mut() {
-            *v += 0.2 * rnd();
-        }
-        let mut b = SMatrix::<f64, NX, NU>::zeros();
-        for v in b.iter_mut() {
-            *v = rnd();
-        }
-        let mut qp = OcpQp::new(n, a, b);
-        for st in qp.stages.iter_mut() {
-            let mut m = MatZ::zeros();
-            for v in m.iter_mut() {
-                *v = rnd();
-            }
-            st.h = m * m.transpose() + MatZ::identity() * 0.1;
-            for v in st.g.iter_mut() {
-                *v = rnd();
-            }
-            for v in st.b.iter_mut() {
-                *v = rnd();
-            }
-            for j in 0..6 {
-                assert!(st.push_row(QpRow::new(&[(j, 1.0), (j + 3, rnd())], 0.5, j % 2 == 0)));
-            }
-        }
-        let mut ipm = RiccatiIpm::new(n, &a, &b, IpmSettings::default());
-        ipm.initialise(&qp);
-        let _ = ipm.residuals(&qp);
-        assert!(ipm.factor_and_solve(&qp, Rhs::Predictor, 1.0).is_some());
-
-        let mut worst = 0.0f64;
-        let mut scale = 0.0f64;
-        for k in 0..=n {
-            let w = &ipm.work[k];
-            let mut r = w.hmod * w.dz + w.gmod;
-            if k < n {
-                let dpi1 = ipm.work[k + 1].dpi;
-                let atp = a.transpose() * dpi1;
-                let btp = b.transpose() * dpi1;
-                for i in 0..NX {
-                    r[i] += atp[i];
-                }
-                for i in 0..NU {
-                    r[NX + i] += btp[i];
-                }
-                let dx = w.dz.fixed_rows::<NX>(0).into_owned();
-                let du = w.dz.fixed_rows::<NU>(NX).into_owned();
-                let next = ipm.work[k + 1].dz.fixed_rows::<NX>(0).into_owned();
-                let rd = a * dx + b * du + w.rdyn - next;
-                worst = worst.max(rd.amax());
-            } else {
-                r.fixed_rows_mut::<NU>(NX).fill(0.0);
-            }
-            if k > 0 {
-                for i in 0..NX {
-                    r[i] -= w.dpi[i];
-                }
-            } else {
-                r.fixed_rows_mut::<NX>(0).fill(0.0);
-            }
-            worst = worst.max(r.amax());
-            scale = scale
-                .max(w.hmod.amax() * w.dz.amax())
-                .max(w.gmod.amax())
-                .max(w.dpi.amax() * (1.0 + a.amax()));
-        }
-        let dim = (n * (NX + NU)) as f64;
-        let ratio = worst / (dim * f64::EPSILON * scale);
-        assert!(ratio < 1.0, "scaled residual {ratio} (residual {worst:e})");
-    }
+    r
 }

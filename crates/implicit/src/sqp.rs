@@ -21,8 +21,10 @@ use std::time::{Duration, Instant};
 use mca_model::{Input, Output, State, NU, NX};
 
 use crate::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
+use crate::ipm::{IpmSettings, RiccatiIpm};
 use crate::ocp::NmpcProblem;
-use crate::qp::{IpmSettings, OcpQp, QpStage, QpStatus, RiccatiIpm, VecZ, MAX_ROWS};
+use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStage, QpStatus, VecZ, MAX_ROWS};
+use crate::riccati::Transitions;
 pub use mca_model::QpSolverKind;
 
 /// One SQP iteration per control step, or iterations to convergence.
@@ -181,6 +183,18 @@ impl NmpcSettings {
         }
     }
 
+    /// The interior-point QP solver's settings for this mode: in `rti` its complementarity
+    /// tolerance is [`Self::rti_qp_tol_mu`].
+    pub fn ipm_settings(&self) -> IpmSettings {
+        match self.mode {
+            Mode::Rti => IpmSettings {
+                tol_mu: self.rti_qp_tol_mu,
+                ..self.qp
+            },
+            Mode::Sqp => self.qp,
+        }
+    }
+
     /// Checks the settings.
     pub fn validate(&self) -> Result<(), SetupError> {
         let bad = |name, value, reason| {
@@ -286,8 +300,10 @@ pub struct NmpcSolver {
     qp: OcpQp,
     ipm: RiccatiIpm,
     active: ActiveSetQp,
-    /// Which solver produced the last QP solution (the active-set one, or the IPM).
-    from_active: bool,
+    /// Which solver produced the last QP solution.
+    solved_by: QpSolverKind,
+    /// The model's transition matrices by their nonzeros (for the KKT test).
+    tr: Transitions,
     /// The working set the first QP of the next solve starts from (active-set solver).
     first_warm: WarmSet,
     qp_fallbacks: u64,
@@ -319,14 +335,20 @@ impl NmpcSolver {
         let mut qp = OcpQp::new(n, problem.model.ad, problem.model.bd);
         qp.rho_l1 = settings.rho_l1;
         qp.rho_l2 = settings.rho_l2;
-        let ipm = RiccatiIpm::new(n, &problem.model.ad, &problem.model.bd, settings.qp);
+        let ipm = RiccatiIpm::new(
+            n,
+            &problem.model.ad,
+            &problem.model.bd,
+            settings.ipm_settings(),
+        );
         let mut active = ActiveSetQp::new(n, settings.active);
         active.warm = WarmSet::Empty;
         Ok(Self {
             qp,
             ipm,
             active,
-            from_active: false,
+            solved_by: QpSolverKind::Ipm,
+            tr: Transitions::new(&problem.model.ad, &problem.model.bd),
             first_warm: WarmSet::FromData,
             qp_fallbacks: 0,
             x: vec![State::zeros(); n + 1],
@@ -359,7 +381,7 @@ impl NmpcSolver {
         self.settings = s;
         self.qp.rho_l1 = s.rho_l1;
         self.qp.rho_l2 = s.rho_l2;
-        self.ipm.settings = s.qp;
+        self.ipm.settings = s.ipm_settings();
         self.active.settings = s.active;
         Ok(())
     }
@@ -376,28 +398,11 @@ impl NmpcSolver {
         self.qp_fallbacks
     }
 
-    /// The last QP solution's step of stage `k`.
-    fn qp_z(&self, k: usize) -> &VecZ {
-        if self.from_active {
-            self.active.z(k)
-        } else {
-            self.ipm.z(k)
-        }
-    }
-
-    fn qp_pi(&self, k: usize) -> &State {
-        if self.from_active {
-            self.active.pi(k)
-        } else {
-            self.ipm.pi(k)
-        }
-    }
-
-    fn qp_lambda(&self, k: usize) -> &[f64] {
-        if self.from_active {
-            self.active.lambda(k)
-        } else {
-            self.ipm.lambda(k)
+    /// The last QP's solution (the step and its multipliers).
+    fn qp_solution(&self) -> &QpSolution {
+        match self.solved_by {
+            QpSolverKind::ActiveSet => self.active.solution(),
+            QpSolverKind::Ipm => self.ipm.solution(),
         }
     }
 
@@ -534,18 +539,16 @@ impl NmpcSolver {
         gmax
     }
 
-    /// KKT residuals at the current iterate with the stored multipliers (QP built there).
+    /// KKT residuals at the current iterate with the stored multipliers (QP built there): the
+    /// OCP's stationarity is the QP's at a zero step.
     fn kkt(&self, gmax: f64) -> KktResiduals {
         let n = self.horizon();
         let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
-        let ad = &self.problem.model.ad;
-        let bd = &self.problem.model.bd;
+        let zero = State::zeros();
         let mut r = KktResiduals::default();
         for k in 0..=n {
             let st = &self.qp.stages[k];
-            let mut s = st.g;
             for i in 0..st.n_rows {
-                st.rows[i].axpy(self.lam[k][i], &mut s);
                 let gi = -st.rows[i].ub;
                 let li = self.lam[k][i];
                 // a soft row violated by less than the tolerance counts as on its bound, where
@@ -561,25 +564,18 @@ impl NmpcSolver {
                 }
             }
             if k < n {
-                let atp = ad.transpose() * self.pi[k + 1];
-                let btp = bd.transpose() * self.pi[k + 1];
-                for i in 0..NX {
-                    s[i] += atp[i];
-                }
-                for i in 0..NU {
-                    s[NX + i] += btp[i];
-                }
                 r.feasibility = r.feasibility.max(st.b.amax());
-            } else {
-                s.fixed_rows_mut::<NU>(NX).fill(0.0);
             }
-            if k > 0 {
-                for i in 0..NX {
-                    s[i] -= self.pi[k][i];
-                }
-            } else {
-                s.fixed_rows_mut::<NX>(0).fill(0.0);
-            }
+            let pi_next = self.pi.get(k + 1).unwrap_or(&zero);
+            let s = stage_stationarity(
+                &self.qp,
+                &self.tr,
+                k,
+                &VecZ::zeros(),
+                &self.lam[k],
+                &self.pi[k],
+                pi_next,
+            );
             r.stationarity = r.stationarity.max(s.amax());
         }
         r.stationarity /= 1.0 + gmax;
@@ -628,7 +624,7 @@ impl NmpcSolver {
         let mut d = 0.0;
         for k in 0..=n {
             let st = &self.qp.stages[k];
-            let dz = self.qp_z(k);
+            let dz = &self.qp_solution().z[k];
             d += 0.5 * dz.dot(&(st.h * dz)) + st.g.dot(dz);
             for i in 0..st.n_rows {
                 let row = &st.rows[i];
@@ -690,10 +686,6 @@ impl NmpcSolver {
             Mode::Rti => self.settings.rti_max_iterations,
             Mode::Sqp => self.settings.max_iterations,
         };
-        self.ipm.settings.tol_mu = match self.settings.mode {
-            Mode::Rti => self.settings.rti_qp_tol_mu,
-            Mode::Sqp => self.settings.qp.tol_mu,
-        };
         report.status = SolveStatus::MaxIterations;
         loop {
             let gmax = self.build_qp();
@@ -721,13 +713,17 @@ impl NmpcSolver {
                 let r = self.active.solve(&self.qp, deadline);
                 report.qp_iterations += r.iterations;
                 match r.status {
-                    QpStatus::Solved | QpStatus::Deadline => qr = Some(r),
+                    QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Deadline => qr = Some(r),
                     // the hard QP infeasible (soft rows needed), the cap or a numerical
                     // failure: the interior-point method solves this QP
                     _ => self.qp_fallbacks += 1,
                 }
             }
-            self.from_active = qr.is_some();
+            self.solved_by = if qr.is_some() {
+                QpSolverKind::ActiveSet
+            } else {
+                QpSolverKind::Ipm
+            };
             let qr = match qr {
                 Some(r) => r,
                 None => {
@@ -740,7 +736,7 @@ impl NmpcSolver {
                 }
             };
             match qr.status {
-                QpStatus::Solved | QpStatus::MaxIterations => {}
+                QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations => {}
                 QpStatus::Deadline => {
                     report.status = SolveStatus::Deadline;
                     break;
@@ -758,10 +754,9 @@ impl NmpcSolver {
             // step length
             let mut alpha = 1.0;
             if self.settings.mode == Mode::Sqp {
-                let mut pimax: f64 = 0.0;
-                for k in 1..=n {
-                    pimax = pimax.max(self.qp_pi(k).amax());
-                }
+                let pimax = self.qp_solution().pi[1..]
+                    .iter()
+                    .fold(0.0f64, |m, p| m.max(p.amax()));
                 let nu_dyn = 2.0 * pimax + 1.0;
                 let (m0, _) = self.merit(false, nu_dyn);
                 let d = self.predicted_decrease(nu_dyn).min(0.0);
@@ -784,19 +779,16 @@ impl NmpcSolver {
             self.trial(alpha);
             std::mem::swap(&mut self.x, &mut self.xt);
             std::mem::swap(&mut self.u, &mut self.ut);
-            for k in 0..=n {
-                let mut lam = [0.0; MAX_ROWS];
-                lam.copy_from_slice(self.qp_lambda(k));
-                self.lam[k] = lam;
-                self.pi[k] = if k > 0 {
-                    *self.qp_pi(k)
-                } else {
-                    State::zeros()
-                };
-            }
+            let sol = match self.solved_by {
+                QpSolverKind::ActiveSet => self.active.solution(),
+                QpSolverKind::Ipm => self.ipm.solution(),
+            };
+            self.lam.copy_from_slice(&sol.lambda);
+            self.pi.copy_from_slice(&sol.pi);
+            self.pi[0] = State::zeros();
             self.duals_valid = true;
             if self.settings.mode == Mode::Rti {
-                report.status = if qr.status == QpStatus::Solved {
+                report.status = if qr.status.is_solved() {
                     SolveStatus::Converged
                 } else {
                     SolveStatus::MaxIterations
@@ -841,7 +833,7 @@ impl NmpcSolver {
         let n = self.horizon();
         let lim = self.problem.limits().u;
         for k in 0..=n {
-            let dz = *self.qp_z(k);
+            let dz = self.qp_solution().z[k];
             self.xt[k] = self.x[k] + dz.fixed_rows::<NX>(0) * alpha;
             if k < n {
                 let mut u = self.u[k] + dz.fixed_rows::<NU>(NX) * alpha;

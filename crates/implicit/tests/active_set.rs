@@ -4,11 +4,12 @@
 mod common;
 
 use common::{check_against_clarabel, random_qp};
-use mca_implicit::qp::{IpmSettings, QpStatus, RiccatiIpm};
+use mca_implicit::qp::QpStatus;
 use mca_implicit::{ActiveSetQp, ActiveSetSettings, WarmSet};
+use mca_implicit::{IpmSettings, RiccatiIpm};
 use proptest::prelude::*;
 
-fn solve_active(qp: &mca_implicit::OcpQp, warm: WarmSet) -> (ActiveSetQp, mca_implicit::QpReport) {
+fn solve_active(qp: &mca_implicit::OcpQp, warm: WarmSet) -> (ActiveSetQp, mca_implicit::QpInfo) {
     let mut s = ActiveSetQp::new(qp.horizon(), ActiveSetSettings::default());
     s.warm = warm;
     let rep = s.solve(qp, None);
@@ -16,7 +17,7 @@ fn solve_active(qp: &mca_implicit::OcpQp, warm: WarmSet) -> (ActiveSetQp, mca_im
 }
 
 fn max_diff(a: &ActiveSetQp, z: &[mca_implicit::qp::VecZ]) -> f64 {
-    (0..z.len()).fold(0.0f64, |m, k| m.max((a.z(k) - z[k]).amax()))
+    (0..z.len()).fold(0.0f64, |m, k| m.max((a.solution().z[k] - z[k]).amax()))
 }
 
 proptest! {
@@ -29,18 +30,18 @@ proptest! {
     fn active_set_equals_clarabel(seed in any::<u64>()) {
         let qp = random_qp(seed, 8, false, 6);
         let (a, rep) = solve_active(&qp, WarmSet::Empty);
-        let z: Vec<_> = (0..=qp.horizon()).map(|k| *a.z(k)).collect();
+        let z: Vec<_> = (0..=qp.horizon()).map(|k| a.solution().z[k]).collect();
         let Some(scale) = check_against_clarabel(&qp, &rep, &z, 1e-8)? else {
             return Ok(());
         };
         // KKT residuals of its own solution (multipliers >= 0 by construction)
-        prop_assert!(rep.residuals.iter().all(|r| *r <= 1e-8), "{:?}", rep.residuals);
+        prop_assert!(rep.residuals.max() <= 1e-8, "{:?}", rep.residuals);
         let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings { tol_mu: 1e-13, ..IpmSettings::default() });
         let ri = ipm.solve(&qp, None);
         // (multipliers need not be unique where rows are degenerate: compared through the
         // residuals above, the primal against the IPM here)
-        let zi: Vec<_> = (0..=qp.horizon()).map(|k| *ipm.z(k)).collect();
-        if ri.status == QpStatus::Solved {
+        let zi: Vec<_> = (0..=qp.horizon()).map(|k| ipm.solution().z[k]).collect();
+        if ri.status.is_solved() {
             prop_assert!(max_diff(&a, &zi) <= 1e-6 * scale);
         }
     }
@@ -55,7 +56,7 @@ proptest! {
             // infeasible draws are covered by the Clarabel comparison
             return Ok(());
         }
-        let z: Vec<_> = (0..=qp.horizon()).map(|k| *a.z(k)).collect();
+        let z: Vec<_> = (0..=qp.horizon()).map(|k| a.solution().z[k]).collect();
         let size = a.working_set_size();
         a.warm = WarmSet::Keep;
         let again = a.solve(&qp, None);

@@ -4,7 +4,8 @@ mod common;
 
 use clarabel::solver::SolverStatus;
 use common::{check_against_clarabel, clarabel_solve, random_qp};
-use mca_implicit::qp::{IpmSettings, QpStatus, RiccatiIpm, VecZ};
+use mca_implicit::qp::{QpStatus, VecZ};
+use mca_implicit::{IpmSettings, RiccatiIpm};
 use proptest::prelude::*;
 
 /// Tight settings: near-degenerate active rows make the solution error about `sqrt(mu)`, so a
@@ -16,10 +17,10 @@ fn tight() -> IpmSettings {
     }
 }
 
-fn solve_ipm(qp: &mca_implicit::OcpQp) -> (mca_implicit::QpReport, Vec<VecZ>) {
+fn solve_ipm(qp: &mca_implicit::OcpQp) -> (mca_implicit::QpInfo, Vec<VecZ>) {
     let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, tight());
     let rep = ipm.solve(qp, None);
-    let zs = (0..=qp.horizon()).map(|k| *ipm.z(k)).collect();
+    let zs = (0..=qp.horizon()).map(|k| ipm.solution().z[k]).collect();
     (rep, zs)
 }
 

@@ -117,7 +117,7 @@ pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQ
 /// relative (returns that largest entry).
 pub fn check_against_clarabel(
     qp: &OcpQp,
-    rep: &mca_implicit::QpReport,
+    rep: &mca_implicit::QpInfo,
     z: &[SVector<f64, NZ>],
     obj_tol: f64,
 ) -> Result<Option<f64>, proptest::test_runner::TestCaseError> {
@@ -129,7 +129,7 @@ pub fn check_against_clarabel(
         return Ok(None);
     }
     prop_assert_eq!(st, SolverStatus::Solved);
-    prop_assert_eq!(rep.status, QpStatus::Solved, "{:?}", rep);
+    prop_assert!(rep.status.is_solved(), "{:?}", rep);
     let scale = zc.iter().fold(1.0f64, |m, v| m.max(v.amax()));
     let err = z
         .iter()
