@@ -3,7 +3,8 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::hybrid::HybridController;
+use mca_cueing::nmpc::WarmStart;
 use mca_explicit::Table;
 use mca_implicit::{Mode, NmpcSettings};
 use mca_model::Config;
@@ -73,7 +74,7 @@ pub fn run_one(
     scenario: &Scenario,
 ) -> Result<(RunResult, Trace), Box<dyn std::error::Error>> {
     let reference = scenario.reference_for(cfg)?;
-    let mut c = NmpcController::hybrid(cfg, settings, strategy, table.clone())?;
+    let mut c = HybridController::new(cfg, settings, strategy, table.clone())?;
     let label = scenario.label();
     let (trace, summary) =
         mca_sim::runner::run(cfg, &mut c, &label, &reference, &Faults::none(), |_| {})?;

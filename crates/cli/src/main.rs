@@ -12,6 +12,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::Duration;
 
+use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::{washout::ClassicalWashout, Controller};
 use mca_explicit::{LinearMpc, Table};
@@ -526,7 +527,7 @@ fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Controller
             };
             if args.controller == ControllerKind::Hybrid {
                 let table = table_for(cfg, args.table.as_deref())?;
-                Box::new(NmpcController::hybrid(cfg, settings, strategy, table)?)
+                Box::new(HybridController::new(cfg, settings, strategy, table)?)
             } else if strategy.uses_table() {
                 return Err(format!(
                     "--strategy {} needs the explicit table: use --controller hybrid",

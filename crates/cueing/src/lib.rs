@@ -24,6 +24,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod hybrid;
 pub mod nmpc;
 pub mod supervisor;
 pub mod washout;

@@ -1,11 +1,10 @@
-//! The implicit NMPC as a controller, alone (`nmpc`) or warm-started by the explicit table
-//! (`hybrid`, the paper's scheme), with the warm-start strategies of spec section 4.
+//! The implicit NMPC as a controller (`nmpc`), with the warm-start strategies of spec section 4
+//! that need no table; [`crate::hybrid`] adds the explicit table (the paper's scheme).
 
-use mca_explicit::{Lookup, Table};
 use mca_implicit::{
-    NmpcProblem, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus, WarmSet,
+    Guess, NmpcProblem, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus,
 };
-use mca_model::{Config, Constraints, Input, Output, State, NU};
+use mca_model::{Config, Constraints, Input, Output, State};
 
 use crate::supervisor::Rung;
 use crate::{Controller, StepReport, StepStatus};
@@ -63,121 +62,86 @@ pub fn step_status(s: SolveStatus) -> StepStatus {
     }
 }
 
-/// The implicit NMPC controller, optionally with the explicit table (the hybrid controller).
-///
-/// Each step with a table, the parameter `[x0[0..8], r_long, r_lat]` is located in it; the
-/// `hybrid-*` strategies build their guess from the explicit inputs, and a miss falls back to
-/// `hold-first` for that step (counted in the report).
+/// Why a controller could not be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// The solver refused its problem or settings.
+    #[error(transparent)]
+    Setup(#[from] SetupError),
+    /// A strategy that reads the explicit table, on a controller without one.
+    #[error("strategy {0} needs the explicit table: use the hybrid controller")]
+    NeedsTable(&'static str),
+}
+
+/// The implicit NMPC controller.
 ///
 /// The command of a step is the solution's first input for `Converged`, the best iterate's for
 /// `MaxIterations` and `Deadline`, and zero (not usable) for `Infeasible` and `NonFinite`; the
 /// supervisor ([`crate::supervisor`]) decides what is sent, asking [`Controller::fallback`] for
-/// the table's law (hybrid) and the previous plan's input for this step (the last converged
-/// solution, `k` steps on). The command is always clamped into the input bounds.
+/// the previous plan's input for this step (the last converged solution, `k` steps on). The
+/// command is always clamped into the input bounds.
 #[derive(Clone, Debug)]
 pub struct NmpcController {
     solver: NmpcSolver,
     strategy: WarmStart,
     constraints: Constraints,
-    table: Option<Table>,
-    /// Steps of `Ts` per explicit step `Ts_e`.
-    hold_steps: usize,
-    param: Vec<f64>,
-    explicit_u: Vec<f64>,
     has_previous: bool,
     previous_first: Input,
+    /// Whether only a converged solve's first input becomes the next `hold-first` guess (the
+    /// hybrid controller's rule; alone, a usable iterate's counts too).
+    previous_needs_convergence: bool,
     last: Option<SolveReport>,
     /// The inputs of the last converged solve, and how many steps ago it was made.
     plan: Vec<Input>,
     plan_age: usize,
     has_plan: bool,
-    inside: bool,
     budget: Option<std::time::Duration>,
     forced: bool,
 }
 
 impl NmpcController {
-    /// The controller of a configuration, with explicit settings and strategy.
+    /// The controller of a configuration, with explicit settings and a strategy that needs no
+    /// table (`cold`, `hold-first`, `shift`).
     pub fn new(
         cfg: &Config,
         settings: NmpcSettings,
         strategy: WarmStart,
-    ) -> Result<Self, SetupError> {
-        let hold_steps = (cfg.explicit.ts_s / cfg.platform.ts_s).round().max(1.0) as usize;
+    ) -> Result<Self, ControllerError> {
+        if strategy.uses_table() {
+            return Err(ControllerError::NeedsTable(strategy.as_str()));
+        }
+        Self::with_any_strategy(cfg, settings, strategy)
+    }
+
+    /// As [`Self::new`], any strategy (the hybrid controller supplies the table's guesses).
+    pub(crate) fn with_any_strategy(
+        cfg: &Config,
+        settings: NmpcSettings,
+        strategy: WarmStart,
+    ) -> Result<Self, ControllerError> {
         Ok(Self {
             solver: NmpcSolver::new(NmpcProblem::new(cfg)?, settings)?,
             strategy,
             constraints: Constraints::new(cfg),
-            table: None,
-            hold_steps,
-            param: Vec::new(),
-            explicit_u: Vec::new(),
             has_previous: false,
             previous_first: Input::zeros(),
+            previous_needs_convergence: strategy.uses_table(),
             last: None,
             plan: vec![Input::zeros(); cfg.horizon()],
             plan_age: 0,
             has_plan: false,
-            inside: false,
             budget: settings.time_budget,
             forced: false,
         })
     }
 
-    /// The hybrid controller: the NMPC with the explicit table (any strategy; the `hybrid-*`
-    /// ones read the table for their guess, every one uses it for its fallback).
-    pub fn hybrid(
-        cfg: &Config,
-        settings: NmpcSettings,
-        strategy: WarmStart,
-        table: Table,
-    ) -> Result<Self, SetupError> {
-        let mut c = Self::new(cfg, settings, strategy)?;
-        c.param = vec![0.0; table.n_p];
-        c.explicit_u = vec![0.0; table.n_u];
-        c.table = Some(table);
-        Ok(c)
+    pub(crate) fn set_previous_needs_convergence(&mut self, on: bool) {
+        self.previous_needs_convergence = on;
     }
 
-    /// Locates the step's parameter in the table; true when inside (its inputs are then in
-    /// `explicit_u`).
-    fn locate(&mut self, x: &State, r: &Output) -> bool {
-        let Some(t) = &self.table else {
-            return false;
-        };
-        let nx = t.n_p.saturating_sub(2).min(self.param.len()).min(8);
-        for i in 0..nx {
-            self.param[i] = x[i];
-        }
-        if self.param.len() >= nx + 2 {
-            self.param[nx] = r[0];
-            self.param[nx + 1] = r[1];
-        }
-        matches!(
-            t.evaluate(&self.param, &mut self.explicit_u),
-            Lookup::Inside(_)
-        )
-    }
-
-    /// The explicit law's input `k` of its horizon (the last one beyond it).
-    pub fn explicit_input(&self, k: usize) -> Input {
-        let mut u = Input::zeros();
-        let n = self.explicit_u.len() / NU;
-        if n > 0 {
-            let k = k.min(n - 1);
-            for j in 0..NU {
-                u[j] = self.explicit_u[k * NU + j];
-            }
-        }
-        u
-    }
-
-    /// Locates `(x, r)` in the table and builds the strategy's guess (as a step would); returns
-    /// whether the parameter was inside the table. For tests and inspection.
-    pub fn guess_for(&mut self, x: &State, r: &Output) -> bool {
-        let inside = self.locate(x, r);
-        self.prepare_guess(x, inside);
-        inside
+    /// The strategy.
+    pub fn warm_start(&self) -> WarmStart {
+        self.strategy
     }
 
     /// The solver (its solution, settings).
@@ -195,92 +159,36 @@ impl NmpcController {
         self.last.as_ref()
     }
 
-    /// Builds the guess of the strategy for the measured state `x` (states rolled out from `x`
-    /// where the strategy names only inputs). `inside`: the table located this step's parameter.
-    /// Returns whether the strategy fell back because of a table miss.
-    pub fn prepare_guess(&mut self, x: &State, inside: bool) -> bool {
-        let hold = |c: &mut Self, u0: Input| {
-            let (_, u) = c.solver.guess_mut();
-            u.iter_mut().for_each(|u| *u = u0);
-            c.solver.rollout(x);
-        };
-        let mut miss = false;
+    /// The guess of a strategy that needs no table, or of a table strategy whose table missed
+    /// (`hold-first`'s: the previous first input, else zero).
+    pub(crate) fn own_guess(&self) -> Guess<'static> {
         match self.strategy {
-            WarmStart::Shift if self.has_previous => self.solver.shift(),
-            WarmStart::HybridFirst | WarmStart::HybridAll if inside => {
-                let all = self.strategy == WarmStart::HybridAll;
-                let steps = self.hold_steps;
-                // the explicit inputs (at most 16 explicit steps are kept on the stack; a longer
-                // explicit horizon holds its 16th input)
-                let ne = (self.explicit_u.len() / NU).clamp(1, 16);
-                let mut inputs = [Input::zeros(); 16];
-                for (k, v) in inputs.iter_mut().enumerate().take(ne) {
-                    *v = self.explicit_input(k);
-                }
-                let (_, u) = self.solver.guess_mut();
-                for (k, u) in u.iter_mut().enumerate() {
-                    *u = if all {
-                        inputs[(k / steps).min(ne - 1)]
-                    } else {
-                        inputs[0]
-                    };
-                }
-                self.solver.rollout(x);
-            }
-            WarmStart::HoldFirst | WarmStart::HybridFirst | WarmStart::HybridAll
-                if self.has_previous =>
-            {
-                miss = self.strategy.uses_table();
-                hold(self, self.previous_first);
-            }
-            s => {
-                miss = s.uses_table();
-                hold(self, Input::zeros());
-            }
-        }
-        // the active-set QP's working set follows the guess: the shifted one for `shift`, none
-        // for `cold`, else the rows the (rolled-out) guess makes active, which for the hybrid
-        // strategies are the explicit law's saturated inputs and the states its rollout puts
-        // on their limits
-        self.solver.set_qp_warm_start(match self.strategy {
-            WarmStart::Shift if self.has_previous => WarmSet::Shift,
-            WarmStart::Cold => WarmSet::Empty,
-            _ => WarmSet::FromData,
-        });
-        miss
-    }
-}
-
-impl Controller for NmpcController {
-    fn name(&self) -> &'static str {
-        if self.table.is_some() {
-            "hybrid"
-        } else {
-            "nmpc"
+            WarmStart::Shift if self.has_previous => Guess::Shift,
+            WarmStart::Cold => Guess::Cold,
+            _ if self.has_previous => Guess::Hold(self.previous_first),
+            _ => Guess::Hold(Input::zeros()),
         }
     }
 
-    fn strategy(&self) -> Option<&str> {
-        Some(self.strategy.as_str())
+    /// Sets the solver's guess for the measured state `x` (see [`NmpcSolver::warm_start`]).
+    pub(crate) fn set_guess(&mut self, x: &State, guess: Guess) {
+        self.solver.warm_start(x, guess);
     }
 
-    fn mode(&self) -> Option<&str> {
-        Some(self.solver.settings().mode.as_str())
-    }
-
-    fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
-        self.plan_age = self.plan_age.saturating_add(1);
-        self.inside = false;
-        let finite = x.iter().all(|v| v.is_finite())
+    /// Whether `(x, reference)` are finite and the window not empty.
+    pub(crate) fn inputs_finite(x: &State, reference: &[Output]) -> bool {
+        x.iter().all(|v| v.is_finite())
             && !reference.is_empty()
-            && reference.iter().all(|r| r.iter().all(|v| v.is_finite()));
-        if !finite {
-            u.fill(0.0);
-            return StepReport::simple(StepStatus::NonFinite, false);
-        }
-        let inside = self.locate(x, &reference[0]);
-        self.inside = inside;
-        let miss = self.prepare_guess(x, inside) || (self.table.is_some() && !inside);
+            && reference.iter().all(|r| r.iter().all(|v| v.is_finite()))
+    }
+
+    /// Solves from the guess set and writes the command (the step after the guess).
+    pub(crate) fn solve_and_command(
+        &mut self,
+        x: &State,
+        reference: &[Output],
+        u: &mut Input,
+    ) -> StepReport {
         let rep = self.solver.solve(x, reference);
         self.last = Some(rep);
         let status = step_status(rep.status);
@@ -295,7 +203,7 @@ impl Controller for NmpcController {
         } else {
             u.fill(0.0);
         }
-        if converged || (usable && self.table.is_none()) {
+        if converged || (usable && !self.previous_needs_convergence) {
             self.previous_first = self.solver.inputs()[0];
             self.has_previous = true;
         } else if !usable {
@@ -313,15 +221,47 @@ impl Controller for NmpcController {
             iterations: Some(rep.iterations),
             qp_iterations: Some(rep.qp_iterations),
             clamped,
-            explicit_miss: self.table.is_some() && miss,
+            explicit_miss: false,
         }
+    }
+
+    /// Counts a step for the previous plan's age (at the start of every step).
+    pub(crate) fn age_plan(&mut self) {
+        self.plan_age = self.plan_age.saturating_add(1);
+    }
+
+    /// The constraints (to clamp a fallback command).
+    pub(crate) fn constraints(&self) -> &Constraints {
+        &self.constraints
+    }
+}
+
+impl Controller for NmpcController {
+    fn name(&self) -> &'static str {
+        "nmpc"
+    }
+
+    fn strategy(&self) -> Option<&str> {
+        Some(self.strategy.as_str())
+    }
+
+    fn mode(&self) -> Option<&str> {
+        Some(self.solver.settings().mode.as_str())
+    }
+
+    fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
+        self.age_plan();
+        if !Self::inputs_finite(x, reference) {
+            u.fill(0.0);
+            return StepReport::simple(StepStatus::NonFinite, false);
+        }
+        let guess = self.own_guess();
+        self.set_guess(x, guess);
+        self.solve_and_command(x, reference, u)
     }
 
     fn fallback(&mut self, rung: Rung, _x: &State, u: &mut Input) -> bool {
         match rung {
-            Rung::Table if self.table.is_some() && self.inside => {
-                *u = self.explicit_input(0);
-            }
             Rung::PreviousPlan if self.has_plan && self.plan_age < self.plan.len() => {
                 *u = self.plan[self.plan_age];
             }
@@ -352,6 +292,5 @@ impl Controller for NmpcController {
         self.last = None;
         self.has_plan = false;
         self.plan_age = 0;
-        self.inside = false;
     }
 }

@@ -6,6 +6,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::Ordering;
 
+use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::Controller;
@@ -107,6 +108,41 @@ fn control_steps_allocate_nothing() {
     }
     let mut w = ClassicalWashout::new(&cfg);
     assert_eq!(allocations_per_run(&mut w, 200), 0);
+}
+
+/// A hybrid step (table lookup, the strategy's guess, the solve) allocates nothing, with every
+/// strategy and both QP solvers; nor does a lookup in the table alone, inside or outside it.
+#[test]
+fn hybrid_steps_and_table_lookups_allocate_nothing() {
+    COUNTING.with(|c| c.set(true));
+    let cfg = Config::default();
+    let table = mca_explicit::build(&mca_explicit::LinearMpc::paper(&cfg), &mut |_| {});
+    for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
+        for strategy in WarmStart::ALL {
+            let settings = NmpcSettings {
+                qp_solver,
+                ..NmpcSettings::from_config(&cfg)
+            };
+            let mut c = HybridController::new(&cfg, settings, strategy, table.clone()).unwrap();
+            let n = allocations_per_run(&mut c, 60);
+            assert_eq!(n, 0, "hybrid {qp_solver:?} {strategy:?}: {n} allocations");
+        }
+    }
+    let mut q = vec![0.0; table.n_p];
+    let mut u = vec![0.0; table.n_u];
+    let mut inside = 0;
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for k in 0..500 {
+        for (i, v) in q.iter_mut().enumerate() {
+            *v = 0.02 * ((k * 7 + i * 13) as f64 * 0.37).sin() * if k % 5 == 0 { 1e4 } else { 1.0 };
+        }
+        if matches!(table.evaluate(&q, &mut u), mca_explicit::Lookup::Inside(_)) {
+            inside += 1;
+        }
+    }
+    assert_eq!(ALLOCATIONS.load(Ordering::SeqCst) - before, 0);
+    // both outcomes were exercised
+    assert!(inside > 0 && inside < 500, "{inside} of 500 inside");
 }
 
 /// The supervised step (guard, controller, rule, fallback chain, braking law, transitions)

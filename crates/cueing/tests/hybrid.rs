@@ -4,7 +4,8 @@
 use std::sync::OnceLock;
 use std::time::Duration;
 
-use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::hybrid::HybridController;
+use mca_cueing::nmpc::WarmStart;
 use mca_cueing::supervisor::Rung;
 use mca_cueing::{Controller, StepStatus};
 use mca_explicit::{build, LinearMpc, Table};
@@ -18,18 +19,18 @@ fn table() -> Table {
         .clone()
 }
 
-fn hybrid(mode: Mode, strategy: WarmStart) -> NmpcController {
+fn hybrid(mode: Mode, strategy: WarmStart) -> HybridController {
     hybrid_with(mode, strategy, QpSolverKind::Ipm)
 }
 
-fn hybrid_with(mode: Mode, strategy: WarmStart, qp: QpSolverKind) -> NmpcController {
+fn hybrid_with(mode: Mode, strategy: WarmStart, qp: QpSolverKind) -> HybridController {
     let cfg = Config::default();
     let settings = NmpcSettings {
         mode,
         qp_solver: qp,
         ..NmpcSettings::from_config(&cfg)
     };
-    NmpcController::hybrid(&cfg, settings, strategy, table()).unwrap()
+    HybridController::new(&cfg, settings, strategy, table()).unwrap()
 }
 
 fn moving_state() -> State {
@@ -39,9 +40,9 @@ fn moving_state() -> State {
     x
 }
 
-fn assert_rollout(c: &NmpcController, x0: &State) {
+fn assert_rollout(c: &HybridController, x0: &State) {
     let model = PlatformModel::new(&Config::default());
-    let (xs, us) = (c.solver().states(), c.solver().inputs());
+    let (xs, us) = (c.nmpc().solver().states(), c.nmpc().solver().inputs());
     assert_eq!(xs[0], *x0);
     for k in 0..us.len() {
         let next = model.step(&xs[k], &us[k]);
@@ -59,7 +60,7 @@ fn hybrid_all_holds_each_explicit_input_for_25_steps() {
         (e0 - e1).amax() > 1e-6,
         "the two explicit inputs differ here"
     );
-    let u = c.solver().inputs();
+    let u = c.nmpc().solver().inputs();
     for (k, uk) in u.iter().enumerate() {
         let want = if k < 25 { e0 } else { e1 };
         assert_eq!(*uk, want, "step {k}");
@@ -73,7 +74,7 @@ fn hybrid_first_holds_the_first_explicit_input() {
     let x = moving_state();
     assert!(c.guess_for(&x, &Output::new(0.8, -0.4)));
     let e0 = c.explicit_input(0);
-    assert!(c.solver().inputs().iter().all(|u| *u == e0));
+    assert!(c.nmpc().solver().inputs().iter().all(|u| *u == e0));
     assert_rollout(&c, &x);
 }
 
@@ -83,14 +84,19 @@ fn cold_and_hold_first_guesses() {
     let r = [Output::new(0.8, -0.4)];
     let mut c = hybrid(Mode::Rti, WarmStart::Cold);
     c.guess_for(&x, &r[0]);
-    assert!(c.solver().inputs().iter().all(|u| *u == Input::zeros()));
+    assert!(c
+        .nmpc()
+        .solver()
+        .inputs()
+        .iter()
+        .all(|u| *u == Input::zeros()));
     assert_rollout(&c, &x);
     let mut c = hybrid(Mode::Rti, WarmStart::HoldFirst);
     let mut u = Input::zeros();
     c.step(&x, &r, &mut u);
-    let first = c.solver().inputs()[0];
+    let first = c.nmpc().solver().inputs()[0];
     c.guess_for(&x, &r[0]);
-    assert!(c.solver().inputs().iter().all(|v| *v == first));
+    assert!(c.nmpc().solver().inputs().iter().all(|v| *v == first));
     assert_rollout(&c, &x);
 }
 
@@ -100,9 +106,12 @@ fn shift_repeats_the_last_stage() {
     let x = moving_state();
     let mut u = Input::zeros();
     c.step(&x, &[Output::new(0.8, -0.4)], &mut u);
-    let (xs, us) = (c.solver().states().to_vec(), c.solver().inputs().to_vec());
+    let (xs, us) = (
+        c.nmpc().solver().states().to_vec(),
+        c.nmpc().solver().inputs().to_vec(),
+    );
     c.guess_for(&x, &Output::new(0.8, -0.4));
-    let (xs2, us2) = (c.solver().states(), c.solver().inputs());
+    let (xs2, us2) = (c.nmpc().solver().states(), c.nmpc().solver().inputs());
     let n = us.len();
     for k in 0..n - 1 {
         assert_eq!(us2[k], us[k + 1]);
@@ -198,13 +207,13 @@ fn iteration_cap_of_one_gives_the_best_iterate_and_the_table_as_fallback() {
         max_iterations: 1,
         ..NmpcSettings::from_config(&cfg)
     };
-    let mut c = NmpcController::hybrid(&cfg, settings, WarmStart::Cold, table()).unwrap();
+    let mut c = HybridController::new(&cfg, settings, WarmStart::Cold, table()).unwrap();
     let x = moving_state();
     let mut u = Input::zeros();
     let rep = c.step(&x, &[Output::new(1.5, -1.5)], &mut u);
     assert_eq!(rep.status, StepStatus::MaxIterations);
     // the command is the best iterate's first input
-    let mut best = c.solver().inputs()[0];
+    let mut best = c.nmpc().solver().inputs()[0];
     Constraints::new(&cfg).clamp_input(&mut best);
     assert_eq!(u, best);
     assert!(bounded(&u));
@@ -228,7 +237,7 @@ fn zero_deadline_commands_a_bounded_fallback() {
         ..NmpcSettings::from_config(&cfg)
     };
     for strategy in [WarmStart::HybridAll, WarmStart::Shift] {
-        let mut c = NmpcController::hybrid(&cfg, settings, strategy, table()).unwrap();
+        let mut c = HybridController::new(&cfg, settings, strategy, table()).unwrap();
         let mut u = Input::zeros();
         for _ in 0..3 {
             let rep = c.step(&moving_state(), &[Output::new(1.0, 1.0)], &mut u);

@@ -37,6 +37,6 @@ pub use ipm::{IpmSettings, RiccatiIpm};
 pub use ocp::{NmpcProblem, RowKind, RowLayout};
 pub use qp::{OcpQp, QpInfo, QpResiduals, QpRow, QpSolution, QpSolver, QpStage, QpStatus};
 pub use sqp::{
-    KktResiduals, Mode, NmpcSettings, NmpcSolver, QpSolverKind, SetupError, SolveReport,
+    Guess, KktResiduals, Mode, NmpcSettings, NmpcSolver, QpSolverKind, SetupError, SolveReport,
     SolveStatus,
 };

@@ -239,6 +239,31 @@ impl NmpcSettings {
     }
 }
 
+/// The guess a solve starts from ([`NmpcSolver::warm_start`]).
+#[derive(Clone, Copy)]
+pub enum Guess<'a> {
+    /// All inputs zero, states rolled out; no working set.
+    Cold,
+    /// One input held over the horizon, states rolled out.
+    Hold(Input),
+    /// Input `k` of the horizon from a function of `k`, states rolled out.
+    Inputs(&'a dyn Fn(usize) -> Input),
+    /// The last solution shifted by one step (primal, dual and working set), the last stage
+    /// repeated.
+    Shift,
+}
+
+impl std::fmt::Debug for Guess<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Cold => f.write_str("Cold"),
+            Self::Hold(u) => f.debug_tuple("Hold").field(u).finish(),
+            Self::Inputs(_) => f.write_str("Inputs(..)"),
+            Self::Shift => f.write_str("Shift"),
+        }
+    }
+}
+
 /// How a solve ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum SolveStatus {
@@ -496,6 +521,37 @@ impl NmpcSolver {
         }
         // stage 0 has only input rows, the later stages have input rows first: stage 1's
         // input-row multipliers moved to stage 0 stay meaningful; the rest is ignored there.
+    }
+
+    /// Sets the guess of the next solve from `x0` and the working set the active-set QP solver
+    /// starts from, derived together: a shifted solution keeps its working set shifted, a cold
+    /// start has none, and a guess of inputs (states rolled out from `x0`) starts from the rows
+    /// that guess makes active (for an explicit law's guess: its saturated inputs and the
+    /// states its rollout puts on their limits).
+    pub fn warm_start(&mut self, x0: &State, guess: Guess) {
+        match guess {
+            Guess::Shift => {
+                self.shift();
+                self.first_warm = WarmSet::Shift;
+                return;
+            }
+            Guess::Cold => {
+                self.u.iter_mut().for_each(|u| u.fill(0.0));
+                self.first_warm = WarmSet::Empty;
+            }
+            Guess::Hold(u0) => {
+                self.u.iter_mut().for_each(|u| *u = u0);
+                self.first_warm = WarmSet::FromData;
+            }
+            Guess::Inputs(f) => {
+                for (k, u) in self.u.iter_mut().enumerate() {
+                    *u = f(k);
+                }
+                self.first_warm = WarmSet::FromData;
+            }
+        }
+        self.duals_valid = false;
+        self.rollout(x0);
     }
 
     /// Replaces the states of the guess by the rollout of the model from `x0` under its inputs.

@@ -6,6 +6,7 @@
 use std::sync::OnceLock;
 use std::time::Duration;
 
+use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::supervisor::{Rung, Supervisor, SupervisorState};
 use mca_cueing::washout::ClassicalWashout;
@@ -147,7 +148,7 @@ fn hybrid_with_no_time_keeps_the_platform_inside() {
             time_budget: Some(Duration::ZERO),
             ..NmpcSettings::from_config(&cfg)
         };
-        let mut c = NmpcController::hybrid(&cfg, settings, WarmStart::HybridAll, table()).unwrap();
+        let mut c = HybridController::new(&cfg, settings, WarmStart::HybridAll, table()).unwrap();
         let (_, s) = run(
             &mut c,
             Scenario::MultiEvent { duration_s: 20.0 },
@@ -167,7 +168,7 @@ fn rti_keeps_the_workspace_on_every_strategy() {
     for strategy in WarmStart::ALL {
         let settings = NmpcSettings::from_config(&cfg);
         let mut c: Box<dyn Controller> = if strategy.uses_table() {
-            Box::new(NmpcController::hybrid(&cfg, settings, strategy, table()).unwrap())
+            Box::new(HybridController::new(&cfg, settings, strategy, table()).unwrap())
         } else {
             Box::new(NmpcController::new(&cfg, settings, strategy).unwrap())
         };
@@ -268,7 +269,7 @@ fn short_soak_of_every_controller() {
         ("nmpc sqp", Box::new(nmpc(Mode::Sqp, None))),
         (
             "hybrid rti",
-            Box::new(NmpcController::hybrid(&cfg, base, WarmStart::HybridAll, table()).unwrap()),
+            Box::new(HybridController::new(&cfg, base, WarmStart::HybridAll, table()).unwrap()),
         ),
     ];
     for (name, c) in &mut controllers {

@@ -9,6 +9,7 @@
 //! QPs, stop one iteration sooner or later).
 #![allow(clippy::approx_constant)] // 6.28 iterations per step is a measurement, not tau
 
+use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::Controller;
 use mca_explicit::{build, LinearMpc};
@@ -81,7 +82,7 @@ fn multi_event_figures_are_kept() {
 fn hybrid_figures_are_kept() {
     let cfg = Config::default();
     let table = build(&LinearMpc::paper(&cfg), &mut |_| {});
-    let mut c = NmpcController::hybrid(
+    let mut c = HybridController::new(
         &cfg,
         settings(Mode::Sqp, QpSolverKind::Ipm),
         WarmStart::HybridFirst,

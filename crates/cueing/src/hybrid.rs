@@ -1,0 +1,173 @@
+//! The hybrid controller of the paper: the implicit NMPC warm-started by the explicit MPC's
+//! look-up table.
+//!
+//! Each step the parameter `[x0[0..8], r_long, r_lat]` is located in the table; the `hybrid-*`
+//! strategies build the NMPC's guess from the explicit inputs (`hybrid-first`: the first held
+//! over the horizon; `hybrid-all`: each held for `Ts_e / Ts` steps), and a miss falls back to
+//! `hold-first` for that step (counted in the report). With any strategy the table's law is the
+//! supervisor's [`Rung::Table`] fallback where the parameter is inside the table.
+
+use mca_explicit::{Lookup, Table};
+use mca_implicit::{Guess, NmpcSettings};
+use mca_model::{Config, Input, Output, State, NU};
+
+use crate::nmpc::{ControllerError, NmpcController, WarmStart};
+use crate::supervisor::Rung;
+use crate::{Controller, StepReport, StepStatus};
+
+/// The most explicit steps whose inputs a `hybrid-all` guess reads (a longer explicit horizon
+/// holds its 16th input), so that the guess is built on the stack.
+const MAX_EXPLICIT_STEPS: usize = 16;
+
+/// The NMPC with the explicit table.
+#[derive(Clone, Debug)]
+pub struct HybridController {
+    nmpc: NmpcController,
+    table: Table,
+    /// Steps of `Ts` per explicit step `Ts_e`.
+    hold_steps: usize,
+    param: Vec<f64>,
+    explicit_u: Vec<f64>,
+    /// Whether this step's parameter was inside the table.
+    inside: bool,
+}
+
+impl HybridController {
+    /// The hybrid controller of a configuration with its table (any strategy; the `hybrid-*`
+    /// ones read the table for their guess, every one uses it for its fallback).
+    pub fn new(
+        cfg: &Config,
+        settings: NmpcSettings,
+        strategy: WarmStart,
+        table: Table,
+    ) -> Result<Self, ControllerError> {
+        let mut nmpc = NmpcController::with_any_strategy(cfg, settings, strategy)?;
+        nmpc.set_previous_needs_convergence(true);
+        Ok(Self {
+            nmpc,
+            hold_steps: (cfg.explicit.ts_s / cfg.platform.ts_s).round().max(1.0) as usize,
+            param: vec![0.0; table.n_p],
+            explicit_u: vec![0.0; table.n_u],
+            table,
+            inside: false,
+        })
+    }
+
+    /// The NMPC inside.
+    pub fn nmpc(&self) -> &NmpcController {
+        &self.nmpc
+    }
+
+    /// Locates the step's parameter in the table; true when inside (its inputs are then in
+    /// `explicit_u`).
+    fn locate(&mut self, x: &State, r: &Output) -> bool {
+        let t = &self.table;
+        let nx = t.n_p.saturating_sub(2).min(self.param.len()).min(8);
+        for i in 0..nx {
+            self.param[i] = x[i];
+        }
+        if self.param.len() >= nx + 2 {
+            self.param[nx] = r[0];
+            self.param[nx + 1] = r[1];
+        }
+        matches!(
+            t.evaluate(&self.param, &mut self.explicit_u),
+            Lookup::Inside(_)
+        )
+    }
+
+    /// The explicit law's input `k` of its horizon (the last one beyond it).
+    pub fn explicit_input(&self, k: usize) -> Input {
+        let mut u = Input::zeros();
+        let n = self.explicit_u.len() / NU;
+        if n > 0 {
+            let k = k.min(n - 1);
+            for j in 0..NU {
+                u[j] = self.explicit_u[k * NU + j];
+            }
+        }
+        u
+    }
+
+    /// Locates `(x, r)`, sets the strategy's guess (as a step does) and returns whether the
+    /// parameter was inside the table and whether the strategy missed it.
+    fn guess(&mut self, x: &State, r: &Output) -> (bool, bool) {
+        let inside = self.locate(x, r);
+        let strategy = self.nmpc.warm_start();
+        if strategy.uses_table() && inside {
+            let ne = (self.explicit_u.len() / NU).clamp(1, MAX_EXPLICIT_STEPS);
+            let mut inputs = [Input::zeros(); MAX_EXPLICIT_STEPS];
+            for (k, v) in inputs.iter_mut().enumerate().take(ne) {
+                *v = self.explicit_input(k);
+            }
+            let steps = self.hold_steps;
+            let all = strategy == WarmStart::HybridAll;
+            let f = move |k: usize| {
+                if all {
+                    inputs[(k / steps).min(ne - 1)]
+                } else {
+                    inputs[0]
+                }
+            };
+            self.nmpc.set_guess(x, Guess::Inputs(&f));
+        } else {
+            let g = self.nmpc.own_guess();
+            self.nmpc.set_guess(x, g);
+        }
+        (inside, !inside)
+    }
+
+    /// Locates `(x, r)` in the table and sets the strategy's guess (as a step would); returns
+    /// whether the parameter was inside the table. For tests and inspection.
+    pub fn guess_for(&mut self, x: &State, r: &Output) -> bool {
+        self.guess(x, r).0
+    }
+}
+
+impl Controller for HybridController {
+    fn name(&self) -> &'static str {
+        "hybrid"
+    }
+
+    fn strategy(&self) -> Option<&str> {
+        self.nmpc.strategy()
+    }
+
+    fn mode(&self) -> Option<&str> {
+        self.nmpc.mode()
+    }
+
+    fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
+        self.nmpc.age_plan();
+        self.inside = false;
+        if !NmpcController::inputs_finite(x, reference) {
+            u.fill(0.0);
+            return StepReport::simple(StepStatus::NonFinite, false);
+        }
+        let (inside, miss) = self.guess(x, &reference[0]);
+        self.inside = inside;
+        let mut rep = self.nmpc.solve_and_command(x, reference, u);
+        rep.explicit_miss = miss;
+        rep
+    }
+
+    fn fallback(&mut self, rung: Rung, x: &State, u: &mut Input) -> bool {
+        match rung {
+            Rung::Table if self.inside => {
+                *u = self.explicit_input(0);
+                self.nmpc.constraints().clamp_input(u);
+                true
+            }
+            _ => self.nmpc.fallback(rung, x, u),
+        }
+    }
+
+    fn force_deadline(&mut self, on: bool) {
+        self.nmpc.force_deadline(on);
+    }
+
+    fn reset(&mut self) {
+        self.nmpc.reset();
+        self.inside = false;
+    }
+}
