@@ -325,7 +325,8 @@ fn track_info_and_a_track_run() {
         .output()
         .unwrap();
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--qp both"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("'both'") && e.contains("ipm, active-set"), "{e}");
 }
 
 fn run_ok(args: &[&str], out: &std::path::Path) -> (serde_json::Value, String) {

@@ -129,11 +129,11 @@ impl Controller for HybridController {
         "hybrid"
     }
 
-    fn strategy(&self) -> Option<&str> {
+    fn strategy(&self) -> Option<WarmStart> {
         self.nmpc.strategy()
     }
 
-    fn mode(&self) -> Option<&str> {
+    fn mode(&self) -> Option<mca_model::Mode> {
         self.nmpc.mode()
     }
 

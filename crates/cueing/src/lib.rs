@@ -97,12 +97,12 @@ pub trait Controller {
     fn name(&self) -> &'static str;
 
     /// The warm-start strategy, where the controller has one.
-    fn strategy(&self) -> Option<&str> {
+    fn strategy(&self) -> Option<nmpc::WarmStart> {
         None
     }
 
     /// The solver mode, where the controller has one.
-    fn mode(&self) -> Option<&str> {
+    fn mode(&self) -> Option<mca_model::Mode> {
         None
     }
 

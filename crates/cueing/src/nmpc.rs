@@ -10,7 +10,9 @@ use crate::supervisor::Rung;
 use crate::{Controller, StepReport, StepStatus};
 
 /// The initial guess handed to the NMPC each step (spec section 4).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum WarmStart {
     /// All inputs zero, states rolled out.
     Cold,
@@ -22,6 +24,12 @@ pub enum WarmStart {
     HybridFirst,
     /// Every explicit input `k` held for `Ts_e / Ts` steps (needs a table).
     HybridAll,
+}
+
+impl std::fmt::Display for WarmStart {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 impl WarmStart {
@@ -241,12 +249,12 @@ impl Controller for NmpcController {
         "nmpc"
     }
 
-    fn strategy(&self) -> Option<&str> {
-        Some(self.strategy.as_str())
+    fn strategy(&self) -> Option<WarmStart> {
+        Some(self.strategy)
     }
 
-    fn mode(&self) -> Option<&str> {
-        Some(self.solver.settings().mode.as_str())
+    fn mode(&self) -> Option<mca_model::Mode> {
+        Some(self.solver.settings().mode)
     }
 
     fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {

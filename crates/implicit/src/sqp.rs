@@ -25,26 +25,7 @@ use crate::ipm::{IpmSettings, RiccatiIpm};
 use crate::ocp::NmpcProblem;
 use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStage, QpStatus, VecZ, MAX_ROWS};
 use crate::riccati::Transitions;
-pub use mca_model::QpSolverKind;
-
-/// One SQP iteration per control step, or iterations to convergence.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Mode {
-    /// Real-time iteration: one QP per step, full step.
-    Rti,
-    /// Iterate until the KKT residuals are below the tolerance or the cap.
-    Sqp,
-}
-
-impl Mode {
-    /// The name used on the command line.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Rti => "rti",
-            Self::Sqp => "sqp",
-        }
-    }
-}
+pub use mca_model::{Mode, QpSolverKind};
 
 /// Settings of the NMPC solver.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -161,10 +142,7 @@ impl NmpcSettings {
     pub fn from_config(cfg: &mca_model::Config) -> Self {
         let n = &cfg.nmpc;
         Self {
-            mode: match n.mode {
-                mca_model::SolverMode::Rti => Mode::Rti,
-                mca_model::SolverMode::Sqp => Mode::Sqp,
-            },
+            mode: n.mode,
             max_iterations: n.max_iterations.clamp(1, u32::MAX as i64) as u32,
             tol: n.tol,
             rho_l1: n.soft_l1,

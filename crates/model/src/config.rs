@@ -11,6 +11,100 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+/// One key of a configuration section: what `mca config show --keys` and `docs/config.md` list.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KeyInfo {
+    /// `section.key`.
+    pub key: String,
+    /// The unit its name carries (`_s`: s, `_deg_s`: deg/s, ...), `-` for none.
+    pub unit: &'static str,
+    /// The default, as TOML.
+    pub default: String,
+    /// What it means (its documentation).
+    pub meaning: String,
+}
+
+/// A configuration section whose keys know their documentation (written by [`section!`]).
+pub trait Described {
+    /// `(key, doc lines)` of every field, in order.
+    const FIELDS: &'static [(&'static str, &'static [&'static str])];
+}
+
+/// The doc line of an attribute's tokens, or nothing (a `serde` attribute).
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __doc_line {
+    (doc = $d:literal) => {
+        Some($d)
+    };
+    ($($other:tt)*) => {
+        None
+    };
+}
+
+/// Defines a configuration section struct as written and records its fields' names and doc
+/// comments ([`Described`]), so that the configuration reference is generated from the types.
+#[macro_export]
+macro_rules! section {
+    (
+        $(#[$($meta:tt)*])*
+        pub struct $name:ident {
+            $(
+                $(#[$($fmeta:tt)*])*
+                pub $field:ident : $ty:ty
+            ),* $(,)?
+        }
+    ) => {
+        $(#[$($meta)*])*
+        pub struct $name {
+            $(
+                $(#[$($fmeta)*])*
+                pub $field: $ty,
+            )*
+        }
+
+        impl $crate::config::Described for $name {
+            const FIELDS: &'static [(&'static str, &'static [&'static str])] = &[
+                $((stringify!($field), {
+                    const LINES: &[Option<&str>] = &[$($crate::__doc_line!($($fmeta)*)),*];
+                    const N: usize = $crate::config::count_some(LINES);
+                    const DOCS: [&str; N] = $crate::config::somes(LINES);
+                    &DOCS
+                })),*
+            ];
+        }
+    };
+}
+
+/// How many entries are `Some` (for [`section!`]).
+#[doc(hidden)]
+pub const fn count_some(v: &[Option<&str>]) -> usize {
+    let mut n = 0;
+    let mut i = 0;
+    while i < v.len() {
+        if v[i].is_some() {
+            n += 1;
+        }
+        i += 1;
+    }
+    n
+}
+
+/// The `Some` entries (for [`section!`]).
+#[doc(hidden)]
+pub const fn somes<const N: usize>(v: &[Option<&'static str>]) -> [&'static str; N] {
+    let mut out = [""; N];
+    let (mut i, mut j) = (0, 0);
+    while i < v.len() {
+        if let Some(s) = v[i] {
+            out[j] = s;
+            j += 1;
+        }
+        i += 1;
+    }
+    out
+}
+
 /// A closed interval `[min, max]` in the unit named by its key.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -46,88 +140,96 @@ impl Bound {
     }
 }
 
-/// Time base and physics of the platform (spec section 1).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlatformConfig {
-    /// Control and simulation step `Ts`, s.
-    pub ts_s: f64,
-    /// Time constant `tau` of the first-order lag from commanded to actual acceleration, s.
-    pub lag_tau_s: f64,
-    /// Gravitational acceleration `g`, m/s^2.
-    pub gravity_mps2: f64,
+section! {
+    /// Time base and physics of the platform (spec section 1).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct PlatformConfig {
+        /// Control and simulation step `Ts`, s.
+        pub ts_s: f64,
+        /// Time constant `tau` of the first-order lag from commanded to actual acceleration, s.
+        pub lag_tau_s: f64,
+        /// Gravitational acceleration `g`, m/s^2.
+        pub gravity_mps2: f64,
+    }
 }
 
-/// Hard limits of the platform (spec section 2, constraint table), as written in the file.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LimitsConfig {
-    /// Pitch tilt rate, deg/s.
-    pub omega_long_deg_s: Bound,
-    /// Roll tilt rate, deg/s.
-    pub omega_lat_deg_s: Bound,
-    /// Pitch tilt angle, deg.
-    pub theta_long_deg: Bound,
-    /// Roll tilt angle, deg.
-    pub theta_lat_deg: Bound,
-    /// Surge velocity, m/s.
-    pub v_long_mps: Bound,
-    /// Sway velocity, m/s.
-    pub v_lat_mps: Bound,
-    /// Surge acceleration (state), m/s^2.
-    pub a_long_tran_mps2: Bound,
-    /// Sway acceleration (state), m/s^2.
-    pub a_lat_tran_mps2: Bound,
-    /// Commanded surge acceleration (input), m/s^2.
-    pub a_cmd_long_tran_mps2: Bound,
-    /// Commanded pitch angular acceleration (input), deg/s^2.
-    pub a_cmd_long_rot_deg_s2: Bound,
-    /// Commanded sway acceleration (input), m/s^2.
-    pub a_cmd_lat_tran_mps2: Bound,
-    /// Commanded roll angular acceleration (input), deg/s^2.
-    pub a_cmd_lat_rot_deg_s2: Bound,
-    /// Radius of the workspace circle `sqrt(s_long^2 + s_lat^2) <= r`, m.
-    pub displacement_radius_m: f64,
-    /// Radius of the braking-displacement circle, m.
-    pub braking_displacement_radius_m: f64,
-    /// Braking pitch tilt, deg.
-    pub braking_theta_long_deg: Bound,
-    /// Braking roll tilt, deg.
-    pub braking_theta_lat_deg: Bound,
+section! {
+    /// Hard limits of the platform (spec section 2, constraint table), as written in the file.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct LimitsConfig {
+        /// Pitch tilt rate, deg/s.
+        pub omega_long_deg_s: Bound,
+        /// Roll tilt rate, deg/s.
+        pub omega_lat_deg_s: Bound,
+        /// Pitch tilt angle, deg.
+        pub theta_long_deg: Bound,
+        /// Roll tilt angle, deg.
+        pub theta_lat_deg: Bound,
+        /// Surge velocity, m/s.
+        pub v_long_mps: Bound,
+        /// Sway velocity, m/s.
+        pub v_lat_mps: Bound,
+        /// Surge acceleration (state), m/s^2.
+        pub a_long_tran_mps2: Bound,
+        /// Sway acceleration (state), m/s^2.
+        pub a_lat_tran_mps2: Bound,
+        /// Commanded surge acceleration (input), m/s^2.
+        pub a_cmd_long_tran_mps2: Bound,
+        /// Commanded pitch angular acceleration (input), deg/s^2.
+        pub a_cmd_long_rot_deg_s2: Bound,
+        /// Commanded sway acceleration (input), m/s^2.
+        pub a_cmd_lat_tran_mps2: Bound,
+        /// Commanded roll angular acceleration (input), deg/s^2.
+        pub a_cmd_lat_rot_deg_s2: Bound,
+        /// Radius of the workspace circle `sqrt(s_long^2 + s_lat^2) <= r`, m.
+        pub displacement_radius_m: f64,
+        /// Radius of the braking-displacement circle, m.
+        pub braking_displacement_radius_m: f64,
+        /// Braking pitch tilt, deg.
+        pub braking_theta_long_deg: Bound,
+        /// Braking roll tilt, deg.
+        pub braking_theta_lat_deg: Bound,
+    }
 }
 
-/// Fang's braking constraint parameters (spec section 2).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct BrakingConfig {
-    /// Velocity factor `c_v`.
-    pub c_v: f64,
-    /// Tilt-rate factor `c_w`.
-    pub c_w: f64,
-    /// Acceleration factor `c_u`.
-    pub c_u: f64,
-    /// Braking time of the translation `T_brk_p`, s.
-    pub t_brk_p_s: f64,
-    /// Braking time of the tilt `T_brk_theta`, s.
-    pub t_brk_theta_s: f64,
+section! {
+    /// Fang's braking constraint parameters (spec section 2).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct BrakingConfig {
+        /// Velocity factor `c_v`.
+        pub c_v: f64,
+        /// Tilt-rate factor `c_w`.
+        pub c_w: f64,
+        /// Acceleration factor `c_u`.
+        pub c_u: f64,
+        /// Braking time of the translation `T_brk_p`, s.
+        pub t_brk_p_s: f64,
+        /// Braking time of the tilt `T_brk_theta`, s.
+        pub t_brk_theta_s: f64,
+    }
 }
 
-/// The implicit MPC's cost weights (spec section 2).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct CostConfig {
-    /// Diagonal of `W_f`, weights of the specific-force error `[long, lat]`.
-    #[serde(deserialize_with = "exact_array")]
-    pub w_f: [f64; 2],
-    /// Diagonal of `W_u`, weights of the four inputs.
-    #[serde(deserialize_with = "exact_array")]
-    pub w_u: [f64; 4],
-    /// Adaptive displacement weight `w_s1..w_s5` (`w_s5` in m).
-    #[serde(deserialize_with = "exact_array")]
-    pub washout_s: [f64; 5],
-    /// Adaptive tilt-rate weight `w_w1..w_w5` (`w_w5` in deg/s).
-    #[serde(deserialize_with = "exact_array")]
-    pub washout_omega: [f64; 5],
+section! {
+    /// The implicit MPC's cost weights (spec section 2).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct CostConfig {
+        /// Diagonal of `W_f`, weights of the specific-force error `[long, lat]`.
+        #[serde(deserialize_with = "exact_array")]
+        pub w_f: [f64; 2],
+        /// Diagonal of `W_u`, weights of the four inputs.
+        #[serde(deserialize_with = "exact_array")]
+        pub w_u: [f64; 4],
+        /// Adaptive displacement weight `w_s1..w_s5` (`w_s5` in m).
+        #[serde(deserialize_with = "exact_array")]
+        pub washout_s: [f64; 5],
+        /// Adaptive tilt-rate weight `w_w1..w_w5` (`w_w5` in deg/s).
+        #[serde(deserialize_with = "exact_array")]
+        pub washout_omega: [f64; 5],
+    }
 }
 
 /// How the reference is extended over the horizon.
@@ -140,46 +242,49 @@ pub enum ReferenceMode {
     Preview,
 }
 
-/// Settings of the implicit MPC that belong to the problem (the solver's own settings live in
-/// its crate).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct NmpcConfig {
-    /// Horizon `N`, steps.
-    pub horizon: i64,
-    /// How the reference is extended over the horizon.
-    pub reference: ReferenceMode,
-    /// `rti` (one SQP iteration per step) or `sqp` (iterate to the tolerance).
-    pub mode: SolverMode,
-    /// SQP iteration cap (`sqp` mode).
-    pub max_iterations: i64,
-    /// Tolerance of the scaled KKT residuals (`sqp` mode).
-    pub tol: f64,
-    /// L1 penalty of a (normalised) soft state-constraint violation.
-    pub soft_l1: f64,
-    /// L2 penalty of a soft state-constraint violation.
-    pub soft_l2: f64,
-    /// Time budget of one solve, ms; 0 for none.
-    pub time_budget_ms: f64,
-    /// Interior-point iteration cap of one QP.
-    pub qp_max_iterations: i64,
-    /// In `rti` mode, the interior-point QP's tolerance on the mean complementarity: the QP
-    /// solution's distance from optimality (its constraints hold to the residual tolerance 1e-9
-    /// either way). `sqp` mode solves its QPs to 1e-10: inexact steps stall its convergence.
-    pub rti_qp_tol_mu: f64,
-    /// In `rti` mode, the most QPs of one step: a further SQP iteration is taken while the
-    /// next state leaves a circle by more than `rti_circle_tol_m` (1: plain real-time
-    /// iteration).
-    pub rti_max_iterations: i64,
-    /// In `rti` mode, the largest excess of the next state over a circle that ends the step, m.
-    pub rti_circle_tol_m: f64,
-    /// The inner QP solver: `ipm` (interior point) or `active-set` (dual active set).
-    pub qp: QpSolverKind,
+section! {
+    /// Settings of the implicit MPC that belong to the problem (the solver's own settings live in
+    /// its crate).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct NmpcConfig {
+        /// Horizon `N`, steps.
+        pub horizon: i64,
+        /// How the reference is extended over the horizon.
+        pub reference: ReferenceMode,
+        /// `rti` (one SQP iteration per step) or `sqp` (iterate to the tolerance).
+        pub mode: Mode,
+        /// SQP iteration cap (`sqp` mode).
+        pub max_iterations: i64,
+        /// Tolerance of the scaled KKT residuals (`sqp` mode).
+        pub tol: f64,
+        /// L1 penalty of a (normalised) soft state-constraint violation.
+        pub soft_l1: f64,
+        /// L2 penalty of a soft state-constraint violation.
+        pub soft_l2: f64,
+        /// Time budget of one solve, ms; 0 for none.
+        pub time_budget_ms: f64,
+        /// Interior-point iteration cap of one QP.
+        pub qp_max_iterations: i64,
+        /// In `rti` mode, the interior-point QP's tolerance on the mean complementarity: the QP
+        /// solution's distance from optimality (its constraints hold to the residual tolerance 1e-9
+        /// either way). `sqp` mode solves its QPs to 1e-10: inexact steps stall its convergence.
+        pub rti_qp_tol_mu: f64,
+        /// In `rti` mode, the most QPs of one step: a further SQP iteration is taken while the
+        /// next state leaves a circle by more than `rti_circle_tol_m` (1: plain real-time
+        /// iteration).
+        pub rti_max_iterations: i64,
+        /// In `rti` mode, the largest excess of the next state over a circle that ends the step, m.
+        pub rti_circle_tol_m: f64,
+        /// The inner QP solver: `ipm` (interior point) or `active-set` (dual active set).
+        pub qp: QpSolverKind,
+    }
 }
 
 /// The NMPC's inner QP solver.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum QpSolverKind {
     /// The Riccati interior-point method.
     Ipm,
@@ -200,102 +305,127 @@ impl QpSolverKind {
 /// The implicit MPC's solver mode.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum SolverMode {
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Mode {
     /// Real-time iteration: one QP per control step.
     Rti,
     /// Sequential quadratic programming to convergence.
     Sqp,
 }
 
-/// The classical washout baseline: a second-order high-pass on the translational channel with a
-/// return-to-centre feedback, and low-pass tilt coordination limited to the tilt-rate thresholds.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct WashoutConfig {
-    /// Break frequency of the translational high-pass, Hz.
-    pub hp_cutoff_hz: f64,
-    /// Damping ratio of the translational high-pass.
-    pub hp_damping: f64,
-    /// Return-to-centre stiffness `k_s` in `a_cmd = a_hp - k_s s - k_v v`, 1/s^2.
-    pub return_stiffness_1_s2: f64,
-    /// Return-to-centre damping `k_v`, 1/s.
-    pub return_damping_1_s: f64,
-    /// Break frequency of the tilt-coordination low-pass, Hz.
-    pub lp_cutoff_hz: f64,
-    /// Damping ratio of the tilt-coordination low-pass.
-    pub lp_damping: f64,
-    /// Gain from tilt error to tilt-rate demand, 1/s.
-    pub tilt_gain_1_s: f64,
-    /// Gain from tilt-rate error to commanded angular acceleration, 1/s.
-    pub tilt_rate_gain_1_s: f64,
-    /// Share (0..1] of the tilt-rate threshold the tilt-rate demand is limited to.
-    pub tilt_rate_margin: f64,
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
-/// The explicit MPC's linear problem (spec section 3): the 8-state model without the lag, its
-/// horizon and its bounds; the tilt-rate, tilt and velocity bounds are those of `[limits]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ExplicitConfig {
-    /// Step `Ts_e`, s.
-    pub ts_s: f64,
-    /// Horizon `Np_e`, steps.
-    pub horizon: i64,
-    /// Weights of the specific-force error `[long, lat]`.
-    #[serde(deserialize_with = "exact_array")]
-    pub w_y: [f64; 2],
-    /// Weight of every input.
-    pub w_u: f64,
-    /// Displacement bound per channel, m.
-    pub s_bound_m: f64,
-    /// Translational input bound, m/s^2.
-    pub a_tran_bound_mps2: f64,
-    /// Rotational input bound, deg/s^2.
-    pub a_rot_bound_deg_s2: f64,
-    /// Range of the reference parameters `r_long, r_lat` the table covers, m/s^2.
-    pub reference_bound_mps2: f64,
+impl Mode {
+    /// The name used in files, on the command line and in summaries.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Rti => "rti",
+            Self::Sqp => "sqp",
+        }
+    }
 }
 
-/// Track drives: the quasi-steady-state speed profile along a track's centre line.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrackConfig {
-    /// Top speed, km/h.
-    pub v_max_kmh: f64,
-    /// Largest lateral acceleration, m/s^2.
-    pub a_lat_max_mps2: f64,
-    /// Largest longitudinal acceleration (driving), m/s^2.
-    pub a_long_max_mps2: f64,
-    /// Largest deceleration (braking), m/s^2, positive.
-    pub a_brake_max_mps2: f64,
-    /// Combine the lateral and longitudinal limits in a friction ellipse
-    /// `(a_long / a_long_limit)^2 + (a_lat / a_lat_max)^2 <= 1` instead of applying each alone.
-    pub friction_ellipse: bool,
-    /// Arc-length step of the resampled centre line, m.
-    pub step_m: f64,
-    /// Length of the periodic Gaussian (its standard deviation) smoothing the centre line, m.
-    pub smoothing_m: f64,
+section! {
+    /// The classical washout baseline: a second-order high-pass on the translational channel with a
+    /// return-to-centre feedback, and low-pass tilt coordination limited to the tilt-rate thresholds.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct WashoutConfig {
+        /// Break frequency of the translational high-pass, Hz.
+        pub hp_cutoff_hz: f64,
+        /// Damping ratio of the translational high-pass.
+        pub hp_damping: f64,
+        /// Return-to-centre stiffness `k_s` in `a_cmd = a_hp - k_s s - k_v v`, 1/s^2.
+        pub return_stiffness_1_s2: f64,
+        /// Return-to-centre damping `k_v`, 1/s.
+        pub return_damping_1_s: f64,
+        /// Break frequency of the tilt-coordination low-pass, Hz.
+        pub lp_cutoff_hz: f64,
+        /// Damping ratio of the tilt-coordination low-pass.
+        pub lp_damping: f64,
+        /// Gain from tilt error to tilt-rate demand, 1/s.
+        pub tilt_gain_1_s: f64,
+        /// Gain from tilt-rate error to commanded angular acceleration, 1/s.
+        pub tilt_rate_gain_1_s: f64,
+        /// Share (0..1] of the tilt-rate threshold the tilt-rate demand is limited to.
+        pub tilt_rate_margin: f64,
+    }
 }
 
-/// The otolith perception model `K (1 + tau_a s) / ((1 + tau_L s)(1 + tau_s s))` applied to a
-/// drive's specific force to form the reference.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PerceptionConfig {
-    /// Apply the model (false: the vehicle's specific force, times `scale`, is the reference).
-    pub enabled: bool,
-    /// Static gain `K`.
-    pub k: f64,
-    /// Lead time constant `tau_a`, s.
-    pub tau_a_s: f64,
-    /// Lag time constant `tau_L`, s.
-    pub tau_l_s: f64,
-    /// Short lag time constant `tau_s`, s.
-    pub tau_s_s: f64,
-    /// `exact` (zero-order hold) or `tustin` (bilinear).
-    pub discretisation: Discretisation,
-    /// An extra factor on the reference.
-    pub scale: f64,
+section! {
+    /// The explicit MPC's linear problem (spec section 3): the 8-state model without the lag, its
+    /// horizon and its bounds; the tilt-rate, tilt and velocity bounds are those of `[limits]`.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct ExplicitConfig {
+        /// Step `Ts_e`, s.
+        pub ts_s: f64,
+        /// Horizon `Np_e`, steps.
+        pub horizon: i64,
+        /// Weights of the specific-force error `[long, lat]`.
+        #[serde(deserialize_with = "exact_array")]
+        pub w_y: [f64; 2],
+        /// Weight of every input.
+        pub w_u: f64,
+        /// Displacement bound per channel, m.
+        pub s_bound_m: f64,
+        /// Translational input bound, m/s^2.
+        pub a_tran_bound_mps2: f64,
+        /// Rotational input bound, deg/s^2.
+        pub a_rot_bound_deg_s2: f64,
+        /// Range of the reference parameters `r_long, r_lat` the table covers, m/s^2.
+        pub reference_bound_mps2: f64,
+    }
+}
+
+section! {
+    /// Track drives: the quasi-steady-state speed profile along a track's centre line.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct TrackConfig {
+        /// Top speed, km/h.
+        pub v_max_kmh: f64,
+        /// Largest lateral acceleration, m/s^2.
+        pub a_lat_max_mps2: f64,
+        /// Largest longitudinal acceleration (driving), m/s^2.
+        pub a_long_max_mps2: f64,
+        /// Largest deceleration (braking), m/s^2, positive.
+        pub a_brake_max_mps2: f64,
+        /// Combine the lateral and longitudinal limits in a friction ellipse
+        /// `(a_long / a_long_limit)^2 + (a_lat / a_lat_max)^2 <= 1` instead of applying each alone.
+        pub friction_ellipse: bool,
+        /// Arc-length step of the resampled centre line, m.
+        pub step_m: f64,
+        /// Length of the periodic Gaussian (its standard deviation) smoothing the centre line, m.
+        pub smoothing_m: f64,
+    }
+}
+
+section! {
+    /// The otolith perception model `K (1 + tau_a s) / ((1 + tau_L s)(1 + tau_s s))` applied to a
+    /// drive's specific force to form the reference.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct PerceptionConfig {
+        /// Apply the model (false: the vehicle's specific force, times `scale`, is the reference).
+        pub enabled: bool,
+        /// Static gain `K`.
+        pub k: f64,
+        /// Lead time constant `tau_a`, s.
+        pub tau_a_s: f64,
+        /// Lag time constant `tau_L`, s.
+        pub tau_l_s: f64,
+        /// Short lag time constant `tau_s`, s.
+        pub tau_s_s: f64,
+        /// `exact` (zero-order hold) or `tustin` (bilinear).
+        pub discretisation: Discretisation,
+        /// An extra factor on the reference.
+        pub scale: f64,
+    }
 }
 
 /// How a continuous filter is discretised.
@@ -308,47 +438,51 @@ pub enum Discretisation {
     Tustin,
 }
 
-/// Drive logs (`drive:PATH`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DriveConfig {
-    /// Cut-off of the zero-phase low-pass applied to the logged accelerations, Hz; 0 for none.
-    pub lowpass_hz: f64,
+section! {
+    /// Drive logs (`drive:PATH`).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct DriveConfig {
+        /// Cut-off of the zero-phase low-pass applied to the logged accelerations, Hz; 0 for none.
+        pub lowpass_hz: f64,
+    }
 }
 
-/// The safety supervisor between every controller and the platform (`mca_cueing::supervisor`).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SupervisorConfig {
-    /// How far a state may lie outside a hard limit and still count as inside, in the limit's
-    /// own SI unit (m, rad, rad/s, m/s, m/s^2).
-    pub tolerance: f64,
-    /// Whether a run starts engaged (`true`, the paper's figures) or idle, engaging at once
-    /// through the ramp.
-    pub start_engaged: bool,
-    /// The engaging ramp: the reference fades in from 0 over this time, s.
-    pub engage_s: f64,
-    /// A reference that has not updated for longer than this washes out, s.
-    pub stale_s: f64,
-    /// A reference that has been invalid (non-finite) for longer than this washes out, s.
-    pub invalid_s: f64,
-    /// Consecutive steps on the `previous-plan` or `brake` rung that wash out.
-    pub max_fallbacks: i64,
-    /// A parked platform engages again after this long of valid, fresh input, s; 0: stays parked.
-    pub reengage_s: f64,
-    /// Whether a command must also leave the braking law a way to rest inside the limits
-    /// (checked by rolling the law out from the next state); `false`: the next state only.
-    pub stop_check: bool,
-    /// The longest rollout of the braking law that the check allows, s.
-    pub stop_horizon_s: f64,
-    /// Braking law: decay rate of the braking displacement, 1/s.
-    pub brake_rate_1_s: f64,
-    /// Braking law: tilt to tilt-rate demand time constant, s.
-    pub brake_tilt_time_s: f64,
-    /// Braking law: tilt-rate error to angular acceleration time constant, s.
-    pub brake_tilt_rate_time_s: f64,
-    /// Braking law: share of the tilt-rate limits the tilt-rate demand stays within.
-    pub brake_tilt_rate_share: f64,
+section! {
+    /// The safety supervisor between every controller and the platform (`mca_cueing::supervisor`).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct SupervisorConfig {
+        /// How far a state may lie outside a hard limit and still count as inside, in the limit's
+        /// own SI unit (m, rad, rad/s, m/s, m/s^2).
+        pub tolerance: f64,
+        /// Whether a run starts engaged (`true`, the paper's figures) or idle, engaging at once
+        /// through the ramp.
+        pub start_engaged: bool,
+        /// The engaging ramp: the reference fades in from 0 over this time, s.
+        pub engage_s: f64,
+        /// A reference that has not updated for longer than this washes out, s.
+        pub stale_s: f64,
+        /// A reference that has been invalid (non-finite) for longer than this washes out, s.
+        pub invalid_s: f64,
+        /// Consecutive steps on the `previous-plan` or `brake` rung that wash out.
+        pub max_fallbacks: i64,
+        /// A parked platform engages again after this long of valid, fresh input, s; 0: stays parked.
+        pub reengage_s: f64,
+        /// Whether a command must also leave the braking law a way to rest inside the limits
+        /// (checked by rolling the law out from the next state); `false`: the next state only.
+        pub stop_check: bool,
+        /// The longest rollout of the braking law that the check allows, s.
+        pub stop_horizon_s: f64,
+        /// Braking law: decay rate of the braking displacement, 1/s.
+        pub brake_rate_1_s: f64,
+        /// Braking law: tilt to tilt-rate demand time constant, s.
+        pub brake_tilt_time_s: f64,
+        /// Braking law: tilt-rate error to angular acceleration time constant, s.
+        pub brake_tilt_rate_time_s: f64,
+        /// Braking law: share of the tilt-rate limits the tilt-rate demand stays within.
+        pub brake_tilt_rate_share: f64,
+    }
 }
 
 impl Default for SupervisorConfig {
@@ -371,20 +505,22 @@ impl Default for SupervisorConfig {
     }
 }
 
-/// The guard on the reference samples, before any controller sees them.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GuardConfig {
-    /// Plausible bound of a reference sample, m/s^2 (2 g); beyond it a sample is clipped.
-    pub max_mps2: f64,
-    /// Largest change of a sample per second, m/s^3; a larger jump is limited.
-    pub max_rate_mps3: f64,
-    /// A non-finite sample is replaced by the last valid one for this long, s, then decays.
-    pub hold_s: f64,
-    /// Time constant of the decay to zero after the hold, s.
-    pub decay_s: f64,
-    /// Anti-alias first-order low-pass of the reference, Hz; 0: off.
-    pub lowpass_hz: f64,
+section! {
+    /// The guard on the reference samples, before any controller sees them.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct GuardConfig {
+        /// Plausible bound of a reference sample, m/s^2 (2 g); beyond it a sample is clipped.
+        pub max_mps2: f64,
+        /// Largest change of a sample per second, m/s^3; a larger jump is limited.
+        pub max_rate_mps3: f64,
+        /// A non-finite sample is replaced by the last valid one for this long, s, then decays.
+        pub hold_s: f64,
+        /// Time constant of the decay to zero after the hold, s.
+        pub decay_s: f64,
+        /// Anti-alias first-order low-pass of the reference, Hz; 0: off.
+        pub lowpass_hz: f64,
+    }
 }
 
 impl Default for GuardConfig {
@@ -423,10 +559,167 @@ pub struct Config {
     pub perception: PerceptionConfig,
     /// Drive logs.
     pub drive: DriveConfig,
-    /// `[supervisor]`.
+    /// The safety supervisor between every controller and the platform.
     pub supervisor: SupervisorConfig,
-    /// `[guard]`.
+    /// The input guard on the reference.
     pub guard: GuardConfig,
+}
+
+/// The unit a key's name carries by the project's convention (the suffix), `-` for none.
+pub fn unit_of(key: &str) -> &'static str {
+    const SUFFIXES: [(&str, &str); 13] = [
+        ("_deg_s2", "deg/s^2"),
+        ("_deg_s", "deg/s"),
+        ("_1_s2", "1/s^2"),
+        ("_1_s", "1/s"),
+        ("_mps2", "m/s^2"),
+        ("_mps", "m/s"),
+        ("_kmh", "km/h"),
+        ("_deg", "deg"),
+        ("_hz", "Hz"),
+        ("_ms", "ms"),
+        ("_m", "m"),
+        ("_s", "s"),
+        ("_mu", "-"),
+    ];
+    SUFFIXES
+        .iter()
+        .find(|(s, _)| key.ends_with(s))
+        .map_or("-", |(_, u)| u)
+}
+
+/// A TOML value on one line (tables inline).
+fn inline(v: &toml::Value) -> String {
+    match v {
+        toml::Value::Table(t) => {
+            let items: Vec<String> = t
+                .iter()
+                .map(|(k, v)| format!("{k} = {}", inline(v)))
+                .collect();
+            format!("{{ {} }}", items.join(", "))
+        }
+        toml::Value::Array(a) => {
+            let items: Vec<String> = a.iter().map(inline).collect();
+            format!("[{}]", items.join(", "))
+        }
+        other => other.to_string(),
+    }
+}
+
+impl Config {
+    /// Every section: its name, its documentation and its fields' documentation.
+    pub fn sections() -> [(
+        &'static str,
+        &'static str,
+        &'static [(&'static str, &'static [&'static str])],
+    ); 12] {
+        [
+            ("platform", "Time base and physics.", PlatformConfig::FIELDS),
+            (
+                "limits",
+                "Hard limits of the platform, as written in the file (angles in degrees).",
+                LimitsConfig::FIELDS,
+            ),
+            (
+                "braking",
+                "Fang's braking constraint parameters.",
+                BrakingConfig::FIELDS,
+            ),
+            (
+                "cost",
+                "The implicit MPC's cost weights.",
+                CostConfig::FIELDS,
+            ),
+            (
+                "nmpc",
+                "The implicit NMPC: horizon, solver and its settings.",
+                NmpcConfig::FIELDS,
+            ),
+            (
+                "explicit",
+                "The explicit MPC (the look-up table's problem).",
+                ExplicitConfig::FIELDS,
+            ),
+            (
+                "washout",
+                "The classical washout baseline.",
+                WashoutConfig::FIELDS,
+            ),
+            (
+                "track",
+                "Track drives: the lap's speed profile.",
+                TrackConfig::FIELDS,
+            ),
+            (
+                "perception",
+                "The otolith perception model of track drives and drive logs.",
+                PerceptionConfig::FIELDS,
+            ),
+            ("drive", "Drive logs.", DriveConfig::FIELDS),
+            (
+                "supervisor",
+                "The safety supervisor between every controller and the platform.",
+                SupervisorConfig::FIELDS,
+            ),
+            (
+                "guard",
+                "The input guard on the reference.",
+                GuardConfig::FIELDS,
+            ),
+        ]
+    }
+
+    /// Every key with its unit, its default and its meaning, generated from the section types.
+    pub fn keys() -> Vec<KeyInfo> {
+        let defaults =
+            toml::Value::try_from(Config::default()).unwrap_or(toml::Value::Boolean(false));
+        let mut out = Vec::new();
+        for (section, _, fields) in Self::sections() {
+            for (key, docs) in fields {
+                let default = defaults
+                    .get(section)
+                    .and_then(|t| t.get(key))
+                    .map_or_else(|| "-".to_owned(), inline);
+                let meaning: Vec<&str> = docs.iter().map(|d| d.trim()).collect();
+                out.push(KeyInfo {
+                    key: format!("{section}.{key}"),
+                    unit: unit_of(key),
+                    default,
+                    meaning: meaning.join(" "),
+                });
+            }
+        }
+        out
+    }
+
+    /// The configuration reference (`docs/config.md`), generated from the section types.
+    pub fn reference_markdown() -> String {
+        let mut s = String::from(
+            "# Configuration reference\n\n\
+             Generated by `mca config show --reference` from the configuration's types (their \
+             field names and documentation); a test fails when this file is not current. A \
+             configuration file holds only the keys it changes; the rest take these defaults \
+             (the values of `config/paper.toml`). Units: by the key's suffix (`_s` seconds, \
+             `_deg` degrees, `_deg_s` deg/s, `_mps2` m/s^2, `_hz` Hz, `_m` metres, `_ms` \
+             milliseconds, `_kmh` km/h, `_1_s` 1/s); `-` for a number without a unit, a count, \
+             a flag or a name.\n",
+        );
+        let keys = Self::keys();
+        for (section, about, _) in Self::sections() {
+            s += &format!("\n## `[{section}]`\n\n{about}\n\n| key | unit | default | meaning |\n|---|---|---|---|\n");
+            let prefix = format!("{section}.");
+            for k in keys.iter().filter(|k| k.key.starts_with(&prefix)) {
+                s += &format!(
+                    "| `{}` | {} | `{}` | {} |\n",
+                    &k.key[prefix.len()..],
+                    k.unit,
+                    k.default,
+                    k.meaning.replace('|', "\\|")
+                );
+            }
+        }
+        s
+    }
 }
 
 impl Default for Config {
@@ -471,7 +764,7 @@ impl Default for Config {
             nmpc: NmpcConfig {
                 horizon: 50,
                 reference: ReferenceMode::Hold,
-                mode: SolverMode::Rti,
+                mode: Mode::Rti,
                 max_iterations: 200,
                 tol: 1e-6,
                 soft_l1: 1e3,

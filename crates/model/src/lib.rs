@@ -29,8 +29,8 @@ pub mod config;
 pub mod platform;
 
 pub use config::{
-    Bound, Config, ConfigError, Discretisation, DriveConfig, ExplicitConfig, Limits,
-    PerceptionConfig, QpSolverKind, ReferenceMode, SolverMode, TrackConfig,
+    Bound, Config, ConfigError, Discretisation, DriveConfig, ExplicitConfig, Limits, Mode,
+    PerceptionConfig, QpSolverKind, ReferenceMode, TrackConfig,
 };
 pub use platform::{
     iu, ix, Braking, BrakingCoefficients, ChainCoefficients, Channel, ConstraintShape, Constraints,

@@ -5,9 +5,10 @@
 //! nearest rank (`p`-th: the `ceil(p n / 100)`-th smallest); the largest violation of any hard
 //! limit over the closed-loop trajectory, each limit in its own SI unit (m, rad, m/s, ...).
 
+use mca_cueing::nmpc::WarmStart;
 use mca_cueing::supervisor::Rung;
 use mca_cueing::StepStatus;
-use mca_model::{Constraints, Input, PlatformModel, State, StateConstraint};
+use mca_model::{Constraints, Input, Mode, PlatformModel, State, StateConstraint};
 use serde::Serialize;
 
 use crate::{Row, Trace};
@@ -232,9 +233,9 @@ pub struct Summary {
     /// Controller name.
     pub controller: String,
     /// Warm-start strategy, where the controller has one.
-    pub strategy: Option<String>,
+    pub strategy: Option<WarmStart>,
     /// Solver mode, where the controller has one.
-    pub mode: Option<String>,
+    pub mode: Option<Mode>,
     /// Number of steps.
     pub steps: usize,
     /// RMSE of `f_long - f_ref_long`, m/s^2.
@@ -291,9 +292,9 @@ pub struct SummaryContext<'a> {
     /// Controller name.
     pub controller: &'a str,
     /// Strategy.
-    pub strategy: Option<&'a str>,
+    pub strategy: Option<WarmStart>,
     /// Mode.
-    pub mode: Option<&'a str>,
+    pub mode: Option<Mode>,
     /// Whether the controller uses an explicit table (`explicit_misses` is then a count).
     pub uses_table: bool,
     /// Real-time deadline per step, us.
@@ -342,8 +343,8 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
     Summary {
         scenario: ctx.scenario.to_owned(),
         controller: ctx.controller.to_owned(),
-        strategy: ctx.strategy.map(str::to_owned),
-        mode: ctx.mode.map(str::to_owned),
+        strategy: ctx.strategy,
+        mode: ctx.mode,
         steps: trace.rows.len(),
         rmse_long: rmse(&fl, &frl),
         rmse_lat: rmse(&fa, &fra),

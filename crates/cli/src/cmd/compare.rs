@@ -7,12 +7,84 @@ use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::WarmStart;
 use mca_explicit::Table;
 use mca_implicit::{Mode, NmpcSettings};
+
+use crate::args::{CompareArgs, GridArg};
+use crate::common::{load_config, progress, table_for, CliResult};
 use mca_model::Config;
 use mca_scenarios::Scenario;
 use mca_sim::faults::Faults;
 use mca_sim::metrics::{percentile, Summary};
 use mca_sim::Trace;
 use plotters::prelude::*;
+
+pub fn command(a: &CompareArgs) -> CliResult<()> {
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d > 0.0) {
+            return Err(format!("--duration {d}: must be a positive number of seconds").into());
+        }
+    }
+    let cfg = load_config(a.config.as_deref())?;
+    let table = table_for(&cfg, a.table.as_deref())?;
+    let mut settings = NmpcSettings::from_config(&cfg);
+    settings.mode = a.mode;
+    let grid_name = match a.grid {
+        GridArg::Paper => "paper",
+        GridArg::Quick => "quick",
+        GridArg::Track => "track",
+    };
+    let scenarios = grid(grid_name, a.duration)?;
+    let kinds = a.qp.kinds();
+    let total = scenarios.len() * WarmStart::ALL.len() * kinds.len();
+    let pb = progress(total, "compare", "runs");
+    let mut rows = Vec::with_capacity(total);
+    let mut multi: Vec<(WarmStart, mca_sim::Trace)> = Vec::new();
+    let mut figure_name = String::new();
+    for (qi, &kind) in kinds.iter().enumerate() {
+        settings.qp_solver = kind;
+        for sc in &scenarios {
+            for s in WarmStart::ALL {
+                pb.set_message(format!(
+                    "{} / {} / {}",
+                    sc.label(),
+                    s.as_str(),
+                    kind.as_str()
+                ));
+                let (r, trace) = run_one(&cfg, settings, s, &table, sc)?;
+                // the tracking figures show the first qp solver's runs
+                if qi == 0 && matches!(sc, Scenario::MultiEvent { .. } | Scenario::Track { .. }) {
+                    figure_name = sc.label();
+                    multi.push((s, trace));
+                }
+                rows.push((kind.as_str().to_owned(), r));
+                pb.inc(1);
+            }
+        }
+    }
+    pb.finish_and_clear();
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("cannot create output folder {}: {e}", a.out.display()))?;
+    write_csv(&a.out.join("compare.csv"), &rows)?;
+    let pooled = pool(&rows);
+    let md = markdown(&pooled, grid_name, settings.mode, rows.len());
+    std::fs::write(a.out.join("compare.md"), &md)?;
+    iterations_svg(&a.out.join("iterations.svg"), &pooled)
+        .map_err(|e| format!("cannot draw iterations.svg: {e}"))?;
+    let mut figures = String::new();
+    if !multi.is_empty() {
+        for (ch, side) in [(0, "long"), (1, "lat")] {
+            let name = format!("{figure_name}-{side}.svg");
+            tracking_channel_svg(&a.out.join(&name), &figure_name, ch, &multi)
+                .map_err(|e| format!("cannot draw {name}: {e}"))?;
+            figures += &format!(", {name}");
+        }
+    }
+    print!("{md}");
+    println!(
+        "wrote {0}/compare.csv, {0}/compare.md, {0}/iterations.svg{figures}",
+        a.out.display()
+    );
+    Ok(())
+}
 
 /// One run's figures with what pooling needs.
 pub struct RunResult {
@@ -103,9 +175,9 @@ pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<(
             s,
             "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             m.scenario,
-            m.strategy.as_deref().unwrap_or(""),
+            m.strategy.map_or("", WarmStart::as_str),
             qp,
-            m.mode.as_deref().unwrap_or(""),
+            m.mode.map_or("", Mode::as_str),
             m.steps,
             opt(m.rmse_long),
             opt(m.rmse_lat),
@@ -180,7 +252,7 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
             .iter()
             .filter(|r| r.0 == q)
             .map(|r| &r.1)
-            .filter(|r| r.summary.strategy.as_deref() == Some(s.as_str()))
+            .filter(|r| r.summary.strategy == Some(s))
             .collect();
         if runs.is_empty() {
             continue;

@@ -4,7 +4,8 @@ use mca_model::StateConstraint;
 use mca_sim::faults::FAULT_KINDS;
 use mca_sim::soak::{soak, SoakSettings};
 
-use crate::{load_config, make_controller, progress, CliResult, RunArgs};
+use crate::args::RunArgs;
+use crate::common::{load_config, make_controller, progress, CliResult};
 
 /// The longest soak, hours (the random reference is held: 5.8 MB an hour).
 pub const MAX_HOURS: f64 = 100.0;
@@ -40,7 +41,7 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         "soak {} h of {} ({}{}), seed {seed}: {} steps in {:.1} s wall ({:.1}x real time)",
         hours,
         controller.name(),
-        controller.mode().unwrap_or("-"),
+        controller.mode().map_or("-", |m| m.as_str()),
         controller
             .strategy()
             .map(|s| format!(", {s}"))

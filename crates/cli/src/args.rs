@@ -1,0 +1,187 @@
+//! The command line's arguments: one struct or enum per command; the library's own enums
+//! (`Mode`, `QpSolverKind`, `WarmStart`) are used as values directly.
+
+use std::path::PathBuf;
+
+use clap::{Args, Subcommand, ValueEnum};
+use mca_cueing::nmpc::WarmStart;
+use mca_model::{Mode, QpSolverKind};
+
+#[derive(Subcommand, Debug)]
+pub enum TrackAction {
+    /// Length, lap time, speeds and accelerations of a lap at the config's speed profile.
+    Info {
+        /// `hockenheim`, `track:PATH`, or a track file's path.
+        name: String,
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum GridArg {
+    /// The paper's test set: 16 sines, 4 steps, multi-event.
+    Paper,
+    /// Multi-event and four sines.
+    Quick,
+    /// A flying lap of Hockenheim (the paper's track test).
+    Track,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum QpChoice {
+    /// The Riccati interior-point QP solver.
+    Ipm,
+    /// The dual active-set QP solver, warm-started with a working set.
+    ActiveSet,
+    /// Both, one after the other.
+    Both,
+}
+
+impl QpChoice {
+    /// The solvers this choice runs.
+    pub fn kinds(self) -> &'static [QpSolverKind] {
+        match self {
+            Self::Ipm => &[QpSolverKind::Ipm],
+            Self::ActiveSet => &[QpSolverKind::ActiveSet],
+            Self::Both => &[QpSolverKind::Ipm, QpSolverKind::ActiveSet],
+        }
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct CompareArgs {
+    /// The scenario grid.
+    #[arg(long, value_enum, default_value_t = GridArg::Paper)]
+    pub grid: GridArg,
+    /// NMPC mode.
+    #[arg(long, value_enum, default_value_t = Mode::Sqp)]
+    pub mode: Mode,
+    /// Inner QP solver.
+    #[arg(long, value_enum, default_value_t = QpChoice::Ipm)]
+    pub qp: QpChoice,
+    /// Cap every scenario's duration, s (for a quicker look).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// The explicit table (default: built and cached in .mca-cache/).
+    #[arg(long)]
+    pub table: Option<PathBuf>,
+    /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out/compare")]
+    pub out: PathBuf,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum TableAction {
+    /// Solve the explicit MPC's mpQP and write its table.
+    Build {
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The table file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Print a table's size: blocks, regions, half-planes, bytes, build time.
+    Info {
+        /// The table file.
+        file: PathBuf,
+    },
+    /// Compare a table with the online QP (Clarabel) at random parameters of its box.
+    Check {
+        /// The table file.
+        file: PathBuf,
+        /// Number of random parameters.
+        #[arg(long, default_value_t = 10_000)]
+        samples: usize,
+        /// The configuration the table must match (default: the built-in values, those of config/paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Seed of the random parameters.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
+}
+
+#[derive(Subcommand, Debug)]
+pub enum ConfigAction {
+    /// Print the effective configuration (the defaults, or FILE validated).
+    Show {
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+    },
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ControllerKind {
+    /// Classical washout filter with tilt coordination (the baseline).
+    Washout,
+    /// The implicit nonlinear MPC.
+    Nmpc,
+    /// The implicit NMPC warm-started by the explicit MPC's table (the paper's scheme).
+    Hybrid,
+}
+
+#[derive(Args, Debug)]
+pub struct SoakArgs {
+    /// Simulated hours.
+    #[arg(long, default_value_t = 1.0)]
+    pub hours: f64,
+    /// Seed of the random references and faults.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Mean time between faults, s.
+    #[arg(long, default_value_t = 10.0)]
+    pub fault_every: f64,
+    #[command(flatten)]
+    pub run: RunArgs,
+}
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// Scenario name (`mca scenarios` lists them), or csv:PATH.
+    #[arg(long, default_value = "multi-event")]
+    pub scenario: String,
+    /// Amplitude, m/s^2.
+    #[arg(long)]
+    pub amplitude: Option<f64>,
+    /// Frequency, Hz.
+    #[arg(long)]
+    pub frequency: Option<f64>,
+    /// Duration, s.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// The controller.
+    #[arg(long, value_enum, default_value_t = ControllerKind::Nmpc)]
+    pub controller: ControllerKind,
+    /// NMPC solver mode (default: the config's `nmpc.mode`).
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// NMPC warm start.
+    #[arg(long, value_enum, default_value_t = WarmStart::Shift)]
+    pub strategy: WarmStart,
+    /// The NMPC's inner QP solver (default: the config's `nmpc.qp`).
+    #[arg(long, value_enum)]
+    pub qp: Option<QpSolverKind>,
+    /// Time budget of one NMPC solve, ms (default: the config's `nmpc.time_budget_ms`).
+    #[arg(long)]
+    pub time_budget_ms: Option<f64>,
+    /// The explicit table for the hybrid controller (default: built and cached in .mca-cache/).
+    #[arg(long)]
+    pub table: Option<PathBuf>,
+    /// Faults to inject: comma-separated `nan@T`, `spike@T:VALUE`, `stall@T:DURATION`,
+    /// `solver-slow@T:DURATION`, `state-jump@T:VALUE` (T and DURATION in s, VALUE in m/s^2 or m).
+    #[arg(long)]
+    pub faults: Option<String>,
+    /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+}

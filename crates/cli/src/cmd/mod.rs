@@ -1,0 +1,7 @@
+//! One module per command.
+
+pub mod compare;
+pub mod run;
+pub mod soak;
+pub mod table;
+pub mod track;

@@ -1,0 +1,171 @@
+//! `mca run`: one controller in closed loop on one scenario.
+
+use std::path::Path;
+
+use mca_model::Config;
+use mca_scenarios::{Scenario, ScenarioParams};
+use mca_sim::metrics::Summary;
+
+use crate::args::RunArgs;
+use crate::common::{load_config, make_controller, progress, CliResult};
+use crate::plot;
+
+pub fn command(args: &RunArgs) -> CliResult<()> {
+    let cfg = load_config(args.config.as_deref())?;
+    let params = ScenarioParams {
+        amplitude: args.amplitude,
+        frequency: args.frequency,
+        duration: args.duration,
+    };
+    let scenario = Scenario::parse(&args.scenario, &params)?;
+    if let Some(f) = scenario.highest_frequency_hz() {
+        let nyquist = 0.5 / cfg.platform.ts_s;
+        if f >= nyquist {
+            eprintln!(
+                "warning: {}: its content at {f} Hz lies at or above the Nyquist frequency \
+                 {nyquist} Hz of the {} s step; sampled, it aliases (a sine at exactly the \
+                 Nyquist frequency samples to zeros)",
+                scenario.label(),
+                cfg.platform.ts_s
+            );
+        }
+    }
+    let faults = match &args.faults {
+        Some(spec) => mca_sim::faults::Faults::parse(spec)?,
+        None => mca_sim::faults::Faults::none(),
+    };
+    let reference = scenario.reference_for(&cfg)?;
+    let mut controller = make_controller(args, &cfg)?;
+    let label = scenario.label();
+    let pb = progress(reference.len(), &label, "steps");
+    let (trace, summary) = mca_sim::runner::run(
+        &cfg,
+        controller.as_mut(),
+        &label,
+        &reference,
+        &faults,
+        |k| {
+            if k % 64 == 0 {
+                pb.set_position(k as u64)
+            }
+        },
+    )?;
+    pb.finish_and_clear();
+    write_outputs(&args.out, &trace, &summary, &cfg)?;
+    print_summary(&summary, &trace, &args.out);
+    let tol = cfg.supervisor.tolerance;
+    let broken = |v: f64| v.is_nan() || v > tol;
+    if broken(summary.max_commanded_violation) {
+        // never report success when a command took the platform out
+        return Err(format!(
+            "a command broke a hard limit by {:.3e} (tolerance {tol:e}): see {}/trace.csv",
+            summary.max_commanded_violation,
+            args.out.display()
+        )
+        .into());
+    }
+    if broken(summary.max_violation) {
+        eprintln!(
+            "warning: the state left a hard limit by {:.3e} ({}), by a disturbance and not by a command",
+            summary.max_violation,
+            summary.worst_constraint.unwrap_or("?")
+        );
+    }
+    Ok(())
+}
+fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) -> CliResult<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| format!("cannot create output folder {}: {e}", out.display()))?;
+    let trace_path = out.join("trace.csv");
+    let f = std::fs::File::create(&trace_path)
+        .map_err(|e| format!("cannot write {}: {e}", trace_path.display()))?;
+    trace.write_csv(std::io::BufWriter::new(f))?;
+    let events_path = out.join("events.csv");
+    let f = std::fs::File::create(&events_path)
+        .map_err(|e| format!("cannot write {}: {e}", events_path.display()))?;
+    trace.write_events_csv(std::io::BufWriter::new(f))?;
+    let json = serde_json::to_string_pretty(s)?;
+    std::fs::write(out.join("summary.json"), json + "\n")?;
+    let title = format!(
+        "{} / {}{}",
+        s.scenario,
+        s.controller,
+        s.strategy
+            .map(|s| s.as_str())
+            .map(|x| format!(" ({x})"))
+            .unwrap_or_default()
+    );
+    plot::tracking_svg(&out.join("tracking.svg"), &title, trace, &cfg.limits())
+        .map_err(|e| format!("cannot draw tracking.svg: {e}"))?;
+    Ok(())
+}
+fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    v.map(|v| format!("{v:.digits$}"))
+        .unwrap_or_else(|| "-".into())
+}
+fn print_summary(s: &Summary, trace: &mca_sim::Trace, out: &Path) {
+    println!("{} / {}: {} steps", s.scenario, s.controller, s.steps);
+    println!(
+        "  rmse  long {} lat {} m/s^2   corr long {} lat {}",
+        fmt_opt(s.rmse_long, 4),
+        fmt_opt(s.rmse_lat, 4),
+        fmt_opt(s.corr_long, 3),
+        fmt_opt(s.corr_lat, 3)
+    );
+    if s.iterations.mean.is_some() {
+        println!(
+            "  iterations mean {} std {} max {}   qp iterations mean {} max {}",
+            fmt_opt(s.iterations.mean, 2),
+            fmt_opt(s.iterations.std, 2),
+            fmt_opt(s.iterations.max, 0),
+            fmt_opt(s.qp_iterations.mean, 1),
+            fmt_opt(s.qp_iterations.max, 0)
+        );
+    }
+    println!(
+        "  step time p50 {} us  p99 {} us  max {} us   deadline misses (> Ts) {}  budget hits {}  cap hits {}",
+        fmt_opt(s.solve_us.p50, 1),
+        fmt_opt(s.solve_us.p99, 1),
+        fmt_opt(s.solve_us.max, 1),
+        s.deadline_misses,
+        s.budget_hits,
+        s.cap_hits
+    );
+    println!(
+        "  max violation {:.3e}{}   commanded {:.3e}   clamped commands {}",
+        s.max_violation,
+        s.worst_constraint
+            .map(|c| format!(" ({c})"))
+            .unwrap_or_default(),
+        s.max_commanded_violation,
+        s.clamped
+    );
+    let f = &s.fallbacks;
+    println!(
+        "  commands: primary {}  best-iterate {}  table {}  previous-plan {}  brake {}   not admissible {}",
+        f.primary, f.best_iterate, f.table, f.previous_plan, f.brake, s.inadmissible
+    );
+    let g = &s.guard;
+    if g.replaced + g.clipped + g.rate_limited + s.faults > 0 {
+        println!(
+            "  faults injected {}   guard: replaced {}  clipped {}  rate-limited {}",
+            s.faults, g.replaced, g.clipped, g.rate_limited
+        );
+    }
+    for e in &trace.events {
+        println!(
+            "  supervisor {:>9.2} s  {} -> {}  ({})",
+            e.t,
+            e.from.as_str(),
+            e.to.as_str(),
+            e.cause.as_str()
+        );
+    }
+    if let Some(m) = s.explicit_misses {
+        println!("  explicit table misses {m}");
+    }
+    println!(
+        "  wrote {0}/trace.csv, {0}/summary.json, {0}/events.csv, {0}/tracking.svg",
+        out.display()
+    );
+}

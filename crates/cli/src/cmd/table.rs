@@ -1,0 +1,111 @@
+//! `mca table build | info | check`: the explicit MPC's look-up table.
+
+use std::io::IsTerminal;
+use std::path::Path;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use mca_explicit::{LinearMpc, Table};
+
+use crate::args::TableAction;
+use crate::common::{load_config, CliResult};
+
+pub fn command(action: &TableAction) -> CliResult<()> {
+    match action {
+        TableAction::Build { config, out } => {
+            let cfg = load_config(config.as_deref())?;
+            let mpc = LinearMpc::paper(&cfg);
+            let pb = if std::io::stderr().is_terminal() {
+                let pb = ProgressBar::new_spinner();
+                pb.set_style(
+                    ProgressStyle::with_template("{spinner} {msg}")
+                        .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+                );
+                pb
+            } else {
+                ProgressBar::hidden()
+            };
+            let table = mca_explicit::build(&mpc, &mut |p| {
+                if p.regions % 16 == 0 {
+                    pb.set_message(format!(
+                        "block {}/{}: {} regions, {} candidates queued",
+                        p.block + 1,
+                        p.blocks,
+                        p.regions,
+                        p.queued
+                    ));
+                    pb.tick();
+                }
+            });
+            pb.finish_and_clear();
+            table.save(out)?;
+            print_table_info(&table, out);
+            Ok(())
+        }
+        TableAction::Info { file } => {
+            let bytes = std::fs::read(file)
+                .map_err(|e| format!("cannot read table file {}: {e}", file.display()))?;
+            let table = Table::from_bytes(&bytes, &file.display().to_string())?;
+            print_table_info(&table, file);
+            Ok(())
+        }
+        TableAction::Check {
+            file,
+            samples,
+            config,
+            seed,
+        } => {
+            let cfg = load_config(config.as_deref())?;
+            let mpc = LinearMpc::paper(&cfg);
+            let table = Table::load(file, &mpc)?;
+            let qp = mpc.condense();
+            let r = mca_explicit::check::compare(&table, &qp, *samples, *seed);
+            println!("{} samples of the parameter box:", r.samples);
+            println!(
+                "  feasible {}: inside a region {} ({:.2}%)",
+                r.feasible,
+                r.feasible_inside,
+                100.0 * r.feasible_inside as f64 / r.feasible.max(1) as f64
+            );
+            println!(
+                "  infeasible {}: reported outside {} ({:.2}%)",
+                r.samples - r.feasible,
+                r.infeasible_outside,
+                100.0 * r.infeasible_outside as f64 / (r.samples - r.feasible).max(1) as f64
+            );
+            println!(
+                "  largest difference: first input {:.3e}, whole sequence {:.3e}, objective (relative) {:.3e}",
+                r.max_u0_diff, r.max_u_diff, r.max_objective_rel
+            );
+            Ok(())
+        }
+    }
+}
+fn print_table_info(t: &Table, path: &Path) {
+    let bytes = t.to_bytes().len();
+    println!(
+        "{}: explicit MPC, horizon {}, {} parameters, {} inputs over the horizon",
+        path.display(),
+        t.mpc.horizon,
+        t.n_p,
+        t.n_u
+    );
+    for (i, b) in t.blocks.iter().enumerate() {
+        println!(
+            "  block {i}: parameters {:?}, inputs {:?}: {} regions, {} half-planes ({} references), {} laws, tree of {} nodes",
+            b.p_idx,
+            b.u_idx,
+            b.regions.len(),
+            b.k.len(),
+            b.refs.len(),
+            b.laws.len() / (b.u_idx.len() * b.p_idx.len() + b.u_idx.len()).max(1),
+            b.tree.len()
+        );
+    }
+    println!(
+        "  {} regions in all, {} bytes, built in {:.1} ms ({} LPs)",
+        t.region_count(),
+        bytes,
+        t.meta.build_ms,
+        t.meta.lps
+    );
+}
