@@ -109,11 +109,18 @@ pub enum TableAction {
 
 #[derive(Subcommand, Debug)]
 pub enum ConfigAction {
-    /// Print the effective configuration (the defaults, or FILE validated).
+    /// Print the effective configuration (the defaults, or FILE validated) as TOML; with
+    /// `--keys`, every key with its unit, default and meaning.
     Show {
         /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
         #[arg(long)]
         config: Option<PathBuf>,
+        /// List every key with its unit, default and meaning instead.
+        #[arg(long, conflicts_with = "reference")]
+        keys: bool,
+        /// Print the configuration reference in Markdown (`docs/config.md`).
+        #[arg(long)]
+        reference: bool,
     },
 }
 

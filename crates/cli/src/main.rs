@@ -12,7 +12,6 @@ use clap::{Parser, Subcommand};
 use mca_scenarios::SCENARIOS;
 
 use args::{CompareArgs, ConfigAction, RunArgs, SoakArgs, TableAction, TrackAction};
-use common::load_config;
 
 /// Motion cueing for driving simulators by model predictive control.
 #[derive(Parser, Debug)]
@@ -74,8 +73,13 @@ fn main() -> ExitCode {
             Ok(())
         }
         Command::Config {
-            action: ConfigAction::Show { config },
-        } => load_config(config.as_deref()).map(|c| print!("{}", c.to_toml())),
+            action:
+                ConfigAction::Show {
+                    config,
+                    keys,
+                    reference,
+                },
+        } => cmd::config::show(config.as_deref(), *keys, *reference),
         Command::Table { action } => cmd::table::command(action),
         Command::Compare(a) => cmd::compare::command(a),
         Command::Soak(a) => cmd::soak::command(a.hours, a.seed, a.fault_every, &a.run),

@@ -16,8 +16,8 @@ use serde::{Deserialize, Serialize};
 pub struct KeyInfo {
     /// `section.key`.
     pub key: String,
-    /// The unit its name carries (`_s`: s, `_deg_s`: deg/s, ...), `-` for none.
-    pub unit: &'static str,
+    /// The unit its documentation ends with (`..., deg/s.`), `-` for none.
+    pub unit: String,
     /// The default, as TOML.
     pub default: String,
     /// What it means (its documentation).
@@ -262,7 +262,7 @@ section! {
         pub soft_l1: f64,
         /// L2 penalty of a soft state-constraint violation.
         pub soft_l2: f64,
-        /// Time budget of one solve, ms; 0 for none.
+        /// Time budget of one solve (0 for none), ms.
         pub time_budget_ms: f64,
         /// Interior-point iteration cap of one QP.
         pub qp_max_iterations: i64,
@@ -393,7 +393,7 @@ section! {
         pub a_lat_max_mps2: f64,
         /// Largest longitudinal acceleration (driving), m/s^2.
         pub a_long_max_mps2: f64,
-        /// Largest deceleration (braking), m/s^2, positive.
+        /// Largest deceleration (braking, positive), m/s^2.
         pub a_brake_max_mps2: f64,
         /// Combine the lateral and longitudinal limits in a friction ellipse
         /// `(a_long / a_long_limit)^2 + (a_lat / a_lat_max)^2 <= 1` instead of applying each alone.
@@ -443,7 +443,7 @@ section! {
     #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]
     pub struct DriveConfig {
-        /// Cut-off of the zero-phase low-pass applied to the logged accelerations, Hz; 0 for none.
+        /// Cut-off of the zero-phase low-pass applied to the logged accelerations (0 for none), Hz.
         pub lowpass_hz: f64,
     }
 }
@@ -467,7 +467,8 @@ section! {
         pub invalid_s: f64,
         /// Consecutive steps on the `previous-plan` or `brake` rung that wash out.
         pub max_fallbacks: i64,
-        /// A parked platform engages again after this long of valid, fresh input, s; 0: stays parked.
+        /// A parked platform engages again after this long of valid, fresh input (0: stays
+        /// parked), s.
         pub reengage_s: f64,
         /// Whether a command must also leave the braking law a way to rest inside the limits
         /// (checked by rolling the law out from the next state); `false`: the next state only.
@@ -510,15 +511,15 @@ section! {
     #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]
     pub struct GuardConfig {
-        /// Plausible bound of a reference sample, m/s^2 (2 g); beyond it a sample is clipped.
+        /// Plausible bound of a reference sample (2 g; beyond it a sample is clipped), m/s^2.
         pub max_mps2: f64,
-        /// Largest change of a sample per second, m/s^3; a larger jump is limited.
+        /// Largest change of a sample per second (a larger jump is limited), m/s^3.
         pub max_rate_mps3: f64,
-        /// A non-finite sample is replaced by the last valid one for this long, s, then decays.
+        /// A non-finite sample is replaced by the last valid one for this long, then decays, s.
         pub hold_s: f64,
         /// Time constant of the decay to zero after the hold, s.
         pub decay_s: f64,
-        /// Anti-alias first-order low-pass of the reference, Hz; 0: off.
+        /// Anti-alias first-order low-pass of the reference (0: off), Hz.
         pub lowpass_hz: f64,
     }
 }
@@ -566,9 +567,10 @@ pub struct Config {
 }
 
 /// The unit a key's name carries by the project's convention (the suffix), `-` for none.
-pub fn unit_of(key: &str) -> &'static str {
+pub fn unit_of_name(key: &str) -> &'static str {
     const SUFFIXES: [(&str, &str); 13] = [
         ("_deg_s2", "deg/s^2"),
+        ("_mps3", "m/s^3"),
         ("_deg_s", "deg/s"),
         ("_1_s2", "1/s^2"),
         ("_1_s", "1/s"),
@@ -580,7 +582,6 @@ pub fn unit_of(key: &str) -> &'static str {
         ("_ms", "ms"),
         ("_m", "m"),
         ("_s", "s"),
-        ("_mu", "-"),
     ];
     SUFFIXES
         .iter()
@@ -588,11 +589,26 @@ pub fn unit_of(key: &str) -> &'static str {
         .map_or("-", |(_, u)| u)
 }
 
+/// The unit a key's documentation ends with (`..., deg/s.`), `-` for none.
+pub fn unit_of_doc(doc: &str) -> &str {
+    let d = doc.trim();
+    let Some(body) = d.strip_suffix('.') else {
+        return "-";
+    };
+    match body.rsplit_once(", ") {
+        Some((_, u)) if !u.is_empty() && u.len() <= 8 && !u.contains([' ', '`', '(', ')']) => u,
+        _ => "-",
+    }
+}
+
 /// A TOML value on one line (tables inline).
-fn inline(v: &toml::Value) -> String {
+pub fn inline(v: &toml::Value) -> String {
     match v {
         toml::Value::Table(t) => {
-            let items: Vec<String> = t
+            // a bound reads min first
+            let mut kv: Vec<_> = t.iter().collect();
+            kv.sort_by_key(|(k, _)| (k.as_str() != "min", k.as_str().to_owned()));
+            let items: Vec<String> = kv
                 .iter()
                 .map(|(k, v)| format!("{k} = {}", inline(v)))
                 .collect();
@@ -681,11 +697,12 @@ impl Config {
                     .and_then(|t| t.get(key))
                     .map_or_else(|| "-".to_owned(), inline);
                 let meaning: Vec<&str> = docs.iter().map(|d| d.trim()).collect();
+                let meaning = meaning.join(" ");
                 out.push(KeyInfo {
                     key: format!("{section}.{key}"),
-                    unit: unit_of(key),
+                    unit: unit_of_doc(&meaning).to_owned(),
                     default,
-                    meaning: meaning.join(" "),
+                    meaning,
                 });
             }
         }
@@ -699,10 +716,11 @@ impl Config {
              Generated by `mca config show --reference` from the configuration's types (their \
              field names and documentation); a test fails when this file is not current. A \
              configuration file holds only the keys it changes; the rest take these defaults \
-             (the values of `config/paper.toml`). Units: by the key's suffix (`_s` seconds, \
+             (the values of `config/paper.toml`). A key's name carries its unit (`_s` seconds, \
              `_deg` degrees, `_deg_s` deg/s, `_mps2` m/s^2, `_hz` Hz, `_m` metres, `_ms` \
-             milliseconds, `_kmh` km/h, `_1_s` 1/s); `-` for a number without a unit, a count, \
-             a flag or a name.\n",
+             milliseconds, `_kmh` km/h, `_1_s` 1/s; the exception is `cost.washout_s`, the \
+             weight of the displacement `s`); `-` for a number without a unit, a count, a flag \
+             or a name.\n",
         );
         let keys = Self::keys();
         for (section, about, _) in Self::sections() {

@@ -1,6 +1,7 @@
 //! One module per command.
 
 pub mod compare;
+pub mod config;
 pub mod run;
 pub mod soak;
 pub mod table;

@@ -1,0 +1,42 @@
+//! `mca config show`: the effective configuration, its keys, or the reference.
+
+use std::path::Path;
+
+use mca_model::Config;
+
+use crate::common::{load_config, CliResult};
+
+/// Prints the configuration (TOML), its keys (`--keys`: key, unit, value, meaning; the value is
+/// the file's where one is given) or the Markdown reference (`--reference`).
+pub fn show(config: Option<&Path>, keys: bool, reference: bool) -> CliResult<()> {
+    let cfg = load_config(config)?;
+    if reference {
+        print!("{}", Config::reference_markdown());
+    } else if keys {
+        let values = toml::Value::try_from(&cfg)?;
+        let width = Config::keys()
+            .iter()
+            .map(|k| k.key.len())
+            .max()
+            .unwrap_or(0);
+        for k in Config::keys() {
+            let value = k
+                .key
+                .split_once('.')
+                .and_then(|(s, f)| values.get(s).and_then(|t| t.get(f)))
+                .map_or_else(|| k.default.clone(), |v| mca_model::config::inline(v));
+            let note = if value == k.default {
+                String::new()
+            } else {
+                format!(" (default {})", k.default)
+            };
+            println!(
+                "{:<width$}  {:<8} {}{note}  {}",
+                k.key, k.unit, value, k.meaning
+            );
+        }
+    } else {
+        print!("{}", cfg.to_toml());
+    }
+    Ok(())
+}
