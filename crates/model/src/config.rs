@@ -24,6 +24,13 @@ pub struct KeyInfo {
     pub meaning: String,
 }
 
+/// `(section name, its documentation, its fields' `(key, doc lines)`)`.
+pub type SectionInfo = (
+    &'static str,
+    &'static str,
+    &'static [(&'static str, &'static [&'static str])],
+);
+
 /// A configuration section whose keys know their documentation (written by [`section!`]).
 pub trait Described {
     /// `(key, doc lines)` of every field, in order.
@@ -624,11 +631,7 @@ pub fn inline(v: &toml::Value) -> String {
 
 impl Config {
     /// Every section: its name, its documentation and its fields' documentation.
-    pub fn sections() -> [(
-        &'static str,
-        &'static str,
-        &'static [(&'static str, &'static [&'static str])],
-    ); 12] {
+    pub fn sections() -> [SectionInfo; 12] {
         [
             ("platform", "Time base and physics.", PlatformConfig::FIELDS),
             (

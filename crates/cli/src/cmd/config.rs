@@ -24,7 +24,7 @@ pub fn show(config: Option<&Path>, keys: bool, reference: bool) -> CliResult<()>
                 .key
                 .split_once('.')
                 .and_then(|(s, f)| values.get(s).and_then(|t| t.get(f)))
-                .map_or_else(|| k.default.clone(), |v| mca_model::config::inline(v));
+                .map_or_else(|| k.default.clone(), mca_model::config::inline);
             let note = if value == k.default {
                 String::new()
             } else {
