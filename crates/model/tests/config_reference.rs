@@ -60,7 +60,7 @@ fn every_number_is_refused_when_not_finite_under_its_own_name() {
         let d = &k.default;
         let (value, expect) = if d.starts_with("{ min =") {
             (
-                format!("{{ min = nan, max = 1.0 }}"),
+                "{ min = nan, max = 1.0 }".to_owned(),
                 format!("{}.min", k.key),
             )
         } else if d.starts_with('[') {
