@@ -72,23 +72,9 @@ pub struct NmpcSettings {
 }
 
 impl Default for NmpcSettings {
+    /// The settings of the default configuration (one set of defaults: `[nmpc]`'s).
     fn default() -> Self {
-        Self {
-            mode: Mode::Rti,
-            max_iterations: 200,
-            tol: 1e-6,
-            rho_l1: 1e3,
-            rho_l2: 1.0,
-            armijo: 1e-4,
-            max_backtracks: 30,
-            time_budget: None,
-            qp_solver: QpSolverKind::Ipm,
-            qp: IpmSettings::default(),
-            rti_qp_tol_mu: 1e-4,
-            rti_max_iterations: 4,
-            rti_circle_tol_m: 5e-4,
-            active: ActiveSetSettings::default(),
-        }
+        Self::from_config(&mca_model::Config::default())
     }
 }
 
@@ -147,6 +133,9 @@ impl NmpcSettings {
             tol: n.tol,
             rho_l1: n.soft_l1,
             rho_l2: n.soft_l2,
+            // the line search's constants are not settings of the file
+            armijo: 1e-4,
+            max_backtracks: 30,
             time_budget: (n.time_budget_ms > 0.0)
                 .then(|| Duration::from_secs_f64(n.time_budget_ms * 1e-3)),
             qp: IpmSettings {
@@ -157,7 +146,7 @@ impl NmpcSettings {
             rti_qp_tol_mu: n.rti_qp_tol_mu,
             rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
             rti_circle_tol_m: n.rti_circle_tol_m,
-            ..Self::default()
+            active: ActiveSetSettings::default(),
         }
     }
 
