@@ -35,6 +35,15 @@ fn run_writes_trace_summary_and_plot() {
     assert!(header.ends_with(
         "a_cmd_lat_rot,iterations,qp_iterations,solve_us,status,fallback,supervisor,fault"
     ));
+    // every column's unit in the sidecar, in the header's order
+    let columns = std::fs::read_to_string(out.join("trace.columns.csv")).unwrap();
+    let names: Vec<&str> = columns
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(names, header.split(',').collect::<Vec<_>>());
+    assert!(columns.contains("\nomega_long,rad/s,") && columns.contains("\nsolve_us,us,"));
     let events = std::fs::read_to_string(out.join("events.csv")).unwrap();
     assert!(events.starts_with("t,from,to,cause"), "{events}");
     assert_eq!(trace.lines().count(), 2001); // header + the 2000 steps of 10 ms that cover 20 s

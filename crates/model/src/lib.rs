@@ -35,5 +35,5 @@ pub use config::{
 pub use platform::{
     iu, ix, Braking, BrakingCoefficients, ChainCoefficients, Channel, ConstraintShape, Constraints,
     Input, LinearForm, Output, PlatformModel, State, StateConstraint, WashoutWeight, CHANNELS,
-    INPUT_NAMES, LAT, LONG, NU, NX, NY, STATE_NAMES,
+    INPUT_NAMES, INPUT_UNITS, LAT, LONG, NU, NX, NY, STATE_NAMES, STATE_UNITS,
 };

@@ -74,6 +74,14 @@ pub const STATE_NAMES: [&str; NX] = [
     "a_lat_rot",
 ];
 
+/// State units in layout order (SI).
+pub const STATE_UNITS: [&str; NX] = [
+    "rad/s", "rad", "m/s", "m", "rad/s", "rad", "m/s", "m", "m/s^2", "rad/s^2", "m/s^2", "rad/s^2",
+];
+
+/// Input units in layout order (SI).
+pub const INPUT_UNITS: [&str; NU] = ["m/s^2", "rad/s^2", "m/s^2", "rad/s^2"];
+
 /// Input names in layout order.
 pub const INPUT_NAMES: [&str; NU] = [
     "a_cmd_long_tran",

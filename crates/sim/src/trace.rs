@@ -3,7 +3,7 @@
 use std::io::Write;
 
 use mca_cueing::supervisor::Transition;
-use mca_model::{INPUT_NAMES, NU, NX, STATE_NAMES};
+use mca_model::{INPUT_NAMES, INPUT_UNITS, NU, NX, STATE_NAMES, STATE_UNITS};
 
 use crate::faults::FAULT_KINDS;
 use crate::Row;
@@ -19,25 +19,76 @@ pub struct Trace {
     pub events: Vec<Transition>,
 }
 
+/// The columns of `trace.csv`: name, unit (`-` for none) and meaning, in order. The header of
+/// the file and its sidecar `trace.columns.csv` are both written from this list.
+pub fn columns() -> Vec<(&'static str, &'static str, &'static str)> {
+    let mut c = vec![
+        ("t", "s", "time of the step's start"),
+        (
+            "f_ref_long",
+            "m/s^2",
+            "reference specific force, longitudinal, as given (before the input guard)",
+        ),
+        (
+            "f_ref_lat",
+            "m/s^2",
+            "reference specific force, lateral, as given (before the input guard)",
+        ),
+        (
+            "f_long",
+            "m/s^2",
+            "achieved specific force y(x), longitudinal",
+        ),
+        ("f_lat", "m/s^2", "achieved specific force y(x), lateral"),
+    ];
+    for (n, u) in STATE_NAMES.iter().zip(STATE_UNITS) {
+        c.push((n, u, "state at the step's start"));
+    }
+    for (n, u) in INPUT_NAMES.iter().zip(INPUT_UNITS) {
+        c.push((n, u, "command sent in the step"));
+    }
+    c.extend([
+        (
+            "iterations",
+            "-",
+            "SQP iterations of the step (empty where none)",
+        ),
+        (
+            "qp_iterations",
+            "-",
+            "QP iterations of the step (empty where none)",
+        ),
+        ("solve_us", "us", "wall-clock time of the supervised step"),
+        ("status", "-", "the controller's status"),
+        (
+            "fallback",
+            "-",
+            "the rung of the supervisor's chain that was sent (primary: the controller's own)",
+        ),
+        ("supervisor", "-", "the supervisor's state"),
+        ("fault", "-", "the fault injected at the step (empty: none)"),
+    ]);
+    c
+}
+
 impl Trace {
-    /// The trace as CSV: `t,f_ref_long,f_ref_lat,f_long,f_lat`, the 12 states, the 4 inputs,
-    /// `iterations,qp_iterations,solve_us,status,fallback,supervisor,fault` (an empty field where
-    /// a count does not apply or no fault was injected). `fallback` is the rung of the chain that
-    /// was sent (`primary` for the controller's own command).
+    /// The columns of [`columns`] as CSV: `column,unit,meaning` (the sidecar `trace.columns.csv`).
+    pub fn write_columns_csv<W: Write>(w: W) -> csv::Result<()> {
+        let mut out = csv::Writer::from_writer(w);
+        out.write_record(["column", "unit", "meaning"])?;
+        for (n, u, m) in columns() {
+            out.write_record([n, u, m])?;
+        }
+        out.flush()?;
+        Ok(())
+    }
+
+    /// The trace as CSV, the columns of [`columns`]: `t,f_ref_long,f_ref_lat,f_long,f_lat`, the
+    /// 12 states, the 4 inputs, `iterations,qp_iterations,solve_us,status,fallback,supervisor,
+    /// fault` (an empty field where a count does not apply or no fault was injected).
     pub fn write_csv<W: Write>(&self, w: W) -> csv::Result<()> {
         let mut out = csv::Writer::from_writer(w);
-        let mut header = vec!["t", "f_ref_long", "f_ref_lat", "f_long", "f_lat"];
-        header.extend(STATE_NAMES);
-        header.extend(INPUT_NAMES);
-        header.extend([
-            "iterations",
-            "qp_iterations",
-            "solve_us",
-            "status",
-            "fallback",
-            "supervisor",
-            "fault",
-        ]);
+        let header: Vec<&str> = columns().iter().map(|c| c.0).collect();
         out.write_record(&header)?;
         let mut rec: Vec<String> = Vec::with_capacity(header.len());
         let opt = |v: Option<u32>| v.map(|v| v.to_string()).unwrap_or_default();

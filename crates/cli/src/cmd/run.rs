@@ -80,6 +80,10 @@ fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) 
     let f = std::fs::File::create(&trace_path)
         .map_err(|e| format!("cannot write {}: {e}", trace_path.display()))?;
     trace.write_csv(std::io::BufWriter::new(f))?;
+    let columns_path = out.join("trace.columns.csv");
+    let f = std::fs::File::create(&columns_path)
+        .map_err(|e| format!("cannot write {}: {e}", columns_path.display()))?;
+    mca_sim::Trace::write_columns_csv(std::io::BufWriter::new(f))?;
     let events_path = out.join("events.csv");
     let f = std::fs::File::create(&events_path)
         .map_err(|e| format!("cannot write {}: {e}", events_path.display()))?;
@@ -165,7 +169,7 @@ fn print_summary(s: &Summary, trace: &mca_sim::Trace, out: &Path) {
         println!("  explicit table misses {m}");
     }
     println!(
-        "  wrote {0}/trace.csv, {0}/summary.json, {0}/events.csv, {0}/tracking.svg",
+        "  wrote {0}/trace.csv (units in {0}/trace.columns.csv), {0}/summary.json, {0}/events.csv, {0}/tracking.svg",
         out.display()
     );
 }
