@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use mca_model::{ix, Limits};
+use mca_model::{iu, ix, Constraints, LAT, LONG};
 use mca_sim::Trace;
 use plotters::prelude::*;
 
@@ -76,6 +76,20 @@ struct Panel<'a> {
     limits: Option<(f64, f64)>,
 }
 
+fn color_name(c: RGBColor) -> &'static str {
+    match (c.0, c.1, c.2) {
+        (0, 0, 0) => "black",
+        (0, 0, 255) => "blue",
+        (255, 0, 0) => "red",
+        (0, 128, 0) => "green",
+        (255, 140, 0) => "orange",
+        _ => "",
+    }
+}
+
+const GREEN_: RGBColor = RGBColor(0, 128, 0);
+const ORANGE: RGBColor = RGBColor(255, 140, 0);
+
 fn draw_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, p: &Panel) -> PlotResult {
     let t_end = p
         .series
@@ -98,11 +112,23 @@ fn draw_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, p: &Panel)
         hi = hi.max(b);
     }
     let (lo, hi) = value_range(lo, hi, 0.08, 1e-6);
+    // the key in the caption, so that no legend box covers the data
+    let mut key: Vec<String> = p
+        .series
+        .iter()
+        .map(|(n, c, _)| format!("{n} ({})", color_name(*c)))
+        .collect();
+    if p.limits.is_some() {
+        key.push("limits (red)".into());
+    }
+    let caption = format!("{}: {}", p.title, key.join(", "));
     let mut chart = ChartBuilder::on(area)
-        .caption(p.title, ("sans-serif", 16))
+        .caption(caption, ("sans-serif", 14))
         .margin(8)
+        // room for the last time tick's label
+        .margin_right(24)
         .x_label_area_size(32)
-        .y_label_area_size(56)
+        .y_label_area_size(64)
         .build_cartesian_2d(0.0..t_end, lo..hi)?;
     chart
         .configure_mesh()
@@ -110,94 +136,157 @@ fn draw_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, p: &Panel)
         .y_desc(p.y_label)
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
-    for (name, color, s) in &p.series {
-        let c = *color;
-        chart
-            .draw_series(LineSeries::new(s.iter().copied(), c.stroke_width(2)))?
-            .label(*name)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], c.stroke_width(2)));
+    for (_, color, s) in &p.series {
+        chart.draw_series(LineSeries::new(s.iter().copied(), color.stroke_width(2)))?;
     }
     if let Some((a, b)) = p.limits {
-        chart.draw_series(LineSeries::new(
-            [(0.0, a), (t_end, a)],
-            RED.mix(0.7).stroke_width(1),
-        ))?;
-        chart
-            .draw_series(LineSeries::new(
-                [(0.0, b), (t_end, b)],
+        for v in [a, b] {
+            chart.draw_series(LineSeries::new(
+                [(0.0, v), (t_end, v)],
                 RED.mix(0.7).stroke_width(1),
-            ))?
-            .label("limit")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], RED.stroke_width(1)));
+            ))?;
+        }
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK.mix(0.3))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()?;
     Ok(())
 }
 
-/// Per channel: reference and achieved specific force; displacement and tilt rate against their
-/// limits.
-pub fn tracking_svg(path: &Path, title: &str, trace: &Trace, limits: &Limits) -> PlotResult {
-    let root = SVGBackend::new(path, (1200, 900)).into_drawing_area();
+/// Per channel (columns): reference and achieved specific force, tilt angle, tilt rate, the
+/// translational and the rotational command, each against its limits; last row: the
+/// displacements, and the radii of the displacement and of the braking displacement against
+/// their circles.
+pub fn tracking_svg(path: &Path, title: &str, trace: &Trace, cons: &Constraints) -> PlotResult {
+    let root = SVGBackend::new(path, (1400, 1800)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 20))?;
-    let areas = root.split_evenly((3, 2));
+    let areas = root.split_evenly((6, 2));
     let col = |f: &dyn Fn(&mca_sim::Row) -> f64| -> Vec<(f64, f64)> {
         drawable(trace.rows.iter().map(|r| (r.t, f(r))))
     };
     let deg = 180.0 / std::f64::consts::PI;
-    let r_disp = limits.displacement_radius;
-    let panels = [
-        Panel {
-            title: "longitudinal specific force",
-            y_label: "f_long (m/s^2)",
-            series: vec![
-                ("reference", BLACK, col(&|r| r.f_ref[0])),
-                ("platform", BLUE, col(&|r| r.f[0])),
+    let l = &cons.limits;
+    let b = &cons.braking;
+    let dg = |x: mca_model::Bound| Some((x.min * deg, x.max * deg));
+    let pm = |x: mca_model::Bound| Some((x.min, x.max));
+    let r_disp = l.displacement_radius;
+    let r_br = l.braking_displacement_radius;
+    let mut panels = Vec::new();
+    for (ch, chan) in [(0usize, LONG), (1, LAT)] {
+        let (theta_b, omega_b, tran_b, rot_b) = if ch == 0 {
+            (l.theta_long, l.omega_long, l.u[0], l.u[1])
+        } else {
+            (l.theta_lat, l.omega_lat, l.u[2], l.u[3])
+        };
+        let (iu_t, iu_r) = if ch == 0 {
+            (iu::LONG_TRAN, iu::LONG_ROT)
+        } else {
+            (iu::LAT_TRAN, iu::LAT_ROT)
+        };
+        panels.push((
+            ch,
+            vec![
+                Panel {
+                    title: if ch == 0 {
+                        "longitudinal specific force"
+                    } else {
+                        "lateral specific force"
+                    },
+                    y_label: if ch == 0 {
+                        "f_long (m/s^2)"
+                    } else {
+                        "f_lat (m/s^2)"
+                    },
+                    series: vec![
+                        ("reference", BLACK, col(&|r| r.f_ref[ch])),
+                        ("platform", BLUE, col(&|r| r.f[ch])),
+                    ],
+                    limits: None,
+                },
+                Panel {
+                    title: if ch == 0 { "pitch tilt" } else { "roll tilt" },
+                    y_label: if ch == 0 {
+                        "theta_long (deg)"
+                    } else {
+                        "theta_lat (deg)"
+                    },
+                    series: vec![("theta", BLUE, col(&|r| r.x[chan.theta] * deg))],
+                    limits: dg(theta_b),
+                },
+                Panel {
+                    title: if ch == 0 {
+                        "pitch tilt rate"
+                    } else {
+                        "roll tilt rate"
+                    },
+                    y_label: if ch == 0 {
+                        "omega_long (deg/s)"
+                    } else {
+                        "omega_lat (deg/s)"
+                    },
+                    series: vec![("omega", BLUE, col(&|r| r.x[chan.omega] * deg))],
+                    limits: dg(omega_b),
+                },
+                Panel {
+                    title: if ch == 0 {
+                        "surge command"
+                    } else {
+                        "sway command"
+                    },
+                    y_label: if ch == 0 {
+                        "a_cmd_long_tran (m/s^2)"
+                    } else {
+                        "a_cmd_lat_tran (m/s^2)"
+                    },
+                    series: vec![("command", BLUE, col(&|r| r.u[iu_t]))],
+                    limits: pm(tran_b),
+                },
+                Panel {
+                    title: if ch == 0 {
+                        "pitch command"
+                    } else {
+                        "roll command"
+                    },
+                    y_label: if ch == 0 {
+                        "a_cmd_long_rot (deg/s^2)"
+                    } else {
+                        "a_cmd_lat_rot (deg/s^2)"
+                    },
+                    series: vec![("command", BLUE, col(&|r| r.u[iu_r] * deg))],
+                    limits: dg(rot_b),
+                },
             ],
-            limits: None,
-        },
-        Panel {
-            title: "lateral specific force",
-            y_label: "f_lat (m/s^2)",
-            series: vec![
-                ("reference", BLACK, col(&|r| r.f_ref[1])),
-                ("platform", BLUE, col(&|r| r.f[1])),
-            ],
-            limits: None,
-        },
-        Panel {
-            title: "surge displacement",
-            y_label: "s_long (m)",
-            series: vec![("s_long", BLUE, col(&|r| r.x[ix::S_LONG]))],
-            limits: Some((-r_disp, r_disp)),
-        },
-        Panel {
-            title: "sway displacement",
-            y_label: "s_lat (m)",
-            series: vec![("s_lat", BLUE, col(&|r| r.x[ix::S_LAT]))],
-            limits: Some((-r_disp, r_disp)),
-        },
-        Panel {
-            title: "pitch tilt rate",
-            y_label: "omega_long (deg/s)",
-            series: vec![("omega_long", BLUE, col(&|r| r.x[ix::OMEGA_LONG] * deg))],
-            limits: Some((limits.omega_long.min * deg, limits.omega_long.max * deg)),
-        },
-        Panel {
-            title: "roll tilt rate",
-            y_label: "omega_lat (deg/s)",
-            series: vec![("omega_lat", BLUE, col(&|r| r.x[ix::OMEGA_LAT] * deg))],
-            limits: Some((limits.omega_lat.min * deg, limits.omega_lat.max * deg)),
-        },
-    ];
-    for (area, p) in areas.iter().zip(&panels) {
-        draw_panel(area, p)?;
+        ));
     }
+    for (ch, list) in &panels {
+        for (row, p) in list.iter().enumerate() {
+            draw_panel(&areas[row * 2 + ch], p)?;
+        }
+    }
+    draw_panel(
+        &areas[10],
+        &Panel {
+            title: "displacement",
+            y_label: "s (m)",
+            series: vec![
+                ("s_long", BLUE, col(&|r| r.x[ix::S_LONG])),
+                ("s_lat", GREEN_, col(&|r| r.x[ix::S_LAT])),
+            ],
+            limits: Some((-r_disp, r_disp)),
+        },
+    )?;
+    let radial = |r: &mca_sim::Row| r.x[ix::S_LONG].hypot(r.x[ix::S_LAT]);
+    let braking = |r: &mca_sim::Row| b.s(&r.x, LONG).hypot(b.s(&r.x, LAT));
+    draw_panel(
+        &areas[11],
+        &Panel {
+            title: "radii against the circles",
+            y_label: "radius (m)",
+            series: vec![
+                ("|s|", BLUE, col(&radial)),
+                ("|s_br|", ORANGE, col(&braking)),
+            ],
+            limits: Some((r_disp.min(r_br), r_disp.max(r_br))),
+        },
+    )?;
     root.present()?;
     Ok(())
 }

@@ -53,7 +53,13 @@ fn run_writes_trace_summary_and_plot() {
     assert_eq!(s["steps"], 2000);
     assert!(s["rmse_long"].as_f64().unwrap() < 0.5);
     let svg = std::fs::read_to_string(out.join("tracking.svg")).unwrap();
-    assert!(svg.contains("<svg") && svg.contains("f_long (m/s^2)") && svg.contains("s_lat (m)"));
+    assert!(
+        svg.contains("<svg")
+            && svg.contains("f_long (m/s^2)")
+            && svg.contains("theta_lat (deg)")
+            && svg.contains("a_cmd_long_tran (m/s^2)")
+            && svg.contains("|s_br|")
+    );
 }
 
 #[test]

@@ -360,9 +360,24 @@ type PlotResult = Result<(), Box<dyn std::error::Error>>;
 
 /// `iterations.svg`: mean iterations per strategy with standard-deviation bars.
 pub fn iterations_svg(path: &Path, pooled: &[Pooled]) -> PlotResult {
-    let root = SVGBackend::new(path, (900, 500)).into_drawing_area();
+    let n = pooled.len();
+    // horizontal bars: each strategy's (and QP solver's) name on its own line of the axis
+    let height = (120 + 34 * n as u32).max(360);
+    let root = SVGBackend::new(path, (1100, height)).into_drawing_area();
     root.fill(&WHITE)?;
     let areas = root.split_evenly((1, 2));
+    let several = pooled.iter().any(|p| p.qp_solver != pooled[0].qp_solver);
+    let names: Vec<String> = pooled
+        .iter()
+        .map(|p| {
+            if several {
+                format!("{} ({})", p.strategy.as_str(), short_qp(&p.qp_solver))
+            } else {
+                p.strategy.as_str().to_owned()
+            }
+        })
+        .collect();
+    let longest = names.iter().map(|s| s.len()).max().unwrap_or(1) as u32;
     for (area, (title, get)) in areas.iter().zip([
         (
             "SQP iterations per step",
@@ -375,50 +390,51 @@ pub fn iterations_svg(path: &Path, pooled: &[Pooled]) -> PlotResult {
             .map(|p| get(p).0 + get(p).1)
             .fold(1.0, f64::max)
             * 1.1;
-        let n = pooled.len();
         let mut chart = ChartBuilder::on(area)
             .caption(title, ("sans-serif", 16))
-            .margin(10)
+            .margin(12)
             .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(0.0..n as f64, 0.0..top)?;
-        let several = pooled.iter().any(|p| p.qp_solver != pooled[0].qp_solver);
-        let names: Vec<String> = pooled
-            .iter()
-            .map(|p| {
-                if several {
-                    format!("{} ({})", p.strategy.as_str(), short_qp(&p.qp_solver))
-                } else {
-                    p.strategy.as_str().to_owned()
-                }
-            })
-            .collect();
+            .y_label_area_size(16 + 7 * longest)
+            // `a..b` of integers has the segments a..=b: n rows are 0..n-1
+            .build_cartesian_2d(0.0..top, (0..n.saturating_sub(1)).into_segmented())?;
         chart
             .configure_mesh()
-            .disable_x_mesh()
-            .x_labels(2 * n + 1)
-            .x_label_formatter(&|x| {
-                // labels at the bars' centres (i + 0.5), none at the integers
-                let i = x.floor() as usize;
-                if (x - x.floor() - 0.5).abs() < 1e-6 {
-                    names.get(i).map(|s| s.to_string()).unwrap_or_default()
-                } else {
-                    String::new()
-                }
+            .disable_y_mesh()
+            .y_labels(n)
+            .y_label_formatter(&|y| match y {
+                // the first bar at the top
+                SegmentValue::CenterOf(i) => names
+                    .get(n.saturating_sub(1 + *i))
+                    .cloned()
+                    .unwrap_or_default(),
+                _ => String::new(),
             })
-            .y_desc("iterations (mean, std bar)")
+            .x_desc("iterations per step (bar: mean, line: +- one std)")
             .draw()?;
         for (i, p) in pooled.iter().enumerate() {
             let (m, sd) = get(p);
-            let x0 = i as f64 + 0.2;
-            let x1 = i as f64 + 0.8;
-            chart.draw_series(std::iter::once(Rectangle::new(
-                [(x0, 0.0), (x1, m)],
+            let row = n - 1 - i;
+            let bar = Rectangle::new(
+                [
+                    (0.0, SegmentValue::Exact(row)),
+                    (m, SegmentValue::Exact(row + 1)),
+                ],
                 BLUE.mix(0.6).filled(),
-            )))?;
-            let xc = i as f64 + 0.5;
+            );
+            // a white frame between neighbouring bars
+            let frame = Rectangle::new(
+                [
+                    (0.0, SegmentValue::Exact(row)),
+                    (m, SegmentValue::Exact(row + 1)),
+                ],
+                WHITE.stroke_width(6),
+            );
+            chart.draw_series([bar, frame])?;
             chart.draw_series(std::iter::once(PathElement::new(
-                vec![(xc, (m - sd).max(0.0)), (xc, m + sd)],
+                vec![
+                    ((m - sd).max(0.0), SegmentValue::CenterOf(row)),
+                    (m + sd, SegmentValue::CenterOf(row)),
+                ],
                 BLACK.stroke_width(2),
             )))?;
         }

@@ -99,8 +99,13 @@ fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) 
             .map(|x| format!(" ({x})"))
             .unwrap_or_default()
     );
-    plot::tracking_svg(&out.join("tracking.svg"), &title, trace, &cfg.limits())
-        .map_err(|e| format!("cannot draw tracking.svg: {e}"))?;
+    plot::tracking_svg(
+        &out.join("tracking.svg"),
+        &title,
+        trace,
+        &mca_model::Constraints::new(cfg),
+    )
+    .map_err(|e| format!("cannot draw tracking.svg: {e}"))?;
     Ok(())
 }
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
