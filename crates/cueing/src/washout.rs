@@ -172,36 +172,37 @@ mod tests {
         assert!(f.high(2.0).abs() < 1e-8);
     }
 
-    /// Runs the washout in closed loop and returns the largest input-bound violation and the
-    /// largest tilt rate relative to its threshold.
-    fn closed_loop(reference: &Reference) -> (f64, f64) {
+    /// Runs the washout in closed loop and returns how many commands had to be clamped into the
+    /// input bounds and the largest tilt rate relative to its threshold.
+    fn closed_loop(reference: &Reference) -> (usize, f64) {
         let cfg = Config::default();
         let model = PlatformModel::new(&cfg);
         let cons = Constraints::new(&cfg);
         let mut c = ClassicalWashout::new(&cfg);
         let mut x = State::zeros();
         let mut u = Input::zeros();
-        let (mut worst_u, mut worst_rate) = (0.0f64, 0.0f64);
+        let (mut clamped, mut worst_rate) = (0usize, 0.0f64);
         for k in 0..reference.len() {
             let rep = c.step(&x, &reference.samples[k..], &mut u);
             assert_eq!(rep.status, StepStatus::Ok);
             assert!(u.iter().all(|v| v.is_finite()));
-            worst_u = worst_u.max(cons.max_input_violation(&u));
+            clamped += usize::from(rep.clamped);
             worst_rate = worst_rate
                 .max(x[LONG.omega].abs() / cons.limits.omega_long.max)
                 .max(x[LAT.omega].abs() / cons.limits.omega_lat.max);
             x = model.step(&x, &u);
         }
-        (worst_u, worst_rate)
+        (clamped, worst_rate)
     }
 
     #[test]
     fn respects_command_limits_on_the_paper_test_set() {
         for s in Scenario::paper_test_set() {
             let r = s.reference(0.01).unwrap();
-            let (du, rate) = closed_loop(&r);
-            // the command is clamped into the bounds: exactly zero violation
-            assert_eq!(du, 0.0, "{}", s.label());
+            let (clamped, rate) = closed_loop(&r);
+            // the filters' own commands stay inside the input bounds on the paper's references
+            // (the final clamp is only a guard: it never acts here)
+            assert_eq!(clamped, 0, "{}: {clamped} commands clamped", s.label());
             // the tilt rate stays within its threshold (overdamped inner loop, 5% margin)
             assert!(rate <= 1.0, "{}: tilt rate {rate} of threshold", s.label());
         }
@@ -224,16 +225,16 @@ mod tests {
         fn respects_command_limits_on_random_sines(a in -12.0f64..12.0, f in 0.01f64..5.0) {
             let r = Scenario::Sine { amplitude: a, frequency_hz: f, duration_s: 8.0 }
                 .reference(0.01).unwrap();
-            let (du, rate) = closed_loop(&r);
-            prop_assert_eq!(du, 0.0);
+            // up to 12 m/s^2 the clamp may act; the tilt rate must stay within its threshold
+            let (_, rate) = closed_loop(&r);
             prop_assert!(rate <= 1.0, "tilt rate {} of threshold", rate);
         }
 
         #[test]
         fn respects_command_limits_on_random_steps(a in -12.0f64..12.0) {
             let r = Scenario::Step { amplitude: a, duration_s: 8.0 }.reference(0.01).unwrap();
-            let (du, rate) = closed_loop(&r);
-            prop_assert_eq!(du, 0.0);
+            // up to 12 m/s^2 the clamp may act; the tilt rate must stay within its threshold
+            let (_, rate) = closed_loop(&r);
             prop_assert!(rate <= 1.0, "tilt rate {} of threshold", rate);
         }
     }

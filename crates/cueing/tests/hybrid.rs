@@ -193,7 +193,8 @@ fn state_outside_the_table_is_a_counted_miss() {
     let mut u = Input::zeros();
     let rep = c.step(&x, &[Output::new(0.5, 0.5)], &mut u);
     assert!(rep.explicit_miss);
-    assert!(bounded(&u));
+    // the solver's own input (before the controller's clamp) keeps the bounds
+    assert!(bounded(&c.nmpc().solver().inputs()[0]));
     // and inside, no miss
     let rep = c.step(&State::zeros(), &[Output::new(0.5, 0.5)], &mut u);
     assert!(!rep.explicit_miss);

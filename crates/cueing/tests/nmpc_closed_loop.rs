@@ -34,11 +34,11 @@ fn run(c: &mut NmpcController, s: &Scenario) -> (f64, f64, &'static str) {
             s.label(),
             rep.status
         );
-        // the solver's own first input, before the controller's clamp, is within bounds too
+        // the solver's own first input, before the controller's clamp (which could hide a
+        // violation: the command sent is clamped by construction)
         let raw = c.solver().inputs()[0];
-        du = du
-            .max(cons.max_input_violation(&u))
-            .max(cons.max_input_violation(&raw));
+        assert!(u.iter().all(|v| v.is_finite()));
+        du = du.max(cons.max_input_violation(&raw));
         x = model.step(&x, &u);
         let (v, which) = cons.max_state_violation(&x);
         if v > dx {
@@ -120,7 +120,9 @@ fn platform_outside_the_workspace_is_brought_back() {
                 u.iter().all(|v| v.is_finite()),
                 "{mode:?} step {k}: {rep:?}"
             );
-            assert_eq!(cons.max_input_violation(&u), 0.0, "{mode:?} step {k}");
+            // the solver's own input, not the clamped command
+            let raw = c.solver().inputs()[0];
+            assert_eq!(cons.max_input_violation(&raw), 0.0, "{mode:?} step {k}");
             x = model.step(&x, &u);
             last_violation = cons.max_state_violation(&x).0;
         }

@@ -261,19 +261,30 @@ fn non_finite_input_leaves_the_solution_as_it_was() {
 }
 
 #[test]
-fn zero_time_budget_reports_deadline_with_a_bounded_iterate() {
+fn zero_time_budget_reports_deadline_with_the_guess_clamped() {
     let mut s = solver(Mode::Sqp);
     let mut settings = *s.settings();
     settings.time_budget = Some(Duration::ZERO);
     s.set_settings(settings).unwrap();
+    // a guess far outside the input bounds, alternating in sign
+    let n = s.horizon();
+    let guess: Vec<Input> = (0..n)
+        .map(|k| Input::from_element(if k % 2 == 0 { 100.0 } else { -100.0 }))
+        .collect();
+    let states = vec![State::zeros(); n + 1];
+    s.set_guess(&states, &guess).unwrap();
     let rep = s.solve(&demanding_state(), &[Output::new(2.0, 2.0)]);
     assert_eq!(rep.status, SolveStatus::Deadline);
+    assert_eq!(rep.iterations, 0);
+    // no iteration ran: the iterate is the guess, its inputs clamped into the bounds
     let lim = s.problem().limits().u;
-    for u in s.inputs() {
+    for (k, u) in s.inputs().iter().enumerate() {
         for j in 0..NU {
-            assert!(u[j].is_finite() && u[j] >= lim[j].min && u[j] <= lim[j].max);
+            let want = if k % 2 == 0 { lim[j].max } else { lim[j].min };
+            assert_eq!(u[j], want, "stage {k} input {j}");
         }
     }
+    assert_eq!(s.states()[0], demanding_state());
 }
 
 #[test]
