@@ -7,9 +7,9 @@
 //! `hold-first` for that step (counted in the report). With any strategy the table's law is the
 //! supervisor's [`Rung::Table`] fallback where the parameter is inside the table.
 
-use mca_explicit::{Lookup, Table};
 use mca_implicit::{Guess, NmpcSettings};
 use mca_model::{Config, Input, Output, State, NU};
+use mca_table::{Lookup, Table};
 
 use crate::nmpc::{ControllerError, NmpcController, WarmStart};
 use crate::supervisor::Rung;

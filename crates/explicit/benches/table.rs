@@ -2,7 +2,7 @@
 //! (feasible ones: inside a region; infeasible ones: a full search that ends outside).
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use mca_explicit::{build, LinearMpc, Lookup};
+use mca_explicit::{build, Condense, LinearMpc, Lookup};
 use mca_model::Config;
 
 fn bench(c: &mut Criterion) {

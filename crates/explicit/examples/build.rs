@@ -1,5 +1,5 @@
 //! Builds the paper's explicit MPC and prints its size: `cargo run --release -p mca-explicit --example build -- [horizon] [ts]`
-use mca_explicit::{mpqp, LinearMpc};
+use mca_explicit::{mpqp, Condense, LinearMpc};
 use mca_model::Config;
 
 fn main() {

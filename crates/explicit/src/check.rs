@@ -1,7 +1,7 @@
 //! The table against the online QP at random parameters (`mca table check`).
 
 use crate::formulation::MpQp;
-use crate::table::{Lookup, Table};
+use mca_table::{Lookup, Table};
 
 /// What a comparison found.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

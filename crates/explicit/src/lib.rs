@@ -1,10 +1,11 @@
-//! # mca-explicit: the explicit MPC
+//! # mca-explicit: the explicit MPC, offline
 //!
 //! The offline half of the hybrid scheme (spec section 3): a linear MPC condensed to the mpQP
 //! `min 1/2 U'HU + (F p + f)'U  s.t.  G U <= w + S p` over the parameter `p = [x (8 states),
 //! r_long, r_lat]`, solved for every `p` at once ([`mpqp`]). Its piecewise-affine solution
-//! `U(p) = F_i p + G_i  if  H_i p <= k_i` is stored as a look-up [`table::Table`] per independent
-//! block (the paper's linearised channels), and located online without allocating.
+//! `U(p) = F_i p + G_i  if  H_i p <= k_i` is stored as a look-up [`Table`] per independent
+//! block (the paper's linearised channels); the table, its file format and its point location
+//! are the online crate's, `mca-table`, which the controllers use without linking a solver.
 //!
 //! Units: SI (rad, rad/s, m, m/s, m/s^2); the inputs are accelerations `[a_long_tran,
 //! a_long_rot, a_lat_tran, a_lat_rot]`.
@@ -25,21 +26,23 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod assemble;
 pub mod check;
 pub mod formulation;
 pub mod lp;
 pub mod mpqp;
 
-pub use formulation::{LinearMpc, MpQp};
-pub mod table;
-
+pub use formulation::{Condense, MpQp};
+pub use mca_table::{LinearMpc, Lookup, Table, TableError};
 pub use mpqp::Progress;
-pub use table::{Lookup, Table, TableError};
 
 /// Builds the table of a linear MPC: condense, solve the mpQP, store. `observer` sees progress.
 pub fn build(mpc: &LinearMpc, observer: &mut dyn FnMut(Progress)) -> Table {
     let start = std::time::Instant::now();
     let qp = mpc.condense();
     let solved = mpqp::solve(&qp, observer);
-    Table::from_solution(mpc, &solved, start.elapsed().as_secs_f64() * 1e3)
+    let mut table = assemble::assemble(mpc, &solved, 0.0);
+    // the whole build's wall time: condensing, the mpQP and the assembly with its tree's LPs
+    table.meta.build_ms = start.elapsed().as_secs_f64() * 1e3;
+    table
 }

@@ -23,6 +23,7 @@
 use std::collections::{HashSet, VecDeque};
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use crate::formulation::MpQp;
 use crate::lp::{chebyshev, maximize, LpResult};
@@ -447,32 +448,16 @@ pub fn solve(qp: &MpQp, observer: &mut dyn FnMut(Progress)) -> Vec<SolvedBlock> 
                 // a wave of candidates, their regions computed in parallel (the region of an
                 // active set depends on nothing else), then merged in order
                 let wave: Vec<Vec<usize>> = queue.drain(..).collect();
-                let threads = std::thread::available_parallelism()
-                    .map_or(1, |n| n.get())
-                    .min(wave.len())
-                    .max(1);
-                let chunk = wave.len().div_ceil(threads);
-                let results: Vec<(Vec<usize>, Outcome, usize)> = std::thread::scope(|sc| {
-                    let handles: Vec<_> = wave
-                        .chunks(chunk)
-                        .map(|part| {
-                            let local = &local;
-                            sc.spawn(move || {
-                                part.iter()
-                                    .map(|a| {
-                                        let mut n = 0;
-                                        let o = local.region(a, &mut n);
-                                        (a.clone(), o, n)
-                                    })
-                                    .collect::<Vec<_>>()
-                            })
-                        })
-                        .collect();
-                    handles
-                        .into_iter()
-                        .flat_map(|h| h.join().unwrap_or_default())
-                        .collect()
-                });
+                // rayon keeps the order, and a panic in one region's computation propagates
+                // (the hand-made thread waves before dropped a panicked worker's regions)
+                let results: Vec<(Vec<usize>, Outcome, usize)> = wave
+                    .par_iter()
+                    .map(|a| {
+                        let mut n = 0;
+                        let o = local.region(a, &mut n);
+                        (a.clone(), o, n)
+                    })
+                    .collect();
                 for (a, outcome, n) in results {
                     lps += n;
                     let Outcome::Found(reg) = outcome else {

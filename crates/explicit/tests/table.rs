@@ -1,7 +1,8 @@
 //! The explicit table against the online QP (Clarabel), brute force, a coupled problem, and its
 //! file format.
 
-use mca_explicit::{build, mpqp, LinearMpc, Lookup, MpQp, Table, TableError};
+use mca_explicit::assemble::assemble;
+use mca_explicit::{build, mpqp, Condense, LinearMpc, Lookup, MpQp, Table, TableError};
 use mca_model::Config;
 use proptest::prelude::*;
 use std::sync::OnceLock;
@@ -221,7 +222,7 @@ fn coupled_problem_gives_the_laws_of_its_blocks() {
     };
     let blocks = mpqp::blocks(&coupled);
     assert_eq!(blocks.len(), 1, "the rotation couples the channels");
-    let t_coupled = Table::from_solution(&rotated, &mpqp::solve(&coupled, &mut |_| {}), 0.0);
+    let t_coupled = assemble(&rotated, &mpqp::solve(&coupled, &mut |_| {}), 0.0);
     let t_blocks = build(&mpc, &mut |_| {});
     assert_eq!(t_blocks.blocks.len(), 2);
     let mut inside = 0;
@@ -363,10 +364,10 @@ fn a_decoded_table_with_a_bad_index_is_refused_by_name() {
         .to_string();
     assert!(e.contains("block 1") && e.contains("reference 0"), "{e}");
     let mut t = table.clone();
-    if let Some(mca_explicit::table::Node::Split { left, .. }) = t.blocks[0]
+    if let Some(mca_table::Node::Split { left, .. }) = t.blocks[0]
         .tree
         .iter_mut()
-        .find(|n| matches!(n, mca_explicit::table::Node::Split { .. }))
+        .find(|n| matches!(n, mca_table::Node::Split { .. }))
     {
         *left = 0;
     }

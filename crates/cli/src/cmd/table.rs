@@ -4,7 +4,7 @@ use std::io::IsTerminal;
 use std::path::Path;
 
 use indicatif::{ProgressBar, ProgressStyle};
-use mca_explicit::{LinearMpc, Table};
+use mca_explicit::{Condense, LinearMpc, Table};
 
 use crate::args::TableAction;
 use crate::common::{load_config, CliResult};
