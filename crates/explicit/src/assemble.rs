@@ -228,12 +228,8 @@ fn build_node(
         return leaf(tree, leaves);
     };
     // a split must leave each side with less than 31/32 of the regions: with overlapping
-    // bounding boxes a split that separates almost nothing duplicates them all, and before this
-    // test the tree of a 2257-region block (Np_e = 4 on the default box) had a million nodes,
-    // 204 MB of a 204 MB file. Measured there (`examples/lookup_time`, 20 000 random
-    // parameters): 7.8 MB, lookup 4.1 us against 3.8 us, build 3.7 s against 14 s; at 15/16,
-    // 2.9 MB and 5.4 us; at 3/4, 2.1 MB and 21 us. The default table keeps its lookup (644 ns
-    // against 648 ns) and its size (81 kB against 85 kB).
+    // bounding boxes a split that separates almost nothing duplicates them all (a million
+    // nodes, 204 MB, at Np_e = 4 on the default box; docs/decisions.md D16)
     if 32 * cost >= 31 * regions.len() {
         return leaf(tree, leaves);
     }

@@ -81,7 +81,7 @@ pub enum WarmSet {
     /// The rows the QP's data make active: `|ub| <= tol_active`, i.e. the rows active at the
     /// point the QP was linearised at (the guess). Rows the guess violates are left out: a guess
     /// rolled out far from the solution violates hundreds of rows, most of them inactive at the
-    /// optimum (measured: 465 iterations per QP with them, for a `hybrid-all` guess on a sine).
+    /// optimum (docs/decisions.md D13).
     FromData,
 }
 

@@ -50,10 +50,8 @@ pub struct IpmSettings {
     /// A multiplier above this marks the problem infeasible.
     pub infeasible_multiplier: f64,
     /// Below this mean complementarity each step gets one round of iterative refinement of the
-    /// stationarity equations: the barrier weights `lambda / t` then reach 1e10 and more, the
-    /// Riccati factors lose that many digits, and without refinement the stationarity residual
-    /// grows again while `mu` falls (measured on one random QP: 3e-7 at `mu` = 3e-9, 1e-6 at
-    /// 2e-10, 5e-6 at 1e-14, where the factorisation then failed).
+    /// stationarity equations: the barrier weights `lambda / t` then reach 1e10 and more and the
+    /// Riccati factors lose that many digits (docs/decisions.md D10).
     pub refine_below_mu: f64,
 }
 
@@ -343,7 +341,7 @@ impl RiccatiIpm {
         // carried by the step (`carried`: their norms, the arrays scaled in `take_step`) while
         // they are above their acceptable level, and recomputed from the iterate before a
         // decision to stop, near that level, and after a refined step (whose solve overwrites
-        // the arrays). Saves 3.5% of the step time on the lap (rti, median of five runs).
+        // the arrays). docs/decisions.md D12.
         let mut carried: Option<(f64, f64, f64, f64, f64)> = None;
         let status = loop {
             let was_carried = carried.is_some();
@@ -511,8 +509,7 @@ impl RiccatiIpm {
                 let v = r.dot(&w.z) - r.ub;
                 // Starting point: a soft row's slack barely positive and its bound multiplier
                 // `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish; with
-                // `nu = 1` instead the first iterations only grow `nu` towards `rho1`
-                // (measured on the multi-event scenario: 25 iterations per QP against 7).
+                // `nu = 1` the first iterations only grow `nu` (docs/decisions.md D9).
                 w.lam[i] = 1.0;
                 if r.soft {
                     w.xi[i] = v.max(0.0) + 1e-2;

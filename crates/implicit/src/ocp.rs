@@ -153,9 +153,8 @@ impl NmpcProblem {
             }
         }
         // the washout terms are convex scalar functions: their exact second derivative keeps
-        // the Hessian semidefinite and gives the SQP its fast local convergence (with the
-        // Gauss-Newton `2 rho'^2` instead, which underestimates it by about a quarter, the
-        // iterations converge only linearly: 10-80 per step on the multi-event scenario)
+        // the Hessian semidefinite and gives the SQP its fast local convergence (the
+        // Gauss-Newton `2 rho'^2` converges only linearly: docs/decisions.md D5)
         for (i, w) in self.washout_terms() {
             let (_, d1, d2) = w.term(x[i]);
             h[(i, i)] += d2;

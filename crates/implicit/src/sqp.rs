@@ -52,11 +52,8 @@ pub struct NmpcSettings {
     pub qp: IpmSettings,
     /// In `rti` mode, the interior-point QP's complementarity tolerance (instead of
     /// `qp.tol_mu`): one QP per step is an inexact step anyway, and a looser QP costs fewer
-    /// iterations at the same tracking (measured on multi-event: 4.1, 5.0, 5.5, 6.2 and 7.8
-    /// iterations at 1e-4, 1e-5, 1e-6, 1e-7 and 1e-10, RMSE equal to 1e-4; the iterate stays
-    /// interior, so its rows hold as well: largest violation 2.7e-5 at 1e-4, 1.3e-4 at 1e-6).
-    /// `sqp` mode needs exact QP steps to converge (with 1e-7 its iterations per step went from
-    /// 2.5 to 11).
+    /// iterations at the same tracking; `sqp` needs exact QP steps to converge (docs/decisions.md
+    /// D7).
     pub rti_qp_tol_mu: f64,
     /// In `rti` mode, the most QPs of one step: after the first, another SQP iteration
     /// (re-linearised at the new iterate) is taken while the next state `x_1` leaves one of the
