@@ -954,7 +954,7 @@ mod tests {
         for v in b.iter_mut() {
             *v = rnd();
         }
-        let mut qp = OcpQp::new(n, a, b);
+        let mut qp = OcpQp::new(n, a, b).unwrap();
         for st in qp.stages.iter_mut() {
             let mut m = MatZ::zeros();
             for v in m.iter_mut() {

@@ -35,7 +35,7 @@ pub mod sqp;
 pub use active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 pub use ipm::{IpmSettings, RiccatiIpm};
 pub use ocp::{NmpcProblem, RowKind, RowLayout};
-pub use qp::{OcpQp, QpInfo, QpResiduals, QpRow, QpSolution, QpSolver, QpStage, QpStatus};
+pub use qp::{OcpQp, QpError, QpInfo, QpResiduals, QpRow, QpSolution, QpSolver, QpStage, QpStatus};
 pub use sqp::{
     Guess, KktResiduals, Mode, NmpcSettings, NmpcSolver, QpSolverKind, SetupError, SolveReport,
     SolveStatus,

@@ -127,10 +127,11 @@ pub struct QpStage {
     pub g: VecZ,
     /// Offset of the transition to the next stage: `x_{k+1} = A x_k + B u_k + b_k`.
     pub b: VecX,
-    /// Rows; only `rows[..n_rows]` are used.
+    /// Rows; only `rows[..n_rows()]` are used.
     pub rows: [QpRow; MAX_ROWS],
-    /// Number of rows.
-    pub n_rows: usize,
+    /// Number of rows (at most [`MAX_ROWS`] by construction: set by [`Self::push_row`] and the
+    /// NMPC's row layout, checked at set-up).
+    pub(crate) n_rows: usize,
 }
 
 impl Default for QpStage {
@@ -146,6 +147,16 @@ impl Default for QpStage {
 }
 
 impl QpStage {
+    /// Number of rows.
+    pub fn n_rows(&self) -> usize {
+        self.n_rows
+    }
+
+    /// The rows in use.
+    pub fn used_rows(&self) -> &[QpRow] {
+        &self.rows[..self.n_rows]
+    }
+
     /// Appends a row; returns false when the stage is full (the NMPC's rows are written by
     /// their layout, checked against the capacity at set-up; this is for hand-made QPs).
     #[must_use = "a full stage drops the row"]
@@ -177,17 +188,34 @@ pub struct OcpQp {
     pub rho_l2: f64,
 }
 
+/// A QP that cannot be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum QpError {
+    /// A horizon of no stage.
+    #[error("a QP needs a horizon of at least one stage")]
+    EmptyHorizon,
+    /// A non-finite transition matrix.
+    #[error("the transition matrices must be finite")]
+    NonFiniteTransition,
+}
+
 impl OcpQp {
-    /// An empty QP over `n` stages (`n + 1` stage records).
-    pub fn new(n: usize, a: MatX, bm: SMatrix<f64, NX, NU>) -> Self {
-        Self {
+    /// An empty QP over `n >= 1` stages (`n + 1` stage records) with finite transition matrices.
+    pub fn new(n: usize, a: MatX, bm: SMatrix<f64, NX, NU>) -> Result<Self, QpError> {
+        if n == 0 {
+            return Err(QpError::EmptyHorizon);
+        }
+        if !a.iter().chain(bm.iter()).all(|v| v.is_finite()) {
+            return Err(QpError::NonFiniteTransition);
+        }
+        Ok(Self {
             a,
             bm,
             x0: VecX::zeros(),
             stages: vec![QpStage::default(); n + 1],
             rho_l1: 1e3,
             rho_l2: 1.0,
-        }
+        })
     }
 
     /// Horizon `N`.
@@ -348,4 +376,30 @@ pub(crate) fn stage_stationarity(
         r.fixed_rows_mut::<NX>(0).fill(0.0);
     }
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_qp_is_checked_when_it_is_made() {
+        let (a, b) = (MatX::identity(), SMatrix::<f64, NX, NU>::zeros());
+        assert_eq!(OcpQp::new(0, a, b).unwrap_err(), QpError::EmptyHorizon);
+        let mut bad = a;
+        bad[(2, 3)] = f64::NAN;
+        assert_eq!(
+            OcpQp::new(5, bad, b).unwrap_err(),
+            QpError::NonFiniteTransition
+        );
+        let qp = OcpQp::new(5, a, b).unwrap();
+        assert_eq!(qp.horizon(), 5);
+        // a stage holds MAX_ROWS rows and refuses one more
+        let mut st = QpStage::default();
+        for _ in 0..MAX_ROWS {
+            assert!(st.push_row(QpRow::new(&[(0, 1.0)], 1.0, false)));
+        }
+        assert!(!st.push_row(QpRow::new(&[(0, 1.0)], 1.0, false)));
+        assert_eq!(st.n_rows(), MAX_ROWS);
+    }
 }

@@ -108,6 +108,9 @@ pub enum SetupError {
         /// Entries a row holds.
         capacity: usize,
     },
+    /// The QP could not be made.
+    #[error("the NMPC's QP: {0}")]
+    Qp(String),
     /// A guess of the wrong length.
     #[error("guess has {got} {what}, the horizon needs {want}")]
     GuessLength {
@@ -321,7 +324,8 @@ impl NmpcSolver {
                 reason: "must be at least 1",
             });
         }
-        let mut qp = OcpQp::new(n, problem.model.ad, problem.model.bd);
+        let mut qp = OcpQp::new(n, problem.model.ad, problem.model.bd)
+            .map_err(|e| SetupError::Qp(e.to_string()))?;
         qp.rho_l1 = settings.rho_l1;
         qp.rho_l2 = settings.rho_l2;
         let ipm = RiccatiIpm::new(

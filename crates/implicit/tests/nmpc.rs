@@ -71,9 +71,9 @@ fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
             let mut g = df;
             // constraint values g = -ub of the linearisation at the perturbed points
             p.linearise_rows(k, &zp, &mut st);
-            let vp: Vec<f64> = st.rows[..st.n_rows].iter().map(|r| -r.ub).collect();
+            let vp: Vec<f64> = st.used_rows().iter().map(|r| -r.ub).collect();
             p.linearise_rows(k, &zm, &mut st);
-            for (j, row) in st.rows[..st.n_rows].iter().enumerate() {
+            for (j, row) in st.used_rows().iter().enumerate() {
                 g += lam[k][j] * (vp[j] + row.ub) / (2.0 * h);
             }
             if i < NX {
@@ -99,9 +99,9 @@ fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
         let mut g =
             (p.stage_cost(&xs, Some(&up), &r) - p.stage_cost(&xs, Some(&um), &r)) / (2.0 * h);
         p.linearise_rows(0, &zp, &mut st);
-        let vp: Vec<f64> = st.rows[..st.n_rows].iter().map(|r| -r.ub).collect();
+        let vp: Vec<f64> = st.used_rows().iter().map(|r| -r.ub).collect();
         p.linearise_rows(0, &zm, &mut st);
-        for (j, row) in st.rows[..st.n_rows].iter().enumerate() {
+        for (j, row) in st.used_rows().iter().enumerate() {
             g += lam[0][j] * (vp[j] + row.ub) / (2.0 * h);
         }
         g += (bd.transpose() * pi[1])[i - NX];
@@ -117,7 +117,7 @@ fn complementarity(s: &NmpcSolver) -> (f64, f64) {
     let (mut comp, mut min_lam) = (0.0f64, 0.0f64);
     for k in 0..=s.horizon() {
         p.linearise_rows(k, &stage_z(s, k), &mut st);
-        for (j, row) in st.rows[..st.n_rows].iter().enumerate() {
+        for (j, row) in st.used_rows().iter().enumerate() {
             let l = s.row_multipliers()[k][j];
             min_lam = min_lam.min(l);
             comp = comp.max((l * row.ub).abs());

@@ -53,7 +53,7 @@ fn some_rows_are_active() {
     let (_, z) = solve_ipm(&qp);
     let mut active = 0;
     for (k, st) in qp.stages.iter().enumerate() {
-        for r in &st.rows[..st.n_rows] {
+        for r in st.used_rows() {
             if (r.dot(&z[k]) - r.ub).abs() < 1e-6 {
                 active += 1;
             }

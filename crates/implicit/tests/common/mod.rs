@@ -47,7 +47,7 @@ pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQ
     for v in b.iter_mut() {
         *v = 0.5 * g.unit();
     }
-    let mut qp = OcpQp::new(n, a, b);
+    let mut qp = OcpQp::new(n, a, b).unwrap();
     qp.rho_l1 = 50.0;
     qp.rho_l2 = 2.0;
     for v in qp.x0.iter_mut() {
@@ -158,7 +158,7 @@ pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) 
     let ui = |k: usize| n * NX + k * NU;
     let mut n_soft = 0;
     for st in &qp.stages {
-        n_soft += st.rows[..st.n_rows].iter().filter(|r| r.soft).count();
+        n_soft += st.used_rows().iter().filter(|r| r.soft).count();
     }
     let nv = n * (NX + NU) + n_soft;
     let mut p = vec![vec![0.0; nv]; nv];
@@ -228,7 +228,7 @@ pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) 
     let n_eq = a_rows.len();
     let mut soft_slack = Vec::new();
     for (k, st) in qp.stages.iter().enumerate() {
-        for r in &st.rows[..st.n_rows] {
+        for r in st.used_rows() {
             let mut row = vec![0.0; nv];
             let mut rhs = r.ub;
             for j in 0..r.nnz as usize {
