@@ -378,3 +378,60 @@ fn a_decoded_table_with_a_bad_index_is_refused_by_name() {
     // the built table itself is valid
     assert!(table.validate().is_ok());
 }
+
+/// The k-d tree stays compact where bounding boxes overlap (Np_e = 4 on the default box: a
+/// million nodes and 204 MB before; docs/decisions.md D16), and a lookup through it finds what a
+/// search of every region finds.
+#[test]
+fn the_tree_is_compact_and_agrees_with_a_full_search() {
+    let mut cfg = mca_model::Config::default();
+    cfg.explicit.horizon = 4;
+    let table = build(&LinearMpc::paper(&cfg), &mut |_| {});
+    let bytes = table.to_bytes().len();
+    assert!(bytes < 20_000_000, "{bytes} bytes");
+    let mut flat = table.clone();
+    for b in &mut flat.blocks {
+        assert!(!b.tree.is_empty());
+        assert!(
+            b.tree.len() < 20 * b.regions.len(),
+            "{} nodes",
+            b.tree.len()
+        );
+        b.tree.clear();
+        b.leaf_regions.clear();
+    }
+    let mut seed = 0x2545_f491_4f6c_dd1du64;
+    let mut rnd = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (mut u1, mut u2) = (vec![0.0; table.n_u], vec![0.0; table.n_u]);
+    let mut inside = 0;
+    for _ in 0..4000 {
+        let p: Vec<f64> = table
+            .mpc
+            .param_box
+            .iter()
+            .map(|&(lo, hi)| 0.5 * (lo + hi) + 0.5 * (hi - lo) * rnd())
+            .collect();
+        let a = table.evaluate(&p, &mut u1);
+        let b = flat.evaluate(&p, &mut u2);
+        assert_eq!(
+            matches!(a, Lookup::Inside(_)),
+            matches!(b, Lookup::Inside(_)),
+            "{p:?}"
+        );
+        if matches!(a, Lookup::Inside(_)) {
+            inside += 1;
+            // on a shared facet two regions may both hold: their laws agree there
+            let d = u1
+                .iter()
+                .zip(&u2)
+                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(d < 1e-6, "{d} at {p:?}");
+        }
+    }
+    assert!(inside > 100, "{inside} inside");
+}
