@@ -12,7 +12,7 @@ fn main() {
         Some("sqp") => Mode::Sqp,
         _ => Mode::Rti,
     };
-    let steps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(2001);
+    let steps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let verbose = args.next().is_some();
     let cfg = Config::default();
     let mut settings = NmpcSettings {
