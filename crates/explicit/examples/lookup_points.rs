@@ -15,7 +15,10 @@ fn main() {
     let t = Table::from_bytes(&bytes, &path).expect("a valid table file");
     let mut u = vec![0.0; t.n_u];
     for line in std::io::stdin().lock().lines().map_while(Result::ok) {
-        let p: Vec<f64> = line.split_whitespace().filter_map(|s| s.parse().ok()).collect();
+        let p: Vec<f64> = line
+            .split_whitespace()
+            .filter_map(|s| s.parse().ok())
+            .collect();
         if p.len() != t.n_p {
             println!("bad line: {} numbers, the table takes {}", p.len(), t.n_p);
             continue;
@@ -24,7 +27,11 @@ fn main() {
         let s: Vec<String> = u.iter().map(|v| format!("{v:.6e}")).collect();
         println!(
             "{} {}",
-            if matches!(r, Lookup::Inside(_)) { "inside" } else { "outside" },
+            if matches!(r, Lookup::Inside(_)) {
+                "inside"
+            } else {
+                "outside"
+            },
             s.join(" ")
         );
     }
