@@ -1,5 +1,6 @@
 //! The figures the redesign must keep: the multi-event scenario's RMSE and iteration counts in
-//! `rti` and `sqp` with both QP solvers, a hybrid run, and the explicit table's region counts,
+//! `rti` and `sqp` with both QP solvers, a hybrid run, the paper's warm-start comparison (SQP
+//! iterations per step of every strategy) and the explicit table's region counts,
 //! pinned as they were measured before the redesign (issue 11). A change to any of them must be
 //! intended, and written in `docs/decisions.md` with the new figure.
 //!
@@ -92,6 +93,46 @@ fn hybrid_figures_are_kept() {
     let s = run(&mut c);
     assert_pinned("hybrid-first sqp", figures(&s), PIN_HYBRID_FIRST_SQP);
     assert_eq!(s.explicit_misses, Some(PIN_HYBRID_MISSES));
+}
+
+/// The paper's experiment on its multi-event figure: SQP iterations per step of each warm start
+/// (sqp, IPM, the hybrid controller), the figure the warm starts are compared by; one test per
+/// strategy, so that they run side by side. Issue 12 (a globalised SQP) is expected to change
+/// these; a change is written in docs/decisions.md.
+fn warm_start_iterations(strategy: WarmStart, want: f64) {
+    let cfg = Config::default();
+    let table = build(&LinearMpc::paper(&cfg), &mut |_| {});
+    let settings = settings(Mode::Sqp, QpSolverKind::Ipm);
+    let mut c = HybridController::new(&cfg, settings, strategy, table).unwrap();
+    let s = run(&mut c);
+    let it = s.iterations.mean.unwrap();
+    eprintln!("PIN {strategy}: {it}");
+    if std::env::var("PIN_PRINT").is_err() {
+        assert!(
+            (it - want).abs() <= 0.01,
+            "{strategy}: {it} iterations per step, pinned {want}"
+        );
+    }
+}
+
+#[test]
+fn warm_start_cold_is_kept() {
+    warm_start_iterations(WarmStart::Cold, 10.7565);
+}
+
+#[test]
+fn warm_start_hold_first_is_kept() {
+    warm_start_iterations(WarmStart::HoldFirst, 8.983);
+}
+
+#[test]
+fn warm_start_hybrid_all_is_kept() {
+    warm_start_iterations(WarmStart::HybridAll, 6.4645);
+}
+
+#[test]
+fn warm_start_shift_is_kept() {
+    warm_start_iterations(WarmStart::Shift, 2.4735);
 }
 
 #[test]
