@@ -28,16 +28,14 @@
 use std::time::Instant;
 
 use mca_model::{NU, NX};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
 use crate::qp::{
     stage_stationarity, OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStatus, VecZ, MAX_ROWS,
 };
 use crate::riccati::{self, Scratch, StageFactor, Transitions};
 
-type MatX = SMatrix<f64, NX, NX>;
-type VecX = SVector<f64, NX>;
-type VecU = SVector<f64, NU>;
+use crate::qp::{MatX, VecU, VecX};
 
 /// Settings of the active-set method.
 #[derive(Clone, Copy, Debug, PartialEq)]

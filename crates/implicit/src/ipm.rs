@@ -29,11 +29,7 @@ use nalgebra::{SMatrix, SVector};
 use crate::qp::{OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStatus, VecZ, MAX_ROWS};
 use crate::riccati::{self, Transitions};
 
-type MatX = SMatrix<f64, NX, NX>;
-type MatZ = SMatrix<f64, NZ, NZ>;
-type VecX = SVector<f64, NX>;
-type VecU = SVector<f64, NU>;
-use crate::qp::NZ;
+use crate::qp::{MatX, MatZ, VecU, VecX};
 
 /// Settings of the interior-point method.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -657,8 +653,6 @@ impl RiccatiIpm {
     #[inline(never)]
     fn refine(&mut self, qp: &OcpQp) -> bool {
         let n = self.horizon();
-        let mut tmp_x = VecX::zeros();
-        let mut tmp_u = VecU::zeros();
         for k in 0..=n {
             let st = &qp.stages[k];
             let dpi_next = if k < n {
@@ -666,32 +660,10 @@ impl RiccatiIpm {
             } else {
                 VecX::zeros()
             };
-            if k < n {
-                self.tr.a.tr_mul_vec(&dpi_next, &mut tmp_x);
-                self.tr.b.tr_mul_vec(&dpi_next, &mut tmp_u);
-            }
             let w = &mut self.work[k];
-            let mut e = st.h * w.dz + w.rz;
-            for i in 0..st.n_rows {
-                st.rows[i].axpy(w.dlam[i], &mut e);
-            }
-            if k < n {
-                for i in 0..NX {
-                    e[i] += tmp_x[i];
-                }
-                for i in 0..NU {
-                    e[NX + i] += tmp_u[i];
-                }
-            } else {
-                e.fixed_rows_mut::<NU>(NX).fill(0.0);
-            }
-            if k > 0 {
-                for i in 0..NX {
-                    e[i] -= w.dpi[i];
-                }
-            } else {
-                e.fixed_rows_mut::<NX>(0).fill(0.0);
-            }
+            // the stationarity residual of the step, with the residual `rz` as its gradient
+            let e =
+                crate::qp::stationarity(qp, &self.tr, k, &w.rz, &w.dz, &w.dlam, &w.dpi, &dpi_next);
             let m = st.n_rows;
             w.saved.dz = w.dz;
             w.saved.dpi = w.dpi;

@@ -29,10 +29,13 @@ pub const MAX_ROW_NNZ: usize = 6;
 /// Most one-sided rows of one stage.
 pub const MAX_ROWS: usize = 48;
 
-type MatX = SMatrix<f64, NX, NX>;
-type MatZ = SMatrix<f64, NZ, NZ>;
-type VecX = SVector<f64, NX>;
-type VecU = SVector<f64, NU>;
+/// The QP layer's block types (the platform's dimensions), shared by its solvers.
+pub(crate) type MatX = SMatrix<f64, NX, NX>;
+pub(crate) type MatUX = SMatrix<f64, NU, NX>;
+pub(crate) type MatU = SMatrix<f64, NU, NU>;
+pub(crate) type MatZ = SMatrix<f64, NZ, NZ>;
+pub(crate) type VecX = SVector<f64, NX>;
+pub(crate) type VecU = SVector<f64, NU>;
 /// A stage vector `[x; u]`.
 pub type VecZ = SVector<f64, NZ>;
 
@@ -350,8 +353,24 @@ pub(crate) fn stage_stationarity(
     pi: &VecX,
     pi_next: &VecX,
 ) -> VecZ {
+    stationarity(qp, tr, k, &qp.stages[k].g, z, lam, pi, pi_next)
+}
+
+/// [`stage_stationarity`] with the gradient `g` given (the IPM's iterative refinement takes the
+/// residual of its Newton system as the gradient, and the step as `z`).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn stationarity(
+    qp: &OcpQp,
+    tr: &Transitions,
+    k: usize,
+    g: &VecZ,
+    z: &VecZ,
+    lam: &[f64],
+    pi: &VecX,
+    pi_next: &VecX,
+) -> VecZ {
     let st = &qp.stages[k];
-    let mut r = st.h * z + st.g;
+    let mut r = st.h * z + g;
     for (row, &l) in st.rows[..st.n_rows].iter().zip(lam) {
         row.axpy(l, &mut r);
     }

@@ -15,15 +15,7 @@
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
-use crate::qp::NZ;
-
-type MatX = SMatrix<f64, NX, NX>;
-type MatUX = SMatrix<f64, NU, NX>;
-type MatU = SMatrix<f64, NU, NU>;
-type MatZ = SMatrix<f64, NZ, NZ>;
-type VecX = SVector<f64, NX>;
-type VecU = SVector<f64, NU>;
-type VecZ = SVector<f64, NZ>;
+use crate::qp::{MatU, MatUX, MatX, MatZ, VecU, VecX, VecZ};
 
 /// Sparsity of a fixed matrix: its nonzero entries `(row, col, value)`.
 ///
