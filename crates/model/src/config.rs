@@ -1041,6 +1041,15 @@ fn in_range(key: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<(), Inval
     }
 }
 
+/// Runs a check on a configuration value under the key spelled by the very path that reads it
+/// (`check!(positive, self.platform.ts_s)` checks `platform.ts_s` and names it so): the key
+/// cannot drift from the field.
+macro_rules! check {
+    ($f:ident, $s:ident.$sec:ident.$key:ident $(, $arg:expr)* $(,)?) => {
+        $f(concat!(stringify!($sec), ".", stringify!($key)), $s.$sec.$key $(, $arg)*)
+    };
+}
+
 /// The longest NMPC horizon a configuration may ask for, steps (10 s at the default step; the
 /// solver's memory grows linearly with it).
 pub const MAX_HORIZON: i64 = 1000;
@@ -1088,11 +1097,11 @@ impl Config {
     /// Checks every value; the first refusal names its key.
     pub fn validate(&self) -> Result<(), Invalid> {
         let p = &self.platform;
-        positive("platform.ts_s", p.ts_s)?;
-        in_range("platform.ts_s", p.ts_s, 1e-4, 1.0, "s")?;
-        positive("platform.lag_tau_s", p.lag_tau_s)?;
-        in_range("platform.lag_tau_s", p.lag_tau_s, 1e-5, 10.0, "s")?;
-        positive("platform.gravity_mps2", p.gravity_mps2)?;
+        check!(positive, self.platform.ts_s)?;
+        check!(in_range, self.platform.ts_s, 1e-4, 1.0, "s")?;
+        check!(positive, self.platform.lag_tau_s)?;
+        check!(in_range, self.platform.lag_tau_s, 1e-5, 10.0, "s")?;
+        check!(positive, self.platform.gravity_mps2)?;
 
         let l = &self.limits;
         for (key, b) in [
@@ -1113,18 +1122,14 @@ impl Config {
         ] {
             bound(key, b)?;
         }
-        positive("limits.displacement_radius_m", l.displacement_radius_m)?;
-        positive(
-            "limits.braking_displacement_radius_m",
-            l.braking_displacement_radius_m,
-        )?;
+        check!(positive, self.limits.displacement_radius_m)?;
+        check!(positive, self.limits.braking_displacement_radius_m,)?;
 
-        let b = &self.braking;
-        non_negative("braking.c_v", b.c_v)?;
-        non_negative("braking.c_w", b.c_w)?;
-        non_negative("braking.c_u", b.c_u)?;
-        non_negative("braking.t_brk_p_s", b.t_brk_p_s)?;
-        non_negative("braking.t_brk_theta_s", b.t_brk_theta_s)?;
+        check!(non_negative, self.braking.c_v)?;
+        check!(non_negative, self.braking.c_w)?;
+        check!(non_negative, self.braking.c_u)?;
+        check!(non_negative, self.braking.t_brk_p_s)?;
+        check!(non_negative, self.braking.t_brk_theta_s)?;
 
         let c = &self.cost;
         for (i, w) in c.w_f.iter().enumerate() {
@@ -1173,8 +1178,8 @@ impl Config {
                 "must be a positive number",
             ));
         }
-        positive("nmpc.tol", nm.tol)?;
-        positive("nmpc.rti_qp_tol_mu", nm.rti_qp_tol_mu)?;
+        check!(positive, self.nmpc.tol)?;
+        check!(positive, self.nmpc.rti_qp_tol_mu)?;
         if !(1..=50).contains(&nm.rti_max_iterations) {
             return Err(Invalid::new(
                 "nmpc.rti_max_iterations",
@@ -1182,13 +1187,13 @@ impl Config {
                 "must be between 1 and 50",
             ));
         }
-        non_negative("nmpc.rti_circle_tol_m", nm.rti_circle_tol_m)?;
-        positive("nmpc.soft_l1", nm.soft_l1)?;
-        non_negative("nmpc.soft_l2", nm.soft_l2)?;
-        non_negative("nmpc.time_budget_ms", nm.time_budget_ms)?;
+        check!(non_negative, self.nmpc.rti_circle_tol_m)?;
+        check!(positive, self.nmpc.soft_l1)?;
+        check!(non_negative, self.nmpc.soft_l2)?;
+        check!(non_negative, self.nmpc.time_budget_ms)?;
 
         let e = &self.explicit;
-        positive("explicit.ts_s", e.ts_s)?;
+        check!(positive, self.explicit.ts_s)?;
         if e.horizon <= 0 {
             return Err(Invalid::new(
                 "explicit.horizon",
@@ -1198,22 +1203,22 @@ impl Config {
         }
         non_negative("explicit.w_y[0]", e.w_y[0])?;
         non_negative("explicit.w_y[1]", e.w_y[1])?;
-        positive("explicit.w_u", e.w_u)?;
-        positive("explicit.s_bound_m", e.s_bound_m)?;
-        positive("explicit.a_tran_bound_mps2", e.a_tran_bound_mps2)?;
-        positive("explicit.a_rot_bound_deg_s2", e.a_rot_bound_deg_s2)?;
-        positive("explicit.reference_bound_mps2", e.reference_bound_mps2)?;
+        check!(positive, self.explicit.w_u)?;
+        check!(positive, self.explicit.s_bound_m)?;
+        check!(positive, self.explicit.a_tran_bound_mps2)?;
+        check!(positive, self.explicit.a_rot_bound_deg_s2)?;
+        check!(positive, self.explicit.reference_bound_mps2)?;
 
         let w = &self.washout;
-        positive("washout.hp_cutoff_hz", w.hp_cutoff_hz)?;
-        positive("washout.hp_damping", w.hp_damping)?;
-        non_negative("washout.return_stiffness_1_s2", w.return_stiffness_1_s2)?;
-        non_negative("washout.return_damping_1_s", w.return_damping_1_s)?;
-        positive("washout.lp_cutoff_hz", w.lp_cutoff_hz)?;
-        positive("washout.lp_damping", w.lp_damping)?;
-        positive("washout.tilt_gain_1_s", w.tilt_gain_1_s)?;
-        positive("washout.tilt_rate_gain_1_s", w.tilt_rate_gain_1_s)?;
-        positive("washout.tilt_rate_margin", w.tilt_rate_margin)?;
+        check!(positive, self.washout.hp_cutoff_hz)?;
+        check!(positive, self.washout.hp_damping)?;
+        check!(non_negative, self.washout.return_stiffness_1_s2)?;
+        check!(non_negative, self.washout.return_damping_1_s)?;
+        check!(positive, self.washout.lp_cutoff_hz)?;
+        check!(positive, self.washout.lp_damping)?;
+        check!(positive, self.washout.tilt_gain_1_s)?;
+        check!(positive, self.washout.tilt_rate_gain_1_s)?;
+        check!(positive, self.washout.tilt_rate_margin)?;
         if w.tilt_rate_margin > 1.0 {
             return Err(Invalid::new(
                 "washout.tilt_rate_margin",
@@ -1222,19 +1227,18 @@ impl Config {
             ));
         }
 
-        let t = &self.track;
-        positive("track.v_max_kmh", t.v_max_kmh)?;
-        positive("track.a_lat_max_mps2", t.a_lat_max_mps2)?;
-        positive("track.a_long_max_mps2", t.a_long_max_mps2)?;
-        positive("track.a_brake_max_mps2", t.a_brake_max_mps2)?;
-        positive("track.step_m", t.step_m)?;
-        non_negative("track.smoothing_m", t.smoothing_m)?;
+        check!(positive, self.track.v_max_kmh)?;
+        check!(positive, self.track.a_lat_max_mps2)?;
+        check!(positive, self.track.a_long_max_mps2)?;
+        check!(positive, self.track.a_brake_max_mps2)?;
+        check!(positive, self.track.step_m)?;
+        check!(non_negative, self.track.smoothing_m)?;
 
         let q = &self.perception;
-        positive("perception.k", q.k)?;
-        non_negative("perception.tau_a_s", q.tau_a_s)?;
-        positive("perception.tau_l_s", q.tau_l_s)?;
-        positive("perception.tau_s_s", q.tau_s_s)?;
+        check!(positive, self.perception.k)?;
+        check!(non_negative, self.perception.tau_a_s)?;
+        check!(positive, self.perception.tau_l_s)?;
+        check!(positive, self.perception.tau_s_s)?;
         if (q.tau_l_s - q.tau_s_s).abs() <= 1e-9 * q.tau_l_s {
             return Err(Invalid::new(
                 "perception.tau_s_s",
@@ -1242,14 +1246,14 @@ impl Config {
                 "must differ from perception.tau_l_s",
             ));
         }
-        finite("perception.scale", q.scale)?;
-        non_negative("drive.lowpass_hz", self.drive.lowpass_hz)?;
+        check!(finite, self.perception.scale)?;
+        check!(non_negative, self.drive.lowpass_hz)?;
 
         let sv = &self.supervisor;
-        in_range("supervisor.tolerance", sv.tolerance, 0.0, 0.1, "(SI units)")?;
-        in_range("supervisor.engage_s", sv.engage_s, 0.0, 600.0, "s")?;
-        in_range("supervisor.stale_s", sv.stale_s, 0.0, 60.0, "s")?;
-        in_range("supervisor.invalid_s", sv.invalid_s, 0.0, 60.0, "s")?;
+        check!(in_range, self.supervisor.tolerance, 0.0, 0.1, "(SI units)")?;
+        check!(in_range, self.supervisor.engage_s, 0.0, 600.0, "s")?;
+        check!(in_range, self.supervisor.stale_s, 0.0, 60.0, "s")?;
+        check!(in_range, self.supervisor.invalid_s, 0.0, 60.0, "s")?;
         if !(1..=1_000_000).contains(&sv.max_fallbacks) {
             return Err(Invalid::new(
                 "supervisor.max_fallbacks",
@@ -1257,48 +1261,36 @@ impl Config {
                 "must be between 1 and 1000000 steps",
             ));
         }
-        in_range("supervisor.reengage_s", sv.reengage_s, 0.0, 3600.0, "s")?;
-        in_range(
-            "supervisor.stop_horizon_s",
-            sv.stop_horizon_s,
-            0.1,
-            600.0,
-            "s",
-        )?;
-        in_range(
-            "supervisor.brake_rate_1_s",
-            sv.brake_rate_1_s,
-            0.01,
-            100.0,
-            "1/s",
-        )?;
-        in_range(
-            "supervisor.brake_tilt_time_s",
-            sv.brake_tilt_time_s,
+        check!(in_range, self.supervisor.reengage_s, 0.0, 3600.0, "s")?;
+        check!(in_range, self.supervisor.stop_horizon_s, 0.1, 600.0, "s",)?;
+        check!(in_range, self.supervisor.brake_rate_1_s, 0.01, 100.0, "1/s",)?;
+        check!(
+            in_range,
+            self.supervisor.brake_tilt_time_s,
             0.01,
             100.0,
             "s",
         )?;
-        in_range(
-            "supervisor.brake_tilt_rate_time_s",
-            sv.brake_tilt_rate_time_s,
+        check!(
+            in_range,
+            self.supervisor.brake_tilt_rate_time_s,
             0.01,
             100.0,
             "s",
         )?;
-        in_range(
-            "supervisor.brake_tilt_rate_share",
-            sv.brake_tilt_rate_share,
+        check!(
+            in_range,
+            self.supervisor.brake_tilt_rate_share,
             0.01,
             1.0,
             "",
         )?;
         let g = &self.guard;
-        positive("guard.max_mps2", g.max_mps2)?;
-        positive("guard.max_rate_mps3", g.max_rate_mps3)?;
-        in_range("guard.hold_s", g.hold_s, 0.0, 60.0, "s")?;
-        in_range("guard.decay_s", g.decay_s, 1e-3, 60.0, "s")?;
-        non_negative("guard.lowpass_hz", g.lowpass_hz)?;
+        check!(positive, self.guard.max_mps2)?;
+        check!(positive, self.guard.max_rate_mps3)?;
+        check!(in_range, self.guard.hold_s, 0.0, 60.0, "s")?;
+        check!(in_range, self.guard.decay_s, 1e-3, 60.0, "s")?;
+        check!(non_negative, self.guard.lowpass_hz)?;
         if g.lowpass_hz > 0.0 && g.lowpass_hz >= 0.5 / p.ts_s {
             return Err(Invalid::new(
                 "guard.lowpass_hz",
