@@ -26,6 +26,13 @@ fn run(c: &mut dyn Controller) -> Summary {
         .reference(cfg.platform.ts_s)
         .unwrap();
     let (_, s) = mca_sim::runner::run(&cfg, c, "multi-event", &r, &Faults::none(), |_| {}).unwrap();
+    // every pinned figure was measured with every command inside the hard limits
+    assert_eq!(s.steps, 2000);
+    assert!(
+        s.max_commanded_violation <= cfg.supervisor.tolerance,
+        "a command broke a limit by {}",
+        s.max_commanded_violation
+    );
     s
 }
 
