@@ -41,8 +41,8 @@ impl HybridController {
         strategy: WarmStart,
         table: Table,
     ) -> Result<Self, ControllerError> {
-        let mut nmpc = NmpcController::with_any_strategy(cfg, settings, strategy)?;
-        nmpc.set_previous_needs_convergence(true);
+        // only a converged solve's first input becomes the next `hold-first` guess
+        let nmpc = NmpcController::with_any_strategy(cfg, settings, strategy, true)?;
         Ok(Self {
             nmpc,
             hold_steps: (cfg.explicit.ts_s / cfg.platform.ts_s).round().max(1.0) as usize,
@@ -90,8 +90,8 @@ impl HybridController {
     }
 
     /// Locates `(x, r)`, sets the strategy's guess (as a step does) and returns whether the
-    /// parameter was inside the table and whether the strategy missed it.
-    fn guess(&mut self, x: &State, r: &Output) -> (bool, bool) {
+    /// parameter was inside the table (outside is a counted miss).
+    fn guess(&mut self, x: &State, r: &Output) -> bool {
         let inside = self.locate(x, r);
         let strategy = self.nmpc.warm_start();
         if strategy.uses_table() && inside {
@@ -114,13 +114,13 @@ impl HybridController {
             let g = self.nmpc.own_guess();
             self.nmpc.set_guess(x, g);
         }
-        (inside, !inside)
+        inside
     }
 
     /// Locates `(x, r)` in the table and sets the strategy's guess (as a step would); returns
     /// whether the parameter was inside the table. For tests and inspection.
     pub fn guess_for(&mut self, x: &State, r: &Output) -> bool {
-        self.guess(x, r).0
+        self.guess(x, r)
     }
 }
 
@@ -144,10 +144,9 @@ impl Controller for HybridController {
             u.fill(0.0);
             return StepReport::simple(StepStatus::NonFinite, false);
         }
-        let (inside, miss) = self.guess(x, &reference[0]);
-        self.inside = inside;
+        self.inside = self.guess(x, &reference[0]);
         let mut rep = self.nmpc.solve_and_command(x, reference, u);
-        rep.explicit_miss = miss;
+        rep.explicit_miss = !self.inside;
         rep
     }
 

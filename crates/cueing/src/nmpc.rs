@@ -118,14 +118,17 @@ impl NmpcController {
         if strategy.uses_table() {
             return Err(ControllerError::NeedsTable(strategy.as_str()));
         }
-        Self::with_any_strategy(cfg, settings, strategy)
+        Self::with_any_strategy(cfg, settings, strategy, false)
     }
 
-    /// As [`Self::new`], any strategy (the hybrid controller supplies the table's guesses).
+    /// As [`Self::new`], any strategy (the hybrid controller supplies the table's guesses);
+    /// `previous_needs_convergence`: only a converged solve's first input becomes the next
+    /// `hold-first` guess (the hybrid controller's rule; alone, a usable iterate's counts too).
     pub(crate) fn with_any_strategy(
         cfg: &Config,
         settings: NmpcSettings,
         strategy: WarmStart,
+        previous_needs_convergence: bool,
     ) -> Result<Self, ControllerError> {
         Ok(Self {
             solver: NmpcSolver::new(NmpcProblem::new(cfg)?, settings)?,
@@ -133,7 +136,7 @@ impl NmpcController {
             constraints: Constraints::new(cfg),
             has_previous: false,
             previous_first: Input::zeros(),
-            previous_needs_convergence: strategy.uses_table(),
+            previous_needs_convergence,
             last: None,
             plan: vec![Input::zeros(); cfg.horizon()],
             plan_age: 0,
@@ -141,10 +144,6 @@ impl NmpcController {
             budget: settings.time_budget,
             forced: false,
         })
-    }
-
-    pub(crate) fn set_previous_needs_convergence(&mut self, on: bool) {
-        self.previous_needs_convergence = on;
     }
 
     /// The strategy.

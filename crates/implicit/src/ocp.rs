@@ -23,7 +23,7 @@ use mca_model::{
 };
 use nalgebra::SMatrix;
 
-use crate::qp::{QpRow, QpStage, VecZ, MAX_ROW_NNZ, NZ};
+use crate::qp::{QpRow, QpStage, VecZ, MAX_ROWS, MAX_ROW_NNZ, NZ};
 use crate::sqp::SetupError;
 
 /// The problem data: model, weights, limits, horizon.
@@ -31,8 +31,8 @@ use crate::sqp::SetupError;
 pub struct NmpcProblem {
     /// The 12-state model.
     pub model: PlatformModel,
-    /// Horizon `N`.
-    pub horizon: usize,
+    /// Horizon `N` (the row layout is built for it, so it is fixed when the problem is made).
+    horizon: usize,
     /// Reference over the horizon.
     pub reference: ReferenceMode,
     /// `W_f` diagonal.
@@ -170,6 +170,11 @@ impl NmpcProblem {
         }
     }
 
+    /// Horizon `N`.
+    pub fn horizon(&self) -> usize {
+        self.horizon
+    }
+
     /// The row layout of the stages' constraints.
     pub fn layout(&self) -> &RowLayout {
         &self.layout
@@ -240,9 +245,6 @@ pub enum RowKind {
         tangent: u8,
     },
 }
-
-/// The most rows a stage's QP holds.
-pub use crate::qp::MAX_ROWS;
 
 /// A row's definition: what [`NmpcProblem::linearise_rows`] evaluates.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -206,6 +206,18 @@ impl NmpcSettings {
     }
 }
 
+/// The solution of the QP solver that solved the last QP.
+fn solution_of<'a>(
+    by: QpSolverKind,
+    active: &'a ActiveSetQp,
+    ipm: &'a RiccatiIpm,
+) -> &'a QpSolution {
+    match by {
+        QpSolverKind::ActiveSet => active.solution(),
+        QpSolverKind::Ipm => ipm.solution(),
+    }
+}
+
 /// The guess a solve starts from ([`NmpcSolver::warm_start`]).
 #[derive(Clone, Copy)]
 pub enum Guess<'a> {
@@ -316,14 +328,8 @@ impl NmpcSolver {
     /// Allocates the solver for `problem`.
     pub fn new(problem: NmpcProblem, settings: NmpcSettings) -> Result<Self, SetupError> {
         settings.validate()?;
-        let n = problem.horizon;
-        if n == 0 {
-            return Err(SetupError::Setting {
-                name: "horizon",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
-        }
+        // at least 1: the problem refuses an empty horizon
+        let n = problem.horizon();
         let mut qp = OcpQp::new(n, problem.model.ad, problem.model.bd)
             .map_err(|e| SetupError::Qp(e.to_string()))?;
         qp.rho_l1 = settings.rho_l1;
@@ -379,12 +385,6 @@ impl NmpcSolver {
         Ok(())
     }
 
-    /// The working set the active-set QP solver starts the next solve from (later SQP
-    /// iterations of that solve keep the previous QP's). Ignored by the IPM.
-    pub fn set_qp_warm_start(&mut self, warm: WarmSet) {
-        self.first_warm = warm;
-    }
-
     /// How many QPs the active-set solver could not solve (its hard version infeasible, its cap
     /// or a numerical failure) and the IPM solved instead, since set-up.
     pub fn qp_fallbacks(&self) -> u64 {
@@ -393,15 +393,12 @@ impl NmpcSolver {
 
     /// The last QP's solution (the step and its multipliers).
     fn qp_solution(&self) -> &QpSolution {
-        match self.solved_by {
-            QpSolverKind::ActiveSet => self.active.solution(),
-            QpSolverKind::Ipm => self.ipm.solution(),
-        }
+        solution_of(self.solved_by, &self.active, &self.ipm)
     }
 
     /// Horizon `N`.
     pub fn horizon(&self) -> usize {
-        self.problem.horizon
+        self.problem.horizon()
     }
 
     /// The QP of the last SQP iteration (its linearisation), e.g. for benchmarks.
@@ -417,13 +414,6 @@ impl NmpcSolver {
     /// The solution (or guess): inputs `u_0..u_{N-1}`.
     pub fn inputs(&self) -> &[Input] {
         &self.u
-    }
-
-    /// Mutable access to the guess of the next solve (states and inputs); the duals are
-    /// discarded (use [`Self::shift`] to keep them).
-    pub fn guess_mut(&mut self) -> (&mut [State], &mut [Input]) {
-        self.duals_valid = false;
-        (&mut self.x, &mut self.u)
     }
 
     /// Sets a full primal guess.
@@ -803,10 +793,8 @@ impl NmpcSolver {
             self.trial(alpha);
             std::mem::swap(&mut self.x, &mut self.xt);
             std::mem::swap(&mut self.u, &mut self.ut);
-            let sol = match self.solved_by {
-                QpSolverKind::ActiveSet => self.active.solution(),
-                QpSolverKind::Ipm => self.ipm.solution(),
-            };
+            // (by field, so that the multipliers can be written beside it)
+            let sol = solution_of(self.solved_by, &self.active, &self.ipm);
             self.lam.copy_from_slice(&sol.lambda);
             self.pi.copy_from_slice(&sol.pi);
             self.pi[0] = State::zeros();

@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 use mca_implicit::qp::{QpStage, VecZ, NZ};
-use mca_implicit::{Mode, NmpcProblem, NmpcSettings, NmpcSolver, QpSolverKind, SolveStatus};
+use mca_implicit::{Guess, Mode, NmpcProblem, NmpcSettings, NmpcSolver, QpSolverKind, SolveStatus};
 use mca_model::{ix, Config, Input, Output, State, NU, NX};
 
 fn solver(mode: Mode) -> NmpcSolver {
@@ -162,17 +162,12 @@ fn sqp_reaches_the_same_optimum_from_different_warm_starts() {
     let mut reference: Option<(f64, Vec<Input>)> = None;
     for guess in 0..3 {
         let mut s = solver(Mode::Sqp);
-        {
-            let (_, u) = s.guess_mut();
-            for (k, u) in u.iter_mut().enumerate() {
-                *u = match guess {
-                    0 => Input::zeros(),
-                    1 => Input::new(2.0, 0.05, -2.0, -0.05),
-                    _ => Input::new((k as f64 * 0.3).sin(), 0.1, (k as f64 * 0.7).cos(), -0.1),
-                };
-            }
-        }
-        s.rollout(&x0);
+        let inputs = |k: usize| match guess {
+            0 => Input::zeros(),
+            1 => Input::new(2.0, 0.05, -2.0, -0.05),
+            _ => Input::new((k as f64 * 0.3).sin(), 0.1, (k as f64 * 0.7).cos(), -0.1),
+        };
+        s.warm_start(&x0, Guess::Inputs(&inputs));
         let rep = s.solve(&x0, &[r]);
         assert_eq!(rep.status, SolveStatus::Converged, "guess {guess}: {rep:?}");
         let lim = s.problem().limits().u;

@@ -543,34 +543,36 @@ impl Default for GuardConfig {
     }
 }
 
-/// The whole configuration.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Config {
-    /// Time base and physics.
-    pub platform: PlatformConfig,
-    /// Hard limits.
-    pub limits: LimitsConfig,
-    /// Braking constraint parameters.
-    pub braking: BrakingConfig,
-    /// Implicit MPC cost.
-    pub cost: CostConfig,
-    /// Implicit MPC problem settings.
-    pub nmpc: NmpcConfig,
-    /// Explicit MPC problem.
-    pub explicit: ExplicitConfig,
-    /// Classical washout baseline.
-    pub washout: WashoutConfig,
-    /// Track drives.
-    pub track: TrackConfig,
-    /// The perception model of track drives and drive logs.
-    pub perception: PerceptionConfig,
-    /// Drive logs.
-    pub drive: DriveConfig,
-    /// The safety supervisor between every controller and the platform.
-    pub supervisor: SupervisorConfig,
-    /// The input guard on the reference.
-    pub guard: GuardConfig,
+section! {
+    /// The whole configuration; each field's documentation is its section's in the reference.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct Config {
+        /// Time base and physics.
+        pub platform: PlatformConfig,
+        /// Hard limits of the platform, as written in the file (angles in degrees).
+        pub limits: LimitsConfig,
+        /// Fang's braking constraint parameters.
+        pub braking: BrakingConfig,
+        /// The implicit MPC's cost weights.
+        pub cost: CostConfig,
+        /// The implicit NMPC: horizon, solver and its settings.
+        pub nmpc: NmpcConfig,
+        /// The explicit MPC (the look-up table's problem).
+        pub explicit: ExplicitConfig,
+        /// The classical washout baseline.
+        pub washout: WashoutConfig,
+        /// Track drives: the lap's speed profile.
+        pub track: TrackConfig,
+        /// The otolith perception model of track drives and drive logs.
+        pub perception: PerceptionConfig,
+        /// Drive logs.
+        pub drive: DriveConfig,
+        /// The safety supervisor between every controller and the platform.
+        pub supervisor: SupervisorConfig,
+        /// The input guard on the reference.
+        pub guard: GuardConfig,
+    }
 }
 
 /// The unit a key's name carries by the project's convention (the suffix), `-` for none.
@@ -632,60 +634,25 @@ pub fn inline(v: &toml::Value) -> String {
 impl Config {
     /// Every section: its name, its documentation and its fields' documentation.
     pub fn sections() -> [SectionInfo; 12] {
-        [
-            ("platform", "Time base and physics.", PlatformConfig::FIELDS),
-            (
-                "limits",
-                "Hard limits of the platform, as written in the file (angles in degrees).",
-                LimitsConfig::FIELDS,
-            ),
-            (
-                "braking",
-                "Fang's braking constraint parameters.",
-                BrakingConfig::FIELDS,
-            ),
-            (
-                "cost",
-                "The implicit MPC's cost weights.",
-                CostConfig::FIELDS,
-            ),
-            (
-                "nmpc",
-                "The implicit NMPC: horizon, solver and its settings.",
-                NmpcConfig::FIELDS,
-            ),
-            (
-                "explicit",
-                "The explicit MPC (the look-up table's problem).",
-                ExplicitConfig::FIELDS,
-            ),
-            (
-                "washout",
-                "The classical washout baseline.",
-                WashoutConfig::FIELDS,
-            ),
-            (
-                "track",
-                "Track drives: the lap's speed profile.",
-                TrackConfig::FIELDS,
-            ),
-            (
-                "perception",
-                "The otolith perception model of track drives and drive logs.",
-                PerceptionConfig::FIELDS,
-            ),
-            ("drive", "Drive logs.", DriveConfig::FIELDS),
-            (
-                "supervisor",
-                "The safety supervisor between every controller and the platform.",
-                SupervisorConfig::FIELDS,
-            ),
-            (
-                "guard",
-                "The input guard on the reference.",
-                GuardConfig::FIELDS,
-            ),
-        ]
+        let fields = [
+            PlatformConfig::FIELDS,
+            LimitsConfig::FIELDS,
+            BrakingConfig::FIELDS,
+            CostConfig::FIELDS,
+            NmpcConfig::FIELDS,
+            ExplicitConfig::FIELDS,
+            WashoutConfig::FIELDS,
+            TrackConfig::FIELDS,
+            PerceptionConfig::FIELDS,
+            DriveConfig::FIELDS,
+            SupervisorConfig::FIELDS,
+            GuardConfig::FIELDS,
+        ];
+        // the sections' names and documentation are `Config`'s fields', in the same order
+        std::array::from_fn(|i| {
+            let (name, docs) = Config::FIELDS[i];
+            (name, docs.first().map_or("", |d| d.trim()), fields[i])
+        })
     }
 
     /// Every key with its unit, its default and its meaning, generated from the section types.

@@ -423,6 +423,7 @@ pub struct LinearForm {
 impl LinearForm {
     /// From `(state index, coefficient)` pairs (at most three, indices below [`NX`]; checked in
     /// debug builds: every form is written in [`Constraints::shape`]).
+    #[inline]
     pub fn of(terms: &[(usize, f64)]) -> Self {
         debug_assert!(terms.len() <= 3 && terms.iter().all(|&(i, _)| i < NX));
         let mut t = [(0, 0.0); 3];
@@ -432,6 +433,7 @@ impl LinearForm {
     }
 
     /// Its terms.
+    #[inline]
     pub fn terms(&self) -> &[(usize, f64)] {
         &self.terms[..self.len]
     }
@@ -566,6 +568,7 @@ impl Constraints {
 
     /// The value of one constraint's quantity (a circle gives its radius) and its violation, both
     /// in the constraint's unit.
+    #[inline]
     pub fn eval(&self, c: StateConstraint, x: &State) -> (f64, f64) {
         match self.shape(c) {
             ConstraintShape::Interval { form, bound } => {
@@ -582,6 +585,7 @@ impl Constraints {
     /// The definition of one state constraint: what it bounds and by how much. The one place a
     /// limit is written; [`Self::eval`], the supervisor's checks and the NMPC's constraint rows
     /// all read it.
+    #[inline]
     pub fn shape(&self, c: StateConstraint) -> ConstraintShape {
         let l = &self.limits;
         let b = &self.braking;

@@ -14,12 +14,9 @@ pub fn show(config: Option<&Path>, keys: bool, reference: bool) -> CliResult<()>
         print!("{}", Config::reference_markdown());
     } else if keys {
         let values = toml::Value::try_from(&cfg)?;
-        let width = Config::keys()
-            .iter()
-            .map(|k| k.key.len())
-            .max()
-            .unwrap_or(0);
-        for k in Config::keys() {
+        let keys = Config::keys();
+        let width = keys.iter().map(|k| k.key.len()).max().unwrap_or(0);
+        for k in keys {
             let value = k
                 .key
                 .split_once('.')
