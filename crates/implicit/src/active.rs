@@ -18,6 +18,10 @@
 //!   leaves. A row dependent on the working set enters by the dual ray (the working multipliers
 //!   move along `-M^-1 m_p`, pushing one out); without a blocking row the QP is infeasible.
 //!
+//! A "row" here is one side of a QP constraint ([`crate::qp::Side`]: a bound's or a general row's
+//! finite end), indexed as the QP layer indexes them; the two ends of one constraint are two
+//! rows with opposite normals (never both in the working set unless the ends coincide).
+//!
 //! Soft rows are treated as hard: a QP whose hard version is infeasible is reported
 //! [`QpStatus::Infeasible`], and the SQP solver then solves it with the interior-point method.
 //!
@@ -31,7 +35,7 @@ use mca_model::{NU, NX};
 use nalgebra::SMatrix;
 
 use crate::qp::{
-    stage_stationarity, OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStatus, VecZ, MAX_ROWS,
+    stage_stationarity, OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStatus, VecZ, MAX_SIDES,
 };
 use crate::riccati::{self, Scratch, StageFactor, Transitions};
 
@@ -101,13 +105,13 @@ pub struct ActiveSetQp {
     z0: Vec<VecZ>,
     /// The solution: `z`, `pi` and the row multipliers (zero off the working set).
     sol: QpSolution,
-    zero_rows: [f64; MAX_ROWS],
+    zero_rows: [f64; MAX_SIDES],
     // working set, by position; `slot` indexes the response pool
     ws: Vec<(usize, usize)>,
     slot: Vec<usize>,
     free: Vec<usize>,
-    in_ws: Vec<[bool; MAX_ROWS]>,
-    start: Vec<[bool; MAX_ROWS]>,
+    in_ws: Vec<[bool; MAX_SIDES]>,
+    start: Vec<[bool; MAX_SIDES]>,
     dz: Vec<VecZ>,
     chol: Vec<f64>,
     lam: Vec<f64>,
@@ -133,12 +137,12 @@ impl ActiveSetQp {
             kff: vec![VecU::zeros(); n + 1],
             z0: vec![VecZ::zeros(); n + 1],
             sol: QpSolution::zeros(n),
-            zero_rows: [0.0; MAX_ROWS],
+            zero_rows: [0.0; MAX_SIDES],
             ws: Vec::with_capacity(cap),
             slot: Vec::with_capacity(cap),
             free: Vec::with_capacity(cap),
-            in_ws: vec![[false; MAX_ROWS]; n + 1],
-            start: vec![[false; MAX_ROWS]; n + 1],
+            in_ws: vec![[false; MAX_SIDES]; n + 1],
+            start: vec![[false; MAX_SIDES]; n + 1],
             dz: vec![VecZ::zeros(); cap * (n + 1)],
             chol: vec![0.0; cap * cap],
             lam: vec![0.0; cap],
@@ -164,9 +168,9 @@ impl ActiveSetQp {
         self.ws.len()
     }
 
-    /// Whether row `i` of stage `k` is in the final working set of the last solve.
+    /// Whether side `i` of stage `k` is in the final working set of the last solve.
     pub fn in_working_set(&self, k: usize, i: usize) -> bool {
-        self.in_ws.get(k).is_some_and(|s| i < MAX_ROWS && s[i])
+        self.in_ws.get(k).is_some_and(|s| i < MAX_SIDES && s[i])
     }
 
     /// Riccati factors of the stage Hessians under the dynamics (no rows).
@@ -202,7 +206,10 @@ impl ActiveSetQp {
                 None => qp.stages[k].g,
                 Some((s, i)) if s == k => {
                     let mut g = VecZ::zeros();
-                    qp.stages[k].rows[i].axpy(1.0, &mut g);
+                    let st = &qp.stages[k];
+                    if let Some(d) = st.side(i) {
+                        st.con_axpy(d.con, d.sign, &mut g);
+                    }
                     g
                 }
                 Some(_) => VecZ::zeros(),
@@ -274,8 +281,12 @@ impl ActiveSetQp {
         for k in (1..=n).rev() {
             let st = &qp.stages[k];
             let mut s = st.h * self.sol.z[k] + st.g;
-            for i in 0..st.n_rows {
-                st.rows[i].axpy(self.sol.lambda[k][i], &mut s);
+            let lam = &self.sol.lambda[k];
+            for j in 0..st.n_cons() {
+                let l = lam[2 * j] - lam[2 * j + 1];
+                if l != 0.0 {
+                    st.con_axpy(j, l, &mut s);
+                }
             }
             let mut pk = s.fixed_rows::<NX>(0).into_owned();
             if k < n {
@@ -287,11 +298,13 @@ impl ActiveSetQp {
         self.sol.pi[0].fill(0.0);
     }
 
+    /// `sign c' z` of side `i` of stage `k` (0 for an absent side, which never enters).
     fn row_value(qp: &OcpQp, k: usize, i: usize, z: &VecZ) -> f64 {
-        qp.stages[k].rows[i].dot(z)
+        let st = &qp.stages[k];
+        st.side(i).map_or(0.0, |d| d.sign * st.con_dot(d.con, z))
     }
 
-    /// Adds row `(k, i)` at the end of the working set if it is independent of it; returns
+    /// Adds side `(k, i)` at the end of the working set if it is independent of it; returns
     /// false (and leaves the set unchanged) otherwise. `col` holds `M`'s new column on return.
     fn try_append(&mut self, qp: &OcpQp, k: usize, i: usize) -> Result<bool, ()> {
         let q = self.ws.len();
@@ -331,7 +344,8 @@ impl ActiveSetQp {
         self.ws.push((k, i));
         self.slot.push(s);
         self.lam[q] = 0.0;
-        self.c0[q] = Self::row_value(qp, k, i, &self.z0[k]) - qp.stages[k].rows[i].ub;
+        let ub = qp.stages[k].side(i).map_or(0.0, |d| d.ub);
+        self.c0[q] = Self::row_value(qp, k, i, &self.z0[k]) - ub;
         self.in_ws[k][i] = true;
         Ok(true)
     }
@@ -422,7 +436,7 @@ impl ActiveSetQp {
     fn choose_start(&mut self, qp: &OcpQp) {
         let n = self.n;
         match self.warm {
-            WarmSet::Empty => self.start.iter_mut().for_each(|s| *s = [false; MAX_ROWS]),
+            WarmSet::Empty => self.start.iter_mut().for_each(|s| *s = [false; MAX_SIDES]),
             WarmSet::Keep => self.start.copy_from_slice(&self.in_ws),
             WarmSet::Shift => {
                 for k in 0..n {
@@ -436,9 +450,9 @@ impl ActiveSetQp {
             }
             WarmSet::FromData => {
                 for (k, st) in qp.stages.iter().enumerate() {
-                    self.start[k] = [false; MAX_ROWS];
-                    for i in 0..st.n_rows {
-                        self.start[k][i] = st.rows[i].ub.abs() <= self.settings.tol_active;
+                    self.start[k] = [false; MAX_SIDES];
+                    for (i, d) in st.sides() {
+                        self.start[k][i] = d.ub.abs() <= self.settings.tol_active;
                     }
                 }
             }
@@ -458,14 +472,14 @@ impl ActiveSetQp {
         self.slot.clear();
         self.free.clear();
         self.free.extend((0..self.cap).rev());
-        self.in_ws.iter_mut().for_each(|s| *s = [false; MAX_ROWS]);
+        self.in_ws.iter_mut().for_each(|s| *s = [false; MAX_SIDES]);
         self.tr.refresh(&qp.a, &qp.bm);
         if !self.factor(qp) || !self.vector_pass(qp, None, 0) {
             return report;
         }
         // the starting working set, its dependent rows left out
         for k in 0..=n {
-            for i in 0..qp.stages[k].n_rows {
+            for i in 0..qp.stages[k].n_side_slots() {
                 if self.start[k][i] && self.try_append(qp, k, i).is_err() {
                     return report;
                 }
@@ -519,11 +533,11 @@ impl ActiveSetQp {
             let mut worst = self.settings.tol_primal;
             let mut enter = None;
             for (k, st) in qp.stages.iter().enumerate() {
-                for i in 0..st.n_rows {
+                for (i, d) in st.sides() {
                     if self.in_ws[k][i] {
                         continue;
                     }
-                    let v = st.rows[i].dot(&self.sol.z[k]) - st.rows[i].ub;
+                    let v = st.side_value(&d, &self.sol.z[k]);
                     if v > worst {
                         worst = v;
                         enter = Some((k, i));
@@ -579,7 +593,7 @@ impl ActiveSetQp {
         self.sol
             .lambda
             .iter_mut()
-            .for_each(|l| *l = [0.0; MAX_ROWS]);
+            .for_each(|l| *l = [0.0; MAX_SIDES]);
         for (j, &(k, i)) in self.ws.iter().enumerate() {
             self.sol.lambda[k][i] = self.lam[j].max(0.0);
         }
@@ -607,8 +621,8 @@ impl ActiveSetQp {
         for (k, st) in qp.stages.iter().enumerate() {
             let z = &self.sol.z[k];
             let lam = &self.sol.lambda[k];
-            for (r, &l) in st.rows[..st.n_rows].iter().zip(lam) {
-                let v = r.dot(z) - r.ub;
+            for (i, d) in st.sides() {
+                let (v, l) = (st.side_value(&d, z), lam[i]);
                 ri = ri.max(v);
                 rc = rc.max((l * v).abs());
             }

@@ -26,7 +26,9 @@ use std::time::Instant;
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
-use crate::qp::{OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStatus, VecZ, MAX_ROWS};
+use crate::qp::{
+    OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStage, QpStatus, VecZ, MAX_CONS, MAX_SIDES,
+};
 use crate::riccati::{self, Transitions};
 
 use crate::qp::{MatX, MatZ, VecU, VecX};
@@ -64,33 +66,46 @@ impl Default for IpmSettings {
     }
 }
 
+/// One stage's iterate and Newton system. The row arrays are indexed by side (`2j` the upper,
+/// `2j + 1` the lower end of constraint `j`); absent sides (infinite ends) keep zero multipliers
+/// and weights, and the loops visit only `sides[..n_sides]`.
 #[derive(Clone, Debug)]
 struct StageWork {
-    n_rows: usize,
+    /// Constraints of the stage's QP.
+    n_cons: usize,
+    /// The present sides, in order.
+    sides: [u8; MAX_SIDES],
+    n_sides: usize,
+    /// Per side: sign, right-hand side, softness (copied from the QP at the start of a solve).
+    sgn: [f64; MAX_SIDES],
+    ub: [f64; MAX_SIDES],
+    soft: [bool; MAX_SIDES],
+    /// Per constraint: `c_j' v` of the vector at hand (scratch).
+    cv: [f64; MAX_CONS],
     z: VecZ,
     dz: VecZ,
     pi: VecX,
     dpi: VecX,
-    lam: [f64; MAX_ROWS],
-    t: [f64; MAX_ROWS],
-    xi: [f64; MAX_ROWS],
-    nu: [f64; MAX_ROWS],
-    dlam: [f64; MAX_ROWS],
-    dt: [f64; MAX_ROWS],
-    dxi: [f64; MAX_ROWS],
-    dnu: [f64; MAX_ROWS],
+    lam: [f64; MAX_SIDES],
+    t: [f64; MAX_SIDES],
+    xi: [f64; MAX_SIDES],
+    nu: [f64; MAX_SIDES],
+    dlam: [f64; MAX_SIDES],
+    dt: [f64; MAX_SIDES],
+    dxi: [f64; MAX_SIDES],
+    dnu: [f64; MAX_SIDES],
     /// The step before refinement (see [`RiccatiIpm::refine`]).
     saved: StepCopy,
-    w: [f64; MAX_ROWS],
-    rhat: [f64; MAX_ROWS],
+    w: [f64; MAX_SIDES],
+    rhat: [f64; MAX_SIDES],
     /// `1 / (rho2 + nu/xi)` for soft rows, 0 for hard.
-    inv_dxi: [f64; MAX_ROWS],
-    inv_lam: [f64; MAX_ROWS],
-    inv_xi: [f64; MAX_ROWS],
-    rp: [f64; MAX_ROWS],
-    rxi: [f64; MAX_ROWS],
-    rt: [f64; MAX_ROWS],
-    rnu: [f64; MAX_ROWS],
+    inv_dxi: [f64; MAX_SIDES],
+    inv_lam: [f64; MAX_SIDES],
+    inv_xi: [f64; MAX_SIDES],
+    rp: [f64; MAX_SIDES],
+    rxi: [f64; MAX_SIDES],
+    rt: [f64; MAX_SIDES],
+    rnu: [f64; MAX_SIDES],
     rz: VecZ,
     rdyn: VecX,
     gmod: VecZ,
@@ -102,9 +117,15 @@ struct StageWork {
 
 impl StageWork {
     fn new() -> Self {
-        let z = [0.0; MAX_ROWS];
+        let z = [0.0; MAX_SIDES];
         Self {
-            n_rows: 0,
+            n_cons: 0,
+            sides: [0; MAX_SIDES],
+            n_sides: 0,
+            sgn: z,
+            ub: z,
+            soft: [false; MAX_SIDES],
+            cv: [0.0; MAX_CONS],
             z: VecZ::zeros(),
             dz: VecZ::zeros(),
             pi: VecX::zeros(),
@@ -143,15 +164,15 @@ impl StageWork {
 struct StepCopy {
     dz: VecZ,
     dpi: VecX,
-    dlam: [f64; MAX_ROWS],
-    dt: [f64; MAX_ROWS],
-    dxi: [f64; MAX_ROWS],
-    dnu: [f64; MAX_ROWS],
+    dlam: [f64; MAX_SIDES],
+    dt: [f64; MAX_SIDES],
+    dxi: [f64; MAX_SIDES],
+    dnu: [f64; MAX_SIDES],
 }
 
 impl StepCopy {
     fn new() -> Self {
-        let z = [0.0; MAX_ROWS];
+        let z = [0.0; MAX_SIDES];
         Self {
             dz: VecZ::zeros(),
             dpi: VecX::zeros(),
@@ -168,10 +189,10 @@ impl StepCopy {
 struct Snapshot {
     z: VecZ,
     pi: VecX,
-    lam: [f64; MAX_ROWS],
-    t: [f64; MAX_ROWS],
-    xi: [f64; MAX_ROWS],
-    nu: [f64; MAX_ROWS],
+    lam: [f64; MAX_SIDES],
+    t: [f64; MAX_SIDES],
+    xi: [f64; MAX_SIDES],
+    nu: [f64; MAX_SIDES],
 }
 
 impl Snapshot {
@@ -179,10 +200,10 @@ impl Snapshot {
         Self {
             z: VecZ::zeros(),
             pi: VecX::zeros(),
-            lam: [0.0; MAX_ROWS],
-            t: [0.0; MAX_ROWS],
-            xi: [0.0; MAX_ROWS],
-            nu: [0.0; MAX_ROWS],
+            lam: [0.0; MAX_SIDES],
+            t: [0.0; MAX_SIDES],
+            xi: [0.0; MAX_SIDES],
+            nu: [0.0; MAX_SIDES],
         }
     }
 }
@@ -259,6 +280,69 @@ pub struct RiccatiIpm {
     solution: QpSolution,
 }
 
+/// Which stage vector [`StageWork::con_values`] reads.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Vector {
+    /// The iterate `z`.
+    Iterate,
+    /// The step `dz`.
+    Step,
+}
+
+impl StageWork {
+    /// Copies the present sides of `st`, zeroing every side slot's variables first (an absent
+    /// side keeps zero multipliers and weights, so the per-constraint sums ignore it).
+    fn load_sides(&mut self, st: &QpStage) {
+        self.n_cons = st.n_cons();
+        let m = 2 * self.n_cons;
+        for a in [
+            &mut self.lam,
+            &mut self.t,
+            &mut self.xi,
+            &mut self.nu,
+            &mut self.dlam,
+            &mut self.dt,
+            &mut self.dxi,
+            &mut self.dnu,
+            &mut self.w,
+            &mut self.rhat,
+            &mut self.inv_dxi,
+            &mut self.inv_lam,
+            &mut self.inv_xi,
+            &mut self.rp,
+            &mut self.rxi,
+            &mut self.rt,
+            &mut self.rnu,
+        ] {
+            a[..m].fill(0.0);
+        }
+        self.n_sides = 0;
+        for (s, d) in st.sides() {
+            self.sides[self.n_sides] = s as u8;
+            self.n_sides += 1;
+            self.sgn[s] = d.sign;
+            self.ub[s] = d.ub;
+            self.soft[s] = d.soft;
+        }
+    }
+
+    /// `cv[j] = c_j' v` for every constraint, `v` the iterate or the step.
+    #[inline]
+    fn con_values(&mut self, st: &QpStage, which: Vector) {
+        let v = match which {
+            Vector::Iterate => &self.z,
+            Vector::Step => &self.dz,
+        };
+        let nb = st.n_bounds;
+        for (c, b) in self.cv.iter_mut().zip(&st.bounds[..nb]) {
+            *c = b.coef * v[b.idx];
+        }
+        for (c, r) in self.cv[nb..].iter_mut().zip(&st.rows[..st.n_rows]) {
+            *c = r.dot(v);
+        }
+    }
+}
+
 fn inf_norm<const D: usize>(v: &SVector<f64, D>) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
@@ -298,7 +382,7 @@ impl RiccatiIpm {
         for (k, w) in self.work.iter().enumerate() {
             self.solution.z[k] = w.z;
             self.solution.pi[k] = w.pi;
-            let m = w.n_rows;
+            let m = 2 * w.n_cons;
             self.solution.lambda[k][..m].copy_from_slice(&w.lam[..m]);
             self.solution.lambda[k][m..].fill(0.0);
         }
@@ -314,7 +398,7 @@ impl RiccatiIpm {
         let n = self.horizon();
         let mut report = QpInfo::failed();
         // a stage with more rows than its arrays hold is malformed (the fields are public)
-        if qp.horizon() != n || qp.stages.iter().any(|st| st.n_rows > MAX_ROWS) {
+        if qp.horizon() != n || qp.stages.iter().any(|st| st.n_cons() > MAX_CONS) {
             return report;
         }
         self.tr.refresh(&qp.a, &qp.bm);
@@ -466,7 +550,7 @@ impl RiccatiIpm {
         for (w, b) in self.work.iter().zip(self.best.iter_mut()) {
             b.z = w.z;
             b.pi = w.pi;
-            let m = w.n_rows;
+            let m = 2 * w.n_cons;
             b.lam[..m].copy_from_slice(&w.lam[..m]);
             b.t[..m].copy_from_slice(&w.t[..m]);
             b.xi[..m].copy_from_slice(&w.xi[..m]);
@@ -479,7 +563,7 @@ impl RiccatiIpm {
         for (w, b) in self.work.iter_mut().zip(self.best.iter()) {
             w.z = b.z;
             w.pi = b.pi;
-            let m = w.n_rows;
+            let m = 2 * w.n_cons;
             w.lam[..m].copy_from_slice(&b.lam[..m]);
             w.t[..m].copy_from_slice(&b.t[..m]);
             w.xi[..m].copy_from_slice(&b.xi[..m]);
@@ -499,15 +583,15 @@ impl RiccatiIpm {
                 w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
             }
             w.pi.fill(0.0);
-            w.n_rows = st.n_rows;
-            for i in 0..st.n_rows {
-                let r = &st.rows[i];
-                let v = r.dot(&w.z) - r.ub;
+            w.load_sides(st);
+            for si in 0..w.n_sides {
+                let i = w.sides[si] as usize;
+                let v = w.sgn[i] * st.con_dot(i / 2, &w.z) - w.ub[i];
                 // Starting point: a soft row's slack barely positive and its bound multiplier
                 // `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish; with
                 // `nu = 1` the first iterations only grow `nu` (docs/decisions.md D9).
                 w.lam[i] = 1.0;
-                if r.soft {
+                if w.soft[i] {
                     w.xi[i] = v.max(0.0) + 1e-2;
                     w.t[i] = w.xi[i] - v;
                     w.nu[i] = (qp.rho_l1 + qp.rho_l2 * w.xi[i] - 1.0).max(1.0);
@@ -543,10 +627,11 @@ impl RiccatiIpm {
             };
             let w = &mut self.work[k];
             w.rz = crate::qp::stage_stationarity(qp, &self.tr, k, &w.z, &w.lam, &w.pi, &pi_next);
-            for i in 0..st.n_rows {
-                let r = &st.rows[i];
-                w.rp[i] = r.dot(&w.z) - r.ub - w.xi[i] + w.t[i];
-                if r.soft {
+            w.con_values(st, Vector::Iterate);
+            for si in 0..w.n_sides {
+                let i = w.sides[si] as usize;
+                w.rp[i] = w.sgn[i] * w.cv[i / 2] - w.ub[i] - w.xi[i] + w.t[i];
+                if w.soft[i] {
                     w.rxi[i] = qp.rho_l1 + qp.rho_l2 * w.xi[i] - w.lam[i] - w.nu[i];
                     ri = ri.max(w.rxi[i].abs() / (1.0 + qp.rho_l1));
                     comp += w.xi[i] * w.nu[i];
@@ -593,10 +678,11 @@ impl RiccatiIpm {
             // the weights depend only on the iterate: computed with the factorisation, reused
             // by the corrector and the forward pass (divisions are the costly part here)
             if factor {
-                for i in 0..st.n_rows {
+                for si in 0..w.n_sides {
+                    let i = w.sides[si] as usize;
                     let lam = w.lam[i];
                     w.inv_lam[i] = 1.0 / lam;
-                    if st.rows[i].soft {
+                    if w.soft[i] {
                         // 1/(rho2 + nu/xi) = xi/d and 1/(xi/d + t/lam) = lam d/(xi lam + t d)
                         // with d = rho2 xi + nu: independent divisions rather than a chain
                         let (xi, t) = (w.xi[i], w.t[i]);
@@ -609,10 +695,19 @@ impl RiccatiIpm {
                         w.inv_dxi[i] = 0.0;
                         w.w[i] = w.lam[i] / w.t[i];
                     }
-                    st.rows[i].add_outer(w.w[i], &mut w.hmod);
+                }
+                // both ends of a constraint act on one normal: one diagonal term per bound,
+                // one outer product per row
+                for j in 0..st.n_bounds {
+                    let b = &st.bounds[j];
+                    w.hmod[(b.idx, b.idx)] += (w.w[2 * j] + w.w[2 * j + 1]) * b.coef * b.coef;
+                }
+                for j in st.n_bounds..w.n_cons {
+                    st.rows[j - st.n_bounds].add_outer(w.w[2 * j] + w.w[2 * j + 1], &mut w.hmod);
                 }
             }
-            for i in 0..st.n_rows {
+            for si in 0..w.n_sides {
+                let i = w.sides[si] as usize;
                 let (rt, rn) = match rhs {
                     Rhs::Predictor => (w.t[i] * w.lam[i], w.xi[i] * w.nu[i]),
                     Rhs::Corrector {
@@ -630,11 +725,14 @@ impl RiccatiIpm {
                 w.rt[i] = rt;
                 w.rnu[i] = rn;
                 let mut rhat = w.rp[i] - rt * w.inv_lam[i];
-                if st.rows[i].soft {
+                if w.soft[i] {
                     rhat += (w.rxi[i] + rn * w.inv_xi[i]) * w.inv_dxi[i];
                 }
                 w.rhat[i] = rhat;
-                st.rows[i].axpy(w.w[i] * rhat, &mut w.gmod);
+            }
+            for j in 0..w.n_cons {
+                let a = w.w[2 * j] * w.rhat[2 * j] - w.w[2 * j + 1] * w.rhat[2 * j + 1];
+                st.con_axpy(j, a, &mut w.gmod);
             }
         }
         if factor && !self.factor() {
@@ -654,7 +752,6 @@ impl RiccatiIpm {
     fn refine(&mut self, qp: &OcpQp) -> bool {
         let n = self.horizon();
         for k in 0..=n {
-            let st = &qp.stages[k];
             let dpi_next = if k < n {
                 self.work[k + 1].dpi
             } else {
@@ -664,7 +761,7 @@ impl RiccatiIpm {
             // the stationarity residual of the step, with the residual `rz` as its gradient
             let e =
                 crate::qp::stationarity(qp, &self.tr, k, &w.rz, &w.dz, &w.dlam, &w.dpi, &dpi_next);
-            let m = st.n_rows;
+            let m = 2 * w.n_cons;
             w.saved.dz = w.dz;
             w.saved.dpi = w.dpi;
             w.saved.dlam[..m].copy_from_slice(&w.dlam[..m]);
@@ -683,10 +780,10 @@ impl RiccatiIpm {
             return false;
         }
         for w in &mut self.work {
-            let m = w.n_rows;
             w.dz += w.saved.dz;
             w.dpi += w.saved.dpi;
-            for i in 0..m {
+            for si in 0..w.n_sides {
+                let i = w.sides[si] as usize;
                 w.dlam[i] += w.saved.dlam[i];
                 w.dt[i] += w.saved.dt[i];
                 w.dxi[i] += w.saved.dxi[i];
@@ -767,14 +864,15 @@ impl RiccatiIpm {
             };
             w.dz.fixed_rows_mut::<NX>(0).copy_from(&dx);
             w.dz.fixed_rows_mut::<NU>(NX).copy_from(&du);
-            for i in 0..st.n_rows {
-                let r = &st.rows[i];
-                let dl = w.w[i] * (r.dot(&w.dz) + w.rhat[i]);
+            w.con_values(st, Vector::Step);
+            for si in 0..w.n_sides {
+                let i = w.sides[si] as usize;
+                let dl = w.w[i] * (w.sgn[i] * w.cv[i / 2] + w.rhat[i]);
                 w.dlam[i] = dl;
                 let dt = -(w.rt[i] + w.t[i] * dl) * w.inv_lam[i];
                 w.dt[i] = dt;
                 scan.add(tau, w.t[i], dt, w.lam[i], dl);
-                if r.soft {
+                if w.soft[i] {
                     let rxi_t = w.rxi[i] + w.rnu[i] * w.inv_xi[i];
                     let dxi = (dl - rxi_t) * w.inv_dxi[i];
                     w.dxi[i] = dxi;
@@ -808,7 +906,8 @@ impl RiccatiIpm {
             }
         };
         for w in &self.work {
-            for i in 0..w.n_rows {
+            for &i in &w.sides[..w.n_sides] {
+                let i = i as usize;
                 limit(w.t[i], w.dt[i]);
                 limit(w.lam[i], w.dlam[i]);
                 if w.inv_dxi[i] > 0.0 {
@@ -841,7 +940,8 @@ impl RiccatiIpm {
             if k == n {
                 w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
             }
-            for i in 0..w.n_rows {
+            for si in 0..w.n_sides {
+                let i = w.sides[si] as usize;
                 w.t[i] += alpha * w.dt[i];
                 w.lam[i] += alpha * w.dlam[i];
                 w.xi[i] += alpha * w.dxi[i];
@@ -857,7 +957,8 @@ impl RiccatiIpm {
             if carry {
                 w.rz *= c;
                 w.rdyn *= c;
-                for i in 0..w.n_rows {
+                for si in 0..w.n_sides {
+                    let i = w.sides[si] as usize;
                     w.rp[i] *= c;
                     w.rxi[i] *= c;
                 }
@@ -873,8 +974,9 @@ impl RiccatiIpm {
         for (k, w) in self.work.iter().enumerate() {
             let st = &qp.stages[k];
             f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
-            for i in 0..st.n_rows {
-                if st.rows[i].soft {
+            for &i in &w.sides[..w.n_sides] {
+                let i = i as usize;
+                if w.soft[i] {
                     f += qp.rho_l1 * w.xi[i] + 0.5 * qp.rho_l2 * w.xi[i] * w.xi[i];
                 }
             }
@@ -940,7 +1042,7 @@ mod tests {
                 *v = rnd();
             }
             for j in 0..6 {
-                assert!(st.push_row(QpRow::new(&[(j, 1.0), (j + 3, rnd())], 0.5, j % 2 == 0)));
+                assert!(st.push_row(QpRow::upper(&[(j, 1.0), (j + 3, rnd())], 0.5, j % 2 == 0)));
             }
         }
         let mut ipm = RiccatiIpm::new(n, &a, &b, IpmSettings::default());

@@ -23,7 +23,7 @@ use mca_model::{
 };
 use nalgebra::SMatrix;
 
-use crate::qp::{QpRow, QpStage, VecZ, MAX_ROWS, MAX_ROW_NNZ, NZ};
+use crate::qp::{QpBound, QpRow, QpStage, VecZ, MAX_BOUNDS, MAX_ROWS, MAX_ROW_NNZ, NZ};
 use crate::sqp::SetupError;
 
 /// The problem data: model, weights, limits, horizon.
@@ -180,26 +180,33 @@ impl NmpcProblem {
         &self.layout
     }
 
-    /// Writes the linearisation at `z` of stage `k`'s constraints into `stage.rows`, in the
-    /// order of [`RowLayout::rows`]: each row is `grad g(z)' dz <= -g(z)`, so `-ub` is the
-    /// constraint's value at `z`.
+    /// Writes the linearisation at `z` of stage `k`'s constraints into `stage`'s bounds and
+    /// rows, in the order of [`RowLayout::rows`]: each constraint is
+    /// `lo(z) <= grad g(z)' dz <= hi(z)` with its ends measured from the value at `z`, so a
+    /// side's right-hand side `ub` is minus that side's value at `z`.
     pub fn linearise_rows(&self, k: usize, z: &VecZ, stage: &mut QpStage) {
         let x: State = z.fixed_rows::<NX>(0).into_owned();
-        let rows = self.layout.defs(k);
-        // the layout was checked against the capacity when it was made
+        let (bounds, rows) = self.layout.defs(k);
+        // the layout was checked against the capacities when it was made
+        stage.n_bounds = bounds.len();
+        for (b, def) in stage.bounds.iter_mut().zip(bounds) {
+            *b = def.linearise(z);
+        }
         stage.n_rows = rows.len();
         for (row, def) in stage.rows.iter_mut().zip(rows) {
             *row = def.linearise(z, &x);
         }
     }
 
-    /// Adds the curvature of the disc constraints, weighted by their multipliers, to the stage
-    /// Hessian `h` (the exact Lagrangian Hessian of those rows; positive semidefinite since the
-    /// discs are convex and the multipliers nonnegative). Without it the SQP converges only
-    /// linearly along the workspace boundary.
+    /// Adds the curvature of the disc constraints, weighted by their multipliers (by side, as
+    /// [`crate::qp::QpSolution::lambda`]), to the stage Hessian `h` (the exact Lagrangian
+    /// Hessian of those rows; positive semidefinite since the discs are convex and the
+    /// multipliers nonnegative). Without it the SQP converges only linearly along the workspace
+    /// boundary.
     pub fn add_circle_curvature(&self, k: usize, lam: &[f64], h: &mut SMatrix<f64, NZ, NZ>) {
-        for &(row, long, lat, r) in self.layout.discs(k) {
-            let m = lam.get(row).copied().unwrap_or(0.0).max(0.0);
+        for &(con, long, lat, r) in self.layout.discs(k) {
+            // a disc has only its upper side, 2j
+            let m = lam.get(2 * con).copied().unwrap_or(0.0).max(0.0);
             if m == 0.0 {
                 continue;
             }
@@ -215,47 +222,66 @@ impl NmpcProblem {
     }
 }
 
-/// What one constraint row of a stage's QP constrains.
+/// What one constraint of a stage's QP constrains (a bound or a general row, both ends).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RowKind {
-    /// The upper (`upper`) or lower end of input `input`'s box (stages before `N`, hard).
+    /// Input `input`'s box (stages before `N`, hard; a bound).
     Input {
         /// Index into the input vector ([`mca_model::iu`]).
         input: usize,
-        /// Upper end.
-        upper: bool,
     },
-    /// An end of an interval state constraint (stages after 0, soft).
-    Interval {
-        /// The constraint.
-        constraint: StateConstraint,
-        /// Upper end.
-        upper: bool,
-    },
-    /// A disc constraint `(|p|^2 - R^2) / R^2 <= 0`, linearised (stages after 0, soft).
+    /// An interval state constraint (stages after 0, soft; a bound when its form is a single
+    /// state, else a row).
+    Interval(StateConstraint),
+    /// A disc constraint `(|p|^2 - R^2) / R^2 <= 0`, linearised (stages after 0, soft; only
+    /// its upper end).
     Disc(StateConstraint),
-    /// Tangent `tangent` (of 8, at `phi = tangent pi/4`) of the octagon around a disc,
-    /// `(cos phi p_long + sin phi p_lat - R) / R <= 0` (stages after 0, soft; implied by the
-    /// disc, it keeps the disc visible to a QP linearised at its centre, where the disc's
-    /// gradient vanishes).
+    /// Tangents `pair` and `pair + 4` (of 8, at `phi = pair pi/4` and `phi + pi`) of the
+    /// octagon around a disc: `-1 <= (cos phi p_long + sin phi p_lat) / R <= 1` (stages after
+    /// 0, soft; implied by the disc, it keeps the disc visible to a QP linearised at its centre,
+    /// where the disc's gradient vanishes).
     Octagon {
         /// The disc.
         constraint: StateConstraint,
-        /// Which tangent.
-        tangent: u8,
+        /// Which pair of opposite tangents (0 to 3).
+        pair: u8,
     },
 }
 
-/// A row's definition: what [`NmpcProblem::linearise_rows`] evaluates.
+/// A bound's definition: `lo <= c z[idx] <= hi`, normalised by the larger end.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct BoundDef {
+    idx: usize,
+    coef: f64,
+    lo: f64,
+    hi: f64,
+    scale: f64,
+    soft: bool,
+}
+
+impl BoundDef {
+    fn linearise(&self, z: &VecZ) -> QpBound {
+        let v = self.coef * z[self.idx];
+        QpBound {
+            idx: self.idx,
+            coef: self.coef / self.scale,
+            lower: (self.lo - v) / self.scale,
+            upper: (self.hi - v) / self.scale,
+            soft: self.soft,
+        }
+    }
+}
+
+/// A general row's definition: what [`NmpcProblem::linearise_rows`] evaluates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum RowDef {
-    /// `sign (v - end) / scale <= 0` for `v = form(z)`.
-    End {
+    /// `lo <= form(z) <= hi`, normalised by the larger end.
+    Interval {
         form: LinearForm,
         /// Index offset of the form's terms in `z` (0 for states, `NX` for inputs).
         offset: usize,
-        end: f64,
-        sign: f64,
+        lo: f64,
+        hi: f64,
         scale: f64,
         soft: bool,
     },
@@ -264,7 +290,7 @@ enum RowDef {
         lat: LinearForm,
         radius: f64,
     },
-    Tangent {
+    Tangents {
         long: LinearForm,
         lat: LinearForm,
         radius: f64,
@@ -276,22 +302,23 @@ enum RowDef {
 impl RowDef {
     fn linearise(&self, z: &VecZ, x: &State) -> QpRow {
         match *self {
-            Self::End {
+            Self::Interval {
                 form,
                 offset,
-                end,
-                sign,
+                lo,
+                hi,
                 scale,
                 soft,
             } => {
                 let v: f64 = form.terms().iter().map(|&(i, c)| c * z[offset + i]).sum();
                 let mut row = QpRow {
-                    ub: -(sign * (v - end)) / scale,
+                    lower: (lo - v) / scale,
+                    upper: (hi - v) / scale,
                     soft,
                     ..QpRow::default()
                 };
                 for &(i, c) in form.terms() {
-                    row.push(offset + i, sign * c / scale);
+                    row.push(offset + i, c / scale);
                 }
                 row
             }
@@ -299,7 +326,7 @@ impl RowDef {
                 let (pl, pa) = (long.eval(x), lat.eval(x));
                 let r2 = radius * radius;
                 let mut row = QpRow {
-                    ub: -(pl * pl + pa * pa - r2) / r2,
+                    upper: -(pl * pl + pa * pa - r2) / r2,
                     soft: true,
                     ..QpRow::default()
                 };
@@ -311,16 +338,17 @@ impl RowDef {
                 }
                 row
             }
-            Self::Tangent {
+            Self::Tangents {
                 long,
                 lat,
                 radius,
                 cos,
                 sin,
             } => {
-                let (pl, pa) = (long.eval(x), lat.eval(x));
+                let f = (cos * long.eval(x) + sin * lat.eval(x)) / radius;
                 let mut row = QpRow {
-                    ub: -(cos * pl + sin * pa - radius) / radius,
+                    lower: -1.0 - f,
+                    upper: 1.0 - f,
                     soft: true,
                     ..QpRow::default()
                 };
@@ -341,9 +369,9 @@ impl RowDef {
 
     fn nnz(&self) -> usize {
         match self {
-            Self::End { form, .. } => form.terms().len(),
+            Self::Interval { form, .. } => form.terms().len(),
             Self::Disc { long, lat, .. } => long.terms().len() + lat.terms().len(),
-            Self::Tangent {
+            Self::Tangents {
                 long,
                 lat,
                 cos,
@@ -357,18 +385,66 @@ impl RowDef {
     }
 }
 
-/// The rows of each stage, built from the constraints when the problem is made: stage 0 holds
-/// the input rows (its state is fixed), stages `1..N-1` the input rows and then the state
-/// rows, stage `N` the state rows. Rows are found by what they constrain ([`Self::find`]), never
-/// by position; a layout that does not fit a stage's capacity is a set-up error.
+/// The constraints of one class of stages: kinds in constraint order (the bounds, then the
+/// rows), and their definitions.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct ClassLayout {
+    kinds: Vec<RowKind>,
+    bounds: Vec<BoundDef>,
+    rows: Vec<RowDef>,
+    /// The disc rows: constraint index, coordinates, radius.
+    discs: Vec<(usize, LinearForm, LinearForm, f64)>,
+}
+
+impl ClassLayout {
+    /// Adds `lo <= form(z[offset..]) <= hi`: a bound where the form is one variable not yet
+    /// bounded, else a row.
+    fn interval(&mut self, kind: RowKind, form: LinearForm, offset: usize, b: Bound, soft: bool) {
+        let scale = b.min.abs().max(b.max.abs()).max(f64::MIN_POSITIVE);
+        match form.terms() {
+            &[(i, c)] if !self.bounds.iter().any(|d| d.idx == offset + i) => {
+                self.bounds.push(BoundDef {
+                    idx: offset + i,
+                    coef: c,
+                    lo: b.min,
+                    hi: b.max,
+                    scale,
+                    soft,
+                });
+                // the bounds precede the rows
+                self.kinds.insert(self.bounds.len() - 1, kind);
+            }
+            _ => {
+                self.rows.push(RowDef::Interval {
+                    form,
+                    offset,
+                    lo: b.min,
+                    hi: b.max,
+                    scale,
+                    soft,
+                });
+                self.kinds.push(kind);
+            }
+        }
+    }
+
+    fn row(&mut self, kind: RowKind, def: RowDef) {
+        self.rows.push(def);
+        self.kinds.push(kind);
+    }
+}
+
+/// The constraints of each stage, built from the platform's limits when the problem is made:
+/// stage 0 holds the input bounds (its state is fixed), stages `1..N-1` the input bounds and then
+/// the state constraints, stage `N` the state constraints. Single-variable intervals are bounds
+/// (a diagonal term in the QP), the others rows; constraints are found by what they constrain
+/// ([`Self::find`]), never by position; a layout that does not fit a stage's capacity is a set-up
+/// error.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RowLayout {
     horizon: usize,
-    /// Per stage class (first, middle, last): kinds and definitions, in row order.
-    kinds: [Vec<RowKind>; 3],
-    defs: [Vec<RowDef>; 3],
-    /// Per stage class: the disc rows with their coordinates and radius.
-    discs: [Vec<(usize, LinearForm, LinearForm, f64)>; 3],
+    /// Per stage class (first, middle, last).
+    classes: [ClassLayout; 3],
 }
 
 impl RowLayout {
@@ -382,79 +458,58 @@ impl RowLayout {
         horizon: usize,
         capacity: usize,
     ) -> Result<Self, SetupError> {
-        let mut inputs = Vec::new();
-        let mut input_defs = Vec::new();
-        for (j, b) in cons.limits.u.iter().enumerate() {
-            for upper in [true, false] {
-                inputs.push(RowKind::Input { input: j, upper });
-                input_defs.push(end_def(LinearForm::of(&[(j, 1.0)]), NX, *b, upper, false));
+        let mut classes: [ClassLayout; 3] = Default::default();
+        for (class, layout) in classes.iter_mut().enumerate() {
+            if class < 2 {
+                for (j, b) in cons.limits.u.iter().enumerate() {
+                    let form = LinearForm::of(&[(j, 1.0)]);
+                    layout.interval(RowKind::Input { input: j }, form, NX, *b, false);
+                }
             }
-        }
-        let mut states = Vec::new();
-        let mut state_defs = Vec::new();
-        let mut discs = Vec::new();
-        // intervals first, then each disc with its octagon (the order of the spec's table)
-        for c in StateConstraint::ALL {
-            if let ConstraintShape::Interval { form, bound } = cons.shape(c) {
-                for upper in [true, false] {
-                    states.push(RowKind::Interval {
-                        constraint: c,
-                        upper,
-                    });
-                    state_defs.push(end_def(form, 0, bound, upper, true));
+            if class == 0 {
+                continue;
+            }
+            // intervals first, then each disc with its octagon (the order of the spec's table)
+            for c in StateConstraint::ALL {
+                if let ConstraintShape::Interval { form, bound } = cons.shape(c) {
+                    layout.interval(RowKind::Interval(c), form, 0, bound, true);
+                }
+            }
+            for c in StateConstraint::ALL {
+                if let ConstraintShape::Disc { long, lat, radius } = cons.shape(c) {
+                    let con = layout.bounds.len() + layout.rows.len();
+                    layout.discs.push((con, long, lat, radius));
+                    layout.row(RowKind::Disc(c), RowDef::Disc { long, lat, radius });
+                    for pair in 0..4u8 {
+                        let (sin, cos) = (f64::from(pair) * std::f64::consts::FRAC_PI_4).sin_cos();
+                        let kind = RowKind::Octagon {
+                            constraint: c,
+                            pair,
+                        };
+                        let def = RowDef::Tangents {
+                            long,
+                            lat,
+                            radius,
+                            cos,
+                            sin,
+                        };
+                        layout.row(kind, def);
+                    }
                 }
             }
         }
-        for c in StateConstraint::ALL {
-            if let ConstraintShape::Disc { long, lat, radius } = cons.shape(c) {
-                discs.push((states.len(), long, lat, radius));
-                states.push(RowKind::Disc(c));
-                state_defs.push(RowDef::Disc { long, lat, radius });
-                for t in 0..8u8 {
-                    let (sin, cos) = (f64::from(t) * std::f64::consts::FRAC_PI_4).sin_cos();
-                    states.push(RowKind::Octagon {
-                        constraint: c,
-                        tangent: t,
-                    });
-                    state_defs.push(RowDef::Tangent {
-                        long,
-                        lat,
-                        radius,
-                        cos,
-                        sin,
-                    });
-                }
-            }
-        }
-        let n_in = inputs.len();
-        let shifted: Vec<_> = discs
-            .iter()
-            .map(|&(i, a, b, r)| (i + n_in, a, b, r))
-            .collect();
-        let layout = Self {
-            horizon,
-            kinds: [
-                inputs.clone(),
-                [inputs.clone(), states.clone()].concat(),
-                states.clone(),
-            ],
-            defs: [
-                input_defs.clone(),
-                [input_defs, state_defs.clone()].concat(),
-                state_defs,
-            ],
-            discs: [Vec::new(), shifted, discs],
-        };
-        for (class, defs) in layout.defs.iter().enumerate() {
+        for (class, layout) in classes.iter().enumerate() {
             let stage = ["0", "1..N-1", "N"][class];
-            if defs.len() > capacity {
+            if layout.rows.len() > capacity {
                 return Err(SetupError::TooManyRows {
                     stage,
-                    rows: defs.len(),
+                    rows: layout.rows.len(),
                     capacity,
                 });
             }
-            if let Some(d) = defs.iter().find(|d| d.nnz() > MAX_ROW_NNZ) {
+            // one bound per variable by construction, so at most MAX_BOUNDS
+            debug_assert!(layout.bounds.len() <= MAX_BOUNDS);
+            if let Some(d) = layout.rows.iter().find(|d| d.nnz() > MAX_ROW_NNZ) {
                 return Err(SetupError::RowTooLong {
                     stage,
                     entries: d.nnz(),
@@ -462,47 +517,42 @@ impl RowLayout {
                 });
             }
         }
-        Ok(layout)
+        Ok(Self { horizon, classes })
     }
 
-    fn class(&self, k: usize) -> usize {
-        if k == 0 {
+    fn class(&self, k: usize) -> &ClassLayout {
+        &self.classes[if k == 0 {
             0
         } else if k < self.horizon {
             1
         } else {
             2
-        }
+        }]
     }
 
-    /// The rows of stage `k`, in order.
+    /// The constraints of stage `k`, in order (bounds, then rows).
     pub fn rows(&self, k: usize) -> &[RowKind] {
-        &self.kinds[self.class(k)]
+        &self.class(k).kinds
     }
 
-    fn defs(&self, k: usize) -> &[RowDef] {
-        &self.defs[self.class(k)]
+    /// The number of bounds of stage `k` (its first constraints).
+    pub fn n_bounds(&self, k: usize) -> usize {
+        self.class(k).bounds.len()
+    }
+
+    fn defs(&self, k: usize) -> (&[BoundDef], &[RowDef]) {
+        let c = self.class(k);
+        (&c.bounds, &c.rows)
     }
 
     fn discs(&self, k: usize) -> &[(usize, LinearForm, LinearForm, f64)] {
-        &self.discs[self.class(k)]
+        &self.class(k).discs
     }
 
-    /// The index of the row of stage `k` that constrains `kind` (`None`: that stage has none).
+    /// The index of the constraint of stage `k` that constrains `kind` (`None`: that stage has
+    /// none); its sides are `2j` (upper end) and `2j + 1` (lower end).
     pub fn find(&self, k: usize, kind: RowKind) -> Option<usize> {
         self.rows(k).iter().position(|&r| r == kind)
-    }
-}
-
-/// The row of one end of `lo <= form <= hi`, normalised by the larger end.
-fn end_def(form: LinearForm, offset: usize, b: Bound, upper: bool, soft: bool) -> RowDef {
-    RowDef::End {
-        form,
-        offset,
-        end: if upper { b.max } else { b.min },
-        sign: if upper { 1.0 } else { -1.0 },
-        scale: b.min.abs().max(b.max.abs()).max(f64::MIN_POSITIVE),
-        soft,
     }
 }
 
@@ -556,57 +606,62 @@ mod tests {
             let mut st = QpStage::default();
             p.linearise_rows(k, &z, &mut st);
             let c = p.layout().find(k, disc).unwrap();
+            // a row, after the bounds, with only its upper end
+            assert!(c >= st.n_bounds());
+            let side = st.side(2 * c).unwrap();
+            assert!(st.side(2 * c + 1).is_none());
             // the displacement circle: value (0.09 + 0.04) / 0.25 - 1
-            assert!((-st.rows[c].ub - (0.13 / 0.25 - 1.0)).abs() < 1e-12);
+            assert!((-side.ub - (0.13 / 0.25 - 1.0)).abs() < 1e-12);
             // its curvature: 2 m / R^2 on s_long and s_lat, and on nothing else
-            let mut lam = [0.0; crate::qp::MAX_ROWS];
-            lam[c] = 0.5;
+            let mut lam = [0.0; crate::qp::MAX_SIDES];
+            lam[2 * c] = 0.5;
             let mut h = SMatrix::zeros();
             p.add_circle_curvature(k, &lam, &mut h);
             assert!((h[(ix::S_LONG, ix::S_LONG)] - 4.0).abs() < 1e-12);
             assert!((h[(ix::S_LAT, ix::S_LAT)] - 4.0).abs() < 1e-12);
             assert_eq!(h.iter().filter(|v| **v != 0.0).count(), 2);
-            // an input's upper end: (u - 3) / 3 at u_long_tran = z[NX]
-            let up = p
-                .layout()
-                .find(
-                    k.min(p.horizon - 1),
-                    RowKind::Input {
-                        input: 0,
-                        upper: true,
-                    },
-                )
-                .unwrap();
-            if k < p.horizon {
+            // an input's box, a bound: its upper end's value (u - max) / scale at
+            // u_long_tran = z[NX], its lower end's (min - u) / scale
+            let input = p.layout().find(k, RowKind::Input { input: 0 });
+            assert_eq!(input.is_some(), k < p.horizon);
+            if let Some(j) = input {
+                assert!(j < st.n_bounds());
                 let b = p.limits().u[0];
-                assert!(
-                    (-st.rows[up].ub - (z[NX] - b.max) / b.max.abs().max(b.min.abs())).abs()
-                        < 1e-12
-                );
-                assert!(!st.rows[up].soft);
+                let scale = b.max.abs().max(b.min.abs());
+                let (up, lo) = (st.side(2 * j).unwrap(), st.side(2 * j + 1).unwrap());
+                assert!((-up.ub - (z[NX] - b.max) / scale).abs() < 1e-12);
+                assert!((-lo.ub - (b.min - z[NX]) / scale).abs() < 1e-12);
+                assert!(!up.soft && !lo.soft);
+                assert_eq!(st.used_bounds()[j].idx, NX);
             }
         }
     }
 
     #[test]
     fn a_layout_beyond_the_capacity_is_a_set_up_error() {
-        // the middle stages hold 8 + 16 + 4 + 18 = 46 rows
+        // the middle stages: 4 input and 8 state bounds (omega, theta, v, a_tran of both
+        // channels), and 2 braking-tilt intervals + 2 x (disc + 4 octagon pairs) = 12 rows
         let p = NmpcProblem::new(&Config::default()).unwrap();
-        assert_eq!(p.layout().rows(0).len(), 8);
-        assert_eq!(p.layout().rows(1).len(), 46);
-        assert_eq!(p.layout().rows(p.horizon).len(), 38);
+        let l = p.layout();
+        assert_eq!((l.rows(0).len(), l.n_bounds(0)), (4, 4));
+        assert_eq!((l.rows(1).len(), l.n_bounds(1)), (24, 12));
+        assert_eq!((l.rows(p.horizon).len(), l.n_bounds(p.horizon)), (20, 8));
+        // 46 sides in all: every constraint has both ends but the discs
+        let mut st = QpStage::default();
+        p.linearise_rows(1, &z_sample(), &mut st);
+        assert_eq!(st.sides().count(), 46);
         let cons = Constraints::new(&Config::default());
-        assert!(RowLayout::with_capacity(&cons, 50, 46).is_ok());
-        let e = RowLayout::with_capacity(&cons, 50, 45).unwrap_err();
+        assert!(RowLayout::with_capacity(&cons, 50, 12).is_ok());
+        let e = RowLayout::with_capacity(&cons, 50, 11).unwrap_err();
         assert_eq!(
             e,
             SetupError::TooManyRows {
                 stage: "1..N-1",
-                rows: 46,
-                capacity: 45
+                rows: 12,
+                capacity: 11
             }
         );
-        assert!(e.to_string().contains("46 constraint rows"), "{e}");
+        assert!(e.to_string().contains("12 constraint rows"), "{e}");
     }
 
     #[test]
@@ -615,7 +670,7 @@ mod tests {
         let z = z_sample();
         let mut st = QpStage::default();
         p.linearise_rows(3, &z, &mut st);
-        assert_eq!(st.n_rows, 8 + 16 + 4 + 18);
+        assert_eq!(st.n_cons(), 24);
         let mut sp = QpStage::default();
         let mut sm = QpStage::default();
         for i in 0..NZ {
@@ -626,12 +681,13 @@ mod tests {
             zm[i] -= h;
             p.linearise_rows(3, &zp, &mut sp);
             p.linearise_rows(3, &zm, &mut sm);
-            for r in 0..st.n_rows {
-                // g = -ub
-                let fd = (-sp.rows[r].ub + sm.rows[r].ub) / (2.0 * h);
+            for (s, d) in st.sides() {
+                // a side's value is -ub; its gradient sign c
+                let (dp, dm) = (sp.side(s).unwrap(), sm.side(s).unwrap());
+                let fd = (-dp.ub + dm.ub) / (2.0 * h);
                 let mut e = VecZ::zeros();
                 e[i] = 1.0;
-                assert_relative_eq!(st.rows[r].dot(&e), fd, epsilon = 1e-6);
+                assert_relative_eq!(d.sign * st.con_dot(d.con, &e), fd, epsilon = 1e-6);
             }
         }
     }

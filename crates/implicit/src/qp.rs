@@ -1,17 +1,25 @@
 //! The OCP-structured QP, the layer between the NMPC and its QP solvers (the shape of HPIPM's
 //! `ocp_qp`): per stage `z_k = [x_k; u_k]` with the Hessian `H_k`, the gradient `g_k`, the
-//! transition offset `b_k` and sparse one-sided rows, some of them soft:
+//! transition offset `b_k`, box bounds on single variables and sparse general rows, both
+//! two-sided, some of them soft:
 //!
 //! ```text
-//! minimise    sum_{k=0}^{N} 1/2 z_k' H_k z_k + g_k' z_k  +  sum_{soft i} rho1 xi_i + rho2/2 xi_i^2
+//! minimise    sum_{k=0}^{N} 1/2 z_k' H_k z_k + g_k' z_k  +  sum_{soft sides} rho1 xi + rho2/2 xi^2
 //! subject to  x_0 = x0 (fixed),   x_{k+1} = A x_k + B u_k + b_k        (k = 0..N-1)
-//!             c_i' z_k <= ub_i    (hard rows)
-//!             c_i' z_k <= ub_i + xi_i,  xi_i >= 0   (soft rows)
+//!             lb_j <= d_j z_k[i_j] <= ub_j        (bounds: a diagonal term)
+//!             lg_j <= c_j' z_k <= ug_j            (general rows)
 //! ```
 //!
-//! (`u_N` is not a variable: stage `N` may weigh and constrain only `x_N`.) Beside the data:
-//! the solution ([`QpSolution`]), the named residuals and the outcome of a solve ([`QpInfo`],
-//! [`QpStatus`]), the one implementation of a stage's stationarity residual
+//! A soft constraint's violation of either end is a penalised slack `xi >= 0`; an infinite end
+//! is absent. (`u_N` is not a variable: stage `N` may weigh and constrain only `x_N`.)
+//!
+//! The solvers see each finite end as a one-sided *side* `s` of constraint `j = s / 2` (the
+//! bounds first, then the rows): the upper end `c' z <= ub` at `s = 2j`, the lower end
+//! `-c' z <= -lb` at `s = 2j + 1`. Multipliers are per side ([`QpSolution::lambda`]), so the
+//! two ends of a constraint keep their own (at most one of them nonzero at a solution).
+//!
+//! Beside the data: the solution ([`QpSolution`]), the named residuals and the outcome of a
+//! solve ([`QpInfo`], [`QpStatus`]), the one implementation of a stage's stationarity residual
 //! ([`stage_stationarity`]), and the trait both solvers implement ([`QpSolver`]): the
 //! interior-point method of [`crate::ipm`] and the active-set method of [`crate::active`].
 
@@ -24,10 +32,16 @@ use crate::riccati::Transitions;
 
 /// Stage variables `[x; u]`.
 pub const NZ: usize = NX + NU;
-/// Most nonzeros of one constraint row.
+/// Most nonzeros of one general row.
 pub const MAX_ROW_NNZ: usize = 6;
-/// Most one-sided rows of one stage.
-pub const MAX_ROWS: usize = 48;
+/// Most general rows of one stage.
+pub const MAX_ROWS: usize = 24;
+/// Most box bounds of one stage (one per variable).
+pub const MAX_BOUNDS: usize = NZ;
+/// Most constraints (bounds and rows) of one stage.
+pub const MAX_CONS: usize = MAX_BOUNDS + MAX_ROWS;
+/// Most one-sided sides of one stage: two per constraint.
+pub const MAX_SIDES: usize = 2 * MAX_CONS;
 
 /// The QP layer's block types (the platform's dimensions), shared by its solvers.
 pub(crate) type MatX = SMatrix<f64, NX, NX>;
@@ -39,7 +53,42 @@ pub(crate) type VecU = SVector<f64, NU>;
 /// A stage vector `[x; u]`.
 pub type VecZ = SVector<f64, NZ>;
 
-/// One sparse one-sided row `c' z <= ub` (soft: `<= ub + xi`).
+/// A box bound `lower <= coef z[idx] <= upper` (`coef` scales the variable, so that the bound's
+/// residuals and slack penalty are those of the normalised limit; an infinite end is absent).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpBound {
+    /// Index into `z = [x; u]`.
+    pub idx: usize,
+    /// Coefficient (nonzero).
+    pub coef: f64,
+    /// Lower end.
+    pub lower: f64,
+    /// Upper end.
+    pub upper: f64,
+    /// Whether a violation of either end is a penalised slack.
+    pub soft: bool,
+}
+
+impl QpBound {
+    /// The bound `lower <= coef z[idx] <= upper`.
+    pub fn new(idx: usize, coef: f64, lower: f64, upper: f64, soft: bool) -> Self {
+        Self {
+            idx,
+            coef,
+            lower,
+            upper,
+            soft,
+        }
+    }
+}
+
+impl Default for QpBound {
+    fn default() -> Self {
+        Self::new(0, 1.0, f64::NEG_INFINITY, f64::INFINITY, false)
+    }
+}
+
+/// One sparse two-sided row `lower <= c' z <= upper` (an infinite end is absent).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpRow {
     /// Indices into `z = [x; u]`.
@@ -48,9 +97,11 @@ pub struct QpRow {
     pub coef: [f64; MAX_ROW_NNZ],
     /// Number of used entries.
     pub nnz: u8,
-    /// Upper bound.
-    pub ub: f64,
-    /// Whether the row is softened by a penalised slack.
+    /// Lower end.
+    pub lower: f64,
+    /// Upper end.
+    pub upper: f64,
+    /// Whether a violation of either end is a penalised slack.
     pub soft: bool,
 }
 
@@ -60,7 +111,8 @@ impl Default for QpRow {
             idx: [0; MAX_ROW_NNZ],
             coef: [0.0; MAX_ROW_NNZ],
             nnz: 0,
-            ub: 0.0,
+            lower: f64::NEG_INFINITY,
+            upper: f64::INFINITY,
             soft: false,
         }
     }
@@ -68,9 +120,10 @@ impl Default for QpRow {
 
 impl QpRow {
     /// A row from `(index, coefficient)` pairs (at most [`MAX_ROW_NNZ`]; more are ignored).
-    pub fn new(entries: &[(usize, f64)], ub: f64, soft: bool) -> Self {
+    pub fn new(entries: &[(usize, f64)], lower: f64, upper: f64, soft: bool) -> Self {
         let mut r = Self {
-            ub,
+            lower,
+            upper,
             soft,
             ..Self::default()
         };
@@ -78,6 +131,11 @@ impl QpRow {
             r.push(i, c);
         }
         r
+    }
+
+    /// The one-sided row `c' z <= upper`.
+    pub fn upper(entries: &[(usize, f64)], upper: f64, soft: bool) -> Self {
+        Self::new(entries, f64::NEG_INFINITY, upper, soft)
     }
 
     /// Adds an entry (no-op when full or `i >= NZ`).
@@ -121,6 +179,19 @@ impl QpRow {
     }
 }
 
+/// One side of a stage's constraint, as the solvers see it: `sign c' z <= ub`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Side {
+    /// The constraint (`j = s / 2`; bounds first, then rows).
+    pub con: usize,
+    /// `1` for the upper end, `-1` for the lower.
+    pub sign: f64,
+    /// The side's right-hand side: `upper`, or `-lower`.
+    pub ub: f64,
+    /// Whether it is soft.
+    pub soft: bool,
+}
+
 /// The data of one stage.
 #[derive(Clone, Debug, PartialEq)]
 pub struct QpStage {
@@ -130,8 +201,11 @@ pub struct QpStage {
     pub g: VecZ,
     /// Offset of the transition to the next stage: `x_{k+1} = A x_k + B u_k + b_k`.
     pub b: VecX,
+    /// Bounds; only `bounds[..n_bounds()]` are used.
+    pub(crate) bounds: [QpBound; MAX_BOUNDS],
+    pub(crate) n_bounds: usize,
     /// Rows; only `rows[..n_rows()]` are used.
-    pub rows: [QpRow; MAX_ROWS],
+    pub(crate) rows: [QpRow; MAX_ROWS],
     /// Number of rows (at most [`MAX_ROWS`] by construction: set by [`Self::push_row`] and the
     /// NMPC's row layout, checked at set-up).
     pub(crate) n_rows: usize,
@@ -143,6 +217,8 @@ impl Default for QpStage {
             h: MatZ::zeros(),
             g: VecZ::zeros(),
             b: VecX::zeros(),
+            bounds: [QpBound::default(); MAX_BOUNDS],
+            n_bounds: 0,
             rows: [QpRow::default(); MAX_ROWS],
             n_rows: 0,
         }
@@ -150,14 +226,36 @@ impl Default for QpStage {
 }
 
 impl QpStage {
-    /// Number of rows.
+    /// Number of general rows.
     pub fn n_rows(&self) -> usize {
         self.n_rows
+    }
+
+    /// Number of bounds.
+    pub fn n_bounds(&self) -> usize {
+        self.n_bounds
+    }
+
+    /// Number of constraints (bounds and rows).
+    #[inline]
+    pub fn n_cons(&self) -> usize {
+        self.n_bounds + self.n_rows
     }
 
     /// The rows in use.
     pub fn used_rows(&self) -> &[QpRow] {
         &self.rows[..self.n_rows]
+    }
+
+    /// The bounds in use.
+    pub fn used_bounds(&self) -> &[QpBound] {
+        &self.bounds[..self.n_bounds]
+    }
+
+    /// Removes every bound and row.
+    pub fn clear_constraints(&mut self) {
+        self.n_bounds = 0;
+        self.n_rows = 0;
     }
 
     /// Appends a row; returns false when the stage is full (the NMPC's rows are written by
@@ -171,6 +269,95 @@ impl QpStage {
         } else {
             false
         }
+    }
+
+    /// Appends a bound; returns false when the stage is full, the index is outside `z`, its
+    /// variable is already bounded, or the coefficient is zero or not finite.
+    #[must_use = "a refused bound is dropped"]
+    pub fn push_bound(&mut self, b: QpBound) -> bool {
+        let fine = self.n_bounds < MAX_BOUNDS
+            && b.idx < NZ
+            && b.coef != 0.0
+            && b.coef.is_finite()
+            && !self.used_bounds().iter().any(|o| o.idx == b.idx);
+        if fine {
+            self.bounds[self.n_bounds] = b;
+            self.n_bounds += 1;
+        }
+        fine
+    }
+
+    /// `c_j' z` of constraint `j` (bounds first, then rows).
+    #[inline]
+    pub fn con_dot(&self, j: usize, z: &VecZ) -> f64 {
+        if j < self.n_bounds {
+            let b = &self.bounds[j];
+            b.coef * z[b.idx]
+        } else {
+            self.rows[j - self.n_bounds].dot(z)
+        }
+    }
+
+    /// `out += a c_j`.
+    #[inline]
+    pub fn con_axpy(&self, j: usize, a: f64, out: &mut VecZ) {
+        if j < self.n_bounds {
+            let b = &self.bounds[j];
+            out[b.idx] += a * b.coef;
+        } else {
+            self.rows[j - self.n_bounds].axpy(a, out);
+        }
+    }
+
+    /// `(lower, upper, soft)` of constraint `j`.
+    #[inline]
+    pub fn con_ends(&self, j: usize) -> (f64, f64, bool) {
+        if j < self.n_bounds {
+            let b = &self.bounds[j];
+            (b.lower, b.upper, b.soft)
+        } else {
+            let r = &self.rows[j - self.n_bounds];
+            (r.lower, r.upper, r.soft)
+        }
+    }
+
+    /// Side `s` (`None`: past the constraints, or its end is infinite, so absent).
+    #[inline]
+    pub fn side(&self, s: usize) -> Option<Side> {
+        let con = s / 2;
+        if con >= self.n_cons() {
+            return None;
+        }
+        let (lower, upper, soft) = self.con_ends(con);
+        let (sign, ub) = if s % 2 == 0 {
+            (1.0, upper)
+        } else {
+            (-1.0, -lower)
+        };
+        // a NaN end stays present, so that the solver sees it and reports it
+        (ub != f64::INFINITY).then_some(Side {
+            con,
+            sign,
+            ub,
+            soft,
+        })
+    }
+
+    /// Number of side indices (`2 n_cons`; some may be absent).
+    #[inline]
+    pub fn n_side_slots(&self) -> usize {
+        2 * self.n_cons()
+    }
+
+    /// The present sides with their indices.
+    pub fn sides(&self) -> impl Iterator<Item = (usize, Side)> + '_ {
+        (0..self.n_side_slots()).filter_map(|s| self.side(s).map(|d| (s, d)))
+    }
+
+    /// `sign c' z - ub` of side `d`.
+    #[inline]
+    pub fn side_value(&self, d: &Side, z: &VecZ) -> f64 {
+        d.sign * self.con_dot(d.con, z) - d.ub
     }
 }
 
@@ -261,7 +448,7 @@ pub struct QpResiduals {
     pub equality: f64,
     /// Row residuals (violation, or with slacks the slack equations).
     pub inequality: f64,
-    /// Mean complementarity (IPM) or the largest `|lambda_i (c_i' z - ub_i)|` (active set).
+    /// Mean complementarity (IPM) or the largest `|lambda_s (sign c' z - ub_s)|` (active set).
     pub complementarity: f64,
 }
 
@@ -315,8 +502,9 @@ pub struct QpSolution {
     pub z: Vec<VecZ>,
     /// Multiplier of the transition into stage `k` (`pi_0` zero).
     pub pi: Vec<VecX>,
-    /// Multipliers of stage `k`'s rows (entries past its rows zero).
-    pub lambda: Vec<[f64; MAX_ROWS]>,
+    /// Multipliers of stage `k`'s sides, by side index (absent sides and entries past the
+    /// constraints zero).
+    pub lambda: Vec<[f64; MAX_SIDES]>,
 }
 
 impl QpSolution {
@@ -325,7 +513,7 @@ impl QpSolution {
         Self {
             z: vec![VecZ::zeros(); n + 1],
             pi: vec![VecX::zeros(); n + 1],
-            lambda: vec![[0.0; MAX_ROWS]; n + 1],
+            lambda: vec![[0.0; MAX_SIDES]; n + 1],
         }
     }
 }
@@ -339,9 +527,9 @@ pub trait QpSolver {
     fn solution(&self) -> &QpSolution;
 }
 
-/// The stationarity residual of stage `k` of `qp` at `z_k` with row multipliers `lam`,
-/// transition multipliers `pi` (into `k`) and `pi_next` (into `k + 1`; ignored at `N`):
-/// `H z + g + sum lambda_i c_i + [A' pi_next - pi; B' pi_next]`, with the fixed `x_0`'s part
+/// The stationarity residual of stage `k` of `qp` at `z_k` with side multipliers `lam` (by side
+/// index), transition multipliers `pi` (into `k`) and `pi_next` (into `k + 1`; ignored at `N`):
+/// `H z + g + sum_j (lambda_2j - lambda_2j+1) c_j + [A' pi_next - pi; B' pi_next]`, with the fixed `x_0`'s part
 /// and `u_N`'s part zero. The one implementation of the residual: the IPM, the active-set
 /// solver's report and the SQP's KKT test read it.
 pub(crate) fn stage_stationarity(
@@ -371,8 +559,12 @@ pub(crate) fn stationarity(
 ) -> VecZ {
     let st = &qp.stages[k];
     let mut r = st.h * z + g;
-    for (row, &l) in st.rows[..st.n_rows].iter().zip(lam) {
-        row.axpy(l, &mut r);
+    // per constraint, the upper side's multiplier less the lower's
+    for j in 0..st.n_cons() {
+        let l = lam[2 * j] - lam[2 * j + 1];
+        if l != 0.0 {
+            st.con_axpy(j, l, &mut r);
+        }
     }
     if k < qp.horizon() {
         let (mut atp, mut btp) = (VecX::zeros(), VecU::zeros());
@@ -416,9 +608,45 @@ mod tests {
         // a stage holds MAX_ROWS rows and refuses one more
         let mut st = QpStage::default();
         for _ in 0..MAX_ROWS {
-            assert!(st.push_row(QpRow::new(&[(0, 1.0)], 1.0, false)));
+            assert!(st.push_row(QpRow::upper(&[(0, 1.0)], 1.0, false)));
         }
-        assert!(!st.push_row(QpRow::new(&[(0, 1.0)], 1.0, false)));
+        assert!(!st.push_row(QpRow::upper(&[(0, 1.0)], 1.0, false)));
         assert_eq!(st.n_rows(), MAX_ROWS);
+        // one bound per variable, inside z, with a usable coefficient
+        assert!(st.push_bound(QpBound::new(3, 2.0, -1.0, 1.0, false)));
+        assert!(!st.push_bound(QpBound::new(3, 1.0, -1.0, 1.0, false)));
+        assert!(!st.push_bound(QpBound::new(NZ, 1.0, -1.0, 1.0, false)));
+        assert!(!st.push_bound(QpBound::new(4, 0.0, -1.0, 1.0, false)));
+        assert!(!st.push_bound(QpBound::new(4, f64::NAN, -1.0, 1.0, false)));
+        assert_eq!(st.n_bounds(), 1);
+    }
+
+    #[test]
+    fn sides_are_the_finite_ends_bounds_first() {
+        let mut st = QpStage::default();
+        assert!(st.push_row(QpRow::upper(&[(0, 1.0), (5, -2.0)], 0.5, true)));
+        assert!(st.push_bound(QpBound::new(NX + 1, 4.0, -2.0, f64::INFINITY, false)));
+        assert!(st.push_row(QpRow::new(&[(2, 1.0)], -0.25, 0.75, false)));
+        // constraint 0 is the bound, 1 and 2 the rows
+        let sides: Vec<(usize, Side)> = st.sides().collect();
+        let idx: Vec<usize> = sides.iter().map(|(s, _)| *s).collect();
+        // the bound's upper end (0) and the first row's lower end (3) are absent
+        assert_eq!(idx, vec![1, 2, 4, 5]);
+        let mut z = VecZ::zeros();
+        z[0] = 1.0;
+        z[5] = 0.25;
+        z[2] = -1.0;
+        z[NX + 1] = -1.0;
+        // lower end of the bound: -4 u_1 <= 2
+        assert_eq!(st.side_value(&sides[0].1, &z), 4.0 - 2.0);
+        // the first row: 1 - 0.5 - 0.5
+        assert_eq!(st.side_value(&sides[1].1, &z), 0.0);
+        assert!(sides[1].1.soft);
+        // the second row: upper -1 - 0.75, lower 1 - 0.25
+        assert_eq!(st.side_value(&sides[2].1, &z), -1.75);
+        assert_eq!(st.side_value(&sides[3].1, &z), 0.75);
+        // a NaN end stays, so that a solver reports it
+        assert!(st.push_row(QpRow::new(&[(1, 1.0)], f64::NAN, 1.0, false)));
+        assert!(st.side(7).is_some_and(|d| d.ub.is_nan()));
     }
 }

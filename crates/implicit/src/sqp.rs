@@ -23,7 +23,7 @@ use mca_model::{Input, Output, State, NU, NX};
 use crate::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 use crate::ipm::{IpmSettings, RiccatiIpm};
 use crate::ocp::NmpcProblem;
-use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStage, QpStatus, VecZ, MAX_ROWS};
+use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStage, QpStatus, VecZ, MAX_SIDES};
 use crate::riccati::Transitions;
 pub use mca_model::{Mode, QpSolverKind};
 
@@ -314,7 +314,7 @@ pub struct NmpcSolver {
     /// Current iterate / solution.
     x: Vec<State>,
     u: Vec<Input>,
-    lam: Vec<[f64; MAX_ROWS]>,
+    lam: Vec<[f64; MAX_SIDES]>,
     pi: Vec<State>,
     duals_valid: bool,
     refs: Vec<Output>,
@@ -352,7 +352,7 @@ impl NmpcSolver {
             qp_fallbacks: 0,
             x: vec![State::zeros(); n + 1],
             u: vec![Input::zeros(); n],
-            lam: vec![[0.0; MAX_ROWS]; n + 1],
+            lam: vec![[0.0; MAX_SIDES]; n + 1],
             pi: vec![State::zeros(); n + 1],
             duals_valid: false,
             refs: vec![Output::zeros(); n + 1],
@@ -441,7 +441,7 @@ impl NmpcSolver {
 
     /// Sets the duals of the guess: per stage the row multipliers (in the order of
     /// [`NmpcProblem::linearise_rows`]) and the transition multipliers.
-    pub fn set_duals(&mut self, lam: &[[f64; MAX_ROWS]], pi: &[State]) -> Result<(), SetupError> {
+    pub fn set_duals(&mut self, lam: &[[f64; MAX_SIDES]], pi: &[State]) -> Result<(), SetupError> {
         let n = self.horizon();
         if lam.len() != n + 1 || pi.len() != n + 1 {
             return Err(SetupError::GuessLength {
@@ -457,7 +457,7 @@ impl NmpcSolver {
     }
 
     /// The row multipliers of the solution.
-    pub fn row_multipliers(&self) -> &[[f64; MAX_ROWS]] {
+    pub fn row_multipliers(&self) -> &[[f64; MAX_SIDES]] {
         &self.lam
     }
 
@@ -562,18 +562,19 @@ impl NmpcSolver {
         let mut r = KktResiduals::default();
         for k in 0..=n {
             let st = &self.qp.stages[k];
-            for i in 0..st.n_rows {
-                let gi = -st.rows[i].ub;
+            for (i, d) in st.sides() {
+                // the side's value at the iterate (the QP's step is zero there)
+                let gi = -d.ub;
                 let li = self.lam[k][i];
                 // a soft row violated by less than the tolerance counts as on its bound, where
                 // any multiplier in [0, rho1] is stationary (the penalty's kink)
-                let c = if st.rows[i].soft && gi > self.settings.tol {
+                let c = if d.soft && gi > self.settings.tol {
                     (li - (rho1 + rho2 * gi)).abs() / (1.0 + rho1)
                 } else {
                     (li * gi).abs()
                 };
                 r.complementarity = r.complementarity.max(c);
-                if !st.rows[i].soft {
+                if !d.soft {
                     r.feasibility = r.feasibility.max(gi.max(0.0));
                 }
             }
@@ -620,10 +621,9 @@ impl NmpcSolver {
                 f += p.stage_cost(&x[k], None, &self.refs[k]);
             }
             p.linearise_rows(k, &z, &mut self.scratch);
-            for i in 0..self.scratch.n_rows {
-                let row = &self.scratch.rows[i];
-                if row.soft {
-                    let v = (-row.ub).max(0.0);
+            for (_, d) in self.scratch.sides() {
+                if d.soft {
+                    let v = (-d.ub).max(0.0);
                     f += rho1 * v + 0.5 * rho2 * v * v;
                 }
             }
@@ -640,11 +640,10 @@ impl NmpcSolver {
             let st = &self.qp.stages[k];
             let dz = &self.qp_solution().z[k];
             d += 0.5 * dz.dot(&(st.h * dz)) + st.g.dot(dz);
-            for i in 0..st.n_rows {
-                let row = &st.rows[i];
-                if row.soft {
-                    let v0 = (-row.ub).max(0.0);
-                    let v1 = (row.dot(dz) - row.ub).max(0.0);
+            for (_, side) in st.sides() {
+                if side.soft {
+                    let v0 = (-side.ub).max(0.0);
+                    let v1 = st.side_value(&side, dz).max(0.0);
                     d += rho1 * (v1 - v0) + 0.5 * rho2 * (v1 * v1 - v0 * v0);
                 }
             }

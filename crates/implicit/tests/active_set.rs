@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{check_against_clarabel, random_qp};
+use common::{check_against_clarabel, feasible_qp, random_qp};
 use mca_implicit::qp::QpStatus;
 use mca_implicit::{ActiveSetQp, ActiveSetSettings, WarmSet};
 use mca_implicit::{IpmSettings, RiccatiIpm};
@@ -69,7 +69,7 @@ proptest! {
 /// A cold start needs many iterations on these problems (the warm-start test is not vacuous).
 #[test]
 fn cold_start_needs_iterations() {
-    let qp = random_qp(7, 8, false, 6);
+    let qp = feasible_qp(7, 8, false, 6);
     let (a, rep) = solve_active(&qp, WarmSet::Empty);
     assert_eq!(rep.status, QpStatus::Solved);
     assert!(a.working_set_size() >= 3, "{} rows", a.working_set_size());
@@ -81,7 +81,7 @@ fn infeasible_problem_is_detected() {
     use mca_implicit::qp::QpRow;
     for seed in 0..5u64 {
         let mut qp = random_qp(seed, 6, false, 2);
-        assert!(qp.stages[3].push_row(QpRow::new(&[(0, -1.0)], -1e3, false)));
+        assert!(qp.stages[3].push_row(QpRow::upper(&[(0, -1.0)], -1e3, false)));
         let (_, rep) = solve_active(&qp, WarmSet::Empty);
         assert_eq!(rep.status, QpStatus::Infeasible, "seed {seed}: {rep:?}");
     }

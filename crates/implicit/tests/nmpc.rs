@@ -71,10 +71,10 @@ fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
             let mut g = df;
             // constraint values g = -ub of the linearisation at the perturbed points
             p.linearise_rows(k, &zp, &mut st);
-            let vp: Vec<f64> = st.used_rows().iter().map(|r| -r.ub).collect();
+            let vp: Vec<f64> = st.sides().map(|(_, d)| -d.ub).collect();
             p.linearise_rows(k, &zm, &mut st);
-            for (j, row) in st.used_rows().iter().enumerate() {
-                g += lam[k][j] * (vp[j] + row.ub) / (2.0 * h);
+            for ((j, d), v) in st.sides().zip(&vp) {
+                g += lam[k][j] * (v + d.ub) / (2.0 * h);
             }
             if i < NX {
                 g -= pi[k][i];
@@ -99,10 +99,10 @@ fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
         let mut g =
             (p.stage_cost(&xs, Some(&up), &r) - p.stage_cost(&xs, Some(&um), &r)) / (2.0 * h);
         p.linearise_rows(0, &zp, &mut st);
-        let vp: Vec<f64> = st.used_rows().iter().map(|r| -r.ub).collect();
+        let vp: Vec<f64> = st.sides().map(|(_, d)| -d.ub).collect();
         p.linearise_rows(0, &zm, &mut st);
-        for (j, row) in st.used_rows().iter().enumerate() {
-            g += lam[0][j] * (vp[j] + row.ub) / (2.0 * h);
+        for ((j, d), v) in st.sides().zip(&vp) {
+            g += lam[0][j] * (v + d.ub) / (2.0 * h);
         }
         g += (bd.transpose() * pi[1])[i - NX];
         worst = worst.max(g.abs());
@@ -117,10 +117,10 @@ fn complementarity(s: &NmpcSolver) -> (f64, f64) {
     let (mut comp, mut min_lam) = (0.0f64, 0.0f64);
     for k in 0..=s.horizon() {
         p.linearise_rows(k, &stage_z(s, k), &mut st);
-        for (j, row) in st.used_rows().iter().enumerate() {
+        for (j, d) in st.sides() {
             let l = s.row_multipliers()[k][j];
             min_lam = min_lam.min(l);
-            comp = comp.max((l * row.ub).abs());
+            comp = comp.max((l * d.ub).abs());
         }
     }
     (comp, min_lam)

@@ -3,7 +3,7 @@
 mod common;
 
 use clarabel::solver::SolverStatus;
-use common::{check_against_clarabel, clarabel_solve, random_qp};
+use common::{check_against_clarabel, clarabel_solve, feasible_qp, random_qp};
 use mca_implicit::qp::{QpStatus, VecZ};
 use mca_implicit::{IpmSettings, RiccatiIpm};
 use proptest::prelude::*;
@@ -49,12 +49,12 @@ proptest! {
 #[test]
 fn some_rows_are_active() {
     // guard that the random problems exercise the inequality handling
-    let qp = random_qp(7, 8, false, 6);
+    let qp = feasible_qp(7, 8, false, 6);
     let (_, z) = solve_ipm(&qp);
     let mut active = 0;
     for (k, st) in qp.stages.iter().enumerate() {
-        for r in st.used_rows() {
-            if (r.dot(&z[k]) - r.ub).abs() < 1e-6 {
+        for (_, d) in st.sides() {
+            if st.side_value(&d, &z[k]).abs() < 1e-6 {
                 active += 1;
             }
         }
@@ -69,7 +69,7 @@ fn infeasible_problem_is_detected() {
         let mut qp = random_qp(seed, 6, false, 2);
         // x_3[0] >= 1e3 cannot be reached with |u| <= 1.3 from |x0| <= 1 in three steps
         let st = &mut qp.stages[3];
-        assert!(st.push_row(QpRow::new(&[(0, -1.0)], -1e3, false)));
+        assert!(st.push_row(QpRow::upper(&[(0, -1.0)], -1e3, false)));
         let (rep, _) = solve_ipm(&qp);
         let (_, _, cst) = clarabel_solve(&qp);
         assert_eq!(cst, SolverStatus::PrimalInfeasible);
@@ -87,3 +87,4 @@ fn infeasible_problem_is_detected() {
 fn degenerate_case_at_the_accuracy_limit() {
     check(5_517_634_010_490_801_484, 8, true, 10).unwrap();
 }
+

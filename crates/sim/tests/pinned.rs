@@ -158,7 +158,11 @@ fn table_region_counts_are_kept() {
 
 // measured on 2026-12-16 at commit "pinned figures" (2000 steps: the 20 s scenario without the
 // step at t = 20 s, see `mca_scenarios::steps`)
-const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192041325, 0.203408196, 1.0, 4.0765);
+// rti with the interior-point QP re-pinned on 2026-12-17 when the QP's constraints became
+// two-sided bounds and rows (docs/decisions.md D24): its QPs stop at mu = 1e-4, so the
+// rounding of the new sums moves them (was 0.192041325, 0.203408196, 1.0, 4.0765); the other
+// figures did not move
+const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192030366, 0.203444453, 1.0, 4.094);
 const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
 const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994139, 0.203506620, 2.4735, 19.975);
 const PIN_SQP_AS: (f64, f64, f64, f64) = (0.191994073, 0.203506802, 2.485, 5.6665);

@@ -5,7 +5,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use mca_implicit::qp::{OcpQp, QpRow, NZ};
+use mca_implicit::qp::{OcpQp, QpBound, QpRow, NZ};
 use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
@@ -32,7 +32,8 @@ impl Rng {
 }
 
 /// A random OCP QP: random (marginally stable) dynamics, PSD state and PD input Hessians, input
-/// boxes that bind, random sparse state rows (hard, or soft when `soft`) that bind.
+/// boxes that bind (bounds), random sparse state rows (hard, or soft when `soft`) that bind,
+/// one-sided or two-sided, and on some stages a scaled bound on a state.
 pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQp {
     let mut g = Rng::new(seed);
     let mut a = SMatrix::<f64, NX, NX>::identity();
@@ -91,8 +92,7 @@ pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQ
         if k < n {
             for j in 0..NU {
                 let ub = 0.3 + 0.5 * (g.unit() + 1.0);
-                assert!(st.push_row(QpRow::new(&[(NX + j, 1.0)], ub, false)));
-                assert!(st.push_row(QpRow::new(&[(NX + j, -1.0)], ub, false)));
+                assert!(st.push_bound(QpBound::new(NX + j, 1.0, -ub, ub, false)));
             }
         }
         if k > 0 {
@@ -103,11 +103,31 @@ pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQ
                     *e = (g.below(NX), g.unit());
                 }
                 let ub = 0.2 + 0.3 * (g.unit() + 1.0);
-                assert!(st.push_row(QpRow::new(&entries[..nnz], ub, soft)));
+                let lb = if g.below(2) == 0 {
+                    f64::NEG_INFINITY
+                } else {
+                    -(1.0 + 0.5 * (g.unit() + 1.0))
+                };
+                assert!(st.push_row(QpRow::new(&entries[..nnz], lb, ub, soft)));
+            }
+            if g.below(3) == 0 {
+                // lower <= coef x_i <= upper, the coefficient a scaling as the NMPC's bounds
+                let (i, coef) = (g.below(NX), 0.5 + g.unit().abs());
+                let (lb, ub) = (-(1.0 + g.unit().abs()), 1.0 + g.unit().abs());
+                assert!(st.push_bound(QpBound::new(i, coef, lb, ub, soft)));
             }
         }
     }
     qp
+}
+
+/// The first of the random QPs from `seed` on that Clarabel solves (about 4 in 10 of the hard
+/// ones are infeasible: the deterministic tests need a feasible one).
+pub fn feasible_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQp {
+    (seed..seed + 100)
+        .map(|s| random_qp(s, n, soft, rows_per_stage))
+        .find(|qp| clarabel_solve(qp).2 == SolverStatus::Solved)
+        .expect("a feasible QP among 100 seeds")
 }
 
 /// Checks a solver's result on `qp` against Clarabel's (polished) solution: `Infeasible` where
@@ -158,7 +178,7 @@ pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) 
     let ui = |k: usize| n * NX + k * NU;
     let mut n_soft = 0;
     for st in &qp.stages {
-        n_soft += st.used_rows().iter().filter(|r| r.soft).count();
+        n_soft += st.sides().filter(|(_, d)| d.soft).count();
     }
     let nv = n * (NX + NU) + n_soft;
     let mut p = vec![vec![0.0; nv]; nv];
@@ -228,17 +248,22 @@ pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) 
     let n_eq = a_rows.len();
     let mut soft_slack = Vec::new();
     for (k, st) in qp.stages.iter().enumerate() {
-        for r in st.used_rows() {
+        // each side `sign c' z <= ub` of each bound and row
+        for (_, d) in st.sides() {
+            let mut c = SVector::<f64, NZ>::zeros();
+            st.con_axpy(d.con, d.sign, &mut c);
             let mut row = vec![0.0; nv];
-            let mut rhs = r.ub;
-            for j in 0..r.nnz as usize {
-                let i = r.idx[j] as usize;
+            let mut rhs = d.ub;
+            for i in 0..NZ {
+                if c[i] == 0.0 {
+                    continue;
+                }
                 match var(k, i) {
-                    Some(v) => row[v] += r.coef[j],
-                    None => rhs -= r.coef[j] * fixed(k, i),
+                    Some(v) => row[v] += c[i],
+                    None => rhs -= c[i] * fixed(k, i),
                 }
             }
-            if r.soft {
+            if d.soft {
                 row[s_idx] = -1.0;
                 soft_slack.push(s_idx);
                 s_idx += 1;
