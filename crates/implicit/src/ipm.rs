@@ -66,22 +66,25 @@ impl Default for IpmSettings {
     }
 }
 
-/// One stage's iterate and Newton system. The row arrays are indexed by side (`2j` the upper,
-/// `2j + 1` the lower end of constraint `j`); absent sides (infinite ends) keep zero multipliers
-/// and weights, and the loops visit only `sides[..n_sides]`.
+/// One stage's iterate and Newton system. The row arrays hold the stage's present sides
+/// (the finite ends of its constraints) packed in order, `0..n_sides`: side `i` is side
+/// `slot[i]` of the QP, of constraint `con[i]`.
 #[derive(Clone, Debug)]
 struct StageWork {
     /// Constraints of the stage's QP.
     n_cons: usize,
-    /// The present sides, in order.
-    sides: [u8; MAX_SIDES],
     n_sides: usize,
-    /// Per side: sign, right-hand side, softness (copied from the QP at the start of a solve).
+    /// Per side: its index in the QP, its constraint, sign, right-hand side, softness (copied
+    /// from the QP at the start of a solve).
+    slot: [u8; MAX_SIDES],
+    con: [u8; MAX_SIDES],
     sgn: [f64; MAX_SIDES],
     ub: [f64; MAX_SIDES],
     soft: [bool; MAX_SIDES],
-    /// Per constraint: `c_j' v` of the vector at hand (scratch).
+    /// Per constraint (scratch): `c_j' v` of the vector at hand, and sums over its sides.
     cv: [f64; MAX_CONS],
+    cw: [f64; MAX_CONS],
+    cg: [f64; MAX_CONS],
     z: VecZ,
     dz: VecZ,
     pi: VecX,
@@ -120,12 +123,15 @@ impl StageWork {
         let z = [0.0; MAX_SIDES];
         Self {
             n_cons: 0,
-            sides: [0; MAX_SIDES],
             n_sides: 0,
+            slot: [0; MAX_SIDES],
+            con: [0; MAX_SIDES],
             sgn: z,
             ub: z,
             soft: [false; MAX_SIDES],
             cv: [0.0; MAX_CONS],
+            cw: [0.0; MAX_CONS],
+            cg: [0.0; MAX_CONS],
             z: VecZ::zeros(),
             dz: VecZ::zeros(),
             pi: VecX::zeros(),
@@ -280,6 +286,15 @@ pub struct RiccatiIpm {
     solution: QpSolution,
 }
 
+/// Which side vector [`StageWork::net`] sums.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Net {
+    /// The multipliers.
+    Lambda,
+    /// Their step.
+    Step,
+}
+
 /// Which stage vector [`StageWork::con_values`] reads.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Vector {
@@ -290,11 +305,20 @@ enum Vector {
 }
 
 impl StageWork {
-    /// Copies the present sides of `st`, zeroing every side slot's variables first (an absent
-    /// side keeps zero multipliers and weights, so the per-constraint sums ignore it).
+    /// Packs the present sides of `st`, their variables zeroed.
     fn load_sides(&mut self, st: &QpStage) {
         self.n_cons = st.n_cons();
-        let m = 2 * self.n_cons;
+        self.n_sides = 0;
+        for (s, d) in st.sides() {
+            let i = self.n_sides;
+            self.slot[i] = s as u8;
+            self.con[i] = d.con as u8;
+            self.sgn[i] = d.sign;
+            self.ub[i] = d.ub;
+            self.soft[i] = d.soft;
+            self.n_sides += 1;
+        }
+        let m = self.n_sides;
         for a in [
             &mut self.lam,
             &mut self.t,
@@ -316,13 +340,20 @@ impl StageWork {
         ] {
             a[..m].fill(0.0);
         }
-        self.n_sides = 0;
-        for (s, d) in st.sides() {
-            self.sides[self.n_sides] = s as u8;
-            self.n_sides += 1;
-            self.sgn[s] = d.sign;
-            self.ub[s] = d.ub;
-            self.soft[s] = d.soft;
+    }
+
+    /// Per constraint, the sum over its sides of `sign v_i` (the net multiplier of a
+    /// constraint's normal, for `v` the multipliers or their step), into `cg`.
+    #[inline]
+    fn net(&mut self, which: Net) {
+        let n = self.n_sides.min(MAX_SIDES);
+        self.cg[..self.n_cons].fill(0.0);
+        let v = match which {
+            Net::Lambda => &self.lam,
+            Net::Step => &self.dlam,
+        };
+        for i in 0..n {
+            self.cg[self.con[i] as usize] += self.sgn[i] * v[i];
         }
     }
 
@@ -340,6 +371,18 @@ impl StageWork {
         for (c, r) in self.cv[nb..].iter_mut().zip(&st.rows[..st.n_rows]) {
             *c = r.dot(v);
         }
+    }
+}
+
+/// `out += sum_j a_j c_j` over the stage's constraints (bounds, then rows).
+#[inline]
+fn add_normals(st: &QpStage, a: &[f64; MAX_CONS], out: &mut VecZ) {
+    let nb = st.n_bounds;
+    for (b, &a) in st.bounds[..nb].iter().zip(a) {
+        out[b.idx] += a * b.coef;
+    }
+    for (r, &a) in st.rows[..st.n_rows].iter().zip(&a[nb..]) {
+        r.axpy(a, out);
     }
 }
 
@@ -382,9 +425,11 @@ impl RiccatiIpm {
         for (k, w) in self.work.iter().enumerate() {
             self.solution.z[k] = w.z;
             self.solution.pi[k] = w.pi;
-            let m = 2 * w.n_cons;
-            self.solution.lambda[k][..m].copy_from_slice(&w.lam[..m]);
-            self.solution.lambda[k][m..].fill(0.0);
+            let lam = &mut self.solution.lambda[k];
+            lam.fill(0.0);
+            for i in 0..w.n_sides {
+                lam[w.slot[i] as usize] = w.lam[i];
+            }
         }
         info
     }
@@ -550,7 +595,7 @@ impl RiccatiIpm {
         for (w, b) in self.work.iter().zip(self.best.iter_mut()) {
             b.z = w.z;
             b.pi = w.pi;
-            let m = 2 * w.n_cons;
+            let m = w.n_sides;
             b.lam[..m].copy_from_slice(&w.lam[..m]);
             b.t[..m].copy_from_slice(&w.t[..m]);
             b.xi[..m].copy_from_slice(&w.xi[..m]);
@@ -563,7 +608,7 @@ impl RiccatiIpm {
         for (w, b) in self.work.iter_mut().zip(self.best.iter()) {
             w.z = b.z;
             w.pi = b.pi;
-            let m = 2 * w.n_cons;
+            let m = w.n_sides;
             w.lam[..m].copy_from_slice(&b.lam[..m]);
             w.t[..m].copy_from_slice(&b.t[..m]);
             w.xi[..m].copy_from_slice(&b.xi[..m]);
@@ -584,9 +629,8 @@ impl RiccatiIpm {
             }
             w.pi.fill(0.0);
             w.load_sides(st);
-            for si in 0..w.n_sides {
-                let i = w.sides[si] as usize;
-                let v = w.sgn[i] * st.con_dot(i / 2, &w.z) - w.ub[i];
+            for i in 0..w.n_sides {
+                let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
                 // Starting point: a soft row's slack barely positive and its bound multiplier
                 // `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish; with
                 // `nu = 1` the first iterations only grow `nu` (docs/decisions.md D9).
@@ -626,11 +670,11 @@ impl RiccatiIpm {
                 VecX::zeros()
             };
             let w = &mut self.work[k];
-            w.rz = crate::qp::stage_stationarity(qp, &self.tr, k, &w.z, &w.lam, &w.pi, &pi_next);
+            w.net(Net::Lambda);
+            w.rz = crate::qp::stationarity(qp, &self.tr, k, &st.g, &w.z, &w.cg, &w.pi, &pi_next);
             w.con_values(st, Vector::Iterate);
-            for si in 0..w.n_sides {
-                let i = w.sides[si] as usize;
-                w.rp[i] = w.sgn[i] * w.cv[i / 2] - w.ub[i] - w.xi[i] + w.t[i];
+            for i in 0..w.n_sides.min(MAX_SIDES) {
+                w.rp[i] = w.sgn[i] * w.cv[w.con[i] as usize] - w.ub[i] - w.xi[i] + w.t[i];
                 if w.soft[i] {
                     w.rxi[i] = qp.rho_l1 + qp.rho_l2 * w.xi[i] - w.lam[i] - w.nu[i];
                     ri = ri.max(w.rxi[i].abs() / (1.0 + qp.rho_l1));
@@ -678,8 +722,7 @@ impl RiccatiIpm {
             // the weights depend only on the iterate: computed with the factorisation, reused
             // by the corrector and the forward pass (divisions are the costly part here)
             if factor {
-                for si in 0..w.n_sides {
-                    let i = w.sides[si] as usize;
+                for i in 0..w.n_sides.min(MAX_SIDES) {
                     let lam = w.lam[i];
                     w.inv_lam[i] = 1.0 / lam;
                     if w.soft[i] {
@@ -697,17 +740,20 @@ impl RiccatiIpm {
                     }
                 }
                 // both ends of a constraint act on one normal: one diagonal term per bound,
-                // one outer product per row
-                for j in 0..st.n_bounds {
-                    let b = &st.bounds[j];
-                    w.hmod[(b.idx, b.idx)] += (w.w[2 * j] + w.w[2 * j + 1]) * b.coef * b.coef;
+                // one outer product per row, with the sum of its sides' weights
+                w.cw[..w.n_cons].fill(0.0);
+                for i in 0..w.n_sides.min(MAX_SIDES) {
+                    w.cw[w.con[i] as usize] += w.w[i];
                 }
-                for j in st.n_bounds..w.n_cons {
-                    st.rows[j - st.n_bounds].add_outer(w.w[2 * j] + w.w[2 * j + 1], &mut w.hmod);
+                let nb = st.n_bounds;
+                for (b, &cw) in st.bounds[..nb].iter().zip(&w.cw) {
+                    w.hmod[(b.idx, b.idx)] += cw * b.coef * b.coef;
+                }
+                for (r, &cw) in st.rows[..st.n_rows].iter().zip(&w.cw[nb..]) {
+                    r.add_outer(cw, &mut w.hmod);
                 }
             }
-            for si in 0..w.n_sides {
-                let i = w.sides[si] as usize;
+            for i in 0..w.n_sides.min(MAX_SIDES) {
                 let (rt, rn) = match rhs {
                     Rhs::Predictor => (w.t[i] * w.lam[i], w.xi[i] * w.nu[i]),
                     Rhs::Corrector {
@@ -730,10 +776,11 @@ impl RiccatiIpm {
                 }
                 w.rhat[i] = rhat;
             }
-            for j in 0..w.n_cons {
-                let a = w.w[2 * j] * w.rhat[2 * j] - w.w[2 * j + 1] * w.rhat[2 * j + 1];
-                st.con_axpy(j, a, &mut w.gmod);
+            w.cg[..w.n_cons].fill(0.0);
+            for i in 0..w.n_sides.min(MAX_SIDES) {
+                w.cg[w.con[i] as usize] += w.sgn[i] * w.w[i] * w.rhat[i];
             }
+            add_normals(st, &w.cg, &mut w.gmod);
         }
         if factor && !self.factor() {
             return None;
@@ -759,9 +806,11 @@ impl RiccatiIpm {
             };
             let w = &mut self.work[k];
             // the stationarity residual of the step, with the residual `rz` as its gradient
-            let e =
-                crate::qp::stationarity(qp, &self.tr, k, &w.rz, &w.dz, &w.dlam, &w.dpi, &dpi_next);
-            let m = 2 * w.n_cons;
+            let e = {
+                w.net(Net::Step);
+                crate::qp::stationarity(qp, &self.tr, k, &w.rz, &w.dz, &w.cg, &w.dpi, &dpi_next)
+            };
+            let m = w.n_sides;
             w.saved.dz = w.dz;
             w.saved.dpi = w.dpi;
             w.saved.dlam[..m].copy_from_slice(&w.dlam[..m]);
@@ -782,8 +831,7 @@ impl RiccatiIpm {
         for w in &mut self.work {
             w.dz += w.saved.dz;
             w.dpi += w.saved.dpi;
-            for si in 0..w.n_sides {
-                let i = w.sides[si] as usize;
+            for i in 0..w.n_sides.min(MAX_SIDES) {
                 w.dlam[i] += w.saved.dlam[i];
                 w.dt[i] += w.saved.dt[i];
                 w.dxi[i] += w.saved.dxi[i];
@@ -865,9 +913,8 @@ impl RiccatiIpm {
             w.dz.fixed_rows_mut::<NX>(0).copy_from(&dx);
             w.dz.fixed_rows_mut::<NU>(NX).copy_from(&du);
             w.con_values(st, Vector::Step);
-            for si in 0..w.n_sides {
-                let i = w.sides[si] as usize;
-                let dl = w.w[i] * (w.sgn[i] * w.cv[i / 2] + w.rhat[i]);
+            for i in 0..w.n_sides.min(MAX_SIDES) {
+                let dl = w.w[i] * (w.sgn[i] * w.cv[w.con[i] as usize] + w.rhat[i]);
                 w.dlam[i] = dl;
                 let dt = -(w.rt[i] + w.t[i] * dl) * w.inv_lam[i];
                 w.dt[i] = dt;
@@ -906,8 +953,7 @@ impl RiccatiIpm {
             }
         };
         for w in &self.work {
-            for &i in &w.sides[..w.n_sides] {
-                let i = i as usize;
+            for i in 0..w.n_sides.min(MAX_SIDES) {
                 limit(w.t[i], w.dt[i]);
                 limit(w.lam[i], w.dlam[i]);
                 if w.inv_dxi[i] > 0.0 {
@@ -940,8 +986,7 @@ impl RiccatiIpm {
             if k == n {
                 w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
             }
-            for si in 0..w.n_sides {
-                let i = w.sides[si] as usize;
+            for i in 0..w.n_sides.min(MAX_SIDES) {
                 w.t[i] += alpha * w.dt[i];
                 w.lam[i] += alpha * w.dlam[i];
                 w.xi[i] += alpha * w.dxi[i];
@@ -957,8 +1002,7 @@ impl RiccatiIpm {
             if carry {
                 w.rz *= c;
                 w.rdyn *= c;
-                for si in 0..w.n_sides {
-                    let i = w.sides[si] as usize;
+                for i in 0..w.n_sides.min(MAX_SIDES) {
                     w.rp[i] *= c;
                     w.rxi[i] *= c;
                 }
@@ -974,8 +1018,7 @@ impl RiccatiIpm {
         for (k, w) in self.work.iter().enumerate() {
             let st = &qp.stages[k];
             f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
-            for &i in &w.sides[..w.n_sides] {
-                let i = i as usize;
+            for i in 0..w.n_sides.min(MAX_SIDES) {
                 if w.soft[i] {
                     f += qp.rho_l1 * w.xi[i] + 0.5 * qp.rho_l2 * w.xi[i] * w.xi[i];
                 }

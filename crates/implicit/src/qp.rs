@@ -541,11 +541,18 @@ pub(crate) fn stage_stationarity(
     pi: &VecX,
     pi_next: &VecX,
 ) -> VecZ {
-    stationarity(qp, tr, k, &qp.stages[k].g, z, lam, pi, pi_next)
+    let st = &qp.stages[k];
+    // per constraint, the upper side's multiplier less the lower's
+    let mut net = [0.0; MAX_CONS];
+    for (j, v) in net.iter_mut().enumerate().take(st.n_cons()) {
+        *v = lam[2 * j] - lam[2 * j + 1];
+    }
+    stationarity(qp, tr, k, &st.g, z, &net, pi, pi_next)
 }
 
-/// [`stage_stationarity`] with the gradient `g` given (the IPM's iterative refinement takes the
-/// residual of its Newton system as the gradient, and the step as `z`).
+/// [`stage_stationarity`] with the gradient `g` given and the multipliers as each constraint's
+/// net multiplier `lambda_upper - lambda_lower` (`net[j]`; the IPM's iterative refinement takes
+/// the residual of its Newton system as the gradient, and the step as `z`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn stationarity(
     qp: &OcpQp,
@@ -553,18 +560,14 @@ pub(crate) fn stationarity(
     k: usize,
     g: &VecZ,
     z: &VecZ,
-    lam: &[f64],
+    net: &[f64],
     pi: &VecX,
     pi_next: &VecX,
 ) -> VecZ {
     let st = &qp.stages[k];
     let mut r = st.h * z + g;
-    // per constraint, the upper side's multiplier less the lower's
-    for j in 0..st.n_cons() {
-        let l = lam[2 * j] - lam[2 * j + 1];
-        if l != 0.0 {
-            st.con_axpy(j, l, &mut r);
-        }
+    for (j, &l) in net.iter().enumerate().take(st.n_cons()) {
+        st.con_axpy(j, l, &mut r);
     }
     if k < qp.horizon() {
         let (mut atp, mut btp) = (VecX::zeros(), VecU::zeros());

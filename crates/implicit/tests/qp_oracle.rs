@@ -87,4 +87,3 @@ fn infeasible_problem_is_detected() {
 fn degenerate_case_at_the_accuracy_limit() {
     check(5_517_634_010_490_801_484, 8, true, 10).unwrap();
 }
-
