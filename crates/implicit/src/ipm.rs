@@ -352,8 +352,8 @@ impl StageWork {
             Net::Lambda => &self.lam,
             Net::Step => &self.dlam,
         };
-        for i in 0..n {
-            self.cg[self.con[i] as usize] += self.sgn[i] * v[i];
+        for ((&c, &sg), &v) in self.con[..n].iter().zip(&self.sgn[..n]).zip(&v[..n]) {
+            self.cg[c as usize] += sg * v;
         }
     }
 

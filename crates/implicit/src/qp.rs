@@ -329,7 +329,7 @@ impl QpStage {
             return None;
         }
         let (lower, upper, soft) = self.con_ends(con);
-        let (sign, ub) = if s % 2 == 0 {
+        let (sign, ub) = if s.is_multiple_of(2) {
             (1.0, upper)
         } else {
             (-1.0, -lower)
