@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Subcommand, ValueEnum};
 use mca_cueing::nmpc::WarmStart;
-use mca_model::{Mode, QpSolverKind};
+use mca_implicit::{Mode, QpSolverKind};
 
 #[derive(Subcommand, Debug)]
 pub enum TrackAction {

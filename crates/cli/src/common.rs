@@ -10,7 +10,7 @@ use mca_cueing::nmpc::NmpcController;
 use mca_cueing::{washout::ClassicalWashout, Controller};
 use mca_explicit::{LinearMpc, Table};
 use mca_implicit::NmpcSettings;
-use mca_model::Config;
+use mca_sim::Config;
 
 use crate::args::{ControllerKind, RunArgs};
 
@@ -42,9 +42,9 @@ pub fn progress(n: usize, what: &str, unit: &str) -> ProgressBar {
 
 pub fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Controller>> {
     Ok(match args.controller {
-        ControllerKind::Washout => Box::new(ClassicalWashout::new(cfg)),
+        ControllerKind::Washout => Box::new(ClassicalWashout::new(&cfg.cueing())),
         ControllerKind::Nmpc | ControllerKind::Hybrid => {
-            let mut settings = NmpcSettings::from_config(cfg);
+            let mut settings = NmpcSettings::from_config(&cfg.nmpc);
             if let Some(m) = args.mode {
                 settings.mode = m;
             }
@@ -62,7 +62,12 @@ pub fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Contro
             let strategy = args.strategy;
             if args.controller == ControllerKind::Hybrid {
                 let table = table_for(cfg, args.table.as_deref())?;
-                Box::new(HybridController::new(cfg, settings, strategy, table)?)
+                Box::new(HybridController::new(
+                    &cfg.cueing(),
+                    settings,
+                    strategy,
+                    table,
+                )?)
             } else if strategy.uses_table() {
                 return Err(format!(
                     "--strategy {} needs the explicit table: use --controller hybrid",
@@ -70,7 +75,7 @@ pub fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Contro
                 )
                 .into());
             } else {
-                Box::new(NmpcController::new(cfg, settings, strategy)?)
+                Box::new(NmpcController::new(&cfg.cueing(), settings, strategy)?)
             }
         }
     })
@@ -79,7 +84,7 @@ pub fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Contro
 /// The table of a configuration: the given file (checked against it), else the cached build in
 /// `.mca-cache/`, else a fresh build (then cached).
 pub fn table_for(cfg: &Config, file: Option<&Path>) -> CliResult<Table> {
-    let mpc = LinearMpc::paper(cfg);
+    let mpc = LinearMpc::paper(&cfg.model(), &cfg.explicit);
     if let Some(f) = file {
         return Ok(Table::load(f, &mpc)?);
     }

@@ -3,12 +3,13 @@
 //! washout baseline (guard, controller, rule).
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use mca_cueing::config::CueingConfig;
 use mca_cueing::supervisor::{Request, SafetyRule, Supervisor};
 use mca_cueing::washout::ClassicalWashout;
-use mca_model::{ix, Config, Input, Output, State};
+use mca_model::{ix, Input, Output, State};
 
 fn bench(c: &mut Criterion) {
-    let cfg = Config::default();
+    let cfg = CueingConfig::default();
     let rule = SafetyRule::new(&cfg).unwrap();
     let rest = State::zeros();
     c.bench_function("rule check at rest", |b| {

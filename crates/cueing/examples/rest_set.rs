@@ -1,8 +1,9 @@
 //! Prints the supervisor's rest set and times the stop check at a few states.
+use mca_cueing::config::CueingConfig;
 use mca_cueing::supervisor::SafetyRule;
-use mca_model::{ix, Config, Input, State};
+use mca_model::{ix, Input, State};
 fn main() {
-    let cfg = Config::default();
+    let cfg = CueingConfig::default();
     let rule = SafetyRule::new(&cfg).expect("rule");
     println!("rest set {:?}", rule.law().rest_set());
     let mut x = State::zeros();

@@ -7,8 +7,9 @@
 //! `hold-first` for that step (counted in the report). With any strategy the table's law is the
 //! supervisor's [`Rung::Table`] fallback where the parameter is inside the table.
 
+use crate::config::CueingConfig;
 use mca_implicit::{Guess, NmpcSettings};
-use mca_model::{Config, Input, Output, State, NU};
+use mca_model::{Input, Output, State, NU};
 use mca_table::{Lookup, Table};
 
 use crate::nmpc::{ControllerError, NmpcController, WarmStart};
@@ -36,7 +37,7 @@ impl HybridController {
     /// The hybrid controller of a configuration with its table (any strategy; the `hybrid-*`
     /// ones read the table for their guess, every one uses it for its fallback).
     pub fn new(
-        cfg: &Config,
+        cfg: &CueingConfig,
         settings: NmpcSettings,
         strategy: WarmStart,
         table: Table,
@@ -133,7 +134,7 @@ impl Controller for HybridController {
         self.nmpc.strategy()
     }
 
-    fn mode(&self) -> Option<mca_model::Mode> {
+    fn mode(&self) -> Option<mca_implicit::Mode> {
         self.nmpc.mode()
     }
 

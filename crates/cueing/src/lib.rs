@@ -15,8 +15,9 @@
 //!
 //! ```
 //! use mca_cueing::{washout::ClassicalWashout, Controller, StepStatus};
-//! use mca_model::{Config, Input, Output, State};
-//! let mut c = ClassicalWashout::new(&Config::default());
+//! use mca_cueing::config::CueingConfig;
+//! use mca_model::{Input, Output, State};
+//! let mut c = ClassicalWashout::new(&CueingConfig::default());
 //! let mut u = Input::zeros();
 //! let report = c.step(&State::zeros(), &[Output::new(1.0, 0.0)], &mut u);
 //! assert_eq!(report.status, StepStatus::Ok);
@@ -24,6 +25,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod hybrid;
 pub mod nmpc;
 pub mod supervisor;
@@ -102,7 +104,7 @@ pub trait Controller {
     }
 
     /// The solver mode, where the controller has one.
-    fn mode(&self) -> Option<mca_model::Mode> {
+    fn mode(&self) -> Option<mca_implicit::Mode> {
         None
     }
 

@@ -1,10 +1,11 @@
 //! The implicit NMPC as a controller (`nmpc`), with the warm-start strategies of spec section 4
 //! that need no table; [`crate::hybrid`] adds the explicit table (the paper's scheme).
 
+use crate::config::CueingConfig;
 use mca_implicit::{
     Guess, NmpcProblem, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus,
 };
-use mca_model::{Config, Constraints, Input, Output, State};
+use mca_model::{Constraints, Input, Output, State};
 
 use crate::supervisor::Rung;
 use crate::{Controller, StepReport, StepStatus};
@@ -111,7 +112,7 @@ impl NmpcController {
     /// The controller of a configuration, with explicit settings and a strategy that needs no
     /// table (`cold`, `hold-first`, `shift`).
     pub fn new(
-        cfg: &Config,
+        cfg: &CueingConfig,
         settings: NmpcSettings,
         strategy: WarmStart,
     ) -> Result<Self, ControllerError> {
@@ -125,15 +126,15 @@ impl NmpcController {
     /// `previous_needs_convergence`: only a converged solve's first input becomes the next
     /// `hold-first` guess (the hybrid controller's rule; alone, a usable iterate's counts too).
     pub(crate) fn with_any_strategy(
-        cfg: &Config,
+        cfg: &CueingConfig,
         settings: NmpcSettings,
         strategy: WarmStart,
         previous_needs_convergence: bool,
     ) -> Result<Self, ControllerError> {
         Ok(Self {
-            solver: NmpcSolver::new(NmpcProblem::new(cfg)?, settings)?,
+            solver: NmpcSolver::new(NmpcProblem::new(&cfg.model(), &cfg.nmpc)?, settings)?,
             strategy,
-            constraints: Constraints::new(cfg),
+            constraints: Constraints::new(&cfg.model()),
             has_previous: false,
             previous_first: Input::zeros(),
             previous_needs_convergence,
@@ -252,7 +253,7 @@ impl Controller for NmpcController {
         Some(self.strategy)
     }
 
-    fn mode(&self) -> Option<mca_model::Mode> {
+    fn mode(&self) -> Option<mca_implicit::Mode> {
         Some(self.solver.settings().mode)
     }
 

@@ -57,9 +57,10 @@
 // `!(v <= tol)` is meant: a NaN must fail every check
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+use crate::config::{CueingConfig, GuardConfig};
 use mca_model::{
-    config::GuardConfig, Bound, ChainCoefficients, Channel, Config, Constraints, Input, Output,
-    PlatformModel, State, StateConstraint, CHANNELS, NU,
+    Bound, ChainCoefficients, Channel, Constraints, Input, Output, PlatformModel, State,
+    StateConstraint, CHANNELS, NU,
 };
 
 use crate::{Controller, StepReport, StepStatus};
@@ -289,7 +290,7 @@ pub struct BrakingLaw {
 impl BrakingLaw {
     /// The law of a (validated) configuration; `None` when its linear closed loop does not decay
     /// (a configuration the supervisor cannot protect).
-    pub fn new(cfg: &Config) -> Option<Self> {
+    pub fn new(cfg: &CueingConfig) -> Option<Self> {
         let sv = &cfg.supervisor;
         let h = cfg.platform.ts_s;
         let c = ChainCoefficients::new(h, cfg.platform.lag_tau_s);
@@ -503,11 +504,11 @@ pub enum Refusal {
 
 impl SafetyRule {
     /// The rule of a (validated) configuration; `None` where the braking law cannot be made.
-    pub fn new(cfg: &Config) -> Option<Self> {
+    pub fn new(cfg: &CueingConfig) -> Option<Self> {
         let law = BrakingLaw::new(cfg)?;
         Some(Self {
-            constraints: Constraints::new(cfg),
-            model: PlatformModel::new(cfg),
+            constraints: Constraints::new(&cfg.model()),
+            model: PlatformModel::new(&cfg.model()),
             law,
             tolerance: cfg.supervisor.tolerance,
             stop_check: cfg.supervisor.stop_check,
@@ -765,7 +766,7 @@ pub struct Supervisor {
 impl Supervisor {
     /// The supervisor of a (validated) configuration, for a controller previewing `horizon`
     /// samples; `None` where the braking law cannot be made for it.
-    pub fn new(cfg: &Config, horizon: usize) -> Option<Self> {
+    pub fn new(cfg: &CueingConfig, horizon: usize) -> Option<Self> {
         let sv = &cfg.supervisor;
         let ts = cfg.platform.ts_s;
         let steps = |s: f64| (s / ts).round() as usize;

@@ -14,7 +14,8 @@
 //! Each command is then clamped into the input bounds, and the clamping is reported. The filters
 //! are discretised exactly (zero-order hold) at `Ts`.
 
-use mca_model::{config::WashoutConfig, Config, Constraints, Input, Output, State, LAT, LONG};
+use crate::config::{CueingConfig, WashoutConfig};
+use mca_model::{Constraints, Input, Output, State, LAT, LONG};
 use nalgebra::{Matrix2, Matrix3, Vector2};
 
 use crate::{Controller, StepReport, StepStatus};
@@ -79,14 +80,14 @@ pub struct ClassicalWashout {
 
 impl ClassicalWashout {
     /// The controller of a (validated) configuration.
-    pub fn new(cfg: &Config) -> Self {
+    pub fn new(cfg: &CueingConfig) -> Self {
         let w = cfg.washout.clone();
         let ts = cfg.platform.ts_s;
         let hp = SecondOrderFilter::new(w.hp_cutoff_hz, w.hp_damping, ts);
         let lp = SecondOrderFilter::new(w.lp_cutoff_hz, w.lp_damping, ts);
         Self {
             params: w,
-            constraints: Constraints::new(cfg),
+            constraints: Constraints::new(&cfg.model()),
             g: cfg.platform.gravity_mps2,
             hp: [hp.clone(), hp],
             lp: [lp.clone(), lp],
@@ -175,9 +176,9 @@ mod tests {
     /// Runs the washout in closed loop and returns how many commands had to be clamped into the
     /// input bounds and the largest tilt rate relative to its threshold.
     fn closed_loop(reference: &Reference) -> (usize, f64) {
-        let cfg = Config::default();
-        let model = PlatformModel::new(&cfg);
-        let cons = Constraints::new(&cfg);
+        let cfg = CueingConfig::default();
+        let model = PlatformModel::new(&cfg.model());
+        let cons = Constraints::new(&cfg.model());
         let mut c = ClassicalWashout::new(&cfg);
         let mut x = State::zeros();
         let mut u = Input::zeros();
@@ -210,7 +211,7 @@ mod tests {
 
     #[test]
     fn non_finite_reference_keeps_a_bounded_command() {
-        let cfg = Config::default();
+        let cfg = CueingConfig::default();
         let mut c = ClassicalWashout::new(&cfg);
         let mut u = Input::new(9.0, 0.0, 0.0, 0.0);
         let rep = c.step(&State::zeros(), &[Output::new(f64::NAN, 0.0)], &mut u);

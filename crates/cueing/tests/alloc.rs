@@ -6,12 +6,14 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::Ordering;
 
+use mca_cueing::config::CueingConfig;
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::Controller;
+use mca_implicit::QpSolverKind;
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{Config, Input, PlatformModel, QpSolverKind, State};
+use mca_model::{Input, PlatformModel, State};
 use mca_scenarios::{Scenario, ScenarioParams};
 
 struct Counting;
@@ -57,7 +59,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn multi_event(cfg: &Config) -> mca_scenarios::Reference {
+fn multi_event(cfg: &CueingConfig) -> mca_scenarios::Reference {
     Scenario::parse("multi-event", &ScenarioParams::default())
         .unwrap()
         .reference(cfg.platform.ts_s)
@@ -65,8 +67,8 @@ fn multi_event(cfg: &Config) -> mca_scenarios::Reference {
 }
 
 fn allocations_per_run(c: &mut dyn Controller, steps: usize) -> usize {
-    let cfg = Config::default();
-    let model = PlatformModel::new(&cfg);
+    let cfg = CueingConfig::default();
+    let model = PlatformModel::new(&cfg.model());
     let reference = multi_event(&cfg);
     let mut x = State::zeros();
     let mut u = Input::zeros();
@@ -91,14 +93,14 @@ fn control_steps_allocate_nothing() {
     let v = std::hint::black_box(vec![1u8; 64]);
     assert!(ALLOCATIONS.load(Ordering::SeqCst) > before);
     drop(v);
-    let cfg = Config::default();
+    let cfg = CueingConfig::default();
     for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
         for mode in [Mode::Rti, Mode::Sqp] {
             for strategy in [WarmStart::Cold, WarmStart::HoldFirst, WarmStart::Shift] {
                 let settings = NmpcSettings {
                     mode,
                     qp_solver,
-                    ..NmpcSettings::from_config(&cfg)
+                    ..NmpcSettings::from_config(&cfg.nmpc)
                 };
                 let mut c = NmpcController::new(&cfg, settings, strategy).unwrap();
                 let n = allocations_per_run(&mut c, 60);
@@ -115,13 +117,16 @@ fn control_steps_allocate_nothing() {
 #[test]
 fn hybrid_steps_and_table_lookups_allocate_nothing() {
     COUNTING.with(|c| c.set(true));
-    let cfg = Config::default();
-    let table = mca_explicit::build(&mca_explicit::LinearMpc::paper(&cfg), &mut |_| {});
+    let cfg = CueingConfig::default();
+    let table = mca_explicit::build(
+        &mca_explicit::LinearMpc::paper(&cfg.model(), &cfg.explicit),
+        &mut |_| {},
+    );
     for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
         for strategy in WarmStart::ALL {
             let settings = NmpcSettings {
                 qp_solver,
-                ..NmpcSettings::from_config(&cfg)
+                ..NmpcSettings::from_config(&cfg.nmpc)
             };
             let mut c = HybridController::new(&cfg, settings, strategy, table.clone()).unwrap();
             let n = allocations_per_run(&mut c, 60);
@@ -151,10 +156,10 @@ fn hybrid_steps_and_table_lookups_allocate_nothing() {
 fn supervised_steps_allocate_nothing() {
     use mca_cueing::supervisor::{Request, Supervisor};
     COUNTING.with(|c| c.set(true));
-    let cfg = Config::default();
-    let model = PlatformModel::new(&cfg);
+    let cfg = CueingConfig::default();
+    let model = PlatformModel::new(&cfg.model());
     let reference = multi_event(&cfg);
-    let settings = NmpcSettings::from_config(&cfg);
+    let settings = NmpcSettings::from_config(&cfg.nmpc);
     let mut controllers: Vec<Box<dyn Controller>> = vec![
         Box::new(NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap()),
         Box::new(ClassicalWashout::new(&cfg)),

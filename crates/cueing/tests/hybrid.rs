@@ -4,19 +4,29 @@
 use std::sync::OnceLock;
 use std::time::Duration;
 
+use mca_cueing::config::CueingConfig;
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::WarmStart;
 use mca_cueing::supervisor::Rung;
 use mca_cueing::{Controller, StepStatus};
 use mca_explicit::{build, LinearMpc, Table};
+use mca_implicit::QpSolverKind;
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{ix, Config, Constraints, Input, Output, PlatformModel, QpSolverKind, State};
+use mca_model::{ix, Constraints, Input, Output, PlatformModel, State};
 use mca_scenarios::Scenario;
 
 fn table() -> Table {
     static T: OnceLock<Table> = OnceLock::new();
-    T.get_or_init(|| build(&LinearMpc::paper(&Config::default()), &mut |_| {}))
-        .clone()
+    T.get_or_init(|| {
+        build(
+            &LinearMpc::paper(
+                &mca_model::ModelConfig::default(),
+                &mca_table::ExplicitConfig::default(),
+            ),
+            &mut |_| {},
+        )
+    })
+    .clone()
 }
 
 fn hybrid(mode: Mode, strategy: WarmStart) -> HybridController {
@@ -24,11 +34,11 @@ fn hybrid(mode: Mode, strategy: WarmStart) -> HybridController {
 }
 
 fn hybrid_with(mode: Mode, strategy: WarmStart, qp: QpSolverKind) -> HybridController {
-    let cfg = Config::default();
+    let cfg = CueingConfig::default();
     let settings = NmpcSettings {
         mode,
         qp_solver: qp,
-        ..NmpcSettings::from_config(&cfg)
+        ..NmpcSettings::from_config(&cfg.nmpc)
     };
     HybridController::new(&cfg, settings, strategy, table()).unwrap()
 }
@@ -41,7 +51,7 @@ fn moving_state() -> State {
 }
 
 fn assert_rollout(c: &HybridController, x0: &State) {
-    let model = PlatformModel::new(&Config::default());
+    let model = PlatformModel::new(&CueingConfig::default().model());
     let (xs, us) = (c.nmpc().solver().states(), c.nmpc().solver().inputs());
     assert_eq!(xs[0], *x0);
     for k in 0..us.len() {
@@ -139,8 +149,8 @@ fn every_strategy_reaches_the_same_tracking_in_sqp_mode() {
 
 /// The strategies' RMSEs (long) agree to 1%; returns cold's.
 fn same_tracking(qp: QpSolverKind) -> f64 {
-    let cfg = Config::default();
-    let model = PlatformModel::new(&cfg);
+    let cfg = CueingConfig::default();
+    let model = PlatformModel::new(&cfg.model());
     let r = Scenario::MultiEvent { duration_s: 6.0 }
         .reference(0.01)
         .unwrap();
@@ -171,7 +181,7 @@ fn same_tracking(qp: QpSolverKind) -> f64 {
 }
 
 fn bounded(u: &Input) -> bool {
-    let cons = Constraints::new(&Config::default());
+    let cons = Constraints::new(&CueingConfig::default().model());
     u.iter().all(|v| v.is_finite()) && cons.max_input_violation(u) == 0.0
 }
 
@@ -202,11 +212,11 @@ fn state_outside_the_table_is_a_counted_miss() {
 
 #[test]
 fn iteration_cap_of_one_gives_the_best_iterate_and_the_table_as_fallback() {
-    let cfg = Config::default();
+    let cfg = CueingConfig::default();
     let settings = NmpcSettings {
         mode: Mode::Sqp,
         max_iterations: 1,
-        ..NmpcSettings::from_config(&cfg)
+        ..NmpcSettings::from_config(&cfg.nmpc)
     };
     let mut c = HybridController::new(&cfg, settings, WarmStart::Cold, table()).unwrap();
     let x = moving_state();
@@ -215,12 +225,12 @@ fn iteration_cap_of_one_gives_the_best_iterate_and_the_table_as_fallback() {
     assert_eq!(rep.status, StepStatus::MaxIterations);
     // the command is the best iterate's first input
     let mut best = c.nmpc().solver().inputs()[0];
-    Constraints::new(&cfg).clamp_input(&mut best);
+    Constraints::new(&cfg.model()).clamp_input(&mut best);
     assert_eq!(u, best);
     assert!(bounded(&u));
     // the supervisor's table rung is the explicit law's first input at this parameter
     let mut e = c.explicit_input(0);
-    Constraints::new(&cfg).clamp_input(&mut e);
+    Constraints::new(&cfg.model()).clamp_input(&mut e);
     let mut f = Input::zeros();
     assert!(c.fallback(Rung::Table, &x, &mut f));
     assert_eq!(f, e);
@@ -231,11 +241,11 @@ fn iteration_cap_of_one_gives_the_best_iterate_and_the_table_as_fallback() {
 
 #[test]
 fn zero_deadline_commands_a_bounded_fallback() {
-    let cfg = Config::default();
+    let cfg = CueingConfig::default();
     let settings = NmpcSettings {
         mode: Mode::Sqp,
         time_budget: Some(Duration::ZERO),
-        ..NmpcSettings::from_config(&cfg)
+        ..NmpcSettings::from_config(&cfg.nmpc)
     };
     for strategy in [WarmStart::HybridAll, WarmStart::Shift] {
         let mut c = HybridController::new(&cfg, settings, strategy, table()).unwrap();

@@ -1,26 +1,27 @@
 //! The NMPC in closed loop: every command within its bound exactly, every hard state constraint
 //! within 1e-6 (sqp mode), and a disturbed platform brought back.
 
+use mca_cueing::config::CueingConfig;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::{Controller, StepStatus};
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{ix, Config, Constraints, Input, Output, PlatformModel, State, StateConstraint};
+use mca_model::{ix, Constraints, Input, Output, PlatformModel, State, StateConstraint};
 use mca_scenarios::Scenario;
 
 fn controller(mode: Mode, strategy: WarmStart) -> NmpcController {
-    let cfg = Config::default();
+    let cfg = CueingConfig::default();
     let settings = NmpcSettings {
         mode,
-        ..NmpcSettings::from_config(&cfg)
+        ..NmpcSettings::from_config(&cfg.nmpc)
     };
     NmpcController::new(&cfg, settings, strategy).unwrap()
 }
 
 /// Returns (largest input violation, largest state violation, worst constraint).
 fn run(c: &mut NmpcController, s: &Scenario) -> (f64, f64, &'static str) {
-    let cfg = Config::default();
-    let model = PlatformModel::new(&cfg);
-    let cons = Constraints::new(&cfg);
+    let cfg = CueingConfig::default();
+    let model = PlatformModel::new(&cfg.model());
+    let cons = Constraints::new(&cfg.model());
     let r = s.reference(cfg.platform.ts_s).unwrap();
     let mut x = State::zeros();
     let mut u = Input::zeros();
@@ -100,9 +101,9 @@ fn rti_commands_stay_within_bounds_on_the_multi_event_scenario() {
 
 #[test]
 fn platform_outside_the_workspace_is_brought_back() {
-    let cfg = Config::default();
-    let model = PlatformModel::new(&cfg);
-    let cons = Constraints::new(&cfg);
+    let cfg = CueingConfig::default();
+    let model = PlatformModel::new(&cfg.model());
+    let cons = Constraints::new(&cfg.model());
     for mode in [Mode::Rti, Mode::Sqp] {
         let mut c = controller(mode, WarmStart::Shift);
         // 0.67 m off centre, moving outwards, tilted beyond the rate limit

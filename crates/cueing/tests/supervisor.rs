@@ -4,6 +4,7 @@
 
 use std::time::Duration;
 
+use mca_cueing::config::CueingConfig;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::supervisor::{
     BrakingLaw, Cause, InputGuard, Request, Rung, SafetyRule, Supervisor, SupervisorState,
@@ -11,7 +12,7 @@ use mca_cueing::supervisor::{
 use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::{Controller, StepReport, StepStatus};
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{ix, Config, Constraints, Input, Output, PlatformModel, State};
+use mca_model::{ix, Constraints, Input, Output, PlatformModel, State};
 
 /// A controller whose outcome the test sets.
 struct Scripted {
@@ -58,16 +59,16 @@ impl Controller for Scripted {
     }
 }
 
-fn cfg() -> Config {
-    Config::default()
+fn cfg() -> CueingConfig {
+    CueingConfig::default()
 }
 
 /// The command sent is finite, inside the input bounds, and the next state inside the limits.
-fn assert_safe(cfg: &Config, x: &State, u: &Input) {
-    let cons = Constraints::new(cfg);
+fn assert_safe(cfg: &CueingConfig, x: &State, u: &Input) {
+    let cons = Constraints::new(&cfg.model());
     assert!(u.iter().all(|v| v.is_finite()), "{u:?}");
     assert_eq!(cons.max_input_violation(u), 0.0, "{u:?}");
-    let x1 = PlatformModel::new(cfg).step(x, u);
+    let x1 = PlatformModel::new(&cfg.model()).step(x, u);
     let (v, c) = cons.max_state_violation(&x1);
     assert!(v <= cfg.supervisor.tolerance, "{} by {v}", c.name());
 }
@@ -174,7 +175,7 @@ fn the_held_runaway_command_is_refused_every_step() {
     // a controller that keeps its last command (the defect this supervisor exists for): the
     // platform stays inside its limits for 20 s
     let cfg = cfg();
-    let model = PlatformModel::new(&cfg);
+    let model = PlatformModel::new(&cfg.model());
     let mut c = Scripted::new(StepStatus::Converged, Input::new(2.0, 0.3, -2.0, -0.3));
     let mut sup = Supervisor::new(&cfg, 50).unwrap();
     let mut x = State::zeros();
@@ -203,7 +204,7 @@ fn braking_law_rests_and_stays_admissible_from_every_certified_state() {
     let cfg = cfg();
     let rule = SafetyRule::new(&cfg).unwrap();
     let law = rule.law();
-    let model = PlatformModel::new(&cfg);
+    let model = PlatformModel::new(&cfg.model());
     let mut certified = 0;
     for seed in 0..200u64 {
         let mut x = State::zeros();
@@ -265,7 +266,7 @@ fn run(
     input: impl Fn(usize) -> (Output, bool, Request),
 ) -> Vec<(f64, SupervisorState, SupervisorState, Cause)> {
     let cfg = cfg();
-    let model = PlatformModel::new(&cfg);
+    let model = PlatformModel::new(&cfg.model());
     let mut u = Input::zeros();
     let mut events = Vec::new();
     for k in 0..steps {
@@ -351,7 +352,7 @@ fn every_transition() {
     let e = run(&mut sup, &mut w, &mut x, 30, |_| (nan, true, Request::None));
     assert_eq!(e.last().unwrap().3, Cause::InvalidInput);
     // too many fallbacks -> washing-out
-    let mut sup = Supervisor::new(&Config::default(), 50).unwrap();
+    let mut sup = Supervisor::new(&CueingConfig::default(), 50).unwrap();
     let mut bad = Scripted::new(StepStatus::Infeasible, Input::zeros());
     let mut x = State::zeros();
     let e = run(&mut sup, &mut bad, &mut x, 60, |_| (r, true, Request::None));
@@ -361,7 +362,7 @@ fn every_transition() {
     );
     assert!((e[0].0 - 0.49).abs() < 0.015, "{}", e[0].0);
     // a state outside the limits (a disturbance) -> washing-out
-    let mut sup = Supervisor::new(&Config::default(), 50).unwrap();
+    let mut sup = Supervisor::new(&CueingConfig::default(), 50).unwrap();
     let mut x = State::zeros();
     x[ix::S_LONG] = 0.6;
     let mut u = Input::zeros();
@@ -369,7 +370,7 @@ fn every_transition() {
     assert_eq!(rep.transition.unwrap().cause, Cause::StateOutside);
     assert_eq!(rep.rung, Rung::Brake);
     // a non-finite state -> fault, latched: the braking law on the prediction
-    let mut sup = Supervisor::new(&Config::default(), 50).unwrap();
+    let mut sup = Supervisor::new(&CueingConfig::default(), 50).unwrap();
     let mut x = moving();
     x[ix::V_LONG] = f64::NAN;
     let (_, rep) = sup.step(&mut w, &x, &[r], true, Request::None, &mut u);
@@ -448,11 +449,11 @@ fn guard_replaces_clips_and_limits() {
     assert!((v[0] - k).abs() < 1e-12);
 }
 
-fn nmpc(cfg: &Config, mode: Mode, budget: Option<Duration>) -> NmpcController {
+fn nmpc(cfg: &CueingConfig, mode: Mode, budget: Option<Duration>) -> NmpcController {
     let settings = NmpcSettings {
         mode,
         time_budget: budget,
-        ..NmpcSettings::from_config(cfg)
+        ..NmpcSettings::from_config(&cfg.nmpc)
     };
     NmpcController::new(cfg, settings, WarmStart::Shift).unwrap()
 }
@@ -463,7 +464,7 @@ fn nmpc(cfg: &Config, mode: Mode, budget: Option<Duration>) -> NmpcController {
 #[test]
 fn zero_budget_keeps_the_platform_inside() {
     let cfg = cfg();
-    let model = PlatformModel::new(&cfg);
+    let model = PlatformModel::new(&cfg.model());
     let r = mca_scenarios::Scenario::MultiEvent { duration_s: 20.0 }
         .reference(0.01)
         .unwrap();
@@ -488,8 +489,8 @@ fn the_fast_rollout_agrees_with_a_plain_one() {
     let cfg = cfg();
     let rule = SafetyRule::new(&cfg).unwrap();
     let law = rule.law();
-    let model = PlatformModel::new(&cfg);
-    let cons = Constraints::new(&cfg);
+    let model = PlatformModel::new(&cfg.model());
+    let cons = Constraints::new(&cfg.model());
     let plain = |x0: &State| -> bool {
         let mut x = *x0;
         let mut u = Input::zeros();

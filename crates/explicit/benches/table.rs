@@ -3,10 +3,11 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use mca_explicit::{build, Condense, LinearMpc, Lookup};
-use mca_model::Config;
+use mca_model::ModelConfig;
+use mca_table::ExplicitConfig;
 
 fn bench(c: &mut Criterion) {
-    let mpc = LinearMpc::paper(&Config::default());
+    let mpc = LinearMpc::paper(&ModelConfig::default(), &ExplicitConfig::default());
     c.bench_function("table_build_paper", |b| b.iter(|| build(&mpc, &mut |_| {})));
     let table = build(&mpc, &mut |_| {});
     let qp = mpc.condense();

@@ -3,7 +3,8 @@
 //! `cargo run --release -p mca-explicit --example export_mpqp -- [horizon] [ts] [reference_bound] > qp.json`
 
 use mca_explicit::{Condense, LinearMpc};
-use mca_model::Config;
+use mca_model::ModelConfig;
+use mca_table::ExplicitConfig;
 use nalgebra::{DMatrix, DVector};
 
 fn mat(m: &DMatrix<f64>) -> String {
@@ -23,17 +24,17 @@ fn vec(v: &DVector<f64>) -> String {
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let mut cfg = Config::default();
+    let (model, mut cfg) = (ModelConfig::default(), ExplicitConfig::default());
     if let Some(n) = args.next().and_then(|s| s.parse().ok()) {
-        cfg.explicit.horizon = n;
+        cfg.horizon = n;
     }
     if let Some(t) = args.next().and_then(|s| s.parse().ok()) {
-        cfg.explicit.ts_s = t;
+        cfg.ts_s = t;
     }
     if let Some(r) = args.next().and_then(|s| s.parse().ok()) {
-        cfg.explicit.reference_bound_mps2 = r;
+        cfg.reference_bound_mps2 = r;
     }
-    let qp = LinearMpc::paper(&cfg).condense();
+    let qp = LinearMpc::paper(&model, &cfg).condense();
     let bx: Vec<String> = qp
         .param_box
         .iter()

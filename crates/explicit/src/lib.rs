@@ -12,8 +12,9 @@
 //!
 //! ```
 //! use mca_explicit::{build, LinearMpc, Lookup};
-//! use mca_model::Config;
-//! let mpc = LinearMpc::paper(&Config::default());
+//! use mca_model::ModelConfig;
+//! use mca_table::ExplicitConfig;
+//! let mpc = LinearMpc::paper(&ModelConfig::default(), &ExplicitConfig::default());
 //! let table = build(&mpc, &mut |_| {});
 //! assert_eq!(table.blocks.len(), 2); // the two channels
 //! // at rest, asked for 0.5 m/s^2 on both channels

@@ -3,14 +3,15 @@
 
 use mca_explicit::assemble::assemble;
 use mca_explicit::{build, mpqp, Condense, LinearMpc, Lookup, MpQp, Table, TableError};
-use mca_model::Config;
+use mca_model::ModelConfig;
+use mca_table::ExplicitConfig;
 use proptest::prelude::*;
 use std::sync::OnceLock;
 
 fn paper() -> &'static (LinearMpc, MpQp, Table) {
     static T: OnceLock<(LinearMpc, MpQp, Table)> = OnceLock::new();
     T.get_or_init(|| {
-        let mpc = LinearMpc::paper(&Config::default());
+        let mpc = LinearMpc::paper(&ModelConfig::default(), &ExplicitConfig::default());
         let qp = mpc.condense();
         let table = build(&mpc, &mut |_| {});
         (mpc, qp, table)
@@ -171,12 +172,12 @@ fn brute_force(qp: &MpQp) -> usize {
 
 #[test]
 fn regions_agree_with_brute_force_enumeration() {
-    let mut cfg = Config::default();
-    cfg.explicit.horizon = 1;
-    let n1 = brute_force(&LinearMpc::paper(&cfg).condense());
+    let (model, mut cfg) = (ModelConfig::default(), ExplicitConfig::default());
+    cfg.horizon = 1;
+    let n1 = brute_force(&LinearMpc::paper(&model, &cfg).condense());
     assert!(n1 > 4);
-    cfg.explicit.horizon = 2;
-    let n2 = brute_force(&LinearMpc::paper(&cfg).condense());
+    cfg.horizon = 2;
+    let n2 = brute_force(&LinearMpc::paper(&model, &cfg).condense());
     assert!(n2 > n1);
 }
 
@@ -184,9 +185,9 @@ fn regions_agree_with_brute_force_enumeration() {
 fn coupled_problem_gives_the_laws_of_its_blocks() {
     // rotate the state coordinates so that the channels mix: x = T z with T mixing omega_long and
     // omega_lat, theta_long and theta_lat, ...; the problem in z is one coupled block
-    let mut cfg = Config::default();
-    cfg.explicit.horizon = 1;
-    let mpc = LinearMpc::paper(&cfg);
+    let (model, mut cfg) = (ModelConfig::default(), ExplicitConfig::default());
+    cfg.horizon = 1;
+    let mpc = LinearMpc::paper(&model, &cfg);
     let (c, s) = (0.6f64, 0.8f64);
     let mut t = nalgebra::DMatrix::identity(8, 8);
     for i in 0..4 {
@@ -271,9 +272,9 @@ fn file_round_trip_and_refusals() {
     assert_eq!(&back, table);
 
     // another configuration
-    let mut cfg = Config::default();
-    cfg.explicit.horizon = 3;
-    let e = Table::load(&path, &LinearMpc::paper(&cfg)).unwrap_err();
+    let (model, mut cfg) = (ModelConfig::default(), ExplicitConfig::default());
+    cfg.horizon = 3;
+    let e = Table::load(&path, &LinearMpc::paper(&model, &cfg)).unwrap_err();
     assert!(matches!(e, TableError::Config { .. }), "{e}");
     assert!(e.to_string().contains("horizon 2 (expected 3)"), "{e}");
 
@@ -384,9 +385,9 @@ fn a_decoded_table_with_a_bad_index_is_refused_by_name() {
 /// search of every region finds.
 #[test]
 fn the_tree_is_compact_and_agrees_with_a_full_search() {
-    let mut cfg = mca_model::Config::default();
-    cfg.explicit.horizon = 4;
-    let table = build(&LinearMpc::paper(&cfg), &mut |_| {});
+    let (model, mut cfg) = (ModelConfig::default(), ExplicitConfig::default());
+    cfg.horizon = 4;
+    let table = build(&LinearMpc::paper(&model, &cfg), &mut |_| {});
     let bytes = table.to_bytes().len();
     assert!(bytes < 20_000_000, "{bytes} bytes");
     let mut flat = table.clone();

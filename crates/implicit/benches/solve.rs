@@ -2,20 +2,21 @@
 //! scenario's plateau (t = 1.5 s) where the braking and workspace constraints are active.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
+use mca_implicit::NmpcConfig;
 use mca_implicit::{
     ActiveSetQp, ActiveSetSettings, IpmSettings, Mode, NmpcProblem, NmpcSettings, NmpcSolver,
     RiccatiIpm, WarmSet,
 };
-use mca_model::{Config, State};
+use mca_model::{ModelConfig, State};
 use mca_scenarios::{Scenario, ScenarioParams};
 
 fn warmed_up(mode: Mode) -> (NmpcSolver, State, Vec<mca_model::Output>) {
-    let cfg = Config::default();
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
     let settings = NmpcSettings {
         mode,
-        ..NmpcSettings::from_config(&cfg)
+        ..NmpcSettings::from_config(&nmpc)
     };
-    let problem = NmpcProblem::new(&cfg).unwrap();
+    let problem = NmpcProblem::new(&cfg, &nmpc).unwrap();
     let model = problem.model.clone();
     let mut s = NmpcSolver::new(problem, settings).unwrap();
     let r = Scenario::parse("multi-event", &ScenarioParams::default())

@@ -2,8 +2,9 @@
 //!
 //! `cargo run --release -p mca-implicit --example closed_loop -- [rti|sqp] [steps]`
 
+use mca_implicit::NmpcConfig;
 use mca_implicit::{Mode, NmpcProblem, NmpcSettings, NmpcSolver};
-use mca_model::{Config, State};
+use mca_model::{ModelConfig, State};
 use mca_scenarios::{Scenario, ScenarioParams};
 
 fn main() {
@@ -14,10 +15,10 @@ fn main() {
     };
     let steps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let verbose = args.next().is_some();
-    let cfg = Config::default();
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
     let mut settings = NmpcSettings {
         mode,
-        ..NmpcSettings::from_config(&cfg)
+        ..NmpcSettings::from_config(&nmpc)
     };
     if let Some(t) = std::env::var("QPTOL")
         .ok()
@@ -26,7 +27,7 @@ fn main() {
         settings.qp.tol_mu = t;
         settings.qp.tol_residual = t * 10.0;
     }
-    let problem = NmpcProblem::new(&cfg).unwrap();
+    let problem = NmpcProblem::new(&cfg, &nmpc).unwrap();
     let model = problem.model.clone();
     let mut solver = NmpcSolver::new(problem, settings).expect("settings");
     let reference = Scenario::parse("multi-event", &ScenarioParams::default())

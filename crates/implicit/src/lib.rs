@@ -15,10 +15,10 @@
 //! Units: SI (rad, rad/s, m, m/s, m/s^2, rad/s^2).
 //!
 //! ```
-//! use mca_implicit::{NmpcProblem, NmpcSettings, NmpcSolver, Mode, SolveStatus};
-//! use mca_model::{Config, Output, State};
-//! let cfg = Config::default();
-//! let mut solver = NmpcSolver::new(NmpcProblem::new(&cfg).unwrap(), NmpcSettings::default()).unwrap();
+//! use mca_implicit::{NmpcConfig, NmpcProblem, NmpcSettings, NmpcSolver, SolveStatus};
+//! use mca_model::{ModelConfig, Output, State};
+//! let problem = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
+//! let mut solver = NmpcSolver::new(problem, NmpcSettings::default()).unwrap();
 //! let report = solver.solve(&State::zeros(), &[Output::new(0.5, 0.5)]);
 //! assert_eq!(report.status, SolveStatus::Converged);
 //! assert!(solver.inputs()[0][0] > 0.0);
@@ -26,6 +26,7 @@
 #![warn(missing_docs)]
 
 pub mod active;
+pub mod config;
 pub mod ipm;
 pub mod ocp;
 pub mod qp;
@@ -33,10 +34,10 @@ mod riccati;
 pub mod sqp;
 
 pub use active::{ActiveSetQp, ActiveSetSettings, WarmSet};
+pub use config::{Mode, NmpcConfig, QpSolverKind, ReferenceMode, MAX_HORIZON};
 pub use ipm::{IpmSettings, RiccatiIpm};
 pub use ocp::{NmpcProblem, RowKind, RowLayout};
 pub use qp::{OcpQp, QpError, QpInfo, QpResiduals, QpRow, QpSolution, QpSolver, QpStage, QpStatus};
 pub use sqp::{
-    Guess, KktResiduals, Mode, NmpcSettings, NmpcSolver, QpSolverKind, SetupError, SolveReport,
-    SolveStatus,
+    Guess, KktResiduals, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus,
 };

@@ -18,11 +18,12 @@
 //!   solution).
 
 use mca_model::{
-    ix, Bound, Config, ConstraintShape, Constraints, Input, Limits, LinearForm, Output,
-    PlatformModel, ReferenceMode, State, StateConstraint, WashoutWeight, NU, NX,
+    ix, Bound, ConstraintShape, Constraints, Input, Limits, LinearForm, ModelConfig, Output,
+    PlatformModel, State, StateConstraint, WashoutWeight, NU, NX,
 };
 use nalgebra::SMatrix;
 
+use crate::config::{NmpcConfig, ReferenceMode};
 use crate::qp::{QpBound, QpRow, QpStage, VecZ, MAX_BOUNDS, MAX_ROWS, MAX_ROW_NNZ, NZ};
 use crate::sqp::SetupError;
 
@@ -50,21 +51,22 @@ pub struct NmpcProblem {
 }
 
 impl NmpcProblem {
-    /// The problem of a (validated) configuration; fails when its rows do not fit a stage.
-    pub fn new(cfg: &Config) -> Result<Self, SetupError> {
+    /// The problem of the platform's (validated) sections and the `[nmpc]` section; fails when
+    /// its rows do not fit a stage.
+    pub fn new(cfg: &ModelConfig, nmpc: &NmpcConfig) -> Result<Self, SetupError> {
         let constraints = Constraints::new(cfg);
-        let horizon = cfg.horizon();
-        if horizon == 0 {
+        if nmpc.horizon <= 0 {
             return Err(SetupError::Setting {
                 name: "horizon",
-                value: 0.0,
+                value: nmpc.horizon as f64,
                 reason: "must be at least 1",
             });
         }
+        let horizon = nmpc.horizon();
         Ok(Self {
             model: PlatformModel::new(cfg),
             horizon,
-            reference: cfg.nmpc.reference,
+            reference: nmpc.reference,
             w_f: cfg.cost.w_f,
             w_u: cfg.cost.w_u,
             washout_s: WashoutWeight::displacement(&cfg.cost),
@@ -571,7 +573,7 @@ mod tests {
 
     #[test]
     fn gradient_matches_finite_differences() {
-        let p = NmpcProblem::new(&Config::default()).unwrap();
+        let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
         let z = z_sample();
         let r = Output::new(0.4, -0.2);
         let mut h = SMatrix::zeros();
@@ -596,7 +598,7 @@ mod tests {
 
     #[test]
     fn rows_are_found_by_what_they_constrain() {
-        let p = NmpcProblem::new(&Config::default()).unwrap();
+        let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
         let mut z = z_sample();
         z[ix::S_LONG] = 0.3;
         z[ix::S_LAT] = -0.2;
@@ -641,7 +643,7 @@ mod tests {
     fn a_layout_beyond_the_capacity_is_a_set_up_error() {
         // the middle stages: 4 input and 8 state bounds (omega, theta, v, a_tran of both
         // channels), and 2 braking-tilt intervals + 2 x (disc + 4 octagon pairs) = 12 rows
-        let p = NmpcProblem::new(&Config::default()).unwrap();
+        let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
         let l = p.layout();
         assert_eq!((l.rows(0).len(), l.n_bounds(0)), (4, 4));
         assert_eq!((l.rows(1).len(), l.n_bounds(1)), (24, 12));
@@ -650,7 +652,7 @@ mod tests {
         let mut st = QpStage::default();
         p.linearise_rows(1, &z_sample(), &mut st);
         assert_eq!(st.sides().count(), 46);
-        let cons = Constraints::new(&Config::default());
+        let cons = Constraints::new(&ModelConfig::default());
         assert!(RowLayout::with_capacity(&cons, 50, 12).is_ok());
         let e = RowLayout::with_capacity(&cons, 50, 11).unwrap_err();
         assert_eq!(
@@ -666,7 +668,7 @@ mod tests {
 
     #[test]
     fn row_gradients_match_finite_differences() {
-        let p = NmpcProblem::new(&Config::default()).unwrap();
+        let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
         let z = z_sample();
         let mut st = QpStage::default();
         p.linearise_rows(3, &z, &mut st);

@@ -21,11 +21,11 @@ use std::time::{Duration, Instant};
 use mca_model::{Input, Output, State, NU, NX};
 
 use crate::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
+use crate::config::{Mode, QpSolverKind};
 use crate::ipm::{IpmSettings, RiccatiIpm};
 use crate::ocp::NmpcProblem;
 use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStage, QpStatus, VecZ, MAX_SIDES};
 use crate::riccati::Transitions;
-pub use mca_model::{Mode, QpSolverKind};
 
 /// Settings of the NMPC solver.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,7 +71,7 @@ pub struct NmpcSettings {
 impl Default for NmpcSettings {
     /// The settings of the default configuration (one set of defaults: `[nmpc]`'s).
     fn default() -> Self {
-        Self::from_config(&mca_model::Config::default())
+        Self::from_config(&crate::NmpcConfig::default())
     }
 }
 
@@ -124,9 +124,8 @@ pub enum SetupError {
 }
 
 impl NmpcSettings {
-    /// The settings of a (validated) configuration's `[nmpc]` section.
-    pub fn from_config(cfg: &mca_model::Config) -> Self {
-        let n = &cfg.nmpc;
+    /// The settings of a (validated) `[nmpc]` section.
+    pub fn from_config(n: &crate::NmpcConfig) -> Self {
         Self {
             mode: n.mode,
             max_iterations: n.max_iterations.clamp(1, u32::MAX as i64) as u32,

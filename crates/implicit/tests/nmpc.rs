@@ -4,16 +4,17 @@
 use std::time::Duration;
 
 use mca_implicit::qp::{QpStage, VecZ, NZ};
+use mca_implicit::NmpcConfig;
 use mca_implicit::{Guess, Mode, NmpcProblem, NmpcSettings, NmpcSolver, QpSolverKind, SolveStatus};
-use mca_model::{ix, Config, Input, Output, State, NU, NX};
+use mca_model::{ix, Input, ModelConfig, Output, State, NU, NX};
 
 fn solver(mode: Mode) -> NmpcSolver {
-    let cfg = Config::default();
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
     let settings = NmpcSettings {
         mode,
-        ..NmpcSettings::from_config(&cfg)
+        ..NmpcSettings::from_config(&nmpc)
     };
-    NmpcSolver::new(NmpcProblem::new(&cfg).unwrap(), settings).unwrap()
+    NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
 }
 
 /// A state near the workspace boundary, moving outwards: the circles and the braking
@@ -203,13 +204,13 @@ fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
     let r = Output::new(1.0, 0.5);
     let mut sols = Vec::new();
     for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
-        let cfg = Config::default();
+        let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
         let settings = NmpcSettings {
             mode: Mode::Sqp,
             qp_solver,
-            ..NmpcSettings::from_config(&cfg)
+            ..NmpcSettings::from_config(&nmpc)
         };
-        let mut s = NmpcSolver::new(NmpcProblem::new(&cfg).unwrap(), settings).unwrap();
+        let mut s = NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
         s.rollout(&x0);
         let rep = s.solve(&x0, &[r]);
         assert_eq!(rep.status, SolveStatus::Converged, "{qp_solver:?}: {rep:?}");

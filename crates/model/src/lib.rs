@@ -14,8 +14,8 @@
 //! where a key says `_deg`.
 //!
 //! ```
-//! use mca_model::{Config, PlatformModel, State, Input, ix};
-//! let model = PlatformModel::new(&Config::default());
+//! use mca_model::{ModelConfig, PlatformModel, State, Input, ix};
+//! let model = PlatformModel::new(&ModelConfig::default());
 //! let mut x = State::zeros();
 //! x[ix::THETA_LONG] = 0.1;
 //! let f = model.output(&x);
@@ -28,10 +28,7 @@
 pub mod config;
 pub mod platform;
 
-pub use config::{
-    Bound, Config, ConfigError, Discretisation, DriveConfig, ExplicitConfig, Limits, Mode,
-    PerceptionConfig, QpSolverKind, ReferenceMode, TrackConfig,
-};
+pub use config::{Bound, ConfigError, Limits, ModelConfig};
 pub use platform::{
     iu, ix, Braking, BrakingCoefficients, ChainCoefficients, Channel, ConstraintShape, Constraints,
     Input, LinearForm, Output, PlatformModel, State, StateConstraint, WashoutWeight, CHANNELS,

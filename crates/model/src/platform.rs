@@ -2,7 +2,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::config::{Bound, BrakingConfig, Config, CostConfig, Limits};
+use crate::config::{Bound, BrakingConfig, CostConfig, Limits, ModelConfig};
 
 /// Number of states.
 pub const NX: usize = 12;
@@ -199,7 +199,7 @@ pub struct PlatformModel {
 
 impl PlatformModel {
     /// The model of a configuration.
-    pub fn new(cfg: &Config) -> Self {
+    pub fn new(cfg: &ModelConfig) -> Self {
         Self::with_step(
             cfg.platform.ts_s,
             cfg.platform.lag_tau_s,
@@ -559,7 +559,7 @@ pub struct Constraints {
 
 impl Constraints {
     /// From the configuration.
-    pub fn new(cfg: &Config) -> Self {
+    pub fn new(cfg: &ModelConfig) -> Self {
         Self {
             limits: cfg.limits(),
             braking: BrakingCoefficients::new(&cfg.braking),
@@ -716,7 +716,7 @@ mod tests {
 
     #[test]
     fn output_jacobian_matches_finite_differences() {
-        let m = PlatformModel::new(&Config::default());
+        let m = PlatformModel::new(&ModelConfig::default());
         let mut x = State::zeros();
         for (i, v) in x.iter_mut().enumerate() {
             *v = 0.1 * (i as f64 + 1.0).sin();
@@ -739,7 +739,7 @@ mod tests {
 
     #[test]
     fn washout_residual_derivative_matches_finite_differences() {
-        let c = Config::default().cost;
+        let c = ModelConfig::default().cost;
         for w in [
             WashoutWeight::displacement(&c),
             WashoutWeight::tilt_rate(&c),
@@ -759,7 +759,7 @@ mod tests {
 
     #[test]
     fn washout_term_derivatives_match_finite_differences() {
-        let c = Config::default().cost;
+        let c = ModelConfig::default().cost;
         for w in [
             WashoutWeight::displacement(&c),
             WashoutWeight::tilt_rate(&c),
@@ -782,7 +782,7 @@ mod tests {
 
     #[test]
     fn washout_weight_at_scale_is_sum_of_coefficients() {
-        let w = WashoutWeight::displacement(&Config::default().cost);
+        let w = WashoutWeight::displacement(&ModelConfig::default().cost);
         // at z = w5 every term is its coefficient: 0.01 + 20 + 20 + 20
         assert_relative_eq!(w.weight(0.5), 60.01, max_relative = 1e-14);
         assert_relative_eq!(w.weight(-0.5), 60.01, max_relative = 1e-14);
@@ -791,7 +791,7 @@ mod tests {
 
     #[test]
     fn braking_quantities_and_violations() {
-        let c = Constraints::new(&Config::default());
+        let c = Constraints::new(&ModelConfig::default());
         let mut x = State::zeros();
         x[ix::S_LONG] = 0.1;
         x[ix::V_LONG] = 0.1;
@@ -810,7 +810,7 @@ mod tests {
 
     #[test]
     fn clamp_input_respects_bounds_and_replaces_nan() {
-        let c = Constraints::new(&Config::default());
+        let c = Constraints::new(&ModelConfig::default());
         let mut u = Input::new(7.0, f64::NAN, -1.0, -100.0);
         assert!(c.clamp_input(&mut u));
         assert_eq!(u[0], 5.0);

@@ -19,14 +19,16 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod config;
 mod csvref;
 pub mod perception;
 pub mod track;
 
 use std::path::{Path, PathBuf};
 
-use mca_model::{Config, Output};
+use mca_model::Output;
 
+pub use config::{Discretisation, DriveConfig, PerceptionConfig, ScenarioConfig, TrackConfig};
 pub use csvref::{has_column, read_columns, read_reference_csv, resample};
 pub use perception::{otolith_gain, zero_phase_lowpass, Otolith};
 pub use track::{Lap, Track};
@@ -390,16 +392,18 @@ impl Scenario {
 
     /// The reference sampled at `ts`, with the default track, perception and drive settings.
     pub fn reference(&self, ts: f64) -> Result<Reference, ScenarioError> {
-        let mut cfg = Config::default();
-        cfg.platform.ts_s = ts;
+        let cfg = ScenarioConfig {
+            ts_s: ts,
+            ..ScenarioConfig::default()
+        };
         self.reference_for(&cfg)
     }
 
     /// The reference sampled at the config's `Ts`, track drives and drive logs built with its
     /// `[track]`, `[perception]` and `[drive]` settings.
-    pub fn reference_for(&self, cfg: &Config) -> Result<Reference, ScenarioError> {
+    pub fn reference_for(&self, cfg: &ScenarioConfig) -> Result<Reference, ScenarioError> {
         use std::f64::consts::PI;
-        let ts = cfg.platform.ts_s;
+        let ts = cfg.ts_s;
         let label = self.label();
         match *self {
             Self::Sine { duration_s, .. }
@@ -500,12 +504,12 @@ impl Scenario {
 /// when `[perception] enabled`, times its scale either way) over the steps that cover its span
 /// `span_s`, cut to `duration_s`.
 fn perceived(
-    cfg: &Config,
+    cfg: &ScenarioConfig,
     mut vehicle: Vec<Output>,
     span_s: f64,
     duration_s: Option<f64>,
 ) -> Reference {
-    let ts = cfg.platform.ts_s;
+    let ts = cfg.ts_s;
     vehicle.truncate(steps(duration_s.map_or(span_s, |d| d.min(span_s)), ts));
     let p = &cfg.perception;
     for ch in 0..2 {

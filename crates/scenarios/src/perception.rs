@@ -20,7 +20,7 @@
 //! `t_k` only, as for any strictly proper system) and `tustin` (the bilinear transform, a biquad
 //! with feed-through).
 
-use mca_model::{Discretisation, PerceptionConfig};
+use crate::config::{Discretisation, PerceptionConfig};
 
 /// A second-order section `y = (b0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2) u`.
 #[derive(Clone, Copy, Debug, PartialEq)]

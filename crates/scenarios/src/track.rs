@@ -19,7 +19,8 @@
 
 use std::path::Path;
 
-use mca_model::{Output, TrackConfig};
+use crate::config::TrackConfig;
+use mca_model::Output;
 
 use crate::csvref::resample;
 use crate::ScenarioError;

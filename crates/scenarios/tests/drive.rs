@@ -1,7 +1,7 @@
 //! Track drives and drive logs as scenarios: the round trip of a log, the perception model on
 //! the reference, the built-in Hockenheim lap.
 
-use mca_model::Config;
+use mca_scenarios::ScenarioConfig as Config;
 use mca_scenarios::{read_drive_log, Scenario, ScenarioParams, Track};
 
 fn write(name: &str, text: &str) -> std::path::PathBuf {
@@ -170,7 +170,7 @@ fn hockenheim_lap_reference() {
     // assumption), in controllable canonical form
     let vehicle = lap.sampled(0.01);
     let p = &cfg.perception;
-    assert_eq!(p.discretisation, mca_model::Discretisation::Exact);
+    assert_eq!(p.discretisation, mca_scenarios::Discretisation::Exact);
     let (k, ta, tl, tsh) = (p.k, p.tau_a_s, p.tau_l_s, p.tau_s_s);
     for ch in 0..2 {
         let (mut x1, mut x2) = (0.0f64, 0.0f64);

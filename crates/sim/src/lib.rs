@@ -12,14 +12,14 @@
 //!
 //! ```
 //! use mca_cueing::{supervisor::Supervisor, washout::ClassicalWashout};
-//! use mca_model::{Config, PlatformModel, State};
+//! use mca_model::{PlatformModel, State};
 //! use mca_scenarios::Scenario;
-//! use mca_sim::{faults::Faults, Setup};
+//! use mca_sim::{faults::Faults, Config, Setup};
 //! let cfg = Config::default();
 //! let r = Scenario::Step { amplitude: 1.0, duration_s: 2.0 }.reference(0.01).unwrap();
-//! let mut c = ClassicalWashout::new(&cfg);
-//! let mut sup = Supervisor::new(&cfg, 50).unwrap();
-//! let model = PlatformModel::new(&cfg);
+//! let mut c = ClassicalWashout::new(&cfg.cueing());
+//! let mut sup = Supervisor::new(&cfg.cueing(), 50).unwrap();
+//! let model = PlatformModel::new(&cfg.model());
 //! let faults = Faults::none();
 //! let setup = Setup { model: &model, reference: &r, x0: State::zeros(), preview: 50, faults: &faults };
 //! let trace = mca_sim::simulate(&mut c, &mut sup, &setup, |_| {});
@@ -27,6 +27,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod faults;
 pub mod metrics;
 pub mod runner;
@@ -40,6 +41,7 @@ use mca_cueing::{Controller, StepReport};
 use mca_model::{ix, Input, Output, PlatformModel, State};
 use mca_scenarios::Reference;
 
+pub use config::Config;
 use faults::{FaultKind, Faults};
 pub use metrics::Summary;
 pub use trace::Trace;

@@ -8,7 +8,8 @@
 use mca_cueing::nmpc::WarmStart;
 use mca_cueing::supervisor::Rung;
 use mca_cueing::StepStatus;
-use mca_model::{Constraints, Input, Mode, PlatformModel, State, StateConstraint};
+use mca_implicit::Mode;
+use mca_model::{Constraints, Input, PlatformModel, State, StateConstraint};
 use serde::Serialize;
 
 use crate::{Row, Trace};
@@ -383,7 +384,7 @@ mod tests {
     use crate::Row;
     use approx::assert_relative_eq;
     use mca_cueing::StepReport;
-    use mca_model::{ix, Config, Input, Output, State};
+    use mca_model::{ix, Input, Output, State};
 
     #[test]
     fn rmse_by_hand() {
@@ -428,7 +429,7 @@ mod tests {
 
     #[test]
     fn summary_counts_and_violation() {
-        let cfg = Config::default();
+        let cfg = mca_model::ModelConfig::default();
         let cons = Constraints::new(&cfg);
         let mut rows = Vec::new();
         for k in 0..4 {

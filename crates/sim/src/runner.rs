@@ -1,9 +1,10 @@
 //! One supervised closed-loop run of a configuration, recorded and summarised: the runner that
 //! `mca run`, `mca compare` and the pinned-figure tests share.
 
+use crate::Config;
 use mca_cueing::supervisor::Supervisor;
 use mca_cueing::Controller;
-use mca_model::{Config, Constraints, PlatformModel, State};
+use mca_model::{Constraints, PlatformModel, State};
 use mca_scenarios::Reference;
 
 use crate::faults::Faults;
@@ -38,7 +39,7 @@ pub const MAX_RUN_STEPS: usize = 4_000_000;
 
 /// The supervisor of a configuration, or an error that says why there is none.
 pub fn supervisor(cfg: &Config) -> Result<Supervisor, RunError> {
-    Supervisor::new(cfg, cfg.horizon()).ok_or(RunError::NoSupervisor)
+    Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or(RunError::NoSupervisor)
 }
 
 /// Runs `controller` under the configuration's supervisor on `reference` with `faults`.
@@ -56,8 +57,8 @@ pub fn run(
             steps: reference.len(),
         });
     }
-    let model = PlatformModel::new(cfg);
-    let cons = Constraints::new(cfg);
+    let model = PlatformModel::new(&cfg.model());
+    let cons = Constraints::new(&cfg.model());
     let mut sup = supervisor(cfg)?;
     let setup = Setup {
         model: &model,

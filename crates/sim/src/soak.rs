@@ -9,9 +9,10 @@
 //! `solver-slow` (0.05-2 s), `state-jump` (+-0.05 m of surge). Nothing is recorded per step; the
 //! figures stream into [`SafetyStats`].
 
+use crate::Config;
 use mca_cueing::supervisor::{Request, Supervisor, SupervisorState};
 use mca_cueing::Controller;
-use mca_model::{Config, Constraints, Output, PlatformModel, State};
+use mca_model::{Constraints, Output, PlatformModel, State};
 use mca_scenarios::Reference;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -136,8 +137,8 @@ pub fn soak(
     let mut rng = StdRng::seed_from_u64(settings.seed);
     let reference = random_reference(&mut rng, settings.duration_s, ts);
     let faults = random_faults(&mut rng, settings.duration_s, settings.fault_every_s);
-    let model = PlatformModel::new(cfg);
-    let mut sup = Supervisor::new(cfg, cfg.horizon())?;
+    let model = PlatformModel::new(&cfg.model());
+    let mut sup = Supervisor::new(&cfg.cueing(), cfg.horizon())?;
     let setup = Setup {
         model: &model,
         reference: &reference,
@@ -145,7 +146,7 @@ pub fn soak(
         preview: cfg.horizon(),
         faults: &faults,
     };
-    let mut safety = SafetyStats::new(&Constraints::new(cfg), cfg.supervisor.tolerance);
+    let mut safety = SafetyStats::new(&Constraints::new(&cfg.model()), cfg.supervisor.tolerance);
     let mut lp = ClosedLoop::new(&setup);
     let (mut faults_seen, mut transitions, mut resets) = ([0u64; 5], 0u64, 0u64);
     let mut states = [0u64; 6];

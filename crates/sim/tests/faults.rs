@@ -13,18 +13,27 @@ use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::Controller;
 use mca_explicit::{build, LinearMpc, Table};
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{Config, Constraints, PlatformModel, State};
+use mca_model::{Constraints, PlatformModel, State};
 use mca_scenarios::Scenario;
 use mca_sim::faults::{Fault, FaultKind, Faults};
 use mca_sim::metrics::SafetyStats;
 use mca_sim::soak::{soak, SoakSettings};
+use mca_sim::Config;
 use mca_sim::{simulate, Setup, Trace};
 use proptest::prelude::*;
 
 fn table() -> Table {
     static T: OnceLock<Table> = OnceLock::new();
-    T.get_or_init(|| build(&LinearMpc::paper(&Config::default()), &mut |_| {}))
-        .clone()
+    T.get_or_init(|| {
+        build(
+            &LinearMpc::paper(
+                &mca_model::ModelConfig::default(),
+                &mca_table::ExplicitConfig::default(),
+            ),
+            &mut |_| {},
+        )
+    })
+    .clone()
 }
 
 fn nmpc(mode: Mode, budget: Option<Duration>) -> NmpcController {
@@ -32,16 +41,16 @@ fn nmpc(mode: Mode, budget: Option<Duration>) -> NmpcController {
     let settings = NmpcSettings {
         mode,
         time_budget: budget,
-        ..NmpcSettings::from_config(&cfg)
+        ..NmpcSettings::from_config(&cfg.nmpc)
     };
-    NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap()
+    NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap()
 }
 
 fn run(c: &mut dyn Controller, scenario: Scenario, faults: &Faults) -> (Trace, SafetyStats) {
     let cfg = Config::default();
-    let model = PlatformModel::new(&cfg);
+    let model = PlatformModel::new(&cfg.model());
     let r = scenario.reference(cfg.platform.ts_s).unwrap();
-    let mut sup = Supervisor::new(&cfg, cfg.horizon()).unwrap();
+    let mut sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).unwrap();
     let setup = Setup {
         model: &model,
         reference: &r,
@@ -50,7 +59,7 @@ fn run(c: &mut dyn Controller, scenario: Scenario, faults: &Faults) -> (Trace, S
         faults,
     };
     let trace = simulate(c, &mut sup, &setup, |_| {});
-    let mut s = SafetyStats::new(&Constraints::new(&cfg), cfg.supervisor.tolerance);
+    let mut s = SafetyStats::new(&Constraints::new(&cfg.model()), cfg.supervisor.tolerance);
     for row in &trace.rows {
         s.push(&model, &row.x, &row.u, row.rung, row.admissible);
     }
@@ -127,7 +136,7 @@ fn a_jump_out_of_the_workspace_is_brought_back() {
         .any(|e| e.cause.as_str() == "state outside the limits"));
     // back inside, and engaged again, before the end
     let cfg = Config::default();
-    let cons = Constraints::new(&cfg);
+    let cons = Constraints::new(&cfg.model());
     let last = trace.rows.last().unwrap();
     assert!(cons.max_state_violation(&last.x).0 <= 1e-3);
     assert!(trace
@@ -146,9 +155,10 @@ fn hybrid_with_no_time_keeps_the_platform_inside() {
         let settings = NmpcSettings {
             mode,
             time_budget: Some(Duration::ZERO),
-            ..NmpcSettings::from_config(&cfg)
+            ..NmpcSettings::from_config(&cfg.nmpc)
         };
-        let mut c = HybridController::new(&cfg, settings, WarmStart::HybridAll, table()).unwrap();
+        let mut c =
+            HybridController::new(&cfg.cueing(), settings, WarmStart::HybridAll, table()).unwrap();
         let (_, s) = run(
             &mut c,
             Scenario::MultiEvent { duration_s: 20.0 },
@@ -163,14 +173,14 @@ fn hybrid_with_no_time_keeps_the_platform_inside() {
 #[test]
 fn rti_keeps_the_workspace_on_every_strategy() {
     let cfg = Config::default();
-    let cons = Constraints::new(&cfg);
-    let model = PlatformModel::new(&cfg);
+    let cons = Constraints::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model());
     for strategy in WarmStart::ALL {
-        let settings = NmpcSettings::from_config(&cfg);
+        let settings = NmpcSettings::from_config(&cfg.nmpc);
         let mut c: Box<dyn Controller> = if strategy.uses_table() {
-            Box::new(HybridController::new(&cfg, settings, strategy, table()).unwrap())
+            Box::new(HybridController::new(&cfg.cueing(), settings, strategy, table()).unwrap())
         } else {
-            Box::new(NmpcController::new(&cfg, settings, strategy).unwrap())
+            Box::new(NmpcController::new(&cfg.cueing(), settings, strategy).unwrap())
         };
         let (trace, s) = run(
             c.as_mut(),
@@ -187,7 +197,7 @@ fn rti_keeps_the_workspace_on_every_strategy() {
 
 #[test]
 fn the_washout_baseline_goes_through_the_supervisor_on_the_lap() {
-    let mut w = ClassicalWashout::new(&Config::default());
+    let mut w = ClassicalWashout::new(&Config::default().cueing());
     let (_, s) = run(
         &mut w,
         Scenario::Track {
@@ -245,7 +255,7 @@ proptest! {
             0 => Box::new(nmpc(Mode::Rti, None)),
             1 => Box::new(nmpc(Mode::Rti, Some(Duration::ZERO))),
             2 => Box::new(nmpc(Mode::Sqp, None)),
-            _ => Box::new(ClassicalWashout::new(&Config::default())),
+            _ => Box::new(ClassicalWashout::new(&Config::default().cueing())),
         };
         let (_, s) = run(c.as_mut(), scenario, &faults);
         let (v, con) = s.worst();
@@ -262,14 +272,16 @@ fn short_soak_of_every_controller() {
         seed: 7,
         fault_every_s: 5.0,
     };
-    let base = NmpcSettings::from_config(&cfg);
+    let base = NmpcSettings::from_config(&cfg.nmpc);
     let mut controllers: Vec<(&str, Box<dyn Controller>)> = vec![
-        ("washout", Box::new(ClassicalWashout::new(&cfg))),
+        ("washout", Box::new(ClassicalWashout::new(&cfg.cueing()))),
         ("nmpc rti", Box::new(nmpc(Mode::Rti, None))),
         ("nmpc sqp", Box::new(nmpc(Mode::Sqp, None))),
         (
             "hybrid rti",
-            Box::new(HybridController::new(&cfg, base, WarmStart::HybridAll, table()).unwrap()),
+            Box::new(
+                HybridController::new(&cfg.cueing(), base, WarmStart::HybridAll, table()).unwrap(),
+            ),
         ),
     ];
     for (name, c) in &mut controllers {
@@ -290,10 +302,15 @@ fn short_soak_of_every_controller() {
 #[test]
 fn rti_keeps_the_workspace_on_the_lap() {
     let cfg = Config::default();
-    let cons = Constraints::new(&cfg);
-    let model = PlatformModel::new(&cfg);
+    let cons = Constraints::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model());
     for strategy in [WarmStart::Shift, WarmStart::Cold] {
-        let mut c = NmpcController::new(&cfg, NmpcSettings::from_config(&cfg), strategy).unwrap();
+        let mut c = NmpcController::new(
+            &cfg.cueing(),
+            NmpcSettings::from_config(&cfg.nmpc),
+            strategy,
+        )
+        .unwrap();
         let lap = Scenario::Track {
             path: None,
             duration_s: Some(30.0),

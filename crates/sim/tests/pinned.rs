@@ -15,10 +15,10 @@ use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::Controller;
 use mca_explicit::{build, LinearMpc};
 use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
-use mca_model::Config;
 use mca_scenarios::Scenario;
 use mca_sim::faults::Faults;
 use mca_sim::metrics::Summary;
+use mca_sim::Config;
 
 fn run(c: &mut dyn Controller) -> Summary {
     let cfg = Config::default();
@@ -40,7 +40,7 @@ fn settings(mode: Mode, qp: QpSolverKind) -> NmpcSettings {
     NmpcSettings {
         mode,
         qp_solver: qp,
-        ..NmpcSettings::from_config(&Config::default())
+        ..NmpcSettings::from_config(&Config::default().nmpc)
     }
 }
 
@@ -75,7 +75,8 @@ fn multi_event_figures_are_kept() {
         (Mode::Sqp, QpSolverKind::ActiveSet, PIN_SQP_AS),
     ];
     for (mode, qp, want) in cases {
-        let mut c = NmpcController::new(&cfg, settings(mode, qp), WarmStart::Shift).unwrap();
+        let mut c =
+            NmpcController::new(&cfg.cueing(), settings(mode, qp), WarmStart::Shift).unwrap();
         let s = run(&mut c);
         assert_eq!(s.steps, 2000);
         assert!(
@@ -89,9 +90,9 @@ fn multi_event_figures_are_kept() {
 #[test]
 fn hybrid_figures_are_kept() {
     let cfg = Config::default();
-    let table = build(&LinearMpc::paper(&cfg), &mut |_| {});
+    let table = build(&LinearMpc::paper(&cfg.model(), &cfg.explicit), &mut |_| {});
     let mut c = HybridController::new(
-        &cfg,
+        &cfg.cueing(),
         settings(Mode::Sqp, QpSolverKind::Ipm),
         WarmStart::HybridFirst,
         table,
@@ -108,9 +109,9 @@ fn hybrid_figures_are_kept() {
 /// these; a change is written in docs/decisions.md.
 fn warm_start_iterations(strategy: WarmStart, want: f64) {
     let cfg = Config::default();
-    let table = build(&LinearMpc::paper(&cfg), &mut |_| {});
+    let table = build(&LinearMpc::paper(&cfg.model(), &cfg.explicit), &mut |_| {});
     let settings = settings(Mode::Sqp, QpSolverKind::Ipm);
-    let mut c = HybridController::new(&cfg, settings, strategy, table).unwrap();
+    let mut c = HybridController::new(&cfg.cueing(), settings, strategy, table).unwrap();
     let s = run(&mut c);
     let it = s.iterations.mean.unwrap();
     eprintln!("PIN {strategy}: {it}");
@@ -144,7 +145,13 @@ fn warm_start_shift_is_kept() {
 
 #[test]
 fn table_region_counts_are_kept() {
-    let t = build(&LinearMpc::paper(&Config::default()), &mut |_| {});
+    let t = build(
+        &LinearMpc::paper(
+            &mca_model::ModelConfig::default(),
+            &mca_table::ExplicitConfig::default(),
+        ),
+        &mut |_| {},
+    );
     let counts: Vec<(usize, usize)> = t
         .blocks
         .iter()

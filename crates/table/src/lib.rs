@@ -8,9 +8,11 @@
 //! offline crate's, `mca-explicit`.
 #![warn(missing_docs)]
 
+pub mod config;
 pub mod mpc;
 pub mod table;
 
+pub use config::ExplicitConfig;
 pub use mpc::LinearMpc;
 pub use table::{
     differences, Lookup, Node, Table, TableBlock, TableError, TableMeta, TableRegion,

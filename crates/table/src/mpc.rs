@@ -4,7 +4,9 @@
 //! a file built for another configuration is refused. (Condensing and solving it is the offline
 //! crate's, `mca-explicit`.)
 
-use mca_model::Config;
+use mca_model::ModelConfig;
+
+use crate::config::ExplicitConfig;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -34,9 +36,9 @@ pub struct LinearMpc {
 }
 
 impl LinearMpc {
-    /// The paper's 8-state problem (spec section 3) from a configuration.
-    pub fn paper(cfg: &Config) -> Self {
-        let e = &cfg.explicit;
+    /// The paper's 8-state problem (spec section 3) from the platform's sections and
+    /// `[explicit]`.
+    pub fn paper(cfg: &ModelConfig, e: &ExplicitConfig) -> Self {
         let h = e.ts_s;
         let g = cfg.platform.gravity_mps2;
         let mut a = DMatrix::identity(8, 8);

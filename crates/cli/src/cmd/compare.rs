@@ -10,10 +10,10 @@ use mca_implicit::{Mode, NmpcSettings};
 
 use crate::args::{CompareArgs, GridArg};
 use crate::common::{load_config, progress, table_for, CliResult};
-use mca_model::Config;
 use mca_scenarios::Scenario;
 use mca_sim::faults::Faults;
 use mca_sim::metrics::{percentile, Summary};
+use mca_sim::Config;
 use mca_sim::Trace;
 use plotters::prelude::*;
 
@@ -25,7 +25,7 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
     }
     let cfg = load_config(a.config.as_deref())?;
     let table = table_for(&cfg, a.table.as_deref())?;
-    let mut settings = NmpcSettings::from_config(&cfg);
+    let mut settings = NmpcSettings::from_config(&cfg.nmpc);
     settings.mode = a.mode;
     let grid_name = match a.grid {
         GridArg::Paper => "paper",
@@ -145,8 +145,8 @@ pub fn run_one(
     table: &Table,
     scenario: &Scenario,
 ) -> Result<(RunResult, Trace), Box<dyn std::error::Error>> {
-    let reference = scenario.reference_for(cfg)?;
-    let mut c = HybridController::new(cfg, settings, strategy, table.clone())?;
+    let reference = scenario.reference_for(&cfg.scenario())?;
+    let mut c = HybridController::new(&cfg.cueing(), settings, strategy, table.clone())?;
     let label = scenario.label();
     let (trace, summary) =
         mca_sim::runner::run(cfg, &mut c, &label, &reference, &Faults::none(), |_| {})?;

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use mca_model::Config;
+use mca_sim::Config;
 
 use crate::common::{load_config, CliResult};
 

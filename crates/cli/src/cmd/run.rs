@@ -2,9 +2,9 @@
 
 use std::path::Path;
 
-use mca_model::Config;
 use mca_scenarios::{Scenario, ScenarioParams};
 use mca_sim::metrics::Summary;
+use mca_sim::Config;
 
 use crate::args::RunArgs;
 use crate::common::{load_config, make_controller, progress, CliResult};
@@ -34,7 +34,7 @@ pub fn command(args: &RunArgs) -> CliResult<()> {
         Some(spec) => mca_sim::faults::Faults::parse(spec)?,
         None => mca_sim::faults::Faults::none(),
     };
-    let reference = scenario.reference_for(&cfg)?;
+    let reference = scenario.reference_for(&cfg.scenario())?;
     let mut controller = make_controller(args, &cfg)?;
     let label = scenario.label();
     let pb = progress(reference.len(), &label, "steps");
@@ -103,7 +103,7 @@ fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) 
         &out.join("tracking.svg"),
         &title,
         trace,
-        &mca_model::Constraints::new(cfg),
+        &mca_model::Constraints::new(&cfg.model()),
     )
     .map_err(|e| format!("cannot draw tracking.svg: {e}"))?;
     Ok(())

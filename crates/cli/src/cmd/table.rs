@@ -13,7 +13,7 @@ pub fn command(action: &TableAction) -> CliResult<()> {
     match action {
         TableAction::Build { config, out } => {
             let cfg = load_config(config.as_deref())?;
-            let mpc = LinearMpc::paper(&cfg);
+            let mpc = LinearMpc::paper(&cfg.model(), &cfg.explicit);
             let pb = if std::io::stderr().is_terminal() {
                 let pb = ProgressBar::new_spinner();
                 pb.set_style(
@@ -55,7 +55,7 @@ pub fn command(action: &TableAction) -> CliResult<()> {
             seed,
         } => {
             let cfg = load_config(config.as_deref())?;
-            let mpc = LinearMpc::paper(&cfg);
+            let mpc = LinearMpc::paper(&cfg.model(), &cfg.explicit);
             let table = Table::load(file, &mpc)?;
             let qp = mpc.condense();
             let r = mca_explicit::check::compare(&table, &qp, *samples, *seed);

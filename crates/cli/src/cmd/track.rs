@@ -29,7 +29,7 @@ pub fn command(name: &str, config: Option<&Path>) -> CliResult<()> {
         .fold((f64::INFINITY, 0.0f64), |(lo, hi), v| {
             (lo.min(*v), hi.max(*v))
         });
-    let r = scenario.reference_for(&cfg)?;
+    let r = scenario.reference_for(&cfg.scenario())?;
     let ch = |c: usize| r.samples.iter().map(|f| f[c]).collect::<Vec<f64>>();
     let (pl, pa) = (ch(0), ch(1));
     let t = &cfg.track;

@@ -1,0 +1,252 @@
+//! The cueing crate's sections: `[washout]` (the classical baseline), `[supervisor]` and
+//! `[guard]` (the safety layer between every controller and the platform), with their defaults and
+//! checks.
+
+use mca_model::config::{in_range, non_negative, positive, Invalid};
+use mca_model::{check_key, section};
+use serde::{Deserialize, Serialize};
+
+section! {
+    /// The classical washout baseline: a second-order high-pass on the translational channel with a
+    /// return-to-centre feedback, and low-pass tilt coordination limited to the tilt-rate thresholds.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct WashoutConfig {
+        /// Break frequency of the translational high-pass, Hz.
+        pub hp_cutoff_hz: f64,
+        /// Damping ratio of the translational high-pass.
+        pub hp_damping: f64,
+        /// Return-to-centre stiffness `k_s` in `a_cmd = a_hp - k_s s - k_v v`, 1/s^2.
+        pub return_stiffness_1_s2: f64,
+        /// Return-to-centre damping `k_v`, 1/s.
+        pub return_damping_1_s: f64,
+        /// Break frequency of the tilt-coordination low-pass, Hz.
+        pub lp_cutoff_hz: f64,
+        /// Damping ratio of the tilt-coordination low-pass.
+        pub lp_damping: f64,
+        /// Gain from tilt error to tilt-rate demand, 1/s.
+        pub tilt_gain_1_s: f64,
+        /// Gain from tilt-rate error to commanded angular acceleration, 1/s.
+        pub tilt_rate_gain_1_s: f64,
+        /// Share (0..1] of the tilt-rate threshold the tilt-rate demand is limited to.
+        pub tilt_rate_margin: f64,
+    }
+}
+
+section! {
+    /// The safety supervisor between every controller and the platform (`mca_cueing::supervisor`).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct SupervisorConfig {
+        /// How far a state may lie outside a hard limit and still count as inside, in the limit's
+        /// own SI unit (m, rad, rad/s, m/s, m/s^2).
+        pub tolerance: f64,
+        /// Whether a run starts engaged (`true`, the paper's figures) or idle, engaging at once
+        /// through the ramp.
+        pub start_engaged: bool,
+        /// The engaging ramp: the reference fades in from 0 over this time, s.
+        pub engage_s: f64,
+        /// A reference that has not updated for longer than this washes out, s.
+        pub stale_s: f64,
+        /// A reference that has been invalid (non-finite) for longer than this washes out, s.
+        pub invalid_s: f64,
+        /// Consecutive steps on the `previous-plan` or `brake` rung that wash out.
+        pub max_fallbacks: i64,
+        /// A parked platform engages again after this long of valid, fresh input (0: stays
+        /// parked), s.
+        pub reengage_s: f64,
+        /// Whether a command must also leave the braking law a way to rest inside the limits
+        /// (checked by rolling the law out from the next state); `false`: the next state only.
+        pub stop_check: bool,
+        /// The longest rollout of the braking law that the check allows, s.
+        pub stop_horizon_s: f64,
+        /// Braking law: decay rate of the braking displacement, 1/s.
+        pub brake_rate_1_s: f64,
+        /// Braking law: tilt to tilt-rate demand time constant, s.
+        pub brake_tilt_time_s: f64,
+        /// Braking law: tilt-rate error to angular acceleration time constant, s.
+        pub brake_tilt_rate_time_s: f64,
+        /// Braking law: share of the tilt-rate limits the tilt-rate demand stays within.
+        pub brake_tilt_rate_share: f64,
+    }
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        Self {
+            tolerance: 1e-3,
+            start_engaged: true,
+            engage_s: 1.0,
+            stale_s: 0.1,
+            invalid_s: 0.1,
+            max_fallbacks: 50,
+            reengage_s: 2.0,
+            stop_check: true,
+            stop_horizon_s: 30.0,
+            brake_rate_1_s: 1.0,
+            brake_tilt_time_s: 1.0,
+            brake_tilt_rate_time_s: 0.01,
+            brake_tilt_rate_share: 0.8,
+        }
+    }
+}
+
+section! {
+    /// The guard on the reference samples, before any controller sees them.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct GuardConfig {
+        /// Plausible bound of a reference sample (2 g; beyond it a sample is clipped), m/s^2.
+        pub max_mps2: f64,
+        /// Largest change of a sample per second (a larger jump is limited), m/s^3.
+        pub max_rate_mps3: f64,
+        /// A non-finite sample is replaced by the last valid one for this long, then decays, s.
+        pub hold_s: f64,
+        /// Time constant of the decay to zero after the hold, s.
+        pub decay_s: f64,
+        /// Anti-alias first-order low-pass of the reference (0: off), Hz.
+        pub lowpass_hz: f64,
+    }
+}
+
+impl Default for GuardConfig {
+    fn default() -> Self {
+        Self {
+            max_mps2: 2.0 * 9.81,
+            max_rate_mps3: 500.0,
+            hold_s: 0.05,
+            decay_s: 0.2,
+            lowpass_hz: 0.0,
+        }
+    }
+}
+
+impl Default for WashoutConfig {
+    fn default() -> Self {
+        Self {
+            hp_cutoff_hz: 0.2,
+            hp_damping: 1.0,
+            return_stiffness_1_s2: 1.0,
+            return_damping_1_s: 2.0,
+            lp_cutoff_hz: 1.0,
+            lp_damping: 1.0,
+            tilt_gain_1_s: 10.0,
+            tilt_rate_gain_1_s: 20.0,
+            tilt_rate_margin: 0.95,
+        }
+    }
+}
+
+impl WashoutConfig {
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check_key!(positive, "washout": self.hp_cutoff_hz)?;
+        check_key!(positive, "washout": self.hp_damping)?;
+        check_key!(non_negative, "washout": self.return_stiffness_1_s2)?;
+        check_key!(non_negative, "washout": self.return_damping_1_s)?;
+        check_key!(positive, "washout": self.lp_cutoff_hz)?;
+        check_key!(positive, "washout": self.lp_damping)?;
+        check_key!(positive, "washout": self.tilt_gain_1_s)?;
+        check_key!(positive, "washout": self.tilt_rate_gain_1_s)?;
+        check_key!(positive, "washout": self.tilt_rate_margin)?;
+        if self.tilt_rate_margin > 1.0 {
+            return Err(Invalid::new(
+                "washout.tilt_rate_margin",
+                self.tilt_rate_margin,
+                "must be at most 1",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl SupervisorConfig {
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check_key!(in_range, "supervisor": self.tolerance, 0.0, 0.1, "(SI units)")?;
+        check_key!(in_range, "supervisor": self.engage_s, 0.0, 600.0, "s")?;
+        check_key!(in_range, "supervisor": self.stale_s, 0.0, 60.0, "s")?;
+        check_key!(in_range, "supervisor": self.invalid_s, 0.0, 60.0, "s")?;
+        if !(1..=1_000_000).contains(&self.max_fallbacks) {
+            return Err(Invalid::new(
+                "supervisor.max_fallbacks",
+                self.max_fallbacks,
+                "must be between 1 and 1000000 steps",
+            ));
+        }
+        check_key!(in_range, "supervisor": self.reengage_s, 0.0, 3600.0, "s")?;
+        check_key!(in_range, "supervisor": self.stop_horizon_s, 0.1, 600.0, "s")?;
+        check_key!(in_range, "supervisor": self.brake_rate_1_s, 0.01, 100.0, "1/s")?;
+        check_key!(in_range, "supervisor": self.brake_tilt_time_s, 0.01, 100.0, "s")?;
+        check_key!(in_range, "supervisor": self.brake_tilt_rate_time_s, 0.01, 100.0, "s")?;
+        check_key!(in_range, "supervisor": self.brake_tilt_rate_share, 0.01, 1.0, "")?;
+        Ok(())
+    }
+}
+
+impl GuardConfig {
+    /// Checks every value for a platform step of `ts_s` (the low-pass must lie below its Nyquist
+    /// frequency); the first refusal names its key.
+    pub fn validate(&self, ts_s: f64) -> Result<(), Invalid> {
+        check_key!(positive, "guard": self.max_mps2)?;
+        check_key!(positive, "guard": self.max_rate_mps3)?;
+        check_key!(in_range, "guard": self.hold_s, 0.0, 60.0, "s")?;
+        check_key!(in_range, "guard": self.decay_s, 1e-3, 60.0, "s")?;
+        check_key!(non_negative, "guard": self.lowpass_hz)?;
+        if self.lowpass_hz > 0.0 && self.lowpass_hz >= 0.5 / ts_s {
+            return Err(Invalid::new(
+                "guard.lowpass_hz",
+                self.lowpass_hz,
+                "must lie below the Nyquist frequency 1 / (2 platform.ts_s)",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What the controllers and the supervisor are built from: the platform's sections, those of the
+/// solvers they wrap (owned by their crates) and this crate's own. The whole file hands them
+/// over (`mca_sim::Config::cueing`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CueingConfig {
+    /// `[platform]`.
+    pub platform: mca_model::config::PlatformConfig,
+    /// `[limits]`.
+    pub limits: mca_model::config::LimitsConfig,
+    /// `[braking]`.
+    pub braking: mca_model::config::BrakingConfig,
+    /// `[cost]`.
+    pub cost: mca_model::config::CostConfig,
+    /// `[nmpc]`.
+    pub nmpc: mca_implicit::NmpcConfig,
+    /// `[explicit]`.
+    pub explicit: mca_table::ExplicitConfig,
+    /// `[washout]`.
+    pub washout: WashoutConfig,
+    /// `[supervisor]`.
+    pub supervisor: SupervisorConfig,
+    /// `[guard]`.
+    pub guard: GuardConfig,
+}
+
+impl CueingConfig {
+    /// The platform's sections.
+    pub fn model(&self) -> mca_model::ModelConfig {
+        mca_model::ModelConfig {
+            platform: self.platform.clone(),
+            limits: self.limits.clone(),
+            braking: self.braking.clone(),
+            cost: self.cost.clone(),
+        }
+    }
+
+    /// The limits in SI units.
+    pub fn limits(&self) -> mca_model::Limits {
+        self.model().limits()
+    }
+
+    /// The NMPC's horizon as a count.
+    pub fn horizon(&self) -> usize {
+        self.nmpc.horizon()
+    }
+}

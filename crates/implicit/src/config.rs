@@ -1,0 +1,180 @@
+//! The `[nmpc]` section: the implicit NMPC's horizon, mode, solver and tolerances, with its
+//! defaults and checks, and the enums it is written with (the CLI takes them as they are).
+
+use mca_model::config::{non_negative, positive, Invalid};
+use mca_model::{check_key, section};
+use serde::{Deserialize, Serialize};
+
+/// How the reference is extended over the horizon.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceMode {
+    /// `r_k = y_ref(t)` for every k (a simulator does not know the future).
+    Hold,
+    /// `r_k = y_ref(t + k Ts)` (offline studies).
+    Preview,
+}
+
+section! {
+    /// Settings of the implicit MPC that belong to the problem (the solver's own settings live in
+    /// its crate).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct NmpcConfig {
+        /// Horizon `N`, steps.
+        pub horizon: i64,
+        /// How the reference is extended over the horizon.
+        pub reference: ReferenceMode,
+        /// `rti` (one SQP iteration per step) or `sqp` (iterate to the tolerance).
+        pub mode: Mode,
+        /// SQP iteration cap (`sqp` mode).
+        pub max_iterations: i64,
+        /// Tolerance of the scaled KKT residuals (`sqp` mode).
+        pub tol: f64,
+        /// L1 penalty of a (normalised) soft state-constraint violation.
+        pub soft_l1: f64,
+        /// L2 penalty of a soft state-constraint violation.
+        pub soft_l2: f64,
+        /// Time budget of one solve (0 for none), ms.
+        pub time_budget_ms: f64,
+        /// Interior-point iteration cap of one QP.
+        pub qp_max_iterations: i64,
+        /// In `rti` mode, the interior-point QP's tolerance on the mean complementarity: the QP
+        /// solution's distance from optimality (its constraints hold to the residual tolerance 1e-9
+        /// either way). `sqp` mode solves its QPs to 1e-10: inexact steps stall its convergence.
+        pub rti_qp_tol_mu: f64,
+        /// In `rti` mode, the most QPs of one step: a further SQP iteration is taken while the
+        /// next state leaves a circle by more than `rti_circle_tol_m` (1: plain real-time
+        /// iteration).
+        pub rti_max_iterations: i64,
+        /// In `rti` mode, the largest excess of the next state over a circle that ends the step, m.
+        pub rti_circle_tol_m: f64,
+        /// The inner QP solver: `ipm` (interior point) or `active-set` (dual active set).
+        pub qp: QpSolverKind,
+    }
+}
+
+/// The NMPC's inner QP solver.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum QpSolverKind {
+    /// The Riccati interior-point method.
+    Ipm,
+    /// The dual active-set method, warm-started with a working set.
+    ActiveSet,
+}
+
+impl QpSolverKind {
+    /// The name used in files and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Ipm => "ipm",
+            Self::ActiveSet => "active-set",
+        }
+    }
+}
+
+/// The implicit MPC's solver mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Mode {
+    /// Real-time iteration: one QP per control step.
+    Rti,
+    /// Sequential quadratic programming to convergence.
+    Sqp,
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl Mode {
+    /// The name used in files, on the command line and in summaries.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Rti => "rti",
+            Self::Sqp => "sqp",
+        }
+    }
+}
+
+impl Default for NmpcConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 50,
+            reference: ReferenceMode::Hold,
+            mode: Mode::Rti,
+            max_iterations: 200,
+            tol: 1e-6,
+            soft_l1: 1e3,
+            soft_l2: 1.0,
+            time_budget_ms: 0.0,
+            qp_max_iterations: 60,
+            rti_qp_tol_mu: 1e-4,
+            rti_max_iterations: 4,
+            rti_circle_tol_m: 5e-4,
+            qp: QpSolverKind::Ipm,
+        }
+    }
+}
+
+/// The longest NMPC horizon a configuration may ask for, steps (10 s at the default step; the
+/// solver's memory grows linearly with it).
+pub const MAX_HORIZON: i64 = 1000;
+
+impl NmpcConfig {
+    /// The horizon as a count (validated positive).
+    pub fn horizon(&self) -> usize {
+        self.horizon.max(1) as usize
+    }
+
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        if self.horizon <= 0 {
+            return Err(Invalid::new(
+                "nmpc.horizon",
+                self.horizon,
+                "must be a positive number of steps",
+            ));
+        }
+        if self.horizon > MAX_HORIZON {
+            return Err(Invalid::new(
+                "nmpc.horizon",
+                self.horizon,
+                &format!("must be at most {MAX_HORIZON} steps"),
+            ));
+        }
+        if self.max_iterations <= 0 {
+            return Err(Invalid::new(
+                "nmpc.max_iterations",
+                self.max_iterations,
+                "must be a positive number",
+            ));
+        }
+        if self.qp_max_iterations <= 0 {
+            return Err(Invalid::new(
+                "nmpc.qp_max_iterations",
+                self.qp_max_iterations,
+                "must be a positive number",
+            ));
+        }
+        check_key!(positive, "nmpc": self.tol)?;
+        check_key!(positive, "nmpc": self.rti_qp_tol_mu)?;
+        if !(1..=50).contains(&self.rti_max_iterations) {
+            return Err(Invalid::new(
+                "nmpc.rti_max_iterations",
+                self.rti_max_iterations,
+                "must be between 1 and 50",
+            ));
+        }
+        check_key!(non_negative, "nmpc": self.rti_circle_tol_m)?;
+        check_key!(positive, "nmpc": self.soft_l1)?;
+        check_key!(non_negative, "nmpc": self.soft_l2)?;
+        check_key!(non_negative, "nmpc": self.time_budget_ms)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,170 @@
+//! The scenario crate's sections: `[track]` (a lap's speed profile), `[perception]` (the otolith
+//! model that forms the reference), `[drive]` (drive logs), with their defaults and checks.
+
+use mca_model::config::{finite, non_negative, positive, Invalid};
+use mca_model::{check_key, section};
+use serde::{Deserialize, Serialize};
+
+section! {
+    /// Track drives: the quasi-steady-state speed profile along a track's centre line.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct TrackConfig {
+        /// Top speed, km/h.
+        pub v_max_kmh: f64,
+        /// Largest lateral acceleration, m/s^2.
+        pub a_lat_max_mps2: f64,
+        /// Largest longitudinal acceleration (driving), m/s^2.
+        pub a_long_max_mps2: f64,
+        /// Largest deceleration (braking, positive), m/s^2.
+        pub a_brake_max_mps2: f64,
+        /// Combine the lateral and longitudinal limits in a friction ellipse
+        /// `(a_long / a_long_limit)^2 + (a_lat / a_lat_max)^2 <= 1` instead of applying each alone.
+        pub friction_ellipse: bool,
+        /// Arc-length step of the resampled centre line, m.
+        pub step_m: f64,
+        /// Length of the periodic Gaussian (its standard deviation) smoothing the centre line, m.
+        pub smoothing_m: f64,
+    }
+}
+
+section! {
+    /// The otolith perception model `K (1 + tau_a s) / ((1 + tau_L s)(1 + tau_s s))` applied to a
+    /// drive's specific force to form the reference.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct PerceptionConfig {
+        /// Apply the model (false: the vehicle's specific force, times `scale`, is the reference).
+        pub enabled: bool,
+        /// Static gain `K`.
+        pub k: f64,
+        /// Lead time constant `tau_a`, s.
+        pub tau_a_s: f64,
+        /// Lag time constant `tau_L`, s.
+        pub tau_l_s: f64,
+        /// Short lag time constant `tau_s`, s.
+        pub tau_s_s: f64,
+        /// `exact` (zero-order hold) or `tustin` (bilinear).
+        pub discretisation: Discretisation,
+        /// An extra factor on the reference.
+        pub scale: f64,
+    }
+}
+
+/// How a continuous filter is discretised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Discretisation {
+    /// Exact for inputs held over each step (zero-order hold).
+    Exact,
+    /// The bilinear (Tustin) transform.
+    Tustin,
+}
+
+section! {
+    /// Drive logs (`drive:PATH`).
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct DriveConfig {
+        /// Cut-off of the zero-phase low-pass applied to the logged accelerations (0 for none), Hz.
+        pub lowpass_hz: f64,
+    }
+}
+
+impl Default for TrackConfig {
+    fn default() -> Self {
+        Self {
+            v_max_kmh: 120.0,
+            a_lat_max_mps2: 8.0,
+            a_long_max_mps2: 4.0,
+            a_brake_max_mps2: 8.0,
+            friction_ellipse: false,
+            step_m: 1.0,
+            smoothing_m: 10.0,
+        }
+    }
+}
+
+impl Default for PerceptionConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            k: 0.4,
+            tau_a_s: 10.0,
+            tau_l_s: 5.0,
+            tau_s_s: 0.016,
+            discretisation: Discretisation::Exact,
+            scale: 1.0,
+        }
+    }
+}
+
+impl Default for DriveConfig {
+    fn default() -> Self {
+        Self { lowpass_hz: 0.0 }
+    }
+}
+
+impl TrackConfig {
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check_key!(positive, "track": self.v_max_kmh)?;
+        check_key!(positive, "track": self.a_lat_max_mps2)?;
+        check_key!(positive, "track": self.a_long_max_mps2)?;
+        check_key!(positive, "track": self.a_brake_max_mps2)?;
+        check_key!(positive, "track": self.step_m)?;
+        check_key!(non_negative, "track": self.smoothing_m)?;
+        Ok(())
+    }
+}
+
+impl PerceptionConfig {
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check_key!(positive, "perception": self.k)?;
+        check_key!(non_negative, "perception": self.tau_a_s)?;
+        check_key!(positive, "perception": self.tau_l_s)?;
+        check_key!(positive, "perception": self.tau_s_s)?;
+        if (self.tau_l_s - self.tau_s_s).abs() <= 1e-9 * self.tau_l_s {
+            return Err(Invalid::new(
+                "perception.tau_s_s",
+                self.tau_s_s,
+                "must differ from perception.tau_l_s",
+            ));
+        }
+        check_key!(finite, "perception": self.scale)?;
+        Ok(())
+    }
+}
+
+impl DriveConfig {
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check_key!(non_negative, "drive": self.lowpass_hz)
+    }
+}
+
+/// What a scenario is built with: the platform's step and this crate's sections (the whole file
+/// hands them over, `mca_sim::Config::scenario`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScenarioConfig {
+    /// The control and sampling step `Ts`, s.
+    pub ts_s: f64,
+    /// `[track]`.
+    pub track: TrackConfig,
+    /// `[perception]`.
+    pub perception: PerceptionConfig,
+    /// `[drive]`.
+    pub drive: DriveConfig,
+}
+
+impl Default for ScenarioConfig {
+    fn default() -> Self {
+        Self {
+            ts_s: mca_model::config::PlatformConfig::default().ts_s,
+            track: TrackConfig::default(),
+            perception: PerceptionConfig::default(),
+            drive: DriveConfig::default(),
+        }
+    }
+}

@@ -1,0 +1,70 @@
+//! The `[explicit]` section: the explicit MPC's linear problem (what a table is built for and
+//! checked against when it is loaded), with its defaults and checks. It lives in the online crate,
+//! which every user of a table (the hybrid controller, the builder) depends on.
+
+use mca_model::config::{exact_array, non_negative, positive, Invalid};
+use mca_model::{check_key, section};
+use serde::{Deserialize, Serialize};
+
+section! {
+    /// The explicit MPC's linear problem (spec section 3): the 8-state model without the lag, its
+    /// horizon and its bounds; the tilt-rate, tilt and velocity bounds are those of `[limits]`.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct ExplicitConfig {
+        /// Step `Ts_e`, s.
+        pub ts_s: f64,
+        /// Horizon `Np_e`, steps.
+        pub horizon: i64,
+        /// Weights of the specific-force error `[long, lat]`.
+        #[serde(deserialize_with = "exact_array")]
+        pub w_y: [f64; 2],
+        /// Weight of every input.
+        pub w_u: f64,
+        /// Displacement bound per channel, m.
+        pub s_bound_m: f64,
+        /// Translational input bound, m/s^2.
+        pub a_tran_bound_mps2: f64,
+        /// Rotational input bound, deg/s^2.
+        pub a_rot_bound_deg_s2: f64,
+        /// Range of the reference parameters `r_long, r_lat` the table covers, m/s^2.
+        pub reference_bound_mps2: f64,
+    }
+}
+
+impl Default for ExplicitConfig {
+    fn default() -> Self {
+        Self {
+            ts_s: 0.25,
+            horizon: 2,
+            w_y: [1.0, 1.0],
+            w_u: 1e-3,
+            s_bound_m: 0.35,
+            a_tran_bound_mps2: 9.81,
+            a_rot_bound_deg_s2: 300.0,
+            reference_bound_mps2: 6.0,
+        }
+    }
+}
+
+impl ExplicitConfig {
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        check_key!(positive, "explicit": self.ts_s)?;
+        if self.horizon <= 0 {
+            return Err(Invalid::new(
+                "explicit.horizon",
+                self.horizon,
+                "must be a positive number of steps",
+            ));
+        }
+        non_negative("explicit.w_y[0]", self.w_y[0])?;
+        non_negative("explicit.w_y[1]", self.w_y[1])?;
+        check_key!(positive, "explicit": self.w_u)?;
+        check_key!(positive, "explicit": self.s_bound_m)?;
+        check_key!(positive, "explicit": self.a_tran_bound_mps2)?;
+        check_key!(positive, "explicit": self.a_rot_bound_deg_s2)?;
+        check_key!(positive, "explicit": self.reference_bound_mps2)?;
+        Ok(())
+    }
+}
