@@ -46,10 +46,10 @@ fn bench(c: &mut Criterion) {
     let (mut s, x, r) = warmed_up(Mode::Rti);
     s.solve(&x, &r);
     let qp = s.last_qp().clone();
-    let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings::default());
+    let mut ipm = <RiccatiIpm>::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings::default());
     c.bench_function("riccati_ipm_qp_n50", |b| b.iter(|| ipm.solve(&qp, None)));
     // the active-set QP on the same QP: cold, and from its own optimal working set
-    let mut active = ActiveSetQp::new(qp.horizon(), ActiveSetSettings::default());
+    let mut active = <ActiveSetQp>::new(qp.horizon(), ActiveSetSettings::default());
     active.warm = WarmSet::Empty;
     c.bench_function("active_set_qp_n50_cold", |b| {
         b.iter(|| active.solve(&qp, None))

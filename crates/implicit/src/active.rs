@@ -31,7 +31,6 @@
 
 use std::time::Instant;
 
-use mca_model::{NU, NX};
 use nalgebra::SMatrix;
 
 use crate::qp::{
@@ -89,7 +88,11 @@ pub enum WarmSet {
 
 /// The solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
-pub struct ActiveSetQp {
+pub struct ActiveSetQp<
+    const NX: usize = { mca_model::NX },
+    const NU: usize = { mca_model::NU },
+    const NZ: usize = { mca_model::NX + mca_model::NU },
+> {
     /// Settings.
     pub settings: ActiveSetSettings,
     /// Where the next solve starts.
@@ -97,14 +100,14 @@ pub struct ActiveSetQp {
     n: usize,
     cap: usize,
     // Riccati factors of the stage Hessians
-    f: Vec<StageFactor>,
-    scratch: Scratch,
-    pvec: Vec<VecX>,
-    kff: Vec<VecU>,
+    f: Vec<StageFactor<NX, NU>>,
+    scratch: Scratch<NX, NU>,
+    pvec: Vec<VecX<NX>>,
+    kff: Vec<VecU<NU>>,
     // unconstrained minimiser and current solution
-    z0: Vec<VecZ>,
+    z0: Vec<VecZ<NZ>>,
     /// The solution: `z`, `pi` and the row multipliers (zero off the working set).
-    sol: QpSolution,
+    sol: QpSolution<NX, NZ>,
     zero_rows: [f64; MAX_SIDES],
     // working set, by position; `slot` indexes the response pool
     ws: Vec<(usize, usize)>,
@@ -112,16 +115,16 @@ pub struct ActiveSetQp {
     free: Vec<usize>,
     in_ws: Vec<[bool; MAX_SIDES]>,
     start: Vec<[bool; MAX_SIDES]>,
-    dz: Vec<VecZ>,
+    dz: Vec<VecZ<NZ>>,
     chol: Vec<f64>,
     lam: Vec<f64>,
     lam_star: Vec<f64>,
     c0: Vec<f64>,
     col: Vec<f64>,
-    tr: Transitions,
+    tr: Transitions<NX, NU>,
 }
 
-impl ActiveSetQp {
+impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> {
     /// A solver for QPs of horizon `n`.
     pub fn new(n: usize, settings: ActiveSetSettings) -> Self {
         // independent rows in the reduced space are at most its dimension, N nu
@@ -133,9 +136,9 @@ impl ActiveSetQp {
             cap,
             f: vec![StageFactor::new(); n + 1],
             scratch: Scratch::new(),
-            pvec: vec![VecX::zeros(); n + 1],
-            kff: vec![VecU::zeros(); n + 1],
-            z0: vec![VecZ::zeros(); n + 1],
+            pvec: vec![VecX::<NX>::zeros(); n + 1],
+            kff: vec![VecU::<NU>::zeros(); n + 1],
+            z0: vec![VecZ::<NZ>::zeros(); n + 1],
             sol: QpSolution::zeros(n),
             zero_rows: [0.0; MAX_SIDES],
             ws: Vec::with_capacity(cap),
@@ -143,13 +146,13 @@ impl ActiveSetQp {
             free: Vec::with_capacity(cap),
             in_ws: vec![[false; MAX_SIDES]; n + 1],
             start: vec![[false; MAX_SIDES]; n + 1],
-            dz: vec![VecZ::zeros(); cap * (n + 1)],
+            dz: vec![VecZ::<NZ>::zeros(); cap * (n + 1)],
             chol: vec![0.0; cap * cap],
             lam: vec![0.0; cap],
             lam_star: vec![0.0; cap],
             c0: vec![0.0; cap],
             col: vec![0.0; cap],
-            tr: Transitions::new(&MatX::zeros(), &SMatrix::zeros()),
+            tr: Transitions::new(&MatX::<NX>::zeros(), &SMatrix::zeros()),
         }
     }
 
@@ -174,7 +177,7 @@ impl ActiveSetQp {
     }
 
     /// Riccati factors of the stage Hessians under the dynamics (no rows).
-    fn factor(&mut self, qp: &OcpQp) -> bool {
+    fn factor(&mut self, qp: &OcpQp<NX, NU, NZ>) -> bool {
         let n = self.n;
         self.f[n].p = qp.stages[n].h.fixed_view::<NX, NX>(0, 0).into_owned();
         for k in (0..n).rev() {
@@ -199,20 +202,25 @@ impl ActiveSetQp {
     /// is that single row of the QP, the offsets and `x0` are zero, and the result goes to the
     /// response pool's `slot` (the sparse transition matrices are used throughout).
     #[allow(clippy::needless_range_loop)]
-    fn vector_pass(&mut self, qp: &OcpQp, only: Option<(usize, usize)>, slot: usize) -> bool {
+    fn vector_pass(
+        &mut self,
+        qp: &OcpQp<NX, NU, NZ>,
+        only: Option<(usize, usize)>,
+        slot: usize,
+    ) -> bool {
         let n = self.n;
-        let grad = |k: usize| -> VecZ {
+        let grad = |k: usize| -> VecZ<NZ> {
             match only {
                 None => qp.stages[k].g,
                 Some((s, i)) if s == k => {
-                    let mut g = VecZ::zeros();
+                    let mut g = VecZ::<NZ>::zeros();
                     let st = &qp.stages[k];
                     if let Some(d) = st.side(i) {
                         st.con_axpy(d.con, d.sign, &mut g);
                     }
                     g
                 }
-                Some(_) => VecZ::zeros(),
+                Some(_) => VecZ::<NZ>::zeros(),
             }
         };
         let top = only.map_or(n, |(s, _)| s);
@@ -247,13 +255,17 @@ impl ActiveSetQp {
             None => &mut self.z0[..],
             Some(_) => &mut self.dz[slot * w..(slot + 1) * w],
         };
-        let mut x = if only.is_none() { qp.x0 } else { VecX::zeros() };
+        let mut x = if only.is_none() {
+            qp.x0
+        } else {
+            VecX::<NX>::zeros()
+        };
         let mut ok = true;
         for k in 0..=n {
             let u = if k < n {
                 self.f[k].k * x + self.kff[k]
             } else {
-                VecU::zeros()
+                VecU::<NU>::zeros()
             };
             zs[k].fixed_rows_mut::<NX>(0).copy_from(&x);
             zs[k].fixed_rows_mut::<NU>(NX).copy_from(&u);
@@ -262,7 +274,7 @@ impl ActiveSetQp {
                 let mut xn = if only.is_none() {
                     qp.stages[k].b
                 } else {
-                    VecX::zeros()
+                    VecX::<NX>::zeros()
                 };
                 self.tr.a.mul_vec_add(&x, &mut xn);
                 self.tr.b.mul_vec_add(&u, &mut xn);
@@ -275,9 +287,9 @@ impl ActiveSetQp {
     /// The transition multipliers of the solution, from stationarity in the states, backwards:
     /// `pi_k = H_xx x_k + H_xu u_k + g_x + sum lambda_i c_i,x + A' pi_{k+1}` (`pi_N` without the
     /// last term).
-    fn multipliers(&mut self, qp: &OcpQp) {
+    fn multipliers(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.n;
-        let mut atp = VecX::zeros();
+        let mut atp = VecX::<NX>::zeros();
         for k in (1..=n).rev() {
             let st = &qp.stages[k];
             let mut s = st.h * self.sol.z[k] + st.g;
@@ -299,14 +311,14 @@ impl ActiveSetQp {
     }
 
     /// `sign c' z` of side `i` of stage `k` (0 for an absent side, which never enters).
-    fn row_value(qp: &OcpQp, k: usize, i: usize, z: &VecZ) -> f64 {
+    fn row_value(qp: &OcpQp<NX, NU, NZ>, k: usize, i: usize, z: &VecZ<NZ>) -> f64 {
         let st = &qp.stages[k];
         st.side(i).map_or(0.0, |d| d.sign * st.con_dot(d.con, z))
     }
 
     /// Adds side `(k, i)` at the end of the working set if it is independent of it; returns
     /// false (and leaves the set unchanged) otherwise. `col` holds `M`'s new column on return.
-    fn try_append(&mut self, qp: &OcpQp, k: usize, i: usize) -> Result<bool, ()> {
+    fn try_append(&mut self, qp: &OcpQp<NX, NU, NZ>, k: usize, i: usize) -> Result<bool, ()> {
         let q = self.ws.len();
         if q >= self.cap {
             return Ok(false);
@@ -433,7 +445,7 @@ impl ActiveSetQp {
     }
 
     /// The starting working set for [`WarmSet`] `warm`.
-    fn choose_start(&mut self, qp: &OcpQp) {
+    fn choose_start(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.n;
         match self.warm {
             WarmSet::Empty => self.start.iter_mut().for_each(|s| *s = [false; MAX_SIDES]),
@@ -461,7 +473,7 @@ impl ActiveSetQp {
 
     /// Solves `qp` from the working set chosen by [`Self::warm`]; `deadline` stops it with
     /// [`QpStatus::Deadline`]. Allocates nothing.
-    pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo {
+    pub fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
         let n = self.n;
         let mut report = QpInfo::failed();
         if qp.horizon() != n {
@@ -614,9 +626,9 @@ impl ActiveSetQp {
 
     /// The residuals of the current solution (complementarity: the largest
     /// `|lambda_i (c_i' z - ub_i)|`).
-    fn residuals(&self, qp: &OcpQp) -> QpResiduals {
+    fn residuals(&self, qp: &OcpQp<NX, NU, NZ>) -> QpResiduals {
         let n = self.n;
-        let zero = VecX::zeros();
+        let zero = VecX::<NX>::zeros();
         let (mut rs, mut re, mut ri, mut rc) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         for (k, st) in qp.stages.iter().enumerate() {
             let z = &self.sol.z[k];
@@ -649,19 +661,21 @@ impl ActiveSetQp {
     }
 }
 
-impl ActiveSetQp {
+impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> {
     /// The solution (or the last iterate) of the last solve.
-    pub fn solution(&self) -> &QpSolution {
+    pub fn solution(&self) -> &QpSolution<NX, NZ> {
         &self.sol
     }
 }
 
-impl QpSolver for ActiveSetQp {
-    fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo {
+impl<const NX: usize, const NU: usize, const NZ: usize> QpSolver<NX, NU, NZ>
+    for ActiveSetQp<NX, NU, NZ>
+{
+    fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
         ActiveSetQp::solve(self, qp, deadline)
     }
 
-    fn solution(&self) -> &QpSolution {
+    fn solution(&self) -> &QpSolution<NX, NZ> {
         ActiveSetQp::solution(self)
     }
 }

@@ -23,7 +23,6 @@
 
 use std::time::Instant;
 
-use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
 use crate::qp::{
@@ -70,7 +69,7 @@ impl Default for IpmSettings {
 /// (the finite ends of its constraints) packed in order, `0..n_sides`: side `i` is side
 /// `slot[i]` of the QP, of constraint `con[i]`.
 #[derive(Clone, Debug)]
-struct StageWork {
+struct StageWork<const NX: usize, const NU: usize, const NZ: usize> {
     /// Constraints of the stage's QP.
     n_cons: usize,
     n_sides: usize,
@@ -85,10 +84,10 @@ struct StageWork {
     cv: [f64; MAX_CONS],
     cw: [f64; MAX_CONS],
     cg: [f64; MAX_CONS],
-    z: VecZ,
-    dz: VecZ,
-    pi: VecX,
-    dpi: VecX,
+    z: VecZ<NZ>,
+    dz: VecZ<NZ>,
+    pi: VecX<NX>,
+    dpi: VecX<NX>,
     lam: [f64; MAX_SIDES],
     t: [f64; MAX_SIDES],
     xi: [f64; MAX_SIDES],
@@ -98,7 +97,7 @@ struct StageWork {
     dxi: [f64; MAX_SIDES],
     dnu: [f64; MAX_SIDES],
     /// The step before refinement (see [`RiccatiIpm::refine`]).
-    saved: StepCopy,
+    saved: StepCopy<NX, NU, NZ>,
     w: [f64; MAX_SIDES],
     rhat: [f64; MAX_SIDES],
     /// `1 / (rho2 + nu/xi)` for soft rows, 0 for hard.
@@ -109,16 +108,16 @@ struct StageWork {
     rxi: [f64; MAX_SIDES],
     rt: [f64; MAX_SIDES],
     rnu: [f64; MAX_SIDES],
-    rz: VecZ,
-    rdyn: VecX,
-    gmod: VecZ,
-    hmod: MatZ,
-    f: riccati::StageFactor,
-    pvec: VecX,
-    kff: VecU,
+    rz: VecZ<NZ>,
+    rdyn: VecX<NX>,
+    gmod: VecZ<NZ>,
+    hmod: MatZ<NZ>,
+    f: riccati::StageFactor<NX, NU>,
+    pvec: VecX<NX>,
+    kff: VecU<NU>,
 }
 
-impl StageWork {
+impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
     fn new() -> Self {
         let z = [0.0; MAX_SIDES];
         Self {
@@ -132,10 +131,10 @@ impl StageWork {
             cv: [0.0; MAX_CONS],
             cw: [0.0; MAX_CONS],
             cg: [0.0; MAX_CONS],
-            z: VecZ::zeros(),
-            dz: VecZ::zeros(),
-            pi: VecX::zeros(),
-            dpi: VecX::zeros(),
+            z: VecZ::<NZ>::zeros(),
+            dz: VecZ::<NZ>::zeros(),
+            pi: VecX::<NX>::zeros(),
+            dpi: VecX::<NX>::zeros(),
             lam: z,
             t: z,
             xi: z,
@@ -154,34 +153,34 @@ impl StageWork {
             rxi: z,
             rt: z,
             rnu: z,
-            rz: VecZ::zeros(),
-            rdyn: VecX::zeros(),
-            gmod: VecZ::zeros(),
-            hmod: MatZ::zeros(),
+            rz: VecZ::<NZ>::zeros(),
+            rdyn: VecX::<NX>::zeros(),
+            gmod: VecZ::<NZ>::zeros(),
+            hmod: MatZ::<NZ>::zeros(),
             f: riccati::StageFactor::new(),
-            pvec: VecX::zeros(),
-            kff: VecU::zeros(),
+            pvec: VecX::<NX>::zeros(),
+            kff: VecU::<NU>::zeros(),
         }
     }
 }
 
 /// A copy of a Newton step.
 #[derive(Clone, Debug)]
-struct StepCopy {
-    dz: VecZ,
-    dpi: VecX,
+struct StepCopy<const NX: usize, const NU: usize, const NZ: usize> {
+    dz: VecZ<NZ>,
+    dpi: VecX<NX>,
     dlam: [f64; MAX_SIDES],
     dt: [f64; MAX_SIDES],
     dxi: [f64; MAX_SIDES],
     dnu: [f64; MAX_SIDES],
 }
 
-impl StepCopy {
+impl<const NX: usize, const NU: usize, const NZ: usize> StepCopy<NX, NU, NZ> {
     fn new() -> Self {
         let z = [0.0; MAX_SIDES];
         Self {
-            dz: VecZ::zeros(),
-            dpi: VecX::zeros(),
+            dz: VecZ::<NZ>::zeros(),
+            dpi: VecX::<NX>::zeros(),
             dlam: z,
             dt: z,
             dxi: z,
@@ -192,20 +191,20 @@ impl StepCopy {
 
 /// A copy of an iterate (primal, transition multipliers, row variables).
 #[derive(Clone, Debug)]
-struct Snapshot {
-    z: VecZ,
-    pi: VecX,
+struct Snapshot<const NX: usize, const NU: usize, const NZ: usize> {
+    z: VecZ<NZ>,
+    pi: VecX<NX>,
     lam: [f64; MAX_SIDES],
     t: [f64; MAX_SIDES],
     xi: [f64; MAX_SIDES],
     nu: [f64; MAX_SIDES],
 }
 
-impl Snapshot {
+impl<const NX: usize, const NU: usize, const NZ: usize> Snapshot<NX, NU, NZ> {
     fn new() -> Self {
         Self {
-            z: VecZ::zeros(),
-            pi: VecX::zeros(),
+            z: VecZ::<NZ>::zeros(),
+            pi: VecX::<NX>::zeros(),
             lam: [0.0; MAX_SIDES],
             t: [0.0; MAX_SIDES],
             xi: [0.0; MAX_SIDES],
@@ -275,15 +274,19 @@ impl StepScan {
 
 /// The interior-point solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
-pub struct RiccatiIpm {
+pub struct RiccatiIpm<
+    const NX: usize = { mca_model::NX },
+    const NU: usize = { mca_model::NU },
+    const NZ: usize = { mca_model::NX + mca_model::NU },
+> {
     /// Settings.
     pub settings: IpmSettings,
-    work: Vec<StageWork>,
-    best: Vec<Snapshot>,
+    work: Vec<StageWork<NX, NU, NZ>>,
+    best: Vec<Snapshot<NX, NU, NZ>>,
     have_best: bool,
-    tr: Transitions,
-    scratch: riccati::Scratch,
-    solution: QpSolution,
+    tr: Transitions<NX, NU>,
+    scratch: riccati::Scratch<NX, NU>,
+    solution: QpSolution<NX, NZ>,
 }
 
 /// Which side vector [`StageWork::net`] sums.
@@ -304,9 +307,9 @@ enum Vector {
     Step,
 }
 
-impl StageWork {
+impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
     /// Packs the present sides of `st`, their variables zeroed.
-    fn load_sides(&mut self, st: &QpStage) {
+    fn load_sides(&mut self, st: &QpStage<NX, NU, NZ>) {
         self.n_cons = st.n_cons();
         self.n_sides = 0;
         for (s, d) in st.sides() {
@@ -359,7 +362,7 @@ impl StageWork {
 
     /// `cv[j] = c_j' v` for every constraint, `v` the iterate or the step.
     #[inline]
-    fn con_values(&mut self, st: &QpStage, which: Vector) {
+    fn con_values(&mut self, st: &QpStage<NX, NU, NZ>, which: Vector) {
         let v = match which {
             Vector::Iterate => &self.z,
             Vector::Step => &self.dz,
@@ -376,7 +379,11 @@ impl StageWork {
 
 /// `out += sum_j a_j c_j` over the stage's constraints (bounds, then rows).
 #[inline]
-fn add_normals(st: &QpStage, a: &[f64; MAX_CONS], out: &mut VecZ) {
+fn add_normals<const NX: usize, const NU: usize, const NZ: usize>(
+    st: &QpStage<NX, NU, NZ>,
+    a: &[f64; MAX_CONS],
+    out: &mut VecZ<NZ>,
+) {
     let nb = st.n_bounds;
     for (b, &a) in st.bounds[..nb].iter().zip(a) {
         out[b.idx] += a * b.coef;
@@ -390,10 +397,10 @@ fn inf_norm<const D: usize>(v: &SVector<f64, D>) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
 
-impl RiccatiIpm {
+impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// A solver for QPs of horizon `n` with transition matrices `a`, `b`, whose sparsity the
     /// Riccati recursion exploits (a QP with other matrices is re-analysed, see [`Self::solve`]).
-    pub fn new(n: usize, a: &MatX, b: &SMatrix<f64, NX, NU>, settings: IpmSettings) -> Self {
+    pub fn new(n: usize, a: &MatX<NX>, b: &SMatrix<f64, NX, NU>, settings: IpmSettings) -> Self {
         Self {
             settings,
             work: (0..=n).map(|_| StageWork::new()).collect(),
@@ -411,7 +418,7 @@ impl RiccatiIpm {
     }
 
     /// Sets the primal starting point of every stage (`x_0` is taken from the QP).
-    pub fn set_primal(&mut self, k: usize, z: &VecZ) {
+    pub fn set_primal(&mut self, k: usize, z: &VecZ<NZ>) {
         if let Some(w) = self.work.get_mut(k) {
             w.z = *z;
         }
@@ -420,7 +427,7 @@ impl RiccatiIpm {
     /// Solves `qp` from the primal point set by [`Self::set_primal`] (or zero); `deadline` stops
     /// it early with [`QpStatus::Deadline`]. Allocates nothing (unless `qp`'s transition matrices
     /// differ from the ones given at set-up, which re-analyses their sparsity once).
-    pub fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo {
+    pub fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
         let info = self.iterate(qp, deadline);
         for (k, w) in self.work.iter().enumerate() {
             self.solution.z[k] = w.z;
@@ -439,7 +446,7 @@ impl RiccatiIpm {
         &self.work[k].xi
     }
 
-    fn iterate(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo {
+    fn iterate(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
         let n = self.horizon();
         let mut report = QpInfo::failed();
         // a stage with more rows than its arrays hold is malformed (the fields are public)
@@ -616,7 +623,7 @@ impl RiccatiIpm {
         }
     }
 
-    fn initialise(&mut self, qp: &OcpQp) {
+    fn initialise(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.horizon();
         for k in 0..=n {
             let st = &qp.stages[k];
@@ -650,7 +657,7 @@ impl RiccatiIpm {
 
     /// Residuals; returns (stationarity, equality, inequality, mu, max multiplier).
     #[inline(never)]
-    fn residuals(&mut self, qp: &OcpQp) -> (f64, f64, f64, f64, f64) {
+    fn residuals(&mut self, qp: &OcpQp<NX, NU, NZ>) -> (f64, f64, f64, f64, f64) {
         let n = self.horizon();
         let (mut rs, mut re, mut ri) = (0.0f64, 0.0f64, 0.0f64);
         let mut comp = 0.0;
@@ -662,12 +669,12 @@ impl RiccatiIpm {
             let pi_next = if k < n {
                 self.work[k + 1].pi
             } else {
-                VecX::zeros()
+                VecX::<NX>::zeros()
             };
             let x_next = if k < n {
                 self.work[k + 1].z.fixed_rows::<NX>(0).into_owned()
             } else {
-                VecX::zeros()
+                VecX::<NX>::zeros()
             };
             let w = &mut self.work[k];
             w.net(Net::Lambda);
@@ -708,7 +715,7 @@ impl RiccatiIpm {
     /// them, the corrector reuses the factors) and computes the step. Returns the forward pass's
     /// scan of the step with fraction to boundary `tau` (`None`: not finite, or the
     /// factorisation failed).
-    fn factor_and_solve(&mut self, qp: &OcpQp, rhs: Rhs, tau: f64) -> Option<StepScan> {
+    fn factor_and_solve(&mut self, qp: &OcpQp<NX, NU, NZ>, rhs: Rhs, tau: f64) -> Option<StepScan> {
         let n = self.horizon();
         let factor = rhs == Rhs::Predictor;
         // condensed stage data
@@ -796,13 +803,13 @@ impl RiccatiIpm {
     /// system with `e` as its only right-hand side and is added to the step. Overwrites the
     /// residual arrays, so it must be the last solve before the step is taken.
     #[inline(never)]
-    fn refine(&mut self, qp: &OcpQp) -> bool {
+    fn refine(&mut self, qp: &OcpQp<NX, NU, NZ>) -> bool {
         let n = self.horizon();
         for k in 0..=n {
             let dpi_next = if k < n {
                 self.work[k + 1].dpi
             } else {
-                VecX::zeros()
+                VecX::<NX>::zeros()
             };
             let w = &mut self.work[k];
             // the stationarity residual of the step, with the residual `rz` as its gradient
@@ -894,9 +901,9 @@ impl RiccatiIpm {
     /// Forward pass: the primal step, the transition multipliers and the row variables, and on
     /// the way the step's scan with fraction to boundary `tau` (`None`: not finite).
     #[inline(never)]
-    fn forward(&mut self, qp: &OcpQp, tau: f64) -> Option<StepScan> {
+    fn forward(&mut self, qp: &OcpQp<NX, NU, NZ>, tau: f64) -> Option<StepScan> {
         let n = self.horizon();
-        let mut dx = VecX::zeros();
+        let mut dx = VecX::<NX>::zeros();
         let mut ok = true;
         let mut scan = StepScan::new();
         for k in 0..=n {
@@ -908,7 +915,7 @@ impl RiccatiIpm {
             let du = if k < n {
                 w.f.k * dx + w.kff
             } else {
-                VecU::zeros()
+                VecU::<NU>::zeros()
             };
             w.dz.fixed_rows_mut::<NX>(0).copy_from(&dx);
             w.dz.fixed_rows_mut::<NU>(NX).copy_from(&du);
@@ -1013,7 +1020,7 @@ impl RiccatiIpm {
     }
 
     /// Objective of the current iterate, slack penalties included.
-    pub fn objective(&self, qp: &OcpQp) -> f64 {
+    pub fn objective(&self, qp: &OcpQp<NX, NU, NZ>) -> f64 {
         let mut f = 0.0;
         for (k, w) in self.work.iter().enumerate() {
             let st = &qp.stages[k];
@@ -1028,19 +1035,21 @@ impl RiccatiIpm {
     }
 }
 
-impl RiccatiIpm {
+impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// The solution (or the last iterate) of the last solve.
-    pub fn solution(&self) -> &QpSolution {
+    pub fn solution(&self) -> &QpSolution<NX, NZ> {
         &self.solution
     }
 }
 
-impl QpSolver for RiccatiIpm {
-    fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo {
+impl<const NX: usize, const NU: usize, const NZ: usize> QpSolver<NX, NU, NZ>
+    for RiccatiIpm<NX, NU, NZ>
+{
+    fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
         RiccatiIpm::solve(self, qp, deadline)
     }
 
-    fn solution(&self) -> &QpSolution {
+    fn solution(&self) -> &QpSolution<NX, NZ> {
         RiccatiIpm::solution(self)
     }
 }
@@ -1052,9 +1061,16 @@ mod tests {
 
     /// The Riccati recursion solves the condensed Newton system: its residual, scaled by the
     /// system's size `n`, `eps` and the sizes of the data and the solution, stays of order one
-    /// (a backward-stable solve).
+    /// (a backward-stable solve); for the platform's dimensions and for others (the QP layer is
+    /// generic over them).
     #[test]
     fn riccati_solves_the_newton_system() {
+        newton_system_is_solved::<{ mca_model::NX }, { mca_model::NU }, { crate::qp::NZ }>();
+        newton_system_is_solved::<3, 2, 5>();
+        newton_system_is_solved::<7, 1, 8>();
+    }
+
+    fn newton_system_is_solved<const NX: usize, const NU: usize, const NZ: usize>() {
         let n = 30;
         let mut seed = 0x1234_5678_9abc_def1u64;
         let mut rnd = || {
@@ -1063,7 +1079,7 @@ mod tests {
             seed ^= seed << 17;
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        let mut a = MatX::identity();
+        let mut a = MatX::<NX>::identity();
         for v in a.iter_mut() {
             *v += 0.2 * rnd();
         }
@@ -1071,9 +1087,9 @@ mod tests {
         for v in b.iter_mut() {
             *v = rnd();
         }
-        let mut qp = OcpQp::new(n, a, b).unwrap();
+        let mut qp = OcpQp::<NX, NU, NZ>::new(n, a, b).unwrap();
         for st in qp.stages.iter_mut() {
-            let mut m = MatZ::zeros();
+            let mut m = MatZ::<NZ>::zeros();
             for v in m.iter_mut() {
                 *v = rnd();
             }
@@ -1085,7 +1101,8 @@ mod tests {
                 *v = rnd();
             }
             for j in 0..6 {
-                assert!(st.push_row(QpRow::upper(&[(j, 1.0), (j + 3, rnd())], 0.5, j % 2 == 0)));
+                let (i1, i2) = (j % NZ, (j + 3) % NZ);
+                assert!(st.push_row(QpRow::upper(&[(i1, 1.0), (i2, rnd())], 0.5, j % 2 == 0)));
             }
         }
         let mut ipm = RiccatiIpm::new(n, &a, &b, IpmSettings::default());

@@ -564,7 +564,7 @@ mod tests {
     use approx::assert_relative_eq;
 
     fn z_sample() -> VecZ {
-        let mut z = VecZ::zeros();
+        let mut z: VecZ = VecZ::zeros();
         for (i, v) in z.iter_mut().enumerate() {
             *v = 0.05 * ((i as f64) * 1.7 + 0.3).sin();
         }
@@ -605,7 +605,7 @@ mod tests {
         let disc = RowKind::Disc(StateConstraint::Displacement);
         assert_eq!(p.layout().find(0, disc), None);
         for k in [1, p.horizon] {
-            let mut st = QpStage::default();
+            let mut st = <QpStage>::default();
             p.linearise_rows(k, &z, &mut st);
             let c = p.layout().find(k, disc).unwrap();
             // a row, after the bounds, with only its upper end
@@ -649,7 +649,7 @@ mod tests {
         assert_eq!((l.rows(1).len(), l.n_bounds(1)), (24, 12));
         assert_eq!((l.rows(p.horizon).len(), l.n_bounds(p.horizon)), (20, 8));
         // 46 sides in all: every constraint has both ends but the discs
-        let mut st = QpStage::default();
+        let mut st = <QpStage>::default();
         p.linearise_rows(1, &z_sample(), &mut st);
         assert_eq!(st.sides().count(), 46);
         let cons = Constraints::new(&ModelConfig::default());
@@ -670,11 +670,11 @@ mod tests {
     fn row_gradients_match_finite_differences() {
         let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
         let z = z_sample();
-        let mut st = QpStage::default();
+        let mut st = <QpStage>::default();
         p.linearise_rows(3, &z, &mut st);
         assert_eq!(st.n_cons(), 24);
-        let mut sp = QpStage::default();
-        let mut sm = QpStage::default();
+        let mut sp = <QpStage>::default();
+        let mut sm = <QpStage>::default();
         for i in 0..NZ {
             let h = 1e-6;
             let mut zp = z;

@@ -18,6 +18,11 @@
 //! `-c' z <= -lb` at `s = 2j + 1`. Multipliers are per side ([`QpSolution::lambda`]), so the
 //! two ends of a constraint keep their own (at most one of them nonzero at a solution).
 //!
+//! The layer and both solvers are generic over the stage's dimensions (`NX` states, `NU` inputs,
+//! `NZ = NX + NU` variables, checked by [`OcpQp::new`]; fixed-size blocks, so each dimension is
+//! compiled for); the platform's are the defaults, and a test solves QPs of other dimensions
+//! against Clarabel.
+//!
 //! Beside the data: the solution ([`QpSolution`]), the named residuals and the outcome of a
 //! solve ([`QpInfo`], [`QpStatus`]), the one implementation of a stage's stationarity residual
 //! ([`stage_stationarity`]), and the trait both solvers implement ([`QpSolver`]): the
@@ -25,33 +30,33 @@
 
 use std::time::Instant;
 
-use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
 use crate::riccati::Transitions;
 
-/// Stage variables `[x; u]`.
-pub const NZ: usize = NX + NU;
+/// The platform's stage variables `[x; u]`, the dimensions the NMPC's QPs have (the QP layer is
+/// generic over `NX`, `NU` and `NZ = NX + NU`; these are its defaults).
+pub const NZ: usize = mca_model::NX + mca_model::NU;
 /// Most nonzeros of one general row.
 pub const MAX_ROW_NNZ: usize = 6;
 /// Most general rows of one stage.
 pub const MAX_ROWS: usize = 24;
-/// Most box bounds of one stage (one per variable).
-pub const MAX_BOUNDS: usize = NZ;
+/// Most box bounds of one stage (one per variable, so at most `NZ`).
+pub const MAX_BOUNDS: usize = 24;
 /// Most constraints (bounds and rows) of one stage.
 pub const MAX_CONS: usize = MAX_BOUNDS + MAX_ROWS;
 /// Most one-sided sides of one stage: two per constraint.
 pub const MAX_SIDES: usize = 2 * MAX_CONS;
 
 /// The QP layer's block types (the platform's dimensions), shared by its solvers.
-pub(crate) type MatX = SMatrix<f64, NX, NX>;
-pub(crate) type MatUX = SMatrix<f64, NU, NX>;
-pub(crate) type MatU = SMatrix<f64, NU, NU>;
-pub(crate) type MatZ = SMatrix<f64, NZ, NZ>;
-pub(crate) type VecX = SVector<f64, NX>;
-pub(crate) type VecU = SVector<f64, NU>;
-/// A stage vector `[x; u]`.
-pub type VecZ = SVector<f64, NZ>;
+pub(crate) type MatX<const NX: usize> = SMatrix<f64, NX, NX>;
+pub(crate) type MatUX<const NU: usize, const NX: usize> = SMatrix<f64, NU, NX>;
+pub(crate) type MatU<const NU: usize> = SMatrix<f64, NU, NU>;
+pub(crate) type MatZ<const NZ: usize> = SMatrix<f64, NZ, NZ>;
+pub(crate) type VecX<const NX: usize> = SVector<f64, NX>;
+pub(crate) type VecU<const NU: usize> = SVector<f64, NU>;
+/// A stage vector `[x; u]` (the platform's by default).
+pub type VecZ<const NZ: usize = { mca_model::NX + mca_model::NU }> = SVector<f64, NZ>;
 
 /// A box bound `lower <= coef z[idx] <= upper` (`coef` scales the variable, so that the bound's
 /// residuals and slack penalty are those of the normalised limit; an infinite end is absent).
@@ -138,10 +143,11 @@ impl QpRow {
         Self::new(entries, f64::NEG_INFINITY, upper, soft)
     }
 
-    /// Adds an entry (no-op when full or `i >= NZ`).
+    /// Adds an entry (no-op when full or `i` beyond 255; a stage refuses a row with an index
+    /// outside its `z`, see [`QpStage::push_row`]).
     pub fn push(&mut self, i: usize, c: f64) {
         let n = self.nnz as usize;
-        if n < MAX_ROW_NNZ && i < NZ {
+        if n < MAX_ROW_NNZ && i <= u8::MAX as usize {
             self.idx[n] = i as u8;
             self.coef[n] = c;
             self.nnz += 1;
@@ -150,7 +156,7 @@ impl QpRow {
 
     /// `c' z`.
     #[inline]
-    pub fn dot(&self, z: &VecZ) -> f64 {
+    pub fn dot<const NZ: usize>(&self, z: &VecZ<NZ>) -> f64 {
         let mut s = 0.0;
         for j in 0..self.nnz as usize {
             s += self.coef[j] * z[self.idx[j] as usize];
@@ -160,14 +166,14 @@ impl QpRow {
 
     /// `out += a c`.
     #[inline]
-    pub fn axpy(&self, a: f64, out: &mut VecZ) {
+    pub fn axpy<const NZ: usize>(&self, a: f64, out: &mut VecZ<NZ>) {
         for j in 0..self.nnz as usize {
             out[self.idx[j] as usize] += a * self.coef[j];
         }
     }
 
     #[inline]
-    pub(crate) fn add_outer(&self, w: f64, m: &mut MatZ) {
+    pub(crate) fn add_outer<const NZ: usize>(&self, w: f64, m: &mut MatZ<NZ>) {
         let n = self.nnz as usize;
         for a in 0..n {
             let ia = self.idx[a] as usize;
@@ -192,15 +198,19 @@ pub struct Side {
     pub soft: bool,
 }
 
-/// The data of one stage.
+/// The data of one stage (the platform's dimensions by default).
 #[derive(Clone, Debug, PartialEq)]
-pub struct QpStage {
+pub struct QpStage<
+    const NX: usize = { mca_model::NX },
+    const NU: usize = { mca_model::NU },
+    const NZ: usize = { mca_model::NX + mca_model::NU },
+> {
     /// Hessian of `z_k = [x; u]` (symmetric positive semidefinite; its `u` block definite).
-    pub h: MatZ,
+    pub h: MatZ<NZ>,
     /// Gradient.
-    pub g: VecZ,
+    pub g: VecZ<NZ>,
     /// Offset of the transition to the next stage: `x_{k+1} = A x_k + B u_k + b_k`.
-    pub b: VecX,
+    pub b: VecX<NX>,
     /// Bounds; only `bounds[..n_bounds()]` are used.
     pub(crate) bounds: [QpBound; MAX_BOUNDS],
     pub(crate) n_bounds: usize,
@@ -211,12 +221,12 @@ pub struct QpStage {
     pub(crate) n_rows: usize,
 }
 
-impl Default for QpStage {
+impl<const NX: usize, const NU: usize, const NZ: usize> Default for QpStage<NX, NU, NZ> {
     fn default() -> Self {
         Self {
-            h: MatZ::zeros(),
-            g: VecZ::zeros(),
-            b: VecX::zeros(),
+            h: MatZ::<NZ>::zeros(),
+            g: VecZ::<NZ>::zeros(),
+            b: VecX::<NX>::zeros(),
             bounds: [QpBound::default(); MAX_BOUNDS],
             n_bounds: 0,
             rows: [QpRow::default(); MAX_ROWS],
@@ -225,7 +235,7 @@ impl Default for QpStage {
     }
 }
 
-impl QpStage {
+impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     /// Number of general rows.
     pub fn n_rows(&self) -> usize {
         self.n_rows
@@ -258,11 +268,12 @@ impl QpStage {
         self.n_rows = 0;
     }
 
-    /// Appends a row; returns false when the stage is full (the NMPC's rows are written by
+    /// Appends a row; returns false when the stage is full or an index lies outside `z` (the NMPC's rows are written by
     /// their layout, checked against the capacity at set-up; this is for hand-made QPs).
     #[must_use = "a full stage drops the row"]
     pub fn push_row(&mut self, r: QpRow) -> bool {
-        if self.n_rows < MAX_ROWS {
+        let inside = r.idx[..r.nnz as usize].iter().all(|&i| (i as usize) < NZ);
+        if self.n_rows < MAX_ROWS && inside {
             self.rows[self.n_rows] = r;
             self.n_rows += 1;
             true
@@ -289,7 +300,7 @@ impl QpStage {
 
     /// `c_j' z` of constraint `j` (bounds first, then rows).
     #[inline]
-    pub fn con_dot(&self, j: usize, z: &VecZ) -> f64 {
+    pub fn con_dot(&self, j: usize, z: &VecZ<NZ>) -> f64 {
         if j < self.n_bounds {
             let b = &self.bounds[j];
             b.coef * z[b.idx]
@@ -300,7 +311,7 @@ impl QpStage {
 
     /// `out += a c_j`.
     #[inline]
-    pub fn con_axpy(&self, j: usize, a: f64, out: &mut VecZ) {
+    pub fn con_axpy(&self, j: usize, a: f64, out: &mut VecZ<NZ>) {
         if j < self.n_bounds {
             let b = &self.bounds[j];
             out[b.idx] += a * b.coef;
@@ -356,22 +367,26 @@ impl QpStage {
 
     /// `sign c' z - ub` of side `d`.
     #[inline]
-    pub fn side_value(&self, d: &Side, z: &VecZ) -> f64 {
+    pub fn side_value(&self, d: &Side, z: &VecZ<NZ>) -> f64 {
         d.sign * self.con_dot(d.con, z) - d.ub
     }
 }
 
 /// An OCP-structured QP over `N` stages (`stages.len() == N + 1`).
 #[derive(Clone, Debug, PartialEq)]
-pub struct OcpQp {
+pub struct OcpQp<
+    const NX: usize = { mca_model::NX },
+    const NU: usize = { mca_model::NU },
+    const NZ: usize = { mca_model::NX + mca_model::NU },
+> {
     /// State transition matrix.
-    pub a: MatX,
+    pub a: MatX<NX>,
     /// Input matrix.
     pub bm: SMatrix<f64, NX, NU>,
     /// The fixed initial state.
-    pub x0: VecX,
+    pub x0: VecX<NX>,
     /// Stages `0..=N`.
-    pub stages: Vec<QpStage>,
+    pub stages: Vec<QpStage<NX, NU, NZ>>,
     /// L1 penalty of a soft row's slack.
     pub rho_l1: f64,
     /// L2 penalty of a soft row's slack.
@@ -387,11 +402,31 @@ pub enum QpError {
     /// A non-finite transition matrix.
     #[error("the transition matrices must be finite")]
     NonFiniteTransition,
+    /// Stage dimensions that do not add up (`NZ` must be `NX + NU`).
+    #[error("a stage of {nx} states and {nu} inputs has {want} variables, not {nz}")]
+    Dimensions {
+        /// States.
+        nx: usize,
+        /// Inputs.
+        nu: usize,
+        /// Variables asked for.
+        nz: usize,
+        /// `nx + nu`.
+        want: usize,
+    },
 }
 
-impl OcpQp {
+impl<const NX: usize, const NU: usize, const NZ: usize> OcpQp<NX, NU, NZ> {
     /// An empty QP over `n >= 1` stages (`n + 1` stage records) with finite transition matrices.
-    pub fn new(n: usize, a: MatX, bm: SMatrix<f64, NX, NU>) -> Result<Self, QpError> {
+    pub fn new(n: usize, a: MatX<NX>, bm: SMatrix<f64, NX, NU>) -> Result<Self, QpError> {
+        if NZ != NX + NU {
+            return Err(QpError::Dimensions {
+                nx: NX,
+                nu: NU,
+                nz: NZ,
+                want: NX + NU,
+            });
+        }
         if n == 0 {
             return Err(QpError::EmptyHorizon);
         }
@@ -401,7 +436,7 @@ impl OcpQp {
         Ok(Self {
             a,
             bm,
-            x0: VecX::zeros(),
+            x0: VecX::<NX>::zeros(),
             stages: vec![QpStage::default(); n + 1],
             rho_l1: 1e3,
             rho_l2: 1.0,
@@ -497,34 +532,37 @@ impl QpInfo {
 
 /// A QP's primal-dual solution, per stage `0..=N`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct QpSolution {
+pub struct QpSolution<
+    const NX: usize = { mca_model::NX },
+    const NZ: usize = { mca_model::NX + mca_model::NU },
+> {
     /// `[x_k; u_k]` (`u_N` zero).
-    pub z: Vec<VecZ>,
+    pub z: Vec<VecZ<NZ>>,
     /// Multiplier of the transition into stage `k` (`pi_0` zero).
-    pub pi: Vec<VecX>,
+    pub pi: Vec<VecX<NX>>,
     /// Multipliers of stage `k`'s sides, by side index (absent sides and entries past the
     /// constraints zero).
     pub lambda: Vec<[f64; MAX_SIDES]>,
 }
 
-impl QpSolution {
+impl<const NX: usize, const NZ: usize> QpSolution<NX, NZ> {
     /// Zeros over `n` stages.
     pub fn zeros(n: usize) -> Self {
         Self {
-            z: vec![VecZ::zeros(); n + 1],
-            pi: vec![VecX::zeros(); n + 1],
+            z: vec![VecZ::<NZ>::zeros(); n + 1],
+            pi: vec![VecX::<NX>::zeros(); n + 1],
             lambda: vec![[0.0; MAX_SIDES]; n + 1],
         }
     }
 }
 
 /// A solver of OCP-structured QPs. `solve` allocates nothing.
-pub trait QpSolver {
+pub trait QpSolver<const NX: usize, const NU: usize, const NZ: usize> {
     /// Solves `qp` (of the horizon the solver was made for); `deadline` stops it early with
     /// [`QpStatus::Deadline`].
-    fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo;
+    fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo;
     /// The solution (or the last iterate) of the last solve.
-    fn solution(&self) -> &QpSolution;
+    fn solution(&self) -> &QpSolution<NX, NZ>;
 }
 
 /// The stationarity residual of stage `k` of `qp` at `z_k` with side multipliers `lam` (by side
@@ -532,15 +570,15 @@ pub trait QpSolver {
 /// `H z + g + sum_j (lambda_2j - lambda_2j+1) c_j + [A' pi_next - pi; B' pi_next]`, with the fixed `x_0`'s part
 /// and `u_N`'s part zero. The one implementation of the residual: the IPM, the active-set
 /// solver's report and the SQP's KKT test read it.
-pub(crate) fn stage_stationarity(
-    qp: &OcpQp,
-    tr: &Transitions,
+pub(crate) fn stage_stationarity<const NX: usize, const NU: usize, const NZ: usize>(
+    qp: &OcpQp<NX, NU, NZ>,
+    tr: &Transitions<NX, NU>,
     k: usize,
-    z: &VecZ,
+    z: &VecZ<NZ>,
     lam: &[f64],
-    pi: &VecX,
-    pi_next: &VecX,
-) -> VecZ {
+    pi: &VecX<NX>,
+    pi_next: &VecX<NX>,
+) -> VecZ<NZ> {
     let st = &qp.stages[k];
     // per constraint, the upper side's multiplier less the lower's
     let mut net = [0.0; MAX_CONS];
@@ -554,23 +592,23 @@ pub(crate) fn stage_stationarity(
 /// net multiplier `lambda_upper - lambda_lower` (`net[j]`; the IPM's iterative refinement takes
 /// the residual of its Newton system as the gradient, and the step as `z`).
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn stationarity(
-    qp: &OcpQp,
-    tr: &Transitions,
+pub(crate) fn stationarity<const NX: usize, const NU: usize, const NZ: usize>(
+    qp: &OcpQp<NX, NU, NZ>,
+    tr: &Transitions<NX, NU>,
     k: usize,
-    g: &VecZ,
-    z: &VecZ,
+    g: &VecZ<NZ>,
+    z: &VecZ<NZ>,
     net: &[f64],
-    pi: &VecX,
-    pi_next: &VecX,
-) -> VecZ {
+    pi: &VecX<NX>,
+    pi_next: &VecX<NX>,
+) -> VecZ<NZ> {
     let st = &qp.stages[k];
     let mut r = st.h * z + g;
     for (j, &l) in net.iter().enumerate().take(st.n_cons()) {
         st.con_axpy(j, l, &mut r);
     }
     if k < qp.horizon() {
-        let (mut atp, mut btp) = (VecX::zeros(), VecU::zeros());
+        let (mut atp, mut btp) = (VecX::<NX>::zeros(), VecU::<NU>::zeros());
         tr.a.tr_mul_vec(pi_next, &mut atp);
         tr.b.tr_mul_vec(pi_next, &mut btp);
         for i in 0..NX {
@@ -595,21 +633,33 @@ pub(crate) fn stationarity(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mca_model::{NU, NX};
 
     #[test]
     fn a_qp_is_checked_when_it_is_made() {
-        let (a, b) = (MatX::identity(), SMatrix::<f64, NX, NU>::zeros());
-        assert_eq!(OcpQp::new(0, a, b).unwrap_err(), QpError::EmptyHorizon);
+        let (a, b) = (MatX::<NX>::identity(), SMatrix::<f64, NX, NU>::zeros());
+        assert_eq!(<OcpQp>::new(0, a, b).unwrap_err(), QpError::EmptyHorizon);
         let mut bad = a;
         bad[(2, 3)] = f64::NAN;
         assert_eq!(
-            OcpQp::new(5, bad, b).unwrap_err(),
+            <OcpQp>::new(5, bad, b).unwrap_err(),
             QpError::NonFiniteTransition
         );
-        let qp = OcpQp::new(5, a, b).unwrap();
+        let qp: OcpQp = <OcpQp>::new(5, a, b).unwrap();
+        // the stage's variables must be its states and inputs
+        let e = OcpQp::<{ NX }, { NU }, 15>::new(5, a, b).unwrap_err();
+        assert_eq!(
+            e,
+            QpError::Dimensions {
+                nx: NX,
+                nu: NU,
+                nz: 15,
+                want: NX + NU
+            }
+        );
         assert_eq!(qp.horizon(), 5);
         // a stage holds MAX_ROWS rows and refuses one more
-        let mut st = QpStage::default();
+        let mut st = <QpStage>::default();
         for _ in 0..MAX_ROWS {
             assert!(st.push_row(QpRow::upper(&[(0, 1.0)], 1.0, false)));
         }
@@ -626,7 +676,7 @@ mod tests {
 
     #[test]
     fn sides_are_the_finite_ends_bounds_first() {
-        let mut st = QpStage::default();
+        let mut st = <QpStage>::default();
         assert!(st.push_row(QpRow::upper(&[(0, 1.0), (5, -2.0)], 0.5, true)));
         assert!(st.push_bound(QpBound::new(NX + 1, 4.0, -2.0, f64::INFINITY, false)));
         assert!(st.push_row(QpRow::new(&[(2, 1.0)], -0.25, 0.75, false)));
@@ -635,7 +685,7 @@ mod tests {
         let idx: Vec<usize> = sides.iter().map(|(s, _)| *s).collect();
         // the bound's upper end (0) and the first row's lower end (3) are absent
         assert_eq!(idx, vec![1, 2, 4, 5]);
-        let mut z = VecZ::zeros();
+        let mut z = VecZ::<NZ>::zeros();
         z[0] = 1.0;
         z[5] = 0.25;
         z[2] = -1.0;

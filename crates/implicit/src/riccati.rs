@@ -12,7 +12,6 @@
 //! solver, since each carries other variables along). The products with `A` and `B` run over
 //! their nonzeros ([`Sparse`]).
 
-use mca_model::{NU, NX};
 use nalgebra::{SMatrix, SVector};
 
 use crate::qp::{MatU, MatUX, MatX, MatZ, VecU, VecX, VecZ};
@@ -108,15 +107,15 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
 /// A QP's transition matrices by their nonzeros (the Riccati recursions' products), with the
 /// dense matrices they were taken from, to notice when a QP brings other ones.
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct Transitions {
+pub(crate) struct Transitions<const NX: usize, const NU: usize> {
     pub(crate) a: Sparse<NX, NX>,
     pub(crate) b: Sparse<NX, NU>,
-    a_dense: MatX,
+    a_dense: MatX<NX>,
     b_dense: SMatrix<f64, NX, NU>,
 }
 
-impl Transitions {
-    pub(crate) fn new(a: &MatX, b: &SMatrix<f64, NX, NU>) -> Self {
+impl<const NX: usize, const NU: usize> Transitions<NX, NU> {
+    pub(crate) fn new(a: &MatX<NX>, b: &SMatrix<f64, NX, NU>) -> Self {
         Self {
             a: Sparse::of(a),
             b: Sparse::of(b),
@@ -127,16 +126,17 @@ impl Transitions {
 
     /// Re-analyses the sparsity if `qp`'s matrices differ from the last ones (allocates only
     /// then).
-    pub(crate) fn refresh(&mut self, a: &MatX, b: &SMatrix<f64, NX, NU>) {
+    pub(crate) fn refresh(&mut self, a: &MatX<NX>, b: &SMatrix<f64, NX, NU>) {
         if *a != self.a_dense || *b != self.b_dense {
             *self = Self::new(a, b);
         }
     }
 }
 
-/// Cholesky factor (lower) of a 4x4 symmetric matrix; `None` if not positive definite.
+/// Cholesky factor (lower) of the `NU x NU` symmetric matrix `m` (4 x 4 for the platform); false
+/// if not positive definite.
 #[inline]
-pub(crate) fn chol4(m: &MatU, l: &mut MatU) -> bool {
+pub(crate) fn chol4<const NU: usize>(m: &MatU<NU>, l: &mut MatU<NU>) -> bool {
     l.fill(0.0);
     for j in 0..NU {
         let mut d = m[(j, j)];
@@ -161,7 +161,7 @@ pub(crate) fn chol4(m: &MatU, l: &mut MatU) -> bool {
 
 /// Solves `L L' x = b` in place for a column vector.
 #[inline]
-pub(crate) fn chol4_solve(l: &MatU, b: &mut VecU) {
+pub(crate) fn chol4_solve<const NU: usize>(l: &MatU<NU>, b: &mut VecU<NU>) {
     for i in 0..NU {
         let mut s = b[i];
         for k in 0..i {
@@ -180,40 +180,40 @@ pub(crate) fn chol4_solve(l: &MatU, b: &mut VecU) {
 
 /// The factors of one stage: `P_k`, the feedback `K_k` and the Cholesky factor `L_k` of `R_e`.
 #[derive(Clone, Debug, PartialEq)]
-pub(crate) struct StageFactor {
-    pub(crate) p: MatX,
-    pub(crate) k: MatUX,
-    pub(crate) l: MatU,
+pub(crate) struct StageFactor<const NX: usize, const NU: usize> {
+    pub(crate) p: MatX<NX>,
+    pub(crate) k: MatUX<NU, NX>,
+    pub(crate) l: MatU<NU>,
 }
 
-impl StageFactor {
+impl<const NX: usize, const NU: usize> StageFactor<NX, NU> {
     pub(crate) fn new() -> Self {
         Self {
-            p: MatX::zeros(),
-            k: MatUX::zeros(),
-            l: MatU::zeros(),
+            p: MatX::<NX>::zeros(),
+            k: MatUX::<NU, NX>::zeros(),
+            l: MatU::<NU>::zeros(),
         }
     }
 }
 
 /// Products the factorisation needs, kept between stages to avoid reallocation.
 #[derive(Clone, Debug)]
-pub(crate) struct Scratch {
-    pa: MatX,
+pub(crate) struct Scratch<const NX: usize, const NU: usize> {
+    pa: MatX<NX>,
     pb: SMatrix<f64, NX, NU>,
-    atpa: MatX,
-    btpa: MatUX,
-    btpb: MatU,
+    atpa: MatX<NX>,
+    btpa: MatUX<NU, NX>,
+    btpb: MatU<NU>,
 }
 
-impl Scratch {
+impl<const NX: usize, const NU: usize> Scratch<NX, NU> {
     pub(crate) fn new() -> Self {
         Self {
-            pa: MatX::zeros(),
+            pa: MatX::<NX>::zeros(),
             pb: SMatrix::zeros(),
-            atpa: MatX::zeros(),
-            btpa: MatUX::zeros(),
-            btpb: MatU::zeros(),
+            atpa: MatX::<NX>::zeros(),
+            btpa: MatUX::<NU, NX>::zeros(),
+            btpb: MatU::<NU>::zeros(),
         }
     }
 }
@@ -223,12 +223,12 @@ impl Scratch {
 /// not definite even after a regularisation of `1e-12 (1 + max diag)` (near the end of an IPM
 /// the weights reach 1e15 and rounding can take the definiteness).
 #[inline]
-pub(crate) fn factor_stage(
-    tr: &Transitions,
-    h: &MatZ,
-    p_next: &MatX,
-    s: &mut Scratch,
-    f: &mut StageFactor,
+pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
+    tr: &Transitions<NX, NU>,
+    h: &MatZ<NZ>,
+    p_next: &MatX<NX>,
+    s: &mut Scratch<NX, NU>,
+    f: &mut StageFactor<NX, NU>,
     need_p: bool,
 ) -> bool {
     tr.a.right_mul(p_next, &mut s.pa);
@@ -239,7 +239,7 @@ pub(crate) fn factor_stage(
     let se = h.fixed_view::<NU, NX>(NX, 0) + s.btpa;
     if !chol4(&re, &mut f.l) {
         let d = 1e-12 * (1.0 + re.diagonal().amax());
-        let reg = re + MatU::identity() * d;
+        let reg = re + MatU::<NU>::identity() * d;
         if !chol4(&reg, &mut f.l) {
             return false;
         }
@@ -283,28 +283,28 @@ pub(crate) fn factor_stage(
 /// `P_{k+1}`, `p_{k+1}`, the transition's offset (`None`: zero) and the stage gradient `g`.
 #[allow(clippy::too_many_arguments)]
 #[inline]
-pub(crate) fn backward_stage(
-    tr: &Transitions,
-    p_next: &MatX,
-    pvec_next: &VecX,
-    offset: Option<&VecX>,
-    g: &VecZ,
-    f: &StageFactor,
-    kff: &mut VecU,
-    pvec: Option<&mut VecX>,
+pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
+    tr: &Transitions<NX, NU>,
+    p_next: &MatX<NX>,
+    pvec_next: &VecX<NX>,
+    offset: Option<&VecX<NX>>,
+    g: &VecZ<NZ>,
+    f: &StageFactor<NX, NU>,
+    kff: &mut VecU<NU>,
+    pvec: Option<&mut VecX<NX>>,
 ) {
     let e = match offset {
         Some(b) => p_next * b + pvec_next,
         None => *pvec_next,
     };
-    let mut btv = VecU::zeros();
+    let mut btv = VecU::<NU>::zeros();
     tr.b.tr_mul_vec(&e, &mut btv);
     let re = g.fixed_rows::<NU>(NX) + btv;
     let mut k = -re;
     chol4_solve(&f.l, &mut k);
     *kff = k;
     if let Some(pv) = pvec {
-        let mut atv = VecX::zeros();
+        let mut atv = VecX::<NX>::zeros();
         tr.a.tr_mul_vec(&e, &mut atv);
         *pv = g.fixed_rows::<NX>(0) + atv + f.k.transpose() * re;
     }

@@ -306,7 +306,7 @@ pub struct NmpcSolver {
     /// Which solver produced the last QP solution.
     solved_by: QpSolverKind,
     /// The model's transition matrices by their nonzeros (for the KKT test).
-    tr: Transitions,
+    tr: Transitions<NX, NU>,
     /// The working set the first QP of the next solve starts from (active-set solver).
     first_warm: WarmSet,
     qp_fallbacks: u64,
@@ -329,17 +329,17 @@ impl NmpcSolver {
         settings.validate()?;
         // at least 1: the problem refuses an empty horizon
         let n = problem.horizon();
-        let mut qp = OcpQp::new(n, problem.model.ad, problem.model.bd)
+        let mut qp = <OcpQp>::new(n, problem.model.ad, problem.model.bd)
             .map_err(|e| SetupError::Qp(e.to_string()))?;
         qp.rho_l1 = settings.rho_l1;
         qp.rho_l2 = settings.rho_l2;
-        let ipm = RiccatiIpm::new(
+        let ipm = <RiccatiIpm>::new(
             n,
             &problem.model.ad,
             &problem.model.bd,
             settings.ipm_settings(),
         );
-        let mut active = ActiveSetQp::new(n, settings.active);
+        let mut active = <ActiveSetQp>::new(n, settings.active);
         active.warm = WarmSet::Empty;
         Ok(Self {
             qp,
@@ -357,7 +357,7 @@ impl NmpcSolver {
             refs: vec![Output::zeros(); n + 1],
             xt: vec![State::zeros(); n + 1],
             ut: vec![Input::zeros(); n],
-            scratch: QpStage::default(),
+            scratch: <QpStage>::default(),
             problem,
             settings,
         })
@@ -525,7 +525,7 @@ impl NmpcSolver {
         let p = &self.problem;
         let mut gmax: f64 = 0.0;
         for k in 0..=n {
-            let mut z = VecZ::zeros();
+            let mut z: VecZ = VecZ::zeros();
             z.fixed_rows_mut::<NX>(0).copy_from(&self.x[k]);
             if k < n {
                 z.fixed_rows_mut::<NU>(NX).copy_from(&self.u[k]);
@@ -610,7 +610,7 @@ impl NmpcSolver {
         let mut f = 0.0;
         let mut defect = 0.0;
         for k in 0..=n {
-            let mut z = VecZ::zeros();
+            let mut z: VecZ = VecZ::zeros();
             z.fixed_rows_mut::<NX>(0).copy_from(&x[k]);
             if k < n {
                 z.fixed_rows_mut::<NU>(NX).copy_from(&u[k]);

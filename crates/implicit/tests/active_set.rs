@@ -3,14 +3,14 @@
 
 mod common;
 
-use common::{check_against_clarabel, feasible_qp, random_qp};
+use common::{check_against_clarabel, feasible_qp, random_qp, random_qp_of};
 use mca_implicit::qp::QpStatus;
 use mca_implicit::{ActiveSetQp, ActiveSetSettings, WarmSet};
 use mca_implicit::{IpmSettings, RiccatiIpm};
 use proptest::prelude::*;
 
 fn solve_active(qp: &mca_implicit::OcpQp, warm: WarmSet) -> (ActiveSetQp, mca_implicit::QpInfo) {
-    let mut s = ActiveSetQp::new(qp.horizon(), ActiveSetSettings::default());
+    let mut s = <ActiveSetQp>::new(qp.horizon(), ActiveSetSettings::default());
     s.warm = warm;
     let rep = s.solve(qp, None);
     (s, rep)
@@ -36,7 +36,7 @@ proptest! {
         };
         // KKT residuals of its own solution (multipliers >= 0 by construction)
         prop_assert!(rep.residuals.max() <= 1e-8, "{:?}", rep.residuals);
-        let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings { tol_mu: 1e-13, ..IpmSettings::default() });
+        let mut ipm = <RiccatiIpm>::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings { tol_mu: 1e-13, ..IpmSettings::default() });
         let ri = ipm.solve(&qp, None);
         // (multipliers need not be unique where rows are degenerate: compared through the
         // residuals above, the primal against the IPM here)
@@ -44,6 +44,34 @@ proptest! {
         if ri.status.is_solved() {
             prop_assert!(max_diff(&a, &zi) <= 1e-6 * scale);
         }
+    }
+
+    /// The QP layer is generic over its dimensions: on QPs of 3 states and 2 inputs, and of 7
+    /// states and 1 input, both solvers equal Clarabel.
+    #[test]
+    fn other_dimensions_equal_clarabel(seed in any::<u64>()) {
+        fn both<const NX: usize, const NU: usize, const NZ: usize>(seed: u64) -> Result<(), TestCaseError> {
+            let qp = random_qp_of::<NX, NU, NZ>(seed, 8, seed.is_multiple_of(2), 4);
+            let mut ipm = RiccatiIpm::<NX, NU, NZ>::new(
+                qp.horizon(),
+                &qp.a,
+                &qp.bm,
+                IpmSettings { tol_mu: 1e-13, ..IpmSettings::default() },
+            );
+            let rep = ipm.solve(&qp, None);
+            let z: Vec<_> = (0..=qp.horizon()).map(|k| ipm.solution().z[k]).collect();
+            check_against_clarabel(&qp, &rep, &z, 1e-6)?;
+            if !seed.is_multiple_of(2) {
+                // the active set keeps soft rows hard: compared on the hard QPs
+                let mut a = ActiveSetQp::<NX, NU, NZ>::new(qp.horizon(), ActiveSetSettings::default());
+                let rep = a.solve(&qp, None);
+                let z: Vec<_> = (0..=qp.horizon()).map(|k| a.solution().z[k]).collect();
+                check_against_clarabel(&qp, &rep, &z, 1e-8)?;
+            }
+            Ok(())
+        }
+        both::<3, 2, 5>(seed)?;
+        both::<7, 1, 8>(seed)?;
     }
 
     /// From the optimal working set (the last solve's, kept) the solver finishes in one

@@ -30,7 +30,7 @@ fn demanding_state() -> State {
 }
 
 fn stage_z(s: &NmpcSolver, k: usize) -> VecZ {
-    let mut z = VecZ::zeros();
+    let mut z: VecZ = VecZ::zeros();
     z.fixed_rows_mut::<NX>(0).copy_from(&s.states()[k]);
     if k < s.horizon() {
         z.fixed_rows_mut::<NU>(NX).copy_from(&s.inputs()[k]);
@@ -50,7 +50,7 @@ fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
     let h = 1e-6;
     let mut worst = 0.0f64;
     let mut gmax = 0.0f64;
-    let mut st = QpStage::default();
+    let mut st = <QpStage>::default();
     for k in 1..=n {
         let z = stage_z(s, k);
         let cost = |z: &VecZ| {
@@ -114,7 +114,7 @@ fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
 /// Complementarity and sign of the multipliers, and the hard rows' feasibility.
 fn complementarity(s: &NmpcSolver) -> (f64, f64) {
     let p = s.problem();
-    let mut st = QpStage::default();
+    let mut st = <QpStage>::default();
     let (mut comp, mut min_lam) = (0.0f64, 0.0f64);
     for k in 0..=s.horizon() {
         p.linearise_rows(k, &stage_z(s, k), &mut st);

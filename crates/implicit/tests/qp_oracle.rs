@@ -18,7 +18,7 @@ fn tight() -> IpmSettings {
 }
 
 fn solve_ipm(qp: &mca_implicit::OcpQp) -> (mca_implicit::QpInfo, Vec<VecZ>) {
-    let mut ipm = RiccatiIpm::new(qp.horizon(), &qp.a, &qp.bm, tight());
+    let mut ipm = <RiccatiIpm>::new(qp.horizon(), &qp.a, &qp.bm, tight());
     let rep = ipm.solve(qp, None);
     let zs = (0..=qp.horizon()).map(|k| ipm.solution().z[k]).collect();
     (rep, zs)

@@ -5,8 +5,7 @@ use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use mca_implicit::qp::{OcpQp, QpBound, QpRow, NZ};
-use mca_model::{NU, NX};
+use mca_implicit::qp::{OcpQp, QpBound, QpRow};
 use nalgebra::{SMatrix, SVector};
 
 /// A small deterministic generator (xorshift64*), seeded by proptest.
@@ -35,6 +34,21 @@ impl Rng {
 /// boxes that bind (bounds), random sparse state rows (hard, or soft when `soft`) that bind,
 /// one-sided or two-sided, and on some stages a scaled bound on a state.
 pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQp {
+    random_qp_of::<{ mca_model::NX }, { mca_model::NU }, { mca_implicit::qp::NZ }>(
+        seed,
+        n,
+        soft,
+        rows_per_stage,
+    )
+}
+
+/// [`random_qp`] of other dimensions (`NZ = NX + NU`).
+pub fn random_qp_of<const NX: usize, const NU: usize, const NZ: usize>(
+    seed: u64,
+    n: usize,
+    soft: bool,
+    rows_per_stage: usize,
+) -> OcpQp<NX, NU, NZ> {
     let mut g = Rng::new(seed);
     let mut a = SMatrix::<f64, NX, NX>::identity();
     for i in 0..NX {
@@ -48,7 +62,7 @@ pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQ
     for v in b.iter_mut() {
         *v = 0.5 * g.unit();
     }
-    let mut qp = OcpQp::new(n, a, b).unwrap();
+    let mut qp = OcpQp::<NX, NU, NZ>::new(n, a, b).unwrap();
     qp.rho_l1 = 50.0;
     qp.rho_l2 = 2.0;
     for v in qp.x0.iter_mut() {
@@ -135,8 +149,8 @@ pub fn feasible_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> Oc
 /// 1e-6 of the solution's largest entry (both solvers run to gaps near 1e-12, so a 1e-6
 /// difference would be another solution, not rounding) and the objective within `obj_tol`
 /// relative (returns that largest entry).
-pub fn check_against_clarabel(
-    qp: &OcpQp,
+pub fn check_against_clarabel<const NX: usize, const NU: usize, const NZ: usize>(
+    qp: &OcpQp<NX, NU, NZ>,
     rep: &mca_implicit::QpInfo,
     z: &[SVector<f64, NZ>],
     obj_tol: f64,
@@ -171,7 +185,9 @@ pub fn check_against_clarabel(
 }
 
 /// The QP's solution by Clarabel: (objective, z per stage, status).
-pub fn clarabel_solve(qp: &OcpQp) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) {
+pub fn clarabel_solve<const NX: usize, const NU: usize, const NZ: usize>(
+    qp: &OcpQp<NX, NU, NZ>,
+) -> (f64, Vec<SVector<f64, NZ>>, SolverStatus) {
     let n = qp.horizon();
     // variables: x_1..x_N (NX each), u_0..u_{N-1} (NU each), then one slack per soft row
     let xi = |k: usize| (k - 1) * NX;
