@@ -136,7 +136,7 @@ impl<const NX: usize, const NU: usize> Transitions<NX, NU> {
 /// Cholesky factor (lower) of the `NU x NU` symmetric matrix `m` (4 x 4 for the platform); false
 /// if not positive definite.
 #[inline]
-pub(crate) fn chol4<const NU: usize>(m: &MatU<NU>, l: &mut MatU<NU>) -> bool {
+pub(crate) fn chol_u<const NU: usize>(m: &MatU<NU>, l: &mut MatU<NU>) -> bool {
     l.fill(0.0);
     for j in 0..NU {
         let mut d = m[(j, j)];
@@ -161,7 +161,7 @@ pub(crate) fn chol4<const NU: usize>(m: &MatU<NU>, l: &mut MatU<NU>) -> bool {
 
 /// Solves `L L' x = b` in place for a column vector.
 #[inline]
-pub(crate) fn chol4_solve<const NU: usize>(l: &MatU<NU>, b: &mut VecU<NU>) {
+pub(crate) fn chol_solve_u<const NU: usize>(l: &MatU<NU>, b: &mut VecU<NU>) {
     for i in 0..NU {
         let mut s = b[i];
         for k in 0..i {
@@ -237,10 +237,10 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
     tr.b.tr_mul(&s.pa, &mut s.btpa);
     let re = h.fixed_view::<NU, NU>(NX, NX) + s.btpb;
     let se = h.fixed_view::<NU, NX>(NX, 0) + s.btpa;
-    if !chol4(&re, &mut f.l) {
+    if !chol_u(&re, &mut f.l) {
         let d = 1e-12 * (1.0 + re.diagonal().amax());
         let reg = re + MatU::<NU>::identity() * d;
-        if !chol4(&reg, &mut f.l) {
+        if !chol_u(&reg, &mut f.l) {
             return false;
         }
     }
@@ -301,7 +301,7 @@ pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
     tr.b.tr_mul_vec(&e, &mut btv);
     let re = g.fixed_rows::<NU>(NX) + btv;
     let mut k = -re;
-    chol4_solve(&f.l, &mut k);
+    chol_solve_u(&f.l, &mut k);
     *kff = k;
     if let Some(pv) = pvec {
         let mut atv = VecX::<NX>::zeros();
