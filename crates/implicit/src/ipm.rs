@@ -80,6 +80,9 @@ struct StageWork<const NX: usize, const NU: usize, const NZ: usize> {
     sgn: [f64; MAX_SIDES],
     ub: [f64; MAX_SIDES],
     soft: [bool; MAX_SIDES],
+    /// Per side: its slack's penalties `rho1 w_j`, `rho2 w_j` (zero for a hard side).
+    r1: [f64; MAX_SIDES],
+    r2: [f64; MAX_SIDES],
     /// Per constraint (scratch): `c_j' v` of the vector at hand, and sums over its sides.
     cv: [f64; MAX_CONS],
     cw: [f64; MAX_CONS],
@@ -128,6 +131,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
             sgn: z,
             ub: z,
             soft: [false; MAX_SIDES],
+            r1: z,
+            r2: z,
             cv: [0.0; MAX_CONS],
             cw: [0.0; MAX_CONS],
             cg: [0.0; MAX_CONS],
@@ -308,8 +313,9 @@ enum Vector {
 }
 
 impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
-    /// Packs the present sides of `st`, their variables zeroed.
-    fn load_sides(&mut self, st: &QpStage<NX, NU, NZ>) {
+    /// Packs the present sides of `st` (slack penalties `rho1`, `rho2` times each constraint's
+    /// weight), their variables zeroed.
+    fn load_sides(&mut self, st: &QpStage<NX, NU, NZ>, rho1: f64, rho2: f64) {
         self.n_cons = st.n_cons();
         self.n_sides = 0;
         for (s, d) in st.sides() {
@@ -319,6 +325,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
             self.sgn[i] = d.sign;
             self.ub[i] = d.ub;
             self.soft[i] = d.soft;
+            let w = if d.soft { d.weight } else { 0.0 };
+            self.r1[i] = rho1 * w;
+            self.r2[i] = rho2 * w;
             self.n_sides += 1;
         }
         let m = self.n_sides;
@@ -635,7 +644,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                 w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
             }
             w.pi.fill(0.0);
-            w.load_sides(st);
+            w.load_sides(st, qp.rho_l1, qp.rho_l2);
             for i in 0..w.n_sides {
                 let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
                 // Starting point: a soft row's slack barely positive and its bound multiplier
@@ -645,7 +654,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                 if w.soft[i] {
                     w.xi[i] = v.max(0.0) + 1e-2;
                     w.t[i] = w.xi[i] - v;
-                    w.nu[i] = (qp.rho_l1 + qp.rho_l2 * w.xi[i] - 1.0).max(1.0);
+                    w.nu[i] = (w.r1[i] + w.r2[i] * w.xi[i] - 1.0).max(1.0);
                 } else {
                     w.xi[i] = 0.0;
                     w.nu[i] = 0.0;
@@ -683,8 +692,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             for i in 0..w.n_sides.min(MAX_SIDES) {
                 w.rp[i] = w.sgn[i] * w.cv[w.con[i] as usize] - w.ub[i] - w.xi[i] + w.t[i];
                 if w.soft[i] {
-                    w.rxi[i] = qp.rho_l1 + qp.rho_l2 * w.xi[i] - w.lam[i] - w.nu[i];
-                    ri = ri.max(w.rxi[i].abs() / (1.0 + qp.rho_l1));
+                    w.rxi[i] = w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i] - w.nu[i];
+                    ri = ri.max(w.rxi[i].abs() / (1.0 + w.r1[i]));
                     comp += w.xi[i] * w.nu[i];
                     m += 1;
                 } else {
@@ -736,7 +745,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                         // 1/(rho2 + nu/xi) = xi/d and 1/(xi/d + t/lam) = lam d/(xi lam + t d)
                         // with d = rho2 xi + nu: independent divisions rather than a chain
                         let (xi, t) = (w.xi[i], w.t[i]);
-                        let d = qp.rho_l2 * xi + w.nu[i];
+                        let d = w.r2[i] * xi + w.nu[i];
                         w.inv_xi[i] = 1.0 / xi;
                         w.inv_dxi[i] = xi / d;
                         w.w[i] = lam * d / (xi * lam + t * d);
@@ -1027,7 +1036,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
             for i in 0..w.n_sides.min(MAX_SIDES) {
                 if w.soft[i] {
-                    f += qp.rho_l1 * w.xi[i] + 0.5 * qp.rho_l2 * w.xi[i] * w.xi[i];
+                    f += w.r1[i] * w.xi[i] + 0.5 * w.r2[i] * w.xi[i] * w.xi[i];
                 }
             }
         }

@@ -264,13 +264,13 @@ struct BoundDef {
 impl BoundDef {
     fn linearise(&self, z: &VecZ) -> QpBound {
         let v = self.coef * z[self.idx];
-        QpBound {
-            idx: self.idx,
-            coef: self.coef / self.scale,
-            lower: (self.lo - v) / self.scale,
-            upper: (self.hi - v) / self.scale,
-            soft: self.soft,
-        }
+        QpBound::new(
+            self.idx,
+            self.coef / self.scale,
+            (self.lo - v) / self.scale,
+            (self.hi - v) / self.scale,
+            self.soft,
+        )
     }
 }
 

@@ -4,14 +4,15 @@
 //! two-sided, some of them soft:
 //!
 //! ```text
-//! minimise    sum_{k=0}^{N} 1/2 z_k' H_k z_k + g_k' z_k  +  sum_{soft sides} rho1 xi + rho2/2 xi^2
+//! minimise    sum_{k=0}^{N} 1/2 z_k' H_k z_k + g_k' z_k  +  sum_{soft sides} w_j (rho1 xi + rho2/2 xi^2)
 //! subject to  x_0 = x0 (fixed),   x_{k+1} = A x_k + B u_k + b_k        (k = 0..N-1)
 //!             lb_j <= d_j z_k[i_j] <= ub_j        (bounds: a diagonal term)
 //!             lg_j <= c_j' z_k <= ug_j            (general rows)
 //! ```
 //!
-//! A soft constraint's violation of either end is a penalised slack `xi >= 0`; an infinite end
-//! is absent. (`u_N` is not a variable: stage `N` may weigh and constrain only `x_N`.)
+//! A soft constraint's violation of either end is a penalised slack `xi >= 0`, its penalty
+//! weighted per constraint (`w_j`, [`QpBound::weight`], [`QpRow::weight`]); an infinite end is
+//! absent. (`u_N` is not a variable: stage `N` may weigh and constrain only `x_N`.)
 //!
 //! The solvers see each finite end as a one-sided *side* `s` of constraint `j = s / 2` (the
 //! bounds first, then the rows): the upper end `c' z <= ub` at `s = 2j`, the lower end
@@ -72,6 +73,9 @@ pub struct QpBound {
     pub upper: f64,
     /// Whether a violation of either end is a penalised slack.
     pub soft: bool,
+    /// The weight of its slacks' penalty: `weight (rho1 xi + rho2/2 xi^2)` with the QP's
+    /// `rho1`, `rho2` (positive; 1 unless set with [`Self::weighted`]).
+    pub weight: f64,
 }
 
 impl QpBound {
@@ -83,7 +87,13 @@ impl QpBound {
             lower,
             upper,
             soft,
+            weight: 1.0,
         }
+    }
+
+    /// The same bound with its slack penalty weighted by `weight`.
+    pub fn weighted(self, weight: f64) -> Self {
+        Self { weight, ..self }
     }
 }
 
@@ -108,6 +118,8 @@ pub struct QpRow {
     pub upper: f64,
     /// Whether a violation of either end is a penalised slack.
     pub soft: bool,
+    /// The weight of its slacks' penalty (as [`QpBound::weight`]).
+    pub weight: f64,
 }
 
 impl Default for QpRow {
@@ -119,11 +131,17 @@ impl Default for QpRow {
             lower: f64::NEG_INFINITY,
             upper: f64::INFINITY,
             soft: false,
+            weight: 1.0,
         }
     }
 }
 
 impl QpRow {
+    /// The same row with its slack penalty weighted by `weight`.
+    pub fn weighted(self, weight: f64) -> Self {
+        Self { weight, ..self }
+    }
+
     /// A row from `(index, coefficient)` pairs (at most [`MAX_ROW_NNZ`]; more are ignored).
     pub fn new(entries: &[(usize, f64)], lower: f64, upper: f64, soft: bool) -> Self {
         let mut r = Self {
@@ -196,6 +214,8 @@ pub struct Side {
     pub ub: f64,
     /// Whether it is soft.
     pub soft: bool,
+    /// The weight of its slack's penalty.
+    pub weight: f64,
 }
 
 /// The data of one stage (the platform's dimensions by default).
@@ -268,12 +288,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
         self.n_rows = 0;
     }
 
-    /// Appends a row; returns false when the stage is full or an index lies outside `z` (the NMPC's rows are written by
-    /// their layout, checked against the capacity at set-up; this is for hand-made QPs).
+    /// Appends a row; returns false when the stage is full, an index lies outside `z` or the
+    /// penalty weight is not positive and finite (the NMPC's rows are written by their layout,
+    /// checked against the capacity at set-up; this is for hand-made QPs).
     #[must_use = "a full stage drops the row"]
     pub fn push_row(&mut self, r: QpRow) -> bool {
         let inside = r.idx[..r.nnz as usize].iter().all(|&i| (i as usize) < NZ);
-        if self.n_rows < MAX_ROWS && inside {
+        if self.n_rows < MAX_ROWS && inside && usable_weight(r.weight) {
             self.rows[self.n_rows] = r;
             self.n_rows += 1;
             true
@@ -283,13 +304,15 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     }
 
     /// Appends a bound; returns false when the stage is full, the index is outside `z`, its
-    /// variable is already bounded, or the coefficient is zero or not finite.
+    /// variable is already bounded, the coefficient is zero or not finite, or the penalty weight
+    /// is not positive and finite.
     #[must_use = "a refused bound is dropped"]
     pub fn push_bound(&mut self, b: QpBound) -> bool {
         let fine = self.n_bounds < MAX_BOUNDS
             && b.idx < NZ
             && b.coef != 0.0
             && b.coef.is_finite()
+            && usable_weight(b.weight)
             && !self.used_bounds().iter().any(|o| o.idx == b.idx);
         if fine {
             self.bounds[self.n_bounds] = b;
@@ -320,15 +343,15 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
         }
     }
 
-    /// `(lower, upper, soft)` of constraint `j`.
+    /// `(lower, upper, soft, weight)` of constraint `j`.
     #[inline]
-    pub fn con_ends(&self, j: usize) -> (f64, f64, bool) {
+    pub fn con_ends(&self, j: usize) -> (f64, f64, bool, f64) {
         if j < self.n_bounds {
             let b = &self.bounds[j];
-            (b.lower, b.upper, b.soft)
+            (b.lower, b.upper, b.soft, b.weight)
         } else {
             let r = &self.rows[j - self.n_bounds];
-            (r.lower, r.upper, r.soft)
+            (r.lower, r.upper, r.soft, r.weight)
         }
     }
 
@@ -339,7 +362,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
         if con >= self.n_cons() {
             return None;
         }
-        let (lower, upper, soft) = self.con_ends(con);
+        let (lower, upper, soft, weight) = self.con_ends(con);
         let (sign, ub) = if s.is_multiple_of(2) {
             (1.0, upper)
         } else {
@@ -351,6 +374,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
             sign,
             ub,
             soft,
+            weight,
         })
     }
 
@@ -372,6 +396,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     }
 }
 
+/// A slack penalty weight the solvers can use: positive and finite.
+fn usable_weight(w: f64) -> bool {
+    w > 0.0 && w.is_finite()
+}
+
 /// An OCP-structured QP over `N` stages (`stages.len() == N + 1`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct OcpQp<
@@ -387,9 +416,9 @@ pub struct OcpQp<
     pub x0: VecX<NX>,
     /// Stages `0..=N`.
     pub stages: Vec<QpStage<NX, NU, NZ>>,
-    /// L1 penalty of a soft row's slack.
+    /// L1 penalty of a soft side's slack (times its constraint's weight).
     pub rho_l1: f64,
-    /// L2 penalty of a soft row's slack.
+    /// L2 penalty of a soft side's slack (times its constraint's weight).
     pub rho_l2: f64,
 }
 
@@ -671,6 +700,8 @@ mod tests {
         assert!(!st.push_bound(QpBound::new(NZ, 1.0, -1.0, 1.0, false)));
         assert!(!st.push_bound(QpBound::new(4, 0.0, -1.0, 1.0, false)));
         assert!(!st.push_bound(QpBound::new(4, f64::NAN, -1.0, 1.0, false)));
+        assert!(!st.push_bound(QpBound::new(5, 1.0, -1.0, 1.0, true).weighted(0.0)));
+        assert!(!st.push_bound(QpBound::new(5, 1.0, -1.0, 1.0, true).weighted(f64::NAN)));
         assert_eq!(st.n_bounds(), 1);
     }
 

@@ -568,7 +568,8 @@ impl NmpcSolver {
                 // a soft row violated by less than the tolerance counts as on its bound, where
                 // any multiplier in [0, rho1] is stationary (the penalty's kink)
                 let c = if d.soft && gi > self.settings.tol {
-                    (li - (rho1 + rho2 * gi)).abs() / (1.0 + rho1)
+                    let (r1, r2) = (d.weight * rho1, d.weight * rho2);
+                    (li - (r1 + r2 * gi)).abs() / (1.0 + r1)
                 } else {
                     (li * gi).abs()
                 };
@@ -623,7 +624,7 @@ impl NmpcSolver {
             for (_, d) in self.scratch.sides() {
                 if d.soft {
                     let v = (-d.ub).max(0.0);
-                    f += rho1 * v + 0.5 * rho2 * v * v;
+                    f += d.weight * (rho1 * v + 0.5 * rho2 * v * v);
                 }
             }
         }
@@ -643,7 +644,7 @@ impl NmpcSolver {
                 if side.soft {
                     let v0 = (-side.ub).max(0.0);
                     let v1 = st.side_value(&side, dz).max(0.0);
-                    d += rho1 * (v1 - v0) + 0.5 * rho2 * (v1 * v1 - v0 * v0);
+                    d += side.weight * (rho1 * (v1 - v0) + 0.5 * rho2 * (v1 * v1 - v0 * v0));
                 }
             }
             if k < n {

@@ -122,7 +122,10 @@ pub fn random_qp_of<const NX: usize, const NU: usize, const NZ: usize>(
                 } else {
                     -(1.0 + 0.5 * (g.unit() + 1.0))
                 };
-                assert!(st.push_row(QpRow::new(&entries[..nnz], lb, ub, soft)));
+                // soft rows' penalties weighted per row
+                let weight = 0.5 + 0.75 * (g.unit() + 1.0);
+                let row = QpRow::new(&entries[..nnz], lb, ub, soft).weighted(weight);
+                assert!(st.push_row(row));
             }
             if g.below(3) == 0 {
                 // lower <= coef x_i <= upper, the coefficient a scaling as the NMPC's bounds
@@ -281,20 +284,20 @@ pub fn clarabel_solve<const NX: usize, const NU: usize, const NZ: usize>(
             }
             if d.soft {
                 row[s_idx] = -1.0;
-                soft_slack.push(s_idx);
+                soft_slack.push((s_idx, d.weight));
                 s_idx += 1;
             }
             a_rows.push(row);
             b_vec.push(rhs);
         }
     }
-    for &s in &soft_slack {
+    for &(s, weight) in &soft_slack {
         let mut row = vec![0.0; nv];
         row[s] = -1.0;
         a_rows.push(row);
         b_vec.push(0.0);
-        q[s] += qp.rho_l1;
-        p[s][s] += qp.rho_l2;
+        q[s] += weight * qp.rho_l1;
+        p[s][s] += weight * qp.rho_l2;
     }
     let n_ineq = a_rows.len() - n_eq;
     let p_csc = dense_to_csc(&p, true);
