@@ -16,6 +16,10 @@
 //!   `phi_j = j pi/4`, of the octagon around it, which keep the circle visible to a QP linearised at
 //!   the origin, where the circle's gradient vanishes (implied by the circle, so they change no
 //!   solution).
+//!
+//! In each stage's QP ([`RowLayout`]) an interval is one two-sided constraint (a box bound where
+//! it constrains a single variable, else a row), a circle a one-sided row, and the octagon's
+//! tangents `j` and `j + 4` one two-sided row; the `g_i` above are its sides.
 
 use mca_model::{
     ix, Bound, ConstraintShape, Constraints, Input, Limits, LinearForm, ModelConfig, Output,

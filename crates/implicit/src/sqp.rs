@@ -11,8 +11,11 @@
 //! - stationarity: `|grad f + sum lambda_i grad g_i + (dynamics)' pi|_inf / (1 + |grad f|_inf)`;
 //! - primal feasibility: the largest dynamics defect and hard-row violation (normalised rows);
 //! - complementarity: `max |lambda_i g_i|` over rows with `g_i <= tol`, and for a soft row with
-//!   `g_i > tol` the distance `|lambda_i - (rho1 + rho2 g_i)|`, divided by `1 + rho1` (a soft row
-//!   violated by less than `tol`, normalised, counts as on its bound: the penalty's kink).
+//!   `g_i > tol` the distance `|lambda_i - w_i (rho1 + rho2 g_i)|`, divided by `1 + w_i rho1`
+//!   (`w_i` its constraint's penalty weight, 1 for all of the NMPC's; a soft row violated by less
+//!   than `tol`, normalised, counts as on its bound: the penalty's kink).
+//!
+//! The `g_i` are the sides of the QP's constraints (each finite end of a bound or a row).
 //!
 //! All three below `tol` (default 1e-6) is `Converged`.
 
