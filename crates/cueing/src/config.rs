@@ -209,14 +209,8 @@ impl GuardConfig {
 /// over (`mca_sim::Config::cueing`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CueingConfig {
-    /// `[platform]`.
-    pub platform: mca_model::config::PlatformConfig,
-    /// `[limits]`.
-    pub limits: mca_model::config::LimitsConfig,
-    /// `[braking]`.
-    pub braking: mca_model::config::BrakingConfig,
-    /// `[cost]`.
-    pub cost: mca_model::config::CostConfig,
+    /// `[platform]`, `[limits]`, `[braking]`, `[cost]`.
+    pub model: mca_model::ModelConfig,
     /// `[nmpc]`.
     pub nmpc: mca_implicit::NmpcConfig,
     /// `[explicit]`.
@@ -230,21 +224,6 @@ pub struct CueingConfig {
 }
 
 impl CueingConfig {
-    /// The platform's sections.
-    pub fn model(&self) -> mca_model::ModelConfig {
-        mca_model::ModelConfig {
-            platform: self.platform.clone(),
-            limits: self.limits.clone(),
-            braking: self.braking.clone(),
-            cost: self.cost.clone(),
-        }
-    }
-
-    /// The limits in SI units.
-    pub fn limits(&self) -> mca_model::Limits {
-        self.model().limits()
-    }
-
     /// The NMPC's horizon as a count.
     pub fn horizon(&self) -> usize {
         self.nmpc.horizon()

@@ -46,7 +46,9 @@ impl HybridController {
         let nmpc = NmpcController::with_any_strategy(cfg, settings, strategy, true)?;
         Ok(Self {
             nmpc,
-            hold_steps: (cfg.explicit.ts_s / cfg.platform.ts_s).round().max(1.0) as usize,
+            hold_steps: (cfg.explicit.ts_s / cfg.model.platform.ts_s)
+                .round()
+                .max(1.0) as usize,
             param: vec![0.0; table.n_p],
             explicit_u: vec![0.0; table.n_u],
             table,

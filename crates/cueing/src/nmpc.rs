@@ -132,9 +132,9 @@ impl NmpcController {
         previous_needs_convergence: bool,
     ) -> Result<Self, ControllerError> {
         Ok(Self {
-            solver: NmpcSolver::new(NmpcProblem::new(&cfg.model(), &cfg.nmpc)?, settings)?,
+            solver: NmpcSolver::new(NmpcProblem::new(&cfg.model, &cfg.nmpc)?, settings)?,
             strategy,
-            constraints: Constraints::new(&cfg.model()),
+            constraints: Constraints::new(&cfg.model),
             has_previous: false,
             previous_first: Input::zeros(),
             previous_needs_convergence,

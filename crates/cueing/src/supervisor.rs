@@ -292,10 +292,10 @@ impl BrakingLaw {
     /// (a configuration the supervisor cannot protect).
     pub fn new(cfg: &CueingConfig) -> Option<Self> {
         let sv = &cfg.supervisor;
-        let h = cfg.platform.ts_s;
-        let c = ChainCoefficients::new(h, cfg.platform.lag_tau_s);
-        let bc = mca_model::BrakingCoefficients::new(&cfg.braking);
-        let limits = cfg.limits();
+        let h = cfg.model.platform.ts_s;
+        let c = ChainCoefficients::new(h, cfg.model.platform.lag_tau_s);
+        let bc = mca_model::BrakingCoefficients::new(&cfg.model.braking);
+        let limits = cfg.model.limits();
         let (s_v, s_a) = (bc.s_v, bc.s_a);
         let free = [1.0, c.q_r + s_v, c.q_a + s_v * c.r_a + s_a * c.a_a];
         let gain = c.q_u + s_v * c.r_u + s_a * c.a_u;
@@ -312,7 +312,7 @@ impl BrakingLaw {
             gain,
             t_theta: sv.brake_tilt_time_s,
             t_omega: sv.brake_tilt_rate_time_s,
-            tau: cfg.platform.lag_tau_s,
+            tau: cfg.model.platform.lag_tau_s,
             omega_d: [
                 limits.omega_long.scaled(share),
                 limits.omega_lat.scaled(share),
@@ -507,12 +507,13 @@ impl SafetyRule {
     pub fn new(cfg: &CueingConfig) -> Option<Self> {
         let law = BrakingLaw::new(cfg)?;
         Some(Self {
-            constraints: Constraints::new(&cfg.model()),
-            model: PlatformModel::new(&cfg.model()),
+            constraints: Constraints::new(&cfg.model),
+            model: PlatformModel::new(&cfg.model),
             law,
             tolerance: cfg.supervisor.tolerance,
             stop_check: cfg.supervisor.stop_check,
-            max_stop_steps: (cfg.supervisor.stop_horizon_s / cfg.platform.ts_s).ceil() as usize,
+            max_stop_steps: (cfg.supervisor.stop_horizon_s / cfg.model.platform.ts_s).ceil()
+                as usize,
         })
     }
 
@@ -768,7 +769,7 @@ impl Supervisor {
     /// samples; `None` where the braking law cannot be made for it.
     pub fn new(cfg: &CueingConfig, horizon: usize) -> Option<Self> {
         let sv = &cfg.supervisor;
-        let ts = cfg.platform.ts_s;
+        let ts = cfg.model.platform.ts_s;
         let steps = |s: f64| (s / ts).round() as usize;
         let mut s = Self {
             rule: SafetyRule::new(cfg)?,

@@ -82,13 +82,13 @@ impl ClassicalWashout {
     /// The controller of a (validated) configuration.
     pub fn new(cfg: &CueingConfig) -> Self {
         let w = cfg.washout.clone();
-        let ts = cfg.platform.ts_s;
+        let ts = cfg.model.platform.ts_s;
         let hp = SecondOrderFilter::new(w.hp_cutoff_hz, w.hp_damping, ts);
         let lp = SecondOrderFilter::new(w.lp_cutoff_hz, w.lp_damping, ts);
         Self {
             params: w,
-            constraints: Constraints::new(&cfg.model()),
-            g: cfg.platform.gravity_mps2,
+            constraints: Constraints::new(&cfg.model),
+            g: cfg.model.platform.gravity_mps2,
             hp: [hp.clone(), hp],
             lp: [lp.clone(), lp],
         }
@@ -177,8 +177,8 @@ mod tests {
     /// input bounds and the largest tilt rate relative to its threshold.
     fn closed_loop(reference: &Reference) -> (usize, f64) {
         let cfg = CueingConfig::default();
-        let model = PlatformModel::new(&cfg.model());
-        let cons = Constraints::new(&cfg.model());
+        let model = PlatformModel::new(&cfg.model);
+        let cons = Constraints::new(&cfg.model);
         let mut c = ClassicalWashout::new(&cfg);
         let mut x = State::zeros();
         let mut u = Input::zeros();

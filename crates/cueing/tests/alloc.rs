@@ -62,13 +62,13 @@ static GLOBAL: Counting = Counting;
 fn multi_event(cfg: &CueingConfig) -> mca_scenarios::Reference {
     Scenario::parse("multi-event", &ScenarioParams::default())
         .unwrap()
-        .reference(cfg.platform.ts_s)
+        .reference(cfg.model.platform.ts_s)
         .unwrap()
 }
 
 fn allocations_per_run(c: &mut dyn Controller, steps: usize) -> usize {
     let cfg = CueingConfig::default();
-    let model = PlatformModel::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
     let reference = multi_event(&cfg);
     let mut x = State::zeros();
     let mut u = Input::zeros();
@@ -119,7 +119,7 @@ fn hybrid_steps_and_table_lookups_allocate_nothing() {
     COUNTING.with(|c| c.set(true));
     let cfg = CueingConfig::default();
     let table = mca_explicit::build(
-        &mca_explicit::LinearMpc::paper(&cfg.model(), &cfg.explicit),
+        &mca_explicit::LinearMpc::paper(&cfg.model, &cfg.explicit),
         &mut |_| {},
     );
     for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
@@ -157,7 +157,7 @@ fn supervised_steps_allocate_nothing() {
     use mca_cueing::supervisor::{Request, Supervisor};
     COUNTING.with(|c| c.set(true));
     let cfg = CueingConfig::default();
-    let model = PlatformModel::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
     let reference = multi_event(&cfg);
     let settings = NmpcSettings::from_config(&cfg.nmpc);
     let mut controllers: Vec<Box<dyn Controller>> = vec![

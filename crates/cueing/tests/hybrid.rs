@@ -51,7 +51,7 @@ fn moving_state() -> State {
 }
 
 fn assert_rollout(c: &HybridController, x0: &State) {
-    let model = PlatformModel::new(&CueingConfig::default().model());
+    let model = PlatformModel::new(&CueingConfig::default().model);
     let (xs, us) = (c.nmpc().solver().states(), c.nmpc().solver().inputs());
     assert_eq!(xs[0], *x0);
     for k in 0..us.len() {
@@ -150,7 +150,7 @@ fn every_strategy_reaches_the_same_tracking_in_sqp_mode() {
 /// The strategies' RMSEs (long) agree to 1%; returns cold's.
 fn same_tracking(qp: QpSolverKind) -> f64 {
     let cfg = CueingConfig::default();
-    let model = PlatformModel::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
     let r = Scenario::MultiEvent { duration_s: 6.0 }
         .reference(0.01)
         .unwrap();
@@ -181,7 +181,7 @@ fn same_tracking(qp: QpSolverKind) -> f64 {
 }
 
 fn bounded(u: &Input) -> bool {
-    let cons = Constraints::new(&CueingConfig::default().model());
+    let cons = Constraints::new(&CueingConfig::default().model);
     u.iter().all(|v| v.is_finite()) && cons.max_input_violation(u) == 0.0
 }
 
@@ -225,12 +225,12 @@ fn iteration_cap_of_one_gives_the_best_iterate_and_the_table_as_fallback() {
     assert_eq!(rep.status, StepStatus::MaxIterations);
     // the command is the best iterate's first input
     let mut best = c.nmpc().solver().inputs()[0];
-    Constraints::new(&cfg.model()).clamp_input(&mut best);
+    Constraints::new(&cfg.model).clamp_input(&mut best);
     assert_eq!(u, best);
     assert!(bounded(&u));
     // the supervisor's table rung is the explicit law's first input at this parameter
     let mut e = c.explicit_input(0);
-    Constraints::new(&cfg.model()).clamp_input(&mut e);
+    Constraints::new(&cfg.model).clamp_input(&mut e);
     let mut f = Input::zeros();
     assert!(c.fallback(Rung::Table, &x, &mut f));
     assert_eq!(f, e);

@@ -20,9 +20,9 @@ fn controller(mode: Mode, strategy: WarmStart) -> NmpcController {
 /// Returns (largest input violation, largest state violation, worst constraint).
 fn run(c: &mut NmpcController, s: &Scenario) -> (f64, f64, &'static str) {
     let cfg = CueingConfig::default();
-    let model = PlatformModel::new(&cfg.model());
-    let cons = Constraints::new(&cfg.model());
-    let r = s.reference(cfg.platform.ts_s).unwrap();
+    let model = PlatformModel::new(&cfg.model);
+    let cons = Constraints::new(&cfg.model);
+    let r = s.reference(cfg.model.platform.ts_s).unwrap();
     let mut x = State::zeros();
     let mut u = Input::zeros();
     let (mut du, mut dx, mut worst) = (0.0f64, 0.0f64, "");
@@ -102,8 +102,8 @@ fn rti_commands_stay_within_bounds_on_the_multi_event_scenario() {
 #[test]
 fn platform_outside_the_workspace_is_brought_back() {
     let cfg = CueingConfig::default();
-    let model = PlatformModel::new(&cfg.model());
-    let cons = Constraints::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
+    let cons = Constraints::new(&cfg.model);
     for mode in [Mode::Rti, Mode::Sqp] {
         let mut c = controller(mode, WarmStart::Shift);
         // 0.67 m off centre, moving outwards, tilted beyond the rate limit

@@ -65,10 +65,10 @@ fn cfg() -> CueingConfig {
 
 /// The command sent is finite, inside the input bounds, and the next state inside the limits.
 fn assert_safe(cfg: &CueingConfig, x: &State, u: &Input) {
-    let cons = Constraints::new(&cfg.model());
+    let cons = Constraints::new(&cfg.model);
     assert!(u.iter().all(|v| v.is_finite()), "{u:?}");
     assert_eq!(cons.max_input_violation(u), 0.0, "{u:?}");
-    let x1 = PlatformModel::new(&cfg.model()).step(x, u);
+    let x1 = PlatformModel::new(&cfg.model).step(x, u);
     let (v, c) = cons.max_state_violation(&x1);
     assert!(v <= cfg.supervisor.tolerance, "{} by {v}", c.name());
 }
@@ -175,7 +175,7 @@ fn the_held_runaway_command_is_refused_every_step() {
     // a controller that keeps its last command (the defect this supervisor exists for): the
     // platform stays inside its limits for 20 s
     let cfg = cfg();
-    let model = PlatformModel::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
     let mut c = Scripted::new(StepStatus::Converged, Input::new(2.0, 0.3, -2.0, -0.3));
     let mut sup = Supervisor::new(&cfg, 50).unwrap();
     let mut x = State::zeros();
@@ -204,7 +204,7 @@ fn braking_law_rests_and_stays_admissible_from_every_certified_state() {
     let cfg = cfg();
     let rule = SafetyRule::new(&cfg).unwrap();
     let law = rule.law();
-    let model = PlatformModel::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
     let mut certified = 0;
     for seed in 0..200u64 {
         let mut x = State::zeros();
@@ -266,7 +266,7 @@ fn run(
     input: impl Fn(usize) -> (Output, bool, Request),
 ) -> Vec<(f64, SupervisorState, SupervisorState, Cause)> {
     let cfg = cfg();
-    let model = PlatformModel::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
     let mut u = Input::zeros();
     let mut events = Vec::new();
     for k in 0..steps {
@@ -464,7 +464,7 @@ fn nmpc(cfg: &CueingConfig, mode: Mode, budget: Option<Duration>) -> NmpcControl
 #[test]
 fn zero_budget_keeps_the_platform_inside() {
     let cfg = cfg();
-    let model = PlatformModel::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
     let r = mca_scenarios::Scenario::MultiEvent { duration_s: 20.0 }
         .reference(0.01)
         .unwrap();
@@ -489,8 +489,8 @@ fn the_fast_rollout_agrees_with_a_plain_one() {
     let cfg = cfg();
     let rule = SafetyRule::new(&cfg).unwrap();
     let law = rule.law();
-    let model = PlatformModel::new(&cfg.model());
-    let cons = Constraints::new(&cfg.model());
+    let model = PlatformModel::new(&cfg.model);
+    let cons = Constraints::new(&cfg.model);
     let plain = |x0: &State| -> bool {
         let mut x = *x0;
         let mut u = Input::zeros();

@@ -293,13 +293,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         for k in (1..=n).rev() {
             let st = &qp.stages[k];
             let mut s = st.h * self.sol.z[k] + st.g;
-            let lam = &self.sol.lambda[k];
-            for j in 0..st.n_cons() {
-                let l = lam[2 * j] - lam[2 * j + 1];
-                if l != 0.0 {
-                    st.con_axpy(j, l, &mut s);
-                }
-            }
+            st.add_normals(&st.net_multipliers(&self.sol.lambda[k]), &mut s);
             let mut pk = s.fixed_rows::<NX>(0).into_owned();
             if k < n {
                 self.tr.a.tr_mul_vec(&self.sol.pi[k + 1], &mut atp);

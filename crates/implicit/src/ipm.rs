@@ -386,22 +386,6 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
     }
 }
 
-/// `out += sum_j a_j c_j` over the stage's constraints (bounds, then rows).
-#[inline]
-fn add_normals<const NX: usize, const NU: usize, const NZ: usize>(
-    st: &QpStage<NX, NU, NZ>,
-    a: &[f64; MAX_CONS],
-    out: &mut VecZ<NZ>,
-) {
-    let nb = st.n_bounds;
-    for (b, &a) in st.bounds[..nb].iter().zip(a) {
-        out[b.idx] += a * b.coef;
-    }
-    for (r, &a) in st.rows[..st.n_rows].iter().zip(&a[nb..]) {
-        r.axpy(a, out);
-    }
-}
-
 fn inf_norm<const D: usize>(v: &SVector<f64, D>) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
@@ -796,7 +780,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             for i in 0..w.n_sides.min(MAX_SIDES) {
                 w.cg[w.con[i] as usize] += w.sgn[i] * w.w[i] * w.rhat[i];
             }
-            add_normals(st, &w.cg, &mut w.gmod);
+            st.add_normals(&w.cg, &mut w.gmod);
         }
         if factor && !self.factor() {
             return None;

@@ -343,6 +343,30 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
         }
     }
 
+    /// `out += sum_j a_j c_j` over the stage's constraints (`a` per constraint: bounds, then
+    /// rows).
+    #[inline]
+    pub(crate) fn add_normals(&self, a: &[f64], out: &mut VecZ<NZ>) {
+        let nb = self.n_bounds;
+        for (b, &a) in self.bounds[..nb].iter().zip(a) {
+            out[b.idx] += a * b.coef;
+        }
+        for (r, &a) in self.rows[..self.n_rows].iter().zip(&a[nb.min(a.len())..]) {
+            r.axpy(a, out);
+        }
+    }
+
+    /// Each constraint's net multiplier `lambda_2j - lambda_2j+1` (upper side less lower) from
+    /// multipliers by side.
+    #[inline]
+    pub(crate) fn net_multipliers(&self, lam: &[f64]) -> [f64; MAX_CONS] {
+        let mut net = [0.0; MAX_CONS];
+        for (j, v) in net.iter_mut().enumerate().take(self.n_cons()) {
+            *v = lam[2 * j] - lam[2 * j + 1];
+        }
+        net
+    }
+
     /// `(lower, upper, soft, weight)` of constraint `j`.
     #[inline]
     pub fn con_ends(&self, j: usize) -> (f64, f64, bool, f64) {
@@ -609,12 +633,7 @@ pub(crate) fn stage_stationarity<const NX: usize, const NU: usize, const NZ: usi
     pi_next: &VecX<NX>,
 ) -> VecZ<NZ> {
     let st = &qp.stages[k];
-    // per constraint, the upper side's multiplier less the lower's
-    let mut net = [0.0; MAX_CONS];
-    for (j, v) in net.iter_mut().enumerate().take(st.n_cons()) {
-        *v = lam[2 * j] - lam[2 * j + 1];
-    }
-    stationarity(qp, tr, k, &st.g, z, &net, pi, pi_next)
+    stationarity(qp, tr, k, &st.g, z, &st.net_multipliers(lam), pi, pi_next)
 }
 
 /// [`stage_stationarity`] with the gradient `g` given and the multipliers as each constraint's
@@ -633,9 +652,7 @@ pub(crate) fn stationarity<const NX: usize, const NU: usize, const NZ: usize>(
 ) -> VecZ<NZ> {
     let st = &qp.stages[k];
     let mut r = st.h * z + g;
-    for (j, &l) in net.iter().enumerate().take(st.n_cons()) {
-        st.con_axpy(j, l, &mut r);
-    }
+    st.add_normals(net, &mut r);
     if k < qp.horizon() {
         let (mut atp, mut btp) = (VecX::<NX>::zeros(), VecU::<NU>::zeros());
         tr.a.tr_mul_vec(pi_next, &mut atp);

@@ -208,10 +208,7 @@ impl Config {
     /// What the controllers and the supervisor are built with.
     pub fn cueing(&self) -> CueingConfig {
         CueingConfig {
-            platform: self.platform.clone(),
-            limits: self.limits.clone(),
-            braking: self.braking.clone(),
-            cost: self.cost.clone(),
+            model: self.model(),
             nmpc: self.nmpc.clone(),
             explicit: self.explicit.clone(),
             washout: self.washout.clone(),
