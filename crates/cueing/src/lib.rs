@@ -44,6 +44,9 @@ pub enum StepStatus {
     MaxIterations,
     /// The solver hit its time budget; the best iterate was used.
     Deadline,
+    /// The solver could not decrease its merit function along its step before converging; the
+    /// iterate was used.
+    Stalled,
     /// The problem was found infeasible; the command is not usable.
     Infeasible,
     /// A state or reference was not finite, or the solver met a non-finite number; the command
@@ -59,6 +62,7 @@ impl StepStatus {
             Self::Converged => "converged",
             Self::MaxIterations => "max-iterations",
             Self::Deadline => "deadline",
+            Self::Stalled => "stalled",
             Self::Infeasible => "infeasible",
             Self::NonFinite => "non-finite",
         }

@@ -66,6 +66,7 @@ pub fn step_status(s: SolveStatus) -> StepStatus {
         SolveStatus::Converged => StepStatus::Converged,
         SolveStatus::MaxIterations => StepStatus::MaxIterations,
         SolveStatus::Deadline => StepStatus::Deadline,
+        SolveStatus::Stalled => StepStatus::Stalled,
         SolveStatus::Infeasible => StepStatus::Infeasible,
         SolveStatus::NonFinite => StepStatus::NonFinite,
     }
@@ -85,7 +86,7 @@ pub enum ControllerError {
 /// The implicit NMPC controller.
 ///
 /// The command of a step is the solution's first input for `Converged`, the best iterate's for
-/// `MaxIterations` and `Deadline`, and zero (not usable) for `Infeasible` and `NonFinite`; the
+/// `MaxIterations`, `Deadline` and `Stalled`, and zero (not usable) for `Infeasible` and `NonFinite`; the
 /// supervisor ([`crate::supervisor`]) decides what is sent, asking [`Controller::fallback`] for
 /// the previous plan's input for this step (the last converged solution, `k` steps on). The
 /// command is always clamped into the input bounds.
@@ -202,7 +203,10 @@ impl NmpcController {
         let status = step_status(rep.status);
         let usable = matches!(
             rep.status,
-            SolveStatus::Converged | SolveStatus::MaxIterations | SolveStatus::Deadline
+            SolveStatus::Converged
+                | SolveStatus::MaxIterations
+                | SolveStatus::Deadline
+                | SolveStatus::Stalled
         );
         let converged = rep.status == SolveStatus::Converged;
         if usable {

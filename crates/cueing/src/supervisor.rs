@@ -37,8 +37,9 @@
 //! # The fallback chain
 //!
 //! When a controller's command is not admissible, or its solve ended `Deadline`,
-//! `MaxIterations`, `Infeasible` or `NonFinite`, the supervisor tries in order: the solver's best
-//! iterate ([`Rung::BestIterate`], the command of a `Deadline` or `MaxIterations` solve), the
+//! `MaxIterations`, `Stalled`, `Infeasible` or `NonFinite`, the supervisor tries in order: the
+//! solver's best iterate ([`Rung::BestIterate`], the command of a `Deadline`, `MaxIterations` or
+//! `Stalled` solve), the
 //! explicit table's law at the current parameter ([`Rung::Table`]), the previous plan's input for
 //! this step ([`Rung::PreviousPlan`]) and the braking law ([`Rung::Brake`]); the first admissible
 //! one is sent. The last command is never held.
@@ -70,7 +71,7 @@ use crate::{Controller, StepReport, StepStatus};
 pub enum Rung {
     /// The controller's own command (a converged solve, or a controller without a solver).
     Primary,
-    /// The best iterate of a solve that ended `Deadline` or `MaxIterations`.
+    /// The best iterate of a solve that ended `Deadline`, `MaxIterations` or `Stalled`.
     BestIterate,
     /// The explicit table's law at the current parameter.
     Table,
@@ -950,7 +951,9 @@ impl Supervisor {
             report = ctrl.step(&xs, &self.window[..n], u);
             let first = match report.status {
                 StepStatus::Ok | StepStatus::Converged => Some(Rung::Primary),
-                StepStatus::MaxIterations | StepStatus::Deadline => Some(Rung::BestIterate),
+                StepStatus::MaxIterations | StepStatus::Deadline | StepStatus::Stalled => {
+                    Some(Rung::BestIterate)
+                }
                 StepStatus::Infeasible | StepStatus::NonFinite => None,
             };
             if let Some(r) = first {

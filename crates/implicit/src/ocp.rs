@@ -204,6 +204,33 @@ impl NmpcProblem {
         }
     }
 
+    /// The second-order correction of stage `k`'s disc rows for the step `dz` from `z`: each
+    /// disc row's ends move by the part of the disc's value at `z + dz` that the linearisation
+    /// at `z` misses, `c(z + dz) - c(z) - c'(z) dz` (the curvature `|dp|^2 / R^2`), so that a QP
+    /// solved again from `z` with the same normals aims at the disc as the full step met it
+    /// (Nocedal and Wright, section 18.3; IPOPT's correction). `stage` holds the rows
+    /// linearised at `z`; the other rows are linear and stay as they are. Returns the largest
+    /// correction.
+    pub fn correct_discs(&self, k: usize, z: &VecZ, dz: &VecZ, stage: &mut QpStage) -> f64 {
+        let (_, rows) = self.layout.defs(k);
+        let zt = z + dz;
+        let xt: State = zt.fixed_rows::<NX>(0).into_owned();
+        let nb = stage.n_bounds;
+        let mut largest = 0.0f64;
+        for &(con, ..) in self.layout.discs(k) {
+            let r = con - nb;
+            let (Some(def), Some(row)) = (rows.get(r), stage.rows.get_mut(r)) else {
+                continue;
+            };
+            // the rows' ends are in the step's coordinates: upper = hi - c(z)
+            let at_trial = def.linearise(&zt, &xt);
+            let delta = (row.upper - at_trial.upper) - row.dot(dz);
+            row.upper -= delta;
+            largest = largest.max(delta.abs());
+        }
+        largest
+    }
+
     /// Adds the curvature of the disc constraints, weighted by their multipliers (by side, as
     /// [`crate::qp::QpSolution::lambda`]), to the stage Hessian `h` (the exact Lagrangian
     /// Hessian of those rows; positive semidefinite since the discs are convex and the

@@ -27,7 +27,9 @@ use crate::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 use crate::config::{Mode, QpSolverKind};
 use crate::ipm::{IpmSettings, RiccatiIpm};
 use crate::ocp::NmpcProblem;
-use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStage, QpStatus, VecZ, MAX_SIDES};
+use crate::qp::{
+    stage_stationarity, OcpQp, QpSolution, QpStage, QpStatus, VecZ, MAX_ROWS, MAX_SIDES,
+};
 use crate::riccati::Transitions;
 
 /// Settings of the NMPC solver.
@@ -47,6 +49,9 @@ pub struct NmpcSettings {
     pub armijo: f64,
     /// Most halvings of the step.
     pub max_backtracks: u32,
+    /// The most second-order corrections of the discs the line search tries where the full
+    /// step is refused (`sqp`; 0: none).
+    pub max_corrections: u32,
     /// Time budget of one solve; `None` for none.
     pub time_budget: Option<Duration>,
     /// The inner QP solver.
@@ -138,6 +143,7 @@ impl NmpcSettings {
             // the line search's constants are not settings of the file
             armijo: 1e-4,
             max_backtracks: 30,
+            max_corrections: 4,
             time_budget: (n.time_budget_ms > 0.0)
                 .then(|| Duration::from_secs_f64(n.time_budget_ms * 1e-3)),
             qp: IpmSettings {
@@ -220,6 +226,23 @@ fn solution_of<'a>(
     }
 }
 
+/// A soft side's term in the SQP's merit function at its violation `v >= 0`: the exact `l1`
+/// merit of the slack form (`g <= s`, `s >= 0`, `psi(s) = a s + b/2 s^2` in the objective) with
+/// the weight `nu` on `g - s`, the slack at its best: `min_s psi(s) + nu max(v - s, 0)`. It is
+/// `nu v` while `nu <= a` (a side whose multiplier is below the penalty's: the slack is zero),
+/// and `psi(v)` once `nu >= a + b v` (a side violated at the solution, whose multiplier is the
+/// penalty's slope). So the merit weighs a side's violation by what its multiplier says it
+/// costs, not by the penalty's 1000: a step along a disc that the linearisation keeps inside
+/// and the curvature takes out by `|dp|^2 / R^2` is not refused for it where the disc's
+/// multiplier is small (docs/decisions.md D26).
+pub(crate) fn soft_merit(v: f64, a: f64, b: f64, nu: f64) -> f64 {
+    if nu <= a {
+        return nu * v;
+    }
+    let s = if b > 0.0 { ((nu - a) / b).min(v) } else { v };
+    a * s + 0.5 * b * s * s + nu * (v - s)
+}
+
 /// The guess a solve starts from ([`NmpcSolver::warm_start`]).
 #[derive(Clone, Copy)]
 pub enum Guess<'a> {
@@ -254,6 +277,9 @@ pub enum SolveStatus {
     MaxIterations,
     /// The time budget ran out; the best iterate so far is used.
     Deadline,
+    /// `sqp`: no point along the QP's step (nor its second-order correction) decreased the
+    /// merit function, and the KKT residuals are above the tolerance; the iterate is used.
+    Stalled,
     /// The QP was found infeasible; the solution was left as the guess.
     Infeasible,
     /// A non-finite state, reference or number; the solution was left as it was.
@@ -289,6 +315,8 @@ pub struct SolveReport {
     pub iterations: u32,
     /// Interior-point iterations of all QPs.
     pub qp_iterations: u32,
+    /// Second-order corrections accepted by the line search (`sqp`).
+    pub corrections: u32,
     /// Objective (with the soft-constraint penalties) at the solution.
     pub cost: f64,
     /// KKT residuals of the last test: in `sqp` mode at the returned solution; in `rti` mode at
@@ -320,6 +348,20 @@ pub struct NmpcSolver {
     pi: Vec<State>,
     duals_valid: bool,
     refs: Vec<Output>,
+    /// The step of the last QP accepted as the search direction, and its multipliers (copied
+    /// from the solver that solved it, so that a second-order correction's QP can be tried and
+    /// dropped).
+    step: Vec<VecZ>,
+    step_lam: Vec<[f64; MAX_SIDES]>,
+    step_pi: Vec<State>,
+    /// The step a second-order correction's QP replaced, kept to fall back to.
+    kept_step: Vec<VecZ>,
+    kept_lam: Vec<[f64; MAX_SIDES]>,
+    kept_pi: Vec<State>,
+    /// Each soft side's weight in the merit function ([`soft_merit`]), per stage and side.
+    nu_soft: Vec<[f64; MAX_SIDES]>,
+    /// The rows' upper ends before a second-order correction moved them.
+    saved_upper: Vec<[f64; MAX_ROWS]>,
     // trial point of the line search
     xt: Vec<State>,
     ut: Vec<Input>,
@@ -358,6 +400,14 @@ impl NmpcSolver {
             pi: vec![State::zeros(); n + 1],
             duals_valid: false,
             refs: vec![Output::zeros(); n + 1],
+            step: vec![VecZ::zeros(); n + 1],
+            step_lam: vec![[0.0; MAX_SIDES]; n + 1],
+            step_pi: vec![State::zeros(); n + 1],
+            kept_step: vec![VecZ::zeros(); n + 1],
+            kept_lam: vec![[0.0; MAX_SIDES]; n + 1],
+            kept_pi: vec![State::zeros(); n + 1],
+            nu_soft: vec![[0.0; MAX_SIDES]; n + 1],
+            saved_upper: vec![[0.0; MAX_ROWS]; n + 1],
             xt: vec![State::zeros(); n + 1],
             ut: vec![Input::zeros(); n],
             scratch: <QpStage>::default(),
@@ -391,11 +441,6 @@ impl NmpcSolver {
     /// or a numerical failure) and the IPM solved instead, since set-up.
     pub fn qp_fallbacks(&self) -> u64 {
         self.qp_fallbacks
-    }
-
-    /// The last QP's solution (the step and its multipliers).
-    fn qp_solution(&self) -> &QpSolution {
-        solution_of(self.solved_by, &self.active, &self.ipm)
     }
 
     /// Horizon `N`.
@@ -568,11 +613,19 @@ impl NmpcSolver {
                 // the side's value at the iterate (the QP's step is zero there)
                 let gi = -d.ub;
                 let li = self.lam[k][i];
-                // a soft row violated by less than the tolerance counts as on its bound, where
-                // any multiplier in [0, rho1] is stationary (the penalty's kink)
+                // A soft side violated by more than the tolerance: its multiplier is the
+                // penalty's slope. Violated by less: near the penalty's kink, where any
+                // multiplier in [0, rho1] is stationary at the bound itself, so the test is the
+                // slack form's complementarity, the violation (the slack) times the slack's
+                // multiplier `r1 + r2 g - lambda`: a point 1e-8 outside a disc with a small
+                // multiplier, whose violation the penalty prices at 1000 per unit, is not a
+                // solution (it cost 3e-6 of the objective in a test).
                 let c = if d.soft && gi > self.settings.tol {
                     let (r1, r2) = (d.weight * rho1, d.weight * rho2);
                     (li - (r1 + r2 * gi)).abs() / (1.0 + r1)
+                } else if d.soft && gi > 0.0 {
+                    let (r1, r2) = (d.weight * rho1, d.weight * rho2);
+                    (gi * (r1 + r2 * gi - li)).abs()
                 } else {
                     (li * gi).abs()
                 };
@@ -600,9 +653,11 @@ impl NmpcSolver {
         r
     }
 
-    /// The merit function `f + sum psi(max(g, 0)) + nu_dyn |defects|_1` at `(x, u)`, and the
-    /// penalised objective without the defect term.
-    fn merit(&mut self, trial: bool, nu_dyn: f64) -> (f64, f64) {
+    /// The merit function at `(x, u)` (or the trial point): `f + sum_i Psi_i(max(g_i, 0)) +
+    /// nu_dyn |defects|_1` over the soft sides `g_i <= 0`, with `Psi_i` [`soft_merit`] at the
+    /// side's weight `nu_i` ([`Self::nu_soft`]); with `objective`, the penalised objective
+    /// `f + sum psi(max(g_i, 0))` itself.
+    fn merit(&mut self, trial: bool, nu_dyn: f64, objective: bool) -> f64 {
         let n = self.horizon();
         let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
         let (x, u) = if trial {
@@ -624,30 +679,38 @@ impl NmpcSolver {
                 f += p.stage_cost(&x[k], None, &self.refs[k]);
             }
             p.linearise_rows(k, &z, &mut self.scratch);
-            for (_, d) in self.scratch.sides() {
+            for (i, d) in self.scratch.sides() {
                 if d.soft {
                     let v = (-d.ub).max(0.0);
-                    f += d.weight * (rho1 * v + 0.5 * rho2 * v * v);
+                    let (a, b) = (d.weight * rho1, d.weight * rho2);
+                    f += if objective {
+                        a * v + 0.5 * b * v * v
+                    } else {
+                        soft_merit(v, a, b, self.nu_soft[k][i])
+                    };
                 }
             }
         }
-        (f + nu_dyn * defect, f)
+        f + nu_dyn * defect
     }
 
-    /// The QP model's predicted change of the merit function for the step in the IPM.
+    /// The QP model's change of the merit function along the step: the QP's objective change,
+    /// each soft side's merit term at its linearisation, and the defects removed.
     fn predicted_decrease(&self, nu_dyn: f64) -> f64 {
         let n = self.horizon();
         let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
         let mut d = 0.0;
         for k in 0..=n {
             let st = &self.qp.stages[k];
-            let dz = &self.qp_solution().z[k];
+            let dz = &self.step[k];
             d += 0.5 * dz.dot(&(st.h * dz)) + st.g.dot(dz);
-            for (_, side) in st.sides() {
+            for (i, side) in st.sides() {
                 if side.soft {
+                    let (a, b) = (side.weight * rho1, side.weight * rho2);
+                    let nu = self.nu_soft[k][i];
                     let v0 = (-side.ub).max(0.0);
                     let v1 = st.side_value(&side, dz).max(0.0);
-                    d += side.weight * (rho1 * (v1 - v0) + 0.5 * rho2 * (v1 * v1 - v0 * v0));
+                    d += soft_merit(v1, a, b, nu) - soft_merit(v0, a, b, nu);
                 }
             }
             if k < n {
@@ -655,6 +718,16 @@ impl NmpcSolver {
             }
         }
         d
+    }
+
+    /// Raises each soft side's merit weight to twice its new multiplier (never lowered within
+    /// a solve).
+    fn raise_soft_weights(&mut self) {
+        for (nu, lam) in self.nu_soft.iter_mut().zip(&self.step_lam) {
+            for (v, l) in nu.iter_mut().zip(lam) {
+                *v = v.max(2.0 * l.max(0.0));
+            }
+        }
     }
 
     /// Solves the OCP for the measured state `x0` and the reference window (`window[0]` is now),
@@ -666,6 +739,7 @@ impl NmpcSolver {
             status: SolveStatus::NonFinite,
             iterations: 0,
             qp_iterations: 0,
+            corrections: 0,
             cost: f64::NAN,
             kkt: KktResiduals::default(),
             solve_time: Duration::ZERO,
@@ -703,6 +777,12 @@ impl NmpcSolver {
             Mode::Sqp => self.settings.max_iterations,
         };
         report.status = SolveStatus::MaxIterations;
+        // the merit's weights of the dynamics defects and of the soft sides: nondecreasing over
+        // the solve, so that successive line searches measure progress with one function
+        let mut nu_dyn = 0.0f64;
+        for nu in &mut self.nu_soft {
+            nu.fill(0.0);
+        }
         loop {
             let gmax = self.build_qp();
             if self.duals_valid {
@@ -719,39 +799,13 @@ impl NmpcSolver {
                 report.status = SolveStatus::Deadline;
                 break;
             }
-            let mut qr = None;
-            if self.settings.qp_solver == QpSolverKind::ActiveSet {
-                self.active.warm = if report.iterations == 0 {
-                    self.first_warm
-                } else {
-                    WarmSet::Keep
-                };
-                let r = self.active.solve(&self.qp, deadline);
-                report.qp_iterations += r.iterations;
-                match r.status {
-                    QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Deadline => qr = Some(r),
-                    // the hard QP infeasible (soft rows needed), the cap or a numerical
-                    // failure: the interior-point method solves this QP
-                    _ => self.qp_fallbacks += 1,
-                }
-            }
-            self.solved_by = if qr.is_some() {
-                QpSolverKind::ActiveSet
+            let warm = if report.iterations == 0 {
+                self.first_warm
             } else {
-                QpSolverKind::Ipm
+                WarmSet::Keep
             };
-            let qr = match qr {
-                Some(r) => r,
-                None => {
-                    for k in 0..=n {
-                        self.ipm.set_primal(k, &VecZ::zeros());
-                    }
-                    let r = self.ipm.solve(&self.qp, deadline);
-                    report.qp_iterations += r.iterations;
-                    r
-                }
-            };
-            match qr.status {
+            let status = self.solve_qp(warm, deadline, &mut report);
+            match status {
                 QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations => {}
                 QpStatus::Deadline => {
                     report.status = SolveStatus::Deadline;
@@ -767,42 +821,21 @@ impl NmpcSolver {
                 }
             }
             report.iterations += 1;
-            // step length
-            let mut alpha = 1.0;
-            if self.settings.mode == Mode::Sqp {
-                let pimax = self.qp_solution().pi[1..]
-                    .iter()
-                    .fold(0.0f64, |m, p| m.max(p.amax()));
-                let nu_dyn = 2.0 * pimax + 1.0;
-                let (m0, _) = self.merit(false, nu_dyn);
-                let d = self.predicted_decrease(nu_dyn).min(0.0);
-                let mut accepted = false;
-                for _ in 0..=self.settings.max_backtracks {
-                    self.trial(alpha);
-                    let (m1, _) = self.merit(true, nu_dyn);
-                    if m1 <= m0 + self.settings.armijo * alpha * d || d > -1e-14 * (1.0 + m0.abs())
-                    {
-                        accepted = true;
-                        break;
-                    }
-                    alpha *= 0.5;
+            let stalled = match self.settings.mode {
+                Mode::Sqp => !self.line_search(&mut nu_dyn, deadline, &mut report),
+                Mode::Rti => {
+                    self.trial(1.0);
+                    false
                 }
-                if !accepted {
-                    // no decrease along the step: stay, but take the duals
-                    alpha = 0.0;
-                }
-            }
-            self.trial(alpha);
+            };
             std::mem::swap(&mut self.x, &mut self.xt);
             std::mem::swap(&mut self.u, &mut self.ut);
-            // (by field, so that the multipliers can be written beside it)
-            let sol = solution_of(self.solved_by, &self.active, &self.ipm);
-            self.lam.copy_from_slice(&sol.lambda);
-            self.pi.copy_from_slice(&sol.pi);
+            self.lam.copy_from_slice(&self.step_lam);
+            self.pi.copy_from_slice(&self.step_pi);
             self.pi[0] = State::zeros();
             self.duals_valid = true;
             if self.settings.mode == Mode::Rti {
-                report.status = if qr.status.is_solved() {
+                report.status = if status.is_solved() {
                     SolveStatus::Converged
                 } else {
                     SolveStatus::MaxIterations
@@ -818,14 +851,29 @@ impl NmpcSolver {
                 // another QP, linearised at the new iterate
                 continue;
             }
-            if alpha == 0.0 && report.iterations > 1 {
-                // stalled: report the cap honestly rather than loop
-                report.status = SolveStatus::MaxIterations;
+            if stalled {
+                // no decrease along the step nor its correction: the iterate stays (with the
+                // new multipliers, whose KKT test is reported), and the solve says so
+                let gmax = self.build_qp();
+                report.kkt = self.kkt(gmax);
+                report.status = if report.kkt.max() <= self.settings.tol {
+                    SolveStatus::Converged
+                } else {
+                    SolveStatus::Stalled
+                };
                 break;
             }
         }
-        let (_, f) = self.merit(false, 0.0);
-        report.cost = f;
+        // A trial point lies on the QP's step, which meets the hard input bounds to the QP's
+        // tolerance (the interior point's residual, 1e-8 of a normalised bound): the inputs
+        // returned are put on their box, a move of at most that tolerance.
+        let lim = self.problem.limits().u;
+        for u in &mut self.u {
+            for j in 0..NU {
+                u[j] = lim[j].clamp(u[j]);
+            }
+        }
+        report.cost = self.merit(false, 0.0, true);
         report.solve_time = start.elapsed();
         report
     }
@@ -842,21 +890,202 @@ impl NmpcSolver {
         braking.max(workspace)
     }
 
-    /// `(xt, ut) = (x, u) + alpha (dx, du)`, inputs kept within their bounds.
+    /// `(xt, ut) = (x, u) + alpha (dx, du)` for the step of [`Self::step`]: on the step the QP
+    /// computed (no input is clamped here: the QP's step meets the input bounds, and a trial
+    /// off the step would add dynamics defects the model did not predict).
     fn trial(&mut self, alpha: f64) {
         let n = self.horizon();
-        let lim = self.problem.limits().u;
         for k in 0..=n {
-            let dz = self.qp_solution().z[k];
+            let dz = &self.step[k];
             self.xt[k] = self.x[k] + dz.fixed_rows::<NX>(0) * alpha;
             if k < n {
-                let mut u = self.u[k] + dz.fixed_rows::<NU>(NX) * alpha;
-                for j in 0..NU {
-                    u[j] = lim[j].clamp(u[j]);
-                }
-                self.ut[k] = u;
+                self.ut[k] = self.u[k] + dz.fixed_rows::<NU>(NX) * alpha;
             }
         }
         self.xt[0] = self.x[0];
+    }
+
+    /// Solves the QP built in `self.qp` (the active-set solver first where it is chosen,
+    /// starting from `warm`, the interior point where it cannot) and, where it returned an
+    /// iterate, copies its step and multipliers to [`Self::step`].
+    fn solve_qp(
+        &mut self,
+        warm: WarmSet,
+        deadline: Option<Instant>,
+        report: &mut SolveReport,
+    ) -> QpStatus {
+        let mut qr = None;
+        if self.settings.qp_solver == QpSolverKind::ActiveSet {
+            self.active.warm = warm;
+            let r = self.active.solve(&self.qp, deadline);
+            report.qp_iterations += r.iterations;
+            match r.status {
+                QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Deadline => qr = Some(r),
+                // the hard QP infeasible (soft rows needed), the cap or a numerical
+                // failure: the interior-point method solves this QP
+                _ => self.qp_fallbacks += 1,
+            }
+        }
+        self.solved_by = if qr.is_some() {
+            QpSolverKind::ActiveSet
+        } else {
+            QpSolverKind::Ipm
+        };
+        let status = match qr {
+            Some(r) => r.status,
+            None => {
+                for k in 0..=self.horizon() {
+                    self.ipm.set_primal(k, &VecZ::zeros());
+                }
+                let r = self.ipm.solve(&self.qp, deadline);
+                report.qp_iterations += r.iterations;
+                r.status
+            }
+        };
+        if matches!(
+            status,
+            QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations
+        ) {
+            let sol = solution_of(self.solved_by, &self.active, &self.ipm);
+            self.step.copy_from_slice(&sol.z);
+            self.step_lam.copy_from_slice(&sol.lambda);
+            self.step_pi.copy_from_slice(&sol.pi);
+        }
+        status
+    }
+
+    /// The line search of `sqp` mode along [`Self::step`]: the full step, then (where the
+    /// full step is refused) the full step of a second-order correction, then halvings of the
+    /// step, each tested by the Armijo condition on the merit function with the weight
+    /// `nu_dyn` (raised here where the new multipliers need it, never lowered within a solve).
+    /// Leaves the accepted trial point in `(xt, ut)` and its multipliers in the step's; false
+    /// when no trial decreased the merit (the trial point is then the iterate itself).
+    fn line_search(
+        &mut self,
+        nu_dyn: &mut f64,
+        deadline: Option<Instant>,
+        report: &mut SolveReport,
+    ) -> bool {
+        let pimax = self.step_pi[1..]
+            .iter()
+            .fold(0.0f64, |m, p| m.max(p.amax()));
+        *nu_dyn = nu_dyn.max(2.0 * pimax + 1.0);
+        let nu = *nu_dyn;
+        self.raise_soft_weights();
+        let m0 = self.merit(false, nu, false);
+        let d = self.predicted_decrease(nu).min(0.0);
+        // a step whose predicted decrease is at rounding level is taken whole: the iterate is
+        // stationary for the model
+        let negligible = d > -1e-14 * (1.0 + m0.abs());
+        let armijo = self.settings.armijo;
+        self.trial(1.0);
+        let m1 = self.merit(true, nu, false);
+        if m1 <= m0 + armijo * d || negligible {
+            return true;
+        }
+        if self.settings.max_corrections > 0
+            && !deadline.is_some_and(|t| Instant::now() >= t)
+            && self.second_order_corrections(m0 + armijo * d, nu, deadline, report)
+        {
+            report.corrections += 1;
+            return true;
+        }
+        let mut alpha = 0.5;
+        for _ in 0..self.settings.max_backtracks {
+            self.trial(alpha);
+            let m1 = self.merit(true, nu, false);
+            if m1 <= m0 + armijo * alpha * d {
+                return true;
+            }
+            alpha *= 0.5;
+        }
+        self.trial(0.0);
+        false
+    }
+
+    /// Second-order corrections (IPOPT's, Nocedal and Wright section 18.3): the disc rows
+    /// moved by the curvature the full step met ([`NmpcProblem::correct_discs`]), the QP
+    /// solved again from the same iterate with the same Hessian and gradient (its working set
+    /// kept), and the corrected step's full length tried against `target` (the Armijo bound of
+    /// the uncorrected step); repeated from the corrected step, up to
+    /// [`NmpcSettings::max_corrections`] times while the merit keeps falling. The rows are put
+    /// back after. True when a corrected step met `target` (its step and multipliers are then
+    /// the step's, the trial point the corrected one); false leaves the uncorrected step.
+    fn second_order_corrections(
+        &mut self,
+        target: f64,
+        nu: f64,
+        deadline: Option<Instant>,
+        report: &mut SolveReport,
+    ) -> bool {
+        let n = self.horizon();
+        for k in 1..=n {
+            let st = &self.qp.stages[k];
+            for (saved, row) in self.saved_upper[k].iter_mut().zip(&st.rows[..st.n_rows]) {
+                *saved = row.upper;
+            }
+        }
+        // the uncorrected step aside; `step` holds the latest corrected one
+        std::mem::swap(&mut self.step, &mut self.kept_step);
+        std::mem::swap(&mut self.step_lam, &mut self.kept_lam);
+        std::mem::swap(&mut self.step_pi, &mut self.kept_pi);
+        let mut accepted = false;
+        let mut last = f64::INFINITY;
+        for c in 0..self.settings.max_corrections {
+            let mut largest = 0.0f64;
+            for k in 1..=n {
+                let mut z: VecZ = VecZ::zeros();
+                z.fixed_rows_mut::<NX>(0).copy_from(&self.x[k]);
+                if k < n {
+                    z.fixed_rows_mut::<NU>(NX).copy_from(&self.u[k]);
+                }
+                let st = &mut self.qp.stages[k];
+                let m = st.n_rows;
+                for (row, saved) in st.rows[..m].iter_mut().zip(&self.saved_upper[k]) {
+                    row.upper = *saved;
+                }
+                let dz = if c == 0 {
+                    &self.kept_step[k]
+                } else {
+                    &self.step[k]
+                };
+                largest = largest.max(self.problem.correct_discs(k, &z, dz, st));
+            }
+            if largest == 0.0 || deadline.is_some_and(|t| Instant::now() >= t) {
+                break;
+            }
+            let status = self.solve_qp(WarmSet::Keep, deadline, report);
+            if !matches!(status, QpStatus::Solved | QpStatus::AlmostSolved) {
+                break;
+            }
+            self.trial(1.0);
+            let m1 = self.merit(true, nu, false);
+            if m1 <= target {
+                accepted = true;
+                break;
+            }
+            if m1 >= last {
+                break;
+            }
+            last = m1;
+        }
+        for k in 1..=n {
+            let st = &mut self.qp.stages[k];
+            let m = st.n_rows;
+            for (row, saved) in st.rows[..m].iter_mut().zip(&self.saved_upper[k]) {
+                row.upper = *saved;
+            }
+        }
+        if !accepted {
+            self.restore_step();
+        }
+        accepted
+    }
+
+    /// Puts back the step that a second-order correction replaced.
+    fn restore_step(&mut self) {
+        std::mem::swap(&mut self.step, &mut self.kept_step);
+        std::mem::swap(&mut self.step_lam, &mut self.kept_lam);
+        std::mem::swap(&mut self.step_pi, &mut self.kept_pi);
     }
 }

@@ -156,6 +156,10 @@ pub struct Stats {
     pub std: Option<f64>,
     /// Maximum.
     pub max: Option<f64>,
+    /// Median (the lower of the middle two of an even sample, as [`percentile`]).
+    pub p50: Option<f64>,
+    /// 99th percentile ([`percentile`]'s rank).
+    pub p99: Option<f64>,
 }
 
 impl Stats {
@@ -171,6 +175,8 @@ impl Stats {
             mean: Some(mean),
             std: Some(var.sqrt()),
             max: v.iter().copied().reduce(f64::max),
+            p50: percentile(v, 50.0),
+            p99: percentile(v, 99.0),
         }
     }
 }
@@ -257,6 +263,8 @@ pub struct Summary {
     pub max_violation: f64,
     /// Steps that hit the iteration cap.
     pub cap_hits: usize,
+    /// Steps whose solve stalled (no decrease of its merit function along its step).
+    pub stalls: usize,
     /// Steps whose supervised step took longer than the real-time deadline `Ts`.
     pub deadline_misses: usize,
     /// Steps whose solve ran out of its time budget (status `deadline`).
@@ -360,6 +368,7 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         },
         max_violation,
         cap_hits: count(&|r| r.report.status == StepStatus::MaxIterations),
+        stalls: count(&|r| r.report.status == StepStatus::Stalled),
         deadline_misses: count(&|r| r.solve_us > ctx.deadline_us),
         budget_hits: count(&|r| r.report.status == StepStatus::Deadline),
         fallbacks: RungCounts::of(&safety.rungs),
@@ -425,6 +434,8 @@ mod tests {
         assert_eq!(s.mean, Some(5.0));
         assert_eq!(s.std, Some(2.0));
         assert_eq!(s.max, Some(9.0));
+        assert_eq!(s.p50, Some(4.0));
+        assert_eq!(s.p99, Some(9.0));
     }
 
     #[test]
@@ -512,6 +523,7 @@ mod tests {
             "solve_us",
             "max_violation",
             "cap_hits",
+            "stalls",
             "deadline_misses",
             "explicit_misses",
             "budget_hits",

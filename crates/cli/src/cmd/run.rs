@@ -123,22 +123,25 @@ fn print_summary(s: &Summary, trace: &mca_sim::Trace, out: &Path) {
     );
     if s.iterations.mean.is_some() {
         println!(
-            "  iterations mean {} std {} max {}   qp iterations mean {} max {}",
+            "  iterations mean {} std {} p50 {} p99 {} max {}   qp iterations mean {} max {}",
             fmt_opt(s.iterations.mean, 2),
             fmt_opt(s.iterations.std, 2),
+            fmt_opt(s.iterations.p50, 0),
+            fmt_opt(s.iterations.p99, 0),
             fmt_opt(s.iterations.max, 0),
             fmt_opt(s.qp_iterations.mean, 1),
             fmt_opt(s.qp_iterations.max, 0)
         );
     }
     println!(
-        "  step time p50 {} us  p99 {} us  max {} us   deadline misses (> Ts) {}  budget hits {}  cap hits {}",
+        "  step time p50 {} us  p99 {} us  max {} us   deadline misses (> Ts) {}  budget hits {}  cap hits {}  stalls {}",
         fmt_opt(s.solve_us.p50, 1),
         fmt_opt(s.solve_us.p99, 1),
         fmt_opt(s.solve_us.max, 1),
         s.deadline_misses,
         s.budget_hits,
-        s.cap_hits
+        s.cap_hits,
+        s.stalls
     );
     println!(
         "  max violation {:.3e}{}   commanded {:.3e}   clamped commands {}",
