@@ -984,7 +984,7 @@ impl NmpcSolver {
             return true;
         }
         if self.settings.max_corrections > 0
-            && !deadline.is_some_and(|t| Instant::now() >= t)
+            && deadline.is_none_or(|t| Instant::now() < t)
             && self.second_order_corrections(m0 + armijo * d, nu, deadline, report)
         {
             report.corrections += 1;

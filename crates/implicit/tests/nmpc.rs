@@ -38,9 +38,10 @@ fn stage_z(s: &NmpcSolver, k: usize) -> VecZ {
     z
 }
 
-/// Largest scaled stationarity residual of the solution, with every derivative taken by central
-/// differences (step 1e-6: truncation ~1e-12, rounding ~1e-10 relative to the cost's size).
-fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
+/// Largest scaled stationarity residual of the solution for the reference `window`, with every
+/// derivative taken by central differences (step 1e-6: truncation ~1e-12, rounding ~1e-10
+/// relative to the cost's size).
+fn fd_stationarity(s: &NmpcSolver, window: &[Output]) -> f64 {
     let p = s.problem();
     let n = s.horizon();
     let lam = s.row_multipliers();
@@ -53,6 +54,7 @@ fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
     let mut st = <QpStage>::default();
     for k in 1..=n {
         let z = stage_z(s, k);
+        let r = p.stage_reference(window, k);
         let cost = |z: &VecZ| {
             let x: State = z.fixed_rows::<NX>(0).into_owned();
             let u: Input = z.fixed_rows::<NU>(NX).into_owned();
@@ -90,6 +92,7 @@ fn fd_stationarity(s: &NmpcSolver, r: Output) -> f64 {
     }
     // stage 0: only u_0 is free
     let z = stage_z(s, 0);
+    let r = p.stage_reference(window, 0);
     for i in NX..NZ {
         let (mut zp, mut zm) = (z, z);
         zp[i] += h;
@@ -136,7 +139,7 @@ fn sqp_solution_satisfies_the_kkt_conditions() {
     assert!(rep.kkt.max() <= 1e-6, "{rep:?}");
     // independent check: finite-difference stationarity (tolerance 1e-5 = the solver's 1e-6
     // plus the differences' error)
-    let stat = fd_stationarity(&s, r);
+    let stat = fd_stationarity(&s, &[r]);
     assert!(stat <= 1e-5, "finite-difference stationarity {stat:e}");
     let (comp, min_lam) = complementarity(&s);
     assert!(comp <= 1e-5, "complementarity {comp:e}");
@@ -214,7 +217,7 @@ fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
         s.rollout(&x0);
         let rep = s.solve(&x0, &[r]);
         assert_eq!(rep.status, SolveStatus::Converged, "{qp_solver:?}: {rep:?}");
-        assert!(fd_stationarity(&s, r) <= 1e-5, "{qp_solver:?}");
+        assert!(fd_stationarity(&s, &[r]) <= 1e-5, "{qp_solver:?}");
         if qp_solver == QpSolverKind::ActiveSet {
             assert_eq!(
                 s.qp_fallbacks(),
@@ -292,4 +295,224 @@ fn iteration_cap_of_one_reports_max_iterations() {
     let rep = s.solve(&demanding_state(), &[Output::new(1.5, -1.5)]);
     assert_eq!(rep.status, SolveStatus::MaxIterations);
     assert_eq!(rep.iterations, 1);
+}
+
+/// The largest violation of a soft side at the solution (`g > 0`) and the largest distance of
+/// such a side's multiplier from the penalty's slope there, relative to `1 + rho1`.
+fn soft_consistency(s: &NmpcSolver) -> (f64, f64) {
+    let p = s.problem();
+    let (rho1, rho2) = (s.settings().rho_l1, s.settings().rho_l2);
+    let mut st = <QpStage>::default();
+    let (mut worst_v, mut worst_m) = (0.0f64, 0.0f64);
+    for k in 0..=s.horizon() {
+        p.linearise_rows(k, &stage_z(s, k), &mut st);
+        for (j, d) in st.sides() {
+            let g = -d.ub;
+            if d.soft && g > 1e-6 {
+                let l = s.row_multipliers()[k][j];
+                let slope = d.weight * (rho1 + rho2 * g);
+                worst_m = worst_m.max((l - slope).abs() / (1.0 + d.weight * rho1));
+            } else if d.soft && g > 0.0 {
+                worst_v = worst_v.max(g);
+            }
+        }
+    }
+    (worst_v, worst_m)
+}
+
+/// A case of `tests/fixtures/sqp_stalls.csv`.
+struct StallCase {
+    name: String,
+    hold: Option<Input>,
+    x0: State,
+    window: Vec<Output>,
+}
+
+fn stall_cases() -> Vec<StallCase> {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/sqp_stalls.csv");
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut cases = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        if line.starts_with('#') || line.trim().is_empty() {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').collect();
+        let num = |j: usize| -> f64 {
+            f[j].trim()
+                .parse()
+                .unwrap_or_else(|e| panic!("{path}:{}: field {j} `{}`: {e}", i + 1, f[j]))
+        };
+        let u = Input::from_fn(|j, _| num(2 + j));
+        let x0 = State::from_fn(|j, _| num(6 + j));
+        let n = num(18) as usize;
+        assert_eq!(f.len(), 19 + 2 * n, "{path}:{}: window length", i + 1);
+        let window = (0..n)
+            .map(|j| Output::new(num(19 + 2 * j), num(20 + 2 * j)))
+            .collect();
+        let hold = match f[1] {
+            "hold" => Some(u),
+            "cold" => None,
+            other => panic!("{path}:{}: guess `{other}`", i + 1),
+        };
+        cases.push(StallCase {
+            name: f[0].to_string(),
+            hold,
+            x0,
+            window,
+        });
+    }
+    cases
+}
+
+/// The steps where the SQP used to stall at its 200-iteration cap (the exact-penalty merit
+/// refused every full step that the discs' curvature took outside them, docs/decisions.md D26):
+/// each converges within 50 iterations from its recorded guess, with either QP solver; the
+/// solution meets the OCP's optimality conditions checked independently (finite-difference
+/// stationarity, complementarity, no soft side left violated at its kink, every soft side
+/// violated beyond the tolerance at the penalty's slope), and a cold start reaches the same
+/// solution (cost to 1e-6 relative, inputs to 1e-5 of their bounds).
+#[test]
+fn stalled_steps_converge() {
+    let cases = stall_cases();
+    assert!(cases.len() >= 30, "{} cases", cases.len());
+    let mut worst_its = 0;
+    for (i, c) in cases.iter().enumerate() {
+        // the interior point on every case, the active set on every third (the runtime)
+        let solvers: &[QpSolverKind] = if i % 3 == 0 {
+            &[QpSolverKind::Ipm, QpSolverKind::ActiveSet]
+        } else {
+            &[QpSolverKind::Ipm]
+        };
+        for &qp in solvers {
+            let mut s = solver(Mode::Sqp);
+            s.set_settings(NmpcSettings {
+                qp_solver: qp,
+                ..*s.settings()
+            })
+            .unwrap();
+            match c.hold {
+                Some(u) => s.warm_start(&c.x0, Guess::Hold(u)),
+                None => s.warm_start(&c.x0, Guess::Cold),
+            }
+            let rep = s.solve(&c.x0, &c.window);
+            let what = format!("{} ({qp:?})", c.name);
+            assert_eq!(rep.status, SolveStatus::Converged, "{what}: {rep:?}");
+            assert!(
+                rep.iterations <= 50,
+                "{what}: {} iterations",
+                rep.iterations
+            );
+            worst_its = worst_its.max(rep.iterations);
+            let stat = fd_stationarity(&s, &c.window);
+            assert!(
+                stat <= 1e-5,
+                "{what}: finite-difference stationarity {stat:e}"
+            );
+            let (comp, min_lam) = complementarity(&s);
+            assert!(comp <= 1e-5, "{what}: complementarity {comp:e}");
+            assert!(min_lam >= -1e-12, "{what}: negative multiplier {min_lam:e}");
+            let (v, m) = soft_consistency(&s);
+            assert!(
+                v <= 1e-8,
+                "{what}: a soft side violated by {v:e} at its kink"
+            );
+            assert!(
+                m <= 1e-5,
+                "{what}: a violated soft side's multiplier off by {m:e}"
+            );
+            if qp == QpSolverKind::Ipm && c.hold.is_some() {
+                // the same solution from a cold start
+                let (cost, u) = (rep.cost, s.inputs().to_vec());
+                let mut t = solver(Mode::Sqp);
+                t.warm_start(&c.x0, Guess::Cold);
+                let rt = t.solve(&c.x0, &c.window);
+                assert_eq!(rt.status, SolveStatus::Converged, "{what} cold: {rt:?}");
+                assert!(
+                    (rt.cost - cost).abs() <= 1e-6 * cost.abs().max(1.0),
+                    "{what}: cold cost {} vs {cost}",
+                    rt.cost
+                );
+                let lim = t.problem().limits().u;
+                let diff = u.iter().zip(t.inputs()).fold(0.0f64, |m, (a, b)| {
+                    (0..NU).fold(m, |m, j| m.max((a[j] - b[j]).abs() / lim[j].max))
+                });
+                assert!(diff <= 1e-5, "{what}: cold inputs differ by {diff:e}");
+            }
+        }
+    }
+    eprintln!(
+        "{} stalled steps: at most {worst_its} iterations",
+        cases.len()
+    );
+}
+
+/// A state inside every limit from unit-interval draws (rejected where a combination of the
+/// draws leaves a limit: the braking quantities combine position, velocity and acceleration).
+fn state_inside(d: &[f64; 12]) -> Option<State> {
+    let deg = std::f64::consts::PI / 180.0;
+    let c = |v: f64, half: f64| (2.0 * v - 1.0) * half;
+    let mut x = State::zeros();
+    x[ix::OMEGA_LONG] = c(d[0], 2.8 * deg);
+    x[ix::THETA_LONG] = c(d[1], 25.0 * deg);
+    x[ix::V_LONG] = c(d[2], 0.15);
+    x[ix::S_LONG] = c(d[3], 0.35);
+    x[ix::OMEGA_LAT] = c(d[4], 2.4 * deg);
+    x[ix::THETA_LAT] = c(d[5], 25.0 * deg);
+    x[ix::V_LAT] = c(d[6], 0.15);
+    x[ix::S_LAT] = c(d[7], 0.35);
+    x[ix::A_LONG_TRAN] = c(d[8], 1.0);
+    x[ix::A_LONG_ROT] = c(d[9], 10.0 * deg);
+    x[ix::A_LAT_TRAN] = c(d[10], 1.0);
+    x[ix::A_LAT_ROT] = c(d[11], 10.0 * deg);
+    let cons = mca_model::Constraints::new(&ModelConfig::default());
+    mca_model::StateConstraint::ALL
+        .iter()
+        .all(|&k| cons.eval(k, &x).1 <= 0.0)
+        .then_some(x)
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::test_runner::Config {
+        cases: 24,
+        max_global_rejects: 4096,
+        ..proptest::test_runner::Config::default()
+    })]
+
+    /// From random states inside the limits and random references (a level and a ramp per
+    /// channel), the SQP converges within 50 iterations from `cold`, from a held input
+    /// (`hold-first`'s guess) and, one step on, from the shifted solution (`shift`).
+    #[test]
+    fn sqp_converges_from_every_guess(
+        d in proptest::array::uniform12(0.0f64..1.0),
+        level in proptest::array::uniform2(-3.0f64..3.0),
+        ramp in proptest::array::uniform2(-2.0f64..2.0),
+        hold in proptest::array::uniform4(-1.0f64..1.0),
+    ) {
+        let x0 = state_inside(&d);
+        proptest::prop_assume!(x0.is_some());
+        let x0 = x0.unwrap();
+        let window: Vec<Output> = (0..52)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                Output::new(level[0] + ramp[0] * t, level[1] + ramp[1] * t)
+            })
+            .collect();
+        let lim = solver(Mode::Sqp).problem().limits().u;
+        let u_hold = Input::from_fn(|j, _| hold[j] * lim[j].max);
+        for (name, guess) in [("cold", Guess::Cold), ("hold", Guess::Hold(u_hold))] {
+            let mut s = solver(Mode::Sqp);
+            s.warm_start(&x0, guess);
+            let rep = s.solve(&x0, &window[..51]);
+            proptest::prop_assert_eq!(rep.status, SolveStatus::Converged, "{}: {:?}", name, rep);
+            proptest::prop_assert!(rep.iterations <= 50, "{}: {:?}", name, rep);
+            if name == "cold" {
+                // one step on from the shifted solution
+                let x1 = s.problem().model.step(&x0, &s.inputs()[0]);
+                s.warm_start(&x1, Guess::Shift);
+                let rep = s.solve(&x1, &window[1..]);
+                proptest::prop_assert_eq!(rep.status, SolveStatus::Converged, "shift: {:?}", rep);
+                proptest::prop_assert!(rep.iterations <= 50, "shift: {:?}", rep);
+            }
+        }
+    }
 }

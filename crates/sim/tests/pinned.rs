@@ -105,8 +105,8 @@ fn hybrid_figures_are_kept() {
 
 /// The paper's experiment on its multi-event figure: SQP iterations per step of each warm start
 /// (sqp, IPM, the hybrid controller), the figure the warm starts are compared by; one test per
-/// strategy, so that they run side by side. Issue 12 (a globalised SQP) is expected to change
-/// these; a change is written in docs/decisions.md.
+/// strategy, so that they run side by side. Re-pinned with the globalised SQP (docs/decisions.md
+/// D26; the figures before are beside each).
 fn warm_start_iterations(strategy: WarmStart, want: f64) {
     let cfg = Config::default();
     let table = build(&LinearMpc::paper(&cfg.model(), &cfg.explicit), &mut |_| {});
@@ -125,22 +125,22 @@ fn warm_start_iterations(strategy: WarmStart, want: f64) {
 
 #[test]
 fn warm_start_cold_is_kept() {
-    warm_start_iterations(WarmStart::Cold, 10.7565);
+    warm_start_iterations(WarmStart::Cold, 5.941); // was 10.7565
 }
 
 #[test]
 fn warm_start_hold_first_is_kept() {
-    warm_start_iterations(WarmStart::HoldFirst, 8.983);
+    warm_start_iterations(WarmStart::HoldFirst, 6.16); // was 8.983
 }
 
 #[test]
 fn warm_start_hybrid_all_is_kept() {
-    warm_start_iterations(WarmStart::HybridAll, 6.4645);
+    warm_start_iterations(WarmStart::HybridAll, 5.632); // was 6.4645
 }
 
 #[test]
 fn warm_start_shift_is_kept() {
-    warm_start_iterations(WarmStart::Shift, 2.4735);
+    warm_start_iterations(WarmStart::Shift, 2.6005); // was 2.4735
 }
 
 #[test]
@@ -171,7 +171,10 @@ fn table_region_counts_are_kept() {
 // figures did not move
 const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192030366, 0.203444453, 1.0, 4.094);
 const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
-const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994139, 0.203506620, 2.4735, 19.975);
-const PIN_SQP_AS: (f64, f64, f64, f64) = (0.191994073, 0.203506802, 2.485, 5.6665);
-const PIN_HYBRID_FIRST_SQP: (f64, f64, f64, f64) = (0.191991137, 0.203508569, 6.28, 54.7935);
+// re-pinned with the SQP's globalisation (docs/decisions.md D26): sqp IPM was (0.191994139,
+// 0.203506620, 2.4735, 19.975), active set (0.191994073, 0.203506802, 2.485, 5.6665), hybrid-first
+// (0.191991137, 0.203508569, 6.28, 54.7935)
+const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994145, 0.203506605, 2.6005, 20.9805);
+const PIN_SQP_AS: (f64, f64, f64, f64) = (0.191994073, 0.203506798, 2.6805, 5.8635);
+const PIN_HYBRID_FIRST_SQP: (f64, f64, f64, f64) = (0.191994185, 0.203506531, 5.563, 49.629);
 const PIN_HYBRID_MISSES: usize = 0;
