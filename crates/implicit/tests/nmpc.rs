@@ -374,7 +374,7 @@ fn stall_cases() -> Vec<StallCase> {
 #[test]
 fn stalled_steps_converge() {
     let cases = stall_cases();
-    assert!(cases.len() >= 30, "{} cases", cases.len());
+    assert!(cases.len() >= 50, "{} cases", cases.len());
     let mut worst_its = 0;
     for (i, c) in cases.iter().enumerate() {
         // the interior point on every case, the active set on every third (the runtime)
