@@ -111,6 +111,15 @@ fn each_rung_of_the_chain() {
             None,
             Rung::BestIterate,
         ),
+        (StepStatus::Stalled, small, None, None, Rung::BestIterate),
+        // a stalled solve's iterate that breaks the rule: the table
+        (
+            StepStatus::Stalled,
+            runaway(),
+            Some(small),
+            None,
+            Rung::Table,
+        ),
         // the best iterate breaks the rule: the table
         (
             StepStatus::Deadline,

@@ -516,3 +516,36 @@ proptest::proptest! {
         }
     }
 }
+
+/// A line search that can take no step ends the solve `Stalled` at once, with the KKT residuals
+/// of its iterate, rather than running to the cap: here the search may only take the full step
+/// (no halving, no correction) and must see half the predicted decrease, which a full step of the
+/// second stalled case does not give at its fourth iteration. Every iterate before is kept: the
+/// solve ends where it stood, inputs within their bounds.
+#[test]
+fn a_search_without_progress_reports_stalled() {
+    let c = &stall_cases()[1];
+    let mut s = solver(Mode::Sqp);
+    s.set_settings(NmpcSettings {
+        armijo: 0.49,
+        max_backtracks: 0,
+        max_corrections: 0,
+        ..*s.settings()
+    })
+    .unwrap();
+    match c.hold {
+        Some(u) => s.warm_start(&c.x0, Guess::Hold(u)),
+        None => s.warm_start(&c.x0, Guess::Cold),
+    }
+    let rep = s.solve(&c.x0, &c.window);
+    assert_eq!(rep.status, SolveStatus::Stalled, "{rep:?}");
+    assert!(rep.iterations < 10, "{rep:?}");
+    assert!(rep.kkt.max() > s.settings().tol, "{rep:?}");
+    assert!(rep.cost.is_finite());
+    let lim = s.problem().limits().u;
+    for u in s.inputs() {
+        for j in 0..NU {
+            assert!(u[j] >= lim[j].min && u[j] <= lim[j].max, "{u:?}");
+        }
+    }
+}
