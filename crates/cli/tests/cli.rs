@@ -237,7 +237,19 @@ fn compare_writes_its_table_csv_and_figures() {
         .next()
         .unwrap()
         .starts_with("scenario,strategy,qp,mode,steps,rmse_long"));
+    // every row has the header's fields, the iterations' percentiles and the stalls among them
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for f in ["iterations_p50", "iterations_p99", "stalls"] {
+        assert!(header.contains(&f), "{f}");
+    }
+    for l in csv.lines() {
+        assert_eq!(l.split(',').count(), header.len(), "{l}");
+    }
     let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    assert!(
+        md.contains("| p50 / p99 |") && md.contains("| stalls |"),
+        "{md}"
+    );
     for s in ["cold", "hold-first", "hybrid-first", "hybrid-all", "shift"] {
         assert!(md.contains(&format!("| {s} |")), "{md}");
     }

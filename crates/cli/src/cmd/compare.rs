@@ -167,13 +167,13 @@ fn opt(v: Option<f64>) -> String {
 /// `compare.csv`: one row per scenario x strategy x qp solver x mode.
 pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<()> {
     let mut s = String::from(
-        "scenario,strategy,qp,mode,steps,rmse_long,rmse_lat,corr_long,corr_lat,iterations_mean,iterations_std,iterations_max,qp_iterations_mean,qp_iterations_std,qp_iterations_max,solve_us_p50,solve_us_p99,solve_us_max,max_violation,max_commanded_violation,cap_hits,deadline_misses,budget_hits,explicit_misses,primary,best_iterate,table,previous_plan,brake\n",
+        "scenario,strategy,qp,mode,steps,rmse_long,rmse_lat,corr_long,corr_lat,iterations_mean,iterations_std,iterations_p50,iterations_p99,iterations_max,qp_iterations_mean,qp_iterations_std,qp_iterations_max,solve_us_p50,solve_us_p99,solve_us_max,max_violation,max_commanded_violation,cap_hits,stalls,deadline_misses,budget_hits,explicit_misses,primary,best_iterate,table,previous_plan,brake\n",
     );
     for (qp, r) in rows {
         let m = &r.summary;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             m.scenario,
             m.strategy.map_or("", WarmStart::as_str),
             qp,
@@ -185,6 +185,8 @@ pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<(
             opt(m.corr_lat),
             opt(m.iterations.mean),
             opt(m.iterations.std),
+            opt(m.iterations.p50),
+            opt(m.iterations.p99),
             opt(m.iterations.max),
             opt(m.qp_iterations.mean),
             opt(m.qp_iterations.std),
@@ -195,6 +197,7 @@ pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<(
             m.max_violation,
             m.max_commanded_violation,
             m.cap_hits,
+            m.stalls,
             m.deadline_misses,
             m.budget_hits,
             m.explicit_misses.map(|v| v.to_string()).unwrap_or_default(),
@@ -216,6 +219,8 @@ pub struct Pooled {
     pub qp_solver: String,
     /// Mean and std of the SQP iterations per step.
     pub it: (f64, f64),
+    /// Median and 99th percentile of the SQP iterations per step.
+    pub it_pct: (f64, f64),
     /// Mean and std of the QP iterations per step.
     pub qp: (f64, f64),
     /// Mean RMSE over the runs, long and lat.
@@ -224,6 +229,8 @@ pub struct Pooled {
     pub time: (f64, f64),
     /// Steps that hit the iteration cap.
     pub cap_hits: usize,
+    /// Steps whose solve stalled.
+    pub stalls: usize,
     /// Table misses.
     pub misses: usize,
 }
@@ -268,6 +275,10 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
             strategy: s,
             qp_solver: q.to_owned(),
             it: mean_std(&it),
+            it_pct: (
+                percentile(&it, 50.0).unwrap_or(0.0),
+                percentile(&it, 99.0).unwrap_or(0.0),
+            ),
             qp: mean_std(&qp),
             rmse: (
                 runs.iter().filter_map(|r| r.summary.rmse_long).sum::<f64>() / n,
@@ -278,6 +289,7 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
                 percentile(&t, 99.0).unwrap_or(0.0),
             ),
             cap_hits: runs.iter().map(|r| r.summary.cap_hits).sum(),
+            stalls: runs.iter().map(|r| r.summary.stalls).sum(),
             misses: runs.iter().filter_map(|r| r.summary.explicit_misses).sum(),
         });
     }
@@ -318,8 +330,8 @@ fn markdown_one(s: &mut String, pooled: &[&Pooled], grid: &str, mode: Mode, qp: 
         "Grid `{grid}`, mode `{}`, QP `{qp}`, {runs} runs in all. Iterations are per control step, pooled over every step of every scenario (QP iterations: interior-point iterations, or active-set iterations plus those of any QP the IPM solved instead); RMSE is the mean over the scenarios; the change is against `cold`.\n",
         mode.as_str()
     );
-    s.push_str("| strategy | SQP iterations mean (std) | change | QP iterations mean (std) | change | RMSE long / lat (m/s^2) | change long / lat | step time p50 / p99 (ms) | cap hits | table misses |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| strategy | SQP iterations mean (std) | p50 / p99 | change | QP iterations mean (std) | change | RMSE long / lat (m/s^2) | change long / lat | step time p50 / p99 (ms) | cap hits | stalls | table misses |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     let base = pooled.iter().find(|p| p.strategy == WarmStart::Cold);
     for p in pooled.iter() {
         let (bi, bq, bl, ba) = base.map_or((0.0, 0.0, 0.0, 0.0), |b| {
@@ -327,10 +339,12 @@ fn markdown_one(s: &mut String, pooled: &[&Pooled], grid: &str, mode: Mode, qp: 
         });
         let _ = writeln!(
             s,
-            "| {} | {:.2} ({:.2}) | {} | {:.1} ({:.1}) | {} | {:.4} / {:.4} | {} / {} | {:.2} / {:.2} | {} | {} |",
+            "| {} | {:.2} ({:.2}) | {:.0} / {:.0} | {} | {:.1} ({:.1}) | {} | {:.4} / {:.4} | {} / {} | {:.2} / {:.2} | {} | {} | {} |",
             p.strategy.as_str(),
             p.it.0,
             p.it.1,
+            p.it_pct.0,
+            p.it_pct.1,
             pct(p.it.0, bi),
             p.qp.0,
             p.qp.1,
@@ -342,6 +356,7 @@ fn markdown_one(s: &mut String, pooled: &[&Pooled], grid: &str, mode: Mode, qp: 
             p.time.0 / 1e3,
             p.time.1 / 1e3,
             p.cap_hits,
+            p.stalls,
             p.misses
         );
     }
