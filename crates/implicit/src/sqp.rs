@@ -243,6 +243,16 @@ pub(crate) fn soft_merit(v: f64, a: f64, b: f64, nu: f64) -> f64 {
     a * s + 0.5 * b * s * s + nu * (v - s)
 }
 
+/// Stage `k`'s point `z = [x_k; u_k]` of a trajectory (`u_N` zero).
+fn stage_point(x: &[State], u: &[Input], k: usize) -> VecZ {
+    let mut z: VecZ = VecZ::zeros();
+    z.fixed_rows_mut::<NX>(0).copy_from(&x[k]);
+    if let Some(u) = u.get(k) {
+        z.fixed_rows_mut::<NU>(NX).copy_from(u);
+    }
+    z
+}
+
 /// The guess a solve starts from ([`NmpcSolver::warm_start`]).
 #[derive(Clone, Copy)]
 pub enum Guess<'a> {
@@ -573,11 +583,7 @@ impl NmpcSolver {
         let p = &self.problem;
         let mut gmax: f64 = 0.0;
         for k in 0..=n {
-            let mut z: VecZ = VecZ::zeros();
-            z.fixed_rows_mut::<NX>(0).copy_from(&self.x[k]);
-            if k < n {
-                z.fixed_rows_mut::<NU>(NX).copy_from(&self.u[k]);
-            }
+            let z = stage_point(&self.x, &self.u, k);
             let st = &mut self.qp.stages[k];
             p.cost_derivatives(&z, &self.refs[k], k == n, &mut st.h, &mut st.g);
             if k == 0 {
@@ -669,10 +675,8 @@ impl NmpcSolver {
         let mut f = 0.0;
         let mut defect = 0.0;
         for k in 0..=n {
-            let mut z: VecZ = VecZ::zeros();
-            z.fixed_rows_mut::<NX>(0).copy_from(&x[k]);
+            let z = stage_point(x, u, k);
             if k < n {
-                z.fixed_rows_mut::<NU>(NX).copy_from(&u[k]);
                 f += p.stage_cost(&x[k], Some(&u[k]), &self.refs[k]);
                 defect += (p.model.step(&x[k], &u[k]) - x[k + 1]).lp_norm(1);
             } else {
@@ -1026,19 +1030,13 @@ impl NmpcSolver {
             }
         }
         // the uncorrected step aside; `step` holds the latest corrected one
-        std::mem::swap(&mut self.step, &mut self.kept_step);
-        std::mem::swap(&mut self.step_lam, &mut self.kept_lam);
-        std::mem::swap(&mut self.step_pi, &mut self.kept_pi);
+        self.swap_kept_step();
         let mut accepted = false;
         let mut last = f64::INFINITY;
         for c in 0..self.settings.max_corrections {
             let mut largest = 0.0f64;
             for k in 1..=n {
-                let mut z: VecZ = VecZ::zeros();
-                z.fixed_rows_mut::<NX>(0).copy_from(&self.x[k]);
-                if k < n {
-                    z.fixed_rows_mut::<NU>(NX).copy_from(&self.u[k]);
-                }
+                let z = stage_point(&self.x, &self.u, k);
                 let st = &mut self.qp.stages[k];
                 let m = st.n_rows;
                 for (row, saved) in st.rows[..m].iter_mut().zip(&self.saved_upper[k]) {
@@ -1077,13 +1075,14 @@ impl NmpcSolver {
             }
         }
         if !accepted {
-            self.restore_step();
+            self.swap_kept_step();
         }
         accepted
     }
 
-    /// Puts back the step that a second-order correction replaced.
-    fn restore_step(&mut self) {
+    /// Exchanges the step with the one kept aside (a second-order correction's QP writes the
+    /// step; exchanging again puts the uncorrected one back).
+    fn swap_kept_step(&mut self) {
         std::mem::swap(&mut self.step, &mut self.kept_step);
         std::mem::swap(&mut self.step_lam, &mut self.kept_lam);
         std::mem::swap(&mut self.step_pi, &mut self.kept_pi);

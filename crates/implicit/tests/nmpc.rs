@@ -364,6 +364,22 @@ fn stall_cases() -> Vec<StallCase> {
     cases
 }
 
+/// Solves a case in `sqp` mode from its recorded guess, with the default settings changed by
+/// `change`.
+fn solve_case(
+    c: &StallCase,
+    change: impl Fn(NmpcSettings) -> NmpcSettings,
+) -> (NmpcSolver, mca_implicit::SolveReport) {
+    let mut s = solver(Mode::Sqp);
+    s.set_settings(change(*s.settings())).unwrap();
+    match c.hold {
+        Some(u) => s.warm_start(&c.x0, Guess::Hold(u)),
+        None => s.warm_start(&c.x0, Guess::Cold),
+    }
+    let rep = s.solve(&c.x0, &c.window);
+    (s, rep)
+}
+
 /// The steps where the SQP used to stall at its 200-iteration cap (the exact-penalty merit
 /// refused every full step that the discs' curvature took outside them, docs/decisions.md D26):
 /// each converges within 50 iterations from its recorded guess, with either QP solver; the
@@ -384,17 +400,7 @@ fn stalled_steps_converge() {
             &[QpSolverKind::Ipm]
         };
         for &qp in solvers {
-            let mut s = solver(Mode::Sqp);
-            s.set_settings(NmpcSettings {
-                qp_solver: qp,
-                ..*s.settings()
-            })
-            .unwrap();
-            match c.hold {
-                Some(u) => s.warm_start(&c.x0, Guess::Hold(u)),
-                None => s.warm_start(&c.x0, Guess::Cold),
-            }
-            let rep = s.solve(&c.x0, &c.window);
+            let (s, rep) = solve_case(c, |s| NmpcSettings { qp_solver: qp, ..s });
             let what = format!("{} ({qp:?})", c.name);
             assert_eq!(rep.status, SolveStatus::Converged, "{what}: {rep:?}");
             assert!(
@@ -525,19 +531,12 @@ proptest::proptest! {
 #[test]
 fn a_search_without_progress_reports_stalled() {
     let c = &stall_cases()[1];
-    let mut s = solver(Mode::Sqp);
-    s.set_settings(NmpcSettings {
+    let (s, rep) = solve_case(c, |s| NmpcSettings {
         armijo: 0.49,
         max_backtracks: 0,
         max_corrections: 0,
-        ..*s.settings()
-    })
-    .unwrap();
-    match c.hold {
-        Some(u) => s.warm_start(&c.x0, Guess::Hold(u)),
-        None => s.warm_start(&c.x0, Guess::Cold),
-    }
-    let rep = s.solve(&c.x0, &c.window);
+        ..s
+    });
     assert_eq!(rep.status, SolveStatus::Stalled, "{rep:?}");
     assert!(rep.iterations < 10, "{rep:?}");
     assert!(rep.kkt.max() > s.settings().tol, "{rep:?}");
