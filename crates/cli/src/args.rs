@@ -70,6 +70,15 @@ pub struct CompareArgs {
     /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Check every converged step's solution against Clarabel (the QP at the returned point,
+    /// solved independently: its optimum may lie at most 1e-5 of the objective below the
+    /// point); writes check.csv, and fails where a check failed. Slow (a check takes longer
+    /// than a solve): step times then include the checks.
+    #[arg(long)]
+    pub check: bool,
+    /// With --check, check every N-th step only (1: every step).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
+    pub check_every: u64,
     /// Output folder.
     #[arg(long, default_value = "out/compare")]
     pub out: PathBuf,

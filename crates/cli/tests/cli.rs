@@ -275,6 +275,9 @@ fn compare_writes_its_table_csv_and_figures() {
             "both",
             "--duration",
             "0.3",
+            "--check",
+            "--check-every",
+            "3",
             "--out",
         ])
         .arg(&both)
@@ -297,6 +300,19 @@ fn compare_writes_its_table_csv_and_figures() {
     // each table counts its own runs
     assert_eq!(md.matches("25 runs in all").count(), 2, "{md}");
     assert!(!md.contains("50 runs in all"), "{md}");
+    // the checks against Clarabel: a row per run, every third step (10 of 30) checked, all passed
+    let check = std::fs::read_to_string(both.join("check.csv")).unwrap();
+    assert_eq!(check.lines().count(), 51);
+    let header: Vec<&str> = check.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (checked, failed) = (col("checked"), col("failed"));
+    for l in check.lines().skip(1) {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!(f.len(), header.len(), "{l}");
+        assert_eq!(f[checked], "10", "{l}");
+        assert_eq!(f[failed], "0", "{l}");
+    }
+    assert!(md.contains("largest suboptimality"), "{md}");
 }
 
 #[test]

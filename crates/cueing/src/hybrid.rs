@@ -164,6 +164,10 @@ impl Controller for HybridController {
         }
     }
 
+    fn nmpc_solver_mut(&mut self) -> Option<&mut mca_implicit::NmpcSolver> {
+        Some(self.nmpc.solver_mut())
+    }
+
     fn force_deadline(&mut self, on: bool) {
         self.nmpc.force_deadline(on);
     }

@@ -131,6 +131,12 @@ pub trait Controller {
         false
     }
 
+    /// The NMPC solver behind the controller, where it has one (for checks of its solutions
+    /// off the real-time path: `mca compare --check`).
+    fn nmpc_solver_mut(&mut self) -> Option<&mut mca_implicit::NmpcSolver> {
+        None
+    }
+
     /// Forces the solver's time budget to zero (`true`) or back to its setting (`false`): the
     /// `solver-slow` fault. A controller without a solver ignores it.
     fn force_deadline(&mut self, on: bool) {

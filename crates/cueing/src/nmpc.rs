@@ -283,6 +283,10 @@ impl Controller for NmpcController {
         true
     }
 
+    fn nmpc_solver_mut(&mut self) -> Option<&mut NmpcSolver> {
+        Some(&mut self.solver)
+    }
+
     fn force_deadline(&mut self, on: bool) {
         if on == self.forced {
             return;

@@ -29,6 +29,8 @@ pub mod active;
 pub mod config;
 pub mod ipm;
 pub mod ocp;
+#[cfg(feature = "oracle")]
+pub mod oracle;
 pub mod qp;
 mod riccati;
 pub mod sqp;

@@ -463,6 +463,20 @@ impl NmpcSolver {
         &self.qp
     }
 
+    /// Rebuilds the QP at the current point (the last solution) with its multipliers and returns
+    /// it: the OCP's local model there, whose zero step is its solution exactly where the point
+    /// is a KKT point (for checks: [`crate::oracle`]). The next solve builds its own.
+    pub fn qp_at_solution(&mut self) -> &OcpQp {
+        self.build_qp();
+        &self.qp
+    }
+
+    /// The objective with the soft sides' penalties at the current point (the last solution's
+    /// [`SolveReport::cost`]).
+    pub fn penalised_objective(&mut self) -> f64 {
+        self.merit(false, 0.0, true)
+    }
+
     /// The solution (or guess): states `x_0..x_N`.
     pub fn states(&self) -> &[State] {
         &self.x

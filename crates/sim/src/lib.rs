@@ -27,6 +27,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod check;
 pub mod config;
 pub mod faults;
 pub mod metrics;

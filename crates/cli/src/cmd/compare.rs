@@ -11,6 +11,7 @@ use mca_implicit::{Mode, NmpcSettings};
 use crate::args::{CompareArgs, GridArg};
 use crate::common::{load_config, progress, table_for, CliResult};
 use mca_scenarios::Scenario;
+use mca_sim::check::{CheckStats, Checked, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
 use mca_sim::metrics::{percentile, Summary};
 use mca_sim::Config;
@@ -49,7 +50,14 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
                     s.as_str(),
                     kind.as_str()
                 ));
-                let (r, trace) = run_one(&cfg, settings, s, &table, sc)?;
+                let (r, trace) = run_one(
+                    &cfg,
+                    settings,
+                    s,
+                    &table,
+                    sc,
+                    a.check.then_some(a.check_every as usize),
+                )?;
                 // the tracking figures show the first qp solver's runs
                 if qi == 0 && matches!(sc, Scenario::MultiEvent { .. } | Scenario::Track { .. }) {
                     figure_name = sc.label();
@@ -65,7 +73,13 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
         .map_err(|e| format!("cannot create output folder {}: {e}", a.out.display()))?;
     write_csv(&a.out.join("compare.csv"), &rows)?;
     let pooled = pool(&rows);
-    let md = markdown(&pooled, grid_name, settings.mode, rows.len());
+    let mut md = markdown(&pooled, grid_name, settings.mode, rows.len());
+    let mut outputs = String::new();
+    if a.check {
+        write_check_csv(&a.out.join("check.csv"), &rows)?;
+        md += &check_markdown(&rows);
+        outputs += &format!(", {}/check.csv", a.out.display());
+    }
     std::fs::write(a.out.join("compare.md"), &md)?;
     iterations_svg(&a.out.join("iterations.svg"), &pooled)
         .map_err(|e| format!("cannot draw iterations.svg: {e}"))?;
@@ -80,9 +94,21 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
     }
     print!("{md}");
     println!(
-        "wrote {0}/compare.csv, {0}/compare.md, {0}/iterations.svg{figures}",
+        "wrote {0}/compare.csv, {0}/compare.md, {0}/iterations.svg{figures}{outputs}",
         a.out.display()
     );
+    let failed: usize = rows
+        .iter()
+        .filter_map(|(_, r)| r.check)
+        .map(|c| c.failed)
+        .sum();
+    if failed > 0 {
+        return Err(format!(
+            "{failed} steps failed the check against Clarabel (see {}/check.csv)",
+            a.out.display()
+        )
+        .into());
+    }
     Ok(())
 }
 
@@ -96,6 +122,8 @@ pub struct RunResult {
     pub qp_iterations: Vec<f64>,
     /// Step times, us.
     pub solve_us: Vec<f64>,
+    /// The checks of its solutions against Clarabel, where asked for.
+    pub check: Option<CheckStats>,
 }
 
 /// The scenarios of a grid, durations capped at `duration` where given.
@@ -144,18 +172,27 @@ pub fn run_one(
     strategy: WarmStart,
     table: &Table,
     scenario: &Scenario,
+    check_every: Option<usize>,
 ) -> Result<(RunResult, Trace), Box<dyn std::error::Error>> {
     let reference = scenario.reference_for(&cfg.scenario())?;
     let mut c = HybridController::new(&cfg.cueing(), settings, strategy, table.clone())?;
     let label = scenario.label();
-    let (trace, summary) =
-        mca_sim::runner::run(cfg, &mut c, &label, &reference, &Faults::none(), |_| {})?;
+    let none = Faults::none();
+    let (trace, summary, check) = if let Some(every) = check_every {
+        let mut checked = Checked::new(&mut c, every);
+        let (t, s) = mca_sim::runner::run(cfg, &mut checked, &label, &reference, &none, |_| {})?;
+        (t, s, Some(checked.stats))
+    } else {
+        let (t, s) = mca_sim::runner::run(cfg, &mut c, &label, &reference, &none, |_| {})?;
+        (t, s, None)
+    };
     let col = |f: &dyn Fn(&mca_sim::Row) -> Option<f64>| trace.rows.iter().filter_map(f).collect();
     let result = RunResult {
         summary,
         iterations: col(&|r| r.report.iterations.map(f64::from)),
         qp_iterations: col(&|r| r.report.qp_iterations.map(f64::from)),
         solve_us: col(&|r| Some(r.solve_us)),
+        check,
     };
     Ok((result, trace))
 }
@@ -209,6 +246,86 @@ pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<(
         );
     }
     std::fs::write(path, s)
+}
+
+/// `check.csv`: the checks against Clarabel, one row per run.
+pub fn write_check_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<()> {
+    let mut s = String::from(
+        "scenario,strategy,qp,steps,checked,unchecked,failed,oracle_failures,max_suboptimality,max_first_input_step,max_input_step,max_state_step,worst_step,iterations_max,cap_hits,stalls\n",
+    );
+    for (qp, r) in rows {
+        let (m, c) = (&r.summary, r.check.unwrap_or_default());
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},{},{},{}",
+            m.scenario,
+            m.strategy.map_or("", WarmStart::as_str),
+            qp,
+            m.steps,
+            c.checked,
+            c.unchecked,
+            c.failed,
+            c.oracle_failures,
+            c.max_suboptimality,
+            c.max_first_input_step,
+            c.max_input_step,
+            c.max_state_step,
+            c.worst_step.map(|k| k.to_string()).unwrap_or_default(),
+            opt(m.iterations.max),
+            m.cap_hits,
+            m.stalls,
+        );
+    }
+    std::fs::write(path, s)
+}
+
+/// The checks pooled per qp solver and strategy, for compare.md.
+pub fn check_markdown(rows: &[(String, RunResult)]) -> String {
+    let mut s = format!(
+        "Converged solutions checked against Clarabel (the QP at the returned point, solved independently; a check fails where its optimum lies more than {CHECK_TOLERANCE:e} of the objective below the point). Clarabel's step is given too: the objective is nearly flat along some directions, so the step can be 1e-3 where the objectives agree to 1e-8.\n\n"
+    );
+    s.push_str("| qp | strategy | steps checked | not converged | failed | largest suboptimality | largest step: first input / any input / any state | SQP iterations max |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|\n");
+    let mut keys: Vec<(&str, WarmStart)> = Vec::new();
+    for (q, r) in rows {
+        if let Some(st) = r.summary.strategy {
+            if !keys.contains(&(q.as_str(), st)) {
+                keys.push((q.as_str(), st));
+            }
+        }
+    }
+    for (q, st) in keys {
+        let runs = rows
+            .iter()
+            .filter(|(rq, r)| rq == q && r.summary.strategy == Some(st));
+        let mut c = CheckStats::default();
+        let mut it_max = 0.0f64;
+        for (_, r) in runs {
+            let rc = r.check.unwrap_or_default();
+            c.checked += rc.checked;
+            c.unchecked += rc.unchecked;
+            c.failed += rc.failed;
+            c.max_suboptimality = c.max_suboptimality.max(rc.max_suboptimality);
+            c.max_first_input_step = c.max_first_input_step.max(rc.max_first_input_step);
+            c.max_input_step = c.max_input_step.max(rc.max_input_step);
+            c.max_state_step = c.max_state_step.max(rc.max_state_step);
+            it_max = it_max.max(r.summary.iterations.max.unwrap_or(0.0));
+        }
+        let _ = writeln!(
+            s,
+            "| {q} | {} | {} | {} | {} | {:.1e} | {:.1e} / {:.1e} / {:.1e} | {it_max:.0} |",
+            st.as_str(),
+            c.checked,
+            c.unchecked,
+            c.failed,
+            c.max_suboptimality,
+            c.max_first_input_step,
+            c.max_input_step,
+            c.max_state_step,
+        );
+    }
+    s.push('\n');
+    s
 }
 
 /// Pooled figures of one strategy over the grid.

@@ -1,0 +1,81 @@
+//! The independent check of solutions (`oracle`): Clarabel on the OCP's QP, assembled sparsely,
+//! against the tests' own dense assembly; and the check of an SQP solution, which must pass at
+//! a converged solve and fail at one stopped short.
+#![cfg(feature = "oracle")]
+
+mod common;
+
+use clarabel::solver::SolverStatus;
+use mca_implicit::oracle::{check_solution, clarabel_solve};
+use mca_implicit::{Guess, Mode, NmpcConfig, NmpcProblem, NmpcSettings, NmpcSolver, SolveStatus};
+use mca_model::{ix, ModelConfig, Output, State};
+use proptest::prelude::*;
+
+fn solver(max_iterations: u32) -> NmpcSolver {
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
+    let settings = NmpcSettings {
+        mode: Mode::Sqp,
+        max_iterations,
+        ..NmpcSettings::from_config(&nmpc)
+    };
+    NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
+}
+
+/// Near the workspace's edge, moving outwards (circles and braking rows active).
+fn demanding_state() -> State {
+    let mut x = State::zeros();
+    x[ix::S_LONG] = 0.25;
+    x[ix::S_LAT] = 0.2;
+    x[ix::V_LONG] = 0.05;
+    x[ix::THETA_LONG] = 0.05;
+    x[ix::OMEGA_LONG] = 0.02;
+    x
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// The sparse assembly and the tests' dense one (with its polish) give one optimum: the
+    /// objectives agree, hard rows, soft rows and bounds alike.
+    #[test]
+    fn sparse_assembly_matches_the_dense_one(seed in 0u64..1_000_000, soft in any::<bool>()) {
+        let qp = common::random_qp(seed, 6, soft, 3);
+        let (obj, z, st) = common::clarabel_solve(&qp);
+        let sol = clarabel_solve(&qp);
+        if st == SolverStatus::PrimalInfeasible {
+            prop_assert_eq!(sol.status, SolverStatus::PrimalInfeasible);
+            return Ok(());
+        }
+        prop_assert_eq!(st, SolverStatus::Solved);
+        prop_assert!(sol.solved(), "{:?}", sol.status);
+        prop_assert!((sol.objective - obj).abs() <= 1e-7 * (1.0 + obj.abs()), "{} vs {}", sol.objective, obj);
+        // strictly convex: one solution
+        let err = z.iter().zip(&sol.z).fold(0.0f64, |m, (a, b)| m.max((a - b).amax()));
+        prop_assert!(err <= 1e-5, "max difference {}", err);
+    }
+}
+
+/// A converged solve passes the check; the same solve stopped after one SQP iteration fails it
+/// by orders of magnitude.
+#[test]
+fn a_converged_solve_passes_and_a_short_one_fails() {
+    let x0 = demanding_state();
+    let window = vec![Output::new(1.5, -1.0); 51];
+    let mut s = solver(50);
+    s.warm_start(&x0, Guess::Cold);
+    let rep = s.solve(&x0, &window);
+    assert_eq!(rep.status, SolveStatus::Converged);
+    let c = check_solution(&mut s);
+    assert!(c.solved);
+    assert!((c.objective - rep.cost).abs() <= 1e-12 * (1.0 + rep.cost));
+    assert!(c.suboptimality <= 1e-6, "{c:?}");
+    assert!(c.first_input_step <= 1e-3, "{c:?}");
+
+    let mut short = solver(1);
+    short.warm_start(&x0, Guess::Cold);
+    let rep = short.solve(&x0, &window);
+    assert_eq!(rep.status, SolveStatus::MaxIterations);
+    let c = check_solution(&mut short);
+    assert!(c.solved);
+    assert!(c.suboptimality >= 1e-3, "{c:?}");
+}

@@ -1,0 +1,64 @@
+//! `Checked`: every converged step's solution checked against Clarabel in a closed loop. It must
+//! pass on the default solver, find a solver whose tolerance is too loose, and leave runs it
+//! cannot check (rti, a controller without a solver) unchecked.
+
+use mca_cueing::nmpc::{NmpcController, WarmStart};
+use mca_cueing::washout::ClassicalWashout;
+use mca_cueing::Controller;
+use mca_implicit::{Mode, NmpcSettings};
+use mca_scenarios::Scenario;
+use mca_sim::check::{CheckStats, Checked, CHECK_TOLERANCE};
+use mca_sim::faults::Faults;
+use mca_sim::Config;
+
+fn nmpc(mode: Mode, tol: Option<f64>) -> NmpcController {
+    let cfg = Config::default();
+    let mut settings = NmpcSettings {
+        mode,
+        ..NmpcSettings::from_config(&cfg.nmpc)
+    };
+    if let Some(t) = tol {
+        settings.tol = t;
+    }
+    NmpcController::new(&cfg.cueing(), settings, WarmStart::Cold).unwrap()
+}
+
+/// The multi-event scenario's first 1.5 s (the braking event from 1 s on), checked every step.
+fn checked_run(c: &mut dyn Controller) -> (CheckStats, usize) {
+    let cfg = Config::default();
+    let r = Scenario::MultiEvent { duration_s: 1.5 }
+        .reference(cfg.platform.ts_s)
+        .unwrap();
+    let mut checked = Checked::new(c, 1);
+    let (trace, _) =
+        mca_sim::runner::run(&cfg, &mut checked, "check", &r, &Faults::none(), |_| {}).unwrap();
+    (checked.stats, trace.rows.len())
+}
+
+#[test]
+fn converged_solutions_pass() {
+    let (s, steps) = checked_run(&mut nmpc(Mode::Sqp, None));
+    assert_eq!(s.checked + s.unchecked, steps);
+    assert_eq!(s.checked, steps, "{s:?}");
+    assert!(s.passed(), "{s:?}");
+    assert!(s.max_suboptimality <= CHECK_TOLERANCE / 10.0, "{s:?}");
+}
+
+#[test]
+fn a_loose_tolerance_fails() {
+    // a KKT test at 0.05: the solves stop several iterations short
+    let (s, _) = checked_run(&mut nmpc(Mode::Sqp, Some(0.05)));
+    assert!(s.checked > 0);
+    assert!(!s.passed(), "{s:?}");
+    assert!(s.max_suboptimality > 10.0 * CHECK_TOLERANCE, "{s:?}");
+    assert!(s.worst_step.is_some());
+}
+
+#[test]
+fn what_cannot_be_checked_is_not() {
+    let (s, steps) = checked_run(&mut nmpc(Mode::Rti, None));
+    assert_eq!((s.checked, s.unchecked), (0, steps));
+    let cfg = Config::default();
+    let (s, steps) = checked_run(&mut ClassicalWashout::new(&cfg.cueing()));
+    assert_eq!((s.checked, s.unchecked), (0, steps));
+}
