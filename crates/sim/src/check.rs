@@ -1,18 +1,17 @@
 //! Every step's solution checked by an independent solver (`mca compare --check`).
 //!
-//! [`Checked`] wraps a controller: after each step whose solve converged, it hands the solver's
-//! point to [`mca_implicit::oracle::check_solution`], which solves the QP at that point with
+//! [`Checker`] runs after each step (outside its timing): where the step's solve converged, it
+//! hands the solver's point to [`mca_implicit::oracle::check_solution`], which solves the QP at that point with
 //! Clarabel. At a KKT point of the OCP that QP's solution is the zero step; the objective
 //! Clarabel's step gains is how far the returned point is from the optimum of the OCP's local
 //! model. A gain above [`CHECK_TOLERANCE`] of the objective counts as a failed check. Off the real-time
-//! path (it allocates, and a check takes longer than the solve): the step times of a checked run
-//! include it.
+//! path: it allocates, and a check takes longer than the solve.
 
-use mca_cueing::supervisor::Rung;
-use mca_cueing::{Controller, StepReport, StepStatus};
+use mca_cueing::{Controller, StepStatus};
 use mca_implicit::oracle::check_solution;
-use mca_implicit::Mode;
-use mca_model::{Input, Output, State};
+use mca_implicit::{Mode, NmpcSolver};
+
+use crate::Row;
 
 /// The largest suboptimality ([`mca_implicit::oracle::SolutionCheck::suboptimality`]) a checked
 /// solution may show, relative to `1 + objective`. Measured on multi-event: converged solves at
@@ -39,8 +38,7 @@ pub struct CheckStats {
     pub max_input_step: f64,
     /// The largest step in any state over the checks.
     pub max_state_step: f64,
-    /// The controller's step (counted from 0 over the steps it was asked for) with the largest
-    /// suboptimality, or the last that Clarabel could not solve.
+    /// The step with the largest suboptimality, or the last that Clarabel could not solve.
     pub worst_step: Option<usize>,
 }
 
@@ -51,92 +49,58 @@ impl CheckStats {
     }
 }
 
-/// A controller whose converged solutions are checked against Clarabel after every step.
-pub struct Checked<'a> {
-    inner: &'a mut dyn Controller,
+/// Checks the converged solutions of a closed loop against Clarabel: call
+/// [`Self::after_step`] after each step (the `on_step` of [`crate::simulate`], outside the
+/// step's timing).
+#[derive(Clone, Debug)]
+pub struct Checker {
     every: usize,
-    step: usize,
     /// The checks so far.
     pub stats: CheckStats,
 }
 
-impl<'a> Checked<'a> {
-    /// Wraps `inner`, checking every `every`-th step (every step for 1; 0 is taken as 1).
-    pub fn new(inner: &'a mut dyn Controller, every: usize) -> Self {
+impl Checker {
+    /// A checker of every `every`-th step (every step for 1; 0 is taken as 1).
+    pub fn new(every: usize) -> Self {
         Self {
-            inner,
             every: every.max(1),
-            step: 0,
             stats: CheckStats::default(),
         }
     }
 
-    fn check(&mut self) {
-        let Some(solver) = self.inner.nmpc_solver_mut() else {
-            self.stats.unchecked += 1;
+    /// Checks step `k` (its `row`) where it is due: the controller's solve converged in `sqp`
+    /// mode, and its solver still holds that solution.
+    pub fn after_step(&mut self, k: usize, row: &Row, controller: &mut dyn Controller) {
+        if !k.is_multiple_of(self.every) {
             return;
-        };
+        }
+        let converged = row.report.status == StepStatus::Converged;
+        let sqp = controller.mode() == Some(Mode::Sqp);
+        match controller.nmpc_solver_mut() {
+            Some(solver) if converged && sqp => self.check(k, solver),
+            _ => self.stats.unchecked += 1,
+        }
+    }
+
+    fn check(&mut self, k: usize, solver: &mut NmpcSolver) {
         let c = check_solution(solver);
         let s = &mut self.stats;
         s.checked += 1;
         if !c.solved {
             s.oracle_failures += 1;
             s.failed += 1;
-            s.worst_step = Some(self.step);
+            s.worst_step = Some(k);
             return;
         }
         if c.suboptimality.is_nan() || c.suboptimality > CHECK_TOLERANCE {
             s.failed += 1;
         }
         if c.suboptimality > s.max_suboptimality || s.worst_step.is_none() {
-            s.worst_step = Some(self.step);
+            s.worst_step = Some(k);
             s.max_suboptimality = c.suboptimality;
         }
         s.max_first_input_step = s.max_first_input_step.max(c.first_input_step);
         s.max_input_step = s.max_input_step.max(c.max_input_step);
         s.max_state_step = s.max_state_step.max(c.max_state_step);
-    }
-}
-
-impl Controller for Checked<'_> {
-    fn name(&self) -> &'static str {
-        self.inner.name()
-    }
-
-    fn strategy(&self) -> Option<mca_cueing::nmpc::WarmStart> {
-        self.inner.strategy()
-    }
-
-    fn mode(&self) -> Option<mca_implicit::Mode> {
-        self.inner.mode()
-    }
-
-    fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
-        let rep = self.inner.step(x, reference, u);
-        if self.step.is_multiple_of(self.every) {
-            if rep.status == StepStatus::Converged && self.inner.mode() == Some(Mode::Sqp) {
-                self.check();
-            } else {
-                self.stats.unchecked += 1;
-            }
-        }
-        self.step += 1;
-        rep
-    }
-
-    fn reset(&mut self) {
-        self.inner.reset();
-    }
-
-    fn fallback(&mut self, rung: Rung, x: &State, u: &mut Input) -> bool {
-        self.inner.fallback(rung, x, u)
-    }
-
-    fn nmpc_solver_mut(&mut self) -> Option<&mut mca_implicit::NmpcSolver> {
-        self.inner.nmpc_solver_mut()
-    }
-
-    fn force_deadline(&mut self, on: bool) {
-        self.inner.force_deadline(on);
     }
 }

@@ -22,7 +22,7 @@
 //! let model = PlatformModel::new(&cfg.model());
 //! let faults = Faults::none();
 //! let setup = Setup { model: &model, reference: &r, x0: State::zeros(), preview: 50, faults: &faults };
-//! let trace = mca_sim::simulate(&mut c, &mut sup, &setup, |_| {});
+//! let trace = mca_sim::simulate(&mut c, &mut sup, &setup, |_, _, _| {});
 //! assert_eq!(trace.rows.len(), 200);
 //! ```
 #![warn(missing_docs)]
@@ -216,18 +216,19 @@ impl ClosedLoop {
 }
 
 /// Runs `controller` under `supervisor` in closed loop over the whole reference; `on_step` is
-/// called after every step with its index (for a progress bar).
+/// called after every step with its index, its row and the controller (for a progress bar, or a
+/// check of the step's solution: [`check::Checker`]), outside the step's timing.
 pub fn simulate(
     controller: &mut dyn Controller,
     supervisor: &mut Supervisor,
     setup: &Setup,
-    mut on_step: impl FnMut(usize),
+    mut on_step: impl FnMut(usize, &Row, &mut dyn Controller),
 ) -> Trace {
     let mut rows = Vec::with_capacity(setup.reference.len());
     let mut lp = ClosedLoop::new(setup);
     while let Some(row) = lp.step(controller, supervisor, setup, Request::None) {
+        on_step(rows.len(), &row, controller);
         rows.push(row);
-        on_step(rows.len() - 1);
     }
     let events = rows.iter().filter_map(|r| r.transition).collect();
     Trace {

@@ -42,14 +42,15 @@ pub fn supervisor(cfg: &Config) -> Result<Supervisor, RunError> {
     Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or(RunError::NoSupervisor)
 }
 
-/// Runs `controller` under the configuration's supervisor on `reference` with `faults`.
+/// Runs `controller` under the configuration's supervisor on `reference` with `faults`;
+/// `on_step` as in [`crate::simulate`].
 pub fn run(
     cfg: &Config,
     controller: &mut dyn Controller,
     label: &str,
     reference: &Reference,
     faults: &Faults,
-    on_step: impl FnMut(usize),
+    on_step: impl FnMut(usize, &crate::Row, &mut dyn Controller),
 ) -> Result<(Trace, Summary), RunError> {
     if reference.len() > MAX_RUN_STEPS {
         return Err(RunError::TooLong {

@@ -1,4 +1,4 @@
-//! `Checked`: every converged step's solution checked against Clarabel in a closed loop. It must
+//! `Checker`: every converged step's solution checked against Clarabel in a closed loop. It must
 //! pass on the default solver, find a solver whose tolerance is too loose, and leave runs it
 //! cannot check (rti, a controller without a solver) unchecked.
 
@@ -7,7 +7,7 @@ use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::Controller;
 use mca_implicit::{Mode, NmpcSettings};
 use mca_scenarios::Scenario;
-use mca_sim::check::{CheckStats, Checked, CHECK_TOLERANCE};
+use mca_sim::check::{CheckStats, Checker, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
 use mca_sim::Config;
 
@@ -29,10 +29,12 @@ fn checked_run(c: &mut dyn Controller) -> (CheckStats, usize) {
     let r = Scenario::MultiEvent { duration_s: 1.5 }
         .reference(cfg.platform.ts_s)
         .unwrap();
-    let mut checked = Checked::new(c, 1);
-    let (trace, _) =
-        mca_sim::runner::run(&cfg, &mut checked, "check", &r, &Faults::none(), |_| {}).unwrap();
-    (checked.stats, trace.rows.len())
+    let mut checker = Checker::new(1);
+    let (trace, _) = mca_sim::runner::run(&cfg, c, "check", &r, &Faults::none(), |k, row, c| {
+        checker.after_step(k, row, c)
+    })
+    .unwrap();
+    (checker.stats, trace.rows.len())
 }
 
 #[test]

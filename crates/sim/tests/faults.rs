@@ -58,7 +58,7 @@ fn run(c: &mut dyn Controller, scenario: Scenario, faults: &Faults) -> (Trace, S
         preview: cfg.horizon(),
         faults,
     };
-    let trace = simulate(c, &mut sup, &setup, |_| {});
+    let trace = simulate(c, &mut sup, &setup, |_, _, _| {});
     let mut s = SafetyStats::new(&Constraints::new(&cfg.model()), cfg.supervisor.tolerance);
     for row in &trace.rows {
         s.push(&model, &row.x, &row.u, row.rung, row.admissible);

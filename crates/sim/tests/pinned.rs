@@ -25,7 +25,8 @@ fn run(c: &mut dyn Controller) -> Summary {
     let r = Scenario::MultiEvent { duration_s: 20.0 }
         .reference(cfg.platform.ts_s)
         .unwrap();
-    let (_, s) = mca_sim::runner::run(&cfg, c, "multi-event", &r, &Faults::none(), |_| {}).unwrap();
+    let (_, s) =
+        mca_sim::runner::run(&cfg, c, "multi-event", &r, &Faults::none(), |_, _, _| {}).unwrap();
     // every pinned figure was measured with every command inside the hard limits
     assert_eq!(s.steps, 2000);
     assert!(

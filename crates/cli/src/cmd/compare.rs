@@ -11,7 +11,7 @@ use mca_implicit::{Mode, NmpcSettings};
 use crate::args::{CompareArgs, GridArg};
 use crate::common::{load_config, progress, table_for, CliResult};
 use mca_scenarios::Scenario;
-use mca_sim::check::{CheckStats, Checked, CHECK_TOLERANCE};
+use mca_sim::check::{CheckStats, Checker, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
 use mca_sim::metrics::{percentile, Summary};
 use mca_sim::Config;
@@ -178,14 +178,14 @@ pub fn run_one(
     let mut c = HybridController::new(&cfg.cueing(), settings, strategy, table.clone())?;
     let label = scenario.label();
     let none = Faults::none();
-    let (trace, summary, check) = if let Some(every) = check_every {
-        let mut checked = Checked::new(&mut c, every);
-        let (t, s) = mca_sim::runner::run(cfg, &mut checked, &label, &reference, &none, |_| {})?;
-        (t, s, Some(checked.stats))
-    } else {
-        let (t, s) = mca_sim::runner::run(cfg, &mut c, &label, &reference, &none, |_| {})?;
-        (t, s, None)
-    };
+    let mut checker = check_every.map(Checker::new);
+    let (trace, summary) =
+        mca_sim::runner::run(cfg, &mut c, &label, &reference, &none, |k, row, c| {
+            if let Some(ch) = checker.as_mut() {
+                ch.after_step(k, row, c);
+            }
+        })?;
+    let check = checker.map(|c| c.stats);
     let col = |f: &dyn Fn(&mca_sim::Row) -> Option<f64>| trace.rows.iter().filter_map(f).collect();
     let result = RunResult {
         summary,

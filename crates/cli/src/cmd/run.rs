@@ -44,7 +44,7 @@ pub fn command(args: &RunArgs) -> CliResult<()> {
         &label,
         &reference,
         &faults,
-        |k| {
+        |k, _, _| {
             if k % 64 == 0 {
                 pb.set_position(k as u64)
             }
