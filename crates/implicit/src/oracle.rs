@@ -241,7 +241,7 @@ pub struct SolutionCheck {
 /// The check's measure is the objective, not the step: the OCP has directions along which its
 /// objective hardly changes (a converged solve and Clarabel differed by 6e-4 m/s^2 in a first
 /// input at a cost difference of 1e-8, 5e-9 of the objective), while a solve stopped short
-/// leaves 1e-3 to 10^3 of the objective to gain.
+/// left 3e-3 to 0.9 of the objective to gain (multi-event, stopped after one SQP iteration).
 pub fn check_solution(solver: &mut NmpcSolver) -> SolutionCheck {
     const NX: usize = mca_model::NX;
     let n = solver.horizon();

@@ -1,11 +1,11 @@
 //! Every step's solution checked by an independent solver (`mca compare --check`).
 //!
 //! [`Checker`] runs after each step (outside its timing): where the step's solve converged, it
-//! hands the solver's point to [`mca_implicit::oracle::check_solution`], which solves the QP at that point with
-//! Clarabel. At a KKT point of the OCP that QP's solution is the zero step; the objective
-//! Clarabel's step gains is how far the returned point is from the optimum of the OCP's local
-//! model. A gain above [`CHECK_TOLERANCE`] of the objective counts as a failed check. Off the real-time
-//! path: it allocates, and a check takes longer than the solve.
+//! hands the solver's point to [`mca_implicit::oracle::check_solution`], which solves the QP at
+//! that point with Clarabel. At a KKT point of the OCP that QP's solution is the zero step; the
+//! objective Clarabel's step gains is how far the returned point is from the optimum of the OCP's
+//! local model. A gain above [`CHECK_TOLERANCE`] of the objective counts as a failed check. Off
+//! the real-time path: it allocates, and a check takes longer than the solve.
 
 use mca_cueing::{Controller, StepStatus};
 use mca_implicit::oracle::check_solution;
@@ -15,7 +15,7 @@ use crate::Row;
 
 /// The largest suboptimality ([`mca_implicit::oracle::SolutionCheck::suboptimality`]) a checked
 /// solution may show, relative to `1 + objective`. Measured on multi-event: converged solves at
-/// most 4e-7; solves stopped after one SQP iteration 2e-3 to 10^3.
+/// most 4e-7; solves stopped after one SQP iteration 3e-3 to 0.9.
 pub const CHECK_TOLERANCE: f64 = 1e-5;
 
 /// What the checks of a run found.
@@ -23,8 +23,8 @@ pub const CHECK_TOLERANCE: f64 = 1e-5;
 pub struct CheckStats {
     /// Steps whose converged solution was checked.
     pub checked: usize,
-    /// Steps due for a check but not checked: the solve did not converge (its status says why), the mode is `rti`
-    /// (one QP a step, not a solution), or no solver.
+    /// Steps due for a check but not checked: the solve did not converge (its status says why),
+    /// the mode is `rti` (one QP a step, not a solution), or no solver.
     pub unchecked: usize,
     /// Checks Clarabel could not solve (counted as failed).
     pub oracle_failures: usize,
