@@ -4,8 +4,9 @@
 //! hands the solver's point to [`mca_implicit::oracle::check_solution`], which solves the QP at
 //! that point with Clarabel. At a KKT point of the OCP that QP's solution is the zero step; the
 //! objective Clarabel's step gains is how far the returned point is from the optimum of the OCP's
-//! local model. A gain above [`CHECK_TOLERANCE`] of the objective counts as a failed check. Off
-//! the real-time path: it allocates, and a check takes longer than the solve.
+//! local model. A gain above [`CHECK_TOLERANCE`] of the objective counts as a failed check, unless
+//! Clarabel's step is within [`CHECK_STEP_TOLERANCE`] in every entry (one point). Off the
+//! real-time path: it allocates, and a check takes longer than the solve.
 
 use mca_cueing::{Controller, StepStatus};
 use mca_implicit::oracle::check_solution;
@@ -18,6 +19,13 @@ use crate::Row;
 /// most 4e-7; solves stopped after one SQP iteration 3e-3 to 0.9.
 pub const CHECK_TOLERANCE: f64 = 1e-5;
 
+/// The largest entry of Clarabel's step (any input or state, over the horizon) with which a
+/// check passes whatever its suboptimality: the two solutions are then one point. The active-set
+/// QP keeps soft rows hard, and its solutions can end 1e-9 outside a soft side, where the
+/// penalty's slope (1000 times the row's weight) makes Clarabel's step of 5e-8 gain 1.6e-5 of a
+/// small objective (multi-event, shift); a solve stopped short moves by 1e-3 or more.
+pub const CHECK_STEP_TOLERANCE: f64 = 1e-6;
+
 /// What the checks of a run found.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct CheckStats {
@@ -28,8 +36,12 @@ pub struct CheckStats {
     pub unchecked: usize,
     /// Checks Clarabel could not solve (counted as failed).
     pub oracle_failures: usize,
-    /// Checks whose suboptimality exceeded [`CHECK_TOLERANCE`] (failures included).
+    /// Checks failed: suboptimality above [`CHECK_TOLERANCE`] with a step above
+    /// [`CHECK_STEP_TOLERANCE`], or Clarabel's failure.
     pub failed: usize,
+    /// Checks passed as one point (a step within [`CHECK_STEP_TOLERANCE`]) whose suboptimality
+    /// exceeded [`CHECK_TOLERANCE`].
+    pub equal_points: usize,
     /// The largest suboptimality over the checks.
     pub max_suboptimality: f64,
     /// The largest step in the first input (the command) over the checks.
@@ -92,8 +104,13 @@ impl Checker {
             s.worst_step = Some(k);
             return;
         }
-        if c.suboptimality.is_nan() || c.suboptimality > CHECK_TOLERANCE {
+        let gains = c.suboptimality.is_nan() || c.suboptimality > CHECK_TOLERANCE;
+        let step = c.max_input_step.max(c.max_state_step);
+        let moves = step.is_nan() || step > CHECK_STEP_TOLERANCE;
+        if gains && moves {
             s.failed += 1;
+        } else if gains {
+            s.equal_points += 1;
         }
         if c.suboptimality > s.max_suboptimality || s.worst_step.is_none() {
             s.worst_step = Some(k);

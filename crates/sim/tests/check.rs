@@ -5,28 +5,37 @@
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::Controller;
-use mca_implicit::{Mode, NmpcSettings};
+use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
 use mca_scenarios::Scenario;
 use mca_sim::check::{CheckStats, Checker, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
 use mca_sim::Config;
 
 fn nmpc(mode: Mode, tol: Option<f64>) -> NmpcController {
+    nmpc_with(mode, tol, QpSolverKind::Ipm, WarmStart::Cold)
+}
+
+fn nmpc_with(mode: Mode, tol: Option<f64>, qp: QpSolverKind, s: WarmStart) -> NmpcController {
     let cfg = Config::default();
     let mut settings = NmpcSettings {
         mode,
+        qp_solver: qp,
         ..NmpcSettings::from_config(&cfg.nmpc)
     };
     if let Some(t) = tol {
         settings.tol = t;
     }
-    NmpcController::new(&cfg.cueing(), settings, WarmStart::Cold).unwrap()
+    NmpcController::new(&cfg.cueing(), settings, s).unwrap()
 }
 
 /// The multi-event scenario's first 1.5 s (the braking event from 1 s on), checked every step.
 fn checked_run(c: &mut dyn Controller) -> (CheckStats, usize) {
+    checked_run_for(c, 1.5)
+}
+
+fn checked_run_for(c: &mut dyn Controller, duration_s: f64) -> (CheckStats, usize) {
     let cfg = Config::default();
-    let r = Scenario::MultiEvent { duration_s: 1.5 }
+    let r = Scenario::MultiEvent { duration_s }
         .reference(cfg.platform.ts_s)
         .unwrap();
     let mut checker = Checker::new(1);
@@ -44,6 +53,17 @@ fn converged_solutions_pass() {
     assert_eq!(s.checked, steps, "{s:?}");
     assert!(s.passed(), "{s:?}");
     assert!(s.max_suboptimality <= CHECK_TOLERANCE / 10.0, "{s:?}");
+}
+
+/// The active-set QP's solutions on the braking event (shift) pass too (its solutions can end
+/// 1e-9 outside a soft side, the case [`mca_sim::check::CHECK_STEP_TOLERANCE`] is for).
+#[test]
+fn active_set_solutions_pass() {
+    let mut c = nmpc_with(Mode::Sqp, None, QpSolverKind::ActiveSet, WarmStart::Shift);
+    let (s, steps) = checked_run_for(&mut c, 1.8);
+    assert_eq!(s.checked, steps, "{s:?}");
+    assert!(s.passed(), "{s:?}");
+    assert!(s.max_input_step <= 1e-3, "{s:?}");
 }
 
 #[test]

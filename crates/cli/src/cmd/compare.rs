@@ -11,7 +11,7 @@ use mca_implicit::{Mode, NmpcSettings};
 use crate::args::{CompareArgs, GridArg};
 use crate::common::{load_config, progress, table_for, CliResult};
 use mca_scenarios::Scenario;
-use mca_sim::check::{CheckStats, Checker, CHECK_TOLERANCE};
+use mca_sim::check::{CheckStats, Checker, CHECK_STEP_TOLERANCE, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
 use mca_sim::metrics::{percentile, Summary};
 use mca_sim::Config;
@@ -251,13 +251,13 @@ pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<(
 /// `check.csv`: the checks against Clarabel, one row per run.
 pub fn write_check_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<()> {
     let mut s = String::from(
-        "scenario,strategy,qp,steps,checked,unchecked,failed,oracle_failures,max_suboptimality,max_first_input_step,max_input_step,max_state_step,worst_step,iterations_max,cap_hits,stalls\n",
+        "scenario,strategy,qp,steps,checked,unchecked,failed,equal_points,oracle_failures,max_suboptimality,max_first_input_step,max_input_step,max_state_step,worst_step,iterations_max,cap_hits,stalls\n",
     );
     for (qp, r) in rows {
         let (m, c) = (&r.summary, r.check.unwrap_or_default());
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},{},{},{}",
             m.scenario,
             m.strategy.map_or("", WarmStart::as_str),
             qp,
@@ -265,6 +265,7 @@ pub fn write_check_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Re
             c.checked,
             c.unchecked,
             c.failed,
+            c.equal_points,
             c.oracle_failures,
             c.max_suboptimality,
             c.max_first_input_step,
@@ -282,10 +283,10 @@ pub fn write_check_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Re
 /// The checks pooled per qp solver and strategy, for compare.md.
 pub fn check_markdown(rows: &[(String, RunResult)]) -> String {
     let mut s = format!(
-        "Converged solutions checked against Clarabel (the QP at the returned point, solved independently; a check fails where its optimum lies more than {CHECK_TOLERANCE:e} of the objective below the point). Clarabel's step is given too: the objective is nearly flat along some directions, so the step can be 1e-3 where the objectives agree to 1e-8.\n\n"
+        "Converged solutions checked against Clarabel (the QP at the returned point, solved independently; a check fails where its optimum lies more than {CHECK_TOLERANCE:e} of the objective below the point, unless Clarabel's step is within {CHECK_STEP_TOLERANCE:e} in every entry: one point, counted as `equal points`). Clarabel's step is given too: the objective is nearly flat along some directions, so the step can be 1e-3 where the objectives agree to 1e-8.\n\n"
     );
-    s.push_str("| qp | strategy | steps checked | not converged | failed | largest suboptimality | largest step: first input / any input / any state | SQP iterations max |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|\n");
+    s.push_str("| qp | strategy | steps checked | not converged | failed | equal points | largest suboptimality | largest step: first input / any input / any state | SQP iterations max |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|\n");
     let mut keys: Vec<(&str, WarmStart)> = Vec::new();
     for (q, r) in rows {
         if let Some(st) = r.summary.strategy {
@@ -305,6 +306,7 @@ pub fn check_markdown(rows: &[(String, RunResult)]) -> String {
             c.checked += rc.checked;
             c.unchecked += rc.unchecked;
             c.failed += rc.failed;
+            c.equal_points += rc.equal_points;
             c.max_suboptimality = c.max_suboptimality.max(rc.max_suboptimality);
             c.max_first_input_step = c.max_first_input_step.max(rc.max_first_input_step);
             c.max_input_step = c.max_input_step.max(rc.max_input_step);
@@ -313,11 +315,12 @@ pub fn check_markdown(rows: &[(String, RunResult)]) -> String {
         }
         let _ = writeln!(
             s,
-            "| {q} | {} | {} | {} | {} | {:.1e} | {:.1e} / {:.1e} / {:.1e} | {it_max:.0} |",
+            "| {q} | {} | {} | {} | {} | {} | {:.1e} | {:.1e} / {:.1e} / {:.1e} | {it_max:.0} |",
             st.as_str(),
             c.checked,
             c.unchecked,
             c.failed,
+            c.equal_points,
             c.max_suboptimality,
             c.max_first_input_step,
             c.max_input_step,
