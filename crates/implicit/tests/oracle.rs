@@ -79,3 +79,48 @@ fn a_converged_solve_passes_and_a_short_one_fails() {
     assert!(c.solved);
     assert!(c.suboptimality >= 1e-3, "{c:?}");
 }
+
+/// Why the check lets a step within 1e-6 pass (docs/decisions.md D27): the active-set QP keeps
+/// soft rows hard, and on the multi-event braking with a lateral reference of -0.8 times the
+/// longitudinal (shift) some of its converged solutions end 1e-10 to 1e-9 outside a soft side,
+/// where Clarabel's tiny step gains more than 1e-5 of the objective at the penalty's slope. Every
+/// solution there passes the check's criterion, and such one-point cases occur.
+#[test]
+fn active_set_solutions_outside_a_soft_side_by_1e_9_are_one_point() {
+    use mca_implicit::QpSolverKind;
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
+    let settings = NmpcSettings {
+        mode: Mode::Sqp,
+        qp_solver: QpSolverKind::ActiveSet,
+        ..NmpcSettings::from_config(&nmpc)
+    };
+    let mut s = NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
+    let model = mca_model::PlatformModel::new(&cfg);
+    let n = s.horizon();
+    let refs: Vec<Output> = (0..800)
+        .map(|k| {
+            let v = mca_scenarios::multi_event(k as f64 * 0.01);
+            Output::new(v, -0.8 * v)
+        })
+        .collect();
+    let mut x = State::zeros();
+    let mut one_point = 0;
+    for k in 0..700 {
+        s.warm_start(&x, Guess::Shift);
+        let rep = s.solve(&x, &refs[k..k + n + 1]);
+        assert_eq!(rep.status, SolveStatus::Converged, "step {k}");
+        if k >= 150 {
+            let c = check_solution(&mut s);
+            let step = c.max_input_step.max(c.max_state_step);
+            assert!(c.suboptimality <= 1e-5 || step <= 1e-6, "step {k}: {c:?}");
+            if c.suboptimality > 1e-5 {
+                one_point += 1;
+            }
+        }
+        x = model.step(&x, &s.inputs()[0]);
+    }
+    assert!(
+        one_point > 0,
+        "no active-set solution needed the step criterion"
+    );
+}
