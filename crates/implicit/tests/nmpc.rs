@@ -1,7 +1,11 @@
 //! The NMPC's solutions against the optimality conditions of the OCP, checked independently
 //! (finite differences of the stage cost and of the constraint values).
 
+mod common;
+
 use std::time::Duration;
+
+use common::demanding_state;
 
 use mca_implicit::qp::{QpStage, VecZ, NZ};
 use mca_implicit::NmpcConfig;
@@ -15,18 +19,6 @@ fn solver(mode: Mode) -> NmpcSolver {
         ..NmpcSettings::from_config(&nmpc)
     };
     NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
-}
-
-/// A state near the workspace boundary, moving outwards: the circles and the braking
-/// constraints are active in the solution.
-fn demanding_state() -> State {
-    let mut x = State::zeros();
-    x[ix::S_LONG] = 0.25;
-    x[ix::S_LAT] = 0.2;
-    x[ix::V_LONG] = 0.05;
-    x[ix::THETA_LONG] = 0.05;
-    x[ix::OMEGA_LONG] = 0.02;
-    x
 }
 
 fn stage_z(s: &NmpcSolver, k: usize) -> VecZ {

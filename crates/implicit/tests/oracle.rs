@@ -6,30 +6,27 @@
 mod common;
 
 use clarabel::solver::SolverStatus;
+use common::demanding_state;
 use mca_implicit::oracle::{check_solution, clarabel_solve};
-use mca_implicit::{Guess, Mode, NmpcConfig, NmpcProblem, NmpcSettings, NmpcSolver, SolveStatus};
-use mca_model::{ix, ModelConfig, Output, State};
+use mca_implicit::{
+    Guess, Mode, NmpcConfig, NmpcProblem, NmpcSettings, NmpcSolver, QpSolverKind, SolveStatus,
+};
+use mca_model::{ModelConfig, Output, State};
 use proptest::prelude::*;
 
 fn solver(max_iterations: u32) -> NmpcSolver {
+    solver_with(max_iterations, QpSolverKind::Ipm)
+}
+
+fn solver_with(max_iterations: u32, qp_solver: QpSolverKind) -> NmpcSolver {
     let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
     let settings = NmpcSettings {
         mode: Mode::Sqp,
         max_iterations,
+        qp_solver,
         ..NmpcSettings::from_config(&nmpc)
     };
     NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
-}
-
-/// Near the workspace's edge, moving outwards (circles and braking rows active).
-fn demanding_state() -> State {
-    let mut x = State::zeros();
-    x[ix::S_LONG] = 0.25;
-    x[ix::S_LAT] = 0.2;
-    x[ix::V_LONG] = 0.05;
-    x[ix::THETA_LONG] = 0.05;
-    x[ix::OMEGA_LONG] = 0.02;
-    x
 }
 
 proptest! {
@@ -87,15 +84,9 @@ fn a_converged_solve_passes_and_a_short_one_fails() {
 /// solution there passes the check's criterion, and such one-point cases occur.
 #[test]
 fn active_set_solutions_outside_a_soft_side_by_1e_9_are_one_point() {
-    use mca_implicit::QpSolverKind;
-    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
-    let settings = NmpcSettings {
-        mode: Mode::Sqp,
-        qp_solver: QpSolverKind::ActiveSet,
-        ..NmpcSettings::from_config(&nmpc)
-    };
-    let mut s = NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
-    let model = mca_model::PlatformModel::new(&cfg);
+    let cap = NmpcSettings::from_config(&NmpcConfig::default()).max_iterations;
+    let mut s = solver_with(cap, QpSolverKind::ActiveSet);
+    let model = mca_model::PlatformModel::new(&ModelConfig::default());
     let n = s.horizon();
     let refs: Vec<Output> = (0..800)
         .map(|k| {

@@ -423,3 +423,16 @@ fn dense_to_csc(m: &[Vec<f64>], upper: bool) -> CscMatrix<f64> {
     }
     CscMatrix::new(rows, cols, colptr, rowval, nzval)
 }
+
+/// A state near the workspace boundary, moving outwards: the circles and the braking
+/// constraints are active in the solution.
+pub fn demanding_state() -> mca_model::State {
+    use mca_model::ix;
+    let mut x = mca_model::State::zeros();
+    x[ix::S_LONG] = 0.25;
+    x[ix::S_LAT] = 0.2;
+    x[ix::V_LONG] = 0.05;
+    x[ix::THETA_LONG] = 0.05;
+    x[ix::OMEGA_LONG] = 0.02;
+    x
+}
