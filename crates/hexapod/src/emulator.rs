@@ -1,0 +1,207 @@
+//! The emulator plant: what the paper's E2M emulator stands for.
+//!
+//! The controller's commands drive the 12-state model, as on the model plant; between two
+//! control steps the model's state is followed at `substeps` nodes (its exact solution under the
+//! held command), the inverse kinematics of the pose it commands ([`Hexapod::mca_pose`]) gives
+//! each node's commanded leg lengths, and each leg's servo ([`Servo`]) follows them after the
+//! transport delay, between its end-stops and under its velocity and acceleration limits. The
+//! achieved pose is the forward kinematics of the servos' lengths (from the last pose), its
+//! velocity and acceleration those of the servos' rates ([`Hexapod::motion_of_legs`]), and the
+//! specific force felt is that of the achieved motion at the head, in full 3-D
+//! ([`Hexapod::head_specific_force`]).
+//!
+//! The controller sees the model's state (the motion it commanded), not the achieved one: the
+//! MCA plans on its own model, as an MCA in front of a motion system does; the achieved force
+//! measures what the actuators cost.
+
+use mca_model::config::Invalid;
+use mca_model::platform::{ChainCoefficients, CHANNELS};
+use mca_model::{Input, State};
+use nalgebra::Vector3;
+
+use crate::config::EmulatorConfig;
+use crate::kinematics::{Hexapod, KinematicsError, LegRates, Motion, Pose};
+use crate::servo::{LegLimits, LegState, Servo};
+
+/// What the emulator achieved at a sample time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EmulatorSample {
+    /// The six leg lengths, m.
+    pub legs: [f64; 6],
+    /// The leg lengths the model commanded at this time (before the delay), m.
+    pub commanded_legs: [f64; 6],
+    /// The achieved motion (`None` where the forward kinematics failed).
+    pub motion: Option<Motion>,
+    /// The specific force at the head in the head frame `[x, y, z]`, m/s^2 (NaN where the
+    /// forward kinematics failed).
+    pub force: Vector3<f64>,
+    /// End-stop strikes during the step that led here, all legs.
+    pub hits: u32,
+}
+
+/// The emulator's running state.
+#[derive(Clone, Debug)]
+pub struct Emulator {
+    hex: Hexapod,
+    servo: Servo,
+    limits: LegLimits,
+    g: f64,
+    /// The model's chain coefficients from a step's start to each node `1..=substeps`.
+    chains: Vec<ChainCoefficients>,
+    /// Commanded legs at the last `delay + 1` nodes (a ring; `head` is the oldest).
+    ring: Vec<[f64; 6]>,
+    head: usize,
+    /// The delayed command at the last node.
+    delayed: [f64; 6],
+    /// The model's command at the last node (undelayed).
+    commanded: [f64; 6],
+    legs: [LegState; 6],
+    pose: Pose,
+    hits_step: u32,
+    hits_per_leg: [u64; 6],
+    fk_failures: u64,
+}
+
+impl Emulator {
+    /// An emulator at rest at the pose of `x0`, for control steps of `ts` s, the model's lag
+    /// `tau` s and gravity `g`.
+    pub fn new(
+        hex: &Hexapod,
+        cfg: &EmulatorConfig,
+        ts: f64,
+        tau: f64,
+        g: f64,
+        x0: &State,
+    ) -> Result<Self, Invalid> {
+        cfg.validate()?;
+        let n = cfg.substeps as usize;
+        let dt = ts / n as f64;
+        let delay = (cfg.delay_ms * 1e-3 / dt).round() as usize;
+        let pose = hex.mca_pose(x0);
+        let legs0 = hex.legs(&pose);
+        let limits = LegLimits {
+            min: hex.leg_min,
+            max: hex.leg_max,
+            velocity: if cfg.saturate {
+                hex.leg_velocity_max
+            } else {
+                f64::INFINITY
+            },
+            acceleration: if cfg.saturate {
+                hex.leg_acceleration_max
+            } else {
+                f64::INFINITY
+            },
+        };
+        Ok(Self {
+            hex: hex.clone(),
+            servo: Servo::new(cfg.servo_hz, cfg.servo_damping, dt),
+            limits,
+            g,
+            chains: (1..=n)
+                .map(|j| ChainCoefficients::new(j as f64 * dt, tau))
+                .collect(),
+            ring: vec![legs0; delay + 1],
+            head: 0,
+            delayed: legs0,
+            commanded: legs0,
+            legs: legs0.map(|l| LegState {
+                length: l,
+                ..LegState::default()
+            }),
+            pose,
+            hits_step: 0,
+            hits_per_leg: [0; 6],
+            fk_failures: 0,
+        })
+    }
+
+    /// The hexapod.
+    pub fn hexapod(&self) -> &Hexapod {
+        &self.hex
+    }
+
+    /// The legs' servo states.
+    pub fn leg_states(&self) -> &[LegState; 6] {
+        &self.legs
+    }
+
+    /// End-stop strikes so far, per leg.
+    pub fn hits_per_leg(&self) -> [u64; 6] {
+        self.hits_per_leg
+    }
+
+    /// Samples whose forward kinematics failed so far.
+    pub fn fk_failures(&self) -> u64 {
+        self.fk_failures
+    }
+
+    /// What is achieved now: the legs, the achieved motion and the specific force at the head.
+    pub fn sample(&mut self) -> EmulatorSample {
+        let legs = self.legs.map(|s| s.length);
+        let rates = LegRates {
+            velocity: self.legs.map(|s| s.velocity),
+            acceleration: self.legs.map(|s| s.acceleration),
+        };
+        let motion = match self.hex.motion_of_legs(&legs, &rates, &self.pose) {
+            Ok(m) => {
+                self.pose = m.pose;
+                Some(m)
+            }
+            Err(KinematicsError::Singular)
+            | Err(KinematicsError::NoConvergence { .. })
+            | Err(KinematicsError::NonFinite) => {
+                self.fk_failures += 1;
+                None
+            }
+        };
+        EmulatorSample {
+            legs,
+            commanded_legs: self.commanded,
+            force: motion.map_or(Vector3::repeat(f64::NAN), |m| {
+                self.hex.head_specific_force(&m, self.g)
+            }),
+            motion,
+            hits: self.hits_step,
+        }
+    }
+
+    /// Follows the model from `x` under the held command `u` over one control step.
+    pub fn advance(&mut self, x: &State, u: &Input) {
+        self.hits_step = 0;
+        for j in 0..self.chains.len() {
+            let xj = propagate(x, u, &self.chains[j]);
+            let c = self.hex.legs(&self.hex.mca_pose(&xj));
+            self.commanded = c;
+            // the ring holds the last delay + 1 nodes: the oldest is the delayed command
+            self.ring[self.head] = c;
+            self.head = (self.head + 1) % self.ring.len();
+            let out = self.ring[self.head];
+            for (i, leg) in self.legs.iter_mut().enumerate() {
+                if self.servo.step(leg, self.delayed[i], out[i], &self.limits) {
+                    self.hits_step += 1;
+                    self.hits_per_leg[i] += 1;
+                }
+            }
+            self.delayed = out;
+        }
+    }
+}
+
+/// The model's exact state a time after `x` under the held command `u` (the chain coefficients
+/// of that time).
+fn propagate(x: &State, u: &Input, c: &ChainCoefficients) -> State {
+    let mut out = *x;
+    for ch in CHANNELS {
+        for (q, r, a, ui) in [
+            (ch.theta, ch.omega, ch.a_rot, ch.u_rot),
+            (ch.s, ch.v, ch.a_tran, ch.u_tran),
+        ] {
+            let [nq, nr, na] = c.advance([x[q], x[r], x[a]], u[ui]);
+            out[q] = nq;
+            out[r] = nr;
+            out[a] = na;
+        }
+    }
+    out
+}
