@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::{Args, Subcommand, ValueEnum};
 use mca_cueing::nmpc::WarmStart;
 use mca_implicit::{Mode, QpSolverKind};
+use mca_sim::runner::Plant;
 
 #[derive(Subcommand, Debug)]
 pub enum TrackAction {
@@ -194,6 +195,10 @@ pub struct RunArgs {
     /// `solver-slow@T:DURATION`, `state-jump@T:VALUE` (T and DURATION in s, VALUE in m/s^2 or m).
     #[arg(long)]
     pub faults: Option<String>,
+    /// What the commands move: the 12-state model, or the hexapod's emulator (legs as servos,
+    /// `[hexapod]` and `[emulator]`).
+    #[arg(long, value_enum, default_value_t = Plant::Model)]
+    pub plant: Plant,
     /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,

@@ -290,3 +290,64 @@ pub fn tracking_svg(path: &Path, title: &str, trace: &Trace, cons: &Constraints)
     root.present()?;
     Ok(())
 }
+
+/// The emulator plant's legs: each leg's length against its end-stops, and per channel the
+/// reference, the model's `y(x)` and the specific force achieved at the head.
+pub fn legs_svg(path: &Path, title: &str, trace: &Trace, hex: &mca_hexapod::Hexapod) -> PlotResult {
+    let root = SVGBackend::new(path, (1400, 1200)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 20))?;
+    let areas = root.split_evenly((3, 1));
+    let col = |f: &dyn Fn(&mca_sim::Row) -> f64| -> Vec<(f64, f64)> {
+        drawable(trace.rows.iter().map(|r| (r.t, f(r))))
+    };
+    let colours = [BLUE, GREEN_, ORANGE, BLACK, MAGENTA, CYAN];
+    let names = ["leg 1", "leg 2", "leg 3", "leg 4", "leg 5", "leg 6"];
+    let series = (0..6)
+        .map(|i| {
+            (
+                names[i],
+                colours[i],
+                col(&|r| r.plant.map_or(f64::NAN, |p| p.legs[i])),
+            )
+        })
+        .collect();
+    draw_panel(
+        &areas[0],
+        &Panel {
+            title: "leg lengths against their end-stops",
+            y_label: "L (m)",
+            series,
+            limits: Some((hex.leg_min, hex.leg_max)),
+        },
+    )?;
+    for ch in 0..2 {
+        draw_panel(
+            &areas[1 + ch],
+            &Panel {
+                title: if ch == 0 {
+                    "longitudinal specific force: achieved at the head"
+                } else {
+                    "lateral specific force: achieved at the head"
+                },
+                y_label: if ch == 0 {
+                    "f_long (m/s^2)"
+                } else {
+                    "f_lat (m/s^2)"
+                },
+                series: vec![
+                    ("reference", BLACK, col(&|r| r.f_ref[ch])),
+                    ("model y(x)", BLUE, col(&|r| r.f[ch])),
+                    (
+                        "emulator",
+                        ORANGE,
+                        col(&|r| r.plant.map_or(f64::NAN, |p| p.f[ch])),
+                    ),
+                ],
+                limits: None,
+            },
+        )?;
+    }
+    root.present()?;
+    Ok(())
+}

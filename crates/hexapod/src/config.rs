@@ -81,7 +81,7 @@ section! {
         /// Transport delay from command to servo, ms (rounded to whole substeps).
         pub delay_ms: f64,
         /// Servo integration substeps per control step (the command is interpolated linearly
-        /// between them).
+        /// between them; `2 pi servo_hz Ts / substeps` must stay at most 0.2).
         pub substeps: u32,
         /// Saturate each leg's velocity and acceleration at `[hexapod]`'s limits (false: an ideal
         /// servo; the end-stops always hold).
@@ -107,11 +107,11 @@ impl EmulatorConfig {
         check_key!(in_range, "emulator": self.servo_hz, 1e-3, 1e4, "Hz")?;
         check_key!(in_range, "emulator": self.servo_damping, 1e-3, 10.0, "")?;
         check_key!(in_range, "emulator": self.delay_ms, 0.0, 1000.0, "ms")?;
-        if !(1..=1000).contains(&self.substeps) {
+        if !(1..=10_000).contains(&self.substeps) {
             return Err(Invalid::new(
                 "emulator.substeps",
                 self.substeps,
-                "must be between 1 and 1000",
+                "must be between 1 and 10000",
             ));
         }
         Ok(())

@@ -23,6 +23,9 @@ use crate::config::EmulatorConfig;
 use crate::kinematics::{Hexapod, KinematicsError, LegRates, Motion, Pose};
 use crate::servo::{LegLimits, LegState, Servo};
 
+/// The largest `2 pi servo_hz Ts / substeps` an emulator accepts.
+pub const MAX_W_DT: f64 = 0.2;
+
 /// What the emulator achieved at a sample time.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EmulatorSample {
@@ -77,6 +80,20 @@ impl Emulator {
         let n = cfg.substeps as usize;
         let dt = ts / n as f64;
         let delay = (cfg.delay_ms * 1e-3 / dt).round() as usize;
+        // the command is linear between nodes: its kinks excite the servo's acceleration by
+        // about `(w dt)^2` of the command's (measured: 2.7e-4 m/s^2 of leg acceleration at
+        // w dt = 0.063, 1.2e-2 at 0.63), which the specific force at the head carries
+        let w_dt = 2.0 * std::f64::consts::PI * cfg.servo_hz * dt;
+        if w_dt > MAX_W_DT {
+            return Err(Invalid::new(
+                "emulator.substeps",
+                cfg.substeps,
+                &format!(
+                    "is too few for emulator.servo_hz = {}: 2 pi servo_hz Ts / substeps is {w_dt:.3}, at most {MAX_W_DT}",
+                    cfg.servo_hz
+                ),
+            ));
+        }
         let pose = hex.mca_pose(x0);
         let legs0 = hex.legs(&pose);
         let limits = LegLimits {

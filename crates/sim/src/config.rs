@@ -3,13 +3,14 @@
 //! Each section is defined, defaulted and checked by the crate that uses it (the platform's in
 //! `mca-model`, `[nmpc]` in `mca-implicit`, `[explicit]` in `mca-table`, `[washout]`,
 //! `[supervisor]`, `[guard]` in `mca-cueing`, `[track]`, `[perception]`, `[drive]` in
-//! `mca-scenarios`); this module reads a TOML file into them, refuses an unknown key, a wrong type
+//! `mca-scenarios`, `[hexapod]`, `[emulator]` in `mca-hexapod`); this module reads a TOML file into them, refuses an unknown key, a wrong type
 //! or a value a section's checks refuse with an error that names the key (and the line for a
 //! parse error), and generates the configuration reference from the sections' documentation.
 
 use std::path::Path;
 
 use mca_cueing::config::{CueingConfig, GuardConfig, SupervisorConfig, WashoutConfig};
+use mca_hexapod::{EmulatorConfig, HexapodConfig};
 use mca_implicit::NmpcConfig;
 use mca_model::config::{
     inline, line_of, unit_of_doc, BrakingConfig, ConfigError, CostConfig, Described, Invalid,
@@ -49,12 +50,16 @@ section! {
         pub supervisor: SupervisorConfig,
         /// The input guard on the reference.
         pub guard: GuardConfig,
+        /// The hexapod under the cockpit: geometry and leg limits.
+        pub hexapod: HexapodConfig,
+        /// The emulator plant's leg servos (`--plant emulator`).
+        pub emulator: EmulatorConfig,
     }
 }
 
 impl Config {
     /// Every section: its name, its documentation and its fields' documentation.
-    pub fn sections() -> [SectionInfo; 12] {
+    pub fn sections() -> [SectionInfo; 14] {
         let fields = [
             PlatformConfig::FIELDS,
             LimitsConfig::FIELDS,
@@ -68,6 +73,8 @@ impl Config {
             DriveConfig::FIELDS,
             SupervisorConfig::FIELDS,
             GuardConfig::FIELDS,
+            HexapodConfig::FIELDS,
+            EmulatorConfig::FIELDS,
         ];
         // the sections' names and documentation are `Config`'s fields', in the same order
         std::array::from_fn(|i| {
@@ -182,7 +189,10 @@ impl Config {
         self.perception.validate()?;
         self.drive.validate()?;
         self.supervisor.validate()?;
-        self.guard.validate(self.platform.ts_s)
+        self.guard.validate(self.platform.ts_s)?;
+        self.hexapod.validate()?;
+        mca_hexapod::Hexapod::new(&self.hexapod)?;
+        self.emulator.validate()
     }
 
     /// The platform's sections (what the model, its constraints and the cost are made of).

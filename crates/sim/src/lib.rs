@@ -7,6 +7,11 @@
 //! reference, the achieved specific force `y(x_k)`, `x_k`, `u_k`, the step's reports and the
 //! wall-clock time of the supervised step; the plant moves to `x_{k+1} = Ad x_k + Bd u_k`.
 //!
+//! On the emulator plant ([`Setup::emulator`], `mca run --plant emulator`) the hexapod's legs
+//! follow the pose that motion commands ([`mca_hexapod::emulator`]): each row also records the
+//! legs, the specific force achieved at the head and the end-stop strikes, and the summary the
+//! figures against that force ([`metrics::EmulatorSummary`]).
+//!
 //! [`metrics::Summary`] holds the figures of spec section 6 and the supervisor's;
 //! [`metrics::SafetyStats`] the limits' violations and margins, as they stream.
 //!
@@ -21,7 +26,7 @@
 //! let mut sup = Supervisor::new(&cfg.cueing(), 50).unwrap();
 //! let model = PlatformModel::new(&cfg.model());
 //! let faults = Faults::none();
-//! let setup = Setup { model: &model, reference: &r, x0: State::zeros(), preview: 50, faults: &faults };
+//! let setup = Setup { model: &model, reference: &r, x0: State::zeros(), preview: 50, faults: &faults, emulator: None };
 //! let trace = mca_sim::simulate(&mut c, &mut sup, &setup, |_, _, _| {});
 //! assert_eq!(trace.rows.len(), 200);
 //! ```
@@ -39,6 +44,7 @@ use std::time::Instant;
 
 use mca_cueing::supervisor::{GuardFlags, Request, Rung, Supervisor, SupervisorState, Transition};
 use mca_cueing::{Controller, StepReport};
+use mca_hexapod::Emulator;
 use mca_model::{ix, Input, Output, PlatformModel, State};
 use mca_scenarios::Reference;
 
@@ -76,6 +82,20 @@ pub struct Row {
     pub fault: Option<usize>,
     /// Wall-clock time of the supervised step, us.
     pub solve_us: f64,
+    /// What the emulator achieved at the step's start (`None` on the model plant).
+    pub plant: Option<PlantSample>,
+}
+
+/// What the emulator plant achieved at a step's start.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlantSample {
+    /// The six leg lengths, m.
+    pub legs: [f64; 6],
+    /// The specific force at the head in the head frame, `[x, y]` (longitudinal, lateral),
+    /// m/s^2 (NaN where the forward kinematics failed).
+    pub f: Output,
+    /// End-stop strikes during the step that led here.
+    pub hits: u32,
 }
 
 /// What a closed-loop run needs besides the controller and the supervisor.
@@ -91,6 +111,9 @@ pub struct Setup<'a> {
     pub preview: usize,
     /// The faults to inject.
     pub faults: &'a Faults,
+    /// The emulator plant, at rest at `x0`'s pose (`None`: the model is the plant). Each run
+    /// starts from a copy of it.
+    pub emulator: Option<&'a Emulator>,
 }
 
 /// The closed loop, one step at a time (for runs that stream instead of recording).
@@ -103,6 +126,7 @@ pub struct ClosedLoop {
     stall_until: Option<(usize, usize)>,
     slow_until: Option<usize>,
     window: Vec<Output>,
+    emulator: Option<Emulator>,
 }
 
 impl ClosedLoop {
@@ -116,6 +140,7 @@ impl ClosedLoop {
             stall_until: None,
             slow_until: None,
             window: vec![Output::zeros(); setup.preview + 1],
+            emulator: setup.emulator.cloned(),
         }
     }
 
@@ -127,6 +152,11 @@ impl ClosedLoop {
     /// The plant's state.
     pub fn state(&self) -> &State {
         &self.x
+    }
+
+    /// The emulator plant's state, on that plant.
+    pub fn emulator(&self) -> Option<&Emulator> {
+        self.emulator.as_ref()
     }
 
     /// One step; `None` past the reference's end.
@@ -194,6 +224,16 @@ impl ClosedLoop {
             &mut self.u,
         );
         let solve_us = clock.elapsed().as_secs_f64() * 1e6;
+        let plant = self.emulator.as_mut().map(|e| {
+            let s = e.sample();
+            let sample = PlantSample {
+                legs: s.legs,
+                f: Output::new(s.force.x, s.force.y),
+                hits: s.hits,
+            };
+            e.advance(&self.x, &self.u);
+            sample
+        });
         let row = Row {
             t: k as f64 * ts,
             f_ref: self.window[0],
@@ -208,6 +248,7 @@ impl ClosedLoop {
             transition: sup.transition,
             fault,
             solve_us,
+            plant,
         };
         self.x = setup.model.step(&self.x, &self.u);
         self.k += 1;

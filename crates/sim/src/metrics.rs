@@ -8,6 +8,7 @@
 use mca_cueing::nmpc::WarmStart;
 use mca_cueing::supervisor::Rung;
 use mca_cueing::StepStatus;
+use mca_hexapod::Hexapod;
 use mca_implicit::Mode;
 use mca_model::{Constraints, Input, PlatformModel, State, StateConstraint};
 use serde::Serialize;
@@ -291,6 +292,9 @@ pub struct Summary {
     /// The limit with the largest violation (not in `summary.json`).
     #[serde(skip)]
     pub worst_constraint: Option<&'static str>,
+    /// The figures against the force the emulator achieved (only on that plant).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub emulator: Option<EmulatorSummary>,
 }
 
 /// What is needed to summarise a trace besides the trace.
@@ -312,6 +316,64 @@ pub struct SummaryContext<'a> {
     pub model: &'a PlatformModel,
     /// The supervisor's tolerance.
     pub tolerance: f64,
+    /// The hexapod of the emulator plant (its rows then carry what it achieved).
+    pub hexapod: Option<&'a Hexapod>,
+}
+
+/// The figures of a run on the emulator plant, against the specific force achieved at the head.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct EmulatorSummary {
+    /// RMSE of the achieved `f_long` against the reference, m/s^2.
+    pub rmse_long: Option<f64>,
+    /// RMSE of the achieved `f_lat` against the reference, m/s^2.
+    pub rmse_lat: Option<f64>,
+    /// Pearson correlation of the achieved `f_long` and the reference.
+    pub corr_long: Option<f64>,
+    /// Pearson correlation of the achieved `f_lat` and the reference.
+    pub corr_lat: Option<f64>,
+    /// RMSE of the achieved force against the model's `y(x)` (what the actuators and the 3-D
+    /// kinematics cost), `[long, lat]`, m/s^2.
+    pub rmse_to_model: [Option<f64>; 2],
+    /// Largest stroke use per leg, `|L - L0| / (stroke / 2)` (1: an end-stop).
+    pub stroke_use: [f64; 6],
+    /// End-stop strikes, all legs.
+    pub end_stop_hits: u64,
+    /// Samples whose forward kinematics failed (their force is not counted).
+    pub fk_failures: usize,
+}
+
+impl EmulatorSummary {
+    /// The figures of a trace's emulator rows.
+    pub fn of(trace: &Trace, hex: &Hexapod) -> Self {
+        let rows: Vec<&Row> = trace
+            .rows
+            .iter()
+            .filter(|r| r.plant.is_some_and(|p| p.f.iter().all(|v| v.is_finite())))
+            .collect();
+        let col = |f: &dyn Fn(&Row) -> f64| rows.iter().map(|r| f(r)).collect::<Vec<f64>>();
+        let achieved = |i: usize| col(&|r| r.plant.map_or(f64::NAN, |p| p.f[i]));
+        let (el, ea) = (achieved(0), achieved(1));
+        let (rl, ra) = (col(&|r| r.f_ref[0]), col(&|r| r.f_ref[1]));
+        let (ml, ma) = (col(&|r| r.f[0]), col(&|r| r.f[1]));
+        let mut stroke_use = [0.0f64; 6];
+        let mut hits = 0u64;
+        for p in trace.rows.iter().filter_map(|r| r.plant) {
+            for (s, l) in stroke_use.iter_mut().zip(p.legs) {
+                *s = s.max(hex.stroke_use(l));
+            }
+            hits += u64::from(p.hits);
+        }
+        Self {
+            rmse_long: rmse(&el, &rl),
+            rmse_lat: rmse(&ea, &ra),
+            corr_long: pearson(&el, &rl),
+            corr_lat: pearson(&ea, &ra),
+            rmse_to_model: [rmse(&el, &ml), rmse(&ea, &ma)],
+            stroke_use,
+            end_stop_hits: hits,
+            fk_failures: trace.rows.iter().filter(|r| r.plant.is_some()).count() - rows.len(),
+        }
+    }
 }
 
 /// The summary of a trace.
@@ -384,6 +446,7 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         explicit_misses: ctx.uses_table.then(|| count(&|r| r.report.explicit_miss)),
         clamped: count(&|r| r.report.clamped),
         worst_constraint: worst,
+        emulator: ctx.hexapod.map(|h| EmulatorSummary::of(trace, h)),
     }
 }
 
@@ -467,6 +530,7 @@ mod tests {
                 transition: None,
                 fault: None,
                 solve_us: [100.0, 20000.0, 50.0, 10.0][k as usize],
+                plant: None,
             });
         }
         let trace = Trace {
@@ -484,6 +548,7 @@ mod tests {
             deadline_us: 10_000.0,
             model: &model,
             tolerance: 1e-3,
+            hexapod: None,
         };
         let s = summarize(&trace, &cons, &ctx);
         // the state outside the limits (row 2) is not a command's

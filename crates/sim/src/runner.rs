@@ -4,6 +4,7 @@
 use crate::Config;
 use mca_cueing::supervisor::Supervisor;
 use mca_cueing::Controller;
+use mca_hexapod::{Emulator, Hexapod};
 use mca_model::{Constraints, PlatformModel, State};
 use mca_scenarios::Reference;
 
@@ -31,6 +32,43 @@ pub enum RunError {
          (check [braking] and [supervisor])"
     )]
     NoSupervisor,
+    /// The emulator plant could not be made of the configuration.
+    #[error("the emulator plant: {0}")]
+    Plant(String),
+}
+
+/// What the controller's commands move.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Plant {
+    /// The 12-state model itself.
+    #[default]
+    Model,
+    /// The hexapod's legs, each a servo, following the pose the model commands
+    /// ([`mca_hexapod::emulator`]).
+    Emulator,
+}
+
+impl Plant {
+    /// The name, as on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Plant::Model => "model",
+            Plant::Emulator => "emulator",
+        }
+    }
+}
+
+/// The hexapod and the emulator of a configuration, at rest at the pose of `x0`.
+pub fn emulator(cfg: &Config, x0: &State) -> Result<(Hexapod, Emulator), RunError> {
+    let err = |e: mca_model::config::Invalid| {
+        RunError::Plant(format!("{} = {}: {}", e.key, e.value, e.reason))
+    };
+    let hex = Hexapod::new(&cfg.hexapod).map_err(err)?;
+    let p = &cfg.platform;
+    let emu =
+        Emulator::new(&hex, &cfg.emulator, p.ts_s, p.lag_tau_s, p.gravity_mps2, x0).map_err(err)?;
+    Ok((hex, emu))
 }
 
 /// The most steps one recorded run may take (the trace is held in memory, about 250 bytes a
@@ -42,10 +80,31 @@ pub fn supervisor(cfg: &Config) -> Result<Supervisor, RunError> {
     Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or(RunError::NoSupervisor)
 }
 
-/// Runs `controller` under the configuration's supervisor on `reference` with `faults`;
-/// `on_step` as in [`crate::simulate`].
+/// Runs `controller` under the configuration's supervisor on `reference` with `faults`, on the
+/// model plant; `on_step` as in [`crate::simulate`].
 pub fn run(
     cfg: &Config,
+    controller: &mut dyn Controller,
+    label: &str,
+    reference: &Reference,
+    faults: &Faults,
+    on_step: impl FnMut(usize, &crate::Row, &mut dyn Controller),
+) -> Result<(Trace, Summary), RunError> {
+    run_on(
+        cfg,
+        Plant::Model,
+        controller,
+        label,
+        reference,
+        faults,
+        on_step,
+    )
+}
+
+/// [`run`] on a plant.
+pub fn run_on(
+    cfg: &Config,
+    plant: Plant,
     controller: &mut dyn Controller,
     label: &str,
     reference: &Reference,
@@ -61,12 +120,18 @@ pub fn run(
     let model = PlatformModel::new(&cfg.model());
     let cons = Constraints::new(&cfg.model());
     let mut sup = supervisor(cfg)?;
+    let x0 = State::zeros();
+    let plant = match plant {
+        Plant::Model => None,
+        Plant::Emulator => Some(emulator(cfg, &x0)?),
+    };
     let setup = Setup {
         model: &model,
         reference,
-        x0: State::zeros(),
+        x0,
         preview: cfg.horizon(),
         faults,
+        emulator: plant.as_ref().map(|p| &p.1),
     };
     let trace = crate::simulate(controller, &mut sup, &setup, on_step);
     let summary = summarize(
@@ -81,6 +146,7 @@ pub fn run(
             deadline_us: cfg.platform.ts_s * 1e6,
             model: &model,
             tolerance: cfg.supervisor.tolerance,
+            hexapod: plant.as_ref().map(|p| &p.0),
         },
     );
     Ok((trace, summary))

@@ -145,6 +145,7 @@ pub fn soak(
         x0: State::zeros(),
         preview: cfg.horizon(),
         faults: &faults,
+        emulator: None,
     };
     let mut safety = SafetyStats::new(&Constraints::new(&cfg.model()), cfg.supervisor.tolerance);
     let mut lp = ClosedLoop::new(&setup);

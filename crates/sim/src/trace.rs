@@ -19,8 +19,67 @@ pub struct Trace {
     pub events: Vec<Transition>,
 }
 
+/// The emulator plant's columns, after [`columns`]'s.
+pub const PLANT_COLUMNS: [(&str, &str, &str); 9] = [
+    (
+        "leg_1",
+        "m",
+        "leg 1's length achieved at the step's start (emulator)",
+    ),
+    (
+        "leg_2",
+        "m",
+        "leg 2's length achieved at the step's start (emulator)",
+    ),
+    (
+        "leg_3",
+        "m",
+        "leg 3's length achieved at the step's start (emulator)",
+    ),
+    (
+        "leg_4",
+        "m",
+        "leg 4's length achieved at the step's start (emulator)",
+    ),
+    (
+        "leg_5",
+        "m",
+        "leg 5's length achieved at the step's start (emulator)",
+    ),
+    (
+        "leg_6",
+        "m",
+        "leg 6's length achieved at the step's start (emulator)",
+    ),
+    (
+        "f_emu_long",
+        "m/s^2",
+        "specific force achieved at the head, head frame x (emulator, full 3-D)",
+    ),
+    (
+        "f_emu_lat",
+        "m/s^2",
+        "specific force achieved at the head, head frame y (emulator, full 3-D)",
+    ),
+    (
+        "end_stop_hits",
+        "-",
+        "end-stop strikes during the step that led here, all legs (emulator)",
+    ),
+];
+
+/// The columns of `trace.csv` on a plant: [`columns`], then on the emulator [`PLANT_COLUMNS`].
+pub fn columns_for(emulator: bool) -> Vec<(&'static str, &'static str, &'static str)> {
+    let mut c = columns();
+    if emulator {
+        c.extend(PLANT_COLUMNS);
+    }
+    c
+}
+
 /// The columns of `trace.csv`: name, unit (`-` for none) and meaning, in order. The header of
-/// the file and its sidecar `trace.columns.csv` are both written from this list.
+/// the file and its sidecar `trace.columns.csv` are both written from this list (with
+/// [`PLANT_COLUMNS`] after them on the emulator plant).
 pub fn columns() -> Vec<(&'static str, &'static str, &'static str)> {
     let mut c = vec![
         ("t", "s", "time of the step's start"),
@@ -72,11 +131,17 @@ pub fn columns() -> Vec<(&'static str, &'static str, &'static str)> {
 }
 
 impl Trace {
-    /// The columns of [`columns`] as CSV: `column,unit,meaning` (the sidecar `trace.columns.csv`).
-    pub fn write_columns_csv<W: Write>(w: W) -> csv::Result<()> {
+    /// Whether the rows carry the emulator plant's columns.
+    pub fn has_plant(&self) -> bool {
+        self.rows.first().is_some_and(|r| r.plant.is_some())
+    }
+
+    /// The columns of [`columns_for`] as CSV: `column,unit,meaning` (the sidecar
+    /// `trace.columns.csv`).
+    pub fn write_columns_csv<W: Write>(&self, w: W) -> csv::Result<()> {
         let mut out = csv::Writer::from_writer(w);
         out.write_record(["column", "unit", "meaning"])?;
-        for (n, u, m) in columns() {
+        for (n, u, m) in columns_for(self.has_plant()) {
             out.write_record([n, u, m])?;
         }
         out.flush()?;
@@ -85,10 +150,12 @@ impl Trace {
 
     /// The trace as CSV, the columns of [`columns`]: `t,f_ref_long,f_ref_lat,f_long,f_lat`, the
     /// 12 states, the 4 inputs, `iterations,qp_iterations,solve_us,status,fallback,supervisor,
-    /// fault` (an empty field where a count does not apply or no fault was injected).
+    /// fault` (an empty field where a count does not apply or no fault was injected); on the
+    /// emulator plant then [`PLANT_COLUMNS`].
     pub fn write_csv<W: Write>(&self, w: W) -> csv::Result<()> {
         let mut out = csv::Writer::from_writer(w);
-        let header: Vec<&str> = columns().iter().map(|c| c.0).collect();
+        let plant = self.has_plant();
+        let header: Vec<&str> = columns_for(plant).iter().map(|c| c.0).collect();
         out.write_record(&header)?;
         let mut rec: Vec<String> = Vec::with_capacity(header.len());
         let opt = |v: Option<u32>| v.map(|v| v.to_string()).unwrap_or_default();
@@ -115,6 +182,19 @@ impl Trace {
                     .map(|f| FAULT_KINDS[f].to_owned())
                     .unwrap_or_default(),
             );
+            if plant {
+                let p = r.plant.unwrap_or(crate::PlantSample {
+                    legs: [f64::NAN; 6],
+                    f: mca_model::Output::repeat(f64::NAN),
+                    hits: 0,
+                });
+                for v in p.legs {
+                    rec.push(format!("{v:.9e}"));
+                }
+                rec.push(format!("{:.9e}", p.f[0]));
+                rec.push(format!("{:.9e}", p.f[1]));
+                rec.push(p.hits.to_string());
+            }
             out.write_record(&rec)?;
         }
         out.flush()?;

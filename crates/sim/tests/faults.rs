@@ -57,6 +57,7 @@ fn run(c: &mut dyn Controller, scenario: Scenario, faults: &Faults) -> (Trace, S
         x0: State::zeros(),
         preview: cfg.horizon(),
         faults,
+        emulator: None,
     };
     let trace = simulate(c, &mut sup, &setup, |_, _, _| {});
     let mut s = SafetyStats::new(&Constraints::new(&cfg.model()), cfg.supervisor.tolerance);

@@ -38,8 +38,9 @@ pub fn command(args: &RunArgs) -> CliResult<()> {
     let mut controller = make_controller(args, &cfg)?;
     let label = scenario.label();
     let pb = progress(reference.len(), &label, "steps");
-    let (trace, summary) = mca_sim::runner::run(
+    let (trace, summary) = mca_sim::runner::run_on(
         &cfg,
+        args.plant,
         controller.as_mut(),
         &label,
         &reference,
@@ -83,7 +84,7 @@ fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) 
     let columns_path = out.join("trace.columns.csv");
     let f = std::fs::File::create(&columns_path)
         .map_err(|e| format!("cannot write {}: {e}", columns_path.display()))?;
-    mca_sim::Trace::write_columns_csv(std::io::BufWriter::new(f))?;
+    trace.write_columns_csv(std::io::BufWriter::new(f))?;
     let events_path = out.join("events.csv");
     let f = std::fs::File::create(&events_path)
         .map_err(|e| format!("cannot write {}: {e}", events_path.display()))?;
@@ -106,6 +107,12 @@ fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) 
         &mca_model::Constraints::new(&cfg.model()),
     )
     .map_err(|e| format!("cannot draw tracking.svg: {e}"))?;
+    if trace.has_plant() {
+        let hex = mca_hexapod::Hexapod::new(&cfg.hexapod)
+            .map_err(|e| format!("{} = {}: {}", e.key, e.value, e.reason))?;
+        plot::legs_svg(&out.join("legs.svg"), &title, trace, &hex)
+            .map_err(|e| format!("cannot draw legs.svg: {e}"))?;
+    }
     Ok(())
 }
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
@@ -176,8 +183,35 @@ fn print_summary(s: &Summary, trace: &mca_sim::Trace, out: &Path) {
     if let Some(m) = s.explicit_misses {
         println!("  explicit table misses {m}");
     }
+    if let Some(e) = &s.emulator {
+        println!(
+            "  emulator: rmse long {} lat {} m/s^2 (model's y(x) to the achieved: {} / {})   corr long {} lat {}",
+            fmt_opt(e.rmse_long, 4),
+            fmt_opt(e.rmse_lat, 4),
+            fmt_opt(e.rmse_to_model[0], 4),
+            fmt_opt(e.rmse_to_model[1], 4),
+            fmt_opt(e.corr_long, 3),
+            fmt_opt(e.corr_lat, 3)
+        );
+        let uses: Vec<String> = e
+            .stroke_use
+            .iter()
+            .map(|u| format!("{:.0}%", 100.0 * u))
+            .collect();
+        println!(
+            "  emulator: stroke use per leg {}   end-stop hits {}{}",
+            uses.join(" "),
+            e.end_stop_hits,
+            if e.fk_failures > 0 {
+                format!("   forward kinematics failed {} times", e.fk_failures)
+            } else {
+                String::new()
+            }
+        );
+    }
     println!(
-        "  wrote {0}/trace.csv (units in {0}/trace.columns.csv), {0}/summary.json, {0}/events.csv, {0}/tracking.svg",
-        out.display()
+        "  wrote {0}/trace.csv (units in {0}/trace.columns.csv), {0}/summary.json, {0}/events.csv, {0}/tracking.svg{1}",
+        out.display(),
+        if s.emulator.is_some() { format!(", {}/legs.svg", out.display()) } else { String::new() }
     );
 }
