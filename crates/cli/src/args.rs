@@ -9,6 +9,21 @@ use mca_implicit::{Mode, QpSolverKind};
 use mca_sim::runner::Plant;
 
 #[derive(Subcommand, Debug)]
+pub enum HexapodAction {
+    /// The geometry, the neutral leg length, each degree of freedom's reach alone, and the
+    /// largest tilt reachable at each surge/sway offset against the MCA's own workspace;
+    /// writes workspace.csv and workspace.svg.
+    Info {
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand, Debug)]
 pub enum TrackAction {
     /// Length, lap time, speeds and accelerations of a lap at the config's speed profile.
     Info {

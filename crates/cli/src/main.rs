@@ -11,7 +11,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use mca_scenarios::SCENARIOS;
 
-use args::{CompareArgs, ConfigAction, RunArgs, SoakArgs, TableAction, TrackAction};
+use args::{CompareArgs, ConfigAction, HexapodAction, RunArgs, SoakArgs, TableAction, TrackAction};
 
 /// Motion cueing for driving simulators by model predictive control.
 #[derive(Parser, Debug)]
@@ -46,6 +46,11 @@ enum Command {
     Track {
         #[command(subcommand)]
         action: TrackAction,
+    },
+    /// Inspect the hexapod under the cockpit (`[hexapod]`).
+    Hexapod {
+        #[command(subcommand)]
+        action: HexapodAction,
     },
 }
 /// Printing into a closed pipe (`mca track info hockenheim | head -1`) ends the process quietly,
@@ -86,6 +91,9 @@ fn main() -> ExitCode {
         Command::Track {
             action: TrackAction::Info { name, config },
         } => cmd::track::command(name, config.as_deref()),
+        Command::Hexapod {
+            action: HexapodAction::Info { config, out },
+        } => cmd::hexapod::info(config.as_deref(), out),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

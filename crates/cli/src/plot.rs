@@ -83,6 +83,8 @@ fn color_name(c: RGBColor) -> &'static str {
         (255, 0, 0) => "red",
         (0, 128, 0) => "green",
         (255, 140, 0) => "orange",
+        (255, 0, 255) => "magenta",
+        (0, 255, 255) => "cyan",
         _ => "",
     }
 }
@@ -348,6 +350,89 @@ pub fn legs_svg(path: &Path, title: &str, trace: &Trace, hex: &mca_hexapod::Hexa
             },
         )?;
     }
+    root.present()?;
+    Ok(())
+}
+
+/// A colour for `t` in `[0, 1]`: dark blue through green to yellow.
+fn ramp(t: f64) -> RGBColor {
+    let t = t.clamp(0.0, 1.0);
+    let stops = [
+        (40.0, 20.0, 110.0),
+        (30.0, 150.0, 140.0),
+        (250.0, 230.0, 40.0),
+    ];
+    let (i, f) = if t < 0.5 {
+        (0, 2.0 * t)
+    } else {
+        (1, 2.0 * t - 1.0)
+    };
+    let (a, b) = (stops[i], stops[i + 1]);
+    let mix = |x: f64, y: f64| (x + (y - x) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// The hexapod's tilt reach over the head's surge/sway offsets: each cell coloured by the
+/// largest tilt (deg) reachable in pitch and roll together (grey where the offset itself is out
+/// of reach, red where the reach is below the MCA's tilt limit), the MCA's displacement circle
+/// drawn over it.
+pub fn workspace_svg(
+    path: &Path,
+    grid: &[(f64, f64, Option<f64>)],
+    cell: f64,
+    radius: f64,
+    tilt_limit_deg: f64,
+) -> PlotResult {
+    let root = SVGBackend::new(path, (900, 820)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(
+        &format!(
+            "largest pitch and roll together (deg); red: below the MCA's {tilt_limit_deg:.0} deg"
+        ),
+        ("sans-serif", 18),
+    )?;
+    let ext = grid
+        .iter()
+        .fold(radius, |m, &(x, y, _)| m.max(x.abs()).max(y.abs()))
+        + cell;
+    let top = grid.iter().filter_map(|g| g.2).fold(1.0f64, f64::max);
+    let mut chart = ChartBuilder::on(&root)
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(-ext..ext, -ext..ext)?;
+    chart
+        .configure_mesh()
+        .x_desc("surge s_long (m)")
+        .y_desc("sway s_lat (m)")
+        .disable_mesh()
+        .draw()?;
+    let h = 0.5 * cell;
+    chart.draw_series(grid.iter().map(|&(x, y, v)| {
+        let colour = match v {
+            None => RGBColor(200, 200, 200),
+            Some(d) if d < tilt_limit_deg => {
+                RGBColor(220, (60.0 + 120.0 * d / tilt_limit_deg) as u8, 60)
+            }
+            Some(d) => ramp(d / top),
+        };
+        Rectangle::new([(x - h, y - h), (x + h, y + h)], colour.filled())
+    }))?;
+    let circle: Vec<(f64, f64)> = (0..=180)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::PI / 90.0;
+            (radius * a.cos(), radius * a.sin())
+        })
+        .collect();
+    chart
+        .draw_series(LineSeries::new(circle, BLACK.stroke_width(2)))?
+        .label(format!("MCA displacement circle, {radius} m"))
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
     root.present()?;
     Ok(())
 }

@@ -221,6 +221,8 @@ pub struct CueingConfig {
     pub supervisor: SupervisorConfig,
     /// `[guard]`.
     pub guard: GuardConfig,
+    /// `[hexapod]` (the NMPC's leg rows, with `nmpc.leg_limits`).
+    pub hexapod: mca_hexapod::HexapodConfig,
 }
 
 impl CueingConfig {

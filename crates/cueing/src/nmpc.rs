@@ -81,6 +81,21 @@ pub enum ControllerError {
     /// A strategy that reads the explicit table, on a controller without one.
     #[error("strategy {0} needs the explicit table: use the hybrid controller")]
     NeedsTable(&'static str),
+    /// `nmpc.leg_limits` with a `[hexapod]` that makes no hexapod.
+    #[error("nmpc.leg_limits: {0}")]
+    Hexapod(String),
+}
+
+/// The NMPC's problem of a configuration: the platform's rows, and with `nmpc.leg_limits` the
+/// hexapod's legs.
+pub fn problem(cfg: &CueingConfig) -> Result<NmpcProblem, ControllerError> {
+    let p = NmpcProblem::new(&cfg.model, &cfg.nmpc)?;
+    if !cfg.nmpc.leg_limits {
+        return Ok(p);
+    }
+    let hex = mca_hexapod::Hexapod::new(&cfg.hexapod)
+        .map_err(|e| ControllerError::Hexapod(format!("{} = {}: {}", e.key, e.value, e.reason)))?;
+    Ok(p.with_leg_limits(&hex)?)
 }
 
 /// The implicit NMPC controller.
@@ -133,7 +148,7 @@ impl NmpcController {
         previous_needs_convergence: bool,
     ) -> Result<Self, ControllerError> {
         Ok(Self {
-            solver: NmpcSolver::new(NmpcProblem::new(&cfg.model, &cfg.nmpc)?, settings)?,
+            solver: NmpcSolver::new(problem(cfg)?, settings)?,
             strategy,
             constraints: Constraints::new(&cfg.model),
             has_previous: false,

@@ -490,6 +490,8 @@ pub struct SafetyRule {
     tolerance: f64,
     stop_check: bool,
     max_stop_steps: usize,
+    /// The hexapod whose legs the rule holds too (with `nmpc.leg_limits`).
+    legs: Option<mca_hexapod::Hexapod>,
 }
 
 /// Why a command is not admissible.
@@ -501,6 +503,9 @@ pub enum Refusal {
     NextState(StateConstraint, f64),
     /// The braking law's rollout breaks a limit (after this many steps) or does not reach rest.
     NoWayToStop(usize),
+    /// The next state's pose takes a leg out of its stroke by this much, m (with
+    /// `nmpc.leg_limits`).
+    Leg(f64),
 }
 
 impl SafetyRule {
@@ -515,7 +520,52 @@ impl SafetyRule {
             stop_check: cfg.supervisor.stop_check,
             max_stop_steps: (cfg.supervisor.stop_horizon_s / cfg.model.platform.ts_s).ceil()
                 as usize,
+            legs: if cfg.nmpc.leg_limits {
+                Some(mca_hexapod::Hexapod::new(&cfg.hexapod).ok()?)
+            } else {
+                None
+            },
         })
+    }
+
+    /// The largest excess of a leg of `x`'s pose over its stroke, m (0 inside, or without leg
+    /// limits; NaN where the pose is not finite).
+    pub fn leg_excess(&self, x: &State) -> f64 {
+        let Some(hex) = &self.legs else {
+            return 0.0;
+        };
+        let mut worst = 0.0f64;
+        for l in hex.legs(&hex.mca_pose(x)) {
+            let e = (hex.leg_min - l).max(l - hex.leg_max);
+            if !(e <= worst) {
+                worst = e;
+            }
+        }
+        worst
+    }
+
+    /// The braking law's rollout from `x`, all four chains together, keeps every leg in its
+    /// stroke until it reaches rest (the legs couple the chains that [`Self::way_to_stop`]
+    /// rolls out apart).
+    fn legs_on_the_way_to_stop(&self, x: &State) -> Result<(), Refusal> {
+        if self.legs.is_none() {
+            return Ok(());
+        }
+        let mut x = *x;
+        let mut u = Input::zeros();
+        let mut k = 0;
+        while !self.law.at_rest(&x) {
+            if k >= self.max_stop_steps {
+                return Err(Refusal::NoWayToStop(k));
+            }
+            self.law.command(&x, &mut u);
+            x = self.model.step(&x, &u);
+            k += 1;
+            if !(self.leg_excess(&x) <= self.tolerance) {
+                return Err(Refusal::NoWayToStop(k));
+            }
+        }
+        Ok(())
     }
 
     /// The braking law.
@@ -531,7 +581,7 @@ impl SafetyRule {
     /// Whether `x` keeps every hard state limit to the tolerance.
     pub fn inside(&self, x: &State) -> bool {
         let (v, _) = self.constraints.max_state_violation(x);
-        v <= self.tolerance
+        v <= self.tolerance && self.leg_excess(x) <= self.tolerance
     }
 
     /// Checks `u` at `x`.
@@ -544,8 +594,13 @@ impl SafetyRule {
         if !(v <= self.tolerance) {
             return Err(Refusal::NextState(c, v));
         }
+        let legs = self.leg_excess(&x1);
+        if !(legs <= self.tolerance) {
+            return Err(Refusal::Leg(legs));
+        }
         if self.stop_check {
             self.way_to_stop(&x1)?;
+            self.legs_on_the_way_to_stop(&x1)?;
         }
         Ok(())
     }

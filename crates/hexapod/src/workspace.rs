@@ -86,13 +86,12 @@ pub fn dof_pose(hex: &Hexapod, dof: Dof, value: f64) -> Pose {
 }
 
 /// Largest `t` in `[0, hi]` with `ok(s)` for every `s` up to it (`ok(0)` assumed), to `tol`:
-/// marched out in `hi / 256` steps to the first failure (a set that comes back further out,
+/// marched out in `hi / march` steps to the first failure (a set that comes back further out,
 /// as the legs' stroke does past a mirrored pose, is not counted), then bisected.
-fn bisect(hi: f64, tol: f64, ok: impl Fn(f64) -> bool) -> f64 {
-    const MARCH: usize = 256;
-    let step = hi / MARCH as f64;
+fn bisect(hi: f64, tol: f64, march: usize, ok: impl Fn(f64) -> bool) -> f64 {
+    let step = hi / march as f64;
     let mut a = 0.0;
-    for k in 1..=MARCH {
+    for k in 1..=march {
         let t = k as f64 * step;
         if !ok(t) {
             let mut b = t;
@@ -119,7 +118,11 @@ pub fn single_axis_reach(hex: &Hexapod, dof: Dof) -> (f64, f64) {
     } else {
         2.0 * (hex.leg_max - hex.leg_min).max(1.0)
     };
-    let one = |sign: f64| bisect(hi, 1e-6, |v| reachable(hex, &dof_pose(hex, dof, sign * v)));
+    let one = |sign: f64| {
+        bisect(hi, 1e-6, 256, |v| {
+            reachable(hex, &dof_pose(hex, dof, sign * v))
+        })
+    };
     (one(-1.0), one(1.0))
 }
 
@@ -158,5 +161,5 @@ pub fn tilt_reach(hex: &Hexapod, s_long: f64, s_lat: f64, cap: f64) -> Option<f6
         }
         true
     };
-    Some(bisect(cap, 1e-4, square))
+    Some(bisect(cap, 1e-4, 64, square))
 }

@@ -1,7 +1,7 @@
 //! The `[nmpc]` section: the implicit NMPC's horizon, mode, solver and tolerances, with its
 //! defaults and checks, and the enums it is written with (the CLI takes them as they are).
 
-use mca_model::config::{non_negative, positive, Invalid};
+use mca_model::config::{in_range, non_negative, positive, Invalid};
 use mca_model::{check_key, section};
 use serde::{Deserialize, Serialize};
 
@@ -51,6 +51,12 @@ section! {
         pub rti_circle_tol_m: f64,
         /// The inner QP solver: `ipm` (interior point) or `active-set` (dual active set).
         pub qp: QpSolverKind,
+        /// Hold the hexapod's leg lengths (`[hexapod]`) as soft rows of every predicted state,
+        /// linearised at each SQP iterate (and in the supervisor's rule).
+        pub leg_limits: bool,
+        /// With `leg_limits`, how far inside each end of its stroke the NMPC keeps a leg (room
+        /// for the servos' overshoot and delay), m.
+        pub leg_margin_m: f64,
     }
 }
 
@@ -118,6 +124,8 @@ impl Default for NmpcConfig {
             rti_max_iterations: 4,
             rti_circle_tol_m: 5e-4,
             qp: QpSolverKind::Ipm,
+            leg_limits: false,
+            leg_margin_m: 0.02,
         }
     }
 }
@@ -163,6 +171,7 @@ impl NmpcConfig {
             ));
         }
         check_key!(positive, "nmpc": self.tol)?;
+        check_key!(in_range, "nmpc": self.leg_margin_m, 0.0, 0.1, "m")?;
         check_key!(positive, "nmpc": self.rti_qp_tol_mu)?;
         if !(1..=50).contains(&self.rti_max_iterations) {
             return Err(Invalid::new(

@@ -17,6 +17,12 @@
 //!   the origin, where the circle's gradient vanishes (implied by the circle, so they change no
 //!   solution).
 //!
+//! With `nmpc.leg_limits` ([`NmpcProblem::with_leg_limits`]) stages `1..N` also hold the
+//! hexapod's six legs, soft like the other state rows: `-1 <= (L_i(x) - L_0) / (stroke/2) <= 1`
+//! with `L_i` the inverse kinematics of the state's pose ([`mca_hexapod::Hexapod::mca_pose`]),
+//! linearised at each SQP iterate with the exact Jacobian (twelve sides a stage; their
+//! curvature is left out of the Hessian).
+//!
 //! In each stage's QP ([`RowLayout`]) an interval is one two-sided constraint (a box bound where
 //! it constrains a single variable, else a row), a circle a one-sided row, and the octagon's
 //! tangents `j` and `j + 4` one two-sided row; the `g_i` above are its sides.
@@ -26,6 +32,8 @@ use mca_model::{
     PlatformModel, State, StateConstraint, WashoutWeight, NU, NX,
 };
 use nalgebra::SMatrix;
+
+use mca_hexapod::Hexapod;
 
 use crate::config::{NmpcConfig, ReferenceMode};
 use crate::qp::{QpBound, QpRow, QpStage, VecZ, MAX_BOUNDS, MAX_ROWS, MAX_ROW_NNZ, NZ};
@@ -52,6 +60,10 @@ pub struct NmpcProblem {
     constraints: Constraints,
     /// The constraint rows of each stage.
     layout: RowLayout,
+    /// The hexapod whose legs the rows hold (`None`: no leg rows).
+    legs: Option<Hexapod>,
+    /// How far inside each end of its stroke a leg row keeps its leg, m.
+    leg_margin: f64,
 }
 
 impl NmpcProblem {
@@ -77,7 +89,34 @@ impl NmpcProblem {
             washout_omega: WashoutWeight::tilt_rate(&cfg.cost),
             layout: RowLayout::new(&constraints, horizon)?,
             constraints,
+            legs: None,
+            leg_margin: nmpc.leg_margin_m,
         })
+    }
+
+    /// The problem with the hexapod's leg lengths as soft rows of stages `1..N`, each
+    /// `nmpc.leg_margin_m` inside both ends of its stroke.
+    pub fn with_leg_limits(mut self, hex: &Hexapod) -> Result<Self, SetupError> {
+        if !(0.0..0.5 * (hex.leg_max - hex.leg_min)).contains(&self.leg_margin) {
+            return Err(SetupError::Setting {
+                name: "leg_margin_m",
+                value: self.leg_margin,
+                reason: "must be at least 0 and less than half the stroke",
+            });
+        }
+        self.layout = RowLayout::with_legs(
+            &self.constraints,
+            self.horizon,
+            Some((hex, self.leg_margin)),
+            MAX_ROWS,
+        )?;
+        self.legs = Some(hex.clone());
+        Ok(self)
+    }
+
+    /// The hexapod whose legs the rows hold, if any.
+    pub fn leg_limits(&self) -> Option<&Hexapod> {
+        self.legs.as_ref()
     }
 
     /// The hard limits (SI).
@@ -199,8 +238,15 @@ impl NmpcProblem {
             *b = def.linearise(z);
         }
         stage.n_rows = rows.len();
+        // the legs' lengths and gradients once a stage, where it has leg rows
+        let legs = match &self.legs {
+            Some(hex) if rows.iter().any(|d| matches!(d, RowDef::Leg { .. })) => {
+                Some(hex.legs_with_gradient(&x))
+            }
+            _ => None,
+        };
         for (row, def) in stage.rows.iter_mut().zip(rows) {
-            *row = def.linearise(z, &x);
+            *row = def.linearise(z, &x, legs.as_ref());
         }
     }
 
@@ -223,7 +269,7 @@ impl NmpcProblem {
                 continue;
             };
             // the rows' ends are in the step's coordinates: upper = hi - c(z)
-            let at_trial = def.linearise(&zt, &xt);
+            let at_trial = def.linearise(&zt, &xt, None);
             let delta = (row.upper - at_trial.upper) - row.dot(dz);
             row.upper -= delta;
             largest = largest.max(delta.abs());
@@ -269,6 +315,11 @@ pub enum RowKind {
     /// A disc constraint `(|p|^2 - R^2) / R^2 <= 0`, linearised (stages after 0, soft; only
     /// its upper end).
     Disc(StateConstraint),
+    /// Leg `leg`'s length within its stroke (stages after 0, soft; with `nmpc.leg_limits`).
+    Leg {
+        /// The leg, 0 to 5.
+        leg: u8,
+    },
     /// Tangents `pair` and `pair + 4` (of 8, at `phi = pair pi/4` and `phi + pi`) of the
     /// octagon around a disc: `-1 <= (cos phi p_long + sin phi p_lat) / R <= 1` (stages after
     /// 0, soft; implied by the disc, it keeps the disc visible to a QP linearised at its centre,
@@ -330,11 +381,43 @@ enum RowDef {
         cos: f64,
         sin: f64,
     },
+    /// `min <= L_leg(x) <= max`, normalised by the half-stroke about the neutral length.
+    Leg {
+        leg: usize,
+        min: f64,
+        max: f64,
+        half: f64,
+    },
 }
 
+/// The state indices of a leg row's gradient, in [`Hexapod::legs_with_gradient`]'s order.
+const LEG_STATES: [usize; 4] = [ix::S_LONG, ix::S_LAT, ix::THETA_LONG, ix::THETA_LAT];
+
 impl RowDef {
-    fn linearise(&self, z: &VecZ, x: &State) -> QpRow {
+    /// The row linearised at `z` (`legs`: the legs' lengths and gradients at `x`, where the
+    /// stage has leg rows).
+    fn linearise(&self, z: &VecZ, x: &State, legs: Option<&([f64; 6], [[f64; 4]; 6])>) -> QpRow {
         match *self {
+            Self::Leg {
+                leg,
+                min,
+                max,
+                half,
+            } => {
+                let Some((len, grad)) = legs else {
+                    return QpRow::default();
+                };
+                let mut row = QpRow {
+                    lower: (min - len[leg]) / half,
+                    upper: (max - len[leg]) / half,
+                    soft: true,
+                    ..QpRow::default()
+                };
+                for (c, &i) in LEG_STATES.iter().enumerate() {
+                    row.push(i, grad[leg][c] / half);
+                }
+                row
+            }
             Self::Interval {
                 form,
                 offset,
@@ -402,6 +485,7 @@ impl RowDef {
 
     fn nnz(&self) -> usize {
         match self {
+            Self::Leg { .. } => LEG_STATES.len(),
             Self::Interval { form, .. } => form.terms().len(),
             Self::Disc { long, lat, .. } => long.terms().len() + lat.terms().len(),
             Self::Tangents {
@@ -483,12 +567,24 @@ pub struct RowLayout {
 impl RowLayout {
     /// The layout of the platform's constraints over `horizon` stages.
     pub fn new(cons: &Constraints, horizon: usize) -> Result<Self, SetupError> {
-        Self::with_capacity(cons, horizon, MAX_ROWS)
+        Self::with_legs(cons, horizon, None, MAX_ROWS)
     }
 
+    #[cfg(test)]
     fn with_capacity(
         cons: &Constraints,
         horizon: usize,
+        capacity: usize,
+    ) -> Result<Self, SetupError> {
+        Self::with_legs(cons, horizon, None, capacity)
+    }
+
+    /// The layout with `hex`'s six leg rows (each `margin` inside its stroke) after the other
+    /// state rows of stages `1..N`.
+    fn with_legs(
+        cons: &Constraints,
+        horizon: usize,
+        hex: Option<(&Hexapod, f64)>,
         capacity: usize,
     ) -> Result<Self, SetupError> {
         let mut classes: [ClassLayout; 3] = Default::default();
@@ -528,6 +624,18 @@ impl RowLayout {
                         };
                         layout.row(kind, def);
                     }
+                }
+            }
+            if let Some((hex, margin)) = hex {
+                let half = 0.5 * (hex.leg_max - hex.leg_min);
+                for leg in 0..6 {
+                    let def = RowDef::Leg {
+                        leg,
+                        min: hex.leg_min + margin,
+                        max: hex.leg_max - margin,
+                        half,
+                    };
+                    layout.row(RowKind::Leg { leg: leg as u8 }, def);
                 }
             }
         }
@@ -666,6 +774,53 @@ mod tests {
                 assert!((-lo.ub - (b.min - z[NX]) / scale).abs() < 1e-12);
                 assert!(!up.soft && !lo.soft);
                 assert_eq!(st.used_bounds()[j].idx, NX);
+            }
+        }
+    }
+
+    #[test]
+    fn leg_rows_are_the_legs_linearised_with_their_exact_gradient() {
+        let hex = Hexapod::new(&mca_hexapod::HexapodConfig::default()).unwrap();
+        let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default())
+            .unwrap()
+            .with_leg_limits(&hex)
+            .unwrap();
+        // six leg rows after the twelve others of stages 1..N, none at stage 0
+        assert_eq!(p.layout().rows(1).len(), 24 + 6);
+        assert_eq!(p.layout().rows(p.horizon()).len(), 20 + 6);
+        assert!(p.layout().find(0, RowKind::Leg { leg: 0 }).is_none());
+        let mut z = z_sample();
+        z[ix::S_LONG] = 0.3;
+        z[ix::THETA_LAT] = -0.2;
+        let x: State = z.fixed_rows::<NX>(0).into_owned();
+        let legs = hex.legs(&hex.mca_pose(&x));
+        let half = 0.5 * (hex.leg_max - hex.leg_min);
+        for k in [1, p.horizon()] {
+            let mut st = <QpStage>::default();
+            p.linearise_rows(k, &z, &mut st);
+            for leg in 0..6u8 {
+                let j = p.layout().find(k, RowKind::Leg { leg }).unwrap();
+                let (up, lo) = (st.side(2 * j).unwrap(), st.side(2 * j + 1).unwrap());
+                let l = legs[leg as usize];
+                // the default margin, 0.02 m inside each end
+                let m = NmpcConfig::default().leg_margin_m;
+                assert!((-up.ub - (l - hex.leg_max + m) / half).abs() < 1e-12);
+                assert!((-lo.ub - (hex.leg_min + m - l) / half).abs() < 1e-12);
+                assert!(up.soft && lo.soft);
+                // the row's gradient against central differences of the leg's length
+                let row: QpRow = st.rows[j - st.n_bounds()];
+                for i in [ix::S_LONG, ix::S_LAT, ix::THETA_LONG, ix::THETA_LAT] {
+                    let eps = 1e-6;
+                    let (mut xp, mut xm) = (x, x);
+                    xp[i] += eps;
+                    xm[i] -= eps;
+                    let fd = (hex.legs(&hex.mca_pose(&xp))[leg as usize]
+                        - hex.legs(&hex.mca_pose(&xm))[leg as usize])
+                        / (2.0 * eps * half);
+                    let mut e: VecZ = VecZ::zeros();
+                    e[i] = 1.0;
+                    assert!((row.dot(&e) - fd).abs() < 1e-8, "leg {leg} state {i}");
+                }
             }
         }
     }

@@ -48,6 +48,10 @@ section! {
         pub discretisation: Discretisation,
         /// An extra factor on the reference.
         pub scale: f64,
+        /// A further factor on the longitudinal reference (times `scale`).
+        pub scale_long: f64,
+        /// A further factor on the lateral reference (times `scale`).
+        pub scale_lat: f64,
     }
 }
 
@@ -95,6 +99,8 @@ impl Default for PerceptionConfig {
             tau_s_s: 0.016,
             discretisation: Discretisation::Exact,
             scale: 1.0,
+            scale_long: 1.0,
+            scale_lat: 1.0,
         }
     }
 }
@@ -133,6 +139,8 @@ impl PerceptionConfig {
             ));
         }
         check_key!(finite, "perception": self.scale)?;
+        check_key!(finite, "perception": self.scale_long)?;
+        check_key!(finite, "perception": self.scale_lat)?;
         Ok(())
     }
 }

@@ -501,7 +501,8 @@ impl Scenario {
 }
 
 /// The perceived reference of a vehicle's specific force (per channel through the otolith model
-/// when `[perception] enabled`, times its scale either way) over the steps that cover its span
+/// when `[perception] enabled`, times its `scale` and the channel's `scale_long` / `scale_lat`
+/// either way) over the steps that cover its span
 /// `span_s`, cut to `duration_s`.
 fn perceived(
     cfg: &ScenarioConfig,
@@ -519,8 +520,9 @@ fn perceived(
         } else {
             x.iter().map(|v| v * p.scale).collect()
         };
+        let channel = [p.scale_long, p.scale_lat][ch];
         for (f, v) in vehicle.iter_mut().zip(y) {
-            f[ch] = v;
+            f[ch] = channel * v;
         }
     }
     Reference {

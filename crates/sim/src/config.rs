@@ -224,6 +224,7 @@ impl Config {
             washout: self.washout.clone(),
             supervisor: self.supervisor.clone(),
             guard: self.guard.clone(),
+            hexapod: self.hexapod.clone(),
         }
     }
 

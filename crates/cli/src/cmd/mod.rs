@@ -2,6 +2,7 @@
 
 pub mod compare;
 pub mod config;
+pub mod hexapod;
 pub mod run;
 pub mod soak;
 pub mod table;
