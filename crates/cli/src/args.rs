@@ -86,6 +86,10 @@ pub struct CompareArgs {
     /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// What the commands move: the 12-state model, or the hexapod's emulator (the figures then
+    /// add the RMSE against the force achieved at the head and the end-stop hits).
+    #[arg(long, value_enum, default_value_t = Plant::Model)]
+    pub plant: Plant,
     /// Check every converged step's solution against Clarabel (the QP at the returned point,
     /// solved independently: its optimum may lie at most 1e-5 of the objective below the
     /// point); writes check.csv, and fails where a check failed. Slow (a check takes longer
@@ -157,6 +161,20 @@ pub enum ControllerKind {
     Nmpc,
     /// The implicit NMPC warm-started by the explicit MPC's table (the paper's scheme).
     Hybrid,
+}
+
+#[derive(Args, Debug)]
+pub struct ScaleArgs {
+    /// The reference scales, comma-separated (each times the configuration's `[perception]
+    /// scale`).
+    #[arg(long, default_value = "0.05,0.1,0.15,0.2,0.3,0.4,0.5,0.6,0.8,1.0")]
+    pub scales: String,
+    /// The reference RMS, long and lat (m/s^2), whose per-channel scales are reported (the
+    /// amplitude at which the paper's RMSE of 0.42 / 0.21 is reached).
+    #[arg(long, num_args = 2, value_names = ["LONG", "LAT"], default_values_t = vec![0.5, 0.4])]
+    pub target_rms: Vec<f64>,
+    #[command(flatten)]
+    pub run: RunArgs,
 }
 
 #[derive(Args, Debug)]

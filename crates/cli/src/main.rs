@@ -11,7 +11,10 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use mca_scenarios::SCENARIOS;
 
-use args::{CompareArgs, ConfigAction, HexapodAction, RunArgs, SoakArgs, TableAction, TrackAction};
+use args::{
+    CompareArgs, ConfigAction, HexapodAction, RunArgs, ScaleArgs, SoakArgs, TableAction,
+    TrackAction,
+};
 
 /// Motion cueing for driving simulators by model predictive control.
 #[derive(Parser, Debug)]
@@ -47,6 +50,10 @@ enum Command {
         #[command(subcommand)]
         action: TrackAction,
     },
+    /// One controller on a track drive or drive log at a range of reference scales: RMSE and
+    /// correlation against the scale (scale.csv, scale.md, scale.svg), and the per-channel
+    /// scales of a target reference RMS.
+    ScaleSweep(ScaleArgs),
     /// Inspect the hexapod under the cockpit (`[hexapod]`).
     Hexapod {
         #[command(subcommand)]
@@ -91,6 +98,7 @@ fn main() -> ExitCode {
         Command::Track {
             action: TrackAction::Info { name, config },
         } => cmd::track::command(name, config.as_deref()),
+        Command::ScaleSweep(a) => cmd::scale::command(a),
         Command::Hexapod {
             action: HexapodAction::Info { config, out },
         } => cmd::hexapod::info(config.as_deref(), out),

@@ -93,6 +93,14 @@ const GREEN_: RGBColor = RGBColor(0, 128, 0);
 const ORANGE: RGBColor = RGBColor(255, 140, 0);
 
 fn draw_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, p: &Panel) -> PlotResult {
+    draw_panel_over(area, p, "t (s)")
+}
+
+fn draw_panel_over(
+    area: &DrawingArea<SVGBackend, plotters::coord::Shift>,
+    p: &Panel,
+    x_desc: &str,
+) -> PlotResult {
     let t_end = p
         .series
         .iter()
@@ -134,7 +142,7 @@ fn draw_panel(area: &DrawingArea<SVGBackend, plotters::coord::Shift>, p: &Panel)
         .build_cartesian_2d(0.0..t_end, lo..hi)?;
     chart
         .configure_mesh()
-        .x_desc("t (s)")
+        .x_desc(x_desc)
         .y_desc(p.y_label)
         .light_line_style(RGBColor(235, 235, 235))
         .draw()?;
@@ -433,6 +441,77 @@ pub fn workspace_svg(
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()?;
+    root.present()?;
+    Ok(())
+}
+
+/// The reference-scale sweep: per channel the RMSE on the model and against the force the
+/// emulator achieved, and the correlations, against the reference's scale.
+/// `rows`: `(scale, [rmse_long, rmse_lat], [corr_long, corr_lat], emulator rmse, emulator corr)`.
+#[allow(clippy::type_complexity)]
+pub fn scale_svg(
+    path: &Path,
+    title: &str,
+    rows: &[(f64, [f64; 2], [f64; 2], Option<[f64; 2]>, Option<[f64; 2]>)],
+) -> PlotResult {
+    let root = SVGBackend::new(path, (1100, 800)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled(title, ("sans-serif", 20))?;
+    let areas = root.split_evenly((2, 1));
+    let pick =
+        |f: &dyn Fn(&(f64, [f64; 2], [f64; 2], Option<[f64; 2]>, Option<[f64; 2]>)) -> f64| {
+            drawable(rows.iter().map(|r| (r.0, f(r))))
+        };
+    let mut rmse = vec![
+        ("model long", BLUE, pick(&|r| r.1[0])),
+        ("model lat", GREEN_, pick(&|r| r.1[1])),
+    ];
+    let mut corr = vec![
+        ("model long", BLUE, pick(&|r| r.2[0])),
+        ("model lat", GREEN_, pick(&|r| r.2[1])),
+    ];
+    if rows.iter().all(|r| r.3.is_some()) {
+        rmse.push((
+            "emulator long",
+            ORANGE,
+            pick(&|r| r.3.map_or(f64::NAN, |v| v[0])),
+        ));
+        rmse.push((
+            "emulator lat",
+            BLACK,
+            pick(&|r| r.3.map_or(f64::NAN, |v| v[1])),
+        ));
+        corr.push((
+            "emulator long",
+            ORANGE,
+            pick(&|r| r.4.map_or(f64::NAN, |v| v[0])),
+        ));
+        corr.push((
+            "emulator lat",
+            BLACK,
+            pick(&|r| r.4.map_or(f64::NAN, |v| v[1])),
+        ));
+    }
+    draw_panel_over(
+        &areas[0],
+        &Panel {
+            title: "RMSE against the reference",
+            y_label: "RMSE (m/s^2)",
+            series: rmse,
+            limits: None,
+        },
+        "reference scale",
+    )?;
+    draw_panel_over(
+        &areas[1],
+        &Panel {
+            title: "correlation with the reference",
+            y_label: "Pearson r",
+            series: corr,
+            limits: None,
+        },
+        "reference scale",
+    )?;
     root.present()?;
     Ok(())
 }

@@ -539,3 +539,67 @@ fn the_fast_rollout_agrees_with_a_plain_one() {
     // both verdicts occur
     assert!(ok > 20 && ok < agree - 20, "{ok} of {agree}");
 }
+
+#[test]
+fn with_leg_limits_the_rule_holds_the_legs_and_the_law_keeps_them_to_rest() {
+    let mut cfg = cfg();
+    cfg.nmpc.leg_limits = true;
+    let rule = SafetyRule::new(&cfg).unwrap();
+    let without = SafetyRule::new(&CueingConfig::default()).unwrap();
+    let hex = mca_hexapod::Hexapod::new(&cfg.hexapod).unwrap();
+    let model = PlatformModel::new(&cfg.model);
+    // 0.45 m of surge with 10 deg of pitch: inside the MCA's limits, outside the hexapod's
+    let mut x = State::zeros();
+    x[ix::S_LONG] = 0.45;
+    x[ix::THETA_LONG] = 10f64.to_radians();
+    assert!(!hex.in_stroke(&hex.legs(&hex.mca_pose(&x))));
+    assert!(without.inside(&x) && !rule.inside(&x));
+    assert!(rule.leg_excess(&x) > 0.01 && without.leg_excess(&x) == 0.0);
+    // a command that holds it there is refused for the legs, and only for them
+    assert!(matches!(
+        rule.check(&x, &Input::zeros()),
+        Err(mca_cueing::supervisor::Refusal::Leg(e)) if e > 0.01
+    ));
+    assert!(without.check(&x, &Input::zeros()).is_ok());
+    // from a certified state (inside, its way to stop kept, legs included) the law's commands
+    // stay admissible, legs included, until rest
+    let law = rule.law();
+    let mut certified = 0;
+    for seed in 0..300u64 {
+        if certified == 40 {
+            break;
+        }
+        let h = |i: u64| ((seed * 7919 + i * 104_729) % 1000) as f64 / 500.0 - 1.0;
+        let mut x = State::zeros();
+        x[ix::S_LONG] = 0.3 * h(1);
+        x[ix::S_LAT] = 0.3 * h(2);
+        x[ix::V_LONG] = 0.1 * h(3);
+        x[ix::V_LAT] = 0.1 * h(4);
+        x[ix::THETA_LONG] = 0.2 * h(5);
+        x[ix::THETA_LAT] = 0.2 * h(6);
+        x[ix::OMEGA_LONG] = 0.04 * h(7);
+        x[ix::OMEGA_LAT] = 0.03 * h(8);
+        // certified: the zero-acceleration state's next step is admissible from here
+        let mut u = Input::zeros();
+        law.command(&x, &mut u);
+        let prev = x;
+        if !(rule.inside(&x) && rule.check(&prev, &u).is_ok()) {
+            continue;
+        }
+        x = model.step(&x, &u);
+        certified += 1;
+        let mut k = 0;
+        while !law.at_rest(&x) {
+            law.command(&x, &mut u);
+            assert!(rule.check(&x, &u).is_ok(), "seed {seed}, step {k}");
+            x = model.step(&x, &u);
+            assert!(
+                hex.in_stroke(&hex.legs(&hex.mca_pose(&x))),
+                "seed {seed}, step {k}"
+            );
+            k += 1;
+            assert!(k < 3000, "seed {seed}: no rest in 30 s");
+        }
+    }
+    assert_eq!(certified, 40);
+}

@@ -105,3 +105,48 @@ fn the_default_emulator_keeps_its_legs_in_their_stroke_on_multi_event() {
     assert!(e.corr_long.unwrap() > 0.7 && e.corr_lat.unwrap() > 0.7);
     assert!(e.rmse_to_model[0].unwrap() < 0.1 && e.rmse_to_model[1].unwrap() < 0.1);
 }
+
+#[test]
+fn with_leg_limits_no_leg_leaves_its_stroke_on_the_lap() {
+    // the lap through the emulator: without the leg rows its legs strike their end-stops (18
+    // times, measured); with them no leg reaches one, and no command's next pose leaves it
+    let mut cfg = Config::default();
+    cfg.nmpc.leg_limits = true;
+    let r = Scenario::Track {
+        path: None,
+        duration_s: None,
+    }
+    .reference_for(&cfg.scenario())
+    .unwrap();
+    let mut c = controller(&cfg);
+    let (trace, summary) = run_on(
+        &cfg,
+        Plant::Emulator,
+        &mut c,
+        "lap",
+        &r,
+        &Faults::none(),
+        |_, _, _| {},
+    )
+    .unwrap();
+    let hex = Hexapod::new(&cfg.hexapod).unwrap();
+    let mut worst_model = f64::NEG_INFINITY;
+    for row in &trace.rows {
+        let p = row.plant.unwrap();
+        assert!(
+            p.legs.iter().all(|l| *l > hex.leg_min && *l < hex.leg_max),
+            "{}: {:?}",
+            row.t,
+            p.legs
+        );
+        for l in hex.legs(&hex.mca_pose(&row.x)) {
+            worst_model = worst_model.max((hex.leg_min - l).max(l - hex.leg_max));
+        }
+    }
+    let e = summary.emulator.unwrap();
+    assert_eq!(e.end_stop_hits, 0);
+    assert!(e.stroke_use.iter().all(|u| *u < 1.0), "{:?}", e.stroke_use);
+    // the model's own poses keep the stroke to the supervisor's tolerance
+    assert!(worst_model <= cfg.supervisor.tolerance, "{worst_model}");
+    assert!(summary.max_commanded_violation <= cfg.supervisor.tolerance);
+}

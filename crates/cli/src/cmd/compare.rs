@@ -14,6 +14,7 @@ use mca_scenarios::Scenario;
 use mca_sim::check::{CheckStats, Checker, CHECK_STEP_TOLERANCE, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
 use mca_sim::metrics::{percentile, Summary};
+use mca_sim::runner::Plant;
 use mca_sim::Config;
 use mca_sim::Trace;
 use plotters::prelude::*;
@@ -52,6 +53,7 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
                 ));
                 let (r, trace) = run_one(
                     &cfg,
+                    a.plant,
                     settings,
                     s,
                     &table,
@@ -74,6 +76,9 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
     write_csv(&a.out.join("compare.csv"), &rows)?;
     let pooled = pool(&rows);
     let mut md = markdown(&pooled, grid_name, settings.mode, rows.len());
+    if a.plant == Plant::Emulator {
+        md += &emulator_markdown(&pooled);
+    }
     let mut outputs = String::new();
     if a.check {
         write_check_csv(&a.out.join("check.csv"), &rows)?;
@@ -168,6 +173,7 @@ pub fn grid(name: &str, duration: Option<f64>) -> Result<Vec<Scenario>, String> 
 /// Runs one strategy on one scenario; returns its result and trace.
 pub fn run_one(
     cfg: &Config,
+    plant: Plant,
     settings: NmpcSettings,
     strategy: WarmStart,
     table: &Table,
@@ -179,12 +185,19 @@ pub fn run_one(
     let label = scenario.label();
     let none = Faults::none();
     let mut checker = check_every.map(Checker::new);
-    let (trace, summary) =
-        mca_sim::runner::run(cfg, &mut c, &label, &reference, &none, |k, row, c| {
+    let (trace, summary) = mca_sim::runner::run_on(
+        cfg,
+        plant,
+        &mut c,
+        &label,
+        &reference,
+        &none,
+        |k, row, c| {
             if let Some(ch) = checker.as_mut() {
                 ch.after_step(k, row, c);
             }
-        })?;
+        },
+    )?;
     let check = checker.map(|c| c.stats);
     let col = |f: &dyn Fn(&mca_sim::Row) -> Option<f64>| trace.rows.iter().filter_map(f).collect();
     let result = RunResult {
@@ -204,13 +217,13 @@ fn opt(v: Option<f64>) -> String {
 /// `compare.csv`: one row per scenario x strategy x qp solver x mode.
 pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<()> {
     let mut s = String::from(
-        "scenario,strategy,qp,mode,steps,rmse_long,rmse_lat,corr_long,corr_lat,iterations_mean,iterations_std,iterations_p50,iterations_p99,iterations_max,qp_iterations_mean,qp_iterations_std,qp_iterations_max,solve_us_p50,solve_us_p99,solve_us_max,max_violation,max_commanded_violation,cap_hits,stalls,deadline_misses,budget_hits,explicit_misses,primary,best_iterate,table,previous_plan,brake\n",
+        "scenario,strategy,qp,mode,steps,rmse_long,rmse_lat,corr_long,corr_lat,iterations_mean,iterations_std,iterations_p50,iterations_p99,iterations_max,qp_iterations_mean,qp_iterations_std,qp_iterations_max,solve_us_p50,solve_us_p99,solve_us_max,max_violation,max_commanded_violation,cap_hits,stalls,deadline_misses,budget_hits,explicit_misses,primary,best_iterate,table,previous_plan,brake,emulator_rmse_long,emulator_rmse_lat,emulator_corr_long,emulator_corr_lat,end_stop_hits\n",
     );
     for (qp, r) in rows {
         let m = &r.summary;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             m.scenario,
             m.strategy.map_or("", WarmStart::as_str),
             qp,
@@ -243,6 +256,14 @@ pub fn write_csv(path: &Path, rows: &[(String, RunResult)]) -> std::io::Result<(
             m.fallbacks.table,
             m.fallbacks.previous_plan,
             m.fallbacks.brake,
+            opt(m.emulator.as_ref().and_then(|e| e.rmse_long)),
+            opt(m.emulator.as_ref().and_then(|e| e.rmse_lat)),
+            opt(m.emulator.as_ref().and_then(|e| e.corr_long)),
+            opt(m.emulator.as_ref().and_then(|e| e.corr_lat)),
+            m.emulator
+                .as_ref()
+                .map(|e| e.end_stop_hits.to_string())
+                .unwrap_or_default(),
         );
     }
     std::fs::write(path, s)
@@ -353,6 +374,9 @@ pub struct Pooled {
     pub stalls: usize,
     /// Table misses.
     pub misses: usize,
+    /// On the emulator plant: the mean RMSE against the achieved force, long and lat, and the
+    /// end-stop hits.
+    pub emulator: Option<((f64, f64), u64)>,
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -411,6 +435,16 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
             cap_hits: runs.iter().map(|r| r.summary.cap_hits).sum(),
             stalls: runs.iter().map(|r| r.summary.stalls).sum(),
             misses: runs.iter().filter_map(|r| r.summary.explicit_misses).sum(),
+            emulator: runs.iter().all(|r| r.summary.emulator.is_some()).then(|| {
+                let e = |r: &&RunResult| r.summary.emulator.clone().unwrap_or_default();
+                (
+                    (
+                        runs.iter().filter_map(|r| e(r).rmse_long).sum::<f64>() / n,
+                        runs.iter().filter_map(|r| e(r).rmse_lat).sum::<f64>() / n,
+                    ),
+                    runs.iter().map(|r| e(r).end_stop_hits).sum(),
+                )
+            }),
         });
     }
     out
@@ -481,6 +515,28 @@ fn markdown_one(s: &mut String, pooled: &[&Pooled], grid: &str, mode: Mode, qp: 
         );
     }
     s.push('\n');
+}
+
+/// On the emulator plant: each strategy's RMSE on the model beside its RMSE against the force
+/// achieved at the head, and the end-stop hits.
+pub fn emulator_markdown(pooled: &[Pooled]) -> String {
+    let mut s = String::from(
+        "On the emulator plant (the hexapod's legs as servos, `[emulator]`): RMSE on the model's `y(x)` beside the RMSE against the specific force achieved at the head (full 3-D), and the legs' end-stop hits.\n\n| qp | strategy | RMSE model long / lat | RMSE emulator long / lat | end-stop hits |\n|---|---|---|---|---|\n",
+    );
+    for p in pooled {
+        if let Some(((el, ea), hits)) = p.emulator {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.4} / {:.4} | {el:.4} / {ea:.4} | {hits} |",
+                p.qp_solver,
+                p.strategy.as_str(),
+                p.rmse.0,
+                p.rmse.1
+            );
+        }
+    }
+    s.push('\n');
+    s
 }
 
 fn short_qp(q: &str) -> &str {

@@ -4,6 +4,7 @@ pub mod compare;
 pub mod config;
 pub mod hexapod;
 pub mod run;
+pub mod scale;
 pub mod soak;
 pub mod table;
 pub mod track;
