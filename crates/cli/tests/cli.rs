@@ -620,3 +620,209 @@ fn a_reference_file_can_be_cut() {
     let f: f64 = last.split(',').nth(1).unwrap().parse().unwrap();
     assert!((f - 0.398).abs() < 1e-9, "{last}");
 }
+
+#[test]
+fn hexapod_info_prints_the_geometry_the_reach_and_the_workspace() {
+    let out = tmp("hexapod");
+    let o = mca()
+        .args(["hexapod", "info", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    // the neutral leg of the default geometry: sqrt(d^2 + 1), d the joints' distance in plan
+    let d = (1.2f64.powi(2) + 0.8f64.powi(2) - 2.0 * 1.2 * 0.8 * 40f64.to_radians().cos()).sqrt();
+    assert!(
+        s.contains(&format!("neutral {:.4} m", (d * d + 1.0).sqrt())),
+        "{s}"
+    );
+    for dof in ["surge", "sway", "heave", "roll", "pitch", "yaw"] {
+        assert!(
+            s.lines().any(|l| l.trim_start().starts_with(dof)),
+            "{dof}: {s}"
+        );
+    }
+    assert!(s.contains("is NOT inside the hexapod's"), "{s}");
+    let csv = std::fs::read_to_string(out.join("workspace.csv")).unwrap();
+    assert!(csv.starts_with("s_long_m,s_lat_m,tilt_reach_deg\n"));
+    // the centre holds a tilt, the corners of the grid are out of reach
+    let centre = csv
+        .lines()
+        .find(|l| l.starts_with("0.0000,0.0000,"))
+        .unwrap();
+    let t: f64 = centre.rsplit(',').next().unwrap().parse().unwrap();
+    assert!(t > 5.0 && t < 30.0, "{t}");
+    assert!(csv.lines().any(|l| l.ends_with(',')));
+    assert!(std::fs::read_to_string(out.join("workspace.svg"))
+        .unwrap()
+        .contains("<svg"));
+    // a bad geometry is refused by key
+    let cfg = out.join("bad.toml");
+    std::fs::write(&cfg, "[hexapod]\nstroke_m = 5.0\n").unwrap();
+    let e = refused(&["hexapod", "info", "--config", cfg.to_str().unwrap()]);
+    assert!(e.contains("hexapod.stroke_m"), "{e}");
+}
+
+#[test]
+fn an_emulator_run_writes_the_legs_and_the_achieved_force() {
+    let out = tmp("emulator");
+    let (s, stdout) = run_ok(
+        &[
+            "run",
+            "--scenario",
+            "multi-event",
+            "--duration",
+            "3",
+            "--mode",
+            "rti",
+            "--plant",
+            "emulator",
+        ],
+        &out,
+    );
+    assert_inside(&s);
+    let e = &s["emulator"];
+    assert_eq!(e["end_stop_hits"].as_u64(), Some(0), "{s}");
+    assert_eq!(e["stroke_use"].as_array().unwrap().len(), 6);
+    assert!(e["rmse_long"].as_f64().is_some() && e["rmse_to_model"][1].as_f64().is_some());
+    assert!(stdout.contains("end-stop hits 0"), "{stdout}");
+    let trace = std::fs::read_to_string(out.join("trace.csv")).unwrap();
+    let header = trace.lines().next().unwrap();
+    assert!(
+        header.ends_with("leg_1,leg_2,leg_3,leg_4,leg_5,leg_6,f_emu_long,f_emu_lat,end_stop_hits"),
+        "{header}"
+    );
+    let cols = std::fs::read_to_string(out.join("trace.columns.csv")).unwrap();
+    assert!(cols.contains("f_emu_lat,m/s^2"), "{cols}");
+    assert!(std::fs::read_to_string(out.join("legs.svg"))
+        .unwrap()
+        .contains("<svg"));
+    // on the model plant, none of it
+    let (s, _) = run_ok(
+        &[
+            "run",
+            "--scenario",
+            "multi-event",
+            "--duration",
+            "1",
+            "--mode",
+            "rti",
+        ],
+        &out,
+    );
+    assert!(s.get("emulator").is_none());
+    // leg limits on: the run holds
+    let cfg = out.join("legs.toml");
+    std::fs::write(&cfg, "[nmpc]\nleg_limits = true\n").unwrap();
+    let (s, _) = run_ok(
+        &[
+            "run",
+            "--scenario",
+            "multi-event",
+            "--duration",
+            "3",
+            "--mode",
+            "rti",
+            "--plant",
+            "emulator",
+            "--config",
+            cfg.to_str().unwrap(),
+        ],
+        &out,
+    );
+    assert_inside(&s);
+    assert_eq!(s["emulator"]["end_stop_hits"].as_u64(), Some(0));
+    // an emulator its substeps cannot integrate is refused by key
+    std::fs::write(&cfg, "[emulator]\nservo_hz = 200.0\nsubsteps = 10\n").unwrap();
+    let e = refused(&[
+        "run",
+        "--scenario",
+        "multi-event",
+        "--duration",
+        "1",
+        "--plant",
+        "emulator",
+        "--config",
+        cfg.to_str().unwrap(),
+    ]);
+    assert!(e.contains("emulator.substeps"), "{e}");
+}
+
+#[test]
+fn compare_on_the_emulator_and_a_scale_sweep() {
+    let out = tmp("compare-emulator");
+    let o = mca()
+        .args([
+            "compare",
+            "--grid",
+            "track",
+            "--mode",
+            "rti",
+            "--duration",
+            "1",
+            "--plant",
+            "emulator",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with(",end_stop_hits"));
+    assert_eq!(csv.lines().count(), 6);
+    let md = std::fs::read_to_string(out.join("compare.md")).unwrap();
+    assert!(md.contains("RMSE emulator long / lat"), "{md}");
+    let o = mca()
+        .args([
+            "scale-sweep",
+            "--scenario",
+            "hockenheim",
+            "--duration",
+            "2",
+            "--mode",
+            "rti",
+            "--scales",
+            "0.1,1",
+            "--plant",
+            "emulator",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("scale.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        })
+        .collect();
+    assert_eq!(rows.len(), 2);
+    // the reference's RMS scales with the factor
+    assert!((rows[1][2] / rows[0][2] - 10.0).abs() < 1e-6, "{csv}");
+    assert!(std::fs::read_to_string(out.join("scale.svg"))
+        .unwrap()
+        .contains("<svg"));
+    let e = refused(&[
+        "scale-sweep",
+        "--scenario",
+        "multi-event",
+        "--scales",
+        "0.5",
+    ]);
+    assert!(e.contains("track drives and drive logs"), "{e}");
+    let e = refused(&[
+        "scale-sweep",
+        "--scenario",
+        "hockenheim",
+        "--scales",
+        "0.5,x",
+    ]);
+    assert!(e.contains("`x` is not a number"), "{e}");
+}

@@ -78,7 +78,7 @@ section! {
         pub servo_hz: f64,
         /// Damping ratio of each leg's servo.
         pub servo_damping: f64,
-        /// Transport delay from command to servo, ms (rounded to whole substeps).
+        /// Transport delay from command to servo (rounded to whole substeps), ms.
         pub delay_ms: f64,
         /// Servo integration substeps per control step (the command is interpolated linearly
         /// between them; `2 pi servo_hz Ts / substeps` must stay at most 0.2).
