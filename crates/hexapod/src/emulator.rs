@@ -20,7 +20,7 @@ use mca_model::{Input, State};
 use nalgebra::Vector3;
 
 use crate::config::EmulatorConfig;
-use crate::kinematics::{Hexapod, KinematicsError, LegRates, Motion, Pose};
+use crate::kinematics::{Hexapod, LegRates, Motion, Pose};
 use crate::servo::{LegLimits, LegState, Servo};
 
 /// The largest `2 pi servo_hz Ts / substeps` an emulator accepts.
@@ -165,9 +165,8 @@ impl Emulator {
                 self.pose = m.pose;
                 Some(m)
             }
-            Err(KinematicsError::Singular)
-            | Err(KinematicsError::NoConvergence { .. })
-            | Err(KinematicsError::NonFinite) => {
+            Err(_) => {
+                // the pose stays the last one found, the next sample starts from it
                 self.fk_failures += 1;
                 None
             }
