@@ -1,6 +1,6 @@
 //! Benchmarks of the supervisor's hot paths: the rule's check (one step and the braking law's
 //! rollout to rest) at rest, at a tilted and displaced state, and one whole supervised step of the
-//! washout baseline (guard, controller, rule).
+//! washout baseline (guard, controller, rule); the check with the hexapod's legs held.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use mca_cueing::config::CueingConfig;
@@ -31,6 +31,19 @@ fn bench(c: &mut Criterion) {
     far[ix::THETA_LONG] = 0.5;
     c.bench_function("rule check at full tilt", |b| {
         b.iter(|| rule.check(std::hint::black_box(&far), &Input::zeros()))
+    });
+    // with the hexapod's legs held too: the braking rollout of all four chains together
+    let mut legs_cfg = cfg.clone();
+    legs_cfg.nmpc.leg_limits = true;
+    let legs = SafetyRule::new(&legs_cfg).unwrap();
+    let mut near = x;
+    near[ix::THETA_LONG] = 0.08;
+    near[ix::THETA_LAT] = -0.06;
+    c.bench_function("rule check with legs, tilted and displaced", |b| {
+        b.iter(|| legs.check(std::hint::black_box(&near), &Input::zeros()))
+    });
+    c.bench_function("rule check without legs, same state", |b| {
+        b.iter(|| rule.check(std::hint::black_box(&near), &Input::zeros()))
     });
     let mut sup = Supervisor::new(&cfg, cfg.horizon()).unwrap();
     let mut w = ClassicalWashout::new(&cfg);
