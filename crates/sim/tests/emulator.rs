@@ -1,5 +1,6 @@
 //! The emulator plant in closed loop: with ideal servos it reproduces the model's specific force
-//! to the linearisation's error; with the default servos its legs stay inside their stroke.
+//! to the linearisation's error; with the default servos its legs stay inside their stroke on
+//! multi-event, and with leg limits on the whole lap.
 
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_hexapod::{EmulatorConfig, Hexapod};
@@ -8,11 +9,23 @@ use mca_model::PlatformModel;
 use mca_scenarios::Scenario;
 use mca_sim::faults::Faults;
 use mca_sim::runner::{run_on, Plant};
-use mca_sim::Config;
+use mca_sim::{Config, Summary, Trace};
 
-fn controller(cfg: &Config) -> NmpcController {
+/// The NMPC (`shift`, the configuration's mode) through the emulator on a scenario.
+fn on_the_emulator(cfg: &Config, scenario: Scenario, label: &str) -> (Trace, Summary) {
+    let r = scenario.reference_for(&cfg.scenario()).unwrap();
     let settings = NmpcSettings::from_config(&cfg.nmpc);
-    NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap()
+    let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
+    run_on(
+        cfg,
+        Plant::Emulator,
+        &mut c,
+        label,
+        &r,
+        &Faults::none(),
+        |_, _, _| {},
+    )
+    .unwrap()
 }
 
 #[test]
@@ -30,20 +43,8 @@ fn ideal_servos_reproduce_the_models_force_to_the_linearisations_error() {
         },
         ..Config::default()
     };
-    let r = Scenario::MultiEvent { duration_s: 20.0 }
-        .reference(cfg.platform.ts_s)
-        .unwrap();
-    let mut c = controller(&cfg);
-    let (trace, summary) = run_on(
-        &cfg,
-        Plant::Emulator,
-        &mut c,
-        "ideal",
-        &r,
-        &Faults::none(),
-        |_, _, _| {},
-    )
-    .unwrap();
+    let (trace, summary) =
+        on_the_emulator(&cfg, Scenario::MultiEvent { duration_s: 20.0 }, "ideal");
     let hex = Hexapod::new(&cfg.hexapod).unwrap();
     let model = PlatformModel::new(&cfg.model());
     let g = cfg.platform.gravity_mps2;
@@ -80,20 +81,8 @@ fn ideal_servos_reproduce_the_models_force_to_the_linearisations_error() {
 #[test]
 fn the_default_emulator_keeps_its_legs_in_their_stroke_on_multi_event() {
     let cfg = Config::default();
-    let r = Scenario::MultiEvent { duration_s: 20.0 }
-        .reference(cfg.platform.ts_s)
-        .unwrap();
-    let mut c = controller(&cfg);
-    let (trace, summary) = run_on(
-        &cfg,
-        Plant::Emulator,
-        &mut c,
-        "default",
-        &r,
-        &Faults::none(),
-        |_, _, _| {},
-    )
-    .unwrap();
+    let (trace, summary) =
+        on_the_emulator(&cfg, Scenario::MultiEvent { duration_s: 20.0 }, "default");
     let hex = Hexapod::new(&cfg.hexapod).unwrap();
     for row in &trace.rows {
         let p = row.plant.unwrap();
@@ -112,23 +101,11 @@ fn with_leg_limits_no_leg_leaves_its_stroke_on_the_lap() {
     // times, measured); with them no leg reaches one, and no command's next pose leaves it
     let mut cfg = Config::default();
     cfg.nmpc.leg_limits = true;
-    let r = Scenario::Track {
+    let lap = Scenario::Track {
         path: None,
         duration_s: None,
-    }
-    .reference_for(&cfg.scenario())
-    .unwrap();
-    let mut c = controller(&cfg);
-    let (trace, summary) = run_on(
-        &cfg,
-        Plant::Emulator,
-        &mut c,
-        "lap",
-        &r,
-        &Faults::none(),
-        |_, _, _| {},
-    )
-    .unwrap();
+    };
+    let (trace, summary) = on_the_emulator(&cfg, lap, "lap");
     let hex = Hexapod::new(&cfg.hexapod).unwrap();
     let mut worst_model = f64::NEG_INFINITY;
     for row in &trace.rows {
