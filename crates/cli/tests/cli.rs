@@ -733,6 +733,35 @@ fn an_emulator_run_writes_the_legs_and_the_achieved_force() {
     );
     assert_inside(&s);
     assert_eq!(s["emulator"]["end_stop_hits"].as_u64(), Some(0));
+    // legs that strike their end-stops (a stroke of 5 cm) are said on stderr, not only counted
+    std::fs::write(&cfg, "[hexapod]\nstroke_m = 0.05\n").unwrap();
+    let o = mca()
+        .args([
+            "run",
+            "--scenario",
+            "multi-event",
+            "--duration",
+            "5",
+            "--mode",
+            "rti",
+            "--plant",
+            "emulator",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("struck their end-stops") && e.contains("nmpc.leg_limits"),
+        "{e}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(s["emulator"]["end_stop_hits"].as_u64().unwrap() > 0);
     // an emulator its substeps cannot integrate is refused by key
     std::fs::write(&cfg, "[emulator]\nservo_hz = 200.0\nsubsteps = 10\n").unwrap();
     let e = refused(&[

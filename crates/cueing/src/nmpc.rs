@@ -94,7 +94,7 @@ pub fn problem(cfg: &CueingConfig) -> Result<NmpcProblem, ControllerError> {
         return Ok(p);
     }
     let hex = mca_hexapod::Hexapod::new(&cfg.hexapod)
-        .map_err(|e| ControllerError::Hexapod(format!("{} = {}: {}", e.key, e.value, e.reason)))?;
+        .map_err(|e| ControllerError::Hexapod(e.to_string()))?;
     Ok(p.with_leg_limits(&hex)?)
 }
 

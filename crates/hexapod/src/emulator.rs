@@ -15,8 +15,7 @@
 //! measures what the actuators cost.
 
 use mca_model::config::Invalid;
-use mca_model::platform::{ChainCoefficients, CHANNELS};
-use mca_model::{Input, State};
+use mca_model::{Input, PlatformModel, State};
 use nalgebra::Vector3;
 
 use crate::config::EmulatorConfig;
@@ -31,8 +30,6 @@ pub const MAX_W_DT: f64 = 0.2;
 pub struct EmulatorSample {
     /// The six leg lengths, m.
     pub legs: [f64; 6],
-    /// The leg lengths the model commanded at this time (before the delay), m.
-    pub commanded_legs: [f64; 6],
     /// The achieved motion (`None` where the forward kinematics failed).
     pub motion: Option<Motion>,
     /// The specific force at the head in the head frame `[x, y, z]`, m/s^2 (NaN where the
@@ -49,15 +46,14 @@ pub struct Emulator {
     servo: Servo,
     limits: LegLimits,
     g: f64,
-    /// The model's chain coefficients from a step's start to each node `1..=substeps`.
-    chains: Vec<ChainCoefficients>,
+    /// The model over the time from a step's start to each node `1..=substeps` (its exact
+    /// solution there under the held command).
+    nodes: Vec<PlatformModel>,
     /// Commanded legs at the last `delay + 1` nodes (a ring; `head` is the oldest).
     ring: Vec<[f64; 6]>,
     head: usize,
     /// The delayed command at the last node.
     delayed: [f64; 6],
-    /// The model's command at the last node (undelayed).
-    commanded: [f64; 6],
     legs: [LegState; 6],
     pose: Pose,
     hits_step: u32,
@@ -115,13 +111,12 @@ impl Emulator {
             servo: Servo::new(cfg.servo_hz, cfg.servo_damping, dt),
             limits,
             g,
-            chains: (1..=n)
-                .map(|j| ChainCoefficients::new(j as f64 * dt, tau))
+            nodes: (1..=n)
+                .map(|j| PlatformModel::with_step(j as f64 * dt, tau, g))
                 .collect(),
             ring: vec![legs0; delay + 1],
             head: 0,
             delayed: legs0,
-            commanded: legs0,
             legs: legs0.map(|l| LegState {
                 length: l,
                 ..LegState::default()
@@ -173,7 +168,6 @@ impl Emulator {
         };
         EmulatorSample {
             legs,
-            commanded_legs: self.commanded,
             force: motion.map_or(Vector3::repeat(f64::NAN), |m| {
                 self.hex.head_specific_force(&m, self.g)
             }),
@@ -185,10 +179,8 @@ impl Emulator {
     /// Follows the model from `x` under the held command `u` over one control step.
     pub fn advance(&mut self, x: &State, u: &Input) {
         self.hits_step = 0;
-        for j in 0..self.chains.len() {
-            let xj = propagate(x, u, &self.chains[j]);
-            let c = self.hex.legs(&self.hex.mca_pose(&xj));
-            self.commanded = c;
+        for node in &self.nodes {
+            let c = self.hex.legs(&self.hex.mca_pose(&node.step(x, u)));
             // the ring holds the last delay + 1 nodes: the oldest is the delayed command
             self.ring[self.head] = c;
             self.head = (self.head + 1) % self.ring.len();
@@ -202,22 +194,4 @@ impl Emulator {
             self.delayed = out;
         }
     }
-}
-
-/// The model's exact state a time after `x` under the held command `u` (the chain coefficients
-/// of that time).
-fn propagate(x: &State, u: &Input, c: &ChainCoefficients) -> State {
-    let mut out = *x;
-    for ch in CHANNELS {
-        for (q, r, a, ui) in [
-            (ch.theta, ch.omega, ch.a_rot, ch.u_rot),
-            (ch.s, ch.v, ch.a_tran, ch.u_tran),
-        ] {
-            let [nq, nr, na] = c.advance([x[q], x[r], x[a]], u[ui]);
-            out[q] = nq;
-            out[r] = nr;
-            out[a] = na;
-        }
-    }
-    out
 }

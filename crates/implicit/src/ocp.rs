@@ -240,9 +240,7 @@ impl NmpcProblem {
         stage.n_rows = rows.len();
         // the legs' lengths and gradients once a stage, where it has leg rows
         let legs = match &self.legs {
-            Some(hex) if rows.iter().any(|d| matches!(d, RowDef::Leg { .. })) => {
-                Some(hex.legs_with_gradient(&x))
-            }
+            Some(hex) if self.layout.class(k).has_legs => Some(hex.legs_with_gradient(&x)),
             _ => None,
         };
         for (row, def) in stage.rows.iter_mut().zip(rows) {
@@ -404,6 +402,7 @@ impl RowDef {
                 max,
                 half,
             } => {
+                // the stage's legs are evaluated wherever its class has leg rows
                 let Some((len, grad)) = legs else {
                     return QpRow::default();
                 };
@@ -511,6 +510,8 @@ struct ClassLayout {
     rows: Vec<RowDef>,
     /// The disc rows: constraint index, coordinates, radius.
     discs: Vec<(usize, LinearForm, LinearForm, f64)>,
+    /// Whether the class holds the legs' rows.
+    has_legs: bool,
 }
 
 impl ClassLayout {
@@ -637,6 +638,7 @@ impl RowLayout {
                     };
                     layout.row(RowKind::Leg { leg: leg as u8 }, def);
                 }
+                layout.has_legs = true;
             }
         }
         for (class, layout) in classes.iter().enumerate() {

@@ -344,6 +344,12 @@ pub struct Invalid {
     pub reason: String,
 }
 
+impl std::fmt::Display for Invalid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} = {}: {}", self.key, self.value, self.reason)
+    }
+}
+
 impl Invalid {
     /// A refusal of `key`'s `value`.
     pub fn new(key: &str, value: impl std::fmt::Display, reason: &str) -> Self {

@@ -190,7 +190,7 @@ impl Config {
         self.drive.validate()?;
         self.supervisor.validate()?;
         self.guard.validate(self.platform.ts_s)?;
-        self.hexapod.validate()?;
+        // the geometry's values, and that it makes a hexapod (not singular at neutral)
         mca_hexapod::Hexapod::new(&self.hexapod)?;
         self.emulator.validate()
     }

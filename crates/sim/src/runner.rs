@@ -61,9 +61,7 @@ impl Plant {
 
 /// The hexapod and the emulator of a configuration, at rest at the pose of `x0`.
 pub fn emulator(cfg: &Config, x0: &State) -> Result<(Hexapod, Emulator), RunError> {
-    let err = |e: mca_model::config::Invalid| {
-        RunError::Plant(format!("{} = {}: {}", e.key, e.value, e.reason))
-    };
+    let err = |e: mca_model::config::Invalid| RunError::Plant(e.to_string());
     let hex = Hexapod::new(&cfg.hexapod).map_err(err)?;
     let p = &cfg.platform;
     let emu =

@@ -435,16 +435,19 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
             cap_hits: runs.iter().map(|r| r.summary.cap_hits).sum(),
             stalls: runs.iter().map(|r| r.summary.stalls).sum(),
             misses: runs.iter().filter_map(|r| r.summary.explicit_misses).sum(),
-            emulator: runs.iter().all(|r| r.summary.emulator.is_some()).then(|| {
-                let e = |r: &&RunResult| r.summary.emulator.clone().unwrap_or_default();
-                (
+            emulator: runs
+                .iter()
+                .map(|r| r.summary.emulator.as_ref())
+                .collect::<Option<Vec<_>>>()
+                .map(|es| {
                     (
-                        runs.iter().filter_map(|r| e(r).rmse_long).sum::<f64>() / n,
-                        runs.iter().filter_map(|r| e(r).rmse_lat).sum::<f64>() / n,
-                    ),
-                    runs.iter().map(|r| e(r).end_stop_hits).sum(),
-                )
-            }),
+                        (
+                            es.iter().filter_map(|e| e.rmse_long).sum::<f64>() / n,
+                            es.iter().filter_map(|e| e.rmse_lat).sum::<f64>() / n,
+                        ),
+                        es.iter().map(|e| e.end_stop_hits).sum(),
+                    )
+                }),
         });
     }
     out

@@ -16,17 +16,16 @@ const TILT_CAP_DEG: f64 = 60.0;
 
 pub fn info(config: Option<&Path>, out: &Path) -> CliResult<()> {
     let cfg = load_config(config)?;
-    let hex =
-        Hexapod::new(&cfg.hexapod).map_err(|e| format!("{} = {}: {}", e.key, e.value, e.reason))?;
+    let hex = Hexapod::new(&cfg.hexapod).map_err(|e| e.to_string())?;
     let h = &cfg.hexapod;
     let deg = 180.0 / std::f64::consts::PI;
     println!(
-        "base        {} joints on a {} m circle, pairs at 0/120/240 deg +- {} deg",
-        6, h.base_radius_m, h.base_half_angle_deg
+        "base        6 joints on a {} m circle, pairs at 0/120/240 deg +- {} deg",
+        h.base_radius_m, h.base_half_angle_deg
     );
     println!(
-        "platform    {} joints on a {} m circle, pairs at 60/180/300 deg +- {} deg",
-        6, h.platform_radius_m, h.platform_half_angle_deg
+        "platform    6 joints on a {} m circle, pairs at 60/180/300 deg +- {} deg",
+        h.platform_radius_m, h.platform_half_angle_deg
     );
     println!(
         "neutral     height {} m (joint plane to joint plane), head {} m above the upper joint plane",

@@ -72,6 +72,19 @@ pub fn command(args: &RunArgs) -> CliResult<()> {
             summary.worst_constraint.unwrap_or("?")
         );
     }
+    if let Some(e) = summary.emulator.as_ref().filter(|e| e.end_stop_hits > 0) {
+        // the legs reached their ends: said, not buried in summary.json
+        eprintln!(
+            "warning: the emulator's legs struck their end-stops {} times (stroke use {:.0}% at most){}",
+            e.end_stop_hits,
+            100.0 * e.stroke_use.iter().fold(0.0f64, |m, u| m.max(*u)),
+            if cfg.nmpc.leg_limits {
+                ""
+            } else {
+                ": nmpc.leg_limits = true holds the legs"
+            }
+        );
+    }
     Ok(())
 }
 fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) -> CliResult<()> {
@@ -108,8 +121,7 @@ fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) 
     )
     .map_err(|e| format!("cannot draw tracking.svg: {e}"))?;
     if trace.has_plant() {
-        let hex = mca_hexapod::Hexapod::new(&cfg.hexapod)
-            .map_err(|e| format!("{} = {}: {}", e.key, e.value, e.reason))?;
+        let hex = mca_hexapod::Hexapod::new(&cfg.hexapod).map_err(|e| e.to_string())?;
         plot::legs_svg(&out.join("legs.svg"), &title, trace, &hex)
             .map_err(|e| format!("cannot draw legs.svg: {e}"))?;
     }

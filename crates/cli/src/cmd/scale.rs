@@ -79,70 +79,54 @@ pub fn command(a: &ScaleArgs) -> CliResult<()> {
             |_, _, _| {},
         )?;
         let ref_rms = [0, 1].map(|c| rms(r.samples.iter().map(|f| f[c])));
-        let e = s.emulator.clone();
+        // the run's figures once: rmse long, lat, corr long, lat, on the model and the emulator
+        let model = [s.rmse_long, s.rmse_lat, s.corr_long, s.corr_lat];
+        let emu = s
+            .emulator
+            .as_ref()
+            .map(|e| [e.rmse_long, e.rmse_lat, e.corr_long, e.corr_lat]);
+        let hits = s.emulator.as_ref().map(|e| e.end_stop_hits);
+        let nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        let plain = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+        let emu_csv = emu.map_or([None; 4], |e| e).map(plain);
         let _ = writeln!(
             csv,
             "{k},{},{},{},{},{},{},{},{},{},{},{},{}",
             ref_rms[0],
             ref_rms[1],
-            s.rmse_long.unwrap_or(f64::NAN),
-            s.rmse_lat.unwrap_or(f64::NAN),
-            s.corr_long.unwrap_or(f64::NAN),
-            s.corr_lat.unwrap_or(f64::NAN),
-            e.as_ref()
-                .and_then(|e| e.rmse_long)
-                .map_or(String::new(), |v| v.to_string()),
-            e.as_ref()
-                .and_then(|e| e.rmse_lat)
-                .map_or(String::new(), |v| v.to_string()),
-            e.as_ref()
-                .and_then(|e| e.corr_long)
-                .map_or(String::new(), |v| v.to_string()),
-            e.as_ref()
-                .and_then(|e| e.corr_lat)
-                .map_or(String::new(), |v| v.to_string()),
-            e.as_ref()
-                .map_or(String::new(), |e| e.end_stop_hits.to_string()),
+            nan(model[0]),
+            nan(model[1]),
+            nan(model[2]),
+            nan(model[3]),
+            emu_csv[0],
+            emu_csv[1],
+            emu_csv[2],
+            emu_csv[3],
+            hits.map_or(String::new(), |h| h.to_string()),
             s.max_commanded_violation,
         );
+        let emu_md = emu.map_or([None; 4], |e| e).map(o);
         let _ = writeln!(
             md,
             "| {k} | {:.3} / {:.3} | {} / {} | {} / {} | {} / {} | {} / {} | {} |",
             ref_rms[0],
             ref_rms[1],
-            o(s.rmse_long),
-            o(s.rmse_lat),
-            o(s.corr_long),
-            o(s.corr_lat),
-            o(e.as_ref().and_then(|e| e.rmse_long)),
-            o(e.as_ref().and_then(|e| e.rmse_lat)),
-            o(e.as_ref().and_then(|e| e.corr_long)),
-            o(e.as_ref().and_then(|e| e.corr_lat)),
-            e.as_ref()
-                .map_or("-".into(), |e| e.end_stop_hits.to_string()),
+            o(model[0]),
+            o(model[1]),
+            o(model[2]),
+            o(model[3]),
+            emu_md[0],
+            emu_md[1],
+            emu_md[2],
+            emu_md[3],
+            hits.map_or("-".into(), |h| h.to_string()),
         );
         rows.push((
             k,
-            [
-                s.rmse_long.unwrap_or(f64::NAN),
-                s.rmse_lat.unwrap_or(f64::NAN),
-            ],
-            [
-                s.corr_long.unwrap_or(f64::NAN),
-                s.corr_lat.unwrap_or(f64::NAN),
-            ],
-            e.as_ref().map(|e| {
-                [
-                    e.rmse_long.unwrap_or(f64::NAN),
-                    e.rmse_lat.unwrap_or(f64::NAN),
-                ]
-            }),
-            e.as_ref().map(|e| {
-                [
-                    e.corr_long.unwrap_or(f64::NAN),
-                    e.corr_lat.unwrap_or(f64::NAN),
-                ]
-            }),
+            [nan(model[0]), nan(model[1])],
+            [nan(model[2]), nan(model[3])],
+            emu.map(|e| [nan(e[0]), nan(e[1])]),
+            emu.map(|e| [nan(e[2]), nan(e[3])]),
         ));
         pb.inc(1);
     }
