@@ -206,6 +206,27 @@ pub struct RunArgs {
     /// Duration, s.
     #[arg(long)]
     pub duration: Option<f64>,
+    #[command(flatten)]
+    pub ctl: ControllerArgs,
+    /// Faults to inject: comma-separated `nan@T`, `spike@T:VALUE`, `stall@T:DURATION`,
+    /// `solver-slow@T:DURATION`, `state-jump@T:VALUE` (T and DURATION in s, VALUE in m/s^2 or m).
+    #[arg(long)]
+    pub faults: Option<String>,
+    /// What the commands move: the 12-state model, or the hexapod's emulator (legs as servos,
+    /// `[hexapod]` and `[emulator]`).
+    #[arg(long, value_enum, default_value_t = Plant::Model)]
+    pub plant: Plant,
+    /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+}
+
+/// The controller and its solver's settings (`mca run`, `mca serve`, ...).
+#[derive(Args, Debug)]
+pub struct ControllerArgs {
     /// The controller.
     #[arg(long, value_enum, default_value_t = ControllerKind::Nmpc)]
     pub controller: ControllerKind,
@@ -224,18 +245,85 @@ pub struct RunArgs {
     /// The explicit table for the hybrid controller (default: built and cached in .mca-cache/).
     #[arg(long)]
     pub table: Option<PathBuf>,
-    /// Faults to inject: comma-separated `nan@T`, `spike@T:VALUE`, `stall@T:DURATION`,
-    /// `solver-slow@T:DURATION`, `state-jump@T:VALUE` (T and DURATION in s, VALUE in m/s^2 or m).
-    #[arg(long)]
-    pub faults: Option<String>,
-    /// What the commands move: the 12-state model, or the hexapod's emulator (legs as servos,
-    /// `[hexapod]` and `[emulator]`).
-    #[arg(long, value_enum, default_value_t = Plant::Model)]
-    pub plant: Plant,
-    /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+}
+
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// A TOML configuration file (default: the built-in values, those of config/paper.toml);
+    /// `[serve]`, `[input]`, `[output]` set the loop and its sockets.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Listen for the vehicle simulation here (default: the config's `input.listen`).
+    #[arg(long)]
+    pub listen: Option<String>,
+    /// The motion computer's address (default: the config's `output.to`).
+    #[arg(long)]
+    pub to: Option<String>,
+    /// The input's format (default: the config's `input.kind`).
+    #[arg(long, value_enum)]
+    pub input: Option<mca_rt::InputKind>,
+    /// The output's format (default: the config's `output.kind`).
+    #[arg(long, value_enum)]
+    pub output: Option<mca_rt::OutputKind>,
+    /// Stop after this long, s (default: the config's `serve.duration_s`; 0 for until SIGINT or
+    /// SIGTERM).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    #[command(flatten)]
+    pub ctl: ControllerArgs,
     /// Output folder.
-    #[arg(long, default_value = "out")]
+    #[arg(long, default_value = "out/serve")]
     pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct EmulatorArgs {
+    /// The address to listen on (`IP:PORT`).
+    #[arg(long, default_value = "127.0.0.1:7000")]
+    pub listen: String,
+    /// The protocol it speaks.
+    #[arg(long, value_enum, default_value_t = mca_rt::machine::Protocol::Moog)]
+    pub protocol: mca_rt::machine::Protocol,
+    /// Serve only this host's IP (default: the first that sends a valid command).
+    #[arg(long)]
+    pub host: Option<std::net::IpAddr>,
+    /// A TOML configuration file: `[hexapod]`, `[emulator]`, `[motion_computer]`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Stop after this long, s (default: until SIGINT or SIGTERM).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Output folder.
+    #[arg(long, default_value = "out/emulator")]
+    pub out: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// Scenario name (`mca scenarios` lists them), `csv:PATH`, `drive:PATH`.
+    pub scenario: String,
+    /// Where to send (`IP:PORT`).
+    #[arg(long, default_value = "127.0.0.1:4444")]
+    pub to: String,
+    /// The packet format.
+    #[arg(long, value_enum, default_value_t = mca_rt::replay::ReplayProtocol::Generic)]
+    pub protocol: mca_rt::replay::ReplayProtocol,
+    /// Packets per second.
+    #[arg(long, default_value_t = 100.0)]
+    pub rate: f64,
+    /// Zeros sent first, s (time negative): lets the platform engage before the drive.
+    #[arg(long, default_value_t = 0.0)]
+    pub lead_in: f64,
+    /// Amplitude, m/s^2.
+    #[arg(long)]
+    pub amplitude: Option<f64>,
+    /// Frequency, Hz.
+    #[arg(long)]
+    pub frequency: Option<f64>,
+    /// Duration, s.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// A TOML configuration file (the scenario's `[track]`, `[perception]`, `[drive]`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }

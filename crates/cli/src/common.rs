@@ -12,7 +12,7 @@ use mca_explicit::{LinearMpc, Table};
 use mca_implicit::NmpcSettings;
 use mca_sim::Config;
 
-use crate::args::{ControllerKind, RunArgs};
+use crate::args::{ControllerArgs, ControllerKind};
 
 /// A command's result: any error, printed as `error: ...` with exit status 1.
 pub type CliResult<T> = Result<T, Box<dyn std::error::Error>>;
@@ -40,7 +40,7 @@ pub fn progress(n: usize, what: &str, unit: &str) -> ProgressBar {
     pb
 }
 
-pub fn make_controller(args: &RunArgs, cfg: &Config) -> CliResult<Box<dyn Controller>> {
+pub fn make_controller(args: &ControllerArgs, cfg: &Config) -> CliResult<Box<dyn Controller>> {
     Ok(match args.controller {
         ControllerKind::Washout => Box::new(ClassicalWashout::new(&cfg.cueing())),
         ControllerKind::Nmpc | ControllerKind::Hybrid => {

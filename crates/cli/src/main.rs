@@ -12,8 +12,8 @@ use clap::{Parser, Subcommand};
 use mca_scenarios::SCENARIOS;
 
 use args::{
-    CompareArgs, ConfigAction, HexapodAction, RunArgs, ScaleArgs, SoakArgs, TableAction,
-    TrackAction,
+    CompareArgs, ConfigAction, EmulatorArgs, HexapodAction, ReplayArgs, RunArgs, ScaleArgs,
+    ServeArgs, SoakArgs, TableAction, TrackAction,
 };
 
 /// Motion cueing for driving simulators by model predictive control.
@@ -59,6 +59,15 @@ enum Command {
         #[command(subcommand)]
         action: HexapodAction,
     },
+    /// The real-time loop between a vehicle simulation and a motion system over UDP: input
+    /// packets in, the supervised controller at the config's step, poses out at the platform's
+    /// rate; writes trace.csv, sends.csv, events.csv and summary.json when stopped.
+    Serve(ServeArgs),
+    /// The hexapod as a motion computer on a UDP socket (Moog-like states, watchdog, latched
+    /// faults): the other end of `mca serve`; writes executed.csv, events.csv, summary.json.
+    Emulator(EmulatorArgs),
+    /// Stream a scenario in real time to `mca serve`, as a vehicle simulation would.
+    Replay(ReplayArgs),
 }
 /// Printing into a closed pipe (`mca track info hockenheim | head -1`) ends the process quietly,
 /// as other command-line tools do, instead of a panic in `println!`: Rust starts with SIGPIPE
@@ -102,6 +111,9 @@ fn main() -> ExitCode {
         Command::Hexapod {
             action: HexapodAction::Info { config, out },
         } => cmd::hexapod::info(config.as_deref(), out),
+        Command::Serve(a) => cmd::realtime::serve(a),
+        Command::Emulator(a) => cmd::realtime::emulator(a),
+        Command::Replay(a) => cmd::realtime::replay(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

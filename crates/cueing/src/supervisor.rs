@@ -877,6 +877,14 @@ impl Supervisor {
         self.guard.reset();
     }
 
+    /// Back to the start, `parked` at rest: it engages (through the ramp) after `reengage_s` of
+    /// valid, fresh input, or on an engage request. For a loop that waits for its input before
+    /// it engages (`mca serve`). Clears a fault.
+    pub fn park(&mut self) {
+        self.reset();
+        self.state = SupervisorState::Parked;
+    }
+
     fn go(
         &mut self,
         to: SupervisorState,

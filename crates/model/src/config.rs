@@ -350,6 +350,8 @@ impl std::fmt::Display for Invalid {
     }
 }
 
+impl std::error::Error for Invalid {}
+
 impl Invalid {
     /// A refusal of `key`'s `value`.
     pub fn new(key: &str, value: impl std::fmt::Display, reason: &str) -> Self {

@@ -3,7 +3,8 @@
 //! Each section is defined, defaulted and checked by the crate that uses it (the platform's in
 //! `mca-model`, `[nmpc]` in `mca-implicit`, `[explicit]` in `mca-table`, `[washout]`,
 //! `[supervisor]`, `[guard]` in `mca-cueing`, `[track]`, `[perception]`, `[drive]` in
-//! `mca-scenarios`, `[hexapod]`, `[emulator]` in `mca-hexapod`); this module reads a TOML file into them, refuses an unknown key, a wrong type
+//! `mca-scenarios`, `[hexapod]`, `[emulator]` in `mca-hexapod`, `[serve]`, `[input]`,
+//! `[output]`, `[motion_computer]` in `mca-rt`); this module reads a TOML file into them, refuses an unknown key, a wrong type
 //! or a value a section's checks refuse with an error that names the key (and the line for a
 //! parse error), and generates the configuration reference from the sections' documentation.
 
@@ -18,6 +19,7 @@ use mca_model::config::{
 };
 use mca_model::{section, Limits};
 use mca_scenarios::config::{DriveConfig, PerceptionConfig, ScenarioConfig, TrackConfig};
+use mca_rt::{InputConfig, MotionComputerConfig, OutputConfig, ServeConfig};
 use mca_table::ExplicitConfig;
 use serde::{Deserialize, Serialize};
 
@@ -54,12 +56,20 @@ section! {
         pub hexapod: HexapodConfig,
         /// The emulator plant's leg servos (`--plant emulator`).
         pub emulator: EmulatorConfig,
+        /// The real-time loop of `mca serve`.
+        pub serve: ServeConfig,
+        /// The vehicle simulation's stream into `mca serve`.
+        pub input: InputConfig,
+        /// The motion system's stream out of `mca serve`.
+        pub output: OutputConfig,
+        /// `mca emulator` as a motion computer.
+        pub motion_computer: MotionComputerConfig,
     }
 }
 
 impl Config {
     /// Every section: its name, its documentation and its fields' documentation.
-    pub fn sections() -> [SectionInfo; 14] {
+    pub fn sections() -> [SectionInfo; 18] {
         let fields = [
             PlatformConfig::FIELDS,
             LimitsConfig::FIELDS,
@@ -75,6 +85,10 @@ impl Config {
             GuardConfig::FIELDS,
             HexapodConfig::FIELDS,
             EmulatorConfig::FIELDS,
+            ServeConfig::FIELDS,
+            InputConfig::FIELDS,
+            OutputConfig::FIELDS,
+            MotionComputerConfig::FIELDS,
         ];
         // the sections' names and documentation are `Config`'s fields', in the same order
         std::array::from_fn(|i| {
@@ -192,7 +206,11 @@ impl Config {
         self.guard.validate(self.platform.ts_s)?;
         // the geometry's values, and that it makes a hexapod (not singular at neutral)
         mca_hexapod::Hexapod::new(&self.hexapod)?;
-        self.emulator.validate()
+        self.emulator.validate()?;
+        self.serve.validate()?;
+        self.input.validate()?;
+        self.output.validate()?;
+        self.motion_computer.validate()
     }
 
     /// The platform's sections (what the model, its constraints and the cost are made of).

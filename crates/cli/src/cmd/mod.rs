@@ -8,3 +8,4 @@ pub mod scale;
 pub mod soak;
 pub mod table;
 pub mod track;
+pub mod realtime;

@@ -35,7 +35,7 @@ pub fn command(args: &RunArgs) -> CliResult<()> {
         None => mca_sim::faults::Faults::none(),
     };
     let reference = scenario.reference_for(&cfg.scenario())?;
-    let mut controller = make_controller(args, &cfg)?;
+    let mut controller = make_controller(&args.ctl, &cfg)?;
     let label = scenario.label();
     let pb = progress(reference.len(), &label, "steps");
     let (trace, summary) = mca_sim::runner::run_on(

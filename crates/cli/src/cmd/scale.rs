@@ -57,8 +57,8 @@ pub fn command(a: &ScaleArgs) -> CliResult<()> {
     let mut md = format!(
         "{} / {} ({}), plant {}: the reference scaled by each factor (on top of the configuration's).\n\n| scale | reference RMS long / lat | RMSE long / lat | corr long / lat | emulator RMSE long / lat | emulator corr long / lat | end-stop hits |\n|---|---|---|---|---|---|---|\n",
         scenario.label(),
-        format!("{:?}", a.run.controller).to_lowercase(),
-        a.run.strategy.as_str(),
+        format!("{:?}", a.run.ctl.controller).to_lowercase(),
+        a.run.ctl.strategy.as_str(),
         a.run.plant.as_str()
     );
     let o = |v: Option<f64>| v.map(|v| format!("{v:.4}")).unwrap_or_else(|| "-".into());
@@ -66,7 +66,7 @@ pub fn command(a: &ScaleArgs) -> CliResult<()> {
         let mut cfg = base.clone();
         cfg.perception.scale *= k;
         let r = scenario.reference_for(&cfg.scenario())?;
-        let mut c = make_controller(&a.run, &cfg)?;
+        let mut c = make_controller(&a.run.ctl, &cfg)?;
         let label = format!("{} x{k}", scenario.label());
         pb.set_message(label.clone());
         let (_, s) = mca_sim::runner::run_on(

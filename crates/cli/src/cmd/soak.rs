@@ -20,7 +20,7 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         return Err(format!("--fault-every {fault_every_s}: must be at least 0.1 s").into());
     }
     let cfg = load_config(args.config.as_deref())?;
-    let mut controller = make_controller(args, &cfg)?;
+    let mut controller = make_controller(&args.ctl, &cfg)?;
     let duration_s = hours * 3600.0;
     let steps = (duration_s / cfg.platform.ts_s) as usize + 1;
     let pb = progress(steps, "soak", "steps");

@@ -1,0 +1,249 @@
+//! `mca serve`, `mca emulator` and `mca replay`: the real-time chain over UDP.
+
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Duration;
+
+use mca_hexapod::Hexapod;
+use mca_rt::motion::MotionComputer;
+use mca_rt::serve::{ServeSetup, ServeSummary};
+use mca_scenarios::{Scenario, ScenarioParams};
+
+use crate::args::{ControllerKind, EmulatorArgs, ReplayArgs, ServeArgs};
+use crate::common::{load_config, make_controller, CliResult};
+
+/// A flag that SIGINT and SIGTERM set (the loops poll it and shut down in order).
+fn stop_flag() -> CliResult<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    #[cfg(unix)]
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(sig, Arc::clone(&stop))
+            .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
+    }
+    Ok(stop)
+}
+
+fn duration_arg(d: Option<f64>) -> CliResult<Option<Duration>> {
+    match d {
+        None => Ok(None),
+        Some(s) if s.is_finite() && s > 0.0 => Ok(Some(Duration::from_secs_f64(s))),
+        Some(s) => Err(format!("--duration {s}: must be a positive number of seconds").into()),
+    }
+}
+
+pub fn serve(a: &ServeArgs) -> CliResult<()> {
+    let mut cfg = load_config(a.config.as_deref())?;
+    if let Some(l) = &a.listen {
+        cfg.input.listen = l.clone();
+    }
+    if let Some(t) = &a.to {
+        cfg.output.to = t.clone();
+    }
+    if let Some(k) = a.input {
+        cfg.input.kind = k;
+    }
+    if let Some(k) = a.output {
+        cfg.output.kind = k;
+    }
+    if let Some(d) = a.duration {
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(format!("--duration {d}: must be a non-negative number of seconds").into());
+        }
+        cfg.serve.duration_s = d;
+    }
+    // the overrides are checked like the file's keys
+    cfg.validate()?;
+    let hex = Hexapod::new(&cfg.hexapod)?;
+    if a.ctl.controller != ControllerKind::Washout && !cfg.nmpc.leg_limits {
+        eprintln!(
+            "note: nmpc.leg_limits = false: a pose beyond the legs' stroke is pulled inside before \
+             it is sent (counted in summary.json); nmpc.leg_limits = true plans inside them"
+        );
+    }
+    let mut controller = make_controller(&a.ctl, &cfg)?;
+    let stop = stop_flag()?;
+    let cueing = cfg.cueing();
+    eprintln!(
+        "mca serve: {} input on {}, {} output to {}, cueing at {} Hz, sending at {} Hz; \
+         SIGINT or SIGTERM washes out, parks and stops",
+        cfg.input.kind.as_str(),
+        cfg.input.listen,
+        cfg.output.kind.as_str(),
+        cfg.output.to,
+        1.0 / cfg.platform.ts_s,
+        cfg.output.send_hz
+    );
+    let setup = ServeSetup {
+        cueing: &cueing,
+        serve: &cfg.serve,
+        input: &cfg.input,
+        output: &cfg.output,
+        hexapod: &hex,
+        out: &a.out,
+        verbose: true,
+    };
+    let s = mca_rt::serve::serve(&setup, controller.as_mut(), &stop)?;
+    print_serve(&s, &a.out);
+    let tol = cfg.supervisor.tolerance;
+    if s.max_violation.is_nan() || s.max_violation > tol {
+        // never report success when a command took the platform out
+        return Err(format!(
+            "a command broke a hard limit by {:.3e} (tolerance {tol:e}): see {}/trace.csv",
+            s.max_violation,
+            a.out.display()
+        )
+        .into());
+    }
+    Ok(())
+}
+
+fn print_serve(s: &ServeSummary, out: &std::path::Path) {
+    println!(
+        "{} ticks in {:.1} s ({} engaged); lateness p50 {:.1} us, p99 {:.1} us, max {:.1} us; \
+         {} deadline misses, {} overruns",
+        s.ticks,
+        s.wall_s,
+        s.engaged_ticks,
+        s.lateness_us.p50,
+        s.lateness_us.p99,
+        s.lateness_us.max,
+        s.deadline_misses,
+        s.overruns
+    );
+    println!(
+        "solve p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms; input -> output latency p50 {:.2} ms, \
+         p99 {:.2} ms; CPU {:.0}% of a core",
+        s.solve_us.p50 * 1e-3,
+        s.solve_us.p99 * 1e-3,
+        s.solve_us.max * 1e-3,
+        s.latency_ms.p50,
+        s.latency_ms.p99,
+        100.0 * s.cpu_share
+    );
+    let i = &s.input;
+    println!(
+        "input: {} received, {} used, {} old, {} duplicates, {} lost, invalid {} (size {}, magic \
+         {}, version {})",
+        i.received,
+        i.used,
+        i.old,
+        i.duplicates,
+        i.gaps,
+        i.bad_size + i.bad_magic + i.bad_version,
+        i.bad_size,
+        i.bad_magic,
+        i.bad_version
+    );
+    let o = &s.output;
+    println!(
+        "output: {} sent, {} feedback, {} invalid, {} foreign, {} poses pulled inside the stroke \
+         (largest stroke use {:.0}%)",
+        o.sent,
+        o.feedback,
+        o.invalid,
+        o.foreign,
+        o.clamped,
+        100.0 * s.max_stroke_use
+    );
+    println!(
+        "link {}{}; platform {}, faults {}; RMSE engaged {:.4} / {:.4} m/s^2; rungs primary {} \
+         best-iterate {} table {} previous-plan {} brake {}",
+        s.link,
+        s.link_fault
+            .as_ref()
+            .map(|f| format!(" (fault: {f})"))
+            .unwrap_or_default(),
+        s.platform_state,
+        s.platform_faults,
+        s.rmse[0],
+        s.rmse[1],
+        s.rungs[0],
+        s.rungs[1],
+        s.rungs[2],
+        s.rungs[3],
+        s.rungs[4]
+    );
+    println!("wrote {}/trace.csv, sends.csv, events.csv, summary.json", out.display());
+    if let Some(f) = &s.link_fault {
+        eprintln!("warning: the platform link faulted ({f}): the supervisor washed out and the platform was sent park");
+    }
+}
+
+pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
+    let cfg = load_config(a.config.as_deref())?;
+    let listen: std::net::SocketAddr = a
+        .listen
+        .parse()
+        .map_err(|_| format!("--listen {}: not an IP address with a port", a.listen))?;
+    let hex = Hexapod::new(&cfg.hexapod)?;
+    let m = MotionComputer::new(&hex, &cfg.emulator, &cfg.motion_computer)?;
+    let stop = stop_flag()?;
+    eprintln!(
+        "mca emulator: a {:?} motion computer on {listen} (watchdog {} ms); SIGINT or SIGTERM stops",
+        a.protocol, cfg.motion_computer.watchdog_ms
+    );
+    let s = mca_rt::machine::run_machine(
+        m,
+        listen,
+        a.protocol,
+        a.host,
+        &a.out,
+        &stop,
+        duration_arg(a.duration)?,
+        true,
+    )?;
+    println!(
+        "{:.1} s: host {}, {} commands, {} invalid, {} foreign, {} answered, {} refused; engaged \
+         {:.1} s; faults {}; state {}; {} end-stop hits, largest stroke use {:.0}%",
+        s.wall_s,
+        s.host.as_deref().unwrap_or("none"),
+        s.commands,
+        s.invalid,
+        s.foreign,
+        s.answered,
+        s.refused,
+        s.engaged_s,
+        s.faults,
+        s.state,
+        s.end_stop_hits,
+        100.0 * s.max_stroke_use
+    );
+    println!("wrote {}/executed.csv, events.csv, summary.json", a.out.display());
+    Ok(())
+}
+
+pub fn replay(a: &ReplayArgs) -> CliResult<()> {
+    let cfg = load_config(a.config.as_deref())?;
+    let params = ScenarioParams {
+        amplitude: a.amplitude,
+        frequency: a.frequency,
+        duration: a.duration,
+    };
+    let scenario = Scenario::parse(&a.scenario, &params)?;
+    let reference = scenario.reference_for(&cfg.scenario())?;
+    let to: std::net::SocketAddr = a
+        .to
+        .parse()
+        .map_err(|_| format!("--to {}: not an IP address with a port", a.to))?;
+    if !(a.rate.is_finite() && (1.0..=10_000.0).contains(&a.rate)) {
+        return Err(format!("--rate {}: must be between 1 and 10000 Hz", a.rate).into());
+    }
+    if !(a.lead_in.is_finite() && a.lead_in >= 0.0) {
+        return Err(format!("--lead-in {}: must be a non-negative number of seconds", a.lead_in).into());
+    }
+    let stop = stop_flag()?;
+    eprintln!(
+        "mca replay: {} ({:.1} s) to {to} at {} Hz after {} s of lead-in",
+        scenario.label(),
+        reference.len() as f64 * reference.ts,
+        a.rate,
+        a.lead_in
+    );
+    let s = mca_rt::replay::replay(&reference, to, a.protocol, a.rate, a.lead_in, &stop)
+        .map_err(|e| format!("cannot send to {to}: {e}"))?;
+    println!(
+        "sent {} packets ({} failed), largest lateness {:.0} us",
+        s.sent, s.errors, s.max_lateness_us
+    );
+    Ok(())
+}

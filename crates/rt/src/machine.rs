@@ -1,0 +1,251 @@
+//! `mca emulator`: the [`MotionComputer`] behind a UDP socket, on the wall clock.
+//!
+//! It serves one host: the first IP address that sends it a valid command (or the one given).
+//! Packets from any other address are counted as foreign and ignored; a packet from the host
+//! that is not a valid command latches the invalid-frame fault. Every packet from the host is
+//! answered at once with the feedback (Moog response or generic feedback). The servos run at
+//! `[motion_computer] servo_rate_hz` on the wall clock; what the machine executed is written
+//! every 10 ms to `executed.csv`, its state changes to `events.csv`, and its counters to
+//! `summary.json` at exit.
+
+use std::io::Write;
+use std::net::{IpAddr, SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use crate::clock::{self, Woke};
+use crate::motion::{MotionComputer, Phase};
+use crate::packet::moog::{self, fault};
+use crate::packet::{generic_output, Dofs, PacketError};
+
+/// The protocol the machine speaks.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum Protocol {
+    /// The Moog 6DOF2000E's DOF mode.
+    Moog,
+    /// The generic pose packets.
+    Generic,
+}
+
+/// Why the machine could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum MachineError {
+    /// The socket could not be opened.
+    #[error("cannot listen on {addr}: {err}")]
+    Socket {
+        /// The address.
+        addr: SocketAddr,
+        /// Why.
+        err: std::io::Error,
+    },
+    /// An output file could not be written.
+    #[error("cannot write {path}: {err}")]
+    Output {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        err: std::io::Error,
+    },
+}
+
+/// The machine's counters, written to `summary.json`.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct MachineSummary {
+    /// Wall time run, s.
+    pub wall_s: f64,
+    /// The host served (`None`: none came).
+    pub host: Option<String>,
+    /// Valid commands from the host.
+    pub commands: u64,
+    /// Invalid packets from the host (each latches the invalid-frame fault).
+    pub invalid: u64,
+    /// Packets from other addresses, ignored.
+    pub foreign: u64,
+    /// Feedback packets sent.
+    pub answered: u64,
+    /// Commands refused (range or envelope).
+    pub refused: u64,
+    /// Time engaged, s.
+    pub engaged_s: f64,
+    /// Every fault latched during the run.
+    pub faults: String,
+    /// The state at the end.
+    pub state: String,
+    /// End-stop strikes of the legs.
+    pub end_stop_hits: u64,
+    /// The largest stroke use of a leg (1: an end-stop).
+    pub max_stroke_use: f64,
+}
+
+fn out_err(path: &Path) -> impl FnOnce(std::io::Error) -> MachineError + '_ {
+    move |err| MachineError::Output {
+        path: path.to_path_buf(),
+        err,
+    }
+}
+
+/// Runs the machine on `listen` until `stop` is set or `duration` passes.
+pub fn run_machine(
+    mut m: MotionComputer,
+    listen: SocketAddr,
+    protocol: Protocol,
+    host: Option<IpAddr>,
+    out: &Path,
+    stop: &AtomicBool,
+    duration: Option<Duration>,
+    verbose: bool,
+) -> Result<MachineSummary, MachineError> {
+    let sock_err = |err| MachineError::Socket { addr: listen, err };
+    let socket = UdpSocket::bind(listen).map_err(sock_err)?;
+    socket.set_nonblocking(true).map_err(sock_err)?;
+    std::fs::create_dir_all(out).map_err(out_err(out))?;
+    let exec_path = out.join("executed.csv");
+    let events_path = out.join("events.csv");
+    let mut exec = std::io::BufWriter::new(
+        std::fs::File::create(&exec_path).map_err(out_err(&exec_path))?,
+    );
+    let mut events = std::io::BufWriter::new(
+        std::fs::File::create(&events_path).map_err(out_err(&events_path))?,
+    );
+    writeln!(
+        exec,
+        "t,state,faults,cmd_x,cmd_y,cmd_z,cmd_roll,cmd_pitch,cmd_yaw,x,y,z,roll,pitch,yaw,leg1,leg2,leg3,leg4,leg5,leg6"
+    )
+    .map_err(out_err(&exec_path))?;
+    writeln!(events, "t,from,to,faults").map_err(out_err(&events_path))?;
+    #[cfg(unix)]
+    let fds = {
+        use std::os::fd::AsRawFd;
+        [socket.as_raw_fd()]
+    };
+    #[cfg(not(unix))]
+    let fds = [-1];
+    let mut s = MachineSummary::default();
+    let mut host = host;
+    let mut faults_seen = 0u32;
+    let t0 = Instant::now();
+    let mut next_record = t0;
+    let mut phase = m.phase().as_str();
+    let mut buf = [0u8; 2048];
+    let hex = m.hexapod().clone();
+    let mut io_err: Option<(PathBuf, std::io::Error)> = None;
+    loop {
+        let now = Instant::now();
+        if stop.load(Ordering::Relaxed) || duration.is_some_and(|d| now - t0 >= d) {
+            break;
+        }
+        let _ = clock::wait(
+            (now + Duration::from_millis(1)).min(next_record),
+            Duration::from_micros(100),
+            &fds,
+        ) == Woke::Readable;
+        m.advance_to(t0.elapsed().as_secs_f64());
+        while let Ok((n, from)) = socket.recv_from(&mut buf) {
+            m.advance_to(t0.elapsed().as_secs_f64());
+            let cmd = decode(protocol, &buf[..n]);
+            if host.is_none() && cmd.is_ok() {
+                host = Some(from.ip());
+                s.host = Some(from.ip().to_string());
+            }
+            if host != Some(from.ip()) {
+                s.foreign += 1;
+                continue;
+            }
+            let seq = match cmd {
+                Ok((word, dofs, seq)) => {
+                    s.commands += 1;
+                    m.command(word, &dofs);
+                    seq
+                }
+                Err(_) => {
+                    s.invalid += 1;
+                    m.invalid_frame();
+                    0
+                }
+            };
+            let fb = m.feedback();
+            let reply: &[u8] = match protocol {
+                Protocol::Moog => &moog::encode_response(&moog::Response {
+                    faults: fb.faults,
+                    io: 0,
+                    state: fb.state,
+                    dofs: fb.dofs,
+                }),
+                Protocol::Generic => &generic_output::encode_feedback(&generic_output::Feedback {
+                    seq,
+                    state: fb.state,
+                    faults: fb.faults,
+                    dofs: fb.dofs,
+                    legs: fb.legs,
+                }),
+            };
+            if socket.send_to(reply, from).is_ok() {
+                s.answered += 1;
+            }
+        }
+        faults_seen |= m.faults();
+        let p = m.phase().as_str();
+        if p != phase {
+            let t = t0.elapsed().as_secs_f64();
+            if let Err(e) = writeln!(events, "{t:.4},{phase},{p},{}", fault::names(m.faults()))
+                .and_then(|_| events.flush())
+            {
+                io_err.get_or_insert((events_path.clone(), e));
+            }
+            if verbose {
+                eprintln!(
+                    "{t:9.3} s  machine    {phase} -> {p} (faults {})",
+                    fault::names(m.faults())
+                );
+            }
+            phase = p;
+        }
+        if Instant::now() >= next_record {
+            next_record += Duration::from_millis(10);
+            if m.phase() == Phase::Engaged {
+                s.engaged_s += 0.01;
+            }
+            let fb = m.feedback();
+            let c = m.commanded().q;
+            let q = fb.dofs.q;
+            let l = fb.legs;
+            for leg in l {
+                s.max_stroke_use = s.max_stroke_use.max(hex.stroke_use(leg));
+            }
+            if let Err(e) = writeln!(
+                exec,
+                "{:.3},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                m.time(), p, fb.faults, c[0], c[1], c[2], c[3], c[4], c[5],
+                q[0], q[1], q[2], q[3], q[4], q[5], l[0], l[1], l[2], l[3], l[4], l[5]
+            ) {
+                io_err.get_or_insert((exec_path.clone(), e));
+            }
+        }
+    }
+    if let Err(e) = exec.flush().and_then(|_| events.flush()) {
+        io_err.get_or_insert((exec_path.clone(), e));
+    }
+    if let Some((path, err)) = io_err {
+        return Err(MachineError::Output { path, err });
+    }
+    s.wall_s = t0.elapsed().as_secs_f64();
+    s.refused = m.refused;
+    s.end_stop_hits = m.end_stop_hits;
+    s.faults = fault::names(faults_seen);
+    s.state = m.phase().as_str().into();
+    let path = out.join("summary.json");
+    let json = serde_json::to_string_pretty(&s).unwrap_or_default();
+    std::fs::write(&path, json + "\n").map_err(out_err(&path))?;
+    Ok(s)
+}
+
+fn decode(p: Protocol, b: &[u8]) -> Result<(moog::Word, Dofs, u32), PacketError> {
+    match p {
+        Protocol::Moog => moog::decode_command(b).map(|c| (c.word, c.dofs, 0)),
+        Protocol::Generic => generic_output::decode_pose(b).map(|c| (c.word, c.dofs, c.seq)),
+    }
+}
