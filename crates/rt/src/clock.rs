@@ -63,12 +63,7 @@ pub fn wait(deadline: Instant, spin: Duration, fds: &[std::os::fd::RawFd]) -> Wo
                     tv_sec: sleep.as_secs() as libc::time_t,
                     tv_nsec: sleep.subsec_nanos() as libc::c_long,
                 };
-                libc::ppoll(
-                    polls.as_mut_ptr(),
-                    n as libc::nfds_t,
-                    &ts,
-                    std::ptr::null(),
-                )
+                libc::ppoll(polls.as_mut_ptr(), n as libc::nfds_t, &ts, std::ptr::null())
             }
             #[cfg(not(target_os = "linux"))]
             {

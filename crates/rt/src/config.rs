@@ -225,7 +225,10 @@ impl OutputConfig {
 
     /// The motion computer's and the local address (validated).
     pub fn addrs(&self) -> Result<(SocketAddr, SocketAddr), Invalid> {
-        Ok((address("output.to", &self.to)?, address("output.bind", &self.bind)?))
+        Ok((
+            address("output.to", &self.to)?,
+            address("output.bind", &self.bind)?,
+        ))
     }
 }
 

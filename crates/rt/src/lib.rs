@@ -17,4 +17,6 @@ pub mod replay;
 pub mod sequence;
 pub mod serve;
 
-pub use config::{InputConfig, InputKind, MotionComputerConfig, OutputConfig, OutputKind, ServeConfig};
+pub use config::{
+    InputConfig, InputKind, MotionComputerConfig, OutputConfig, OutputKind, ServeConfig,
+};

@@ -105,9 +105,8 @@ pub fn run_machine(
     std::fs::create_dir_all(out).map_err(out_err(out))?;
     let exec_path = out.join("executed.csv");
     let events_path = out.join("events.csv");
-    let mut exec = std::io::BufWriter::new(
-        std::fs::File::create(&exec_path).map_err(out_err(&exec_path))?,
-    );
+    let mut exec =
+        std::io::BufWriter::new(std::fs::File::create(&exec_path).map_err(out_err(&exec_path))?);
     let mut events = std::io::BufWriter::new(
         std::fs::File::create(&events_path).map_err(out_err(&events_path))?,
     );

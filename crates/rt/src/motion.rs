@@ -245,9 +245,11 @@ impl MotionComputer {
         let neutral = Dofs::default();
         match self.phase {
             Phase::Idle => self.settled,
-            Phase::Engaging { from, since } => {
-                lerp(&from, &neutral, blend((self.time - since) / self.cfg.engage_s))
-            }
+            Phase::Engaging { from, since } => lerp(
+                &from,
+                &neutral,
+                blend((self.time - since) / self.cfg.engage_s),
+            ),
             Phase::Engaged => self.target,
             Phase::Parking { from, since } | Phase::Fault { from, since } => lerp(
                 &from,

@@ -601,9 +601,7 @@ pub mod generic_output {
             seq: u32_le(b, 8),
             supervisor: u16_le(b, 12),
             time_s: f64_le(b, 16),
-            dofs: Dofs {
-                q: get_f32s(b, 24),
-            },
+            dofs: Dofs { q: get_f32s(b, 24) },
             legs: get_f32s(b, 48),
         })
     }
@@ -628,9 +626,7 @@ pub mod generic_output {
             seq: u32_le(b, 8),
             state: u32_le(b, 12),
             faults: u32_le(b, 16),
-            dofs: Dofs {
-                q: get_f32s(b, 20),
-            },
+            dofs: Dofs { q: get_f32s(b, 20) },
             legs: get_f32s(b, 44),
         })
     }

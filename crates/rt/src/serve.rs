@@ -711,7 +711,11 @@ fn logger(
                     if s.latency_us.is_finite() {
                         r.latency.push(s.latency_us * 1e-3);
                     }
-                    let use_ = s.legs.iter().map(|l| hex.stroke_use(*l)).fold(0.0, f64::max);
+                    let use_ = s
+                        .legs
+                        .iter()
+                        .map(|l| hex.stroke_use(*l))
+                        .fold(0.0, f64::max);
                     if s.word == Word::NewPosition {
                         r.max_stroke = r.max_stroke.max(use_);
                     }
@@ -838,7 +842,14 @@ fn set_link(out: &mut OutputSide, log: &mut Log, to: Link, cause: &'static str, 
     if out.link == to {
         return;
     }
-    log.event(now, "link", out.link.as_str(), to.as_str(), cause, out.faults);
+    log.event(
+        now,
+        "link",
+        out.link.as_str(),
+        to.as_str(),
+        cause,
+        out.faults,
+    );
     out.link = to;
     out.link_since = now;
 }
@@ -949,7 +960,9 @@ pub fn serve(
         let mut bad_status = 0u64;
         let mut shutting: Option<Instant> = None;
         let fds = [fd(&input.socket), fd(&output.socket)];
-        let at = |k: u64, period: Duration| t0 + period.saturating_mul(u32::try_from(k).unwrap_or(u32::MAX));
+        let at = |k: u64, period: Duration| {
+            t0 + period.saturating_mul(u32::try_from(k).unwrap_or(u32::MAX))
+        };
         loop {
             let deadline = next_tick.min(next_send);
             // wait, reading every packet as it arrives
@@ -1002,11 +1015,24 @@ pub fn serve(
                     set_link(&mut output, &mut log, Link::Fault, "platform fault", now);
                 }
                 Link::Engaging if pstate == state::ENGAGED => {
-                    set_link(&mut output, &mut log, Link::Engaged, "platform engaged", now);
+                    set_link(
+                        &mut output,
+                        &mut log,
+                        Link::Engaged,
+                        "platform engaged",
+                        now,
+                    );
                     if !sup_active {
                         sup.park();
                         sup_active = true;
-                        log.event(now, "supervisor", "inactive", "parked", "platform engaged", 0);
+                        log.event(
+                            now,
+                            "supervisor",
+                            "inactive",
+                            "parked",
+                            "platform engaged",
+                            0,
+                        );
                     }
                 }
                 Link::Engaging if now - output.link_since > engage_timeout => {
@@ -1090,12 +1116,23 @@ pub fn serve(
                     report_status = rep.status;
                     rung = srep.rung;
                     if let Some(tr) = srep.transition {
-                        log.event(now, "supervisor", tr.from.as_str(), tr.to.as_str(), tr.cause.as_str(), 0);
+                        log.event(
+                            now,
+                            "supervisor",
+                            tr.from.as_str(),
+                            tr.to.as_str(),
+                            tr.cause.as_str(),
+                            0,
+                        );
                     }
-                    if before != SupervisorState::Engaged && srep.state == SupervisorState::Engaged {
+                    if before != SupervisorState::Engaged && srep.state == SupervisorState::Engaged
+                    {
                         sup_engaged_once = true;
                     }
-                    if matches!(srep.state, SupervisorState::Engaging | SupervisorState::Engaged) {
+                    if matches!(
+                        srep.state,
+                        SupervisorState::Engaging | SupervisorState::Engaged
+                    ) {
                         rungs[rung.index()] += 1;
                         if rung != Rung::Primary {
                             fallbacks += 1;
@@ -1204,14 +1241,14 @@ pub fn serve(
                     _ => f64::NAN,
                 };
                 log.push(Record::Send(SendRow {
-                        t: since(next_send),
-                        lateness_us: (now - next_send).as_secs_f64() * 1e6,
-                        word,
-                        dofs,
-                        legs,
-                        clamped,
-                        latency_us,
-                    }));
+                    t: since(next_send),
+                    lateness_us: (now - next_send).as_secs_f64() * 1e6,
+                    word,
+                    dofs,
+                    legs,
+                    clamped,
+                    latency_us,
+                }));
                 k_send += 1;
                 next_send = at(k_send, send_period);
                 let after = Instant::now();
@@ -1223,7 +1260,16 @@ pub fn serve(
         }
         let wall = t0.elapsed().as_secs_f64();
         done.store(true, Ordering::Release);
-        (log_thread.join(), wall, k_tick, misses, overruns, rungs, bad_status, log.dropped)
+        (
+            log_thread.join(),
+            wall,
+            k_tick,
+            misses,
+            overruns,
+            rungs,
+            bad_status,
+            log.dropped,
+        )
     });
     let (log, wall, ticks, misses, overruns, rungs, bad_status, dropped) = result;
     let mut log = match log {

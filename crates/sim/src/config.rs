@@ -18,8 +18,8 @@ use mca_model::config::{
     KeyInfo, LimitsConfig, ModelConfig, PlatformConfig, SectionInfo,
 };
 use mca_model::{section, Limits};
-use mca_scenarios::config::{DriveConfig, PerceptionConfig, ScenarioConfig, TrackConfig};
 use mca_rt::{InputConfig, MotionComputerConfig, OutputConfig, ServeConfig};
+use mca_scenarios::config::{DriveConfig, PerceptionConfig, ScenarioConfig, TrackConfig};
 use mca_table::ExplicitConfig;
 use serde::{Deserialize, Serialize};
 

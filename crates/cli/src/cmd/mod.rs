@@ -3,9 +3,9 @@
 pub mod compare;
 pub mod config;
 pub mod hexapod;
+pub mod realtime;
 pub mod run;
 pub mod scale;
 pub mod soak;
 pub mod table;
 pub mod track;
-pub mod realtime;

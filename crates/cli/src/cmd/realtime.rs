@@ -163,7 +163,10 @@ fn print_serve(s: &ServeSummary, out: &std::path::Path) {
         s.rungs[3],
         s.rungs[4]
     );
-    println!("wrote {}/trace.csv, sends.csv, events.csv, summary.json", out.display());
+    println!(
+        "wrote {}/trace.csv, sends.csv, events.csv, summary.json",
+        out.display()
+    );
     if let Some(f) = &s.link_fault {
         eprintln!("warning: the platform link faulted ({f}): the supervisor washed out and the platform was sent park");
     }
@@ -208,7 +211,10 @@ pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
         s.end_stop_hits,
         100.0 * s.max_stroke_use
     );
-    println!("wrote {}/executed.csv, events.csv, summary.json", a.out.display());
+    println!(
+        "wrote {}/executed.csv, events.csv, summary.json",
+        a.out.display()
+    );
     Ok(())
 }
 
@@ -221,15 +227,18 @@ pub fn replay(a: &ReplayArgs) -> CliResult<()> {
     };
     let scenario = Scenario::parse(&a.scenario, &params)?;
     let reference = scenario.reference_for(&cfg.scenario())?;
-    let to: std::net::SocketAddr = a
-        .to
-        .parse()
-        .map_err(|_| format!("--to {}: not an IP address with a port", a.to))?;
+    let to: std::net::SocketAddr =
+        a.to.parse()
+            .map_err(|_| format!("--to {}: not an IP address with a port", a.to))?;
     if !(a.rate.is_finite() && (1.0..=10_000.0).contains(&a.rate)) {
         return Err(format!("--rate {}: must be between 1 and 10000 Hz", a.rate).into());
     }
     if !(a.lead_in.is_finite() && a.lead_in >= 0.0) {
-        return Err(format!("--lead-in {}: must be a non-negative number of seconds", a.lead_in).into());
+        return Err(format!(
+            "--lead-in {}: must be a non-negative number of seconds",
+            a.lead_in
+        )
+        .into());
     }
     let stop = stop_flag()?;
     eprintln!(

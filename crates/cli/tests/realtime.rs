@@ -1,0 +1,724 @@
+//! The real-time chain as processes on loopback: `mca replay` (or a sender of the test's own)
+//! -> `mca serve` -> `mca emulator`, each a child process of the test on ephemeral ports of
+//! 127.0.0.1. Every loop here is bounded in count and time, every child is killed when a test
+//! ends however it ends, and the tests run one at a time (they share the machine's cores with
+//! the loops they measure).
+//!
+//! No assertion is on a duration: the checks are on what the processes did (states, faults,
+//! counters, the platform's limits, the tracking error).
+
+#![cfg(unix)]
+
+use std::collections::VecDeque;
+use std::net::{SocketAddr, UdpSocket};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+fn mca() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mca"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("mca-rt-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A free UDP port of 127.0.0.1 (bound, then released for the child to bind).
+fn port() -> u16 {
+    UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+/// A child process, killed when dropped.
+struct Proc {
+    child: Option<Child>,
+    name: &'static str,
+    log: PathBuf,
+}
+
+impl Proc {
+    fn spawn(name: &'static str, dir: &Path, cmd: &mut Command) -> Self {
+        let log = dir.join(format!("{name}.log"));
+        let f = std::fs::File::create(&log).unwrap();
+        let child = cmd
+            .stdin(Stdio::null())
+            .stdout(f.try_clone().unwrap())
+            .stderr(f)
+            .spawn()
+            .unwrap();
+        Self {
+            child: Some(child),
+            name,
+            log,
+        }
+    }
+
+    fn log(&self) -> String {
+        std::fs::read_to_string(&self.log).unwrap_or_default()
+    }
+
+    fn signal(&self, sig: i32) {
+        if let Some(c) = &self.child {
+            // SAFETY: a signal to our own child's pid.
+            unsafe {
+                libc::kill(c.id() as i32, sig);
+            }
+        }
+    }
+
+    /// SIGTERM, then the exit status (within `limit`, else killed and a failure).
+    fn stop(&mut self, limit: Duration) -> std::process::ExitStatus {
+        self.signal(libc::SIGTERM);
+        self.wait(limit)
+    }
+
+    fn wait(&mut self, limit: Duration) -> std::process::ExitStatus {
+        let mut c = self.child.take().unwrap();
+        let t0 = Instant::now();
+        loop {
+            if let Some(s) = c.try_wait().unwrap() {
+                return s;
+            }
+            if t0.elapsed() > limit {
+                let _ = c.kill();
+                let _ = c.wait();
+                panic!(
+                    "{} did not end within {limit:?}:\n{}",
+                    self.name,
+                    self.log()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn kill(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Waits (at most `limit`) until `file` contains `what`.
+fn wait_for(file: &Path, what: &str, limit: Duration, who: &Proc) {
+    let t0 = Instant::now();
+    while t0.elapsed() < limit {
+        if std::fs::read_to_string(file).is_ok_and(|s| s.contains(what)) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!(
+        "{} never showed {what:?} in {}:\n{}\n{}",
+        who.name,
+        file.display(),
+        std::fs::read_to_string(file).unwrap_or_default(),
+        who.log()
+    );
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path)
+        .unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+/// The chain's ports and folders.
+struct Chain {
+    dir: PathBuf,
+    input: u16,
+    feedback: u16,
+    platform: u16,
+    config: PathBuf,
+}
+
+impl Chain {
+    fn new(name: &str) -> Self {
+        let dir = tmp(name);
+        let (input, feedback, platform) = (port(), port(), port());
+        let config = dir.join("serve.toml");
+        std::fs::write(
+            &config,
+            format!(
+                "[input]\nlisten = \"127.0.0.1:{input}\"\n\
+                 [output]\nto = \"127.0.0.1:{platform}\"\nbind = \"127.0.0.1:{feedback}\"\n\
+                 [nmpc]\nleg_limits = true\n"
+            ),
+        )
+        .unwrap();
+        Self {
+            dir,
+            input,
+            feedback,
+            platform,
+            config,
+        }
+    }
+
+    fn emulator(&self) -> Proc {
+        Proc::spawn(
+            "emulator",
+            &self.dir,
+            mca()
+                .args([
+                    "emulator",
+                    "--listen",
+                    &format!("127.0.0.1:{}", self.platform),
+                ])
+                .args(["--duration", "120", "--out"])
+                .arg(self.dir.join("emulator")),
+        )
+    }
+
+    fn serve(&self) -> Proc {
+        let p = Proc::spawn(
+            "serve",
+            &self.dir,
+            mca()
+                .args(["serve", "--config"])
+                .arg(&self.config)
+                .args(["--duration", "120", "--out"])
+                .arg(self.dir.join("serve")),
+        );
+        // the platform engaged (the supervisor then waits for valid input)
+        wait_for(
+            &self.dir.join("serve/events.csv"),
+            ",link,engaging,engaged,",
+            Duration::from_secs(30),
+            &p,
+        );
+        p
+    }
+
+    fn input_addr(&self) -> SocketAddr {
+        format!("127.0.0.1:{}", self.input).parse().unwrap()
+    }
+}
+
+/// Sends the generic input packet of a slow sine to `to` at 100 Hz for `seconds`, silent over
+/// `stall` (start, length in s); stops early when `stop` is set.
+fn sender(
+    to: SocketAddr,
+    seconds: f64,
+    stall: Option<(f64, f64)>,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<u64> {
+    std::thread::spawn(move || {
+        let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let t0 = Instant::now();
+        let mut sent = 0;
+        for j in 0..(seconds * 100.0) as u32 {
+            if stop.load(Ordering::Relaxed) {
+                break;
+            }
+            let t = f64::from(j) * 0.01;
+            let due = t0 + Duration::from_secs_f64(t);
+            if let Some(d) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(d);
+            }
+            if stall.is_some_and(|(a, l)| t >= a && t < a + l) {
+                continue;
+            }
+            let f = [0.8 * (0.5 * t).sin(), 0.6 * (0.3 * t).sin()];
+            let mut b = [0u8; 32];
+            b[0..4].copy_from_slice(b"MCAI");
+            b[4..6].copy_from_slice(&1u16.to_le_bytes());
+            b[8..12].copy_from_slice(&j.to_le_bytes());
+            b[12..20].copy_from_slice(&t.to_le_bytes());
+            b[20..24].copy_from_slice(&(f[0] as f32).to_le_bytes());
+            b[24..28].copy_from_slice(&(f[1] as f32).to_le_bytes());
+            if s.send_to(&b, to).is_ok() {
+                sent += 1;
+            }
+        }
+        sent
+    })
+}
+
+fn events(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap_or_default()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_owned).collect())
+        .collect()
+}
+
+/// The common checks on a finished serve: exit 0, no command beyond a limit, every pose sent
+/// inside the legs' stroke.
+fn check_serve_safe(summary: &serde_json::Value) {
+    let v = summary["max_violation"].as_f64().unwrap();
+    assert!(v <= 1e-3, "a hard limit broken by {v}");
+    let stroke = summary["max_stroke_use"].as_f64().unwrap();
+    assert!(stroke < 1.0, "a pose sent at {stroke} of the stroke");
+}
+
+#[test]
+fn replay_serve_emulator_track_multi_event_as_mca_run_does() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("chain");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    // 4 s of lead-in: the supervisor engages (2 s of valid input) and ramps in (1 s) before
+    // the drive's t = 0
+    let replay = mca()
+        .args([
+            "replay",
+            "multi-event",
+            "--duration",
+            "10",
+            "--lead-in",
+            "4",
+            "--to",
+        ])
+        .arg(format!("127.0.0.1:{}", c.input))
+        .output()
+        .unwrap();
+    assert!(
+        replay.status.success(),
+        "{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+    assert!(String::from_utf8_lossy(&replay.stdout).contains("sent 1400 packets (0 failed)"));
+    // the input ends: serve washes out on its staleness before it is stopped
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        "engaged,washing-out,stale input",
+        Duration::from_secs(10),
+        &serve,
+    );
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success(), "{}", emu.log());
+
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert!(s["link_fault"].is_null(), "{s}");
+    assert_eq!(s["link"], "done", "{s}");
+    assert_eq!(s["platform_faults"], "none", "{s}");
+    assert_eq!(s["input"]["used"], 1400, "{s}");
+    let e = json(&c.dir.join("emulator/summary.json"));
+    assert_eq!(e["faults"], "none", "{e}");
+    let machine: Vec<String> = events(&c.dir.join("emulator/events.csv"))
+        .iter()
+        .map(|r| format!("{}->{}", r[1], r[2]))
+        .collect();
+    assert_eq!(
+        machine,
+        [
+            "idle->engaging",
+            "engaging->engaged",
+            "engaged->parking",
+            "parking->idle"
+        ],
+        "the emulator left engaged only when parked at the end"
+    );
+
+    // every tick of the drive engaged, and the RMSE within 5% of `mca run`'s
+    let trace = std::fs::read_to_string(c.dir.join("serve/trace.csv")).unwrap();
+    let mut lines = trace.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let (ct, cs) = (col("sample_t"), col("supervisor"));
+    let (fl, fa, rl, ra) = (
+        col("f_long"),
+        col("f_lat"),
+        col("f_ref_long"),
+        col("f_ref_lat"),
+    );
+    let mut sq = [0.0; 2];
+    let mut n = 0;
+    let mut seen = std::collections::BTreeSet::new();
+    for l in lines {
+        let v: Vec<&str> = l.split(',').collect();
+        let t: f64 = v[ct].parse().unwrap();
+        if !(0.0..9.995).contains(&t) || !seen.insert((t * 100.0).round() as i64) {
+            continue; // outside the drive, or a sample held over a tick with none new
+        }
+        assert_eq!(v[cs], "engaged", "at t = {t}");
+        let p = |i: usize| v[i].parse::<f64>().unwrap();
+        sq[0] += (p(fl) - p(rl)).powi(2);
+        sq[1] += (p(fa) - p(ra)).powi(2);
+        n += 1;
+    }
+    assert!(n >= 990, "{n} of the drive's 1000 samples were used");
+    let serve_rmse = sq.map(|s| (s / n as f64).sqrt());
+
+    let run = c.dir.join("run");
+    let o = mca()
+        .args([
+            "run",
+            "--scenario",
+            "multi-event",
+            "--duration",
+            "10",
+            "--config",
+        ])
+        .arg(&c.config)
+        .arg("--out")
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = json(&run.join("summary.json"));
+    let run_rmse = [
+        r["rmse_long"].as_f64().unwrap(),
+        r["rmse_lat"].as_f64().unwrap(),
+    ];
+    for i in 0..2 {
+        let rel = (serve_rmse[i] - run_rmse[i]).abs() / run_rmse[i];
+        assert!(
+            rel < 0.05,
+            "channel {i}: serve {} against run {} ({:.1}%)",
+            serve_rmse[i],
+            run_rmse[i],
+            100.0 * rel
+        );
+    }
+}
+
+/// A relay that loses 10% of the packets, duplicates 10% and delays 10% behind the next one.
+fn lossy_relay(
+    listen: UdpSocket,
+    to: SocketAddr,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<[u64; 3]> {
+    std::thread::spawn(move || {
+        listen
+            .set_read_timeout(Some(Duration::from_millis(50)))
+            .unwrap();
+        let out = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut rng: u64 = 0x9e37_79b9_7f4a_7c15;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng % 1000) as f64 / 1000.0
+        };
+        let mut held: VecDeque<Vec<u8>> = VecDeque::new();
+        let mut counts = [0u64; 3]; // lost, duplicated, reordered
+        let mut buf = [0u8; 2048];
+        let t0 = Instant::now();
+        while !stop.load(Ordering::Relaxed) && t0.elapsed() < Duration::from_secs(60) {
+            let Ok((n, _)) = listen.recv_from(&mut buf) else {
+                continue;
+            };
+            let p = buf[..n].to_vec();
+            let r = next();
+            if r < 0.1 {
+                counts[0] += 1;
+                continue;
+            } else if r < 0.2 {
+                counts[1] += 1;
+                let _ = out.send_to(&p, to);
+                let _ = out.send_to(&p, to);
+            } else if r < 0.3 {
+                counts[2] += 1;
+                held.push_back(p);
+                continue;
+            } else {
+                let _ = out.send_to(&p, to);
+            }
+            while let Some(h) = held.pop_front() {
+                let _ = out.send_to(&h, to);
+            }
+        }
+        counts
+    })
+}
+
+#[test]
+fn a_lossy_reordering_duplicating_link_keeps_the_platform_engaged_and_is_counted() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("lossy");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let relay_socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let relay_addr = relay_socket.local_addr().unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let relay = lossy_relay(relay_socket, c.input_addr(), Arc::clone(&stop));
+    let replay = mca()
+        .args([
+            "replay",
+            "multi-event",
+            "--duration",
+            "8",
+            "--lead-in",
+            "4",
+            "--to",
+        ])
+        .arg(relay_addr.to_string())
+        .output()
+        .unwrap();
+    assert!(replay.status.success());
+    stop.store(true, Ordering::Relaxed);
+    let [lost, duplicated, reordered] = relay.join().unwrap();
+    assert!(lost > 50 && duplicated > 50 && reordered > 50);
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert!(s["link_fault"].is_null(), "{s}");
+    let input = &s["input"];
+    let n = |k: &str| input[k].as_u64().unwrap();
+    // the relay's losses are gaps, its duplicates are dropped, and a packet held behind the
+    // next one arrives old and is dropped (its number was counted in a gap first); a loss or a
+    // hold among the first or last packets is no gap (nothing before or after it), hence the
+    // slack of a few
+    assert_eq!(n("duplicates"), duplicated, "{input}");
+    assert!(
+        n("old") <= reordered && n("old") + 3 >= reordered,
+        "{input}"
+    );
+    let unusable = lost + reordered;
+    assert!(
+        n("gaps") <= unusable && n("gaps") + 6 >= unusable,
+        "{input}"
+    );
+    assert_eq!(
+        n("used") + n("old") + n("duplicates"),
+        n("received"),
+        "{input}"
+    );
+    let e = json(&c.dir.join("emulator/summary.json"));
+    assert_eq!(e["faults"], "none", "{e}");
+    // the supervisor never lost the input: engaged from its ramp to the drive's end
+    for ev in events(&c.dir.join("serve/events.csv")) {
+        assert_ne!(ev[5], "stale input", "{ev:?}");
+    }
+}
+
+#[test]
+fn an_input_stall_washes_out_and_the_returning_input_engages_again() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("stall");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let stop = Arc::new(AtomicBool::new(false));
+    // engaged from about 3 s; silent over 6.0..6.3 s; back for 7 s (at rest, 2 s of valid input,
+    // the 1 s ramp)
+    let sent = sender(c.input_addr(), 13.3, Some((6.0, 0.3)), stop)
+        .join()
+        .unwrap();
+    assert_eq!(sent, 1300);
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+    let sup: Vec<String> = events(&c.dir.join("serve/events.csv"))
+        .iter()
+        .filter(|e| e[1] == "supervisor")
+        .map(|e| format!("{}->{} ({})", e[2], e[3], e[4]))
+        .collect();
+    // the first of `what` at or after `from`
+    let at = |what: &str, from: usize| {
+        from + sup[from..]
+            .iter()
+            .position(|s| s == what)
+            .unwrap_or_else(|| panic!("{what} after {from}: {sup:?}"))
+    };
+    let first = at("engaging->engaged (ramp done)", 0);
+    let stale = at("engaged->washing-out (stale input)", first);
+    let rest = at("washing-out->parked (at rest)", stale);
+    let again = at("parked->engaging (input valid again)", rest);
+    assert!(
+        sup[again + 1..].contains(&"engaging->engaged (ramp done)".to_owned()),
+        "{sup:?}"
+    );
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert!(s["link_fault"].is_null(), "{s}");
+    let e = json(&c.dir.join("emulator/summary.json"));
+    assert_eq!(e["faults"], "none", "the platform stayed engaged: {e}");
+}
+
+#[test]
+fn garbage_to_every_socket_is_counted_and_crashes_nothing() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("garbage");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let stop = Arc::new(AtomicBool::new(false));
+    let input = sender(c.input_addr(), 7.0, None, Arc::clone(&stop));
+    // from another loopback address: not the emulator's host, not serve's platform
+    let g = UdpSocket::bind("127.0.0.2:0").unwrap();
+    let to = |p: u16| -> SocketAddr { format!("127.0.0.1:{p}").parse().unwrap() };
+    let mut rng: u64 = 0x2545_f491_4f6c_dd1d;
+    let mut next = |m: u64| {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        rng % m
+    };
+    let mut sent = [0u64; 3];
+    for k in 0..1500u64 {
+        let kind = k % 3;
+        let mut p: Vec<u8> = (0..next(120)).map(|_| next(256) as u8).collect();
+        if k % 15 == 0 {
+            // the right size and magic, a wrong version
+            p = vec![0; 32];
+            p[0..4].copy_from_slice(b"MCAI");
+            p[4] = 7;
+        } else if p.len() == 32 || p.len() == 40 {
+            p.push(0);
+        }
+        let port = [c.input, c.feedback, c.platform][kind as usize];
+        if g.send_to(&p, to(port)).is_ok() {
+            sent[kind as usize] += 1;
+        }
+        std::thread::sleep(Duration::from_millis(3));
+    }
+    assert_eq!(input.join().unwrap(), 700);
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success(), "{}", emu.log());
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    let i = &s["input"];
+    let invalid = ["bad_size", "bad_magic", "bad_version"]
+        .map(|k| i[k].as_u64().unwrap())
+        .iter()
+        .sum::<u64>();
+    assert_eq!(invalid, sent[0], "{i}");
+    assert!(i["bad_version"].as_u64().unwrap() > 0, "{i}");
+    assert_eq!(s["output"]["foreign"].as_u64().unwrap(), sent[1], "{s}");
+    assert!(s["link_fault"].is_null(), "{s}");
+    let e = json(&c.dir.join("emulator/summary.json"));
+    assert_eq!(e["foreign"].as_u64().unwrap(), sent[2], "{e}");
+    assert_eq!(e["faults"], "none", "{e}");
+}
+
+#[test]
+fn a_killed_emulator_is_seen_as_silence_and_serve_washes_out_parks_and_reports_it() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("emulator-killed");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let stop = Arc::new(AtomicBool::new(false));
+    let input = sender(c.input_addr(), 30.0, None, Arc::clone(&stop));
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",supervisor,engaging,engaged,",
+        Duration::from_secs(30),
+        &serve,
+    );
+    emu.kill();
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",supervisor,washing-out,parked,",
+        Duration::from_secs(30),
+        &serve,
+    );
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    stop.store(true, Ordering::Relaxed);
+    input.join().unwrap();
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert_eq!(s["link_fault"], "platform silent", "{s}");
+    let ev: Vec<String> = events(&c.dir.join("serve/events.csv"))
+        .iter()
+        .map(|e| format!("{} {}->{} ({})", e[1], e[2], e[3], e[4]))
+        .collect();
+    let at = |what: &str| {
+        ev.iter()
+            .position(|s| s == what)
+            .unwrap_or_else(|| panic!("{what}: {ev:?}"))
+    };
+    assert!(
+        at("link engaged->fault (platform silent)")
+            < at("supervisor engaged->washing-out (washout request)")
+    );
+    // after the fault only park was sent
+    let sends = std::fs::read_to_string(c.dir.join("serve/sends.csv")).unwrap();
+    let fault_t: f64 = events(&c.dir.join("serve/events.csv"))
+        .iter()
+        .find(|e| e[1] == "link" && e[3] == "fault")
+        .map(|e| e[0].parse().unwrap())
+        .unwrap();
+    for l in sends.lines().skip(1) {
+        let v: Vec<&str> = l.split(',').collect();
+        if v[0].parse::<f64>().unwrap() > fault_t + 0.02 {
+            assert_eq!(v[2], "park", "{l}");
+        }
+    }
+}
+
+#[test]
+fn a_killed_serve_trips_the_emulators_watchdog_and_the_platform_parks() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("serve-killed");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let stop = Arc::new(AtomicBool::new(false));
+    let input = sender(c.input_addr(), 30.0, None, Arc::clone(&stop));
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",supervisor,engaging,engaged,",
+        Duration::from_secs(30),
+        &serve,
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    serve.kill();
+    stop.store(true, Ordering::Relaxed);
+    input.join().unwrap();
+    // the watchdog, then the descent to settled (park_s = 3 s)
+    wait_for(
+        &c.dir.join("emulator/events.csv"),
+        ",engaged,fault,watchdog",
+        Duration::from_secs(10),
+        &emu,
+    );
+    std::thread::sleep(Duration::from_millis(3500));
+    assert!(emu.stop(Duration::from_secs(10)).success(), "{}", emu.log());
+    let e = json(&c.dir.join("emulator/summary.json"));
+    assert_eq!(e["faults"], "watchdog", "{e}");
+    assert_eq!(e["state"], "fault", "{e}");
+    let exec = std::fs::read_to_string(c.dir.join("emulator/executed.csv")).unwrap();
+    let last: Vec<f64> = exec
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .skip(3)
+        .map(|v| v.parse().unwrap())
+        .collect();
+    // settled 0.25 m below neutral, level
+    assert!((last[8] + 0.25).abs() < 2e-3, "{last:?}");
+    for i in [6, 7, 9, 10, 11] {
+        assert!(last[i].abs() < 2e-3, "{last:?}");
+    }
+}
