@@ -88,17 +88,37 @@ fn out_err(path: &Path) -> impl FnOnce(std::io::Error) -> MachineError + '_ {
     }
 }
 
-/// Runs the machine on `listen` until `stop` is set or `duration` passes.
+/// Where and how the machine runs.
+#[derive(Clone, Debug)]
+pub struct MachineSetup<'a> {
+    /// The address it listens on.
+    pub listen: SocketAddr,
+    /// The protocol it speaks.
+    pub protocol: Protocol,
+    /// The host it serves (`None`: the first that sends a valid command).
+    pub host: Option<IpAddr>,
+    /// The output folder.
+    pub out: &'a Path,
+    /// Stop after this long (`None`: until `stop`).
+    pub duration: Option<Duration>,
+    /// Print its state changes to stderr.
+    pub verbose: bool,
+}
+
+/// Runs the machine until `stop` is set or the setup's duration passes.
 pub fn run_machine(
     mut m: MotionComputer,
-    listen: SocketAddr,
-    protocol: Protocol,
-    host: Option<IpAddr>,
-    out: &Path,
+    setup: &MachineSetup,
     stop: &AtomicBool,
-    duration: Option<Duration>,
-    verbose: bool,
 ) -> Result<MachineSummary, MachineError> {
+    let MachineSetup {
+        listen,
+        protocol,
+        host,
+        out,
+        duration,
+        verbose,
+    } = *setup;
     let sock_err = |err| MachineError::Socket { addr: listen, err };
     let socket = UdpSocket::bind(listen).map_err(sock_err)?;
     socket.set_nonblocking(true).map_err(sock_err)?;

@@ -97,6 +97,72 @@ pub struct MachineFeedback {
     pub legs: [f64; 6],
 }
 
+/// What a motion computer accepts: every degree of freedom finite and inside its single-axis
+/// reach, and every leg inside its stroke.
+#[derive(Clone, Debug)]
+pub struct Envelope {
+    hex: Hexapod,
+    /// `(negative, positive)` reach of each of `[x, y, z, roll, pitch, yaw]` alone.
+    pub reach: [(f64, f64); 6],
+}
+
+impl Envelope {
+    /// The envelope of a hexapod.
+    pub fn new(hex: &Hexapod) -> Self {
+        let reach = [
+            Dof::Surge,
+            Dof::Sway,
+            Dof::Heave,
+            Dof::Roll,
+            Dof::Pitch,
+            Dof::Yaw,
+        ]
+        .map(|d| single_axis_reach(hex, d));
+        Self {
+            hex: hex.clone(),
+            reach,
+        }
+    }
+
+    /// Why a pose is refused: `COMMAND_RANGE` (not finite, or outside the single-axis reach)
+    /// or `ENVELOPE` (a leg beyond its stroke).
+    pub fn check(&self, d: &Dofs) -> Result<(), u32> {
+        for (v, (lo, hi)) in d.q.iter().zip(&self.reach) {
+            if !(v.is_finite() && *v >= -lo && *v <= *hi) {
+                return Err(fault::COMMAND_RANGE);
+            }
+        }
+        if !self.hex.in_stroke(&self.hex.legs(&pose_of(&self.hex, d))) {
+            return Err(fault::ENVELOPE);
+        }
+        Ok(())
+    }
+
+    /// `d`, pulled toward neutral until [`Self::check`] accepts it (bisection on the scale, to
+    /// 1e-4 of it; a pose not finite becomes neutral); the flag says whether it had to be.
+    pub fn pull_inside(&self, d: &Dofs) -> (Dofs, bool) {
+        if self.check(d).is_ok() {
+            return (*d, false);
+        }
+        if !d.q.iter().all(|v| v.is_finite()) {
+            return (Dofs::default(), true);
+        }
+        let scaled = |s: f64| Dofs {
+            q: d.q.map(|v| v * s),
+        };
+        let (mut lo, mut hi) = (0.0, 1.0);
+        while hi - lo > 1e-4 {
+            let m = 0.5 * (lo + hi);
+            if self.check(&scaled(m)).is_ok() {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        (scaled(lo), true)
+    }
+}
+
 /// The motion computer (see the module docs).
 #[derive(Clone, Debug)]
 pub struct MotionComputer {
@@ -112,8 +178,7 @@ pub struct MotionComputer {
     faults: u32,
     target: Dofs,
     settled: Dofs,
-    /// `(negative, positive)` reach of each of `[x, y, z, roll, pitch, yaw]` alone.
-    envelope: [(f64, f64); 6],
+    envelope: Envelope,
     last_command: f64,
     /// End-stop strikes.
     pub end_stop_hits: u64,
@@ -177,15 +242,7 @@ impl MotionComputer {
                 "puts a leg beyond its stroke",
             ));
         }
-        let envelope = [
-            Dof::Surge,
-            Dof::Sway,
-            Dof::Heave,
-            Dof::Roll,
-            Dof::Pitch,
-            Dof::Yaw,
-        ]
-        .map(|d| single_axis_reach(hex, d));
+        let envelope = Envelope::new(hex);
         let saturate = |v: f64| if emu.saturate { v } else { f64::INFINITY };
         Ok(Self {
             hex: hex.clone(),
@@ -235,8 +292,8 @@ impl MotionComputer {
         self.time
     }
 
-    /// The single-axis envelope, `(negative, positive)` reach of `[x, y, z, roll, pitch, yaw]`.
-    pub fn envelope(&self) -> &[(f64, f64); 6] {
+    /// What it accepts.
+    pub fn envelope(&self) -> &Envelope {
         &self.envelope
     }
 
@@ -280,58 +337,37 @@ impl MotionComputer {
         }
     }
 
-    /// Why a pose is refused: `COMMAND_RANGE` (not finite, or outside the single-axis envelope)
-    /// or `ENVELOPE` (a leg beyond its stroke).
-    pub fn check(&self, d: &Dofs) -> Result<(), u32> {
-        for (v, (lo, hi)) in d.q.iter().zip(&self.envelope) {
-            if !(v.is_finite() && *v >= -lo && *v <= *hi) {
-                return Err(fault::COMMAND_RANGE);
-            }
-        }
-        if !self.hex.in_stroke(&self.hex.legs(&pose_of(&self.hex, d))) {
-            return Err(fault::ENVELOPE);
-        }
-        Ok(())
-    }
-
     /// A command from the host, at the machine's current time.
     pub fn command(&mut self, word: Word, dofs: &Dofs) {
         self.last_command = self.time;
         match word {
-            Word::Engage => {
-                if self.phase == Phase::Idle {
-                    self.phase = Phase::Engaging {
-                        from: self.settled,
-                        since: self.time,
-                    };
-                }
+            Word::Engage if self.phase == Phase::Idle => {
+                self.phase = Phase::Engaging {
+                    from: self.settled,
+                    since: self.time,
+                };
             }
-            Word::Park => {
-                if matches!(self.phase, Phase::Engaging { .. } | Phase::Engaged) {
-                    self.phase = Phase::Parking {
-                        from: self.commanded(),
-                        since: self.time,
-                    };
-                }
+            Word::Park if matches!(self.phase, Phase::Engaging { .. } | Phase::Engaged) => {
+                self.phase = Phase::Parking {
+                    from: self.commanded(),
+                    since: self.time,
+                };
             }
-            Word::Reset => {
-                if matches!(self.phase, Phase::Fault { .. }) && self.at_rest() {
-                    self.phase = Phase::Idle;
-                    self.faults = 0;
-                }
+            Word::Reset if matches!(self.phase, Phase::Fault { .. }) && self.at_rest() => {
+                self.phase = Phase::Idle;
+                self.faults = 0;
             }
-            Word::NewPosition | Word::DofMode => {
-                if self.phase == Phase::Engaged {
-                    match self.check(dofs) {
-                        Ok(()) => self.target = *dofs,
-                        Err(bit) => {
-                            self.refused += 1;
-                            self.latch(bit);
-                        }
+            Word::NewPosition | Word::DofMode if self.phase == Phase::Engaged => {
+                match self.envelope.check(dofs) {
+                    Ok(()) => self.target = *dofs,
+                    Err(bit) => {
+                        self.refused += 1;
+                        self.latch(bit);
                     }
                 }
             }
-            // the other words select modes this machine does not model: accepted, no motion
+            // a word out of its state, or one selecting a mode this machine does not model:
+            // accepted, no motion
             _ => {}
         }
     }
@@ -477,7 +513,7 @@ mod tests {
         // each axis inside its own reach, together beyond a leg's stroke
         let mut m = machine();
         drive(&mut m, Word::Engage, &neutral, 0.01, 3.0);
-        let e = *m.envelope();
+        let e = m.envelope().reach;
         let corner = Dofs {
             q: [0.95 * e[0].1, 0.95 * e[1].1, 0.0, 0.95 * e[3].1, 0.0, 0.0],
         };

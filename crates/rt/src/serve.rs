@@ -53,7 +53,7 @@ use serde::Serialize;
 
 use crate::clock::{self, percentile, Woke};
 use crate::config::{InputConfig, InputKind, OutputConfig, OutputKind, ServeConfig};
-use crate::motion::pose_of;
+use crate::motion::{pose_of, Envelope};
 use crate::packet::moog::{self, fault, state, Word};
 use crate::packet::{beamng, generic_input, generic_output, Dofs, PacketError, VehicleSample};
 use crate::sequence::{SequenceTracker, Verdict};
@@ -152,38 +152,6 @@ pub fn dofs_of_state(x: &State) -> Dofs {
             0.0,
         ],
     }
-}
-
-/// `d`, pulled toward neutral until every leg is inside its stroke (bisection on the scale, to
-/// 1e-4 of it); the flag says whether it had to be.
-pub fn inside_stroke(hex: &Hexapod, d: &Dofs) -> (Dofs, bool) {
-    let ok = |s: f64| {
-        let q = Dofs {
-            q: d.q.map(|v| v * s),
-        };
-        hex.in_stroke(&hex.legs(&pose_of(hex, &q)))
-    };
-    if d.q.iter().all(|v| v.is_finite()) && ok(1.0) {
-        return (*d, false);
-    }
-    if !d.q.iter().all(|v| v.is_finite()) {
-        return (Dofs::default(), true);
-    }
-    let (mut lo, mut hi) = (0.0, 1.0);
-    while hi - lo > 1e-4 {
-        let m = 0.5 * (lo + hi);
-        if ok(m) {
-            lo = m;
-        } else {
-            hi = m;
-        }
-    }
-    (
-        Dofs {
-            q: d.q.map(|v| v * lo),
-        },
-        true,
-    )
 }
 
 /// One cueing tick, as logged.
@@ -870,6 +838,7 @@ pub fn serve(
     let model = PlatformModel::new(&cfg.model);
     let cons = Constraints::new(&cfg.model);
     let hex = setup.hexapod.clone();
+    let envelope = Envelope::new(&hex);
     let mut sup = Supervisor::new(cfg, cfg.horizon()).ok_or(ServeError::NoSupervisor)?;
     let (to, bind) = setup.output.addrs()?;
     let mut input = InputSide {
@@ -933,7 +902,7 @@ pub fn serve(
                 rx,
                 files,
                 &done,
-                cons.clone(),
+                cons,
                 hex.clone(),
                 status_every,
                 verbose,
@@ -1209,7 +1178,7 @@ pub fn serve(
                 } else {
                     Dofs::default()
                 };
-                let (dofs, clamped) = inside_stroke(&hex, &wanted);
+                let (dofs, clamped) = envelope.pull_inside(&wanted);
                 let legs = hex.legs(&pose_of(&hex, &dofs));
                 if clamped {
                     output.stats.clamped += 1;

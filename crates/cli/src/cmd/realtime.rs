@@ -185,16 +185,15 @@ pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
         "mca emulator: a {:?} motion computer on {listen} (watchdog {} ms); SIGINT or SIGTERM stops",
         a.protocol, cfg.motion_computer.watchdog_ms
     );
-    let s = mca_rt::machine::run_machine(
-        m,
+    let setup = mca_rt::machine::MachineSetup {
         listen,
-        a.protocol,
-        a.host,
-        &a.out,
-        &stop,
-        duration_arg(a.duration)?,
-        true,
-    )?;
+        protocol: a.protocol,
+        host: a.host,
+        out: &a.out,
+        duration: duration_arg(a.duration)?,
+        verbose: true,
+    };
+    let s = mca_rt::machine::run_machine(m, &setup, &stop)?;
     println!(
         "{:.1} s: host {}, {} commands, {} invalid, {} foreign, {} answered, {} refused; engaged \
          {:.1} s; faults {}; state {}; {} end-stop hits, largest stroke use {:.0}%",

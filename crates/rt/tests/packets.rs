@@ -1,0 +1,190 @@
+//! The wire formats: layouts at their documented offsets, round trips, refusals, and no panic on
+//! any bytes.
+
+use mca_rt::packet::moog::{self, Word};
+use mca_rt::packet::{beamng, generic_input, generic_output, Dofs, PacketError, VehicleSample};
+use proptest::prelude::*;
+
+#[test]
+fn the_generic_input_packet_is_little_endian_at_its_offsets() {
+    let s = VehicleSample {
+        seq: Some(0x0102_0304),
+        time_s: Some(12.5),
+        f: [1.5, -2.25],
+        speed: Some(30.0),
+    };
+    let b = generic_input::encode(&s);
+    assert_eq!(b.len(), 32);
+    assert_eq!(&b[0..4], b"MCAI");
+    assert_eq!(&b[4..6], &[1, 0]);
+    assert_eq!(&b[6..8], &[1, 0]);
+    assert_eq!(&b[8..12], &[4, 3, 2, 1]);
+    assert_eq!(&b[12..20], &12.5f64.to_le_bytes());
+    assert_eq!(&b[20..24], &1.5f32.to_le_bytes());
+    assert_eq!(&b[24..28], &(-2.25f32).to_le_bytes());
+    assert_eq!(generic_input::decode(&b), Ok(s));
+    let mut no_speed = b;
+    no_speed[6] = 0;
+    assert_eq!(generic_input::decode(&no_speed).unwrap().speed, None);
+}
+
+#[test]
+fn refusals_name_the_problem() {
+    let b = generic_input::encode(&VehicleSample {
+        seq: Some(1),
+        time_s: Some(0.0),
+        f: [0.0; 2],
+        speed: None,
+    });
+    assert_eq!(
+        generic_input::decode(&b[..31]),
+        Err(PacketError::Size { got: 31, want: 32 })
+    );
+    let mut m = b;
+    m[0] = b'X';
+    assert_eq!(generic_input::decode(&m), Err(PacketError::Magic));
+    let mut v = b;
+    v[4] = 2;
+    assert_eq!(generic_input::decode(&v), Err(PacketError::Version(2)));
+    assert_eq!(
+        PacketError::Size { got: 31, want: 32 }.to_string(),
+        "31 bytes, the format has 32"
+    );
+    let mut w = moog::encode_command(&moog::Command {
+        word: Word::Park,
+        dofs: Dofs::default(),
+    });
+    w[3] = 99;
+    assert_eq!(moog::decode_command(&w), Err(PacketError::CommandWord(99)));
+}
+
+#[test]
+fn beamng_packets_carry_the_specific_force_in_iso_axes() {
+    let p = beamng::level([1.2, -0.7], 20.0);
+    let b = beamng::encode(&p);
+    assert_eq!(b.len(), 88);
+    assert_eq!(&b[0..4], b"BNG1");
+    // acceleration x (offset 28) is the lateral, y (offset 32) minus the longitudinal
+    assert_eq!(&b[28..32], &(-0.7f32).to_le_bytes());
+    assert_eq!(&b[32..36], &(-1.2f32).to_le_bytes());
+    // the up vector's z (offset 48)
+    assert_eq!(&b[48..52], &1.0f32.to_le_bytes());
+    let back = beamng::decode(&b).unwrap();
+    let f = beamng::specific_force(&back, 9.81, true);
+    assert!((f[0] - 1.2).abs() < 1e-6 && (f[1] + 0.7).abs() < 1e-6, "{f:?}");
+    // standing on a slope nose up, the seat pushes the driver forward (positive long, as when
+    // accelerating); on a bank right side down it pushes the driver left (positive lat)
+    let hill = beamng::Packet {
+        pitch: 0.1,
+        ..beamng::Packet::default()
+    };
+    let f = beamng::specific_force(&hill, 9.81, true);
+    assert!((f[0] - 9.81 * 0.1f64.sin()).abs() < 1e-6 && f[1].abs() < 1e-12);
+    assert_eq!(beamng::specific_force(&hill, 9.81, false), [0.0, 0.0]);
+    let bank = beamng::Packet {
+        roll: 0.05,
+        ..beamng::Packet::default()
+    };
+    let f = beamng::specific_force(&bank, 9.81, true);
+    assert!((f[1] - 9.81 * (0.05f64).sin()).abs() < 1e-6, "{f:?}");
+}
+
+#[test]
+fn moog_packets_are_big_endian_in_the_moogs_axes() {
+    let d = Dofs {
+        q: [0.1, 0.2, 0.03, 0.04, 0.05, 0.06],
+    };
+    let b = moog::encode_command(&moog::Command {
+        word: Word::NewPosition,
+        dofs: d,
+    });
+    assert_eq!(b.len(), 32);
+    assert_eq!(&b[0..4], &130u32.to_be_bytes());
+    // roll, pitch (nose up), heave (down), surge, yaw (right), lateral (right)
+    let at = |o: usize| f32::from_be_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    assert_eq!(at(4), 0.04);
+    assert_eq!(at(8), -0.05);
+    assert_eq!(at(12), -0.03);
+    assert_eq!(at(16), 0.1);
+    assert_eq!(at(20), -0.06);
+    assert_eq!(at(24), -0.2);
+    let c = moog::decode_command(&b).unwrap();
+    assert_eq!(c.word, Word::NewPosition);
+    for i in 0..6 {
+        assert!((c.dofs.q[i] - d.q[i]).abs() < 1e-7);
+    }
+    let r = moog::Response {
+        faults: moog::fault::WATCHDOG | moog::fault::ENVELOPE,
+        io: 7,
+        state: moog::state::FAULT1,
+        dofs: d,
+    };
+    let rb = moog::encode_response(&r);
+    assert_eq!(rb.len(), 40);
+    assert_eq!(&rb[0..4], &0x0082u32.to_be_bytes());
+    assert_eq!(&rb[8..12], &8u32.to_be_bytes());
+    let back = moog::decode_response(&rb).unwrap();
+    assert_eq!((back.faults, back.io, back.state), (0x82, 7, 8));
+    assert_eq!(moog::fault::names(back.faults), "watchdog|envelope");
+    assert_eq!(moog::state::name(back.state), "fault-1");
+    for w in [130, 160, 170, 180, 210, 220] {
+        assert_eq!(Word::of(w).map(|w| w as u32), Some(w));
+    }
+}
+
+#[test]
+fn generic_output_packets_round_trip() {
+    let p = generic_output::PosePacket {
+        word: Word::Engage,
+        seq: 77,
+        supervisor: 2,
+        time_s: 3.25,
+        dofs: Dofs {
+            q: [0.1, -0.1, 0.0, 0.01, -0.02, 0.0],
+        },
+        legs: [1.1, 1.2, 1.3, 1.4, 1.5, 1.6],
+    };
+    let b = generic_output::encode_pose(&p);
+    assert_eq!(b.len(), generic_output::POSE_LEN);
+    assert_eq!(&b[0..4], b"MCAO");
+    assert_eq!(&b[6..8], &180u16.to_le_bytes());
+    assert_eq!(&b[8..12], &77u32.to_le_bytes());
+    let q = generic_output::decode_pose(&b).unwrap();
+    assert_eq!((q.word, q.seq, q.supervisor, q.time_s), (Word::Engage, 77, 2, 3.25));
+    assert!((q.legs[5] - 1.6).abs() < 1e-6);
+    let f = generic_output::Feedback {
+        seq: 9,
+        state: 3,
+        faults: 0,
+        dofs: p.dofs,
+        legs: p.legs,
+    };
+    let fb = generic_output::encode_feedback(&f);
+    assert_eq!(fb.len(), generic_output::FEEDBACK_LEN);
+    let g = generic_output::decode_feedback(&fb).unwrap();
+    assert_eq!((g.seq, g.state, g.faults), (9, 3, 0));
+}
+
+proptest! {
+    /// Whatever arrives, every decoder answers and none panics; a packet it accepts has the
+    /// format's length.
+    #[test]
+    fn no_bytes_make_a_decoder_panic(b in proptest::collection::vec(any::<u8>(), 0..200)) {
+        if generic_input::decode(&b).is_ok() { prop_assert_eq!(b.len(), 32); }
+        if beamng::decode(&b).is_ok() { prop_assert_eq!(b.len(), 88); }
+        if moog::decode_command(&b).is_ok() { prop_assert_eq!(b.len(), 32); }
+        if moog::decode_response(&b).is_ok() { prop_assert_eq!(b.len(), 40); }
+        let _ = generic_output::decode_pose(&b);
+        let _ = generic_output::decode_feedback(&b);
+    }
+
+    /// The same with the right length and magic: only the fields vary.
+    #[test]
+    fn no_fields_make_a_decoder_panic(mut b in proptest::collection::vec(any::<u8>(), 88)) {
+        b[0..4].copy_from_slice(b"BNG1");
+        let p = beamng::decode(&b).unwrap();
+        let _ = beamng::specific_force(&p, 9.81, true);
+        b[0..4].copy_from_slice(b"MCAI");
+        let _ = generic_input::decode(&b[..32]);
+    }
+}
