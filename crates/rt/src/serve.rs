@@ -897,17 +897,8 @@ pub fn serve(
     let reengage_on_request = cfg.supervisor.reengage_s <= 0.0;
 
     let result = std::thread::scope(|scope| {
-        let log_thread = scope.spawn(|| {
-            logger(
-                rx,
-                files,
-                &done,
-                cons,
-                hex.clone(),
-                status_every,
-                verbose,
-            )
-        });
+        let log_thread =
+            scope.spawn(|| logger(rx, files, &done, cons, hex.clone(), status_every, verbose));
         let t0 = Instant::now();
         let since = |t: Instant| t.saturating_duration_since(t0).as_secs_f64();
         let mut log = Log { tx, dropped: 0, t0 };

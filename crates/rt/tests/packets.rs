@@ -71,7 +71,10 @@ fn beamng_packets_carry_the_specific_force_in_iso_axes() {
     assert_eq!(&b[48..52], &1.0f32.to_le_bytes());
     let back = beamng::decode(&b).unwrap();
     let f = beamng::specific_force(&back, 9.81, true);
-    assert!((f[0] - 1.2).abs() < 1e-6 && (f[1] + 0.7).abs() < 1e-6, "{f:?}");
+    assert!(
+        (f[0] - 1.2).abs() < 1e-6 && (f[1] + 0.7).abs() < 1e-6,
+        "{f:?}"
+    );
     // standing on a slope nose up, the seat pushes the driver forward (positive long, as when
     // accelerating); on a bank right side down it pushes the driver left (positive lat)
     let hill = beamng::Packet {
@@ -150,7 +153,10 @@ fn generic_output_packets_round_trip() {
     assert_eq!(&b[6..8], &180u16.to_le_bytes());
     assert_eq!(&b[8..12], &77u32.to_le_bytes());
     let q = generic_output::decode_pose(&b).unwrap();
-    assert_eq!((q.word, q.seq, q.supervisor, q.time_s), (Word::Engage, 77, 2, 3.25));
+    assert_eq!(
+        (q.word, q.seq, q.supervisor, q.time_s),
+        (Word::Engage, 77, 2, 3.25)
+    );
     assert!((q.legs[5] - 1.6).abs() < 1e-6);
     let f = generic_output::Feedback {
         seq: 9,

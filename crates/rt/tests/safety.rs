@@ -47,11 +47,14 @@ proptest! {
         prop_assert_eq!(m.envelope().check(&out), Ok(()));
         if !clamped {
             prop_assert_eq!(out, d);
-        } else {
-            // pulled along the way to neutral, no further than needed (to the bisection's
-            // 1e-4 of the scale)
-            let back = m.envelope().check(&Dofs { q: out.q.map(|v| v * 1.001) });
-            prop_assert!(back.is_err() || out == Dofs::default());
+        } else if out != Dofs::default() {
+            // pulled along the way to neutral: the same pose scaled by one factor in (0, 1)
+            let (i, _) = d.q.iter().enumerate().fold((0, 0.0), |m, (i, v)| if v.abs() > m.1 { (i, v.abs()) } else { m });
+            let k = out.q[i] / d.q[i];
+            prop_assert!(k > 0.0 && k < 1.0);
+            for j in 0..6 {
+                prop_assert!((out.q[j] - k * d.q[j]).abs() < 1e-12);
+            }
         }
     }
 }
