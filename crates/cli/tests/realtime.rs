@@ -188,6 +188,10 @@ impl Chain {
     }
 
     fn serve(&self) -> Proc {
+        self.serve_with(&[])
+    }
+
+    fn serve_with(&self, extra: &[&str]) -> Proc {
         let p = Proc::spawn(
             "serve",
             &self.dir,
@@ -195,7 +199,8 @@ impl Chain {
                 .args(["serve", "--config"])
                 .arg(&self.config)
                 .args(["--duration", "120", "--out"])
-                .arg(self.dir.join("serve")),
+                .arg(self.dir.join("serve"))
+                .args(extra),
         );
         // the platform engaged (the supervisor then waits for valid input)
         wait_for(
@@ -564,7 +569,8 @@ fn garbage_to_every_socket_is_counted_and_crashes_nothing() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let c = Chain::new("garbage");
     let mut emu = c.emulator();
-    let mut serve = c.serve();
+    // and a solver that runs out of time at every step: the fallback chain at work meanwhile
+    let mut serve = c.serve_with(&["--time-budget-ms", "0.01"]);
     let stop = Arc::new(AtomicBool::new(false));
     let input = sender(c.input_addr(), 7.0, None, Arc::clone(&stop));
     // from another loopback address: not the emulator's host, not serve's platform
@@ -613,6 +619,12 @@ fn garbage_to_every_socket_is_counted_and_crashes_nothing() {
     assert!(i["bad_version"].as_u64().unwrap() > 0, "{i}");
     assert_eq!(s["output"]["foreign"].as_u64().unwrap(), sent[1], "{s}");
     assert!(s["link_fault"].is_null(), "{s}");
+    let rungs = s["rungs"].as_array().unwrap();
+    assert!(
+        rungs[1..].iter().any(|r| r.as_u64().unwrap() > 0)
+            && s["solver_fallback_status"].as_u64().unwrap() > 0,
+        "the solver's deadline was never reached: {s}"
+    );
     let e = json(&c.dir.join("emulator/summary.json"));
     assert_eq!(e["foreign"].as_u64().unwrap(), sent[2], "{e}");
     assert_eq!(e["faults"], "none", "{e}");
@@ -721,4 +733,55 @@ fn a_killed_serve_trips_the_emulators_watchdog_and_the_platform_parks() {
     for i in [6, 7, 9, 10, 11] {
         assert!(last[i].abs() < 2e-3, "{last:?}");
     }
+}
+
+#[test]
+fn beamng_packets_drive_the_chain() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("beamng");
+    let mut emu = c.emulator();
+    let mut serve = c.serve_with(&["--input", "beamng"]);
+    let replay = mca()
+        .args([
+            "replay",
+            "multi-event",
+            "--protocol",
+            "beamng",
+            "--duration",
+            "6",
+        ])
+        .args(["--lead-in", "4", "--to"])
+        .arg(format!("127.0.0.1:{}", c.input))
+        .output()
+        .unwrap();
+    assert!(replay.status.success());
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        "engaged,washing-out,stale input",
+        Duration::from_secs(10),
+        &serve,
+    );
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert!(s["link_fault"].is_null(), "{s}");
+    // BeamNG's packets have no counter: every one is used (the lead-in's zeros, which repeat
+    // byte for byte, too: a car standing still sends the same)
+    let i = &s["input"];
+    assert_eq!(i["received"], 1000, "{i}");
+    assert_eq!(i["used"], 1000, "{i}");
+    // the drive reached the platform: multi-event's steps of 0.5 m/s^2
+    let trace = std::fs::read_to_string(c.dir.join("serve/trace.csv")).unwrap();
+    let peak = trace
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(5).unwrap().parse::<f64>().unwrap())
+        .fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(peak > 0.45, "largest longitudinal reference {peak}");
+    assert_eq!(json(&c.dir.join("emulator/summary.json"))["faults"], "none");
 }

@@ -436,7 +436,6 @@ struct InputSide {
     period: f64,
     seq: SequenceTracker,
     stats: InputStats,
-    last_bytes: [u8; beamng::LEN],
     last_arrival: Option<Instant>,
     /// The newest sample and its arrival.
     sample: Option<(VehicleSample, Instant)>,
@@ -475,13 +474,9 @@ impl InputSide {
             },
             InputKind::Beamng => match beamng::decode(b) {
                 Ok(p) => {
-                    // no sequence number: a repeat of the last packet's bytes is a duplicate,
-                    // an interval beyond 1.5 periods counts the packets missing
-                    if b == &self.last_bytes[..] {
-                        self.stats.duplicates += 1;
-                        return;
-                    }
-                    self.last_bytes.copy_from_slice(b);
+                    // no sequence number: every packet is new (a packet sent twice and a car
+                    // standing still look the same), and an interval beyond 1.5 periods counts
+                    // the packets missing
                     if let Some(last) = self.last_arrival {
                         let gap = (now - last).as_secs_f64() / self.period;
                         if gap > 1.5 {
@@ -850,7 +845,6 @@ pub fn serve(
         period: 1.0 / setup.input.rate_hz,
         seq: SequenceTracker::new(setup.input.restart_after as u32),
         stats: InputStats::default(),
-        last_bytes: [0; beamng::LEN],
         last_arrival: None,
         sample: None,
         fresh: false,

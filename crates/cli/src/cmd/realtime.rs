@@ -60,6 +60,18 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
              it is sent (counted in summary.json); nmpc.leg_limits = true plans inside them"
         );
     }
+    if a.ctl.controller != ControllerKind::Washout
+        && cfg.nmpc.time_budget_ms == 0.0
+        && a.ctl.time_budget_ms.is_none()
+    {
+        // a solve must end before the tick does: half the step, unless the config says
+        cfg.nmpc.time_budget_ms = 0.5 * cfg.platform.ts_s * 1e3;
+        eprintln!(
+            "note: nmpc.time_budget_ms = 0 (none): serve gives each solve {} ms (half the step); \
+             a solve that reaches it sends its best iterate or a fallback",
+            cfg.nmpc.time_budget_ms
+        );
+    }
     let mut controller = make_controller(&a.ctl, &cfg)?;
     let stop = stop_flag()?;
     let cueing = cfg.cueing();
