@@ -1069,8 +1069,7 @@ pub fn serve(
                     // while it must wash out, the input counts as stale: a parked supervisor
                     // must not engage again on it
                     let fresh_in = fresh && !wash;
-                    let (rep, srep) =
-                        sup.step(controller, &x, &window, fresh_in, request, &mut u);
+                    let (rep, srep) = sup.step(controller, &x, &window, fresh_in, request, &mut u);
                     report_status = rep.status;
                     rung = srep.rung;
                     if let Some(tr) = srep.transition {
