@@ -736,11 +736,11 @@ fn a_killed_serve_trips_the_emulators_watchdog_and_the_platform_parks() {
 }
 
 #[test]
-fn beamng_packets_drive_the_chain() {
+fn beamng_packets_in_and_generic_packets_out_drive_the_chain() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let c = Chain::new("beamng");
-    let mut emu = c.emulator();
-    let mut serve = c.serve_with(&["--input", "beamng"]);
+    let mut emu = c.emulator_speaking("generic");
+    let mut serve = c.serve_with(&["--input", "beamng", "--output", "generic"]);
     let replay = mca()
         .args([
             "replay",
@@ -783,5 +783,13 @@ fn beamng_packets_drive_the_chain() {
         .map(|l| l.split(',').nth(5).unwrap().parse::<f64>().unwrap())
         .fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(peak > 0.45, "largest longitudinal reference {peak}");
-    assert_eq!(json(&c.dir.join("emulator/summary.json"))["faults"], "none");
+    let e = json(&c.dir.join("emulator/summary.json"));
+    assert_eq!(e["faults"], "none", "{e}");
+    assert!(e["engaged_s"].as_f64().unwrap() > 8.0, "{e}");
+    // every command answered (but the last one or two, in flight when serve stopped)
+    let (sent, answered) = (
+        s["output"]["sent"].as_u64().unwrap(),
+        s["output"]["feedback"].as_u64().unwrap(),
+    );
+    assert!(answered <= sent && answered + 2 >= sent, "{s}");
 }

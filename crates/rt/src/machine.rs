@@ -162,9 +162,9 @@ pub fn run_machine(
             Duration::from_micros(100),
             &fds,
         ) == Woke::Readable;
-        m.advance_to(t0.elapsed().as_secs_f64());
+        // the commands waiting first, then the servos to now: a wake-up this process itself
+        // was late for (descheduled) must not look like the host's silence to the watchdog
         while let Ok((n, from)) = socket.recv_from(&mut buf) {
-            m.advance_to(t0.elapsed().as_secs_f64());
             let cmd = decode(protocol, &buf[..n]);
             if host.is_none() && cmd.is_ok() {
                 host = Some(from.ip());
@@ -178,6 +178,7 @@ pub fn run_machine(
                 Ok((word, dofs, seq)) => {
                     s.commands += 1;
                     m.command(word, &dofs);
+                    m.heard(t0.elapsed().as_secs_f64());
                     seq
                 }
                 Err(_) => {
@@ -206,6 +207,7 @@ pub fn run_machine(
                 s.answered += 1;
             }
         }
+        m.advance_to(t0.elapsed().as_secs_f64());
         faults_seen |= m.faults();
         let p = m.phase().as_str();
         if p != phase {

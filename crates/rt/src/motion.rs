@@ -372,6 +372,13 @@ impl MotionComputer {
         }
     }
 
+    /// The host was heard at time `t` (s of the machine's clock, possibly ahead of its servos:
+    /// a command read before [`Self::advance_to`] caught up with the wall clock), for the
+    /// watchdog.
+    pub fn heard(&mut self, t: f64) {
+        self.last_command = self.last_command.max(t);
+    }
+
     /// A packet from the host that is not a command.
     pub fn invalid_frame(&mut self) {
         self.latch(fault::INVALID_FRAME);
@@ -498,6 +505,23 @@ mod tests {
         m.command(Word::Reset, &neutral);
         assert_eq!(m.feedback().state, state::IDLE);
         assert_eq!(m.faults(), 0);
+    }
+
+    #[test]
+    fn commands_read_late_do_not_trip_the_watchdog_but_silence_does() {
+        let mut m = machine();
+        let neutral = Dofs::default();
+        drive(&mut m, Word::Engage, &neutral, 0.01, 3.0);
+        // the process was descheduled for 0.3 s: the host's commands of that time wait in the
+        // socket and are read (stamped now) before the servos catch up
+        for k in 0..30 {
+            m.command(Word::NewPosition, &neutral);
+            m.heard(3.0 + 0.01 * f64::from(k));
+        }
+        m.advance_to(3.3);
+        assert_eq!(m.phase(), Phase::Engaged);
+        m.advance_to(3.5);
+        assert_eq!(m.faults(), fault::WATCHDOG);
     }
 
     #[test]
