@@ -173,15 +173,16 @@ impl Chain {
     }
 
     fn emulator(&self) -> Proc {
+        self.emulator_speaking("moog")
+    }
+
+    fn emulator_speaking(&self, protocol: &str) -> Proc {
+        let listen = format!("127.0.0.1:{}", self.platform);
         Proc::spawn(
             "emulator",
             &self.dir,
             mca()
-                .args([
-                    "emulator",
-                    "--listen",
-                    &format!("127.0.0.1:{}", self.platform),
-                ])
+                .args(["emulator", "--listen", &listen, "--protocol", protocol])
                 .args(["--duration", "120", "--out"])
                 .arg(self.dir.join("emulator")),
         )
@@ -210,6 +211,22 @@ impl Chain {
             &p,
         );
         p
+    }
+
+    /// The emulator and serve, with the supervisor engaged on a sender of 30 s (and the flag
+    /// that stops it).
+    fn engaged_on_a_sender(&self) -> (Proc, Proc, Arc<AtomicBool>, std::thread::JoinHandle<u64>) {
+        let emu = self.emulator();
+        let serve = self.serve();
+        let stop = Arc::new(AtomicBool::new(false));
+        let input = sender(self.input_addr(), 30.0, None, Arc::clone(&stop));
+        wait_for(
+            &self.dir.join("serve/events.csv"),
+            ",supervisor,engaging,engaged,",
+            Duration::from_secs(30),
+            &serve,
+        );
+        (emu, serve, stop, input)
     }
 
     fn input_addr(&self) -> SocketAddr {
@@ -634,16 +651,7 @@ fn garbage_to_every_socket_is_counted_and_crashes_nothing() {
 fn a_killed_emulator_is_seen_as_silence_and_serve_washes_out_parks_and_reports_it() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let c = Chain::new("emulator-killed");
-    let mut emu = c.emulator();
-    let mut serve = c.serve();
-    let stop = Arc::new(AtomicBool::new(false));
-    let input = sender(c.input_addr(), 30.0, None, Arc::clone(&stop));
-    wait_for(
-        &c.dir.join("serve/events.csv"),
-        ",supervisor,engaging,engaged,",
-        Duration::from_secs(30),
-        &serve,
-    );
+    let (mut emu, mut serve, stop, input) = c.engaged_on_a_sender();
     emu.kill();
     wait_for(
         &c.dir.join("serve/events.csv"),
@@ -693,16 +701,7 @@ fn a_killed_emulator_is_seen_as_silence_and_serve_washes_out_parks_and_reports_i
 fn a_killed_serve_trips_the_emulators_watchdog_and_the_platform_parks() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let c = Chain::new("serve-killed");
-    let mut emu = c.emulator();
-    let mut serve = c.serve();
-    let stop = Arc::new(AtomicBool::new(false));
-    let input = sender(c.input_addr(), 30.0, None, Arc::clone(&stop));
-    wait_for(
-        &c.dir.join("serve/events.csv"),
-        ",supervisor,engaging,engaged,",
-        Duration::from_secs(30),
-        &serve,
-    );
+    let (mut emu, mut serve, stop, input) = c.engaged_on_a_sender();
     std::thread::sleep(Duration::from_millis(500));
     serve.kill();
     stop.store(true, Ordering::Relaxed);

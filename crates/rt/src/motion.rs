@@ -109,15 +109,8 @@ pub struct Envelope {
 impl Envelope {
     /// The envelope of a hexapod.
     pub fn new(hex: &Hexapod) -> Self {
-        let reach = [
-            Dof::Surge,
-            Dof::Sway,
-            Dof::Heave,
-            Dof::Roll,
-            Dof::Pitch,
-            Dof::Yaw,
-        ]
-        .map(|d| single_axis_reach(hex, d));
+        // `Dof::ALL` is in the order of `Dofs`: x, y, z, roll, pitch, yaw
+        let reach = Dof::ALL.map(|d| single_axis_reach(hex, d));
         Self {
             hex: hex.clone(),
             reach,
