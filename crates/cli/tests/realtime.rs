@@ -173,17 +173,29 @@ impl Chain {
     }
 
     fn emulator(&self) -> Proc {
-        self.emulator_speaking("moog")
+        self.emulator_speaking("moog", false)
     }
 
-    fn emulator_speaking(&self, protocol: &str) -> Proc {
+    /// The emulator; `strict`: with the default 100 ms watchdog, else 400 ms (a test whose
+    /// subject is not the watchdog should not fail because this shared machine descheduled
+    /// serve for 100 ms: seen once, with CI's numerical tests running beside the chain).
+    fn emulator_speaking(&self, protocol: &str, strict: bool) -> Proc {
         let listen = format!("127.0.0.1:{}", self.platform);
+        let config = self.dir.join("emulator.toml");
+        let watchdog = if strict { 100 } else { 400 };
+        std::fs::write(
+            &config,
+            format!("[motion_computer]\nwatchdog_ms = {watchdog}.0\n"),
+        )
+        .unwrap();
         Proc::spawn(
             "emulator",
             &self.dir,
             mca()
                 .args(["emulator", "--listen", &listen, "--protocol", protocol])
-                .args(["--duration", "120", "--out"])
+                .args(["--duration", "120", "--config"])
+                .arg(&config)
+                .arg("--out")
                 .arg(self.dir.join("emulator")),
         )
     }
@@ -215,11 +227,15 @@ impl Chain {
 
     /// The emulator and serve, with the supervisor engaged on a sender of 30 s (and the flag
     /// that stops it).
-    fn engaged_on_a_sender(&self) -> (Proc, Proc, Arc<AtomicBool>, std::thread::JoinHandle<u64>) {
-        let emu = self.emulator();
+    fn engaged_on_a_sender(
+        &self,
+        strict: bool,
+        hz: f64,
+    ) -> (Proc, Proc, Arc<AtomicBool>, std::thread::JoinHandle<u64>) {
+        let emu = self.emulator_speaking("moog", strict);
         let serve = self.serve();
         let stop = Arc::new(AtomicBool::new(false));
-        let input = sender(self.input_addr(), 30.0, None, Arc::clone(&stop));
+        let input = sender(self.input_addr(), 30.0, hz, None, Arc::clone(&stop));
         wait_for(
             &self.dir.join("serve/events.csv"),
             ",supervisor,engaging,engaged,",
@@ -234,11 +250,12 @@ impl Chain {
     }
 }
 
-/// Sends the generic input packet of a slow sine to `to` at 100 Hz for `seconds`, silent over
+/// Sends the generic input packet of a slow sine to `to` at `hz` for `seconds`, silent over
 /// `stall` (start, length in s); stops early when `stop` is set.
 fn sender(
     to: SocketAddr,
     seconds: f64,
+    hz: f64,
     stall: Option<(f64, f64)>,
     stop: Arc<AtomicBool>,
 ) -> std::thread::JoinHandle<u64> {
@@ -246,11 +263,11 @@ fn sender(
         let s = UdpSocket::bind("127.0.0.1:0").unwrap();
         let t0 = Instant::now();
         let mut sent = 0;
-        for j in 0..(seconds * 100.0) as u32 {
+        for j in 0..(seconds * hz) as u32 {
             if stop.load(Ordering::Relaxed) {
                 break;
             }
-            let t = f64::from(j) * 0.01;
+            let t = f64::from(j) / hz;
             let due = t0 + Duration::from_secs_f64(t);
             if let Some(d) = due.checked_duration_since(Instant::now()) {
                 std::thread::sleep(d);
@@ -544,7 +561,7 @@ fn an_input_stall_washes_out_and_the_returning_input_engages_again() {
     let stop = Arc::new(AtomicBool::new(false));
     // engaged from about 3 s; silent over 6.0..6.3 s; back for 7 s (at rest, 2 s of valid input,
     // the 1 s ramp)
-    let sent = sender(c.input_addr(), 13.3, Some((6.0, 0.3)), stop)
+    let sent = sender(c.input_addr(), 13.3, 100.0, Some((6.0, 0.3)), stop)
         .join()
         .unwrap();
     assert_eq!(sent, 1300);
@@ -589,7 +606,7 @@ fn garbage_to_every_socket_is_counted_and_crashes_nothing() {
     // and a solver that runs out of time at every step: the fallback chain at work meanwhile
     let mut serve = c.serve_with(&["--time-budget-ms", "0.01"]);
     let stop = Arc::new(AtomicBool::new(false));
-    let input = sender(c.input_addr(), 7.0, None, Arc::clone(&stop));
+    let input = sender(c.input_addr(), 7.0, 100.0, None, Arc::clone(&stop));
     // from another loopback address: not the emulator's host, not serve's platform
     let g = UdpSocket::bind("127.0.0.2:0").unwrap();
     let to = |p: u16| -> SocketAddr { format!("127.0.0.1:{p}").parse().unwrap() };
@@ -651,7 +668,8 @@ fn garbage_to_every_socket_is_counted_and_crashes_nothing() {
 fn a_killed_emulator_is_seen_as_silence_and_serve_washes_out_parks_and_reports_it() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let c = Chain::new("emulator-killed");
-    let (mut emu, mut serve, stop, input) = c.engaged_on_a_sender();
+    // a sender at 60 Hz beside the loop's 100 Hz: ticks without a new sample are no staleness
+    let (mut emu, mut serve, stop, input) = c.engaged_on_a_sender(false, 60.0);
     emu.kill();
     wait_for(
         &c.dir.join("serve/events.csv"),
@@ -701,7 +719,7 @@ fn a_killed_emulator_is_seen_as_silence_and_serve_washes_out_parks_and_reports_i
 fn a_killed_serve_trips_the_emulators_watchdog_and_the_platform_parks() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let c = Chain::new("serve-killed");
-    let (mut emu, mut serve, stop, input) = c.engaged_on_a_sender();
+    let (mut emu, mut serve, stop, input) = c.engaged_on_a_sender(true, 100.0);
     std::thread::sleep(Duration::from_millis(500));
     serve.kill();
     stop.store(true, Ordering::Relaxed);
@@ -738,7 +756,7 @@ fn a_killed_serve_trips_the_emulators_watchdog_and_the_platform_parks() {
 fn beamng_packets_in_and_generic_packets_out_drive_the_chain() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let c = Chain::new("beamng");
-    let mut emu = c.emulator_speaking("generic");
+    let mut emu = c.emulator_speaking("generic", false);
     let mut serve = c.serve_with(&["--input", "beamng", "--output", "generic"]);
     let replay = mca()
         .args([
@@ -779,7 +797,7 @@ fn beamng_packets_in_and_generic_packets_out_drive_the_chain() {
     let peak = trace
         .lines()
         .skip(1)
-        .map(|l| l.split(',').nth(5).unwrap().parse::<f64>().unwrap())
+        .map(|l| l.split(',').nth(6).unwrap().parse::<f64>().unwrap())
         .fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(peak > 0.45, "largest longitudinal reference {peak}");
     let e = json(&c.dir.join("emulator/summary.json"));

@@ -11,8 +11,10 @@
 //! one's deadline counts a deadline miss; ticks whose deadline passed altogether are skipped
 //! (counted as overruns), never run in a burst to catch up.
 //!
-//! At a cueing tick the newest input sample (by sequence number) is the reference; whether one
-//! arrived since the last tick is its freshness. The supervisor
+//! At a cueing tick the newest input sample (by sequence number) is the reference. The input is
+//! fresh while that sample is younger than two input periods and a step (`2 / input.rate_hz +
+//! Ts`): a sender at its own rate and clock (60 Hz, or 100 Hz beside the loop's 100 Hz, with
+//! jitter) leaves some ticks without a new sample, which is no staleness. The supervisor
 //! ([`mca_cueing::supervisor::Supervisor`]) steps the controller and sends the command through
 //! its fallback chain to the loop's own copy of the 12-state model: the platform follows the
 //! pose that model commands, and the model's state is what the controller measures (the MCA
@@ -166,6 +168,9 @@ pub struct TickRow {
     /// The reference sample's simulation time (NaN where none).
     pub sample_t: f64,
     /// Whether a new sample arrived since the last tick.
+    pub new: bool,
+    /// Whether the input was fresh (the newest sample younger than two input periods and a
+    /// step), as the supervisor was told.
     pub fresh: bool,
     /// The reference, m/s^2.
     pub f_ref: Output,
@@ -623,7 +628,7 @@ fn logger(
     };
     note(writeln!(
         files.trace,
-        "t,lateness_us,solve_us,sample_t,fresh,f_ref_long,f_ref_lat,f_long,f_lat,s_long,s_lat,theta_long,theta_lat,u_long_tran,u_long_rot,u_lat_tran,u_lat_rot,supervisor,rung,status,link,platform,faults,gaps,misses,fallbacks,invalid"
+        "t,lateness_us,solve_us,sample_t,new,fresh,f_ref_long,f_ref_lat,f_long,f_lat,s_long,s_lat,theta_long,theta_lat,u_long_tran,u_long_rot,u_lat_tran,u_lat_rot,supervisor,rung,status,link,platform,faults,gaps,misses,fallbacks,invalid"
     ));
     note(writeln!(
         files.sends,
@@ -658,8 +663,8 @@ fn logger(
                     let x = &t.x;
                     note(writeln!(
                         files.trace,
-                        "{:.4},{:.1},{:.1},{:.4},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{},{},{},{},{},{}",
-                        t.t, t.lateness_us, t.solve_us, t.sample_t, u8::from(t.fresh),
+                        "{:.4},{:.1},{:.1},{:.4},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{},{},{},{},{},{},{},{},{}",
+                        t.t, t.lateness_us, t.solve_us, t.sample_t, u8::from(t.new), u8::from(t.fresh),
                         t.f_ref[0], t.f_ref[1], t.f[0], t.f[1],
                         x[ix::S_LONG], x[ix::S_LAT], x[ix::THETA_LONG], x[ix::THETA_LAT],
                         t.u[0], t.u[1], t.u[2], t.u[3],
@@ -887,6 +892,7 @@ pub fn serve(
     let spin = Duration::from_secs_f64(sc.spin_ms * 1e-3);
     let send_period = Duration::from_secs_f64(1.0 / setup.output.send_hz);
     let tick = Duration::from_secs_f64(ts);
+    let live = Duration::from_secs_f64(2.0 / setup.input.rate_hz + ts);
     let duration = (sc.duration_s > 0.0).then(|| Duration::from_secs_f64(sc.duration_s));
     let reengage_on_request = cfg.supervisor.reengage_s <= 0.0;
 
@@ -1037,10 +1043,13 @@ pub fn serve(
             let tick_due = now >= next_tick;
             if tick_due {
                 // the cueing tick
-                let fresh = std::mem::take(&mut input.fresh);
+                let new = std::mem::take(&mut input.fresh);
+                let fresh = input
+                    .sample
+                    .is_some_and(|(_, arrival)| now.saturating_duration_since(arrival) <= live);
                 let (r, sample_t) = match input.sample {
                     Some((s, arrival)) => {
-                        if fresh {
+                        if new {
                             sample_arrival = Some(arrival);
                         }
                         (Output::new(s.f[0], s.f[1]), s.time_s.unwrap_or(f64::NAN))
@@ -1110,6 +1119,7 @@ pub fn serve(
                     lateness_us: (now - next_tick).as_secs_f64() * 1e6,
                     solve_us,
                     sample_t,
+                    new,
                     fresh,
                     f_ref: r,
                     f: model.output(&x),
