@@ -877,10 +877,6 @@ pub fn serve(
         sends: create(setup.out.join("sends.csv"))?,
         events: create(setup.out.join("events.csv"))?,
     };
-    let realtime = go_realtime(sc);
-    if setup.verbose && sc.realtime && !realtime.starts_with("on") {
-        eprintln!("warning: [serve] realtime: {realtime}");
-    }
 
     let (tx, rx) = rtrb::RingBuffer::<Record>::new(sc.log_capacity as usize);
     let done = AtomicBool::new(false);
@@ -899,6 +895,11 @@ pub fn serve(
     let result = std::thread::scope(|scope| {
         let log_thread =
             scope.spawn(|| logger(rx, files, &done, cons, hex.clone(), status_every, verbose));
+        // after the logging thread is made: it must not inherit the real-time policy
+        let realtime = go_realtime(sc);
+        if setup.verbose && sc.realtime && !realtime.starts_with("on") {
+            eprintln!("warning: [serve] realtime: {realtime}");
+        }
         let t0 = Instant::now();
         let since = |t: Instant| t.saturating_duration_since(t0).as_secs_f64();
         let mut log = Log { tx, dropped: 0, t0 };
@@ -1229,6 +1230,7 @@ pub fn serve(
         done.store(true, Ordering::Release);
         (
             log_thread.join(),
+            realtime,
             wall,
             k_tick,
             misses,
@@ -1238,7 +1240,7 @@ pub fn serve(
             log.dropped,
         )
     });
-    let (log, wall, ticks, misses, overruns, rungs, bad_status, dropped) = result;
+    let (log, realtime, wall, ticks, misses, overruns, rungs, bad_status, dropped) = result;
     let mut log = match log {
         Ok(l) => l,
         Err(_) => {
