@@ -3,7 +3,7 @@
 # loopback for a lap of Hockenheim at the emulator track run's reference scales (or $SCENARIO
 # with $REPLAY_CONFIG), then serve's summary: the loop's lateness
 # p50/p99/max at 100 Hz, the input-to-output latency p50/p99, and serve's CPU use.
-#   scripts/realtime-bench.sh [SECONDS] [extra mca serve arguments...]
+#   [REALTIME=true] scripts/realtime-bench.sh [SECONDS] [extra mca serve arguments...]
 # Run it on an idle machine; it builds the release binary first.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,6 +23,8 @@ to = "127.0.0.1:$plat"
 bind = "127.0.0.1:$fb"
 [nmpc]
 leg_limits = true
+[serve]
+realtime = ${REALTIME:-false}
 TOML
 cd "$dir"
 "$mca" emulator --listen "127.0.0.1:$plat" --out emulator > emulator.log 2>&1 &
