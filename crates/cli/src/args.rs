@@ -99,6 +99,11 @@ pub struct CompareArgs {
     /// With --check, check every N-th step only (1: every step).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..))]
     pub check_every: u64,
+    /// Runs at once, each on a thread of its own (1: one after another). Iterations, RMSE and
+    /// every other figure but the step times are those of `--jobs 1`; the step times are then
+    /// measured under the parallel load (compare.md says so).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=256))]
+    pub jobs: u64,
     /// Output folder.
     #[arg(long, default_value = "out/compare")]
     pub out: PathBuf,

@@ -855,3 +855,58 @@ fn compare_on_the_emulator_and_a_scale_sweep() {
     ]);
     assert!(e.contains("`x` is not a number"), "{e}");
 }
+
+/// `mca compare --jobs 2` gives `--jobs 1`'s table, but for the step times (measured under the
+/// parallel load, and said so).
+#[test]
+fn compare_in_parallel_equals_compare_in_series() {
+    let run = |jobs: &str| {
+        let out = tmp(&format!("compare-jobs-{jobs}"));
+        let o = mca()
+            .args([
+                "compare",
+                "--grid",
+                "quick",
+                "--mode",
+                "rti",
+                "--duration",
+                "0.5",
+            ])
+            .args(["--jobs", jobs, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        (
+            std::fs::read_to_string(out.join("compare.csv")).unwrap(),
+            std::fs::read_to_string(out.join("compare.md")).unwrap(),
+        )
+    };
+    let (one, md1) = run("1");
+    let (two, md2) = run("2");
+    let header: Vec<&str> = one.lines().next().unwrap().split(',').collect();
+    let timed = [
+        "solve_us_p50",
+        "solve_us_p99",
+        "solve_us_max",
+        "deadline_misses",
+    ];
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !timed.contains(&header[i]))
+        .collect();
+    let strip = |csv: &str| -> Vec<Vec<String>> {
+        csv.lines()
+            .map(|l| {
+                let v: Vec<&str> = l.split(',').collect();
+                keep.iter().map(|&i| v[i].to_owned()).collect()
+            })
+            .collect()
+    };
+    assert_eq!(one.lines().count(), 26);
+    assert_eq!(strip(&one), strip(&two));
+    assert!(!md1.contains("in parallel"), "{md1}");
+    assert!(
+        md2.contains("Step times measured with 2 runs in parallel"),
+        "{md2}"
+    );
+}

@@ -1,4 +1,5 @@
-//! `mca compare`: every warm-start strategy on every scenario of a grid, one run after another.
+//! `mca compare`: every warm-start strategy on every scenario of a grid, one run after another
+//! or `--jobs N` at once.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -6,7 +7,7 @@ use std::path::Path;
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::WarmStart;
 use mca_explicit::Table;
-use mca_implicit::{Mode, NmpcSettings};
+use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
 
 use crate::args::{CompareArgs, GridArg};
 use crate::common::{load_config, progress, table_for, CliResult};
@@ -38,37 +39,56 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
     let kinds = a.qp.kinds();
     let total = scenarios.len() * WarmStart::ALL.len() * kinds.len();
     let pb = progress(total, "compare", "runs");
+    // every case in the order of the table (QP solver, scenario, strategy)
+    let mut cases = Vec::with_capacity(total);
+    for (qi, &kind) in kinds.iter().enumerate() {
+        for sc in &scenarios {
+            for s in WarmStart::ALL {
+                cases.push((qi, kind, sc, s));
+            }
+        }
+    }
+    let check_every = a.check.then_some(a.check_every as usize);
+    let run = |&(qi, kind, sc, s): &(usize, QpSolverKind, &Scenario, WarmStart)| {
+        if a.jobs == 1 {
+            pb.set_message(format!(
+                "{} / {} / {}",
+                sc.label(),
+                s.as_str(),
+                kind.as_str()
+            ));
+        }
+        let settings = NmpcSettings {
+            qp_solver: kind,
+            ..settings
+        };
+        let (r, trace) = run_one(&cfg, a.plant, settings, s, &table, sc, check_every)
+            .map_err(|e| e.to_string())?;
+        pb.inc(1);
+        // the tracking figures show the first QP solver's runs
+        let keep = qi == 0 && matches!(sc, Scenario::MultiEvent { .. } | Scenario::Track { .. });
+        Ok::<_, String>((kind.as_str().to_owned(), r, keep.then_some((s, trace))))
+    };
+    let results: Vec<Result<_, String>> = if a.jobs == 1 {
+        cases.iter().map(run).collect()
+    } else {
+        use rayon::prelude::*;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(a.jobs as usize)
+            .build()
+            .map_err(|e| format!("cannot start {} threads: {e}", a.jobs))?;
+        pool.install(|| cases.par_iter().map(run).collect())
+    };
     let mut rows = Vec::with_capacity(total);
     let mut multi: Vec<(WarmStart, mca_sim::Trace)> = Vec::new();
     let mut figure_name = String::new();
-    for (qi, &kind) in kinds.iter().enumerate() {
-        settings.qp_solver = kind;
-        for sc in &scenarios {
-            for s in WarmStart::ALL {
-                pb.set_message(format!(
-                    "{} / {} / {}",
-                    sc.label(),
-                    s.as_str(),
-                    kind.as_str()
-                ));
-                let (r, trace) = run_one(
-                    &cfg,
-                    a.plant,
-                    settings,
-                    s,
-                    &table,
-                    sc,
-                    a.check.then_some(a.check_every as usize),
-                )?;
-                // the tracking figures show the first qp solver's runs
-                if qi == 0 && matches!(sc, Scenario::MultiEvent { .. } | Scenario::Track { .. }) {
-                    figure_name = sc.label();
-                    multi.push((s, trace));
-                }
-                rows.push((kind.as_str().to_owned(), r));
-                pb.inc(1);
-            }
+    for ((_, _, sc, _), res) in cases.iter().zip(results) {
+        let (qp, r, trace) = res?;
+        if let Some(t) = trace {
+            figure_name = sc.label();
+            multi.push(t);
         }
+        rows.push((qp, r));
     }
     pb.finish_and_clear();
     std::fs::create_dir_all(&a.out)
@@ -76,6 +96,15 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
     write_csv(&a.out.join("compare.csv"), &rows)?;
     let pooled = pool(&rows);
     let mut md = markdown(&pooled, grid_name, settings.mode, rows.len());
+    if a.jobs > 1 {
+        let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+        md += &format!(
+            "\nStep times measured with {} runs in parallel on {cores} cores: each carries the \
+             load of the others (the iterations, RMSE and every other figure are those of \
+             `--jobs 1`).\n",
+            a.jobs
+        );
+    }
     if a.plant == Plant::Emulator {
         md += &emulator_markdown(&pooled);
     }
