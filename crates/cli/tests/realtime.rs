@@ -259,6 +259,18 @@ fn sender(
     stall: Option<(f64, f64)>,
     stop: Arc<AtomicBool>,
 ) -> std::thread::JoinHandle<u64> {
+    sender_with_nan(to, seconds, hz, stall, None, stop)
+}
+
+/// [`sender`], with the forces NaN over `nan` (start, length in s).
+fn sender_with_nan(
+    to: SocketAddr,
+    seconds: f64,
+    hz: f64,
+    stall: Option<(f64, f64)>,
+    nan: Option<(f64, f64)>,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<u64> {
     std::thread::spawn(move || {
         let s = UdpSocket::bind("127.0.0.1:0").unwrap();
         let t0 = Instant::now();
@@ -275,7 +287,11 @@ fn sender(
             if stall.is_some_and(|(a, l)| t >= a && t < a + l) {
                 continue;
             }
-            let f = [0.8 * (0.5 * t).sin(), 0.6 * (0.3 * t).sin()];
+            let f = if nan.is_some_and(|(a, l)| t >= a && t < a + l) {
+                [f64::NAN; 2]
+            } else {
+                [0.8 * (0.5 * t).sin(), 0.6 * (0.3 * t).sin()]
+            };
             let mut b = [0u8; 32];
             b[0..4].copy_from_slice(b"MCAI");
             b[4..6].copy_from_slice(&1u16.to_le_bytes());
@@ -809,4 +825,105 @@ fn beamng_packets_in_and_generic_packets_out_drive_the_chain() {
         s["output"]["feedback"].as_u64().unwrap(),
     );
     assert!(answered <= sent && answered + 2 >= sent, "{s}");
+}
+
+#[test]
+fn non_finite_input_washes_out_and_valid_input_engages_again() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("nan");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let stop = Arc::new(AtomicBool::new(false));
+    // engaged from about 3 s; NaN forces over 6.0..6.5 s (the packets keep coming)
+    let sent = sender_with_nan(c.input_addr(), 13.5, 100.0, None, Some((6.0, 0.5)), stop)
+        .join()
+        .unwrap();
+    assert_eq!(sent, 1350);
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+    let sup: Vec<String> = events(&c.dir.join("serve/events.csv"))
+        .iter()
+        .filter(|e| e[1] == "supervisor")
+        .map(|e| format!("{}->{} ({})", e[2], e[3], e[4]))
+        .collect();
+    let i = sup
+        .iter()
+        .position(|s| s == "engaged->washing-out (invalid input)")
+        .unwrap_or_else(|| panic!("{sup:?}"));
+    assert!(
+        sup[i..].contains(&"parked->engaging (input valid again)".to_owned()),
+        "{sup:?}"
+    );
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert!(s["link_fault"].is_null(), "{s}");
+    assert_eq!(json(&c.dir.join("emulator/summary.json"))["faults"], "none");
+}
+
+#[test]
+fn bad_addresses_and_options_are_refused_by_name() {
+    let dir = tmp("refusals");
+    let taken = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let addr = taken.local_addr().unwrap().to_string();
+    let cases: Vec<(Vec<&str>, String)> = vec![
+        (
+            vec!["serve", "--listen", "nowhere"],
+            "input.listen = nowhere".into(),
+        ),
+        (
+            vec!["serve", "--to", "127.0.0.1"],
+            "output.to = 127.0.0.1".into(),
+        ),
+        (
+            vec!["serve", "--listen", &addr, "--duration", "1"],
+            format!("cannot open the input socket on {addr}"),
+        ),
+        (
+            vec!["emulator", "--listen", &addr, "--duration", "1"],
+            format!("cannot listen on {addr}"),
+        ),
+        (vec!["emulator", "--listen", "x:y"], "--listen x:y".into()),
+        (vec!["replay", "multi-event", "--to", "x"], "--to x".into()),
+        (
+            vec!["replay", "multi-event", "--rate", "0"],
+            "--rate 0".into(),
+        ),
+        (
+            vec!["replay", "no-such-scenario"],
+            "no-such-scenario".into(),
+        ),
+    ];
+    for (args, want) in cases {
+        let o = mca()
+            .args(&args)
+            .arg("--out")
+            .arg(dir.join("o"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        // replay has no --out: clap refuses that first, so it is run without
+        let err = if err.contains("unexpected argument '--out'") {
+            let o = mca().args(&args).output().unwrap();
+            assert!(!o.status.success(), "{args:?}");
+            String::from_utf8_lossy(&o.stderr).into_owned()
+        } else {
+            assert!(!o.status.success(), "{args:?}");
+            err.into_owned()
+        };
+        assert!(err.contains(&want), "{args:?}: {err}");
+    }
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[serve]\nspin_ms = 9.0\n").unwrap();
+    let o = mca()
+        .arg("serve")
+        .arg("--config")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("serve.spin_ms"));
+    drop(taken);
 }
