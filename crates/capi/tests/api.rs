@@ -1,0 +1,235 @@
+//! The C interface from Rust: every refusal is a code and a message, never a panic; a step
+//! through it is the supervised step of `mca run`.
+
+use std::ffi::{CStr, CString};
+use std::ptr::{null, null_mut};
+
+use mca::*;
+
+fn last() -> String {
+    unsafe { CStr::from_ptr(mca_last_error()) }
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn c(s: &str) -> CString {
+    CString::new(s).unwrap()
+}
+
+#[test]
+fn refusals_are_codes_and_messages() {
+    unsafe {
+        let mut cfg = null_mut();
+        assert_eq!(mca_config_from_toml(null(), &mut cfg), MCA_ERR_NULL);
+        let t = c("[nmpc]\nhorizon = -3\n");
+        assert_eq!(mca_config_from_toml(t.as_ptr(), &mut cfg), MCA_ERR_CONFIG);
+        assert!(last().contains("nmpc.horizon"), "{}", last());
+        let t = c("[nmpc]\nno_such_key = 1\n");
+        assert_eq!(mca_config_from_toml(t.as_ptr(), &mut cfg), MCA_ERR_CONFIG);
+        assert!(last().contains("no_such_key"), "{}", last());
+        let p = c("/no/such/file.toml");
+        assert_eq!(mca_config_load(p.as_ptr(), &mut cfg), MCA_ERR_IO);
+        assert!(last().contains("/no/such/file.toml"), "{}", last());
+
+        let t = c("");
+        assert_eq!(mca_config_from_toml(t.as_ptr(), &mut cfg), MCA_OK);
+        let mut ctl = null_mut();
+        let (nmpc, bogus) = (c("nmpc"), c("bogus"));
+        assert_eq!(
+            mca_controller_new(
+                cfg,
+                bogus.as_ptr(),
+                null(),
+                null(),
+                null(),
+                null(),
+                &mut ctl
+            ),
+            MCA_ERR_ARGUMENT
+        );
+        assert!(last().contains("bogus"), "{}", last());
+        assert_eq!(
+            mca_controller_new(
+                cfg,
+                nmpc.as_ptr(),
+                bogus.as_ptr(),
+                null(),
+                null(),
+                null(),
+                &mut ctl
+            ),
+            MCA_ERR_ARGUMENT
+        );
+        assert!(last().contains("mode `bogus`"), "{}", last());
+        let hf = c("hybrid-first");
+        assert_eq!(
+            mca_controller_new(
+                cfg,
+                nmpc.as_ptr(),
+                null(),
+                hf.as_ptr(),
+                null(),
+                null(),
+                &mut ctl
+            ),
+            MCA_ERR_CONTROLLER
+        );
+        let hybrid = c("hybrid");
+        assert_eq!(
+            mca_controller_new(
+                cfg,
+                hybrid.as_ptr(),
+                null(),
+                null(),
+                null(),
+                null(),
+                &mut ctl
+            ),
+            MCA_ERR_ARGUMENT
+        );
+        assert!(last().contains("table"), "{}", last());
+        assert_eq!(
+            mca_controller_new(cfg, nmpc.as_ptr(), null(), null(), null(), null(), &mut ctl),
+            MCA_OK
+        );
+        let x = [0.0; MCA_NX];
+        let r = [0.5; 2 * 60];
+        let mut u = [0.0; MCA_NU];
+        let n = mca_config_horizon(cfg) + 1;
+        assert_eq!(n, 51);
+        assert_eq!(
+            mca_controller_step(ctl, x.as_ptr(), r.as_ptr(), 0, u.as_mut_ptr(), null_mut()),
+            MCA_ERR_ARGUMENT
+        );
+        assert_eq!(
+            mca_controller_step(
+                ctl,
+                x.as_ptr(),
+                r.as_ptr(),
+                n + 1,
+                u.as_mut_ptr(),
+                null_mut()
+            ),
+            MCA_ERR_ARGUMENT
+        );
+        assert_eq!(
+            mca_controller_step(
+                null_mut(),
+                x.as_ptr(),
+                r.as_ptr(),
+                1,
+                u.as_mut_ptr(),
+                null_mut()
+            ),
+            MCA_ERR_NULL
+        );
+        // a non-finite state is the supervisor's fault, not a crash: a bounded command
+        let nan = [f64::NAN; MCA_NX];
+        let mut rep = McaReport::default();
+        assert_eq!(
+            mca_controller_step(ctl, nan.as_ptr(), r.as_ptr(), n, u.as_mut_ptr(), &mut rep),
+            MCA_OK
+        );
+        assert!(u.iter().all(|v| v.is_finite()));
+        assert_eq!(rep.supervisor, MCA_SUPERVISOR_FAULT);
+        assert_eq!(mca_controller_reset(ctl), MCA_OK);
+        mca_controller_free(ctl);
+        let bad = c("no-such-scenario");
+        let mut re = null_mut();
+        assert_eq!(
+            mca_reference_new(cfg, bad.as_ptr(), &mut re),
+            MCA_ERR_ARGUMENT
+        );
+        mca_config_free(cfg);
+        // freeing null is nothing
+        mca_config_free(null_mut());
+        mca_controller_free(null_mut());
+        mca_reference_free(null_mut());
+    }
+}
+
+/// Stepping through the interface is the supervised step of `mca run`: the same commands, step
+/// for step, as the runner's closed loop on the same configuration.
+#[test]
+fn a_step_through_the_interface_is_the_runners_step() {
+    use mca_sim::{faults::Faults, Config};
+    let cfg_rs = Config::default();
+    let reference = mca_scenarios::Scenario::MultiEvent { duration_s: 3.0 }
+        .reference_for(&cfg_rs.scenario())
+        .unwrap();
+    let mut ctrl = mca_cueing::nmpc::NmpcController::new(
+        &cfg_rs.cueing(),
+        mca_implicit::NmpcSettings::from_config(&cfg_rs.nmpc),
+        mca_cueing::nmpc::WarmStart::Shift,
+    )
+    .unwrap();
+    let (trace, _) = mca_sim::runner::run(
+        &cfg_rs,
+        &mut ctrl,
+        "multi-event",
+        &reference,
+        &Faults::none(),
+        |_, _, _| {},
+    )
+    .unwrap();
+    unsafe {
+        let mut cfg = null_mut();
+        let t = c("");
+        assert_eq!(mca_config_from_toml(t.as_ptr(), &mut cfg), MCA_OK);
+        let mut ctl = null_mut();
+        let nmpc = c("nmpc");
+        let shift = c("shift");
+        assert_eq!(
+            mca_controller_new(
+                cfg,
+                nmpc.as_ptr(),
+                null(),
+                shift.as_ptr(),
+                null(),
+                null(),
+                &mut ctl
+            ),
+            MCA_OK
+        );
+        let r: Vec<f64> = reference
+            .samples
+            .iter()
+            .flat_map(|s| [s[0], s[1]])
+            .collect();
+        let n = reference.len();
+        let mut x = [0.0; MCA_NX];
+        let mut u = [0.0; MCA_NU];
+        let mut next = [0.0; MCA_NX];
+        for (k, row) in trace.rows.iter().enumerate() {
+            let len = (n - k).min(51);
+            let mut rep = McaReport::default();
+            assert_eq!(
+                mca_controller_step(
+                    ctl,
+                    x.as_ptr(),
+                    r[2 * k..].as_ptr(),
+                    len,
+                    u.as_mut_ptr(),
+                    &mut rep
+                ),
+                MCA_OK
+            );
+            for (i, (got, want)) in u.iter().zip(row.u.iter()).enumerate() {
+                assert_eq!(got, want, "step {k}, input {i}");
+            }, input {i}");
+            }
+            assert_eq!(rep.rung, row.rung.index() as i32);
+            assert_eq!(
+                rep.iterations,
+                row.report.iterations.map_or(-1, |v| v as i32)
+            );
+            assert_eq!(
+                mca_model_step(cfg, x.as_ptr(), u.as_ptr(), next.as_mut_ptr(), null_mut()),
+                MCA_OK
+            );
+            x = next;
+        }
+        mca_controller_free(ctl);
+        mca_config_free(cfg);
+    }
+}
