@@ -216,7 +216,6 @@ fn a_step_through_the_interface_is_the_runners_step() {
             );
             for (i, (got, want)) in u.iter().zip(row.u.iter()).enumerate() {
                 assert_eq!(got, want, "step {k}, input {i}");
-            }, input {i}");
             }
             assert_eq!(rep.rung, row.rung.index() as i32);
             assert_eq!(
