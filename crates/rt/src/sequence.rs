@@ -14,14 +14,20 @@ pub enum Verdict {
     Duplicate,
 }
 
+/// Old packets in a row that make a restart.
+pub const OLD_RUN_RESTART: u32 = 8;
+
 /// Tracks a wrapping 32-bit sequence number (serial-number arithmetic: `b` is newer than `a`
 /// when `b - a`, wrapped, lies in `1..2^31`).
 ///
 /// A jump of more than `restart_after` ahead or behind is taken as the sender's restart (a new
-/// session): the packet is used and the jump is not counted as lost.
+/// session): the packet is used and the jump is not counted as lost. So are
+/// [`OLD_RUN_RESTART`] old packets in a row (a sender restarted soon after its start, numbering
+/// from 0 again: reordering never makes a run of old packets that long).
 #[derive(Clone, Copy, Debug)]
 pub struct SequenceTracker {
     last: Option<u32>,
+    old_in_row: u32,
     restart_after: u32,
     /// Packets used.
     pub new: u64,
@@ -40,6 +46,7 @@ impl SequenceTracker {
     pub fn new(restart_after: u32) -> Self {
         Self {
             last: None,
+            old_in_row: 0,
             restart_after,
             new: 0,
             old: 0,
@@ -58,6 +65,19 @@ impl SequenceTracker {
         };
         let ahead = seq.wrapping_sub(last);
         let behind = last.wrapping_sub(seq);
+        let old = ahead != 0 && !(ahead < (1 << 31) && ahead <= self.restart_after);
+        if old && behind <= self.restart_after {
+            self.old_in_row += 1;
+        } else {
+            self.old_in_row = 0;
+        }
+        if old && self.old_in_row >= OLD_RUN_RESTART {
+            self.old_in_row = 0;
+            self.restarts += 1;
+            self.new += 1;
+            self.last = Some(seq);
+            return Verdict::New { lost: 0 };
+        }
         if ahead == 0 {
             self.duplicates += 1;
             Verdict::Duplicate
@@ -106,5 +126,14 @@ mod tests {
         assert_eq!(t.accept(0), Verdict::New { lost: 0 });
         assert_eq!(t.restarts, 1);
         assert_eq!(t.accept(1), Verdict::New { lost: 0 });
+        // restarted soon after its start: a run of old packets is the new session
+        let mut t = SequenceTracker::new(1000);
+        t.accept(500);
+        for s in 0..OLD_RUN_RESTART - 1 {
+            assert_eq!(t.accept(s), Verdict::Old);
+        }
+        assert_eq!(t.accept(OLD_RUN_RESTART - 1), Verdict::New { lost: 0 });
+        assert_eq!(t.accept(OLD_RUN_RESTART), Verdict::New { lost: 0 });
+        assert_eq!((t.restarts, t.old), (1, u64::from(OLD_RUN_RESTART - 1)));
     }
 }
