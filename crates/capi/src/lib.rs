@@ -162,15 +162,6 @@ unsafe fn text<'a>(p: *const c_char, what: &str) -> Result<Option<&'a str>, i32>
         .map_err(|_| fail(MCA_ERR_ARGUMENT, format!("{what}: not UTF-8")))
 }
 
-fn named<'de, T: Deserialize<'de>>(v: &'de str, what: &str, allowed: &str) -> Result<T, i32> {
-    T::deserialize(v.into_deserializer()).map_err(|_: serde::de::value::Error| {
-        fail(
-            MCA_ERR_ARGUMENT,
-            format!("{what} `{v}`: not one of {allowed}"),
-        )
-    })
-}
-
 /// The message of the last error on this thread (empty where none); valid until the next
 /// call on this thread.
 #[no_mangle]
@@ -291,51 +282,13 @@ unsafe fn make(
     table_path: *const c_char,
 ) -> Result<McaController, i32> {
     let kind = text(kind, "kind")?.unwrap_or("");
-    let mut settings = NmpcSettings::from_config(&cfg.nmpc);
-    if let Some(m) = text(mode, "mode")? {
-        settings.mode = named::<Mode>(m, "mode", "rti, sqp")?;
-    }
-    if let Some(q) = text(qp, "qp")? {
-        settings.qp_solver = named::<QpSolverKind>(q, "qp", "ipm, active-set")?;
-    }
-    let strategy = match text(strategy, "strategy")? {
-        Some(s) => named::<WarmStart>(
-            s,
-            "strategy",
-            "cold, hold-first, hybrid-first, hybrid-all, shift",
-        )?,
-        None => WarmStart::Shift,
-    };
-    let cueing = cfg.cueing();
-    let ctrl: Box<dyn Controller> = match kind {
-        "washout" => Box::new(ClassicalWashout::new(&cueing)),
-        "nmpc" => Box::new(
-            NmpcController::new(&cueing, settings, strategy)
-                .map_err(|e| fail(MCA_ERR_CONTROLLER, e))?,
-        ),
-        "hybrid" => {
-            let Some(p) = text(table_path, "table path")? else {
-                return Err(fail(
-                    MCA_ERR_ARGUMENT,
-                    "the hybrid controller needs its table file (mca table build)",
-                ));
-            };
-            let mpc = mca_table::LinearMpc::paper(&cfg.model(), &cfg.explicit);
-            let table = mca_table::Table::load(Path::new(p), &mpc)
-                .map_err(|e| fail(MCA_ERR_IO, format!("{p}: {e}")))?;
-            Box::new(
-                HybridController::new(&cueing, settings, strategy, table)
-                    .map_err(|e| fail(MCA_ERR_CONTROLLER, e))?,
-            )
-        }
-        other => {
-            return Err(fail(
-                MCA_ERR_ARGUMENT,
-                format!("kind `{other}`: not one of washout, nmpc, hybrid"),
-            ))
-        }
-    };
-    let sup = Supervisor::new(&cueing, cfg.horizon()).ok_or_else(|| {
+    let mode = text(mode, "mode")?;
+    let strategy = text(strategy, "strategy")?;
+    let qp = text(qp, "qp")?;
+    let table = text(table_path, "table path")?.map(Path::new);
+    let ctrl = build_controller(cfg, kind, mode, strategy, qp, table)
+        .map_err(|(code, msg)| fail(code, msg))?;
+    let sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or_else(|| {
         fail(
             MCA_ERR_CONFIG,
             "the supervisor's braking law does not bring this configuration's platform to rest",
@@ -346,6 +299,76 @@ unsafe fn make(
         sup,
         window: vec![Output::zeros(); cfg.horizon() + 1],
         u: Input::zeros(),
+    })
+}
+
+fn named<'de, T: Deserialize<'de>>(
+    v: &'de str,
+    what: &str,
+    allowed: &str,
+) -> Result<T, (i32, String)> {
+    T::deserialize(v.into_deserializer()).map_err(|_: serde::de::value::Error| {
+        (
+            MCA_ERR_ARGUMENT,
+            format!("{what} `{v}`: not one of {allowed}"),
+        )
+    })
+}
+
+/// The configuration's controller by name (`washout`, `nmpc`, `hybrid` with its table file;
+/// mode, strategy and QP solver by their names, `None` for the configuration's and `shift`),
+/// or an error code and message: what the C interface and the Python package make.
+pub fn build_controller(
+    cfg: &Config,
+    kind: &str,
+    mode: Option<&str>,
+    strategy: Option<&str>,
+    qp: Option<&str>,
+    table: Option<&Path>,
+) -> Result<Box<dyn Controller>, (i32, String)> {
+    let mut settings = NmpcSettings::from_config(&cfg.nmpc);
+    if let Some(m) = mode {
+        settings.mode = named::<Mode>(m, "mode", "rti, sqp")?;
+    }
+    if let Some(q) = qp {
+        settings.qp_solver = named::<QpSolverKind>(q, "qp", "ipm, active-set")?;
+    }
+    let strategy = match strategy {
+        Some(s) => named::<WarmStart>(
+            s,
+            "strategy",
+            "cold, hold-first, hybrid-first, hybrid-all, shift",
+        )?,
+        None => WarmStart::Shift,
+    };
+    let cueing = cfg.cueing();
+    let controller_err = |e: mca_cueing::nmpc::ControllerError| (MCA_ERR_CONTROLLER, e.to_string());
+    Ok(match kind {
+        "washout" => Box::new(ClassicalWashout::new(&cueing)),
+        "nmpc" => {
+            Box::new(NmpcController::new(&cueing, settings, strategy).map_err(controller_err)?)
+        }
+        "hybrid" => {
+            let Some(p) = table else {
+                return Err((
+                    MCA_ERR_ARGUMENT,
+                    "the hybrid controller needs its table file (mca table build)".into(),
+                ));
+            };
+            let mpc = mca_table::LinearMpc::paper(&cfg.model(), &cfg.explicit);
+            let table = mca_table::Table::load(p, &mpc)
+                .map_err(|e| (MCA_ERR_IO, format!("{}: {e}", p.display())))?;
+            Box::new(
+                HybridController::new(&cueing, settings, strategy, table)
+                    .map_err(controller_err)?,
+            )
+        }
+        other => {
+            return Err((
+                MCA_ERR_ARGUMENT,
+                format!("kind `{other}`: not one of washout, nmpc, hybrid"),
+            ))
+        }
     })
 }
 

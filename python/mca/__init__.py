@@ -1,0 +1,116 @@
+"""Motion cueing for driving simulators by model predictive control, from Python.
+
+``run`` is ``mca run``: the supervised controller in closed loop on a scenario, returning the
+summary (a dict, the CLI's ``summary.json``) and the trace (the CLI's ``trace.csv`` columns as
+NumPy arrays, or a pandas DataFrame when pandas is installed and ``frame=True``). ``Controller``
+steps the supervised controller in a loop of your own. ``compare`` runs strategies on scenarios.
+Every error is ``McaError`` with the CLI's message. ``config`` is a dict of sections
+(``{"nmpc": {"horizon": 40}}``), a TOML string, or None for the defaults.
+"""
+
+import csv
+import io
+import json
+
+from ._mca import Controller as _Controller
+from ._mca import McaError
+from ._mca import model_step as _model_step
+from ._mca import reference as _reference
+from ._mca import run as _run
+
+__all__ = ["McaError", "Controller", "run", "compare", "model_step", "reference", "to_toml"]
+
+
+def _value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_value(x)}" for k, x in v.items()) + " }"
+    raise McaError(f"config value {v!r}: not a number, flag, string, list or table")
+
+
+def to_toml(config):
+    """The TOML text of a configuration dict of sections (a string passes through)."""
+    if config is None:
+        return ""
+    if isinstance(config, str):
+        return config
+    lines = []
+    for section, keys in config.items():
+        if not isinstance(keys, dict):
+            raise McaError(f"config section {section!r}: not a table of keys")
+        lines.append(f"[{section}]")
+        lines.extend(f"{k} = {_value(v)}" for k, v in keys.items())
+    return "\n".join(lines) + "\n"
+
+
+def _trace(text, frame):
+    rows = list(csv.reader(io.StringIO(text)))
+    header, body = rows[0], rows[1:]
+    columns = {}
+    for i, name in enumerate(header):
+        values = [r[i] for r in body]
+        try:
+            columns[name] = [float(v) if v != "" else float("nan") for v in values]
+        except ValueError:
+            columns[name] = values
+    try:
+        import numpy as np
+
+        columns = {k: (np.array(v) if v and isinstance(v[0], float) else np.array(v, dtype=object)) for k, v in columns.items()}
+    except ImportError:
+        pass
+    if frame:
+        import pandas as pd
+
+        return pd.DataFrame(columns)
+    return columns
+
+
+def run(scenario="multi-event", controller="nmpc", mode=None, strategy=None, qp=None, table=None,
+        config=None, duration=None, frame=False):
+    """``mca run``: returns ``(summary, trace)``."""
+    summary, trace = _run(scenario, controller, mode, strategy, qp, table, to_toml(config), duration)
+    return json.loads(summary), _trace(trace, frame)
+
+
+def compare(scenarios=("multi-event",), strategies=("cold", "hold-first", "shift"), controller="nmpc",
+            mode="sqp", qp=None, table=None, config=None, duration=None):
+    """Every strategy on every scenario: a list of summaries (the rows of ``mca compare``)."""
+    return [run(s, controller, mode, st, qp, table, config, duration)[0] for s in scenarios for st in strategies]
+
+
+def reference(scenario="multi-event", config=None, duration=None):
+    """A scenario's reference: a list of ``[long, lat]`` samples at the configuration's step."""
+    return _reference(scenario, to_toml(config), duration)
+
+
+def model_step(x, u, config=None):
+    """The configuration's model one step on: ``(x_next, f)`` (``f``: the specific force of x)."""
+    return _model_step(list(x), list(u), to_toml(config))
+
+
+class Controller:
+    """A supervised controller: ``step(x, reference) -> (u, report)``, ``reset()``."""
+
+    def __init__(self, controller="nmpc", mode=None, strategy=None, qp=None, table=None, config=None):
+        self._c = _Controller(controller, mode, strategy, qp, table, to_toml(config))
+
+    @property
+    def window(self):
+        """The most reference samples a step takes (the horizon + 1)."""
+        return self._c.window
+
+    def step(self, x, reference):
+        """The command sent (4 values) and the report (a dict) for state x and the reference
+        from now on (pairs ``[long, lat]``)."""
+        return self._c.step([float(v) for v in x], [[float(a), float(b)] for a, b in reference])
+
+    def reset(self):
+        self._c.reset()

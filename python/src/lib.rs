@@ -1,0 +1,202 @@
+//! The Python package's native module `mca._mca`: `mca run` and the supervised controller for
+//! the Python wrapper in `mca/__init__.py` (which turns dicts into TOML, the summary's JSON into
+//! a dict and the trace's CSV into NumPy arrays). Every error is `mca.McaError` with the CLI's
+//! message.
+
+use std::path::Path;
+
+use mca_cueing::supervisor::{Request, Supervisor};
+use mca_model::{Input, Output, PlatformModel, State, NU, NX};
+use mca_scenarios::{Scenario, ScenarioParams};
+use mca_sim::faults::Faults;
+use mca_sim::Config;
+use pyo3::create_exception;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+create_exception!(_mca, McaError, pyo3::exceptions::PyException);
+
+fn err(e: impl std::fmt::Display) -> PyErr {
+    McaError::new_err(e.to_string())
+}
+
+fn config(toml: &str) -> PyResult<Config> {
+    Config::from_toml_str(toml, "<config>").map_err(err)
+}
+
+/// One supervised closed-loop run, as `mca run`: `(summary JSON, trace CSV)`.
+#[pyfunction]
+#[pyo3(signature = (scenario, controller="nmpc", mode=None, strategy=None, qp=None, table=None, config_toml="", duration=None))]
+#[allow(clippy::too_many_arguments)]
+fn run(
+    scenario: &str,
+    controller: &str,
+    mode: Option<&str>,
+    strategy: Option<&str>,
+    qp: Option<&str>,
+    table: Option<&str>,
+    config_toml: &str,
+    duration: Option<f64>,
+) -> PyResult<(String, String)> {
+    let cfg = config(config_toml)?;
+    let params = ScenarioParams {
+        duration,
+        ..ScenarioParams::default()
+    };
+    let sc = Scenario::parse(scenario, &params).map_err(err)?;
+    let reference = sc.reference_for(&cfg.scenario()).map_err(err)?;
+    let mut ctrl =
+        mca::build_controller(&cfg, controller, mode, strategy, qp, table.map(Path::new))
+            .map_err(|(_, m)| err(m))?;
+    let label = sc.label();
+    let (trace, summary) = mca_sim::runner::run(
+        &cfg,
+        ctrl.as_mut(),
+        &label,
+        &reference,
+        &Faults::none(),
+        |_, _, _| {},
+    )
+    .map_err(err)?;
+    let json = serde_json::to_string(&summary).map_err(err)?;
+    let mut csv = Vec::new();
+    trace.write_csv(&mut csv).map_err(err)?;
+    Ok((json, String::from_utf8_lossy(&csv).into_owned()))
+}
+
+/// A scenario's reference samples `[long, lat]` at the configuration's step.
+#[pyfunction]
+#[pyo3(signature = (scenario, config_toml="", duration=None))]
+fn reference(scenario: &str, config_toml: &str, duration: Option<f64>) -> PyResult<Vec<[f64; 2]>> {
+    let cfg = config(config_toml)?;
+    let params = ScenarioParams {
+        duration,
+        ..ScenarioParams::default()
+    };
+    let sc = Scenario::parse(scenario, &params).map_err(err)?;
+    let r = sc.reference_for(&cfg.scenario()).map_err(err)?;
+    Ok(r.samples.iter().map(|s| [s[0], s[1]]).collect())
+}
+
+/// The configuration's model one step on: `(x_next, [f_long, f_lat])` (the specific force of
+/// `x`).
+#[pyfunction]
+#[pyo3(signature = (x, u, config_toml=""))]
+fn model_step(x: Vec<f64>, u: Vec<f64>, config_toml: &str) -> PyResult<(Vec<f64>, Vec<f64>)> {
+    if x.len() != NX || u.len() != NU {
+        return Err(err(format!(
+            "x has {} values and u {}: the model has {NX} states and {NU} inputs",
+            x.len(),
+            u.len()
+        )));
+    }
+    let cfg = config(config_toml)?;
+    let model = PlatformModel::new(&cfg.model());
+    let xs = State::from_column_slice(&x);
+    let f = model.output(&xs);
+    let next = model.step(&xs, &Input::from_column_slice(&u));
+    Ok((next.as_slice().to_vec(), vec![f[0], f[1]]))
+}
+
+/// A supervised controller, as `mca run` steps it.
+#[pyclass(unsendable)]
+struct Controller {
+    ctrl: Box<dyn mca_cueing::Controller>,
+    sup: Supervisor,
+    window: Vec<Output>,
+    u: Input,
+}
+
+#[pymethods]
+impl Controller {
+    #[new]
+    #[pyo3(signature = (controller="nmpc", mode=None, strategy=None, qp=None, table=None, config_toml=""))]
+    fn new(
+        controller: &str,
+        mode: Option<&str>,
+        strategy: Option<&str>,
+        qp: Option<&str>,
+        table: Option<&str>,
+        config_toml: &str,
+    ) -> PyResult<Self> {
+        let cfg = config(config_toml)?;
+        let ctrl =
+            mca::build_controller(&cfg, controller, mode, strategy, qp, table.map(Path::new))
+                .map_err(|(_, m)| err(m))?;
+        let sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or_else(|| {
+            err("the supervisor's braking law does not bring this configuration's platform to rest")
+        })?;
+        Ok(Self {
+            ctrl,
+            sup,
+            window: vec![Output::zeros(); cfg.horizon() + 1],
+            u: Input::zeros(),
+        })
+    }
+
+    /// The most reference samples a step takes (the horizon + 1).
+    #[getter]
+    fn window(&self) -> usize {
+        self.window.len()
+    }
+
+    /// One supervised step: the state (12 values), the reference from now on (1 to horizon + 1
+    /// pairs `[long, lat]`); returns the command sent (4 values) and the report.
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        x: Vec<f64>,
+        reference: Vec<[f64; 2]>,
+    ) -> PyResult<(Vec<f64>, Bound<'py, PyDict>)> {
+        if x.len() != NX {
+            return Err(err(format!("x has {} values, the state {NX}", x.len())));
+        }
+        let n = reference.len();
+        if n == 0 || n > self.window.len() {
+            return Err(err(format!(
+                "reference samples: {n}, between 1 and {}",
+                self.window.len()
+            )));
+        }
+        for (w, r) in self.window.iter_mut().zip(&reference) {
+            *w = Output::new(r[0], r[1]);
+        }
+        let xs = State::from_column_slice(&x);
+        let clock = std::time::Instant::now();
+        let (rep, srep) = self.sup.step(
+            self.ctrl.as_mut(),
+            &xs,
+            &self.window[..n],
+            true,
+            Request::None,
+            &mut self.u,
+        );
+        let solve_us = clock.elapsed().as_secs_f64() * 1e6;
+        let d = PyDict::new(py);
+        d.set_item("status", rep.status.as_str())?;
+        d.set_item("iterations", rep.iterations)?;
+        d.set_item("qp_iterations", rep.qp_iterations)?;
+        d.set_item("fallback", srep.rung.as_str())?;
+        d.set_item("supervisor", srep.state.as_str())?;
+        d.set_item("admissible", srep.admissible)?;
+        d.set_item("solve_us", solve_us)?;
+        Ok((self.u.as_slice().to_vec(), d))
+    }
+
+    /// Back to the start.
+    fn reset(&mut self) {
+        self.ctrl.reset();
+        self.sup.reset();
+        self.u = Input::zeros();
+    }
+}
+
+#[pymodule]
+fn _mca(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("McaError", m.py().get_type::<McaError>())?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(model_step, m)?)?;
+    m.add_function(wrap_pyfunction!(reference, m)?)?;
+    m.add_class::<Controller>()?;
+    Ok(())
+}

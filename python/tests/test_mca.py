@@ -1,0 +1,75 @@
+"""The Python package against the CLI and the library: run equals mca run's summary,
+Controller.step equals the run's steps, a bad config raises with the key named."""
+
+import json
+import os
+import pathlib
+import subprocess
+import tempfile
+
+import numpy as np
+import pytest
+
+import mca
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
+MCA = os.environ.get("MCA_BIN", str(ROOT / "target" / "release" / "mca"))
+
+
+def cli_summary(*args):
+    out = tempfile.mkdtemp()
+    subprocess.run([MCA, "run", *args, "--out", out], check=True, capture_output=True)
+    with open(os.path.join(out, "summary.json")) as f:
+        return json.load(f)
+
+
+def test_run_equals_the_cli():
+    s, trace = mca.run("multi-event", duration=5.0, config={"nmpc": {"horizon": 40}})
+    toml = tempfile.mktemp(suffix=".toml")
+    with open(toml, "w") as f:
+        f.write("[nmpc]\nhorizon = 40\n")
+    c = cli_summary("--scenario", "multi-event", "--duration", "5", "--config", toml)
+    for k in ("steps", "rmse_long", "rmse_lat", "corr_long", "corr_lat", "max_violation", "fallbacks"):
+        assert s[k] == c[k], k
+    assert s["iterations"]["mean"] == c["iterations"]["mean"]
+    assert s["qp_iterations"]["max"] == c["qp_iterations"]["max"]
+    assert len(trace["t"]) == s["steps"] == 500
+    assert isinstance(trace["f_long"], np.ndarray) and trace["f_long"].dtype == float
+    assert set(trace["supervisor"]) == {"engaged"}
+
+
+def test_controller_step_equals_the_runs_step():
+    s, trace = mca.run("multi-event", duration=2.0)
+    ref = mca.reference("multi-event", duration=2.0)
+    c = mca.Controller(strategy="shift")
+    x = [0.0] * 12
+    names = ["a_cmd_long_tran", "a_cmd_long_rot", "a_cmd_lat_tran", "a_cmd_lat_rot"]
+    for k in range(len(ref)):
+        u, rep = c.step(x, ref[k:k + c.window])
+        for i, n in enumerate(names):
+            want = trace[n][k]
+            assert abs(u[i] - want) <= 1e-8 * max(1.0, abs(want)), (k, n, u[i], want)
+        assert rep["fallback"] == trace["fallback"][k]
+        assert rep["supervisor"] == "engaged"
+        x, _ = mca.model_step(x, u)
+    c.reset()
+
+
+def test_errors_are_mca_errors_with_the_key_named():
+    with pytest.raises(mca.McaError, match="nmpc.horizon"):
+        mca.run("multi-event", config={"nmpc": {"horizon": -3}})
+    with pytest.raises(mca.McaError, match="no_such_key"):
+        mca.Controller(config={"nmpc": {"no_such_key": 1}})
+    with pytest.raises(mca.McaError, match="unknown scenario"):
+        mca.run("no-such-scenario")
+    with pytest.raises(mca.McaError, match="strategy `bogus`"):
+        mca.Controller(strategy="bogus")
+    c = mca.Controller()
+    with pytest.raises(mca.McaError, match="reference samples: 0"):
+        c.step([0.0] * 12, [])
+
+
+def test_compare_runs_every_strategy_on_every_scenario():
+    rows = mca.compare(["multi-event", "sine"], ["cold", "shift"], mode="rti", duration=1.0)
+    assert [(r["scenario"], r["strategy"]) for r in rows][:2] == [("multi-event", "cold"), ("multi-event", "shift")]
+    assert len(rows) == 4 and all(r["max_commanded_violation"] <= 1e-3 for r in rows)
