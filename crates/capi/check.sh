@@ -10,11 +10,12 @@ for tool in cc python3; do
 done
 cargo build --release -q -p mca-capi -p mca-cli
 dir=$(mktemp -d /tmp/mca-capi.XXXXXX)
+lib=${CARGO_TARGET_DIR:-target}/release
 cc -O2 -Wall -Wextra -Werror -Icrates/capi/include crates/capi/examples/closed_loop.c \
-   -Ltarget/release -lmca -lm -o "$dir/closed_loop"
-LD_LIBRARY_PATH=target/release "$dir/closed_loop" > "$dir/c.txt"
+   -L"$lib" -lmca -lm -o "$dir/closed_loop"
+LD_LIBRARY_PATH="$lib" "$dir/closed_loop" > "$dir/c.txt"
 cat "$dir/c.txt"
-./target/release/mca run --out "$dir/run" > /dev/null
+"$lib/mca" run --out "$dir/run" > /dev/null
 python3 - "$dir/c.txt" "$dir/run/summary.json" <<'PY'
 import json, sys
 c = dict(l.split(" ", 1) for l in open(sys.argv[1]) if " " in l and not l.startswith("bad"))
