@@ -114,6 +114,8 @@ pub struct McaReport {
 /// A configuration (opaque).
 pub struct McaConfig {
     cfg: Config,
+    /// The platform model of `cfg`, made once (its discretisation is a matrix exponential).
+    model: PlatformModel,
 }
 
 /// A supervised controller (opaque).
@@ -173,7 +175,8 @@ fn config_out(r: Result<Config, String>, out: *mut *mut McaConfig) -> i32 {
     match r {
         Ok(cfg) => {
             // SAFETY: checked non-null by the callers
-            unsafe { *out = Box::into_raw(Box::new(McaConfig { cfg })) };
+            let model = PlatformModel::new(&cfg.model());
+            unsafe { *out = Box::into_raw(Box::new(McaConfig { cfg, model })) };
             MCA_OK
         }
         Err(e) => fail(MCA_ERR_CONFIG, e),
@@ -474,8 +477,7 @@ pub unsafe extern "C" fn mca_model_step(
         if x.is_null() || u.is_null() || x_next.is_null() {
             return fail(MCA_ERR_NULL, "mca_model_step: a null x, u or x_next");
         }
-        // a model a call: the host's plant, not the real-time path
-        let model = PlatformModel::new(&c.cfg.model());
+        let model = &c.model;
         let xs = State::from_column_slice(std::slice::from_raw_parts(x, NX));
         let us = Input::from_column_slice(std::slice::from_raw_parts(u, NU));
         if !f.is_null() {
