@@ -66,8 +66,34 @@ impl QpChoice {
     }
 }
 
+/// `--shard K/N`: the K-th of N parts of a grid (1-based).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This part, 1..=n.
+    pub k: u64,
+    /// The number of parts.
+    pub n: u64,
+}
+
+/// Parses `K/N` with `1 <= K <= N`.
+pub fn parse_shard(s: &str) -> Result<Shard, String> {
+    let bad = || format!("`{s}`: expected K/N with 1 <= K <= N (the 2nd of 3 parts: 2/3)");
+    let (k, n) = s.split_once('/').ok_or_else(bad)?;
+    let (k, n): (u64, u64) = (
+        k.trim().parse().map_err(|_| bad())?,
+        n.trim().parse().map_err(|_| bad())?,
+    );
+    if k == 0 || n == 0 || k > n {
+        return Err(bad());
+    }
+    Ok(Shard { k, n })
+}
+
 #[derive(Args, Debug)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct CompareArgs {
+    #[command(subcommand)]
+    pub action: Option<CompareAction>,
     /// The scenario grid.
     #[arg(long, value_enum, default_value_t = GridArg::Paper)]
     pub grid: GridArg,
@@ -104,9 +130,28 @@ pub struct CompareArgs {
     /// measured under the parallel load (compare.md says so).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=256))]
     pub jobs: u64,
+    /// Run only the K-th of N parts of the grid (case i of the table's order is in part
+    /// `i mod N + 1`) and write `part-K-of-N.jsonl` to the output folder instead of the
+    /// tables; `mca compare merge` joins the parts into the tables and figures of one run.
+    #[arg(long, value_parser = parse_shard, value_name = "K/N")]
+    pub shard: Option<Shard>,
     /// Output folder.
     #[arg(long, default_value = "out/compare")]
     pub out: PathBuf,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum CompareAction {
+    /// Join the parts written by `mca compare --shard K/N` (every part of one grid, each once)
+    /// into compare.csv, compare.md and the figures of one run.
+    Merge {
+        /// Part files (`part-K-of-N.jsonl`), or folders whose part files are all read.
+        #[arg(required = true, num_args = 1..)]
+        parts: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out/compare")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand, Debug)]

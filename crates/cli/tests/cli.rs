@@ -910,3 +910,164 @@ fn compare_in_parallel_equals_compare_in_series() {
         "{md2}"
     );
 }
+
+/// `compare.csv` without the columns measured on the clock.
+fn untimed(csv: &str) -> Vec<Vec<String>> {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let timed = [
+        "solve_us_p50",
+        "solve_us_p99",
+        "solve_us_max",
+        "deadline_misses",
+    ];
+    csv.lines()
+        .map(|l| {
+            l.split(',')
+                .zip(&header)
+                .filter(|(_, h)| !timed.contains(h))
+                .map(|(v, _)| v.to_owned())
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+fn merged_shards_equal_the_whole_quick_grid() {
+    let base = tmp("shards");
+    let grid = [
+        "compare",
+        "--grid",
+        "quick",
+        "--mode",
+        "sqp",
+        "--duration",
+        "1",
+    ];
+    let whole = base.join("whole");
+    let o = mca().args(grid).arg("--out").arg(&whole).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // three parts, the second with two threads, each written into one folder
+    let parts = base.join("parts");
+    for (k, jobs) in [("1/3", "1"), ("2/3", "2"), ("3/3", "1")] {
+        let o = mca()
+            .args(grid)
+            .args(["--shard", k, "--jobs", jobs, "--out"])
+            .arg(&parts)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert!(String::from_utf8_lossy(&o.stdout).contains("of the grid's 25 runs"));
+    }
+    assert!(!parts.join("compare.csv").exists());
+    let merged = base.join("merged");
+    let o = mca()
+        .args(["compare", "merge"])
+        .arg(&parts)
+        .arg("--out")
+        .arg(&merged)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read = |d: &std::path::Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    let (a, b) = (read(&whole, "compare.csv"), read(&merged, "compare.csv"));
+    assert_eq!(a.lines().count(), 26);
+    // iterations, RMSE and every other figure but the step times, to the last digit
+    assert_eq!(untimed(&a), untimed(&b));
+    // the figures drawn from the same series are the same files
+    for f in ["multi-event-long.svg", "multi-event-lat.svg"] {
+        assert_eq!(read(&whole, f), read(&merged, f), "{f}");
+    }
+    let md = read(&merged, "compare.md");
+    assert!(md.contains("Merged from 3 parts"), "{md}");
+    assert!(md.contains("up to 2 runs in parallel in a part"), "{md}");
+    // the pooled table's iteration and RMSE columns are the whole run's
+    let cols = |md: &str| -> Vec<String> {
+        md.lines()
+            .filter(|l| l.starts_with("| cold") || l.starts_with("| shift"))
+            .map(|l| l.split('|').take(9).collect::<Vec<_>>().join("|"))
+            .collect()
+    };
+    assert_eq!(cols(&read(&whole, "compare.md")), cols(&md));
+}
+
+#[test]
+fn merge_refuses_parts_that_do_not_make_one_grid() {
+    let base = tmp("merge-refusals");
+    let grid = [
+        "compare",
+        "--grid",
+        "quick",
+        "--mode",
+        "rti",
+        "--duration",
+        "0.2",
+    ];
+    let shard = |k: &str, extra: &[&str], dir: &str| {
+        let o = mca()
+            .args(grid)
+            .args(extra)
+            .args(["--shard", k, "--out"])
+            .arg(base.join(dir))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    shard("1/2", &[], "a");
+    shard("2/2", &[], "a");
+    shard("2/2", &["--qp", "active-set"], "b");
+    let merge = |args: &[PathBuf]| {
+        let o = mca()
+            .args(["compare", "merge", "--out"])
+            .arg(base.join("out"))
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let (p1, p2) = (
+        base.join("a/part-1-of-2.jsonl"),
+        base.join("a/part-2-of-2.jsonl"),
+    );
+    let e = merge(std::slice::from_ref(&p1));
+    assert!(e.contains("part 2/2 of the grid missing"), "{e}");
+    let e = merge(&[p1.clone(), p1.clone()]);
+    assert!(e.contains("are both part 1 of 2"), "{e}");
+    let e = merge(&[p1.clone(), base.join("b/part-2-of-2.jsonl")]);
+    assert!(
+        e.contains("parts of different grids (their qp differs)"),
+        "{e}"
+    );
+    // a mutated field is named with its file and line
+    let text = std::fs::read_to_string(&p2).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let bad = base.join("bad.jsonl");
+    let mutated = lines[2].replacen("\"steps\":", "\"steps\":-", 1);
+    std::fs::write(
+        &bad,
+        [lines[0], lines[1], &mutated, lines[3]].join("\n") + "\n",
+    )
+    .unwrap();
+    let e = merge(&[p1.clone(), bad.clone()]);
+    assert!(
+        e.contains("bad.jsonl: line 3: field `result.summary.steps`"),
+        "{e}"
+    );
+    // a part cut short
+    std::fs::write(&bad, lines[..3].join("\n")).unwrap();
+    let e = merge(&[p1.clone(), bad.clone()]);
+    assert!(e.contains("runs missing") && e.contains("cut short"), "{e}");
+    // a run moved to another case
+    let moved = lines[1].replacen("\"case\":1,", "\"case\":3,", 1);
+    assert_ne!(moved, lines[1]);
+    std::fs::write(&bad, [lines[0], &moved].join("\n")).unwrap();
+    let e = merge(&[p1.clone(), bad.clone()]);
+    assert!(
+        e.contains("line 2: case 3") && e.contains("the part has"),
+        "{e}"
+    );
+    // not a part at all
+    std::fs::write(&bad, "scenario,strategy\n").unwrap();
+    let e = merge(&[p1, bad]);
+    assert!(e.contains("not a part of `mca compare --shard`"), "{e}");
+}

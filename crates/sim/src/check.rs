@@ -27,7 +27,7 @@ pub const CHECK_TOLERANCE: f64 = 1e-5;
 pub const CHECK_STEP_TOLERANCE: f64 = 1e-6;
 
 /// What the checks of a run found.
-#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CheckStats {
     /// Steps whose converged solution was checked.
     pub checked: usize,
@@ -43,12 +43,16 @@ pub struct CheckStats {
     /// exceeded [`CHECK_TOLERANCE`].
     pub equal_points: usize,
     /// The largest suboptimality over the checks.
+    #[serde(deserialize_with = "crate::metrics::f64_or_nan")]
     pub max_suboptimality: f64,
     /// The largest step in the first input (the command) over the checks.
+    #[serde(deserialize_with = "crate::metrics::f64_or_nan")]
     pub max_first_input_step: f64,
     /// The largest step in any input over the checks.
+    #[serde(deserialize_with = "crate::metrics::f64_or_nan")]
     pub max_input_step: f64,
     /// The largest step in any state over the checks.
+    #[serde(deserialize_with = "crate::metrics::f64_or_nan")]
     pub max_state_step: f64,
     /// The step with the largest suboptimality, or the last that Clarabel could not solve.
     pub worst_step: Option<usize>,

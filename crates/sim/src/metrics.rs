@@ -11,7 +11,7 @@ use mca_cueing::StepStatus;
 use mca_hexapod::Hexapod;
 use mca_implicit::Mode;
 use mca_model::{Constraints, Input, PlatformModel, State, StateConstraint};
-use serde::Serialize;
+use serde::{Deserialize, Deserializer, Serialize};
 
 use crate::{Row, Trace};
 
@@ -110,7 +110,7 @@ impl SafetyStats {
 }
 
 /// Steps per rung of the fallback chain.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RungCounts {
     /// The controller's own command.
     pub primary: u64,
@@ -138,7 +138,7 @@ impl RungCounts {
 }
 
 /// What the input guard did over a run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GuardCounts {
     /// Non-finite samples replaced.
     pub replaced: usize,
@@ -149,7 +149,7 @@ pub struct GuardCounts {
 }
 
 /// Mean, standard deviation and maximum of a per-step count (`null` where it does not apply).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Stats {
     /// Mean.
     pub mean: Option<f64>,
@@ -183,7 +183,7 @@ impl Stats {
 }
 
 /// Median, 99th percentile and maximum of the solve time, us.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Percentiles {
     /// Median.
     pub p50: Option<f64>,
@@ -233,8 +233,16 @@ pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
     Some(sab / (saa * sbb).sqrt())
 }
 
-/// The run's summary: the keys of `summary.json` (scripts depend on them).
-#[derive(Clone, Debug, PartialEq, Serialize)]
+/// A number as JSON writes it: `null` for a value that is not finite (JSON has no NaN or
+/// infinity), read back as NaN, so that a summary written by a sharded `mca compare` reads back
+/// whatever it held (an infinite figure comes back as NaN: a failed figure either way).
+pub fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// The run's summary: the keys of `summary.json` (scripts depend on them; `mca compare --shard`
+/// writes them and `mca compare merge` reads them back).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     /// Scenario label.
     pub scenario: String,
@@ -261,6 +269,7 @@ pub struct Summary {
     /// Controller step time, us.
     pub solve_us: Percentiles,
     /// Largest violation of any hard limit, in the limit's own unit.
+    #[serde(deserialize_with = "f64_or_nan")]
     pub max_violation: f64,
     /// Steps that hit the iteration cap.
     pub cap_hits: usize,
@@ -277,6 +286,7 @@ pub struct Summary {
     pub inadmissible: u64,
     /// The largest violation of any hard limit by a state a command led to from a state inside
     /// the limits (the rule's figure; `max_violation` also counts disturbances).
+    #[serde(deserialize_with = "f64_or_nan")]
     pub max_commanded_violation: f64,
     /// What the input guard did.
     pub guard: GuardCounts,
@@ -321,7 +331,7 @@ pub struct SummaryContext<'a> {
 }
 
 /// The figures of a run on the emulator plant, against the specific force achieved at the head.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EmulatorSummary {
     /// RMSE of the achieved `f_long` against the reference, m/s^2.
     pub rmse_long: Option<f64>,

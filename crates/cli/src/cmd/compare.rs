@@ -1,15 +1,28 @@
-//! `mca compare`: every warm-start strategy on every scenario of a grid, one run after another
-//! or `--jobs N` at once.
+//! `mca compare`: every warm-start strategy on every scenario of a grid, one run after another,
+//! `--jobs N` at once, or `--shard K/N` a deterministic part of the grid at a time (on as many
+//! machines as there are parts), joined by `mca compare merge` into the tables and figures of one
+//! run.
+//!
+//! Both ways end in [`write_outputs`]: a whole run hands it its runs, a merge the runs it read
+//! back from the parts, so the merged `compare.csv` is the whole run's (but for the step times,
+//! which each part measured on its own machine).
+//!
+//! A part is a JSON Lines file, `part-K-of-N.jsonl`: the first line its [`PartHeader`] (the
+//! grid, with the configuration's TOML text and the table's fingerprint, so that parts of other
+//! grids are refused), then one [`CaseRun`] per line. An error while reading names the file, the
+//! line and the field.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::io::{BufRead, Write as _};
+use std::path::{Path, PathBuf};
 
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::WarmStart;
 use mca_explicit::Table;
 use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
+use serde::{Deserialize, Serialize};
 
-use crate::args::{CompareArgs, GridArg};
+use crate::args::{CompareAction, CompareArgs, GridArg, Shard};
 use crate::common::{load_config, progress, table_for, CliResult};
 use mca_scenarios::Scenario;
 use mca_sim::check::{CheckStats, Checker, CHECK_STEP_TOLERANCE, CHECK_TOLERANCE};
@@ -20,7 +33,139 @@ use mca_sim::Config;
 use mca_sim::Trace;
 use plotters::prelude::*;
 
+/// The `format` of a part's header.
+const PART_FORMAT: &str = "mca-compare-part";
+/// The version of the part's layout.
+const PART_VERSION: u32 = 1;
+
+/// What makes two runs parts of one grid: everything that changes a figure but the step times.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GridSpec {
+    /// `paper`, `quick` or `track`.
+    pub grid: String,
+    /// The NMPC's mode.
+    pub mode: Mode,
+    /// The QP solvers, in the table's order.
+    pub qp: Vec<QpSolverKind>,
+    /// `model` or `emulator`.
+    pub plant: String,
+    /// The cap on every scenario's duration, s.
+    pub duration_s: Option<f64>,
+    /// `--check-every`, where `--check` was given.
+    pub check_every: Option<u64>,
+    /// The configuration, as TOML text.
+    pub config: String,
+    /// FNV-1a of the explicit table's bytes, hex.
+    pub table: String,
+    /// The cases of the whole grid.
+    pub cases: usize,
+}
+
+/// The first line of a part.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PartHeader {
+    /// [`PART_FORMAT`].
+    pub format: String,
+    /// [`PART_VERSION`].
+    pub version: u32,
+    /// The version of `mca` that wrote it.
+    pub mca: String,
+    /// `[K, N]`.
+    pub shard: [u64; 2],
+    /// Its `--jobs`.
+    pub jobs: u64,
+    /// The cores of the machine it ran on.
+    pub cores: usize,
+    /// The grid it is part of.
+    pub grid: GridSpec,
+}
+
+/// The reference and the achieved force of a run drawn in the tracking figures.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FigureTrace {
+    /// Time, s.
+    pub t: Vec<f64>,
+    /// Specific force, `[long, lat]`, m/s^2.
+    pub f: [Vec<f64>; 2],
+    /// Reference, `[long, lat]`, m/s^2.
+    pub f_ref: [Vec<f64>; 2],
+}
+
+impl FigureTrace {
+    fn of(trace: &Trace) -> Self {
+        let col = |g: &dyn Fn(&mca_sim::Row) -> f64| trace.rows.iter().map(g).collect();
+        Self {
+            t: col(&|r| r.t),
+            f: [col(&|r| r.f[0]), col(&|r| r.f[1])],
+            f_ref: [col(&|r| r.f_ref[0]), col(&|r| r.f_ref[1])],
+        }
+    }
+}
+
+/// One case of a grid: the QP solver (and its place in the list), the scenario, the strategy.
+#[derive(Clone, Debug)]
+pub struct Case {
+    qi: usize,
+    kind: QpSolverKind,
+    scenario: Scenario,
+    strategy: WarmStart,
+}
+
+/// A case's run, as a part holds it.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CaseRun {
+    /// The case's index in the grid's order.
+    pub case: usize,
+    /// The QP solver's name.
+    pub qp: String,
+    /// The figures.
+    pub result: RunResult,
+    /// The reference and force, for the runs the tracking figures draw.
+    pub figure: Option<FigureTrace>,
+}
+
+/// The cases of a grid, in the table's order (QP solver, scenario, strategy).
+pub fn cases(spec: &GridSpec) -> Result<Vec<Case>, String> {
+    let scenarios = grid(&spec.grid, spec.duration_s)?;
+    let mut v = Vec::with_capacity(spec.qp.len() * scenarios.len() * WarmStart::ALL.len());
+    for (qi, &kind) in spec.qp.iter().enumerate() {
+        for sc in &scenarios {
+            for s in WarmStart::ALL {
+                v.push(Case {
+                    qi,
+                    kind,
+                    scenario: sc.clone(),
+                    strategy: s,
+                });
+            }
+        }
+    }
+    Ok(v)
+}
+
+/// Whether case `i` is in `shard`: round robin, so that each part gets its share of every
+/// scenario and strategy (and of the slow ones).
+pub fn in_shard(i: usize, shard: Shard) -> bool {
+    i as u64 % shard.n == shard.k - 1
+}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+fn cores() -> usize {
+    std::thread::available_parallelism().map_or(0, |n| n.get())
+}
+
 pub fn command(a: &CompareArgs) -> CliResult<()> {
+    if let Some(CompareAction::Merge { parts, out }) = &a.action {
+        return merge(parts, out);
+    }
     if let Some(d) = a.duration {
         if !(d.is_finite() && d > 0.0) {
             return Err(format!("--duration {d}: must be a positive number of seconds").into());
@@ -35,93 +180,183 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
         GridArg::Quick => "quick",
         GridArg::Track => "track",
     };
-    let scenarios = grid(grid_name, a.duration)?;
-    let kinds = a.qp.kinds();
-    let total = scenarios.len() * WarmStart::ALL.len() * kinds.len();
-    let pb = progress(total, "compare", "runs");
-    // every case in the order of the table (QP solver, scenario, strategy)
-    let mut cases = Vec::with_capacity(total);
-    for (qi, &kind) in kinds.iter().enumerate() {
-        for sc in &scenarios {
-            for s in WarmStart::ALL {
-                cases.push((qi, kind, sc, s));
-            }
-        }
-    }
+    let mut spec = GridSpec {
+        grid: grid_name.to_owned(),
+        mode: a.mode,
+        qp: a.qp.kinds().to_vec(),
+        plant: a.plant.as_str().to_owned(),
+        duration_s: a.duration,
+        check_every: a.check.then_some(a.check_every),
+        config: cfg.to_toml(),
+        table: format!("{:016x}", fnv1a(&table.to_bytes())),
+        cases: 0,
+    };
+    let all = cases(&spec)?;
+    spec.cases = all.len();
+    let mine: Vec<usize> = (0..all.len())
+        .filter(|&i| a.shard.is_none_or(|s| in_shard(i, s)))
+        .collect();
+    let pb = progress(mine.len(), "compare", "runs");
     let check_every = a.check.then_some(a.check_every as usize);
-    let run = |&(qi, kind, sc, s): &(usize, QpSolverKind, &Scenario, WarmStart)| {
+    let run = |&i: &usize| {
+        let c = &all[i];
         if a.jobs == 1 {
             pb.set_message(format!(
                 "{} / {} / {}",
-                sc.label(),
-                s.as_str(),
-                kind.as_str()
+                c.scenario.label(),
+                c.strategy.as_str(),
+                c.kind.as_str()
             ));
         }
         let settings = NmpcSettings {
-            qp_solver: kind,
+            qp_solver: c.kind,
             ..settings
         };
-        let (r, trace) = run_one(&cfg, a.plant, settings, s, &table, sc, check_every)
-            .map_err(|e| e.to_string())?;
+        let (r, trace) = run_one(
+            &cfg,
+            a.plant,
+            settings,
+            c.strategy,
+            &table,
+            &c.scenario,
+            check_every,
+        )
+        .map_err(|e| e.to_string())?;
         pb.inc(1);
         // the tracking figures show the first QP solver's runs
-        let keep = qi == 0 && matches!(sc, Scenario::MultiEvent { .. } | Scenario::Track { .. });
-        Ok::<_, String>((kind.as_str().to_owned(), r, keep.then_some((s, trace))))
+        let keep = c.qi == 0
+            && matches!(
+                c.scenario,
+                Scenario::MultiEvent { .. } | Scenario::Track { .. }
+            );
+        Ok::<_, String>(CaseRun {
+            case: i,
+            qp: c.kind.as_str().to_owned(),
+            result: r,
+            figure: keep.then(|| FigureTrace::of(&trace)),
+        })
     };
-    let results: Vec<Result<_, String>> = if a.jobs == 1 {
-        cases.iter().map(run).collect()
+    let results: Vec<Result<CaseRun, String>> = if a.jobs == 1 {
+        mine.iter().map(run).collect()
     } else {
         use rayon::prelude::*;
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(a.jobs as usize)
             .build()
             .map_err(|e| format!("cannot start {} threads: {e}", a.jobs))?;
-        pool.install(|| cases.par_iter().map(run).collect())
+        pool.install(|| mine.par_iter().map(run).collect())
     };
-    let mut rows = Vec::with_capacity(total);
-    let mut multi: Vec<(WarmStart, mca_sim::Trace)> = Vec::new();
-    let mut figure_name = String::new();
-    for ((_, _, sc, _), res) in cases.iter().zip(results) {
-        let (qp, r, trace) = res?;
-        if let Some(t) = trace {
-            figure_name = sc.label();
-            multi.push(t);
-        }
-        rows.push((qp, r));
-    }
+    let runs = results.into_iter().collect::<Result<Vec<_>, _>>()?;
     pb.finish_and_clear();
     std::fs::create_dir_all(&a.out)
         .map_err(|e| format!("cannot create output folder {}: {e}", a.out.display()))?;
-    write_csv(&a.out.join("compare.csv"), &rows)?;
+    if let Some(shard) = a.shard {
+        let header = PartHeader {
+            format: PART_FORMAT.to_owned(),
+            version: PART_VERSION,
+            mca: env!("CARGO_PKG_VERSION").to_owned(),
+            shard: [shard.k, shard.n],
+            jobs: a.jobs,
+            cores: cores(),
+            grid: spec,
+        };
+        let path = a.out.join(format!("part-{}-of-{}.jsonl", shard.k, shard.n));
+        write_part(&path, &header, &runs)
+            .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        println!(
+            "wrote {} ({} of the grid's {} runs; join the parts with `mca compare merge`)",
+            path.display(),
+            runs.len(),
+            header.grid.cases
+        );
+        return check_failures(&runs, &path.display().to_string());
+    }
+    let notes = Notes {
+        jobs: a.jobs,
+        parts: 0,
+    };
+    write_outputs(&spec, &runs, &notes, &a.out)
+}
+
+/// How the runs were made, for the notes of compare.md.
+struct Notes {
+    /// The largest `--jobs` of any part.
+    jobs: u64,
+    /// The parts merged (0: one run).
+    parts: usize,
+}
+
+/// An error where a check against Clarabel failed.
+fn check_failures(runs: &[CaseRun], see: &str) -> CliResult<()> {
+    let failed: usize = runs
+        .iter()
+        .filter_map(|r| r.result.check)
+        .map(|c| c.failed)
+        .sum();
+    if failed > 0 {
+        return Err(format!("{failed} steps failed the check against Clarabel (see {see})").into());
+    }
+    Ok(())
+}
+
+/// `compare.csv`, `compare.md`, `iterations.svg`, the tracking figures (and `check.csv`) of a
+/// grid's runs, in the grid's order.
+fn write_outputs(spec: &GridSpec, runs: &[CaseRun], notes: &Notes, out: &Path) -> CliResult<()> {
+    std::fs::create_dir_all(out)
+        .map_err(|e| format!("cannot create output folder {}: {e}", out.display()))?;
+    let all = cases(spec)?;
+    let rows: Vec<(String, RunResult)> = runs
+        .iter()
+        .map(|r| (r.qp.clone(), r.result.clone()))
+        .collect();
+    let mut multi: Vec<(WarmStart, &FigureTrace)> = Vec::new();
+    let mut figure_name = String::new();
+    for r in runs {
+        if let Some(f) = &r.figure {
+            figure_name = all[r.case].scenario.label();
+            multi.push((all[r.case].strategy, f));
+        }
+    }
+    write_csv(&out.join("compare.csv"), &rows)?;
     let pooled = pool(&rows);
-    let mut md = markdown(&pooled, grid_name, settings.mode, rows.len());
-    if a.jobs > 1 {
-        let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    let mut md = markdown(&pooled, &spec.grid, spec.mode, rows.len());
+    if notes.jobs > 1 {
+        let on = if notes.parts > 0 {
+            "in a part".to_owned()
+        } else {
+            format!("on {} cores", cores())
+        };
         md += &format!(
-            "\nStep times measured with {} runs in parallel on {cores} cores: each carries the \
+            "\nStep times measured with up to {} runs in parallel {on}: each carries the \
              load of the others (the iterations, RMSE and every other figure are those of \
              `--jobs 1`).\n",
-            a.jobs
+            notes.jobs
         );
     }
-    if a.plant == Plant::Emulator {
+    if notes.parts > 0 {
+        md += &format!(
+            "\nMerged from {} parts (`mca compare --shard K/N`, `mca compare merge`): each \
+             part's step times were measured on the machine that ran it.\n",
+            notes.parts
+        );
+    }
+    if spec.plant == Plant::Emulator.as_str() {
         md += &emulator_markdown(&pooled);
     }
     let mut outputs = String::new();
-    if a.check {
-        write_check_csv(&a.out.join("check.csv"), &rows)?;
+    if spec.check_every.is_some() {
+        write_check_csv(&out.join("check.csv"), &rows)?;
         md += &check_markdown(&rows);
-        outputs += &format!(", {}/check.csv", a.out.display());
+        outputs += &format!(", {}/check.csv", out.display());
     }
-    std::fs::write(a.out.join("compare.md"), &md)?;
-    iterations_svg(&a.out.join("iterations.svg"), &pooled)
+    std::fs::write(out.join("compare.md"), &md)?;
+    iterations_svg(&out.join("iterations.svg"), &pooled)
         .map_err(|e| format!("cannot draw iterations.svg: {e}"))?;
     let mut figures = String::new();
     if !multi.is_empty() {
         for (ch, side) in [(0, "long"), (1, "lat")] {
             let name = format!("{figure_name}-{side}.svg");
-            tracking_channel_svg(&a.out.join(&name), &figure_name, ch, &multi)
+            tracking_channel_svg(&out.join(&name), &figure_name, ch, &multi)
                 .map_err(|e| format!("cannot draw {name}: {e}"))?;
             figures += &format!(", {name}");
         }
@@ -129,28 +364,313 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
     print!("{md}");
     println!(
         "wrote {0}/compare.csv, {0}/compare.md, {0}/iterations.svg{figures}{outputs}",
-        a.out.display()
+        out.display()
     );
-    let failed: usize = rows
-        .iter()
-        .filter_map(|(_, r)| r.check)
-        .map(|c| c.failed)
-        .sum();
-    if failed > 0 {
+    check_failures(runs, &format!("{}/check.csv", out.display()))
+}
+
+/// Writes a part: its header, then a run per line.
+fn write_part(path: &Path, header: &PartHeader, runs: &[CaseRun]) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    serde_json::to_writer(&mut w, header)?;
+    w.write_all(b"\n")?;
+    for r in runs {
+        serde_json::to_writer(&mut w, r)?;
+        w.write_all(b"\n")?;
+    }
+    w.flush()
+}
+
+/// A line of a part as `T`; the error names the file, the line and the field.
+fn parse_line<T: serde::de::DeserializeOwned>(
+    file: &Path,
+    n: usize,
+    line: &str,
+) -> Result<T, String> {
+    let de = &mut serde_json::Deserializer::from_str(line);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let at = if path == "." {
+            String::new()
+        } else {
+            format!(" field `{path}`:")
+        };
+        format!("{}: line {n}:{at} {}", file.display(), e.into_inner())
+    })
+}
+
+/// Reads a part: its header and runs.
+fn read_part(path: &Path) -> Result<(PartHeader, Vec<CaseRun>), String> {
+    let f =
+        std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let mut lines = std::io::BufReader::new(f).lines();
+    let mut next = |n: usize| -> Result<Option<String>, String> {
+        lines
+            .next()
+            .transpose()
+            .map_err(|e| format!("{}: line {n}: cannot read: {e}", path.display()))
+    };
+    let first = next(1)?.ok_or_else(|| {
+        format!(
+            "{}: empty (not a part of `mca compare --shard`)",
+            path.display()
+        )
+    })?;
+    // the format first, so that another file is named as such rather than by a missing field
+    let format: serde_json::Value = serde_json::from_str(&first).map_err(|e| {
+        format!(
+            "{}: line 1: not a part of `mca compare --shard` ({e})",
+            path.display()
+        )
+    })?;
+    if format.get("format").and_then(|v| v.as_str()) != Some(PART_FORMAT) {
         return Err(format!(
-            "{failed} steps failed the check against Clarabel (see {}/check.csv)",
-            a.out.display()
+            "{}: line 1: not a part of `mca compare --shard` (no `\"format\": \"{PART_FORMAT}\"`)",
+            path.display()
+        ));
+    }
+    let header: PartHeader = parse_line(path, 1, &first)?;
+    if header.version != PART_VERSION {
+        return Err(format!(
+            "{}: line 1: version {} of the part layout; this mca reads version {PART_VERSION}",
+            path.display(),
+            header.version
+        ));
+    }
+    let mut runs = Vec::new();
+    let mut n = 1;
+    while let Some(line) = next(n + 1)? {
+        n += 1;
+        if line.trim().is_empty() {
+            continue;
+        }
+        runs.push(parse_line::<CaseRun>(path, n, &line)?);
+    }
+    Ok((header, runs))
+}
+
+/// The part files named: files as given, folders' `part-*.jsonl` in name order.
+fn part_files(given: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut files = Vec::new();
+    for p in given {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| format!("cannot read folder {}: {e}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| {
+                    f.file_name()
+                        .and_then(|n| n.to_str())
+                        .is_some_and(|n| n.starts_with("part-") && n.ends_with(".jsonl"))
+                })
+                .collect();
+            if found.is_empty() {
+                return Err(format!(
+                    "{}: no part files (part-K-of-N.jsonl) in it",
+                    p.display()
+                ));
+            }
+            found.sort();
+            files.extend(found);
+        } else if p.exists() {
+            files.push(p.clone());
+        } else {
+            return Err(format!("{}: no such file or folder", p.display()));
+        }
+    }
+    Ok(files)
+}
+
+/// The first field in which two grids differ.
+fn grid_difference(a: &GridSpec, b: &GridSpec) -> Option<&'static str> {
+    if a.grid != b.grid {
+        Some("grid")
+    } else if a.mode != b.mode {
+        Some("mode")
+    } else if a.qp != b.qp {
+        Some("qp")
+    } else if a.plant != b.plant {
+        Some("plant")
+    } else if a.duration_s.map(f64::to_bits) != b.duration_s.map(f64::to_bits) {
+        Some("duration")
+    } else if a.check_every != b.check_every {
+        Some("check")
+    } else if a.config != b.config {
+        Some("configuration")
+    } else if a.table != b.table {
+        Some("explicit table")
+    } else if a.cases != b.cases {
+        Some("number of cases")
+    } else {
+        None
+    }
+}
+
+/// `mca compare merge`: every part of one grid, each once, into the outputs of one run.
+pub fn merge(given: &[PathBuf], out: &Path) -> CliResult<()> {
+    let files = part_files(given)?;
+    let mut parts: Vec<(PathBuf, PartHeader, Vec<CaseRun>)> = Vec::new();
+    for f in files {
+        let (h, runs) = read_part(&f)?;
+        if let Some((first, h0, _)) = parts.first() {
+            if let Some(field) = grid_difference(&h0.grid, &h.grid) {
+                return Err(format!(
+                    "{} and {}: parts of different grids (their {field} differs); merge the parts \
+                     of one `mca compare` only",
+                    first.display(),
+                    f.display()
+                )
+                .into());
+            }
+            if h.shard[1] != h0.shard[1] {
+                return Err(format!(
+                    "{} is part {} of {}, {} part {} of {}: every part must be of the same split",
+                    first.display(),
+                    h0.shard[0],
+                    h0.shard[1],
+                    f.display(),
+                    h.shard[0],
+                    h.shard[1]
+                )
+                .into());
+            }
+            if h.mca != h0.mca {
+                return Err(format!(
+                    "{} was written by mca {}, {} by mca {}: merge parts of one version",
+                    first.display(),
+                    h0.mca,
+                    f.display(),
+                    h.mca
+                )
+                .into());
+            }
+        }
+        if let Some((other, _, _)) = parts.iter().find(|(_, o, _)| o.shard == h.shard) {
+            return Err(format!(
+                "{} and {} are both part {} of {}",
+                other.display(),
+                f.display(),
+                h.shard[0],
+                h.shard[1]
+            )
+            .into());
+        }
+        parts.push((f, h, runs));
+    }
+    let Some((_, h0, _)) = parts.first() else {
+        return Err("no parts to merge".into());
+    };
+    let (spec, n) = (h0.grid.clone(), h0.shard[1]);
+    let all = cases(&spec).map_err(|e| format!("{}: {e}", parts[0].0.display()))?;
+    if all.len() != spec.cases {
+        return Err(format!(
+            "{}: the grid `{}` has {} cases here, {} where the part was written",
+            parts[0].0.display(),
+            spec.grid,
+            all.len(),
+            spec.cases
         )
         .into());
     }
-    Ok(())
+    let missing: Vec<String> = (1..=n)
+        .filter(|k| !parts.iter().any(|(_, h, _)| h.shard[0] == *k))
+        .map(|k| format!("{k}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        return Err(format!(
+            "part {} of the grid missing (run `mca compare --shard K/N` for {} and merge again)",
+            missing.join(", "),
+            if missing.len() == 1 { "it" } else { "each" }
+        )
+        .into());
+    }
+    let mut slots: Vec<Option<CaseRun>> = vec![None; all.len()];
+    let mut jobs = 1;
+    for (f, h, runs) in &parts {
+        let shard = Shard {
+            k: h.shard[0],
+            n: h.shard[1],
+        };
+        if shard.k == 0 || shard.k > shard.n {
+            return Err(format!(
+                "{}: line 1: part {} of {}: no such part",
+                f.display(),
+                shard.k,
+                shard.n
+            )
+            .into());
+        }
+        jobs = jobs.max(h.jobs);
+        for (line, r) in runs.iter().enumerate().map(|(i, r)| (i + 2, r)) {
+            let bad = |what: String| format!("{}: line {line}: {what}", f.display());
+            let Some(c) = all.get(r.case) else {
+                return Err(bad(format!("case {} of a grid of {}", r.case, all.len())).into());
+            };
+            if !in_shard(r.case, shard) {
+                return Err(bad(format!(
+                    "case {} is not in part {}/{}",
+                    r.case, shard.k, shard.n
+                ))
+                .into());
+            }
+            let s = &r.result.summary;
+            if r.qp != c.kind.as_str()
+                || s.scenario != c.scenario.label()
+                || s.strategy != Some(c.strategy)
+            {
+                return Err(bad(format!(
+                    "case {} is {} / {} / {} in the grid, the part has {} / {} / {}",
+                    r.case,
+                    c.scenario.label(),
+                    c.strategy.as_str(),
+                    c.kind.as_str(),
+                    s.scenario,
+                    s.strategy.map_or("-", WarmStart::as_str),
+                    r.qp
+                ))
+                .into());
+            }
+            if r.result.solve_us.len() != s.steps {
+                return Err(bad(format!(
+                    "{} step times for a run of {} steps",
+                    r.result.solve_us.len(),
+                    s.steps
+                ))
+                .into());
+            }
+            if slots[r.case].is_some() {
+                return Err(bad(format!("case {} twice", r.case)).into());
+            }
+            slots[r.case] = Some(r.clone());
+        }
+    }
+    let absent: Vec<usize> = (0..all.len()).filter(|&i| slots[i].is_none()).collect();
+    if let Some(&i) = absent.first() {
+        let n_of = |i: usize| i as u64 % n + 1;
+        return Err(format!(
+            "{} of the grid's {} runs missing, the first case {i} ({} / {}) of part {}/{n}: was \
+             that part cut short?",
+            absent.len(),
+            all.len(),
+            all[i].scenario.label(),
+            all[i].strategy.as_str(),
+            n_of(i)
+        )
+        .into());
+    }
+    let runs: Vec<CaseRun> = slots.into_iter().flatten().collect();
+    let notes = Notes {
+        jobs,
+        parts: parts.len(),
+    };
+    write_outputs(&spec, &runs, &notes, out)
 }
 
 /// One run's figures with what pooling needs.
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct RunResult {
     /// The summary of the run.
     pub summary: Summary,
-    /// Per-step iterations, QP iterations, step times (us).
+    /// SQP iterations per step (steps with a solve).
     pub iterations: Vec<f64>,
     /// QP iterations per step.
     pub qp_iterations: Vec<f64>,
@@ -671,18 +1191,18 @@ pub fn tracking_channel_svg(
     path: &Path,
     scenario: &str,
     channel: usize,
-    traces: &[(WarmStart, Trace)],
+    traces: &[(WarmStart, &FigureTrace)],
 ) -> PlotResult {
     let root = SVGBackend::new(path, (1000, 450)).into_drawing_area();
     root.fill(&WHITE)?;
     let Some((_, first)) = traces.first() else {
         return Ok(());
     };
-    let t_end = first.rows.last().map_or(1.0, |r| r.t);
+    let t_end = first.t.last().copied().unwrap_or(1.0);
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for (_, tr) in traces {
-        for r in &tr.rows {
-            for v in [r.f[channel], r.f_ref[channel]] {
+        for (&f, &fr) in tr.f[channel].iter().zip(&tr.f_ref[channel]) {
+            for v in [f, fr] {
                 if v.is_finite() {
                     lo = lo.min(v);
                     hi = hi.max(v);
@@ -717,7 +1237,13 @@ pub fn tracking_channel_svg(
         .draw()?;
     chart
         .draw_series(LineSeries::new(
-            crate::plot::drawable(first.rows.iter().map(|r| (r.t, r.f_ref[channel]))),
+            crate::plot::drawable(
+                first
+                    .t
+                    .iter()
+                    .copied()
+                    .zip(first.f_ref[channel].iter().copied()),
+            ),
             BLACK.stroke_width(2),
         ))?
         .label("reference")
@@ -727,7 +1253,7 @@ pub fn tracking_channel_svg(
         let c = colors[i % colors.len()];
         chart
             .draw_series(LineSeries::new(
-                crate::plot::drawable(tr.rows.iter().map(|r| (r.t, r.f[channel]))),
+                crate::plot::drawable(tr.t.iter().copied().zip(tr.f[channel].iter().copied())),
                 c.stroke_width(1),
             ))?
             .label(s.as_str())
