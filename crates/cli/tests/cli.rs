@@ -941,7 +941,7 @@ fn merged_shards_equal_the_whole_quick_grid() {
         "--mode",
         "sqp",
         "--duration",
-        "1",
+        "0.5",
     ];
     let whole = base.join("whole");
     let o = mca().args(grid).arg("--out").arg(&whole).output().unwrap();
