@@ -4,6 +4,9 @@
 summary (a dict, the CLI's ``summary.json``) and the trace (the CLI's ``trace.csv`` columns as
 NumPy arrays, or a pandas DataFrame when pandas is installed and ``frame=True``). ``Controller``
 steps the supervised controller in a loop of your own. ``compare`` runs strategies on scenarios.
+``sweep`` runs a list of cases (dicts of ``run``'s arguments) one after another, or as tasks of a
+Dask distributed client (a ``LocalCluster`` on one machine, dask-jobqueue's ``SlurmCluster`` or
+``PBSCluster`` on many: see ``examples/sweep.py``).
 Every error is ``McaError`` with the CLI's message. ``config`` is a dict of sections
 (``{"nmpc": {"horizon": 40}}``), a TOML string, or None for the defaults.
 """
@@ -18,7 +21,7 @@ from ._mca import model_step as _model_step
 from ._mca import reference as _reference
 from ._mca import run as _run
 
-__all__ = ["McaError", "Controller", "run", "compare", "model_step", "reference", "to_toml"]
+__all__ = ["McaError", "Controller", "run", "compare", "sweep", "model_step", "reference", "to_toml"]
 
 
 def _value(v):
@@ -84,6 +87,35 @@ def compare(scenarios=("multi-event",), strategies=("cold", "hold-first", "shift
             mode="sqp", qp=None, table=None, config=None, duration=None):
     """Every strategy on every scenario: a list of summaries (the rows of ``mca compare``)."""
     return [run(s, controller, mode, st, qp, table, config, duration)[0] for s in scenarios for st in strategies]
+
+
+def _summary(case):
+    """One case of a sweep: ``run(**case)``'s summary (the trace stays on the worker)."""
+    return run(**case)[0]
+
+
+def sweep(cases, client=None):
+    """Runs every case (a dict of ``run``'s keyword arguments: ``scenario``, ``controller``,
+    ``mode``, ``strategy``, ``qp``, ``table``, ``config``, ``duration``) and returns their
+    summaries in the cases' order.
+
+    Without ``client``, one after another in this process. With a Dask distributed ``Client``,
+    one task per case on its workers (each a process of its own: give them one thread each, as
+    ``LocalCluster(n_workers=N, threads_per_worker=1)`` or a jobqueue cluster with
+    ``processes=cores``); the figures are those of the serial loop, but for the step times, which
+    are each worker's. Every worker must have this package installed, and the files a case names
+    (drive logs, tables) at the same path. A case that fails raises its ``McaError`` here.
+    """
+    cases = [dict(c) for c in cases]
+    for i, c in enumerate(cases):
+        unknown = set(c) - {"scenario", "controller", "mode", "strategy", "qp", "table", "config", "duration"}
+        if unknown:
+            raise McaError(f"sweep case {i}: unknown argument(s) {sorted(unknown)} (those of mca.run)")
+    if client is None:
+        return [_summary(c) for c in cases]
+    # pure=False: a case given twice runs twice (its step times are measured again)
+    futures = client.map(_summary, cases, pure=False)
+    return client.gather(futures)
 
 
 def reference(scenario="multi-event", config=None, duration=None):
