@@ -12,12 +12,13 @@ Every error is ``McaError`` with the CLI's message. ``config`` is a dict of sect
 """
 
 import csv
+import functools
 import io
 import json
 
 from ._mca import Controller as _Controller
 from ._mca import McaError
-from ._mca import model_step as _model_step
+from ._mca import Model as _Model
 from ._mca import reference as _reference
 from ._mca import run as _run
 
@@ -123,9 +124,15 @@ def reference(scenario="multi-event", config=None, duration=None):
     return _reference(scenario, to_toml(config), duration)
 
 
+@functools.lru_cache(maxsize=16)
+def _model(toml):
+    return _Model(toml)
+
+
 def model_step(x, u, config=None):
-    """The configuration's model one step on: ``(x_next, f)`` (``f``: the specific force of x)."""
-    return _model_step(list(x), list(u), to_toml(config))
+    """The configuration's model one step on: ``(x_next, f)`` (``f``: the specific force of x).
+    The model is discretised once per configuration (the last 16 are kept)."""
+    return _model(to_toml(config)).step([float(v) for v in x], [float(v) for v in u])
 
 
 class Controller:

@@ -5,8 +5,7 @@
 
 use std::path::Path;
 
-use mca_cueing::supervisor::{Request, Supervisor};
-use mca_model::{Input, Output, PlatformModel, State, NU, NX};
+use mca_model::{Input, PlatformModel, State, NU, NX};
 use mca_scenarios::{Scenario, ScenarioParams};
 use mca_sim::faults::Faults;
 use mca_sim::Config;
@@ -78,33 +77,43 @@ fn reference(scenario: &str, config_toml: &str, duration: Option<f64>) -> PyResu
     Ok(r.samples.iter().map(|s| [s[0], s[1]]).collect())
 }
 
-/// The configuration's model one step on: `(x_next, [f_long, f_lat])` (the specific force of
-/// `x`).
-#[pyfunction]
-#[pyo3(signature = (x, u, config_toml=""))]
-fn model_step(x: Vec<f64>, u: Vec<f64>, config_toml: &str) -> PyResult<(Vec<f64>, Vec<f64>)> {
-    if x.len() != NX || u.len() != NU {
-        return Err(err(format!(
-            "x has {} values and u {}: the model has {NX} states and {NU} inputs",
-            x.len(),
-            u.len()
-        )));
-    }
-    let cfg = config(config_toml)?;
-    let model = PlatformModel::new(&cfg.model());
-    let xs = State::from_column_slice(&x);
-    let f = model.output(&xs);
-    let next = model.step(&xs, &Input::from_column_slice(&u));
-    Ok((next.as_slice().to_vec(), vec![f[0], f[1]]))
+/// The configuration's platform model, discretised once.
+#[pyclass(frozen)]
+struct Model {
+    model: PlatformModel,
 }
 
-/// A supervised controller, as `mca run` steps it.
+#[pymethods]
+impl Model {
+    #[new]
+    #[pyo3(signature = (config_toml=""))]
+    fn new(config_toml: &str) -> PyResult<Self> {
+        let cfg = config(config_toml)?;
+        Ok(Self {
+            model: PlatformModel::new(&cfg.model()),
+        })
+    }
+
+    /// One step on: `(x_next, [f_long, f_lat])` (the specific force of `x`).
+    fn step(&self, x: Vec<f64>, u: Vec<f64>) -> PyResult<(Vec<f64>, Vec<f64>)> {
+        if x.len() != NX || u.len() != NU {
+            return Err(err(format!(
+                "x has {} values and u {}: the model has {NX} states and {NU} inputs",
+                x.len(),
+                u.len()
+            )));
+        }
+        let xs = State::from_column_slice(&x);
+        let f = self.model.output(&xs);
+        let next = self.model.step(&xs, &Input::from_column_slice(&u));
+        Ok((next.as_slice().to_vec(), vec![f[0], f[1]]))
+    }
+}
+
+/// A supervised controller, as `mca run` steps it (the C library's, [`mca::Supervised`]).
 #[pyclass(unsendable)]
 struct Controller {
-    ctrl: Box<dyn mca_cueing::Controller>,
-    sup: Supervisor,
-    window: Vec<Output>,
-    u: Input,
+    inner: mca::Supervised,
 }
 
 #[pymethods]
@@ -120,24 +129,16 @@ impl Controller {
         config_toml: &str,
     ) -> PyResult<Self> {
         let cfg = config(config_toml)?;
-        let ctrl =
-            mca::build_controller(&cfg, controller, mode, strategy, qp, table.map(Path::new))
+        let inner =
+            mca::Supervised::new(&cfg, controller, mode, strategy, qp, table.map(Path::new))
                 .map_err(|(_, m)| err(m))?;
-        let sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or_else(|| {
-            err("the supervisor's braking law does not bring this configuration's platform to rest")
-        })?;
-        Ok(Self {
-            ctrl,
-            sup,
-            window: vec![Output::zeros(); cfg.horizon() + 1],
-            u: Input::zeros(),
-        })
+        Ok(Self { inner })
     }
 
     /// The most reference samples a step takes (the horizon + 1).
     #[getter]
     fn window(&self) -> usize {
-        self.window.len()
+        self.inner.window()
     }
 
     /// One supervised step: the state (12 values), the reference from now on (1 to horizon + 1
@@ -151,43 +152,25 @@ impl Controller {
         if x.len() != NX {
             return Err(err(format!("x has {} values, the state {NX}", x.len())));
         }
-        let n = reference.len();
-        if n == 0 || n > self.window.len() {
-            return Err(err(format!(
-                "reference samples: {n}, between 1 and {}",
-                self.window.len()
-            )));
-        }
-        for (w, r) in self.window.iter_mut().zip(&reference) {
-            *w = Output::new(r[0], r[1]);
-        }
         let xs = State::from_column_slice(&x);
-        let clock = std::time::Instant::now();
-        let (rep, srep) = self.sup.step(
-            self.ctrl.as_mut(),
-            &xs,
-            &self.window[..n],
-            true,
-            Request::None,
-            &mut self.u,
-        );
-        let solve_us = clock.elapsed().as_secs_f64() * 1e6;
+        let st = self
+            .inner
+            .step(&xs, reference.len(), |k| reference[k])
+            .map_err(|(_, m)| err(m))?;
         let d = PyDict::new(py);
-        d.set_item("status", rep.status.as_str())?;
-        d.set_item("iterations", rep.iterations)?;
-        d.set_item("qp_iterations", rep.qp_iterations)?;
-        d.set_item("fallback", srep.rung.as_str())?;
-        d.set_item("supervisor", srep.state.as_str())?;
-        d.set_item("admissible", srep.admissible)?;
-        d.set_item("solve_us", solve_us)?;
-        Ok((self.u.as_slice().to_vec(), d))
+        d.set_item("status", st.report.status.as_str())?;
+        d.set_item("iterations", st.report.iterations)?;
+        d.set_item("qp_iterations", st.report.qp_iterations)?;
+        d.set_item("fallback", st.supervisor.rung.as_str())?;
+        d.set_item("supervisor", st.supervisor.state.as_str())?;
+        d.set_item("admissible", st.supervisor.admissible)?;
+        d.set_item("solve_us", st.solve_us)?;
+        Ok((st.u.as_slice().to_vec(), d))
     }
 
     /// Back to the start.
     fn reset(&mut self) {
-        self.ctrl.reset();
-        self.sup.reset();
-        self.u = Input::zeros();
+        self.inner.reset();
     }
 }
 
@@ -195,7 +178,7 @@ impl Controller {
 fn _mca(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("McaError", m.py().get_type::<McaError>())?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
-    m.add_function(wrap_pyfunction!(model_step, m)?)?;
+    m.add_class::<Model>()?;
     m.add_function(wrap_pyfunction!(reference, m)?)?;
     m.add_class::<Controller>()?;
     Ok(())

@@ -20,9 +20,9 @@ use std::path::Path;
 
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
-use mca_cueing::supervisor::{Request, Supervisor};
+use mca_cueing::supervisor::{Request, Supervisor, SupervisorReport};
 use mca_cueing::washout::ClassicalWashout;
-use mca_cueing::Controller;
+use mca_cueing::{Controller, StepReport};
 use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
 use mca_model::{Input, Output, PlatformModel, State, NU, NX};
 use mca_scenarios::{Scenario, ScenarioParams};
@@ -120,10 +120,109 @@ pub struct McaConfig {
 
 /// A supervised controller (opaque).
 pub struct McaController {
+    inner: Supervised,
+}
+
+/// A supervised controller as `mca run` steps it (the controller behind the supervisor, with the
+/// reference window and the command kept between steps): the C library's `McaController` and the
+/// Python package's `Controller`.
+pub struct Supervised {
     ctrl: Box<dyn Controller>,
     sup: Supervisor,
     window: Vec<Output>,
     u: Input,
+}
+
+/// What a supervised step gives.
+#[derive(Clone, Copy, Debug)]
+pub struct Stepped {
+    /// The command sent.
+    pub u: Input,
+    /// The controller's report.
+    pub report: StepReport,
+    /// The supervisor's report.
+    pub supervisor: SupervisorReport,
+    /// The step's time, us.
+    pub solve_us: f64,
+}
+
+impl Supervised {
+    /// The configuration's controller by name ([`build_controller`]) behind its supervisor.
+    pub fn new(
+        cfg: &Config,
+        kind: &str,
+        mode: Option<&str>,
+        strategy: Option<&str>,
+        qp: Option<&str>,
+        table: Option<&Path>,
+    ) -> Result<Self, (i32, String)> {
+        let ctrl = build_controller(cfg, kind, mode, strategy, qp, table)?;
+        let sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or_else(|| {
+            (
+                MCA_ERR_CONFIG,
+                "the supervisor's braking law does not bring this configuration's platform to rest"
+                    .to_owned(),
+            )
+        })?;
+        Ok(Self {
+            ctrl,
+            sup,
+            window: vec![Output::zeros(); cfg.horizon() + 1],
+            u: Input::zeros(),
+        })
+    }
+
+    /// The most reference samples a step takes (the horizon + 1).
+    pub fn window(&self) -> usize {
+        self.window.len()
+    }
+
+    /// One supervised step from state `x` with the `n` reference samples `sample(0..n)`
+    /// (`[long, lat]`, m/s^2; `1 <= n <=` [`Self::window`], fewer held at the last). Allocates
+    /// nothing but the error's message.
+    pub fn step(
+        &mut self,
+        x: &State,
+        n: usize,
+        sample: impl Fn(usize) -> [f64; 2],
+    ) -> Result<Stepped, (i32, String)> {
+        if n == 0 || n > self.window.len() {
+            return Err((
+                MCA_ERR_ARGUMENT,
+                format!(
+                    "reference samples: {n}, between 1 and {}",
+                    self.window.len()
+                ),
+            ));
+        }
+        for (k, w) in self.window.iter_mut().take(n).enumerate() {
+            let [l, a] = sample(k);
+            *w = Output::new(l, a);
+        }
+        let clock = std::time::Instant::now();
+        let (report, supervisor) = self.sup.step(
+            self.ctrl.as_mut(),
+            x,
+            &self.window[..n],
+            true,
+            Request::None,
+            &mut self.u,
+        );
+        Ok(Stepped {
+            u: self.u,
+            report,
+            supervisor,
+            solve_us: clock.elapsed().as_secs_f64() * 1e6,
+        })
+    }
+
+    /// Back to the start: the controller's warm starts and filters forgotten, the supervisor as
+    /// configured.
+    pub fn reset(&mut self) {
+        self.ctrl.reset();
+        self.sup.reset();
+        self.u = Input::zeros();
+    }
 }
 
 /// A scenario's reference samples (opaque).
@@ -289,20 +388,9 @@ unsafe fn make(
     let strategy = text(strategy, "strategy")?;
     let qp = text(qp, "qp")?;
     let table = text(table_path, "table path")?.map(Path::new);
-    let ctrl = build_controller(cfg, kind, mode, strategy, qp, table)
+    let inner = Supervised::new(cfg, kind, mode, strategy, qp, table)
         .map_err(|(code, msg)| fail(code, msg))?;
-    let sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or_else(|| {
-        fail(
-            MCA_ERR_CONFIG,
-            "the supervisor's braking law does not bring this configuration's platform to rest",
-        )
-    })?;
-    Ok(McaController {
-        ctrl,
-        sup,
-        window: vec![Output::zeros(); cfg.horizon() + 1],
-        u: Input::zeros(),
-    })
+    Ok(McaController { inner })
 }
 
 fn named<'de, T: Deserialize<'de>>(
@@ -399,37 +487,27 @@ pub unsafe extern "C" fn mca_controller_step(
                 "mca_controller_step: a null x, reference or u",
             );
         }
-        if n == 0 || n > c.window.len() {
-            return fail(
-                MCA_ERR_ARGUMENT,
-                format!("reference samples: {n}, between 1 and {}", c.window.len()),
-            );
-        }
         let xs = State::from_column_slice(std::slice::from_raw_parts(x, NX));
-        let r = std::slice::from_raw_parts(reference, 2 * n);
-        for (k, w) in c.window.iter_mut().take(n).enumerate() {
-            *w = Output::new(r[2 * k], r[2 * k + 1]);
-        }
-        let clock = std::time::Instant::now();
-        let (rep, srep) = c.sup.step(
-            c.ctrl.as_mut(),
-            &xs,
-            &c.window[..n],
-            true,
-            Request::None,
-            &mut c.u,
-        );
-        let solve_us = clock.elapsed().as_secs_f64() * 1e6;
-        std::slice::from_raw_parts_mut(u, NU).copy_from_slice(c.u.as_slice());
+        // read only the samples asked for, once n is known to fit the window
+        let r = if n <= c.inner.window() {
+            std::slice::from_raw_parts(reference, 2 * n)
+        } else {
+            &[]
+        };
+        let st = match c.inner.step(&xs, n, |k| [r[2 * k], r[2 * k + 1]]) {
+            Ok(st) => st,
+            Err((code, msg)) => return fail(code, msg),
+        };
+        std::slice::from_raw_parts_mut(u, NU).copy_from_slice(st.u.as_slice());
         if let Some(out) = report.as_mut() {
             *out = McaReport {
-                status: rep.status as i32,
-                iterations: rep.iterations.map_or(-1, |v| v as i32),
-                qp_iterations: rep.qp_iterations.map_or(-1, |v| v as i32),
-                rung: srep.rung.index() as i32,
-                supervisor: srep.state as i32,
-                admissible: i32::from(srep.admissible),
-                solve_us,
+                status: st.report.status as i32,
+                iterations: st.report.iterations.map_or(-1, |v| v as i32),
+                qp_iterations: st.report.qp_iterations.map_or(-1, |v| v as i32),
+                rung: st.supervisor.rung.index() as i32,
+                supervisor: st.supervisor.state as i32,
+                admissible: i32::from(st.supervisor.admissible),
+                solve_us: st.solve_us,
             };
         }
         MCA_OK
@@ -444,9 +522,7 @@ pub unsafe extern "C" fn mca_controller_reset(ctl: *mut McaController) -> i32 {
         let Some(c) = ctl.as_mut() else {
             return fail(MCA_ERR_NULL, "mca_controller_reset: a null controller");
         };
-        c.ctrl.reset();
-        c.sup.reset();
-        c.u = Input::zeros();
+        c.inner.reset();
         MCA_OK
     })
 }
