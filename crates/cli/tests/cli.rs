@@ -884,26 +884,8 @@ fn compare_in_parallel_equals_compare_in_series() {
     };
     let (one, md1) = run("1");
     let (two, md2) = run("2");
-    let header: Vec<&str> = one.lines().next().unwrap().split(',').collect();
-    let timed = [
-        "solve_us_p50",
-        "solve_us_p99",
-        "solve_us_max",
-        "deadline_misses",
-    ];
-    let keep: Vec<usize> = (0..header.len())
-        .filter(|&i| !timed.contains(&header[i]))
-        .collect();
-    let strip = |csv: &str| -> Vec<Vec<String>> {
-        csv.lines()
-            .map(|l| {
-                let v: Vec<&str> = l.split(',').collect();
-                keep.iter().map(|&i| v[i].to_owned()).collect()
-            })
-            .collect()
-    };
     assert_eq!(one.lines().count(), 26);
-    assert_eq!(strip(&one), strip(&two));
+    assert_eq!(untimed(&one), untimed(&two));
     assert!(!md1.contains("in parallel"), "{md1}");
     assert!(
         md2.contains("Step times measured with 2 runs in parallel"),
