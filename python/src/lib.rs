@@ -13,7 +13,9 @@ use pyo3::create_exception;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-create_exception!(_mca, McaError, pyo3::exceptions::PyException);
+// named as `mca.McaError`, where the package exports it, so that an error pickled on a Dask worker
+// is the same class again where it is unpickled
+create_exception!(mca, McaError, pyo3::exceptions::PyException);
 
 fn err(e: impl std::fmt::Display) -> PyErr {
     McaError::new_err(e.to_string())

@@ -40,6 +40,9 @@ def test_sweep_on_a_local_cluster_equals_the_serial_loop(tmp_path):
             Client(c) as client:
         assert len(client.scheduler_info()["workers"]) == 2
         distributed = mca.sweep(todo, client)
+        # a case's error comes back from its worker as the McaError it raised there
+        with pytest.raises(mca.McaError, match="cannot open"):
+            mca.sweep([{"scenario": f"drive:{tmp_path}/no-such-log.csv", "mode": "rti"}], client)
     assert len(serial) == len(distributed) == 6
     for a, b in zip(serial, distributed):
         assert untimed(a) == untimed(b)
