@@ -34,7 +34,7 @@ def untimed(summary):
 
 def test_sweep_on_a_local_cluster_equals_the_serial_loop(tmp_path):
     logs = drive_logs(tmp_path)
-    todo = sweep.cases(logs, [0.5, 1.0], mode="rti", strategy="shift")
+    todo = sweep.cases(logs, [("perception.scale", [0.5, 1.0])], mode="rti", strategy="shift")
     serial = mca.sweep(todo)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as c, \
             Client(c) as client:
@@ -59,13 +59,25 @@ def test_the_sweep_script_writes_the_same_table_on_both_schedulers(tmp_path):
     for scheduler in ("serial", "local"):
         out = tmp_path / f"{scheduler}.csv"
         assert sweep.main(["--logs", str(tmp_path / "log-*.csv"), "--scales", "0.5,1", "--mode", "rti",
+                           "--vary", "cost.w_f=[1,1];[1,4]",
                            "--scheduler", scheduler, "--workers", "2", "--out", str(out)]) == 0
         with open(out) as f:
             tables[scheduler] = [{k: v for k, v in r.items() if k not in sweep.TIMED} for r in csv.DictReader(f)]
     assert tables["serial"] == tables["local"]
-    assert [(r["scenario"], r["scale"]) for r in tables["serial"]] == [
-        (f"drive:{logs[0]}", "0.5"), (f"drive:{logs[0]}", "1.0"),
-        (f"drive:{logs[1]}", "0.5"), (f"drive:{logs[1]}", "1.0")]
+    rows = tables["serial"]
+    assert [(r["scenario"], r["perception.scale"], r["cost.w_f"]) for r in rows] == [
+        (f"drive:{log}", s, w) for log in logs for s in ("0.5", "1.0") for w in ("[1, 1]", "[1, 4]")]
+    # the weight reached the cost: a heavier lateral weight, a smaller lateral error
+    for a, b in zip(rows[0::2], rows[1::2]):
+        assert float(b["rmse_lat"]) < float(a["rmse_lat"]), (a, b)
+
+
+def test_a_bad_vary_is_refused_naming_it():
+    with pytest.raises(ValueError, match="expected SECTION.KEY"):
+        sweep.parse_vary("scale=1")
+    with pytest.raises(ValueError, match="not JSON"):
+        sweep.parse_vary("cost.w_f=[1,")
+    assert sweep.parse_vary("cost.w_f=[1,2];[3,4]") == ("cost.w_f", [[1, 2], [3, 4]])
 
 
 def test_a_bad_case_raises_with_its_message():
