@@ -888,7 +888,7 @@ fn compare_in_parallel_equals_compare_in_series() {
     assert_eq!(untimed(&one), untimed(&two));
     assert!(!md1.contains("in parallel"), "{md1}");
     assert!(
-        md2.contains("Step times measured with 2 runs in parallel"),
+        md2.contains("Step times measured with up to 2 runs in parallel"),
         "{md2}"
     );
 }
