@@ -292,6 +292,11 @@ pub struct RiccatiIpm<
     tr: Transitions<NX, NU>,
     scratch: riccati::Scratch<NX, NU>,
     solution: QpSolution<NX, NZ>,
+    /// Multipliers by slot and transition multipliers to start the next solve from, with
+    /// the floor that keeps them and the slacks inside (see [`Self::set_duals`]).
+    warm_lam: Vec<[f64; MAX_SIDES]>,
+    warm_pi: Vec<VecX<NX>>,
+    warm_floor: Option<f64>,
 }
 
 /// Which side vector [`StageWork::net`] sums.
@@ -402,7 +407,23 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             tr: Transitions::new(a, b),
             scratch: riccati::Scratch::new(),
             solution: QpSolution::zeros(n),
+            warm_lam: vec![[0.0; MAX_SIDES]; n + 1],
+            warm_pi: vec![VecX::<NX>::zeros(); n + 1],
+            warm_floor: None,
         }
+    }
+
+    /// Starts the next solve (only the next) from these multipliers (by the QP's slot) and
+    /// transition multipliers, each multiplier and slack kept at least `floor` (a point on the
+    /// boundary cannot move). Stages beyond the given slices start cold.
+    pub fn set_duals(&mut self, lam: &[[f64; MAX_SIDES]], pi: &[VecX<NX>], floor: f64) {
+        for (w, l) in self.warm_lam.iter_mut().zip(lam) {
+            *w = *l;
+        }
+        for (w, p) in self.warm_pi.iter_mut().zip(pi) {
+            *w = *p;
+        }
+        self.warm_floor = (floor > 0.0 && floor.is_finite()).then_some(floor);
     }
 
     /// Horizon this workspace was made for.
@@ -618,6 +639,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
 
     fn initialise(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.horizon();
+        let warm = self.warm_floor.take();
         for k in 0..=n {
             let st = &qp.stages[k];
             let w = &mut self.work[k];
@@ -629,6 +651,31 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             }
             w.pi.fill(0.0);
             w.load_sides(st, qp.rho_l1, qp.rho_l2);
+            if let Some(d) = warm {
+                // a start is not trusted: entries not finite start cold, multipliers stay
+                // below the level that reads as divergence (an infeasible QP)
+                let cap = self.settings.infeasible_multiplier.sqrt().max(d);
+                w.pi = self.warm_pi[k].map(|v| if v.is_finite() { v } else { 0.0 });
+                for i in 0..w.n_sides {
+                    let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
+                    let lam = self.warm_lam[k][w.slot[i] as usize];
+                    w.lam[i] = if lam.is_finite() {
+                        lam.clamp(d, cap)
+                    } else {
+                        1.0
+                    };
+                    if w.soft[i] {
+                        w.xi[i] = v.max(0.0) + d;
+                        w.t[i] = w.xi[i] - v;
+                        w.nu[i] = (w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i]).clamp(d, cap);
+                    } else {
+                        w.xi[i] = 0.0;
+                        w.nu[i] = 0.0;
+                        w.t[i] = (-v).max(d);
+                    }
+                }
+                continue;
+            }
             for i in 0..w.n_sides {
                 let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
                 // Starting point: a soft row's slack barely positive and its bound multiplier

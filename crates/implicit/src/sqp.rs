@@ -74,6 +74,13 @@ pub struct NmpcSettings {
     pub rti_circle_tol_m: f64,
     /// The active-set QP solver's settings.
     pub active: ActiveSetSettings,
+    /// The interior-point QP of a later SQP iteration of one solve starts from the last QP's
+    /// multipliers, each multiplier and slack kept at least this (0: every QP starts cold).
+    /// docs/decisions.md D31.
+    pub qp_dual_warm_floor: f64,
+    /// ... where the iterate's scaled KKT residual is at most this (far from a solution the
+    /// last multipliers mislead the interior point more than a cold start does).
+    pub qp_dual_warm_kkt: f64,
 }
 
 impl Default for NmpcSettings {
@@ -155,6 +162,9 @@ impl NmpcSettings {
             rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
             rti_circle_tol_m: n.rti_circle_tol_m,
             active: ActiveSetSettings::default(),
+            // solver constants, measured (docs/decisions.md D31)
+            qp_dual_warm_floor: 1e-6,
+            qp_dual_warm_kkt: 1e-2,
         }
     }
 
@@ -202,6 +212,20 @@ impl NmpcSettings {
         }
         if self.rti_max_iterations == 0 {
             return bad("rti_max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.qp_dual_warm_floor >= 0.0 && self.qp_dual_warm_floor.is_finite()) {
+            return bad(
+                "qp_dual_warm_floor",
+                self.qp_dual_warm_floor,
+                "must not be negative",
+            );
+        }
+        if self.qp_dual_warm_kkt.is_nan() || self.qp_dual_warm_kkt < 0.0 {
+            return bad(
+                "qp_dual_warm_kkt",
+                self.qp_dual_warm_kkt,
+                "must not be negative",
+            );
         }
         if !(self.rti_circle_tol_m >= 0.0 && self.rti_circle_tol_m.is_finite()) {
             return bad(
@@ -952,11 +976,24 @@ impl NmpcSolver {
         let status = match qr {
             Some(r) => r.status,
             None => {
-                for k in 0..=self.horizon() {
-                    self.ipm.set_primal(k, &VecZ::zeros());
-                }
-                let r = self.ipm.solve(&self.qp, deadline);
+                // a later QP of one solve, near a solution: from the last QP's multipliers
+                // (docs/decisions.md D31)
+                let warm = self.duals_valid
+                    && self.settings.qp_dual_warm_floor > 0.0
+                    && report.iterations > 0
+                    && report.kkt.max() <= self.settings.qp_dual_warm_kkt;
+                let mut r = self.solve_ipm(warm, deadline);
                 report.qp_iterations += r.iterations;
+                if warm
+                    && matches!(
+                        r.status,
+                        QpStatus::MaxIterations | QpStatus::Infeasible | QpStatus::NonFinite
+                    )
+                {
+                    // the warm start never costs a QP that a cold start solves
+                    r = self.solve_ipm(false, deadline);
+                    report.qp_iterations += r.iterations;
+                }
                 r.status
             }
         };
@@ -970,6 +1007,20 @@ impl NmpcSolver {
             self.step_pi.copy_from_slice(&sol.pi);
         }
         status
+    }
+
+    /// One interior-point solve of `self.qp` from a zero step, its duals from the iterate's
+    /// multipliers where `warm` (each kept at least [`NmpcSettings::qp_dual_warm_floor`]), else
+    /// from the solver's cold start.
+    fn solve_ipm(&mut self, warm: bool, deadline: Option<Instant>) -> crate::qp::QpInfo {
+        for k in 0..=self.horizon() {
+            self.ipm.set_primal(k, &VecZ::zeros());
+        }
+        if warm {
+            self.ipm
+                .set_duals(&self.lam, &self.pi, self.settings.qp_dual_warm_floor);
+        }
+        self.ipm.solve(&self.qp, deadline)
     }
 
     /// The line search of `sqp` mode along [`Self::step`]: the full step, then (where the

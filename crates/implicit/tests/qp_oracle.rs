@@ -87,3 +87,82 @@ fn infeasible_problem_is_detected() {
 fn degenerate_case_at_the_accuracy_limit() {
     check(5_517_634_010_490_801_484, 8, true, 10).unwrap();
 }
+
+/// A solve started from given multipliers (`RiccatiIpm::set_duals`, the SQP's later QPs,
+/// docs/decisions.md D31) reaches Clarabel's solution from every start: the duals of the QP's
+/// own solution, of a perturbed QP's solution, and starts that are no guess at all (zeros,
+/// huge, negative, not finite); and from its own solution it needs fewer iterations than cold.
+fn warm_check(seed: u64, soft: bool) -> Result<(), TestCaseError> {
+    let n = 8;
+    let qp = feasible_qp(seed, n, soft, 6);
+    let (cold, _) = solve_ipm(&qp);
+    let mut ipm = <RiccatiIpm>::new(n, &qp.a, &qp.bm, tight());
+    let _ = ipm.solve(&qp, None);
+    // the SQP's QPs are in step form: near a solution the zero step is nearly optimal; here the
+    // primal start is the solution the duals come from
+    let own = (
+        ipm.solution().z.clone(),
+        ipm.solution().lambda.clone(),
+        ipm.solution().pi.clone(),
+    );
+    // a neighbouring QP (the next SQP iteration's): gradients moved by a tenth
+    let mut near = qp.clone();
+    for st in near.stages.iter_mut() {
+        st.g *= 1.1;
+    }
+    let _ = ipm.solve(&near, None);
+    let neighbour = (
+        ipm.solution().z.clone(),
+        ipm.solution().lambda.clone(),
+        ipm.solution().pi.clone(),
+    );
+    let junk = |v: f64| {
+        (
+            vec![VecZ::zeros(); n + 1],
+            vec![[v; mca_implicit::qp::MAX_SIDES]; n + 1],
+            vec![mca_model::State::repeat(v); n + 1],
+        )
+    };
+    let starts = [
+        ("own", own.clone()),
+        ("neighbour", neighbour),
+        ("zeros", junk(0.0)),
+        ("huge", junk(1e12)),
+        ("negative", junk(-5.0)),
+        ("nan", junk(f64::NAN)),
+    ];
+    for (what, (z0, lam, pi)) in starts {
+        for (k, z) in z0.iter().enumerate() {
+            ipm.set_primal(k, z);
+        }
+        ipm.set_duals(&lam, &pi, 1e-6);
+        let rep = ipm.solve(&qp, None);
+        let z: Vec<VecZ> = (0..=n).map(|k| ipm.solution().z[k]).collect();
+        check_against_clarabel(&qp, &rep, &z, 1e-6)
+            .map_err(|e| TestCaseError::fail(format!("start {what}: {e}")))?;
+        if what == "own" {
+            prop_assert!(
+                rep.iterations < cold.iterations,
+                "from its own duals {} iterations, cold {}",
+                rep.iterations,
+                cold.iterations
+            );
+        }
+    }
+    // the warm start is for one solve: the next starts cold again
+    for k in 0..=n {
+        ipm.set_primal(k, &VecZ::zeros());
+    }
+    let again = ipm.solve(&qp, None);
+    prop_assert_eq!(again.iterations, cold.iterations);
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+
+    #[test]
+    fn warm_started_solves_equal_clarabel(seed in any::<u64>(), soft in any::<bool>()) {
+        warm_check(seed, soft)?;
+    }
+}

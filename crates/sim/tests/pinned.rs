@@ -126,22 +126,22 @@ fn warm_start_iterations(strategy: WarmStart, want: f64) {
 
 #[test]
 fn warm_start_cold_is_kept() {
-    warm_start_iterations(WarmStart::Cold, 5.941); // was 10.7565
+    warm_start_iterations(WarmStart::Cold, 5.951); // was 10.7565, 5.941 before D31
 }
 
 #[test]
 fn warm_start_hold_first_is_kept() {
-    warm_start_iterations(WarmStart::HoldFirst, 6.16); // was 8.983
+    warm_start_iterations(WarmStart::HoldFirst, 6.167); // was 8.983, 6.16 before D31
 }
 
 #[test]
 fn warm_start_hybrid_all_is_kept() {
-    warm_start_iterations(WarmStart::HybridAll, 5.632); // was 6.4645
+    warm_start_iterations(WarmStart::HybridAll, 5.6385); // was 6.4645, 5.632 before D31
 }
 
 #[test]
 fn warm_start_shift_is_kept() {
-    warm_start_iterations(WarmStart::Shift, 2.6005); // was 2.4735
+    warm_start_iterations(WarmStart::Shift, 2.6045); // was 2.4735, 2.6005 before D31
 }
 
 #[test]
@@ -175,7 +175,10 @@ const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
 // re-pinned with the SQP's globalisation (docs/decisions.md D26): sqp IPM was (0.191994139,
 // 0.203506620, 2.4735, 19.975), active set (0.191994073, 0.203506802, 2.485, 5.6665), hybrid-first
 // (0.191991137, 0.203508569, 6.28, 54.7935)
-const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994145, 0.203506605, 2.6005, 20.9805);
+// re-pinned when the interior point's later QPs of one solve started from the last QP's
+// multipliers (docs/decisions.md D31): sqp IPM was (0.191994145, 0.203506605, 2.6005, 20.9805),
+// hybrid-first (0.191994185, 0.203506531, 5.563, 49.629); the active set's figures did not move
+const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994103, 0.203506674, 2.6045, 17.2815);
 const PIN_SQP_AS: (f64, f64, f64, f64) = (0.191994073, 0.203506798, 2.6805, 5.8635);
-const PIN_HYBRID_FIRST_SQP: (f64, f64, f64, f64) = (0.191994185, 0.203506531, 5.563, 49.629);
+const PIN_HYBRID_FIRST_SQP: (f64, f64, f64, f64) = (0.191994035, 0.203506811, 5.5685, 43.6205);
 const PIN_HYBRID_MISSES: usize = 0;
