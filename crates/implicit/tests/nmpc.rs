@@ -377,8 +377,9 @@ fn solve_case(
 /// each converges within 50 iterations from its recorded guess, with either QP solver; the
 /// solution meets the OCP's optimality conditions checked independently (finite-difference
 /// stationarity, complementarity, no soft side left violated at its kink, every soft side
-/// violated beyond the tolerance at the penalty's slope), and a cold start reaches the same
-/// solution (cost to 1e-6 relative, inputs to 1e-5 of their bounds).
+/// violated beyond the tolerance at the penalty's slope), and a cold start solved to a 100 times
+/// tighter tolerance reaches the same solution (cost to 1e-6 relative, inputs to 1e-5 of their
+/// bounds).
 #[test]
 fn stalled_steps_converge() {
     let cases = stall_cases();
@@ -419,9 +420,18 @@ fn stalled_steps_converge() {
                 "{what}: a violated soft side's multiplier off by {m:e}"
             );
             if qp == QpSolverKind::Ipm && c.hold.is_some() {
-                // the same solution from a cold start
+                // the same solution from a cold start, solved 100 times tighter (a reference:
+                // at the default 1e-6 two solves may end 1e-5 apart along the flat directions
+                // of the inputs, as one case did when the later QPs' start changed, D31; at
+                // 1e-8 every case is within 1.1e-6 of it; 1e-9 is below what rounding lets
+                // the KKT test reach)
                 let (cost, u) = (rep.cost, s.inputs().to_vec());
                 let mut t = solver(Mode::Sqp);
+                t.set_settings(NmpcSettings {
+                    tol: 1e-8,
+                    ..*t.settings()
+                })
+                .unwrap();
                 t.warm_start(&c.x0, Guess::Cold);
                 let rt = t.solve(&c.x0, &c.window);
                 assert_eq!(rt.status, SolveStatus::Converged, "{what} cold: {rt:?}");
