@@ -415,13 +415,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
 
     /// Starts the next solve (only the next) from these multipliers (by the QP's slot) and
     /// transition multipliers, each multiplier and slack kept at least `floor` (a point on the
-    /// boundary cannot move). Stages beyond the given slices start cold.
+    /// boundary cannot move). An entry that is not finite, and every entry of a stage beyond the
+    /// given slices, starts from a row multiplier of 1 and a transition multiplier of 0.
     pub fn set_duals(&mut self, lam: &[[f64; MAX_SIDES]], pi: &[VecX<NX>], floor: f64) {
-        for (w, l) in self.warm_lam.iter_mut().zip(lam) {
-            *w = *l;
+        for (k, w) in self.warm_lam.iter_mut().enumerate() {
+            *w = lam.get(k).copied().unwrap_or([f64::NAN; MAX_SIDES]);
         }
-        for (w, p) in self.warm_pi.iter_mut().zip(pi) {
-            *w = *p;
+        for (k, w) in self.warm_pi.iter_mut().enumerate() {
+            *w = pi.get(k).copied().unwrap_or(VecX::<NX>::repeat(f64::NAN));
         }
         self.warm_floor = (floor > 0.0 && floor.is_finite()).then_some(floor);
     }

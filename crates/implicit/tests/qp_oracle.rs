@@ -90,8 +90,9 @@ fn degenerate_case_at_the_accuracy_limit() {
 
 /// A solve started from given multipliers (`RiccatiIpm::set_duals`, the SQP's later QPs,
 /// docs/decisions.md D31) reaches Clarabel's solution from every start: the duals of the QP's
-/// own solution, of a perturbed QP's solution, and starts that are no guess at all (zeros,
-/// huge, negative, not finite); and from its own solution it needs fewer iterations than cold.
+/// own solution, of a perturbed QP's solution, of only its first stages, and starts that are no
+/// guess at all (zeros, huge, negative, not finite); and from its own solution it needs fewer
+/// iterations than cold.
 fn warm_check(seed: u64, soft: bool) -> Result<(), TestCaseError> {
     let n = 8;
     let qp = feasible_qp(seed, n, soft, 6);
@@ -123,8 +124,15 @@ fn warm_check(seed: u64, soft: bool) -> Result<(), TestCaseError> {
             vec![mca_model::State::repeat(v); n + 1],
         )
     };
+    // duals of the first three stages only: the rest start from the default multipliers
+    let short = (
+        vec![VecZ::zeros(); n + 1],
+        own.1[..3].to_vec(),
+        own.2[..3].to_vec(),
+    );
     let starts = [
         ("own", own.clone()),
+        ("short", short),
         ("neighbour", neighbour),
         ("zeros", junk(0.0)),
         ("huge", junk(1e12)),
