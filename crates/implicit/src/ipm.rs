@@ -641,6 +641,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     fn initialise(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.horizon();
         let warm = self.warm_floor.take();
+        let (floor, pad, cap) = match warm {
+            Some(d) => (d, d, self.settings.infeasible_multiplier.sqrt().max(d)),
+            None => (1.0, 1e-2, f64::INFINITY),
+        };
         for k in 0..=n {
             let st = &qp.stages[k];
             let w = &mut self.work[k];
@@ -652,45 +656,31 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             }
             w.pi.fill(0.0);
             w.load_sides(st, qp.rho_l1, qp.rho_l2);
-            if let Some(d) = warm {
-                // a start is not trusted: entries not finite start cold, multipliers stay
-                // below the level that reads as divergence (an infeasible QP)
-                let cap = self.settings.infeasible_multiplier.sqrt().max(d);
+            // Starting point: a soft row's slack barely positive (`pad`) and its bound
+            // multiplier `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish; with
+            // `nu = 1` the first iterations only grow `nu` (docs/decisions.md D9). Cold: every
+            // multiplier 1, slacks and `nu` at least 1. Warm (D31): the given multipliers, not
+            // trusted: an entry not finite starts at 1, each multiplier and slack kept at least
+            // the floor and below the level that reads as divergence (an infeasible QP).
+            if warm.is_some() {
                 w.pi = self.warm_pi[k].map(|v| if v.is_finite() { v } else { 0.0 });
-                for i in 0..w.n_sides {
-                    let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
-                    let lam = self.warm_lam[k][w.slot[i] as usize];
-                    w.lam[i] = if lam.is_finite() {
-                        lam.clamp(d, cap)
-                    } else {
-                        1.0
-                    };
-                    if w.soft[i] {
-                        w.xi[i] = v.max(0.0) + d;
-                        w.t[i] = w.xi[i] - v;
-                        w.nu[i] = (w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i]).clamp(d, cap);
-                    } else {
-                        w.xi[i] = 0.0;
-                        w.nu[i] = 0.0;
-                        w.t[i] = (-v).max(d);
-                    }
-                }
-                continue;
             }
             for i in 0..w.n_sides {
                 let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
-                // Starting point: a soft row's slack barely positive and its bound multiplier
-                // `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish; with
-                // `nu = 1` the first iterations only grow `nu` (docs/decisions.md D9).
-                w.lam[i] = 1.0;
+                let given = self.warm_lam[k][w.slot[i] as usize];
+                w.lam[i] = if warm.is_some() && given.is_finite() {
+                    given.max(floor).min(cap)
+                } else {
+                    1.0
+                };
                 if w.soft[i] {
-                    w.xi[i] = v.max(0.0) + 1e-2;
+                    w.xi[i] = v.max(0.0) + pad;
                     w.t[i] = w.xi[i] - v;
-                    w.nu[i] = (w.r1[i] + w.r2[i] * w.xi[i] - 1.0).max(1.0);
+                    w.nu[i] = (w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i]).max(floor).min(cap);
                 } else {
                     w.xi[i] = 0.0;
                     w.nu[i] = 0.0;
-                    w.t[i] = (-v).max(1.0);
+                    w.t[i] = (-v).max(floor);
                 }
             }
         }
