@@ -52,10 +52,13 @@ pub fn make_controller(args: &ControllerArgs, cfg: &Config) -> CliResult<Box<dyn
                 settings.qp_solver = q;
             }
             if let Some(ms) = args.time_budget_ms {
-                if !(ms.is_finite() && ms >= 0.0) {
-                    return Err(
-                        format!("--time-budget-ms {ms}: must be a non-negative number").into(),
-                    );
+                let max = mca_implicit::config::MAX_TIME_BUDGET_MS;
+                if !(ms.is_finite() && (0.0..=max).contains(&ms)) {
+                    return Err(format!(
+                        "--time-budget-ms {}: must be a number of ms between 0 and {max}",
+                        mca_model::config::num(ms)
+                    )
+                    .into());
                 }
                 settings.time_budget = (ms > 0.0).then(|| Duration::from_secs_f64(ms * 1e-3));
             }

@@ -134,6 +134,10 @@ impl Default for NmpcConfig {
 /// solver's memory grows linearly with it).
 pub const MAX_HORIZON: i64 = 1000;
 
+/// The largest time budget of one solve, ms (an hour: a budget is meant for a step of
+/// milliseconds; beyond this a duration of it no longer fits a clock's arithmetic).
+pub const MAX_TIME_BUDGET_MS: f64 = 3.6e6;
+
 impl NmpcConfig {
     /// The horizon as a count (validated positive).
     pub fn horizon(&self) -> usize {
@@ -183,7 +187,13 @@ impl NmpcConfig {
         check_key!(non_negative, "nmpc": self.rti_circle_tol_m)?;
         check_key!(positive, "nmpc": self.soft_l1)?;
         check_key!(non_negative, "nmpc": self.soft_l2)?;
-        check_key!(non_negative, "nmpc": self.time_budget_ms)?;
+        check_key!(
+            in_range,
+            "nmpc": self.time_budget_ms,
+            0.0,
+            MAX_TIME_BUDGET_MS,
+            "ms"
+        )?;
         Ok(())
     }
 }

@@ -103,6 +103,43 @@ impl Default for QpBound {
     }
 }
 
+// `with_nnz!` has an arm for each entry count up to the capacity
+const _: () = assert!(MAX_ROW_NNZ == 6, "with_nnz! covers 1 to 6 entries");
+
+/// Runs `$body` with the const `$n` equal to the row's entry count `$nnz` (1 to
+/// [`MAX_ROW_NNZ`]); `$empty` for none.
+macro_rules! with_nnz {
+    ($nnz:expr, $n:ident, $body:expr, $empty:expr) => {
+        match $nnz {
+            1 => {
+                const $n: usize = 1;
+                $body
+            }
+            2 => {
+                const $n: usize = 2;
+                $body
+            }
+            3 => {
+                const $n: usize = 3;
+                $body
+            }
+            4 => {
+                const $n: usize = 4;
+                $body
+            }
+            5 => {
+                const $n: usize = 5;
+                $body
+            }
+            6 => {
+                const $n: usize = MAX_ROW_NNZ;
+                $body
+            }
+            _ => $empty,
+        }
+    };
+}
+
 /// One sparse two-sided row `lower <= c' z <= upper` (an infinite end is absent).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpRow {
@@ -175,33 +212,53 @@ impl QpRow {
     /// `c' z`.
     #[inline]
     pub fn dot<const NZ: usize>(&self, z: &VecZ<NZ>) -> f64 {
-        let mut s = 0.0;
-        for j in 0..self.nnz as usize {
-            s += self.coef[j] * z[self.idx[j] as usize];
-        }
-        s
+        with_nnz!(self.nnz, N, self.dot_n::<N, NZ>(z), 0.0)
     }
 
     /// `out += a c`.
     #[inline]
     pub fn axpy<const NZ: usize>(&self, a: f64, out: &mut VecZ<NZ>) {
-        for j in 0..self.nnz as usize {
+        with_nnz!(self.nnz, N, self.axpy_n::<N, NZ>(a, out), ())
+    }
+
+    /// `m += w c c'`.
+    #[inline]
+    pub(crate) fn add_outer<const NZ: usize>(&self, w: f64, m: &mut MatZ<NZ>) {
+        with_nnz!(self.nnz, N, self.add_outer_n::<N, NZ>(w, m), ())
+    }
+
+    // The kernels for a row of exactly `N` entries: loops of a constant trip count, unrolled
+    // by the compiler. A loop over `nnz` entries, whose count changes from row to row,
+    // mispredicts its exit on nearly every row; those mispredictions were a fifth of the
+    // IPM's step time (docs/decisions.md D32).
+    #[inline(always)]
+    fn dot_n<const N: usize, const NZ: usize>(&self, z: &VecZ<NZ>) -> f64 {
+        let mut s = 0.0;
+        for j in 0..N {
+            s += self.coef[j] * z[self.idx[j] as usize];
+        }
+        s
+    }
+
+    #[inline(always)]
+    fn axpy_n<const N: usize, const NZ: usize>(&self, a: f64, out: &mut VecZ<NZ>) {
+        for j in 0..N {
             out[self.idx[j] as usize] += a * self.coef[j];
         }
     }
 
-    #[inline]
-    pub(crate) fn add_outer<const NZ: usize>(&self, w: f64, m: &mut MatZ<NZ>) {
-        let n = self.nnz as usize;
-        for a in 0..n {
+    #[inline(always)]
+    fn add_outer_n<const N: usize, const NZ: usize>(&self, w: f64, m: &mut MatZ<NZ>) {
+        for a in 0..N {
             let ia = self.idx[a] as usize;
             let ca = w * self.coef[a];
-            for b in 0..n {
+            for b in 0..N {
                 m[(ia, self.idx[b] as usize)] += ca * self.coef[b];
             }
         }
     }
 }
+
 
 /// One side of a stage's constraint, as the solvers see it: `sign c' z <= ub`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -288,12 +345,16 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
         self.n_rows = 0;
     }
 
-    /// Appends a row; returns false when the stage is full, an index lies outside `z` or the
+    /// Appends a row; returns false when the stage is full, the row's entry count exceeds
+    /// [`MAX_ROW_NNZ`] (its fields are public), an index lies outside `z` or the
     /// penalty weight is not positive and finite (the NMPC's rows are written by their layout,
     /// checked against the capacity at set-up; this is for hand-made QPs).
     #[must_use = "a full stage drops the row"]
     pub fn push_row(&mut self, r: QpRow) -> bool {
-        let inside = r.idx[..r.nnz as usize].iter().all(|&i| (i as usize) < NZ);
+        let inside = r
+            .idx
+            .get(..r.nnz as usize)
+            .is_some_and(|ix| ix.iter().all(|&i| (i as usize) < NZ));
         if self.n_rows < MAX_ROWS && inside && usable_weight(r.weight) {
             self.rows[self.n_rows] = r;
             self.n_rows += 1;
@@ -680,6 +741,37 @@ pub(crate) fn stationarity<const NX: usize, const NU: usize, const NZ: usize>(
 mod tests {
     use super::*;
     use mca_model::{NU, NX};
+
+    #[test]
+    fn row_kernels_equal_the_dense_row_for_every_entry_count() {
+        // rows of 0 to MAX_ROW_NNZ entries (repeated indices too) against the dense normal
+        let z = VecZ::<NZ>::from_fn(|i, _| 0.3 * (i as f64 + 1.0).sin());
+        for n in 0..=MAX_ROW_NNZ {
+            let entries: Vec<(usize, f64)> = (0..n)
+                .map(|j| ((5 * j + 3) % (NZ - 2), 1.0 + 0.25 * j as f64 - 0.1 * (j * j) as f64))
+                .collect();
+            let row = QpRow::new(&entries, -1.0, 1.0, true);
+            assert_eq!(row.nnz as usize, n);
+            let mut c = VecZ::<NZ>::zeros();
+            for &(i, v) in &entries {
+                c[i] += v;
+            }
+            assert!((row.dot(&z) - c.dot(&z)).abs() < 1e-14, "dot, {n} entries");
+            let mut out = z;
+            row.axpy(-0.7, &mut out);
+            assert!((out - (z - 0.7 * c)).amax() < 1e-14, "axpy, {n} entries");
+            let mut m = MatZ::<NZ>::identity();
+            row.add_outer(2.5, &mut m);
+            let want = MatZ::<NZ>::identity() + 2.5 * c * c.transpose();
+            assert!((m - want).amax() < 1e-13, "outer product, {n} entries");
+        }
+        // a row whose count was set beyond the capacity (the fields are public) is refused
+        let bad = QpRow {
+            nnz: MAX_ROW_NNZ as u8 + 1,
+            ..QpRow::new(&[(1, 1.0)], 0.0, 1.0, false)
+        };
+        assert!(!<QpStage>::default().push_row(bad));
+    }
 
     #[test]
     fn a_qp_is_checked_when_it_is_made() {

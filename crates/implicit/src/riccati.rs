@@ -65,12 +65,14 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
         let o = out.as_mut_slice();
         o.fill(0.0);
         let x = x.as_slice();
-        for j in 0..D {
-            let (xc, oc) = (&x[j * R..j * R + R], &mut o[j * C..j * C + C]);
-            for &(k, i, v) in &self.nz {
-                // SAFETY: k < R and i < C for every entry (see the type's docs)
+        // the entries outside, the D columns inside: a loop of a constant trip count, unrolled,
+        // where a loop over the entries per column mispredicted its exit on every column (a
+        // tenth of the factorisation's time). Each output sums its terms in the same order.
+        for &(k, i, v) in &self.nz {
+            for j in 0..D {
+                // SAFETY: k < R and i < C for every entry (see the type's docs), j < D
                 unsafe {
-                    *oc.get_unchecked_mut(i) += v * xc.get_unchecked(k);
+                    *o.get_unchecked_mut(j * C + i) += v * x.get_unchecked(j * R + k);
                 }
             }
         }

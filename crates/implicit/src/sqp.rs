@@ -151,8 +151,10 @@ impl NmpcSettings {
             armijo: 1e-4,
             max_backtracks: 30,
             max_corrections: 4,
+            // validated to at most MAX_TIME_BUDGET_MS; beyond a Duration's range: no budget
             time_budget: (n.time_budget_ms > 0.0)
-                .then(|| Duration::from_secs_f64(n.time_budget_ms * 1e-3)),
+                .then(|| Duration::try_from_secs_f64(n.time_budget_ms * 1e-3).ok())
+                .flatten(),
             qp: IpmSettings {
                 max_iterations: n.qp_max_iterations.clamp(1, u32::MAX as i64) as u32,
                 ..IpmSettings::default()

@@ -26,8 +26,13 @@ fn stop_flag() -> CliResult<Arc<AtomicBool>> {
 fn duration_arg(d: Option<f64>) -> CliResult<Option<Duration>> {
     match d {
         None => Ok(None),
-        Some(s) if s.is_finite() && s > 0.0 => Ok(Some(Duration::from_secs_f64(s))),
-        Some(s) => Err(format!("--duration {s}: must be a positive number of seconds").into()),
+        // the bound of `serve.duration_s`
+        Some(s) if s.is_finite() && s > 0.0 && s <= 1e7 => Ok(Some(Duration::from_secs_f64(s))),
+        Some(s) => Err(format!(
+            "--duration {}: must be a positive number of seconds, at most 1e7",
+            mca_model::config::num(s)
+        )
+        .into()),
     }
 }
 
@@ -190,6 +195,7 @@ pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
         .listen
         .parse()
         .map_err(|_| format!("--listen {}: not an IP address with a port", a.listen))?;
+    let duration = duration_arg(a.duration)?;
     let hex = Hexapod::new(&cfg.hexapod)?;
     let m = MotionComputer::new(&hex, &cfg.emulator, &cfg.motion_computer)?;
     let stop = stop_flag()?;
@@ -202,7 +208,7 @@ pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
         protocol: a.protocol,
         host: a.host,
         out: &a.out,
-        duration: duration_arg(a.duration)?,
+        duration,
         verbose: true,
     };
     let s = mca_rt::machine::run_machine(m, &setup, &stop)?;
