@@ -518,6 +518,11 @@ fn configurations_and_sizes_that_could_hurt_are_refused() {
         (cfg("ts.toml", "[platform]\nts_s = 1e-300\n"), "1e-300"),
         (cfg("n.toml", "[nmpc]\nhorizon = 100000\n"), "at most 1000"),
         (cfg("wf.toml", "[cost]\nw_f = [1, 2, 3]\n"), "exactly 2"),
+        // a budget beyond a clock's range panicked in the conversion to a duration
+        (
+            cfg("budget.toml", "[nmpc]\ntime_budget_ms = 1e308\n"),
+            "nmpc.time_budget_ms",
+        ),
     ];
     for (p, want) in &cases {
         let e = refused(&["run", "--config", p]);
@@ -541,6 +546,10 @@ fn configurations_and_sizes_that_could_hurt_are_refused() {
     assert!(e.contains("huge-track.csv") && e.contains("points"), "{e}");
     let e = refused(&["soak", "--hours", "1e9"]);
     assert!(e.contains("--hours"), "{e}");
+    let e = refused(&["run", "--time-budget-ms", "1e308", "--duration", "0.1"]);
+    assert!(e.contains("--time-budget-ms 1e308"), "{e}");
+    let e = refused(&["emulator", "--duration", "1e300"]);
+    assert!(e.contains("--duration 1e300"), "{e}");
 }
 
 #[test]
