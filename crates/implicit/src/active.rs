@@ -486,7 +486,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         // the starting working set, its dependent rows left out
         for k in 0..=n {
             for i in 0..qp.stages[k].n_side_slots() {
-                if self.start[k][i] && self.try_append(qp, k, i).is_err() {
+                // a side of the last working set may be absent from this QP (left out as
+                // unreachable, crate::reach): only present sides enter
+                let present = qp.stages[k].side(i).is_some();
+                if self.start[k][i] && present && self.try_append(qp, k, i).is_err() {
                     return report;
                 }
             }

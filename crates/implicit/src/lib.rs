@@ -32,6 +32,7 @@ pub mod ocp;
 #[cfg(feature = "oracle")]
 pub mod oracle;
 pub mod qp;
+pub mod reach;
 mod riccati;
 pub mod sqp;
 
@@ -40,6 +41,7 @@ pub use config::{Mode, NmpcConfig, QpSolverKind, ReferenceMode, MAX_HORIZON};
 pub use ipm::{IpmSettings, RiccatiIpm};
 pub use ocp::{NmpcProblem, RowKind, RowLayout};
 pub use qp::{OcpQp, QpError, QpInfo, QpResiduals, QpRow, QpSolution, QpSolver, QpStage, QpStatus};
+pub use reach::Reach;
 pub use sqp::{
     Guess, KktResiduals, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus,
 };

@@ -37,6 +37,7 @@ use mca_hexapod::Hexapod;
 
 use crate::config::{NmpcConfig, ReferenceMode};
 use crate::qp::{QpBound, QpRow, QpStage, VecZ, MAX_BOUNDS, MAX_ROWS, MAX_ROW_NNZ, NZ};
+use crate::reach::Reach;
 use crate::sqp::SetupError;
 
 /// The problem data: model, weights, limits, horizon.
@@ -64,6 +65,8 @@ pub struct NmpcProblem {
     legs: Option<Hexapod>,
     /// How far inside each end of its stroke a leg row keeps its leg, m.
     leg_margin: f64,
+    /// The reach of the QPs' states, which leaves out the constraints no input can reach.
+    reach: Reach,
 }
 
 impl NmpcProblem {
@@ -79,18 +82,22 @@ impl NmpcProblem {
             });
         }
         let horizon = nmpc.horizon();
+        let model = PlatformModel::new(cfg);
+        let layout = RowLayout::new(&constraints, horizon)?;
+        let reach = Reach::new(&model.ad, &model.bd, &constraints, &layout, horizon);
         Ok(Self {
-            model: PlatformModel::new(cfg),
+            model,
             horizon,
             reference: nmpc.reference,
             w_f: cfg.cost.w_f,
             w_u: cfg.cost.w_u,
             washout_s: WashoutWeight::displacement(&cfg.cost),
             washout_omega: WashoutWeight::tilt_rate(&cfg.cost),
-            layout: RowLayout::new(&constraints, horizon)?,
+            layout,
             constraints,
             legs: None,
             leg_margin: nmpc.leg_margin_m,
+            reach,
         })
     }
 
@@ -110,6 +117,13 @@ impl NmpcProblem {
             Some((hex, self.leg_margin)),
             MAX_ROWS,
         )?;
+        self.reach = Reach::new(
+            &self.model.ad,
+            &self.model.bd,
+            &self.constraints,
+            &self.layout,
+            self.horizon,
+        );
         self.legs = Some(hex.clone());
         Ok(self)
     }
@@ -218,6 +232,12 @@ impl NmpcProblem {
     /// Horizon `N`.
     pub fn horizon(&self) -> usize {
         self.horizon
+    }
+
+    /// The reach of the QPs' states from their initial state, which leaves out of a QP the
+    /// constraints no input can reach ([`Reach::screen`]).
+    pub fn reach(&self) -> &Reach {
+        &self.reach
     }
 
     /// The row layout of the stages' constraints.

@@ -259,7 +259,6 @@ impl QpRow {
     }
 }
 
-
 /// One side of a stage's constraint, as the solvers see it: `sign c' z <= ub`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Side {
@@ -426,6 +425,18 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
             *v = lam[2 * j] - lam[2 * j + 1];
         }
         net
+    }
+
+    /// Leaves constraint `j` out of the QP: both its ends infinite, so that it has no sides
+    /// (a constraint no feasible point can reach, [`crate::reach`]).
+    pub fn leave_out(&mut self, j: usize) {
+        let (lo, hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        if j < self.n_bounds {
+            let b = &mut self.bounds[j];
+            (b.lower, b.upper) = (lo, hi);
+        } else if let Some(r) = self.rows[..self.n_rows].get_mut(j - self.n_bounds) {
+            (r.lower, r.upper) = (lo, hi);
+        }
     }
 
     /// `(lower, upper, soft, weight)` of constraint `j`.
@@ -748,7 +759,12 @@ mod tests {
         let z = VecZ::<NZ>::from_fn(|i, _| 0.3 * (i as f64 + 1.0).sin());
         for n in 0..=MAX_ROW_NNZ {
             let entries: Vec<(usize, f64)> = (0..n)
-                .map(|j| ((5 * j + 3) % (NZ - 2), 1.0 + 0.25 * j as f64 - 0.1 * (j * j) as f64))
+                .map(|j| {
+                    (
+                        (5 * j + 3) % (NZ - 2),
+                        1.0 + 0.25 * j as f64 - 0.1 * (j * j) as f64,
+                    )
+                })
                 .collect();
             let row = QpRow::new(&entries, -1.0, 1.0, true);
             assert_eq!(row.nnz as usize, n);

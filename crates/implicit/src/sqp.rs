@@ -81,6 +81,10 @@ pub struct NmpcSettings {
     /// ... where the iterate's scaled KKT residual is at most this (far from a solution the
     /// last multipliers mislead the interior point more than a cold start does).
     pub qp_dual_warm_kkt: f64,
+    /// Whether each QP leaves out the state constraints that no input within the hard box can
+    /// reach from the initial state ([`crate::reach`]; they change no QP solution).
+    /// docs/decisions.md D32.
+    pub leave_out_unreachable: bool,
 }
 
 impl Default for NmpcSettings {
@@ -167,6 +171,8 @@ impl NmpcSettings {
             // solver constants, measured (docs/decisions.md D31)
             qp_dual_warm_floor: 1e-6,
             qp_dual_warm_kkt: 1e-2,
+            // exact, measured (docs/decisions.md D32)
+            leave_out_unreachable: true,
         }
     }
 
@@ -377,6 +383,8 @@ pub struct NmpcSolver {
     /// The working set the first QP of the next solve starts from (active-set solver).
     first_warm: WarmSet,
     qp_fallbacks: u64,
+    /// The constraints the last QP left out ([`crate::reach`]).
+    left_out: usize,
     /// Current iterate / solution.
     x: Vec<State>,
     u: Vec<Input>,
@@ -430,6 +438,7 @@ impl NmpcSolver {
             tr: Transitions::new(&problem.model.ad, &problem.model.bd),
             first_warm: WarmSet::FromData,
             qp_fallbacks: 0,
+            left_out: 0,
             x: vec![State::zeros(); n + 1],
             u: vec![Input::zeros(); n],
             lam: vec![[0.0; MAX_SIDES]; n + 1],
@@ -477,6 +486,12 @@ impl NmpcSolver {
     /// or a numerical failure) and the IPM solved instead, since set-up.
     pub fn qp_fallbacks(&self) -> u64 {
         self.qp_fallbacks
+    }
+
+    /// How many constraints the last QP left out, as no input within the box could reach them
+    /// ([`NmpcSettings::leave_out_unreachable`]).
+    pub fn left_out(&self) -> usize {
+        self.left_out
     }
 
     /// Horizon `N`.
@@ -641,6 +656,9 @@ impl NmpcSolver {
             if k < n {
                 st.b = p.model.step(&self.x[k], &self.u[k]) - self.x[k + 1];
             }
+        }
+        if self.settings.leave_out_unreachable {
+            self.left_out = p.reach().screen(&self.x[0], &mut self.qp.stages);
         }
         self.qp.x0.fill(0.0);
         gmax

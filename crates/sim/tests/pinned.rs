@@ -170,7 +170,12 @@ fn table_region_counts_are_kept() {
 // two-sided bounds and rows (docs/decisions.md D24): its QPs stop at mu = 1e-4, so the
 // rounding of the new sums moves them (was 0.192041325, 0.203408196, 1.0, 4.0765); the other
 // figures did not move
-const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192030366, 0.203444453, 1.0, 4.094);
+// re-pinned when each QP left out the constraints no input can reach (docs/decisions.md D32):
+// the same QP solutions, but the interior point's central path runs without their barrier
+// terms, and rti's QPs stop at mu = 1e-4 on it (was 0.192030366, 0.203444453, 1.0, 4.094); the
+// converged figures moved within their tolerances (sqp IPM 2.6045 to 2.607 SQP and 17.2815 to
+// 17.258 QP iterations per step, RMSE by 2e-8), the active set's did not move
+const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192008781, 0.203459421, 1.0, 4.083);
 const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
 // re-pinned with the SQP's globalisation (docs/decisions.md D26): sqp IPM was (0.191994139,
 // 0.203506620, 2.4735, 19.975), active set (0.191994073, 0.203506802, 2.485, 5.6665), hybrid-first

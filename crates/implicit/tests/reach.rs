@@ -1,0 +1,182 @@
+//! Leaving the unreachable constraints out of the QPs (docs/decisions.md D32) changes no
+//! solution: the SQP with and without it reaches the same point from random states (inside the
+//! limits and out of them) under random references, and where it leaves a constraint out, that
+//! constraint holds at the solution.
+
+use mca_implicit::qp::QpStage;
+use mca_implicit::{
+    Guess, Mode, NmpcConfig, NmpcProblem, NmpcSettings, NmpcSolver, RowKind, SolveStatus,
+};
+use mca_model::{ix, Constraints, ModelConfig, Output, State, StateConstraint};
+
+fn solver(leave_out: bool) -> NmpcSolver {
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
+    let settings = NmpcSettings {
+        mode: Mode::Sqp,
+        leave_out_unreachable: leave_out,
+        ..NmpcSettings::from_config(&nmpc)
+    };
+    NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
+}
+
+/// The largest violation of any state constraint along the solver's planned states, in each
+/// constraint's unit.
+fn plan_violation(s: &NmpcSolver) -> f64 {
+    let cons = Constraints::new(&ModelConfig::default());
+    s.states()[1..]
+        .iter()
+        .flat_map(|x| StateConstraint::ALL.map(|c| cons.eval(c, x).1))
+        .fold(0.0, f64::max)
+}
+
+/// A state from unit-interval draws (the ranges of tests/nmpc.rs), times `grow`: inside
+/// every limit at 1 where the draws combine within the braking quantities, and beyond some
+/// limits as `grow` rises (as after a disturbance).
+fn state_of(d: &[f64; 12], grow: f64) -> State {
+    let deg = std::f64::consts::PI / 180.0;
+    let c = |v: f64, half: f64| grow * (2.0 * v - 1.0) * half;
+    let mut x = State::zeros();
+    x[ix::OMEGA_LONG] = c(d[0], 2.8 * deg);
+    x[ix::THETA_LONG] = c(d[1], 25.0 * deg);
+    x[ix::V_LONG] = c(d[2], 0.15);
+    x[ix::S_LONG] = c(d[3], 0.35);
+    x[ix::OMEGA_LAT] = c(d[4], 2.4 * deg);
+    x[ix::THETA_LAT] = c(d[5], 25.0 * deg);
+    x[ix::V_LAT] = c(d[6], 0.15);
+    x[ix::S_LAT] = c(d[7], 0.35);
+    x[ix::A_LONG_TRAN] = c(d[8], 1.0);
+    x[ix::A_LONG_ROT] = c(d[9], 10.0 * deg);
+    x[ix::A_LAT_TRAN] = c(d[10], 1.0);
+    x[ix::A_LAT_ROT] = c(d[11], 10.0 * deg);
+    x
+}
+
+fn inside(x: &State) -> bool {
+    let cons = Constraints::new(&ModelConfig::default());
+    StateConstraint::ALL
+        .iter()
+        .all(|&c| cons.eval(c, x).1 <= 0.0)
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::test_runner::Config {
+        cases: 24,
+        ..proptest::test_runner::Config::default()
+    })]
+
+    /// The SQP with the unreachable constraints left out ends where the SQP with every
+    /// constraint ends: the same objective and the same violations, and from a state inside
+    /// the limits the same commanded input (the QPs' solutions are the same, so the iterates
+    /// differ only by the interior point's inexactness); one step on from the shifted solution
+    /// the same again. (Far outside the limits the L1 penalties make the optimum flat in some
+    /// inputs: equal objectives to 1e-15 with inputs 7e-4 apart were seen there.)
+    #[test]
+    fn leaving_out_changes_no_solution(
+        d in proptest::array::uniform12(0.0f64..1.0),
+        grow in proptest::prop_oneof![proptest::strategy::Just(1.0), 1.0f64..1.5],
+        level in proptest::array::uniform2(-3.0f64..3.0),
+        ramp in proptest::array::uniform2(-2.0f64..2.0),
+    ) {
+        let x0 = state_of(&d, grow);
+        let window: Vec<Output> = (0..52)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                Output::new(level[0] + ramp[0] * t, level[1] + ramp[1] * t)
+            })
+            .collect();
+        let (mut with, mut without) = (solver(true), solver(false));
+        let mut x = x0;
+        let mut left_out = 0;
+        for step in 0..2 {
+            let guess = if step == 0 { Guess::Cold } else { Guess::Shift };
+            let mut reps = Vec::new();
+            for s in [&mut with, &mut without] {
+                s.warm_start(&x, guess);
+                reps.push(s.solve(&x, &window[step..step + 51]));
+            }
+            for rep in &reps {
+                proptest::prop_assert_eq!(rep.status, SolveStatus::Converged, "step {}: {:?}", step, reps);
+            }
+            left_out += with.left_out();
+            proptest::prop_assert_eq!(without.left_out(), 0);
+            let dcost = (reps[0].cost - reps[1].cost).abs() / (1.0 + reps[1].cost.abs());
+            // a complementarity residual just under 1e-6 left one objective 2.4e-9 above the other
+            proptest::prop_assert!(dcost < 1e-7, "step {}: objectives {:?}", step, reps);
+            let (vw, vo) = (plan_violation(&with), plan_violation(&without));
+            proptest::prop_assert!((vw - vo).abs() < 1e-6, "violations {:e} {:e}", vw, vo);
+            if inside(&x) {
+                // each input's difference as a share of its bound: the commanded one (stage 0)
+                // and the plan's largest. Both solves converged to the scaled KKT residual 1e-6
+                // from the same guess, which leaves the inputs (weight 1e-3) some freedom: up
+                // to 7e-6 of their bounds for the commanded one (seen), more for the plan's last
+                // ones, which barely move the cost (one step of lag to the horizon's end); with
+                // the tolerance 1e-7 they lay 3e-4 apart where the commanded inputs agreed to
+                // 3e-9 and the objectives to 1e-11. A constraint wrongly left out moves the
+                // inputs by its multiplier over that weight and shows in the objective.
+                let lim = with.problem().limits().u;
+                let share = |k: usize| {
+                    (0..4)
+                        .map(|j| (with.inputs()[k][j] - without.inputs()[k][j]).abs() / lim[j].max)
+                        .fold(0.0, f64::max)
+                };
+                let du0 = share(0);
+                let du = (0..with.inputs().len()).map(share).fold(0.0, f64::max);
+                proptest::prop_assert!(du0 < 5e-5 && du < 1e-3, "step {}: du0 {:e} du {:e}", step, du0, du);
+            }
+            x = with.problem().model.step(&x, &with.inputs()[0]);
+        }
+        // something was left out (the speed and acceleration bounds at least)
+        proptest::prop_assert!(left_out > 0);
+    }
+}
+
+/// At rest the screen leaves out what no input can reach: the speed and translational
+/// acceleration bounds of every stage (5 m/s^2 of input cannot take the platform to 7.2 m/s in
+/// half a second, nor its acceleration beyond 9.81 m/s^2), the tilt rate's and the
+/// displacement disc's of the first stages; near a limit it keeps the constraint, and a
+/// constraint the iterate violates stays.
+#[test]
+fn the_screen_leaves_out_only_what_no_input_reaches() {
+    let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
+    let n = p.horizon();
+    let z0: mca_implicit::qp::VecZ = mca_implicit::qp::VecZ::zeros();
+    let screen = |x0: &State| {
+        let mut stages = vec![QpStage::default(); n + 1];
+        for (k, st) in stages.iter_mut().enumerate() {
+            let mut z = z0;
+            z.fixed_rows_mut::<{ mca_model::NX }>(0).copy_from(x0);
+            p.linearise_rows(k, &z, st);
+        }
+        let dropped = p.reach().screen(x0, &mut stages);
+        (dropped, stages)
+    };
+    let absent = |stages: &[QpStage], k: usize, kind: RowKind| {
+        let j = p.layout().find(k, kind).unwrap();
+        stages[k].side(2 * j).is_none() && stages[k].side(2 * j + 1).is_none()
+    };
+    let v_long = RowKind::Interval(StateConstraint::VLong);
+    let a_long = RowKind::Interval(StateConstraint::ALongTran);
+    let disc = RowKind::Disc(StateConstraint::Displacement);
+    let omega = RowKind::Interval(StateConstraint::OmegaLong);
+    let (dropped, stages) = screen(&State::zeros());
+    for k in 1..=n {
+        assert!(
+            absent(&stages, k, v_long) && absent(&stages, k, a_long),
+            "stage {k}"
+        );
+    }
+    // the lagged 300 deg/s^2 reaches the 3 deg/s tilt-rate bound within a few steps
+    assert!(absent(&stages, 1, omega) && !absent(&stages, 5, omega) && !absent(&stages, n, omega));
+    assert!(absent(&stages, 1, disc) && !absent(&stages, n, disc));
+    assert!(dropped >= 4 * n, "{dropped}");
+    // moving at 7 m/s the speed bound is within reach and stays; at 7.5 m/s the state
+    // violates it: it stays too
+    // (one step moves the speed by at most 0.03 m/s: from 7 m/s stage 1 cannot reach 7.2)
+    let mut x = State::zeros();
+    x[ix::V_LONG] = 7.0;
+    let (_, stages) = screen(&x);
+    assert!(absent(&stages, 1, v_long) && !absent(&stages, 10, v_long));
+    x[ix::V_LONG] = 7.5;
+    let (_, stages) = screen(&x);
+    assert!(!absent(&stages, 1, v_long));
+}
