@@ -229,8 +229,8 @@ impl QpRow {
 
     // The kernels for a row of exactly `N` entries: loops of a constant trip count, unrolled
     // by the compiler. A loop over `nnz` entries, whose count changes from row to row,
-    // mispredicts its exit on nearly every row; those mispredictions were a fifth of the
-    // IPM's step time (docs/decisions.md D32).
+    // mispredicts its exit on nearly every row: 40% of an rti run's mispredicted branches
+    // (callgrind's simulation), about 5% of its time (docs/decisions.md D33).
     #[inline(always)]
     fn dot_n<const N: usize, const NZ: usize>(&self, z: &VecZ<NZ>) -> f64 {
         let mut s = 0.0;

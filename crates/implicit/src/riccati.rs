@@ -66,8 +66,8 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
         o.fill(0.0);
         let x = x.as_slice();
         // the entries outside, the D columns inside: a loop of a constant trip count, unrolled,
-        // where a loop over the entries per column mispredicted its exit on every column (a
-        // tenth of the factorisation's time). Each output sums its terms in the same order.
+        // where a loop over the entries per column mispredicted its exit on every column
+        // (docs/decisions.md D33). Each output sums its terms in the same order.
         for &(k, i, v) in &self.nz {
             for j in 0..D {
                 // SAFETY: k < R and i < C for every entry (see the type's docs), j < D
