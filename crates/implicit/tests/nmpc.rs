@@ -10,7 +10,7 @@ use common::demanding_state;
 use mca_implicit::qp::{QpStage, VecZ, NZ};
 use mca_implicit::NmpcConfig;
 use mca_implicit::{Guess, Mode, NmpcProblem, NmpcSettings, NmpcSolver, QpSolverKind, SolveStatus};
-use mca_model::{ix, Input, ModelConfig, Output, State, NU, NX};
+use mca_model::{Input, ModelConfig, Output, State, NU, NX};
 
 fn solver(mode: Mode) -> NmpcSolver {
     let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
@@ -457,26 +457,8 @@ fn stalled_steps_converge() {
 /// A state inside every limit from unit-interval draws (rejected where a combination of the
 /// draws leaves a limit: the braking quantities combine position, velocity and acceleration).
 fn state_inside(d: &[f64; 12]) -> Option<State> {
-    let deg = std::f64::consts::PI / 180.0;
-    let c = |v: f64, half: f64| (2.0 * v - 1.0) * half;
-    let mut x = State::zeros();
-    x[ix::OMEGA_LONG] = c(d[0], 2.8 * deg);
-    x[ix::THETA_LONG] = c(d[1], 25.0 * deg);
-    x[ix::V_LONG] = c(d[2], 0.15);
-    x[ix::S_LONG] = c(d[3], 0.35);
-    x[ix::OMEGA_LAT] = c(d[4], 2.4 * deg);
-    x[ix::THETA_LAT] = c(d[5], 25.0 * deg);
-    x[ix::V_LAT] = c(d[6], 0.15);
-    x[ix::S_LAT] = c(d[7], 0.35);
-    x[ix::A_LONG_TRAN] = c(d[8], 1.0);
-    x[ix::A_LONG_ROT] = c(d[9], 10.0 * deg);
-    x[ix::A_LAT_TRAN] = c(d[10], 1.0);
-    x[ix::A_LAT_ROT] = c(d[11], 10.0 * deg);
-    let cons = mca_model::Constraints::new(&ModelConfig::default());
-    mca_model::StateConstraint::ALL
-        .iter()
-        .all(|&k| cons.eval(k, &x).1 <= 0.0)
-        .then_some(x)
+    let x = common::state_from_draws(d, 1.0);
+    common::inside_limits(&x).then_some(x)
 }
 
 proptest::proptest! {

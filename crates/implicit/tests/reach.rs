@@ -3,6 +3,9 @@
 //! limits and out of them) under random references, and where it leaves a constraint out, that
 //! constraint holds at the solution.
 
+mod common;
+
+use common::{inside_limits, state_from_draws};
 use mca_implicit::qp::QpStage;
 use mca_implicit::{
     Guess, Mode, NmpcConfig, NmpcProblem, NmpcSettings, NmpcSolver, RowKind, SolveStatus,
@@ -29,35 +32,6 @@ fn plan_violation(s: &NmpcSolver) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// A state from unit-interval draws (the ranges of tests/nmpc.rs), times `grow`: inside
-/// every limit at 1 where the draws combine within the braking quantities, and beyond some
-/// limits as `grow` rises (as after a disturbance).
-fn state_of(d: &[f64; 12], grow: f64) -> State {
-    let deg = std::f64::consts::PI / 180.0;
-    let c = |v: f64, half: f64| grow * (2.0 * v - 1.0) * half;
-    let mut x = State::zeros();
-    x[ix::OMEGA_LONG] = c(d[0], 2.8 * deg);
-    x[ix::THETA_LONG] = c(d[1], 25.0 * deg);
-    x[ix::V_LONG] = c(d[2], 0.15);
-    x[ix::S_LONG] = c(d[3], 0.35);
-    x[ix::OMEGA_LAT] = c(d[4], 2.4 * deg);
-    x[ix::THETA_LAT] = c(d[5], 25.0 * deg);
-    x[ix::V_LAT] = c(d[6], 0.15);
-    x[ix::S_LAT] = c(d[7], 0.35);
-    x[ix::A_LONG_TRAN] = c(d[8], 1.0);
-    x[ix::A_LONG_ROT] = c(d[9], 10.0 * deg);
-    x[ix::A_LAT_TRAN] = c(d[10], 1.0);
-    x[ix::A_LAT_ROT] = c(d[11], 10.0 * deg);
-    x
-}
-
-fn inside(x: &State) -> bool {
-    let cons = Constraints::new(&ModelConfig::default());
-    StateConstraint::ALL
-        .iter()
-        .all(|&c| cons.eval(c, x).1 <= 0.0)
-}
-
 proptest::proptest! {
     #![proptest_config(proptest::test_runner::Config {
         cases: 24,
@@ -77,7 +51,7 @@ proptest::proptest! {
         level in proptest::array::uniform2(-3.0f64..3.0),
         ramp in proptest::array::uniform2(-2.0f64..2.0),
     ) {
-        let x0 = state_of(&d, grow);
+        let x0 = state_from_draws(&d, grow);
         let window: Vec<Output> = (0..52)
             .map(|k| {
                 let t = k as f64 * 0.01;
@@ -104,7 +78,7 @@ proptest::proptest! {
             proptest::prop_assert!(dcost < 1e-7, "step {}: objectives {:?}", step, reps);
             let (vw, vo) = (plan_violation(&with), plan_violation(&without));
             proptest::prop_assert!((vw - vo).abs() < 1e-6, "violations {:e} {:e}", vw, vo);
-            if inside(&x) {
+            if inside_limits(&x) {
                 // each input's difference as a share of its bound: the commanded one (stage 0)
                 // and the plan's largest. Both solves converged to the scaled KKT residual 1e-6
                 // from the same guess, which leaves the inputs (weight 1e-3) some freedom: up

@@ -436,3 +436,36 @@ pub fn demanding_state() -> mca_model::State {
     x[ix::OMEGA_LONG] = 0.02;
     x
 }
+
+/// A state from unit-interval draws over ranges of each state inside its limits (tilt rates to
+/// 2.8 and 2.4 deg/s, tilts to 25 deg, speeds to 0.15 m/s, displacements to 0.35 m, lagged
+/// accelerations to 1 m/s^2 and 10 deg/s^2), times `grow`. At `grow` 1 some combinations still
+/// leave a braking quantity (it combines position, speed and acceleration); above 1 more of them
+/// leave the limits, as after a disturbance.
+pub fn state_from_draws(d: &[f64; 12], grow: f64) -> mca_model::State {
+    use mca_model::ix;
+    let deg = std::f64::consts::PI / 180.0;
+    let c = |v: f64, half: f64| grow * (2.0 * v - 1.0) * half;
+    let mut x = mca_model::State::zeros();
+    x[ix::OMEGA_LONG] = c(d[0], 2.8 * deg);
+    x[ix::THETA_LONG] = c(d[1], 25.0 * deg);
+    x[ix::V_LONG] = c(d[2], 0.15);
+    x[ix::S_LONG] = c(d[3], 0.35);
+    x[ix::OMEGA_LAT] = c(d[4], 2.4 * deg);
+    x[ix::THETA_LAT] = c(d[5], 25.0 * deg);
+    x[ix::V_LAT] = c(d[6], 0.15);
+    x[ix::S_LAT] = c(d[7], 0.35);
+    x[ix::A_LONG_TRAN] = c(d[8], 1.0);
+    x[ix::A_LONG_ROT] = c(d[9], 10.0 * deg);
+    x[ix::A_LAT_TRAN] = c(d[10], 1.0);
+    x[ix::A_LAT_ROT] = c(d[11], 10.0 * deg);
+    x
+}
+
+/// Whether `x` is inside every state limit of the default configuration.
+pub fn inside_limits(x: &mca_model::State) -> bool {
+    let cons = mca_model::Constraints::new(&mca_model::ModelConfig::default());
+    mca_model::StateConstraint::ALL
+        .iter()
+        .all(|&c| cons.eval(c, x).1 <= 0.0)
+}
