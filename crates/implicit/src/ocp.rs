@@ -286,6 +286,11 @@ impl NmpcProblem {
             let (Some(def), Some(row)) = (rows.get(r), stage.rows.get_mut(r)) else {
                 continue;
             };
+            // a disc left out of this QP as out of reach (crate::reach) has no end to correct
+            // (its infinite end would turn into NaN)
+            if !row.upper.is_finite() {
+                continue;
+            }
             // the rows' ends are in the step's coordinates: upper = hi - c(z)
             let at_trial = def.linearise(&zt, &xt, None);
             let delta = (row.upper - at_trial.upper) - row.dot(dz);
@@ -845,6 +850,43 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_correction_leaves_a_disc_left_out_as_it_is() {
+        // at rest the displacement disc of stage 1 is out of reach and left out; a second-order
+        // correction along any step keeps it out, and corrects the discs that stay
+        let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
+        let n = p.horizon();
+        let mut stages = vec![QpStage::default(); n + 1];
+        for (k, st) in stages.iter_mut().enumerate() {
+            p.linearise_rows(k, &VecZ::zeros(), st);
+        }
+        assert!(p.reach().screen(&State::zeros(), &mut stages) > 0);
+        let disc = p
+            .layout()
+            .find(1, RowKind::Disc(StateConstraint::Displacement))
+            .unwrap();
+        assert!(stages[1].side(2 * disc).is_none());
+        let mut dz = VecZ::zeros();
+        dz[ix::S_LONG] = 0.3;
+        dz[ix::S_LAT] = 0.2;
+        let z = VecZ::zeros();
+        let largest = p.correct_discs(1, &z, &dz, &mut stages[1]);
+        assert!(largest.is_finite());
+        assert!(stages[1].side(2 * disc).is_none());
+        let (_, upper, ..) = stages[1].con_ends(disc);
+        assert_eq!(upper, f64::INFINITY);
+        // at the horizon's end the disc is within reach: it stays and is corrected
+        let disc_n = p
+            .layout()
+            .find(n, RowKind::Disc(StateConstraint::Displacement))
+            .unwrap();
+        let before = stages[n].side(2 * disc_n).unwrap().ub;
+        let c = p.correct_discs(n, &z, &dz, &mut stages[n]);
+        let after = stages[n].side(2 * disc_n).unwrap().ub;
+        // the curvature |dp|^2 / R^2 = 0.13 / 0.25
+        assert!((c - 0.52).abs() < 1e-12 && (before - after - 0.52).abs() < 1e-12);
     }
 
     #[test]
