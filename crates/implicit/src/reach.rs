@@ -22,8 +22,8 @@
 //! The half-widths depend only on the model and the limits and are computed once
 //! ([`Reach::new`]); a QP costs one pass over the horizon (`c_{k+1} = A c_k + B u_mid`) and a
 //! few products per constraint. The constraints that stay are the ones a solver must see:
-//! the tilt rates, which one step of the angular input can reach; the displacement and the
-//! braking displacement near their circles.
+//! the tilt rates, which the lagged angular input reaches within a few steps; the displacement
+//! and the braking displacement near their circles.
 
 use mca_model::{ConstraintShape, Constraints, Input, LinearForm, State, NU, NX};
 use nalgebra::SMatrix;
@@ -90,7 +90,8 @@ impl Reach {
         };
         let mut items: [Vec<Item>; 2] = Default::default();
         for (class, k) in [(0, 1), (1, horizon)] {
-            if k == 0 || (class == 0 && horizon < 2) {
+            // a horizon of 1 has only the last stage's class
+            if class == 0 && horizon < 2 {
                 continue;
             }
             for (con, kind) in layout.rows(k).iter().enumerate() {

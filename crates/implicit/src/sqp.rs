@@ -657,9 +657,11 @@ impl NmpcSolver {
                 st.b = p.model.step(&self.x[k], &self.u[k]) - self.x[k + 1];
             }
         }
-        if self.settings.leave_out_unreachable {
-            self.left_out = p.reach().screen(&self.x[0], &mut self.qp.stages);
-        }
+        self.left_out = if self.settings.leave_out_unreachable {
+            p.reach().screen(&self.x[0], &mut self.qp.stages)
+        } else {
+            0
+        };
         self.qp.x0.fill(0.0);
         gmax
     }

@@ -8,6 +8,9 @@ use mca_model::config::{in_range, non_negative, positive, Invalid};
 use mca_model::{check_key, section};
 use serde::{Deserialize, Serialize};
 
+/// The longest run `serve.duration_s` (and `mca emulator --duration`) may ask for, s.
+pub const MAX_DURATION_S: f64 = 1e7;
+
 /// The vehicle simulation's packet format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -104,7 +107,7 @@ impl ServeConfig {
             ));
         }
         check_key!(in_range, "serve": self.spin_ms, 0.0, 5.0, "ms")?;
-        check_key!(in_range, "serve": self.duration_s, 0.0, 1e7, "s")?;
+        check_key!(in_range, "serve": self.duration_s, 0.0, MAX_DURATION_S, "s")?;
         if !(64..=1 << 24).contains(&self.log_capacity) {
             return Err(Invalid::new(
                 "serve.log_capacity",

@@ -23,14 +23,18 @@ fn stop_flag() -> CliResult<Arc<AtomicBool>> {
     Ok(stop)
 }
 
+use mca_rt::config::MAX_DURATION_S;
+
 fn duration_arg(d: Option<f64>) -> CliResult<Option<Duration>> {
     match d {
         None => Ok(None),
-        // the bound of `serve.duration_s`
-        Some(s) if s.is_finite() && s > 0.0 && s <= 1e7 => Ok(Some(Duration::from_secs_f64(s))),
+        Some(s) if s.is_finite() && s > 0.0 && s <= MAX_DURATION_S => {
+            Ok(Some(Duration::from_secs_f64(s)))
+        }
         Some(s) => Err(format!(
-            "--duration {}: must be a positive number of seconds, at most 1e7",
-            mca_model::config::num(s)
+            "--duration {}: must be a positive number of seconds, at most {}",
+            mca_model::config::num(s),
+            mca_model::config::num(MAX_DURATION_S)
         )
         .into()),
     }
