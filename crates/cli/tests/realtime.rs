@@ -416,7 +416,17 @@ fn replay_serve_emulator_track_multi_event_as_mca_run_does() {
         sq[1] += (p(fa) - p(ra)).powi(2);
         n += 1;
     }
-    assert!(n >= 990, "{n} of the drive's 1000 samples were used");
+    // a tick takes the newest sample: where two packets landed within one tick (the sender and
+    // the loop share two loaded cores) the older never drove a tick, and serve counts it
+    let superseded = s["input"]["superseded"].as_u64().unwrap();
+    assert!(
+        n + superseded as usize >= 1000,
+        "{n} of the drive's 1000 samples drove a tick, {superseded} superseded: {s}"
+    );
+    assert!(
+        n >= 900,
+        "{n} of the drive's 1000 samples drove a tick ({superseded} superseded)"
+    );
     let serve_rmse = sq.map(|s| (s / n as f64).sqrt());
 
     let run = c.dir.join("run");

@@ -278,6 +278,9 @@ pub struct InputStats {
     pub received: u64,
     /// Used (newer than every one before).
     pub used: u64,
+    /// Used, but replaced by a newer one before any tick read it (two packets landed within one
+    /// tick: a tick takes the newest sample only, so the older never drives the controller).
+    pub superseded: u64,
     /// Dropped as older than the last used.
     pub old: u64,
     /// Dropped as repeats.
@@ -515,6 +518,9 @@ impl InputSide {
             self.stats.restarts = self.seq.restarts;
         }
         self.stats.used += 1;
+        if self.fresh {
+            self.stats.superseded += 1;
+        }
         let mut s = sample;
         s.f = [s.f[0] * self.scale[0], s.f[1] * self.scale[1]];
         self.sample = Some((s, now));

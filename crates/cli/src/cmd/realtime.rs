@@ -143,10 +143,11 @@ fn print_serve(s: &ServeSummary, out: &std::path::Path) {
     );
     let i = &s.input;
     println!(
-        "input: {} received, {} used, {} old, {} duplicates, {} lost, invalid {} (size {}, magic \
-         {}, version {})",
+        "input: {} received, {} used ({} superseded within a tick), {} old, {} duplicates, {} \
+         lost, invalid {} (size {}, magic {}, version {})",
         i.received,
         i.used,
+        i.superseded,
         i.old,
         i.duplicates,
         i.gaps,
