@@ -330,16 +330,21 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             self.col[j] = -Self::row_value(qp, kj, ij, &d[kj]);
         }
         let mpp = -Self::row_value(qp, k, i, &d[k]);
-        // forward substitution L y = col, pivot mpp - y'y
+        // forward substitution L y = col, pivot mpp - y'y: over row slices (the indexed loop's
+        // bounds checks were a sixth of the active set's instructions), each sum in the same
+        // order as before
         let cap = self.cap;
         let mut piv = mpp;
-        for j in 0..q {
-            let mut v = self.col[j];
-            for c in 0..j {
-                v -= self.chol[j * cap + c] * self.chol[q * cap + c];
+        let (done, rest) = self.chol.split_at_mut(q * cap);
+        let row_q = &mut rest[..=q];
+        for (j, &cj) in self.col[..q].iter().enumerate() {
+            let row_j = &done[j * cap..=j * cap + j];
+            let mut v = cj;
+            for (a, b) in row_j[..j].iter().zip(&row_q[..j]) {
+                v -= a * b;
             }
-            let y = v / self.chol[j * cap + j];
-            self.chol[q * cap + j] = y;
+            let y = v / row_j[j];
+            row_q[j] = y;
             piv -= y * y;
         }
         if piv.is_nan() || piv <= self.settings.tol_pivot * mpp.abs() || !piv.is_finite() {
@@ -407,19 +412,27 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     #[allow(clippy::needless_range_loop)]
     /// (The factor `chol`, row stride `cap`, of a working set of `q` rows.)
     fn chol_solve(chol: &[f64], cap: usize, q: usize, x: &mut [f64]) {
+        // over slices and strides rather than indices (no bounds checks in the inner loops),
+        // each sum in the order of the indexed loops
+        let x = &mut x[..q];
         for r in 0..q {
-            let mut v = x[r];
-            for c in 0..r {
-                v -= chol[r * cap + c] * x[c];
+            let (done, rest) = x.split_at_mut(r);
+            let row = &chol[r * cap..=r * cap + r];
+            let mut v = rest[0];
+            for (a, b) in row[..r].iter().zip(done.iter()) {
+                v -= a * b;
             }
-            x[r] = v / chol[r * cap + r];
+            rest[0] = v / row[r];
         }
         for r in (0..q).rev() {
-            let mut v = x[r];
-            for c in r + 1..q {
-                v -= chol[c * cap + r] * x[c];
+            let (head, after) = x.split_at_mut(r + 1);
+            let mut v = head[r];
+            // column r below the diagonal: rows r + 1 .. q
+            let below = chol[r * cap + r..].iter().step_by(cap).skip(1);
+            for (a, b) in below.zip(after.iter()) {
+                v -= a * b;
             }
-            x[r] = v / chol[r * cap + r];
+            head[r] = v / chol[r * cap + r];
         }
     }
 
