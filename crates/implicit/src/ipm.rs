@@ -824,7 +824,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             return None;
         }
         self.backward_vectors();
-        self.forward(qp, tau)
+        // the predictor's transition multipliers are never read (the corrector's step is the
+        // one taken, and refined)
+        self.forward(qp, tau, !factor)
     }
 
     /// One round of iterative refinement of the step just computed. The condensed system is
@@ -863,7 +865,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             w.rnu[..m].fill(0.0);
         }
         self.backward_vectors();
-        if self.forward(qp, 1.0).is_none() {
+        if self.forward(qp, 1.0, true).is_none() {
             return false;
         }
         for w in &mut self.work {
@@ -929,10 +931,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         }
     }
 
-    /// Forward pass: the primal step, the transition multipliers and the row variables, and on
-    /// the way the step's scan with fraction to boundary `tau` (`None`: not finite).
+    /// Forward pass: the primal step, the transition multipliers (where `multipliers`) and the
+    /// row variables, and on the way the step's scan with fraction to boundary `tau` (`None`:
+    /// not finite).
     #[inline(never)]
-    fn forward(&mut self, qp: &OcpQp<NX, NU, NZ>, tau: f64) -> Option<StepScan> {
+    fn forward(&mut self, qp: &OcpQp<NX, NU, NZ>, tau: f64, multipliers: bool) -> Option<StepScan> {
         let n = self.horizon();
         let mut dx = VecX::<NX>::zeros();
         let mut ok = true;
@@ -940,7 +943,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         for k in 0..=n {
             let st = &qp.stages[k];
             let w = &mut self.work[k];
-            if k > 0 {
+            if k > 0 && multipliers {
                 w.dpi = w.f.p * dx + w.pvec;
             }
             let du = if k < n {
@@ -1140,6 +1143,14 @@ mod tests {
         ipm.initialise(&qp);
         let _ = ipm.residuals(&qp);
         assert!(ipm.factor_and_solve(&qp, Rhs::Predictor, 1.0).is_some());
+        // the predictor leaves the transition multipliers out; the corrector without centring
+        // or second-order term solves the same system on the predictor's factors, and computes
+        // them
+        let affine = Rhs::Corrector {
+            target: 0.0,
+            second_order: false,
+        };
+        assert!(ipm.factor_and_solve(&qp, affine, 1.0).is_some());
 
         let mut worst = 0.0f64;
         let mut scale = 0.0f64;
