@@ -86,6 +86,10 @@ pub enum WarmSet {
     FromData,
 }
 
+/// Rows of a starting working set whose primal responses one batched Riccati pass computes
+/// ([`ActiveSetQp::responses`]).
+const CHUNK: usize = 8;
+
 /// The solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
 pub struct ActiveSetQp<
@@ -121,6 +125,9 @@ pub struct ActiveSetQp<
     lam_star: Vec<f64>,
     c0: Vec<f64>,
     col: Vec<f64>,
+    /// The batched responses' feedforward terms, per stage and column (see
+    /// [`Self::responses`]).
+    chunk_kff: Vec<[[f64; CHUNK]; NU]>,
     tr: Transitions<NX, NU>,
 }
 
@@ -152,6 +159,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             lam_star: vec![0.0; cap],
             c0: vec![0.0; cap],
             col: vec![0.0; cap],
+            chunk_kff: vec![[[0.0; CHUNK]; NU]; n + 1],
             tr: Transitions::new(&MatX::<NX>::zeros(), &SMatrix::zeros()),
         }
     }
@@ -324,6 +332,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             self.free.push(s);
             return Err(());
         }
+        Ok(self.append_slot(qp, k, i, s))
+    }
+
+    /// Adds side `(k, i)`, whose response is in the pool's slot `s`, at the end of the working
+    /// set if it is independent of it; otherwise frees the slot and returns false.
+    fn append_slot(&mut self, qp: &OcpQp<NX, NU, NZ>, k: usize, i: usize, s: usize) -> bool {
+        let q = self.ws.len();
         let w = self.n + 1;
         let d = &self.dz[s * w..(s + 1) * w];
         for (j, &(kj, ij)) in self.ws.iter().enumerate() {
@@ -349,7 +364,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         }
         if piv.is_nan() || piv <= self.settings.tol_pivot * mpp.abs() || !piv.is_finite() {
             self.free.push(s);
-            return Ok(false);
+            return false;
         }
         self.chol[q * cap + q] = piv.sqrt();
         self.ws.push((k, i));
@@ -358,7 +373,201 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         let ub = qp.stages[k].side(i).map_or(0.0, |d| d.ub);
         self.c0[q] = Self::row_value(qp, k, i, &self.z0[k]) - ub;
         self.in_ws[k][i] = true;
-        Ok(true)
+        true
+    }
+
+    /// Appends the sides `rows` (at most [`CHUNK`], in order) as [`Self::try_append`] does one
+    /// at a time, their responses computed together by [`Self::responses`]; near the capacity,
+    /// one at a time. `Err` where a response is not finite.
+    fn append_batch(&mut self, qp: &OcpQp<NX, NU, NZ>, rows: &[(usize, usize)]) -> Result<(), ()> {
+        let m = rows.len();
+        if self.ws.len() + m > self.cap || self.free.len() < m {
+            for &(k, i) in rows {
+                self.try_append(qp, k, i)?;
+            }
+            return Ok(());
+        }
+        let mut slots = [0usize; CHUNK];
+        for s in slots.iter_mut().take(m) {
+            *s = self.free.pop().ok_or(())?;
+        }
+        if !self.responses(qp, rows, &slots[..m]) {
+            return Err(());
+        }
+        for (&(k, i), &s) in rows.iter().zip(&slots[..m]) {
+            self.append_slot(qp, k, i, s);
+        }
+        Ok(())
+    }
+
+    /// The primal responses of up to [`CHUNK`] sides `rows` into the pool's `slots`, in one
+    /// Riccati vector pass over [`CHUNK`] columns: per column exactly the operations of
+    /// [`Self::vector_pass`] for that side, in its order (so the responses are bit-identical),
+    /// but each sparse entry and each factor loaded once for all columns. A warm start re-enters
+    /// some fifty rows a step on multi-event, each one pass (docs/decisions.md D36). Columns
+    /// past `rows` compute zeros. False if a response is not finite.
+    #[allow(clippy::needless_range_loop)]
+    fn responses(
+        &mut self,
+        qp: &OcpQp<NX, NU, NZ>,
+        rows: &[(usize, usize)],
+        slots: &[usize],
+    ) -> bool {
+        let n = self.n;
+        // each column's stage and gradient (the rest: stage 0, gradient zero)
+        let mut top = [0usize; CHUNK];
+        let mut grad = [VecZ::<NZ>::zeros(); CHUNK];
+        for (c, &(k, i)) in rows.iter().enumerate().take(CHUNK) {
+            top[c] = k;
+            let st = &qp.stages[k];
+            if let Some(d) = st.side(i) {
+                st.con_axpy(d.con, d.sign, &mut grad[c]);
+            }
+        }
+        // backward: `e` is p_{k+1} per state (rows) and column; zero past a column's stage
+        let mut e = [[0.0f64; CHUNK]; NX];
+        for r in 0..NX {
+            for c in 0..CHUNK {
+                e[r][c] = if top[c] == n { grad[c][r] } else { 0.0 };
+            }
+        }
+        // past the last column's stage every column is zero (p and kff): the pass starts there
+        let last = top
+            .iter()
+            .take(rows.len())
+            .copied()
+            .max()
+            .unwrap_or(0)
+            .min(n.saturating_sub(1));
+        for kf in &mut self.chunk_kff[last + 1..n] {
+            *kf = [[0.0; CHUNK]; NU];
+        }
+        for k in (0..=last).rev() {
+            let f = &self.f[k];
+            let mut btv = [[0.0f64; CHUNK]; NU];
+            self.tr.b.tr_mul_cols(&e, &mut btv);
+            let mut re = [[0.0f64; CHUNK]; NU];
+            for i in 0..NU {
+                for c in 0..CHUNK {
+                    let g = if top[c] == k { grad[c][NX + i] } else { 0.0 };
+                    re[i][c] = g + btv[i][c];
+                }
+            }
+            // kff = -R_e^{-1} re, in `chol_solve_u`'s order
+            let l = &f.l;
+            let mut kf = [[0.0f64; CHUNK]; NU];
+            for i in 0..NU {
+                let mut v = [0.0f64; CHUNK];
+                for c in 0..CHUNK {
+                    v[c] = -re[i][c];
+                }
+                for j in 0..i {
+                    let lij = l[(i, j)];
+                    for c in 0..CHUNK {
+                        v[c] -= lij * kf[j][c];
+                    }
+                }
+                let lii = l[(i, i)];
+                for c in 0..CHUNK {
+                    kf[i][c] = v[c] / lii;
+                }
+            }
+            for i in (0..NU).rev() {
+                let mut v = kf[i];
+                for j in i + 1..NU {
+                    let lji = l[(j, i)];
+                    for c in 0..CHUNK {
+                        v[c] -= lji * kf[j][c];
+                    }
+                }
+                let lii = l[(i, i)];
+                for c in 0..CHUNK {
+                    kf[i][c] = v[c] / lii;
+                }
+            }
+            for i in 0..NU {
+                for c in 0..CHUNK {
+                    if k > top[c] {
+                        kf[i][c] = 0.0;
+                    }
+                }
+            }
+            self.chunk_kff[k] = kf;
+            if k > 0 {
+                // p_k = (g_x + A' e) + K' re, K' re in nalgebra's gemv order (the first
+                // column's product, then each next one's added: `y = K'_j re_j + y`, equal to
+                // `y += ...` since a floating-point sum does not depend on its operands' order)
+                let mut atv = [[0.0f64; CHUNK]; NX];
+                self.tr.a.tr_mul_cols(&e, &mut atv);
+                let mut next = [[0.0f64; CHUNK]; NX];
+                for r in 0..NX {
+                    let mut y = [0.0f64; CHUNK];
+                    let k0 = f.k[(0, r)];
+                    for c in 0..CHUNK {
+                        y[c] = k0 * re[0][c];
+                    }
+                    for j in 1..NU {
+                        let kj = f.k[(j, r)];
+                        for c in 0..CHUNK {
+                            y[c] += kj * re[j][c];
+                        }
+                    }
+                    for c in 0..CHUNK {
+                        let g = if top[c] == k { grad[c][r] } else { 0.0 };
+                        next[r][c] = if k > top[c] {
+                            0.0
+                        } else {
+                            (g + atv[r][c]) + y[c]
+                        };
+                    }
+                }
+                e = next;
+            }
+        }
+        // forward from x_0 = 0: u = K x + kff, x+ = A x + B u
+        let w = n + 1;
+        let mut x = [[0.0f64; CHUNK]; NX];
+        let mut ok = true;
+        for k in 0..=n {
+            let mut u = [[0.0f64; CHUNK]; NU];
+            if k < n {
+                let f = &self.f[k];
+                let kf = &self.chunk_kff[k];
+                for i in 0..NU {
+                    let mut y = [0.0f64; CHUNK];
+                    let k0 = f.k[(i, 0)];
+                    for c in 0..CHUNK {
+                        y[c] = k0 * x[0][c];
+                    }
+                    for j in 1..NX {
+                        let kj = f.k[(i, j)];
+                        for c in 0..CHUNK {
+                            y[c] += kj * x[j][c];
+                        }
+                    }
+                    for c in 0..CHUNK {
+                        u[i][c] = y[c] + kf[i][c];
+                    }
+                }
+            }
+            for (c, &s) in slots.iter().enumerate().take(CHUNK) {
+                let z = &mut self.dz[s * w + k];
+                for r in 0..NX {
+                    z[r] = x[r][c];
+                }
+                for i in 0..NU {
+                    z[NX + i] = u[i][c];
+                }
+                ok &= z.iter().all(|v| v.is_finite());
+            }
+            if k < n {
+                let mut xn = [[0.0f64; CHUNK]; NX];
+                self.tr.a.mul_add_cols(&x, &mut xn);
+                self.tr.b.mul_add_cols(&u, &mut xn);
+                x = xn;
+            }
+        }
+        ok
     }
 
     /// Removes working position `j`: the factor's row and column `j` are dropped and the
@@ -496,16 +705,28 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         if !self.factor(qp) || !self.vector_pass(qp, None, 0) {
             return report;
         }
-        // the starting working set, its dependent rows left out
+        // the starting working set, its dependent rows left out, the responses of CHUNK rows
+        // at a time in one pass
+        let mut batch = [(0usize, 0usize); CHUNK];
+        let mut m = 0;
         for k in 0..=n {
             for i in 0..qp.stages[k].n_side_slots() {
                 // a side of the last working set may be absent from this QP (left out as
                 // unreachable, crate::reach): only present sides enter
-                let present = qp.stages[k].side(i).is_some();
-                if self.start[k][i] && present && self.try_append(qp, k, i).is_err() {
-                    return report;
+                if self.start[k][i] && qp.stages[k].side(i).is_some() {
+                    batch[m] = (k, i);
+                    m += 1;
+                    if m == CHUNK {
+                        if self.append_batch(qp, &batch).is_err() {
+                            return report;
+                        }
+                        m = 0;
+                    }
                 }
             }
+        }
+        if m > 0 && self.append_batch(qp, &batch[..m]).is_err() {
+            return report;
         }
         let mut it = 0u32;
         let status = loop {
@@ -687,5 +908,78 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpSolver<NX, NU, NZ>
 
     fn solution(&self) -> &QpSolution<NX, NZ> {
         ActiveSetQp::solution(self)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::qp::{MatZ, QpBound, QpRow};
+
+    /// The batched responses are the single passes' bit for bit, for rows at every stage
+    /// (the last included), of bounds and of general rows, in full and partial chunks.
+    #[test]
+    fn batched_responses_are_the_single_passes_exactly() {
+        responses_match::<12, 4, 16>();
+        responses_match::<3, 2, 5>();
+    }
+
+    fn responses_match<const NX: usize, const NU: usize, const NZ: usize>() {
+        let n = 20;
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut rnd = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut a = MatX::<NX>::identity();
+        for v in a.iter_mut() {
+            if rnd() > 0.3 {
+                *v += 0.2 * rnd();
+            }
+        }
+        let mut b = SMatrix::<f64, NX, NU>::zeros();
+        for v in b.iter_mut() {
+            *v = rnd();
+        }
+        let mut qp = OcpQp::<NX, NU, NZ>::new(n, a, b).unwrap();
+        for st in qp.stages.iter_mut() {
+            let mut m = MatZ::<NZ>::zeros();
+            for v in m.iter_mut() {
+                *v = rnd();
+            }
+            st.h = m * m.transpose() + MatZ::identity() * 0.1;
+            assert!(st.push_bound(QpBound::new(NX, 1.0, -1.0, 1.0, false)));
+            assert!(st.push_bound(QpBound::new(1, 2.0, -0.5, 0.5, true)));
+            let (i1, i2) = (0, NZ - 1);
+            assert!(st.push_row(QpRow::upper(&[(i1, 1.0), (i2, rnd())], 0.5, false)));
+        }
+        let mut s = ActiveSetQp::<NX, NU, NZ>::new(n, ActiveSetSettings::default());
+        s.tr.refresh(&qp.a, &qp.bm);
+        assert!(s.factor(&qp));
+        let mut rows = Vec::new();
+        for k in 0..=n {
+            for (i, _) in qp.stages[k].sides() {
+                rows.push((k, i));
+            }
+        }
+        let w = n + 1;
+        // 8, 8, ..., then a partial chunk
+        let rows = &rows[..rows.len().min(5 * CHUNK + 3)];
+        for chunk in rows.chunks(CHUNK) {
+            let slots: Vec<usize> = (0..chunk.len()).collect();
+            assert!(s.responses(&qp, chunk, &slots));
+            for (&(k, i), &slot) in chunk.iter().zip(&slots) {
+                let single = slot + CHUNK;
+                assert!(s.vector_pass(&qp, Some((k, i)), single));
+                for st in 0..w {
+                    let (x, y) = (s.dz[slot * w + st], s.dz[single * w + st]);
+                    for (u, v) in x.iter().zip(y.iter()) {
+                        assert_eq!(u.to_bits(), v.to_bits(), "row ({k}, {i}), stage {st}");
+                    }
+                }
+            }
+        }
     }
 }

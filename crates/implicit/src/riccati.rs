@@ -92,6 +92,43 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
         }
     }
 
+    /// `out = M' X` for `CH` columns stored by row (`x[r][c]`): per column the sums of
+    /// [`Self::tr_mul_vec`], in its order.
+    #[inline]
+    pub(crate) fn tr_mul_cols<const CH: usize>(
+        &self,
+        x: &[[f64; CH]; R],
+        out: &mut [[f64; CH]; C],
+    ) {
+        for o in out.iter_mut() {
+            *o = [0.0; CH];
+        }
+        for &(k, i, a) in &self.nz {
+            // SAFETY: k < R and i < C for every entry (see the type's docs)
+            let (o, v) = unsafe { (out.get_unchecked_mut(i), x.get_unchecked(k)) };
+            for (o, v) in o.iter_mut().zip(v) {
+                *o += a * v;
+            }
+        }
+    }
+
+    /// `out += M X` for `CH` columns stored by row: per column the sums of
+    /// [`Self::mul_vec_add`], in its order.
+    #[inline]
+    pub(crate) fn mul_add_cols<const CH: usize>(
+        &self,
+        x: &[[f64; CH]; C],
+        out: &mut [[f64; CH]; R],
+    ) {
+        for &(i, j, a) in &self.nz {
+            // SAFETY: i < R and j < C for every entry (see the type's docs)
+            let (o, v) = unsafe { (out.get_unchecked_mut(i), x.get_unchecked(j)) };
+            for (o, v) in o.iter_mut().zip(v) {
+                *o += a * v;
+            }
+        }
+    }
+
     /// `out += M v`.
     #[inline]
     pub(crate) fn mul_vec_add(&self, v: &SVector<f64, C>, out: &mut SVector<f64, R>) {
