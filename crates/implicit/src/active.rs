@@ -90,6 +90,25 @@ pub enum WarmSet {
 /// ([`ActiveSetQp::responses`]).
 const CHUNK: usize = 8;
 
+/// `sum_j m(j) x_j` over the `J` rows of `x`, per column, in the order of nalgebra's matrix
+/// times vector (gemv: the first product, then each next one added; `y = m x + y` and
+/// `y += m x` are one floating-point sum), so that each column equals the single pass's.
+#[inline]
+fn combine<const J: usize>(m: impl Fn(usize) -> f64, x: &[[f64; CHUNK]; J]) -> [f64; CHUNK] {
+    let mut y = [0.0f64; CHUNK];
+    let m0 = m(0);
+    for (y, x) in y.iter_mut().zip(&x[0]) {
+        *y = m0 * x;
+    }
+    for (j, xj) in x.iter().enumerate().skip(1) {
+        let mj = m(j);
+        for (y, x) in y.iter_mut().zip(xj) {
+            *y += mj * x;
+        }
+    }
+    y
+}
+
 /// The solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
 pub struct ActiveSetQp<
@@ -494,24 +513,12 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             }
             self.chunk_kff[k] = kf;
             if k > 0 {
-                // p_k = (g_x + A' e) + K' re, K' re in nalgebra's gemv order (the first
-                // column's product, then each next one's added: `y = K'_j re_j + y`, equal to
-                // `y += ...` since a floating-point sum does not depend on its operands' order)
+                // p_k = (g_x + A' e) + K' re
                 let mut atv = [[0.0f64; CHUNK]; NX];
                 self.tr.a.tr_mul_cols(&e, &mut atv);
                 let mut next = [[0.0f64; CHUNK]; NX];
                 for r in 0..NX {
-                    let mut y = [0.0f64; CHUNK];
-                    let k0 = f.k[(0, r)];
-                    for c in 0..CHUNK {
-                        y[c] = k0 * re[0][c];
-                    }
-                    for j in 1..NU {
-                        let kj = f.k[(j, r)];
-                        for c in 0..CHUNK {
-                            y[c] += kj * re[j][c];
-                        }
-                    }
+                    let y = combine(|j| f.k[(j, r)], &re);
                     for c in 0..CHUNK {
                         let g = if top[c] == k { grad[c][r] } else { 0.0 };
                         next[r][c] = if k > top[c] {
@@ -534,17 +541,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                 let f = &self.f[k];
                 let kf = &self.chunk_kff[k];
                 for i in 0..NU {
-                    let mut y = [0.0f64; CHUNK];
-                    let k0 = f.k[(i, 0)];
-                    for c in 0..CHUNK {
-                        y[c] = k0 * x[0][c];
-                    }
-                    for j in 1..NX {
-                        let kj = f.k[(i, j)];
-                        for c in 0..CHUNK {
-                            y[c] += kj * x[j][c];
-                        }
-                    }
+                    let y = combine(|j| f.k[(i, j)], &x);
                     for c in 0..CHUNK {
                         u[i][c] = y[c] + kf[i][c];
                     }
@@ -926,13 +923,7 @@ mod tests {
 
     fn responses_match<const NX: usize, const NU: usize, const NZ: usize>() {
         let n = 20;
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = crate::uniform_for_tests(0x2545_f491_4f6c_dd1d);
         let mut a = MatX::<NX>::identity();
         for v in a.iter_mut() {
             if rnd() > 0.3 {

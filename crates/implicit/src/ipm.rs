@@ -1106,13 +1106,7 @@ mod tests {
 
     fn newton_system_is_solved<const NX: usize, const NU: usize, const NZ: usize>() {
         let n = 30;
-        let mut seed = 0x1234_5678_9abc_def1u64;
-        let mut rnd = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rnd = crate::uniform_for_tests(0x1234_5678_9abc_def1);
         let mut a = MatX::<NX>::identity();
         for v in a.iter_mut() {
             *v += 0.2 * rnd();

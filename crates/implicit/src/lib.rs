@@ -45,3 +45,14 @@ pub use reach::Reach;
 pub use sqp::{
     Guess, KktResiduals, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus,
 };
+
+/// Deterministic numbers uniform in [-1, 1) for the unit tests (xorshift64 from `seed`).
+#[cfg(test)]
+pub(crate) fn uniform_for_tests(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
