@@ -93,17 +93,18 @@ const CHUNK: usize = 8;
 /// `sum_j m(j) x_j` over the `J` rows of `x`, per column, in the order of nalgebra's matrix
 /// times vector (gemv: the first product, then each next one added; `y = m x + y` and
 /// `y += m x` are one floating-point sum), so that each column equals the single pass's.
-#[inline]
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
 fn combine<const J: usize>(m: impl Fn(usize) -> f64, x: &[[f64; CHUNK]; J]) -> [f64; CHUNK] {
     let mut y = [0.0f64; CHUNK];
     let m0 = m(0);
-    for (y, x) in y.iter_mut().zip(&x[0]) {
-        *y = m0 * x;
+    for c in 0..CHUNK {
+        y[c] = m0 * x[0][c];
     }
-    for (j, xj) in x.iter().enumerate().skip(1) {
+    for j in 1..J {
         let mj = m(j);
-        for (y, x) in y.iter_mut().zip(xj) {
-            *y += mj * x;
+        for c in 0..CHUNK {
+            y[c] += mj * x[j][c];
         }
     }
     y
@@ -472,38 +473,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                     re[i][c] = g + btv[i][c];
                 }
             }
-            // kff = -R_e^{-1} re, in `chol_solve_u`'s order
-            let l = &f.l;
+            // kff = -R_e^{-1} re
             let mut kf = [[0.0f64; CHUNK]; NU];
-            for i in 0..NU {
-                let mut v = [0.0f64; CHUNK];
-                for c in 0..CHUNK {
-                    v[c] = -re[i][c];
-                }
-                for j in 0..i {
-                    let lij = l[(i, j)];
-                    for c in 0..CHUNK {
-                        v[c] -= lij * kf[j][c];
-                    }
-                }
-                let lii = l[(i, i)];
-                for c in 0..CHUNK {
-                    kf[i][c] = v[c] / lii;
+            for (kf, re) in kf.iter_mut().zip(&re) {
+                for (k, r) in kf.iter_mut().zip(re) {
+                    *k = -r;
                 }
             }
-            for i in (0..NU).rev() {
-                let mut v = kf[i];
-                for j in i + 1..NU {
-                    let lji = l[(j, i)];
-                    for c in 0..CHUNK {
-                        v[c] -= lji * kf[j][c];
-                    }
-                }
-                let lii = l[(i, i)];
-                for c in 0..CHUNK {
-                    kf[i][c] = v[c] / lii;
-                }
-            }
+            riccati::chol_solve_u_cols(&f.l, &mut kf);
             for i in 0..NU {
                 for c in 0..CHUNK {
                     if k > top[c] {

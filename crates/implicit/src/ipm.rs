@@ -826,7 +826,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         self.backward_vectors();
         // the predictor's transition multipliers are never read (the corrector's step is the
         // one taken, and refined)
-        self.forward(qp, tau, !factor)
+        self.forward(qp, tau, rhs != Rhs::Predictor)
     }
 
     /// One round of iterative refinement of the step just computed. The condensed system is

@@ -217,6 +217,41 @@ pub(crate) fn chol_solve_u<const NU: usize>(l: &MatU<NU>, b: &mut VecU<NU>) {
     }
 }
 
+/// [`chol_solve_u`] for `CH` columns stored by row (`b[i][c]`), each column in its order.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+pub(crate) fn chol_solve_u_cols<const NU: usize, const CH: usize>(
+    l: &MatU<NU>,
+    b: &mut [[f64; CH]; NU],
+) {
+    for i in 0..NU {
+        let mut v = b[i];
+        for j in 0..i {
+            let lij = l[(i, j)];
+            for c in 0..CH {
+                v[c] -= lij * b[j][c];
+            }
+        }
+        let lii = l[(i, i)];
+        for c in 0..CH {
+            b[i][c] = v[c] / lii;
+        }
+    }
+    for i in (0..NU).rev() {
+        let mut v = b[i];
+        for j in i + 1..NU {
+            let lji = l[(j, i)];
+            for c in 0..CH {
+                v[c] -= lji * b[j][c];
+            }
+        }
+        let lii = l[(i, i)];
+        for c in 0..CH {
+            b[i][c] = v[c] / lii;
+        }
+    }
+}
+
 /// The factors of one stage: `P_k`, the feedback `K_k` and the Cholesky factor `L_k` of `R_e`.
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct StageFactor<const NX: usize, const NU: usize> {

@@ -5,6 +5,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use mca_hexapod::Hexapod;
+use mca_rt::config::MAX_DURATION_S;
 use mca_rt::motion::MotionComputer;
 use mca_rt::serve::{ServeSetup, ServeSummary};
 use mca_scenarios::{Scenario, ScenarioParams};
@@ -22,8 +23,6 @@ fn stop_flag() -> CliResult<Arc<AtomicBool>> {
     }
     Ok(stop)
 }
-
-use mca_rt::config::MAX_DURATION_S;
 
 fn duration_arg(d: Option<f64>) -> CliResult<Option<Duration>> {
     match d {
