@@ -340,8 +340,21 @@ pub struct KktResiduals {
 }
 
 impl KktResiduals {
-    /// The largest of the three.
+    /// The residuals of a solve that did not test them (`rti`): NaN, which no tolerance meets.
+    pub fn not_tested() -> Self {
+        Self {
+            stationarity: f64::NAN,
+            feasibility: f64::NAN,
+            complementarity: f64::NAN,
+        }
+    }
+
+    /// The largest of the three (NaN where they were not tested).
     pub fn max(&self) -> f64 {
+        if self.stationarity.is_nan() || self.feasibility.is_nan() || self.complementarity.is_nan()
+        {
+            return f64::NAN;
+        }
         self.stationarity
             .max(self.feasibility)
             .max(self.complementarity)
@@ -359,10 +372,13 @@ pub struct SolveReport {
     pub qp_iterations: u32,
     /// Second-order corrections accepted by the line search (`sqp`).
     pub corrections: u32,
-    /// Objective (with the soft-constraint penalties) at the solution.
+    /// Objective (with the soft-constraint penalties) at the solution, in `sqp` mode. In `rti`
+    /// mode NaN: nothing in a step reads it, and its evaluation over the horizon cost 4-7% of
+    /// an rti step ([`NmpcSolver::penalised_objective`] computes it; docs/decisions.md D37).
     pub cost: f64,
-    /// KKT residuals of the last test: in `sqp` mode at the returned solution; in `rti` mode at
-    /// the guess (with the previous step's multipliers), since the new iterate is not re-tested.
+    /// KKT residuals of the last test, at the returned solution, in `sqp` mode. In `rti` mode
+    /// the iterate is not tested (one QP is the step whatever its residuals): NaN
+    /// ([`KktResiduals::not_tested`]).
     pub kkt: KktResiduals,
     /// Wall-clock time of the solve.
     pub solve_time: Duration,
@@ -805,7 +821,7 @@ impl NmpcSolver {
             qp_iterations: 0,
             corrections: 0,
             cost: f64::NAN,
-            kkt: KktResiduals::default(),
+            kkt: KktResiduals::not_tested(),
             solve_time: Duration::ZERO,
         };
         if window.is_empty()
@@ -849,7 +865,10 @@ impl NmpcSolver {
         }
         loop {
             let gmax = self.build_qp();
-            if self.duals_valid {
+            // rti tests only the iterate of a further QP (the interior point's warm start of
+            // that QP reads it, D31); its first QP is the step whatever the guess's residuals
+            let tested = self.settings.mode == Mode::Sqp || report.iterations > 0;
+            if self.duals_valid && tested {
                 report.kkt = self.kkt(gmax);
                 if self.settings.mode == Mode::Sqp && report.kkt.max() <= self.settings.tol {
                     report.status = SolveStatus::Converged;
@@ -937,7 +956,11 @@ impl NmpcSolver {
                 u[j] = lim[j].clamp(u[j]);
             }
         }
-        report.cost = self.merit(false, 0.0, true);
+        match self.settings.mode {
+            Mode::Sqp => report.cost = self.merit(false, 0.0, true),
+            // a further QP's test was of the iterate before it, not of the one returned
+            Mode::Rti => report.kkt = KktResiduals::not_tested(),
+        }
         report.solve_time = start.elapsed();
         report
     }

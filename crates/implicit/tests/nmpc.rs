@@ -146,6 +146,24 @@ fn sqp_solution_satisfies_the_kkt_conditions() {
     assert!(active > 0);
 }
 
+/// An rti step reports neither a cost nor KKT residuals (NaN: not computed, and no tolerance
+/// reads NaN as met), while the same solve in sqp mode reports both; the objective of an rti
+/// iterate is there on demand and is the sqp report's kind of figure (finite, positive).
+#[test]
+fn rti_leaves_the_report_only_figures_to_be_asked_for() {
+    let r = Output::new(1.5, -1.5);
+    let mut s = solver(Mode::Rti);
+    let rep = s.solve(&demanding_state(), &[r]);
+    assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
+    assert!(rep.cost.is_nan() && rep.kkt.max().is_nan(), "{rep:?}");
+    let on_demand = s.penalised_objective();
+    assert!(on_demand.is_finite() && on_demand > 0.0, "{on_demand}");
+    let mut q = solver(Mode::Sqp);
+    let rep = q.solve(&demanding_state(), &[r]);
+    assert!(rep.cost.is_finite() && rep.kkt.max() <= 1e-6, "{rep:?}");
+    assert_eq!(rep.cost, q.penalised_objective());
+}
+
 /// Every warm start reaches the same optimum: the cost to 1e-6 relative (the KKT tolerance: a
 /// stationarity residual of 1e-6 moves the cost by about that much), the inputs to 1e-5 of
 /// their bounds (the rotational inputs enter the cost through a weight of 1e-3 only, so a KKT
