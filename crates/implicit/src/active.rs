@@ -148,6 +148,10 @@ pub struct ActiveSetQp<
     /// The batched responses' feedforward terms, per stage and column (see
     /// [`Self::responses`]).
     chunk_kff: Vec<[[f64; CHUNK]; NU]>,
+    /// A batch's new columns of `M` against the working rows, and their forward substitution
+    /// (see [`Self::append_slots`]), per working position and column.
+    batch_col: Vec<[f64; CHUNK]>,
+    batch_y: Vec<[f64; CHUNK]>,
     tr: Transitions<NX, NU>,
 }
 
@@ -180,6 +184,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             c0: vec![0.0; cap],
             col: vec![0.0; cap],
             chunk_kff: vec![[[0.0; CHUNK]; NU]; n + 1],
+            batch_col: vec![[0.0; CHUNK]; cap],
+            batch_y: vec![[0.0; CHUNK]; cap],
             tr: Transitions::new(&MatX::<NX>::zeros(), &SMatrix::zeros()),
         }
     }
@@ -414,10 +420,90 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         if !self.responses(qp, rows, &slots[..m]) {
             return Err(());
         }
-        for (&(k, i), &s) in rows.iter().zip(&slots[..m]) {
-            self.append_slot(qp, k, i, s);
-        }
+        self.append_slots(qp, rows, &slots[..m]);
         Ok(())
+    }
+
+    /// [`Self::append_slot`] for the sides `rows` (at most [`CHUNK`]) in order, their responses
+    /// in `slots`: the same operations per row, bit for bit, but the forward substitution
+    /// through the rows already in the working set runs for all of them together, `CHUNK`
+    /// independent sums per factor entry where one row at a time was one chain of dependent
+    /// subtractions (a third of a warm start's re-entry, docs/decisions.md D38); only the
+    /// entries against the batch's own earlier rows are done row by row.
+    #[allow(clippy::needless_range_loop)]
+    fn append_slots(&mut self, qp: &OcpQp<NX, NU, NZ>, rows: &[(usize, usize)], slots: &[usize]) {
+        let m = rows.len().min(CHUNK);
+        let (q0, cap, w) = (self.ws.len(), self.cap, self.n + 1);
+        // M's new columns against the working rows, and each row's own entry
+        let mut mpp = [0.0f64; CHUNK];
+        for p in 0..m {
+            let (k, i) = rows[p];
+            mpp[p] = -Self::row_value(qp, k, i, &self.dz[slots[p] * w + k]);
+        }
+        for (j, &(kj, ij)) in self.ws.iter().enumerate() {
+            let st = &qp.stages[kj];
+            let c = &mut self.batch_col[j];
+            *c = [0.0; CHUNK];
+            if let Some(d) = st.side(ij) {
+                for p in 0..m {
+                    c[p] = -(d.sign * st.con_dot(d.con, &self.dz[slots[p] * w + kj]));
+                }
+            }
+        }
+        // L y = col over the working rows, every column at once, each in append_slot's order
+        let mut piv = mpp;
+        for j in 0..q0 {
+            let row_j = &self.chol[j * cap..=j * cap + j];
+            let mut v = self.batch_col[j];
+            for (mm, &l) in row_j[..j].iter().enumerate() {
+                let y = &self.batch_y[mm];
+                for p in 0..CHUNK {
+                    v[p] -= l * y[p];
+                }
+            }
+            let dj = row_j[j];
+            let y = &mut self.batch_y[j];
+            for p in 0..CHUNK {
+                y[p] = v[p] / dj;
+                piv[p] -= y[p] * y[p];
+            }
+        }
+        for p in 0..m {
+            let (k, i) = rows[p];
+            let s = slots[p];
+            let q = self.ws.len();
+            let mut pv = piv[p];
+            for j in 0..q0 {
+                self.chol[q * cap + j] = self.batch_y[j][p];
+            }
+            // the batch's rows that entered before this one
+            for j in q0..q {
+                let (kj, ij) = self.ws[j];
+                let cj = -Self::row_value(qp, kj, ij, &self.dz[s * w + kj]);
+                let (done, rest) = self.chol.split_at_mut(q * cap);
+                let row_j = &done[j * cap..=j * cap + j];
+                let row_q = &mut rest[..=q];
+                let mut v = cj;
+                for (a, b) in row_j[..j].iter().zip(&row_q[..j]) {
+                    v -= a * b;
+                }
+                let y = v / row_j[j];
+                row_q[j] = y;
+                pv -= y * y;
+            }
+            let app = mpp[p];
+            if pv.is_nan() || pv <= self.settings.tol_pivot * app.abs() || !pv.is_finite() {
+                self.free.push(s);
+                continue;
+            }
+            self.chol[q * cap + q] = pv.sqrt();
+            self.ws.push((k, i));
+            self.slot.push(s);
+            self.lam[q] = 0.0;
+            let ub = qp.stages[k].side(i).map_or(0.0, |d| d.ub);
+            self.c0[q] = Self::row_value(qp, k, i, &self.z0[k]) - ub;
+            self.in_ws[k][i] = true;
+        }
     }
 
     /// The primal responses of up to [`CHUNK`] sides `rows` into the pool's `slots`, in one
@@ -898,8 +984,11 @@ mod tests {
         responses_match::<3, 2, 5>();
     }
 
-    fn responses_match<const NX: usize, const NU: usize, const NZ: usize>() {
-        let n = 20;
+    /// A random QP of horizon `n` whose stages each have two bounds and a general row, and its
+    /// sides, stage by stage.
+    fn random_qp<const NX: usize, const NU: usize, const NZ: usize>(
+        n: usize,
+    ) -> (OcpQp<NX, NU, NZ>, Vec<(usize, usize)>) {
         let mut rnd = crate::uniform_for_tests(0x2545_f491_4f6c_dd1d);
         let mut a = MatX::<NX>::identity();
         for v in a.iter_mut() {
@@ -923,15 +1012,21 @@ mod tests {
             let (i1, i2) = (0, NZ - 1);
             assert!(st.push_row(QpRow::upper(&[(i1, 1.0), (i2, rnd())], 0.5, false)));
         }
-        let mut s = ActiveSetQp::<NX, NU, NZ>::new(n, ActiveSetSettings::default());
-        s.tr.refresh(&qp.a, &qp.bm);
-        assert!(s.factor(&qp));
         let mut rows = Vec::new();
         for k in 0..=n {
             for (i, _) in qp.stages[k].sides() {
                 rows.push((k, i));
             }
         }
+        (qp, rows)
+    }
+
+    fn responses_match<const NX: usize, const NU: usize, const NZ: usize>() {
+        let n = 20;
+        let (qp, rows) = random_qp::<NX, NU, NZ>(n);
+        let mut s = ActiveSetQp::<NX, NU, NZ>::new(n, ActiveSetSettings::default());
+        s.tr.refresh(&qp.a, &qp.bm);
+        assert!(s.factor(&qp));
         let w = n + 1;
         // 8, 8, ..., then a partial chunk
         let rows = &rows[..rows.len().min(5 * CHUNK + 3)];
@@ -948,6 +1043,50 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// Rows entering in batches build the working set one at a time would: the same rows
+    /// kept and dropped as dependent, the factor of `M` and the multipliers' right-hand sides
+    /// bit for bit. Both ends of every bound and row are offered, so that the opposite end of a
+    /// row already in is dependent, and the rows outnumber the reduced space's dimension.
+    #[test]
+    fn batched_appends_are_the_single_appends_exactly() {
+        appends_match::<12, 4, 16>();
+        appends_match::<3, 2, 5>();
+    }
+
+    fn appends_match<const NX: usize, const NU: usize, const NZ: usize>() {
+        let n = 12;
+        let (qp, rows) = random_qp::<NX, NU, NZ>(n);
+        let solver = || {
+            let mut s = ActiveSetQp::<NX, NU, NZ>::new(n, ActiveSetSettings::default());
+            s.tr.refresh(&qp.a, &qp.bm);
+            assert!(s.factor(&qp));
+            assert!(s.vector_pass(&qp, None, 0));
+            s.free.extend((0..s.cap).rev());
+            s
+        };
+        let (mut one, mut batched) = (solver(), solver());
+        for &(k, i) in &rows {
+            assert!(one.try_append(&qp, k, i).is_ok());
+        }
+        for chunk in rows.chunks(CHUNK) {
+            assert!(batched.append_batch(&qp, chunk).is_ok());
+        }
+        assert!(
+            one.ws.len() > n && one.ws.len() < rows.len(),
+            "{}",
+            one.ws.len()
+        );
+        assert_eq!(one.ws, batched.ws);
+        let (q, cap) = (one.ws.len(), one.cap);
+        for r in 0..q {
+            for c in 0..=r {
+                let (x, y) = (one.chol[r * cap + c], batched.chol[r * cap + c]);
+                assert_eq!(x.to_bits(), y.to_bits(), "factor entry ({r}, {c})");
+            }
+            assert_eq!(one.c0[r].to_bits(), batched.c0[r].to_bits(), "c0[{r}]");
         }
     }
 }
