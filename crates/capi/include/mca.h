@@ -233,7 +233,7 @@ size_t mca_config_horizon(const struct McaConfig *cfg);
  * Makes the configuration's controller under its supervisor into `*out`: `kind` `"washout"`,
  * `"nmpc"` or `"hybrid"` (`table_path`: the hybrid's table file, required for it); `mode`
  * (`"rti"`, `"sqp"`), `strategy` (`"cold"`, `"hold-first"`, `"hybrid-first"`, `"hybrid-all"`,
- * `"shift"`) and `qp` (`"ipm"`, `"active-set"`) may be null for the configuration's (the
+ * `"shift"`) and `qp` (`"auto"`, `"ipm"`, `"active-set"`) may be null for the configuration's (the
  * strategy's default: `shift`). Free it with [`mca_controller_free`].
  */
 int32_t mca_controller_new(const struct McaConfig *cfg,

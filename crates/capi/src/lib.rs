@@ -346,7 +346,7 @@ pub unsafe extern "C" fn mca_config_horizon(cfg: *const McaConfig) -> usize {
 /// Makes the configuration's controller under its supervisor into `*out`: `kind` `"washout"`,
 /// `"nmpc"` or `"hybrid"` (`table_path`: the hybrid's table file, required for it); `mode`
 /// (`"rti"`, `"sqp"`), `strategy` (`"cold"`, `"hold-first"`, `"hybrid-first"`, `"hybrid-all"`,
-/// `"shift"`) and `qp` (`"ipm"`, `"active-set"`) may be null for the configuration's (the
+/// `"shift"`) and `qp` (`"auto"`, `"ipm"`, `"active-set"`) may be null for the configuration's (the
 /// strategy's default: `shift`). Free it with [`mca_controller_free`].
 #[no_mangle]
 pub unsafe extern "C" fn mca_controller_new(
@@ -422,7 +422,7 @@ pub fn build_controller(
         settings.mode = named::<Mode>(m, "mode", "rti, sqp")?;
     }
     if let Some(q) = qp {
-        settings.qp_solver = named::<QpSolverKind>(q, "qp", "ipm, active-set")?;
+        settings.qp_solver = named::<QpSolverKind>(q, "qp", "auto, ipm, active-set")?;
     }
     let strategy = match strategy {
         Some(s) => named::<WarmStart>(

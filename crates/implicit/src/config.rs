@@ -39,6 +39,10 @@ section! {
         pub time_budget_ms: f64,
         /// Interior-point iteration cap of one QP.
         pub qp_max_iterations: i64,
+        /// Active-set iteration cap of one QP (`qp = "active-set"`): a QP that reaches it is
+        /// solved again by the interior point, which bounds the step where the working set
+        /// changes most (a reference's onset).
+        pub active_set_max_iterations: i64,
         /// In `rti` mode, the interior-point QP's tolerance on the mean complementarity: the QP
         /// solution's distance from optimality (its constraints hold to the residual tolerance 1e-9
         /// either way). `sqp` mode solves its QPs to 1e-10: inexact steps stall its convergence.
@@ -49,7 +53,9 @@ section! {
         pub rti_max_iterations: i64,
         /// In `rti` mode, the largest excess of the next state over a circle that ends the step, m.
         pub rti_circle_tol_m: f64,
-        /// The inner QP solver: `ipm` (interior point) or `active-set` (dual active set).
+        /// The inner QP solver: `auto` (the active set in `sqp` mode from a shifted solution,
+        /// the interior point otherwise), `ipm` (interior point) or `active-set` (dual active
+        /// set).
         pub qp: QpSolverKind,
         /// Hold the hexapod's leg lengths (`[hexapod]`) as soft rows of every predicted state,
         /// linearised at each SQP iterate (and in the supervisor's rule).
@@ -65,6 +71,13 @@ section! {
 #[serde(rename_all = "kebab-case")]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum QpSolverKind {
+    /// Chosen per solve, by the measurements of docs/decisions.md D39: the active set in `sqp`
+    /// mode where the guess is the shifted last solution (its working set carries over; on
+    /// multi-event step p50 1.2 against 3.5 ms, p99 4.2 against 7.1 ms), the interior point
+    /// in `rti` mode (on the Hockenheim lap its p99 is 2.8 against the active set's 4.0 ms) and
+    /// from any other guess (a cold or held guess gives the active set no working set: `cold`
+    /// took twice the interior point's time on the paper grid).
+    Auto,
     /// The Riccati interior-point method.
     Ipm,
     /// The dual active-set method, warm-started with a working set.
@@ -75,6 +88,7 @@ impl QpSolverKind {
     /// The name used in files and on the command line.
     pub fn as_str(self) -> &'static str {
         match self {
+            Self::Auto => "auto",
             Self::Ipm => "ipm",
             Self::ActiveSet => "active-set",
         }
@@ -120,10 +134,11 @@ impl Default for NmpcConfig {
             soft_l2: 1.0,
             time_budget_ms: 0.0,
             qp_max_iterations: 60,
+            active_set_max_iterations: 1000,
             rti_qp_tol_mu: 1e-4,
             rti_max_iterations: 4,
             rti_circle_tol_m: 5e-4,
-            qp: QpSolverKind::Ipm,
+            qp: QpSolverKind::Auto,
             leg_limits: false,
             leg_margin_m: 0.02,
         }
@@ -171,6 +186,13 @@ impl NmpcConfig {
             return Err(Invalid::new(
                 "nmpc.qp_max_iterations",
                 self.qp_max_iterations,
+                "must be a positive number",
+            ));
+        }
+        if self.active_set_max_iterations <= 0 {
+            return Err(Invalid::new(
+                "nmpc.active_set_max_iterations",
+                self.active_set_max_iterations,
                 "must be a positive number",
             ));
         }

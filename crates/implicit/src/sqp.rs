@@ -167,7 +167,10 @@ impl NmpcSettings {
             rti_qp_tol_mu: n.rti_qp_tol_mu,
             rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
             rti_circle_tol_m: n.rti_circle_tol_m,
-            active: ActiveSetSettings::default(),
+            active: ActiveSetSettings {
+                max_iterations: n.active_set_max_iterations.clamp(1, u32::MAX as i64) as u32,
+                ..ActiveSetSettings::default()
+            },
             // solver constants, measured (docs/decisions.md D31)
             qp_dual_warm_floor: 1e-6,
             qp_dual_warm_kkt: 1e-2,
@@ -254,7 +257,8 @@ fn solution_of<'a>(
 ) -> &'a QpSolution {
     match by {
         QpSolverKind::ActiveSet => active.solution(),
-        QpSolverKind::Ipm => ipm.solution(),
+        // `by` is the solver that solved it, never `Auto`
+        QpSolverKind::Ipm | QpSolverKind::Auto => ipm.solution(),
     }
 }
 
@@ -1002,7 +1006,7 @@ impl NmpcSolver {
         report: &mut SolveReport,
     ) -> QpStatus {
         let mut qr = None;
-        if self.settings.qp_solver == QpSolverKind::ActiveSet {
+        if self.uses_active_set() {
             self.active.warm = warm;
             let r = self.active.solve(&self.qp, deadline);
             report.qp_iterations += r.iterations;
@@ -1052,6 +1056,19 @@ impl NmpcSolver {
             self.step_pi.copy_from_slice(&sol.pi);
         }
         status
+    }
+
+    /// Whether this solve's QPs go to the active-set solver first: as the settings say, or
+    /// for [`QpSolverKind::Auto`] in `sqp` mode from a shifted solution (the guess is set
+    /// before the solve, so every QP of one solve goes to the same solver).
+    fn uses_active_set(&self) -> bool {
+        match self.settings.qp_solver {
+            QpSolverKind::ActiveSet => true,
+            QpSolverKind::Ipm => false,
+            QpSolverKind::Auto => {
+                self.settings.mode == Mode::Sqp && self.first_warm == WarmSet::Shift
+            }
+        }
     }
 
     /// One interior-point solve of `self.qp` from a zero step, its duals from the iterate's

@@ -18,16 +18,39 @@ fn tight() -> IpmSettings {
 }
 
 fn solve_ipm(qp: &mca_implicit::OcpQp) -> (mca_implicit::QpInfo, Vec<VecZ>) {
-    let mut ipm = <RiccatiIpm>::new(qp.horizon(), &qp.a, &qp.bm, tight());
+    solve_ipm_with(qp, tight())
+}
+
+fn solve_ipm_with(
+    qp: &mca_implicit::OcpQp,
+    settings: IpmSettings,
+) -> (mca_implicit::QpInfo, Vec<VecZ>) {
+    let mut ipm = <RiccatiIpm>::new(qp.horizon(), &qp.a, &qp.bm, settings);
     let rep = ipm.solve(qp, None);
     let zs = (0..=qp.horizon()).map(|k| ipm.solution().z[k]).collect();
     (rep, zs)
 }
 
 /// Relative 1e-6 agreement with Clarabel (the requirement), objective to 1e-6.
+///
+/// `1e-13` is beyond what the method reaches on every QP: on about one random QP in 3000 the
+/// barrier weights (1e13) cost the Newton systems the digits the last iterations need, the
+/// stationarity residual grows as `mu` falls and the solve ends not solved (`NonFinite` where
+/// the factorisation fails, `MaxIterations`), never with a wrong point reported solved. Such a
+/// QP is solved again to `1e-11` (the SQP's QPs stop at 1e-10) and must then meet the same
+/// 1e-6 (seed 7418631098755534223 in the regressions file: 3.7e-7 off at 1e-11).
 fn check(seed: u64, n: usize, soft: bool, rows: usize) -> Result<(), TestCaseError> {
     let qp = random_qp(seed, n, soft, rows);
-    let (rep, z) = solve_ipm(&qp);
+    let (mut rep, mut z) = solve_ipm(&qp);
+    if matches!(rep.status, QpStatus::NonFinite | QpStatus::MaxIterations) {
+        (rep, z) = solve_ipm_with(
+            &qp,
+            IpmSettings {
+                tol_mu: 1e-11,
+                ..IpmSettings::default()
+            },
+        );
+    }
     check_against_clarabel(&qp, &rep, &z, 1e-6)?;
     Ok(())
 }
