@@ -71,12 +71,9 @@ section! {
 #[serde(rename_all = "kebab-case")]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum QpSolverKind {
-    /// Chosen per solve, by the measurements of docs/decisions.md D39: the active set in `sqp`
-    /// mode where the guess is the shifted last solution (its working set carries over; on
-    /// multi-event step p50 1.2 against 3.5 ms, p99 4.2 against 7.1 ms), the interior point
-    /// in `rti` mode (on the Hockenheim lap its p99 is 2.8 against the active set's 4.0 ms) and
-    /// from any other guess (a cold or held guess gives the active set no working set: `cold`
-    /// took twice the interior point's time on the paper grid).
+    /// Chosen per solve: the active set in `sqp` mode from a shifted solution (its working set
+    /// carries over), the interior point in `rti` mode and from any other guess (measured:
+    /// docs/decisions.md D39).
     Auto,
     /// The Riccati interior-point method.
     Ipm,
