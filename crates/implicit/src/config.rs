@@ -132,7 +132,7 @@ impl Default for NmpcConfig {
             time_budget_ms: 0.0,
             qp_max_iterations: 60,
             active_set_max_iterations: 1000,
-            rti_qp_tol_mu: 1e-4,
+            rti_qp_tol_mu: 1e-3,
             rti_max_iterations: 4,
             rti_circle_tol_m: 5e-4,
             qp: QpSolverKind::Auto,

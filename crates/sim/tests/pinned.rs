@@ -175,7 +175,9 @@ fn table_region_counts_are_kept() {
 // terms, and rti's QPs stop at mu = 1e-4 on it (was 0.192030366, 0.203444453, 1.0, 4.094); the
 // converged figures moved within their tolerances (sqp IPM 2.6045 to 2.607 SQP and 17.2815 to
 // 17.258 QP iterations per step, RMSE by 2e-8), the active set's did not move
-const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192008781, 0.203459421, 1.0, 4.083);
+// re-pinned when rti's QPs came to stop at mu = 1e-3 (docs/decisions.md D41; was 0.192008781,
+// 0.203459421, 1.0, 4.083): 23% fewer IPM iterations, RMSE +0.19% / -1.04%
+const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192366645, 0.201353012, 1.0, 3.124);
 const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
 // re-pinned with the SQP's globalisation (docs/decisions.md D26): sqp IPM was (0.191994139,
 // 0.203506620, 2.4735, 19.975), active set (0.191994073, 0.203506802, 2.485, 5.6665), hybrid-first
