@@ -374,13 +374,27 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         // forward substitution L y = col, pivot mpp - y'y: over row slices (the indexed loop's
         // bounds checks were a sixth of the active set's instructions), each sum in the same
         // order as before
-        let cap = self.cap;
-        let mut piv = mpp;
-        let (done, rest) = self.chol.split_at_mut(q * cap);
+        let col = &self.col;
+        let piv = Self::substitute(&mut self.chol, self.cap, q, 0, mpp, |j| col[j]);
+        self.accept(qp, (k, i), s, piv, mpp)
+    }
+
+    /// The entries `from..q` of the factor's new row `q` by forward substitution, each
+    /// `(col(j) - sum_{m<j} L_jm y_m) / L_jj` (the entries before `from` already in place), and
+    /// the pivot: `piv` less the squares of those entries, in order.
+    fn substitute(
+        chol: &mut [f64],
+        cap: usize,
+        q: usize,
+        from: usize,
+        mut piv: f64,
+        mut col: impl FnMut(usize) -> f64,
+    ) -> f64 {
+        let (done, rest) = chol.split_at_mut(q * cap);
         let row_q = &mut rest[..=q];
-        for (j, &cj) in self.col[..q].iter().enumerate() {
+        for j in from..q {
             let row_j = &done[j * cap..=j * cap + j];
-            let mut v = cj;
+            let mut v = col(j);
             for (a, b) in row_j[..j].iter().zip(&row_q[..j]) {
                 v -= a * b;
             }
@@ -388,11 +402,26 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             row_q[j] = y;
             piv -= y * y;
         }
+        piv
+    }
+
+    /// Side `(k, i)`, its response in slot `s` and its factor row substituted up to the pivot
+    /// `piv` (of `M`'s diagonal entry `mpp`), enters at the end of the working set where the
+    /// pivot shows it independent; otherwise its slot is freed. Whether it entered.
+    fn accept(
+        &mut self,
+        qp: &OcpQp<NX, NU, NZ>,
+        (k, i): (usize, usize),
+        s: usize,
+        piv: f64,
+        mpp: f64,
+    ) -> bool {
         if piv.is_nan() || piv <= self.settings.tol_pivot * mpp.abs() || !piv.is_finite() {
             self.free.push(s);
             return false;
         }
-        self.chol[q * cap + q] = piv.sqrt();
+        let q = self.ws.len();
+        self.chol[q * self.cap + q] = piv.sqrt();
         self.ws.push((k, i));
         self.slot.push(s);
         self.lam[q] = 0.0;
@@ -469,40 +498,19 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             }
         }
         for p in 0..m {
-            let (k, i) = rows[p];
             let s = slots[p];
             let q = self.ws.len();
-            let mut pv = piv[p];
             for j in 0..q0 {
                 self.chol[q * cap + j] = self.batch_y[j][p];
             }
             // the batch's rows that entered before this one
-            for j in q0..q {
-                let (kj, ij) = self.ws[j];
-                let cj = -Self::row_value(qp, kj, ij, &self.dz[s * w + kj]);
-                let (done, rest) = self.chol.split_at_mut(q * cap);
-                let row_j = &done[j * cap..=j * cap + j];
-                let row_q = &mut rest[..=q];
-                let mut v = cj;
-                for (a, b) in row_j[..j].iter().zip(&row_q[..j]) {
-                    v -= a * b;
-                }
-                let y = v / row_j[j];
-                row_q[j] = y;
-                pv -= y * y;
-            }
-            let app = mpp[p];
-            if pv.is_nan() || pv <= self.settings.tol_pivot * app.abs() || !pv.is_finite() {
-                self.free.push(s);
-                continue;
-            }
-            self.chol[q * cap + q] = pv.sqrt();
-            self.ws.push((k, i));
-            self.slot.push(s);
-            self.lam[q] = 0.0;
-            let ub = qp.stages[k].side(i).map_or(0.0, |d| d.ub);
-            self.c0[q] = Self::row_value(qp, k, i, &self.z0[k]) - ub;
-            self.in_ws[k][i] = true;
+            let (ws, dz) = (&self.ws, &self.dz);
+            let col = |j: usize| {
+                let (kj, ij) = ws[j];
+                -Self::row_value(qp, kj, ij, &dz[s * w + kj])
+            };
+            let pv = Self::substitute(&mut self.chol, cap, q, q0, piv[p], col);
+            self.accept(qp, rows[p], s, pv, mpp[p]);
         }
     }
 
