@@ -135,3 +135,30 @@ fn platform_outside_the_workspace_is_brought_back() {
         );
     }
 }
+
+/// The active set's iteration cap (`nmpc.active_set_max_iterations`) hands a QP to the interior
+/// point: with a cap of 3, most of multi-event's QPs go that way, and every command still holds
+/// its bound exactly and every state its constraints (to 1e-6 in sqp, to rti's linearisation
+/// error of the circles in rti).
+#[test]
+fn qps_past_the_active_set_cap_are_solved_within_the_limits() {
+    use mca_implicit::QpSolverKind;
+    for (mode, state_tol) in [(Mode::Sqp, 1e-6), (Mode::Rti, 1e-2)] {
+        let cfg = CueingConfig::default();
+        let mut settings = NmpcSettings {
+            mode,
+            qp_solver: QpSolverKind::ActiveSet,
+            ..NmpcSettings::from_config(&cfg.nmpc)
+        };
+        settings.active.max_iterations = 3;
+        let mut c = NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap();
+        let (du, dx, worst) = run(&mut c, &Scenario::MultiEvent { duration_s: 10.0 });
+        assert!(
+            c.solver().qp_fallbacks() > 100,
+            "{mode:?}: {} QPs past the cap",
+            c.solver().qp_fallbacks()
+        );
+        assert_eq!(du, 0.0, "{mode:?}: input violation");
+        assert!(dx <= state_tol, "{mode:?}: {worst} violated by {dx:e}");
+    }
+}
