@@ -982,7 +982,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpSolver<NX, NU, NZ>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::qp::{MatZ, QpBound, QpRow};
+    use crate::qp::{QpBound, QpRow};
 
     /// The batched responses are the single passes' bit for bit, for rows at every stage
     /// (the last included), of bounds and of general rows, in full and partial chunks.
@@ -998,23 +998,8 @@ mod tests {
         n: usize,
     ) -> (OcpQp<NX, NU, NZ>, Vec<(usize, usize)>) {
         let mut rnd = crate::uniform_for_tests(0x2545_f491_4f6c_dd1d);
-        let mut a = MatX::<NX>::identity();
-        for v in a.iter_mut() {
-            if rnd() > 0.3 {
-                *v += 0.2 * rnd();
-            }
-        }
-        let mut b = SMatrix::<f64, NX, NU>::zeros();
-        for v in b.iter_mut() {
-            *v = rnd();
-        }
-        let mut qp = OcpQp::<NX, NU, NZ>::new(n, a, b).unwrap();
+        let mut qp = crate::random_ocp_for_tests::<NX, NU, NZ>(n, true, &mut rnd);
         for st in qp.stages.iter_mut() {
-            let mut m = MatZ::<NZ>::zeros();
-            for v in m.iter_mut() {
-                *v = rnd();
-            }
-            st.h = m * m.transpose() + MatZ::identity() * 0.1;
             assert!(st.push_bound(QpBound::new(NX, 1.0, -1.0, 1.0, false)));
             assert!(st.push_bound(QpBound::new(1, 2.0, -0.5, 0.5, true)));
             let (i1, i2) = (0, NZ - 1);

@@ -1107,21 +1107,8 @@ mod tests {
     fn newton_system_is_solved<const NX: usize, const NU: usize, const NZ: usize>() {
         let n = 30;
         let mut rnd = crate::uniform_for_tests(0x1234_5678_9abc_def1);
-        let mut a = MatX::<NX>::identity();
-        for v in a.iter_mut() {
-            *v += 0.2 * rnd();
-        }
-        let mut b = SMatrix::<f64, NX, NU>::zeros();
-        for v in b.iter_mut() {
-            *v = rnd();
-        }
-        let mut qp = OcpQp::<NX, NU, NZ>::new(n, a, b).unwrap();
+        let mut qp = crate::random_ocp_for_tests::<NX, NU, NZ>(n, false, &mut rnd);
         for st in qp.stages.iter_mut() {
-            let mut m = MatZ::<NZ>::zeros();
-            for v in m.iter_mut() {
-                *v = rnd();
-            }
-            st.h = m * m.transpose() + MatZ::identity() * 0.1;
             for v in st.g.iter_mut() {
                 *v = rnd();
             }
@@ -1133,6 +1120,7 @@ mod tests {
                 assert!(st.push_row(QpRow::upper(&[(i1, 1.0), (i2, rnd())], 0.5, j % 2 == 0)));
             }
         }
+        let (a, b) = (qp.a, qp.bm);
         let mut ipm = RiccatiIpm::new(n, &a, &b, IpmSettings::default());
         ipm.initialise(&qp);
         let _ = ipm.residuals(&qp);

@@ -56,3 +56,35 @@ pub(crate) fn uniform_for_tests(mut seed: u64) -> impl FnMut() -> f64 {
         (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
     }
 }
+
+/// A QP of horizon `n` for the unit tests: `A` the identity plus `0.2 rnd()` in each entry (in
+/// about two thirds of them, by one more draw each, where `sparse`), `B` random, and the stage
+/// Hessians `M M' + 0.1 I` of random `M` (positive definite); the gradients, offsets and
+/// constraints are the caller's.
+#[cfg(test)]
+pub(crate) fn random_ocp_for_tests<const NX: usize, const NU: usize, const NZ: usize>(
+    n: usize,
+    sparse: bool,
+    rnd: &mut impl FnMut() -> f64,
+) -> OcpQp<NX, NU, NZ> {
+    use nalgebra::SMatrix;
+    let mut a = SMatrix::<f64, NX, NX>::identity();
+    for v in a.iter_mut() {
+        if !sparse || rnd() > 0.3 {
+            *v += 0.2 * rnd();
+        }
+    }
+    let mut b = SMatrix::<f64, NX, NU>::zeros();
+    for v in b.iter_mut() {
+        *v = rnd();
+    }
+    let mut qp = OcpQp::<NX, NU, NZ>::new(n, a, b).unwrap();
+    for st in qp.stages.iter_mut() {
+        let mut m = SMatrix::<f64, NZ, NZ>::zeros();
+        for v in m.iter_mut() {
+            *v = rnd();
+        }
+        st.h = m * m.transpose() + SMatrix::<f64, NZ, NZ>::identity() * 0.1;
+    }
+    qp
+}
