@@ -39,9 +39,9 @@ section! {
         pub time_budget_ms: f64,
         /// Interior-point iteration cap of one QP.
         pub qp_max_iterations: i64,
-        /// Active-set iteration cap of one QP (`qp = "active-set"`): a QP that reaches it is
-        /// solved again by the interior point, which bounds the step where the working set
-        /// changes most (a reference's onset).
+        /// Active-set iteration cap of one QP (where the active set solves: `qp = "active-set"`,
+        /// or `auto` in `sqp` mode): a QP that reaches it is solved again by the interior point,
+        /// which bounds the step where the working set changes most (a reference's onset).
         pub active_set_max_iterations: i64,
         /// In `rti` mode, the interior-point QP's tolerance on the mean complementarity: the QP
         /// solution's distance from optimality (its constraints hold to the residual tolerance 1e-9
