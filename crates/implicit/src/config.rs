@@ -44,9 +44,14 @@ section! {
         /// which bounds the step where the working set changes most (a reference's onset).
         pub active_set_max_iterations: i64,
         /// In `rti` mode, the interior-point QP's tolerance on the mean complementarity: the QP
-        /// solution's distance from optimality (its constraints hold to the residual tolerance 1e-9
+        /// solution's distance from optimality (its constraints hold to `rti_qp_tol_residual`
         /// either way). `sqp` mode solves its QPs to 1e-10: inexact steps stall its convergence.
         pub rti_qp_tol_mu: f64,
+        /// In `rti` mode, the interior-point QP's tolerance on its residuals (stationarity
+        /// relative to the gradient; the dynamics; the rows, normalised by their bounds), each
+        /// accepted at 100 times it: the QP's plan keeps its rows to that. `sqp` mode solves
+        /// its QPs to 1e-9: its steps must be exact to converge.
+        pub rti_qp_tol_residual: f64,
         /// In `rti` mode, the most QPs of one step: a further SQP iteration is taken while the
         /// next state leaves a circle by more than `rti_circle_tol_m` (1: plain real-time
         /// iteration).
@@ -133,6 +138,7 @@ impl Default for NmpcConfig {
             qp_max_iterations: 60,
             active_set_max_iterations: 1000,
             rti_qp_tol_mu: 1e-3,
+            rti_qp_tol_residual: 1e-6,
             rti_max_iterations: 4,
             rti_circle_tol_m: 5e-4,
             qp: QpSolverKind::Auto,
@@ -196,6 +202,7 @@ impl NmpcConfig {
         check_key!(positive, "nmpc": self.tol)?;
         check_key!(in_range, "nmpc": self.leg_margin_m, 0.0, 0.1, "m")?;
         check_key!(positive, "nmpc": self.rti_qp_tol_mu)?;
+        check_key!(positive, "nmpc": self.rti_qp_tol_residual)?;
         if !(1..=50).contains(&self.rti_max_iterations) {
             return Err(Invalid::new(
                 "nmpc.rti_max_iterations",

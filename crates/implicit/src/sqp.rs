@@ -63,6 +63,9 @@ pub struct NmpcSettings {
     /// iterations at the same tracking; `sqp` needs exact QP steps to converge (docs/decisions.md
     /// D7).
     pub rti_qp_tol_mu: f64,
+    /// In `rti` mode, the interior-point QP's residual tolerance (instead of
+    /// `qp.tol_residual`; docs/decisions.md D42).
+    pub rti_qp_tol_residual: f64,
     /// In `rti` mode, the most QPs of one step: after the first, another SQP iteration
     /// (re-linearised at the new iterate) is taken while the next state `x_1` leaves one of the
     /// two circles by more than [`Self::rti_circle_tol_m`]. One QP linearises each circle at the
@@ -165,6 +168,7 @@ impl NmpcSettings {
             },
             qp_solver: n.qp,
             rti_qp_tol_mu: n.rti_qp_tol_mu,
+            rti_qp_tol_residual: n.rti_qp_tol_residual,
             rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
             rti_circle_tol_m: n.rti_circle_tol_m,
             active: ActiveSetSettings {
@@ -185,6 +189,7 @@ impl NmpcSettings {
         match self.mode {
             Mode::Rti => IpmSettings {
                 tol_mu: self.rti_qp_tol_mu,
+                tol_residual: self.rti_qp_tol_residual,
                 ..self.qp
             },
             Mode::Sqp => self.qp,
@@ -220,6 +225,13 @@ impl NmpcSettings {
         }
         if !(self.rti_qp_tol_mu > 0.0 && self.rti_qp_tol_mu.is_finite()) {
             return bad("rti_qp_tol_mu", self.rti_qp_tol_mu, "must be positive");
+        }
+        if !(self.rti_qp_tol_residual > 0.0 && self.rti_qp_tol_residual.is_finite()) {
+            return bad(
+                "rti_qp_tol_residual",
+                self.rti_qp_tol_residual,
+                "must be positive",
+            );
         }
         if self.rti_max_iterations == 0 {
             return bad("rti_max_iterations", 0.0, "must be at least 1");

@@ -177,7 +177,9 @@ fn table_region_counts_are_kept() {
 // 17.258 QP iterations per step, RMSE by 2e-8), the active set's did not move
 // re-pinned when rti's QPs came to stop at mu = 1e-3 (docs/decisions.md D41; was 0.192008781,
 // 0.203459421, 1.0, 4.083): 23% fewer IPM iterations, RMSE +0.19% / -1.04%
-const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192366645, 0.201353012, 1.0, 3.124);
+// re-pinned when rti's QPs came to accept residuals at 100 times 1e-6 (docs/decisions.md D42;
+// was 0.192366645, 0.201353012, 1.0, 3.124): 16% fewer IPM iterations, RMSE -0.06% / +0.18%
+const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192247129, 0.201721732, 1.0, 2.6265);
 const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
 // re-pinned with the SQP's globalisation (docs/decisions.md D26): sqp IPM was (0.191994139,
 // 0.203506620, 2.4735, 19.975), active set (0.191994073, 0.203506802, 2.485, 5.6665), hybrid-first
