@@ -32,6 +32,11 @@ use crate::riccati::{self, Transitions};
 
 use crate::qp::{MatX, MatZ, VecU, VecX};
 
+/// The level of the linear residuals below which they are recomputed from the iterate rather
+/// than carried by the step (or the acceptable level of a tighter tolerance): the steps' own
+/// rounding error near it (docs/decisions.md D12, D43).
+const CARRY_FLOOR: f64 = 1e-7;
+
 /// Settings of the interior-point method.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IpmSettings {
@@ -578,11 +583,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             } else {
                 step.alpha
             };
-            // carried only while every residual stays above its acceptable level: near it the
-            // rounding the scaling leaves out matters (one random QP failed without this)
+            // carried only while every residual stays above its acceptable level, and above
+            // 1e-7 (the acceptable level of the 1e-9 that `sqp` solves to): near that the
+            // rounding the scaling leaves out matters (one random QP failed without this),
+            // while a looser tolerance (rti's, D42) is decided on recomputed residuals anyway
             let c = 1.0 - alpha;
             let (rs, re, ri) = (c * rs, c * re, c * ri);
-            let carry = !refined && (rs / gscale).min(re).min(ri) > 100.0 * s.tol_residual;
+            let carry_above = (100.0 * s.tol_residual).min(CARRY_FLOOR);
+            let carry = !refined && (rs / gscale).min(re).min(ri) > carry_above;
             let (mu, lam_max) = self.take_step(alpha, carry);
             if carry {
                 carried = Some((rs, re, ri, mu, lam_max));
