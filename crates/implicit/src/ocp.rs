@@ -268,6 +268,40 @@ impl NmpcProblem {
         }
     }
 
+    /// Calls `f(slot, excess)` for each present soft side of stage `k`'s constraints at `z`:
+    /// its slot as [`QpStage::side`] numbers them (`2 j` the upper end of constraint `j`,
+    /// `2 j + 1` the lower) and its violation at `z`, `max(value, 0)`. The values
+    /// [`Self::linearise_rows`] gives the same sides, without their gradients (the merit
+    /// function reads only these).
+    pub fn soft_excess(&self, k: usize, z: &VecZ, mut f: impl FnMut(usize, f64)) {
+        let x: State = z.fixed_rows::<NX>(0).into_owned();
+        let (bounds, rows) = self.layout.defs(k);
+        let legs = match &self.legs {
+            // the lengths exactly as the linearisation computes them
+            Some(hex) if self.layout.class(k).has_legs => Some(hex.legs_with_gradient(&x).0),
+            _ => None,
+        };
+        let ends = bounds
+            .iter()
+            .map(|b| {
+                let (lo, hi) = b.ends(z);
+                (lo, hi, b.soft)
+            })
+            .chain(rows.iter().map(|r| r.ends(z, &x, legs.as_ref())));
+        for (j, (lo, hi, soft)) in ends.enumerate() {
+            if !soft {
+                continue;
+            }
+            // a side is present unless its end is infinite ([`QpStage::side`])
+            if hi != f64::INFINITY {
+                f(2 * j, (-hi).max(0.0));
+            }
+            if -lo != f64::INFINITY {
+                f(2 * j + 1, lo.max(0.0));
+            }
+        }
+    }
+
     /// The second-order correction of stage `k`'s disc rows for the step `dz` from `z`: each
     /// disc row's ends move by the part of the disc's value at `z + dz` that the linearisation
     /// at `z` misses, `c(z + dz) - c(z) - c'(z) dz` (the curvature `|dp|^2 / R^2`), so that a QP
@@ -367,15 +401,16 @@ struct BoundDef {
 }
 
 impl BoundDef {
-    fn linearise(&self, z: &VecZ) -> QpBound {
+    /// The bound's ends in step form at `z`: `(lower, upper)` of `c dz / scale`.
+    #[inline]
+    fn ends(&self, z: &VecZ) -> (f64, f64) {
         let v = self.coef * z[self.idx];
-        QpBound::new(
-            self.idx,
-            self.coef / self.scale,
-            (self.lo - v) / self.scale,
-            (self.hi - v) / self.scale,
-            self.soft,
-        )
+        ((self.lo - v) / self.scale, (self.hi - v) / self.scale)
+    }
+
+    fn linearise(&self, z: &VecZ) -> QpBound {
+        let (lower, upper) = self.ends(z);
+        QpBound::new(self.idx, self.coef / self.scale, lower, upper, self.soft)
     }
 }
 
@@ -417,31 +452,21 @@ enum RowDef {
 const LEG_STATES: [usize; 4] = [ix::S_LONG, ix::S_LAT, ix::THETA_LONG, ix::THETA_LAT];
 
 impl RowDef {
-    /// The row linearised at `z` (`legs`: the legs' lengths and gradients at `x`, where the
-    /// stage has leg rows).
-    fn linearise(&self, z: &VecZ, x: &State, legs: Option<&([f64; 6], [[f64; 4]; 6])>) -> QpRow {
+    /// The row's ends in step form at `z`, `(lower, upper, soft)`: what [`Self::linearise`]
+    /// puts in its row, without the gradient (`legs`: the legs' lengths at `x`, where the stage
+    /// has leg rows; a leg row without them has no ends).
+    #[inline]
+    fn ends(&self, z: &VecZ, x: &State, legs: Option<&[f64; 6]>) -> (f64, f64, bool) {
         match *self {
             Self::Leg {
                 leg,
                 min,
                 max,
                 half,
-            } => {
-                // the stage's legs are evaluated wherever its class has leg rows
-                let Some((len, grad)) = legs else {
-                    return QpRow::default();
-                };
-                let mut row = QpRow {
-                    lower: (min - len[leg]) / half,
-                    upper: (max - len[leg]) / half,
-                    soft: true,
-                    ..QpRow::default()
-                };
-                for (c, &i) in LEG_STATES.iter().enumerate() {
-                    row.push(i, grad[leg][c] / half);
-                }
-                row
-            }
+            } => match legs {
+                Some(len) => ((min - len[leg]) / half, (max - len[leg]) / half, true),
+                None => (f64::NEG_INFINITY, f64::INFINITY, false),
+            },
             Self::Interval {
                 form,
                 offset,
@@ -451,12 +476,53 @@ impl RowDef {
                 soft,
             } => {
                 let v: f64 = form.terms().iter().map(|&(i, c)| c * z[offset + i]).sum();
-                let mut row = QpRow {
-                    lower: (lo - v) / scale,
-                    upper: (hi - v) / scale,
-                    soft,
-                    ..QpRow::default()
+                ((lo - v) / scale, (hi - v) / scale, soft)
+            }
+            Self::Disc { long, lat, radius } => {
+                let (pl, pa) = (long.eval(x), lat.eval(x));
+                let r2 = radius * radius;
+                (f64::NEG_INFINITY, -(pl * pl + pa * pa - r2) / r2, true)
+            }
+            Self::Tangents {
+                long,
+                lat,
+                radius,
+                cos,
+                sin,
+            } => {
+                let f = (cos * long.eval(x) + sin * lat.eval(x)) / radius;
+                (-1.0 - f, 1.0 - f, true)
+            }
+        }
+    }
+
+    /// The row linearised at `z` (`legs`: the legs' lengths and gradients at `x`, where the
+    /// stage has leg rows).
+    fn linearise(&self, z: &VecZ, x: &State, legs: Option<&([f64; 6], [[f64; 4]; 6])>) -> QpRow {
+        let (lower, upper, soft) = self.ends(z, x, legs.map(|l| &l.0));
+        let mut row = QpRow {
+            lower,
+            upper,
+            soft,
+            ..QpRow::default()
+        };
+        match *self {
+            Self::Leg { leg, half, .. } => {
+                // the stage's legs are evaluated wherever its class has leg rows
+                let Some((_, grad)) = legs else {
+                    return QpRow::default();
                 };
+                for (c, &i) in LEG_STATES.iter().enumerate() {
+                    row.push(i, grad[leg][c] / half);
+                }
+                row
+            }
+            Self::Interval {
+                form,
+                offset,
+                scale,
+                ..
+            } => {
                 for &(i, c) in form.terms() {
                     row.push(offset + i, c / scale);
                 }
@@ -465,11 +531,6 @@ impl RowDef {
             Self::Disc { long, lat, radius } => {
                 let (pl, pa) = (long.eval(x), lat.eval(x));
                 let r2 = radius * radius;
-                let mut row = QpRow {
-                    upper: -(pl * pl + pa * pa - r2) / r2,
-                    soft: true,
-                    ..QpRow::default()
-                };
                 for &(i, c) in long.terms() {
                     row.push(i, 2.0 * pl * c / r2);
                 }
@@ -485,13 +546,6 @@ impl RowDef {
                 cos,
                 sin,
             } => {
-                let f = (cos * long.eval(x) + sin * lat.eval(x)) / radius;
-                let mut row = QpRow {
-                    lower: -1.0 - f,
-                    upper: 1.0 - f,
-                    soft: true,
-                    ..QpRow::default()
-                };
                 if cos.abs() > 1e-12 {
                     for &(i, c) in long.terms() {
                         row.push(i, cos * c / radius);
@@ -803,6 +857,70 @@ mod tests {
                 assert_eq!(st.used_bounds()[j].idx, NX);
             }
         }
+    }
+
+    /// The merit function's values-only pass gives each soft side of the linearised stage,
+    /// by its slot, bit for bit, and no other side: with and without the leg rows, at points
+    /// inside and outside the limits.
+    #[test]
+    fn soft_excess_is_the_linearised_stages_soft_sides() {
+        let hex = Hexapod::new(&mca_hexapod::HexapodConfig::default()).unwrap();
+        let plain = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
+        let legs = plain.clone().with_leg_limits(&hex).unwrap();
+        let mut rnd = 0x2545f4914f6cdd1du64;
+        let mut next = move || {
+            rnd ^= rnd << 13;
+            rnd ^= rnd >> 7;
+            rnd ^= rnd << 17;
+            (rnd >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut checked = 0;
+        for p in [&plain, &legs] {
+            for case in 0..40 {
+                // up to twice the limits: many sides violated, the others inside
+                let scale = if case < 20 { 0.5 } else { 2.0 };
+                let l = p.limits();
+                let mut z = z_sample();
+                for (i, m) in [
+                    (ix::OMEGA_LONG, l.omega_long.max),
+                    (ix::THETA_LONG, l.theta_long.max),
+                    (ix::V_LONG, 1.0),
+                    (ix::OMEGA_LAT, l.omega_lat.max),
+                    (ix::THETA_LAT, l.theta_lat.max),
+                    (ix::V_LAT, 1.0),
+                    (ix::A_LONG_TRAN, l.a_long_tran.max),
+                    (ix::A_LAT_TRAN, l.a_lat_tran.max),
+                    (ix::A_LONG_ROT, 1.0),
+                    (ix::A_LAT_ROT, 1.0),
+                ] {
+                    z[i] = scale * m * next();
+                }
+                for (j, b) in l.u.iter().enumerate() {
+                    z[NX + j] = scale * b.max * next();
+                }
+                z[ix::S_LONG] = 0.6 * scale * next();
+                z[ix::S_LAT] = 0.6 * scale * next();
+                for k in [0, 1, p.horizon / 2, p.horizon] {
+                    let mut st = <QpStage>::default();
+                    p.linearise_rows(k, &z, &mut st);
+                    let want: Vec<(usize, u64)> = st
+                        .sides()
+                        .filter(|(_, d)| d.soft)
+                        .map(|(i, d)| (i, (-d.ub).max(0.0).to_bits()))
+                        .collect();
+                    assert!(st
+                        .sides()
+                        .filter(|(_, d)| d.soft)
+                        .all(|(_, d)| d.weight == 1.0));
+                    let mut got = Vec::new();
+                    p.soft_excess(k, &z, |i, v| got.push((i, v.to_bits())));
+                    assert_eq!(got, want, "stage {k}, case {case}");
+                    checked += got.iter().filter(|(_, v)| f64::from_bits(*v) > 0.0).count();
+                }
+            }
+        }
+        // the cases reach outside the limits
+        assert!(checked > 100, "{checked} violated sides");
     }
 
     #[test]

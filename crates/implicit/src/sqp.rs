@@ -27,9 +27,7 @@ use crate::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 use crate::config::{Mode, QpSolverKind};
 use crate::ipm::{IpmSettings, RiccatiIpm};
 use crate::ocp::NmpcProblem;
-use crate::qp::{
-    stage_stationarity, OcpQp, QpSolution, QpStage, QpStatus, VecZ, MAX_ROWS, MAX_SIDES,
-};
+use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStatus, VecZ, MAX_ROWS, MAX_SIDES};
 use crate::riccati::Transitions;
 
 /// Settings of the NMPC solver.
@@ -441,7 +439,6 @@ pub struct NmpcSolver {
     // trial point of the line search
     xt: Vec<State>,
     ut: Vec<Input>,
-    scratch: QpStage,
 }
 
 impl NmpcSolver {
@@ -487,7 +484,6 @@ impl NmpcSolver {
             saved_upper: vec![[0.0; MAX_ROWS]; n + 1],
             xt: vec![State::zeros(); n + 1],
             ut: vec![Input::zeros(); n],
-            scratch: <QpStage>::default(),
             problem,
             settings,
         })
@@ -774,18 +770,15 @@ impl NmpcSolver {
             } else {
                 f += p.stage_cost(&x[k], None, &self.refs[k]);
             }
-            p.linearise_rows(k, &z, &mut self.scratch);
-            for (i, d) in self.scratch.sides() {
-                if d.soft {
-                    let v = (-d.ub).max(0.0);
-                    let (a, b) = (d.weight * rho1, d.weight * rho2);
-                    f += if objective {
-                        a * v + 0.5 * b * v * v
-                    } else {
-                        soft_merit(v, a, b, self.nu_soft[k][i])
-                    };
-                }
-            }
+            // the problem's constraints weigh their slacks by 1
+            let nu_soft = &self.nu_soft[k];
+            p.soft_excess(k, &z, |i, v| {
+                f += if objective {
+                    rho1 * v + 0.5 * rho2 * v * v
+                } else {
+                    soft_merit(v, rho1, rho2, nu_soft[i])
+                };
+            });
         }
         f + nu_dyn * defect
     }
