@@ -343,6 +343,27 @@ mod tests {
     }
 
     #[test]
+    fn rti_tolerances_that_are_not_positive_are_refused() {
+        for (key, from, to) in [
+            (
+                "nmpc.rti_qp_tol_residual",
+                "rti_qp_tol_residual = 1e-6",
+                "rti_qp_tol_residual = 0.0",
+            ),
+            (
+                "nmpc.rti_qp_tol_mu",
+                "rti_qp_tol_mu = 1e-3",
+                "rti_qp_tol_mu = -1e-3",
+            ),
+        ] {
+            let text = paper().replace(from, to);
+            assert_ne!(text, paper(), "{from}");
+            let e = err(&text);
+            assert!(e.contains(key), "{e}");
+        }
+    }
+
+    #[test]
     fn inverted_bound_is_refused() {
         let text = paper().replace(
             "theta_lat_deg = { min = -30.0, max = 30.0 }",
