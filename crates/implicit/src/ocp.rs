@@ -867,13 +867,7 @@ mod tests {
         let hex = Hexapod::new(&mca_hexapod::HexapodConfig::default()).unwrap();
         let plain = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
         let legs = plain.clone().with_leg_limits(&hex).unwrap();
-        let mut rnd = 0x2545f4914f6cdd1du64;
-        let mut next = move || {
-            rnd ^= rnd << 13;
-            rnd ^= rnd >> 7;
-            rnd ^= rnd << 17;
-            (rnd >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut next = crate::uniform_for_tests(0x2545f4914f6cdd1d);
         let mut checked = 0;
         for p in [&plain, &legs] {
             for case in 0..40 {
