@@ -44,7 +44,7 @@ section! {
         /// which bounds the step where the working set changes most (a reference's onset).
         pub active_set_max_iterations: i64,
         /// In `rti` mode, the interior-point QP's tolerance on the mean complementarity: the QP
-        /// solution's distance from optimality (its constraints hold to `rti_qp_tol_residual`
+        /// solution's distance from optimality (its rows hold to 100 times `rti_qp_tol_residual`
         /// either way). `sqp` mode solves its QPs to 1e-10: inexact steps stall its convergence.
         pub rti_qp_tol_mu: f64,
         /// In `rti` mode, the interior-point QP's tolerance on its residuals (stationarity
