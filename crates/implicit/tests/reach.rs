@@ -12,11 +12,13 @@ use mca_implicit::{
 };
 use mca_model::{ix, Constraints, ModelConfig, Output, State, StateConstraint};
 
-fn solver(leave_out: bool) -> NmpcSolver {
+/// The SQP solver, with or without the leaving out, converged to the KKT tolerance `tol`.
+fn solver(leave_out: bool, tol: f64) -> NmpcSolver {
     let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
     let settings = NmpcSettings {
         mode: Mode::Sqp,
         leave_out_unreachable: leave_out,
+        tol,
         ..NmpcSettings::from_config(&nmpc)
     };
     NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
@@ -58,7 +60,16 @@ proptest::proptest! {
                 Output::new(level[0] + ramp[0] * t, level[1] + ramp[1] * t)
             })
             .collect();
-        let (mut with, mut without) = (solver(true), solver(false));
+        // From a state inside the limits the inputs are compared, and the optimum is flat in
+        // them (their weight is 1e-3): at the default KKT tolerance 1e-6 two solves of one
+        // problem stopped with commanded inputs 8.3e-4 of their bounds apart, objectives 1.1e-9
+        // apart (the seed kept in the regressions file); at 1e-8 they lay at most 8e-6 apart
+        // in 900 cases. So those solve to 1e-8, and the inputs are compared only there. (At 1e-9 one solve from inside the limits reached the 200-iteration
+        // cap with its complementarity stuck at 1.7e-9; far outside, where the L1 penalties
+        // dominate, the merit's rounding stalled solves short of 1e-8: the default holds there.)
+        let tight = inside_limits(&x0);
+        let tol = if tight { 1e-8 } else { NmpcConfig::default().tol };
+        let (mut with, mut without) = (solver(true, tol), solver(false, tol));
         let mut x = x0;
         let mut left_out = 0;
         for step in 0..2 {
@@ -78,7 +89,7 @@ proptest::proptest! {
             proptest::prop_assert!(dcost < 1e-7, "step {}: objectives {:?}", step, reps);
             let (vw, vo) = (plan_violation(&with), plan_violation(&without));
             proptest::prop_assert!((vw - vo).abs() < 1e-6, "violations {:e} {:e}", vw, vo);
-            if inside_limits(&x) {
+            if tight && inside_limits(&x) {
                 // each input's difference as a share of its bound: the commanded one (stage 0)
                 // and the plan's largest. Both solves converged to the scaled KKT residual 1e-6
                 // from the same guess, which leaves the inputs (weight 1e-3) some freedom: up
