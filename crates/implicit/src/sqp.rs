@@ -542,7 +542,7 @@ impl NmpcSolver {
 
     /// The objective with the soft sides' penalties at the current point (the last solution's
     /// [`SolveReport::cost`]).
-    pub fn penalised_objective(&mut self) -> f64 {
+    pub fn penalised_objective(&self) -> f64 {
         self.merit(false, 0.0, true)
     }
 
@@ -751,7 +751,7 @@ impl NmpcSolver {
     /// nu_dyn |defects|_1` over the soft sides `g_i <= 0`, with `Psi_i` [`soft_merit`] at the
     /// side's weight `nu_i` ([`Self::nu_soft`]); with `objective`, the penalised objective
     /// `f + sum psi(max(g_i, 0))` itself.
-    fn merit(&mut self, trial: bool, nu_dyn: f64, objective: bool) -> f64 {
+    fn merit(&self, trial: bool, nu_dyn: f64, objective: bool) -> f64 {
         let n = self.horizon();
         let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
         let (x, u) = if trial {
