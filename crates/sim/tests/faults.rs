@@ -196,6 +196,33 @@ fn rti_keeps_the_workspace_on_every_strategy() {
     }
 }
 
+/// rti's QP tolerances are settings (`nmpc.rti_qp_tol_mu`, `nmpc.rti_qp_tol_residual`): set
+/// far looser than their defaults (a QP then stops after one or two iterations, its plan's rows
+/// accepted at 1 of their bounds), every command sent on the lap's first 20 s, where the
+/// circles and tilt rates are active, still holds the limits.
+#[test]
+fn rti_with_loose_qps_keeps_the_platform_inside() {
+    let cfg = Config::default();
+    for (tol_mu, tol_residual) in [(1e-3, 1e-2), (1e-1, 1e-2)] {
+        let settings = NmpcSettings {
+            mode: Mode::Rti,
+            rti_qp_tol_mu: tol_mu,
+            rti_qp_tol_residual: tol_residual,
+            ..NmpcSettings::from_config(&cfg.nmpc)
+        };
+        let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
+        let lap = Scenario::Track {
+            path: None,
+            duration_s: Some(20.0),
+        };
+        let (_, s) = run(&mut c, lap, &Faults::none());
+        assert_held(
+            &s,
+            &format!("rti, tol_mu {tol_mu}, tol_residual {tol_residual}"),
+        );
+    }
+}
+
 #[test]
 fn the_washout_baseline_goes_through_the_supervisor_on_the_lap() {
     let mut w = ClassicalWashout::new(&Config::default().cueing());
