@@ -110,6 +110,29 @@ fn combine<const J: usize>(m: impl Fn(usize) -> f64, x: &[[f64; CHUNK]; J]) -> [
     y
 }
 
+/// `sum a_i b_i` over the shorter slice in eight interleaved partial sums, so that the
+/// products run four lanes at a time (a single running sum is one chain of dependent
+/// additions, which the compiler may not reorder); the result differs from the sequential
+/// sum by rounding only.
+#[inline(always)]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    let mut s = [0.0f64; 8];
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            s[l] += x[l] * y[l];
+        }
+    }
+    let mut t = ((s[0] + s[4]) + (s[1] + s[5])) + ((s[2] + s[6]) + (s[3] + s[7]));
+    for (x, y) in ra.iter().zip(rb) {
+        t += x * y;
+    }
+    t
+}
+
 /// The solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
 pub struct ActiveSetQp<
@@ -208,6 +231,33 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// Whether side `i` of stage `k` is in the final working set of the last solve.
     pub fn in_working_set(&self, k: usize, i: usize) -> bool {
         self.in_ws.get(k).is_some_and(|s| i < MAX_SIDES && s[i])
+    }
+
+    /// How many rows [`WarmSet::Shift`] would start the next solve from: the last working set
+    /// moved one stage earlier, the last stages repeated (as [`Self::choose_start`] builds it).
+    pub fn shifted_size(&self) -> usize {
+        let n = self.n;
+        let count = |s: &[bool; MAX_SIDES]| s.iter().filter(|&&b| b).count();
+        let mut m = 0;
+        for k in 0..n {
+            m += count(if k + 1 < n {
+                &self.in_ws[k + 1]
+            } else {
+                &self.in_ws[k]
+            });
+        }
+        m + count(&self.in_ws[n])
+    }
+
+    /// Replaces the last working set, from which [`WarmSet::Keep`] and [`WarmSet::Shift`]
+    /// start, by the sides `active(k, sides)` marks per stage `k`: the rows another solver
+    /// found active in the same QP (the interior point's,
+    /// [`crate::ipm::RiccatiIpm::active_sides`]), so that the next step can start from them
+    /// shifted. The next solve rebuilds the working set's factor and the solution.
+    pub fn set_working_set(&mut self, mut active: impl FnMut(usize, &mut [bool; MAX_SIDES])) {
+        for (k, s) in self.in_ws.iter_mut().enumerate() {
+            active(k, s);
+        }
     }
 
     /// Riccati factors of the stage Hessians under the dynamics (no rows).
@@ -689,27 +739,24 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     #[allow(clippy::needless_range_loop)]
     /// (The factor `chol`, row stride `cap`, of a working set of `q` rows.)
     fn chol_solve(chol: &[f64], cap: usize, q: usize, x: &mut [f64]) {
-        // over slices and strides rather than indices (no bounds checks in the inner loops),
-        // each sum in the order of the indexed loops
+        // over slices rather than indices (no bounds checks in the inner loops), both passes
+        // along rows of the factor (docs/decisions.md D45)
         let x = &mut x[..q];
         for r in 0..q {
             let (done, rest) = x.split_at_mut(r);
             let row = &chol[r * cap..=r * cap + r];
-            let mut v = rest[0];
-            for (a, b) in row[..r].iter().zip(done.iter()) {
-                v -= a * b;
-            }
-            rest[0] = v / row[r];
+            rest[0] = (rest[0] - dot(&row[..r], done)) / row[r];
         }
+        // L' x = y by rows of L: x_r final, then subtracted from the entries before it (row r
+        // read in order, where a column of L strides by `cap`)
         for r in (0..q).rev() {
-            let (head, after) = x.split_at_mut(r + 1);
-            let mut v = head[r];
-            // column r below the diagonal: rows r + 1 .. q
-            let below = chol[r * cap + r..].iter().step_by(cap).skip(1);
-            for (a, b) in below.zip(after.iter()) {
-                v -= a * b;
+            let row = &chol[r * cap..=r * cap + r];
+            let (head, tail) = x.split_at_mut(r);
+            let xr = tail[0] / row[r];
+            tail[0] = xr;
+            for (v, a) in head.iter_mut().zip(&row[..r]) {
+                *v -= a * xr;
             }
-            head[r] = v / chol[r * cap + r];
         }
     }
 
@@ -983,6 +1030,31 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpSolver<NX, NU, NZ>
 mod tests {
     use super::*;
     use crate::qp::{QpBound, QpRow};
+
+    /// `shifted_size` counts the rows `WarmSet::Shift` starts from, for working sets given by
+    /// `set_working_set` with rows at the first, the last and the other stages.
+    #[test]
+    fn shifted_size_is_the_shifted_start() {
+        let n = 9;
+        let (qp, _) = random_qp::<12, 4, 16>(n);
+        let mut s = ActiveSetQp::<12, 4, 16>::new(n, ActiveSetSettings::default());
+        let mut rnd = crate::uniform_for_tests(7);
+        for _ in 0..20 {
+            let marks: Vec<[bool; MAX_SIDES]> = (0..=n)
+                .map(|_| std::array::from_fn(|_| rnd() < 0.3))
+                .collect();
+            s.set_working_set(|k, out| *out = marks[k]);
+            assert_eq!(s.in_ws, marks);
+            s.warm = WarmSet::Shift;
+            s.choose_start(&qp);
+            let started = s.start.iter().flatten().filter(|&&b| b).count();
+            assert_eq!(s.shifted_size(), started);
+            // the first stage's rows are dropped, the last stage's counted twice
+            let count = |k: usize| marks[k].iter().filter(|&&b| b).count();
+            let expect: usize = (1..n).map(count).sum::<usize>() + count(n - 1) + count(n);
+            assert_eq!(started, expect);
+        }
+    }
 
     /// The batched responses are the single passes' bit for bit, for rows at every stage
     /// (the last included), of bounds and of general rows, in full and partial chunks.

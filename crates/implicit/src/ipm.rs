@@ -461,6 +461,21 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         info
     }
 
+    /// Marks in `out` (by side slot) the sides of stage `k` active at the last solve's iterate:
+    /// those whose multiplier is above their slack (on the central path `lambda t = mu`, an
+    /// active side's multiplier tends to its optimal value and its slack to zero, an inactive
+    /// side's the other way); the rest false.
+    pub fn active_sides(&self, k: usize, out: &mut [bool; MAX_SIDES]) {
+        out.fill(false);
+        if let Some(w) = self.work.get(k) {
+            for i in 0..w.n_sides.min(MAX_SIDES) {
+                if w.lam[i] > w.t[i] {
+                    out[w.slot[i] as usize] = true;
+                }
+            }
+        }
+    }
+
     /// The slacks of stage `k`'s soft rows after the last solve (0 for hard rows).
     pub fn xi(&self, k: usize) -> &[f64] {
         &self.work[k].xi

@@ -94,6 +94,34 @@ proptest! {
     }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// The rows the interior point finds active (`RiccatiIpm::active_sides`: multiplier above
+    /// slack), given to the active set as its last working set (`set_working_set`), start it
+    /// where a warm start should: solved to the cold active set's solution in at most three
+    /// iterations (one where the identification is exact; degenerate rows, multiplier and
+    /// slack both near zero, may cost one each), never more than the cold start's.
+    #[test]
+    fn the_interior_points_active_rows_start_the_active_set(seed in any::<u64>()) {
+        let qp = random_qp(seed, 8, false, 4);
+        let (cold, rep) = solve_active(&qp, WarmSet::Empty);
+        if rep.status != QpStatus::Solved {
+            return Ok(());
+        }
+        let mut ipm = <RiccatiIpm>::new(qp.horizon(), &qp.a, &qp.bm, IpmSettings { tol_mu: 1e-10, ..IpmSettings::default() });
+        prop_assume!(ipm.solve(&qp, None).status.is_solved());
+        let mut a = <ActiveSetQp>::new(qp.horizon(), ActiveSetSettings::default());
+        a.set_working_set(|k, s| ipm.active_sides(k, s));
+        a.warm = WarmSet::Keep;
+        let warm = a.solve(&qp, None);
+        prop_assert_eq!(warm.status, QpStatus::Solved);
+        prop_assert!(warm.iterations <= 3.min(rep.iterations.max(1)), "{} iterations from the IPM's rows (cold {})", warm.iterations, rep.iterations);
+        let z: Vec<_> = (0..=qp.horizon()).map(|k| cold.solution().z[k]).collect();
+        prop_assert!(max_diff(&a, &z) <= 1e-8);
+    }
+}
+
 /// A cold start needs many iterations on these problems (the warm-start test is not vacuous).
 #[test]
 fn cold_start_needs_iterations() {
