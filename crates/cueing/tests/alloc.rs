@@ -94,7 +94,12 @@ fn control_steps_allocate_nothing() {
     assert!(ALLOCATIONS.load(Ordering::SeqCst) > before);
     drop(v);
     let cfg = CueingConfig::default();
-    for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
+    // `Auto` switches between the two per step in rti (docs/decisions.md D46)
+    for qp_solver in [
+        QpSolverKind::Ipm,
+        QpSolverKind::ActiveSet,
+        QpSolverKind::Auto,
+    ] {
         for mode in [Mode::Rti, Mode::Sqp] {
             for strategy in [WarmStart::Cold, WarmStart::HoldFirst, WarmStart::Shift] {
                 let settings = NmpcSettings {

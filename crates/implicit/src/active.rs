@@ -218,6 +218,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         self.n
     }
 
+    /// Analyses the sparsity of the transition matrices the QPs will bring, as
+    /// [`crate::ipm::RiccatiIpm::new`] does, so that the first solve with them allocates
+    /// nothing (a solver first used many steps into a run: `qp = "auto"` in rti, D46).
+    pub fn set_transitions(&mut self, a: &MatX<NX>, b: &SMatrix<f64, NX, NU>) {
+        self.tr.refresh(a, b);
+    }
+
     /// The slacks of stage `k`'s soft rows: always zero (soft rows are kept hard).
     pub fn xi(&self, _k: usize) -> &[f64] {
         &self.zero_rows

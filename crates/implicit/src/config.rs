@@ -58,10 +58,14 @@ section! {
         pub rti_max_iterations: i64,
         /// In `rti` mode, the largest excess of the next state over a circle that ends the step, m.
         pub rti_circle_tol_m: f64,
-        /// The inner QP solver: `auto` (the active set in `sqp` mode from a shifted solution,
-        /// the interior point otherwise), `ipm` (interior point) or `active-set` (dual active
-        /// set).
+        /// The inner QP solver: `auto` (the active set from a shifted solution, in `rti` mode
+        /// only while its working set is small, `rti_active_set_rows`; the interior point
+        /// otherwise), `ipm` (interior point) or `active-set` (dual active set).
         pub qp: QpSolverKind,
+        /// With `qp = "auto"` in `rti` mode, the most rows the active set may start a step
+        /// from (the last step's active rows, shifted): a step with more goes to the interior
+        /// point, whose cost does not grow with the active rows (0: the interior point always).
+        pub rti_active_set_rows: i64,
         /// Hold the hexapod's leg lengths (`[hexapod]`) as soft rows of every predicted state,
         /// linearised at each SQP iterate (and in the supervisor's rule).
         pub leg_limits: bool,
@@ -76,9 +80,10 @@ section! {
 #[serde(rename_all = "kebab-case")]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum QpSolverKind {
-    /// Chosen per solve: the active set in `sqp` mode from a shifted solution (its working set
-    /// carries over), the interior point in `rti` mode and from any other guess (measured:
-    /// docs/decisions.md D39).
+    /// Chosen per solve: the active set from a shifted solution (its working set carries
+    /// over; in `rti` mode only while that working set holds at most `rti_active_set_rows`
+    /// rows), the interior point otherwise and from any other guess (measured:
+    /// docs/decisions.md D39, D46).
     Auto,
     /// The Riccati interior-point method.
     Ipm,
@@ -142,6 +147,7 @@ impl Default for NmpcConfig {
             rti_max_iterations: 4,
             rti_circle_tol_m: 5e-4,
             qp: QpSolverKind::Auto,
+            rti_active_set_rows: 100,
             leg_limits: false,
             leg_margin_m: 0.02,
         }
@@ -211,6 +217,13 @@ impl NmpcConfig {
             ));
         }
         check_key!(non_negative, "nmpc": self.rti_circle_tol_m)?;
+        if self.rti_active_set_rows < 0 {
+            return Err(Invalid::new(
+                "nmpc.rti_active_set_rows",
+                self.rti_active_set_rows,
+                "must not be negative",
+            ));
+        }
         check_key!(positive, "nmpc": self.soft_l1)?;
         check_key!(non_negative, "nmpc": self.soft_l2)?;
         check_key!(

@@ -54,6 +54,10 @@ pub struct NmpcSettings {
     pub time_budget: Option<Duration>,
     /// The inner QP solver.
     pub qp_solver: QpSolverKind,
+    /// With [`QpSolverKind::Auto`] in `rti` mode, the most rows of the shifted working set for
+    /// which the active set solves a step's QPs (more: the interior point; 0: never the active
+    /// set). docs/decisions.md D46.
+    pub rti_active_set_rows: usize,
     /// The interior-point QP solver's settings (`sqp` mode).
     pub qp: IpmSettings,
     /// In `rti` mode, the interior-point QP's complementarity tolerance (instead of
@@ -165,6 +169,7 @@ impl NmpcSettings {
                 ..IpmSettings::default()
             },
             qp_solver: n.qp,
+            rti_active_set_rows: n.rti_active_set_rows.clamp(0, i64::from(u32::MAX)) as usize,
             rti_qp_tol_mu: n.rti_qp_tol_mu,
             rti_qp_tol_residual: n.rti_qp_tol_residual,
             rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
@@ -413,6 +418,8 @@ pub struct NmpcSolver {
     /// The working set the first QP of the next solve starts from (active-set solver).
     first_warm: WarmSet,
     qp_fallbacks: u64,
+    /// QPs solved (a solution taken) by the interior point and by the active set, since set-up.
+    qp_solves: (u64, u64),
     /// The constraints the last QP left out ([`crate::reach`]).
     left_out: usize,
     /// Current iterate / solution.
@@ -421,6 +428,9 @@ pub struct NmpcSolver {
     lam: Vec<[f64; MAX_SIDES]>,
     pi: Vec<State>,
     duals_valid: bool,
+    /// Whether this solve's QPs go to the active set first ([`Self::uses_active_set`], decided
+    /// once per solve).
+    active_first: bool,
     refs: Vec<Output>,
     /// The step of the last QP accepted as the search direction, and its multipliers (copied
     /// from the solver that solved it, so that a second-order correction's QP can be tried and
@@ -458,6 +468,7 @@ impl NmpcSolver {
             settings.ipm_settings(),
         );
         let mut active = <ActiveSetQp>::new(n, settings.active);
+        active.set_transitions(&problem.model.ad, &problem.model.bd);
         active.warm = WarmSet::Empty;
         Ok(Self {
             qp,
@@ -467,12 +478,14 @@ impl NmpcSolver {
             tr: Transitions::new(&problem.model.ad, &problem.model.bd),
             first_warm: WarmSet::FromData,
             qp_fallbacks: 0,
+            qp_solves: (0, 0),
             left_out: 0,
             x: vec![State::zeros(); n + 1],
             u: vec![Input::zeros(); n],
             lam: vec![[0.0; MAX_SIDES]; n + 1],
             pi: vec![State::zeros(); n + 1],
             duals_valid: false,
+            active_first: false,
             refs: vec![Output::zeros(); n + 1],
             step: vec![VecZ::zeros(); n + 1],
             step_lam: vec![[0.0; MAX_SIDES]; n + 1],
@@ -514,6 +527,12 @@ impl NmpcSolver {
     /// or a numerical failure) and the IPM solved instead, since set-up.
     pub fn qp_fallbacks(&self) -> u64 {
         self.qp_fallbacks
+    }
+
+    /// How many QPs the interior point and the active set each solved (their solution taken
+    /// as the step), since set-up.
+    pub fn qp_solves(&self) -> (u64, u64) {
+        self.qp_solves
     }
 
     /// How many constraints the last QP left out, as no input within the box could reach them
@@ -861,6 +880,7 @@ impl NmpcSolver {
             }
         }
 
+        self.active_first = self.uses_active_set();
         let max_it = match self.settings.mode {
             Mode::Rti => self.settings.rti_max_iterations,
             Mode::Sqp => self.settings.max_iterations,
@@ -1011,7 +1031,7 @@ impl NmpcSolver {
         report: &mut SolveReport,
     ) -> QpStatus {
         let mut qr = None;
-        if self.uses_active_set() {
+        if self.active_first {
             self.active.warm = warm;
             let r = self.active.solve(&self.qp, deadline);
             report.qp_iterations += r.iterations;
@@ -1055,6 +1075,19 @@ impl NmpcSolver {
             status,
             QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations
         ) {
+            if self.solved_by == QpSolverKind::Ipm
+                && self.settings.qp_solver == QpSolverKind::Auto
+                && self.settings.mode == Mode::Rti
+                && self.settings.rti_active_set_rows > 0
+            {
+                // the next step's choice and start: the rows the interior point found active
+                let ipm = &self.ipm;
+                self.active.set_working_set(|k, s| ipm.active_sides(k, s));
+            }
+            match self.solved_by {
+                QpSolverKind::ActiveSet => self.qp_solves.1 += 1,
+                _ => self.qp_solves.0 += 1,
+            }
             let sol = solution_of(self.solved_by, &self.active, &self.ipm);
             self.step.copy_from_slice(&sol.z);
             self.step_lam.copy_from_slice(&sol.lambda);
@@ -1071,7 +1104,16 @@ impl NmpcSolver {
             QpSolverKind::ActiveSet => true,
             QpSolverKind::Ipm => false,
             QpSolverKind::Auto => {
-                self.settings.mode == Mode::Sqp && self.first_warm == WarmSet::Shift
+                self.first_warm == WarmSet::Shift
+                    && match self.settings.mode {
+                        Mode::Sqp => true,
+                        // the active set's cost grows with the rows it starts from (a response
+                        // and a factor row each), the interior point's does not (D46)
+                        Mode::Rti => {
+                            let most = self.settings.rti_active_set_rows;
+                            most > 0 && self.active.shifted_size() <= most
+                        }
+                    }
             }
         }
     }

@@ -12,7 +12,7 @@ use mca_cueing::supervisor::{Rung, Supervisor, SupervisorState};
 use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::Controller;
 use mca_explicit::{build, LinearMpc, Table};
-use mca_implicit::{Mode, NmpcSettings};
+use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
 use mca_model::{Constraints, PlatformModel, State};
 use mca_scenarios::Scenario;
 use mca_sim::faults::{Fault, FaultKind, Faults};
@@ -219,6 +219,35 @@ fn rti_with_loose_qps_keeps_the_platform_inside() {
         assert_held(
             &s,
             &format!("rti, tol_mu {tol_mu}, tol_residual {tol_residual}"),
+        );
+    }
+}
+
+/// With `qp = "auto"` rti hands each step to the active set or the interior point by the size
+/// of its shifted working set (`nmpc.rti_active_set_rows`, D46): at thresholds that make it
+/// switch often on the lap's first 20 s (the circles and tilt rates active), every command
+/// sent still holds the limits, and both solvers did solve steps.
+#[test]
+fn rti_switching_between_the_qp_solvers_keeps_the_platform_inside() {
+    let cfg = Config::default();
+    for rows in [40, 100] {
+        let settings = NmpcSettings {
+            mode: Mode::Rti,
+            qp_solver: QpSolverKind::Auto,
+            rti_active_set_rows: rows,
+            ..NmpcSettings::from_config(&cfg.nmpc)
+        };
+        let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
+        let lap = Scenario::Track {
+            path: None,
+            duration_s: Some(20.0),
+        };
+        let (_, s) = run(&mut c, lap, &Faults::none());
+        assert_held(&s, &format!("rti, auto, at most {rows} rows"));
+        let (ipm, active) = c.solver().qp_solves();
+        assert!(
+            ipm > 100 && active > 100,
+            "{rows} rows: {ipm} IPM, {active} active-set QPs"
         );
     }
 }
