@@ -318,35 +318,70 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
             return false;
         }
     }
-    // Y = L^{-1} Se, K = -L^{-T} Y, P = Qe - Y'Y (symmetric by construction)
+    // Y = L^{-1} Se, K = -L^{-T} Y, P = Qe - Y'Y (symmetric by construction), by rows of
+    // `Y` and `K`: each row's operations run over the NX columns at once (independent lanes,
+    // vectorised), where the loops per column indexed single entries (docs/decisions.md D47)
     let l = &f.l;
-    let mut y = se;
-    for j in 0..NX {
-        for i in 0..NU {
-            let mut v = y[(i, j)];
-            for m in 0..i {
-                v -= l[(i, m)] * y[(m, j)];
-            }
-            y[(i, j)] = v / l[(i, i)];
+    let mut y = [[0.0f64; NX]; NU];
+    for i in 0..NU {
+        let mut v = [0.0f64; NX];
+        for (j, v) in v.iter_mut().enumerate() {
+            *v = se[(i, j)];
         }
-        for i in (0..NU).rev() {
-            let mut v = -y[(i, j)];
-            for m in i + 1..NU {
-                v -= l[(m, i)] * f.k[(m, j)];
+        for m in 0..i {
+            let lim = l[(i, m)];
+            for (v, ym) in v.iter_mut().zip(&y[m]) {
+                *v -= lim * ym;
             }
-            f.k[(i, j)] = v / l[(i, i)];
+        }
+        let d = l[(i, i)];
+        for (yi, v) in y[i].iter_mut().zip(&v) {
+            *yi = v / d;
+        }
+    }
+    let mut kr = [[0.0f64; NX]; NU];
+    for i in (0..NU).rev() {
+        let mut v = [0.0f64; NX];
+        for (v, yi) in v.iter_mut().zip(&y[i]) {
+            *v = -yi;
+        }
+        for m in i + 1..NU {
+            let lmi = l[(m, i)];
+            for (v, km) in v.iter_mut().zip(&kr[m]) {
+                *v -= lmi * km;
+            }
+        }
+        let d = l[(i, i)];
+        for (ki, v) in kr[i].iter_mut().zip(&v) {
+            *ki = v / d;
+        }
+    }
+    for (i, row) in kr.iter().enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            f.k[(i, j)] = v;
         }
     }
     if need_p {
         tr.a.tr_mul(&s.pa, &mut s.atpa);
+        // column j of P: (H_xx + A'PA)_j - sum_m Y_mj Y_m, the upper triangle mirrored
+        let p = f.p.as_mut_slice();
+        let (hs, atpa) = (h.as_slice(), s.atpa.as_slice());
         for j in 0..NX {
-            for i in 0..=j {
-                let mut v = h[(i, j)] + s.atpa[(i, j)];
-                for m in 0..NU {
-                    v -= y[(m, i)] * y[(m, j)];
+            let mut col = [0.0f64; NX];
+            for (i, c) in col.iter_mut().enumerate() {
+                *c = hs[j * NZ + i] + atpa[j * NX + i];
+            }
+            for ym in &y {
+                let ymj = ym[j];
+                for (c, &ymi) in col.iter_mut().zip(ym) {
+                    *c -= ymi * ymj;
                 }
-                f.p[(i, j)] = v;
-                f.p[(j, i)] = v;
+            }
+            p[j * NX..j * NX + NX].copy_from_slice(&col);
+        }
+        for j in 0..NX {
+            for i in 0..j {
+                p[i * NX + j] = p[j * NX + i];
             }
         }
     }
