@@ -66,6 +66,10 @@ section! {
         /// from (the last step's active rows, shifted): a step with more goes to the interior
         /// point, whose cost does not grow with the active rows (0: the interior point always).
         pub rti_active_set_rows: i64,
+        /// ... and the active set's iterations over all the QPs of such a step (then the
+        /// interior point solves the step's QPs), which bounds the step where the working set
+        /// changes most.
+        pub rti_active_set_max_iterations: i64,
         /// Hold the hexapod's leg lengths (`[hexapod]`) as soft rows of every predicted state,
         /// linearised at each SQP iterate (and in the supervisor's rule).
         pub leg_limits: bool,
@@ -148,6 +152,7 @@ impl Default for NmpcConfig {
             rti_circle_tol_m: 5e-4,
             qp: QpSolverKind::Auto,
             rti_active_set_rows: 100,
+            rti_active_set_max_iterations: 80,
             leg_limits: false,
             leg_margin_m: 0.02,
         }
@@ -217,6 +222,13 @@ impl NmpcConfig {
             ));
         }
         check_key!(non_negative, "nmpc": self.rti_circle_tol_m)?;
+        if self.rti_active_set_max_iterations <= 0 {
+            return Err(Invalid::new(
+                "nmpc.rti_active_set_max_iterations",
+                self.rti_active_set_max_iterations,
+                "must be a positive number",
+            ));
+        }
         if self.rti_active_set_rows < 0 {
             return Err(Invalid::new(
                 "nmpc.rti_active_set_rows",

@@ -58,6 +58,9 @@ pub struct NmpcSettings {
     /// which the active set solves a step's QPs (more: the interior point; 0: never the active
     /// set). docs/decisions.md D46.
     pub rti_active_set_rows: usize,
+    /// ... and the active set's iterations over all the QPs of such a step (then the interior
+    /// point solves the step's QPs): its worst steps on the lap took 400 iterations (D48).
+    pub rti_active_set_max_iterations: u32,
     /// The interior-point QP solver's settings (`sqp` mode).
     pub qp: IpmSettings,
     /// In `rti` mode, the interior-point QP's complementarity tolerance (instead of
@@ -170,6 +173,8 @@ impl NmpcSettings {
             },
             qp_solver: n.qp,
             rti_active_set_rows: n.rti_active_set_rows.clamp(0, i64::from(u32::MAX)) as usize,
+            rti_active_set_max_iterations: n.rti_active_set_max_iterations.clamp(1, u32::MAX as i64)
+                as u32,
             rti_qp_tol_mu: n.rti_qp_tol_mu,
             rti_qp_tol_residual: n.rti_qp_tol_residual,
             rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
@@ -431,6 +436,8 @@ pub struct NmpcSolver {
     /// Whether this solve's QPs go to the active set first ([`Self::uses_active_set`], decided
     /// once per solve).
     active_first: bool,
+    /// The active set's iterations left to this solve (see [`Self::solve`]).
+    active_budget: u32,
     refs: Vec<Output>,
     /// The step of the last QP accepted as the search direction, and its multipliers (copied
     /// from the solver that solved it, so that a second-order correction's QP can be tried and
@@ -486,6 +493,7 @@ impl NmpcSolver {
             pi: vec![State::zeros(); n + 1],
             duals_valid: false,
             active_first: false,
+            active_budget: u32::MAX,
             refs: vec![Output::zeros(); n + 1],
             step: vec![VecZ::zeros(); n + 1],
             step_lam: vec![[0.0; MAX_SIDES]; n + 1],
@@ -881,6 +889,17 @@ impl NmpcSolver {
         }
 
         self.active_first = self.uses_active_set();
+        // the active set's iterations left to this solve: in an rti step that `auto` gave it,
+        // `rti_active_set_max_iterations` over all the step's QPs (D48), else its cap per QP
+        self.active_budget =
+            if self.settings.qp_solver == QpSolverKind::Auto && self.settings.mode == Mode::Rti {
+                self.settings
+                    .active
+                    .max_iterations
+                    .min(self.settings.rti_active_set_max_iterations)
+            } else {
+                u32::MAX
+            };
         let max_it = match self.settings.mode {
             Mode::Rti => self.settings.rti_max_iterations,
             Mode::Sqp => self.settings.max_iterations,
@@ -1031,15 +1050,26 @@ impl NmpcSolver {
         report: &mut SolveReport,
     ) -> QpStatus {
         let mut qr = None;
-        if self.active_first {
+        if self.active_first && self.active_budget > 0 {
             self.active.warm = warm;
+            self.active.settings.max_iterations =
+                self.settings.active.max_iterations.min(self.active_budget);
             let r = self.active.solve(&self.qp, deadline);
             report.qp_iterations += r.iterations;
+            self.active_budget = self.active_budget.saturating_sub(r.iterations);
             match r.status {
                 QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Deadline => qr = Some(r),
                 // the hard QP infeasible (soft rows needed), the cap or a numerical
-                // failure: the interior-point method solves this QP
-                _ => self.qp_fallbacks += 1,
+                // failure: the interior-point method solves this QP (and, where `auto` chose
+                // the active set for an rti step, the step's further QPs: D48)
+                _ => {
+                    self.qp_fallbacks += 1;
+                    if self.settings.qp_solver == QpSolverKind::Auto
+                        && self.settings.mode == Mode::Rti
+                    {
+                        self.active_first = false;
+                    }
+                }
             }
         }
         self.solved_by = if qr.is_some() {

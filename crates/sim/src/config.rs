@@ -364,13 +364,20 @@ mod tests {
     }
 
     #[test]
-    fn a_negative_row_count_for_the_active_set_is_refused() {
+    fn the_active_sets_rti_limits_are_checked() {
         let text = paper().replace("rti_active_set_rows = 100", "rti_active_set_rows = -1");
         assert_ne!(text, paper());
         let e = err(&text);
         assert!(e.contains("nmpc.rti_active_set_rows"), "{e}");
         assert!(e.contains("-1"), "{e}");
-        // 0 (the interior point always) is a valid choice
+        let text = paper().replace(
+            "rti_active_set_max_iterations = 80",
+            "rti_active_set_max_iterations = 0",
+        );
+        assert_ne!(text, paper());
+        let e = err(&text);
+        assert!(e.contains("nmpc.rti_active_set_max_iterations"), "{e}");
+        // 0 rows (the interior point always) is a valid choice
         let text = paper().replace("rti_active_set_rows = 100", "rti_active_set_rows = 0");
         assert!(Config::from_toml_str(&text, "test.toml").is_ok());
     }

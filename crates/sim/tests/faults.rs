@@ -224,17 +224,20 @@ fn rti_with_loose_qps_keeps_the_platform_inside() {
 }
 
 /// With `qp = "auto"` rti hands each step to the active set or the interior point by the size
-/// of its shifted working set (`nmpc.rti_active_set_rows`, D46): at thresholds that make it
-/// switch often on the lap's first 20 s (the circles and tilt rates active), every command
-/// sent still holds the limits, and both solvers did solve steps.
+/// of its shifted working set (`nmpc.rti_active_set_rows`, D46), the active set's iterations in
+/// a step bounded (`nmpc.rti_active_set_max_iterations`, D48): at thresholds that make it
+/// switch often on the lap's first 20 s (the circles and tilt rates active), and at a budget
+/// so small that most of its steps end in the interior point, every command sent still holds
+/// the limits, and both solvers did solve steps.
 #[test]
 fn rti_switching_between_the_qp_solvers_keeps_the_platform_inside() {
     let cfg = Config::default();
-    for rows in [40, 100] {
+    for (rows, budget) in [(40, 1000), (100, 80), (1000, 3)] {
         let settings = NmpcSettings {
             mode: Mode::Rti,
             qp_solver: QpSolverKind::Auto,
             rti_active_set_rows: rows,
+            rti_active_set_max_iterations: budget,
             ..NmpcSettings::from_config(&cfg.nmpc)
         };
         let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
@@ -243,12 +246,23 @@ fn rti_switching_between_the_qp_solvers_keeps_the_platform_inside() {
             duration_s: Some(20.0),
         };
         let (_, s) = run(&mut c, lap, &Faults::none());
-        assert_held(&s, &format!("rti, auto, at most {rows} rows"));
+        assert_held(
+            &s,
+            &format!("rti, auto, at most {rows} rows, {budget} iterations"),
+        );
         let (ipm, active) = c.solver().qp_solves();
         assert!(
             ipm > 100 && active > 100,
-            "{rows} rows: {ipm} IPM, {active} active-set QPs"
+            "{rows} rows, {budget} iterations: {ipm} IPM, {active} active-set QPs"
         );
+        if budget == 3 {
+            // the budget ended the active set's solve in many steps
+            assert!(
+                c.solver().qp_fallbacks() > 100,
+                "{}",
+                c.solver().qp_fallbacks()
+            );
+        }
     }
 }
 
