@@ -1,6 +1,7 @@
 //! The figures the redesign must keep: the multi-event scenario's RMSE and iteration counts in
-//! `rti` and `sqp` with both QP solvers, a hybrid run, the paper's warm-start comparison (SQP
-//! iterations per step of every strategy) and the explicit table's region counts,
+//! `rti` and `sqp` with both QP solvers and rti's per-step choice of them, a hybrid run, the
+//! paper's warm-start comparison (SQP iterations per step of every strategy) and the explicit
+//! table's region counts,
 //! pinned as they were measured before the redesign (issue 11). A change to any of them must be
 //! intended, and written in `docs/decisions.md` with the new figure.
 //!
@@ -72,6 +73,7 @@ fn multi_event_figures_are_kept() {
     let cases = [
         (Mode::Rti, QpSolverKind::Ipm, PIN_RTI_IPM),
         (Mode::Rti, QpSolverKind::ActiveSet, PIN_RTI_AS),
+        (Mode::Rti, QpSolverKind::Auto, PIN_RTI_AUTO),
         (Mode::Sqp, QpSolverKind::Ipm, PIN_SQP_IPM),
         (Mode::Sqp, QpSolverKind::ActiveSet, PIN_SQP_AS),
     ];
@@ -181,6 +183,10 @@ fn table_region_counts_are_kept() {
 // was 0.192366645, 0.201353012, 1.0, 3.124): 16% fewer IPM iterations, RMSE -0.06% / +0.18%
 const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192247129, 0.201721732, 1.0, 2.6265);
 const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
+// the default solver choice of rti, per step (docs/decisions.md D46, D48: the active set while
+// its shifted working set holds at most 100 rows, within 80 iterations a step), pinned when
+// it was made the default
+const PIN_RTI_AUTO: (f64, f64, f64, f64) = (0.192517374, 0.203505701, 1.0, 3.25);
 // re-pinned with the SQP's globalisation (docs/decisions.md D26): sqp IPM was (0.191994139,
 // 0.203506620, 2.4735, 19.975), active set (0.191994073, 0.203506802, 2.485, 5.6665), hybrid-first
 // (0.191991137, 0.203508569, 6.28, 54.7935)
