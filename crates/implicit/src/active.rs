@@ -243,17 +243,19 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// How many rows [`WarmSet::Shift`] would start the next solve from: the last working set
     /// moved one stage earlier, the last stages repeated (as [`Self::choose_start`] builds it).
     pub fn shifted_size(&self) -> usize {
-        let n = self.n;
-        let count = |s: &[bool; MAX_SIDES]| s.iter().filter(|&&b| b).count();
-        let mut m = 0;
-        for k in 0..n {
-            m += count(if k + 1 < n {
-                &self.in_ws[k + 1]
-            } else {
-                &self.in_ws[k]
-            });
+        (0..=self.n)
+            .map(|k| self.shifted_from(k).iter().filter(|&&b| b).count())
+            .sum()
+    }
+
+    /// The sides of the last working set that [`WarmSet::Shift`] puts at stage `k`: stage
+    /// `k + 1`'s, the last two stages keeping their own (the horizon's end repeated).
+    fn shifted_from(&self, k: usize) -> &[bool; MAX_SIDES] {
+        if k + 1 < self.n {
+            &self.in_ws[k + 1]
+        } else {
+            &self.in_ws[k]
         }
-        m + count(&self.in_ws[n])
     }
 
     /// Replaces the last working set, from which [`WarmSet::Keep`] and [`WarmSet::Shift`]
@@ -789,14 +791,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             WarmSet::Empty => self.start.iter_mut().for_each(|s| *s = [false; MAX_SIDES]),
             WarmSet::Keep => self.start.copy_from_slice(&self.in_ws),
             WarmSet::Shift => {
-                for k in 0..n {
-                    self.start[k] = if k + 1 < n {
-                        self.in_ws[k + 1]
-                    } else {
-                        self.in_ws[k]
-                    };
+                for k in 0..=n {
+                    self.start[k] = *self.shifted_from(k);
                 }
-                self.start[n] = self.in_ws[n];
             }
             WarmSet::FromData => {
                 for (k, st) in qp.stages.iter().enumerate() {

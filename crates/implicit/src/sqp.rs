@@ -891,15 +891,14 @@ impl NmpcSolver {
         self.active_first = self.uses_active_set();
         // the active set's iterations left to this solve: in an rti step that `auto` gave it,
         // `rti_active_set_max_iterations` over all the step's QPs (D48), else its cap per QP
-        self.active_budget =
-            if self.settings.qp_solver == QpSolverKind::Auto && self.settings.mode == Mode::Rti {
-                self.settings
-                    .active
-                    .max_iterations
-                    .min(self.settings.rti_active_set_max_iterations)
-            } else {
-                u32::MAX
-            };
+        self.active_budget = if self.rti_auto() {
+            self.settings
+                .active
+                .max_iterations
+                .min(self.settings.rti_active_set_max_iterations)
+        } else {
+            u32::MAX
+        };
         let max_it = match self.settings.mode {
             Mode::Rti => self.settings.rti_max_iterations,
             Mode::Sqp => self.settings.max_iterations,
@@ -1064,9 +1063,7 @@ impl NmpcSolver {
                 // the active set for an rti step, the step's further QPs: D48)
                 _ => {
                     self.qp_fallbacks += 1;
-                    if self.settings.qp_solver == QpSolverKind::Auto
-                        && self.settings.mode == Mode::Rti
-                    {
+                    if self.rti_auto() {
                         self.active_first = false;
                     }
                 }
@@ -1106,8 +1103,7 @@ impl NmpcSolver {
             QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations
         ) {
             if self.solved_by == QpSolverKind::Ipm
-                && self.settings.qp_solver == QpSolverKind::Auto
-                && self.settings.mode == Mode::Rti
+                && self.rti_auto()
                 && self.settings.rti_active_set_rows > 0
             {
                 // the next step's choice and start: the rows the interior point found active
@@ -1124,6 +1120,11 @@ impl NmpcSolver {
             self.step_pi.copy_from_slice(&sol.pi);
         }
         status
+    }
+
+    /// Whether `auto` chooses the QP solver per step of rti mode (D46, D48).
+    fn rti_auto(&self) -> bool {
+        self.settings.qp_solver == QpSolverKind::Auto && self.settings.mode == Mode::Rti
     }
 
     /// Whether this solve's QPs go to the active-set solver first: as the settings say, or

@@ -196,6 +196,19 @@ fn rti_keeps_the_workspace_on_every_strategy() {
     }
 }
 
+/// The `shift` NMPC with `settings` on the lap's first 20 s (the circles and tilt rates
+/// active), supervised, every command checked against the hard limits (`assert_held`).
+fn rti_on_the_lap(cfg: &Config, settings: NmpcSettings, what: &str) -> NmpcController {
+    let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
+    let lap = Scenario::Track {
+        path: None,
+        duration_s: Some(20.0),
+    };
+    let (_, s) = run(&mut c, lap, &Faults::none());
+    assert_held(&s, what);
+    c
+}
+
 /// rti's QP tolerances are settings (`nmpc.rti_qp_tol_mu`, `nmpc.rti_qp_tol_residual`): set
 /// far looser than their defaults (a QP then stops after one or two iterations, its plan's rows
 /// accepted at 1 of their bounds), every command sent on the lap's first 20 s, where the
@@ -210,14 +223,9 @@ fn rti_with_loose_qps_keeps_the_platform_inside() {
             rti_qp_tol_residual: tol_residual,
             ..NmpcSettings::from_config(&cfg.nmpc)
         };
-        let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
-        let lap = Scenario::Track {
-            path: None,
-            duration_s: Some(20.0),
-        };
-        let (_, s) = run(&mut c, lap, &Faults::none());
-        assert_held(
-            &s,
+        rti_on_the_lap(
+            &cfg,
+            settings,
             &format!("rti, tol_mu {tol_mu}, tol_residual {tol_residual}"),
         );
     }
@@ -240,14 +248,9 @@ fn rti_switching_between_the_qp_solvers_keeps_the_platform_inside() {
             rti_active_set_max_iterations: budget,
             ..NmpcSettings::from_config(&cfg.nmpc)
         };
-        let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
-        let lap = Scenario::Track {
-            path: None,
-            duration_s: Some(20.0),
-        };
-        let (_, s) = run(&mut c, lap, &Faults::none());
-        assert_held(
-            &s,
+        let c = rti_on_the_lap(
+            &cfg,
+            settings,
             &format!("rti, auto, at most {rows} rows, {budget} iterations"),
         );
         let (ipm, active) = c.solver().qp_solves();
