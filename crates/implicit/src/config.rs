@@ -70,6 +70,11 @@ section! {
         /// interior point solves the step's QPs), which bounds the step where the working set
         /// changes most.
         pub rti_active_set_max_iterations: i64,
+        /// With `qp = "auto"` in `sqp` mode from a guess other than the shifted solution
+        /// (`cold`, a held input, the table's), the QPs of a solve the interior point solves
+        /// before the active set takes over, from the rows the interior point found active (0:
+        /// the interior point solves them all).
+        pub sqp_ipm_qps: i64,
         /// Hold the hexapod's leg lengths (`[hexapod]`) as soft rows of every predicted state,
         /// linearised at each SQP iterate (and in the supervisor's rule).
         pub leg_limits: bool,
@@ -86,8 +91,9 @@ section! {
 pub enum QpSolverKind {
     /// Chosen per solve: the active set from a shifted solution (its working set carries
     /// over; in `rti` mode only while that working set holds at most `rti_active_set_rows`
-    /// rows), the interior point otherwise and from any other guess (measured:
-    /// docs/decisions.md D39, D46).
+    /// rows), the interior point otherwise and from any other guess, in `sqp` mode for the
+    /// solve's first `sqp_ipm_qps` QPs, then the active set from the rows it found active
+    /// (measured: docs/decisions.md D39, D46, D49).
     Auto,
     /// The Riccati interior-point method.
     Ipm,
@@ -153,6 +159,7 @@ impl Default for NmpcConfig {
             qp: QpSolverKind::Auto,
             rti_active_set_rows: 100,
             rti_active_set_max_iterations: 80,
+            sqp_ipm_qps: 2,
             leg_limits: false,
             leg_margin_m: 0.02,
         }
@@ -227,6 +234,13 @@ impl NmpcConfig {
                 "nmpc.rti_active_set_max_iterations",
                 self.rti_active_set_max_iterations,
                 "must be a positive number",
+            ));
+        }
+        if self.sqp_ipm_qps < 0 {
+            return Err(Invalid::new(
+                "nmpc.sqp_ipm_qps",
+                self.sqp_ipm_qps,
+                "must be 0 or more",
             ));
         }
         if self.rti_active_set_rows < 0 {

@@ -61,6 +61,10 @@ pub struct NmpcSettings {
     /// ... and the active set's iterations over all the QPs of such a step (then the interior
     /// point solves the step's QPs): its worst steps on the lap took 400 iterations (D48).
     pub rti_active_set_max_iterations: u32,
+    /// With [`QpSolverKind::Auto`] in `sqp` mode from a guess other than the shifted solution,
+    /// the QPs of a solve the interior point solves before the active set takes over from the
+    /// rows it found active (0: the interior point solves them all). docs/decisions.md D49.
+    pub sqp_ipm_qps: u32,
     /// The interior-point QP solver's settings (`sqp` mode).
     pub qp: IpmSettings,
     /// In `rti` mode, the interior-point QP's complementarity tolerance (instead of
@@ -175,6 +179,7 @@ impl NmpcSettings {
             rti_active_set_rows: n.rti_active_set_rows.clamp(0, i64::from(u32::MAX)) as usize,
             rti_active_set_max_iterations: n.rti_active_set_max_iterations.clamp(1, u32::MAX as i64)
                 as u32,
+            sqp_ipm_qps: n.sqp_ipm_qps.clamp(0, u32::MAX as i64) as u32,
             rti_qp_tol_mu: n.rti_qp_tol_mu,
             rti_qp_tol_residual: n.rti_qp_tol_residual,
             rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
@@ -433,9 +438,13 @@ pub struct NmpcSolver {
     lam: Vec<[f64; MAX_SIDES]>,
     pi: Vec<State>,
     duals_valid: bool,
-    /// Whether this solve's QPs go to the active set first ([`Self::uses_active_set`], decided
-    /// once per solve).
+    /// Whether this solve's QPs go to the active set first ([`Self::uses_active_set`] at the
+    /// start of a solve; in `sqp` mode under `auto` the interior point may hand over later,
+    /// [`Self::sqp_hands_over`]).
     active_first: bool,
+    /// Whether the active set failed a QP of this solve (the cap, an infeasible hard QP, a
+    /// numerical failure).
+    active_failed: bool,
     /// The active set's iterations left to this solve (see [`Self::solve`]).
     active_budget: u32,
     refs: Vec<Output>,
@@ -493,6 +502,7 @@ impl NmpcSolver {
             pi: vec![State::zeros(); n + 1],
             duals_valid: false,
             active_first: false,
+            active_failed: false,
             active_budget: u32::MAX,
             refs: vec![Output::zeros(); n + 1],
             step: vec![VecZ::zeros(); n + 1],
@@ -889,6 +899,7 @@ impl NmpcSolver {
         }
 
         self.active_first = self.uses_active_set();
+        self.active_failed = false;
         // the active set's iterations left to this solve: in an rti step that `auto` gave it,
         // `rti_active_set_max_iterations` over all the step's QPs (D48), else its cap per QP
         self.active_budget = if self.rti_auto() {
@@ -1063,6 +1074,7 @@ impl NmpcSolver {
                 // the active set for an rti step, the step's further QPs: D48)
                 _ => {
                     self.qp_fallbacks += 1;
+                    self.active_failed = true;
                     if self.rti_auto() {
                         self.active_first = false;
                     }
@@ -1110,6 +1122,13 @@ impl NmpcSolver {
                 let ipm = &self.ipm;
                 self.active.set_working_set(|k, s| ipm.active_sides(k, s));
             }
+            if self.solved_by == QpSolverKind::Ipm && self.sqp_hands_over(report.iterations + 1) {
+                // the solve's further QPs: the active set, from the rows the interior point
+                // found active in this one (D49)
+                let ipm = &self.ipm;
+                self.active.set_working_set(|k, s| ipm.active_sides(k, s));
+                self.active_first = true;
+            }
             match self.solved_by {
                 QpSolverKind::ActiveSet => self.qp_solves.1 += 1,
                 _ => self.qp_solves.0 += 1,
@@ -1122,14 +1141,28 @@ impl NmpcSolver {
         status
     }
 
+    /// Whether the interior point's QP number `qp` (from 1) of an `sqp` solve under `auto`
+    /// hands the solve's further QPs to the active set (`sqp_ipm_qps`; not after the active set
+    /// failed a QP of this solve). From a guess far from the solution the active set's first
+    /// QPs change many rows (their tail was worse than the interior point's); near it, started
+    /// from the right rows, it takes an iteration or two where the interior point takes six
+    /// to ten (D49).
+    fn sqp_hands_over(&self, qp: u32) -> bool {
+        self.settings.qp_solver == QpSolverKind::Auto
+            && self.settings.mode == Mode::Sqp
+            && self.settings.sqp_ipm_qps > 0
+            && qp >= self.settings.sqp_ipm_qps
+            && !self.active_failed
+    }
+
     /// Whether `auto` chooses the QP solver per step of rti mode (D46, D48).
     fn rti_auto(&self) -> bool {
         self.settings.qp_solver == QpSolverKind::Auto && self.settings.mode == Mode::Rti
     }
 
     /// Whether this solve's QPs go to the active-set solver first: as the settings say, or
-    /// for [`QpSolverKind::Auto`] in `sqp` mode from a shifted solution (the guess is set
-    /// before the solve, so every QP of one solve goes to the same solver).
+    /// for [`QpSolverKind::Auto`] in `sqp` mode from a shifted solution (from any other guess
+    /// the interior point starts, [`Self::sqp_hands_over`]).
     fn uses_active_set(&self) -> bool {
         match self.settings.qp_solver {
             QpSolverKind::ActiveSet => true,

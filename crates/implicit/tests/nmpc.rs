@@ -209,14 +209,19 @@ fn sqp_reaches_the_same_optimum_from_different_warm_starts() {
     }
 }
 
-/// The active-set inner QP solver reaches the interior-point one's optimum, and its solution
-/// satisfies the KKT conditions checked by finite differences.
+/// The active-set inner QP solver, and `auto` (from this guess the interior point's first two
+/// QPs, then the active set from the rows it found active), reach the interior-point one's
+/// optimum, and each solution satisfies the KKT conditions checked by finite differences.
 #[test]
 fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
     let x0 = demanding_state();
     let r = Output::new(1.0, 0.5);
     let mut sols = Vec::new();
-    for qp_solver in [QpSolverKind::Ipm, QpSolverKind::ActiveSet] {
+    for qp_solver in [
+        QpSolverKind::Ipm,
+        QpSolverKind::ActiveSet,
+        QpSolverKind::Auto,
+    ] {
         let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
         let settings = NmpcSettings {
             mode: Mode::Sqp,
@@ -228,28 +233,61 @@ fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
         let rep = s.solve(&x0, &[r]);
         assert_eq!(rep.status, SolveStatus::Converged, "{qp_solver:?}: {rep:?}");
         assert!(fd_stationarity(&s, &[r]) <= 1e-5, "{qp_solver:?}");
-        if qp_solver == QpSolverKind::ActiveSet {
-            assert_eq!(
-                s.qp_fallbacks(),
-                0,
-                "every QP solved by the active-set method"
-            );
+        let (by_ipm, by_active) = s.qp_solves();
+        match qp_solver {
+            QpSolverKind::ActiveSet => {
+                assert_eq!(
+                    s.qp_fallbacks(),
+                    0,
+                    "every QP solved by the active-set method"
+                );
+                assert_eq!(by_ipm, 0);
+            }
+            QpSolverKind::Ipm => assert_eq!(by_active, 0),
+            QpSolverKind::Auto => {
+                // the guess is not a shifted solution: the interior point starts, and after its
+                // second QP the active set takes over
+                assert!(rep.iterations > 2, "{rep:?}");
+                assert_eq!(s.qp_fallbacks(), 0);
+                assert_eq!(by_ipm, 2, "{rep:?}");
+                assert!(by_active >= u64::from(rep.iterations) - 2, "{rep:?}");
+            }
         }
         sols.push((rep.cost, s.inputs().to_vec(), s.problem().limits().u));
     }
     let (c0, u0, lim) = &sols[0];
-    let (c1, u1, _) = &sols[1];
-    assert!(
-        (c0 - c1).abs() <= 1e-6 * c0.abs().max(1.0),
-        "cost {c1} vs {c0}"
-    );
-    let mut diff = 0.0f64;
-    for (a, b) in u0.iter().zip(u1) {
-        for j in 0..NU {
-            diff = diff.max((a[j] - b[j]).abs() / lim[j].max);
+    for (c1, u1, _) in &sols[1..] {
+        assert!(
+            (c0 - c1).abs() <= 1e-6 * c0.abs().max(1.0),
+            "cost {c1} vs {c0}"
+        );
+        let mut diff = 0.0f64;
+        for (a, b) in u0.iter().zip(u1) {
+            for j in 0..NU {
+                diff = diff.max((a[j] - b[j]).abs() / lim[j].max);
+            }
         }
+        assert!(diff <= 1e-5, "inputs differ by {diff:e} of their bounds");
     }
-    assert!(diff <= 1e-5, "inputs differ by {diff:e} of their bounds");
+}
+
+/// `nmpc.sqp_ipm_qps = 0`: under `auto`, an sqp solve from a guess other than the shifted
+/// solution leaves every QP to the interior point.
+#[test]
+fn sqp_ipm_qps_zero_keeps_the_interior_point() {
+    let x0 = demanding_state();
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
+    let settings = NmpcSettings {
+        mode: Mode::Sqp,
+        qp_solver: QpSolverKind::Auto,
+        sqp_ipm_qps: 0,
+        ..NmpcSettings::from_config(&nmpc)
+    };
+    let mut s = NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
+    s.warm_start(&x0, Guess::Cold);
+    let rep = s.solve(&x0, &[Output::new(1.0, 0.5)]);
+    assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
+    assert_eq!(s.qp_solves(), (u64::from(rep.iterations), 0));
 }
 
 #[test]
@@ -392,7 +430,7 @@ fn solve_case(
 
 /// The steps where the SQP used to stall at its 200-iteration cap (the exact-penalty merit
 /// refused every full step that the discs' curvature took outside them, docs/decisions.md D26):
-/// each converges within 50 iterations from its recorded guess, with either QP solver; the
+/// each converges within 50 iterations from its recorded guess, with each QP solver choice; the
 /// solution meets the OCP's optimality conditions checked independently (finite-difference
 /// stationarity, complementarity, no soft side left violated at its kink, every soft side
 /// violated beyond the tolerance at the penalty's slope), and a cold start solved to a 100 times
@@ -404,11 +442,16 @@ fn stalled_steps_converge() {
     assert!(cases.len() >= 50, "{} cases", cases.len());
     let mut worst_its = 0;
     for (i, c) in cases.iter().enumerate() {
-        // the interior point on every case, the active set on every third (the runtime)
+        // the interior point and `auto` (the interior point's first two QPs, then the active
+        // set) on every case, the active set alone on every third (the runtime)
         let solvers: &[QpSolverKind] = if i % 3 == 0 {
-            &[QpSolverKind::Ipm, QpSolverKind::ActiveSet]
+            &[
+                QpSolverKind::Ipm,
+                QpSolverKind::ActiveSet,
+                QpSolverKind::Auto,
+            ]
         } else {
-            &[QpSolverKind::Ipm]
+            &[QpSolverKind::Ipm, QpSolverKind::Auto]
         };
         for &qp in solvers {
             let (s, rep) = solve_case(c, |s| NmpcSettings { qp_solver: qp, ..s });
@@ -437,7 +480,7 @@ fn stalled_steps_converge() {
                 m <= 1e-5,
                 "{what}: a violated soft side's multiplier off by {m:e}"
             );
-            if qp == QpSolverKind::Ipm && c.hold.is_some() {
+            if qp != QpSolverKind::ActiveSet && c.hold.is_some() {
                 // the same solution from a cold start, solved 100 times tighter (a reference:
                 // at the default 1e-6 two solves may end 1e-5 apart along the flat directions
                 // of the inputs, as one case did when the later QPs' start changed, D31; at
@@ -447,14 +490,24 @@ fn stalled_steps_converge() {
                 let mut t = solver(Mode::Sqp);
                 t.set_settings(NmpcSettings {
                     tol: 1e-8,
+                    qp_solver: QpSolverKind::Ipm,
                     ..*t.settings()
                 })
                 .unwrap();
                 t.warm_start(&c.x0, Guess::Cold);
                 let rt = t.solve(&c.x0, &c.window);
                 assert_eq!(rt.status, SolveStatus::Converged, "{what} cold: {rt:?}");
+                // `auto` ends on the active set, whose rows hold to its primal tolerance (1e-9
+                // of a normalised bound): a soft side that far out is priced at rho_1 = 1000 in
+                // the cost (one case: 1.3e-6 relative with its inputs within 1e-8), and its
+                // path to the tolerance differs from the interior point's along the inputs'
+                // flat directions (one case: 1.2e-5 of the bounds with its cost within 5e-9)
+                let (cost_tol, input_tol) = match qp {
+                    QpSolverKind::Auto => (5e-6, 2e-5),
+                    _ => (1e-6, 1e-5),
+                };
                 assert!(
-                    (rt.cost - cost).abs() <= 1e-6 * cost.abs().max(1.0),
+                    (rt.cost - cost).abs() <= cost_tol * cost.abs().max(1.0),
                     "{what}: cold cost {} vs {cost}",
                     rt.cost
                 );
@@ -462,7 +515,7 @@ fn stalled_steps_converge() {
                 let diff = u.iter().zip(t.inputs()).fold(0.0f64, |m, (a, b)| {
                     (0..NU).fold(m, |m, j| m.max((a[j] - b[j]).abs() / lim[j].max))
                 });
-                assert!(diff <= 1e-5, "{what}: cold inputs differ by {diff:e}");
+                assert!(diff <= input_tol, "{what}: cold inputs differ by {diff:e}");
             }
         }
     }

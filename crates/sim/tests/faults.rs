@@ -10,7 +10,7 @@ use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::supervisor::{Rung, Supervisor, SupervisorState};
 use mca_cueing::washout::ClassicalWashout;
-use mca_cueing::Controller;
+use mca_cueing::{Controller, StepStatus};
 use mca_explicit::{build, LinearMpc, Table};
 use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
 use mca_model::{Constraints, PlatformModel, State};
@@ -266,6 +266,44 @@ fn rti_switching_between_the_qp_solvers_keeps_the_platform_inside() {
                 c.solver().qp_fallbacks()
             );
         }
+    }
+}
+
+/// With `qp = "auto"` an sqp solve from a guess other than the shifted solution starts with
+/// the interior point and hands its further QPs to the active set (`nmpc.sqp_ipm_qps`, D49):
+/// from `cold` and from the table's guess (`hybrid-first`) on multi-event's first 10 s (the
+/// step at 1 s and its end at 8 s), every step converges, both solvers solve QPs, and every
+/// command sent holds the limits.
+#[test]
+fn sqp_handing_over_to_the_active_set_keeps_the_platform_inside() {
+    let cfg = Config::default();
+    let settings = NmpcSettings {
+        mode: Mode::Sqp,
+        qp_solver: QpSolverKind::Auto,
+        ..NmpcSettings::from_config(&cfg.nmpc)
+    };
+    assert_eq!(settings.sqp_ipm_qps, 2);
+    for strategy in [WarmStart::Cold, WarmStart::HybridFirst] {
+        let me = Scenario::MultiEvent { duration_s: 10.0 };
+        let ((trace, s), (ipm, active), fallbacks) = if strategy.uses_table() {
+            let mut c = HybridController::new(&cfg.cueing(), settings, strategy, table()).unwrap();
+            let r = run(&mut c, me, &Faults::none());
+            let solver = c.nmpc().solver();
+            (r, solver.qp_solves(), solver.qp_fallbacks())
+        } else {
+            let mut c = NmpcController::new(&cfg.cueing(), settings, strategy).unwrap();
+            let r = run(&mut c, me, &Faults::none());
+            (r, c.solver().qp_solves(), c.solver().qp_fallbacks())
+        };
+        let what = strategy.as_str();
+        assert_held(&s, what);
+        for r in &trace.rows {
+            assert_eq!(r.report.status, StepStatus::Converged, "{what} at {}", r.t);
+            assert_eq!(r.rung, Rung::Primary, "{what} at {}", r.t);
+        }
+        // two interior-point QPs a step where the reference moves, the rest the active set's
+        assert!(ipm > 1000 && active > 1000, "{what}: {ipm} IPM, {active} AS");
+        assert_eq!(fallbacks, 0, "{what}");
     }
 }
 
