@@ -465,6 +465,37 @@ pub struct NmpcSolver {
     // trial point of the line search
     xt: Vec<State>,
     ut: Vec<Input>,
+    /// The merit function's terms at the iterate and at the trial point (see
+    /// [`MeritTerms`]), and whether each is that of the point as it is now.
+    terms: [MeritTerms; 2],
+    terms_valid: [bool; 2],
+}
+
+/// The terms of the merit function at one point that do not depend on its weights: each
+/// stage's cost, each soft side's excess (in the order [`NmpcProblem::soft_excess`] gives
+/// them), and the defects' 1-norm. The line search's trial point, once accepted, is the next
+/// iterate, whose merit the next line search needs under raised weights: recombined from these,
+/// in the order of the evaluation (bit for bit), without the model, the costs and the rows
+/// again (docs/decisions.md D50).
+#[derive(Clone, Debug, Default)]
+struct MeritTerms {
+    cost: Vec<f64>,
+    /// `(slot, excess)` of every soft side, stage after stage.
+    excess: Vec<(usize, f64)>,
+    /// Where each stage's sides end in `excess`.
+    ends: Vec<usize>,
+    defect: f64,
+}
+
+impl MeritTerms {
+    fn new(n: usize) -> Self {
+        Self {
+            cost: Vec::with_capacity(n + 1),
+            excess: Vec::with_capacity((n + 1) * MAX_SIDES),
+            ends: Vec::with_capacity(n + 1),
+            defect: 0.0,
+        }
+    }
 }
 
 impl NmpcSolver {
@@ -512,6 +543,8 @@ impl NmpcSolver {
             kept_lam: vec![[0.0; MAX_SIDES]; n + 1],
             kept_pi: vec![State::zeros(); n + 1],
             nu_soft: vec![[0.0; MAX_SIDES]; n + 1],
+            terms: [MeritTerms::new(n), MeritTerms::new(n)],
+            terms_valid: [false; 2],
             saved_upper: vec![[0.0; MAX_ROWS]; n + 1],
             xt: vec![State::zeros(); n + 1],
             ut: vec![Input::zeros(); n],
@@ -820,6 +853,61 @@ impl NmpcSolver {
         f + nu_dyn * defect
     }
 
+    /// [`Self::merit`] (not the objective) at the iterate or the trial point, through its
+    /// [`MeritTerms`]: evaluated where they are not current, else recombined under the weights
+    /// `nu_dyn` and [`Self::nu_soft`] as they are now. Allocates nothing.
+    fn merit_cached(&mut self, trial: bool, nu_dyn: f64) -> f64 {
+        let w = usize::from(trial);
+        if !self.terms_valid[w] {
+            let mut t = std::mem::take(&mut self.terms[w]);
+            self.merit_terms(trial, &mut t);
+            self.terms[w] = t;
+            self.terms_valid[w] = true;
+        }
+        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        let t = &self.terms[w];
+        let mut f = 0.0;
+        let mut from = 0;
+        for (k, (&c, &end)) in t.cost.iter().zip(&t.ends).enumerate() {
+            f += c;
+            let nu_soft = &self.nu_soft[k];
+            for &(i, v) in &t.excess[from..end] {
+                f += soft_merit(v, rho1, rho2, nu_soft[i]);
+            }
+            from = end;
+        }
+        f + nu_dyn * t.defect
+    }
+
+    /// The terms of [`Self::merit`] at the iterate or the trial point into `t` (within its
+    /// capacity: no allocation).
+    fn merit_terms(&self, trial: bool, t: &mut MeritTerms) {
+        let n = self.horizon();
+        let (x, u) = if trial {
+            (&self.xt, &self.ut)
+        } else {
+            (&self.x, &self.u)
+        };
+        let p = &self.problem;
+        t.cost.clear();
+        t.excess.clear();
+        t.ends.clear();
+        let mut defect = 0.0;
+        for k in 0..=n {
+            let z = stage_point(x, u, k);
+            if k < n {
+                t.cost.push(p.stage_cost(&x[k], Some(&u[k]), &self.refs[k]));
+                defect += (p.model.step(&x[k], &u[k]) - x[k + 1]).lp_norm(1);
+            } else {
+                t.cost.push(p.stage_cost(&x[k], None, &self.refs[k]));
+            }
+            let excess = &mut t.excess;
+            p.soft_excess(k, &z, |i, v| excess.push((i, v)));
+            t.ends.push(t.excess.len());
+        }
+        t.defect = defect;
+    }
+
     /// The QP model's change of the merit function along the step: the QP's objective change,
     /// each soft side's merit term at its linearisation, and the defects removed.
     fn predicted_decrease(&self, nu_dyn: f64) -> f64 {
@@ -921,6 +1009,8 @@ impl NmpcSolver {
         for nu in &mut self.nu_soft {
             nu.fill(0.0);
         }
+        // the iterate and the references are new: no merit terms carry over
+        self.terms_valid = [false; 2];
         loop {
             let gmax = self.build_qp();
             // rti tests only the iterate of a further QP (the interior point's warm start of
@@ -971,6 +1061,9 @@ impl NmpcSolver {
             };
             std::mem::swap(&mut self.x, &mut self.xt);
             std::mem::swap(&mut self.u, &mut self.ut);
+            // the trial's merit terms (where its point was evaluated) are the iterate's now
+            self.terms.swap(0, 1);
+            self.terms_valid.swap(0, 1);
             self.lam.copy_from_slice(&self.step_lam);
             self.pi.copy_from_slice(&self.step_pi);
             self.pi[0] = State::zeros();
@@ -1039,6 +1132,7 @@ impl NmpcSolver {
     /// computed (no input is clamped here: the QP's step meets the input bounds, and a trial
     /// off the step would add dynamics defects the model did not predict).
     fn trial(&mut self, alpha: f64) {
+        self.terms_valid[1] = false;
         let n = self.horizon();
         for k in 0..=n {
             let dz = &self.step[k];
@@ -1214,14 +1308,14 @@ impl NmpcSolver {
         *nu_dyn = nu_dyn.max(2.0 * pimax + 1.0);
         let nu = *nu_dyn;
         self.raise_soft_weights();
-        let m0 = self.merit(false, nu, false);
+        let m0 = self.merit_cached(false, nu);
         let d = self.predicted_decrease(nu).min(0.0);
         // a step whose predicted decrease is at rounding level is taken whole: the iterate is
         // stationary for the model
         let negligible = d > -1e-14 * (1.0 + m0.abs());
         let armijo = self.settings.armijo;
         self.trial(1.0);
-        let m1 = self.merit(true, nu, false);
+        let m1 = self.merit_cached(true, nu);
         if m1 <= m0 + armijo * d || negligible {
             return true;
         }
@@ -1235,7 +1329,7 @@ impl NmpcSolver {
         let mut alpha = 0.5;
         for _ in 0..self.settings.max_backtracks {
             self.trial(alpha);
-            let m1 = self.merit(true, nu, false);
+            let m1 = self.merit_cached(true, nu);
             if m1 <= m0 + armijo * alpha * d {
                 return true;
             }
@@ -1295,7 +1389,7 @@ impl NmpcSolver {
                 break;
             }
             self.trial(1.0);
-            let m1 = self.merit(true, nu, false);
+            let m1 = self.merit_cached(true, nu);
             if m1 <= target {
                 accepted = true;
                 break;
@@ -1324,5 +1418,55 @@ impl NmpcSolver {
         std::mem::swap(&mut self.step, &mut self.kept_step);
         std::mem::swap(&mut self.step_lam, &mut self.kept_lam);
         std::mem::swap(&mut self.step_pi, &mut self.kept_pi);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::NmpcConfig;
+    use mca_model::{ix, ModelConfig};
+
+    /// The line search's merit recombined from its terms equals the merit evaluated afresh,
+    /// bit for bit, at the iterate and at a trial point, under weights changed after the terms
+    /// were taken; a new trial point is evaluated again.
+    #[test]
+    fn the_recombined_merit_is_the_evaluated_one() {
+        let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
+        let settings = NmpcSettings {
+            mode: Mode::Sqp,
+            ..NmpcSettings::from_config(&nmpc)
+        };
+        let mut s = NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
+        let mut x0 = State::zeros();
+        // far out in both channels: the discs' soft sides are violated along the horizon
+        x0[ix::S_LONG] = 0.4;
+        x0[ix::S_LAT] = 0.4;
+        x0[ix::V_LONG] = 0.3;
+        let r = [Output::new(2.0, -1.0)];
+        s.warm_start(&x0, Guess::Cold);
+        s.solve(&x0, &r);
+        s.x[0] = x0;
+        for k in 0..s.horizon() {
+            s.x[k + 1] = s.problem.model.step(&s.x[k], &s.u[k]) * 1.01;
+        }
+        s.step.iter_mut().for_each(|z| z.fill(0.01));
+        s.terms_valid = [false; 2];
+        let mut excess = 0.0;
+        for (nu, trial) in [(3.0, false), (7.0, false), (7.0, true), (11.0, true)] {
+            for (k, w) in s.nu_soft.iter_mut().enumerate() {
+                w.iter_mut().for_each(|v| *v = nu * (k as f64 + 1.0));
+            }
+            let cached = s.merit_cached(trial, nu);
+            assert_eq!(cached, s.merit(trial, nu, false), "nu {nu}, trial {trial}");
+            excess = s.terms[usize::from(trial)]
+                .excess
+                .iter()
+                .fold(excess, |m: f64, e| m.max(e.1));
+        }
+        assert!(excess > 0.0, "no soft side violated: the test tests nothing");
+        s.trial(0.5);
+        assert!(!s.terms_valid[1]);
+        assert_eq!(s.merit_cached(true, 5.0), s.merit(true, 5.0, false));
     }
 }

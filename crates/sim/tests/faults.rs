@@ -302,7 +302,10 @@ fn sqp_handing_over_to_the_active_set_keeps_the_platform_inside() {
             assert_eq!(r.rung, Rung::Primary, "{what} at {}", r.t);
         }
         // two interior-point QPs a step where the reference moves, the rest the active set's
-        assert!(ipm > 1000 && active > 1000, "{what}: {ipm} IPM, {active} AS");
+        assert!(
+            ipm > 1000 && active > 1000,
+            "{what}: {ipm} IPM, {active} AS"
+        );
         assert_eq!(fallbacks, 0, "{what}");
     }
 }
