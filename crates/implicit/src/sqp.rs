@@ -1464,7 +1464,10 @@ mod tests {
                 .iter()
                 .fold(excess, |m: f64, e| m.max(e.1));
         }
-        assert!(excess > 0.0, "no soft side violated: the test tests nothing");
+        assert!(
+            excess > 0.0,
+            "no soft side violated: the test tests nothing"
+        );
         s.trial(0.5);
         assert!(!s.terms_valid[1]);
         assert_eq!(s.merit_cached(true, 5.0), s.merit(true, 5.0, false));
