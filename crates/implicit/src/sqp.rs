@@ -471,28 +471,24 @@ pub struct NmpcSolver {
     terms_valid: [bool; 2],
 }
 
-/// The terms of the merit function at one point that do not depend on its weights: each
-/// stage's cost, each soft side's excess (in the order [`NmpcProblem::soft_excess`] gives
-/// them), and the defects' 1-norm. The line search's trial point, once accepted, is the next
-/// iterate, whose merit the next line search needs under raised weights: recombined from these,
-/// in the order of the evaluation (bit for bit), without the model, the costs and the rows
-/// again (docs/decisions.md D50).
+/// The terms of the merit function at one point that do not depend on its weights
+/// ([`NmpcSolver::merit_walk`]: each stage's cost and each soft side's excess, in the merit's
+/// order) and the defects' 1-norm. The line search's trial point, once accepted, is the next
+/// iterate, whose merit the next line search needs under raised weights: summed again from
+/// these (bit for bit), without the model, the costs and the rows again (docs/decisions.md
+/// D50).
 #[derive(Clone, Debug, Default)]
 struct MeritTerms {
-    cost: Vec<f64>,
-    /// `(slot, excess)` of every soft side, stage after stage.
-    excess: Vec<(usize, f64)>,
-    /// Where each stage's sides end in `excess`.
-    ends: Vec<usize>,
+    /// `(None, stage cost)` or `(Some((stage, slot)), excess)`, in the merit's order.
+    terms: Vec<(Option<(usize, usize)>, f64)>,
     defect: f64,
 }
 
 impl MeritTerms {
     fn new(n: usize) -> Self {
         Self {
-            cost: Vec::with_capacity(n + 1),
-            excess: Vec::with_capacity((n + 1) * MAX_SIDES),
-            ends: Vec::with_capacity(n + 1),
+            // a cost and at most MAX_SIDES soft sides a stage
+            terms: Vec::with_capacity((n + 1) * (MAX_SIDES + 1)),
             defect: 0.0,
         }
     }
@@ -822,90 +818,72 @@ impl NmpcSolver {
     /// side's weight `nu_i` ([`Self::nu_soft`]); with `objective`, the penalised objective
     /// `f + sum psi(max(g_i, 0))` itself.
     fn merit(&self, trial: bool, nu_dyn: f64, objective: bool) -> f64 {
-        let n = self.horizon();
+        let mut f = 0.0;
+        let defect = self.merit_walk(trial, |side, v| {
+            f += self.merit_term(side, v, objective);
+        });
+        f + nu_dyn * defect
+    }
+
+    /// One term of [`Self::merit`]: a stage's cost (`side` `None`) as it is, the excess `v` of
+    /// soft side `(stage, slot)` priced by the merit's weight (or, with `objective`, by the
+    /// penalty itself).
+    #[inline]
+    fn merit_term(&self, side: Option<(usize, usize)>, v: f64, objective: bool) -> f64 {
         let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        match side {
+            None => v,
+            // the problem's constraints weigh their slacks by 1
+            Some(_) if objective => rho1 * v + 0.5 * rho2 * v * v,
+            Some((k, i)) => soft_merit(v, rho1, rho2, self.nu_soft[k][i]),
+        }
+    }
+
+    /// The terms of the merit function at `(x, u)` (or the trial point) that do not depend
+    /// on its weights, in the order the merit sums them: per stage its cost
+    /// (`term(None, cost)`), then each present soft side's excess (`term(Some((stage,
+    /// slot)), excess)`, [`NmpcProblem::soft_excess`]); returns the defects' 1-norm.
+    fn merit_walk(&self, trial: bool, mut term: impl FnMut(Option<(usize, usize)>, f64)) -> f64 {
+        let n = self.horizon();
         let (x, u) = if trial {
             (&self.xt, &self.ut)
         } else {
             (&self.x, &self.u)
         };
         let p = &self.problem;
-        let mut f = 0.0;
         let mut defect = 0.0;
         for k in 0..=n {
             let z = stage_point(x, u, k);
             if k < n {
-                f += p.stage_cost(&x[k], Some(&u[k]), &self.refs[k]);
+                term(None, p.stage_cost(&x[k], Some(&u[k]), &self.refs[k]));
                 defect += (p.model.step(&x[k], &u[k]) - x[k + 1]).lp_norm(1);
             } else {
-                f += p.stage_cost(&x[k], None, &self.refs[k]);
+                term(None, p.stage_cost(&x[k], None, &self.refs[k]));
             }
-            // the problem's constraints weigh their slacks by 1
-            let nu_soft = &self.nu_soft[k];
-            p.soft_excess(k, &z, |i, v| {
-                f += if objective {
-                    rho1 * v + 0.5 * rho2 * v * v
-                } else {
-                    soft_merit(v, rho1, rho2, nu_soft[i])
-                };
-            });
+            p.soft_excess(k, &z, |i, v| term(Some((k, i)), v));
         }
-        f + nu_dyn * defect
+        defect
     }
 
     /// [`Self::merit`] (not the objective) at the iterate or the trial point, through its
-    /// [`MeritTerms`]: evaluated where they are not current, else recombined under the weights
-    /// `nu_dyn` and [`Self::nu_soft`] as they are now. Allocates nothing.
+    /// [`MeritTerms`]: walked where they are not current, else summed again under the weights
+    /// `nu_dyn` and [`Self::nu_soft`] as they are now, in the walk's order (bit for bit).
+    /// Allocates nothing.
     fn merit_cached(&mut self, trial: bool, nu_dyn: f64) -> f64 {
         let w = usize::from(trial);
         if !self.terms_valid[w] {
             let mut t = std::mem::take(&mut self.terms[w]);
-            self.merit_terms(trial, &mut t);
+            t.terms.clear();
+            t.defect = self.merit_walk(trial, |side, v| t.terms.push((side, v)));
             self.terms[w] = t;
             self.terms_valid[w] = true;
         }
-        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
         let t = &self.terms[w];
-        let mut f = 0.0;
-        let mut from = 0;
-        for (k, (&c, &end)) in t.cost.iter().zip(&t.ends).enumerate() {
-            f += c;
-            let nu_soft = &self.nu_soft[k];
-            for &(i, v) in &t.excess[from..end] {
-                f += soft_merit(v, rho1, rho2, nu_soft[i]);
-            }
-            from = end;
-        }
+        let f = t
+            .terms
+            .iter()
+            .fold(0.0, |f, &(side, v)| f + self.merit_term(side, v, false));
         f + nu_dyn * t.defect
-    }
-
-    /// The terms of [`Self::merit`] at the iterate or the trial point into `t` (within its
-    /// capacity: no allocation).
-    fn merit_terms(&self, trial: bool, t: &mut MeritTerms) {
-        let n = self.horizon();
-        let (x, u) = if trial {
-            (&self.xt, &self.ut)
-        } else {
-            (&self.x, &self.u)
-        };
-        let p = &self.problem;
-        t.cost.clear();
-        t.excess.clear();
-        t.ends.clear();
-        let mut defect = 0.0;
-        for k in 0..=n {
-            let z = stage_point(x, u, k);
-            if k < n {
-                t.cost.push(p.stage_cost(&x[k], Some(&u[k]), &self.refs[k]));
-                defect += (p.model.step(&x[k], &u[k]) - x[k + 1]).lp_norm(1);
-            } else {
-                t.cost.push(p.stage_cost(&x[k], None, &self.refs[k]));
-            }
-            let excess = &mut t.excess;
-            p.soft_excess(k, &z, |i, v| excess.push((i, v)));
-            t.ends.push(t.excess.len());
-        }
-        t.defect = defect;
     }
 
     /// The QP model's change of the merit function along the step: the QP's objective change,
@@ -1208,20 +1186,17 @@ impl NmpcSolver {
             status,
             QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations
         ) {
-            if self.solved_by == QpSolverKind::Ipm
-                && self.rti_auto()
-                && self.settings.rti_active_set_rows > 0
-            {
-                // the next step's choice and start: the rows the interior point found active
-                let ipm = &self.ipm;
-                self.active.set_working_set(|k, s| ipm.active_sides(k, s));
-            }
-            if self.solved_by == QpSolverKind::Ipm && self.sqp_hands_over(report.iterations + 1) {
-                // the solve's further QPs: the active set, from the rows the interior point
-                // found active in this one (D49)
-                let ipm = &self.ipm;
-                self.active.set_working_set(|k, s| ipm.active_sides(k, s));
-                self.active_first = true;
+            if self.solved_by == QpSolverKind::Ipm {
+                // the rows the interior point found active start the active set: in rti the
+                // next step's (its choice and its shifted start, D46), in sqp the solve's
+                // further QPs once the interior point hands them over (D49)
+                let rti_next = self.rti_auto() && self.settings.rti_active_set_rows > 0;
+                let hand_over = self.sqp_hands_over(report.iterations + 1);
+                if rti_next || hand_over {
+                    let ipm = &self.ipm;
+                    self.active.set_working_set(|k, s| ipm.active_sides(k, s));
+                }
+                self.active_first |= hand_over;
             }
             match self.solved_by {
                 QpSolverKind::ActiveSet => self.qp_solves.1 += 1,
@@ -1460,8 +1435,9 @@ mod tests {
             let cached = s.merit_cached(trial, nu);
             assert_eq!(cached, s.merit(trial, nu, false), "nu {nu}, trial {trial}");
             excess = s.terms[usize::from(trial)]
-                .excess
+                .terms
                 .iter()
+                .filter(|e| e.0.is_some())
                 .fold(excess, |m: f64, e| m.max(e.1));
         }
         assert!(
