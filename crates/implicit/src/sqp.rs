@@ -479,16 +479,20 @@ pub struct NmpcSolver {
 /// D50).
 #[derive(Clone, Debug, Default)]
 struct MeritTerms {
-    /// `(None, stage cost)` or `(Some((stage, slot)), excess)`, in the merit's order.
-    terms: Vec<(Option<(usize, usize)>, f64)>,
+    cost: Vec<f64>,
+    /// `(slot, excess)` of every soft side, stage after stage.
+    excess: Vec<(usize, f64)>,
+    /// Where each stage's sides end in `excess`.
+    ends: Vec<usize>,
     defect: f64,
 }
 
 impl MeritTerms {
     fn new(n: usize) -> Self {
         Self {
-            // a cost and at most MAX_SIDES soft sides a stage
-            terms: Vec::with_capacity((n + 1) * (MAX_SIDES + 1)),
+            cost: Vec::with_capacity(n + 1),
+            excess: Vec::with_capacity((n + 1) * MAX_SIDES),
+            ends: Vec::with_capacity(n + 1),
             defect: 0.0,
         }
     }
@@ -867,22 +871,42 @@ impl NmpcSolver {
 
     /// [`Self::merit`] (not the objective) at the iterate or the trial point, through its
     /// [`MeritTerms`]: walked where they are not current, else summed again under the weights
-    /// `nu_dyn` and [`Self::nu_soft`] as they are now, in the walk's order (bit for bit).
+    /// `nu_dyn` and [`Self::nu_soft`] as they are now, in the walk's order (bit for bit; the
+    /// costs and the excesses apart, so that the sum runs over plain arrays).
     /// Allocates nothing.
     fn merit_cached(&mut self, trial: bool, nu_dyn: f64) -> f64 {
         let w = usize::from(trial);
         if !self.terms_valid[w] {
             let mut t = std::mem::take(&mut self.terms[w]);
-            t.terms.clear();
-            t.defect = self.merit_walk(trial, |side, v| t.terms.push((side, v)));
+            t.cost.clear();
+            t.excess.clear();
+            t.ends.clear();
+            t.defect = self.merit_walk(trial, |side, v| match side {
+                None => {
+                    // a stage's cost opens it: the sides so far are the last stage's
+                    if !t.cost.is_empty() {
+                        t.ends.push(t.excess.len());
+                    }
+                    t.cost.push(v);
+                }
+                Some((_, i)) => t.excess.push((i, v)),
+            });
+            t.ends.push(t.excess.len());
             self.terms[w] = t;
             self.terms_valid[w] = true;
         }
+        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
         let t = &self.terms[w];
-        let f = t
-            .terms
-            .iter()
-            .fold(0.0, |f, &(side, v)| f + self.merit_term(side, v, false));
+        let mut f = 0.0;
+        let mut from = 0;
+        for (k, (&c, &end)) in t.cost.iter().zip(&t.ends).enumerate() {
+            f += c;
+            let nu_soft = &self.nu_soft[k];
+            for &(i, v) in &t.excess[from..end] {
+                f += soft_merit(v, rho1, rho2, nu_soft[i]);
+            }
+            from = end;
+        }
         f + nu_dyn * t.defect
     }
 
@@ -1435,9 +1459,8 @@ mod tests {
             let cached = s.merit_cached(trial, nu);
             assert_eq!(cached, s.merit(trial, nu, false), "nu {nu}, trial {trial}");
             excess = s.terms[usize::from(trial)]
-                .terms
+                .excess
                 .iter()
-                .filter(|e| e.0.is_some())
                 .fold(excess, |m: f64, e| m.max(e.1));
         }
         assert!(
