@@ -71,21 +71,24 @@ impl Default for IpmSettings {
 }
 
 /// One stage's iterate and Newton system. The row arrays hold the stage's present sides
-/// (the finite ends of its constraints) packed in order, `0..n_sides`: side `i` is side
-/// `slot[i]` of the QP, of constraint `con[i]`.
+/// (the finite ends of its constraints) packed, `0..n_sides`, the hard sides first
+/// (`0..n_hard`), then the soft ones, each kind in the QP's order: side `i` is side `slot[i]` of
+/// the QP, of constraint `con[i]`. A loop over one kind has no branch per side and runs over
+/// four sides at a time (docs/decisions.md D51); the soft-only arrays (`xi`, `nu`, their steps,
+/// residuals and weights, `r1`, `r2`) are read only for `n_hard..n_sides`.
 #[derive(Clone, Debug)]
 struct StageWork<const NX: usize, const NU: usize, const NZ: usize> {
     /// Constraints of the stage's QP.
     n_cons: usize,
     n_sides: usize,
-    /// Per side: its index in the QP, its constraint, sign, right-hand side, softness (copied
-    /// from the QP at the start of a solve).
+    n_hard: usize,
+    /// Per side: its index in the QP, its constraint, sign, right-hand side (copied from the QP
+    /// at the start of a solve).
     slot: [u8; MAX_SIDES],
     con: [u8; MAX_SIDES],
     sgn: [f64; MAX_SIDES],
     ub: [f64; MAX_SIDES],
-    soft: [bool; MAX_SIDES],
-    /// Per side: its slack's penalties `rho1 w_j`, `rho2 w_j` (zero for a hard side).
+    /// Per soft side: its slack's penalties `rho1 w_j`, `rho2 w_j`.
     r1: [f64; MAX_SIDES],
     r2: [f64; MAX_SIDES],
     /// Per constraint (scratch): `c_j' v` of the vector at hand, and sums over its sides.
@@ -131,11 +134,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
         Self {
             n_cons: 0,
             n_sides: 0,
+            n_hard: 0,
             slot: [0; MAX_SIDES],
             con: [0; MAX_SIDES],
             sgn: z,
             ub: z,
-            soft: [false; MAX_SIDES],
             r1: z,
             r2: z,
             cv: [0.0; MAX_CONS],
@@ -233,53 +236,133 @@ enum Rhs {
     Corrector { target: f64, second_order: bool },
 }
 
+/// The lanes of the side loops' reductions: four doubles, one AVX2 register (D51).
+const LANES: usize = 4;
+
 /// What the forward pass learns of a step on the way (saving two passes over the rows): the
 /// longest step in (0, 1] that keeps every `t, lambda, xi, nu` above `1 - tau` of its value, and
-/// the sum of the complementarity products along the step, `c0 + c1 alpha + c2 alpha^2`.
+/// the sum of the complementarity products along the step, `c0 + c1 alpha + c2 alpha^2`. Each
+/// is reduced over [`LANES`] lanes (side `i` in lane `i % LANES`), so that the loops over the
+/// sides run four at a time; the lanes are summed, and their minimum taken, at the end.
 #[derive(Clone, Copy, Debug)]
 struct StepScan {
-    alpha: f64,
-    c0: f64,
-    c1: f64,
-    c2: f64,
+    alpha: [f64; LANES],
+    c0: [f64; LANES],
+    c1: [f64; LANES],
+    c2: [f64; LANES],
     m: usize,
 }
 
 impl StepScan {
     fn new() -> Self {
         Self {
-            alpha: 1.0,
-            c0: 0.0,
-            c1: 0.0,
-            c2: 0.0,
+            alpha: [1.0; LANES],
+            c0: [0.0; LANES],
+            c1: [0.0; LANES],
+            c2: [0.0; LANES],
             m: 0,
         }
     }
 
-    /// Adds the pair `(t + alpha dt)(lambda + alpha dlambda)`.
-    #[inline]
-    fn add(&mut self, tau: f64, t: f64, dt: f64, lam: f64, dlam: f64) {
-        // divide only where the bound would shorten the step: tau v + alpha d < 0
-        if tau * t + self.alpha * dt < 0.0 {
-            self.alpha = -tau * t / dt;
+    /// Adds the pairs `(t + alpha dt)(lambda + alpha dlambda)` (slices of one length).
+    #[inline(always)]
+    fn add(&mut self, tau: f64, t: &[f64], dt: &[f64], lam: &[f64], dlam: &[f64]) {
+        step_limit(tau, t, dt, &mut self.alpha);
+        step_limit(tau, lam, dlam, &mut self.alpha);
+        let n = t.len().min(dt.len()).min(lam.len()).min(dlam.len());
+        let mut pair =
+            |t: &[f64; LANES], dt: &[f64; LANES], lam: &[f64; LANES], dlam: &[f64; LANES]| {
+                for l in 0..LANES {
+                    self.c0[l] += t[l] * lam[l];
+                    self.c1[l] += t[l] * dlam[l] + dt[l] * lam[l];
+                    self.c2[l] += dt[l] * dlam[l];
+                }
+            };
+        let full = n / LANES * LANES;
+        for c in (0..full).step_by(LANES) {
+            pair(lanes(t, c), lanes(dt, c), lanes(lam, c), lanes(dlam, c));
         }
-        if tau * lam + self.alpha * dlam < 0.0 {
-            self.alpha = -tau * lam / dlam;
+        for i in full..n.min(t.len()).min(dt.len()).min(lam.len()).min(dlam.len()) {
+            let l = i - full;
+            self.c0[l] += t[i] * lam[i];
+            self.c1[l] += t[i] * dlam[i] + dt[i] * lam[i];
+            self.c2[l] += dt[i] * dlam[i];
         }
-        self.c0 += t * lam;
-        self.c1 += t * dlam + dt * lam;
-        self.c2 += dt * dlam;
-        self.m += 1;
+        self.m += n;
+    }
+
+    /// The longest step.
+    fn alpha(&self) -> f64 {
+        lane_min(&self.alpha)
     }
 
     /// The mean complementarity after a step of length `alpha`.
     fn mu(&self, alpha: f64) -> f64 {
         if self.m > 0 {
-            (self.c0 + alpha * (self.c1 + alpha * self.c2)) / self.m as f64
+            let (c0, c1, c2) = (lane_sum(&self.c0), lane_sum(&self.c1), lane_sum(&self.c2));
+            (c0 + alpha * (c1 + alpha * c2)) / self.m as f64
         } else {
             0.0
         }
     }
+}
+
+/// Lowers each lane's `alpha` to the longest step keeping `v + alpha dv >= (1 - tau) v` of the
+/// entries in that lane (side `i` in lane `i % LANES`). Branch-free: every ratio is formed and
+/// the ones of entries that do not decrease are dropped.
+#[inline(always)]
+fn step_limit(tau: f64, v: &[f64], dv: &[f64], alpha: &mut [f64; LANES]) {
+    let n = v.len().min(dv.len());
+    let mut limit = |v: &[f64; LANES], dv: &[f64; LANES]| {
+        for l in 0..LANES {
+            let q = -tau * v[l] / dv[l];
+            let r = if dv[l] < 0.0 { q } else { 1.0 };
+            alpha[l] = if r < alpha[l] { r } else { alpha[l] };
+        }
+    };
+    let full = n / LANES * LANES;
+    for c in (0..full).step_by(LANES) {
+        limit(lanes(v, c), lanes(dv, c));
+    }
+    for i in full..n.min(v.len()).min(dv.len()) {
+        if tau * v[i] + alpha[i - full] * dv[i] < 0.0 {
+            alpha[i - full] = -tau * v[i] / dv[i];
+        }
+    }
+}
+
+/// `v[c..c + LANES]` as an array (`c + LANES <= v.len()`).
+#[inline(always)]
+fn lanes(v: &[f64], c: usize) -> &[f64; LANES] {
+    v[c..c + LANES].try_into().expect("a full chunk of lanes")
+}
+
+/// `sum a_i b_i` over [`LANES`] lanes.
+#[inline(always)]
+fn lane_dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let mut acc = [0.0f64; LANES];
+    let mut add = |a: &[f64; LANES], b: &[f64; LANES]| {
+        for l in 0..LANES {
+            acc[l] += a[l] * b[l];
+        }
+    };
+    let full = n / LANES * LANES;
+    for c in (0..full).step_by(LANES) {
+        add(lanes(a, c), lanes(b, c));
+    }
+    for i in full..n.min(a.len()).min(b.len()) {
+        acc[i - full] += a[i] * b[i];
+    }
+    lane_sum(&acc)
+}
+
+fn lane_sum(v: &[f64; LANES]) -> f64 {
+    (v[0] + v[1]) + (v[2] + v[3])
+}
+
+fn lane_min(v: &[f64; LANES]) -> f64 {
+    v.iter().fold(1.0f64, |m, &x| if x < m { x } else { m })
 }
 
 /// The interior-point solver and its workspace for one horizon.
@@ -323,44 +406,61 @@ enum Vector {
 }
 
 impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
-    /// Packs the present sides of `st` (slack penalties `rho1`, `rho2` times each constraint's
-    /// weight), their variables zeroed.
+    /// Packs the present sides of `st`, hard first, then soft (slack penalties `rho1`, `rho2`
+    /// times each constraint's weight). Every side array is written before it is read in a
+    /// solve (the iterate by [`RiccatiIpm::initialise`], the rest by the pass that uses it).
     fn load_sides(&mut self, st: &QpStage<NX, NU, NZ>, rho1: f64, rho2: f64) {
         self.n_cons = st.n_cons();
-        self.n_sides = 0;
-        for (s, d) in st.sides() {
-            let i = self.n_sides;
-            self.slot[i] = s as u8;
-            self.con[i] = d.con as u8;
-            self.sgn[i] = d.sign;
-            self.ub[i] = d.ub;
-            self.soft[i] = d.soft;
-            let w = if d.soft { d.weight } else { 0.0 };
-            self.r1[i] = rho1 * w;
-            self.r2[i] = rho2 * w;
-            self.n_sides += 1;
+        let mut i = 0;
+        for soft in [false, true] {
+            if soft {
+                self.n_hard = i;
+            }
+            for (s, d) in st.sides().filter(|(_, d)| d.soft == soft) {
+                self.slot[i] = s as u8;
+                self.con[i] = d.con as u8;
+                self.sgn[i] = d.sign;
+                self.ub[i] = d.ub;
+                self.r1[i] = rho1 * d.weight;
+                self.r2[i] = rho2 * d.weight;
+                i += 1;
+            }
         }
-        let m = self.n_sides;
-        for a in [
-            &mut self.lam,
-            &mut self.t,
-            &mut self.xi,
-            &mut self.nu,
-            &mut self.dlam,
-            &mut self.dt,
-            &mut self.dxi,
-            &mut self.dnu,
-            &mut self.w,
-            &mut self.rhat,
-            &mut self.inv_dxi,
-            &mut self.inv_lam,
-            &mut self.inv_xi,
-            &mut self.rp,
-            &mut self.rxi,
-            &mut self.rt,
-            &mut self.rnu,
-        ] {
-            a[..m].fill(0.0);
+        self.n_sides = i;
+    }
+
+    /// The side ranges: all, and the soft ones.
+    #[inline]
+    fn ranges(&self) -> (usize, usize) {
+        let m = self.n_sides.min(MAX_SIDES);
+        (m, self.n_hard.min(m))
+    }
+
+    /// The complementarity residuals `rt = t lambda (+ dt dlambda) - target` (and `rnu` of the
+    /// soft sides' `xi nu`) and the condensed right-hand side `rhat` of every side.
+    #[inline]
+    fn condensed_rhs<const SECOND_ORDER: bool>(&mut self, target: f64) {
+        let (m, nh) = self.ranges();
+        for i in 0..nh {
+            let mut rt = self.t[i] * self.lam[i];
+            if SECOND_ORDER {
+                rt += self.dt[i] * self.dlam[i];
+            }
+            let rt = rt - target;
+            self.rt[i] = rt;
+            self.rhat[i] = self.rp[i] - rt * self.inv_lam[i];
+        }
+        for i in nh..m {
+            let (mut rt, mut rn) = (self.t[i] * self.lam[i], self.xi[i] * self.nu[i]);
+            if SECOND_ORDER {
+                rt += self.dt[i] * self.dlam[i];
+                rn += self.dxi[i] * self.dnu[i];
+            }
+            let (rt, rn) = (rt - target, rn - target);
+            self.rt[i] = rt;
+            self.rnu[i] = rn;
+            self.rhat[i] = self.rp[i] - rt * self.inv_lam[i]
+                + (self.rxi[i] + rn * self.inv_xi[i]) * self.inv_dxi[i];
         }
     }
 
@@ -476,11 +576,6 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         }
     }
 
-    /// The slacks of stage `k`'s soft rows after the last solve (0 for hard rows).
-    pub fn xi(&self, k: usize) -> &[f64] {
-        &self.work[k].xi
-    }
-
     fn iterate(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
         let n = self.horizon();
         let mut report = QpInfo::failed();
@@ -572,7 +667,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             let Some(affine) = self.factor_and_solve(qp, Rhs::Predictor, 1.0) else {
                 break QpStatus::NonFinite;
             };
-            let mu_aff = affine.mu(affine.alpha);
+            let mu_aff = affine.mu(affine.alpha());
             let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
             // corrector; the centring target is kept above a tenth of the tolerance so that the
             // complementarity products are not driven into rounding
@@ -584,7 +679,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             // multipliers to the divergence that reports them, where pure centring creeps.
             let rhs = Rhs::Corrector {
                 target,
-                second_order: affine.alpha >= 0.1 || re.max(ri) > s.tol_residual.sqrt(),
+                second_order: affine.alpha() >= 0.1 || re.max(ri) > s.tol_residual.sqrt(),
             };
             let Some(step) = self.factor_and_solve(qp, rhs, s.fraction_to_boundary) else {
                 break QpStatus::NonFinite;
@@ -596,7 +691,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             let alpha = if refined {
                 self.max_step(s.fraction_to_boundary)
             } else {
-                step.alpha
+                step.alpha()
             };
             // carried only while every residual stays above its acceptable level, and above
             // 1e-7 (the acceptable level of the 1e-9 that `sqp` solves to): near that the
@@ -688,7 +783,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             if warm.is_some() {
                 w.pi = self.warm_pi[k].map(|v| if v.is_finite() { v } else { 0.0 });
             }
-            for i in 0..w.n_sides {
+            let (m, nh) = w.ranges();
+            for i in 0..m {
                 let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
                 let given = self.warm_lam[k][w.slot[i] as usize];
                 w.lam[i] = if warm.is_some() && given.is_finite() {
@@ -696,13 +792,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                 } else {
                     1.0
                 };
-                if w.soft[i] {
+                if i >= nh {
                     w.xi[i] = v.max(0.0) + pad;
                     w.t[i] = w.xi[i] - v;
                     w.nu[i] = (w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i]).max(floor).min(cap);
                 } else {
-                    w.xi[i] = 0.0;
-                    w.nu[i] = 0.0;
                     w.t[i] = (-v).max(floor);
                 }
             }
@@ -734,21 +828,22 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             w.net(Net::Lambda);
             w.rz = crate::qp::stationarity(qp, &self.tr, k, &st.g, &w.z, &w.cg, &w.pi, &pi_next);
             w.con_values(st, Vector::Iterate);
-            for i in 0..w.n_sides.min(MAX_SIDES) {
+            let (ms, nh) = w.ranges();
+            for i in 0..nh {
+                w.rp[i] = w.sgn[i] * w.cv[w.con[i] as usize] - w.ub[i] + w.t[i];
+            }
+            for i in nh..ms {
                 w.rp[i] = w.sgn[i] * w.cv[w.con[i] as usize] - w.ub[i] - w.xi[i] + w.t[i];
-                if w.soft[i] {
-                    w.rxi[i] = w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i] - w.nu[i];
-                    ri = ri.max(w.rxi[i].abs() / (1.0 + w.r1[i]));
-                    comp += w.xi[i] * w.nu[i];
-                    m += 1;
-                } else {
-                    w.rxi[i] = 0.0;
-                }
+                w.rxi[i] = w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i] - w.nu[i];
+                ri = ri.max(w.rxi[i].abs() / (1.0 + w.r1[i]));
+                comp += w.xi[i] * w.nu[i];
+            }
+            for i in 0..ms {
                 ri = ri.max(w.rp[i].abs());
                 comp += w.t[i] * w.lam[i];
-                m += 1;
                 lam_max = lam_max.max(w.lam[i]);
             }
+            m += 2 * ms - nh;
             if k < n {
                 // dynamics residual
                 let x = w.z.fixed_rows::<NX>(0).into_owned();
@@ -768,88 +863,116 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// Builds the condensed stage systems for the right-hand side `rhs` (the predictor factors
     /// them, the corrector reuses the factors) and computes the step. Returns the forward pass's
     /// scan of the step with fraction to boundary `tau` (`None`: not finite, or the
-    /// factorisation failed).
+    /// factorisation failed). One backward sweep condenses each stage, factors it and runs the
+    /// vector recursion through it while its data are in cache, where three sweeps (condense,
+    /// factor, vectors) read the horizon's workspace, larger than the core's cache, three times
+    /// (docs/decisions.md D51); each stage's operations are the same, in the same order.
     fn factor_and_solve(&mut self, qp: &OcpQp<NX, NU, NZ>, rhs: Rhs, tau: f64) -> Option<StepScan> {
         let n = self.horizon();
         let factor = rhs == Rhs::Predictor;
-        // condensed stage data
-        for k in 0..=n {
-            let st = &qp.stages[k];
-            let w = &mut self.work[k];
-            if factor {
-                w.hmod = st.h;
-            }
-            w.gmod = w.rz;
-            // the weights depend only on the iterate: computed with the factorisation, reused
-            // by the corrector and the forward pass (divisions are the costly part here)
-            if factor {
-                for i in 0..w.n_sides.min(MAX_SIDES) {
-                    let lam = w.lam[i];
-                    w.inv_lam[i] = 1.0 / lam;
-                    if w.soft[i] {
-                        // 1/(rho2 + nu/xi) = xi/d and 1/(xi/d + t/lam) = lam d/(xi lam + t d)
-                        // with d = rho2 xi + nu: independent divisions rather than a chain
-                        let (xi, t) = (w.xi[i], w.t[i]);
-                        let d = w.r2[i] * xi + w.nu[i];
-                        w.inv_xi[i] = 1.0 / xi;
-                        w.inv_dxi[i] = xi / d;
-                        w.w[i] = lam * d / (xi * lam + t * d);
-                    } else {
-                        w.inv_xi[i] = 0.0;
-                        w.inv_dxi[i] = 0.0;
-                        w.w[i] = w.lam[i] / w.t[i];
+        for k in (0..=n).rev() {
+            self.condense(qp, k, rhs);
+            let (head, tail) = self.work.split_at_mut(k + 1);
+            let w = &mut head[k];
+            match tail.first() {
+                None => {
+                    if factor {
+                        w.f.p = w.hmod.fixed_view::<NX, NX>(0, 0).into_owned();
                     }
+                    w.pvec = w.gmod.fixed_rows::<NX>(0).into_owned();
                 }
-                // both ends of a constraint act on one normal: one diagonal term per bound,
-                // one outer product per row, with the sum of its sides' weights
-                w.cw[..w.n_cons].fill(0.0);
-                for i in 0..w.n_sides.min(MAX_SIDES) {
-                    w.cw[w.con[i] as usize] += w.w[i];
-                }
-                let nb = st.n_bounds;
-                for (b, &cw) in st.bounds[..nb].iter().zip(&w.cw) {
-                    w.hmod[(b.idx, b.idx)] += cw * b.coef * b.coef;
-                }
-                for (r, &cw) in st.rows[..st.n_rows].iter().zip(&w.cw[nb..]) {
-                    r.add_outer(cw, &mut w.hmod);
+                Some(next) => {
+                    if factor
+                        && !riccati::factor_stage(
+                            &self.tr,
+                            &w.hmod,
+                            &next.f.p,
+                            &mut self.scratch,
+                            &mut w.f,
+                            k > 0,
+                        )
+                    {
+                        return None;
+                    }
+                    let pvec = (k > 0).then_some(&mut w.pvec);
+                    riccati::backward_stage(
+                        &self.tr,
+                        &next.f.p,
+                        &next.pvec,
+                        Some(&w.rdyn),
+                        &w.gmod,
+                        &w.f,
+                        &mut w.kff,
+                        pvec,
+                    );
                 }
             }
-            for i in 0..w.n_sides.min(MAX_SIDES) {
-                let (rt, rn) = match rhs {
-                    Rhs::Predictor => (w.t[i] * w.lam[i], w.xi[i] * w.nu[i]),
-                    Rhs::Corrector {
-                        target,
-                        second_order: false,
-                    } => (w.t[i] * w.lam[i] - target, w.xi[i] * w.nu[i] - target),
-                    Rhs::Corrector {
-                        target,
-                        second_order: true,
-                    } => (
-                        w.t[i] * w.lam[i] + w.dt[i] * w.dlam[i] - target,
-                        w.xi[i] * w.nu[i] + w.dxi[i] * w.dnu[i] - target,
-                    ),
-                };
-                w.rt[i] = rt;
-                w.rnu[i] = rn;
-                let mut rhat = w.rp[i] - rt * w.inv_lam[i];
-                if w.soft[i] {
-                    rhat += (w.rxi[i] + rn * w.inv_xi[i]) * w.inv_dxi[i];
-                }
-                w.rhat[i] = rhat;
-            }
-            w.cg[..w.n_cons].fill(0.0);
-            for i in 0..w.n_sides.min(MAX_SIDES) {
-                w.cg[w.con[i] as usize] += w.sgn[i] * w.w[i] * w.rhat[i];
-            }
-            st.add_normals(&w.cg, &mut w.gmod);
         }
-        if factor && !self.factor() {
-            return None;
-        }
-        self.backward_vectors();
         // the predictor's transition multipliers are never read (the corrector's step is the
         // one taken, and refined)
         self.forward(qp, tau, rhs != Rhs::Predictor)
+    }
+
+    /// Stage `k`'s condensed system for `rhs`: with the predictor its Hessian `hmod` (the
+    /// weights, which depend only on the iterate, computed with it and reused by the corrector
+    /// and the forward pass), and for every right-hand side its gradient `gmod`.
+    #[inline(always)]
+    fn condense(&mut self, qp: &OcpQp<NX, NU, NZ>, k: usize, rhs: Rhs) {
+        let factor = rhs == Rhs::Predictor;
+        let st = &qp.stages[k];
+        let w = &mut self.work[k];
+        if factor {
+            w.hmod = st.h;
+        }
+        w.gmod = w.rz;
+        let (m, nh) = w.ranges();
+        if factor {
+            for i in 0..nh {
+                w.inv_lam[i] = 1.0 / w.lam[i];
+                w.w[i] = w.lam[i] / w.t[i];
+            }
+            for i in nh..m {
+                // 1/(rho2 + nu/xi) = xi/d and 1/(xi/d + t/lam) = lam d/(xi lam + t d)
+                // with d = rho2 xi + nu: independent divisions rather than a chain
+                let (lam, xi, t) = (w.lam[i], w.xi[i], w.t[i]);
+                let d = w.r2[i] * xi + w.nu[i];
+                w.inv_lam[i] = 1.0 / lam;
+                w.inv_xi[i] = 1.0 / xi;
+                w.inv_dxi[i] = xi / d;
+                w.w[i] = lam * d / (xi * lam + t * d);
+            }
+            // both ends of a constraint act on one normal: one diagonal term per bound,
+            // one outer product per row, with the sum of its sides' weights
+            w.cw[..w.n_cons].fill(0.0);
+            for i in 0..m {
+                w.cw[w.con[i] as usize] += w.w[i];
+            }
+            let nb = st.n_bounds;
+            for (b, &cw) in st.bounds[..nb].iter().zip(&w.cw) {
+                w.hmod[(b.idx, b.idx)] += cw * b.coef * b.coef;
+            }
+            for (r, &cw) in st.rows[..st.n_rows].iter().zip(&w.cw[nb..]) {
+                r.add_outer(cw, &mut w.hmod);
+            }
+        }
+        // the complementarity right-hand sides; the predictor's is the corrector's without
+        // the second-order term at target 0 (`v - 0.0 == v`)
+        match rhs {
+            Rhs::Predictor => w.condensed_rhs::<false>(0.0),
+            Rhs::Corrector {
+                target,
+                second_order: false,
+            } => w.condensed_rhs::<false>(target),
+            Rhs::Corrector {
+                target,
+                second_order: true,
+            } => w.condensed_rhs::<true>(target),
+        }
+        w.cg[..w.n_cons].fill(0.0);
+        for i in 0..m {
+            w.cg[w.con[i] as usize] += w.sgn[i] * w.w[i] * w.rhat[i];
+        }
+        st.add_normals(&w.cg, &mut w.gmod);
     }
 
     /// One round of iterative refinement of the step just computed. The condensed system is
@@ -904,31 +1027,6 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         true
     }
 
-    /// Riccati factorisation of the condensed Hessians.
-    #[inline(never)]
-    fn factor(&mut self) -> bool {
-        let n = self.horizon();
-        {
-            let w = &mut self.work[n];
-            w.f.p = w.hmod.fixed_view::<NX, NX>(0, 0).into_owned();
-        }
-        for k in (0..n).rev() {
-            let (head, tail) = self.work.split_at_mut(k + 1);
-            let w = &mut head[k];
-            if !riccati::factor_stage(
-                &self.tr,
-                &w.hmod,
-                &tail[0].f.p,
-                &mut self.scratch,
-                &mut w.f,
-                k > 0,
-            ) {
-                return false;
-            }
-        }
-        true
-    }
-
     /// Backward pass of the vectors for the current right-hand side.
     #[inline(never)]
     fn backward_vectors(&mut self) {
@@ -977,24 +1075,27 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             w.dz.fixed_rows_mut::<NX>(0).copy_from(&dx);
             w.dz.fixed_rows_mut::<NU>(NX).copy_from(&du);
             w.con_values(st, Vector::Step);
-            for i in 0..w.n_sides.min(MAX_SIDES) {
-                let dl = w.w[i] * (w.sgn[i] * w.cv[w.con[i] as usize] + w.rhat[i]);
-                w.dlam[i] = dl;
-                let dt = -(w.rt[i] + w.t[i] * dl) * w.inv_lam[i];
-                w.dt[i] = dt;
-                scan.add(tau, w.t[i], dt, w.lam[i], dl);
-                if w.soft[i] {
-                    let rxi_t = w.rxi[i] + w.rnu[i] * w.inv_xi[i];
-                    let dxi = (dl - rxi_t) * w.inv_dxi[i];
-                    w.dxi[i] = dxi;
-                    let dnu = -(w.rnu[i] + w.nu[i] * dxi) * w.inv_xi[i];
-                    w.dnu[i] = dnu;
-                    scan.add(tau, w.xi[i], dxi, w.nu[i], dnu);
-                } else {
-                    w.dxi[i] = 0.0;
-                    w.dnu[i] = 0.0;
-                }
+            let (m, nh) = w.ranges();
+            for i in 0..m {
+                w.dlam[i] = w.w[i] * (w.sgn[i] * w.cv[w.con[i] as usize] + w.rhat[i]);
             }
+            for i in 0..m {
+                w.dt[i] = -(w.rt[i] + w.t[i] * w.dlam[i]) * w.inv_lam[i];
+            }
+            for i in nh..m {
+                let rxi_t = w.rxi[i] + w.rnu[i] * w.inv_xi[i];
+                let dxi = (w.dlam[i] - rxi_t) * w.inv_dxi[i];
+                w.dxi[i] = dxi;
+                w.dnu[i] = -(w.rnu[i] + w.nu[i] * dxi) * w.inv_xi[i];
+            }
+            scan.add(tau, &w.t[..m], &w.dt[..m], &w.lam[..m], &w.dlam[..m]);
+            scan.add(
+                tau,
+                &w.xi[nh..m],
+                &w.dxi[nh..m],
+                &w.nu[nh..m],
+                &w.dnu[nh..m],
+            );
             if k < n {
                 let mut nx = w.rdyn;
                 self.tr.a.mul_vec_add(&dx, &mut nx);
@@ -1009,24 +1110,15 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// Largest step in (0, 1] keeping `t, lambda, xi, nu` above `(1 - tau)` of their values.
     #[inline(never)]
     fn max_step(&self, tau: f64) -> f64 {
-        let mut alpha = 1.0f64;
-        // divide only where the bound would shorten the step: tau v + alpha d < 0
-        let mut limit = |v: f64, d: f64| {
-            if tau * v + alpha * d < 0.0 {
-                alpha = -tau * v / d;
-            }
-        };
+        let mut alpha = [1.0f64; LANES];
         for w in &self.work {
-            for i in 0..w.n_sides.min(MAX_SIDES) {
-                limit(w.t[i], w.dt[i]);
-                limit(w.lam[i], w.dlam[i]);
-                if w.inv_dxi[i] > 0.0 {
-                    limit(w.xi[i], w.dxi[i]);
-                    limit(w.nu[i], w.dnu[i]);
-                }
-            }
+            let (m, nh) = w.ranges();
+            step_limit(tau, &w.t[..m], &w.dt[..m], &mut alpha);
+            step_limit(tau, &w.lam[..m], &w.dlam[..m], &mut alpha);
+            step_limit(tau, &w.xi[nh..m], &w.dxi[nh..m], &mut alpha);
+            step_limit(tau, &w.nu[nh..m], &w.dnu[nh..m], &mut alpha);
         }
-        alpha
+        lane_min(&alpha)
     }
 
     /// Takes the step of length `alpha`; with `carry`, scales the linear residual arrays by
@@ -1050,25 +1142,28 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             if k == n {
                 w.z.fixed_rows_mut::<NU>(NX).fill(0.0);
             }
-            for i in 0..w.n_sides.min(MAX_SIDES) {
+            let (ms, nh) = w.ranges();
+            for i in 0..ms {
                 w.t[i] += alpha * w.dt[i];
                 w.lam[i] += alpha * w.dlam[i];
+            }
+            for i in nh..ms {
                 w.xi[i] += alpha * w.dxi[i];
                 w.nu[i] += alpha * w.dnu[i];
-                comp += w.t[i] * w.lam[i];
-                m += 1;
-                if w.inv_dxi[i] > 0.0 {
-                    comp += w.xi[i] * w.nu[i];
-                    m += 1;
-                }
-                lam_max = lam_max.max(w.lam[i]);
+            }
+            comp += lane_dot(&w.t[..ms], &w.lam[..ms]) + lane_dot(&w.xi[nh..ms], &w.nu[nh..ms]);
+            m += 2 * ms - nh;
+            for &l in &w.lam[..ms] {
+                lam_max = lam_max.max(l);
             }
             if carry {
                 w.rz *= c;
                 w.rdyn *= c;
-                for i in 0..w.n_sides.min(MAX_SIDES) {
-                    w.rp[i] *= c;
-                    w.rxi[i] *= c;
+                for v in &mut w.rp[..ms] {
+                    *v *= c;
+                }
+                for v in &mut w.rxi[nh..ms] {
+                    *v *= c;
                 }
             }
         }
@@ -1082,10 +1177,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         for (k, w) in self.work.iter().enumerate() {
             let st = &qp.stages[k];
             f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
-            for i in 0..w.n_sides.min(MAX_SIDES) {
-                if w.soft[i] {
-                    f += w.r1[i] * w.xi[i] + 0.5 * w.r2[i] * w.xi[i] * w.xi[i];
-                }
+            let (m, nh) = w.ranges();
+            for i in nh..m {
+                f += w.r1[i] * w.xi[i] + 0.5 * w.r2[i] * w.xi[i] * w.xi[i];
             }
         }
         f
