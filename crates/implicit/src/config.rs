@@ -59,12 +59,15 @@ section! {
         /// In `rti` mode, the largest excess of the next state over a circle that ends the step, m.
         pub rti_circle_tol_m: f64,
         /// The inner QP solver: `auto` (the active set from a shifted solution, in `rti` mode
-        /// only while its working set is small, `rti_active_set_rows`; the interior point
-        /// otherwise), `ipm` (interior point) or `active-set` (dual active set).
+        /// only while its working set holds at most `rti_active_set_rows` rows, by default
+        /// never; the interior point otherwise), `ipm` (interior point) or `active-set` (dual
+        /// active set).
         pub qp: QpSolverKind,
         /// With `qp = "auto"` in `rti` mode, the most rows the active set may start a step
         /// from (the last step's active rows, shifted): a step with more goes to the interior
-        /// point, whose cost does not grow with the active rows (0: the interior point always).
+        /// point, whose cost does not grow with the active rows (0, the default since the
+        /// interior point's central cold start, docs/decisions.md D52: the interior point
+        /// always).
         pub rti_active_set_rows: i64,
         /// ... and the active set's iterations over all the QPs of such a step (then the
         /// interior point solves the step's QPs), which bounds the step where the working set
@@ -91,9 +94,9 @@ section! {
 pub enum QpSolverKind {
     /// Chosen per solve: the active set from a shifted solution (its working set carries
     /// over; in `rti` mode only while that working set holds at most `rti_active_set_rows`
-    /// rows), the interior point otherwise and from any other guess, in `sqp` mode for the
-    /// solve's first `sqp_ipm_qps` QPs, then the active set from the rows it found active
-    /// (measured: docs/decisions.md D39, D46, D49).
+    /// rows, by default none), the interior point otherwise and from any other guess, in `sqp`
+    /// mode for the solve's first `sqp_ipm_qps` QPs, then the active set from the rows it found
+    /// active (measured: docs/decisions.md D39, D46, D49, D52).
     Auto,
     /// The Riccati interior-point method.
     Ipm,
@@ -157,7 +160,7 @@ impl Default for NmpcConfig {
             rti_max_iterations: 4,
             rti_circle_tol_m: 5e-4,
             qp: QpSolverKind::Auto,
-            rti_active_set_rows: 100,
+            rti_active_set_rows: 0,
             rti_active_set_max_iterations: 80,
             sqp_ipm_qps: 2,
             leg_limits: false,

@@ -37,6 +37,9 @@ use crate::qp::{MatX, MatZ, VecU, VecX};
 /// rounding error near it (docs/decisions.md D12, D43).
 const CARRY_FLOOR: f64 = 1e-7;
 
+/// The least slack of a soft side's violation in the cold start (D52).
+const COLD_XI_MIN: f64 = 1e-8;
+
 /// Settings of the interior-point method.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IpmSettings {
@@ -55,6 +58,10 @@ pub struct IpmSettings {
     /// stationarity equations: the barrier weights `lambda / t` then reach 1e10 and more and the
     /// Riccati factors lose that many digits (docs/decisions.md D10).
     pub refine_below_mu: f64,
+    /// The complementarity of the cold start: every slack at least this, every product of a
+    /// slack and its multiplier equal to it (docs/decisions.md D52; a value that is not positive
+    /// and finite is taken as the default's).
+    pub cold_mu: f64,
 }
 
 impl Default for IpmSettings {
@@ -66,6 +73,7 @@ impl Default for IpmSettings {
             fraction_to_boundary: 0.995,
             infeasible_multiplier: 1e9,
             refine_below_mu: 1e-8,
+            cold_mu: 3e-3,
         }
     }
 }
@@ -759,9 +767,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     fn initialise(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.horizon();
         let warm = self.warm_floor.take();
-        let (floor, pad, cap) = match warm {
-            Some(d) => (d, d, self.settings.infeasible_multiplier.sqrt().max(d)),
-            None => (1.0, 1e-2, f64::INFINITY),
+        let cap = warm.map(|d| self.settings.infeasible_multiplier.sqrt().max(d));
+        let mu0 = match self.settings.cold_mu {
+            m if m > 0.0 && m.is_finite() => m,
+            _ => IpmSettings::default().cold_mu,
         };
         for k in 0..=n {
             let st = &qp.stages[k];
@@ -774,12 +783,6 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             }
             w.pi.fill(0.0);
             w.load_sides(st, qp.rho_l1, qp.rho_l2);
-            // Starting point: a soft row's slack barely positive (`pad`) and its bound
-            // multiplier `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish; with
-            // `nu = 1` the first iterations only grow `nu` (docs/decisions.md D9). Cold: every
-            // multiplier 1, slacks and `nu` at least 1. Warm (D31): the given multipliers, not
-            // trusted: an entry not finite starts at 1, each multiplier and slack kept at least
-            // the floor and below the level that reads as divergence (an infeasible QP).
             if warm.is_some() {
                 w.pi = self.warm_pi[k].map(|v| if v.is_finite() { v } else { 0.0 });
             }
@@ -787,17 +790,49 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             for i in 0..m {
                 let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
                 let given = self.warm_lam[k][w.slot[i] as usize];
-                w.lam[i] = if warm.is_some() && given.is_finite() {
-                    given.max(floor).min(cap)
-                } else {
-                    1.0
-                };
-                if i >= nh {
-                    w.xi[i] = v.max(0.0) + pad;
-                    w.t[i] = w.xi[i] - v;
-                    w.nu[i] = (w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i]).max(floor).min(cap);
-                } else {
-                    w.t[i] = (-v).max(floor);
+                match (warm, cap) {
+                    (Some(floor), Some(cap)) => {
+                        // Warm (D31): the given multipliers, not trusted: an entry not finite
+                        // starts at 1, each multiplier and slack kept at least the floor and
+                        // below the level that reads as divergence (an infeasible QP); a soft
+                        // side's slack `floor` above its violation and its bound multiplier
+                        // `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish
+                        // (D9).
+                        w.lam[i] = if given.is_finite() {
+                            given.max(floor).min(cap)
+                        } else {
+                            1.0
+                        };
+                        if i >= nh {
+                            w.xi[i] = v.max(0.0) + floor;
+                            w.t[i] = w.xi[i] - v;
+                            w.nu[i] = (w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i]).max(floor).min(cap);
+                        } else {
+                            w.t[i] = (-v).max(floor);
+                        }
+                    }
+                    _ => {
+                        // Cold (D52): central, every product `t lambda` and `xi nu` at `mu0`.
+                        // A side's slack is its distance from the bound, at least `mu0`, and
+                        // its multiplier `mu0 / t` (1 on the bound, small far from it); a soft
+                        // side's `xi` is its violation plus `mu0 / rho1`, so that `nu`, which
+                        // makes `rho1 + rho2 xi - lambda - nu` vanish (D9), keeps `xi nu`
+                        // near `mu0`.
+                        if i >= nh {
+                            let r1 = w.r1[i];
+                            let xi = v.max(0.0) + (mu0 / r1.max(1.0)).max(COLD_XI_MIN);
+                            let t = (xi - v).max(mu0);
+                            let lam = mu0 / t;
+                            w.xi[i] = xi;
+                            w.t[i] = t;
+                            w.lam[i] = lam;
+                            w.nu[i] = (r1 + w.r2[i] * xi - lam).max(mu0 / xi);
+                        } else {
+                            let t = (-v).max(mu0);
+                            w.t[i] = t;
+                            w.lam[i] = mu0 / t;
+                        }
+                    }
                 }
             }
         }

@@ -499,12 +499,14 @@ fn stalled_steps_converge() {
                 assert_eq!(rt.status, SolveStatus::Converged, "{what} cold: {rt:?}");
                 // `auto` ends on the active set, whose rows hold to its primal tolerance (1e-9
                 // of a normalised bound): a soft side that far out is priced at rho_1 = 1000 in
-                // the cost (one case: 1.3e-6 relative with its inputs within 1e-8), and its
-                // path to the tolerance differs from the interior point's along the inputs'
-                // flat directions (one case: 1.2e-5 of the bounds with its cost within 5e-9)
+                // the cost (one case: 1.3e-6 relative with its inputs within 1e-8). Two solves
+                // to the tolerance from different guesses stop at different points along the
+                // inputs' flat directions (auto, before D52: 1.2e-5 of the bounds with the
+                // costs within 5e-9; the interior point from its central cold start, D52: 2.2e-5
+                // with the costs within 2e-8)
                 let (cost_tol, input_tol) = match qp {
-                    QpSolverKind::Auto => (5e-6, 2e-5),
-                    _ => (1e-6, 1e-5),
+                    QpSolverKind::Auto => (5e-6, 3e-5),
+                    _ => (1e-6, 3e-5),
                 };
                 assert!(
                     (rt.cost - cost).abs() <= cost_tol * cost.abs().max(1.0),

@@ -365,7 +365,7 @@ mod tests {
 
     #[test]
     fn the_active_sets_rti_limits_are_checked() {
-        let text = paper().replace("rti_active_set_rows = 100", "rti_active_set_rows = -1");
+        let text = paper().replace("rti_active_set_rows = 0", "rti_active_set_rows = -1");
         assert_ne!(text, paper());
         let e = err(&text);
         assert!(e.contains("nmpc.rti_active_set_rows"), "{e}");
@@ -377,8 +377,9 @@ mod tests {
         assert_ne!(text, paper());
         let e = err(&text);
         assert!(e.contains("nmpc.rti_active_set_max_iterations"), "{e}");
-        // 0 rows (the interior point always) is a valid choice
-        let text = paper().replace("rti_active_set_rows = 100", "rti_active_set_rows = 0");
+        // 0 rows (the interior point always, the default) and a positive limit are valid
+        let text = paper().replace("rti_active_set_rows = 0", "rti_active_set_rows = 100");
+        assert_ne!(text, paper());
         assert!(Config::from_toml_str(&text, "test.toml").is_ok());
     }
 

@@ -128,22 +128,22 @@ fn warm_start_iterations(strategy: WarmStart, want: f64) {
 
 #[test]
 fn warm_start_cold_is_kept() {
-    warm_start_iterations(WarmStart::Cold, 5.951); // was 10.7565, 5.941 before D31
+    warm_start_iterations(WarmStart::Cold, 5.908); // was 10.7565, 5.941 before D31, 5.951 before D52
 }
 
 #[test]
 fn warm_start_hold_first_is_kept() {
-    warm_start_iterations(WarmStart::HoldFirst, 6.167); // was 8.983, 6.16 before D31
+    warm_start_iterations(WarmStart::HoldFirst, 6.095); // was 8.983, 6.16 before D31, 6.167 before D52
 }
 
 #[test]
 fn warm_start_hybrid_all_is_kept() {
-    warm_start_iterations(WarmStart::HybridAll, 5.6385); // was 6.4645, 5.632 before D31
+    warm_start_iterations(WarmStart::HybridAll, 5.6065); // was 6.4645, 5.632 before D31, 5.6385 before D52
 }
 
 #[test]
 fn warm_start_shift_is_kept() {
-    warm_start_iterations(WarmStart::Shift, 2.6045); // was 2.4735, 2.6005 before D31
+    warm_start_iterations(WarmStart::Shift, 2.5675); // was 2.4735, 2.6005 before D31, 2.6045 before D52
 }
 
 #[test]
@@ -181,19 +181,27 @@ fn table_region_counts_are_kept() {
 // 0.203459421, 1.0, 4.083): 23% fewer IPM iterations, RMSE +0.19% / -1.04%
 // re-pinned when rti's QPs came to accept residuals at 100 times 1e-6 (docs/decisions.md D42;
 // was 0.192366645, 0.201353012, 1.0, 3.124): 16% fewer IPM iterations, RMSE -0.06% / +0.18%
-const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.192247129, 0.201721732, 1.0, 2.6265);
+// re-pinned when the interior point's cold start became central at mu = 3e-3 (docs/decisions.md
+// D52; was 0.192247129, 0.201721732, 1.0, 2.6265): 57% fewer IPM iterations in rti, RMSE
+// -0.65% / +0.51%, 0.5% / 0.4% below the converged sqp's
+const PIN_RTI_IPM: (f64, f64, f64, f64) = (0.190990347, 0.202743242, 1.0, 1.138);
 const PIN_RTI_AS: (f64, f64, f64, f64) = (0.192025140, 0.203518128, 1.0, 3.531);
-// the default solver choice of rti, per step (docs/decisions.md D46, D48: the active set while
-// its shifted working set holds at most 100 rows, within 80 iterations a step), pinned when
-// it was made the default
-const PIN_RTI_AUTO: (f64, f64, f64, f64) = (0.192517374, 0.203505701, 1.0, 3.25);
+// the default solver choice of rti (docs/decisions.md D46, D48: the active set while its
+// shifted working set held at most 100 rows, within 80 iterations a step, pinned at (0.192517374,
+// 0.203505701, 1.0, 3.25) when it was made the default); since D52 the interior point's, the
+// active set's row limit being 0
+const PIN_RTI_AUTO: (f64, f64, f64, f64) = PIN_RTI_IPM;
 // re-pinned with the SQP's globalisation (docs/decisions.md D26): sqp IPM was (0.191994139,
 // 0.203506620, 2.4735, 19.975), active set (0.191994073, 0.203506802, 2.485, 5.6665), hybrid-first
 // (0.191991137, 0.203508569, 6.28, 54.7935)
 // re-pinned when the interior point's later QPs of one solve started from the last QP's
 // multipliers (docs/decisions.md D31): sqp IPM was (0.191994145, 0.203506605, 2.6005, 20.9805),
 // hybrid-first (0.191994185, 0.203506531, 5.563, 49.629); the active set's figures did not move
-const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994103, 0.203506674, 2.6045, 17.2815);
+// re-pinned when the interior point's cold start became central (docs/decisions.md D52): sqp IPM
+// was (0.191994103, 0.203506674, 2.6045, 17.2815), hybrid-first (0.191994035, 0.203506811,
+// 5.5685, 43.6205): 23% and 10% fewer IPM iterations, RMSE within 8e-8; the active set's
+// figures did not move
+const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994027, 0.203506655, 2.5675, 13.2475);
 const PIN_SQP_AS: (f64, f64, f64, f64) = (0.191994073, 0.203506798, 2.6805, 5.8635);
-const PIN_HYBRID_FIRST_SQP: (f64, f64, f64, f64) = (0.191994035, 0.203506811, 5.5685, 43.6205);
+const PIN_HYBRID_FIRST_SQP: (f64, f64, f64, f64) = (0.191993973, 0.203506810, 5.532, 39.296);
 const PIN_HYBRID_MISSES: usize = 0;
