@@ -1243,7 +1243,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpSolver<NX, NU, NZ>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::qp::QpRow;
+    use crate::qp::{QpBound, QpRow};
 
     /// The Riccati recursion solves the condensed Newton system: its residual, scaled by the
     /// system's size `n`, `eps` and the sizes of the data and the solution, stays of order one
@@ -1254,6 +1254,91 @@ mod tests {
         newton_system_is_solved::<{ mca_model::NX }, { mca_model::NU }, { crate::qp::NZ }>();
         newton_system_is_solved::<3, 2, 5>();
         newton_system_is_solved::<7, 1, 8>();
+    }
+
+    /// The cold start is central (D52): every slack at least `mu0` and every product of a
+    /// slack and its multiplier `mu0`, a soft side's `xi nu` at least `mu0` with its slack's
+    /// stationarity met; hard sides packed before soft ones, each kind in the QP's order.
+    #[test]
+    fn the_cold_start_is_central() {
+        let n = 20;
+        let mut rnd = crate::uniform_for_tests(0x0dd_ba11_5eed);
+        let mut qp =
+            crate::random_ocp_for_tests::<{ mca_model::NX }, { mca_model::NU }, { crate::qp::NZ }>(
+                n, true, &mut rnd,
+            );
+        let nx = mca_model::NX;
+        for st in qp.stages[..n].iter_mut() {
+            // rows with an input each (the hard ones on inputs 1 and 3, which nothing else
+            // bounds, so the QP stays feasible), ends on either side of zero: some violated at
+            // the zero start
+            for j in 0..6 {
+                let ub = 2.0 * rnd() - 0.5;
+                let row = QpRow::upper(&[(j, rnd()), (nx + j % 4, 1.0)], ub, j % 2 == 0);
+                assert!(st.push_row(row));
+            }
+            assert!(st.push_bound(QpBound::new(nx, 1.0, -2.0, 2.0, false)));
+            assert!(st.push_bound(QpBound::new(6, 1.0, -1.0, 0.5, true)));
+        }
+        let mu0 = 2e-3;
+        let settings = IpmSettings {
+            cold_mu: mu0,
+            ..IpmSettings::default()
+        };
+        let mut ipm = RiccatiIpm::new(n, &qp.a, &qp.bm, settings);
+        ipm.initialise(&qp);
+        let (mut hard, mut soft) = (0, 0);
+        for (k, w) in ipm.work.iter().enumerate() {
+            let st = &qp.stages[k];
+            let (m, nh) = w.ranges();
+            let slots: Vec<usize> = st.sides().map(|(s, _)| s).collect();
+            assert_eq!(m, slots.len(), "stage {k}: every present side packed");
+            let (h, s): (Vec<usize>, Vec<usize>) =
+                slots.iter().partition(|&&s| !st.side(s).unwrap().soft);
+            let packed: Vec<usize> = w.slot[..m].iter().map(|&s| s as usize).collect();
+            assert_eq!(
+                packed,
+                [h.clone(), s].concat(),
+                "stage {k}: hard first, in order"
+            );
+            assert_eq!(nh, h.len());
+            for i in 0..m {
+                assert!(w.t[i] >= mu0 && w.lam[i] > 0.0, "stage {k} side {i}");
+                let c = w.t[i] * w.lam[i];
+                assert!(
+                    (c - mu0).abs() <= 1e-14,
+                    "stage {k} side {i}: t lambda {c:e}"
+                );
+                if i >= nh {
+                    assert!(w.xi[i] > 0.0 && w.xi[i] * w.nu[i] >= mu0 * (1.0 - 1e-14));
+                    let rxi = w.r1[i] + w.r2[i] * w.xi[i] - w.lam[i] - w.nu[i];
+                    let floor = w.nu[i] == mu0 / w.xi[i];
+                    assert!(floor || rxi.abs() <= 1e-12 * w.r1[i], "stage {k} side {i}");
+                    soft += 1;
+                } else {
+                    hard += 1;
+                }
+            }
+        }
+        assert!(hard > 0 && soft > 0, "{hard} hard, {soft} soft sides");
+        // and the solve from it ends at the same optimum as from a start at complementarity 1
+        // (only the path differs)
+        let mut one = RiccatiIpm::new(
+            n,
+            &qp.a,
+            &qp.bm,
+            IpmSettings {
+                cold_mu: 1.0,
+                ..settings
+            },
+        );
+        let (a, b) = (ipm.solve(&qp, None), one.solve(&qp, None));
+        assert_eq!((a.status, b.status), (QpStatus::Solved, QpStatus::Solved));
+        let scale = 1.0 + b.objective.abs();
+        assert!(
+            (a.objective - b.objective).abs() <= 1e-7 * scale,
+            "{a:?} {b:?}"
+        );
     }
 
     fn newton_system_is_solved<const NX: usize, const NU: usize, const NZ: usize>() {
