@@ -444,6 +444,23 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
         (m, self.n_hard.min(m))
     }
 
+    /// The vector recursion through this stage from the next one's: `k_ff`, and `p_k` where
+    /// `with_p` (not at stage 0, whose state is fixed).
+    #[inline(always)]
+    fn vectors_from(&mut self, tr: &Transitions<NX, NU>, next: &Self, with_p: bool) {
+        let pvec = with_p.then_some(&mut self.pvec);
+        riccati::backward_stage(
+            tr,
+            &next.f.p,
+            &next.pvec,
+            Some(&self.rdyn),
+            &self.gmod,
+            &self.f,
+            &mut self.kff,
+            pvec,
+        );
+    }
+
     /// The complementarity residuals `rt = t lambda (+ dt dlambda) - target` (and `rnu` of the
     /// soft sides' `xi nu`) and the condensed right-hand side `rhat` of every side.
     #[inline]
@@ -929,17 +946,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                     {
                         return None;
                     }
-                    let pvec = (k > 0).then_some(&mut w.pvec);
-                    riccati::backward_stage(
-                        &self.tr,
-                        &next.f.p,
-                        &next.pvec,
-                        Some(&w.rdyn),
-                        &w.gmod,
-                        &w.f,
-                        &mut w.kff,
-                        pvec,
-                    );
+                    w.vectors_from(&self.tr, next, k > 0);
                 }
             }
         }
@@ -1072,18 +1079,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         }
         for k in (0..n).rev() {
             let (head, tail) = self.work.split_at_mut(k + 1);
-            let (w, next) = (&mut head[k], &tail[0]);
-            let pvec = (k > 0).then_some(&mut w.pvec);
-            riccati::backward_stage(
-                &self.tr,
-                &next.f.p,
-                &next.pvec,
-                Some(&w.rdyn),
-                &w.gmod,
-                &w.f,
-                &mut w.kff,
-                pvec,
-            );
+            head[k].vectors_from(&self.tr, &tail[0], k > 0);
         }
     }
 
