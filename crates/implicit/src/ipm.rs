@@ -290,7 +290,8 @@ impl StepScan {
         for c in (0..full).step_by(LANES) {
             pair(lanes(t, c), lanes(dt, c), lanes(lam, c), lanes(dlam, c));
         }
-        for i in full..n.min(t.len()).min(dt.len()).min(lam.len()).min(dlam.len()) {
+        let (t, dt, lam, dlam) = (&t[..n], &dt[..n], &lam[..n], &dlam[..n]);
+        for i in full..n {
             let l = i - full;
             self.c0[l] += t[i] * lam[i];
             self.c1[l] += t[i] * dlam[i] + dt[i] * lam[i];
@@ -316,8 +317,9 @@ impl StepScan {
 }
 
 /// Lowers each lane's `alpha` to the longest step keeping `v + alpha dv >= (1 - tau) v` of the
-/// entries in that lane (side `i` in lane `i % LANES`). Branch-free: every ratio is formed and
-/// the ones of entries that do not decrease are dropped.
+/// entries in that lane (side `i` in lane `i % LANES`). The full lanes without a branch (every
+/// ratio formed, the ones of entries that do not decrease dropped); the at most three entries
+/// after them one by one, dividing only where an entry shortens the step.
 #[inline(always)]
 fn step_limit(tau: f64, v: &[f64], dv: &[f64], alpha: &mut [f64; LANES]) {
     let n = v.len().min(dv.len());
@@ -332,14 +334,16 @@ fn step_limit(tau: f64, v: &[f64], dv: &[f64], alpha: &mut [f64; LANES]) {
     for c in (0..full).step_by(LANES) {
         limit(lanes(v, c), lanes(dv, c));
     }
-    for i in full..n.min(v.len()).min(dv.len()) {
+    let (v, dv) = (&v[..n], &dv[..n]);
+    for i in full..n {
         if tau * v[i] + alpha[i - full] * dv[i] < 0.0 {
             alpha[i - full] = -tau * v[i] / dv[i];
         }
     }
 }
 
-/// `v[c..c + LANES]` as an array (`c + LANES <= v.len()`).
+/// `v[c..c + LANES]` as an array (`c + LANES <= v.len()`: the callers' full lanes, so the
+/// conversion cannot fail).
 #[inline(always)]
 fn lanes(v: &[f64], c: usize) -> &[f64; LANES] {
     v[c..c + LANES].try_into().expect("a full chunk of lanes")
@@ -359,7 +363,8 @@ fn lane_dot(a: &[f64], b: &[f64]) -> f64 {
     for c in (0..full).step_by(LANES) {
         add(lanes(a, c), lanes(b, c));
     }
-    for i in full..n.min(a.len()).min(b.len()) {
+    let (a, b) = (&a[..n], &b[..n]);
+    for i in full..n {
         acc[i - full] += a[i] * b[i];
     }
     lane_sum(&acc)
