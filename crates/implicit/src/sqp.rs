@@ -13,7 +13,9 @@
 //! - complementarity: `max |lambda_i g_i|` over rows with `g_i <= tol`, and for a soft row with
 //!   `g_i > tol` the distance `|lambda_i - w_i (rho1 + rho2 g_i)|`, divided by `1 + w_i rho1`
 //!   (`w_i` its constraint's penalty weight, 1 for all of the NMPC's; a soft row violated by less
-//!   than `tol`, normalised, counts as on its bound: the penalty's kink).
+//!   than `tol`, normalised, counts as on its bound: the penalty's kink, where the test is the
+//!   slack form's `g_i (w_i (rho1 + rho2 g_i) - lambda_i)`, and one violated by at most the
+//!   active set's primal tolerance as a satisfied row, `|lambda_i g_i|`).
 //!
 //! The `g_i` are the sides of the QP's constraints (each finite end of a bound or a row).
 //!
@@ -783,11 +785,16 @@ impl NmpcSolver {
                 // slack form's complementarity, the violation (the slack) times the slack's
                 // multiplier `r1 + r2 g - lambda`: a point 1e-8 outside a disc with a small
                 // multiplier, whose violation the penalty prices at 1000 per unit, is not a
-                // solution (it cost 3e-6 of the objective in a test).
+                // solution (it cost 3e-6 of the objective in a test). A violation the QPs
+                // cannot see (at most the active set's primal tolerance, 1e-9: its QP's step
+                // is zero there) counts as on the bound: at a KKT tolerance of 1e-8 a disc
+                // violated by 1.4e-11 (its complementarity 1.4e-8) held a solve at the
+                // 200-iteration cap (docs/decisions.md D53); at the default 1e-6 nothing
+                // changes, since `g (r1 - lambda)` is below 1e-6 there anyway.
                 let c = if d.soft && gi > self.settings.tol {
                     let (r1, r2) = (d.weight * rho1, d.weight * rho2);
                     (li - (r1 + r2 * gi)).abs() / (1.0 + r1)
-                } else if d.soft && gi > 0.0 {
+                } else if d.soft && gi > self.settings.active.tol_primal {
                     let (r1, r2) = (d.weight * rho1, d.weight * rho2);
                     (gi * (r1 + r2 * gi - li)).abs()
                 } else {
