@@ -413,7 +413,8 @@ fn short_soak_of_every_controller() {
 }
 
 /// The lap case: rti's own commands kept the braking circle to 41 mm only; now to 1 mm
-/// (the lap's first 30 s, `shift` and `cold`).
+/// (the lap's first 30 s, `shift` and `cold`), with the default QP choice, which in rti is the
+/// interior point's every QP since its central cold start (D52: `rti_active_set_rows` 0).
 #[test]
 fn rti_keeps_the_workspace_on_the_lap() {
     let cfg = Config::default();
@@ -432,6 +433,11 @@ fn rti_keeps_the_workspace_on_the_lap() {
         };
         let (trace, s) = run(&mut c, lap, &Faults::none());
         assert_held(&s, strategy.as_str());
+        let (ipm, active) = c.solver().qp_solves();
+        assert!(
+            ipm >= 3000 && active == 0,
+            "{ipm} IPM, {active} active-set QPs"
+        );
         for r in trace.rows.iter().filter(|r| r.rung == Rung::Primary) {
             let (v, c) = cons.max_state_violation(&model.step(&r.x, &r.u));
             assert!(v <= 1e-3, "{}: {} by {v}", strategy.as_str(), c.name());
