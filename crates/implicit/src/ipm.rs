@@ -788,8 +788,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
 
     fn initialise(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.horizon();
-        let warm = self.warm_floor.take();
-        let cap = warm.map(|d| self.settings.infeasible_multiplier.sqrt().max(d));
+        // warm: the floor and the cap of the given multipliers and slacks
+        let warm = self
+            .warm_floor
+            .take()
+            .map(|d| (d, self.settings.infeasible_multiplier.sqrt().max(d)));
         let mu0 = match self.settings.cold_mu {
             m if m > 0.0 && m.is_finite() => m,
             _ => IpmSettings::default().cold_mu,
@@ -811,15 +814,15 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             let (m, nh) = w.ranges();
             for i in 0..m {
                 let v = w.sgn[i] * st.con_dot(w.con[i] as usize, &w.z) - w.ub[i];
-                let given = self.warm_lam[k][w.slot[i] as usize];
-                match (warm, cap) {
-                    (Some(floor), Some(cap)) => {
+                match warm {
+                    Some((floor, cap)) => {
                         // Warm (D31): the given multipliers, not trusted: an entry not finite
                         // starts at 1, each multiplier and slack kept at least the floor and
                         // below the level that reads as divergence (an infeasible QP); a soft
                         // side's slack `floor` above its violation and its bound multiplier
                         // `nu` at the value that makes `rho1 + rho2 xi - lambda - nu` vanish
                         // (D9).
+                        let given = self.warm_lam[k][w.slot[i] as usize];
                         w.lam[i] = if given.is_finite() {
                             given.max(floor).min(cap)
                         } else {
@@ -833,7 +836,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                             w.t[i] = (-v).max(floor);
                         }
                     }
-                    _ => {
+                    None => {
                         // Cold (D52): central, every product `t lambda` and `xi nu` at `mu0`.
                         // A side's slack is its distance from the bound, at least `mu0`, and
                         // its multiplier `mu0 / t` (1 on the bound, small far from it); a soft
