@@ -34,11 +34,36 @@ fn main() {
         .expect("scenario")
         .reference(cfg.platform.ts_s)
         .expect("reference");
+    // `REPEAT_AT=k:reps`: solve step k `reps` times from the same solver and stop (a step to
+    // profile)
+    let repeat = std::env::var("REPEAT_AT").ok().and_then(|v| {
+        let (a, b) = v.split_once(':')?;
+        Some((a.parse::<usize>().ok()?, b.parse::<usize>().ok()?))
+    });
     let mut x = State::zeros();
-    let (mut it, mut qp, mut times) = (0u64, 0u64, Vec::new());
+    let (mut it, mut qp, mut corr, mut times) = (0u64, 0u64, 0u64, Vec::new());
     for k in 0..steps.min(reference.len()) {
         if k > 0 {
             solver.shift();
+        }
+        if let Some((_, reps)) = repeat.filter(|&(at, _)| at == k) {
+            let mut last = None;
+            let mut spent = std::time::Duration::ZERO;
+            for _ in 0..reps {
+                let mut s = solver.clone();
+                let t = std::time::Instant::now();
+                last = Some(s.solve(&x, &reference.samples[k..]));
+                spent += t.elapsed();
+            }
+            let rep = last.expect("at least one repetition");
+            println!(
+                "step {k} x{reps}: {:.1} us each, it {} qp {} {:?}",
+                spent.as_secs_f64() * 1e6 / reps as f64,
+                rep.iterations,
+                rep.qp_iterations,
+                rep.status
+            );
+            return;
         }
         let rep = solver.solve(&x, &reference.samples[k..]);
         if verbose {
@@ -49,16 +74,18 @@ fn main() {
         }
         it += u64::from(rep.iterations);
         qp += u64::from(rep.qp_iterations);
+        corr += u64::from(rep.corrections);
         times.push(rep.solve_time.as_secs_f64() * 1e6);
         x = model.step(&x, &solver.inputs()[0]);
     }
     times.sort_by(f64::total_cmp);
     let n = times.len();
     println!(
-        "{} steps: iterations {:.2}/step, qp iterations {:.1}/step, solve p50 {:.0} us p99 {:.0} us max {:.0} us",
+        "{} steps: iterations {:.2}/step, qp iterations {:.1}/step, corrections {}, solve p50 {:.0} us p99 {:.0} us max {:.0} us",
         n,
         it as f64 / n as f64,
         qp as f64 / n as f64,
+        corr,
         times[n / 2],
         times[(n * 99) / 100],
         times[n - 1]

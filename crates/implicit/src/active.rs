@@ -84,6 +84,15 @@ pub enum WarmSet {
     /// rolled out far from the solution violates hundreds of rows, most of them inactive at the
     /// optimum (docs/decisions.md D13).
     FromData,
+    /// The last solve's final working set with its factors: the caller promises that the QP's
+    /// matrices (the Hessians, the transitions and every constraint's normal) are the last
+    /// solve's, and only its vectors changed (gradients, offsets, `x0`, the constraints' ends).
+    /// The Riccati factors, the working rows' responses and the factor of `M` are kept, so the
+    /// solve starts at the iteration loop (a second-order correction's QP, or an SQP iteration
+    /// on frozen matrices: docs/decisions.md D54). Where the last solve left no factors (it
+    /// did not end solved, or the working set was replaced since), or a working side is absent
+    /// from this QP, it starts as [`WarmSet::Keep`].
+    SameMatrices,
 }
 
 /// Rows of a starting working set whose primal responses one batched Riccati pass computes
@@ -176,6 +185,25 @@ pub struct ActiveSetQp<
     batch_col: Vec<[f64; CHUNK]>,
     batch_y: Vec<[f64; CHUNK]>,
     tr: Transitions<NX, NU>,
+    /// Whether the factors (Riccati, responses, `M`) are those of the last solve's QP and its
+    /// final working set ([`WarmSet::SameMatrices`]).
+    factored: bool,
+    /// Whether the last solve started from the factors before it.
+    resumed: bool,
+    /// The gradient of [`Self::primal`]'s pass, per stage.
+    gw: Vec<VecZ<NZ>>,
+}
+
+/// What a vector pass solves for ([`ActiveSetQp::pass`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Pass {
+    /// The QP's data: the unconstrained minimiser `z0`.
+    Data,
+    /// Side `(stage, side)`'s normal alone: its primal response.
+    Row(usize, usize),
+    /// The gradient `g + sum lambda_j c_j` of the working rows, with the QP's offsets: the
+    /// solution.
+    Lagrangian,
 }
 
 impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> {
@@ -210,6 +238,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
             batch_col: vec![[0.0; CHUNK]; cap],
             batch_y: vec![[0.0; CHUNK]; cap],
             tr: Transitions::new(&MatX::<NX>::zeros(), &SMatrix::zeros()),
+            factored: false,
+            resumed: false,
+            gw: vec![VecZ::<NZ>::zeros(); n + 1],
         }
     }
 
@@ -223,6 +254,20 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// nothing (a solver first used many steps into a run: `qp = "auto"` in rti, D46).
     pub fn set_transitions(&mut self, a: &MatX<NX>, b: &SMatrix<f64, NX, NU>) {
         self.tr.refresh(a, b);
+        self.factored = false;
+    }
+
+    /// Whether the next solve can start from the last one's factors
+    /// ([`WarmSet::SameMatrices`]): the last solve ended solved, and its working set was not
+    /// replaced since.
+    pub fn has_factors(&self) -> bool {
+        self.factored
+    }
+
+    /// Whether the last solve started from the factors of the one before it
+    /// ([`WarmSet::SameMatrices`] where they stood).
+    pub fn resumed(&self) -> bool {
+        self.resumed
     }
 
     /// The slacks of stage `k`'s soft rows: always zero (soft rows are kept hard).
@@ -264,6 +309,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// [`crate::ipm::RiccatiIpm::active_sides`]), so that the next step can start from them
     /// shifted. The next solve rebuilds the working set's factor and the solution.
     pub fn set_working_set(&mut self, mut active: impl FnMut(usize, &mut [bool; MAX_SIDES])) {
+        self.factored = false;
         for (k, s) in self.in_ws.iter_mut().enumerate() {
             active(k, s);
         }
@@ -294,16 +340,32 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// `b_k` and initial state `x0` of the QP) into `z0`; with `only = (stage, row)` the gradient
     /// is that single row of the QP, the offsets and `x0` are zero, and the result goes to the
     /// response pool's `slot` (the sparse transition matrices are used throughout).
-    #[allow(clippy::needless_range_loop)]
     fn vector_pass(
         &mut self,
         qp: &OcpQp<NX, NU, NZ>,
         only: Option<(usize, usize)>,
         slot: usize,
     ) -> bool {
+        match only {
+            None => self.pass(qp, Pass::Data, slot),
+            Some((k, i)) => self.pass(qp, Pass::Row(k, i), slot),
+        }
+    }
+
+    /// The vector pass of [`Self::vector_pass`] for the gradient `source` names, into `z0`
+    /// ([`Pass::Data`]), the pool's `slot` ([`Pass::Row`]) or the solution
+    /// ([`Pass::Lagrangian`]).
+    #[allow(clippy::needless_range_loop)]
+    fn pass(&mut self, qp: &OcpQp<NX, NU, NZ>, source: Pass, slot: usize) -> bool {
         let n = self.n;
+        let only = match source {
+            Pass::Row(k, i) => Some((k, i)),
+            _ => None,
+        };
+        let gw = &self.gw;
         let grad = |k: usize| -> VecZ<NZ> {
             match only {
+                None if source == Pass::Lagrangian => gw[k],
                 None => qp.stages[k].g,
                 Some((s, i)) if s == k => {
                     let mut g = VecZ::<NZ>::zeros();
@@ -344,9 +406,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         }
         // forward
         let w = n + 1;
-        let zs = match only {
-            None => &mut self.z0[..],
-            Some(_) => &mut self.dz[slot * w..(slot + 1) * w],
+        let zs = match source {
+            Pass::Data => &mut self.z0[..],
+            Pass::Lagrangian => &mut self.sol.z[..],
+            Pass::Row(..) => &mut self.dz[slot * w..(slot + 1) * w],
         };
         let mut x = if only.is_none() {
             qp.x0
@@ -769,19 +832,25 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         }
     }
 
-    /// `z = z0 + sum lambda_j d_j`.
-    fn primal(&mut self) {
-        let w = self.n + 1;
-        self.sol.z.copy_from_slice(&self.z0);
-        for (j, &s) in self.slot.iter().enumerate() {
+    /// `z = z0 + sum lambda_j d_j`, computed as the minimiser for the gradient `g + sum lambda_j
+    /// c_j` in one vector pass (the same point by linearity; the responses' sum read the whole
+    /// pool, some 0.9 MB at 130 working rows, per call, docs/decisions.md D54). False where it
+    /// is not finite.
+    fn primal(&mut self, qp: &OcpQp<NX, NU, NZ>) -> bool {
+        for (g, st) in self.gw.iter_mut().zip(&qp.stages) {
+            *g = st.g;
+        }
+        for (j, &(k, i)) in self.ws.iter().enumerate() {
             let l = self.lam[j];
             if l == 0.0 {
                 continue;
             }
-            for (z, d) in self.sol.z.iter_mut().zip(&self.dz[s * w..(s + 1) * w]) {
-                *z += d * l;
+            let st = &qp.stages[k];
+            if let Some(d) = st.side(i) {
+                st.con_axpy(d.con, d.sign * l, &mut self.gw[k]);
             }
         }
+        self.pass(qp, Pass::Lagrangian, 0)
     }
 
     /// The starting working set for [`WarmSet`] `warm`.
@@ -789,7 +858,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         let n = self.n;
         match self.warm {
             WarmSet::Empty => self.start.iter_mut().for_each(|s| *s = [false; MAX_SIDES]),
-            WarmSet::Keep => self.start.copy_from_slice(&self.in_ws),
+            WarmSet::Keep | WarmSet::SameMatrices => self.start.copy_from_slice(&self.in_ws),
             WarmSet::Shift => {
                 for k in 0..=n {
                     self.start[k] = *self.shifted_from(k);
@@ -806,14 +875,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         }
     }
 
-    /// Solves `qp` from the working set chosen by [`Self::warm`]; `deadline` stops it with
-    /// [`QpStatus::Deadline`]. Allocates nothing.
-    pub fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
+    /// Builds the starting working set chosen by [`Self::warm`] from nothing: the Riccati
+    /// factors, the unconstrained minimiser, and the rows entering a batch of responses at a
+    /// time. False where a factor or a response is not finite.
+    fn start_from_scratch(&mut self, qp: &OcpQp<NX, NU, NZ>) -> bool {
         let n = self.n;
-        let mut report = QpInfo::failed();
-        if qp.horizon() != n {
-            return report;
-        }
         self.choose_start(qp);
         self.ws.clear();
         self.slot.clear();
@@ -822,7 +888,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         self.in_ws.iter_mut().for_each(|s| *s = [false; MAX_SIDES]);
         self.tr.refresh(&qp.a, &qp.bm);
         if !self.factor(qp) || !self.vector_pass(qp, None, 0) {
-            return report;
+            return false;
         }
         // the starting working set, its dependent rows left out, the responses of CHUNK rows
         // at a time in one pass
@@ -837,14 +903,41 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                     m += 1;
                     if m == CHUNK {
                         if self.append_batch(qp, &batch).is_err() {
-                            return report;
+                            return false;
                         }
                         m = 0;
                     }
                 }
             }
         }
-        if m > 0 && self.append_batch(qp, &batch[..m]).is_err() {
+        m == 0 || self.append_batch(qp, &batch[..m]).is_ok()
+    }
+
+    /// Solves `qp` from the working set chosen by [`Self::warm`]; `deadline` stops it with
+    /// [`QpStatus::Deadline`]. Allocates nothing.
+    pub fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
+        let n = self.n;
+        let mut report = QpInfo::failed();
+        if qp.horizon() != n {
+            (self.factored, self.resumed) = (false, false);
+            return report;
+        }
+        let resume = self.warm == WarmSet::SameMatrices
+            && self.factored
+            && self.ws.iter().all(|&(k, i)| qp.stages[k].side(i).is_some());
+        (self.factored, self.resumed) = (false, resume);
+        if resume {
+            // the factors stand: the unconstrained minimiser of the new vectors, and the
+            // working rows' right-hand sides at it, their multipliers from zero as at a start
+            if !self.vector_pass(qp, None, 0) {
+                return report;
+            }
+            for (j, &(k, i)) in self.ws.iter().enumerate() {
+                let ub = qp.stages[k].side(i).map_or(0.0, |d| d.ub);
+                self.c0[j] = Self::row_value(qp, k, i, &self.z0[k]) - ub;
+                self.lam[j] = 0.0;
+            }
+        } else if !self.start_from_scratch(qp) {
             return report;
         }
         let mut it = 0u32;
@@ -890,21 +983,20 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                 continue;
             }
             self.lam[..q].copy_from_slice(&self.lam_star[..q]);
-            self.primal();
+            if !self.primal(qp) {
+                break QpStatus::NonFinite;
+            }
             // most violated row outside the working set
             let mut worst = self.settings.tol_primal;
             let mut enter = None;
             for (k, st) in qp.stages.iter().enumerate() {
-                for (i, d) in st.sides() {
-                    if self.in_ws[k][i] {
-                        continue;
-                    }
-                    let v = st.side_value(&d, &self.sol.z[k]);
-                    if v > worst {
+                let in_ws = &self.in_ws[k];
+                st.for_each_side_value(&self.sol.z[k], |i, v| {
+                    if v > worst && !in_ws[i] {
                         worst = v;
                         enter = Some((k, i));
                     }
-                }
+                });
             }
             let Some((k, i)) = enter else {
                 break QpStatus::Solved;
@@ -951,7 +1043,12 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         };
         report.status = status;
         report.iterations = it;
-        self.primal();
+        // the factors are this QP's and the final working set's (no removal failed)
+        self.factored = status == QpStatus::Solved;
+        if !self.primal(qp) && status == QpStatus::Solved {
+            report.status = QpStatus::NonFinite;
+            self.factored = false;
+        }
         self.sol
             .lambda
             .iter_mut()
@@ -983,11 +1080,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         for (k, st) in qp.stages.iter().enumerate() {
             let z = &self.sol.z[k];
             let lam = &self.sol.lambda[k];
-            for (i, d) in st.sides() {
-                let (v, l) = (st.side_value(&d, z), lam[i]);
+            st.for_each_side_value(z, |i, v| {
                 ri = ri.max(v);
-                rc = rc.max((l * v).abs());
-            }
+                rc = rc.max((lam[i] * v).abs());
+            });
             let pi_next = self.sol.pi.get(k + 1).unwrap_or(&zero);
             let s = stage_stationarity(qp, &self.tr, k, z, lam, &self.sol.pi[k], pi_next);
             rs = rs.max(s.amax());

@@ -490,6 +490,31 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     pub fn side_value(&self, d: &Side, z: &VecZ<NZ>) -> f64 {
         d.sign * self.con_dot(d.con, z) - d.ub
     }
+
+    /// Calls `f(slot, value)` for each present side with [`Self::side_value`] at `z`, in the
+    /// order of [`Self::sides`] and bit for bit the same values (the sign's product is exact),
+    /// but each constraint's `c' z` formed once for its two ends, and the bounds apart from
+    /// the rows (no branch per side: the scan of the active set's every iteration,
+    /// docs/decisions.md D54).
+    #[inline]
+    pub fn for_each_side_value(&self, z: &VecZ<NZ>, mut f: impl FnMut(usize, f64)) {
+        let mut ends = |j: usize, v: f64, lower: f64, upper: f64| {
+            // absent where the end is infinite (a NaN end stays present, as in `side`)
+            if upper != f64::INFINITY {
+                f(2 * j, v - upper);
+            }
+            if -lower != f64::INFINITY {
+                f(2 * j + 1, -v - -lower);
+            }
+        };
+        let nb = self.n_bounds;
+        for (j, b) in self.bounds[..nb].iter().enumerate() {
+            ends(j, b.coef * z[b.idx], b.lower, b.upper);
+        }
+        for (j, r) in self.rows[..self.n_rows].iter().enumerate() {
+            ends(nb + j, r.dot(z), r.lower, r.upper);
+        }
+    }
 }
 
 /// A slack penalty weight the solvers can use: positive and finite.

@@ -52,6 +52,15 @@ pub struct NmpcSettings {
     /// The most second-order corrections of the discs the line search tries where the full
     /// step is refused (`sqp`; 0: none).
     pub max_corrections: u32,
+    /// In `sqp` mode, where the full step is accepted at an iterate whose scaled stationarity
+    /// and feasibility are at most this, one second-order correction of the discs is tried
+    /// on it as well (0: none), and kept where the merit is no higher: near a solution the
+    /// discs' curvature leaves the full step outside them by the step's square, which the KKT
+    /// test at a soft side's kink does not pass above about 1e-9, so that another SQP
+    /// iteration was needed (docs/decisions.md D54).
+    pub polish_kkt: f64,
+    /// ... where a disc's correction is larger than this (normalised).
+    pub polish_min_correction: f64,
     /// Time budget of one solve; `None` for none.
     pub time_budget: Option<Duration>,
     /// The inner QP solver.
@@ -169,6 +178,9 @@ impl NmpcSettings {
             armijo: 1e-4,
             max_backtracks: 30,
             max_corrections: 4,
+            // solver constants, measured (docs/decisions.md D54)
+            polish_kkt: 1e-3,
+            polish_min_correction: 1e-9,
             // validated to at most MAX_TIME_BUDGET_MS; beyond a Duration's range: no budget
             time_budget: (n.time_budget_ms > 0.0)
                 .then(|| Duration::try_from_secs_f64(n.time_budget_ms * 1e-3).ok())
@@ -262,6 +274,16 @@ impl NmpcSettings {
             return bad(
                 "qp_dual_warm_kkt",
                 self.qp_dual_warm_kkt,
+                "must not be negative",
+            );
+        }
+        if self.polish_kkt.is_nan() || self.polish_kkt < 0.0 {
+            return bad("polish_kkt", self.polish_kkt, "must not be negative");
+        }
+        if self.polish_min_correction.is_nan() || self.polish_min_correction < 0.0 {
+            return bad(
+                "polish_min_correction",
+                self.polish_min_correction,
                 "must not be negative",
             );
         }
@@ -464,6 +486,10 @@ pub struct NmpcSolver {
     nu_soft: Vec<[f64; MAX_SIDES]>,
     /// The rows' upper ends before a second-order correction moved them.
     saved_upper: Vec<[f64; MAX_ROWS]>,
+    /// Whether the active set's factors are of `qp`'s matrices as they are now (it solved
+    /// the QP last and no QP was built since; a second-order correction's QP then starts from
+    /// them, [`WarmSet::SameMatrices`]).
+    active_current: bool,
     // trial point of the line search
     xt: Vec<State>,
     ut: Vec<Input>,
@@ -548,6 +574,7 @@ impl NmpcSolver {
             terms: [MeritTerms::new(n), MeritTerms::new(n)],
             terms_valid: [false; 2],
             saved_upper: vec![[0.0; MAX_ROWS]; n + 1],
+            active_current: false,
             xt: vec![State::zeros(); n + 1],
             ut: vec![Input::zeros(); n],
             problem,
@@ -734,6 +761,7 @@ impl NmpcSolver {
 
     /// Builds the QP at the current iterate; returns the largest `|grad f|`.
     fn build_qp(&mut self) -> f64 {
+        self.active_current = false;
         let n = self.horizon();
         let p = &self.problem;
         let mut gmax: f64 = 0.0;
@@ -1045,6 +1073,8 @@ impl NmpcSolver {
                 WarmSet::Keep
             };
             let status = self.solve_qp(warm, deadline, &mut report);
+            self.active_current =
+                self.solved_by == QpSolverKind::ActiveSet && self.active.has_factors();
             match status {
                 QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations => {}
                 QpStatus::Deadline => {
@@ -1323,11 +1353,23 @@ impl NmpcSolver {
         self.trial(1.0);
         let m1 = self.merit_cached(true, nu);
         if m1 <= m0 + armijo * d || negligible {
+            // near a solution, the discs' curvature taken off the full step as well, where
+            // the active set's factors make the correction's QP cheap
+            let near = self.settings.polish_kkt > 0.0
+                && report.kkt.stationarity.max(report.kkt.feasibility) <= self.settings.polish_kkt;
+            if near && self.active_current && deadline.is_none_or(|t| Instant::now() < t) {
+                if self.second_order_corrections(true, m1, nu, deadline, report) {
+                    report.corrections += 1;
+                } else {
+                    // the uncorrected full step is the trial point again
+                    self.trial(1.0);
+                }
+            }
             return true;
         }
         if self.settings.max_corrections > 0
             && deadline.is_none_or(|t| Instant::now() < t)
-            && self.second_order_corrections(m0 + armijo * d, nu, deadline, report)
+            && self.second_order_corrections(false, m0 + armijo * d, nu, deadline, report)
         {
             report.corrections += 1;
             return true;
@@ -1352,9 +1394,13 @@ impl NmpcSolver {
     /// the uncorrected step); repeated from the corrected step, up to
     /// [`NmpcSettings::max_corrections`] times while the merit keeps falling. The rows are put
     /// back after. True when a corrected step met `target` (its step and multipliers are then
-    /// the step's, the trial point the corrected one); false leaves the uncorrected step.
+    /// the step's, the trial point the corrected one); false leaves the uncorrected step (the
+    /// trial point the last corrected one). With `polish` (an accepted full step corrected,
+    /// `target` its merit) one correction, and only where a disc's is above
+    /// [`NmpcSettings::polish_min_correction`].
     fn second_order_corrections(
         &mut self,
+        polish: bool,
         target: f64,
         nu: f64,
         deadline: Option<Instant>,
@@ -1371,7 +1417,12 @@ impl NmpcSolver {
         self.swap_kept_step();
         let mut accepted = false;
         let mut last = f64::INFINITY;
-        for c in 0..self.settings.max_corrections {
+        let (rounds, least) = if polish {
+            (1, self.settings.polish_min_correction)
+        } else {
+            (self.settings.max_corrections, 0.0)
+        };
+        for c in 0..rounds {
             let mut largest = 0.0f64;
             for k in 1..=n {
                 let z = stage_point(&self.x, &self.u, k);
@@ -1387,10 +1438,19 @@ impl NmpcSolver {
                 };
                 largest = largest.max(self.problem.correct_discs(k, &z, dz, st));
             }
-            if largest == 0.0 || deadline.is_some_and(|t| Instant::now() >= t) {
+            if largest <= least || deadline.is_some_and(|t| Instant::now() >= t) {
                 break;
             }
-            let status = self.solve_qp(WarmSet::Keep, deadline, report);
+            // the same matrices: the active set starts from its factors where they are this
+            // QP's
+            let warm = if self.active_current {
+                WarmSet::SameMatrices
+            } else {
+                WarmSet::Keep
+            };
+            let status = self.solve_qp(warm, deadline, report);
+            self.active_current =
+                self.solved_by == QpSolverKind::ActiveSet && self.active.has_factors();
             if !matches!(status, QpStatus::Solved | QpStatus::AlmostSolved) {
                 break;
             }

@@ -94,6 +94,103 @@ proptest! {
     }
 }
 
+/// `qp` with its matrices kept and every vector moved: the gradients, the offsets, `x0` and
+/// each constraint's finite ends (by up to 0.2, an upper end kept above its lower).
+fn moved_vectors(qp: &mca_implicit::OcpQp, seed: u64) -> mca_implicit::OcpQp {
+    use mca_implicit::qp::{QpBound, QpRow};
+    let mut g = common::Rng::new(seed ^ 0x5eed);
+    let mut out = qp.clone();
+    for v in out.x0.iter_mut() {
+        *v += 0.3 * g.unit();
+    }
+    let n = out.horizon();
+    for (k, st) in out.stages.iter_mut().enumerate() {
+        for (i, v) in st.g.iter_mut().enumerate() {
+            if !(k == n && i >= mca_model::NX) {
+                *v += g.unit();
+            }
+        }
+        for v in st.b.iter_mut() {
+            *v += 0.05 * g.unit();
+        }
+        let bounds: Vec<QpBound> = st.used_bounds().to_vec();
+        let rows: Vec<QpRow> = st.used_rows().to_vec();
+        st.clear_constraints();
+        let mut shift = |lo: &mut f64, hi: &mut f64| {
+            *hi += 0.2 * g.unit();
+            *lo += 0.2 * g.unit();
+            if *lo > *hi - 0.05 {
+                *lo = *hi - 0.05;
+            }
+        };
+        for mut b in bounds {
+            shift(&mut b.lower, &mut b.upper);
+            assert!(st.push_bound(b));
+        }
+        for mut r in rows {
+            shift(&mut r.lower, &mut r.upper);
+            assert!(st.push_row(r));
+        }
+    }
+    out
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// From the last solve's factors (`WarmSet::SameMatrices`) a QP with the same matrices and
+    /// new vectors (the gradients, offsets, `x0` and every end moved) is solved to Clarabel's
+    /// solution and a cold start's, without building the working set again.
+    #[test]
+    fn the_kept_factors_solve_new_vectors(seed in any::<u64>()) {
+        let qp = random_qp(seed, 8, false, 4);
+        let (mut a, rep) = solve_active(&qp, WarmSet::Empty);
+        prop_assume!(rep.status == QpStatus::Solved);
+        prop_assert!(a.has_factors());
+        let moved = moved_vectors(&qp, seed);
+        a.warm = WarmSet::SameMatrices;
+        let rep = a.solve(&moved, None);
+        prop_assert!(a.resumed());
+        let z: Vec<_> = (0..=moved.horizon()).map(|k| a.solution().z[k]).collect();
+        let Some(scale) = check_against_clarabel(&moved, &rep, &z, 1e-8)? else {
+            return Ok(());
+        };
+        prop_assert!(rep.residuals.max() <= 1e-8, "{:?}", rep.residuals);
+        let (cold, rc) = solve_active(&moved, WarmSet::Empty);
+        prop_assert_eq!(rc.status, QpStatus::Solved);
+        let zc: Vec<_> = (0..=moved.horizon()).map(|k| cold.solution().z[k]).collect();
+        prop_assert!(max_diff(&a, &zc) <= 1e-8 * scale);
+        // and again from these factors: the solution stands in at most one iteration
+        let again = a.solve(&moved, None);
+        prop_assert!(a.resumed());
+        prop_assert!(again.iterations <= 1, "{again:?}");
+        prop_assert!(max_diff(&a, &zc) <= 1e-8 * scale);
+    }
+}
+
+/// Without factors to keep (no solve yet, a failed one, a working set replaced), a
+/// `SameMatrices` start builds the working set as `Keep` does, to the same solution.
+#[test]
+fn same_matrices_without_factors_starts_as_keep() {
+    let qp = feasible_qp(11, 8, false, 4);
+    let (keep, rk) = solve_active(&qp, WarmSet::Keep);
+    assert_eq!(rk.status, QpStatus::Solved);
+    let (fresh, rf) = solve_active(&qp, WarmSet::SameMatrices);
+    assert!(!fresh.resumed());
+    assert_eq!((rk.status, rk.iterations), (rf.status, rf.iterations));
+    let z: Vec<_> = (0..=qp.horizon()).map(|k| keep.solution().z[k]).collect();
+    assert_eq!(max_diff(&fresh, &z), 0.0);
+    let mut a = fresh;
+    assert!(a.has_factors());
+    a.set_working_set(|_, s| *s = [false; mca_implicit::qp::MAX_SIDES]);
+    assert!(!a.has_factors());
+    a.warm = WarmSet::SameMatrices;
+    let r = a.solve(&qp, None);
+    assert!(!a.resumed());
+    assert_eq!(r.status, QpStatus::Solved);
+    assert!(max_diff(&a, &z) <= 1e-9);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
 

@@ -605,3 +605,76 @@ fn a_search_without_progress_reports_stalled() {
         }
     }
 }
+
+/// The second-order correction of an accepted full step near a solution
+/// (`NmpcSettings::polish_kkt`, docs/decisions.md D54): over the multi-event scenario's first
+/// braking and its plateau in closed loop (sqp, the active set, shifted guesses), every step
+/// converges with it and without it to the same inputs (1e-5 of their bounds), it corrects
+/// steps, and the corrected solves take fewer SQP iterations in all; a polished step's
+/// solution satisfies the KKT conditions checked by finite differences.
+#[test]
+fn polishing_the_discs_saves_iterations_at_the_same_optimum() {
+    use mca_scenarios::{Scenario, ScenarioParams};
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
+    let r = Scenario::parse("multi-event", &ScenarioParams::default())
+        .unwrap()
+        .reference(cfg.platform.ts_s)
+        .unwrap();
+    let make = |polish_kkt: f64| {
+        let settings = NmpcSettings {
+            mode: Mode::Sqp,
+            qp_solver: QpSolverKind::ActiveSet,
+            polish_kkt,
+            ..NmpcSettings::from_config(&nmpc)
+        };
+        NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
+    };
+    let default = NmpcSettings::from_config(&nmpc).polish_kkt;
+    assert!(default > 0.0);
+    let (mut on, mut off) = (make(default), make(0.0));
+    let model = on.problem().model.clone();
+    let lim = on.problem().limits().u;
+    let n = on.horizon();
+    let (mut x, mut it_on, mut it_off, mut corrected, mut checked) =
+        (State::zeros(), 0u32, 0u32, 0u32, false);
+    for k in 0..250 {
+        let window = &r.samples[k..k + n + 1];
+        for s in [&mut on, &mut off] {
+            if k > 0 {
+                s.warm_start(&x, Guess::Shift);
+            }
+        }
+        let a = on.solve(&x, window);
+        let b = off.solve(&x, window);
+        assert_eq!(a.status, SolveStatus::Converged, "step {k}: {a:?}");
+        assert_eq!(b.status, SolveStatus::Converged, "step {k}: {b:?}");
+        assert_eq!(b.corrections, 0, "step {k}: a full step refused: {b:?}");
+        let mut diff = 0.0f64;
+        for (ua, ub) in on.inputs().iter().zip(off.inputs()) {
+            for j in 0..NU {
+                diff = diff.max((ua[j] - ub[j]).abs() / lim[j].max);
+            }
+        }
+        assert!(
+            diff <= 1e-5,
+            "step {k}: inputs differ by {diff:e} of their bounds"
+        );
+        if a.corrections > 0 && !checked {
+            assert!(fd_stationarity(&on, window) <= 1e-5, "step {k}");
+            checked = true;
+        }
+        (it_on, it_off, corrected) = (
+            it_on + a.iterations,
+            it_off + b.iterations,
+            corrected + a.corrections,
+        );
+        // the plant follows the polished solution; both solvers start from the same state
+        x = model.step(&x, &on.inputs()[0]);
+    }
+    assert!(corrected > 0, "no step corrected: the test tests nothing");
+    assert!(
+        it_on < it_off,
+        "{it_on} SQP iterations polished, {it_off} without"
+    );
+    eprintln!("polished {it_on} iterations ({corrected} corrections), without {it_off}");
+}
