@@ -642,6 +642,12 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// but each sparse entry and each factor loaded once for all columns. A warm start re-enters
     /// some fifty rows a step on multi-event, each one pass (docs/decisions.md D36). Columns
     /// past `rows` compute zeros. False if a response is not finite.
+    ///
+    /// The forward half stops at the last stage of these rows and of the working set's: a
+    /// response is read only where a working row or one of these lies (`M`'s new columns; the
+    /// solution is the Lagrangian pass's, [`Self::primal`]), and a row entering later reads its
+    /// own response, never these (docs/decisions.md D54). The pool's entries past that stage
+    /// are left as they were.
     #[allow(clippy::needless_range_loop)]
     fn responses(
         &mut self,
@@ -724,11 +730,19 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                 e = next;
             }
         }
-        // forward from x_0 = 0: u = K x + kff, x+ = A x + B u
+        // forward from x_0 = 0: u = K x + kff, x+ = A x + B u, up to the last stage read
+        let upto = self
+            .ws
+            .iter()
+            .map(|&(k, _)| k)
+            .chain(rows.iter().map(|&(k, _)| k))
+            .max()
+            .unwrap_or(0)
+            .min(n);
         let w = n + 1;
         let mut x = [[0.0f64; CHUNK]; NX];
         let mut ok = true;
-        for k in 0..=n {
+        for k in 0..=upto {
             let mut u = [[0.0f64; CHUNK]; NU];
             if k < n {
                 let f = &self.f[k];
@@ -740,6 +754,15 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                     }
                 }
             }
+            // finite: every column at once, without a branch (the columns past `rows` are
+            // zeros where the others are finite)
+            let mut finite = true;
+            for c in x.iter().chain(&u) {
+                for v in c {
+                    finite &= v.is_finite();
+                }
+            }
+            ok &= finite;
             for (c, &s) in slots.iter().enumerate().take(CHUNK) {
                 let z = &mut self.dz[s * w + k];
                 for r in 0..NX {
@@ -748,9 +771,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                 for i in 0..NU {
                     z[NX + i] = u[i][c];
                 }
-                ok &= z.iter().all(|v| v.is_finite());
             }
-            if k < n {
+            if k < upto {
                 let mut xn = [[0.0f64; CHUNK]; NX];
                 self.tr.a.mul_add_cols(&x, &mut xn);
                 self.tr.b.mul_add_cols(&u, &mut xn);
@@ -1198,10 +1220,12 @@ mod tests {
         for chunk in rows.chunks(CHUNK) {
             let slots: Vec<usize> = (0..chunk.len()).collect();
             assert!(s.responses(&qp, chunk, &slots));
+            // (no working set: the forward half runs to the chunk's last stage)
+            let upto = chunk.iter().map(|&(k, _)| k).max().unwrap();
             for (&(k, i), &slot) in chunk.iter().zip(&slots) {
                 let single = slot + CHUNK;
                 assert!(s.vector_pass(&qp, Some((k, i)), single));
-                for st in 0..w {
+                for st in 0..=upto {
                     let (x, y) = (s.dz[slot * w + st], s.dz[single * w + st]);
                     for (u, v) in x.iter().zip(y.iter()) {
                         assert_eq!(u.to_bits(), v.to_bits(), "row ({k}, {i}), stage {st}");

@@ -192,8 +192,10 @@ impl NmpcProblem {
         h: &mut SMatrix<f64, NZ, NZ>,
         g: &mut VecZ,
     ) {
-        h.fill(0.0);
-        g.fill(0.0);
+        // assigned whole (a store of zeros), where `fill` walked nalgebra's element iterator
+        // (3.6% of an sqp run's instructions)
+        *h = SMatrix::zeros();
+        *g = VecZ::zeros();
         let x: State = z.fixed_rows::<NX>(0).into_owned();
         let y = self.model.output(&x);
         let c = self.model.output_jacobian(&x);
