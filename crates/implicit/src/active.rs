@@ -1107,7 +1107,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                 rc = rc.max((lam[i] * v).abs());
             });
             let pi_next = self.sol.pi.get(k + 1).unwrap_or(&zero);
-            let s = stage_stationarity(qp, &self.tr, k, z, lam, &self.sol.pi[k], pi_next);
+            let s = stage_stationarity(qp, &self.tr, k, Some(z), lam, &self.sol.pi[k], pi_next);
             rs = rs.max(s.amax());
             if k < n {
                 let mut d = st.b - self.sol.z[k + 1].fixed_rows::<NX>(0);

@@ -886,7 +886,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             };
             let w = &mut self.work[k];
             w.net(Net::Lambda);
-            w.rz = crate::qp::stationarity(qp, &self.tr, k, &st.g, &w.z, &w.cg, &w.pi, &pi_next);
+            w.rz =
+                crate::qp::stationarity(qp, &self.tr, k, &st.g, Some(&w.z), &w.cg, &w.pi, &pi_next);
             w.con_values(st, Vector::Iterate);
             let (ms, nh) = w.ranges();
             for i in 0..nh {
@@ -1044,7 +1045,16 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             // the stationarity residual of the step, with the residual `rz` as its gradient
             let e = {
                 w.net(Net::Step);
-                crate::qp::stationarity(qp, &self.tr, k, &w.rz, &w.dz, &w.cg, &w.dpi, &dpi_next)
+                crate::qp::stationarity(
+                    qp,
+                    &self.tr,
+                    k,
+                    &w.rz,
+                    Some(&w.dz),
+                    &w.cg,
+                    &w.dpi,
+                    &dpi_next,
+                )
             };
             let m = w.n_sides;
             w.saved.dz = w.dz;

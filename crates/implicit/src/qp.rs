@@ -724,7 +724,7 @@ pub(crate) fn stage_stationarity<const NX: usize, const NU: usize, const NZ: usi
     qp: &OcpQp<NX, NU, NZ>,
     tr: &Transitions<NX, NU>,
     k: usize,
-    z: &VecZ<NZ>,
+    z: Option<&VecZ<NZ>>,
     lam: &[f64],
     pi: &VecX<NX>,
     pi_next: &VecX<NX>,
@@ -735,20 +735,24 @@ pub(crate) fn stage_stationarity<const NX: usize, const NU: usize, const NZ: usi
 
 /// [`stage_stationarity`] with the gradient `g` given and the multipliers as each constraint's
 /// net multiplier `lambda_upper - lambda_lower` (`net[j]`; the IPM's iterative refinement takes
-/// the residual of its Newton system as the gradient, and the step as `z`).
+/// the residual of its Newton system as the gradient, and the step as `z`). `z` `None` is a zero
+/// step, `H z` not formed (the SQP's KKT test at its iterate).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn stationarity<const NX: usize, const NU: usize, const NZ: usize>(
     qp: &OcpQp<NX, NU, NZ>,
     tr: &Transitions<NX, NU>,
     k: usize,
     g: &VecZ<NZ>,
-    z: &VecZ<NZ>,
+    z: Option<&VecZ<NZ>>,
     net: &[f64],
     pi: &VecX<NX>,
     pi_next: &VecX<NX>,
 ) -> VecZ<NZ> {
     let st = &qp.stages[k];
-    let mut r = st.h * z + g;
+    let mut r = match z {
+        Some(z) => st.h * z + g,
+        None => *g,
+    };
     st.add_normals(net, &mut r);
     if k < qp.horizon() {
         let (mut atp, mut btp) = (VecX::<NX>::zeros(), VecU::<NU>::zeros());

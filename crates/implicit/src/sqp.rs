@@ -837,11 +837,12 @@ impl NmpcSolver {
                 r.feasibility = r.feasibility.max(st.b.amax());
             }
             let pi_next = self.pi.get(k + 1).unwrap_or(&zero);
+            // at a zero step (the iterate itself)
             let s = stage_stationarity(
                 &self.qp,
                 &self.tr,
                 k,
-                &VecZ::zeros(),
+                None,
                 &self.lam[k],
                 &self.pi[k],
                 pi_next,
@@ -943,6 +944,24 @@ impl NmpcSolver {
             from = end;
         }
         f + nu_dyn * t.defect
+    }
+
+    /// The penalised objective at the iterate from its [`MeritTerms`] (current, the inputs not
+    /// moved since they were taken): [`Self::merit`] with `objective`, summed in its order, bit
+    /// for bit, without walking the model, the costs and the rows again.
+    fn objective_from_terms(&self) -> f64 {
+        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        let t = &self.terms[0];
+        let mut f = 0.0;
+        let mut from = 0;
+        for (&c, &end) in t.cost.iter().zip(&t.ends) {
+            f += c;
+            for &(_, v) in &t.excess[from..end] {
+                f += rho1 * v + 0.5 * rho2 * v * v;
+            }
+            from = end;
+        }
+        f + 0.0 * t.defect
     }
 
     /// The QP model's change of the merit function along the step: the QP's objective change,
@@ -1141,13 +1160,22 @@ impl NmpcSolver {
         // tolerance (the interior point's residual, 1e-8 of a normalised bound): the inputs
         // returned are put on their box, a move of at most that tolerance.
         let lim = self.problem.limits().u;
+        let mut moved = false;
         for u in &mut self.u {
             for j in 0..NU {
-                u[j] = lim[j].clamp(u[j]);
+                let c = lim[j].clamp(u[j]);
+                moved |= c.to_bits() != u[j].to_bits();
+                u[j] = c;
             }
         }
         match self.settings.mode {
-            Mode::Sqp => report.cost = self.merit(false, 0.0, true),
+            Mode::Sqp => {
+                report.cost = if self.terms_valid[0] && !moved {
+                    self.objective_from_terms()
+                } else {
+                    self.merit(false, 0.0, true)
+                }
+            }
             // a further QP's test was of the iterate before it, not of the one returned
             Mode::Rti => report.kkt = KktResiduals::not_tested(),
         }
@@ -1511,7 +1539,10 @@ mod tests {
         x0[ix::V_LONG] = 0.3;
         let r = [Output::new(2.0, -1.0)];
         s.warm_start(&x0, Guess::Cold);
-        s.solve(&x0, &r);
+        let rep = s.solve(&x0, &r);
+        // the report's objective, summed from the last trial's terms, is the one evaluated
+        assert_eq!(rep.cost.to_bits(), s.penalised_objective().to_bits());
+        assert!(rep.cost.is_finite());
         s.x[0] = x0;
         for k in 0..s.horizon() {
             s.x[k + 1] = s.problem.model.step(&s.x[k], &s.u[k]) * 1.01;
