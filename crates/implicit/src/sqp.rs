@@ -57,7 +57,8 @@ pub struct NmpcSettings {
     /// on it as well (0: none), and kept where the merit is no higher: near a solution the
     /// discs' curvature leaves the full step outside them by the step's square, which the KKT
     /// test at a soft side's kink does not pass above about 1e-9, so that another SQP
-    /// iteration was needed (docs/decisions.md D54).
+    /// iteration was needed (docs/decisions.md D54). Off by default: at 1e-3 it took 15% of
+    /// multi-event's SQP iterations off, but one step of the active set's paper grid stalled.
     pub polish_kkt: f64,
     /// ... where a disc's correction is larger than this (normalised).
     pub polish_min_correction: f64,
@@ -178,8 +179,9 @@ impl NmpcSettings {
             armijo: 1e-4,
             max_backtracks: 30,
             max_corrections: 4,
-            // solver constants, measured (docs/decisions.md D54)
-            polish_kkt: 1e-3,
+            // off: measured, it saved SQP iterations but left one step of the active set's
+            // paper grid stalled (docs/decisions.md D54)
+            polish_kkt: 0.0,
             polish_min_correction: 1e-9,
             // validated to at most MAX_TIME_BUDGET_MS; beyond a Duration's range: no budget
             time_budget: (n.time_budget_ms > 0.0)

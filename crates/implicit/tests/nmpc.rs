@@ -607,7 +607,7 @@ fn a_search_without_progress_reports_stalled() {
 }
 
 /// The second-order correction of an accepted full step near a solution
-/// (`NmpcSettings::polish_kkt`, docs/decisions.md D54): over the multi-event scenario's first
+/// (`NmpcSettings::polish_kkt` at 1e-3; off by default, docs/decisions.md D54): over the multi-event scenario's first
 /// braking and its plateau in closed loop (sqp, the active set, shifted guesses), every step
 /// converges with it and without it to the same inputs (1e-5 of their bounds), it corrects
 /// steps, and the corrected solves take fewer SQP iterations in all; a polished step's
@@ -629,9 +629,9 @@ fn polishing_the_discs_saves_iterations_at_the_same_optimum() {
         };
         NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
     };
-    let default = NmpcSettings::from_config(&nmpc).polish_kkt;
-    assert!(default > 0.0);
-    let (mut on, mut off) = (make(default), make(0.0));
+    // off by default (D54); the measured setting
+    assert_eq!(NmpcSettings::from_config(&nmpc).polish_kkt, 0.0);
+    let (mut on, mut off) = (make(1e-3), make(0.0));
     let model = on.problem().model.clone();
     let lim = on.problem().limits().u;
     let n = on.horizon();

@@ -202,10 +202,8 @@ const PIN_RTI_AUTO: (f64, f64, f64, f64) = PIN_RTI_IPM;
 // 5.5685, 43.6205): 23% and 10% fewer IPM iterations, RMSE within 8e-8; the active set's
 // figures did not move
 const PIN_SQP_IPM: (f64, f64, f64, f64) = (0.191994027, 0.203506655, 2.5675, 13.2475);
-// re-pinned when an accepted full step near a solution got the discs' second-order correction
-// from the active set's kept factors (docs/decisions.md D54): sqp active set was (0.191994073,
-// 0.203506798, 2.6805, 5.8635): 15% fewer SQP iterations, the correction QPs' iterations
-// counted, RMSE within 3e-9; the interior point's figures do not move (it never polishes)
-const PIN_SQP_AS: (f64, f64, f64, f64) = (0.191994070, 0.203506803, 2.2805, 6.461);
+// D54's correction of an accepted full step near a solution (off by default) gives (0.191994070,
+// 0.203506803, 2.2805, 6.461): 15% fewer SQP iterations, the correction QPs' iterations counted
+const PIN_SQP_AS: (f64, f64, f64, f64) = (0.191994073, 0.203506798, 2.6805, 5.8635);
 const PIN_HYBRID_FIRST_SQP: (f64, f64, f64, f64) = (0.191993973, 0.203506810, 5.532, 39.296);
 const PIN_HYBRID_MISSES: usize = 0;
