@@ -88,8 +88,8 @@ pub enum WarmSet {
     /// matrices (the Hessians, the transitions and every constraint's normal) are the last
     /// solve's, and only its vectors changed (gradients, offsets, `x0`, the constraints' ends).
     /// The Riccati factors, the working rows' responses and the factor of `M` are kept, so the
-    /// solve starts at the iteration loop (a second-order correction's QP, or an SQP iteration
-    /// on frozen matrices: docs/decisions.md D54). Where the last solve left no factors (it
+    /// solve starts at the iteration loop (a second-order correction's QP: docs/decisions.md
+    /// D54). Where the last solve left no factors (it
     /// did not end solved, or the working set was replaced since), or a working side is absent
     /// from this QP, it starts as [`WarmSet::Keep`].
     SameMatrices,
@@ -364,10 +364,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         };
         let gw = &self.gw;
         let grad = |k: usize| -> VecZ<NZ> {
-            match only {
-                None if source == Pass::Lagrangian => gw[k],
-                None => qp.stages[k].g,
-                Some((s, i)) if s == k => {
+            match source {
+                Pass::Data => qp.stages[k].g,
+                Pass::Lagrangian => gw[k],
+                Pass::Row(s, i) if s == k => {
                     let mut g = VecZ::<NZ>::zeros();
                     let st = &qp.stages[k];
                     if let Some(d) = st.side(i) {
@@ -375,7 +375,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                     }
                     g
                 }
-                Some(_) => VecZ::<NZ>::zeros(),
+                Pass::Row(..) => VecZ::<NZ>::zeros(),
             }
         };
         let top = only.map_or(n, |(s, _)| s);
@@ -1065,11 +1065,12 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         };
         report.status = status;
         report.iterations = it;
-        // the factors are this QP's and the final working set's (no removal failed)
+        // the factors are this QP's and the final working set's (no removal failed); a solved
+        // loop ended on the primal of its final multipliers (checked finite there), any other
+        // exit forms it for the multipliers it stopped at
         self.factored = status == QpStatus::Solved;
-        if !self.primal(qp) && status == QpStatus::Solved {
+        if status != QpStatus::Solved && !self.primal(qp) {
             report.status = QpStatus::NonFinite;
-            self.factored = false;
         }
         self.sol
             .lambda

@@ -933,37 +933,23 @@ impl NmpcSolver {
             self.terms[w] = t;
             self.terms_valid[w] = true;
         }
-        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        self.sum_terms(w, nu_dyn, false)
+    }
+
+    /// [`Self::merit`] summed from the current [`MeritTerms`] `w` (0 the iterate's, 1 the
+    /// trial's), each term priced by [`Self::merit_term`], in the walk's order (bit for bit).
+    fn sum_terms(&self, w: usize, nu_dyn: f64, objective: bool) -> f64 {
         let t = &self.terms[w];
         let mut f = 0.0;
         let mut from = 0;
         for (k, (&c, &end)) in t.cost.iter().zip(&t.ends).enumerate() {
             f += c;
-            let nu_soft = &self.nu_soft[k];
             for &(i, v) in &t.excess[from..end] {
-                f += soft_merit(v, rho1, rho2, nu_soft[i]);
+                f += self.merit_term(Some((k, i)), v, objective);
             }
             from = end;
         }
         f + nu_dyn * t.defect
-    }
-
-    /// The penalised objective at the iterate from its [`MeritTerms`] (current, the inputs not
-    /// moved since they were taken): [`Self::merit`] with `objective`, summed in its order, bit
-    /// for bit, without walking the model, the costs and the rows again.
-    fn objective_from_terms(&self) -> f64 {
-        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
-        let t = &self.terms[0];
-        let mut f = 0.0;
-        let mut from = 0;
-        for (&c, &end) in t.cost.iter().zip(&t.ends) {
-            f += c;
-            for &(_, v) in &t.excess[from..end] {
-                f += rho1 * v + 0.5 * rho2 * v * v;
-            }
-            from = end;
-        }
-        f + 0.0 * t.defect
     }
 
     /// The QP model's change of the merit function along the step: the QP's objective change,
@@ -1094,8 +1080,7 @@ impl NmpcSolver {
                 WarmSet::Keep
             };
             let status = self.solve_qp(warm, deadline, &mut report);
-            self.active_current =
-                self.solved_by == QpSolverKind::ActiveSet && self.active.has_factors();
+            self.active_current = self.active_holds_factors();
             match status {
                 QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations => {}
                 QpStatus::Deadline => {
@@ -1172,8 +1157,9 @@ impl NmpcSolver {
         }
         match self.settings.mode {
             Mode::Sqp => {
+                // from the last trial's terms where they are the iterate's (no walk again)
                 report.cost = if self.terms_valid[0] && !moved {
-                    self.objective_from_terms()
+                    self.sum_terms(0, 0.0, true)
                 } else {
                     self.merit(false, 0.0, true)
                 }
@@ -1313,6 +1299,12 @@ impl NmpcSolver {
             && self.settings.sqp_ipm_qps > 0
             && qp >= self.settings.sqp_ipm_qps
             && !self.active_failed
+    }
+
+    /// Whether the QP just solved was the active set's and left its factors (the QP's matrices,
+    /// which a second-order correction's QP keeps: [`WarmSet::SameMatrices`]).
+    fn active_holds_factors(&self) -> bool {
+        self.solved_by == QpSolverKind::ActiveSet && self.active.has_factors()
     }
 
     /// Whether `auto` chooses the QP solver per step of rti mode (D46, D48).
@@ -1479,8 +1471,7 @@ impl NmpcSolver {
                 WarmSet::Keep
             };
             let status = self.solve_qp(warm, deadline, report);
-            self.active_current =
-                self.solved_by == QpSolverKind::ActiveSet && self.active.has_factors();
+            self.active_current = self.active_holds_factors();
             if !matches!(status, QpStatus::Solved | QpStatus::AlmostSolved) {
                 break;
             }
