@@ -38,7 +38,9 @@ fn solve_ipm_with(
 /// stationarity residual grows as `mu` falls and the solve ends not solved (`NonFinite` where
 /// the factorisation fails, `MaxIterations`), never with a wrong point reported solved. Such a
 /// QP is solved again to `1e-11` (the SQP's QPs stop at 1e-10) and must then meet the same
-/// 1e-6 (seed 7418631098755534223 in the regressions file: 3.7e-7 off at 1e-11).
+/// 1e-6 (seed 7418631098755534223 in the regressions file: 3.7e-7 off at 1e-11). A solve that
+/// ends `AlmostSolved` is held to the distance its objective certifies instead
+/// ([`degenerate_cases_at_the_accuracy_limit_say_so`]).
 fn check(seed: u64, n: usize, soft: bool, rows: usize) -> Result<(), TestCaseError> {
     let qp = random_qp(seed, n, soft, rows);
     let (mut rep, mut z) = solve_ipm(&qp);
@@ -100,15 +102,24 @@ fn infeasible_problem_is_detected() {
     }
 }
 
-/// A known limit, kept visible: on this near-degenerate random QP with soft rows the IPM solves
-/// to `mu` 1e-14 (stationarity 2e-8) and its solution is 1.24e-6 relative from Clarabel's, just
-/// beyond the 1e-6 asked; below `mu` 1e-13 the barrier weights of 1e14 leave each step's
-/// multipliers few digits, and refinement does not recover them. About 1 in 10 000 random cases;
-/// run with `--ignored`.
+/// The known limit: on near-degenerate random QPs with soft rows the IPM may not reach `mu`
+/// 1e-13 (below it the barrier weights of 1e13 leave each step's multipliers few digits, and
+/// refinement does not recover them). Seed 11919590078511108179 (about one random QP in
+/// 20 000) ends 3.1e-6 relative from Clarabel's solution, beyond the 1e-6 asked of a solved QP,
+/// and the IPM says so: it ends `AlmostSolved` (its best iterate, within the acceptable level),
+/// its point within what its objective certifies (`check_against_clarabel`). Seed
+/// 5517634010490801484, once 1.24e-6 off (an ignored test until session 22), now ends
+/// `Solved` and meets the 1e-6.
 #[test]
-#[ignore]
-fn degenerate_case_at_the_accuracy_limit() {
-    check(5_517_634_010_490_801_484, 8, true, 10).unwrap();
+fn degenerate_cases_at_the_accuracy_limit_say_so() {
+    let seed = 11_919_590_078_511_108_179;
+    let (rep, _) = solve_ipm(&random_qp(seed, 8, true, 10));
+    assert_eq!(rep.status, QpStatus::AlmostSolved, "{rep:?}");
+    check(seed, 8, true, 10).unwrap();
+    let seed = 5_517_634_010_490_801_484;
+    let (rep, _) = solve_ipm(&random_qp(seed, 8, true, 10));
+    assert_eq!(rep.status, QpStatus::Solved, "{rep:?}");
+    check(seed, 8, true, 10).unwrap();
 }
 
 /// A solve started from given multipliers (`RiccatiIpm::set_duals`, the SQP's later QPs,

@@ -30,6 +30,10 @@ impl Rng {
     }
 }
 
+/// A lower bound on the smallest eigenvalue of [`random_qp`]'s Hessian in every variable (the
+/// states' and inputs' diagonal shifts; the slacks' `weight * rho_l2` is at least 1).
+pub const MIN_CURVATURE: f64 = 0.05;
+
 /// A random OCP QP: random (marginally stable) dynamics, PSD state and PD input Hessians, input
 /// boxes that bind (bounds), random sparse state rows (hard, or soft when `soft`) that bind,
 /// one-sided or two-sided, and on some stages a scaled bound on a state.
@@ -75,8 +79,8 @@ pub fn random_qp_of<const NX: usize, const NU: usize, const NZ: usize>(
             *v = g.unit();
         }
         let mut h = m * m.transpose() * 0.1;
-        // strictly convex (smallest eigenvalue >= 0.05), so the solution is unique and can be
-        // compared entry by entry
+        // strictly convex (smallest eigenvalue >= MIN_CURVATURE), so the solution is unique and
+        // can be compared entry by entry
         for i in 0..NX {
             h[(i, i)] += 0.05 + 0.05 * (g.unit() + 1.0);
         }
@@ -172,11 +176,27 @@ pub fn check_against_clarabel<const NX: usize, const NU: usize, const NZ: usize>
         .iter()
         .zip(&zc)
         .fold(0.0f64, |m, (a, b)| m.max((a - b).amax()));
+    let mut allowed = 1e-6 * scale;
+    if rep.status == QpStatus::AlmostSolved {
+        // the solver says it stopped short of its tolerance: what its point is worth is what
+        // its objective certifies. For a feasible z of a QP whose Hessian is at least
+        // `MIN_CURVATURE` in every variable, f(z) - f* >= MIN_CURVATURE / 2 |z - z*|^2 (the
+        // optimum's first-order condition holds along z - z*), so |z - z*| is at most
+        // sqrt(2 (f(z) - f*) / MIN_CURVATURE). On a near-degenerate QP an interior point's
+        // error is about sqrt(mu): 5.8e-6 at mu 1e-13 (seed 11919590078511108179 in the
+        // regressions file, about one random QP in 20 000), which this bound (4e-5) certifies
+        let (f, infeasible) = objective_at(qp, z);
+        prop_assert!(infeasible <= 1e-10, "infeasible by {}", infeasible);
+        let certified = (2.0 * ((f - obj).max(0.0) + 1e-12) / MIN_CURVATURE).sqrt();
+        allowed = allowed.max(certified);
+    }
     prop_assert!(
-        err <= 1e-6 * scale,
-        "max difference {} (scale {})",
+        err <= allowed,
+        "max difference {} (scale {}, allowed {}, {:?})",
         err,
-        scale
+        scale,
+        allowed,
+        rep.status
     );
     prop_assert!(
         (rep.objective - obj).abs() <= obj_tol * (1.0 + obj.abs()),
@@ -185,6 +205,37 @@ pub fn check_against_clarabel<const NX: usize, const NU: usize, const NZ: usize>
         obj
     );
     Ok(Some(scale))
+}
+
+/// The objective of `qp` at `z` with each soft side's slack at its violation (the slack a
+/// solver would choose there), and the largest violation of the dynamics and the hard sides.
+pub fn objective_at<const NX: usize, const NU: usize, const NZ: usize>(
+    qp: &OcpQp<NX, NU, NZ>,
+    z: &[SVector<f64, NZ>],
+) -> (f64, f64) {
+    let n = qp.horizon();
+    let mut f = 0.0;
+    let mut infeasible = (0..NX).fold(0.0f64, |m, i| m.max((z[0][i] - qp.x0[i]).abs()));
+    for (k, st) in qp.stages.iter().enumerate() {
+        let zk = &z[k];
+        f += 0.5 * zk.dot(&(st.h * zk)) + st.g.dot(zk);
+        for (_, d) in st.sides() {
+            let v = st.side_value(&d, zk);
+            if d.soft {
+                let s = v.max(0.0);
+                f += d.weight * (qp.rho_l1 * s + 0.5 * qp.rho_l2 * s * s);
+            } else {
+                infeasible = infeasible.max(v);
+            }
+        }
+        if k < n {
+            let x: SVector<f64, NX> = zk.fixed_rows::<NX>(0).into_owned();
+            let u: SVector<f64, NU> = zk.fixed_rows::<NU>(NX).into_owned();
+            let next = qp.a * x + qp.bm * u + st.b;
+            infeasible = infeasible.max((z[k + 1].fixed_rows::<NX>(0) - next).amax());
+        }
+    }
+    (f, infeasible)
 }
 
 /// The QP's solution by Clarabel: (objective, z per stage, status).
