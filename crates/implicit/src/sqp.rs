@@ -375,7 +375,9 @@ pub enum SolveStatus {
     /// The time budget ran out; the best iterate so far is used.
     Deadline,
     /// `sqp`: no point along the QP's step (nor its second-order correction) decreased the
-    /// merit function, and the KKT residuals are above the tolerance; the iterate is used.
+    /// merit function, and the KKT residuals are above the tolerance; the iterate is used. (A
+    /// step whose predicted decrease and rise are within the merit's rounding is taken instead,
+    /// at most twice a solve: docs/decisions.md D55.)
     Stalled,
     /// The QP was found infeasible; the solution was left as the guess.
     Infeasible,
@@ -492,6 +494,9 @@ pub struct NmpcSolver {
     /// the QP last and no QP was built since; a second-order correction's QP then starts from
     /// them, [`WarmSet::SameMatrices`]).
     active_current: bool,
+    /// Full steps taken in this solve because the line search's comparison was at the merit's
+    /// rounding ([`Self::merit_rounding`]; at most two a solve).
+    rounding_steps: u32,
     // trial point of the line search
     xt: Vec<State>,
     ut: Vec<Input>,
@@ -577,6 +582,7 @@ impl NmpcSolver {
             terms_valid: [false; 2],
             saved_upper: vec![[0.0; MAX_ROWS]; n + 1],
             active_current: false,
+            rounding_steps: 0,
             xt: vec![State::zeros(); n + 1],
             ut: vec![Input::zeros(); n],
             problem,
@@ -993,6 +999,7 @@ impl NmpcSolver {
     pub fn solve(&mut self, x0: &State, window: &[Output]) -> SolveReport {
         let start = Instant::now();
         let deadline = self.settings.time_budget.map(|b| start + b);
+        self.rounding_steps = 0;
         let mut report = SolveReport {
             status: SolveStatus::NonFinite,
             iterations: 0,
@@ -1405,8 +1412,47 @@ impl NmpcSolver {
             }
             alpha *= 0.5;
         }
+        // No trial met the bound. Where both the predicted decrease and the full step's rise
+        // lie within the merit's own rounding, the comparison cannot tell the points apart: far
+        // outside the limits the defects' weight `nu` is 5e5 (twice the dynamics' multipliers)
+        // and the defects, rounding of a linear rollout at 1e-14, move the merit by 2e-9 at
+        // random along the step, where the step predicted 2.3e-9 (session 22, the reach test's
+        // regression case: 30 halvings, every one 2e-10 to 3e-9 above). The full step is then
+        // taken, as a negligible one is, at most twice a solve (the KKT test decides after it).
+        if self.rounding_steps < 2 {
+            let noise = self.merit_rounding(m0, nu);
+            self.trial(1.0);
+            let m1 = self.merit_cached(true, nu);
+            if -d <= noise && m1 <= m0 + noise {
+                self.rounding_steps += 1;
+                return true;
+            }
+        }
         self.trial(0.0);
         false
+    }
+
+    /// A bound on the rounding of [`Self::merit`]'s difference between the iterate and a
+    /// trial near it: the sum's (ten ulps of `m0`, IPOPT's allowance) and the defects' under
+    /// the weight `nu` (each stage's `Ad x_k + Bd u_k - x_{k+1}` formed from its terms, at most
+    /// a few ulps of the sum of their magnitudes per entry, at both points).
+    fn merit_rounding(&self, m0: f64, nu: f64) -> f64 {
+        let m = &self.problem.model;
+        let mut terms = 0.0;
+        for k in 0..self.horizon() {
+            let (x, u, next) = (&self.x[k], &self.u[k], &self.x[k + 1]);
+            for i in 0..NX {
+                let mut t = next[i].abs();
+                for j in 0..NX {
+                    t += (m.ad[(i, j)] * x[j]).abs();
+                }
+                for j in 0..NU {
+                    t += (m.bd[(i, j)] * u[j]).abs();
+                }
+                terms += t;
+            }
+        }
+        10.0 * f64::EPSILON * m0.abs() + 2.0 * nu * 4.0 * f64::EPSILON * terms
     }
 
     /// Second-order corrections (IPOPT's, Nocedal and Wright section 18.3): the disc rows

@@ -115,6 +115,43 @@ proptest::proptest! {
     }
 }
 
+/// The case that failed CI's fixed seed in session 22: from a state far outside the limits
+/// (cost 36 930) the cold solve with the screen stalled at its 17th iteration, stationarity
+/// 1.7e-6 against the tolerance 1e-6, every one of 30 halvings 2e-10 to 3e-9 above the merit
+/// with a predicted decrease of 2.3e-9: the defects' rounding under their weight 5e5. The full
+/// step taken there (the merit's rounding, `NmpcSolver`'s line search) ends it converged, at
+/// the objective of the solve without the screen.
+#[test]
+fn a_step_at_the_merits_rounding_far_outside_converges() {
+    let d = [
+        0.8041834812493353,
+        0.3401045851086831,
+        0.6654760951330028,
+        0.00687159506054173,
+        0.22139617383234253,
+        0.9473667164126202,
+        0.8482055947149312,
+        0.9474429838687162,
+        0.011505802086065789,
+        0.5949376566712494,
+        0.9711670430234852,
+        0.8140494018274629,
+    ];
+    let x0 = state_from_draws(&d, 1.3403715649099228);
+    assert!(!inside_limits(&x0));
+    let window = vec![Output::new(-2.141081719726369, -0.5963287742616156); 51];
+    let mut costs = Vec::new();
+    for leave_out in [true, false] {
+        let mut s = solver(leave_out, NmpcConfig::default().tol);
+        s.warm_start(&x0, Guess::Cold);
+        let rep = s.solve(&x0, &window);
+        assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
+        assert!(rep.iterations <= 50, "{rep:?}");
+        costs.push(rep.cost);
+    }
+    assert!((costs[0] - costs[1]).abs() < 1e-7 * costs[1], "{costs:?}");
+}
+
 /// At rest the screen leaves out what no input can reach: the speed and translational
 /// acceleration bounds of every stage (5 m/s^2 of input cannot take the platform to 7.2 m/s in
 /// half a second, nor its acceleration beyond 9.81 m/s^2), the tilt rate's and the
