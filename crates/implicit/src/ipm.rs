@@ -693,9 +693,18 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             if deadline.is_some_and(|d| Instant::now() >= d) {
                 break QpStatus::Deadline;
             }
+            // a factorisation that fails while the multipliers diverge over violated rows is
+            // the divergence's end (the weights `lambda / t` beyond what the factor holds): the
+            // same evidence as at the cap (a random QP of 3 states, Clarabel infeasible: the
+            // multipliers at 1.3e8 after 15 iterations, then the factor failed)
+            let failed = if last_infeasible {
+                QpStatus::Infeasible
+            } else {
+                QpStatus::NonFinite
+            };
             // predictor
             let Some(affine) = self.factor_and_solve(qp, Rhs::Predictor, 1.0) else {
-                break QpStatus::NonFinite;
+                break failed;
             };
             let mu_aff = affine.mu(affine.alpha());
             let sigma = (mu_aff / mu).powi(3).clamp(0.0, 1.0);
@@ -712,11 +721,11 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                 second_order: affine.alpha() >= 0.1 || re.max(ri) > s.tol_residual.sqrt(),
             };
             let Some(step) = self.factor_and_solve(qp, rhs, s.fraction_to_boundary) else {
-                break QpStatus::NonFinite;
+                break failed;
             };
             let refined = mu < s.refine_below_mu;
             if refined && !self.refine(qp) {
-                break QpStatus::NonFinite;
+                break failed;
             }
             let alpha = if refined {
                 self.max_step(s.fraction_to_boundary)

@@ -102,6 +102,21 @@ fn infeasible_problem_is_detected() {
     }
 }
 
+/// A random QP of 3 states and 2 inputs that Clarabel finds infeasible (seed
+/// 9949628783732660365 of `other_dimensions_equal_clarabel`, found in session 22): the
+/// multipliers diverge to 1.3e8 over 15 iterations, below the 1e9 that reports infeasibility,
+/// and then the factorisation fails. The interior point says `Infeasible` there, as it does at
+/// its cap with multipliers beyond `sqrt(1e9)` (it said `NonFinite`).
+#[test]
+fn a_factorisation_failing_as_the_multipliers_diverge_says_infeasible() {
+    let seed = 9_949_628_783_732_660_365;
+    let qp = common::random_qp_of::<3, 2, 5>(seed, 8, false, 4);
+    assert_eq!(clarabel_solve(&qp).2, SolverStatus::PrimalInfeasible);
+    let mut ipm = RiccatiIpm::<3, 2, 5>::new(qp.horizon(), &qp.a, &qp.bm, tight());
+    let rep = ipm.solve(&qp, None);
+    assert_eq!(rep.status, QpStatus::Infeasible, "{rep:?}");
+}
+
 /// The known limit: on near-degenerate random QPs with soft rows the IPM may not reach `mu`
 /// 1e-13 (below it the barrier weights of 1e13 leave each step's multipliers few digits, and
 /// refinement does not recover them). Seed 11919590078511108179 (about one random QP in
