@@ -1380,14 +1380,14 @@ impl NmpcSolver {
         let negligible = d > -1e-14 * (1.0 + m0.abs());
         let armijo = self.settings.armijo;
         self.trial(1.0);
-        let m1 = self.merit_cached(true, nu);
-        if m1 <= m0 + armijo * d || negligible {
+        let m_full = self.merit_cached(true, nu);
+        if m_full <= m0 + armijo * d || negligible {
             // near a solution, the discs' curvature taken off the full step as well, where
             // the active set's factors make the correction's QP cheap
             let near = self.settings.polish_kkt > 0.0
                 && report.kkt.stationarity.max(report.kkt.feasibility) <= self.settings.polish_kkt;
             if near && self.active_current && deadline.is_none_or(|t| Instant::now() < t) {
-                if self.second_order_corrections(true, m1, nu, deadline, report) {
+                if self.second_order_corrections(true, m_full, nu, deadline, report) {
                     report.corrections += 1;
                 } else {
                     // the uncorrected full step is the trial point again
@@ -1421,10 +1421,9 @@ impl NmpcSolver {
         // taken, as a negligible one is, at most twice a solve (the KKT test decides after it).
         if self.rounding_steps < 2 {
             let noise = self.merit_rounding(m0, nu);
-            self.trial(1.0);
-            let m1 = self.merit_cached(true, nu);
-            if -d <= noise && m1 <= m0 + noise {
+            if -d <= noise && m_full <= m0 + noise {
                 self.rounding_steps += 1;
+                self.trial(1.0);
                 return true;
             }
         }

@@ -187,6 +187,7 @@ pub fn check_against_clarabel<const NX: usize, const NU: usize, const NZ: usize>
         // regressions file, about one random QP in 20 000), which this bound (4e-5) certifies
         let (f, infeasible) = objective_at(qp, z);
         prop_assert!(infeasible <= 1e-10, "infeasible by {}", infeasible);
+        // 1e-12: more than the two objectives' rounding (ulps of about 1e-15 at these sizes)
         let certified = (2.0 * ((f - obj).max(0.0) + 1e-12) / MIN_CURVATURE).sqrt();
         allowed = allowed.max(certified);
     }
