@@ -18,10 +18,14 @@ use crate::args::{ControllerArgs, ControllerKind};
 pub type CliResult<T> = Result<T, Box<dyn std::error::Error>>;
 
 pub fn load_config(path: Option<&Path>) -> CliResult<Config> {
-    Ok(match path {
+    let cfg = match path {
         Some(p) => Config::load(p)?,
         None => Config::default(),
-    })
+    };
+    for w in cfg.supervisor.warnings() {
+        eprintln!("warning: {w}");
+    }
+    Ok(cfg)
 }
 
 pub fn progress(n: usize, what: &str, unit: &str) -> ProgressBar {

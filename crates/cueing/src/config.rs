@@ -52,9 +52,22 @@ section! {
         pub invalid_s: f64,
         /// Consecutive steps on the `previous-plan` or `brake` rung that wash out.
         pub max_fallbacks: i64,
-        /// A parked platform engages again after this long of valid, fresh input (0: stays
-        /// parked), s.
+        /// A parked platform engages again after this long of valid, live input (0: stays
+        /// parked), s: valid throughout, fresh on at least `engage_fresh_share` of its steps and
+        /// on the step that engages.
         pub reengage_s: f64,
+        /// The share of fresh steps over the last `reengage_s` that engages a parked platform
+        /// (a lossy, jittery but live stream leaves some steps without a fresh sample).
+        pub engage_fresh_share: f64,
+        /// Engaged, a share of fresh steps over the last `reengage_s` below this washes out (a
+        /// stream too thin to follow); below `engage_fresh_share`, for the hysteresis.
+        pub hold_fresh_share: f64,
+        /// A washout for stale input that the input ends within this long, with a reference
+        /// continuous across the drop-out, goes back to engaged without parking (0: never), s.
+        pub resume_s: f64,
+        /// The largest change of the reference across a drop-out that still counts as
+        /// continuous for `resume_s`, m/s^2.
+        pub resume_jump_mps2: f64,
         /// Whether a command must also leave the braking law a way to rest inside the limits
         /// (checked by rolling the law out from the next state); `false`: the next state only.
         pub stop_check: bool,
@@ -81,6 +94,10 @@ impl Default for SupervisorConfig {
             invalid_s: 0.1,
             max_fallbacks: 50,
             reengage_s: 2.0,
+            engage_fresh_share: 0.5,
+            hold_fresh_share: 0.2,
+            resume_s: 1.0,
+            resume_jump_mps2: 1.0,
             stop_check: true,
             stop_horizon_s: 30.0,
             brake_rate_1_s: 1.0,
@@ -160,10 +177,38 @@ impl WashoutConfig {
     }
 }
 
+/// The largest `supervisor.tolerance` accepted (1 cm, 0.57 deg): beyond it "inside the limits"
+/// means little.
+pub const MAX_TOLERANCE: f64 = 1e-2;
+
+/// A `supervisor.tolerance` above this is accepted with a warning
+/// ([`SupervisorConfig::warnings`]).
+pub const WARN_TOLERANCE: f64 = 1e-3;
+
 impl SupervisorConfig {
+    /// What a valid but doubtful configuration is told.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut w = Vec::new();
+        if self.tolerance > WARN_TOLERANCE {
+            w.push(format!(
+                "supervisor.tolerance = {}: the limits hold only to {} in their own units (1 mm, \
+                 1e-3 rad at the default {WARN_TOLERANCE:e}); every figure is checked against it",
+                mca_model::config::num(self.tolerance),
+                mca_model::config::num(self.tolerance)
+            ));
+        }
+        w
+    }
+
     /// Checks every value; the first refusal names its key.
     pub fn validate(&self) -> Result<(), Invalid> {
-        check_key!(in_range, "supervisor": self.tolerance, 0.0, 0.1, "(SI units)")?;
+        check_key!(
+            in_range,
+            "supervisor": self.tolerance,
+            0.0,
+            MAX_TOLERANCE,
+            "(SI units)"
+        )?;
         check_key!(in_range, "supervisor": self.engage_s, 0.0, 600.0, "s")?;
         check_key!(in_range, "supervisor": self.stale_s, 0.0, 60.0, "s")?;
         check_key!(in_range, "supervisor": self.invalid_s, 0.0, 60.0, "s")?;
@@ -175,6 +220,18 @@ impl SupervisorConfig {
             ));
         }
         check_key!(in_range, "supervisor": self.reengage_s, 0.0, 3600.0, "s")?;
+        check_key!(in_range, "supervisor": self.engage_fresh_share, 0.01, 1.0, "")?;
+        check_key!(in_range, "supervisor": self.hold_fresh_share, 0.0, 1.0, "")?;
+        if self.hold_fresh_share >= self.engage_fresh_share {
+            return Err(Invalid::new(
+                "supervisor.hold_fresh_share",
+                self.hold_fresh_share,
+                "must be below supervisor.engage_fresh_share (the hysteresis between engaging and \
+                 washing out)",
+            ));
+        }
+        check_key!(in_range, "supervisor": self.resume_s, 0.0, 60.0, "s")?;
+        check_key!(in_range, "supervisor": self.resume_jump_mps2, 0.0, 100.0, "m/s^2")?;
         check_key!(in_range, "supervisor": self.stop_horizon_s, 0.1, 600.0, "s")?;
         check_key!(in_range, "supervisor": self.brake_rate_1_s, 0.01, 100.0, "1/s")?;
         check_key!(in_range, "supervisor": self.brake_tilt_time_s, 0.01, 100.0, "s")?;

@@ -53,6 +53,25 @@
 //! 0). A non-finite measured state is a `fault`: the braking law runs on the supervisor's own
 //! prediction of the state, and the state latches until [`Supervisor::reset`].
 //!
+//! # Freshness
+//!
+//! A step is *fresh* when its caller says the reference updated (for `mca serve`: the newest
+//! sample is younger than two input periods and a step). A real network loses, delays and
+//! reorders samples, so no rule asks for an unbroken run of fresh steps except the one that
+//! must catch a dead stream:
+//! - engaged, more than `stale_s` of steps in a row without a fresh one washes out (a dead or
+//!   frozen stream: within `stale_s` and a step of its last fresh step);
+//! - engaged, a share of fresh steps below `hold_fresh_share` over the last `reengage_s` washes
+//!   out (a stream too thin to follow);
+//! - parked, the platform engages again once it has been parked for `reengage_s`, the input
+//!   valid throughout, fresh on at least `engage_fresh_share` of those steps and on this one
+//!   (the hysteresis: engaging asks for more than staying engaged);
+//! - a washout from `engaged` for stale input goes back to `engaged` (cause `input resumed`, no
+//!   park and no ramp) where, within `resume_s`, the input is fresh and valid again, its share
+//!   at least `hold_fresh_share`, its reference within `resume_jump_mps2` of the last one before
+//!   the drop-out, and the state inside the limits. Every command is checked by the rule as
+//!   always.
+//!
 //! The step allocates nothing: every buffer is made in [`Supervisor::new`].
 
 // `!(v <= tol)` is meant: a NaN must fail every check
@@ -162,6 +181,10 @@ pub enum Cause {
     AtRest,
     /// Valid input for long enough after parking.
     Reengage,
+    /// Too few fresh samples over the freshness window while engaged.
+    SparseInput,
+    /// The input came back soon after a drop-out, continuous with what it was.
+    Resumed,
     /// A reset.
     Reset,
 }
@@ -180,6 +203,8 @@ impl Cause {
             Self::NonFiniteState => "non-finite state",
             Self::AtRest => "at rest",
             Self::Reengage => "input valid again",
+            Self::SparseInput => "too few fresh samples",
+            Self::Resumed => "input resumed",
             Self::Reset => "reset",
         }
     }
@@ -219,8 +244,14 @@ pub struct SupervisorReport {
     /// Whether the command sent is admissible (false only where nothing is: a state already
     /// outside the limits, or a fault).
     pub admissible: bool,
-    /// This step's transition, if any.
+    /// This step's transition, if any (the last, where there were several).
     pub transition: Option<Transition>,
+    /// The transitions of this step before `transition`, in order (a step can wash out on a
+    /// request and find its state outside, say).
+    pub earlier: [Option<Transition>; 2],
+    /// This step's reference sample after the guard (what the controller was asked to track,
+    /// before the engaging ramp).
+    pub reference: Output,
     /// The guard's work on this step's reference.
     pub guard: GuardFlags,
 }
@@ -531,23 +562,16 @@ impl SafetyRule {
     /// The largest excess of a leg of `x`'s pose over its stroke, m (0 inside, or without leg
     /// limits; NaN where the pose is not finite).
     pub fn leg_excess(&self, x: &State) -> f64 {
-        let Some(hex) = &self.legs else {
-            return 0.0;
-        };
-        let mut worst = 0.0f64;
-        for l in hex.legs(&hex.mca_pose(x)) {
-            let e = (hex.leg_min - l).max(l - hex.leg_max);
-            if !(e <= worst) {
-                worst = e;
-            }
+        match &self.legs {
+            Some(hex) => hex.state_leg_excess(x),
+            None => 0.0,
         }
-        worst
     }
 
     /// The braking law's rollout from `x`, all four chains together, keeps every leg in its
     /// stroke until it reaches rest (the legs couple the chains that [`Self::way_to_stop`]
     /// rolls out apart).
-    fn legs_on_the_way_to_stop(&self, x: &State) -> Result<(), Refusal> {
+    pub fn legs_on_the_way_to_stop(&self, x: &State) -> Result<(), Refusal> {
         if self.legs.is_none() {
             return Ok(());
         }
@@ -566,6 +590,11 @@ impl SafetyRule {
             }
         }
         Ok(())
+    }
+
+    /// The hexapod whose legs the rule holds (with `nmpc.leg_limits`).
+    pub fn legs(&self) -> Option<&mca_hexapod::Hexapod> {
+        self.legs.as_ref()
     }
 
     /// The braking law.
@@ -809,12 +838,28 @@ pub struct Supervisor {
     invalid_steps_max: usize,
     max_fallbacks: usize,
     reengage_steps: usize,
+    engage_share: f64,
+    hold_share: f64,
+    resume_steps: usize,
+    resume_jump: f64,
     start_engaged: bool,
     state: SupervisorState,
     step_index: u64,
     in_state: usize,
     stale: usize,
-    valid_fresh: usize,
+    valid_run: usize,
+    /// Whether each of the last `fresh_ring.len()` steps was fresh (a ring at `ring_at`).
+    fresh_ring: Vec<bool>,
+    ring_at: usize,
+    fresh_in_ring: usize,
+    /// Steps pushed into the ring since the last reset (up to its length).
+    ring_filled: usize,
+    /// The reference at the last fresh step while engaged (for the continuity of a resume).
+    last_fresh_ref: Output,
+    /// Why the last washout began, and whether from `engaged`.
+    washout: Option<(Cause, bool)>,
+    /// This step's transitions before the last.
+    earlier: [Option<Transition>; 2],
     fallbacks_in_row: usize,
     predicted: Option<State>,
     window: Vec<Output>,
@@ -836,12 +881,23 @@ impl Supervisor {
             invalid_steps_max: steps(sv.invalid_s),
             max_fallbacks: sv.max_fallbacks.max(1) as usize,
             reengage_steps: steps(sv.reengage_s),
+            engage_share: sv.engage_fresh_share,
+            hold_share: sv.hold_fresh_share,
+            resume_steps: steps(sv.resume_s),
+            resume_jump: sv.resume_jump_mps2,
             start_engaged: sv.start_engaged,
             state: SupervisorState::Idle,
             step_index: 0,
             in_state: 0,
             stale: 0,
-            valid_fresh: 0,
+            valid_run: 0,
+            fresh_ring: vec![false; steps(sv.reengage_s).max(1)],
+            ring_at: 0,
+            fresh_in_ring: 0,
+            ring_filled: 0,
+            last_fresh_ref: Output::zeros(),
+            washout: None,
+            earlier: [None; 2],
             fallbacks_in_row: 0,
             predicted: None,
             window: vec![Output::zeros(); horizon + 1],
@@ -871,7 +927,13 @@ impl Supervisor {
         self.step_index = 0;
         self.in_state = 0;
         self.stale = 0;
-        self.valid_fresh = 0;
+        self.valid_run = 0;
+        self.fresh_ring.fill(false);
+        self.ring_at = 0;
+        self.fresh_in_ring = 0;
+        self.ring_filled = 0;
+        self.last_fresh_ref = Output::zeros();
+        self.washout = None;
         self.fallbacks_in_row = 0;
         self.predicted = None;
         self.guard.reset();
@@ -895,6 +957,12 @@ impl Supervisor {
         if to == self.state {
             return;
         }
+        if let Some(prev) = tr.take() {
+            // a step makes at most three transitions (a request, the state's rule, the
+            // fallbacks' count)
+            let slot = usize::from(self.earlier[0].is_some());
+            self.earlier[slot] = Some(prev);
+        }
         *tr = Some(Transition {
             t: self.step_index as f64 * self.ts,
             from: self.state,
@@ -904,6 +972,9 @@ impl Supervisor {
         if to == SupervisorState::Engaging {
             ctrl.reset();
             self.guard.reset();
+        }
+        if to == SupervisorState::WashingOut {
+            self.washout = Some((cause, self.state == SupervisorState::Engaged));
         }
         self.state = to;
         self.in_state = 0;
@@ -923,6 +994,7 @@ impl Supervisor {
         u: &mut Input,
     ) -> (StepReport, SupervisorReport) {
         let mut tr = None;
+        self.earlier = [None; 2];
         let mut report = StepReport::simple(StepStatus::Ok, false);
         let state_finite = x.iter().all(|v| v.is_finite());
         if !state_finite {
@@ -954,11 +1026,19 @@ impl Supervisor {
         let n = n.max(1);
         self.stale = if fresh { 0 } else { self.stale + 1 };
         let valid = self.guard.bad_steps() == 0;
-        self.valid_fresh = if valid && fresh {
-            self.valid_fresh + 1
-        } else {
-            0
-        };
+        self.valid_run = if valid { self.valid_run + 1 } else { 0 };
+        // the share of fresh steps over the window: a lossy but live stream passes it, a dead
+        // one fails the stale run above first
+        let w = self.fresh_ring.len();
+        if self.fresh_ring[self.ring_at] {
+            self.fresh_in_ring -= 1;
+        }
+        self.fresh_ring[self.ring_at] = fresh;
+        self.fresh_in_ring += usize::from(fresh);
+        self.ring_at = (self.ring_at + 1) % w;
+        self.ring_filled = (self.ring_filled + 1).min(w);
+        let share = self.fresh_in_ring as f64 / w as f64;
+        let raw = reference.first().copied().unwrap_or_else(Output::zeros);
 
         // transitions
         use SupervisorState as S;
@@ -980,6 +1060,8 @@ impl Supervisor {
             S::Engaging | S::Engaged => {
                 if self.stale > self.stale_steps_max {
                     self.go(S::WashingOut, Cause::StaleInput, &mut tr, ctrl);
+                } else if self.ring_filled >= w && share < self.hold_share {
+                    self.go(S::WashingOut, Cause::SparseInput, &mut tr, ctrl);
                 } else if self.guard.bad_steps() > self.invalid_steps_max {
                     self.go(S::WashingOut, Cause::InvalidInput, &mut tr, ctrl);
                 } else if !self.rule.inside(&xs) {
@@ -988,13 +1070,38 @@ impl Supervisor {
                     self.go(S::Engaged, Cause::Ramped, &mut tr, ctrl);
                 }
             }
+            // a short drop-out of an engaged stream: back to engaged where the input returns
+            // soon, valid, live and continuous with what it was (no park, no ramp)
+            S::WashingOut
+                if request == Request::None
+                    && self.washout == Some((Cause::StaleInput, true))
+                    && self.in_state < self.resume_steps
+                    && fresh
+                    && valid
+                    && share >= self.hold_share
+                    && (raw - self.last_fresh_ref).amax() <= self.resume_jump
+                    && self.rule.inside(&xs) =>
+            {
+                self.go(S::Engaged, Cause::Resumed, &mut tr, ctrl)
+            }
             S::WashingOut if self.rule.law().at_rest(&xs) => {
                 self.go(S::Parked, Cause::AtRest, &mut tr, ctrl)
             }
-            S::Parked if self.reengage_steps > 0 && self.valid_fresh >= self.reengage_steps => {
+            // `reengage_s` in the parked state, of valid input fresh on a share of its steps and
+            // on this one (the ring then holds only parked steps)
+            S::Parked
+                if self.reengage_steps > 0
+                    && self.in_state >= self.reengage_steps
+                    && self.valid_run >= self.reengage_steps
+                    && fresh
+                    && share >= self.engage_share =>
+            {
                 self.go(S::Engaging, Cause::Reengage, &mut tr, ctrl)
             }
             _ => {}
+        }
+        if fresh && valid && matches!(self.state, S::Engaging | S::Engaged) {
+            self.last_fresh_ref = raw;
         }
 
         // the command
@@ -1063,6 +1170,8 @@ impl Supervisor {
                 rung,
                 admissible,
                 transition: tr,
+                earlier: self.earlier,
+                reference: r0,
                 guard,
             },
         )

@@ -474,7 +474,26 @@ impl Hexapod {
             .all(|l| (self.leg_min..=self.leg_max).contains(l))
     }
 
-    /// The largest stroke use of `legs`: `|L - L0| / (stroke / 2)` (1 at an end-stop).
+    /// The largest excess of any of `legs` over the stroke `[leg_min, leg_max]`, m (0 inside;
+    /// NaN where a leg is NaN).
+    pub fn leg_excess(&self, legs: &[f64; 6]) -> f64 {
+        let mut worst = 0.0f64;
+        for &l in legs {
+            if l.is_nan() {
+                return f64::NAN;
+            }
+            worst = worst.max(self.leg_min - l).max(l - self.leg_max);
+        }
+        worst
+    }
+
+    /// The largest excess of a leg of the pose a model state `x` commands over its stroke, m
+    /// (0 inside; NaN where the pose is not finite).
+    pub fn state_leg_excess(&self, x: &State) -> f64 {
+        self.leg_excess(&self.legs(&self.mca_pose(x)))
+    }
+
+    /// How much of its half-stroke a leg uses (1: an end-stop).
     pub fn stroke_use(&self, leg: f64) -> f64 {
         (leg - self.neutral_leg).abs() / (0.5 * (self.leg_max - self.leg_min))
     }

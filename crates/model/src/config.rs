@@ -363,6 +363,9 @@ impl Invalid {
     }
 }
 
+/// The largest tilt (exclusive) a limit may name, deg.
+pub const MAX_TILT_DEG: f64 = 90.0;
+
 /// A number as a person would write it: plainly, or in exponent form where it is very small or
 /// very large (`1e-300`, not three hundred zeros).
 pub fn num(v: f64) -> String {
@@ -371,6 +374,21 @@ pub fn num(v: f64) -> String {
     } else {
         v.to_string()
     }
+}
+
+/// A size in bytes as a person reads it (`1.3 TB`).
+pub fn bytes(b: f64) -> String {
+    let units = ["B", "kB", "MB", "GB", "TB", "PB"];
+    let mut v = b;
+    let mut i = 0;
+    while v >= 1000.0 && i + 1 < units.len() {
+        v /= 1000.0;
+        i += 1;
+    }
+    if !v.is_finite() {
+        return "more than any machine has".into();
+    }
+    format!("{v:.1} {}", units[i])
 }
 
 /// `v` is finite.
@@ -563,6 +581,23 @@ impl ModelConfig {
             ("limits.braking_theta_lat_deg", l.braking_theta_lat_deg),
         ] {
             bound(key, b)?;
+        }
+        // the model's tilts are small angles of a platform whose gravity share is `g sin theta`:
+        // at 90 deg and beyond it is no model of a tilt at all, and the washout filter's clamps
+        // to these bounds would be handed an empty interval
+        for (key, b) in [
+            ("limits.theta_long_deg", l.theta_long_deg),
+            ("limits.theta_lat_deg", l.theta_lat_deg),
+            ("limits.braking_theta_long_deg", l.braking_theta_long_deg),
+            ("limits.braking_theta_lat_deg", l.braking_theta_lat_deg),
+        ] {
+            if !(b.min > -MAX_TILT_DEG && b.max < MAX_TILT_DEG) {
+                return Err(Invalid::new(
+                    key,
+                    format!("{{ min = {}, max = {} }}", num(b.min), num(b.max)),
+                    "must lie inside (-90, 90) deg",
+                ));
+            }
         }
         check_key!(positive, self.limits.displacement_radius_m)?;
         check_key!(positive, self.limits.braking_displacement_radius_m)?;

@@ -26,6 +26,7 @@
 #![warn(missing_docs)]
 
 pub mod config;
+pub mod json;
 pub mod platform;
 
 pub use config::{Bound, ConfigError, Limits, ModelConfig};

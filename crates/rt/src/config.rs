@@ -11,6 +11,9 @@ use serde::{Deserialize, Serialize};
 /// The longest run `serve.duration_s` (and `mca emulator --duration`) may ask for, s.
 pub const MAX_DURATION_S: f64 = 1e7;
 
+/// The most memory the logging ring of `mca serve` may take, bytes.
+pub const MAX_LOG_RING_BYTES: f64 = 256e6;
+
 /// The vehicle simulation's packet format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -113,6 +116,18 @@ impl ServeConfig {
                 "serve.log_capacity",
                 self.log_capacity,
                 "must be between 64 and 16777216",
+            ));
+        }
+        let ring = self.log_capacity as f64 * std::mem::size_of::<crate::serve::Record>() as f64;
+        if ring > MAX_LOG_RING_BYTES {
+            return Err(Invalid::new(
+                "serve.log_capacity",
+                self.log_capacity,
+                &format!(
+                    "its ring would take {}, more than the {} allowed",
+                    mca_model::config::bytes(ring),
+                    mca_model::config::bytes(MAX_LOG_RING_BYTES)
+                ),
             ));
         }
         check_key!(in_range, "serve": self.status_hz, 0.1, 100.0, "Hz")?;

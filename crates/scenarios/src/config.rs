@@ -146,9 +146,18 @@ impl PerceptionConfig {
 }
 
 impl DriveConfig {
-    /// Checks every value; the first refusal names its key.
-    pub fn validate(&self) -> Result<(), Invalid> {
-        check_key!(non_negative, "drive": self.lowpass_hz)
+    /// Checks every value for a sampling step of `ts_s` (the low-pass must lie below its
+    /// Nyquist frequency); the first refusal names its key.
+    pub fn validate(&self, ts_s: f64) -> Result<(), Invalid> {
+        check_key!(non_negative, "drive": self.lowpass_hz)?;
+        if self.lowpass_hz > 0.0 && self.lowpass_hz >= 0.5 / ts_s {
+            return Err(Invalid::new(
+                "drive.lowpass_hz",
+                mca_model::config::num(self.lowpass_hz),
+                "must lie below the Nyquist frequency 1 / (2 platform.ts_s)",
+            ));
+        }
+        Ok(())
     }
 }
 

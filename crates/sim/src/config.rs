@@ -201,7 +201,7 @@ impl Config {
         self.washout.validate()?;
         self.track.validate()?;
         self.perception.validate()?;
-        self.drive.validate()?;
+        self.drive.validate(self.platform.ts_s)?;
         self.supervisor.validate()?;
         self.guard.validate(self.platform.ts_s)?;
         // the geometry's values, and that it makes a hexapod (not singular at neutral)

@@ -76,8 +76,10 @@ pub struct Row {
     pub admissible: bool,
     /// The guard's work on the reference.
     pub guard: GuardFlags,
-    /// The supervisor's state change at this step, if any.
+    /// The supervisor's state change at this step, if any (the last, where there were several).
     pub transition: Option<Transition>,
+    /// The state changes of this step before `transition`, in order.
+    pub earlier: [Option<Transition>; 2],
     /// The fault injected at this step (its index in [`faults::FAULT_KINDS`]), if any.
     pub fault: Option<usize>,
     /// Wall-clock time of the supervised step, us.
@@ -246,6 +248,7 @@ impl ClosedLoop {
             admissible: sup.admissible,
             guard: sup.guard,
             transition: sup.transition,
+            earlier: sup.earlier,
             fault,
             solve_us,
             plant,
@@ -271,7 +274,10 @@ pub fn simulate(
         on_step(rows.len(), &row, controller);
         rows.push(row);
     }
-    let events = rows.iter().filter_map(|r| r.transition).collect();
+    let events = rows
+        .iter()
+        .flat_map(|r| r.earlier.into_iter().chain([r.transition]).flatten())
+        .collect();
     Trace {
         ts: setup.reference.ts,
         rows,

@@ -6,7 +6,7 @@
 //! limit over the closed-loop trajectory, each limit in its own SI unit (m, rad, m/s, ...).
 
 use mca_cueing::nmpc::WarmStart;
-use mca_cueing::supervisor::Rung;
+use mca_cueing::supervisor::{Rung, SafetyRule};
 use mca_cueing::StepStatus;
 use mca_hexapod::Hexapod;
 use mca_implicit::Mode;
@@ -19,10 +19,13 @@ use crate::{Row, Trace};
 /// smallest margin of every state the commands led to, counted only from states that were
 /// themselves inside the limits (to the tolerance): a state a disturbance put outside is the
 /// disturbance's, and is counted apart.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub struct SafetyStats {
     cons: Constraints,
     tolerance: f64,
+    /// The legs' stroke, where the run holds it (`nmpc.leg_limits`): the rule, whose braking
+    /// rollout over the legs also decides whether a state counts as inside.
+    legs: Option<Box<SafetyRule>>,
     /// Steps seen.
     pub steps: u64,
     /// Per limit (order of [`StateConstraint::ALL`]) the largest violation of a commanded next
@@ -32,6 +35,12 @@ pub struct SafetyStats {
     pub min_margin: [f64; 12],
     /// The largest input-bound violation of a command.
     pub max_input_violation: f64,
+    /// The largest excess of a leg over its stroke at a commanded next state, m (with leg
+    /// limits; 0 without).
+    pub max_leg_violation: f64,
+    /// The smallest margin of a leg to its stroke at a commanded next state, m (with leg
+    /// limits; infinite without).
+    pub min_leg_margin: f64,
     /// Commands with a non-finite entry.
     pub non_finite_commands: u64,
     /// Steps whose measured state was outside the limits (after a disturbance).
@@ -52,11 +61,47 @@ impl SafetyStats {
             max_violation: [0.0; 12],
             min_margin: [f64::INFINITY; 12],
             max_input_violation: 0.0,
+            max_leg_violation: 0.0,
+            min_leg_margin: f64::INFINITY,
+            legs: None,
             non_finite_commands: 0,
             steps_outside: 0,
             rungs: [0; 5],
             inadmissible: 0,
         }
+    }
+
+    /// The figures of a configuration: its limits, and its legs where `nmpc.leg_limits` holds
+    /// them.
+    pub fn of(cfg: &mca_cueing::config::CueingConfig) -> Self {
+        let mut s = Self::new(&Constraints::new(&cfg.model), cfg.supervisor.tolerance);
+        if cfg.nmpc.leg_limits {
+            s.legs = SafetyRule::new(cfg).map(Box::new);
+        }
+        s
+    }
+
+    /// The largest excess of a leg of `x`'s pose over its stroke, m (0 where the legs are not
+    /// counted; NaN where the pose is not finite).
+    pub fn leg_excess(&self, x: &State) -> f64 {
+        self.legs.as_ref().map_or(0.0, |r| r.leg_excess(x))
+    }
+
+    /// The largest violation of any limit (the states', the inputs', the legs') by a command
+    /// from a state inside, in the limit's unit (NaN and infinity win).
+    pub fn max_commanded_violation(&self) -> f64 {
+        let (v, _) = self.worst();
+        v.max(self.max_input_violation).max(self.max_leg_violation)
+    }
+
+    /// Whether no step sent the controller's own command (every one fell back).
+    pub fn primary_never(&self) -> bool {
+        self.steps > 0 && self.rungs[Rung::Primary.index()] == 0
+    }
+
+    /// Whether the legs are counted.
+    pub fn counts_legs(&self) -> bool {
+        self.legs.is_some()
     }
 
     /// Adds a step: the state `x`, the command `u` sent there, its rung and admissibility.
@@ -76,11 +121,36 @@ impl SafetyStats {
             self.max_input_violation.max(vu)
         };
         let (v, _) = self.cons.max_state_violation(x);
-        if v.is_nan() || v > self.tolerance {
+        // with the legs: a state counts as inside where its legs are in their stroke and the
+        // braking law's rollout from it keeps them there (a disturbance can put the platform
+        // where no command can: that is the disturbance's, as a state outside is)
+        let legs_inside = self.legs.as_ref().is_none_or(|r| {
+            r.leg_excess(x) <= self.tolerance && r.legs_on_the_way_to_stop(x).is_ok()
+        });
+        if v.is_nan() || v > self.tolerance || !legs_inside {
             self.steps_outside += 1;
             return;
         }
         let x1 = model.step(x, u);
+        if let Some(r) = &self.legs {
+            let e = r.leg_excess(&x1);
+            let e = if e.is_nan() { f64::INFINITY } else { e };
+            self.max_leg_violation = self.max_leg_violation.max(e);
+            if let Some(hex) = r.legs() {
+                let legs = hex.legs(&hex.mca_pose(&x1));
+                let m = legs
+                    .iter()
+                    .map(|l| (l - hex.leg_min).min(hex.leg_max - l))
+                    .fold(f64::INFINITY, |a, b| {
+                        if b.is_nan() {
+                            f64::NEG_INFINITY
+                        } else {
+                            a.min(b)
+                        }
+                    });
+                self.min_leg_margin = self.min_leg_margin.min(m);
+            }
+        }
         for (i, c) in StateConstraint::ALL.iter().enumerate() {
             let m = self.cons.margin(*c, &x1);
             let m = if m.is_nan() { f64::NEG_INFINITY } else { m };
@@ -104,6 +174,7 @@ impl SafetyStats {
     /// finite and inside its bounds.
     pub fn held(&self) -> bool {
         self.worst().0 <= self.tolerance
+            && self.max_leg_violation <= self.tolerance
             && self.non_finite_commands == 0
             && self.max_input_violation == 0.0
     }
@@ -204,13 +275,37 @@ pub fn percentile(v: &[f64], p: f64) -> Option<f64> {
     Some(s[rank.min(s.len()) - 1])
 }
 
-/// Root mean square of `a - b`.
+/// Root mean square of `a - b` over the pairs where both are finite (`None` where none is);
+/// scaled by the largest difference, so that differences near `f64::MAX` do not overflow.
 pub fn rmse(a: &[f64], b: &[f64]) -> Option<f64> {
-    if a.is_empty() || a.len() != b.len() {
+    if a.len() != b.len() {
         return None;
     }
-    let s: f64 = a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum();
-    Some((s / a.len() as f64).sqrt())
+    let d = || {
+        a.iter()
+            .zip(b)
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .map(|(x, y)| x - y)
+    };
+    let n = d().count();
+    if n == 0 {
+        return None;
+    }
+    // a difference of two finite numbers can overflow to infinity: the figure is then infinite
+    let m = d().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return Some(m);
+    }
+    let s: f64 = d().map(|v| (v / m) * (v / m)).sum();
+    Some(m * (s / n as f64).sqrt())
+}
+
+/// The pairs of `a` and `b` where both are finite (what [`rmse`] averages over).
+pub fn finite_pairs(a: &[f64], b: &[f64]) -> usize {
+    a.iter()
+        .zip(b)
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .count()
 }
 
 /// Pearson's correlation of `a` and `b`; `None` where either is constant.
@@ -233,11 +328,11 @@ pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
     Some(sab / (saa * sbb).sqrt())
 }
 
-/// A number as JSON writes it: `null` for a value that is not finite (JSON has no NaN or
-/// infinity), read back as NaN, so that a summary written by a sharded `mca compare` reads back
-/// whatever it held (an infinite figure comes back as NaN: a failed figure either way).
+/// A figure as `summary.json` holds it ([`mca_model::json`]: a non-finite one as `"NaN"`,
+/// `"inf"` or `"-inf"`; `null` from older files reads as NaN), so that a summary written by a
+/// sharded `mca compare` reads back whatever it held.
 pub fn f64_or_nan<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    mca_model::json::read_figure(d)
 }
 
 /// The run's summary: the keys of `summary.json` (scripts depend on them; `mca compare --shard`
@@ -254,10 +349,22 @@ pub struct Summary {
     pub mode: Option<Mode>,
     /// Number of steps.
     pub steps: usize,
-    /// RMSE of `f_long - f_ref_long`, m/s^2.
+    /// RMSE of `f_long - f_ref_long` over the steps where both are finite, m/s^2.
+    #[serde(
+        serialize_with = "mca_model::json::optional_figure",
+        deserialize_with = "mca_model::json::read_optional_figure"
+    )]
     pub rmse_long: Option<f64>,
-    /// RMSE of `f_lat - f_ref_lat`, m/s^2.
+    /// RMSE of `f_lat - f_ref_lat` over the steps where both are finite, m/s^2.
+    #[serde(
+        serialize_with = "mca_model::json::optional_figure",
+        deserialize_with = "mca_model::json::read_optional_figure"
+    )]
     pub rmse_lat: Option<f64>,
+    /// The steps each RMSE averages over, `[long, lat]` (fewer than `steps` where a reference
+    /// or a force was not finite).
+    #[serde(default)]
+    pub rmse_samples: [usize; 2],
     /// Pearson correlation of `f_long` and `f_ref_long`.
     pub corr_long: Option<f64>,
     /// Pearson correlation of `f_lat` and `f_ref_lat`.
@@ -269,7 +376,10 @@ pub struct Summary {
     /// Controller step time, us.
     pub solve_us: Percentiles,
     /// Largest violation of any hard limit, in the limit's own unit.
-    #[serde(deserialize_with = "f64_or_nan")]
+    #[serde(
+        serialize_with = "mca_model::json::figure",
+        deserialize_with = "f64_or_nan"
+    )]
     pub max_violation: f64,
     /// Steps that hit the iteration cap.
     pub cap_hits: usize,
@@ -286,7 +396,10 @@ pub struct Summary {
     pub inadmissible: u64,
     /// The largest violation of any hard limit by a state a command led to from a state inside
     /// the limits (the rule's figure; `max_violation` also counts disturbances).
-    #[serde(deserialize_with = "f64_or_nan")]
+    #[serde(
+        serialize_with = "mca_model::json::figure",
+        deserialize_with = "f64_or_nan"
+    )]
     pub max_commanded_violation: f64,
     /// What the input guard did.
     pub guard: GuardCounts,
@@ -328,6 +441,9 @@ pub struct SummaryContext<'a> {
     pub tolerance: f64,
     /// The hexapod of the emulator plant (its rows then carry what it achieved).
     pub hexapod: Option<&'a Hexapod>,
+    /// The configuration the run held (its legs counted where `nmpc.leg_limits` is on);
+    /// `None`: the 12 state limits of `model` and `tolerance` only.
+    pub cueing: Option<&'a mca_cueing::config::CueingConfig>,
 }
 
 /// The figures of a run on the emulator plant, against the specific force achieved at the head.
@@ -402,6 +518,10 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         .filter_map(|r| r.report.qp_iterations.map(f64::from))
         .collect();
     let times = col(&|r| r.solve_us);
+    let mut safety = match ctx.cueing {
+        Some(c) => SafetyStats::of(c),
+        None => SafetyStats::new(cons, ctx.tolerance),
+    };
     let mut max_violation = 0.0f64;
     let mut worst = None;
     for r in &trace.rows {
@@ -410,6 +530,11 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
             max_violation = v;
             worst = Some(c.name());
         }
+        let vl = safety.leg_excess(&r.x);
+        if vl > max_violation || vl.is_nan() {
+            max_violation = vl;
+            worst = Some("leg stroke");
+        }
         let vu = cons.max_input_violation(&r.u);
         if vu > max_violation || vu.is_nan() {
             max_violation = vu;
@@ -417,7 +542,6 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         }
     }
     let count = |p: &dyn Fn(&crate::Row) -> bool| trace.rows.iter().filter(|r| p(r)).count();
-    let mut safety = SafetyStats::new(cons, ctx.tolerance);
     for r in &trace.rows {
         safety.push(ctx.model, &r.x, &r.u, r.rung, r.admissible);
     }
@@ -429,6 +553,7 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         steps: trace.rows.len(),
         rmse_long: rmse(&fl, &frl),
         rmse_lat: rmse(&fa, &fra),
+        rmse_samples: [finite_pairs(&fl, &frl), finite_pairs(&fa, &fra)],
         corr_long: pearson(&fl, &frl),
         corr_lat: pearson(&fa, &fra),
         iterations: Stats::of(&iters),
@@ -445,7 +570,7 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         budget_hits: count(&|r| r.report.status == StepStatus::Deadline),
         fallbacks: RungCounts::of(&safety.rungs),
         inadmissible: safety.inadmissible,
-        max_commanded_violation: safety.worst().0.max(safety.max_input_violation),
+        max_commanded_violation: safety.max_commanded_violation(),
         guard: GuardCounts {
             replaced: count(&|r: &Row| r.guard.replaced),
             clipped: count(&|r: &Row| r.guard.clipped),
@@ -538,6 +663,7 @@ mod tests {
                 admissible: true,
                 guard: Default::default(),
                 transition: None,
+                earlier: [None; 2],
                 fault: None,
                 solve_us: [100.0, 20000.0, 50.0, 10.0][k as usize],
                 plant: None,
@@ -559,6 +685,7 @@ mod tests {
             model: &model,
             tolerance: 1e-3,
             hexapod: None,
+            cueing: None,
         };
         let s = summarize(&trace, &cons, &ctx);
         // the state outside the limits (row 2) is not a command's

@@ -132,6 +132,7 @@ pub fn run_on(
         emulator: plant.as_ref().map(|p| &p.1),
     };
     let trace = crate::simulate(controller, &mut sup, &setup, on_step);
+    let cueing = cfg.cueing();
     let summary = summarize(
         &trace,
         &cons,
@@ -145,6 +146,7 @@ pub fn run_on(
             model: &model,
             tolerance: cfg.supervisor.tolerance,
             hexapod: plant.as_ref().map(|p| &p.0),
+            cueing: Some(&cueing),
         },
     );
     Ok((trace, summary))

@@ -12,7 +12,7 @@
 use crate::Config;
 use mca_cueing::supervisor::{Request, Supervisor, SupervisorState};
 use mca_cueing::Controller;
-use mca_model::{Constraints, Output, PlatformModel, State};
+use mca_model::{Output, PlatformModel, State};
 use mca_scenarios::Reference;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -147,7 +147,7 @@ pub fn soak(
         faults: &faults,
         emulator: None,
     };
-    let mut safety = SafetyStats::new(&Constraints::new(&cfg.model()), cfg.supervisor.tolerance);
+    let mut safety = SafetyStats::of(&cfg.cueing());
     let mut lp = ClosedLoop::new(&setup);
     let (mut faults_seen, mut transitions, mut resets) = ([0u64; 5], 0u64, 0u64);
     let mut states = [0u64; 6];
@@ -158,7 +158,12 @@ pub fn soak(
         if let Some(f) = row.fault {
             faults_seen[f] += 1;
         }
-        transitions += u64::from(row.transition.is_some());
+        transitions += row
+            .earlier
+            .iter()
+            .chain([&row.transition])
+            .filter(|t| t.is_some())
+            .count() as u64;
         states[state_index(row.state)] += 1;
         times.push(row.solve_us);
         // an operator resets a latched fault once the platform rests

@@ -47,15 +47,31 @@ impl Default for ExplicitConfig {
     }
 }
 
+/// The longest explicit horizon a configuration may ask for, steps.
+pub const MAX_HORIZON: i64 = 6;
+
+/// The bytes of the condensed problem of a horizon of `np` steps (4 inputs a step; the Hessian,
+/// the parameter map and the constraint rows of every bound at every step), before any region.
+pub fn condensed_bytes(np: i64) -> f64 {
+    let nz = 4.0 * np as f64;
+    let rows = 2.0 * (nz + 6.0 * np as f64);
+    8.0 * (nz * nz + nz * 12.0 + rows * (nz + 12.0))
+}
+
 impl ExplicitConfig {
     /// Checks every value; the first refusal names its key.
     pub fn validate(&self) -> Result<(), Invalid> {
         check_key!(positive, "explicit": self.ts_s)?;
-        if self.horizon <= 0 {
+        if !(1..=MAX_HORIZON).contains(&self.horizon) {
             return Err(Invalid::new(
                 "explicit.horizon",
                 self.horizon,
-                "must be a positive number of steps",
+                &format!(
+                    "must be between 1 and {MAX_HORIZON} steps: the offline build's regions and \
+                     time grow about fivefold per step (seconds at 4, minutes at 6), and its \
+                     condensed problem alone would take {} at this horizon",
+                    mca_model::config::bytes(condensed_bytes(self.horizon))
+                ),
             ));
         }
         non_negative("explicit.w_y[0]", self.w_y[0])?;

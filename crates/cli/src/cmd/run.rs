@@ -72,6 +72,19 @@ pub fn command(args: &RunArgs) -> CliResult<()> {
             summary.worst_constraint.unwrap_or("?")
         );
     }
+    if summary.steps > 0 && summary.fallbacks.primary == 0 {
+        // a controller whose every command the supervisor replaced is no cueing at all
+        return Err(format!(
+            "{} was never the primary command over the run ({} of {} steps braked, {} on other \
+             fallbacks): its every step failed or was refused; see {}/trace.csv",
+            summary.controller,
+            summary.fallbacks.brake,
+            summary.steps,
+            summary.steps as u64 - summary.fallbacks.brake,
+            args.out.display()
+        )
+        .into());
+    }
     if let Some(e) = summary.emulator.as_ref().filter(|e| e.end_stop_hits > 0) {
         // the legs reached their ends: said, not buried in summary.json
         eprintln!(

@@ -19,6 +19,14 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
     if !(fault_every_s.is_finite() && fault_every_s >= 0.1) {
         return Err(format!("--fault-every {fault_every_s}: must be at least 0.1 s").into());
     }
+    if args.plant != mca_sim::runner::Plant::Model {
+        return Err(format!(
+            "--plant {}: the soak runs on the model plant only (its virtual clock steps the \
+             12-state model); mca run --plant emulator runs one scenario on the legs' servos",
+            args.plant.as_str()
+        )
+        .into());
+    }
     let cfg = load_config(args.config.as_deref())?;
     let mut controller = make_controller(&args.ctl, &cfg)?;
     let duration_s = hours * 3600.0;
@@ -89,11 +97,31 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
             c.unit()
         );
     }
+    if s.counts_legs() {
+        println!(
+            "    {:<22} {:>10.3e} / {:>10.3e} m",
+            "leg stroke", s.max_leg_violation, s.min_leg_margin
+        );
+    }
+    if s.primary_never() {
+        return Err(format!(
+            "{} was never the primary command over the soak: every step fell back",
+            controller.name()
+        )
+        .into());
+    }
     if s.held() {
         println!("  every limit held to the tolerance");
         Ok(())
     } else {
         let (v, c) = s.worst();
+        if s.max_leg_violation > v || s.max_leg_violation.is_nan() {
+            return Err(format!(
+                "a limit was broken: a leg beyond its stroke by {:.3e} m",
+                s.max_leg_violation
+            )
+            .into());
+        }
         Err(format!(
             "a limit was broken: {} by {v:.3e} {} (or a command was not finite or out of bounds)",
             c.name(),

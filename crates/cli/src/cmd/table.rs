@@ -76,7 +76,18 @@ pub fn command(action: &TableAction) -> CliResult<()> {
                 "  largest difference: first input {:.3e}, whole sequence {:.3e}, objective (relative) {:.3e}",
                 r.max_u0_diff, r.max_u_diff, r.max_objective_rel
             );
-            Ok(())
+            let failures = r.failures();
+            if failures.is_empty() {
+                println!("passed");
+                Ok(())
+            } else {
+                Err(format!(
+                    "{} failed its check against the online QP: {}",
+                    file.display(),
+                    failures.join("; ")
+                )
+                .into())
+            }
         }
     }
 }
