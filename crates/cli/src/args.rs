@@ -334,9 +334,10 @@ pub struct EmulatorArgs {
     /// The protocol it speaks.
     #[arg(long, value_enum, default_value_t = mca_rt::machine::Protocol::Moog)]
     pub protocol: mca_rt::machine::Protocol,
-    /// Serve only this host's IP (default: the first that sends a valid command).
-    #[arg(long)]
-    pub host: Option<std::net::IpAddr>,
+    /// The one host it obeys: `IP:PORT` (serve's `output.bind`), or `IP` for the first port of
+    /// that address to send a valid command; every other sender is refused and counted.
+    #[arg(long, default_value = "127.0.0.1")]
+    pub host: String,
     /// A TOML configuration file: `[hexapod]`, `[emulator]`, `[motion_computer]`.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -376,4 +377,8 @@ pub struct ReplayArgs {
     /// A TOML configuration file (the scenario's `[track]`, `[perception]`, `[drive]`).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// A file holding the shared key (hex) that `mca serve`'s `input.key_file` names: the
+    /// generic packets are then sent authenticated (version 2)
+    #[arg(long)]
+    pub key_file: Option<String>,
 }

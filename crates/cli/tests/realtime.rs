@@ -193,6 +193,7 @@ impl Chain {
             &self.dir,
             mca()
                 .args(["emulator", "--listen", &listen, "--protocol", protocol])
+                .args(["--host", &format!("127.0.0.1:{}", self.feedback)])
                 .args(["--duration", "120", "--config"])
                 .arg(&config)
                 .arg("--out")

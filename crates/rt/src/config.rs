@@ -2,7 +2,7 @@
 //! motion system's) and `[motion_computer]` (what `mca emulator` does as a motion computer),
 //! defaulted and checked here.
 
-use std::net::SocketAddr;
+use std::net::{IpAddr, SocketAddr};
 
 use mca_model::config::{in_range, non_negative, positive, Invalid};
 use mca_model::{check_key, section};
@@ -145,6 +145,15 @@ section! {
         pub kind: InputKind,
         /// The address the loop listens on (`IP:PORT`).
         pub listen: String,
+        /// The senders accepted: IP addresses (`192.168.1.20`), addresses with a port
+        /// (`192.168.1.20:5000`) or networks (`192.168.1.0/24`); empty: the loopback host only
+        /// (127.0.0.1 and ::1). A non-loopback `listen` needs it. Packets from anyone else are
+        /// refused and counted.
+        pub from: Vec<String>,
+        /// A file holding the shared key (hex, at least 32 digits) that authenticates every
+        /// generic packet (version 2: an HMAC-SHA256 over the packet); empty: none (version 1,
+        /// plain). BeamNG's packets carry no key: with `kind = "beamng"` it must be empty.
+        pub key_file: String,
         /// A jump in the sequence number beyond this many packets is the sender's restart.
         pub restart_after: i64,
         /// The sender's rate: BeamNG's packets carry no sequence number, so an interval beyond
@@ -164,6 +173,8 @@ impl Default for InputConfig {
         Self {
             kind: InputKind::Generic,
             listen: "127.0.0.1:4444".into(),
+            from: Vec::new(),
+            key_file: String::new(),
             restart_after: 1000,
             rate_hz: 100.0,
             scale_long: 1.0,
@@ -173,10 +184,148 @@ impl Default for InputConfig {
     }
 }
 
+/// A sender `[input] from` accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Sender {
+    /// Any port of this address.
+    Host(IpAddr),
+    /// This address and port.
+    Addr(SocketAddr),
+    /// Any address of this network (address, prefix length).
+    Net(IpAddr, u8),
+}
+
+impl Sender {
+    /// The sender of a `from` entry.
+    pub fn parse(v: &str) -> Option<Self> {
+        if let Ok(a) = v.parse::<SocketAddr>() {
+            return Some(Self::Addr(a));
+        }
+        if let Ok(ip) = v.parse::<IpAddr>() {
+            return Some(Self::Host(ip));
+        }
+        let (ip, len) = v.split_once('/')?;
+        let ip: IpAddr = ip.parse().ok()?;
+        let len: u8 = len.parse().ok()?;
+        let max = if ip.is_ipv4() { 32 } else { 128 };
+        (len <= max).then_some(Self::Net(ip, len))
+    }
+
+    /// Whether a packet from `a` is this sender's.
+    pub fn matches(&self, a: &SocketAddr) -> bool {
+        let ip = canonical(a.ip());
+        match *self {
+            Self::Host(h) => canonical(h) == ip,
+            Self::Addr(s) => canonical(s.ip()) == ip && s.port() == a.port(),
+            Self::Net(n, len) => match (canonical(n), ip) {
+                (IpAddr::V4(n), IpAddr::V4(ip)) => {
+                    let mask = u32::MAX.checked_shl(32 - u32::from(len)).unwrap_or(0);
+                    u32::from(n) & mask == u32::from(ip) & mask
+                }
+                (IpAddr::V6(n), IpAddr::V6(ip)) => {
+                    let mask = u128::MAX.checked_shl(128 - u32::from(len)).unwrap_or(0);
+                    u128::from(n) & mask == u128::from(ip) & mask
+                }
+                _ => false,
+            },
+        }
+    }
+}
+
+/// An IPv4 address written as IPv6 (`::ffff:a.b.c.d`) as the IPv4 address it is.
+fn canonical(ip: IpAddr) -> IpAddr {
+    match ip {
+        IpAddr::V6(v6) => v6.to_ipv4_mapped().map_or(IpAddr::V6(v6), IpAddr::V4),
+        v4 => v4,
+    }
+}
+
+/// The senders of the default (an empty `from`): the loopback host.
+pub const LOOPBACK_SENDERS: [Sender; 2] = [
+    Sender::Host(IpAddr::V4(std::net::Ipv4Addr::LOCALHOST)),
+    Sender::Host(IpAddr::V6(std::net::Ipv6Addr::LOCALHOST)),
+];
+
+/// The shortest shared key, bytes.
+pub const MIN_KEY_BYTES: usize = 16;
+
+/// The shared key of a key file's text (hex digits, whitespace around them ignored).
+pub fn parse_key(text: &str) -> Result<Vec<u8>, String> {
+    let t = text.trim();
+    if t.len() % 2 != 0 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+        return Err("is not a key: an even number of hex digits is expected".into());
+    }
+    let key: Vec<u8> = (0..t.len())
+        .step_by(2)
+        .filter_map(|i| u8::from_str_radix(&t[i..i + 2], 16).ok())
+        .collect();
+    if key.len() < MIN_KEY_BYTES {
+        return Err(format!(
+            "holds {} bytes; a key has at least {MIN_KEY_BYTES} ({} hex digits)",
+            key.len(),
+            2 * MIN_KEY_BYTES
+        ));
+    }
+    Ok(key)
+}
+
+/// The key of a key file.
+pub fn read_key(key: &str, path: &str) -> Result<Vec<u8>, Invalid> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| Invalid::new(key, path, &format!("cannot be read: {e}")))?;
+    parse_key(&text).map_err(|e| Invalid::new(key, path, &e))
+}
+
 impl InputConfig {
+    /// The senders accepted (validated).
+    pub fn senders(&self) -> Result<Vec<Sender>, Invalid> {
+        if self.from.is_empty() {
+            return Ok(LOOPBACK_SENDERS.to_vec());
+        }
+        self.from
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                Sender::parse(v).ok_or_else(|| {
+                    Invalid::new(
+                        &format!("input.from[{i}]"),
+                        v,
+                        "is not an IP address, an address with a port or a network (10.0.0.0/24)",
+                    )
+                })
+            })
+            .collect()
+    }
+
+    /// The shared key, where `key_file` names one (read and checked).
+    pub fn key(&self) -> Result<Option<Vec<u8>>, Invalid> {
+        if self.key_file.is_empty() {
+            return Ok(None);
+        }
+        read_key("input.key_file", &self.key_file).map(Some)
+    }
+
     /// Checks every value; the first refusal names its key.
     pub fn validate(&self) -> Result<(), Invalid> {
-        address("input.listen", &self.listen)?;
+        let listen = address("input.listen", &self.listen)?;
+        self.senders()?;
+        if self.from.is_empty() && !listen.ip().is_loopback() {
+            return Err(Invalid::new(
+                "input.listen",
+                &self.listen,
+                "listens beyond this host: input.from must name the senders it accepts (the \
+                 vehicle simulation's address or network), or anyone on the network could \
+                 drive the platform",
+            ));
+        }
+        if !self.key_file.is_empty() && self.kind == InputKind::Beamng {
+            return Err(Invalid::new(
+                "input.key_file",
+                &self.key_file,
+                "BeamNG's packets carry no key: with kind = \"beamng\" it must be empty (input.from \
+                 names BeamNG's host instead)",
+            ));
+        }
         if !(1..=1 << 30).contains(&self.restart_after) {
             return Err(Invalid::new(
                 "input.restart_after",

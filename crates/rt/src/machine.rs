@@ -1,8 +1,10 @@
 //! `mca emulator`: the [`MotionComputer`] behind a UDP socket, on the wall clock.
 //!
-//! It serves one host: the first IP address that sends it a valid command (or the one given).
-//! Packets from any other address are counted as foreign and ignored; a packet from the host
-//! that is not a valid command latches the invalid-frame fault. Every packet from the host is
+//! It serves one host, by address and port: the one given (`--host IP:PORT`), or the first
+//! port of the given address (`--host IP`, 127.0.0.1 by default) to send it a valid command.
+//! Packets from any other sender, the same address on another port included, are refused,
+//! counted as foreign and reported in `events.csv` (at most once a second), and never latch a
+//! fault; a packet from the host that is not a valid command latches the invalid-frame fault. Every packet from the host is
 //! answered at once with the feedback (Moog response or generic feedback). The servos run at
 //! `[motion_computer] servo_rate_hz` on the wall clock; what the machine executed is written
 //! every 10 ms to `executed.csv`, its state changes to `events.csv`, and its counters to
@@ -57,14 +59,18 @@ pub enum MachineError {
 pub struct MachineSummary {
     /// Wall time run, s.
     pub wall_s: f64,
-    /// The host served (`None`: none came).
+    /// The host served (`IP:PORT`; `IP:*` where its port was never learnt).
     pub host: Option<String>,
     /// Valid commands from the host.
     pub commands: u64,
     /// Invalid packets from the host (each latches the invalid-frame fault).
     pub invalid: u64,
-    /// Packets from other addresses, ignored.
+    /// Packets from other senders, refused.
     pub foreign: u64,
+    /// The first sender refused, where one was.
+    pub first_foreign: Option<String>,
+    /// The largest excess of an executed leg over its stroke, m (0: every leg inside).
+    pub max_leg_excess_m: f64,
     /// Feedback packets sent.
     pub answered: u64,
     /// Commands refused (range or envelope).
@@ -88,6 +94,32 @@ fn out_err(path: &Path) -> impl FnOnce(std::io::Error) -> MachineError + '_ {
     }
 }
 
+/// The one host a machine obeys.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Host {
+    /// This address and port.
+    Addr(SocketAddr),
+    /// The first port of this address to send a valid command.
+    Ip(IpAddr),
+}
+
+impl Host {
+    /// `IP:PORT` or `IP`.
+    pub fn parse(v: &str) -> Option<Self> {
+        v.parse()
+            .map(Self::Addr)
+            .ok()
+            .or_else(|| v.parse().map(Self::Ip).ok())
+    }
+
+    fn name(&self) -> String {
+        match self {
+            Self::Addr(a) => a.to_string(),
+            Self::Ip(ip) => format!("{ip}:*"),
+        }
+    }
+}
+
 /// Where and how the machine runs.
 #[derive(Clone, Debug)]
 pub struct MachineSetup<'a> {
@@ -95,8 +127,8 @@ pub struct MachineSetup<'a> {
     pub listen: SocketAddr,
     /// The protocol it speaks.
     pub protocol: Protocol,
-    /// The host it serves (`None`: the first that sends a valid command).
-    pub host: Option<IpAddr>,
+    /// The host it serves.
+    pub host: Host,
     /// The output folder.
     pub out: &'a Path,
     /// Stop after this long (`None`: until `stop`).
@@ -135,7 +167,7 @@ pub fn run_machine(
         "t,state,faults,cmd_x,cmd_y,cmd_z,cmd_roll,cmd_pitch,cmd_yaw,x,y,z,roll,pitch,yaw,leg1,leg2,leg3,leg4,leg5,leg6"
     )
     .map_err(out_err(&exec_path))?;
-    writeln!(events, "t,from,to,faults").map_err(out_err(&events_path))?;
+    writeln!(events, "t,from,to,faults,cause").map_err(out_err(&events_path))?;
     #[cfg(unix)]
     let fds = {
         use std::os::fd::AsRawFd;
@@ -143,8 +175,13 @@ pub fn run_machine(
     };
     #[cfg(not(unix))]
     let fds = [-1];
-    let mut s = MachineSummary::default();
+    let mut s = MachineSummary {
+        host: Some(host.name()),
+        ..MachineSummary::default()
+    };
     let mut host = host;
+    let mut foreign_told: Option<Instant> = None;
+    let mut last_record_t = f64::NEG_INFINITY;
     let mut faults_seen = 0u32;
     let t0 = Instant::now();
     let mut next_record = t0;
@@ -166,12 +203,33 @@ pub fn run_machine(
         // was late for (descheduled) must not look like the host's silence to the watchdog
         while let Ok((n, from)) = socket.recv_from(&mut buf) {
             let cmd = decode(protocol, &buf[..n]);
-            if host.is_none() && cmd.is_ok() {
-                host = Some(from.ip());
-                s.host = Some(from.ip().to_string());
+            // the host's port is learnt from its first valid command
+            if host == Host::Ip(from.ip()) && cmd.is_ok() {
+                host = Host::Addr(from);
+                s.host = Some(from.to_string());
             }
-            if host != Some(from.ip()) {
+            if host != Host::Addr(from) {
                 s.foreign += 1;
+                s.first_foreign.get_or_insert_with(|| from.to_string());
+                let now = Instant::now();
+                if foreign_told.is_none_or(|t| now - t >= Duration::from_secs(1)) {
+                    foreign_told = Some(now);
+                    let t = t0.elapsed().as_secs_f64();
+                    let p = m.phase().as_str();
+                    let why = format!(
+                        "refused a packet from {from}, not the host ({} so far)",
+                        s.foreign
+                    );
+                    if let Err(e) =
+                        writeln!(events, "{t:.4},{p},{p},{},{why}", fault::names(m.faults()))
+                            .and_then(|_| events.flush())
+                    {
+                        io_err.get_or_insert((events_path.clone(), e));
+                    }
+                    if verbose {
+                        eprintln!("{t:9.3} s  machine    {why}");
+                    }
+                }
                 continue;
             }
             let seq = match cmd {
@@ -212,7 +270,7 @@ pub fn run_machine(
         let p = m.phase().as_str();
         if p != phase {
             let t = t0.elapsed().as_secs_f64();
-            if let Err(e) = writeln!(events, "{t:.4},{phase},{p},{}", fault::names(m.faults()))
+            if let Err(e) = writeln!(events, "{t:.4},{phase},{p},{},", fault::names(m.faults()))
                 .and_then(|_| events.flush())
             {
                 io_err.get_or_insert((events_path.clone(), e));
@@ -225,10 +283,17 @@ pub fn run_machine(
             }
             phase = p;
         }
-        if Instant::now() >= next_record {
-            next_record += Duration::from_millis(10);
+        let now = Instant::now();
+        if now >= next_record {
+            // one row per 10 ms of the machine's clock: a late wake-up skips the rows it missed
+            // (counted engaged time still adds up) rather than repeating one time stamp
+            let mut slots = 0u32;
+            while next_record <= now {
+                next_record += Duration::from_millis(10);
+                slots += 1;
+            }
             if m.phase() == Phase::Engaged {
-                s.engaged_s += 0.01;
+                s.engaged_s += 0.01 * f64::from(slots);
             }
             let fb = m.feedback();
             let c = m.commanded().q;
@@ -237,6 +302,16 @@ pub fn run_machine(
             for leg in l {
                 s.max_stroke_use = s.max_stroke_use.max(hex.stroke_use(leg));
             }
+            let excess = hex.leg_excess(&l);
+            s.max_leg_excess_m = if excess.is_nan() {
+                f64::NAN
+            } else {
+                s.max_leg_excess_m.max(excess)
+            };
+            if m.time() <= last_record_t {
+                continue;
+            }
+            last_record_t = m.time();
             if let Err(e) = writeln!(
                 exec,
                 "{:.3},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",

@@ -24,6 +24,10 @@ pub enum PacketError {
     /// A Moog motion command word that is not one of the protocol's.
     #[error("unknown motion command word {0}")]
     CommandWord(u32),
+    /// An authenticated packet whose tag does not match the key, or a plain one where a key is
+    /// configured (or a keyed one where none is).
+    #[error("not authenticated by the shared key")]
+    Authentication,
 }
 
 impl PacketError {
@@ -34,6 +38,7 @@ impl PacketError {
             Self::Magic => "magic",
             Self::Version(_) => "version",
             Self::CommandWord(_) => "command-word",
+            Self::Authentication => "authentication",
         }
     }
 }
@@ -96,8 +101,70 @@ pub struct VehicleSample {
 /// | 20 | `f32` | specific force, longitudinal (x forward), m/s^2 |
 /// | 24 | `f32` | specific force, lateral (y left), m/s^2 |
 /// | 28 | `f32` | speed, m/s |
+///
+/// Version 2 is the same 32 bytes with version 2, followed by the 32 bytes of HMAC-SHA256 under
+/// the shared key (`[input] key_file`) over those 32 (64 bytes in all); a serve with a key reads
+/// only version 2, one without only version 1.
 pub mod generic_input {
     use super::*;
+    use hmac::{Hmac, Mac};
+
+    /// HMAC-SHA256.
+    pub type Tag = Hmac<sha2::Sha256>;
+
+    /// The version of an authenticated packet.
+    pub const KEYED_VERSION: u16 = 2;
+    /// The length of an authenticated packet, bytes.
+    pub const KEYED_LEN: usize = LEN + 32;
+
+    /// The keyed MAC of a key (any length is accepted by HMAC; the configuration asks at least
+    /// 16 bytes).
+    pub fn keyed(key: &[u8]) -> Tag {
+        // HMAC takes a key of any length: this cannot fail
+        <Tag as Mac>::new_from_slice(key).unwrap_or_else(|_| unreachable!())
+    }
+
+    /// The authenticated packet of a sample.
+    pub fn encode_keyed(s: &VehicleSample, mac: &Tag) -> [u8; KEYED_LEN] {
+        let mut b = [0u8; KEYED_LEN];
+        b[..LEN].copy_from_slice(&encode(s));
+        b[4..6].copy_from_slice(&KEYED_VERSION.to_le_bytes());
+        let mut m = mac.clone();
+        m.update(&b[..LEN]);
+        b[LEN..].copy_from_slice(&m.finalize().into_bytes());
+        b
+    }
+
+    /// The sample of an authenticated packet, checked against the key (in constant time).
+    pub fn decode_keyed(b: &[u8], mac: &Tag) -> Result<VehicleSample, PacketError> {
+        if b.len() == LEN && b[0..4] == MAGIC {
+            // a plain packet where a key is configured
+            return Err(PacketError::Authentication);
+        }
+        expect_len(b, KEYED_LEN)?;
+        if b[0..4] != MAGIC {
+            return Err(PacketError::Magic);
+        }
+        let v = u16_le(b, 4);
+        if v != KEYED_VERSION {
+            return Err(PacketError::Version(v));
+        }
+        let mut m = mac.clone();
+        m.update(&b[..LEN]);
+        m.verify_slice(&b[LEN..])
+            .map_err(|_| PacketError::Authentication)?;
+        Ok(fields(b))
+    }
+
+    fn fields(b: &[u8]) -> VehicleSample {
+        let flags = u16_le(b, 6);
+        VehicleSample {
+            seq: Some(u32_le(b, 8)),
+            time_s: Some(f64_le(b, 12)),
+            f: [f64::from(f32_le(b, 20)), f64::from(f32_le(b, 24))],
+            speed: (flags & 1 == 1).then(|| f64::from(f32_le(b, 28))),
+        }
+    }
 
     /// The magic.
     pub const MAGIC: [u8; 4] = *b"MCAI";
@@ -121,6 +188,10 @@ pub mod generic_input {
 
     /// The sample of a packet.
     pub fn decode(b: &[u8]) -> Result<VehicleSample, PacketError> {
+        if b.len() == KEYED_LEN && b[0..4] == MAGIC {
+            // a keyed packet where no key is configured: it cannot be checked
+            return Err(PacketError::Authentication);
+        }
         expect_len(b, LEN)?;
         if b[0..4] != MAGIC {
             return Err(PacketError::Magic);
@@ -129,13 +200,7 @@ pub mod generic_input {
         if v != GENERIC_VERSION {
             return Err(PacketError::Version(v));
         }
-        let flags = u16_le(b, 6);
-        Ok(VehicleSample {
-            seq: Some(u32_le(b, 8)),
-            time_s: Some(f64_le(b, 12)),
-            f: [f64::from(f32_le(b, 20)), f64::from(f32_le(b, 24))],
-            speed: (flags & 1 == 1).then(|| f64::from(f32_le(b, 28))),
-        })
+        Ok(fields(b))
     }
 }
 

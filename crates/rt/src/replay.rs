@@ -52,14 +52,17 @@ pub fn sample_at(r: &Reference, t: f64) -> [f64; 2] {
 
 /// Streams `r` to `to` at `rate_hz` on absolute deadlines, after `lead_in_s` of zeros (time
 /// negative, so the platform can engage before the drive); stops early when `stop` is set.
+/// With a `key`, the generic packets are the authenticated version 2.
 pub fn replay(
     r: &Reference,
     to: SocketAddr,
     protocol: ReplayProtocol,
     rate_hz: f64,
     lead_in_s: f64,
+    key: Option<&[u8]>,
     stop: &AtomicBool,
 ) -> std::io::Result<ReplayStats> {
+    let mac = key.map(generic_input::keyed);
     let bind: SocketAddr = if to.is_ipv4() {
         "0.0.0.0:0".parse().expect("a literal address")
     } else {
@@ -83,15 +86,18 @@ pub fn replay(
         let t = j as f64 * period - lead_in_s;
         let f = sample_at(r, t);
         let sent = match protocol {
-            ReplayProtocol::Generic => socket.send_to(
-                &generic_input::encode(&VehicleSample {
+            ReplayProtocol::Generic => {
+                let sample = VehicleSample {
                     seq: Some(j as u32),
                     time_s: Some(t),
                     f,
                     speed: None,
-                }),
-                to,
-            ),
+                };
+                match &mac {
+                    Some(mac) => socket.send_to(&generic_input::encode_keyed(&sample, mac), to),
+                    None => socket.send_to(&generic_input::encode(&sample), to),
+                }
+            }
             ReplayProtocol::Beamng => socket.send_to(&beamng::encode(&beamng::level(f, 0.0)), to),
         };
         match sent {

@@ -56,6 +56,11 @@ impl SequenceTracker {
         }
     }
 
+    /// The jump beyond which a packet is the sender's restart.
+    pub fn restart_after(&self) -> u32 {
+        self.restart_after
+    }
+
     /// The verdict on a packet numbered `seq`, counted.
     pub fn accept(&mut self, seq: u32) -> Verdict {
         let Some(last) = self.last else {

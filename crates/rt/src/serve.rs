@@ -54,7 +54,7 @@ use mca_model::{ix, Constraints, Input, Output, PlatformModel, State};
 use serde::Serialize;
 
 use crate::clock::{self, percentile, Woke};
-use crate::config::{InputConfig, InputKind, OutputConfig, OutputKind, ServeConfig};
+use crate::config::{InputConfig, InputKind, OutputConfig, OutputKind, Sender, ServeConfig};
 use crate::motion::{pose_of, Envelope};
 use crate::packet::moog::{self, fault, state, Word};
 use crate::packet::{beamng, generic_input, generic_output, Dofs, PacketError, VehicleSample};
@@ -76,6 +76,9 @@ pub enum ServeError {
         /// Why.
         err: std::io::Error,
     },
+    /// The loop panicked (a defect): the platform was sent park and the summary written.
+    #[error("the real-time loop panicked ({0}): the platform was sent park; see summary.json")]
+    Panicked(String),
     /// The supervisor cannot be made of the configuration.
     #[error("the supervisor's braking law does not bring this configuration's platform to rest")]
     NoSupervisor,
@@ -234,8 +237,11 @@ pub struct EventRow {
     pub to: &'static str,
     /// Why.
     pub cause: &'static str,
-    /// A number that goes with it (the latched faults for the platform).
+    /// A number that goes with it (the latched faults for the platform, a count for a
+    /// refused sender).
     pub value: u32,
+    /// The address it concerns (a refused sender), where one does.
+    pub addr: Option<SocketAddr>,
 }
 
 /// A record on the ring to the logging thread.
@@ -295,7 +301,24 @@ pub struct InputStats {
     pub bad_magic: u64,
     /// Refused: wrong version.
     pub bad_version: u64,
+    /// Refused: from a sender `input.from` does not name.
+    pub refused_sender: u64,
+    /// Refused: not authenticated by the shared key (or plain where a key is configured).
+    pub unauthenticated: u64,
+    /// Refused: from an accepted sender other than the one the stream is taken from, while
+    /// that one is live.
+    pub other_sender: u64,
+    /// Times the stream was taken from a new sender (its first, or after the last one was
+    /// silent for [`SENDER_SILENCE`]).
+    pub sender_changes: u64,
 }
+
+/// How long the sender a stream is taken from must be silent before another accepted sender
+/// (a restarted simulation on a new port, say) takes it over.
+pub const SENDER_SILENCE: Duration = Duration::from_secs(1);
+
+/// The least time between two events of one kind about refused packets.
+const NOTE_EVERY: Duration = Duration::from_secs(1);
 
 /// The output socket's counters.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
@@ -312,6 +335,19 @@ pub struct OutputStats {
     pub invalid: u64,
     /// Packets from another address than the platform's, ignored.
     pub foreign: u64,
+}
+
+/// The supervisor's and the platform's controls while the loop runs (signals set them; an
+/// operator's console would too).
+#[derive(Debug, Default)]
+pub struct Controls {
+    /// Stop: wash out, park, write the summary.
+    pub stop: std::sync::Arc<AtomicBool>,
+    /// Reset a platform-link fault: where the link is in `fault` with the supervisor at rest,
+    /// the loop connects again (the platform's own reset of its latched faults, its engage, and
+    /// the supervisor parked, engaging only on live input as at start). Never into motion by
+    /// itself: only on this request.
+    pub reset_link: std::sync::Arc<AtomicBool>,
 }
 
 /// What `mca serve` writes to `summary.json`.
@@ -341,12 +377,20 @@ pub struct ServeSummary {
     pub rungs: [u64; 5],
     /// Steps whose controller status was not converged or ok.
     pub solver_fallback_status: u64,
-    /// RMSE of the model's specific force against the reference over the engaged ticks,
-    /// `[long, lat]`, m/s^2.
+    /// RMSE of the model's specific force against the guarded reference over the engaged
+    /// ticks where both are finite, `[long, lat]`, m/s^2 (`"NaN"` where there was none).
+    #[serde(serialize_with = "mca_model::json::figures2")]
     pub rmse: [f64; 2],
+    /// The ticks each RMSE averages over.
+    pub rmse_samples: [u64; 2],
     /// The largest violation of a hard limit by the model's state (the commands' effect), in
-    /// the limit's unit.
+    /// the limit's unit; with `nmpc.leg_limits` the legs' excess over their stroke too, m.
+    #[serde(serialize_with = "mca_model::json::figure")]
     pub max_violation: f64,
+    /// The largest excess of a leg of the model's pose over its stroke, m (counted in
+    /// `max_violation` with `nmpc.leg_limits`).
+    #[serde(serialize_with = "mca_model::json::figure")]
+    pub max_leg_excess: f64,
     /// The largest stroke use of a pose sent (1: an end-stop).
     pub max_stroke_use: f64,
     /// The input's counters.
@@ -355,8 +399,14 @@ pub struct ServeSummary {
     pub output: OutputStats,
     /// The link's last state.
     pub link: String,
-    /// Why the link faulted, where it did.
+    /// Why the link faulted, where it did (the last fault).
     pub link_fault: Option<String>,
+    /// Link faults over the run.
+    pub link_faults: u64,
+    /// Link faults reset by the operator.
+    pub link_resets: u64,
+    /// A panic of the loop (a defect), where one happened: the platform was sent park.
+    pub panic: Option<String>,
     /// The platform's last machine state.
     pub platform_state: String,
     /// Every latched fault the platform reported.
@@ -387,6 +437,17 @@ pub struct ServeSetup<'a> {
     pub out: &'a Path,
     /// Print the events and the status line to stderr.
     pub verbose: bool,
+}
+
+/// The message of a panic's payload.
+fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_owned()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "a panic without a message".into()
+    }
 }
 
 fn open(what: &'static str, addr: SocketAddr) -> Result<UdpSocket, ServeError> {
@@ -438,6 +499,12 @@ fn go_realtime(cfg: &ServeConfig) -> String {
 struct InputSide {
     socket: UdpSocket,
     kind: InputKind,
+    senders: Vec<Sender>,
+    mac: Option<generic_input::Tag>,
+    /// The sender the stream is taken from, and its last accepted packet.
+    owner: Option<(SocketAddr, Instant)>,
+    /// When each kind of refusal was last told (refused sender, unauthenticated, other sender).
+    noted: [Option<Instant>; 3],
     scale: [f64; 2],
     tilt_gravity: bool,
     g: f64,
@@ -451,35 +518,62 @@ struct InputSide {
 }
 
 impl InputSide {
-    fn drain(&mut self) {
+    fn drain(&mut self, log: &mut Log) {
         let mut buf = [0u8; 2048];
         loop {
-            let n = match self.socket.recv_from(&mut buf) {
-                Ok((n, _)) => n,
+            let (n, from) = match self.socket.recv_from(&mut buf) {
+                Ok(v) => v,
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return,
                 // ICMP errors and the like: nothing to read
                 Err(_) => return,
             };
             let now = Instant::now();
             self.stats.received += 1;
-            self.take(&buf[..n], now);
+            self.take(&buf[..n], from, now, log);
         }
     }
 
-    fn refuse(&mut self, e: PacketError) {
+    /// Tells the log of a refusal of kind `i`, at most once per [`NOTE_EVERY`].
+    fn note(&mut self, i: usize, cause: &'static str, count: u64, from: SocketAddr, log: &mut Log) {
+        let now = Instant::now();
+        if self.noted[i].is_none_or(|t| now - t >= NOTE_EVERY) {
+            self.noted[i] = Some(now);
+            let n = u32::try_from(count).unwrap_or(u32::MAX);
+            log.event_at(now, "input", "-", "refused", cause, n, Some(from));
+        }
+    }
+
+    fn refuse(&mut self, e: PacketError, from: SocketAddr, log: &mut Log) {
         match e {
             PacketError::Size { .. } => self.stats.bad_size += 1,
             PacketError::Magic => self.stats.bad_magic += 1,
             PacketError::Version(_) | PacketError::CommandWord(_) => self.stats.bad_version += 1,
+            PacketError::Authentication => {
+                self.stats.unauthenticated += 1;
+                let n = self.stats.unauthenticated;
+                self.note(1, "not authenticated by the key", n, from, log);
+            }
         }
     }
 
-    fn take(&mut self, b: &[u8], now: Instant) {
+    fn take(&mut self, b: &[u8], from: SocketAddr, now: Instant, log: &mut Log) {
+        // who may send at all: a stranger's packet is not even decoded
+        if !self.senders.iter().any(|s| s.matches(&from)) {
+            self.stats.refused_sender += 1;
+            let n = self.stats.refused_sender;
+            return self.note(0, "sender not in input.from", n, from, log);
+        }
         let sample = match self.kind {
-            InputKind::Generic => match generic_input::decode(b) {
-                Ok(s) => s,
-                Err(e) => return self.refuse(e),
-            },
+            InputKind::Generic => {
+                let d = match &self.mac {
+                    Some(mac) => generic_input::decode_keyed(b, mac),
+                    None => generic_input::decode(b),
+                };
+                match d {
+                    Ok(s) => s,
+                    Err(e) => return self.refuse(e, from, log),
+                }
+            }
             InputKind::Beamng => match beamng::decode(b) {
                 Ok(p) => {
                     // no sequence number: every packet is new (a packet sent twice and a car
@@ -500,9 +594,33 @@ impl InputSide {
                         speed: Some((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()),
                     }
                 }
-                Err(e) => return self.refuse(e),
+                Err(e) => return self.refuse(e, from, log),
             },
         };
+        // one sender at a time: another accepted one takes the stream over only once the one
+        // it is taken from has been silent for a while (a simulation restarted on a new port)
+        match self.owner {
+            Some((o, _)) if o == from => {}
+            Some((_, last)) if now.saturating_duration_since(last) < SENDER_SILENCE => {
+                self.stats.other_sender += 1;
+                let n = self.stats.other_sender;
+                return self.note(2, "another sender is live", n, from, log);
+            }
+            prev => {
+                self.stats.sender_changes += 1;
+                let cause = if prev.is_some() {
+                    "sender changed"
+                } else {
+                    "first sender"
+                };
+                log.event_at(now, "input", "-", "sender", cause, 0, Some(from));
+                if prev.is_some() {
+                    // a new sender numbers afresh
+                    self.seq = SequenceTracker::new(self.seq.restart_after());
+                    self.last_arrival = None;
+                }
+            }
+        }
         if let Some(seq) = sample.seq {
             match self.seq.accept(seq) {
                 Verdict::New { lost } => self.stats.gaps += u64::from(lost),
@@ -517,6 +635,7 @@ impl InputSide {
             }
             self.stats.restarts = self.seq.restarts;
         }
+        self.owner = Some((from, now));
         self.stats.used += 1;
         if self.fresh {
             self.stats.superseded += 1;
@@ -542,10 +661,14 @@ struct OutputSide {
     last_feedback: Option<Instant>,
     seq: u32,
     stats: OutputStats,
+    /// When a stranger's packet was last told.
+    noted: Option<Instant>,
+    link_faults: u64,
+    link_resets: u64,
 }
 
 impl OutputSide {
-    fn drain(&mut self) -> Option<(u32, u32)> {
+    fn drain(&mut self, log: &mut Log) -> Option<(u32, u32)> {
         let mut buf = [0u8; 2048];
         let mut last = None;
         loop {
@@ -555,6 +678,20 @@ impl OutputSide {
             };
             if from != self.to {
                 self.stats.foreign += 1;
+                let now = Instant::now();
+                if self.noted.is_none_or(|t| now - t >= NOTE_EVERY) {
+                    self.noted = Some(now);
+                    let n = u32::try_from(self.stats.foreign).unwrap_or(u32::MAX);
+                    log.event_at(
+                        now,
+                        "platform",
+                        "-",
+                        "refused",
+                        "a packet from another address than output.to",
+                        n,
+                        Some(from),
+                    );
+                }
                 continue;
             }
             let fb = match self.kind {
@@ -585,8 +722,10 @@ struct LogResult {
     solve: Vec<f64>,
     latency: Vec<f64>,
     engaged: u64,
-    sq: [f64; 2],
+    /// The finite errors of the engaged ticks, per channel.
+    err: [Vec<f64>; 2],
     max_violation: f64,
+    max_leg: f64,
     max_stroke: f64,
     transitions: u64,
     error: Option<ServeError>,
@@ -610,6 +749,7 @@ fn logger(
     done: &AtomicBool,
     cons: Constraints,
     hex: Hexapod,
+    leg_limits: bool,
     status_every: Duration,
     verbose: bool,
 ) -> LogResult {
@@ -620,8 +760,9 @@ fn logger(
         solve: Vec::new(),
         latency: Vec::new(),
         engaged: 0,
-        sq: [0.0; 2],
+        err: [Vec::new(), Vec::new()],
         max_violation: 0.0,
+        max_leg: 0.0,
         max_stroke: 0.0,
         transitions: 0,
         error: None,
@@ -659,12 +800,23 @@ fn logger(
                     if t.supervisor == Some(SupervisorState::Engaged) {
                         r.engaged += 1;
                         for i in 0..2 {
-                            r.sq[i] += (t.f[i] - t.f_ref[i]).powi(2);
+                            if t.f[i].is_finite() && t.f_ref[i].is_finite() {
+                                r.err[i].push(t.f[i] - t.f_ref[i]);
+                            }
                         }
                     }
                     let (v, _) = cons.max_state_violation(&t.x);
-                    if v.is_nan() || v > r.max_violation {
-                        r.max_violation = v;
+                    let legs = hex.state_leg_excess(&t.x);
+                    let counted = if leg_limits { v.max(legs) } else { v };
+                    if v.is_nan() || legs.is_nan() && leg_limits || counted > r.max_violation {
+                        r.max_violation = if v.is_nan() || legs.is_nan() {
+                            f64::NAN
+                        } else {
+                            counted
+                        };
+                    }
+                    if legs.is_nan() || legs > r.max_leg {
+                        r.max_leg = legs;
                     }
                     let x = &t.x;
                     note(writeln!(
@@ -706,15 +858,19 @@ fn logger(
                     if e.what == "supervisor" {
                         r.transitions += 1;
                     }
-                    let value = if e.what == "platform" {
+                    let value = if e.what == "platform" && e.addr.is_none() {
                         fault::names(e.value)
                     } else {
                         e.value.to_string()
                     };
+                    let cause = match e.addr {
+                        Some(a) => format!("{} ({a})", e.cause),
+                        None => e.cause.to_owned(),
+                    };
                     note(writeln!(
                         files.events,
                         "{:.4},{},{},{},{},{}",
-                        e.t, e.what, e.from, e.to, e.cause, value
+                        e.t, e.what, e.from, e.to, cause, value
                     ));
                     note(files.events.flush());
                     if verbose {
@@ -725,8 +881,8 @@ fn logger(
                             String::new()
                         };
                         eprintln!(
-                            "{clear}{:9.3} s  {:<10} {} -> {} ({}){extra}",
-                            e.t, e.what, e.from, e.to, e.cause
+                            "{clear}{:9.3} s  {:<10} {} -> {} ({cause}){extra}",
+                            e.t, e.what, e.from, e.to
                         );
                     }
                 }
@@ -790,7 +946,6 @@ impl Log {
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn event(
         &mut self,
         now: Instant,
@@ -800,6 +955,20 @@ impl Log {
         cause: &'static str,
         value: u32,
     ) {
+        self.event_at(now, what, from, to, cause, value, None);
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn event_at(
+        &mut self,
+        now: Instant,
+        what: &'static str,
+        from: &'static str,
+        to: &'static str,
+        cause: &'static str,
+        value: u32,
+        addr: Option<SocketAddr>,
+    ) {
         let t = now.saturating_duration_since(self.t0).as_secs_f64();
         self.push(Record::Event(EventRow {
             t,
@@ -808,6 +977,7 @@ impl Log {
             to,
             cause,
             value,
+            addr,
         }));
     }
 }
@@ -824,17 +994,22 @@ fn set_link(out: &mut OutputSide, log: &mut Log, to: Link, cause: &'static str, 
         cause,
         out.faults,
     );
+    if to == Link::Fault {
+        out.link_faults += 1;
+    }
     out.link = to;
     out.link_since = now;
 }
 
-/// Runs the loop until `stop` is set (or `[serve] duration_s` passes), then washes out, parks
-/// and writes the summary; returns it.
+/// Runs the loop until `controls.stop` is set (or `[serve] duration_s` passes), then washes
+/// out, parks and writes the summary; returns it. A panic of the loop (a defect) sends the
+/// platform park, writes the summary and returns [`ServeError::Panicked`] within a second.
 pub fn serve(
     setup: &ServeSetup,
     controller: &mut dyn Controller,
-    stop: &AtomicBool,
+    controls: &Controls,
 ) -> Result<ServeSummary, ServeError> {
+    let stop: &AtomicBool = &controls.stop;
     let cfg = setup.cueing;
     let sc = setup.serve;
     sc.validate()?;
@@ -850,6 +1025,10 @@ pub fn serve(
     let mut input = InputSide {
         socket: open("input", setup.input.listen_addr()?)?,
         kind: setup.input.kind,
+        senders: setup.input.senders()?,
+        mac: setup.input.key()?.map(|k| generic_input::keyed(&k)),
+        owner: None,
+        noted: [None; 3],
         scale: [setup.input.scale_long, setup.input.scale_lat],
         tilt_gravity: setup.input.tilt_gravity,
         g: cfg.model.platform.gravity_mps2,
@@ -873,6 +1052,9 @@ pub fn serve(
         last_feedback: None,
         seq: 0,
         stats: OutputStats::default(),
+        noted: None,
+        link_faults: 0,
+        link_resets: 0,
     };
     std::fs::create_dir_all(setup.out).map_err(|err| ServeError::Output {
         path: setup.out.to_path_buf(),
@@ -899,8 +1081,18 @@ pub fn serve(
     let reengage_on_request = cfg.supervisor.reengage_s <= 0.0;
 
     let result = std::thread::scope(|scope| {
-        let log_thread =
-            scope.spawn(|| logger(rx, files, &done, cons, hex.clone(), status_every, verbose));
+        let log_thread = scope.spawn(|| {
+            logger(
+                rx,
+                files,
+                &done,
+                cons,
+                hex.clone(),
+                cfg.nmpc.leg_limits,
+                status_every,
+                verbose,
+            )
+        });
         // after the logging thread is made: it must not inherit the real-time policy
         let realtime = go_realtime(sc);
         if setup.verbose && sc.realtime && !realtime.starts_with("on") {
@@ -930,305 +1122,376 @@ pub fn serve(
         let at = |k: u64, period: Duration| {
             t0 + period.saturating_mul(u32::try_from(k).unwrap_or(u32::MAX))
         };
+        let mut panicked: Option<String> = None;
+        let mut silent_told = t0;
         loop {
-            let deadline = next_tick.min(next_send);
-            // wait, reading every packet as it arrives
-            loop {
-                match clock::wait(deadline, spin, &fds) {
-                    Woke::Deadline => break,
-                    Woke::Readable => {
-                        input.drain();
-                        output.drain();
+            // every pass of the loop under catch_unwind: a defect that panics must still leave
+            // the platform parked and the summary written (the logging thread ends with it)
+            let pass = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| -> bool {
+                let deadline = next_tick.min(next_send);
+                // wait, reading every packet as it arrives
+                loop {
+                    match clock::wait(deadline, spin, &fds) {
+                        Woke::Deadline => break,
+                        Woke::Readable => {
+                            input.drain(&mut log);
+                            output.drain(&mut log);
+                        }
                     }
                 }
-            }
-            input.drain();
-            let prev_platform = output.platform;
-            if output.drain().is_some() && output.platform != prev_platform {
-                log.event(
-                    Instant::now(),
-                    "platform",
-                    state::name(prev_platform),
-                    state::name(output.platform),
-                    "feedback",
-                    output.faults,
-                );
-            }
-            let now = Instant::now();
-
-            // the link's state machine on the platform's last answer
-            let (pstate, pfaults) = (output.platform, output.faults);
-            let heard = output.last_feedback.is_some();
-            let silent = output
-                .last_feedback
-                .is_some_and(|t| now.saturating_duration_since(t) > fb_timeout);
-            match output.link {
-                Link::Connecting if heard => {
-                    if pfaults != 0 || state::is_fault(pstate) {
-                        set_link(&mut output, &mut log, Link::Resetting, "latched fault", now);
-                    } else if pstate == state::ENGAGED || pstate == state::IDLE {
-                        set_link(&mut output, &mut log, Link::Engaging, "answered", now);
-                    }
-                }
-                Link::Resetting | Link::Engaging | Link::Engaged | Link::Parking if silent => {
-                    output.link_fault = Some("platform silent");
-                    set_link(&mut output, &mut log, Link::Fault, "platform silent", now);
-                }
-                Link::Resetting if pstate == state::IDLE && pfaults == 0 => {
-                    set_link(&mut output, &mut log, Link::Engaging, "reset", now);
-                }
-                Link::Engaging if pfaults != 0 || state::is_fault(pstate) => {
-                    output.link_fault = Some("platform fault");
-                    set_link(&mut output, &mut log, Link::Fault, "platform fault", now);
-                }
-                Link::Engaging if pstate == state::ENGAGED => {
-                    set_link(
-                        &mut output,
-                        &mut log,
-                        Link::Engaged,
-                        "platform engaged",
-                        now,
+                input.drain(&mut log);
+                let prev_platform = output.platform;
+                if output.drain(&mut log).is_some() && output.platform != prev_platform {
+                    log.event(
+                        Instant::now(),
+                        "platform",
+                        state::name(prev_platform),
+                        state::name(output.platform),
+                        "feedback",
+                        output.faults,
                     );
-                    if !sup_active {
-                        sup.park();
-                        sup_active = true;
+                }
+                let now = Instant::now();
+
+                // the link's state machine on the platform's last answer
+                let (pstate, pfaults) = (output.platform, output.faults);
+                let heard = output.last_feedback.is_some();
+                let silent = output
+                    .last_feedback
+                    .is_some_and(|t| now.saturating_duration_since(t) > fb_timeout);
+                // the operator's reset of a link fault, once the supervisor is at rest: connect
+                // again as at start (the platform resets its faults and engages; the supervisor
+                // waits parked for live input)
+                if controls.reset_link.swap(false, Ordering::Relaxed) {
+                    let at_rest = !sup_active
+                        || matches!(sup.state(), SupervisorState::Parked | SupervisorState::Idle);
+                    if output.link == Link::Fault && at_rest && shutting.is_none() {
+                        output.link_resets += 1;
+                        sup_active = false;
+                        x = State::zeros();
+                        x_next = State::zeros();
+                        silent_told = now;
+                        set_link(
+                            &mut output,
+                            &mut log,
+                            Link::Connecting,
+                            "operator reset",
+                            now,
+                        );
+                    } else {
                         log.event(
                             now,
-                            "supervisor",
-                            "inactive",
-                            "parked",
-                            "platform engaged",
+                            "link",
+                            output.link.as_str(),
+                            output.link.as_str(),
+                            "reset refused: no link fault at rest",
                             0,
                         );
                     }
                 }
-                Link::Engaging if now - output.link_since > engage_timeout => {
-                    output.link_fault = Some("engage timeout");
-                    set_link(&mut output, &mut log, Link::Fault, "engage timeout", now);
+                // no answer while connecting: said, again every engage_timeout_s
+                if output.link == Link::Connecting
+                    && output
+                        .last_feedback
+                        .is_none_or(|t| now.saturating_duration_since(t) > fb_timeout)
+                    && now.saturating_duration_since(silent_told) >= engage_timeout
+                {
+                    silent_told = now;
+                    log.event(
+                    now,
+                    "platform",
+                    "-",
+                    "silent",
+                    "no answer from output.to: is it on, and does it accept this host's address and port?",
+                    0,
+                );
                 }
-                Link::Engaged if pfaults != 0 || pstate != state::ENGAGED => {
-                    output.link_fault = Some("platform fault");
-                    set_link(&mut output, &mut log, Link::Fault, "platform fault", now);
-                }
-                Link::Parking if pstate == state::IDLE || state::is_fault(pstate) => {
-                    set_link(&mut output, &mut log, Link::Done, "platform parked", now);
-                }
-                Link::Parking if now - output.link_since > shutdown_timeout => {
-                    set_link(&mut output, &mut log, Link::Done, "park timeout", now);
-                }
-                _ => {}
-            }
-
-            // shutdown
-            if shutting.is_none()
-                && (stop.load(Ordering::Relaxed) || duration.is_some_and(|d| now - t0 >= d))
-            {
-                shutting = Some(now);
-                log.event(now, "serve", "running", "stopping", "shutdown", 0);
-            }
-            let sup_at_rest = !sup_active
-                || matches!(sup.state(), SupervisorState::Parked | SupervisorState::Idle);
-            if let Some(s) = shutting {
-                let late = now - s > shutdown_timeout;
                 match output.link {
-                    Link::Connecting | Link::Resetting => {
-                        set_link(&mut output, &mut log, Link::Done, "shutdown", now)
+                    Link::Connecting if heard && !silent => {
+                        if pfaults != 0 || state::is_fault(pstate) {
+                            set_link(&mut output, &mut log, Link::Resetting, "latched fault", now);
+                        } else if pstate == state::ENGAGED || pstate == state::IDLE {
+                            set_link(&mut output, &mut log, Link::Engaging, "answered", now);
+                        }
                     }
-                    Link::Engaging => {
-                        set_link(&mut output, &mut log, Link::Parking, "shutdown", now)
+                    Link::Resetting | Link::Engaging | Link::Engaged | Link::Parking if silent => {
+                        output.link_fault = Some("platform silent");
+                        set_link(&mut output, &mut log, Link::Fault, "platform silent", now);
                     }
-                    Link::Engaged if sup_at_rest || late => {
-                        set_link(&mut output, &mut log, Link::Parking, "washed out", now)
+                    Link::Resetting if pstate == state::IDLE && pfaults == 0 => {
+                        set_link(&mut output, &mut log, Link::Engaging, "reset", now);
                     }
-                    Link::Fault if sup_at_rest || late => {
-                        set_link(&mut output, &mut log, Link::Done, "shutdown", now)
+                    Link::Engaging if pfaults != 0 || state::is_fault(pstate) => {
+                        output.link_fault = Some("platform fault");
+                        set_link(&mut output, &mut log, Link::Fault, "platform fault", now);
+                    }
+                    Link::Engaging if pstate == state::ENGAGED => {
+                        set_link(
+                            &mut output,
+                            &mut log,
+                            Link::Engaged,
+                            "platform engaged",
+                            now,
+                        );
+                        if !sup_active {
+                            sup.park();
+                            sup_active = true;
+                            sup_engaged_once = false;
+                            log.event(
+                                now,
+                                "supervisor",
+                                "inactive",
+                                "parked",
+                                "platform engaged",
+                                0,
+                            );
+                        }
+                    }
+                    Link::Engaging if now - output.link_since > engage_timeout => {
+                        output.link_fault = Some("engage timeout");
+                        set_link(&mut output, &mut log, Link::Fault, "engage timeout", now);
+                    }
+                    Link::Engaged if pfaults != 0 || pstate != state::ENGAGED => {
+                        output.link_fault = Some("platform fault");
+                        set_link(&mut output, &mut log, Link::Fault, "platform fault", now);
+                    }
+                    Link::Parking if pstate == state::IDLE || state::is_fault(pstate) => {
+                        set_link(&mut output, &mut log, Link::Done, "platform parked", now);
+                    }
+                    Link::Parking if now - output.link_since > shutdown_timeout => {
+                        set_link(&mut output, &mut log, Link::Done, "park timeout", now);
                     }
                     _ => {}
                 }
-            }
 
-            let tick_due = now >= next_tick;
-            if tick_due {
-                // the cueing tick
-                let new = std::mem::take(&mut input.fresh);
-                let fresh = input
-                    .sample
-                    .is_some_and(|(_, arrival)| now.saturating_duration_since(arrival) <= live);
-                let (r, sample_t) = match input.sample {
-                    Some((s, arrival)) => {
-                        if new {
-                            sample_arrival = Some(arrival);
+                // shutdown
+                if shutting.is_none()
+                    && (stop.load(Ordering::Relaxed) || duration.is_some_and(|d| now - t0 >= d))
+                {
+                    shutting = Some(now);
+                    log.event(now, "serve", "running", "stopping", "shutdown", 0);
+                }
+                let sup_at_rest = !sup_active
+                    || matches!(sup.state(), SupervisorState::Parked | SupervisorState::Idle);
+                if let Some(s) = shutting {
+                    let late = now - s > shutdown_timeout;
+                    match output.link {
+                        Link::Connecting | Link::Resetting => {
+                            set_link(&mut output, &mut log, Link::Done, "shutdown", now)
                         }
-                        (Output::new(s.f[0], s.f[1]), s.time_s.unwrap_or(f64::NAN))
+                        Link::Engaging => {
+                            set_link(&mut output, &mut log, Link::Parking, "shutdown", now)
+                        }
+                        Link::Engaged if sup_at_rest || late => {
+                            set_link(&mut output, &mut log, Link::Parking, "washed out", now)
+                        }
+                        Link::Fault if sup_at_rest || late => {
+                            set_link(&mut output, &mut log, Link::Done, "shutdown", now)
+                        }
+                        _ => {}
                     }
-                    None => (Output::zeros(), f64::NAN),
-                };
-                x = x_next;
-                let mut report_status = StepStatus::Ok;
-                let mut rung = Rung::Brake;
-                let clock = Instant::now();
-                if sup_active {
-                    let wash = shutting.is_some() || output.link == Link::Fault;
-                    let request = if wash {
-                        Request::Washout
-                    } else if reengage_on_request
-                        && !sup_engaged_once
-                        && fresh
-                        && sup.state() == SupervisorState::Parked
-                    {
-                        Request::Engage
-                    } else {
-                        Request::None
+                }
+
+                let tick_due = now >= next_tick;
+                if tick_due {
+                    // the cueing tick
+                    let new = std::mem::take(&mut input.fresh);
+                    let fresh = input
+                        .sample
+                        .is_some_and(|(_, arrival)| now.saturating_duration_since(arrival) <= live);
+                    let (r, sample_t) = match input.sample {
+                        Some((s, arrival)) => {
+                            if new {
+                                sample_arrival = Some(arrival);
+                            }
+                            (Output::new(s.f[0], s.f[1]), s.time_s.unwrap_or(f64::NAN))
+                        }
+                        None => (Output::zeros(), f64::NAN),
                     };
-                    let window = [r];
-                    let before = sup.state();
-                    // while it must wash out, the input counts as stale: a parked supervisor
-                    // must not engage again on it
-                    let fresh_in = fresh && !wash;
-                    let (rep, srep) = sup.step(controller, &x, &window, fresh_in, request, &mut u);
-                    report_status = rep.status;
-                    rung = srep.rung;
-                    if let Some(tr) = srep.transition {
-                        log.event(
-                            now,
-                            "supervisor",
-                            tr.from.as_str(),
-                            tr.to.as_str(),
-                            tr.cause.as_str(),
-                            0,
-                        );
-                    }
-                    if before != SupervisorState::Engaged && srep.state == SupervisorState::Engaged
-                    {
-                        sup_engaged_once = true;
-                    }
-                    if matches!(
-                        srep.state,
-                        SupervisorState::Engaging | SupervisorState::Engaged
-                    ) {
-                        rungs[rung.index()] += 1;
-                        if rung != Rung::Primary {
-                            fallbacks += 1;
+                    x = x_next;
+                    let mut report_status = StepStatus::Ok;
+                    let mut guarded = r;
+                    let mut rung = Rung::Brake;
+                    let clock = Instant::now();
+                    if sup_active {
+                        let wash = shutting.is_some() || output.link == Link::Fault;
+                        let request = if wash {
+                            Request::Washout
+                        } else if reengage_on_request
+                            && !sup_engaged_once
+                            && fresh
+                            && sup.state() == SupervisorState::Parked
+                        {
+                            Request::Engage
+                        } else {
+                            Request::None
+                        };
+                        let window = [r];
+                        let before = sup.state();
+                        // while it must wash out, the input counts as stale: a parked supervisor
+                        // must not engage again on it
+                        let fresh_in = fresh && !wash;
+                        let (rep, srep) =
+                            sup.step(controller, &x, &window, fresh_in, request, &mut u);
+                        report_status = rep.status;
+                        rung = srep.rung;
+                        guarded = srep.reference;
+                        for tr in srep.earlier.into_iter().chain([srep.transition]).flatten() {
+                            log.event(
+                                now,
+                                "supervisor",
+                                tr.from.as_str(),
+                                tr.to.as_str(),
+                                tr.cause.as_str(),
+                                0,
+                            );
                         }
-                        if !matches!(rep.status, StepStatus::Ok | StepStatus::Converged) {
-                            bad_status += 1;
+                        if before != SupervisorState::Engaged
+                            && srep.state == SupervisorState::Engaged
+                        {
+                            sup_engaged_once = true;
+                        }
+                        if matches!(
+                            srep.state,
+                            SupervisorState::Engaging | SupervisorState::Engaged
+                        ) {
+                            rungs[rung.index()] += 1;
+                            if rung != Rung::Primary {
+                                fallbacks += 1;
+                            }
+                            if !matches!(rep.status, StepStatus::Ok | StepStatus::Converged) {
+                                bad_status += 1;
+                            }
+                        }
+                        x_next = model.step(&x, &u);
+                    } else {
+                        u = Input::zeros();
+                        x_next = x;
+                    }
+                    let solve_us = clock.elapsed().as_secs_f64() * 1e6;
+                    t_tick = now;
+                    let row = TickRow {
+                        t: since(next_tick),
+                        lateness_us: (now - next_tick).as_secs_f64() * 1e6,
+                        solve_us,
+                        sample_t,
+                        new,
+                        fresh,
+                        f_ref: guarded,
+                        f: model.output(&x),
+                        x,
+                        u,
+                        supervisor: sup_active.then(|| sup.state()),
+                        rung,
+                        status: report_status,
+                        link: output.link,
+                        platform: output.platform,
+                        faults: output.faults,
+                        gaps: input.stats.gaps,
+                        misses,
+                        fallbacks,
+                        invalid: input.stats.bad_size
+                            + input.stats.bad_magic
+                            + input.stats.bad_version
+                            + output.stats.invalid,
+                    };
+                    log.push(Record::Tick(row));
+                    k_tick += 1;
+                    next_tick = at(k_tick + 1, tick);
+                    let after = Instant::now();
+                    if after > next_tick {
+                        misses += 1;
+                        while next_tick <= after {
+                            overruns += 1;
+                            k_tick += 1;
+                            next_tick = at(k_tick + 1, tick);
                         }
                     }
-                    x_next = model.step(&x, &u);
-                } else {
-                    u = Input::zeros();
-                    x_next = x;
-                }
-                let solve_us = clock.elapsed().as_secs_f64() * 1e6;
-                t_tick = now;
-                let row = TickRow {
-                    t: since(next_tick),
-                    lateness_us: (now - next_tick).as_secs_f64() * 1e6,
-                    solve_us,
-                    sample_t,
-                    new,
-                    fresh,
-                    f_ref: r,
-                    f: model.output(&x),
-                    x,
-                    u,
-                    supervisor: sup_active.then(|| sup.state()),
-                    rung,
-                    status: report_status,
-                    link: output.link,
-                    platform: output.platform,
-                    faults: output.faults,
-                    gaps: input.stats.gaps,
-                    misses,
-                    fallbacks,
-                    invalid: input.stats.bad_size
-                        + input.stats.bad_magic
-                        + input.stats.bad_version
-                        + output.stats.invalid,
-                };
-                log.push(Record::Tick(row));
-                k_tick += 1;
-                next_tick = at(k_tick + 1, tick);
-                let after = Instant::now();
-                if after > next_tick {
-                    misses += 1;
-                    while next_tick <= after {
-                        overruns += 1;
-                        k_tick += 1;
-                        next_tick = at(k_tick + 1, tick);
+                    if output.link == Link::Done {
+                        return true;
                     }
                 }
-                if output.link == Link::Done {
-                    break;
-                }
-            }
-            let now = Instant::now();
-            if now >= next_send {
-                // the send tick: the pose between the last tick's state and the next one
-                let frac = ((now - t_tick).as_secs_f64() / ts).clamp(0.0, 1.0);
-                let engaged = output.link == Link::Engaged && sup_active;
-                let word = match output.link {
-                    Link::Connecting => Word::DofMode,
-                    Link::Resetting => Word::Reset,
-                    Link::Engaging => Word::Engage,
-                    Link::Engaged => Word::NewPosition,
-                    Link::Parking | Link::Fault | Link::Done => Word::Park,
-                };
-                let wanted = if engaged {
-                    let a = dofs_of_state(&x);
-                    let b = dofs_of_state(&x_next);
-                    Dofs {
-                        q: std::array::from_fn(|i| a.q[i] + (b.q[i] - a.q[i]) * frac),
+                let now = Instant::now();
+                if now >= next_send {
+                    // the send tick: the pose between the last tick's state and the next one
+                    let frac = ((now - t_tick).as_secs_f64() / ts).clamp(0.0, 1.0);
+                    let engaged = output.link == Link::Engaged && sup_active;
+                    let word = match output.link {
+                        Link::Connecting => Word::DofMode,
+                        Link::Resetting => Word::Reset,
+                        Link::Engaging => Word::Engage,
+                        Link::Engaged => Word::NewPosition,
+                        Link::Parking | Link::Fault | Link::Done => Word::Park,
+                    };
+                    let wanted = if engaged {
+                        let a = dofs_of_state(&x);
+                        let b = dofs_of_state(&x_next);
+                        Dofs {
+                            q: std::array::from_fn(|i| a.q[i] + (b.q[i] - a.q[i]) * frac),
+                        }
+                    } else {
+                        Dofs::default()
+                    };
+                    let (dofs, clamped) = envelope.pull_inside(&wanted);
+                    let legs = hex.legs(&pose_of(&hex, &dofs));
+                    if clamped {
+                        output.stats.clamped += 1;
                     }
-                } else {
-                    Dofs::default()
-                };
-                let (dofs, clamped) = envelope.pull_inside(&wanted);
-                let legs = hex.legs(&pose_of(&hex, &dofs));
-                if clamped {
-                    output.stats.clamped += 1;
-                }
-                output.seq = output.seq.wrapping_add(1);
-                let sent = match output.kind {
-                    OutputKind::Moog => output
-                        .socket
-                        .send_to(&moog::encode_command(&moog::Command { word, dofs }), to),
-                    OutputKind::Generic => output.socket.send_to(
-                        &generic_output::encode_pose(&generic_output::PosePacket {
-                            word,
-                            seq: output.seq,
-                            supervisor: supervisor_code(sup_active.then(|| sup.state())),
-                            time_s: since(now),
-                            dofs,
-                            legs,
-                        }),
-                        to,
-                    ),
-                };
-                match sent {
-                    Ok(_) => output.stats.sent += 1,
-                    Err(_) => output.stats.send_errors += 1,
-                }
-                // the first send after a tick that took a new sample answers that sample
-                let latency_us = match sample_arrival.take() {
-                    Some(a) if engaged => (now - a).as_secs_f64() * 1e6,
-                    _ => f64::NAN,
-                };
-                log.push(Record::Send(SendRow {
-                    t: since(next_send),
-                    lateness_us: (now - next_send).as_secs_f64() * 1e6,
-                    word,
-                    dofs,
-                    legs,
-                    clamped,
-                    latency_us,
-                }));
-                k_send += 1;
-                next_send = at(k_send, send_period);
-                let after = Instant::now();
-                while next_send <= after {
+                    output.seq = output.seq.wrapping_add(1);
+                    let sent = match output.kind {
+                        OutputKind::Moog => output
+                            .socket
+                            .send_to(&moog::encode_command(&moog::Command { word, dofs }), to),
+                        OutputKind::Generic => output.socket.send_to(
+                            &generic_output::encode_pose(&generic_output::PosePacket {
+                                word,
+                                seq: output.seq,
+                                supervisor: supervisor_code(sup_active.then(|| sup.state())),
+                                time_s: since(now),
+                                dofs,
+                                legs,
+                            }),
+                            to,
+                        ),
+                    };
+                    match sent {
+                        Ok(_) => output.stats.sent += 1,
+                        Err(_) => output.stats.send_errors += 1,
+                    }
+                    // the first send after a tick that took a new sample answers that sample
+                    let latency_us = match sample_arrival.take() {
+                        Some(a) if engaged => (now - a).as_secs_f64() * 1e6,
+                        _ => f64::NAN,
+                    };
+                    log.push(Record::Send(SendRow {
+                        t: since(next_send),
+                        lateness_us: (now - next_send).as_secs_f64() * 1e6,
+                        word,
+                        dofs,
+                        legs,
+                        clamped,
+                        latency_us,
+                    }));
                     k_send += 1;
                     next_send = at(k_send, send_period);
+                    let after = Instant::now();
+                    while next_send <= after {
+                        k_send += 1;
+                        next_send = at(k_send, send_period);
+                    }
+                }
+                false
+            }));
+            match pass {
+                Ok(false) => {}
+                Ok(true) => break,
+                Err(p) => {
+                    let msg = panic_message(p.as_ref());
+                    log.event(Instant::now(), "serve", "running", "panicked", "panic", 0);
+                    park_after_panic(&mut output, send_period);
+                    output.link = Link::Done;
+                    panicked = Some(msg);
+                    break;
                 }
             }
         }
@@ -1236,6 +1499,7 @@ pub fn serve(
         done.store(true, Ordering::Release);
         (
             log_thread.join(),
+            panicked,
             realtime,
             wall,
             k_tick,
@@ -1246,7 +1510,8 @@ pub fn serve(
             log.dropped,
         )
     });
-    let (log, realtime, wall, ticks, misses, overruns, rungs, bad_status, dropped) = result;
+    let (log, panicked, realtime, wall, ticks, misses, overruns, rungs, bad_status, dropped) =
+        result;
     let mut log = match log {
         Ok(l) => l,
         Err(_) => {
@@ -1259,7 +1524,6 @@ pub fn serve(
     if let Some(e) = log.error.take() {
         return Err(e);
     }
-    let n = log.engaged.max(1) as f64;
     let summary = ServeSummary {
         ts_s: ts,
         ticks,
@@ -1273,13 +1537,18 @@ pub fn serve(
         overruns,
         rungs,
         solver_fallback_status: bad_status,
-        rmse: [(log.sq[0] / n).sqrt(), (log.sq[1] / n).sqrt()],
+        rmse: [rms(&log.err[0]), rms(&log.err[1])],
+        rmse_samples: [log.err[0].len() as u64, log.err[1].len() as u64],
         max_violation: log.max_violation,
+        max_leg_excess: log.max_leg,
         max_stroke_use: log.max_stroke,
         input: input.stats,
         output: output.stats,
         link: output.link.as_str().into(),
         link_fault: output.link_fault.map(Into::into),
+        link_faults: output.link_faults,
+        link_resets: output.link_resets,
+        panic: panicked.clone(),
         platform_state: state::name(output.platform).into(),
         platform_faults: fault::names(output.faults_seen),
         transitions: log.transitions,
@@ -1290,5 +1559,74 @@ pub fn serve(
     let path = setup.out.join("summary.json");
     let json = serde_json::to_string_pretty(&summary).unwrap_or_default();
     std::fs::write(&path, json + "\n").map_err(|err| ServeError::Output { path, err })?;
-    Ok(summary)
+    match panicked {
+        Some(msg) => Err(ServeError::Panicked(msg)),
+        None => Ok(summary),
+    }
+}
+
+/// The root mean square of the errors `e` (NaN where there are none), scaled by the largest so
+/// that huge errors do not overflow.
+fn rms(e: &[f64]) -> f64 {
+    if e.is_empty() {
+        return f64::NAN;
+    }
+    let m = e.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return m;
+    }
+    let s: f64 = e.iter().map(|v| (v / m) * (v / m)).sum();
+    m * (s / e.len() as f64).sqrt()
+}
+
+/// After a panic: park sent to the platform at the send rate until it answers parking, idle or a
+/// fault, for at most a second (the motion computer's own park then brings it down smoothly).
+fn park_after_panic(output: &mut OutputSide, send_period: Duration) {
+    let t0 = Instant::now();
+    let mut sent = 0u32;
+    while t0.elapsed() < Duration::from_secs(1) {
+        output.seq = output.seq.wrapping_add(1);
+        let sent_ok = match output.kind {
+            OutputKind::Moog => output.socket.send_to(
+                &moog::encode_command(&moog::Command {
+                    word: Word::Park,
+                    dofs: Dofs::default(),
+                }),
+                output.to,
+            ),
+            OutputKind::Generic => output.socket.send_to(
+                &generic_output::encode_pose(&generic_output::PosePacket {
+                    word: Word::Park,
+                    seq: output.seq,
+                    supervisor: supervisor_code(Some(SupervisorState::Fault)),
+                    time_s: 0.0,
+                    dofs: Dofs::default(),
+                    legs: [0.0; 6],
+                }),
+                output.to,
+            ),
+        };
+        if sent_ok.is_ok() {
+            output.stats.sent += 1;
+        }
+        sent += 1;
+        std::thread::sleep(send_period);
+        let mut buf = [0u8; 2048];
+        while let Ok((n, from)) = output.socket.recv_from(&mut buf) {
+            if from != output.to {
+                continue;
+            }
+            let st = match output.kind {
+                OutputKind::Moog => moog::decode_response(&buf[..n]).map(|r| r.state),
+                OutputKind::Generic => generic_output::decode_feedback(&buf[..n]).map(|f| f.state),
+            };
+            if let Ok(st) = st {
+                output.platform = st;
+            }
+        }
+        let p = output.platform;
+        if sent >= 3 && (p == state::PARKING || p == state::IDLE || state::is_fault(p)) {
+            return;
+        }
+    }
 }

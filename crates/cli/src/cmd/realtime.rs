@@ -7,21 +7,37 @@ use std::time::Duration;
 use mca_hexapod::Hexapod;
 use mca_rt::config::MAX_DURATION_S;
 use mca_rt::motion::MotionComputer;
-use mca_rt::serve::{ServeSetup, ServeSummary};
+use mca_rt::serve::{Controls, ServeSetup, ServeSummary};
 use mca_scenarios::{Scenario, ScenarioParams};
 
 use crate::args::{ControllerKind, EmulatorArgs, ReplayArgs, ServeArgs};
 use crate::common::{load_config, make_controller, CliResult};
 
-/// A flag that SIGINT and SIGTERM set (the loops poll it and shut down in order).
+/// A flag that SIGINT and SIGTERM set (the loops poll it and shut down in order); a second
+/// SIGINT or SIGTERM ends the process at once (exit 1), whatever it is doing.
 fn stop_flag() -> CliResult<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     #[cfg(unix)]
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // registered first, so that it sees the flag before this signal sets it
+        signal_hook::flag::register_conditional_shutdown(sig, 1, Arc::clone(&stop))
+            .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
         signal_hook::flag::register(sig, Arc::clone(&stop))
             .map_err(|e| format!("cannot handle signal {sig}: {e}"))?;
     }
     Ok(stop)
+}
+
+/// `mca serve`'s controls: [`stop_flag`], and SIGUSR1 for the reset of a platform-link fault.
+fn serve_controls() -> CliResult<Controls> {
+    let c = Controls {
+        stop: stop_flag()?,
+        ..Controls::default()
+    };
+    #[cfg(unix)]
+    signal_hook::flag::register(signal_hook::consts::SIGUSR1, Arc::clone(&c.reset_link))
+        .map_err(|e| format!("cannot handle signal SIGUSR1: {e}"))?;
+    Ok(c)
 }
 
 fn duration_arg(d: Option<f64>) -> CliResult<Option<Duration>> {
@@ -81,11 +97,12 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
         );
     }
     let mut controller = make_controller(&a.ctl, &cfg)?;
-    let stop = stop_flag()?;
+    let controls = serve_controls()?;
     let cueing = cfg.cueing();
     eprintln!(
         "mca serve: {} input on {}, {} output to {}, cueing at {} Hz, sending at {} Hz; \
-         SIGINT or SIGTERM washes out, parks and stops",
+         SIGINT or SIGTERM washes out, parks and stops (a second one ends it at once); SIGUSR1 \
+         resets a platform-link fault",
         cfg.input.kind.as_str(),
         cfg.input.listen,
         cfg.output.kind.as_str(),
@@ -102,8 +119,17 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
         out: &a.out,
         verbose: true,
     };
-    let s = mca_rt::serve::serve(&setup, controller.as_mut(), &stop)?;
+    let s = mca_rt::serve::serve(&setup, controller.as_mut(), &controls)?;
     print_serve(&s, &a.out);
+    if s.engaged_ticks > 0 && s.rungs[0] == 0 {
+        return Err(format!(
+            "the controller was never the primary command over {} engaged ticks: every one fell \
+             back (see {}/trace.csv's status column)",
+            s.engaged_ticks,
+            a.out.display()
+        )
+        .into());
+    }
     let tol = cfg.supervisor.tolerance;
     if s.max_violation.is_nan() || s.max_violation > tol {
         // never report success when a command took the platform out
@@ -143,7 +169,8 @@ fn print_serve(s: &ServeSummary, out: &std::path::Path) {
     let i = &s.input;
     println!(
         "input: {} received, {} used ({} superseded within a tick), {} old, {} duplicates, {} \
-         lost, invalid {} (size {}, magic {}, version {})",
+         lost, invalid {} (size {}, magic {}, version {}); refused: {} from senders not in \
+         input.from, {} not authenticated, {} from a second sender",
         i.received,
         i.used,
         i.superseded,
@@ -153,7 +180,10 @@ fn print_serve(s: &ServeSummary, out: &std::path::Path) {
         i.bad_size + i.bad_magic + i.bad_version,
         i.bad_size,
         i.bad_magic,
-        i.bad_version
+        i.bad_version,
+        i.refused_sender,
+        i.unauthenticated,
+        i.other_sender
     );
     let o = &s.output;
     println!(
@@ -188,6 +218,13 @@ fn print_serve(s: &ServeSummary, out: &std::path::Path) {
         "wrote {}/trace.csv, sends.csv, events.csv, summary.json",
         out.display()
     );
+    if s.max_leg_excess > 0.0 {
+        eprintln!(
+            "warning: the model's pose took a leg {:.3e} m beyond its stroke (counted in \
+             max_violation with nmpc.leg_limits)",
+            s.max_leg_excess
+        );
+    }
     if let Some(f) = &s.link_fault {
         eprintln!("warning: the platform link faulted ({f}): the supervisor washed out and the platform was sent park");
     }
@@ -210,27 +247,35 @@ pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
     let setup = mca_rt::machine::MachineSetup {
         listen,
         protocol: a.protocol,
-        host: a.host,
+        host: mca_rt::machine::Host::parse(&a.host).ok_or_else(|| {
+            format!(
+                "--host {}: not an IP address, with or without a port (127.0.0.1:5000)",
+                a.host
+            )
+        })?,
         out: &a.out,
         duration,
         verbose: true,
     };
     let s = mca_rt::machine::run_machine(m, &setup, &stop)?;
     println!(
-        "{:.1} s: host {}, {} commands, {} invalid, {} foreign, {} answered, {} refused; engaged \
-         {:.1} s; faults {}; state {}; {} end-stop hits, largest stroke use {:.0}%",
+        "{:.1} s: host {}, {} commands, {} invalid, {} foreign (first {}), {} answered, {} \
+         refused; engaged {:.1} s; faults {}; state {}; {} end-stop hits, largest stroke use \
+         {:.0}%, largest leg excess {:.3e} m",
         s.wall_s,
         s.host.as_deref().unwrap_or("none"),
         s.commands,
         s.invalid,
         s.foreign,
+        s.first_foreign.as_deref().unwrap_or("none"),
         s.answered,
         s.refused,
         s.engaged_s,
         s.faults,
         s.state,
         s.end_stop_hits,
-        100.0 * s.max_stroke_use
+        100.0 * s.max_stroke_use,
+        s.max_leg_excess_m
     );
     println!(
         "wrote {}/executed.csv, events.csv, summary.json",
@@ -261,6 +306,15 @@ pub fn replay(a: &ReplayArgs) -> CliResult<()> {
         )
         .into());
     }
+    let key = match &a.key_file {
+        Some(f) => {
+            if a.protocol == mca_rt::replay::ReplayProtocol::Beamng {
+                return Err("--key-file: BeamNG's packets carry no key".into());
+            }
+            Some(mca_rt::config::read_key("--key-file", f)?)
+        }
+        None => None,
+    };
     let stop = stop_flag()?;
     eprintln!(
         "mca replay: {} ({:.1} s) to {to} at {} Hz after {} s of lead-in",
@@ -269,8 +323,16 @@ pub fn replay(a: &ReplayArgs) -> CliResult<()> {
         a.rate,
         a.lead_in
     );
-    let s = mca_rt::replay::replay(&reference, to, a.protocol, a.rate, a.lead_in, &stop)
-        .map_err(|e| format!("cannot send to {to}: {e}"))?;
+    let s = mca_rt::replay::replay(
+        &reference,
+        to,
+        a.protocol,
+        a.rate,
+        a.lead_in,
+        key.as_deref(),
+        &stop,
+    )
+    .map_err(|e| format!("cannot send to {to}: {e}"))?;
     println!(
         "sent {} packets ({} failed), largest lateness {:.0} us",
         s.sent, s.errors, s.max_lateness_us
