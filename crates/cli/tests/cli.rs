@@ -435,7 +435,18 @@ fn a_tight_time_budget_keeps_the_platform_inside_and_says_so() {
         ][..],
         &["run", "--mode", "sqp", "--time-budget-ms", "0.05"][..],
     ] {
-        let (s, out) = run_ok(args, &d);
+        let o = mca().args(args).arg("--out").arg(&d).output().unwrap();
+        let out = String::from_utf8_lossy(&o.stdout).into_owned();
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap())
+                .unwrap();
+        // where the budget left the controller no step of its own, the run says so and fails
+        let never = s["fallbacks"]["primary"] == 0;
+        assert_eq!(o.status.success(), !never, "{s}");
+        if never {
+            let e = String::from_utf8_lossy(&o.stderr);
+            assert!(e.contains("never the primary command"), "{e}");
+        }
         assert_inside(&s);
         assert!(s["max_violation"].as_f64().unwrap() <= 1e-3, "{s}");
         // (how many steps hit the budget depends on this machine's speed: the counts are
@@ -523,6 +534,41 @@ fn configurations_and_sizes_that_could_hurt_are_refused() {
             cfg("budget.toml", "[nmpc]\ntime_budget_ms = 1e308\n"),
             "nmpc.time_budget_ms",
         ),
+        // the washout filter's clamp to these panicked
+        (
+            cfg(
+                "tilt.toml",
+                "[limits]\ntheta_long_deg = {min = -200, max = 200}\n",
+            ),
+            "limits.theta_long_deg",
+        ),
+        (
+            cfg(
+                "tilt90.toml",
+                "[limits]\ntheta_lat_deg = {min = -90, max = 10}\n",
+            ),
+            "(-90, 90) deg",
+        ),
+        // 1e5 aborted allocating 1.28 TB; 8 built for minutes
+        (
+            cfg("eh.toml", "[explicit]\nhorizon = 100000\n"),
+            "explicit.horizon = 100000",
+        ),
+        (cfg("eh8.toml", "[explicit]\nhorizon = 8\n"), "at most 6"),
+        // every reference sample became NaN or zero
+        (
+            cfg("lp.toml", "[drive]\nlowpass_hz = 60\n"),
+            "drive.lowpass_hz = 60",
+        ),
+        (cfg("lp2.toml", "[drive]\nlowpass_hz = 1e6\n"), "Nyquist"),
+        (
+            cfg("tol.toml", "[supervisor]\ntolerance = 0.05\n"),
+            "supervisor.tolerance",
+        ),
+        (
+            cfg("ring.toml", "[serve]\nlog_capacity = 16777216\n"),
+            "serve.log_capacity",
+        ),
     ];
     for (p, want) in &cases {
         let e = refused(&["run", "--config", p]);
@@ -546,6 +592,17 @@ fn configurations_and_sizes_that_could_hurt_are_refused() {
     assert!(e.contains("huge-track.csv") && e.contains("points"), "{e}");
     let e = refused(&["soak", "--hours", "1e9"]);
     assert!(e.contains("--hours"), "{e}");
+    let e = refused(&["soak", "--hours", "0.01", "--plant", "emulator"]);
+    assert!(e.contains("--plant emulator"), "{e}");
+    // a tolerance above 1e-3 is accepted with a warning
+    let o = mca()
+        .args(["config", "show", "--config"])
+        .arg(cfg("tol2.toml", "[supervisor]\ntolerance = 5e-3\n"))
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("warning: supervisor.tolerance = 0.005"), "{e}");
     let e = refused(&["run", "--time-budget-ms", "1e308", "--duration", "0.1"]);
     assert!(e.contains("--time-budget-ms 1e308"), "{e}");
     let e = refused(&["emulator", "--duration", "1e300"]);
@@ -1061,4 +1118,72 @@ fn merge_refuses_parts_that_do_not_make_one_grid() {
     std::fs::write(&bad, "scenario,strategy\n").unwrap();
     let e = merge(&[p1, bad]);
     assert!(e.contains("not a part of `mca compare --shard`"), "{e}");
+}
+
+#[test]
+fn a_controller_that_is_never_primary_fails_the_run() {
+    let d = tmp("never-primary");
+    // every solve fails: the supervisor brakes the whole run, inside the limits
+    let p = d.join("never.toml");
+    std::fs::write(&p, "[nmpc]\nsoft_l1 = 1e300\n").unwrap();
+    let o = mca()
+        .args(["run", "--duration", "3", "--config"])
+        .arg(&p)
+        .arg("--out")
+        .arg(&d)
+        .output()
+        .unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    if s["fallbacks"]["primary"] == 0 {
+        assert!(!o.status.success(), "{s}");
+        assert!(e.contains("never the primary command"), "{e}");
+    } else {
+        assert!(o.status.success(), "{e}");
+    }
+    assert_inside(&s);
+}
+
+#[test]
+fn a_mutated_table_fails_its_check() {
+    let d = tmp("table-check");
+    let t = d.join("t.mcat");
+    let o = mca()
+        .args(["table", "build", "--out"])
+        .arg(&t)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = mca()
+        .args(["table", "check", "--samples", "500"])
+        .arg(&t)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("passed"));
+    // a law's value changed and the file's checksum made to match again
+    let mut table = mca_explicit::Table::from_bytes(&std::fs::read(&t).unwrap(), "t").unwrap();
+    let b = table
+        .blocks
+        .iter_mut()
+        .find(|b| !b.laws.is_empty())
+        .unwrap();
+    let n = b.laws.len();
+    for v in &mut b.laws[n / 2..] {
+        *v += 1e3;
+    }
+    let bad = d.join("bad.mcat");
+    table.save(&bad).unwrap();
+    let o = mca()
+        .args(["table", "check", "--samples", "2000"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success(), "a broken table passed");
+    assert!(
+        e.contains("failed its check") && e.contains("differs"),
+        "{e}"
+    );
 }

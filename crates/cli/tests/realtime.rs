@@ -599,9 +599,9 @@ fn an_input_stall_washes_out_and_the_returning_input_engages_again() {
     let mut emu = c.emulator();
     let mut serve = c.serve();
     let stop = Arc::new(AtomicBool::new(false));
-    // engaged from about 3 s; silent over 6.0..6.3 s; back for 7 s (at rest, 2 s of valid input,
-    // the 1 s ramp)
-    let sent = sender(c.input_addr(), 13.3, 100.0, Some((6.0, 0.3)), stop)
+    // engaged from about 3 s; silent over 6.0..7.5 s, longer than resume_s; back for 7 s (at
+    // rest, 2 s of valid input, the 1 s ramp)
+    let sent = sender(c.input_addr(), 14.5, 100.0, Some((6.0, 1.5)), stop)
         .join()
         .unwrap();
     assert_eq!(sent, 1300);
@@ -950,4 +950,567 @@ fn bad_addresses_and_options_are_refused_by_name() {
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("serve.spin_ms"));
     drop(taken);
+}
+
+/// What a network does to a stream: loss at random, loss in bursts, a random delay (which also
+/// reorders), duplicates.
+#[derive(Clone, Copy, Debug)]
+struct Network {
+    /// Chance that a packet is lost.
+    loss: f64,
+    /// Chance per packet that a burst of loss begins, and its length.
+    burst: (f64, Duration),
+    /// Each packet delayed by a uniform draw from 0 to this.
+    jitter: Duration,
+    /// Chance that a packet is sent twice.
+    duplicate: f64,
+}
+
+impl Network {
+    const CLEAN: Network = Network {
+        loss: 0.0,
+        burst: (0.0, Duration::ZERO),
+        jitter: Duration::ZERO,
+        duplicate: 0.0,
+    };
+}
+
+/// A relay on `listen` that forwards to `to` through `net`; returns (received, lost).
+fn network_relay(
+    listen: UdpSocket,
+    to: SocketAddr,
+    net: Network,
+    seed: u64,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<(u64, u64)> {
+    std::thread::spawn(move || {
+        listen
+            .set_read_timeout(Some(Duration::from_millis(1)))
+            .unwrap();
+        let out = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let mut rng = seed | 1;
+        let mut next = || {
+            rng ^= rng << 13;
+            rng ^= rng >> 7;
+            rng ^= rng << 17;
+            (rng >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut queue: Vec<(Instant, Vec<u8>)> = Vec::new();
+        let (mut received, mut lost) = (0u64, 0u64);
+        let mut burst_until: Option<Instant> = None;
+        let mut buf = [0u8; 2048];
+        let t0 = Instant::now();
+        while !stop.load(Ordering::Relaxed) && t0.elapsed() < Duration::from_secs(90) {
+            if let Ok((n, _)) = listen.recv_from(&mut buf) {
+                received += 1;
+                let now = Instant::now();
+                if burst_until.is_none_or(|b| now >= b) && next() < net.burst.0 {
+                    burst_until = Some(now + net.burst.1);
+                }
+                if burst_until.is_some_and(|b| now < b) || next() < net.loss {
+                    lost += 1;
+                } else {
+                    let due = now + net.jitter.mul_f64(next());
+                    queue.push((due, buf[..n].to_vec()));
+                    if next() < net.duplicate {
+                        queue.push((due, buf[..n].to_vec()));
+                    }
+                }
+            }
+            let now = Instant::now();
+            queue.retain(|(due, p)| {
+                if *due <= now {
+                    let _ = out.send_to(p, to);
+                    false
+                } else {
+                    true
+                }
+            });
+        }
+        (received, lost)
+    })
+}
+
+/// What a run through a network made of the supervisor: seconds from the first packet to
+/// engaging, the share of the ticks engaged from then to the input's end, and the washouts
+/// and resumes.
+#[derive(Debug)]
+struct Engagement {
+    to_engage_s: f64,
+    engaged_share: f64,
+    washouts: usize,
+    resumed: usize,
+    parked: usize,
+}
+
+fn engagement(dir: &Path) -> Engagement {
+    let ev = events(&dir.join("serve/events.csv"));
+    let t = |r: &Vec<String>| r[0].parse::<f64>().unwrap();
+    let first_packet = ev
+        .iter()
+        .find(|e| e[1] == "input" && e[3] == "sender")
+        .map(t)
+        .expect("a first sender");
+    let engaging = ev
+        .iter()
+        .find(|e| e[1] == "supervisor" && e[3] == "engaging")
+        .map(t)
+        .unwrap_or(f64::INFINITY);
+    let sup = |to: &str, cause: &str| {
+        ev.iter()
+            .filter(|e| e[1] == "supervisor" && e[3] == to && (cause.is_empty() || e[4] == cause))
+            .count()
+    };
+    let trace = std::fs::read_to_string(dir.join("serve/trace.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = trace
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let last_new = rows.iter().rposition(|r| r[4] == "1").unwrap_or(0);
+    let first_engaged = rows.iter().position(|r| r[18] == "engaged");
+    let engaged_share = match first_engaged {
+        Some(a) if a < last_new => {
+            rows[a..=last_new]
+                .iter()
+                .filter(|r| r[18] == "engaged")
+                .count() as f64
+                / (last_new + 1 - a) as f64
+        }
+        _ => 0.0,
+    };
+    Engagement {
+        to_engage_s: engaging - first_packet,
+        engaged_share,
+        washouts: sup("washing-out", ""),
+        resumed: sup("engaged", "input resumed"),
+        parked: sup("parked", "at rest"),
+    }
+}
+
+/// The chain with a sender of `seconds` behind `net`; what became of the engagement.
+fn through(name: &str, net: Network, seed: u64, seconds: f64) -> (Chain, Engagement) {
+    let c = Chain::new(name);
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let relay_socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let relay_addr = relay_socket.local_addr().unwrap();
+    let stop = Arc::new(AtomicBool::new(false));
+    let relay = network_relay(relay_socket, c.input_addr(), net, seed, Arc::clone(&stop));
+    let sent = sender(
+        relay_addr,
+        seconds,
+        100.0,
+        None,
+        Arc::new(AtomicBool::new(false)),
+    )
+    .join()
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    stop.store(true, Ordering::Relaxed);
+    let (received, lost) = relay.join().unwrap();
+    assert_eq!(received, sent);
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert!(s["link_fault"].is_null(), "{s}");
+    let e = engagement(&c.dir);
+    eprintln!("{name}: {net:?}: lost {lost} of {received}: {e:?}");
+    (c, e)
+}
+
+#[test]
+fn a_lossy_jittery_link_engages_in_time_and_stays_engaged() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // a Wi-Fi or busy link: 20% lost, up to 30 ms late (so reordered), 5% twice
+    let net = Network {
+        loss: 0.2,
+        jitter: Duration::from_millis(30),
+        duplicate: 0.05,
+        ..Network::CLEAN
+    };
+    let (_, e) = through("wifi", net, 3, 14.0);
+    // reengage_s = 2 s of live input, with a second's slack for this shared machine
+    assert!(e.to_engage_s <= 3.0, "{e:?}");
+    assert!(e.engaged_share >= 0.85, "{e:?}");
+    assert_eq!(e.parked, 0, "{e:?}");
+}
+
+#[test]
+fn burst_loss_rides_through_without_parking() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    // 1% chance per packet of a 150 ms burst (about 6% lost, in bursts the stale rule sees)
+    let net = Network {
+        burst: (0.01, Duration::from_millis(150)),
+        ..Network::CLEAN
+    };
+    let (_, e) = through("bursts", net, 5, 16.0);
+    assert!(e.to_engage_s <= 3.0, "{e:?}");
+    assert!(e.washouts >= 1, "no burst washed out: {e:?}");
+    assert_eq!(e.resumed, e.washouts, "every drop-out resumed: {e:?}");
+    assert_eq!(e.parked, 0, "{e:?}");
+    assert!(e.engaged_share >= 0.85, "{e:?}");
+}
+
+/// The figures of `docs/realtime.md`: time to engage and engaged share through loss with 30 ms
+/// of jitter, and burst loss (`cargo test --release -p mca-cli --test realtime -- --ignored
+/// network_figures --nocapture`).
+#[test]
+#[ignore]
+fn network_figures() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    println!("| network | lost | to engage, s | engaged share | washouts | resumed | parked |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut cases: Vec<(String, Network)> = [0.05, 0.1, 0.2, 0.5]
+        .iter()
+        .map(|&loss| {
+            (
+                format!("{:.0}% loss, 30 ms jitter", 100.0 * loss),
+                Network {
+                    loss,
+                    jitter: Duration::from_millis(30),
+                    ..Network::CLEAN
+                },
+            )
+        })
+        .collect();
+    cases.push((
+        "1% chance of a 150 ms burst".into(),
+        Network {
+            burst: (0.01, Duration::from_millis(150)),
+            ..Network::CLEAN
+        },
+    ));
+    for (i, (label, net)) in cases.into_iter().enumerate() {
+        let (c, e) = through(&format!("figures-{i}"), net, 17 + i as u64, 30.0);
+        let s = json(&c.dir.join("serve/summary.json"));
+        println!(
+            "| {label} | {} of {} | {:.2} | {:.3} | {} | {} | {} |",
+            s["input"]["gaps"],
+            s["input"]["received"].as_u64().unwrap() + s["input"]["gaps"].as_u64().unwrap(),
+            e.to_engage_s,
+            e.engaged_share,
+            e.washouts,
+            e.resumed,
+            e.parked
+        );
+    }
+}
+
+/// Sends the generic input packet of constant forces `f` from `from` to `to` at `hz` for
+/// `seconds`, numbered from `seq0`, with the forces NaN where `nan`.
+fn spoofer(
+    from: &str,
+    to: SocketAddr,
+    f: [f32; 2],
+    seq0: u32,
+    seconds: f64,
+    hz: f64,
+) -> std::thread::JoinHandle<u64> {
+    let s = UdpSocket::bind(from).unwrap();
+    std::thread::spawn(move || {
+        let t0 = Instant::now();
+        let mut sent = 0;
+        for j in 0..(seconds * hz) as u32 {
+            let due = t0 + Duration::from_secs_f64(f64::from(j) / hz);
+            if let Some(d) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(d);
+            }
+            let mut b = [0u8; 32];
+            b[0..4].copy_from_slice(b"MCAI");
+            b[4..6].copy_from_slice(&1u16.to_le_bytes());
+            b[8..12].copy_from_slice(&seq0.wrapping_add(j).to_le_bytes());
+            b[20..24].copy_from_slice(&f[0].to_le_bytes());
+            b[24..28].copy_from_slice(&f[1].to_le_bytes());
+            if s.send_to(&b, to).is_ok() {
+                sent += 1;
+            }
+        }
+        sent
+    })
+}
+
+/// The largest |roll| and |pitch| the model commanded over the trace, deg.
+fn largest_tilt_deg(dir: &Path) -> f64 {
+    let trace = std::fs::read_to_string(dir.join("serve/trace.csv")).unwrap();
+    trace
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let r: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(0.0)).collect();
+            r[12].abs().max(r[13].abs()).to_degrees()
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_second_sender_cannot_drive_the_platform() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("spoof");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let to = c.input_addr();
+    // the real sender: zeros at 100 Hz; engaged from about 3 s
+    let real = spoofer("127.0.0.1:0", to, [0.0, 0.0], 0, 9.0, 100.0);
+    std::thread::sleep(Duration::from_secs(4));
+    // another host (another loopback address, not in input.from) far ahead, then NaN; and
+    // another port of the real sender's own address numbered just ahead
+    let stranger = spoofer("127.0.0.2:0", to, [0.0, 6.0], 1 << 20, 2.0, 100.0);
+    let same_host = spoofer("127.0.0.1:0", to, [6.0, 0.0], 401, 2.0, 100.0);
+    let nan = spoofer("127.0.0.2:0", to, [f32::NAN, f32::NAN], 900, 1.0, 100.0);
+    for h in [stranger, same_host, nan, real] {
+        assert!(h.join().unwrap() > 0);
+    }
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    let input = &s["input"];
+    assert!(input["refused_sender"].as_u64().unwrap() >= 250, "{input}");
+    assert!(input["other_sender"].as_u64().unwrap() >= 150, "{input}");
+    assert_eq!(input["sender_changes"], 1, "{input}");
+    // the platform never moved: zeros in, no washout from the NaN
+    let tilt = largest_tilt_deg(&c.dir);
+    assert!(tilt < 0.01, "tilted {tilt} deg");
+    let ev = events(&c.dir.join("serve/events.csv"));
+    assert!(!ev.iter().any(|e| e[4] == "invalid input"), "{ev:?}");
+    assert!(
+        ev.iter()
+            .any(|e| e[1] == "input" && e[4].starts_with("sender not in input.from (127.0.0.2:")),
+        "{ev:?}"
+    );
+    assert!(
+        ev.iter()
+            .any(|e| e[1] == "input" && e[4].starts_with("another sender is live")),
+        "{ev:?}"
+    );
+}
+
+#[test]
+fn a_keyed_stream_drives_the_platform_and_nothing_else_does() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("keyed");
+    let key = c.dir.join("input.key");
+    std::fs::write(
+        &key,
+        "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff\n",
+    )
+    .unwrap();
+    let wrong = c.dir.join("wrong.key");
+    std::fs::write(
+        &wrong,
+        "ffeeddccbbaa99887766554433221100ffeeddccbbaa99887766554433221100\n",
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(&c.config).unwrap();
+    std::fs::write(
+        &c.config,
+        text.replace(
+            "[input]\n",
+            &format!("[input]\nkey_file = \"{}\"\n", key.display()),
+        ),
+    )
+    .unwrap();
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let to = c.input_addr().to_string();
+    let replay = |name: &'static str, k: &Path| {
+        Proc::spawn(
+            name,
+            &c.dir,
+            mca()
+                .args(["replay", "multi-event", "--duration", "6", "--lead-in", "3"])
+                .args(["--to", &to, "--key-file"])
+                .arg(k),
+        )
+    };
+    let mut good = replay("replay", &key);
+    let mut bad = replay("replay-wrong-key", &wrong);
+    let plain = spoofer("127.0.0.1:0", c.input_addr(), [3.0, 3.0], 0, 3.0, 100.0);
+    assert!(plain.join().unwrap() > 0);
+    assert!(
+        good.wait(Duration::from_secs(30)).success(),
+        "{}",
+        good.log()
+    );
+    assert!(bad.wait(Duration::from_secs(30)).success(), "{}", bad.log());
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    let input = &s["input"];
+    // the keyed replay's 900 packets used; the wrong key's and the plain sender's refused
+    assert_eq!(input["used"], 900, "{input}");
+    assert!(
+        input["unauthenticated"].as_u64().unwrap() >= 900 + 250,
+        "{input}"
+    );
+    assert!(s["engaged_ticks"].as_u64().unwrap() > 200, "{s}");
+    let rmse = s["rmse"][0].as_f64().unwrap();
+    assert!(rmse.is_finite() && rmse < 1.0, "{s}");
+}
+
+#[test]
+fn the_emulator_obeys_its_host_only_and_reports_strangers_without_a_fault() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("stranger");
+    let (mut emu, mut serve, stop, input) = c.engaged_on_a_sender(false, 100.0);
+    // another process on the host's address: valid commands (a surge of 0.2 m) and garbage
+    let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let platform: SocketAddr = format!("127.0.0.1:{}", c.platform).parse().unwrap();
+    let mut cmd = [0u8; 32];
+    cmd[0..4].copy_from_slice(&3u32.to_be_bytes()); // new position
+    cmd[4..8].copy_from_slice(&0.2f32.to_be_bytes());
+    for k in 0..200 {
+        let _ = s.send_to(if k % 2 == 0 { &cmd[..] } else { &[0xff][..] }, platform);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    stop.store(true, Ordering::Relaxed);
+    input.join().unwrap();
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+    let e = json(&c.dir.join("emulator/summary.json"));
+    assert_eq!(
+        e["faults"], "none",
+        "a stranger's garbage latched a fault: {e}"
+    );
+    assert_eq!(e["foreign"], 200, "{e}");
+    assert_eq!(e["host"], format!("127.0.0.1:{}", c.feedback), "{e}");
+    assert_eq!(e["max_leg_excess_m"], 0.0, "{e}");
+    // every command it obeyed was serve's
+    let s = json(&c.dir.join("serve/summary.json"));
+    assert!(
+        e["commands"].as_u64().unwrap() <= s["output"]["sent"].as_u64().unwrap(),
+        "{e} {s}"
+    );
+    let exec = std::fs::read_to_string(c.dir.join("emulator/executed.csv")).unwrap();
+    let mut last_t = f64::NEG_INFINITY;
+    for l in exec.lines().skip(1) {
+        let t: f64 = l.split(',').next().unwrap().parse().unwrap();
+        assert!(t > last_t, "time {t} after {last_t}");
+        last_t = t;
+    }
+    let ev = events(&c.dir.join("emulator/events.csv"));
+    assert!(
+        ev.iter()
+            .any(|e| e[4].starts_with("refused a packet from 127.0.0.1:")),
+        "{ev:?}"
+    );
+}
+
+#[test]
+fn a_silent_platform_is_reported_and_a_cleared_link_fault_resets_on_request() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("reset");
+    let text = std::fs::read_to_string(&c.config).unwrap();
+    std::fs::write(
+        &c.config,
+        text.replace("[output]\n", "[output]\nengage_timeout_s = 1.0\n"),
+    )
+    .unwrap();
+    // serve before the emulator: it says the platform does not answer
+    let mut serve = Proc::spawn(
+        "serve",
+        &c.dir,
+        mca()
+            .args(["serve", "--config"])
+            .arg(&c.config)
+            .args(["--duration", "120", "--out"])
+            .arg(c.dir.join("serve")),
+    );
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",platform,-,silent,no answer from output.to",
+        Duration::from_secs(20),
+        &serve,
+    );
+    let mut emu = c.emulator();
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",link,engaging,engaged,",
+        Duration::from_secs(30),
+        &serve,
+    );
+    let stop = Arc::new(AtomicBool::new(false));
+    let input = sender(c.input_addr(), 40.0, 100.0, None, Arc::clone(&stop));
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",supervisor,engaging,engaged,",
+        Duration::from_secs(30),
+        &serve,
+    );
+    // the motion computer restarts: the link faults and stays faulted
+    emu.kill();
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",link,engaged,fault,platform silent",
+        Duration::from_secs(10),
+        &serve,
+    );
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",supervisor,washing-out,parked,",
+        Duration::from_secs(30),
+        &serve,
+    );
+    let mut emu = c.emulator();
+    std::thread::sleep(Duration::from_secs(1));
+    let events_now = std::fs::read_to_string(c.dir.join("serve/events.csv")).unwrap();
+    assert_eq!(
+        events_now.matches(",link,engaging,engaged,").count(),
+        1,
+        "{events_now}"
+    );
+    // the operator's reset: connecting, engaging, engaged, and the supervisor again on input
+    serve.signal(libc::SIGUSR1);
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        ",link,fault,connecting,operator reset",
+        Duration::from_secs(10),
+        &serve,
+    );
+    let t0 = Instant::now();
+    loop {
+        let ev = std::fs::read_to_string(c.dir.join("serve/events.csv")).unwrap();
+        if ev.matches(",supervisor,engaging,engaged,").count() == 2 {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "{ev}\n{}",
+            serve.log()
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    stop.store(true, Ordering::Relaxed);
+    input.join().unwrap();
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert_eq!(s["link_faults"], 1, "{s}");
+    assert_eq!(s["link_resets"], 1, "{s}");
+    assert_eq!(s["link"], "done", "{s}");
 }

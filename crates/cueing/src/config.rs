@@ -52,9 +52,9 @@ section! {
         pub invalid_s: f64,
         /// Consecutive steps on the `previous-plan` or `brake` rung that wash out.
         pub max_fallbacks: i64,
-        /// A parked platform engages again after this long of valid, live input (0: stays
-        /// parked), s: valid throughout, fresh on at least `engage_fresh_share` of its steps and
-        /// on the step that engages.
+        /// A parked platform engages again after this long of valid, live input (valid
+        /// throughout, fresh on at least `engage_fresh_share` of its steps and on the step that
+        /// engages; 0: stays parked), s.
         pub reengage_s: f64,
         /// The share of fresh steps over the last `reengage_s` that engages a parked platform
         /// (a lossy, jittery but live stream leaves some steps without a fresh sample).

@@ -852,8 +852,9 @@ pub struct Supervisor {
     fresh_ring: Vec<bool>,
     ring_at: usize,
     fresh_in_ring: usize,
-    /// Steps pushed into the ring since the last reset (up to its length).
-    ring_filled: usize,
+    /// Steps since the last entry into `engaging` (a resume does not restart it): the share
+    /// rule waits for a window of them.
+    live_steps: usize,
     /// The reference at the last fresh step while engaged (for the continuity of a resume).
     last_fresh_ref: Output,
     /// Why the last washout began, and whether from `engaged`.
@@ -894,7 +895,7 @@ impl Supervisor {
             fresh_ring: vec![false; steps(sv.reengage_s).max(1)],
             ring_at: 0,
             fresh_in_ring: 0,
-            ring_filled: 0,
+            live_steps: 0,
             last_fresh_ref: Output::zeros(),
             washout: None,
             earlier: [None; 2],
@@ -931,7 +932,7 @@ impl Supervisor {
         self.fresh_ring.fill(false);
         self.ring_at = 0;
         self.fresh_in_ring = 0;
-        self.ring_filled = 0;
+        self.live_steps = 0;
         self.last_fresh_ref = Output::zeros();
         self.washout = None;
         self.fallbacks_in_row = 0;
@@ -972,6 +973,7 @@ impl Supervisor {
         if to == SupervisorState::Engaging {
             ctrl.reset();
             self.guard.reset();
+            self.live_steps = 0;
         }
         if to == SupervisorState::WashingOut {
             self.washout = Some((cause, self.state == SupervisorState::Engaged));
@@ -1036,7 +1038,7 @@ impl Supervisor {
         self.fresh_ring[self.ring_at] = fresh;
         self.fresh_in_ring += usize::from(fresh);
         self.ring_at = (self.ring_at + 1) % w;
-        self.ring_filled = (self.ring_filled + 1).min(w);
+        self.live_steps = self.live_steps.saturating_add(1);
         let share = self.fresh_in_ring as f64 / w as f64;
         let raw = reference.first().copied().unwrap_or_else(Output::zeros);
 
@@ -1060,7 +1062,7 @@ impl Supervisor {
             S::Engaging | S::Engaged => {
                 if self.stale > self.stale_steps_max {
                     self.go(S::WashingOut, Cause::StaleInput, &mut tr, ctrl);
-                } else if self.ring_filled >= w && share < self.hold_share {
+                } else if self.live_steps > w && share < self.hold_share {
                     self.go(S::WashingOut, Cause::SparseInput, &mut tr, ctrl);
                 } else if self.guard.bad_steps() > self.invalid_steps_max {
                     self.go(S::WashingOut, Cause::InvalidInput, &mut tr, ctrl);

@@ -282,7 +282,7 @@ fn run(
         let (r, fresh, req) = input(k);
         let (_, rep) = sup.step(c, x, &[r], fresh, req, &mut u);
         assert_safe(&cfg, x, &u);
-        if let Some(t) = rep.transition {
+        for t in rep.earlier.into_iter().chain([rep.transition]).flatten() {
             events.push((t.t, t.from, t.to, t.cause));
         }
         *x = model.step(x, &u);
@@ -347,10 +347,21 @@ fn every_transition() {
         (e[0].1, e[0].2, e[0].3),
         (S::Parked, S::Engaging, Cause::EngageRequest)
     );
-    // stale input -> washing-out
+    // stale input -> washing-out; the input back within resume_s, continuous: engaged again
     let e = run(&mut sup, &mut w, &mut x, 30, |_| (r, false, Request::None));
     assert_eq!(e.last().unwrap().3, Cause::StaleInput);
     assert_eq!(sup.state(), S::WashingOut);
+    let e = run(&mut sup, &mut w, &mut x, 5, |_| (r, true, Request::None));
+    assert_eq!(
+        (e[0].1, e[0].2, e[0].3),
+        (S::WashingOut, S::Engaged, Cause::Resumed)
+    );
+    // stale for longer than resume_s: washing-out to rest
+    let e = run(&mut sup, &mut w, &mut x, 1500, |_| {
+        (r, false, Request::None)
+    });
+    assert_eq!(e[0].3, Cause::StaleInput);
+    assert_eq!(sup.state(), S::Parked);
     // at rest, then valid fresh input for 2 s: parked -> engaging (re-engage)
     let e = run(&mut sup, &mut w, &mut x, 3000, |_| (r, true, Request::None));
     assert!(e

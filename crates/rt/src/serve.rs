@@ -1080,6 +1080,12 @@ pub fn serve(
     let duration = (sc.duration_s > 0.0).then(|| Duration::from_secs_f64(sc.duration_s));
     let reengage_on_request = cfg.supervisor.reengage_s <= 0.0;
 
+    // a panic's report without the default hook's backtrace, which can take longer to write
+    // than the motion computer's watchdog waits for the park that follows it
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|info| {
+        eprintln!("error: the real-time loop panicked: {info}");
+    }));
     let result = std::thread::scope(|scope| {
         let log_thread = scope.spawn(|| {
             logger(
@@ -1510,6 +1516,7 @@ pub fn serve(
             log.dropped,
         )
     });
+    std::panic::set_hook(default_hook);
     let (log, panicked, realtime, wall, ticks, misses, overruns, rungs, bad_status, dropped) =
         result;
     let mut log = match log {

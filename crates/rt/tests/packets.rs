@@ -171,6 +171,111 @@ fn generic_output_packets_round_trip() {
     assert_eq!((g.seq, g.state, g.faults), (9, 3, 0));
 }
 
+#[test]
+fn keyed_packets_authenticate_and_nothing_else_passes() {
+    let key = mca_rt::config::parse_key("000102030405060708090a0b0c0d0e0f").unwrap();
+    let mac = generic_input::keyed(&key);
+    let other = generic_input::keyed(&[7u8; 16]);
+    let s = VehicleSample {
+        seq: Some(42),
+        time_s: Some(1.5),
+        f: [1.25, -0.5],
+        speed: Some(20.0),
+    };
+    let b = generic_input::encode_keyed(&s, &mac);
+    assert_eq!(b.len(), 64);
+    assert_eq!(u16::from_le_bytes([b[4], b[5]]), 2);
+    assert_eq!(generic_input::decode_keyed(&b, &mac).unwrap(), s);
+    // the wrong key, a changed byte, a plain packet, a keyed one to a keyless serve
+    assert_eq!(
+        generic_input::decode_keyed(&b, &other),
+        Err(PacketError::Authentication)
+    );
+    for at in [0usize, 4, 9, 21, 40, 63] {
+        let mut t = b;
+        t[at] ^= 0x10;
+        assert!(generic_input::decode_keyed(&t, &mac).is_err(), "byte {at}");
+    }
+    let plain = generic_input::encode(&s);
+    assert_eq!(
+        generic_input::decode_keyed(&plain, &mac),
+        Err(PacketError::Authentication)
+    );
+    assert_eq!(generic_input::decode(&b), Err(PacketError::Authentication));
+    // keys: hex, at least 16 bytes
+    assert!(mca_rt::config::parse_key("00112233")
+        .unwrap_err()
+        .contains("at least 16"));
+    assert!(mca_rt::config::parse_key("zz").unwrap_err().contains("hex"));
+    assert_eq!(
+        mca_rt::config::parse_key(" 00112233445566778899aabbccddeeff\n")
+            .unwrap()
+            .len(),
+        16
+    );
+}
+
+#[test]
+fn senders_match_by_address_port_and_network() {
+    use mca_rt::config::Sender;
+    let a = |s: &str| s.parse::<std::net::SocketAddr>().unwrap();
+    let host = Sender::parse("10.0.0.5").unwrap();
+    assert!(host.matches(&a("10.0.0.5:4000")) && !host.matches(&a("10.0.0.6:4000")));
+    // an IPv4 address written as IPv6 is that address
+    assert!(host.matches(&a("[::ffff:10.0.0.5]:4000")));
+    let port = Sender::parse("10.0.0.5:4000").unwrap();
+    assert!(port.matches(&a("10.0.0.5:4000")) && !port.matches(&a("10.0.0.5:4001")));
+    let net = Sender::parse("192.168.1.0/24").unwrap();
+    assert!(net.matches(&a("192.168.1.77:1")) && !net.matches(&a("192.168.2.1:1")));
+    assert!(Sender::parse("0.0.0.0/0")
+        .unwrap()
+        .matches(&a("8.8.8.8:53")));
+    let v6 = Sender::parse("fd00::/8").unwrap();
+    assert!(v6.matches(&a("[fd12::1]:9")) && !v6.matches(&a("[fe80::1]:9")));
+    for bad in ["10.0.0.0/33", "host", "10.0.0/8", "::/129", ""] {
+        assert!(Sender::parse(bad).is_none(), "{bad}");
+    }
+}
+
+#[test]
+fn input_senders_and_keys_are_checked_by_name() {
+    use mca_rt::config::{InputConfig, InputKind};
+    let err = |c: InputConfig| c.validate().unwrap_err().to_string();
+    let open = InputConfig {
+        listen: "0.0.0.0:4444".into(),
+        ..InputConfig::default()
+    };
+    assert!(err(open.clone()).contains("input.from must name the senders"));
+    assert!(InputConfig {
+        from: vec!["192.168.1.0/24".into()],
+        ..open.clone()
+    }
+    .validate()
+    .is_ok());
+    let e = err(InputConfig {
+        from: vec!["192.168.1.20".into(), "nowhere".into()],
+        ..open
+    });
+    assert!(e.contains("input.from[1] = nowhere"), "{e}");
+    let e = err(InputConfig {
+        kind: InputKind::Beamng,
+        key_file: "k".into(),
+        ..InputConfig::default()
+    });
+    assert!(e.contains("input.key_file") && e.contains("BeamNG"), "{e}");
+    let e = InputConfig {
+        key_file: "/no/such/key".into(),
+        ..InputConfig::default()
+    }
+    .key()
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("input.key_file = /no/such/key") && e.contains("cannot be read"),
+        "{e}"
+    );
+}
+
 proptest! {
     /// Whatever arrives, every decoder answers and none panics; a packet it accepts has the
     /// format's length.
@@ -182,6 +287,8 @@ proptest! {
         if moog::decode_response(&b).is_ok() { prop_assert_eq!(b.len(), 40); }
         let _ = generic_output::decode_pose(&b);
         let _ = generic_output::decode_feedback(&b);
+        let mac = generic_input::keyed(&[1u8; 16]);
+        prop_assert!(generic_input::decode_keyed(&b, &mac).is_err());
     }
 
     /// The same with the right length and magic: only the fields vary.

@@ -732,6 +732,7 @@ mod tests {
             "fallbacks",
             "inadmissible",
             "max_commanded_violation",
+            "rmse_samples",
             "guard",
             "faults",
             "events",

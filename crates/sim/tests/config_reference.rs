@@ -64,7 +64,7 @@ fn every_number_is_refused_when_not_finite_under_its_own_name() {
                 "{ min = nan, max = 1.0 }".to_owned(),
                 format!("{}.min", k.key),
             )
-        } else if d.starts_with('[') {
+        } else if d.starts_with('[') && d != "[]" {
             let n = d.matches(',').count() + 1;
             let rest = vec!["1.0"; n - 1].join(", ");
             let v = if n > 1 {
