@@ -552,13 +552,13 @@ fn configurations_and_sizes_that_could_hurt_are_refused() {
         // 1e5 aborted allocating 1.28 TB; 8 built for minutes
         (
             cfg("eh.toml", "[explicit]\nhorizon = 100000\n"),
-            "explicit.horizon = 100000",
+            "`explicit.horizon` = 100000",
         ),
         (cfg("eh8.toml", "[explicit]\nhorizon = 8\n"), "at most 6"),
         // every reference sample became NaN or zero
         (
             cfg("lp.toml", "[drive]\nlowpass_hz = 60\n"),
-            "drive.lowpass_hz = 60",
+            "`drive.lowpass_hz` = 60",
         ),
         (cfg("lp2.toml", "[drive]\nlowpass_hz = 1e6\n"), "Nyquist"),
         (

@@ -647,8 +647,9 @@ fn garbage_to_every_socket_is_counted_and_crashes_nothing() {
     let mut serve = c.serve_with(&["--time-budget-ms", "0.01"]);
     let stop = Arc::new(AtomicBool::new(false));
     let input = sender(c.input_addr(), 7.0, 100.0, None, Arc::clone(&stop));
-    // from another loopback address: not the emulator's host, not serve's platform
-    let g = UdpSocket::bind("127.0.0.2:0").unwrap();
+    // from another port of this host: an accepted sender for serve's input (so its decoders see
+    // the garbage), not the emulator's host, not serve's platform
+    let g = UdpSocket::bind("127.0.0.1:0").unwrap();
     let to = |p: u16| -> SocketAddr { format!("127.0.0.1:{p}").parse().unwrap() };
     let mut rng: u64 = 0x2545_f491_4f6c_dd1d;
     let mut next = |m: u64| {
@@ -676,14 +677,21 @@ fn garbage_to_every_socket_is_counted_and_crashes_nothing() {
         std::thread::sleep(Duration::from_millis(3));
     }
     assert_eq!(input.join().unwrap(), 700);
-    assert!(
-        serve.stop(Duration::from_secs(30)).success(),
-        "{}",
-        serve.log()
-    );
+    // a solver out of time at every step may never be primary: serve then says so and fails
+    let status = serve.stop(Duration::from_secs(30));
     assert!(emu.stop(Duration::from_secs(10)).success(), "{}", emu.log());
     let s = json(&c.dir.join("serve/summary.json"));
     check_serve_safe(&s);
+    if s["rungs"][0] == 0 {
+        assert!(!status.success(), "{s}");
+        assert!(
+            serve.log().contains("never the primary command"),
+            "{}",
+            serve.log()
+        );
+    } else {
+        assert!(status.success(), "{}", serve.log());
+    }
     let i = &s["input"];
     let invalid = ["bad_size", "bad_magic", "bad_version"]
         .map(|k| i[k].as_u64().unwrap())
@@ -1056,9 +1064,20 @@ fn engagement(dir: &Path) -> Engagement {
         .find(|e| e[1] == "supervisor" && e[3] == "engaging")
         .map(t)
         .unwrap_or(f64::INFINITY);
+    // what happened before the shutdown's own washout
+    let stopping = ev
+        .iter()
+        .find(|e| e[1] == "serve" && e[3] == "stopping")
+        .map(t)
+        .unwrap_or(f64::INFINITY);
     let sup = |to: &str, cause: &str| {
         ev.iter()
-            .filter(|e| e[1] == "supervisor" && e[3] == to && (cause.is_empty() || e[4] == cause))
+            .filter(|e| {
+                e[1] == "supervisor"
+                    && e[3] == to
+                    && (cause.is_empty() || e[4] == cause)
+                    && t(e) < stopping
+            })
             .count()
     };
     let trace = std::fs::read_to_string(dir.join("serve/trace.csv")).unwrap();
@@ -1420,12 +1439,6 @@ fn the_emulator_obeys_its_host_only_and_reports_strangers_without_a_fault() {
 fn a_silent_platform_is_reported_and_a_cleared_link_fault_resets_on_request() {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let c = Chain::new("reset");
-    let text = std::fs::read_to_string(&c.config).unwrap();
-    std::fs::write(
-        &c.config,
-        text.replace("[output]\n", "[output]\nengage_timeout_s = 1.0\n"),
-    )
-    .unwrap();
     // serve before the emulator: it says the platform does not answer
     let mut serve = Proc::spawn(
         "serve",

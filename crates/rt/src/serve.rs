@@ -317,6 +317,10 @@ pub struct InputStats {
 /// (a restarted simulation on a new port, say) takes it over.
 pub const SENDER_SILENCE: Duration = Duration::from_secs(1);
 
+/// How often a platform that does not answer while serve connects is reported (the first time
+/// after a second).
+pub const SILENT_EVERY: Duration = Duration::from_secs(5);
+
 /// The least time between two events of one kind about refused packets.
 const NOTE_EVERY: Duration = Duration::from_secs(1);
 
@@ -1129,7 +1133,7 @@ pub fn serve(
             t0 + period.saturating_mul(u32::try_from(k).unwrap_or(u32::MAX))
         };
         let mut panicked: Option<String> = None;
-        let mut silent_told = t0;
+        let mut silent_told = output.link_since;
         loop {
             // every pass of the loop under catch_unwind: a defect that panics must still leave
             // the platform parked and the summary written (the logging thread ends with it)
@@ -1195,12 +1199,17 @@ pub fn serve(
                         );
                     }
                 }
-                // no answer while connecting: said, again every engage_timeout_s
+                // no answer while connecting: said after a second, then every SILENT_EVERY
+                let told_every = if silent_told == output.link_since {
+                    Duration::from_secs(1)
+                } else {
+                    SILENT_EVERY
+                };
                 if output.link == Link::Connecting
                     && output
                         .last_feedback
                         .is_none_or(|t| now.saturating_duration_since(t) > fb_timeout)
-                    && now.saturating_duration_since(silent_told) >= engage_timeout
+                    && now.saturating_duration_since(silent_told) >= told_every
                 {
                     silent_told = now;
                     log.event(
