@@ -27,7 +27,7 @@ leg_limits = true
 realtime = ${REALTIME:-false}
 TOML
 cd "$dir"
-"$mca" emulator --listen "127.0.0.1:$plat" --out emulator > emulator.log 2>&1 &
+"$mca" emulator --listen "127.0.0.1:$plat" --host "127.0.0.1:$fb" --out emulator > emulator.log 2>&1 &
 emu=$!
 "$mca" serve --config serve.toml --out serve "$@" > serve.log 2>&1 &
 srv=$!

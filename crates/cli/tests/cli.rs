@@ -552,9 +552,12 @@ fn configurations_and_sizes_that_could_hurt_are_refused() {
         // 1e5 aborted allocating 1.28 TB; 8 built for minutes
         (
             cfg("eh.toml", "[explicit]\nhorizon = 100000\n"),
-            "`explicit.horizon` = 100000",
+            "would take 7.7 TB",
         ),
-        (cfg("eh8.toml", "[explicit]\nhorizon = 8\n"), "at most 6"),
+        (
+            cfg("eh8.toml", "[explicit]\nhorizon = 8\n"),
+            "between 1 and 6 steps",
+        ),
         // every reference sample became NaN or zero
         (
             cfg("lp.toml", "[drive]\nlowpass_hz = 60\n"),

@@ -47,7 +47,16 @@ fn nmpc(mode: Mode, budget: Option<Duration>) -> NmpcController {
 }
 
 fn run(c: &mut dyn Controller, scenario: Scenario, faults: &Faults) -> (Trace, SafetyStats) {
-    let cfg = Config::default();
+    run_on(&Config::default(), c, scenario, faults)
+}
+
+/// [`run`] under a configuration; its figures count the legs where it holds them.
+fn run_on(
+    cfg: &Config,
+    c: &mut dyn Controller,
+    scenario: Scenario,
+    faults: &Faults,
+) -> (Trace, SafetyStats) {
     let model = PlatformModel::new(&cfg.model());
     let r = scenario.reference(cfg.platform.ts_s).unwrap();
     let mut sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).unwrap();
@@ -60,7 +69,7 @@ fn run(c: &mut dyn Controller, scenario: Scenario, faults: &Faults) -> (Trace, S
         emulator: None,
     };
     let trace = simulate(c, &mut sup, &setup, |_, _, _| {});
-    let mut s = SafetyStats::new(&Constraints::new(&cfg.model()), cfg.supervisor.tolerance);
+    let mut s = SafetyStats::of(&cfg.cueing());
     for row in &trace.rows {
         s.push(&model, &row.x, &row.u, row.rung, row.admissible);
     }
@@ -375,6 +384,48 @@ proptest! {
         let (_, s) = run(c.as_mut(), scenario, &faults);
         let (v, con) = s.worst();
         prop_assert!(s.held(), "{} by {:.3e}: {:?}", con.name(), v, s);
+    }
+
+    /// The same with the legs' stroke a limit (`nmpc.leg_limits`): the legs counted in every
+    /// figure, and held.
+    #[test]
+    fn with_leg_limits_no_leg_leaves_its_stroke(
+        amp in -3.0..3.0f64,
+        freq in 0.05..2.0f64,
+        sine in any::<bool>(),
+        faults in arb_faults(),
+        which in 0u8..3,
+    ) {
+        let mut cfg = Config::default();
+        cfg.nmpc.leg_limits = true;
+        let scenario = if sine {
+            Scenario::Sine { amplitude: amp, frequency_hz: freq, duration_s: 6.0 }
+        } else {
+            Scenario::Step { amplitude: amp, duration_s: 6.0 }
+        };
+        let faults = faults_of(&faults);
+        let settings = |budget| NmpcSettings {
+            time_budget: budget,
+            ..NmpcSettings::from_config(&cfg.nmpc)
+        };
+        let mut c: Box<dyn Controller> = match which {
+            0 => Box::new(NmpcController::new(&cfg.cueing(), settings(None), WarmStart::Shift).unwrap()),
+            1 => Box::new(
+                NmpcController::new(&cfg.cueing(), settings(Some(Duration::ZERO)), WarmStart::Shift)
+                    .unwrap(),
+            ),
+            _ => Box::new(ClassicalWashout::new(&cfg.cueing())),
+        };
+        let (_, s) = run_on(&cfg, c.as_mut(), scenario, &faults);
+        prop_assert!(s.counts_legs());
+        prop_assert!(
+            s.held(),
+            "legs by {:.3e} m, {:?} by {:.3e}: {:?}",
+            s.max_leg_violation,
+            s.worst().1.name(),
+            s.worst().0,
+            s
+        );
     }
 }
 

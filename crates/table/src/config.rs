@@ -63,14 +63,21 @@ impl ExplicitConfig {
     pub fn validate(&self) -> Result<(), Invalid> {
         check_key!(positive, "explicit": self.ts_s)?;
         if !(1..=MAX_HORIZON).contains(&self.horizon) {
+            let bytes = condensed_bytes(self.horizon);
+            let memory = if bytes > 1e9 {
+                format!(
+                    ", and its condensed problem alone would take {}",
+                    mca_model::config::bytes(bytes)
+                )
+            } else {
+                String::new()
+            };
             return Err(Invalid::new(
                 "explicit.horizon",
                 self.horizon,
                 &format!(
                     "must be between 1 and {MAX_HORIZON} steps: the offline build's regions and \
-                     time grow about fivefold per step (seconds at 4, minutes at 6), and its \
-                     condensed problem alone would take {} at this horizon",
-                    mca_model::config::bytes(condensed_bytes(self.horizon))
+                     time grow about fivefold per step (seconds at 4, minutes at 6){memory}"
                 ),
             ));
         }
