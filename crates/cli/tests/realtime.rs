@@ -1042,8 +1042,10 @@ fn network_relay(
 /// What a run through a network made of the supervisor: seconds from the first packet to
 /// engaging, the share of the ticks engaged from then to the input's end, and the washouts
 /// and resumes.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 struct Engagement {
+    /// Packets the relay received, and lost.
+    relayed: (u64, u64),
     to_engage_s: f64,
     engaged_share: f64,
     washouts: usize,
@@ -1074,7 +1076,7 @@ fn engagement(dir: &Path) -> Engagement {
         ev.iter()
             .filter(|e| {
                 e[1] == "supervisor"
-                    && e[3] == to
+                    && (to.is_empty() || e[3] == to)
                     && (cause.is_empty() || e[4] == cause)
                     && t(e) < stopping
             })
@@ -1099,10 +1101,11 @@ fn engagement(dir: &Path) -> Engagement {
         _ => 0.0,
     };
     Engagement {
+        relayed: (0, 0),
         to_engage_s: engaging - first_packet,
         engaged_share,
         washouts: sup("washing-out", ""),
-        resumed: sup("engaged", "input resumed"),
+        resumed: sup("", "input resumed"),
         parked: sup("parked", "at rest"),
     }
 }
@@ -1138,8 +1141,11 @@ fn through(name: &str, net: Network, seed: u64, seconds: f64) -> (Chain, Engagem
     let s = json(&c.dir.join("serve/summary.json"));
     check_serve_safe(&s);
     assert!(s["link_fault"].is_null(), "{s}");
-    let e = engagement(&c.dir);
-    eprintln!("{name}: {net:?}: lost {lost} of {received}: {e:?}");
+    let e = Engagement {
+        relayed: (received, lost),
+        ..engagement(&c.dir)
+    };
+    eprintln!("{name}: {net:?}: {e:?}");
     (c, e)
 }
 
@@ -1206,12 +1212,11 @@ fn network_figures() {
         },
     ));
     for (i, (label, net)) in cases.into_iter().enumerate() {
-        let (c, e) = through(&format!("figures-{i}"), net, 17 + i as u64, 30.0);
-        let s = json(&c.dir.join("serve/summary.json"));
+        let (_, e) = through(&format!("figures-{i}"), net, 17 + i as u64, 30.0);
         println!(
             "| {label} | {} of {} | {:.2} | {:.3} | {} | {} | {} |",
-            s["input"]["gaps"],
-            s["input"]["received"].as_u64().unwrap() + s["input"]["gaps"].as_u64().unwrap(),
+            e.relayed.1,
+            e.relayed.0,
             e.to_engage_s,
             e.engaged_share,
             e.washouts,
@@ -1299,6 +1304,20 @@ fn a_second_sender_cannot_drive_the_platform() {
     assert_eq!(input["sender_changes"], 1, "{input}");
     // the platform never moved: zeros in, no washout from the NaN
     let tilt = largest_tilt_deg(&c.dir);
+    let taken = std::fs::read_to_string(c.dir.join("serve/trace.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .filter(|l| {
+            let r: Vec<&str> = l.split(',').collect();
+            r[6].parse::<f64>().is_ok_and(|v| v != 0.0)
+                || r[7].parse::<f64>().is_ok_and(|v| v != 0.0)
+        })
+        .count();
+    eprintln!(
+        "spoofing: {input}; ticks with a non-zero reference {taken}; largest tilt {tilt} deg"
+    );
+    assert_eq!(taken, 0, "ticks the attackers took");
     assert!(tilt < 0.01, "tilted {tilt} deg");
     let ev = events(&c.dir.join("serve/events.csv"));
     assert!(!ev.iter().any(|e| e[4] == "invalid input"), "{ev:?}");

@@ -66,8 +66,9 @@
 //! - parked, the platform engages again once it has been parked for `reengage_s`, the input
 //!   valid throughout, fresh on at least `engage_fresh_share` of those steps and on this one
 //!   (the hysteresis: engaging asks for more than staying engaged);
-//! - a washout from `engaged` for stale input goes back to `engaged` (cause `input resumed`, no
-//!   park and no ramp) where, within `resume_s`, the input is fresh and valid again, its share
+//! - a washout for stale input goes back to the state it came from (cause `input resumed`:
+//!   `engaged` without park or ramp; `engaging`, the ramp again, without park) where, within
+//!   `resume_s`, the input is fresh and valid again, its share
 //!   at least `hold_fresh_share`, its reference within `resume_jump_mps2` of the last one before
 //!   the drop-out, and the state inside the limits. Every command is checked by the rule as
 //!   always.
@@ -857,8 +858,8 @@ pub struct Supervisor {
     live_steps: usize,
     /// The reference at the last fresh step while engaged (for the continuity of a resume).
     last_fresh_ref: Output,
-    /// Why the last washout began, and whether from `engaged`.
-    washout: Option<(Cause, bool)>,
+    /// Why the last washout began, and the state it began from.
+    washout: Option<(Cause, SupervisorState)>,
     /// This step's transitions before the last.
     earlier: [Option<Transition>; 2],
     fallbacks_in_row: usize,
@@ -976,7 +977,7 @@ impl Supervisor {
             self.live_steps = 0;
         }
         if to == SupervisorState::WashingOut {
-            self.washout = Some((cause, self.state == SupervisorState::Engaged));
+            self.washout = Some((cause, self.state));
         }
         self.state = to;
         self.in_state = 0;
@@ -1072,11 +1073,15 @@ impl Supervisor {
                     self.go(S::Engaged, Cause::Ramped, &mut tr, ctrl);
                 }
             }
-            // a short drop-out of an engaged stream: back to engaged where the input returns
-            // soon, valid, live and continuous with what it was (no park, no ramp)
+            // a short drop-out of a live stream: back where it was where the input returns soon,
+            // valid, live and continuous with what it was (no park; from engaging, the ramp
+            // again)
             S::WashingOut
                 if request == Request::None
-                    && self.washout == Some((Cause::StaleInput, true))
+                    && matches!(
+                        self.washout,
+                        Some((Cause::StaleInput, S::Engaged | S::Engaging))
+                    )
                     && self.in_state < self.resume_steps
                     && fresh
                     && valid
@@ -1084,7 +1089,8 @@ impl Supervisor {
                     && (raw - self.last_fresh_ref).amax() <= self.resume_jump
                     && self.rule.inside(&xs) =>
             {
-                self.go(S::Engaged, Cause::Resumed, &mut tr, ctrl)
+                let back = self.washout.map_or(S::Engaged, |w| w.1);
+                self.go(back, Cause::Resumed, &mut tr, ctrl)
             }
             S::WashingOut if self.rule.law().at_rest(&xs) => {
                 self.go(S::Parked, Cause::AtRest, &mut tr, ctrl)

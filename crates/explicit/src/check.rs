@@ -49,7 +49,7 @@ impl CheckReport {
             ("whole sequence", self.max_u_diff),
             ("objective (relative)", self.max_objective_rel),
         ] {
-            if !(v <= CHECK_TOLERANCE) {
+            if v.is_nan() || v > CHECK_TOLERANCE {
                 f.push(format!(
                     "the {what} differs by {v:.3e}, beyond {CHECK_TOLERANCE:e}"
                 ));

@@ -252,7 +252,7 @@ pub const MIN_KEY_BYTES: usize = 16;
 /// The shared key of a key file's text (hex digits, whitespace around them ignored).
 pub fn parse_key(text: &str) -> Result<Vec<u8>, String> {
     let t = text.trim();
-    if t.len() % 2 != 0 || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
+    if !t.len().is_multiple_of(2) || !t.bytes().all(|b| b.is_ascii_hexdigit()) {
         return Err("is not a key: an even number of hex digits is expected".into());
     }
     let key: Vec<u8> = (0..t.len())

@@ -747,6 +747,7 @@ fn create(path: PathBuf) -> Result<std::io::BufWriter<std::fs::File>, ServeError
         .map_err(|err| ServeError::Output { path, err })
 }
 
+#[allow(clippy::too_many_arguments)]
 fn logger(
     mut rx: rtrb::Consumer<Record>,
     mut files: Files,
