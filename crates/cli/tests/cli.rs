@@ -1190,3 +1190,25 @@ fn a_mutated_table_fails_its_check() {
         "{e}"
     );
 }
+
+#[test]
+fn a_huge_reference_sample_gives_a_finite_rmse_over_its_samples() {
+    let d = tmp("huge-sample");
+    let p = d.join("huge.csv");
+    std::fs::write(&p, "t,f_long,f_lat\n0,0,0\n1,1.7e308,0\n2,0,0\n4,0,0\n").unwrap();
+    let (s, _) = run_ok(
+        &[
+            "run",
+            "--controller",
+            "washout",
+            "--scenario",
+            &format!("csv:{}", p.display()),
+        ],
+        &d,
+    );
+    // it was null: the squares overflowed
+    let r = s["rmse_long"].as_f64().expect("a number");
+    assert!(r.is_finite() && r > 1e300, "{s}");
+    assert_eq!(s["rmse_samples"][0], 400, "{s}");
+    assert_inside(&s);
+}

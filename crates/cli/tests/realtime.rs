@@ -1546,3 +1546,26 @@ fn a_silent_platform_is_reported_and_a_cleared_link_fault_resets_on_request() {
     assert_eq!(s["link_resets"], 1, "{s}");
     assert_eq!(s["link"], "done", "{s}");
 }
+
+#[test]
+fn a_second_sigterm_ends_serve_at_once() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::new("sigterm");
+    let (mut emu, mut serve, stop, input) = c.engaged_on_a_sender(false, 100.0);
+    // the first begins the washout and the park (seconds); the second ends the process
+    serve.signal(libc::SIGTERM);
+    std::thread::sleep(Duration::from_millis(20));
+    serve.signal(libc::SIGTERM);
+    let status = serve.wait(Duration::from_secs(10));
+    assert_eq!(status.code(), Some(1), "{}", serve.log());
+    stop.store(true, Ordering::Relaxed);
+    input.join().unwrap();
+    // the motion computer's watchdog parks the platform, as for a killed serve
+    wait_for(
+        &c.dir.join("emulator/events.csv"),
+        ",engaged,fault,watchdog",
+        Duration::from_secs(10),
+        &emu,
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success());
+}

@@ -636,6 +636,81 @@ mod tests {
         assert_eq!(s.p99, Some(9.0));
     }
 
+    /// With leg limits, a command that takes a leg out of its stroke from a state inside is a
+    /// commanded violation (the false success this figure once gave), and a state whose legs
+    /// are already out is the disturbance's (the false failure).
+    #[test]
+    fn with_leg_limits_the_legs_are_counted_and_a_state_outside_them_is_not_a_commands() {
+        let mut cfg = mca_cueing::config::CueingConfig::default();
+        cfg.nmpc.leg_limits = true;
+        let model = PlatformModel::new(&cfg.model);
+        let rule = SafetyRule::new(&cfg).unwrap();
+        let hex = rule.legs().unwrap().clone();
+        // a surge where the legs leave their stroke before the 12 state limits do
+        let excess_at = |s: f64| {
+            let mut x = State::zeros();
+            x[ix::S_LONG] = s;
+            x[ix::THETA_LAT] = 0.3;
+            hex.state_leg_excess(&x)
+        };
+        let out = (0..400)
+            .map(|k| k as f64 * 1e-3)
+            .find(|s| excess_at(*s) > 0.01)
+            .expect("a surge beyond the stroke");
+        let mut inside = State::zeros();
+        inside[ix::THETA_LAT] = 0.3;
+        inside[ix::S_LONG] = out;
+        let cons = Constraints::new(&cfg.model);
+        assert!(
+            cons.max_state_violation(&inside).0 <= 1e-3,
+            "inside the 12 state limits"
+        );
+        let u = Input::zeros();
+        let mut plain = SafetyStats::new(&cons, 1e-3);
+        let mut legs = SafetyStats::of(&cfg);
+        assert!(legs.counts_legs() && !plain.counts_legs());
+        assert!(legs.leg_excess(&inside) > 0.01);
+        legs.push(&model, &inside, &u, Rung::Brake, true);
+        plain.push(&model, &inside, &u, Rung::Brake, true);
+        // legs already out: the disturbance's, counted outside; the plain figures took it as
+        // inside
+        assert_eq!(legs.steps_outside, 1);
+        assert_eq!(plain.steps_outside, 0);
+        assert_eq!(legs.max_leg_violation, 0.0);
+        // from a state inside (legs too) to one whose legs are out: a command's violation
+        let mut x = State::zeros();
+        x[ix::THETA_LAT] = 0.3;
+        let before = (0..400)
+            .map(|k| k as f64 * 1e-3)
+            .take_while(|s| excess_at(*s) <= 0.0)
+            .last()
+            .unwrap();
+        // the edge to rounding: the last surge with every leg inside
+        let (mut lo, mut hi) = (before, before + 1e-3);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if excess_at(mid) <= 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        x[ix::S_LONG] = lo;
+        // at rest on the stroke's edge, pushed gently outward (inside every other limit)
+        let u = Input::new(0.05, 0.0, 0.0, 0.0);
+        let x1 = model.step(&x, &u);
+        let mut legs = SafetyStats::of(&cfg);
+        legs.push(&model, &x, &u, Rung::Primary, true);
+        assert_eq!(legs.steps_outside, 0, "a state inside, with a way to stop");
+        let e1 = hex.state_leg_excess(&x1);
+        assert!(e1 > 0.0, "the command takes a leg out: {e1}");
+        assert_eq!(legs.max_leg_violation, e1);
+        assert_eq!(legs.worst().0, 0.0, "{legs:?}");
+        assert_eq!(legs.max_commanded_violation(), e1);
+        // the tolerance decides, as for every limit
+        assert_eq!(legs.held(), e1 <= 1e-3, "{legs:?}");
+    }
+
     #[test]
     fn summary_counts_and_violation() {
         let cfg = mca_model::ModelConfig::default();
