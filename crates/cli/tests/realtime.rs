@@ -588,8 +588,12 @@ fn a_lossy_reordering_duplicating_link_keeps_the_platform_engaged_and_is_counted
     assert_eq!(e["faults"], "none", "{e}");
     // the supervisor never lost the input: engaged from its ramp to the drive's end
     for ev in events(&c.dir.join("serve/events.csv")) {
-        assert_ne!(ev[5], "stale input", "{ev:?}");
+        assert_ne!(ev[4], "stale input", "{ev:?}");
     }
+    let e = engagement(&c.dir);
+    assert!(e.to_engage_s <= 3.0, "{e:?}");
+    assert!(e.engaged_share >= 0.95, "{e:?}");
+    assert_eq!((e.washouts, e.parked), (0, 0), "{e:?}");
 }
 
 #[test]
@@ -960,6 +964,16 @@ fn bad_addresses_and_options_are_refused_by_name() {
     drop(taken);
 }
 
+/// SIGTERM to serve, then to the emulator: both must end cleanly (exit 0).
+fn stop_both(serve: &mut Proc, emu: &mut Proc) {
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success(), "{}", emu.log());
+}
+
 /// What a network does to a stream: loss at random, loss in bursts, a random delay (which also
 /// reorders), duplicates.
 #[derive(Clone, Copy, Debug)]
@@ -1132,12 +1146,7 @@ fn through(name: &str, net: Network, seed: u64, seconds: f64) -> (Chain, Engagem
     stop.store(true, Ordering::Relaxed);
     let (received, lost) = relay.join().unwrap();
     assert_eq!(received, sent);
-    assert!(
-        serve.stop(Duration::from_secs(30)).success(),
-        "{}",
-        serve.log()
-    );
-    assert!(emu.stop(Duration::from_secs(10)).success());
+    stop_both(&mut serve, &mut emu);
     let s = json(&c.dir.join("serve/summary.json"));
     check_serve_safe(&s);
     assert!(s["link_fault"].is_null(), "{s}");
@@ -1290,12 +1299,7 @@ fn a_second_sender_cannot_drive_the_platform() {
     for h in [stranger, same_host, nan, real] {
         assert!(h.join().unwrap() > 0);
     }
-    assert!(
-        serve.stop(Duration::from_secs(30)).success(),
-        "{}",
-        serve.log()
-    );
-    assert!(emu.stop(Duration::from_secs(10)).success());
+    stop_both(&mut serve, &mut emu);
     let s = json(&c.dir.join("serve/summary.json"));
     check_serve_safe(&s);
     let input = &s["input"];
@@ -1381,12 +1385,7 @@ fn a_keyed_stream_drives_the_platform_and_nothing_else_does() {
         good.log()
     );
     assert!(bad.wait(Duration::from_secs(30)).success(), "{}", bad.log());
-    assert!(
-        serve.stop(Duration::from_secs(30)).success(),
-        "{}",
-        serve.log()
-    );
-    assert!(emu.stop(Duration::from_secs(10)).success());
+    stop_both(&mut serve, &mut emu);
     let s = json(&c.dir.join("serve/summary.json"));
     check_serve_safe(&s);
     let input = &s["input"];
@@ -1419,12 +1418,7 @@ fn the_emulator_obeys_its_host_only_and_reports_strangers_without_a_fault() {
     std::thread::sleep(Duration::from_millis(500));
     stop.store(true, Ordering::Relaxed);
     input.join().unwrap();
-    assert!(
-        serve.stop(Duration::from_secs(30)).success(),
-        "{}",
-        serve.log()
-    );
-    assert!(emu.stop(Duration::from_secs(10)).success());
+    stop_both(&mut serve, &mut emu);
     let e = json(&c.dir.join("emulator/summary.json"));
     assert_eq!(
         e["faults"], "none",
@@ -1534,12 +1528,7 @@ fn a_silent_platform_is_reported_and_a_cleared_link_fault_resets_on_request() {
     }
     stop.store(true, Ordering::Relaxed);
     input.join().unwrap();
-    assert!(
-        serve.stop(Duration::from_secs(30)).success(),
-        "{}",
-        serve.log()
-    );
-    assert!(emu.stop(Duration::from_secs(10)).success());
+    stop_both(&mut serve, &mut emu);
     let s = json(&c.dir.join("serve/summary.json"));
     check_serve_safe(&s);
     assert_eq!(s["link_faults"], 1, "{s}");
