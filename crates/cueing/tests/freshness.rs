@@ -247,15 +247,14 @@ fn two_transitions_in_one_step_are_both_reported() {
     // parked at rest with an engage request and a stale input: engaging, then washed out for
     // stale input in the same step
     sup.park();
-    let mut stale_steps = 0;
     let x = State::zeros();
-    let mut last = None;
     for _ in 0..20 {
         let (_, rep) = sup.step(&mut w, &x, &[Output::zeros()], false, Request::None, &mut u);
-        stale_steps += 1;
-        last = Some(rep);
+        assert!(
+            rep.transition.is_none(),
+            "parked stays parked on stale input"
+        );
     }
-    assert!(stale_steps == 20 && last.unwrap().transition.is_none());
     let (_, rep) = sup.step(
         &mut w,
         &x,
