@@ -380,6 +380,22 @@ fn run_ok(args: &[&str], out: &std::path::Path) -> (serde_json::Value, String) {
     (s, String::from_utf8_lossy(&o.stdout).into_owned())
 }
 
+/// Runs `args`; its summary and stdout. A run whose controller was never the primary command
+/// must fail and say so; any other must succeed.
+fn run_judged(args: &[&str], out: &std::path::Path) -> (serde_json::Value, String) {
+    let o = mca().args(args).arg("--out").arg(out).output().unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let e = String::from_utf8_lossy(&o.stderr);
+    if s["fallbacks"]["primary"] == 0 {
+        assert!(!o.status.success(), "{s}");
+        assert!(e.contains("never the primary command"), "{e}");
+    } else {
+        assert!(o.status.success(), "{e}");
+    }
+    (s, String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
 fn refused(args: &[&str]) -> String {
     let o = mca().args(args).output().unwrap();
     assert!(!o.status.success(), "{args:?} must be refused");
@@ -435,18 +451,8 @@ fn a_tight_time_budget_keeps_the_platform_inside_and_says_so() {
         ][..],
         &["run", "--mode", "sqp", "--time-budget-ms", "0.05"][..],
     ] {
-        let o = mca().args(args).arg("--out").arg(&d).output().unwrap();
-        let out = String::from_utf8_lossy(&o.stdout).into_owned();
-        let s: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap())
-                .unwrap();
         // where the budget left the controller no step of its own, the run says so and fails
-        let never = s["fallbacks"]["primary"] == 0;
-        assert_eq!(o.status.success(), !never, "{s}");
-        if never {
-            let e = String::from_utf8_lossy(&o.stderr);
-            assert!(e.contains("never the primary command"), "{e}");
-        }
+        let (s, out) = run_judged(args, &d);
         assert_inside(&s);
         assert!(s["max_violation"].as_f64().unwrap() <= 1e-3, "{s}");
         // (how many steps hit the budget depends on this machine's speed: the counts are
@@ -1129,22 +1135,16 @@ fn a_controller_that_is_never_primary_fails_the_run() {
     // every solve fails: the supervisor brakes the whole run, inside the limits
     let p = d.join("never.toml");
     std::fs::write(&p, "[nmpc]\nsoft_l1 = 1e300\n").unwrap();
-    let o = mca()
-        .args(["run", "--duration", "3", "--config"])
-        .arg(&p)
-        .arg("--out")
-        .arg(&d)
-        .output()
-        .unwrap();
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
-    let e = String::from_utf8_lossy(&o.stderr);
-    if s["fallbacks"]["primary"] == 0 {
-        assert!(!o.status.success(), "{s}");
-        assert!(e.contains("never the primary command"), "{e}");
-    } else {
-        assert!(o.status.success(), "{e}");
-    }
+    let (s, _) = run_judged(
+        &[
+            "run",
+            "--duration",
+            "3",
+            "--config",
+            &p.display().to_string(),
+        ],
+        &d,
+    );
     assert_inside(&s);
 }
 
