@@ -4,6 +4,20 @@
 
 use serde::{Deserialize, Deserializer, Serializer};
 
+/// The root mean square of `e` (`None` where it is empty), scaled by its largest magnitude so
+/// that values near `f64::MAX` do not overflow; an infinite value makes it infinite.
+pub fn rms(e: &[f64]) -> Option<f64> {
+    if e.is_empty() {
+        return None;
+    }
+    let m = e.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if m == 0.0 || !m.is_finite() {
+        return Some(m);
+    }
+    let s: f64 = e.iter().map(|v| (v / m) * (v / m)).sum();
+    Some(m * (s / e.len() as f64).sqrt())
+}
+
 /// The string a non-finite figure is written as.
 pub fn non_finite_name(v: f64) -> &'static str {
     if v.is_nan() {

@@ -1554,7 +1554,11 @@ pub fn serve(
         overruns,
         rungs,
         solver_fallback_status: bad_status,
-        rmse: [rms(&log.err[0]), rms(&log.err[1])],
+        // NaN where no engaged tick had a finite error
+        rmse: log
+            .err
+            .each_ref()
+            .map(|e| mca_model::json::rms(e).unwrap_or(f64::NAN)),
         rmse_samples: [log.err[0].len() as u64, log.err[1].len() as u64],
         max_violation: log.max_violation,
         max_leg_excess: log.max_leg,
@@ -1580,20 +1584,6 @@ pub fn serve(
         Some(msg) => Err(ServeError::Panicked(msg)),
         None => Ok(summary),
     }
-}
-
-/// The root mean square of the errors `e` (NaN where there are none), scaled by the largest so
-/// that huge errors do not overflow.
-fn rms(e: &[f64]) -> f64 {
-    if e.is_empty() {
-        return f64::NAN;
-    }
-    let m = e.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    if m == 0.0 || !m.is_finite() {
-        return m;
-    }
-    let s: f64 = e.iter().map(|v| (v / m) * (v / m)).sum();
-    m * (s / e.len() as f64).sqrt()
 }
 
 /// After a panic: park sent to the platform at the send rate until it answers parking, idle or a

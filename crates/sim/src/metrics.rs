@@ -281,23 +281,14 @@ pub fn rmse(a: &[f64], b: &[f64]) -> Option<f64> {
     if a.len() != b.len() {
         return None;
     }
-    let d = || {
-        a.iter()
-            .zip(b)
-            .filter(|(x, y)| x.is_finite() && y.is_finite())
-            .map(|(x, y)| x - y)
-    };
-    let n = d().count();
-    if n == 0 {
-        return None;
-    }
     // a difference of two finite numbers can overflow to infinity: the figure is then infinite
-    let m = d().fold(0.0f64, |m, v| m.max(v.abs()));
-    if m == 0.0 || !m.is_finite() {
-        return Some(m);
-    }
-    let s: f64 = d().map(|v| (v / m) * (v / m)).sum();
-    Some(m * (s / n as f64).sqrt())
+    let d: Vec<f64> = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .map(|(x, y)| x - y)
+        .collect();
+    mca_model::json::rms(&d)
 }
 
 /// The pairs of `a` and `b` where both are finite (what [`rmse`] averages over).
