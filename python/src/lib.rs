@@ -8,7 +8,7 @@ use std::path::Path;
 use mca_model::{Input, PlatformModel, State, NU, NX};
 use mca_scenarios::{Scenario, ScenarioParams};
 use mca_sim::faults::Faults;
-use mca_sim::Config;
+use mca_config::Config;
 use pyo3::create_exception;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;

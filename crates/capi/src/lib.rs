@@ -18,6 +18,7 @@ use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
+use mca_config::Config;
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::supervisor::{Request, Supervisor, SupervisorReport};
@@ -26,7 +27,6 @@ use mca_cueing::{Controller, StepReport};
 use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
 use mca_model::{Input, Output, PlatformModel, State, NU, NX};
 use mca_scenarios::{Scenario, ScenarioParams};
-use mca_sim::Config;
 use serde::de::IntoDeserializer;
 use serde::Deserialize;
 

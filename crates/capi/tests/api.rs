@@ -152,7 +152,8 @@ fn refusals_are_codes_and_messages() {
 /// for step, as the runner's closed loop on the same configuration.
 #[test]
 fn a_step_through_the_interface_is_the_runners_step() {
-    use mca_sim::{faults::Faults, Config};
+    use mca_config::Config;
+    use mca_sim::faults::Faults;
     let cfg_rs = Config::default();
     let reference = mca_scenarios::Scenario::MultiEvent { duration_s: 3.0 }
         .reference_for(&cfg_rs.scenario())

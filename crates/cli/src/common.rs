@@ -5,12 +5,12 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use mca_config::Config;
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::NmpcController;
 use mca_cueing::{washout::ClassicalWashout, Controller};
 use mca_explicit::{LinearMpc, Table};
 use mca_implicit::NmpcSettings;
-use mca_sim::Config;
 
 use crate::args::{ControllerArgs, ControllerKind};
 

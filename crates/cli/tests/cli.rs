@@ -85,8 +85,8 @@ fn config_show_prints_a_loadable_configuration() {
     let o = mca().args(["config", "show"]).output().unwrap();
     assert!(o.status.success());
     let text = String::from_utf8(o.stdout).unwrap();
-    let cfg = mca_sim::Config::from_toml_str(&text, "<stdout>").unwrap();
-    assert_eq!(cfg, mca_sim::Config::default());
+    let cfg = mca_config::Config::from_toml_str(&text, "<stdout>").unwrap();
+    assert_eq!(cfg, mca_config::Config::default());
 }
 
 #[test]

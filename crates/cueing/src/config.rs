@@ -263,7 +263,7 @@ impl GuardConfig {
 
 /// What the controllers and the supervisor are built from: the platform's sections, those of the
 /// solvers they wrap (owned by their crates) and this crate's own. The whole file hands them
-/// over (`mca_sim::Config::cueing`).
+/// over (`mca_config::Config::cueing`).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct CueingConfig {
     /// `[platform]`, `[limits]`, `[braking]`, `[cost]`.

@@ -6,7 +6,7 @@
 //! (`[platform]`, `[limits]`, `[braking]`, `[cost]`, together [`ModelConfig`]) and what every
 //! section is written with: [`section!`] (the fields' documentation recorded for the generated
 //! reference), the checks that name their key ([`check_key!`], [`positive`], ...), [`Bound`] and
-//! the errors. The whole file, `mca_sim::Config`, assembles the sections.
+//! the errors. The whole file, `mca_config::Config`, assembles the sections.
 //!
 //! The file format is TOML (`config/paper.toml` holds the defaults). Angles in the file are in
 //! degrees where the key says `_deg`; everything else is SI. [`ModelConfig::limits`] converts the

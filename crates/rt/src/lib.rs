@@ -9,7 +9,8 @@
 #![warn(missing_docs)]
 
 pub mod clock;
-pub mod config;
+/// The real-time link's configuration sections, defined in `mca-config`.
+pub use mca_config::link as config;
 pub mod machine;
 pub mod motion;
 pub mod packet;

@@ -255,6 +255,9 @@ pub enum Record {
     Event(EventRow),
 }
 
+// the configuration bounds the logging ring's memory with this size
+const _: () = assert!(std::mem::size_of::<Record>() <= crate::config::LOG_RECORD_BYTES);
+
 /// Three percentiles of a series.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct Spread {

@@ -162,7 +162,7 @@ impl DriveConfig {
 }
 
 /// What a scenario is built with: the platform's step and this crate's sections (the whole file
-/// hands them over, `mca_sim::Config::scenario`).
+/// hands them over, `mca_config::Config::scenario`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ScenarioConfig {
     /// The control and sampling step `Ts`, s.

@@ -19,7 +19,8 @@
 //! use mca_cueing::{supervisor::Supervisor, washout::ClassicalWashout};
 //! use mca_model::{PlatformModel, State};
 //! use mca_scenarios::Scenario;
-//! use mca_sim::{faults::Faults, Config, Setup};
+//! use mca_config::Config;
+//! use mca_sim::{faults::Faults, Setup};
 //! let cfg = Config::default();
 //! let r = Scenario::Step { amplitude: 1.0, duration_s: 2.0 }.reference(0.01).unwrap();
 //! let mut c = ClassicalWashout::new(&cfg.cueing());
@@ -32,8 +33,8 @@
 //! ```
 #![warn(missing_docs)]
 
+#[cfg(feature = "oracle")]
 pub mod check;
-pub mod config;
 pub mod faults;
 pub mod metrics;
 pub mod runner;
@@ -48,7 +49,6 @@ use mca_hexapod::Emulator;
 use mca_model::{ix, Input, Output, PlatformModel, State};
 use mca_scenarios::Reference;
 
-pub use config::Config;
 use faults::{FaultKind, Faults};
 pub use metrics::Summary;
 pub use trace::Trace;
@@ -261,7 +261,7 @@ impl ClosedLoop {
 
 /// Runs `controller` under `supervisor` in closed loop over the whole reference; `on_step` is
 /// called after every step with its index, its row and the controller (for a progress bar, or a
-/// check of the step's solution: [`check::Checker`]), outside the step's timing.
+/// check of the step's solution: `check::Checker`), outside the step's timing.
 pub fn simulate(
     controller: &mut dyn Controller,
     supervisor: &mut Supervisor,

@@ -1,7 +1,7 @@
 //! One supervised closed-loop run of a configuration, recorded and summarised: the runner that
 //! `mca run`, `mca compare` and the pinned-figure tests share.
 
-use crate::Config;
+use mca_config::Config;
 use mca_cueing::supervisor::Supervisor;
 use mca_cueing::Controller;
 use mca_hexapod::{Emulator, Hexapod};

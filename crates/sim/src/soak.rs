@@ -9,7 +9,7 @@
 //! `solver-slow` (0.05-2 s), `state-jump` (+-0.05 m of surge). Nothing is recorded per step; the
 //! figures stream into [`SafetyStats`].
 
-use crate::Config;
+use mca_config::Config;
 use mca_cueing::supervisor::{Request, Supervisor, SupervisorState};
 use mca_cueing::Controller;
 use mca_model::{Output, PlatformModel, State};

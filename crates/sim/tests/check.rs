@@ -2,6 +2,7 @@
 //! pass on the default solver, find a solver whose tolerance is too loose, and leave runs it
 //! cannot check (rti, a controller without a solver) unchecked.
 
+use mca_config::Config;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::washout::ClassicalWashout;
 use mca_cueing::Controller;
@@ -9,7 +10,6 @@ use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
 use mca_scenarios::Scenario;
 use mca_sim::check::{CheckStats, Checker, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
-use mca_sim::Config;
 
 fn nmpc(mode: Mode, tol: Option<f64>) -> NmpcController {
     nmpc_with(mode, tol, QpSolverKind::Ipm, WarmStart::Cold)

@@ -2,6 +2,7 @@
 //! to the linearisation's error; with the default servos its legs stay inside their stroke on
 //! multi-event, and with leg limits on the whole lap.
 
+use mca_config::Config;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_hexapod::{EmulatorConfig, Hexapod};
 use mca_implicit::NmpcSettings;
@@ -9,7 +10,7 @@ use mca_model::PlatformModel;
 use mca_scenarios::Scenario;
 use mca_sim::faults::Faults;
 use mca_sim::runner::{run_on, Plant};
-use mca_sim::{Config, Summary, Trace};
+use mca_sim::{Summary, Trace};
 
 /// The NMPC (`shift`, the configuration's mode) through the emulator on a scenario.
 fn on_the_emulator(cfg: &Config, scenario: Scenario, label: &str) -> (Trace, Summary) {

@@ -6,6 +6,7 @@
 use std::sync::OnceLock;
 use std::time::Duration;
 
+use mca_config::Config;
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::supervisor::{Rung, Supervisor, SupervisorState};
@@ -18,7 +19,6 @@ use mca_scenarios::Scenario;
 use mca_sim::faults::{Fault, FaultKind, Faults};
 use mca_sim::metrics::SafetyStats;
 use mca_sim::soak::{soak, SoakSettings};
-use mca_sim::Config;
 use mca_sim::{simulate, Setup, Trace};
 use proptest::prelude::*;
 

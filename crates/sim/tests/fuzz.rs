@@ -4,10 +4,10 @@
 //! track files and explicit tables. None may panic; a file that loads must make a supervisor
 //! whose first steps keep the limits, and a refusal must say what it refused.
 
+use mca_config::Config;
 use mca_cueing::supervisor::{Request, Supervisor};
 use mca_cueing::washout::ClassicalWashout;
 use mca_model::{Constraints, Input, Output, PlatformModel, State};
-use mca_sim::Config;
 use proptest::prelude::*;
 
 const CONFIGS: [&str; 3] = [

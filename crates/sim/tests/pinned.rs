@@ -11,6 +11,7 @@
 //! QPs, stop one iteration sooner or later).
 #![allow(clippy::approx_constant)] // 6.28 iterations per step is a measurement, not tau
 
+use mca_config::Config;
 use mca_cueing::hybrid::HybridController;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::Controller;
@@ -19,7 +20,6 @@ use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
 use mca_scenarios::Scenario;
 use mca_sim::faults::Faults;
 use mca_sim::metrics::Summary;
-use mca_sim::Config;
 
 fn run(c: &mut dyn Controller) -> Summary {
     let cfg = Config::default();

@@ -24,12 +24,12 @@ use serde::{Deserialize, Serialize};
 
 use crate::args::{CompareAction, CompareArgs, GridArg, Shard};
 use crate::common::{load_config, progress, table_for, CliResult};
+use mca_config::Config;
 use mca_scenarios::Scenario;
 use mca_sim::check::{CheckStats, Checker, CHECK_STEP_TOLERANCE, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
 use mca_sim::metrics::{percentile, Summary};
 use mca_sim::runner::Plant;
-use mca_sim::Config;
 use mca_sim::Trace;
 use plotters::prelude::*;
 

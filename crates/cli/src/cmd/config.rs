@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use mca_sim::Config;
+use mca_config::Config;
 
 use crate::common::{load_config, CliResult};
 

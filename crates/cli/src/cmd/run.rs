@@ -2,9 +2,9 @@
 
 use std::path::Path;
 
+use mca_config::Config;
 use mca_scenarios::{Scenario, ScenarioParams};
 use mca_sim::metrics::Summary;
-use mca_sim::Config;
 
 use crate::args::RunArgs;
 use crate::common::{load_config, make_controller, progress, CliResult};

@@ -1,10 +1,13 @@
-//! The whole configuration file: every crate's sections assembled, loaded and checked as one.
+//! # mca-config: the whole configuration file
 //!
-//! Each section is defined, defaulted and checked by the crate that uses it (the platform's in
-//! `mca-model`, `[nmpc]` in `mca-implicit`, `[explicit]` in `mca-table`, `[washout]`,
-//! `[supervisor]`, `[guard]` in `mca-cueing`, `[track]`, `[perception]`, `[drive]` in
-//! `mca-scenarios`, `[hexapod]`, `[emulator]` in `mca-hexapod`, `[serve]`, `[input]`,
-//! `[output]`, `[motion_computer]` in `mca-rt`); this module reads a TOML file into them, refuses an unknown key, a wrong type
+//! Every crate's sections assembled, loaded and checked as one. Each section is defined,
+//! defaulted and checked by the crate that uses it (the platform's in `mca-model`, `[nmpc]` in
+//! `mca-implicit`, `[explicit]` in `mca-table`, `[washout]`, `[supervisor]`, `[guard]` in
+//! `mca-cueing`, `[track]`, `[perception]`, `[drive]` in `mca-scenarios`, `[hexapod]`,
+//! `[emulator]` in `mca-hexapod`); the real-time link's (`[serve]`, `[input]`, `[output]`,
+//! `[motion_computer]`) are defined here, in [`link`], so that a host that reads the whole file
+//! (the simulator, the C library, Python) does not link the network crate that uses them.
+//! This crate reads a TOML file into them, refuses an unknown key, a wrong type
 //! or a value a section's checks refuse with an error that names the key (and the line for a
 //! parse error), and generates the configuration reference from the sections' documentation.
 
@@ -18,10 +21,13 @@ use mca_model::config::{
     KeyInfo, LimitsConfig, ModelConfig, PlatformConfig, SectionInfo,
 };
 use mca_model::{section, Limits};
-use mca_rt::{InputConfig, MotionComputerConfig, OutputConfig, ServeConfig};
 use mca_scenarios::config::{DriveConfig, PerceptionConfig, ScenarioConfig, TrackConfig};
 use mca_table::ExplicitConfig;
 use serde::{Deserialize, Serialize};
+
+pub mod link;
+
+use link::{InputConfig, MotionComputerConfig, OutputConfig, ServeConfig};
 
 section! {
     /// The whole configuration; each field's documentation is its section's in the reference.

@@ -1,8 +1,8 @@
 //! The configuration reference is generated from the types and kept current; every key's unit
 //! agrees with its name; every number is validated under its own key.
 
+use mca_config::Config;
 use mca_model::config::{unit_of_name, ConfigError};
-use mca_sim::Config;
 
 const REFERENCE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/config.md");
 

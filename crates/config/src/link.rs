@@ -14,6 +14,10 @@ pub const MAX_DURATION_S: f64 = 1e7;
 /// The most memory the logging ring of `mca serve` may take, bytes.
 pub const MAX_LOG_RING_BYTES: f64 = 256e6;
 
+/// The size of one record on that ring, bytes, as an upper bound (the network crate asserts at
+/// compile time that its record fits), so that the ring's size is checked with the file.
+pub const LOG_RECORD_BYTES: usize = 240;
+
 /// The vehicle simulation's packet format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -118,7 +122,7 @@ impl ServeConfig {
                 "must be between 64 and 16777216",
             ));
         }
-        let ring = self.log_capacity as f64 * std::mem::size_of::<crate::serve::Record>() as f64;
+        let ring = self.log_capacity as f64 * LOG_RECORD_BYTES as f64;
         if ring > MAX_LOG_RING_BYTES {
             return Err(Invalid::new(
                 "serve.log_capacity",
