@@ -25,26 +25,22 @@
 //! ```
 #![warn(missing_docs)]
 
-pub mod active;
 pub mod config;
-pub mod ipm;
-pub mod ocp;
+pub mod error;
+pub mod nmpc;
 #[cfg(feature = "oracle")]
 pub mod oracle;
 pub mod qp;
-pub mod reach;
-mod riccati;
-pub mod sqp;
 
-pub use active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 pub use config::{Mode, NmpcConfig, QpSolverKind, ReferenceMode, MAX_HORIZON};
-pub use ipm::{IpmSettings, RiccatiIpm};
-pub use ocp::{NmpcProblem, RowKind, RowLayout};
-pub use qp::{OcpQp, QpError, QpInfo, QpResiduals, QpRow, QpSolution, QpSolver, QpStage, QpStatus};
-pub use reach::Reach;
-pub use sqp::{
-    Guess, KktResiduals, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus,
+pub use error::SetupError;
+pub use nmpc::{
+    Guess, KktResiduals, NmpcProblem, NmpcSettings, NmpcSolver, Reach, RowKind, RowLayout,
+    SolveReport, SolveStatus,
 };
+pub use qp::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
+pub use qp::ipm::{IpmSettings, RiccatiIpm};
+pub use qp::{OcpQp, QpError, QpInfo, QpResiduals, QpRow, QpSolution, QpSolver, QpStage, QpStatus};
 
 /// Deterministic numbers uniform in [-1, 1) for the unit tests (xorshift64 from `seed`).
 #[cfg(test)]

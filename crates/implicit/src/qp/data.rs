@@ -31,9 +31,10 @@
 
 use std::time::Instant;
 
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SMatrix;
 
-use crate::riccati::Transitions;
+pub use super::riccati::VecZ;
+use super::riccati::{MatX, MatZ, Transitions, VecU, VecX};
 
 /// The platform's stage variables `[x; u]`, the dimensions the NMPC's QPs have (the QP layer is
 /// generic over `NX`, `NU` and `NZ = NX + NU`; these are its defaults).
@@ -48,16 +49,6 @@ pub const MAX_BOUNDS: usize = 24;
 pub const MAX_CONS: usize = MAX_BOUNDS + MAX_ROWS;
 /// Most one-sided sides of one stage: two per constraint.
 pub const MAX_SIDES: usize = 2 * MAX_CONS;
-
-/// The QP layer's block types (the platform's dimensions), shared by its solvers.
-pub(crate) type MatX<const NX: usize> = SMatrix<f64, NX, NX>;
-pub(crate) type MatUX<const NU: usize, const NX: usize> = SMatrix<f64, NU, NX>;
-pub(crate) type MatU<const NU: usize> = SMatrix<f64, NU, NU>;
-pub(crate) type MatZ<const NZ: usize> = SMatrix<f64, NZ, NZ>;
-pub(crate) type VecX<const NX: usize> = SVector<f64, NX>;
-pub(crate) type VecU<const NU: usize> = SVector<f64, NU>;
-/// A stage vector `[x; u]` (the platform's by default).
-pub type VecZ<const NZ: usize = { mca_model::NX + mca_model::NU }> = SVector<f64, NZ>;
 
 /// A box bound `lower <= coef z[idx] <= upper` (`coef` scales the variable, so that the bound's
 /// residuals and slack penalty are those of the normalised limit; an infinite end is absent).

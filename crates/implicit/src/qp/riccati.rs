@@ -14,7 +14,15 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use crate::qp::{MatU, MatUX, MatX, MatZ, VecU, VecX, VecZ};
+/// The QP layer's block types (the platform's dimensions), shared by its solvers.
+pub(crate) type MatX<const NX: usize> = SMatrix<f64, NX, NX>;
+pub(crate) type MatUX<const NU: usize, const NX: usize> = SMatrix<f64, NU, NX>;
+pub(crate) type MatU<const NU: usize> = SMatrix<f64, NU, NU>;
+pub(crate) type MatZ<const NZ: usize> = SMatrix<f64, NZ, NZ>;
+pub(crate) type VecX<const NX: usize> = SVector<f64, NX>;
+pub(crate) type VecU<const NU: usize> = SVector<f64, NU>;
+/// A stage vector `[x; u]` (the platform's by default).
+pub type VecZ<const NZ: usize = { mca_model::NX + mca_model::NU }> = SVector<f64, NZ>;
 
 /// Sparsity of a fixed matrix: its nonzero entries `(row, col, value)`.
 ///

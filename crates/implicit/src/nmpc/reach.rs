@@ -28,7 +28,7 @@
 use mca_model::{ConstraintShape, Constraints, Input, LinearForm, State, NU, NX};
 use nalgebra::SMatrix;
 
-use crate::ocp::{RowKind, RowLayout};
+use crate::nmpc::layout::{RowKind, RowLayout};
 use crate::qp::QpStage;
 
 /// One constraint of a stage that the screen can leave out.

@@ -33,12 +33,12 @@ use std::time::Instant;
 
 use nalgebra::SMatrix;
 
+use crate::qp::riccati::{self, Scratch, StageFactor, Transitions};
 use crate::qp::{
     stage_stationarity, OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStatus, VecZ, MAX_SIDES,
 };
-use crate::riccati::{self, Scratch, StageFactor, Transitions};
 
-use crate::qp::{MatX, VecU, VecX};
+use crate::qp::riccati::{MatX, VecU, VecX};
 
 /// Settings of the active-set method.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -250,7 +250,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     }
 
     /// Analyses the sparsity of the transition matrices the QPs will bring, as
-    /// [`crate::ipm::RiccatiIpm::new`] does, so that the first solve with them allocates
+    /// [`crate::qp::ipm::RiccatiIpm::new`] does, so that the first solve with them allocates
     /// nothing (a solver first used many steps into a run: `qp = "auto"` in rti, D46).
     pub fn set_transitions(&mut self, a: &MatX<NX>, b: &SMatrix<f64, NX, NU>) {
         self.tr.refresh(a, b);
@@ -306,7 +306,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// Replaces the last working set, from which [`WarmSet::Keep`] and [`WarmSet::Shift`]
     /// start, by the sides `active(k, sides)` marks per stage `k`: the rows another solver
     /// found active in the same QP (the interior point's,
-    /// [`crate::ipm::RiccatiIpm::active_sides`]), so that the next step can start from them
+    /// [`crate::qp::ipm::RiccatiIpm::active_sides`]), so that the next step can start from them
     /// shifted. The next solve rebuilds the working set's factor and the solution.
     pub fn set_working_set(&mut self, mut active: impl FnMut(usize, &mut [bool; MAX_SIDES])) {
         self.factored = false;
@@ -936,8 +936,21 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     }
 
     /// Solves `qp` from the working set chosen by [`Self::warm`]; `deadline` stops it with
-    /// [`QpStatus::Deadline`]. Allocates nothing.
+    /// [`QpStatus::Deadline`], the cap of its settings with [`QpStatus::MaxIterations`].
+    /// Allocates nothing.
     pub fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
+        self.solve_within(qp, deadline, self.settings.max_iterations)
+    }
+
+    /// [`Self::solve`] with at most `iterations` iterations (the lower of them and the
+    /// settings' cap): what a caller with a budget over several QPs has left.
+    pub fn solve_within(
+        &mut self,
+        qp: &OcpQp<NX, NU, NZ>,
+        deadline: Option<Instant>,
+        iterations: u32,
+    ) -> QpInfo {
+        let cap = iterations.min(self.settings.max_iterations);
         let n = self.n;
         let mut report = QpInfo::failed();
         if qp.horizon() != n {
@@ -964,7 +977,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         }
         let mut it = 0u32;
         let status = loop {
-            if it >= self.settings.max_iterations {
+            if it >= cap {
                 break QpStatus::MaxIterations;
             }
             if deadline.is_some_and(|d| Instant::now() >= d) {

@@ -25,12 +25,12 @@ use std::time::Instant;
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::qp::riccati::{self, Transitions};
 use crate::qp::{
     OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStage, QpStatus, VecZ, MAX_CONS, MAX_SIDES,
 };
-use crate::riccati::{self, Transitions};
 
-use crate::qp::{MatX, MatZ, VecU, VecX};
+use crate::qp::riccati::{MatX, MatZ, VecU, VecX};
 
 /// The level of the linear residuals below which they are recomputed from the iterate rather
 /// than carried by the step (or the acceptable level of a tighter tolerance): the steps' own

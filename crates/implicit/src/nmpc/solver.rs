@@ -25,293 +25,15 @@ use std::time::{Duration, Instant};
 
 use mca_model::{Input, Output, State, NU, NX};
 
-use crate::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
-use crate::config::{Mode, QpSolverKind};
-use crate::ipm::{IpmSettings, RiccatiIpm};
-use crate::ocp::NmpcProblem;
+use crate::config::Mode;
+use crate::error::SetupError;
+use crate::nmpc::problem::NmpcProblem;
+use crate::nmpc::report::{KktResiduals, SolveReport, SolveStatus};
+use crate::nmpc::settings::NmpcSettings;
+use crate::qp::active::WarmSet;
+use crate::qp::dispatch::{QpCall, QpDispatch, QpStart};
+use crate::qp::riccati::Transitions;
 use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStatus, VecZ, MAX_ROWS, MAX_SIDES};
-use crate::riccati::Transitions;
-
-/// Settings of the NMPC solver.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct NmpcSettings {
-    /// `rti` or `sqp`.
-    pub mode: Mode,
-    /// SQP iteration cap (the paper's 200).
-    pub max_iterations: u32,
-    /// Tolerance of the scaled KKT residuals.
-    pub tol: f64,
-    /// L1 penalty of a soft state constraint's (normalised) violation.
-    pub rho_l1: f64,
-    /// L2 penalty of a soft state constraint's violation.
-    pub rho_l2: f64,
-    /// Armijo constant of the line search.
-    pub armijo: f64,
-    /// Most halvings of the step.
-    pub max_backtracks: u32,
-    /// The most second-order corrections of the discs the line search tries where the full
-    /// step is refused (`sqp`; 0: none).
-    pub max_corrections: u32,
-    /// In `sqp` mode, where the full step is accepted at an iterate whose scaled stationarity
-    /// and feasibility are at most this, one second-order correction of the discs is tried
-    /// on it as well (0: none), and kept where the merit is no higher: near a solution the
-    /// discs' curvature leaves the full step outside them by the step's square, which the KKT
-    /// test at a soft side's kink does not pass above about 1e-9, so that another SQP
-    /// iteration was needed (docs/decisions.md D54). Off by default: at 1e-3 it took 15% of
-    /// multi-event's SQP iterations off, but one step of the active set's paper grid stalled.
-    pub polish_kkt: f64,
-    /// ... where a disc's correction is larger than this (normalised).
-    pub polish_min_correction: f64,
-    /// Time budget of one solve; `None` for none.
-    pub time_budget: Option<Duration>,
-    /// The inner QP solver.
-    pub qp_solver: QpSolverKind,
-    /// With [`QpSolverKind::Auto`] in `rti` mode, the most rows of the shifted working set for
-    /// which the active set solves a step's QPs (more: the interior point; 0: never the active
-    /// set). docs/decisions.md D46.
-    pub rti_active_set_rows: usize,
-    /// ... and the active set's iterations over all the QPs of such a step (then the interior
-    /// point solves the step's QPs): its worst steps on the lap took 400 iterations (D48).
-    pub rti_active_set_max_iterations: u32,
-    /// With [`QpSolverKind::Auto`] in `sqp` mode from a guess other than the shifted solution,
-    /// the QPs of a solve the interior point solves before the active set takes over from the
-    /// rows it found active (0: the interior point solves them all). docs/decisions.md D49.
-    pub sqp_ipm_qps: u32,
-    /// The interior-point QP solver's settings (`sqp` mode).
-    pub qp: IpmSettings,
-    /// In `rti` mode, the interior-point QP's complementarity tolerance (instead of
-    /// `qp.tol_mu`): one QP per step is an inexact step anyway, and a looser QP costs fewer
-    /// iterations at the same tracking; `sqp` needs exact QP steps to converge (docs/decisions.md
-    /// D7).
-    pub rti_qp_tol_mu: f64,
-    /// In `rti` mode, the interior-point QP's residual tolerance (instead of
-    /// `qp.tol_residual`; docs/decisions.md D42).
-    pub rti_qp_tol_residual: f64,
-    /// In `rti` mode, the most QPs of one step: after the first, another SQP iteration
-    /// (re-linearised at the new iterate) is taken while the next state `x_1` leaves one of the
-    /// two circles by more than [`Self::rti_circle_tol_m`]. One QP linearises each circle at the
-    /// guess (and keeps the outer octagon), so a step along the circle can leave it by up to the
-    /// octagon's vertex (4.1 cm at r = 0.5 m); the second linearisation at the new point cuts
-    /// that off. 1 gives plain real-time iteration.
-    pub rti_max_iterations: u32,
-    /// In `rti` mode, the largest excess of `x_1` over a circle (m) that ends the step.
-    pub rti_circle_tol_m: f64,
-    /// The active-set QP solver's settings.
-    pub active: ActiveSetSettings,
-    /// The interior-point QP of a later SQP iteration of one solve starts from the last QP's
-    /// multipliers, each multiplier and slack kept at least this (0: every QP starts cold).
-    /// docs/decisions.md D31.
-    pub qp_dual_warm_floor: f64,
-    /// ... where the iterate's scaled KKT residual is at most this (far from a solution the
-    /// last multipliers mislead the interior point more than a cold start does).
-    pub qp_dual_warm_kkt: f64,
-    /// Whether each QP leaves out the state constraints that no input within the hard box can
-    /// reach from the initial state ([`crate::reach`]; they change no QP solution).
-    /// docs/decisions.md D32.
-    pub leave_out_unreachable: bool,
-}
-
-impl Default for NmpcSettings {
-    /// The settings of the default configuration (one set of defaults: `[nmpc]`'s).
-    fn default() -> Self {
-        Self::from_config(&crate::NmpcConfig::default())
-    }
-}
-
-/// Misuse found at set-up.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SetupError {
-    /// A setting out of range.
-    #[error("NMPC setting {name} = {value}: {reason}")]
-    Setting {
-        /// Setting.
-        name: &'static str,
-        /// Value.
-        value: f64,
-        /// Why.
-        reason: &'static str,
-    },
-    /// A stage's constraint rows do not fit its QP.
-    #[error("stage {stage} needs {rows} constraint rows, the QP holds {capacity}")]
-    TooManyRows {
-        /// The stages.
-        stage: &'static str,
-        /// Rows needed.
-        rows: usize,
-        /// Rows a stage holds.
-        capacity: usize,
-    },
-    /// A constraint row has more entries than a QP row holds.
-    #[error("a constraint row of stage {stage} has {entries} entries, a QP row holds {capacity}")]
-    RowTooLong {
-        /// The stages.
-        stage: &'static str,
-        /// Entries needed.
-        entries: usize,
-        /// Entries a row holds.
-        capacity: usize,
-    },
-    /// The QP could not be made.
-    #[error("the NMPC's QP: {0}")]
-    Qp(String),
-    /// A guess of the wrong length.
-    #[error("guess has {got} {what}, the horizon needs {want}")]
-    GuessLength {
-        /// States or inputs.
-        what: &'static str,
-        /// Given.
-        got: usize,
-        /// Needed.
-        want: usize,
-    },
-}
-
-impl NmpcSettings {
-    /// The settings of a (validated) `[nmpc]` section.
-    pub fn from_config(n: &crate::NmpcConfig) -> Self {
-        Self {
-            mode: n.mode,
-            max_iterations: n.max_iterations.clamp(1, u32::MAX as i64) as u32,
-            tol: n.tol,
-            rho_l1: n.soft_l1,
-            rho_l2: n.soft_l2,
-            // the line search's constants are not settings of the file
-            armijo: 1e-4,
-            max_backtracks: 30,
-            max_corrections: 4,
-            // off: measured, it saved SQP iterations but left one step of the active set's
-            // paper grid stalled (docs/decisions.md D54)
-            polish_kkt: 0.0,
-            polish_min_correction: 1e-9,
-            // validated to at most MAX_TIME_BUDGET_MS; beyond a Duration's range: no budget
-            time_budget: (n.time_budget_ms > 0.0)
-                .then(|| Duration::try_from_secs_f64(n.time_budget_ms * 1e-3).ok())
-                .flatten(),
-            qp: IpmSettings {
-                max_iterations: n.qp_max_iterations.clamp(1, u32::MAX as i64) as u32,
-                ..IpmSettings::default()
-            },
-            qp_solver: n.qp,
-            rti_active_set_rows: n.rti_active_set_rows.clamp(0, i64::from(u32::MAX)) as usize,
-            rti_active_set_max_iterations: n.rti_active_set_max_iterations.clamp(1, u32::MAX as i64)
-                as u32,
-            sqp_ipm_qps: n.sqp_ipm_qps.clamp(0, u32::MAX as i64) as u32,
-            rti_qp_tol_mu: n.rti_qp_tol_mu,
-            rti_qp_tol_residual: n.rti_qp_tol_residual,
-            rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
-            rti_circle_tol_m: n.rti_circle_tol_m,
-            active: ActiveSetSettings {
-                max_iterations: n.active_set_max_iterations.clamp(1, u32::MAX as i64) as u32,
-                ..ActiveSetSettings::default()
-            },
-            // solver constants, measured (docs/decisions.md D31)
-            qp_dual_warm_floor: 1e-6,
-            qp_dual_warm_kkt: 1e-2,
-            // exact, measured (docs/decisions.md D32)
-            leave_out_unreachable: true,
-        }
-    }
-
-    /// The interior-point QP solver's settings for this mode: in `rti` its complementarity
-    /// tolerance is [`Self::rti_qp_tol_mu`].
-    pub fn ipm_settings(&self) -> IpmSettings {
-        match self.mode {
-            Mode::Rti => IpmSettings {
-                tol_mu: self.rti_qp_tol_mu,
-                tol_residual: self.rti_qp_tol_residual,
-                ..self.qp
-            },
-            Mode::Sqp => self.qp,
-        }
-    }
-
-    /// Checks the settings.
-    pub fn validate(&self) -> Result<(), SetupError> {
-        let bad = |name, value, reason| {
-            Err(SetupError::Setting {
-                name,
-                value,
-                reason,
-            })
-        };
-        if !(self.tol > 0.0 && self.tol.is_finite()) {
-            return bad("tol", self.tol, "must be positive");
-        }
-        if self.max_iterations == 0 {
-            return bad("max_iterations", 0.0, "must be at least 1");
-        }
-        if !(self.rho_l1 > 0.0 && self.rho_l1.is_finite()) {
-            return bad("rho_l1", self.rho_l1, "must be positive");
-        }
-        if !(self.rho_l2 >= 0.0 && self.rho_l2.is_finite()) {
-            return bad("rho_l2", self.rho_l2, "must not be negative");
-        }
-        if !(self.armijo > 0.0 && self.armijo < 0.5) {
-            return bad("armijo", self.armijo, "must be in (0, 0.5)");
-        }
-        if self.qp.max_iterations == 0 {
-            return bad("qp.max_iterations", 0.0, "must be at least 1");
-        }
-        if !(self.rti_qp_tol_mu > 0.0 && self.rti_qp_tol_mu.is_finite()) {
-            return bad("rti_qp_tol_mu", self.rti_qp_tol_mu, "must be positive");
-        }
-        if !(self.rti_qp_tol_residual > 0.0 && self.rti_qp_tol_residual.is_finite()) {
-            return bad(
-                "rti_qp_tol_residual",
-                self.rti_qp_tol_residual,
-                "must be positive",
-            );
-        }
-        if self.rti_max_iterations == 0 {
-            return bad("rti_max_iterations", 0.0, "must be at least 1");
-        }
-        if !(self.qp_dual_warm_floor >= 0.0 && self.qp_dual_warm_floor.is_finite()) {
-            return bad(
-                "qp_dual_warm_floor",
-                self.qp_dual_warm_floor,
-                "must not be negative",
-            );
-        }
-        if self.qp_dual_warm_kkt.is_nan() || self.qp_dual_warm_kkt < 0.0 {
-            return bad(
-                "qp_dual_warm_kkt",
-                self.qp_dual_warm_kkt,
-                "must not be negative",
-            );
-        }
-        if self.polish_kkt.is_nan() || self.polish_kkt < 0.0 {
-            return bad("polish_kkt", self.polish_kkt, "must not be negative");
-        }
-        if self.polish_min_correction.is_nan() || self.polish_min_correction < 0.0 {
-            return bad(
-                "polish_min_correction",
-                self.polish_min_correction,
-                "must not be negative",
-            );
-        }
-        if !(self.rti_circle_tol_m >= 0.0 && self.rti_circle_tol_m.is_finite()) {
-            return bad(
-                "rti_circle_tol_m",
-                self.rti_circle_tol_m,
-                "must not be negative",
-            );
-        }
-        Ok(())
-    }
-}
-
-/// The solution of the QP solver that solved the last QP.
-fn solution_of<'a>(
-    by: QpSolverKind,
-    active: &'a ActiveSetQp,
-    ipm: &'a RiccatiIpm,
-) -> &'a QpSolution {
-    match by {
-        QpSolverKind::ActiveSet => active.solution(),
-        // `by` is the solver that solved it, never `Auto`
-        QpSolverKind::Ipm | QpSolverKind::Auto => ipm.solution(),
-    }
-}
 
 /// A soft side's term in the SQP's merit function at its violation `v >= 0`: the exact `l1`
 /// merit of the slack form (`g <= s`, `s >= 0`, `psi(s) = a s + b/2 s^2` in the objective) with
@@ -365,99 +87,16 @@ impl std::fmt::Debug for Guess<'_> {
     }
 }
 
-/// How a solve ended.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum SolveStatus {
-    /// `sqp`: the KKT residuals are below the tolerance; `rti`: the one QP was solved.
-    Converged,
-    /// The SQP (or, in `rti`, the QP) hit its iteration cap; the last iterate is used.
-    MaxIterations,
-    /// The time budget ran out; the best iterate so far is used.
-    Deadline,
-    /// `sqp`: no point along the QP's step (nor its second-order correction) decreased the
-    /// merit function, and the KKT residuals are above the tolerance; the iterate is used. (A
-    /// step whose predicted decrease and rise are within the merit's rounding is taken instead,
-    /// at most twice a solve: docs/decisions.md D55.)
-    Stalled,
-    /// The QP was found infeasible; the solution was left as the guess.
-    Infeasible,
-    /// A non-finite state, reference or number; the solution was left as it was.
-    NonFinite,
-}
-
-/// The KKT residuals of the section docs.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct KktResiduals {
-    /// Scaled stationarity.
-    pub stationarity: f64,
-    /// Primal feasibility.
-    pub feasibility: f64,
-    /// Scaled complementarity.
-    pub complementarity: f64,
-}
-
-impl KktResiduals {
-    /// The residuals of a solve that did not test them (`rti`): NaN, which no tolerance meets.
-    pub fn not_tested() -> Self {
-        Self {
-            stationarity: f64::NAN,
-            feasibility: f64::NAN,
-            complementarity: f64::NAN,
-        }
-    }
-
-    /// The largest of the three (NaN where they were not tested).
-    pub fn max(&self) -> f64 {
-        if self.stationarity.is_nan() || self.feasibility.is_nan() || self.complementarity.is_nan()
-        {
-            return f64::NAN;
-        }
-        self.stationarity
-            .max(self.feasibility)
-            .max(self.complementarity)
-    }
-}
-
-/// What one solve did.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SolveReport {
-    /// Outcome.
-    pub status: SolveStatus,
-    /// SQP iterations (QPs solved).
-    pub iterations: u32,
-    /// Interior-point iterations of all QPs.
-    pub qp_iterations: u32,
-    /// Second-order corrections accepted by the line search (`sqp`).
-    pub corrections: u32,
-    /// Objective (with the soft-constraint penalties) at the solution, in `sqp` mode. In `rti`
-    /// mode NaN: nothing in a step reads it, and its evaluation over the horizon cost 4-7% of
-    /// an rti step ([`NmpcSolver::penalised_objective`] computes it; docs/decisions.md D37).
-    pub cost: f64,
-    /// KKT residuals of the last test, at the returned solution, in `sqp` mode. In `rti` mode
-    /// the iterate is not tested (one QP is the step whatever its residuals): NaN
-    /// ([`KktResiduals::not_tested`]).
-    pub kkt: KktResiduals,
-    /// Wall-clock time of the solve.
-    pub solve_time: Duration,
-}
-
 /// The NMPC solver: problem, settings, and all memory, allocated in [`NmpcSolver::new`].
 #[derive(Clone, Debug)]
 pub struct NmpcSolver {
     problem: NmpcProblem,
     settings: NmpcSettings,
     qp: OcpQp,
-    ipm: RiccatiIpm,
-    active: ActiveSetQp,
-    /// Which solver produced the last QP solution.
-    solved_by: QpSolverKind,
+    /// Both QP solvers and the choice between them.
+    dispatch: QpDispatch,
     /// The model's transition matrices by their nonzeros (for the KKT test).
     tr: Transitions<NX, NU>,
-    /// The working set the first QP of the next solve starts from (active-set solver).
-    first_warm: WarmSet,
-    qp_fallbacks: u64,
-    /// QPs solved (a solution taken) by the interior point and by the active set, since set-up.
-    qp_solves: (u64, u64),
     /// The constraints the last QP left out ([`crate::reach`]).
     left_out: usize,
     /// Current iterate / solution.
@@ -466,42 +105,56 @@ pub struct NmpcSolver {
     lam: Vec<[f64; MAX_SIDES]>,
     pi: Vec<State>,
     duals_valid: bool,
-    /// Whether this solve's QPs go to the active set first ([`Self::uses_active_set`] at the
-    /// start of a solve; in `sqp` mode under `auto` the interior point may hand over later,
-    /// [`Self::sqp_hands_over`]).
-    active_first: bool,
-    /// Whether the active set failed a QP of this solve (the cap, an infeasible hard QP, a
-    /// numerical failure).
-    active_failed: bool,
-    /// The active set's iterations left to this solve (see [`Self::solve`]).
-    active_budget: u32,
     refs: Vec<Output>,
-    /// The step of the last QP accepted as the search direction, and its multipliers (copied
+    /// The step of the last QP accepted as the search direction, with its multipliers (copied
     /// from the solver that solved it, so that a second-order correction's QP can be tried and
     /// dropped).
-    step: Vec<VecZ>,
-    step_lam: Vec<[f64; MAX_SIDES]>,
-    step_pi: Vec<State>,
+    step: Step,
     /// The step a second-order correction's QP replaced, kept to fall back to.
-    kept_step: Vec<VecZ>,
-    kept_lam: Vec<[f64; MAX_SIDES]>,
-    kept_pi: Vec<State>,
-    /// Each soft side's weight in the merit function ([`soft_merit`]), per stage and side.
-    nu_soft: Vec<[f64; MAX_SIDES]>,
+    kept: Step,
     /// The rows' upper ends before a second-order correction moved them.
     saved_upper: Vec<[f64; MAX_ROWS]>,
-    /// Whether the active set's factors are of `qp`'s matrices as they are now (it solved
-    /// the QP last and no QP was built since; a second-order correction's QP then starts from
-    /// them, [`WarmSet::SameMatrices`]).
-    active_current: bool,
-    /// Full steps taken in this solve because the line search's comparison was at the merit's
-    /// rounding ([`Self::merit_rounding`]; at most two a solve).
-    rounding_steps: u32,
     // trial point of the line search
     xt: Vec<State>,
     ut: Vec<Input>,
-    /// The merit function's terms at the iterate and at the trial point (see
-    /// [`MeritTerms`]), and whether each is that of the point as it is now.
+    /// The merit function's weights and cached terms.
+    merit: Merit,
+}
+
+/// A QP's step and its multipliers.
+#[derive(Clone, Debug)]
+struct Step {
+    z: Vec<VecZ>,
+    lam: Vec<[f64; MAX_SIDES]>,
+    pi: Vec<State>,
+}
+
+impl Step {
+    fn new(n: usize) -> Self {
+        Self {
+            z: vec![VecZ::zeros(); n + 1],
+            lam: vec![[0.0; MAX_SIDES]; n + 1],
+            pi: vec![State::zeros(); n + 1],
+        }
+    }
+
+    fn copy_from(&mut self, sol: &QpSolution) {
+        self.z.copy_from_slice(&sol.z);
+        self.lam.copy_from_slice(&sol.lambda);
+        self.pi.copy_from_slice(&sol.pi);
+    }
+}
+
+/// The merit function's state over one solve.
+#[derive(Clone, Debug)]
+struct Merit {
+    /// Each soft side's weight ([`soft_merit`]), per stage and side.
+    nu_soft: Vec<[f64; MAX_SIDES]>,
+    /// Full steps taken in this solve because the line search's comparison was at the merit's
+    /// rounding ([`NmpcSolver::merit_rounding`]; at most two a solve).
+    rounding_steps: u32,
+    /// The terms at the iterate and at the trial point (see [`MeritTerms`]), and whether each
+    /// is that of the point as it is now.
     terms: [MeritTerms; 2],
     terms_valid: [bool; 2],
 }
@@ -543,46 +196,33 @@ impl NmpcSolver {
             .map_err(|e| SetupError::Qp(e.to_string()))?;
         qp.rho_l1 = settings.rho_l1;
         qp.rho_l2 = settings.rho_l2;
-        let ipm = <RiccatiIpm>::new(
+        let dispatch = QpDispatch::new(
             n,
             &problem.model.ad,
             &problem.model.bd,
-            settings.ipm_settings(),
-        );
-        let mut active = <ActiveSetQp>::new(n, settings.active);
-        active.set_transitions(&problem.model.ad, &problem.model.bd);
-        active.warm = WarmSet::Empty;
+            settings.dispatch_settings(),
+        )
+        .map_err(|e| SetupError::Qp(e.to_string()))?;
         Ok(Self {
             qp,
-            ipm,
-            active,
-            solved_by: QpSolverKind::Ipm,
+            dispatch,
             tr: Transitions::new(&problem.model.ad, &problem.model.bd),
-            first_warm: WarmSet::FromData,
-            qp_fallbacks: 0,
-            qp_solves: (0, 0),
             left_out: 0,
             x: vec![State::zeros(); n + 1],
             u: vec![Input::zeros(); n],
             lam: vec![[0.0; MAX_SIDES]; n + 1],
             pi: vec![State::zeros(); n + 1],
             duals_valid: false,
-            active_first: false,
-            active_failed: false,
-            active_budget: u32::MAX,
             refs: vec![Output::zeros(); n + 1],
-            step: vec![VecZ::zeros(); n + 1],
-            step_lam: vec![[0.0; MAX_SIDES]; n + 1],
-            step_pi: vec![State::zeros(); n + 1],
-            kept_step: vec![VecZ::zeros(); n + 1],
-            kept_lam: vec![[0.0; MAX_SIDES]; n + 1],
-            kept_pi: vec![State::zeros(); n + 1],
-            nu_soft: vec![[0.0; MAX_SIDES]; n + 1],
-            terms: [MeritTerms::new(n), MeritTerms::new(n)],
-            terms_valid: [false; 2],
+            step: Step::new(n),
+            kept: Step::new(n),
             saved_upper: vec![[0.0; MAX_ROWS]; n + 1],
-            active_current: false,
-            rounding_steps: 0,
+            merit: Merit {
+                nu_soft: vec![[0.0; MAX_SIDES]; n + 1],
+                rounding_steps: 0,
+                terms: [MeritTerms::new(n), MeritTerms::new(n)],
+                terms_valid: [false; 2],
+            },
             xt: vec![State::zeros(); n + 1],
             ut: vec![Input::zeros(); n],
             problem,
@@ -606,21 +246,20 @@ impl NmpcSolver {
         self.settings = s;
         self.qp.rho_l1 = s.rho_l1;
         self.qp.rho_l2 = s.rho_l2;
-        self.ipm.settings = s.ipm_settings();
-        self.active.settings = s.active;
+        self.dispatch.set_settings(s.dispatch_settings());
         Ok(())
     }
 
     /// How many QPs the active-set solver could not solve (its hard version infeasible, its cap
     /// or a numerical failure) and the IPM solved instead, since set-up.
     pub fn qp_fallbacks(&self) -> u64 {
-        self.qp_fallbacks
+        self.dispatch.fallbacks()
     }
 
     /// How many QPs the interior point and the active set each solved (their solution taken
     /// as the step), since set-up.
     pub fn qp_solves(&self) -> (u64, u64) {
-        self.qp_solves
+        self.dispatch.solves()
     }
 
     /// How many constraints the last QP left out, as no input within the box could reach them
@@ -737,22 +376,22 @@ impl NmpcSolver {
         match guess {
             Guess::Shift => {
                 self.shift();
-                self.first_warm = WarmSet::Shift;
+                self.dispatch.set_first_warm(WarmSet::Shift);
                 return;
             }
             Guess::Cold => {
                 self.u.iter_mut().for_each(|u| u.fill(0.0));
-                self.first_warm = WarmSet::Empty;
+                self.dispatch.set_first_warm(WarmSet::Empty);
             }
             Guess::Hold(u0) => {
                 self.u.iter_mut().for_each(|u| *u = u0);
-                self.first_warm = WarmSet::FromData;
+                self.dispatch.set_first_warm(WarmSet::FromData);
             }
             Guess::Inputs(f) => {
                 for (k, u) in self.u.iter_mut().enumerate() {
                     *u = f(k);
                 }
-                self.first_warm = WarmSet::FromData;
+                self.dispatch.set_first_warm(WarmSet::FromData);
             }
         }
         self.duals_valid = false;
@@ -769,7 +408,7 @@ impl NmpcSolver {
 
     /// Builds the QP at the current iterate; returns the largest `|grad f|`.
     fn build_qp(&mut self) -> f64 {
-        self.active_current = false;
+        self.dispatch.matrices_changed();
         let n = self.horizon();
         let p = &self.problem;
         let mut gmax: f64 = 0.0;
@@ -883,7 +522,7 @@ impl NmpcSolver {
             None => v,
             // the problem's constraints weigh their slacks by 1
             Some(_) if objective => rho1 * v + 0.5 * rho2 * v * v,
-            Some((k, i)) => soft_merit(v, rho1, rho2, self.nu_soft[k][i]),
+            Some((k, i)) => soft_merit(v, rho1, rho2, self.merit.nu_soft[k][i]),
         }
     }
 
@@ -920,8 +559,8 @@ impl NmpcSolver {
     /// Allocates nothing.
     fn merit_cached(&mut self, trial: bool, nu_dyn: f64) -> f64 {
         let w = usize::from(trial);
-        if !self.terms_valid[w] {
-            let mut t = std::mem::take(&mut self.terms[w]);
+        if !self.merit.terms_valid[w] {
+            let mut t = std::mem::take(&mut self.merit.terms[w]);
             t.cost.clear();
             t.excess.clear();
             t.ends.clear();
@@ -936,8 +575,8 @@ impl NmpcSolver {
                 Some((_, i)) => t.excess.push((i, v)),
             });
             t.ends.push(t.excess.len());
-            self.terms[w] = t;
-            self.terms_valid[w] = true;
+            self.merit.terms[w] = t;
+            self.merit.terms_valid[w] = true;
         }
         self.sum_terms(w, nu_dyn, false)
     }
@@ -945,7 +584,7 @@ impl NmpcSolver {
     /// [`Self::merit`] summed from the current [`MeritTerms`] `w` (0 the iterate's, 1 the
     /// trial's), each term priced by [`Self::merit_term`], in the walk's order (bit for bit).
     fn sum_terms(&self, w: usize, nu_dyn: f64, objective: bool) -> f64 {
-        let t = &self.terms[w];
+        let t = &self.merit.terms[w];
         let mut f = 0.0;
         let mut from = 0;
         for (k, (&c, &end)) in t.cost.iter().zip(&t.ends).enumerate() {
@@ -966,12 +605,12 @@ impl NmpcSolver {
         let mut d = 0.0;
         for k in 0..=n {
             let st = &self.qp.stages[k];
-            let dz = &self.step[k];
+            let dz = &self.step.z[k];
             d += 0.5 * dz.dot(&(st.h * dz)) + st.g.dot(dz);
             for (i, side) in st.sides() {
                 if side.soft {
                     let (a, b) = (side.weight * rho1, side.weight * rho2);
-                    let nu = self.nu_soft[k][i];
+                    let nu = self.merit.nu_soft[k][i];
                     let v0 = (-side.ub).max(0.0);
                     let v1 = st.side_value(&side, dz).max(0.0);
                     d += soft_merit(v1, a, b, nu) - soft_merit(v0, a, b, nu);
@@ -987,7 +626,7 @@ impl NmpcSolver {
     /// Raises each soft side's merit weight to twice its new multiplier (never lowered within
     /// a solve).
     fn raise_soft_weights(&mut self) {
-        for (nu, lam) in self.nu_soft.iter_mut().zip(&self.step_lam) {
+        for (nu, lam) in self.merit.nu_soft.iter_mut().zip(&self.step.lam) {
             for (v, l) in nu.iter_mut().zip(lam) {
                 *v = v.max(2.0 * l.max(0.0));
             }
@@ -999,7 +638,7 @@ impl NmpcSolver {
     pub fn solve(&mut self, x0: &State, window: &[Output]) -> SolveReport {
         let start = Instant::now();
         let deadline = self.settings.time_budget.map(|b| start + b);
-        self.rounding_steps = 0;
+        self.merit.rounding_steps = 0;
         let mut report = SolveReport {
             status: SolveStatus::NonFinite,
             iterations: 0,
@@ -1037,18 +676,7 @@ impl NmpcSolver {
             }
         }
 
-        self.active_first = self.uses_active_set();
-        self.active_failed = false;
-        // the active set's iterations left to this solve: in an rti step that `auto` gave it,
-        // `rti_active_set_max_iterations` over all the step's QPs (D48), else its cap per QP
-        self.active_budget = if self.rti_auto() {
-            self.settings
-                .active
-                .max_iterations
-                .min(self.settings.rti_active_set_max_iterations)
-        } else {
-            u32::MAX
-        };
+        self.dispatch.begin_solve();
         let max_it = match self.settings.mode {
             Mode::Rti => self.settings.rti_max_iterations,
             Mode::Sqp => self.settings.max_iterations,
@@ -1057,11 +685,11 @@ impl NmpcSolver {
         // the merit's weights of the dynamics defects and of the soft sides: nondecreasing over
         // the solve, so that successive line searches measure progress with one function
         let mut nu_dyn = 0.0f64;
-        for nu in &mut self.nu_soft {
+        for nu in &mut self.merit.nu_soft {
             nu.fill(0.0);
         }
         // the iterate and the references are new: no merit terms carry over
-        self.terms_valid = [false; 2];
+        self.merit.terms_valid = [false; 2];
         loop {
             let gmax = self.build_qp();
             // rti tests only the iterate of a further QP (the interior point's warm start of
@@ -1081,13 +709,12 @@ impl NmpcSolver {
                 report.status = SolveStatus::Deadline;
                 break;
             }
-            let warm = if report.iterations == 0 {
-                self.first_warm
+            let start = if report.iterations == 0 {
+                QpStart::First
             } else {
-                WarmSet::Keep
+                QpStart::Next
             };
-            let status = self.solve_qp(warm, deadline, &mut report);
-            self.active_current = self.active_holds_factors();
+            let status = self.solve_qp(start, deadline, &mut report);
             match status {
                 QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations => {}
                 QpStatus::Deadline => {
@@ -1114,10 +741,10 @@ impl NmpcSolver {
             std::mem::swap(&mut self.x, &mut self.xt);
             std::mem::swap(&mut self.u, &mut self.ut);
             // the trial's merit terms (where its point was evaluated) are the iterate's now
-            self.terms.swap(0, 1);
-            self.terms_valid.swap(0, 1);
-            self.lam.copy_from_slice(&self.step_lam);
-            self.pi.copy_from_slice(&self.step_pi);
+            self.merit.terms.swap(0, 1);
+            self.merit.terms_valid.swap(0, 1);
+            self.lam.copy_from_slice(&self.step.lam);
+            self.pi.copy_from_slice(&self.step.pi);
             self.pi[0] = State::zeros();
             self.duals_valid = true;
             if self.settings.mode == Mode::Rti {
@@ -1165,7 +792,7 @@ impl NmpcSolver {
         match self.settings.mode {
             Mode::Sqp => {
                 // from the last trial's terms where they are the iterate's (no walk again)
-                report.cost = if self.terms_valid[0] && !moved {
+                report.cost = if self.merit.terms_valid[0] && !moved {
                     self.sum_terms(0, 0.0, true)
                 } else {
                     self.merit(false, 0.0, true)
@@ -1194,10 +821,10 @@ impl NmpcSolver {
     /// computed (no input is clamped here: the QP's step meets the input bounds, and a trial
     /// off the step would add dynamics defects the model did not predict).
     fn trial(&mut self, alpha: f64) {
-        self.terms_valid[1] = false;
+        self.merit.terms_valid[1] = false;
         let n = self.horizon();
         for k in 0..=n {
-            let dz = &self.step[k];
+            let dz = &self.step.z[k];
             self.xt[k] = self.x[k] + dz.fixed_rows::<NX>(0) * alpha;
             if k < n {
                 self.ut[k] = self.u[k] + dz.fixed_rows::<NU>(NX) * alpha;
@@ -1206,153 +833,31 @@ impl NmpcSolver {
         self.xt[0] = self.x[0];
     }
 
-    /// Solves the QP built in `self.qp` (the active-set solver first where it is chosen,
-    /// starting from `warm`, the interior point where it cannot) and, where it returned an
-    /// iterate, copies its step and multipliers to [`Self::step`].
+    /// Solves the QP built in `self.qp` ([`QpDispatch`]) and, where it returned an iterate,
+    /// copies its step and multipliers to [`Self::step`].
     fn solve_qp(
         &mut self,
-        warm: WarmSet,
+        start: QpStart,
         deadline: Option<Instant>,
         report: &mut SolveReport,
     ) -> QpStatus {
-        let mut qr = None;
-        if self.active_first && self.active_budget > 0 {
-            self.active.warm = warm;
-            self.active.settings.max_iterations =
-                self.settings.active.max_iterations.min(self.active_budget);
-            let r = self.active.solve(&self.qp, deadline);
-            report.qp_iterations += r.iterations;
-            self.active_budget = self.active_budget.saturating_sub(r.iterations);
-            match r.status {
-                QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::Deadline => qr = Some(r),
-                // the hard QP infeasible (soft rows needed), the cap or a numerical
-                // failure: the interior-point method solves this QP (and, where `auto` chose
-                // the active set for an rti step, the step's further QPs: D48)
-                _ => {
-                    self.qp_fallbacks += 1;
-                    self.active_failed = true;
-                    if self.rti_auto() {
-                        self.active_first = false;
-                    }
-                }
-            }
-        }
-        self.solved_by = if qr.is_some() {
-            QpSolverKind::ActiveSet
-        } else {
-            QpSolverKind::Ipm
+        let call = QpCall {
+            start,
+            iteration: report.iterations,
+            kkt: report.kkt.max(),
+            duals: self
+                .duals_valid
+                .then_some((self.lam.as_slice(), self.pi.as_slice())),
         };
-        let status = match qr {
-            Some(r) => r.status,
-            None => {
-                // a later QP of one solve, near a solution: from the last QP's multipliers
-                // (docs/decisions.md D31)
-                let warm = self.duals_valid
-                    && self.settings.qp_dual_warm_floor > 0.0
-                    && report.iterations > 0
-                    && report.kkt.max() <= self.settings.qp_dual_warm_kkt;
-                let mut r = self.solve_ipm(warm, deadline);
-                report.qp_iterations += r.iterations;
-                if warm
-                    && matches!(
-                        r.status,
-                        QpStatus::MaxIterations | QpStatus::Infeasible | QpStatus::NonFinite
-                    )
-                {
-                    // the warm start never costs a QP that a cold start solves
-                    r = self.solve_ipm(false, deadline);
-                    report.qp_iterations += r.iterations;
-                }
-                r.status
-            }
-        };
+        let info = self.dispatch.solve_with(&self.qp, deadline, call);
+        report.qp_iterations += info.iterations;
         if matches!(
-            status,
+            info.status,
             QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations
         ) {
-            if self.solved_by == QpSolverKind::Ipm {
-                // the rows the interior point found active start the active set: in rti the
-                // next step's (its choice and its shifted start, D46), in sqp the solve's
-                // further QPs once the interior point hands them over (D49)
-                let rti_next = self.rti_auto() && self.settings.rti_active_set_rows > 0;
-                let hand_over = self.sqp_hands_over(report.iterations + 1);
-                if rti_next || hand_over {
-                    let ipm = &self.ipm;
-                    self.active.set_working_set(|k, s| ipm.active_sides(k, s));
-                }
-                self.active_first |= hand_over;
-            }
-            match self.solved_by {
-                QpSolverKind::ActiveSet => self.qp_solves.1 += 1,
-                _ => self.qp_solves.0 += 1,
-            }
-            let sol = solution_of(self.solved_by, &self.active, &self.ipm);
-            self.step.copy_from_slice(&sol.z);
-            self.step_lam.copy_from_slice(&sol.lambda);
-            self.step_pi.copy_from_slice(&sol.pi);
+            self.step.copy_from(self.dispatch.solution());
         }
-        status
-    }
-
-    /// Whether the interior point's QP number `qp` (from 1) of an `sqp` solve under `auto`
-    /// hands the solve's further QPs to the active set (`sqp_ipm_qps`; not after the active set
-    /// failed a QP of this solve). From a guess far from the solution the active set's first
-    /// QPs change many rows (their tail was worse than the interior point's); near it, started
-    /// from the right rows, it takes an iteration or two where the interior point takes six
-    /// to ten (D49).
-    fn sqp_hands_over(&self, qp: u32) -> bool {
-        self.settings.qp_solver == QpSolverKind::Auto
-            && self.settings.mode == Mode::Sqp
-            && self.settings.sqp_ipm_qps > 0
-            && qp >= self.settings.sqp_ipm_qps
-            && !self.active_failed
-    }
-
-    /// Whether the QP just solved was the active set's and left its factors (the QP's matrices,
-    /// which a second-order correction's QP keeps: [`WarmSet::SameMatrices`]).
-    fn active_holds_factors(&self) -> bool {
-        self.solved_by == QpSolverKind::ActiveSet && self.active.has_factors()
-    }
-
-    /// Whether `auto` chooses the QP solver per step of rti mode (D46, D48).
-    fn rti_auto(&self) -> bool {
-        self.settings.qp_solver == QpSolverKind::Auto && self.settings.mode == Mode::Rti
-    }
-
-    /// Whether this solve's QPs go to the active-set solver first: as the settings say, or
-    /// for [`QpSolverKind::Auto`] in `sqp` mode from a shifted solution (from any other guess
-    /// the interior point starts, [`Self::sqp_hands_over`]).
-    fn uses_active_set(&self) -> bool {
-        match self.settings.qp_solver {
-            QpSolverKind::ActiveSet => true,
-            QpSolverKind::Ipm => false,
-            QpSolverKind::Auto => {
-                self.first_warm == WarmSet::Shift
-                    && match self.settings.mode {
-                        Mode::Sqp => true,
-                        // the active set's cost grows with the rows it starts from (a response
-                        // and a factor row each), the interior point's does not (D46)
-                        Mode::Rti => {
-                            let most = self.settings.rti_active_set_rows;
-                            most > 0 && self.active.shifted_size() <= most
-                        }
-                    }
-            }
-        }
-    }
-
-    /// One interior-point solve of `self.qp` from a zero step, its duals from the iterate's
-    /// multipliers where `warm` (each kept at least [`NmpcSettings::qp_dual_warm_floor`]), else
-    /// from the solver's cold start.
-    fn solve_ipm(&mut self, warm: bool, deadline: Option<Instant>) -> crate::qp::QpInfo {
-        for k in 0..=self.horizon() {
-            self.ipm.set_primal(k, &VecZ::zeros());
-        }
-        if warm {
-            self.ipm
-                .set_duals(&self.lam, &self.pi, self.settings.qp_dual_warm_floor);
-        }
-        self.ipm.solve(&self.qp, deadline)
+        info.status
     }
 
     /// The line search of `sqp` mode along [`Self::step`]: the full step, then (where the
@@ -1367,7 +872,7 @@ impl NmpcSolver {
         deadline: Option<Instant>,
         report: &mut SolveReport,
     ) -> bool {
-        let pimax = self.step_pi[1..]
+        let pimax = self.step.pi[1..]
             .iter()
             .fold(0.0f64, |m, p| m.max(p.amax()));
         *nu_dyn = nu_dyn.max(2.0 * pimax + 1.0);
@@ -1386,7 +891,10 @@ impl NmpcSolver {
             // the active set's factors make the correction's QP cheap
             let near = self.settings.polish_kkt > 0.0
                 && report.kkt.stationarity.max(report.kkt.feasibility) <= self.settings.polish_kkt;
-            if near && self.active_current && deadline.is_none_or(|t| Instant::now() < t) {
+            if near
+                && self.dispatch.factors_current()
+                && deadline.is_none_or(|t| Instant::now() < t)
+            {
                 if self.second_order_corrections(true, m_full, nu, deadline, report) {
                     report.corrections += 1;
                 } else {
@@ -1419,10 +927,10 @@ impl NmpcSolver {
         // random along the step, where the step predicted 2.3e-9 (session 22, the reach test's
         // regression case: 30 halvings, every one 2e-10 to 3e-9 above). The full step is then
         // taken, as a negligible one is, at most twice a solve (the KKT test decides after it).
-        if self.rounding_steps < 2 {
+        if self.merit.rounding_steps < 2 {
             let noise = self.merit_rounding(m0, nu);
             if -d <= noise && m_full <= m0 + noise {
-                self.rounding_steps += 1;
+                self.merit.rounding_steps += 1;
                 self.trial(1.0);
                 return true;
             }
@@ -1499,9 +1007,9 @@ impl NmpcSolver {
                     row.upper = *saved;
                 }
                 let dz = if c == 0 {
-                    &self.kept_step[k]
+                    &self.kept.z[k]
                 } else {
-                    &self.step[k]
+                    &self.step.z[k]
                 };
                 largest = largest.max(self.problem.correct_discs(k, &z, dz, st));
             }
@@ -1510,13 +1018,7 @@ impl NmpcSolver {
             }
             // the same matrices: the active set starts from its factors where they are this
             // QP's
-            let warm = if self.active_current {
-                WarmSet::SameMatrices
-            } else {
-                WarmSet::Keep
-            };
-            let status = self.solve_qp(warm, deadline, report);
-            self.active_current = self.active_holds_factors();
+            let status = self.solve_qp(QpStart::Correction, deadline, report);
             if !matches!(status, QpStatus::Solved | QpStatus::AlmostSolved) {
                 break;
             }
@@ -1547,9 +1049,7 @@ impl NmpcSolver {
     /// Exchanges the step with the one kept aside (a second-order correction's QP writes the
     /// step; exchanging again puts the uncorrected one back).
     fn swap_kept_step(&mut self) {
-        std::mem::swap(&mut self.step, &mut self.kept_step);
-        std::mem::swap(&mut self.step_lam, &mut self.kept_lam);
-        std::mem::swap(&mut self.step_pi, &mut self.kept_pi);
+        std::mem::swap(&mut self.step, &mut self.kept);
     }
 }
 
@@ -1585,16 +1085,16 @@ mod tests {
         for k in 0..s.horizon() {
             s.x[k + 1] = s.problem.model.step(&s.x[k], &s.u[k]) * 1.01;
         }
-        s.step.iter_mut().for_each(|z| z.fill(0.01));
-        s.terms_valid = [false; 2];
+        s.step.z.iter_mut().for_each(|z| z.fill(0.01));
+        s.merit.terms_valid = [false; 2];
         let mut excess = 0.0;
         for (nu, trial) in [(3.0, false), (7.0, false), (7.0, true), (11.0, true)] {
-            for (k, w) in s.nu_soft.iter_mut().enumerate() {
+            for (k, w) in s.merit.nu_soft.iter_mut().enumerate() {
                 w.iter_mut().for_each(|v| *v = nu * (k as f64 + 1.0));
             }
             let cached = s.merit_cached(trial, nu);
             assert_eq!(cached, s.merit(trial, nu, false), "nu {nu}, trial {trial}");
-            excess = s.terms[usize::from(trial)]
+            excess = s.merit.terms[usize::from(trial)]
                 .excess
                 .iter()
                 .fold(excess, |m: f64, e| m.max(e.1));
@@ -1604,7 +1104,7 @@ mod tests {
             "no soft side violated: the test tests nothing"
         );
         s.trial(0.5);
-        assert!(!s.terms_valid[1]);
+        assert!(!s.merit.terms_valid[1]);
         assert_eq!(s.merit_cached(true, 5.0), s.merit(true, 5.0, false));
     }
 }

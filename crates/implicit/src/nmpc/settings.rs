@@ -1,0 +1,244 @@
+//! The SQP's settings: the `[nmpc]` section turned into the solver's values, and their checks.
+
+use std::time::Duration;
+
+use crate::config::{Mode, QpSolverKind};
+use crate::error::SetupError;
+use crate::qp::active::ActiveSetSettings;
+use crate::qp::dispatch::DispatchSettings;
+use crate::qp::ipm::IpmSettings;
+
+/// Settings of the NMPC solver.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NmpcSettings {
+    /// `rti` or `sqp`.
+    pub mode: Mode,
+    /// SQP iteration cap (the paper's 200).
+    pub max_iterations: u32,
+    /// Tolerance of the scaled KKT residuals.
+    pub tol: f64,
+    /// L1 penalty of a soft state constraint's (normalised) violation.
+    pub rho_l1: f64,
+    /// L2 penalty of a soft state constraint's violation.
+    pub rho_l2: f64,
+    /// Armijo constant of the line search.
+    pub armijo: f64,
+    /// Most halvings of the step.
+    pub max_backtracks: u32,
+    /// The most second-order corrections of the discs the line search tries where the full
+    /// step is refused (`sqp`; 0: none).
+    pub max_corrections: u32,
+    /// In `sqp` mode, where the full step is accepted at an iterate whose scaled stationarity
+    /// and feasibility are at most this, one second-order correction of the discs is tried
+    /// on it as well (0: none), and kept where the merit is no higher: near a solution the
+    /// discs' curvature leaves the full step outside them by the step's square, which the KKT
+    /// test at a soft side's kink does not pass above about 1e-9, so that another SQP
+    /// iteration was needed (docs/decisions.md D54). Off by default: at 1e-3 it took 15% of
+    /// multi-event's SQP iterations off, but one step of the active set's paper grid stalled.
+    pub polish_kkt: f64,
+    /// ... where a disc's correction is larger than this (normalised).
+    pub polish_min_correction: f64,
+    /// Time budget of one solve; `None` for none.
+    pub time_budget: Option<Duration>,
+    /// The inner QP solver.
+    pub qp_solver: QpSolverKind,
+    /// With [`QpSolverKind::Auto`] in `rti` mode, the most rows of the shifted working set for
+    /// which the active set solves a step's QPs (more: the interior point; 0: never the active
+    /// set). docs/decisions.md D46.
+    pub rti_active_set_rows: usize,
+    /// ... and the active set's iterations over all the QPs of such a step (then the interior
+    /// point solves the step's QPs): its worst steps on the lap took 400 iterations (D48).
+    pub rti_active_set_max_iterations: u32,
+    /// With [`QpSolverKind::Auto`] in `sqp` mode from a guess other than the shifted solution,
+    /// the QPs of a solve the interior point solves before the active set takes over from the
+    /// rows it found active (0: the interior point solves them all). docs/decisions.md D49.
+    pub sqp_ipm_qps: u32,
+    /// The interior-point QP solver's settings (`sqp` mode).
+    pub qp: IpmSettings,
+    /// In `rti` mode, the interior-point QP's complementarity tolerance (instead of
+    /// `qp.tol_mu`): one QP per step is an inexact step anyway, and a looser QP costs fewer
+    /// iterations at the same tracking; `sqp` needs exact QP steps to converge (docs/decisions.md
+    /// D7).
+    pub rti_qp_tol_mu: f64,
+    /// In `rti` mode, the interior-point QP's residual tolerance (instead of
+    /// `qp.tol_residual`; docs/decisions.md D42).
+    pub rti_qp_tol_residual: f64,
+    /// In `rti` mode, the most QPs of one step: after the first, another SQP iteration
+    /// (re-linearised at the new iterate) is taken while the next state `x_1` leaves one of the
+    /// two circles by more than [`Self::rti_circle_tol_m`]. One QP linearises each circle at the
+    /// guess (and keeps the outer octagon), so a step along the circle can leave it by up to the
+    /// octagon's vertex (4.1 cm at r = 0.5 m); the second linearisation at the new point cuts
+    /// that off. 1 gives plain real-time iteration.
+    pub rti_max_iterations: u32,
+    /// In `rti` mode, the largest excess of `x_1` over a circle (m) that ends the step.
+    pub rti_circle_tol_m: f64,
+    /// The active-set QP solver's settings.
+    pub active: ActiveSetSettings,
+    /// The interior-point QP of a later SQP iteration of one solve starts from the last QP's
+    /// multipliers, each multiplier and slack kept at least this (0: every QP starts cold).
+    /// docs/decisions.md D31.
+    pub qp_dual_warm_floor: f64,
+    /// ... where the iterate's scaled KKT residual is at most this (far from a solution the
+    /// last multipliers mislead the interior point more than a cold start does).
+    pub qp_dual_warm_kkt: f64,
+    /// Whether each QP leaves out the state constraints that no input within the hard box can
+    /// reach from the initial state ([`crate::reach`]; they change no QP solution).
+    /// docs/decisions.md D32.
+    pub leave_out_unreachable: bool,
+}
+
+impl Default for NmpcSettings {
+    /// The settings of the default configuration (one set of defaults: `[nmpc]`'s).
+    fn default() -> Self {
+        Self::from_config(&crate::NmpcConfig::default())
+    }
+}
+
+impl NmpcSettings {
+    /// The settings of a (validated) `[nmpc]` section.
+    pub fn from_config(n: &crate::NmpcConfig) -> Self {
+        Self {
+            mode: n.mode,
+            max_iterations: n.max_iterations.clamp(1, u32::MAX as i64) as u32,
+            tol: n.tol,
+            rho_l1: n.soft_l1,
+            rho_l2: n.soft_l2,
+            // the line search's constants are not settings of the file
+            armijo: 1e-4,
+            max_backtracks: 30,
+            max_corrections: 4,
+            // off: measured, it saved SQP iterations but left one step of the active set's
+            // paper grid stalled (docs/decisions.md D54)
+            polish_kkt: 0.0,
+            polish_min_correction: 1e-9,
+            // validated to at most MAX_TIME_BUDGET_MS; beyond a Duration's range: no budget
+            time_budget: (n.time_budget_ms > 0.0)
+                .then(|| Duration::try_from_secs_f64(n.time_budget_ms * 1e-3).ok())
+                .flatten(),
+            qp: IpmSettings {
+                max_iterations: n.qp_max_iterations.clamp(1, u32::MAX as i64) as u32,
+                ..IpmSettings::default()
+            },
+            qp_solver: n.qp,
+            rti_active_set_rows: n.rti_active_set_rows.clamp(0, i64::from(u32::MAX)) as usize,
+            rti_active_set_max_iterations: n.rti_active_set_max_iterations.clamp(1, u32::MAX as i64)
+                as u32,
+            sqp_ipm_qps: n.sqp_ipm_qps.clamp(0, u32::MAX as i64) as u32,
+            rti_qp_tol_mu: n.rti_qp_tol_mu,
+            rti_qp_tol_residual: n.rti_qp_tol_residual,
+            rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
+            rti_circle_tol_m: n.rti_circle_tol_m,
+            active: ActiveSetSettings {
+                max_iterations: n.active_set_max_iterations.clamp(1, u32::MAX as i64) as u32,
+                ..ActiveSetSettings::default()
+            },
+            // solver constants, measured (docs/decisions.md D31)
+            qp_dual_warm_floor: 1e-6,
+            qp_dual_warm_kkt: 1e-2,
+            // exact, measured (docs/decisions.md D32)
+            leave_out_unreachable: true,
+        }
+    }
+
+    /// The interior-point QP solver's settings for this mode: in `rti` its complementarity
+    /// tolerance is [`Self::rti_qp_tol_mu`].
+    pub fn dispatch_settings(&self) -> DispatchSettings {
+        DispatchSettings {
+            qp_solver: self.qp_solver,
+            mode: self.mode,
+            ipm: self.ipm_settings(),
+            active: self.active,
+            rti_active_set_rows: self.rti_active_set_rows,
+            rti_active_set_max_iterations: self.rti_active_set_max_iterations,
+            sqp_ipm_qps: self.sqp_ipm_qps,
+            qp_dual_warm_floor: self.qp_dual_warm_floor,
+            qp_dual_warm_kkt: self.qp_dual_warm_kkt,
+        }
+    }
+
+    /// The interior point's settings in this mode (rti's own tolerances).
+    pub fn ipm_settings(&self) -> IpmSettings {
+        match self.mode {
+            Mode::Rti => IpmSettings {
+                tol_mu: self.rti_qp_tol_mu,
+                tol_residual: self.rti_qp_tol_residual,
+                ..self.qp
+            },
+            Mode::Sqp => self.qp,
+        }
+    }
+
+    /// Checks the settings.
+    pub fn validate(&self) -> Result<(), SetupError> {
+        let bad = |name, value, reason| {
+            Err(SetupError::Setting {
+                name,
+                value,
+                reason,
+            })
+        };
+        if !(self.tol > 0.0 && self.tol.is_finite()) {
+            return bad("tol", self.tol, "must be positive");
+        }
+        if self.max_iterations == 0 {
+            return bad("max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.rho_l1 > 0.0 && self.rho_l1.is_finite()) {
+            return bad("rho_l1", self.rho_l1, "must be positive");
+        }
+        if !(self.rho_l2 >= 0.0 && self.rho_l2.is_finite()) {
+            return bad("rho_l2", self.rho_l2, "must not be negative");
+        }
+        if !(self.armijo > 0.0 && self.armijo < 0.5) {
+            return bad("armijo", self.armijo, "must be in (0, 0.5)");
+        }
+        if self.qp.max_iterations == 0 {
+            return bad("qp.max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.rti_qp_tol_mu > 0.0 && self.rti_qp_tol_mu.is_finite()) {
+            return bad("rti_qp_tol_mu", self.rti_qp_tol_mu, "must be positive");
+        }
+        if !(self.rti_qp_tol_residual > 0.0 && self.rti_qp_tol_residual.is_finite()) {
+            return bad(
+                "rti_qp_tol_residual",
+                self.rti_qp_tol_residual,
+                "must be positive",
+            );
+        }
+        if self.rti_max_iterations == 0 {
+            return bad("rti_max_iterations", 0.0, "must be at least 1");
+        }
+        if !(self.qp_dual_warm_floor >= 0.0 && self.qp_dual_warm_floor.is_finite()) {
+            return bad(
+                "qp_dual_warm_floor",
+                self.qp_dual_warm_floor,
+                "must not be negative",
+            );
+        }
+        if self.qp_dual_warm_kkt.is_nan() || self.qp_dual_warm_kkt < 0.0 {
+            return bad(
+                "qp_dual_warm_kkt",
+                self.qp_dual_warm_kkt,
+                "must not be negative",
+            );
+        }
+        if self.polish_kkt.is_nan() || self.polish_kkt < 0.0 {
+            return bad("polish_kkt", self.polish_kkt, "must not be negative");
+        }
+        if self.polish_min_correction.is_nan() || self.polish_min_correction < 0.0 {
+            return bad(
+                "polish_min_correction",
+                self.polish_min_correction,
+                "must not be negative",
+            );
+        }
+        if !(self.rti_circle_tol_m >= 0.0 && self.rti_circle_tol_m.is_finite()) {
+            return bad(
+                "rti_circle_tol_m",
+                self.rti_circle_tol_m,
+                "must not be negative",
+            );
+        }
+        Ok(())
+    }
+}
