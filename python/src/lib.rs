@@ -47,7 +47,7 @@ fn run(
     let sc = Scenario::parse(scenario, &params).map_err(err)?;
     let reference = sc.reference_for(&cfg.scenario()).map_err(err)?;
     let mut ctrl =
-        mca::build_controller(&cfg, controller, mode, strategy, qp, table.map(Path::new))
+        mca::controller(&cfg, controller, mode, strategy, qp, table.map(Path::new))
             .map_err(|(_, m)| err(m))?;
     let label = sc.label();
     let (trace, summary) = mca_sim::runner::run(
@@ -112,10 +112,10 @@ impl Model {
     }
 }
 
-/// A supervised controller, as `mca run` steps it (the C library's, [`mca::Supervised`]).
+/// A supervised controller, as `mca run` steps it (the C library's, [`mca::supervised`]).
 #[pyclass(unsendable)]
 struct Controller {
-    inner: mca::Supervised,
+    inner: mca_cueing::SupervisedController<'static>,
 }
 
 #[pymethods]
@@ -132,7 +132,7 @@ impl Controller {
     ) -> PyResult<Self> {
         let cfg = config(config_toml)?;
         let inner =
-            mca::Supervised::new(&cfg, controller, mode, strategy, qp, table.map(Path::new))
+            mca::supervised(&cfg, controller, mode, strategy, qp, table.map(Path::new))
                 .map_err(|(_, m)| err(m))?;
         Ok(Self { inner })
     }
@@ -140,7 +140,7 @@ impl Controller {
     /// The most reference samples a step takes (the horizon + 1).
     #[getter]
     fn window(&self) -> usize {
-        self.inner.window()
+        self.inner.window_len()
     }
 
     /// One supervised step: the state (12 values), the reference from now on (1 to horizon + 1
@@ -155,9 +155,7 @@ impl Controller {
             return Err(err(format!("x has {} values, the state {NX}", x.len())));
         }
         let xs = State::from_column_slice(&x);
-        let st = self
-            .inner
-            .step(&xs, reference.len(), |k| reference[k])
+        let st = mca::step_samples(&mut self.inner, &xs, reference.len(), |k| reference[k])
             .map_err(|(_, m)| err(m))?;
         let d = PyDict::new(py);
         d.set_item("status", st.report.status.as_str())?;

@@ -19,16 +19,10 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
 use mca_config::Config;
-use mca_cueing::hybrid::HybridController;
-use mca_cueing::nmpc::{NmpcController, WarmStart};
-use mca_cueing::supervisor::{Request, Supervisor, SupervisorReport};
-use mca_cueing::washout::ClassicalWashout;
-use mca_cueing::{Controller, StepReport};
-use mca_implicit::{Mode, NmpcSettings, QpSolverKind};
+use mca_cueing::supervisor::Request;
+use mca_cueing::{Controller, ControllerSpec, SpecError, Stepped, SupervisedController};
 use mca_model::{Input, Output, PlatformModel, State, NU, NX};
 use mca_scenarios::{Scenario, ScenarioParams};
-use serde::de::IntoDeserializer;
-use serde::Deserialize;
 
 /// Success.
 pub const MCA_OK: i32 = 0;
@@ -120,109 +114,45 @@ pub struct McaConfig {
 
 /// A supervised controller (opaque).
 pub struct McaController {
-    inner: Supervised,
+    inner: SupervisedController<'static>,
 }
 
-/// A supervised controller as `mca run` steps it (the controller behind the supervisor, with the
-/// reference window and the command kept between steps): the C library's `McaController` and the
-/// Python package's `Controller`.
-pub struct Supervised {
-    ctrl: Box<dyn Controller>,
-    sup: Supervisor,
-    window: Vec<Output>,
-    u: Input,
+/// The configuration's controller by name ([`controller`]) behind its supervisor, or an error
+/// code and message: the C library's `McaController` and the Python package's `Controller`.
+pub fn supervised(
+    cfg: &Config,
+    kind: &str,
+    mode: Option<&str>,
+    strategy: Option<&str>,
+    qp: Option<&str>,
+    table: Option<&Path>,
+) -> Result<SupervisedController<'static>, (i32, String)> {
+    let ctrl = controller(cfg, kind, mode, strategy, qp, table)?;
+    SupervisedController::new(ctrl, &cfg.cueing()).map_err(|e| (MCA_ERR_CONFIG, e.to_string()))
 }
 
-/// What a supervised step gives.
-#[derive(Clone, Copy, Debug)]
-pub struct Stepped {
-    /// The command sent.
-    pub u: Input,
-    /// The controller's report.
-    pub report: StepReport,
-    /// The supervisor's report.
-    pub supervisor: SupervisorReport,
-    /// The step's time, us.
-    pub solve_us: f64,
-}
-
-impl Supervised {
-    /// The configuration's controller by name ([`build_controller`]) behind its supervisor.
-    pub fn new(
-        cfg: &Config,
-        kind: &str,
-        mode: Option<&str>,
-        strategy: Option<&str>,
-        qp: Option<&str>,
-        table: Option<&Path>,
-    ) -> Result<Self, (i32, String)> {
-        let ctrl = build_controller(cfg, kind, mode, strategy, qp, table)?;
-        let sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or_else(|| {
-            (
-                MCA_ERR_CONFIG,
-                "the supervisor's braking law does not bring this configuration's platform to rest"
-                    .to_owned(),
-            )
-        })?;
-        Ok(Self {
-            ctrl,
-            sup,
-            window: vec![Output::zeros(); cfg.horizon() + 1],
-            u: Input::zeros(),
-        })
+/// One supervised step from state `x` with the `n` reference samples `sample(0..n)`
+/// (`[long, lat]`, m/s^2; `1 <= n <=` the window, fewer held at the last): an error where `n`
+/// is not in that range. Allocates nothing but the error's message.
+pub fn step_samples(
+    sc: &mut SupervisedController<'_>,
+    x: &State,
+    n: usize,
+    sample: impl Fn(usize) -> [f64; 2],
+) -> Result<Stepped, (i32, String)> {
+    let len = sc.window_len();
+    if n == 0 || n > len {
+        return Err((
+            MCA_ERR_ARGUMENT,
+            format!("reference samples: {n}, between 1 and {len}"),
+        ));
     }
-
-    /// The most reference samples a step takes (the horizon + 1).
-    pub fn window(&self) -> usize {
-        self.window.len()
+    for (k, w) in sc.window_mut().iter_mut().take(n).enumerate() {
+        let [l, a] = sample(k);
+        *w = Output::new(l, a);
     }
-
-    /// One supervised step from state `x` with the `n` reference samples `sample(0..n)`
-    /// (`[long, lat]`, m/s^2; `1 <= n <=` [`Self::window`], fewer held at the last). Allocates
-    /// nothing but the error's message.
-    pub fn step(
-        &mut self,
-        x: &State,
-        n: usize,
-        sample: impl Fn(usize) -> [f64; 2],
-    ) -> Result<Stepped, (i32, String)> {
-        if n == 0 || n > self.window.len() {
-            return Err((
-                MCA_ERR_ARGUMENT,
-                format!(
-                    "reference samples: {n}, between 1 and {}",
-                    self.window.len()
-                ),
-            ));
-        }
-        for (k, w) in self.window.iter_mut().take(n).enumerate() {
-            let [l, a] = sample(k);
-            *w = Output::new(l, a);
-        }
-        let clock = std::time::Instant::now();
-        let (report, supervisor) = self.sup.step(
-            self.ctrl.as_mut(),
-            x,
-            &self.window[..n],
-            true,
-            Request::None,
-            &mut self.u,
-        );
-        Ok(Stepped {
-            u: self.u,
-            report,
-            supervisor,
-            solve_us: clock.elapsed().as_secs_f64() * 1e6,
-        })
-    }
-
-    /// Back to the start: the controller's warm starts and filters forgotten, the supervisor as
-    /// configured.
-    pub fn reset(&mut self) {
-        self.ctrl.reset();
-        self.sup.reset();
-        self.u = Input::zeros();
-    }
+    // a host of the C or Python interface gives the reference it has: fresh on every step
+    Ok(sc.step(x, n, true, Request::None))
 }
 
 /// A scenario's reference samples (opaque).
@@ -388,78 +318,46 @@ unsafe fn make(
     let strategy = text(strategy, "strategy")?;
     let qp = text(qp, "qp")?;
     let table = text(table_path, "table path")?.map(Path::new);
-    let inner = Supervised::new(cfg, kind, mode, strategy, qp, table)
-        .map_err(|(code, msg)| fail(code, msg))?;
+    let inner =
+        supervised(cfg, kind, mode, strategy, qp, table).map_err(|(code, msg)| fail(code, msg))?;
     Ok(McaController { inner })
 }
 
-fn named<'de, T: Deserialize<'de>>(
-    v: &'de str,
-    what: &str,
-    allowed: &str,
-) -> Result<T, (i32, String)> {
-    T::deserialize(v.into_deserializer()).map_err(|_: serde::de::value::Error| {
-        (
-            MCA_ERR_ARGUMENT,
-            format!("{what} `{v}`: not one of {allowed}"),
-        )
-    })
-}
-
 /// The configuration's controller by name (`washout`, `nmpc`, `hybrid` with its table file;
-/// mode, strategy and QP solver by their names, `None` for the configuration's and `shift`),
-/// or an error code and message: what the C interface and the Python package make.
-pub fn build_controller(
+/// mode, strategy and QP solver by their names, `None` for the configuration's and `shift`), by
+/// [`ControllerSpec`], or an error code and message: what the C interface and the Python
+/// package make.
+pub fn controller(
     cfg: &Config,
     kind: &str,
     mode: Option<&str>,
     strategy: Option<&str>,
     qp: Option<&str>,
     table: Option<&Path>,
-) -> Result<Box<dyn Controller>, (i32, String)> {
-    let mut settings = NmpcSettings::from_config(&cfg.nmpc);
-    if let Some(m) = mode {
-        settings.mode = named::<Mode>(m, "mode", "rti, sqp")?;
-    }
-    if let Some(q) = qp {
-        settings.qp_solver = named::<QpSolverKind>(q, "qp", "auto, ipm, active-set")?;
-    }
-    let strategy = match strategy {
-        Some(s) => named::<WarmStart>(
-            s,
-            "strategy",
-            "cold, hold-first, hybrid-first, hybrid-all, shift",
-        )?,
-        None => WarmStart::Shift,
-    };
-    let cueing = cfg.cueing();
-    let controller_err = |e: mca_cueing::nmpc::ControllerError| (MCA_ERR_CONTROLLER, e.to_string());
-    Ok(match kind {
-        "washout" => Box::new(ClassicalWashout::new(&cueing)),
-        "nmpc" => {
-            Box::new(NmpcController::new(&cueing, settings, strategy).map_err(controller_err)?)
-        }
-        "hybrid" => {
-            let Some(p) = table else {
-                return Err((
-                    MCA_ERR_ARGUMENT,
-                    "the hybrid controller needs its table file (mca table build)".into(),
-                ));
-            };
-            let mpc = mca_table::LinearMpc::paper(&cfg.model(), &cfg.explicit);
-            let table = mca_table::Table::load(p, &mpc)
-                .map_err(|e| (MCA_ERR_IO, format!("{}: {e}", p.display())))?;
-            Box::new(
-                HybridController::new(&cueing, settings, strategy, table)
-                    .map_err(controller_err)?,
-            )
-        }
-        other => {
+) -> Result<Box<dyn Controller + Send>, (i32, String)> {
+    let spec = ControllerSpec::from_names(kind, mode, strategy, qp)
+        .map_err(|e| (MCA_ERR_ARGUMENT, e.to_string()))?;
+    let table = if spec.needs_table() {
+        let Some(p) = table else {
             return Err((
                 MCA_ERR_ARGUMENT,
-                format!("kind `{other}`: not one of washout, nmpc, hybrid"),
-            ))
-        }
+                "the hybrid controller needs its table file (mca table build)".into(),
+            ));
+        };
+        let mpc = mca_table::LinearMpc::paper(&cfg.model(), &cfg.explicit);
+        Some(
+            mca_table::Table::load(p, &mpc)
+                .map_err(|e| (MCA_ERR_IO, format!("{}: {e}", p.display())))?,
+        )
+    } else {
+        None
+    };
+    spec.build(&cfg.cueing(), table).map_err(|e| {
+        let code = match e {
+            SpecError::Controller(_) | SpecError::NeedsTable(_) => MCA_ERR_CONTROLLER,
+            _ => MCA_ERR_ARGUMENT,
+        };
+        (code, e.to_string())
     })
 }
 
@@ -489,12 +387,12 @@ pub unsafe extern "C" fn mca_controller_step(
         }
         let xs = State::from_column_slice(std::slice::from_raw_parts(x, NX));
         // read only the samples asked for, once n is known to fit the window
-        let r = if n <= c.inner.window() {
+        let r = if n <= c.inner.window_len() {
             std::slice::from_raw_parts(reference, 2 * n)
         } else {
             &[]
         };
-        let st = match c.inner.step(&xs, n, |k| [r[2 * k], r[2 * k + 1]]) {
+        let st = match step_samples(&mut c.inner, &xs, n, |k| [r[2 * k], r[2 * k + 1]]) {
             Ok(st) => st,
             Err((code, msg)) => return fail(code, msg),
         };

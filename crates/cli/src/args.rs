@@ -203,15 +203,7 @@ pub enum ConfigAction {
     },
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
-pub enum ControllerKind {
-    /// Classical washout filter with tilt coordination (the baseline).
-    Washout,
-    /// The implicit nonlinear MPC.
-    Nmpc,
-    /// The implicit NMPC warm-started by the explicit MPC's table (the paper's scheme).
-    Hybrid,
-}
+pub use mca_cueing::ControllerKind;
 
 #[derive(Args, Debug)]
 pub struct ScaleArgs {

@@ -2,17 +2,13 @@
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use mca_config::Config;
-use mca_cueing::hybrid::HybridController;
-use mca_cueing::nmpc::NmpcController;
-use mca_cueing::{washout::ClassicalWashout, Controller};
+use mca_cueing::{Controller, ControllerSpec, SpecError};
 use mca_explicit::{LinearMpc, Table};
-use mca_implicit::NmpcSettings;
 
-use crate::args::{ControllerArgs, ControllerKind};
+use crate::args::ControllerArgs;
 
 /// A command's result: any error, printed as `error: ...` with exit status 1.
 pub type CliResult<T> = Result<T, Box<dyn std::error::Error>>;
@@ -44,48 +40,36 @@ pub fn progress(n: usize, what: &str, unit: &str) -> ProgressBar {
     pb
 }
 
-pub fn make_controller(args: &ControllerArgs, cfg: &Config) -> CliResult<Box<dyn Controller>> {
-    Ok(match args.controller {
-        ControllerKind::Washout => Box::new(ClassicalWashout::new(&cfg.cueing())),
-        ControllerKind::Nmpc | ControllerKind::Hybrid => {
-            let mut settings = NmpcSettings::from_config(&cfg.nmpc);
-            if let Some(m) = args.mode {
-                settings.mode = m;
-            }
-            if let Some(q) = args.qp {
-                settings.qp_solver = q;
-            }
-            if let Some(ms) = args.time_budget_ms {
-                let max = mca_implicit::config::MAX_TIME_BUDGET_MS;
-                if !(ms.is_finite() && (0.0..=max).contains(&ms)) {
-                    return Err(format!(
-                        "--time-budget-ms {}: must be a number of ms between 0 and {max}",
-                        mca_model::config::num(ms)
-                    )
-                    .into());
-                }
-                settings.time_budget = (ms > 0.0).then(|| Duration::from_secs_f64(ms * 1e-3));
-            }
-            let strategy = args.strategy;
-            if args.controller == ControllerKind::Hybrid {
-                let table = table_for(cfg, args.table.as_deref())?;
-                Box::new(HybridController::new(
-                    &cfg.cueing(),
-                    settings,
-                    strategy,
-                    table,
-                )?)
-            } else if strategy.uses_table() {
-                return Err(format!(
-                    "--strategy {} needs the explicit table: use --controller hybrid",
-                    strategy.as_str()
-                )
-                .into());
-            } else {
-                Box::new(NmpcController::new(&cfg.cueing(), settings, strategy)?)
-            }
-        }
-    })
+/// The controller the arguments name, by the one factory ([`ControllerSpec::build`]).
+pub fn make_controller(
+    args: &ControllerArgs,
+    cfg: &Config,
+) -> CliResult<Box<dyn Controller + Send>> {
+    let spec = ControllerSpec {
+        kind: args.controller,
+        mode: args.mode,
+        qp: args.qp,
+        strategy: args.strategy,
+        time_budget_ms: args.time_budget_ms,
+    };
+    let table = if spec.needs_table() {
+        Some(table_for(cfg, args.table.as_deref())?)
+    } else {
+        None
+    };
+    Ok(spec.build(&cfg.cueing(), table).map_err(|e| match e {
+        // the command line's names for what the factory names
+        SpecError::TimeBudget(ms) => format!(
+            "--time-budget-ms {}: must be a number of ms between 0 and {}",
+            mca_model::config::num(ms),
+            mca_implicit::config::MAX_TIME_BUDGET_MS
+        ),
+        SpecError::NeedsTable(s) => format!(
+            "--strategy {} needs the explicit table: use --controller hybrid",
+            s.as_str()
+        ),
+        other => other.to_string(),
+    })?)
 }
 
 /// The table of a configuration: the given file (checked against it), else the cached build in

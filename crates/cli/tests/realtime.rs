@@ -308,6 +308,31 @@ fn sender_with_nan(
     })
 }
 
+/// serve's `trace.csv`: its rows, each field by column name.
+fn serve_trace(dir: &Path) -> Vec<std::collections::HashMap<String, String>> {
+    let text = std::fs::read_to_string(dir.join("serve/trace.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<String> = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_owned)
+        .collect();
+    lines
+        .map(|l| {
+            head.iter()
+                .cloned()
+                .zip(l.split(',').map(str::to_owned))
+                .collect()
+        })
+        .collect()
+}
+
+/// A number of a trace row (0 where empty).
+fn num(row: &std::collections::HashMap<String, String>, col: &str) -> f64 {
+    row[col].parse().unwrap_or(0.0)
+}
+
 fn events(path: &Path) -> Vec<Vec<String>> {
     std::fs::read_to_string(path)
         .unwrap_or_default()
@@ -407,7 +432,10 @@ fn replay_serve_emulator_track_multi_event_as_mca_run_does() {
     let mut seen = std::collections::BTreeSet::new();
     for l in lines {
         let v: Vec<&str> = l.split(',').collect();
-        let t: f64 = v[ct].parse().unwrap();
+        // empty before the first sample
+        let Ok(t) = v[ct].parse::<f64>() else {
+            continue;
+        };
         if !(0.0..9.995).contains(&t) || !seen.insert((t * 100.0).round() as i64) {
             continue; // outside the drive, or a sample held over a tick with none new
         }
@@ -850,11 +878,9 @@ fn beamng_packets_in_and_generic_packets_out_drive_the_chain() {
     assert_eq!(i["received"], 1000, "{i}");
     assert_eq!(i["used"], 1000, "{i}");
     // the drive reached the platform: multi-event's steps of 0.5 m/s^2
-    let trace = std::fs::read_to_string(c.dir.join("serve/trace.csv")).unwrap();
-    let peak = trace
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').nth(6).unwrap().parse::<f64>().unwrap())
+    let peak = serve_trace(&c.dir)
+        .iter()
+        .map(|r| num(r, "f_ref_long"))
         .fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(peak > 0.45, "largest longitudinal reference {peak}");
     let e = json(&c.dir.join("emulator/summary.json"));
@@ -1101,19 +1127,14 @@ fn engagement(dir: &Path) -> Engagement {
             })
             .count()
     };
-    let trace = std::fs::read_to_string(dir.join("serve/trace.csv")).unwrap();
-    let rows: Vec<Vec<&str>> = trace
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
-    let last_new = rows.iter().rposition(|r| r[4] == "1").unwrap_or(0);
-    let first_engaged = rows.iter().position(|r| r[18] == "engaged");
+    let rows = serve_trace(dir);
+    let last_new = rows.iter().rposition(|r| r["new"] == "1").unwrap_or(0);
+    let first_engaged = rows.iter().position(|r| r["supervisor"] == "engaged");
     let engaged_share = match first_engaged {
         Some(a) if a < last_new => {
             rows[a..=last_new]
                 .iter()
-                .filter(|r| r[18] == "engaged")
+                .filter(|r| r["supervisor"] == "engaged")
                 .count() as f64
                 / (last_new + 1 - a) as f64
         }
@@ -1275,13 +1296,13 @@ fn spoofer(
 
 /// The largest |roll| and |pitch| the model commanded over the trace, deg.
 fn largest_tilt_deg(dir: &Path) -> f64 {
-    let trace = std::fs::read_to_string(dir.join("serve/trace.csv")).unwrap();
-    trace
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let r: Vec<f64> = l.split(',').map(|v| v.parse().unwrap_or(0.0)).collect();
-            r[12].abs().max(r[13].abs()).to_degrees()
+    serve_trace(dir)
+        .iter()
+        .map(|r| {
+            num(r, "theta_long")
+                .abs()
+                .max(num(r, "theta_lat").abs())
+                .to_degrees()
         })
         .fold(0.0, f64::max)
 }
@@ -1313,15 +1334,9 @@ fn a_second_sender_cannot_drive_the_platform() {
     assert_eq!(input["sender_changes"], 1, "{input}");
     // the platform never moved: zeros in, no washout from the NaN
     let tilt = largest_tilt_deg(&c.dir);
-    let taken = std::fs::read_to_string(c.dir.join("serve/trace.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .filter(|l| {
-            let r: Vec<&str> = l.split(',').collect();
-            r[6].parse::<f64>().is_ok_and(|v| v != 0.0)
-                || r[7].parse::<f64>().is_ok_and(|v| v != 0.0)
-        })
+    let taken = serve_trace(&c.dir)
+        .iter()
+        .filter(|r| num(r, "f_ref_long") != 0.0 || num(r, "f_ref_lat") != 0.0)
         .count();
     eprintln!(
         "spoofing: {input}; ticks with a non-zero reference {taken}; largest tilt {tilt} deg"

@@ -8,13 +8,13 @@
 //! supervisor's [`Rung::Table`] fallback where the parameter is inside the table.
 
 use crate::config::CueingConfig;
-use mca_implicit::{Guess, NmpcSettings};
-use mca_model::{Input, Output, State, NU};
+use mca_implicit::NmpcSettings;
+use mca_model::{Constraints, Input, Output, State, NU};
 use mca_table::{Lookup, Table};
 
 use crate::nmpc::{ControllerError, NmpcController, WarmStart};
 use crate::supervisor::Rung;
-use crate::{Controller, StepReport, StepStatus};
+use crate::{Controller, StepReport};
 
 /// The most explicit steps whose inputs a `hybrid-all` guess reads (a longer explicit horizon
 /// holds its 16th input), so that the guess is built on the stack.
@@ -31,6 +31,8 @@ pub struct HybridController {
     explicit_u: Vec<f64>,
     /// Whether this step's parameter was inside the table.
     inside: bool,
+    /// The platform's limits, to clamp the table's command.
+    constraints: Constraints,
 }
 
 impl HybridController {
@@ -53,6 +55,7 @@ impl HybridController {
             explicit_u: vec![0.0; table.n_u],
             table,
             inside: false,
+            constraints: Constraints::new(&cfg.model),
         })
     }
 
@@ -92,9 +95,15 @@ impl HybridController {
         u
     }
 
-    /// Locates `(x, r)`, sets the strategy's guess (as a step does) and returns whether the
-    /// parameter was inside the table (outside is a counted miss).
-    fn guess(&mut self, x: &State, r: &Output) -> bool {
+    /// Locates `(x, r)` in the table and hands the strategy's guess to `then` (the table's
+    /// inputs where the strategy reads them and the parameter is inside, else `None`: the
+    /// NMPC's own guess); returns whether the parameter was inside and what `then` returned.
+    fn with_guess<T>(
+        &mut self,
+        x: &State,
+        r: &Output,
+        then: impl FnOnce(&mut NmpcController, Option<&dyn Fn(usize) -> Input>) -> T,
+    ) -> (bool, T) {
         let inside = self.locate(x, r);
         let strategy = self.nmpc.warm_start();
         if strategy.uses_table() && inside {
@@ -112,18 +121,17 @@ impl HybridController {
                     inputs[0]
                 }
             };
-            self.nmpc.set_guess(x, Guess::Inputs(&f));
+            (inside, then(&mut self.nmpc, Some(&f)))
         } else {
-            let g = self.nmpc.own_guess();
-            self.nmpc.set_guess(x, g);
+            (inside, then(&mut self.nmpc, None))
         }
-        inside
     }
 
     /// Locates `(x, r)` in the table and sets the strategy's guess (as a step would); returns
     /// whether the parameter was inside the table. For tests and inspection.
     pub fn guess_for(&mut self, x: &State, r: &Output) -> bool {
-        self.guess(x, r)
+        self.with_guess(x, r, |nmpc, inputs| nmpc.set_guess_from(x, inputs))
+            .0
     }
 }
 
@@ -141,15 +149,16 @@ impl Controller for HybridController {
     }
 
     fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
-        self.nmpc.age_plan();
         self.inside = false;
         if !NmpcController::inputs_finite(x, reference) {
-            u.fill(0.0);
-            return StepReport::simple(StepStatus::NonFinite, false);
+            // the NMPC refuses the step (its report says why); the table is not read
+            return self.nmpc.step_from(x, reference, u, None);
         }
-        self.inside = self.guess(x, &reference[0]);
-        let mut rep = self.nmpc.solve_and_command(x, reference, u);
-        rep.explicit_miss = !self.inside;
+        let (inside, mut rep) = self.with_guess(x, &reference[0], |nmpc, inputs| {
+            nmpc.step_from(x, reference, u, inputs)
+        });
+        self.inside = inside;
+        rep.explicit_miss = !inside;
         rep
     }
 
@@ -157,7 +166,7 @@ impl Controller for HybridController {
         match rung {
             Rung::Table if self.inside => {
                 *u = self.explicit_input(0);
-                self.nmpc.constraints().clamp_input(u);
+                self.constraints.clamp_input(u);
                 true
             }
             _ => self.nmpc.fallback(rung, x, u),
@@ -166,10 +175,6 @@ impl Controller for HybridController {
 
     fn nmpc_solver_mut(&mut self) -> Option<&mut mca_implicit::NmpcSolver> {
         Some(self.nmpc.solver_mut())
-    }
-
-    fn force_deadline(&mut self, on: bool) {
-        self.nmpc.force_deadline(on);
     }
 
     fn reset(&mut self) {

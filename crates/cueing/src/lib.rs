@@ -28,8 +28,14 @@
 pub mod config;
 pub mod hybrid;
 pub mod nmpc;
+pub mod spec;
+pub mod supervised;
 pub mod supervisor;
+pub mod trace;
 pub mod washout;
+
+pub use spec::{ControllerKind, ControllerSpec, SpecError};
+pub use supervised::{ControllerRef, Stepped, SupervisedController};
 
 use mca_model::{Input, Output, State};
 
@@ -131,15 +137,26 @@ pub trait Controller {
         false
     }
 
-    /// The NMPC solver behind the controller, where it has one (for checks of its solutions
-    /// off the real-time path: `mca compare --check`).
+    /// The NMPC solver behind the controller, where it has one: how work off the real-time
+    /// path reaches it (the check of its solutions against Clarabel, `mca compare --check`;
+    /// the simulator's `solver-slow` fault, which sets its time budget to zero).
     fn nmpc_solver_mut(&mut self) -> Option<&mut mca_implicit::NmpcSolver> {
         None
     }
+}
 
-    /// Forces the solver's time budget to zero (`true`) or back to its setting (`false`): the
-    /// `solver-slow` fault. A controller without a solver ignores it.
-    fn force_deadline(&mut self, on: bool) {
-        let _ = on;
-    }
+/// Sets the time budget of the NMPC solver behind `controller` and returns the one it had
+/// (`None` for a controller without a solver, which is left as it is). The simulator's
+/// `solver-slow` fault sets it to zero for the fault's length and puts it back after.
+pub fn set_time_budget(
+    controller: &mut dyn Controller,
+    budget: Option<std::time::Duration>,
+) -> Option<std::time::Duration> {
+    let solver = controller.nmpc_solver_mut()?;
+    let mut s = *solver.settings();
+    let before = s.time_budget;
+    s.time_budget = budget;
+    // the same settings but the budget, which any value may take: valid
+    let _ = solver.set_settings(s);
+    before
 }

@@ -120,8 +120,6 @@ pub struct NmpcController {
     plan: Vec<Input>,
     plan_age: usize,
     has_plan: bool,
-    budget: Option<std::time::Duration>,
-    forced: bool,
 }
 
 impl NmpcController {
@@ -158,8 +156,6 @@ impl NmpcController {
             plan: vec![Input::zeros(); cfg.horizon()],
             plan_age: 0,
             has_plan: false,
-            budget: settings.time_budget,
-            forced: false,
         })
     }
 
@@ -183,20 +179,43 @@ impl NmpcController {
         self.last.as_ref()
     }
 
+    /// One step from the guess of its strategy, or from `inputs` (the hybrid controller's
+    /// guess from its table) where given: what [`Controller::step`] does.
+    pub fn step_from(
+        &mut self,
+        x: &State,
+        reference: &[Output],
+        u: &mut Input,
+        inputs: Option<&dyn Fn(usize) -> Input>,
+    ) -> StepReport {
+        self.age_plan();
+        if !Self::inputs_finite(x, reference) {
+            u.fill(0.0);
+            return StepReport::simple(StepStatus::NonFinite, false);
+        }
+        self.set_guess_from(x, inputs);
+        self.solve_and_command(x, reference, u)
+    }
+
+    /// Sets the guess a step would for the measured state `x`: from `inputs` where given, else
+    /// the strategy's own ([`NmpcSolver::warm_start`]).
+    pub fn set_guess_from(&mut self, x: &State, inputs: Option<&dyn Fn(usize) -> Input>) {
+        let guess = match inputs {
+            Some(f) => Guess::Inputs(f),
+            None => self.own_guess(),
+        };
+        self.solver.warm_start(x, guess);
+    }
+
     /// The guess of a strategy that needs no table, or of a table strategy whose table missed
     /// (`hold-first`'s: the previous first input, else zero).
-    pub(crate) fn own_guess(&self) -> Guess<'static> {
+    fn own_guess(&self) -> Guess<'static> {
         match self.strategy {
             WarmStart::Shift if self.has_previous => Guess::Shift,
             WarmStart::Cold => Guess::Cold,
             _ if self.has_previous => Guess::Hold(self.previous_first),
             _ => Guess::Hold(Input::zeros()),
         }
-    }
-
-    /// Sets the solver's guess for the measured state `x` (see [`NmpcSolver::warm_start`]).
-    pub(crate) fn set_guess(&mut self, x: &State, guess: Guess) {
-        self.solver.warm_start(x, guess);
     }
 
     /// Whether `(x, reference)` are finite and the window not empty.
@@ -207,12 +226,7 @@ impl NmpcController {
     }
 
     /// Solves from the guess set and writes the command (the step after the guess).
-    pub(crate) fn solve_and_command(
-        &mut self,
-        x: &State,
-        reference: &[Output],
-        u: &mut Input,
-    ) -> StepReport {
+    fn solve_and_command(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
         let rep = self.solver.solve(x, reference);
         self.last = Some(rep);
         let status = step_status(rep.status);
@@ -253,13 +267,8 @@ impl NmpcController {
     }
 
     /// Counts a step for the previous plan's age (at the start of every step).
-    pub(crate) fn age_plan(&mut self) {
+    fn age_plan(&mut self) {
         self.plan_age = self.plan_age.saturating_add(1);
-    }
-
-    /// The constraints (to clamp a fallback command).
-    pub(crate) fn constraints(&self) -> &Constraints {
-        &self.constraints
     }
 }
 
@@ -277,14 +286,7 @@ impl Controller for NmpcController {
     }
 
     fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
-        self.age_plan();
-        if !Self::inputs_finite(x, reference) {
-            u.fill(0.0);
-            return StepReport::simple(StepStatus::NonFinite, false);
-        }
-        let guess = self.own_guess();
-        self.set_guess(x, guess);
-        self.solve_and_command(x, reference, u)
+        self.step_from(x, reference, u, None)
     }
 
     fn fallback(&mut self, rung: Rung, _x: &State, u: &mut Input) -> bool {
@@ -300,21 +302,6 @@ impl Controller for NmpcController {
 
     fn nmpc_solver_mut(&mut self) -> Option<&mut NmpcSolver> {
         Some(&mut self.solver)
-    }
-
-    fn force_deadline(&mut self, on: bool) {
-        if on == self.forced {
-            return;
-        }
-        self.forced = on;
-        let mut s = *self.solver.settings();
-        s.time_budget = if on {
-            Some(std::time::Duration::ZERO)
-        } else {
-            self.budget
-        };
-        // the same settings but the budget: valid
-        let _ = self.solver.set_settings(s);
     }
 
     fn reset(&mut self) {

@@ -5,6 +5,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::Ordering;
+use std::time::Duration;
 
 use mca_cueing::config::CueingConfig;
 use mca_cueing::hybrid::HybridController;
@@ -175,6 +176,7 @@ fn supervised_steps_allocate_nothing() {
         let mut u = Input::zeros();
         let mut window = vec![mca_model::Output::zeros(); 51];
         let mut before = 0;
+        let mut saved = None;
         for k in 0..400 {
             if k == 1 {
                 before = ALLOCATIONS.load(Ordering::SeqCst);
@@ -184,7 +186,11 @@ fn supervised_steps_allocate_nothing() {
             if k % 37 == 5 {
                 window[0] = mca_model::Output::new(f64::NAN, 1e30);
             }
-            c.force_deadline((120..140).contains(&k));
+            if k == 120 {
+                saved = mca_cueing::set_time_budget(c.as_mut(), Some(Duration::ZERO));
+            } else if k == 140 {
+                mca_cueing::set_time_budget(c.as_mut(), saved);
+            }
             let fresh = !(200..230).contains(&k);
             sup.step(c.as_mut(), &x, &window, fresh, Request::None, &mut u);
             x = model.step(&x, &u);

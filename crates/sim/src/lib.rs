@@ -16,7 +16,7 @@
 //! [`metrics::SafetyStats`] the limits' violations and margins, as they stream.
 //!
 //! ```
-//! use mca_cueing::{supervisor::Supervisor, washout::ClassicalWashout};
+//! use mca_cueing::{supervisor::Supervisor, washout::ClassicalWashout, SupervisedController};
 //! use mca_model::{PlatformModel, State};
 //! use mca_scenarios::Scenario;
 //! use mca_config::Config;
@@ -24,11 +24,12 @@
 //! let cfg = Config::default();
 //! let r = Scenario::Step { amplitude: 1.0, duration_s: 2.0 }.reference(0.01).unwrap();
 //! let mut c = ClassicalWashout::new(&cfg.cueing());
-//! let mut sup = Supervisor::new(&cfg.cueing(), 50).unwrap();
+//! let sup = Supervisor::new(&cfg.cueing(), 50).unwrap();
+//! let mut supervised = SupervisedController::borrowing(&mut c, sup);
 //! let model = PlatformModel::new(&cfg.model());
 //! let faults = Faults::none();
 //! let setup = Setup { model: &model, reference: &r, x0: State::zeros(), preview: 50, faults: &faults, emulator: None };
-//! let trace = mca_sim::simulate(&mut c, &mut sup, &setup, |_, _, _| {});
+//! let trace = mca_sim::simulate(&mut supervised, &setup, |_, _, _| {});
 //! assert_eq!(trace.rows.len(), 200);
 //! ```
 #![warn(missing_docs)]
@@ -41,10 +42,10 @@ pub mod runner;
 pub mod soak;
 pub mod trace;
 
-use std::time::Instant;
+use std::time::Duration;
 
-use mca_cueing::supervisor::{GuardFlags, Request, Rung, Supervisor, SupervisorState, Transition};
-use mca_cueing::{Controller, StepReport};
+use mca_cueing::supervisor::{GuardFlags, Request, Rung, SupervisorState, Transition};
+use mca_cueing::{set_time_budget, Controller, StepReport, Stepped, SupervisedController};
 use mca_hexapod::Emulator;
 use mca_model::{ix, Input, Output, PlatformModel, State};
 use mca_scenarios::Reference;
@@ -122,12 +123,11 @@ pub struct Setup<'a> {
 #[derive(Clone, Debug)]
 pub struct ClosedLoop {
     x: State,
-    u: Input,
     k: usize,
     next_fault: usize,
     stall_until: Option<(usize, usize)>,
-    slow_until: Option<usize>,
-    window: Vec<Output>,
+    /// Until which step the `solver-slow` fault lasts, and the time budget to restore then.
+    slow_until: Option<(usize, Option<Duration>)>,
     emulator: Option<Emulator>,
 }
 
@@ -136,12 +136,10 @@ impl ClosedLoop {
     pub fn new(setup: &Setup) -> Self {
         Self {
             x: setup.x0,
-            u: Input::zeros(),
             k: 0,
             next_fault: 0,
             stall_until: None,
             slow_until: None,
-            window: vec![Output::zeros(); setup.preview + 1],
             emulator: setup.emulator.cloned(),
         }
     }
@@ -164,8 +162,7 @@ impl ClosedLoop {
     /// One step; `None` past the reference's end.
     pub fn step(
         &mut self,
-        controller: &mut dyn Controller,
-        supervisor: &mut Supervisor,
+        supervised: &mut SupervisedController<'_>,
         setup: &Setup,
         request: Request,
     ) -> Option<Row> {
@@ -191,16 +188,19 @@ impl ClosedLoop {
                 FaultKind::Spike(v) => sample_override = Some(Output::new(v, v)),
                 FaultKind::Stall(d) => self.stall_until = Some((k, k + steps(d))),
                 FaultKind::SolverSlow(d) => {
-                    self.slow_until = Some(k + steps(d));
-                    controller.force_deadline(true);
+                    let saved = match self.slow_until {
+                        Some((_, saved)) => saved,
+                        None => set_time_budget(supervised.controller_mut(), Some(Duration::ZERO)),
+                    };
+                    self.slow_until = Some((k + steps(d), saved));
                 }
                 FaultKind::StateJump(v) => self.x[ix::S_LONG] += v,
             }
         }
-        if let Some(end) = self.slow_until {
+        if let Some((end, saved)) = self.slow_until {
             if k >= end {
                 self.slow_until = None;
-                controller.force_deadline(false);
+                set_time_budget(supervised.controller_mut(), saved);
             }
         }
         let (start, fresh) = match self.stall_until {
@@ -210,22 +210,20 @@ impl ClosedLoop {
                 (k, true)
             }
         };
-        let end = (start + setup.preview + 1).min(n);
+        let end = (start + (setup.preview + 1).min(supervised.window_len())).min(n);
         let len = end - start;
-        self.window[..len].copy_from_slice(&reference.samples[start..end]);
+        let window = supervised.window_mut();
+        window[..len].copy_from_slice(&reference.samples[start..end]);
         if let Some(s) = sample_override {
-            self.window[0] = s;
+            window[0] = s;
         }
-        let clock = Instant::now();
-        let (report, sup) = supervisor.step(
-            controller,
-            &self.x,
-            &self.window[..len],
-            fresh,
-            request,
-            &mut self.u,
-        );
-        let solve_us = clock.elapsed().as_secs_f64() * 1e6;
+        let f_ref = window[0];
+        let Stepped {
+            u,
+            report,
+            supervisor: sup,
+            solve_us,
+        } = supervised.step(&self.x, len, fresh, request);
         let plant = self.emulator.as_mut().map(|e| {
             let s = e.sample();
             let sample = PlantSample {
@@ -233,15 +231,15 @@ impl ClosedLoop {
                 f: Output::new(s.force.x, s.force.y),
                 hits: s.hits,
             };
-            e.advance(&self.x, &self.u);
+            e.advance(&self.x, &u);
             sample
         });
         let row = Row {
             t: k as f64 * ts,
-            f_ref: self.window[0],
+            f_ref,
             f: setup.model.output(&self.x),
             x: self.x,
-            u: self.u,
+            u,
             report,
             rung: sup.rung,
             state: sup.state,
@@ -253,25 +251,24 @@ impl ClosedLoop {
             solve_us,
             plant,
         };
-        self.x = setup.model.step(&self.x, &self.u);
+        self.x = setup.model.step(&self.x, &u);
         self.k += 1;
         Some(row)
     }
 }
 
-/// Runs `controller` under `supervisor` in closed loop over the whole reference; `on_step` is
-/// called after every step with its index, its row and the controller (for a progress bar, or a
-/// check of the step's solution: `check::Checker`), outside the step's timing.
+/// Runs a supervised controller in closed loop over the whole reference; `on_step` is called
+/// after every step with its index, its row and the controller (for a progress bar, or a check
+/// of the step's solution: `check::Checker`), outside the step's timing.
 pub fn simulate(
-    controller: &mut dyn Controller,
-    supervisor: &mut Supervisor,
+    supervised: &mut SupervisedController<'_>,
     setup: &Setup,
     mut on_step: impl FnMut(usize, &Row, &mut dyn Controller),
 ) -> Trace {
     let mut rows = Vec::with_capacity(setup.reference.len());
     let mut lp = ClosedLoop::new(setup);
-    while let Some(row) = lp.step(controller, supervisor, setup, Request::None) {
-        on_step(rows.len(), &row, controller);
+    while let Some(row) = lp.step(supervised, setup, Request::None) {
+        on_step(rows.len(), &row, supervised.controller_mut());
         rows.push(row);
     }
     let events = rows

@@ -76,7 +76,7 @@ impl SafetyStats {
     pub fn of(cfg: &mca_cueing::config::CueingConfig) -> Self {
         let mut s = Self::new(&Constraints::new(&cfg.model), cfg.supervisor.tolerance);
         if cfg.nmpc.leg_limits {
-            s.legs = SafetyRule::new(cfg).map(Box::new);
+            s.legs = SafetyRule::new(cfg).ok().map(Box::new);
         }
         s
     }

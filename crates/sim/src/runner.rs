@@ -3,7 +3,7 @@
 
 use mca_config::Config;
 use mca_cueing::supervisor::Supervisor;
-use mca_cueing::Controller;
+use mca_cueing::{Controller, SupervisedController};
 use mca_hexapod::{Emulator, Hexapod};
 use mca_model::{Constraints, PlatformModel, State};
 use mca_scenarios::Reference;
@@ -27,11 +27,8 @@ pub enum RunError {
         steps: usize,
     },
     /// The configuration's braking law does not bring the platform to rest.
-    #[error(
-        "the supervisor's braking law does not bring this configuration's platform to rest \
-         (check [braking] and [supervisor])"
-    )]
-    NoSupervisor,
+    #[error("{0}")]
+    NoSupervisor(#[from] mca_cueing::supervisor::SupervisorError),
     /// The emulator plant could not be made of the configuration.
     #[error("the emulator plant: {0}")]
     Plant(String),
@@ -75,7 +72,7 @@ pub const MAX_RUN_STEPS: usize = 4_000_000;
 
 /// The supervisor of a configuration, or an error that says why there is none.
 pub fn supervisor(cfg: &Config) -> Result<Supervisor, RunError> {
-    Supervisor::new(&cfg.cueing(), cfg.horizon()).ok_or(RunError::NoSupervisor)
+    Ok(Supervisor::new(&cfg.cueing(), cfg.horizon())?)
 }
 
 /// Runs `controller` under the configuration's supervisor on `reference` with `faults`, on the
@@ -117,7 +114,7 @@ pub fn run_on(
     }
     let model = PlatformModel::new(&cfg.model());
     let cons = Constraints::new(&cfg.model());
-    let mut sup = supervisor(cfg)?;
+    let sup = supervisor(cfg)?;
     let x0 = State::zeros();
     let plant = match plant {
         Plant::Model => None,
@@ -131,7 +128,11 @@ pub fn run_on(
         faults,
         emulator: plant.as_ref().map(|p| &p.1),
     };
-    let trace = crate::simulate(controller, &mut sup, &setup, on_step);
+    let trace = crate::simulate(
+        &mut SupervisedController::borrowing(controller, sup),
+        &setup,
+        on_step,
+    );
     let cueing = cfg.cueing();
     let summary = summarize(
         &trace,

@@ -20,6 +20,7 @@ use rand::{Rng, SeedableRng};
 use crate::faults::{Fault, FaultKind, Faults};
 use crate::metrics::{percentile, SafetyStats};
 use crate::{ClosedLoop, Setup};
+use mca_cueing::SupervisedController;
 
 /// What a soak runs.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -125,20 +126,21 @@ pub fn random_faults(rng: &mut StdRng, duration_s: f64, every_s: f64) -> Faults 
 }
 
 /// Runs the soak of `controller` under the configuration's supervisor; `on_step` gets the step
-/// index every step (for a progress bar). `None` where the supervisor cannot be made.
+/// index every step (for a progress bar); an error where the supervisor cannot be made.
 pub fn soak(
     cfg: &Config,
     controller: &mut dyn Controller,
     settings: &SoakSettings,
     mut on_step: impl FnMut(usize),
-) -> Option<SoakReport> {
+) -> Result<SoakReport, mca_cueing::supervisor::SupervisorError> {
     let clock = std::time::Instant::now();
     let ts = cfg.platform.ts_s;
     let mut rng = StdRng::seed_from_u64(settings.seed);
     let reference = random_reference(&mut rng, settings.duration_s, ts);
     let faults = random_faults(&mut rng, settings.duration_s, settings.fault_every_s);
     let model = PlatformModel::new(&cfg.model());
-    let mut sup = Supervisor::new(&cfg.cueing(), cfg.horizon())?;
+    let sup = Supervisor::new(&cfg.cueing(), cfg.horizon())?;
+    let mut supervised = SupervisedController::borrowing(controller, sup);
     let setup = Setup {
         model: &model,
         reference: &reference,
@@ -153,7 +155,7 @@ pub fn soak(
     let mut states = [0u64; 6];
     let mut times = Vec::with_capacity(reference.len());
     let mut fault_steps = 0usize;
-    while let Some(row) = lp.step(controller, &mut sup, &setup, Request::None) {
+    while let Some(row) = lp.step(&mut supervised, &setup, Request::None) {
         safety.push(&model, &row.x, &row.u, row.rung, row.admissible);
         if let Some(f) = row.fault {
             faults_seen[f] += 1;
@@ -169,9 +171,10 @@ pub fn soak(
         // an operator resets a latched fault once the platform rests
         if row.state == SupervisorState::Fault {
             fault_steps += 1;
-            if fault_steps as f64 * ts > 2.0 && sup.rule().law().at_rest(lp.state()) {
-                sup.reset();
-                controller.reset();
+            if fault_steps as f64 * ts > 2.0
+                && supervised.supervisor().rule().law().at_rest(lp.state())
+            {
+                supervised.reset();
                 resets += 1;
                 fault_steps = 0;
             }
@@ -191,5 +194,5 @@ pub fn soak(
         ],
         wall_s: clock.elapsed().as_secs_f64(),
     };
-    Some(report)
+    Ok(report)
 }

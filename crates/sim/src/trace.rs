@@ -3,7 +3,7 @@
 use std::io::Write;
 
 use mca_cueing::supervisor::Transition;
-use mca_model::{INPUT_NAMES, INPUT_UNITS, NU, NX, STATE_NAMES, STATE_UNITS};
+use mca_cueing::trace::{step_columns, StepFields, TraceWriter};
 
 use crate::faults::FAULT_KINDS;
 use crate::Row;
@@ -18,6 +18,10 @@ pub struct Trace {
     /// The supervisor's state changes, in order.
     pub events: Vec<Transition>,
 }
+
+/// The column of the fault injected at a step.
+pub const FAULT_COLUMN: (&str, &str, &str) =
+    ("fault", "-", "the fault injected at the step (empty: none)");
 
 /// The emulator plant's columns, after [`columns`]'s.
 pub const PLANT_COLUMNS: [(&str, &str, &str); 9] = [
@@ -81,52 +85,8 @@ pub fn columns_for(emulator: bool) -> Vec<(&'static str, &'static str, &'static 
 /// the file and its sidecar `trace.columns.csv` are both written from this list (with
 /// [`PLANT_COLUMNS`] after them on the emulator plant).
 pub fn columns() -> Vec<(&'static str, &'static str, &'static str)> {
-    let mut c = vec![
-        ("t", "s", "time of the step's start"),
-        (
-            "f_ref_long",
-            "m/s^2",
-            "reference specific force, longitudinal, as given (before the input guard)",
-        ),
-        (
-            "f_ref_lat",
-            "m/s^2",
-            "reference specific force, lateral, as given (before the input guard)",
-        ),
-        (
-            "f_long",
-            "m/s^2",
-            "achieved specific force y(x), longitudinal",
-        ),
-        ("f_lat", "m/s^2", "achieved specific force y(x), lateral"),
-    ];
-    for (n, u) in STATE_NAMES.iter().zip(STATE_UNITS) {
-        c.push((n, u, "state at the step's start"));
-    }
-    for (n, u) in INPUT_NAMES.iter().zip(INPUT_UNITS) {
-        c.push((n, u, "command sent in the step"));
-    }
-    c.extend([
-        (
-            "iterations",
-            "-",
-            "SQP iterations of the step (empty where none)",
-        ),
-        (
-            "qp_iterations",
-            "-",
-            "QP iterations of the step (empty where none)",
-        ),
-        ("solve_us", "us", "wall-clock time of the supervised step"),
-        ("status", "-", "the controller's status"),
-        (
-            "fallback",
-            "-",
-            "the rung of the supervisor's chain that was sent (primary: the controller's own)",
-        ),
-        ("supervisor", "-", "the supervisor's state"),
-        ("fault", "-", "the fault injected at the step (empty: none)"),
-    ]);
+    let mut c = step_columns();
+    c.push(FAULT_COLUMN);
     c
 }
 
@@ -153,35 +113,29 @@ impl Trace {
     /// fault` (an empty field where a count does not apply or no fault was injected); on the
     /// emulator plant then [`PLANT_COLUMNS`].
     pub fn write_csv<W: Write>(&self, w: W) -> csv::Result<()> {
-        let mut out = csv::Writer::from_writer(w);
         let plant = self.has_plant();
-        let header: Vec<&str> = columns_for(plant).iter().map(|c| c.0).collect();
-        out.write_record(&header)?;
-        let mut rec: Vec<String> = Vec::with_capacity(header.len());
-        let opt = |v: Option<u32>| v.map(|v| v.to_string()).unwrap_or_default();
+        let mut extra = vec![FAULT_COLUMN];
+        if plant {
+            extra.extend(PLANT_COLUMNS);
+        }
+        let mut out = TraceWriter::new(w, &extra)?;
         for r in &self.rows {
-            rec.clear();
-            rec.push(format!("{:.4}", r.t));
-            for v in [r.f_ref[0], r.f_ref[1], r.f[0], r.f[1]] {
-                rec.push(format!("{v:.9e}"));
-            }
-            for i in 0..NX {
-                rec.push(format!("{:.9e}", r.x[i]));
-            }
-            for i in 0..NU {
-                rec.push(format!("{:.9e}", r.u[i]));
-            }
-            rec.push(opt(r.report.iterations));
-            rec.push(opt(r.report.qp_iterations));
-            rec.push(format!("{:.2}", r.solve_us));
-            rec.push(r.report.status.as_str().to_owned());
-            rec.push(r.rung.as_str().to_owned());
-            rec.push(r.state.as_str().to_owned());
-            rec.push(
-                r.fault
-                    .map(|f| FAULT_KINDS[f].to_owned())
-                    .unwrap_or_default(),
-            );
+            out.step(&StepFields {
+                t: r.t,
+                f_ref: r.f_ref,
+                f: r.f,
+                x: &r.x,
+                u: &r.u,
+                report: &r.report,
+                solve_us: r.solve_us,
+                rung: r.rung,
+                supervisor: r.state,
+            })?;
+            out.field(|s| {
+                if let Some(f) = r.fault {
+                    s.push_str(FAULT_KINDS[f]);
+                }
+            })?;
             if plant {
                 let p = r.plant.unwrap_or(crate::PlantSample {
                     legs: [f64::NAN; 6],
@@ -189,13 +143,13 @@ impl Trace {
                     hits: 0,
                 });
                 for v in p.legs {
-                    rec.push(format!("{v:.9e}"));
+                    out.number(v)?;
                 }
-                rec.push(format!("{:.9e}", p.f[0]));
-                rec.push(format!("{:.9e}", p.f[1]));
-                rec.push(p.hits.to_string());
+                out.number(p.f[0])?;
+                out.number(p.f[1])?;
+                out.field(|s| s.push_str(&p.hits.to_string()))?;
             }
-            out.write_record(&rec)?;
+            out.end_row()?;
         }
         out.flush()?;
         Ok(())

@@ -59,7 +59,7 @@ fn run_on(
 ) -> (Trace, SafetyStats) {
     let model = PlatformModel::new(&cfg.model());
     let r = scenario.reference(cfg.platform.ts_s).unwrap();
-    let mut sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).unwrap();
+    let sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).unwrap();
     let setup = Setup {
         model: &model,
         reference: &r,
@@ -68,7 +68,11 @@ fn run_on(
         faults,
         emulator: None,
     };
-    let trace = simulate(c, &mut sup, &setup, |_, _, _| {});
+    let trace = simulate(
+        &mut mca_cueing::SupervisedController::borrowing(c, sup),
+        &setup,
+        |_, _, _| {},
+    );
     let mut s = SafetyStats::of(&cfg.cueing());
     for row in &trace.rows {
         s.push(&model, &row.x, &row.u, row.rung, row.admissible);

@@ -80,7 +80,7 @@ fn mutate(text: &str, pick: usize, value: &str, drop: bool) -> String {
 /// over a second of a washout filter on a step reference.
 fn runs_inside(cfg: &Config) {
     let cueing = cfg.cueing();
-    let Some(mut sup) = Supervisor::new(&cueing, cfg.horizon()) else {
+    let Ok(mut sup) = Supervisor::new(&cueing, cfg.horizon()) else {
         return;
     };
     let mut w = ClassicalWashout::new(&cueing);

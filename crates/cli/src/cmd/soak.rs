@@ -41,8 +41,7 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         if k % 256 == 0 {
             pb.set_position(k as u64)
         }
-    })
-    .ok_or("the supervisor's braking law does not bring this configuration's platform to rest")?;
+    })?;
     pb.finish_and_clear();
     let s = &r.safety;
     println!(
