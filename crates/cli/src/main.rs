@@ -18,7 +18,12 @@ use args::{
 
 /// Motion cueing for driving simulators by model predictive control.
 #[derive(Parser, Debug)]
-#[command(name = "mca", version, about)]
+#[command(
+    name = "mca",
+    version,
+    about = "Motion cueing for driving simulators by model predictive control: simulate, compare, \
+             build the explicit table, and drive a motion platform in real time"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -68,6 +73,16 @@ enum Command {
     Emulator(EmulatorArgs),
     /// Stream a scenario in real time to `mca serve`, as a vehicle simulation would.
     Replay(ReplayArgs),
+    /// Write the golden traces (every step of the reference runs the test `golden` compares
+    /// against), or compare this build with them (`--check`).
+    Golden {
+        /// The folder of the golden files.
+        #[arg(long, default_value = "crates/sim/tests/golden")]
+        dir: std::path::PathBuf,
+        /// Compare with the files instead of writing them.
+        #[arg(long)]
+        check: bool,
+    },
 }
 /// Printing into a closed pipe (`mca track info hockenheim | head -1`) ends the process quietly,
 /// as other command-line tools do, instead of a panic in `println!`: Rust starts with SIGPIPE
@@ -114,6 +129,7 @@ fn main() -> ExitCode {
         Command::Serve(a) => cmd::realtime::serve(a),
         Command::Emulator(a) => cmd::realtime::emulator(a),
         Command::Replay(a) => cmd::realtime::replay(a),
+        Command::Golden { dir, check } => cmd::golden::command(dir, *check),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

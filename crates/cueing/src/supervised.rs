@@ -15,7 +15,7 @@ pub enum ControllerRef<'c> {
     /// Owned (the C library's, Python's, `mca serve`'s).
     Owned(Box<dyn Controller + Send>),
     /// Borrowed.
-    Borrowed(&'c mut dyn Controller),
+    Borrowed(&'c mut (dyn Controller + Send)),
 }
 
 impl ControllerRef<'_> {
@@ -48,7 +48,8 @@ pub struct Stepped {
 }
 
 /// A controller behind its supervisor, with the reference window and the command kept
-/// between steps. The step allocates nothing.
+/// between steps. The step allocates nothing; the whole is `Send` (a host's loop may run on
+/// a thread of its own).
 pub struct SupervisedController<'c> {
     controller: ControllerRef<'c>,
     supervisor: Supervisor,
@@ -80,7 +81,7 @@ impl<'c> SupervisedController<'c> {
     }
 
     /// A borrowed `controller` behind `supervisor`.
-    pub fn borrowing(controller: &'c mut dyn Controller, supervisor: Supervisor) -> Self {
+    pub fn borrowing(controller: &'c mut (dyn Controller + Send), supervisor: Supervisor) -> Self {
         Self::with(ControllerRef::Borrowed(controller), supervisor)
     }
 

@@ -163,6 +163,14 @@ fn same_tracking(qp: QpSolverKind) -> f64 {
         for k in 0..r.len() {
             let end = (k + 51).min(r.len());
             c.step(&x, &r.samples[k..end], &mut u);
+            // the QP's step met the input bounds: the solver's final clamp moved nothing
+            // beyond the QP's tolerance (1e-8 of a bound of a few m/s^2)
+            let moved = c.nmpc().last_report().map_or(f64::NAN, |r| r.clamped);
+            assert!(
+                moved <= 1e-6,
+                "{} step {k}: clamp moved {moved:e}",
+                s.as_str()
+            );
             let f = model.output(&x);
             se += (f[0] - r.samples[k][0]).powi(2);
             x = model.step(&x, &u);

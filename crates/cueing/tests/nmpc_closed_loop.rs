@@ -17,7 +17,13 @@ fn controller(mode: Mode, strategy: WarmStart) -> NmpcController {
     NmpcController::new(&cfg, settings, strategy).unwrap()
 }
 
-/// Returns (largest input violation, largest state violation, worst constraint).
+/// The most the solver's final clamp may move an input onto its box, m/s^2 or rad/s^2: the QP
+/// meets the bounds to its tolerance, 1e-8 of a bound normalised to one (bounds of a few units),
+/// so a move beyond 1e-6 is a QP step outside its bounds.
+const CLAMP_TOL: f64 = 1e-6;
+
+/// Returns (largest move of the solver's final clamp, largest state violation, worst
+/// constraint).
 fn run(c: &mut NmpcController, s: &Scenario) -> (f64, f64, &'static str) {
     let cfg = CueingConfig::default();
     let model = PlatformModel::new(&cfg.model);
@@ -35,11 +41,10 @@ fn run(c: &mut NmpcController, s: &Scenario) -> (f64, f64, &'static str) {
             s.label(),
             rep.status
         );
-        // the solver's own first input, before the controller's clamp (which could hide a
-        // violation: the command sent is clamped by construction)
-        let raw = c.solver().inputs()[0];
+        // how far the solver's final clamp moved its inputs onto their box (the command sent
+        // is clamped by construction, so only this move shows a QP step outside the bounds)
         assert!(u.iter().all(|v| v.is_finite()));
-        du = du.max(cons.max_input_violation(&raw));
+        du = du.max(c.last_report().map_or(f64::NAN, |r| r.clamped));
         x = model.step(&x, &u);
         let (v, which) = cons.max_state_violation(&x);
         if v > dx {
@@ -65,7 +70,11 @@ fn paper_set_part(amplitude: f64) {
         }
         let mut c = controller(Mode::Sqp, WarmStart::Shift);
         let (du, dx, worst) = run(&mut c, &s);
-        assert_eq!(du, 0.0, "{}: input violation", s.label());
+        assert!(
+            du <= CLAMP_TOL,
+            "{}: the clamp moved an input by {du:e}",
+            s.label()
+        );
         assert!(dx <= 1e-6, "{}: {worst} violated by {dx:e}", s.label());
     }
 }
@@ -95,7 +104,7 @@ fn rti_commands_stay_within_bounds_on_the_multi_event_scenario() {
     // rti: one QP per step; inputs exact, states up to the linearisation error of the circles
     let mut c = controller(Mode::Rti, WarmStart::Shift);
     let (du, dx, _) = run(&mut c, &Scenario::MultiEvent { duration_s: 20.0 });
-    assert_eq!(du, 0.0);
+    assert!(du <= CLAMP_TOL, "the clamp moved an input by {du:e}");
     assert!(dx <= 1e-2, "rti violation {dx:e}");
 }
 
@@ -121,9 +130,12 @@ fn platform_outside_the_workspace_is_brought_back() {
                 u.iter().all(|v| v.is_finite()),
                 "{mode:?} step {k}: {rep:?}"
             );
-            // the solver's own input, not the clamped command
-            let raw = c.solver().inputs()[0];
-            assert_eq!(cons.max_input_violation(&raw), 0.0, "{mode:?} step {k}");
+            // the QP's own step, not the clamped command
+            let moved = c.last_report().map_or(f64::NAN, |r| r.clamped);
+            assert!(
+                moved <= CLAMP_TOL,
+                "{mode:?} step {k}: the clamp moved an input by {moved:e}"
+            );
             x = model.step(&x, &u);
             last_violation = cons.max_state_violation(&x).0;
         }
@@ -158,7 +170,10 @@ fn qps_past_the_active_set_cap_are_solved_within_the_limits() {
             "{mode:?}: {} QPs past the cap",
             c.solver().qp_fallbacks()
         );
-        assert_eq!(du, 0.0, "{mode:?}: input violation");
+        assert!(
+            du <= CLAMP_TOL,
+            "{mode:?}: the clamp moved an input by {du:e}"
+        );
         assert!(dx <= state_tol, "{mode:?}: {worst} violated by {dx:e}");
     }
 }

@@ -37,6 +37,7 @@
 #[cfg(feature = "oracle")]
 pub mod check;
 pub mod faults;
+pub mod golden;
 pub mod metrics;
 pub mod runner;
 pub mod soak;

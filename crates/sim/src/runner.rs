@@ -79,7 +79,7 @@ pub fn supervisor(cfg: &Config) -> Result<Supervisor, RunError> {
 /// model plant; `on_step` as in [`crate::simulate`].
 pub fn run(
     cfg: &Config,
-    controller: &mut dyn Controller,
+    controller: &mut (dyn Controller + Send),
     label: &str,
     reference: &Reference,
     faults: &Faults,
@@ -100,7 +100,7 @@ pub fn run(
 pub fn run_on(
     cfg: &Config,
     plant: Plant,
-    controller: &mut dyn Controller,
+    controller: &mut (dyn Controller + Send),
     label: &str,
     reference: &Reference,
     faults: &Faults,

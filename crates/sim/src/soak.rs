@@ -129,7 +129,7 @@ pub fn random_faults(rng: &mut StdRng, duration_s: f64, every_s: f64) -> Faults 
 /// index every step (for a progress bar); an error where the supervisor cannot be made.
 pub fn soak(
     cfg: &Config,
-    controller: &mut dyn Controller,
+    controller: &mut (dyn Controller + Send),
     settings: &SoakSettings,
     mut on_step: impl FnMut(usize),
 ) -> Result<SoakReport, mca_cueing::supervisor::SupervisorError> {

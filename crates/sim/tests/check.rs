@@ -29,11 +29,11 @@ fn nmpc_with(mode: Mode, tol: Option<f64>, qp: QpSolverKind, s: WarmStart) -> Nm
 }
 
 /// The multi-event scenario's first 1.5 s (the braking event from 1 s on), checked every step.
-fn checked_run(c: &mut dyn Controller) -> (CheckStats, usize) {
+fn checked_run(c: &mut (dyn Controller + Send)) -> (CheckStats, usize) {
     checked_run_for(c, 1.5)
 }
 
-fn checked_run_for(c: &mut dyn Controller, duration_s: f64) -> (CheckStats, usize) {
+fn checked_run_for(c: &mut (dyn Controller + Send), duration_s: f64) -> (CheckStats, usize) {
     let cfg = Config::default();
     let r = Scenario::MultiEvent { duration_s }
         .reference(cfg.platform.ts_s)

@@ -46,14 +46,18 @@ fn nmpc(mode: Mode, budget: Option<Duration>) -> NmpcController {
     NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap()
 }
 
-fn run(c: &mut dyn Controller, scenario: Scenario, faults: &Faults) -> (Trace, SafetyStats) {
+fn run(
+    c: &mut (dyn Controller + Send),
+    scenario: Scenario,
+    faults: &Faults,
+) -> (Trace, SafetyStats) {
     run_on(&Config::default(), c, scenario, faults)
 }
 
 /// [`run`] under a configuration; its figures count the legs where it holds them.
 fn run_on(
     cfg: &Config,
-    c: &mut dyn Controller,
+    c: &mut (dyn Controller + Send),
     scenario: Scenario,
     faults: &Faults,
 ) -> (Trace, SafetyStats) {
@@ -191,7 +195,7 @@ fn rti_keeps_the_workspace_on_every_strategy() {
     let model = PlatformModel::new(&cfg.model());
     for strategy in WarmStart::ALL {
         let settings = NmpcSettings::from_config(&cfg.nmpc);
-        let mut c: Box<dyn Controller> = if strategy.uses_table() {
+        let mut c: Box<dyn Controller + Send> = if strategy.uses_table() {
             Box::new(HybridController::new(&cfg.cueing(), settings, strategy, table()).unwrap())
         } else {
             Box::new(NmpcController::new(&cfg.cueing(), settings, strategy).unwrap())
@@ -379,7 +383,7 @@ proptest! {
             Scenario::Step { amplitude: amp, duration_s: 6.0 }
         };
         let faults = faults_of(&faults);
-        let mut c: Box<dyn Controller> = match which {
+        let mut c: Box<dyn Controller + Send> = match which {
             0 => Box::new(nmpc(Mode::Rti, None)),
             1 => Box::new(nmpc(Mode::Rti, Some(Duration::ZERO))),
             2 => Box::new(nmpc(Mode::Sqp, None)),
@@ -412,7 +416,7 @@ proptest! {
             time_budget: budget,
             ..NmpcSettings::from_config(&cfg.nmpc)
         };
-        let mut c: Box<dyn Controller> = match which {
+        let mut c: Box<dyn Controller + Send> = match which {
             0 => Box::new(NmpcController::new(&cfg.cueing(), settings(None), WarmStart::Shift).unwrap()),
             1 => Box::new(
                 NmpcController::new(&cfg.cueing(), settings(Some(Duration::ZERO)), WarmStart::Shift)
@@ -443,7 +447,7 @@ fn short_soak_of_every_controller() {
         fault_every_s: 5.0,
     };
     let base = NmpcSettings::from_config(&cfg.nmpc);
-    let mut controllers: Vec<(&str, Box<dyn Controller>)> = vec![
+    let mut controllers: Vec<(&str, Box<dyn Controller + Send>)> = vec![
         ("washout", Box::new(ClassicalWashout::new(&cfg.cueing()))),
         ("nmpc rti", Box::new(nmpc(Mode::Rti, None))),
         ("nmpc sqp", Box::new(nmpc(Mode::Sqp, None))),

@@ -76,4 +76,8 @@ pub struct SolveReport {
     pub kkt: KktResiduals,
     /// Wall-clock time of the solve.
     pub solve_time: Duration,
+    /// How far the final clamp moved an input onto its box, in the input's unit (the QP meets
+    /// the bounds to its tolerance, so this is at most that tolerance times the bound; a larger
+    /// move is a defect of the QP's step). NaN where a solve ended before its first QP.
+    pub clamped: f64,
 }

@@ -647,6 +647,7 @@ impl NmpcSolver {
             cost: f64::NAN,
             kkt: KktResiduals::not_tested(),
             solve_time: Duration::ZERO,
+            clamped: f64::NAN,
         };
         if window.is_empty()
             || !x0.iter().all(|v| v.is_finite())
@@ -782,10 +783,12 @@ impl NmpcSolver {
         // returned are put on their box, a move of at most that tolerance.
         let lim = self.problem.limits().u;
         let mut moved = false;
+        report.clamped = 0.0;
         for u in &mut self.u {
             for j in 0..NU {
                 let c = lim[j].clamp(u[j]);
                 moved |= c.to_bits() != u[j].to_bits();
+                report.clamped = report.clamped.max((c - u[j]).abs());
                 u[j] = c;
             }
         }

@@ -378,7 +378,7 @@ impl<'a> Serve<'a> {
     /// creates the output files.
     pub fn new(
         setup: ServeSetup<'a>,
-        controller: &'a mut dyn Controller,
+        controller: &'a mut (dyn Controller + Send),
     ) -> Result<Self, ServeError> {
         let cfg = setup.cueing;
         let sc = setup.serve;
@@ -868,7 +868,7 @@ impl<'a> Serve<'a> {
 /// [`ServeError::Panicked`] within a second.
 pub fn serve(
     setup: &ServeSetup,
-    controller: &mut dyn Controller,
+    controller: &mut (dyn Controller + Send),
     controls: &Controls,
 ) -> Result<ServeSummary, ServeError> {
     let mut s = Serve::new(*setup, controller)?;
