@@ -47,11 +47,14 @@ pub enum GridArg {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum QpChoice {
+    /// The per-QP choice between them (`nmpc.qp = "auto"`), as `mca run` and the configuration
+    /// default to.
+    Auto,
     /// The Riccati interior-point QP solver.
     Ipm,
     /// The dual active-set QP solver, warm-started with a working set.
     ActiveSet,
-    /// Both, one after the other.
+    /// The interior point and the active set, one after the other.
     Both,
 }
 
@@ -59,6 +62,7 @@ impl QpChoice {
     /// The solvers this choice runs.
     pub fn kinds(self) -> &'static [QpSolverKind] {
         match self {
+            Self::Auto => &[QpSolverKind::Auto],
             Self::Ipm => &[QpSolverKind::Ipm],
             Self::ActiveSet => &[QpSolverKind::ActiveSet],
             Self::Both => &[QpSolverKind::Ipm, QpSolverKind::ActiveSet],
@@ -101,7 +105,7 @@ pub struct CompareArgs {
     #[arg(long, value_enum, default_value_t = Mode::Sqp)]
     pub mode: Mode,
     /// Inner QP solver.
-    #[arg(long, value_enum, default_value_t = QpChoice::Ipm)]
+    #[arg(long, value_enum, default_value_t = QpChoice::Auto)]
     pub qp: QpChoice,
     /// Cap every scenario's duration, s (for a quicker look).
     #[arg(long)]
@@ -200,6 +204,10 @@ pub enum ConfigAction {
         /// Print the configuration reference in Markdown (`docs/config.md`).
         #[arg(long)]
         reference: bool,
+        /// Print only the keys whose value differs from the built-in one, with the default
+        /// beside each.
+        #[arg(long, conflicts_with_all = ["keys", "reference"])]
+        diff: bool,
     },
 }
 

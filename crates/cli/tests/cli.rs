@@ -1212,3 +1212,49 @@ fn a_huge_reference_sample_gives_a_finite_rmse_over_its_samples() {
     assert_eq!(s["rmse_samples"][0], 400, "{s}");
     assert_inside(&s);
 }
+
+#[test]
+fn config_show_diff_prints_only_what_a_file_changes() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let out = mca()
+        .args(["config", "show", "--diff", "--config"])
+        .arg(format!("{root}/config/serve.toml"))
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("nmpc.leg_limits = true  # default: false"),
+        "{text}"
+    );
+    // every line a change, none of the keys the file keeps at their default
+    assert!(text.lines().all(|l| l.contains("# default: ")), "{text}");
+    assert!(!text.contains("nmpc.horizon"), "{text}");
+    let out = mca().args(["config", "show", "--diff"]).output().unwrap();
+    assert!(out.status.success());
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn configuration_errors_speak_plainly_and_suggest_the_nearest_key() {
+    let dir = tmp("plain-errors");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cases = [
+        ("[nmpc]\nhorizn = 30\n", "did you mean `horizon`?"),
+        ("[nmpc]\nhorizon = \"x\"\n", "expected a whole number"),
+        ("[platform]\nts_s = \"a\"\n", "expected a number"),
+    ];
+    for (i, (text, want)) in cases.iter().enumerate() {
+        let f = dir.join(format!("bad{i}.toml"));
+        std::fs::write(&f, text).unwrap();
+        let out = mca()
+            .args(["config", "show", "--config"])
+            .arg(&f)
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(want), "{text}: {err}");
+        assert!(!err.contains("expected one of"), "{err}");
+    }
+}

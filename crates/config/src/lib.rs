@@ -158,6 +158,32 @@ impl Config {
     }
 }
 
+/// A parser's message in a user's words: `f64` is "a number", `i64` "a whole number", and an
+/// unknown key names the nearest known one instead of listing them all.
+fn plain(message: &str) -> String {
+    if let Some(rest) = message.strip_prefix("unknown field `") {
+        let (key, tail) = rest.split_once('`').unwrap_or((rest, ""));
+        let known: Vec<&str> = tail.split('`').skip(1).step_by(2).collect();
+        let nearest = known
+            .iter()
+            .map(|k| (strsim::damerau_levenshtein(key, k), *k))
+            .min();
+        return match nearest {
+            Some((d, k)) if d <= 2.max(key.len() / 3) => {
+                format!(
+                    "unknown key `{key}`: did you mean `{k}`? (mca config show --keys lists them)"
+                )
+            }
+            _ => format!("unknown key `{key}` (mca config show --keys lists them)"),
+        };
+    }
+    message
+        .replace("expected f64", "expected a number")
+        .replace("expected i64", "expected a whole number")
+        .replace("expected u64", "expected a whole number")
+        .replace("expected u32", "expected a whole number")
+}
+
 impl Config {
     /// Parses and validates a TOML text; `origin` names it in errors (a path or `<string>`).
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
@@ -168,7 +194,7 @@ impl Config {
             ConfigError::Parse {
                 origin: origin.to_owned(),
                 key,
-                message: inner.message().to_owned()
+                message: plain(inner.message())
                     + &inner
                         .span()
                         .map(|s| format!(" (line {})", line_of(text, s.start)))
