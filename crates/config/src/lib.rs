@@ -10,6 +10,31 @@
 //! This crate reads a TOML file into them, refuses an unknown key, a wrong type
 //! or a value a section's checks refuse with an error that names the key (and the line for a
 //! parse error), and generates the configuration reference from the sections' documentation.
+//!
+//! A controller in a host's own loop, as the README shows it (the command always inside the
+//! hard limits):
+//!
+//! ```
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! use mca_config::Config;
+//! use mca_cueing::{supervisor::Request, ControllerSpec, SupervisedController};
+//! use mca_model::{Constraints, PlatformModel, State};
+//!
+//! let cfg = Config::default();
+//! let controller = ControllerSpec::default().build(&cfg.cueing(), None)?;
+//! let mut sc = SupervisedController::new(controller, &cfg.cueing())?;
+//! let model = PlatformModel::new(&cfg.model());
+//! let mut x = State::zeros();
+//! for _ in 0..100 {
+//!     sc.window_mut()[0] = mca_model::Output::new(0.5, 0.0); // the reference now, m/s^2
+//!     let step = sc.step(&x, 1, true, Request::None); // always inside the hard limits
+//!     x = model.step(&x, &step.u);
+//! }
+//! let cons = Constraints::new(&cfg.model());
+//! assert!(cons.max_state_violation(&x).0 <= cfg.supervisor.tolerance);
+//! # Ok(())
+//! # }
+//! ```
 
 use std::path::Path;
 
