@@ -280,9 +280,13 @@ pub fn compare(trace: &Trace, golden: &str) -> Result<Comparison, String> {
         for (i, col) in VALUES.iter().enumerate() {
             let want = num(&g[1 + i])?;
             let tol = 1e-6 + 1e-6 * want.abs();
-            let off = (v[i] - want).abs() / tol;
-            if !(off <= c.worst.0) {
-                c.worst = (if off.is_nan() { f64::INFINITY } else { off }, col, r.t);
+            // a NaN on either side is as far off as can be
+            let off = match (v[i] - want).abs() / tol {
+                o if o.is_nan() => f64::INFINITY,
+                o => o,
+            };
+            if off > c.worst.0 {
+                c.worst = (off, col, r.t);
             }
         }
         let k = 1 + VALUES.len();
