@@ -295,6 +295,10 @@ pub struct ControllerArgs {
     /// The explicit table for the hybrid controller (default: built and cached in .mca-cache/).
     #[arg(long)]
     pub table: Option<PathBuf>,
+    /// Time each step's phases (linearise, QP, line search, and the supervisor's share of the
+    /// step) and print their spread after the run.
+    #[arg(long)]
+    pub phase_times: bool,
 }
 
 #[derive(Args, Debug)]

@@ -51,6 +51,7 @@ pub fn make_controller(
         qp: args.qp,
         strategy: args.strategy,
         time_budget_ms: args.time_budget_ms,
+        time_phases: args.phase_times,
     };
     let table = if spec.needs_table() {
         Some(table_for(cfg, args.table.as_deref())?)
@@ -79,14 +80,7 @@ pub fn table_for(cfg: &Config, file: Option<&Path>) -> CliResult<Table> {
     if let Some(f) = file {
         return Ok(Table::load(f, &mpc)?);
     }
-    let key = {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in format!("{mpc:?}").bytes() {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0000_0100_0000_01b3);
-        }
-        h
-    };
+    let key = mpc.key();
     let dir = PathBuf::from(".mca-cache");
     let path = dir.join(format!("table-{key:016x}.mcat"));
     if let Ok(t) = Table::load(&path, &mpc) {

@@ -88,6 +88,22 @@ pub struct StepReport {
     pub clamped: bool,
     /// Whether the explicit table had no region for this step's parameter.
     pub explicit_miss: bool,
+    /// The solver's time by phase, where its settings ask for it
+    /// ([`mca_implicit::NmpcSettings::time_phases`]).
+    pub phases: Option<SolverPhases>,
+}
+
+/// A step's solver time by phase, us.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SolverPhases {
+    /// Linearising at the iterates into QPs.
+    pub linearise_us: f64,
+    /// Solving the QPs.
+    pub qp_us: f64,
+    /// The line search (or rti's trial point).
+    pub line_search_us: f64,
+    /// The whole solve (the phases and the rest: the guess, the KKT tests, the clamp).
+    pub solve_us: f64,
 }
 
 impl StepReport {
@@ -99,6 +115,7 @@ impl StepReport {
             qp_iterations: None,
             clamped,
             explicit_miss: false,
+            phases: None,
         }
     }
 }

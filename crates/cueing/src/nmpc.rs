@@ -263,6 +263,15 @@ impl NmpcController {
             qp_iterations: Some(rep.qp_iterations),
             clamped,
             explicit_miss: false,
+            phases: self.solver.settings().time_phases.then(|| {
+                let us = |d: std::time::Duration| d.as_secs_f64() * 1e6;
+                crate::SolverPhases {
+                    linearise_us: us(rep.phases.linearise),
+                    qp_us: us(rep.phases.qp),
+                    line_search_us: us(rep.phases.line_search),
+                    solve_us: us(rep.solve_time),
+                }
+            }),
         }
     }
 

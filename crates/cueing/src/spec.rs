@@ -50,6 +50,8 @@ pub struct ControllerSpec {
     /// One solve's time budget, ms, 0 for none (`None`: the configuration's
     /// `nmpc.time_budget_ms`).
     pub time_budget_ms: Option<f64>,
+    /// Time the solver's phases in every step's report (off: nothing is timed).
+    pub time_phases: bool,
 }
 
 impl Default for ControllerSpec {
@@ -110,6 +112,7 @@ impl ControllerSpec {
             qp: None,
             strategy: WarmStart::Shift,
             time_budget_ms: None,
+            time_phases: false,
         }
     }
 
@@ -160,6 +163,7 @@ impl ControllerSpec {
             }
             settings.time_budget = (ms > 0.0).then(|| Duration::from_secs_f64(ms * 1e-3));
         }
+        settings.time_phases = self.time_phases;
         Ok(settings)
     }
 

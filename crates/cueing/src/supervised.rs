@@ -47,6 +47,16 @@ pub struct Stepped {
     pub solve_us: f64,
 }
 
+impl Stepped {
+    /// The step's time outside the solver (the supervisor's guard, rule and fallback chain, and
+    /// a controller's own work around its solve), us: where the solver timed its phases.
+    pub fn outside_solver_us(&self) -> Option<f64> {
+        self.report
+            .phases
+            .map(|p| (self.solve_us - p.solve_us).max(0.0))
+    }
+}
+
 /// A controller behind its supervisor, with the reference window and the command kept
 /// between steps. The step allocates nothing; the whole is `Send` (a host's loop may run on
 /// a thread of its own).

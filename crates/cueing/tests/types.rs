@@ -56,7 +56,7 @@ fn settings_updated_equal_settings_built_fresh() {
     let b = NmpcSettings {
         mode: Mode::Sqp,
         qp_solver: QpSolverKind::Ipm,
-        rho_l1: base.rho_l1 * 2.0,
+        soft_l1: base.soft_l1 * 2.0,
         ..base
     };
     let mut changed = NmpcController::new(&cfg, a, WarmStart::Shift).unwrap();
@@ -103,4 +103,36 @@ fn the_preview_reference_reads_the_window_and_holds_its_last_sample() {
     );
     let h = ReferenceMode::Hold;
     assert_eq!(first_command(h, &changing), first_command(h, &held));
+}
+
+/// The per-phase times are off by default (no report carries them) and, switched on, change
+/// no command and add up to at most the solve's time.
+#[test]
+fn phase_times_are_off_by_default_and_change_nothing_when_on() {
+    let cfg = CueingConfig::default();
+    let base = NmpcSettings {
+        mode: Mode::Sqp,
+        ..NmpcSettings::from_config(&cfg.nmpc)
+    };
+    let timed = NmpcSettings {
+        time_phases: true,
+        ..base
+    };
+    let mut off = NmpcController::new(&cfg, base, WarmStart::Shift).unwrap();
+    let mut on = NmpcController::new(&cfg, timed, WarmStart::Shift).unwrap();
+    let r = vec![Output::new(0.5, -0.3); cfg.horizon() + 1];
+    let mut x = State::zeros();
+    let model = PlatformModel::new(&cfg.model);
+    let (mut u, mut v) = (Input::zeros(), Input::zeros());
+    for k in 0..50 {
+        let a = off.step(&x, &r, &mut u);
+        let b = on.step(&x, &r, &mut v);
+        assert_eq!(u, v, "step {k}");
+        assert!(a.phases.is_none());
+        let p = b.phases.expect("timed");
+        let parts = p.linearise_us + p.qp_us + p.line_search_us;
+        assert!(p.qp_us > 0.0 && p.linearise_us > 0.0, "{p:?}");
+        assert!(parts <= p.solve_us * (1.0 + 1e-9), "{p:?}");
+        x = model.step(&x, &u);
+    }
 }

@@ -298,19 +298,8 @@ fn file_round_trip_and_refusals() {
     ));
 }
 
-/// The FNV-1a 64 checksum of the file format (a mutated file re-summed, as a tool or an attacker
-/// would, passes the checksum; only the contents' validation stands between it and a lookup).
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 fn resummed(mut bytes: Vec<u8>) -> Vec<u8> {
-    let sum = fnv1a(&bytes[20..]);
+    let sum = mca_model::checksum::fnv1a(&bytes[20..]);
     bytes[12..20].copy_from_slice(&sum.to_le_bytes());
     bytes
 }

@@ -1,7 +1,7 @@
 //! The `[nmpc]` section: the implicit NMPC's horizon, mode, solver and tolerances, with its
 //! defaults and checks, and the enums it is written with (the CLI takes them as they are).
 
-use mca_model::config::{in_range, non_negative, positive, Invalid};
+use mca_model::config::{in_range, Invalid};
 use mca_model::{check_key, section};
 use serde::{Deserialize, Serialize};
 
@@ -220,10 +220,7 @@ impl NmpcConfig {
                 "must be a positive number",
             ));
         }
-        check_key!(positive, "nmpc": self.tol)?;
         check_key!(in_range, "nmpc": self.leg_margin_m, 0.0, 0.1, "m")?;
-        check_key!(positive, "nmpc": self.rti_qp_tol_mu)?;
-        check_key!(positive, "nmpc": self.rti_qp_tol_residual)?;
         if !(1..=50).contains(&self.rti_max_iterations) {
             return Err(Invalid::new(
                 "nmpc.rti_max_iterations",
@@ -231,7 +228,6 @@ impl NmpcConfig {
                 "must be between 1 and 50",
             ));
         }
-        check_key!(non_negative, "nmpc": self.rti_circle_tol_m)?;
         if self.rti_active_set_max_iterations <= 0 {
             return Err(Invalid::new(
                 "nmpc.rti_active_set_max_iterations",
@@ -253,8 +249,6 @@ impl NmpcConfig {
                 "must not be negative",
             ));
         }
-        check_key!(positive, "nmpc": self.soft_l1)?;
-        check_key!(non_negative, "nmpc": self.soft_l2)?;
         check_key!(
             in_range,
             "nmpc": self.time_budget_ms,
@@ -262,6 +256,62 @@ impl NmpcConfig {
             MAX_TIME_BUDGET_MS,
             "ms"
         )?;
-        Ok(())
+        check_values(&SolverValues::of(self)).map_err(|(name, value, reason)| {
+            Invalid::new(
+                &format!("nmpc.{name}"),
+                mca_model::config::num(value),
+                reason,
+            )
+        })
     }
+}
+
+/// The `[nmpc]` values the file and the solver's settings share, by the file's names: one
+/// check for both ([`NmpcConfig::validate`] and `NmpcSettings::validate`).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SolverValues {
+    pub tol: f64,
+    pub soft_l1: f64,
+    pub soft_l2: f64,
+    pub rti_qp_tol_mu: f64,
+    pub rti_qp_tol_residual: f64,
+    pub rti_circle_tol_m: f64,
+}
+
+impl SolverValues {
+    fn of(n: &NmpcConfig) -> Self {
+        Self {
+            tol: n.tol,
+            soft_l1: n.soft_l1,
+            soft_l2: n.soft_l2,
+            rti_qp_tol_mu: n.rti_qp_tol_mu,
+            rti_qp_tol_residual: n.rti_qp_tol_residual,
+            rti_circle_tol_m: n.rti_circle_tol_m,
+        }
+    }
+}
+
+/// The check of [`SolverValues`]: the first refusal as (the file's key in `[nmpc]`, its value,
+/// why).
+pub(crate) fn check_values(v: &SolverValues) -> Result<(), (&'static str, f64, &'static str)> {
+    let positive = [
+        ("tol", v.tol),
+        ("soft_l1", v.soft_l1),
+        ("rti_qp_tol_mu", v.rti_qp_tol_mu),
+        ("rti_qp_tol_residual", v.rti_qp_tol_residual),
+    ];
+    for (name, x) in positive {
+        if !(x > 0.0 && x.is_finite()) {
+            return Err((name, x, "must be positive"));
+        }
+    }
+    for (name, x) in [
+        ("soft_l2", v.soft_l2),
+        ("rti_circle_tol_m", v.rti_circle_tol_m),
+    ] {
+        if !(x >= 0.0 && x.is_finite()) {
+            return Err((name, x, "must not be negative"));
+        }
+    }
+    Ok(())
 }

@@ -35,8 +35,8 @@ pub mod qp;
 pub use config::{Mode, NmpcConfig, QpSolverKind, ReferenceMode, MAX_HORIZON};
 pub use error::SetupError;
 pub use nmpc::{
-    Guess, KktResiduals, NmpcProblem, NmpcSettings, NmpcSolver, Reach, RowKind, RowLayout,
-    SolveReport, SolveStatus,
+    Guess, KktResiduals, NmpcProblem, NmpcSettings, NmpcSolver, PhaseTimes, Reach, RowKind,
+    RowLayout, SolveReport, SolveStatus,
 };
 pub use qp::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 pub use qp::ipm::{IpmSettings, RiccatiIpm};

@@ -349,7 +349,7 @@ fn iteration_cap_of_one_reports_max_iterations() {
 /// such a side's multiplier from the penalty's slope there, relative to `1 + rho1`.
 fn soft_consistency(s: &NmpcSolver) -> (f64, f64) {
     let p = s.problem();
-    let (rho1, rho2) = (s.settings().rho_l1, s.settings().rho_l2);
+    let (rho1, rho2) = (s.settings().soft_l1, s.settings().soft_l2);
     let mut st = <QpStage>::default();
     let (mut worst_v, mut worst_m) = (0.0f64, 0.0f64);
     for k in 0..=s.horizon() {

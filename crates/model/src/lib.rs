@@ -25,6 +25,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod checksum;
 pub mod config;
 pub mod json;
 pub mod platform;

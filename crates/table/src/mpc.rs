@@ -36,6 +36,12 @@ pub struct LinearMpc {
 }
 
 impl LinearMpc {
+    /// A key of the whole problem (its postcard encoding's checksum): equal problems have
+    /// equal keys, so a table built for one is found again by it (the CLI's cache).
+    pub fn key(&self) -> u64 {
+        mca_model::checksum::fnv1a(&postcard::to_allocvec(self).unwrap_or_default())
+    }
+
     /// The paper's 8-state problem (spec section 3) from the platform's sections and
     /// `[explicit]`.
     pub fn paper(cfg: &ModelConfig, e: &ExplicitConfig) -> Self {

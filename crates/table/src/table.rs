@@ -173,15 +173,6 @@ pub enum TableError {
     },
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 impl Table {
     /// Locates `p` (length [`Self::n_p`]) and writes the whole input sequence into `u` (length
     /// [`Self::n_u`]). Allocates nothing. On `Outside`, `u` is left as it was.
@@ -228,7 +219,7 @@ impl Table {
         let mut out = Vec::with_capacity(payload.len() + 20);
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
-        out.extend_from_slice(&fnv1a(&payload).to_le_bytes());
+        out.extend_from_slice(&mca_model::checksum::fnv1a(&payload).to_le_bytes());
         out.extend_from_slice(&payload);
         out
     }
@@ -249,7 +240,7 @@ impl Table {
         let mut sum = [0u8; 8];
         sum.copy_from_slice(&bytes[12..20]);
         let payload = &bytes[20..];
-        if u64::from_le_bytes(sum) != fnv1a(payload) {
+        if u64::from_le_bytes(sum) != mca_model::checksum::fnv1a(payload) {
             return Err(TableError::Corrupt(origin.to_owned()));
         }
         let t: Self = postcard::from_bytes(payload).map_err(|e| TableError::Decode {

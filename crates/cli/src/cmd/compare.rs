@@ -149,15 +149,6 @@ pub fn in_shard(i: usize, shard: Shard) -> bool {
     i as u64 % shard.n == shard.k - 1
 }
 
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
 fn cores() -> usize {
     std::thread::available_parallelism().map_or(0, |n| n.get())
 }
@@ -188,7 +179,7 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
         duration_s: a.duration,
         check_every: a.check.then_some(a.check_every),
         config: cfg.to_toml(),
-        table: format!("{:016x}", fnv1a(&table.to_bytes())),
+        table: format!("{:016x}", mca_model::checksum::fnv1a(&table.to_bytes())),
         cases: 0,
     };
     let all = cases(&spec)?;

@@ -54,6 +54,9 @@ pub fn command(args: &RunArgs) -> CliResult<()> {
     pb.finish_and_clear();
     write_outputs(&args.out, &trace, &summary, &cfg)?;
     print_summary(&summary, &trace, &args.out);
+    if args.ctl.phase_times {
+        print_phases(&trace);
+    }
     let tol = cfg.supervisor.tolerance;
     let broken = |v: f64| v.is_nan() || v > tol;
     if broken(summary.max_commanded_violation) {
@@ -239,4 +242,42 @@ fn print_summary(s: &Summary, trace: &mca_sim::Trace, out: &Path) {
         out.display(),
         if s.emulator.is_some() { format!(", {}/legs.svg", out.display()) } else { String::new() }
     );
+}
+
+/// The spread of each phase of the steps whose solver timed them, ms.
+fn print_phases(trace: &mca_sim::Trace) {
+    let mut phases: [(&str, Vec<f64>); 5] = [
+        ("linearise", Vec::new()),
+        ("QP", Vec::new()),
+        ("line search", Vec::new()),
+        ("rest of the solve", Vec::new()),
+        ("outside the solver", Vec::new()),
+    ];
+    for r in &trace.rows {
+        if let Some(p) = r.report.phases {
+            let rest = p.solve_us - p.linearise_us - p.qp_us - p.line_search_us;
+            let outside = r.solve_us - p.solve_us;
+            for (i, v) in [p.linearise_us, p.qp_us, p.line_search_us, rest, outside]
+                .into_iter()
+                .enumerate()
+            {
+                phases[i].1.push(v.max(0.0));
+            }
+        }
+    }
+    if phases[0].1.is_empty() {
+        println!("phases: no step was solved by a timed solver");
+        return;
+    }
+    println!("phase                 p50 ms    p99 ms    max ms");
+    for (name, v) in &mut phases {
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] * 1e-3;
+        println!(
+            "{name:<20} {:>7.3}   {:>7.3}   {:>7.3}",
+            q(0.5),
+            q(0.99),
+            q(1.0)
+        );
+    }
 }

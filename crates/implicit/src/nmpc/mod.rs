@@ -17,6 +17,6 @@ pub mod solver;
 pub use layout::{RowKind, RowLayout};
 pub use problem::NmpcProblem;
 pub use reach::Reach;
-pub use report::{KktResiduals, SolveReport, SolveStatus};
+pub use report::{KktResiduals, PhaseTimes, SolveReport, SolveStatus};
 pub use settings::NmpcSettings;
 pub use solver::{Guess, NmpcSolver};

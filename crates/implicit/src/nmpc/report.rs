@@ -55,6 +55,17 @@ impl KktResiduals {
     }
 }
 
+/// A solve's time by phase: what a step's time is made of.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Linearising the problem at the iterates (the dynamics, the outputs, the rows) into QPs.
+    pub linearise: Duration,
+    /// Solving the QPs.
+    pub qp: Duration,
+    /// The line search (`sqp`) or the trial point (`rti`): the merit and the step's update.
+    pub line_search: Duration,
+}
+
 /// What one solve did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SolveReport {
@@ -76,6 +87,9 @@ pub struct SolveReport {
     pub kkt: KktResiduals,
     /// Wall-clock time of the solve.
     pub solve_time: Duration,
+    /// The solve's time by phase, where [`crate::NmpcSettings::time_phases`] asks for it
+    /// (zero otherwise).
+    pub phases: PhaseTimes,
     /// How far the final clamp moved an input onto its box, in the input's unit (the QP meets
     /// the bounds to its tolerance, so this is at most that tolerance times the bound; a larger
     /// move is a defect of the QP's step). NaN where a solve ended before its first QP.

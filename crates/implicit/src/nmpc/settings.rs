@@ -2,7 +2,7 @@
 
 use std::time::Duration;
 
-use crate::config::{Mode, QpSolverKind};
+use crate::config::{check_values, Mode, QpSolverKind, SolverValues};
 use crate::error::SetupError;
 use crate::qp::active::ActiveSetSettings;
 use crate::qp::dispatch::DispatchSettings;
@@ -18,9 +18,9 @@ pub struct NmpcSettings {
     /// Tolerance of the scaled KKT residuals.
     pub tol: f64,
     /// L1 penalty of a soft state constraint's (normalised) violation.
-    pub rho_l1: f64,
+    pub soft_l1: f64,
     /// L2 penalty of a soft state constraint's violation.
-    pub rho_l2: f64,
+    pub soft_l2: f64,
     /// Armijo constant of the line search.
     pub armijo: f64,
     /// Most halvings of the step.
@@ -85,6 +85,9 @@ pub struct NmpcSettings {
     /// reach from the initial state ([`crate::reach`]; they change no QP solution).
     /// docs/decisions.md D32.
     pub leave_out_unreachable: bool,
+    /// Measure each solve's time by phase ([`crate::PhaseTimes`] in the report): a clock read
+    /// per phase when on, a test of this flag when off.
+    pub time_phases: bool,
 }
 
 impl Default for NmpcSettings {
@@ -101,8 +104,8 @@ impl NmpcSettings {
             mode: n.mode,
             max_iterations: n.max_iterations.clamp(1, u32::MAX as i64) as u32,
             tol: n.tol,
-            rho_l1: n.soft_l1,
-            rho_l2: n.soft_l2,
+            soft_l1: n.soft_l1,
+            soft_l2: n.soft_l2,
             // the line search's constants are not settings of the file
             armijo: 1e-4,
             max_backtracks: 30,
@@ -137,6 +140,7 @@ impl NmpcSettings {
             qp_dual_warm_kkt: 1e-2,
             // exact, measured (docs/decisions.md D32)
             leave_out_unreachable: true,
+            time_phases: false,
         }
     }
 
@@ -168,7 +172,8 @@ impl NmpcSettings {
         }
     }
 
-    /// Checks the settings.
+    /// Checks the settings: the values the file shares by the file's check, then the solver's
+    /// own.
     pub fn validate(&self) -> Result<(), SetupError> {
         let bad = |name, value, reason| {
             Err(SetupError::Setting {
@@ -177,33 +182,23 @@ impl NmpcSettings {
                 reason,
             })
         };
-        if !(self.tol > 0.0 && self.tol.is_finite()) {
-            return bad("tol", self.tol, "must be positive");
-        }
+        check_values(&SolverValues {
+            tol: self.tol,
+            soft_l1: self.soft_l1,
+            soft_l2: self.soft_l2,
+            rti_qp_tol_mu: self.rti_qp_tol_mu,
+            rti_qp_tol_residual: self.rti_qp_tol_residual,
+            rti_circle_tol_m: self.rti_circle_tol_m,
+        })
+        .or_else(|(name, value, reason)| bad(name, value, reason))?;
         if self.max_iterations == 0 {
             return bad("max_iterations", 0.0, "must be at least 1");
-        }
-        if !(self.rho_l1 > 0.0 && self.rho_l1.is_finite()) {
-            return bad("rho_l1", self.rho_l1, "must be positive");
-        }
-        if !(self.rho_l2 >= 0.0 && self.rho_l2.is_finite()) {
-            return bad("rho_l2", self.rho_l2, "must not be negative");
         }
         if !(self.armijo > 0.0 && self.armijo < 0.5) {
             return bad("armijo", self.armijo, "must be in (0, 0.5)");
         }
         if self.qp.max_iterations == 0 {
             return bad("qp.max_iterations", 0.0, "must be at least 1");
-        }
-        if !(self.rti_qp_tol_mu > 0.0 && self.rti_qp_tol_mu.is_finite()) {
-            return bad("rti_qp_tol_mu", self.rti_qp_tol_mu, "must be positive");
-        }
-        if !(self.rti_qp_tol_residual > 0.0 && self.rti_qp_tol_residual.is_finite()) {
-            return bad(
-                "rti_qp_tol_residual",
-                self.rti_qp_tol_residual,
-                "must be positive",
-            );
         }
         if self.rti_max_iterations == 0 {
             return bad("rti_max_iterations", 0.0, "must be at least 1");
@@ -229,13 +224,6 @@ impl NmpcSettings {
             return bad(
                 "polish_min_correction",
                 self.polish_min_correction,
-                "must not be negative",
-            );
-        }
-        if !(self.rti_circle_tol_m >= 0.0 && self.rti_circle_tol_m.is_finite()) {
-            return bad(
-                "rti_circle_tol_m",
-                self.rti_circle_tol_m,
                 "must not be negative",
             );
         }

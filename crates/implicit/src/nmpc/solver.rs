@@ -28,7 +28,7 @@ use mca_model::{Input, Output, State, NU, NX};
 use crate::config::Mode;
 use crate::error::SetupError;
 use crate::nmpc::problem::NmpcProblem;
-use crate::nmpc::report::{KktResiduals, SolveReport, SolveStatus};
+use crate::nmpc::report::{KktResiduals, PhaseTimes, SolveReport, SolveStatus};
 use crate::nmpc::settings::NmpcSettings;
 use crate::qp::active::WarmSet;
 use crate::qp::dispatch::{QpCall, QpDispatch, QpStart};
@@ -194,8 +194,8 @@ impl NmpcSolver {
         let n = problem.horizon();
         let mut qp = <OcpQp>::new(n, problem.model.ad, problem.model.bd)
             .map_err(|e| SetupError::Qp(e.to_string()))?;
-        qp.rho_l1 = settings.rho_l1;
-        qp.rho_l2 = settings.rho_l2;
+        qp.rho_l1 = settings.soft_l1;
+        qp.rho_l2 = settings.soft_l2;
         let dispatch = QpDispatch::new(
             n,
             &problem.model.ad,
@@ -244,8 +244,8 @@ impl NmpcSolver {
     pub fn set_settings(&mut self, s: NmpcSettings) -> Result<(), SetupError> {
         s.validate()?;
         self.settings = s;
-        self.qp.rho_l1 = s.rho_l1;
-        self.qp.rho_l2 = s.rho_l2;
+        self.qp.rho_l1 = s.soft_l1;
+        self.qp.rho_l2 = s.soft_l2;
         self.dispatch.set_settings(s.dispatch_settings());
         Ok(())
     }
@@ -445,7 +445,7 @@ impl NmpcSolver {
     /// OCP's stationarity is the QP's at a zero step.
     fn kkt(&self, gmax: f64) -> KktResiduals {
         let n = self.horizon();
-        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        let (rho1, rho2) = (self.settings.soft_l1, self.settings.soft_l2);
         let zero = State::zeros();
         let mut r = KktResiduals::default();
         for k in 0..=n {
@@ -517,7 +517,7 @@ impl NmpcSolver {
     /// penalty itself).
     #[inline]
     fn merit_term(&self, side: Option<(usize, usize)>, v: f64, objective: bool) -> f64 {
-        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        let (rho1, rho2) = (self.settings.soft_l1, self.settings.soft_l2);
         match side {
             None => v,
             // the problem's constraints weigh their slacks by 1
@@ -601,7 +601,7 @@ impl NmpcSolver {
     /// each soft side's merit term at its linearisation, and the defects removed.
     fn predicted_decrease(&self, nu_dyn: f64) -> f64 {
         let n = self.horizon();
-        let (rho1, rho2) = (self.settings.rho_l1, self.settings.rho_l2);
+        let (rho1, rho2) = (self.settings.soft_l1, self.settings.soft_l2);
         let mut d = 0.0;
         for k in 0..=n {
             let st = &self.qp.stages[k];
@@ -648,6 +648,7 @@ impl NmpcSolver {
             kkt: KktResiduals::not_tested(),
             solve_time: Duration::ZERO,
             clamped: f64::NAN,
+            phases: PhaseTimes::default(),
         };
         if window.is_empty()
             || !x0.iter().all(|v| v.is_finite())
@@ -691,8 +692,17 @@ impl NmpcSolver {
         }
         // the iterate and the references are new: no merit terms carry over
         self.merit.terms_valid = [false; 2];
+        let timed = self.settings.time_phases;
+        let tick = || timed.then(Instant::now);
+        let lap = |from: Option<Instant>, into: &mut Duration| {
+            if let Some(t) = from {
+                *into += t.elapsed();
+            }
+        };
         loop {
+            let t = tick();
             let gmax = self.build_qp();
+            lap(t, &mut report.phases.linearise);
             // rti tests only the iterate of a further QP (the interior point's warm start of
             // that QP reads it, D31); its first QP is the step whatever the guess's residuals
             let tested = self.settings.mode == Mode::Sqp || report.iterations > 0;
@@ -715,7 +725,9 @@ impl NmpcSolver {
             } else {
                 QpStart::Next
             };
+            let t = tick();
             let status = self.solve_qp(start, deadline, &mut report);
+            lap(t, &mut report.phases.qp);
             match status {
                 QpStatus::Solved | QpStatus::AlmostSolved | QpStatus::MaxIterations => {}
                 QpStatus::Deadline => {
@@ -732,6 +744,7 @@ impl NmpcSolver {
                 }
             }
             report.iterations += 1;
+            let t = tick();
             let stalled = match self.settings.mode {
                 Mode::Sqp => !self.line_search(&mut nu_dyn, deadline, &mut report),
                 Mode::Rti => {
@@ -739,6 +752,7 @@ impl NmpcSolver {
                     false
                 }
             };
+            lap(t, &mut report.phases.line_search);
             std::mem::swap(&mut self.x, &mut self.xt);
             std::mem::swap(&mut self.u, &mut self.ut);
             // the trial's merit terms (where its point was evaluated) are the iterate's now
