@@ -96,7 +96,7 @@ pub enum QpSolverKind {
     /// over; in `rti` mode only while that working set holds at most `rti_active_set_rows`
     /// rows, by default none), the interior point otherwise and from any other guess, in `sqp`
     /// mode for the solve's first `sqp_ipm_qps` QPs, then the active set from the rows it found
-    /// active (measured: docs/decisions.md D39, D46, D49, D52).
+    /// active (the rules: `qp::dispatch`).
     Auto,
     /// The Riccati interior-point method.
     Ipm,

@@ -103,7 +103,7 @@ fn infeasible_problem_is_detected() {
 }
 
 /// A random QP of 3 states and 2 inputs that Clarabel finds infeasible (seed
-/// 9949628783732660365 of `other_dimensions_equal_clarabel`, found in session 22): the
+/// 9949628783732660365 of `other_dimensions_equal_clarabel`): the
 /// multipliers diverge to 1.3e8 over 15 iterations, below the 1e9 that reports infeasibility,
 /// and then the factorisation fails. The interior point says `Infeasible` there, as it does at
 /// its cap with multipliers beyond `sqrt(1e9)` (it said `NonFinite`).
@@ -123,7 +123,7 @@ fn a_factorisation_failing_as_the_multipliers_diverge_says_infeasible() {
 /// 20 000) ends 3.1e-6 relative from Clarabel's solution, beyond the 1e-6 asked of a solved QP,
 /// and the IPM says so: it ends `AlmostSolved` (its best iterate, within the acceptable level),
 /// its point within what its objective certifies (`check_against_clarabel`). Seed
-/// 5517634010490801484, once 1.24e-6 off (an ignored test until session 22), now ends
+/// 5517634010490801484, once 1.24e-6 off, now ends
 /// `Solved` and meets the 1e-6.
 #[test]
 fn degenerate_cases_at_the_accuracy_limit_say_so() {

@@ -115,7 +115,7 @@ proptest::proptest! {
     }
 }
 
-/// The case that failed CI's fixed seed in session 22: from a state far outside the limits
+/// A case CI's fixed seed found: from a state far outside the limits
 /// (cost 36 930) the cold solve with the screen stalled at its 17th iteration, stationarity
 /// 1.7e-6 against the tolerance 1e-6, every one of 30 halvings 2e-10 to 3e-9 above the merit
 /// with a predicted decrease of 2.3e-9: the defects' rounding under their weight 5e5. The full

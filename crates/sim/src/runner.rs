@@ -41,8 +41,8 @@ pub enum Plant {
     /// The 12-state model itself.
     #[default]
     Model,
-    /// The hexapod's legs, each a servo, following the pose the model commands
-    /// ([`mca_hexapod::emulator`]).
+    /// The hexapod's legs, each a servo, following the pose the model commands (the hexapod's
+    /// emulator plant).
     Emulator,
 }
 

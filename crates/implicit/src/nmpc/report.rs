@@ -78,8 +78,9 @@ pub struct SolveReport {
     /// Second-order corrections accepted by the line search (`sqp`).
     pub corrections: u32,
     /// Objective (with the soft-constraint penalties) at the solution, in `sqp` mode. In `rti`
-    /// mode NaN: nothing in a step reads it, and its evaluation over the horizon cost 4-7% of
-    /// an rti step ([`NmpcSolver::penalised_objective`] computes it; docs/decisions.md D37).
+    /// mode NaN: nothing in a step reads it, and its evaluation over the horizon is a cost an
+    /// rti step need not pay ([`NmpcSolver::penalised_objective`] computes it; docs/decisions.md
+    /// D37).
     pub cost: f64,
     /// KKT residuals of the last test, at the returned solution, in `sqp` mode. In `rti` mode
     /// the iterate is not tested (one QP is the step whatever its residuals): NaN

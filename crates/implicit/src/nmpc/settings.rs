@@ -33,8 +33,8 @@ pub struct NmpcSettings {
     /// on it as well (0: none), and kept where the merit is no higher: near a solution the
     /// discs' curvature leaves the full step outside them by the step's square, which the KKT
     /// test at a soft side's kink does not pass above about 1e-9, so that another SQP
-    /// iteration was needed (docs/decisions.md D54). Off by default: at 1e-3 it took 15% of
-    /// multi-event's SQP iterations off, but one step of the active set's paper grid stalled.
+    /// iteration was needed. Off by default, and not a key of the file: it saved SQP
+    /// iterations but stalled a step of the active set's paper grid (docs/decisions.md D54).
     pub polish_kkt: f64,
     /// ... where a disc's correction is larger than this (normalised).
     pub polish_min_correction: f64,
@@ -47,7 +47,8 @@ pub struct NmpcSettings {
     /// set). docs/decisions.md D46.
     pub rti_active_set_rows: usize,
     /// ... and the active set's iterations over all the QPs of such a step (then the interior
-    /// point solves the step's QPs): its worst steps on the lap took 400 iterations (D48).
+    /// point solves the step's QPs), which bounds the step where the working set changes most
+    /// (docs/decisions.md D48).
     pub rti_active_set_max_iterations: u32,
     /// With [`QpSolverKind::Auto`] in `sqp` mode from a guess other than the shifted solution,
     /// the QPs of a solve the interior point solves before the active set takes over from the

@@ -941,8 +941,8 @@ impl NmpcSolver {
         // lie within the merit's own rounding, the comparison cannot tell the points apart: far
         // outside the limits the defects' weight `nu` is 5e5 (twice the dynamics' multipliers)
         // and the defects, rounding of a linear rollout at 1e-14, move the merit by 2e-9 at
-        // random along the step, where the step predicted 2.3e-9 (session 22, the reach test's
-        // regression case: 30 halvings, every one 2e-10 to 3e-9 above). The full step is then
+        // random along the step, where the step predicted 2.3e-9 (the reach test's regression
+        // case: 30 halvings, every one 2e-10 to 3e-9 above). The full step is then
         // taken, as a negligible one is, at most twice a solve (the KKT test decides after it).
         if self.merit.rounding_steps < 2 {
             let noise = self.merit_rounding(m0, nu);
