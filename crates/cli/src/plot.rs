@@ -381,9 +381,9 @@ fn ramp(t: f64) -> RGBColor {
 }
 
 /// The hexapod's tilt reach over the head's surge/sway offsets: each cell coloured by the
-/// largest tilt (deg) reachable in pitch and roll together (grey where the offset itself is out
-/// of reach, red where the reach is below the MCA's tilt limit), the MCA's displacement circle
-/// drawn over it.
+/// largest tilt (deg) reachable in pitch and roll together on one scale (grey where the offset
+/// itself is out of reach), the scale beside the map with the MCA's tilt limit marked on it,
+/// and the MCA's displacement circle drawn over it, on equal axes (a circle is a circle).
 pub fn workspace_svg(
     path: &Path,
     grid: &[(f64, f64, Option<f64>)],
@@ -391,24 +391,40 @@ pub fn workspace_svg(
     radius: f64,
     tilt_limit_deg: f64,
 ) -> PlotResult {
-    let root = SVGBackend::new(path, (900, 820)).into_drawing_area();
+    let root = SVGBackend::new(path, (980, 820)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(
         &format!(
-            "largest pitch and roll together (deg); red: below the MCA's {tilt_limit_deg:.0} deg"
+            "largest pitch and roll together (deg) at each surge/sway offset; the MCA's tilt \
+             limit, {tilt_limit_deg:.1} deg, marked on the scale"
         ),
-        ("sans-serif", 18),
+        ("sans-serif", 17),
     )?;
+    let (map, bar) = root.split_horizontally(860);
     let ext = grid
         .iter()
         .fold(radius, |m, &(x, y, _)| m.max(x.abs()).max(y.abs()))
         + cell;
-    let top = grid.iter().filter_map(|g| g.2).fold(1.0f64, f64::max);
-    let mut chart = ChartBuilder::on(&root)
+    let top = grid
+        .iter()
+        .filter_map(|g| g.2)
+        .fold(tilt_limit_deg, f64::max)
+        .max(1.0)
+        * 1.05;
+    // equal axes: the y range follows the plotting area's aspect
+    let (pw, ph) = ChartBuilder::on(&map)
         .margin(15)
         .x_label_area_size(40)
         .y_label_area_size(50)
-        .build_cartesian_2d(-ext..ext, -ext..ext)?;
+        .build_cartesian_2d(-ext..ext, -ext..ext)?
+        .plotting_area()
+        .dim_in_pixel();
+    let ey = ext * f64::from(ph) / f64::from(pw.max(1));
+    let mut chart = ChartBuilder::on(&map)
+        .margin(15)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(-ext..ext, -ey..ey)?;
     chart
         .configure_mesh()
         .x_desc("surge s_long (m)")
@@ -419,9 +435,6 @@ pub fn workspace_svg(
     chart.draw_series(grid.iter().map(|&(x, y, v)| {
         let colour = match v {
             None => RGBColor(200, 200, 200),
-            Some(d) if d < tilt_limit_deg => {
-                RGBColor(220, (60.0 + 120.0 * d / tilt_limit_deg) as u8, 60)
-            }
             Some(d) => ramp(d / top),
         };
         Rectangle::new([(x - h, y - h), (x + h, y + h)], colour.filled())
@@ -432,15 +445,42 @@ pub fn workspace_svg(
             (radius * a.cos(), radius * a.sin())
         })
         .collect();
-    chart
-        .draw_series(LineSeries::new(circle, BLACK.stroke_width(2)))?
-        .label(format!("MCA displacement circle, {radius} m"))
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
+    chart.draw_series(LineSeries::new(circle, BLACK.stroke_width(2)))?;
+    chart.draw_series(std::iter::once(Text::new(
+        format!("MCA displacement circle, {radius} m"),
+        (-radius * 0.7, radius * 1.02),
+        ("sans-serif", 14).into_font(),
+    )))?;
+    // the colour scale, deg, with the tilt limit marked
+    let mut scale = ChartBuilder::on(&bar)
+        .margin_top(15)
+        .margin_bottom(55)
+        .margin_right(10)
+        .y_label_area_size(45)
+        .build_cartesian_2d(0.0..1.0, 0.0..top)?;
+    scale
+        .configure_mesh()
+        .disable_x_axis()
+        .disable_mesh()
+        .y_desc("deg")
         .draw()?;
+    let steps = 100;
+    scale.draw_series((0..steps).map(|i| {
+        let (a, b) = (
+            top * i as f64 / steps as f64,
+            top * (i + 1) as f64 / steps as f64,
+        );
+        Rectangle::new([(0.0, a), (1.0, b)], ramp(0.5 * (a + b) / top).filled())
+    }))?;
+    scale.draw_series(std::iter::once(PathElement::new(
+        vec![(0.0, tilt_limit_deg), (1.0, tilt_limit_deg)],
+        BLACK.stroke_width(3),
+    )))?;
+    scale.draw_series(std::iter::once(Text::new(
+        "MCA",
+        (0.1, tilt_limit_deg + 0.02 * top),
+        ("sans-serif", 13).into_font(),
+    )))?;
     root.present()?;
     Ok(())
 }
