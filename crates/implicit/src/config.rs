@@ -63,15 +63,15 @@ section! {
         /// never; the interior point otherwise), `ipm` (interior point) or `active-set` (dual
         /// active set).
         pub qp: QpSolverKind,
-        /// With `qp = "auto"` in `rti` mode, the most rows the active set may start a step
-        /// from (the last step's active rows, shifted): a step with more goes to the interior
-        /// point, whose cost does not grow with the active rows (0, the default since the
-        /// interior point's central cold start, docs/decisions.md D52: the interior point
-        /// always).
+        /// Experimental, off by default (0: `rti` runs the interior point on every step, which
+        /// since its central cold start is the faster; docs/decisions.md D52). With `qp =
+        /// "auto"` in `rti` mode, the most rows the active set may start a step from (the last
+        /// step's active rows, shifted): a step with more goes to the interior point, whose
+        /// cost does not grow with the active rows.
         pub rti_active_set_rows: i64,
-        /// ... and the active set's iterations over all the QPs of such a step (then the
-        /// interior point solves the step's QPs), which bounds the step where the working set
-        /// changes most.
+        /// Experimental, read only where `rti_active_set_rows` is above 0: the active set's
+        /// iterations over all the QPs of such a step (then the interior point solves the
+        /// step's QPs), which bounds the step where the working set changes most.
         pub rti_active_set_max_iterations: i64,
         /// With `qp = "auto"` in `sqp` mode from a guess other than the shifted solution
         /// (`cold`, a held input, the table's), the QPs of a solve the interior point solves
