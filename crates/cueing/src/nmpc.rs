@@ -1,4 +1,4 @@
-//! The implicit NMPC as a controller (`nmpc`), with the warm-start strategies of spec section 4
+//! The implicit NMPC as a controller (`nmpc`), with the warm-start strategies of docs/problem.md section 4
 //! that need no table; [`crate::hybrid`] adds the explicit table (the paper's scheme).
 
 use crate::config::CueingConfig;
@@ -10,7 +10,7 @@ use mca_model::{Constraints, Input, Output, State};
 use crate::supervisor::Rung;
 use crate::{Controller, StepReport, StepStatus};
 
-/// The initial guess handed to the NMPC each step (spec section 4).
+/// The initial guess handed to the NMPC each step (docs/problem.md section 4).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]

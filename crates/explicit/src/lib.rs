@@ -1,6 +1,6 @@
 //! # mca-explicit: the explicit MPC, offline
 //!
-//! The offline half of the hybrid scheme (spec section 3): a linear MPC condensed to the mpQP
+//! The offline half of the hybrid scheme (docs/problem.md section 3): a linear MPC condensed to the mpQP
 //! `min 1/2 U'HU + (F p + f)'U  s.t.  G U <= w + S p` over the parameter `p = [x (8 states),
 //! r_long, r_lat]`, solved for every `p` at once ([`mpqp`]). Its piecewise-affine solution
 //! `U(p) = F_i p + G_i  if  H_i p <= k_i` is stored as a look-up [`Table`] per independent

@@ -1,6 +1,6 @@
 //! # mca-implicit: the implicit nonlinear MPC
 //!
-//! The optimal control problem of `shared/spec/problem.md` section 2, solved every `Ts` by
+//! The optimal control problem of `docs/problem.md` section 2, solved every `Ts` by
 //! sequential quadratic programming over a multiple-shooting horizon of `N` stages:
 //!
 //! ```text

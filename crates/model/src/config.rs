@@ -151,7 +151,7 @@ impl Bound {
 }
 
 section! {
-    /// Time base and physics of the platform (spec section 1).
+    /// Time base and physics of the platform (docs/problem.md section 1).
     #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]
     pub struct PlatformConfig {
@@ -165,7 +165,7 @@ section! {
 }
 
 section! {
-    /// Hard limits of the platform (spec section 2, constraint table), as written in the file.
+    /// Hard limits of the platform (docs/problem.md section 2, constraint table), as written in the file.
     #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]
     pub struct LimitsConfig {
@@ -205,7 +205,7 @@ section! {
 }
 
 section! {
-    /// Fang's braking constraint parameters (spec section 2).
+    /// Fang's braking constraint parameters (docs/problem.md section 2).
     #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]
     pub struct BrakingConfig {
@@ -223,7 +223,7 @@ section! {
 }
 
 section! {
-    /// The implicit MPC's cost weights (spec section 2).
+    /// The implicit MPC's cost weights (docs/problem.md section 2).
     #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]
     pub struct CostConfig {

@@ -1,7 +1,7 @@
 //! # mca-model: the motion platform
 //!
 //! The 12-state, 4-input platform of a driving simulator's motion system as in
-//! `shared/spec/problem.md` section 1. Two channels, longitudinal (surge `s_long`, pitch tilt
+//! `docs/problem.md` section 1. Two channels, longitudinal (surge `s_long`, pitch tilt
 //! `theta_long`) and lateral (sway `s_lat`, roll tilt `theta_lat`); per channel
 //!
 //! ```text

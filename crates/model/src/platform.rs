@@ -1,4 +1,4 @@
-//! The 12-state platform model of spec section 1: layout, exact discretisation, specific force.
+//! The 12-state platform model of docs/problem.md section 1: layout, exact discretisation, specific force.
 
 use nalgebra::{SMatrix, SVector};
 
@@ -158,7 +158,7 @@ pub struct ChainCoefficients {
 }
 
 impl ChainCoefficients {
-    /// The closed form of spec section 1 (with `1 - e` by `expm1` for accuracy).
+    /// The closed form of docs/problem.md section 1 (with `1 - e` by `expm1` for accuracy).
     pub fn new(h: f64, tau: f64) -> Self {
         let one_minus_e = -(-h / tau).exp_m1();
         Self {

@@ -1,7 +1,7 @@
 //! # mca-scenarios: reference signals
 //!
 //! A scenario is the specific force `[f_long, f_lat]` (m/s^2) the driver should feel, sampled at the
-//! controller's step `Ts` from `t = 0`. The paper's test set (spec section 5) applies the same
+//! controller's step `Ts` from `t = 0`. The paper's test set (docs/problem.md section 5) applies the same
 //! signal to both channels, so that they compete for the shared circular workspace:
 //!
 //! - `sine`: `A sin(2 pi f t)`;
@@ -342,7 +342,7 @@ impl Scenario {
         }
     }
 
-    /// The paper's test set (spec section 5): 16 sines, 4 steps and the multi-event scenario.
+    /// The paper's test set (docs/problem.md section 5): 16 sines, 4 steps and the multi-event scenario.
     pub fn paper_test_set() -> Vec<Self> {
         let amps = [0.5, 1.0, 1.5, 2.0];
         let mut v = Vec::new();

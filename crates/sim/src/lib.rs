@@ -1,6 +1,6 @@
 //! # mca-sim: closed-loop simulation
 //!
-//! The plant is the 12-state model itself, discretised exactly, starting at rest (spec section 5).
+//! The plant is the 12-state model itself, discretised exactly, starting at rest (docs/problem.md section 5).
 //! Each step `k` at `t_k = k Ts`: the faults due at `t_k` are applied ([`faults`]); the
 //! supervisor ([`mca_cueing::supervisor`]) sees `x_k` and the reference from `t_k` on, steps the
 //! controller where its state lets it, and sends `u_k`; the recorder stores `t_k`, the
@@ -12,7 +12,7 @@
 //! legs, the specific force achieved at the head and the end-stop strikes, and the summary the
 //! figures against that force ([`metrics::EmulatorSummary`]).
 //!
-//! [`metrics::Summary`] holds the figures of spec section 6 and the supervisor's;
+//! [`metrics::Summary`] holds the figures of docs/problem.md section 6 and the supervisor's;
 //! [`metrics::SafetyStats`] the limits' violations and margins, as they stream.
 //!
 //! ```

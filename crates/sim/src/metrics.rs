@@ -1,4 +1,4 @@
-//! The figures of spec section 6.
+//! The figures of docs/problem.md section 6.
 //!
 //! Definitions: RMSE `sqrt(mean((f - f_ref)^2))`; Pearson's correlation (`null` where either
 //! signal is constant); mean and population standard deviation (divided by `n`); percentiles by

@@ -7,7 +7,7 @@ use mca_model::{check_key, section};
 use serde::{Deserialize, Serialize};
 
 section! {
-    /// The explicit MPC's linear problem (spec section 3): the 8-state model without the lag, its
+    /// The explicit MPC's linear problem (docs/problem.md section 3): the 8-state model without the lag, its
     /// horizon and its bounds; the tilt-rate, tilt and velocity bounds are those of `[limits]`.
     #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]

@@ -42,7 +42,7 @@ impl LinearMpc {
         mca_model::checksum::fnv1a(&postcard::to_allocvec(self).unwrap_or_default())
     }
 
-    /// The paper's 8-state problem (spec section 3) from the platform's sections and
+    /// The paper's 8-state problem (docs/problem.md section 3) from the platform's sections and
     /// `[explicit]`.
     pub fn paper(cfg: &ModelConfig, e: &ExplicitConfig) -> Self {
         let h = e.ts_s;

@@ -1,4 +1,4 @@
-//! The optimal control problem of spec section 2, as stage functions for the SQP.
+//! The optimal control problem of docs/problem.md section 2, as stage functions for the SQP.
 //!
 //! Cost per stage (no factor 1/2): `|sqrt(W_f) (y(x) - r)|^2 + sum rho(z)^2 + |sqrt(W_u) u|^2` with
 //! the washout residuals `rho(z) = sqrt(W(|z|)) z` of `s_long, s_lat, omega_long, omega_lat`; the

@@ -8,6 +8,29 @@ use crate::qp::active::ActiveSetSettings;
 use crate::qp::dispatch::DispatchSettings;
 use crate::qp::ipm::IpmSettings;
 
+/// The Armijo constant of the line search: the usual small one (a step is accepted where the
+/// merit falls by this share of its predicted decrease).
+pub const ARMIJO: f64 = 1e-4;
+
+/// The most halvings of a step: 30 halvings are a step of 1e-9 of the full one, below which the
+/// merit's rounding decides.
+pub const MAX_BACKTRACKS: u32 = 30;
+
+/// The most second-order corrections of the discs a line search tries.
+pub const MAX_CORRECTIONS: u32 = 4;
+
+/// The smallest correction (normalised) the experimental polish of an accepted step applies.
+pub const POLISH_MIN_CORRECTION: f64 = 1e-9;
+
+/// The least multiplier and slack of the interior point's start from the last QP's multipliers
+/// (a multiplier at zero would stall it on the boundary).
+pub const QP_DUAL_WARM_FLOOR: f64 = 1e-6;
+
+/// The largest scaled KKT residual of the iterate at which a later QP starts from the last
+/// multipliers: far from a solution they mislead the interior point more than a cold start does
+/// (docs/decisions.md D31).
+pub const QP_DUAL_WARM_KKT: f64 = 1e-2;
+
 /// Settings of the NMPC solver.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NmpcSettings {
@@ -107,14 +130,11 @@ impl NmpcSettings {
             tol: n.tol,
             soft_l1: n.soft_l1,
             soft_l2: n.soft_l2,
-            // the line search's constants are not settings of the file
-            armijo: 1e-4,
-            max_backtracks: 30,
-            max_corrections: 4,
-            // off: measured, it saved SQP iterations but left one step of the active set's
-            // paper grid stalled (docs/decisions.md D54)
+            armijo: ARMIJO,
+            max_backtracks: MAX_BACKTRACKS,
+            max_corrections: MAX_CORRECTIONS,
             polish_kkt: 0.0,
-            polish_min_correction: 1e-9,
+            polish_min_correction: POLISH_MIN_CORRECTION,
             // validated to at most MAX_TIME_BUDGET_MS; beyond a Duration's range: no budget
             time_budget: (n.time_budget_ms > 0.0)
                 .then(|| Duration::try_from_secs_f64(n.time_budget_ms * 1e-3).ok())
@@ -136,10 +156,8 @@ impl NmpcSettings {
                 max_iterations: n.active_set_max_iterations.clamp(1, u32::MAX as i64) as u32,
                 ..ActiveSetSettings::default()
             },
-            // solver constants, measured (docs/decisions.md D31)
-            qp_dual_warm_floor: 1e-6,
-            qp_dual_warm_kkt: 1e-2,
-            // exact, measured (docs/decisions.md D32)
+            qp_dual_warm_floor: QP_DUAL_WARM_FLOOR,
+            qp_dual_warm_kkt: QP_DUAL_WARM_KKT,
             leave_out_unreachable: true,
             time_phases: false,
         }
