@@ -48,12 +48,12 @@ pub struct Stepped {
 }
 
 impl Stepped {
-    /// The step's time outside the solver (the supervisor's guard, rule and fallback chain, and
-    /// a controller's own work around its solve), us: where the solver timed its phases.
-    pub fn outside_solver_us(&self) -> Option<f64> {
-        self.report
-            .phases
-            .map(|p| (self.solve_us - p.solve_us).max(0.0))
+    /// The supervisor's share of the step (its guard, rule and fallback chain), us: where the
+    /// phases are timed and the controller stepped.
+    pub fn supervisor_us(&self) -> Option<f64> {
+        self.supervisor
+            .controller_us
+            .map(|c| (self.solve_us - c).max(0.0))
     }
 }
 
@@ -80,8 +80,16 @@ impl SupervisedController<'static> {
 
 impl<'c> SupervisedController<'c> {
     /// `controller` behind `supervisor`, for a window of the supervisor's horizon + 1 samples.
-    pub fn with(controller: ControllerRef<'c>, supervisor: Supervisor) -> Self {
+    /// Where the controller's solver times its phases (`NmpcSettings::time_phases`, read here),
+    /// the supervisor times the controller's share of each step too.
+    pub fn with(mut controller: ControllerRef<'c>, mut supervisor: Supervisor) -> Self {
         let n = supervisor.horizon() + 1;
+        // one switch for every phase: the solver's `time_phases`
+        let timed = controller
+            .get()
+            .nmpc_solver_mut()
+            .is_some_and(|s| s.settings().time_phases);
+        supervisor.set_time_controller(timed);
         Self {
             controller,
             supervisor,

@@ -136,3 +136,32 @@ fn phase_times_are_off_by_default_and_change_nothing_when_on() {
         x = model.step(&x, &u);
     }
 }
+
+/// The supervisor's share of a step is timed with the solver's phases (one switch) and not
+/// without.
+#[test]
+fn the_supervisors_share_is_timed_with_the_phases() {
+    use mca_cueing::supervisor::Request;
+    let cfg = CueingConfig::default();
+    for timed in [false, true] {
+        let settings = NmpcSettings {
+            time_phases: timed,
+            ..NmpcSettings::from_config(&cfg.nmpc)
+        };
+        let c = NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap();
+        let mut sc = SupervisedController::new(Box::new(c), &cfg).unwrap();
+        let mut engaged = 0;
+        for _ in 0..100 {
+            sc.window_mut()[0] = Output::new(0.4, 0.2);
+            let s = sc.step(&State::zeros(), 1, true, Request::None);
+            if s.report.phases.is_some() {
+                engaged += 1;
+                let sup = s.supervisor_us().expect("timed with the phases");
+                assert!(sup >= 0.0 && sup <= s.solve_us, "{sup} of {}", s.solve_us);
+            } else {
+                assert!(s.supervisor_us().is_none() || timed);
+            }
+        }
+        assert_eq!(engaged > 0, timed);
+    }
+}

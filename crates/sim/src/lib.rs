@@ -84,6 +84,8 @@ pub struct Row {
     pub earlier: [Option<Transition>; 2],
     /// The fault injected at this step (its index in [`faults::FAULT_KINDS`]), if any.
     pub fault: Option<usize>,
+    /// Wall-clock time of the controller's step within it, us, where its phases are timed.
+    pub controller_us: Option<f64>,
     /// Wall-clock time of the supervised step, us.
     pub solve_us: f64,
     /// What the emulator achieved at the step's start (`None` on the model plant).
@@ -249,6 +251,7 @@ impl ClosedLoop {
             transition: sup.transition,
             earlier: sup.earlier,
             fault,
+            controller_us: sup.controller_us,
             solve_us,
             plant,
         };

@@ -731,6 +731,7 @@ mod tests {
                 transition: None,
                 earlier: [None; 2],
                 fault: None,
+                controller_us: None,
                 solve_us: [100.0, 20000.0, 50.0, 10.0][k as usize],
                 plant: None,
             });

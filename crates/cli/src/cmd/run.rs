@@ -246,20 +246,30 @@ fn print_summary(s: &Summary, trace: &mca_sim::Trace, out: &Path) {
 
 /// The spread of each phase of the steps whose solver timed them, ms.
 fn print_phases(trace: &mca_sim::Trace) {
-    let mut phases: [(&str, Vec<f64>); 5] = [
+    let mut phases: [(&str, Vec<f64>); 6] = [
         ("linearise", Vec::new()),
         ("QP", Vec::new()),
         ("line search", Vec::new()),
         ("rest of the solve", Vec::new()),
-        ("outside the solver", Vec::new()),
+        ("controller, not solving", Vec::new()),
+        ("supervisor", Vec::new()),
     ];
     for r in &trace.rows {
         if let Some(p) = r.report.phases {
             let rest = p.solve_us - p.linearise_us - p.qp_us - p.line_search_us;
-            let outside = r.solve_us - p.solve_us;
-            for (i, v) in [p.linearise_us, p.qp_us, p.line_search_us, rest, outside]
-                .into_iter()
-                .enumerate()
+            let controller = r.controller_us.unwrap_or(p.solve_us);
+            let around = controller - p.solve_us;
+            let supervisor = r.solve_us - controller;
+            for (i, v) in [
+                p.linearise_us,
+                p.qp_us,
+                p.line_search_us,
+                rest,
+                around,
+                supervisor,
+            ]
+            .into_iter()
+            .enumerate()
             {
                 phases[i].1.push(v.max(0.0));
             }
@@ -269,7 +279,10 @@ fn print_phases(trace: &mca_sim::Trace) {
         println!("phases: no step was solved by a timed solver");
         return;
     }
-    println!("phase                 p50 ms    p99 ms    max ms");
+    println!(
+        "{:<24} {:>7}   {:>7}   {:>7}",
+        "phase", "p50 ms", "p99 ms", "max ms"
+    );
     for (name, v) in &mut phases {
         v.sort_by(f64::total_cmp);
         let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] * 1e-3;

@@ -171,6 +171,7 @@ pub struct Supervisor {
     fallbacks_in_row: usize,
     predicted: Option<State>,
     window: Vec<Output>,
+    time_controller: bool,
 }
 
 impl Supervisor {
@@ -209,9 +210,16 @@ impl Supervisor {
             fallbacks_in_row: 0,
             predicted: None,
             window: vec![Output::zeros(); horizon + 1],
+            time_controller: false,
         };
         s.reset();
         Ok(s)
+    }
+
+    /// Times the controller's step within each supervised step
+    /// ([`SupervisorReport::controller_us`]): one clock read more per step when on.
+    pub fn set_time_controller(&mut self, on: bool) {
+        self.time_controller = on;
     }
 
     /// The horizon the supervisor was made for (its window is one sample longer).
@@ -426,6 +434,7 @@ impl Supervisor {
         // the command
         let mut rung = Rung::Brake;
         let mut admissible = false;
+        let mut controller_us = None;
         if matches!(self.state, S::Engaging | S::Engaged) {
             let scale = if self.state == S::Engaging && self.engage_steps > 0 {
                 (self.in_state as f64 / self.engage_steps as f64).min(1.0)
@@ -437,7 +446,9 @@ impl Supervisor {
                     *r *= scale;
                 }
             }
+            let clock = self.time_controller.then(std::time::Instant::now);
             report = ctrl.step(&xs, &self.window[..n], u);
+            controller_us = clock.map(|c| c.elapsed().as_secs_f64() * 1e6);
             let first = match report.status {
                 StepStatus::Ok | StepStatus::Converged => Some(Rung::Primary),
                 StepStatus::MaxIterations | StepStatus::Deadline | StepStatus::Stalled => {
@@ -492,6 +503,7 @@ impl Supervisor {
                 earlier: self.earlier,
                 reference: r0,
                 guard,
+                controller_us,
             },
         )
     }

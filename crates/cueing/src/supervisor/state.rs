@@ -163,4 +163,7 @@ pub struct SupervisorReport {
     pub reference: Output,
     /// The guard's work on this step's reference.
     pub guard: GuardFlags,
+    /// The wall time of the controller's step within this one, us, where the supervisor
+    /// times it ([`super::Supervisor::set_time_controller`]) and the controller stepped.
+    pub controller_us: Option<f64>,
 }
