@@ -8,7 +8,7 @@
 //! subject to  x_0 = x0,  x_{k+1} = Ad x_k + Bd u_k,  u_min <= u_k <= u_max,  x_k in X (k >= 1)
 //! ```
 //!
-//! with the tracking, adaptive-washout and input residuals of [`ocp`], the state constraints `X`
+//! with the tracking, adaptive-washout and input residuals of [`nmpc::problem`], the state constraints `X`
 //! softened by an exact L1 (plus small L2) penalty so that a disturbed state still yields a
 //! solution, and each QP solved by the Riccati interior-point method of [`qp`].
 //!

@@ -4,10 +4,12 @@
 //! step ([`solver`]: guess and warm start, merit function, line search, second-order
 //! corrections) on the QP layer of [`crate::qp`].
 //!
-//! Imports run one way: `layout` and `reach` below `problem`, `problem` below `solver`; the
+//! Imports run one way: `layout` and `reach` below `problem`, `problem` below `merit` (the
+//! line search's merit function), both below `solver`; the
 //! set-up error is the crate's ([`crate::error`]).
 
 pub mod layout;
+mod merit;
 pub mod problem;
 pub mod reach;
 pub mod report;

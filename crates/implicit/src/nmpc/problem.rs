@@ -323,7 +323,7 @@ impl NmpcProblem {
             let (Some(def), Some(row)) = (rows.get(r), stage.rows.get_mut(r)) else {
                 continue;
             };
-            // a disc left out of this QP as out of reach (crate::reach) has no end to correct
+            // a disc left out of this QP as out of reach (crate::nmpc::reach) has no end to correct
             // (its infinite end would turn into NaN)
             if !row.upper.is_finite() {
                 continue;

@@ -79,7 +79,7 @@ pub struct SolveReport {
     pub corrections: u32,
     /// Objective (with the soft-constraint penalties) at the solution, in `sqp` mode. In `rti`
     /// mode NaN: nothing in a step reads it, and its evaluation over the horizon is a cost an
-    /// rti step need not pay ([`NmpcSolver::penalised_objective`] computes it; docs/decisions.md
+    /// rti step need not pay ([`crate::NmpcSolver::penalised_objective`] computes it; docs/decisions.md
     /// D37).
     pub cost: f64,
     /// KKT residuals of the last test, at the returned solution, in `sqp` mode. In `rti` mode

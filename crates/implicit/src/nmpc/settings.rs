@@ -106,7 +106,7 @@ pub struct NmpcSettings {
     /// last multipliers mislead the interior point more than a cold start does).
     pub qp_dual_warm_kkt: f64,
     /// Whether each QP leaves out the state constraints that no input within the hard box can
-    /// reach from the initial state ([`crate::reach`]; they change no QP solution).
+    /// reach from the initial state ([`crate::nmpc::reach`]; they change no QP solution).
     /// docs/decisions.md D32.
     pub leave_out_unreachable: bool,
     /// Measure each solve's time by phase ([`crate::PhaseTimes`] in the report): a clock read

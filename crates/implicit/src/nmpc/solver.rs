@@ -1,7 +1,7 @@
 //! The SQP solver of the NMPC: Gauss-Newton Hessian, constraints linearised at each iterate,
 //! Riccati interior-point QPs, and a backtracking line search on an exact-penalty merit function.
 //!
-//! The problem it solves is the OCP of [`crate::ocp`] with its state constraints softened:
+//! The problem it solves is the OCP of [`crate::nmpc::problem`] with its state constraints softened:
 //! `minimise f(w) + sum_i psi(max(g_i(w), 0))`, `psi(v) = rho1 v + rho2/2 v^2`, under the
 //! dynamics and the hard input bounds. With `rho1` above the largest multiplier of the hard
 //! problem, its solutions equal the hard problem's wherever that is feasible (exact penalty).
@@ -27,6 +27,7 @@ use mca_model::{Input, Output, State, NU, NX};
 
 use crate::config::Mode;
 use crate::error::SetupError;
+use crate::nmpc::merit::{stage_point, At, Merit, MeritTerms};
 use crate::nmpc::problem::NmpcProblem;
 use crate::nmpc::report::{KktResiduals, PhaseTimes, SolveReport, SolveStatus};
 use crate::nmpc::settings::NmpcSettings;
@@ -34,33 +35,6 @@ use crate::qp::active::WarmSet;
 use crate::qp::dispatch::{QpCall, QpDispatch, QpStart};
 use crate::qp::riccati::Transitions;
 use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStatus, VecZ, MAX_ROWS, MAX_SIDES};
-
-/// A soft side's term in the SQP's merit function at its violation `v >= 0`: the exact `l1`
-/// merit of the slack form (`g <= s`, `s >= 0`, `psi(s) = a s + b/2 s^2` in the objective) with
-/// the weight `nu` on `g - s`, the slack at its best: `min_s psi(s) + nu max(v - s, 0)`. It is
-/// `nu v` while `nu <= a` (a side whose multiplier is below the penalty's: the slack is zero),
-/// and `psi(v)` once `nu >= a + b v` (a side violated at the solution, whose multiplier is the
-/// penalty's slope). So the merit weighs a side's violation by what its multiplier says it
-/// costs, not by the penalty's 1000: a step along a disc that the linearisation keeps inside
-/// and the curvature takes out by `|dp|^2 / R^2` is not refused for it where the disc's
-/// multiplier is small (docs/decisions.md D26).
-pub(crate) fn soft_merit(v: f64, a: f64, b: f64, nu: f64) -> f64 {
-    if nu <= a {
-        return nu * v;
-    }
-    let s = if b > 0.0 { ((nu - a) / b).min(v) } else { v };
-    a * s + 0.5 * b * s * s + nu * (v - s)
-}
-
-/// Stage `k`'s point `z = [x_k; u_k]` of a trajectory (`u_N` zero).
-fn stage_point(x: &[State], u: &[Input], k: usize) -> VecZ {
-    let mut z: VecZ = VecZ::zeros();
-    z.fixed_rows_mut::<NX>(0).copy_from(&x[k]);
-    if let Some(u) = u.get(k) {
-        z.fixed_rows_mut::<NU>(NX).copy_from(u);
-    }
-    z
-}
 
 /// The guess a solve starts from ([`NmpcSolver::warm_start`]).
 #[derive(Clone, Copy)]
@@ -97,7 +71,7 @@ pub struct NmpcSolver {
     dispatch: QpDispatch,
     /// The model's transition matrices by their nonzeros (for the KKT test).
     tr: Transitions<NX, NU>,
-    /// The constraints the last QP left out ([`crate::reach`]).
+    /// The constraints the last QP left out ([`crate::nmpc::reach`]).
     left_out: usize,
     /// Current iterate / solution.
     x: Vec<State>,
@@ -142,47 +116,6 @@ impl Step {
         self.z.copy_from_slice(&sol.z);
         self.lam.copy_from_slice(&sol.lambda);
         self.pi.copy_from_slice(&sol.pi);
-    }
-}
-
-/// The merit function's state over one solve.
-#[derive(Clone, Debug)]
-struct Merit {
-    /// Each soft side's weight ([`soft_merit`]), per stage and side.
-    nu_soft: Vec<[f64; MAX_SIDES]>,
-    /// Full steps taken in this solve because the line search's comparison was at the merit's
-    /// rounding ([`NmpcSolver::merit_rounding`]; at most two a solve).
-    rounding_steps: u32,
-    /// The terms at the iterate and at the trial point (see [`MeritTerms`]), and whether each
-    /// is that of the point as it is now.
-    terms: [MeritTerms; 2],
-    terms_valid: [bool; 2],
-}
-
-/// The terms of the merit function at one point that do not depend on its weights
-/// ([`NmpcSolver::merit_walk`]: each stage's cost and each soft side's excess, in the merit's
-/// order) and the defects' 1-norm. The line search's trial point, once accepted, is the next
-/// iterate, whose merit the next line search needs under raised weights: summed again from
-/// these (bit for bit), without the model, the costs and the rows again (docs/decisions.md
-/// D50).
-#[derive(Clone, Debug, Default)]
-struct MeritTerms {
-    cost: Vec<f64>,
-    /// `(slot, excess)` of every soft side, stage after stage.
-    excess: Vec<(usize, f64)>,
-    /// Where each stage's sides end in `excess`.
-    ends: Vec<usize>,
-    defect: f64,
-}
-
-impl MeritTerms {
-    fn new(n: usize) -> Self {
-        Self {
-            cost: Vec::with_capacity(n + 1),
-            excess: Vec::with_capacity((n + 1) * MAX_SIDES),
-            ends: Vec::with_capacity(n + 1),
-            defect: 0.0,
-        }
     }
 }
 
@@ -500,137 +433,63 @@ impl NmpcSolver {
         r
     }
 
-    /// The merit function at `(x, u)` (or the trial point): `f + sum_i Psi_i(max(g_i, 0)) +
-    /// nu_dyn |defects|_1` over the soft sides `g_i <= 0`, with `Psi_i` [`soft_merit`] at the
-    /// side's weight `nu_i` ([`Self::nu_soft`]); with `objective`, the penalised objective
-    /// `f + sum psi(max(g_i, 0))` itself.
-    fn merit(&self, trial: bool, nu_dyn: f64, objective: bool) -> f64 {
-        let mut f = 0.0;
-        let defect = self.merit_walk(trial, |side, v| {
-            f += self.merit_term(side, v, objective);
-        });
-        f + nu_dyn * defect
-    }
-
-    /// One term of [`Self::merit`]: a stage's cost (`side` `None`) as it is, the excess `v` of
-    /// soft side `(stage, slot)` priced by the merit's weight (or, with `objective`, by the
-    /// penalty itself).
-    #[inline]
-    fn merit_term(&self, side: Option<(usize, usize)>, v: f64, objective: bool) -> f64 {
-        let (rho1, rho2) = (self.settings.soft_l1, self.settings.soft_l2);
-        match side {
-            None => v,
-            // the problem's constraints weigh their slacks by 1
-            Some(_) if objective => rho1 * v + 0.5 * rho2 * v * v,
-            Some((k, i)) => soft_merit(v, rho1, rho2, self.merit.nu_soft[k][i]),
-        }
-    }
-
-    /// The terms of the merit function at `(x, u)` (or the trial point) that do not depend
-    /// on its weights, in the order the merit sums them: per stage its cost
-    /// (`term(None, cost)`), then each present soft side's excess (`term(Some((stage,
-    /// slot)), excess)`, [`NmpcProblem::soft_excess`]); returns the defects' 1-norm.
-    fn merit_walk(&self, trial: bool, mut term: impl FnMut(Option<(usize, usize)>, f64)) -> f64 {
-        let n = self.horizon();
+    /// The point the merit is taken at: the iterate, or the trial point.
+    fn merit_at(&self, trial: bool) -> At<'_> {
         let (x, u) = if trial {
             (&self.xt, &self.ut)
         } else {
             (&self.x, &self.u)
         };
-        let p = &self.problem;
-        let mut defect = 0.0;
-        for k in 0..=n {
-            let z = stage_point(x, u, k);
-            if k < n {
-                term(None, p.stage_cost(&x[k], Some(&u[k]), &self.refs[k]));
-                defect += (p.model.step(&x[k], &u[k]) - x[k + 1]).lp_norm(1);
-            } else {
-                term(None, p.stage_cost(&x[k], None, &self.refs[k]));
-            }
-            p.soft_excess(k, &z, |i, v| term(Some((k, i)), v));
+        At {
+            problem: &self.problem,
+            refs: &self.refs,
+            x,
+            u,
         }
-        defect
     }
 
-    /// [`Self::merit`] (not the objective) at the iterate or the trial point, through its
-    /// [`MeritTerms`]: walked where they are not current, else summed again under the weights
-    /// `nu_dyn` and [`Self::nu_soft`] as they are now, in the walk's order (bit for bit; the
-    /// costs and the excesses apart, so that the sum runs over plain arrays).
-    /// Allocates nothing.
+    /// The soft sides' penalties `(rho1, rho2)`.
+    fn rho(&self) -> (f64, f64) {
+        (self.settings.soft_l1, self.settings.soft_l2)
+    }
+
+    /// [`Merit::value`] at the iterate or the trial point.
+    fn merit(&self, trial: bool, nu_dyn: f64, objective: bool) -> f64 {
+        self.merit
+            .value(&self.merit_at(trial), self.rho(), nu_dyn, objective)
+    }
+
+    /// [`Merit::cached`] at the iterate or the trial point. Allocates nothing.
     fn merit_cached(&mut self, trial: bool, nu_dyn: f64) -> f64 {
-        let w = usize::from(trial);
-        if !self.merit.terms_valid[w] {
-            let mut t = std::mem::take(&mut self.merit.terms[w]);
-            t.cost.clear();
-            t.excess.clear();
-            t.ends.clear();
-            t.defect = self.merit_walk(trial, |side, v| match side {
-                None => {
-                    // a stage's cost opens it: the sides so far are the last stage's
-                    if !t.cost.is_empty() {
-                        t.ends.push(t.excess.len());
-                    }
-                    t.cost.push(v);
-                }
-                Some((_, i)) => t.excess.push((i, v)),
-            });
-            t.ends.push(t.excess.len());
-            self.merit.terms[w] = t;
-            self.merit.terms_valid[w] = true;
-        }
-        self.sum_terms(w, nu_dyn, false)
+        let rho = self.rho();
+        let (x, u) = if trial {
+            (&self.xt, &self.ut)
+        } else {
+            (&self.x, &self.u)
+        };
+        let at = At {
+            problem: &self.problem,
+            refs: &self.refs,
+            x,
+            u,
+        };
+        self.merit.cached(usize::from(trial), &at, rho, nu_dyn)
     }
 
-    /// [`Self::merit`] summed from the current [`MeritTerms`] `w` (0 the iterate's, 1 the
-    /// trial's), each term priced by [`Self::merit_term`], in the walk's order (bit for bit).
+    /// [`Merit::sum_terms`] under the current weights.
     fn sum_terms(&self, w: usize, nu_dyn: f64, objective: bool) -> f64 {
-        let t = &self.merit.terms[w];
-        let mut f = 0.0;
-        let mut from = 0;
-        for (k, (&c, &end)) in t.cost.iter().zip(&t.ends).enumerate() {
-            f += c;
-            for &(i, v) in &t.excess[from..end] {
-                f += self.merit_term(Some((k, i)), v, objective);
-            }
-            from = end;
-        }
-        f + nu_dyn * t.defect
+        self.merit.sum_terms(w, self.rho(), nu_dyn, objective)
     }
 
-    /// The QP model's change of the merit function along the step: the QP's objective change,
-    /// each soft side's merit term at its linearisation, and the defects removed.
+    /// [`Merit::predicted_decrease`] along the step.
     fn predicted_decrease(&self, nu_dyn: f64) -> f64 {
-        let n = self.horizon();
-        let (rho1, rho2) = (self.settings.soft_l1, self.settings.soft_l2);
-        let mut d = 0.0;
-        for k in 0..=n {
-            let st = &self.qp.stages[k];
-            let dz = &self.step.z[k];
-            d += 0.5 * dz.dot(&(st.h * dz)) + st.g.dot(dz);
-            for (i, side) in st.sides() {
-                if side.soft {
-                    let (a, b) = (side.weight * rho1, side.weight * rho2);
-                    let nu = self.merit.nu_soft[k][i];
-                    let v0 = (-side.ub).max(0.0);
-                    let v1 = st.side_value(&side, dz).max(0.0);
-                    d += soft_merit(v1, a, b, nu) - soft_merit(v0, a, b, nu);
-                }
-            }
-            if k < n {
-                d -= nu_dyn * st.b.lp_norm(1);
-            }
-        }
-        d
+        self.merit
+            .predicted_decrease(&self.qp, &self.step.z, self.rho(), nu_dyn)
     }
 
-    /// Raises each soft side's merit weight to twice its new multiplier (never lowered within
-    /// a solve).
+    /// [`Merit::raise_soft_weights`] to the step's multipliers.
     fn raise_soft_weights(&mut self) {
-        for (nu, lam) in self.merit.nu_soft.iter_mut().zip(&self.step.lam) {
-            for (v, l) in nu.iter_mut().zip(lam) {
-                *v = v.max(2.0 * l.max(0.0));
-            }
-        }
+        self.merit.raise_soft_weights(&self.step.lam);
     }
 
     /// Solves the OCP for the measured state `x0` and the reference window (`window[0]` is now),

@@ -919,7 +919,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         for k in 0..=n {
             for i in 0..qp.stages[k].n_side_slots() {
                 // a side of the last working set may be absent from this QP (left out as
-                // unreachable, crate::reach): only present sides enter
+                // unreachable, crate::nmpc::reach): only present sides enter
                 if self.start[k][i] && qp.stages[k].side(i).is_some() {
                     batch[m] = (k, i);
                     m += 1;

@@ -419,7 +419,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     }
 
     /// Leaves constraint `j` out of the QP: both its ends infinite, so that it has no sides
-    /// (a constraint no feasible point can reach, [`crate::reach`]).
+    /// (a constraint no feasible point can reach, [`crate::nmpc::reach`]).
     pub fn leave_out(&mut self, j: usize) {
         let (lo, hi) = (f64::NEG_INFINITY, f64::INFINITY);
         if j < self.n_bounds {
