@@ -4,8 +4,8 @@
 //! `mca-table`, `[washout]`, `[supervisor]`, `[guard]` in `mca-cueing`, `[track]`, `[perception]`,
 //! `[drive]` in `mca-scenarios`) with their defaults and checks; this crate holds the platform's
 //! (`[platform]`, `[limits]`, `[braking]`, `[cost]`, together [`ModelConfig`]) and what every
-//! section is written with: [`section!`] (the fields' documentation recorded for the generated
-//! reference), the checks that name their key ([`check_key!`], [`positive`], ...), [`Bound`] and
+//! section is written with: [`crate::section!`] (the fields' documentation recorded for the generated
+//! reference), the checks that name their key ([`crate::check_key!`], [`positive`], ...), [`Bound`] and
 //! the errors. The whole file, `mca_config::Config`, assembles the sections.
 //!
 //! The file format is TOML (`config/paper.toml` holds the defaults). Angles in the file are in
@@ -34,7 +34,7 @@ pub type SectionInfo = (
     &'static [(&'static str, &'static [&'static str])],
 );
 
-/// A configuration section whose keys know their documentation (written by [`section!`]).
+/// A configuration section whose keys know their documentation (written by [`crate::section!`]).
 pub trait Described {
     /// `(key, doc lines)` of every field, in order.
     const FIELDS: &'static [(&'static str, &'static [&'static str])];
@@ -333,7 +333,7 @@ pub enum ConfigError {
     },
 }
 
-/// A refusal found by [`Config::validate`], before the origin is known.
+/// A refusal found by a section's `validate`, before the origin is known.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Invalid {
     /// Dotted key.

@@ -310,7 +310,7 @@ pub struct Dofs {
 /// as `f32` (rad, m), then a spare `u32`. Response (40 bytes): `u32` latched faults, `u32`
 /// discrete I/O, `u32` machine state, the six feedback values in the command's order, a spare
 /// `u32`. The Moog's axes are an aircraft's (x forward, y right, z down; roll right side down,
-/// pitch nose up, yaw to the right): [`to_moog`] and [`from_moog`] convert from and to
+/// pitch nose up, yaw to the right): [`moog::to_moog`] and [`moog::from_moog`] convert from and to
 /// [`Dofs`].
 pub mod moog {
     use super::*;

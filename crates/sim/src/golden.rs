@@ -183,7 +183,7 @@ fn values(trace: &Trace) -> Vec<[f64; 12]> {
         .collect()
 }
 
-/// Writes the golden file of `trace`: `t`, [`VALUES`], `iterations,qp_iterations,fallback,
+/// Writes the golden file of `trace`: `t`, the forces, positions, tilts and inputs, `iterations,qp_iterations,fallback,
 /// supervisor`.
 pub fn write<W: Write>(trace: &Trace, w: W) -> csv::Result<()> {
     let mut out = csv::Writer::from_writer(w);

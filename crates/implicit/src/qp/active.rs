@@ -286,7 +286,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     }
 
     /// How many rows [`WarmSet::Shift`] would start the next solve from: the last working set
-    /// moved one stage earlier, the last stages repeated (as [`Self::choose_start`] builds it).
+    /// moved one stage earlier, the last stages repeated (as the solve's start builds it).
     pub fn shifted_size(&self) -> usize {
         (0..=self.n)
             .map(|k| self.shifted_from(k).iter().filter(|&&b| b).count())

@@ -13,7 +13,7 @@
 //! ```
 //!
 //! with `z_k = [x_k; u_k]` (`u_N` is not a variable: stage `N` may weigh and constrain only `x_N`).
-//! Each row is sparse (at most [`MAX_ROW_NNZ`] entries). Per row the slack `t`, the multiplier
+//! Each row is sparse (at most [`crate::qp::MAX_ROW_NNZ`] entries). Per row the slack `t`, the multiplier
 //! `lambda`, and for soft rows `xi` and its multiplier `nu` are eliminated from the Newton system,
 //! which leaves a diagonal weight `w_i = 1 / (1/(rho2 + nu/xi) + t/lambda)` (`lambda/t` for hard
 //! rows) on `c_i c_i'`; the resulting equality-constrained QP is solved by a Riccati recursion.

@@ -1,4 +1,4 @@
-//! The QP layer: the OCP-structured QP the NMPC builds every iteration ([`data`]), the Riccati
+//! The QP layer: the OCP-structured QP the NMPC builds every iteration (`data`), the Riccati
 //! kernel and the fixed-size blocks both solvers run on ([`riccati`]), the two solvers (the
 //! interior point of [`ipm`], the active set of [`active`]), and the choice between them
 //! ([`dispatch`]).

@@ -6,11 +6,11 @@
 //! ```
 //!
 //! the backward factorisation `R_e = H_uu + B'PB = L L'`, `S_e = H_ux + B'PA`, `K = -R_e^{-1} S_e`,
-//! `P_k = H_xx + A'PA - S_e' R_e^{-1} S_e` ([`factor_stage`]), the backward vector pass
+//! `P_k = H_xx + A'PA - S_e' R_e^{-1} S_e` (`factor_stage`), the backward vector pass
 //! `e = P b + p`, `k_ff = -R_e^{-1} (g_u + B'e)`, `p_k = g_x + A'e + K'(g_u + B'e)`
-//! ([`backward_stage`]), and the forward pass `u = K x + k_ff`, `x+ = A x + B u + b` (in each
+//! (`backward_stage`), and the forward pass `u = K x + k_ff`, `x+ = A x + B u + b` (in each
 //! solver, since each carries other variables along). The products with `A` and `B` run over
-//! their nonzeros ([`Sparse`]).
+//! their nonzeros (`Sparse`).
 
 use nalgebra::{SMatrix, SVector};
 

@@ -24,7 +24,7 @@ pub fn supervisor_code(s: Option<SupervisorState>) -> u16 {
 }
 
 /// The head's degrees of freedom relative to neutral that the model's state commands (as
-/// [`Hexapod::mca_pose`]: `roll = -theta_lat`, `pitch = -theta_long`).
+/// [`mca_hexapod::Hexapod::mca_pose`]: `roll = -theta_lat`, `pitch = -theta_long`).
 pub fn dofs_of_state(x: &State) -> Dofs {
     Dofs {
         q: [
