@@ -30,7 +30,7 @@ use mca_model::Output;
 
 pub use config::{Discretisation, DriveConfig, PerceptionConfig, ScenarioConfig, TrackConfig};
 pub use csvref::{has_column, read_columns, read_reference_csv, resample};
-pub use perception::{otolith_gain, zero_phase_lowpass, Otolith};
+pub use perception::{canal_gain, otolith_gain, zero_phase_lowpass, Canal, Otolith};
 pub use track::{Lap, Track};
 
 /// A reference signal sampled at a fixed step.

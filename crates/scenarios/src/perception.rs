@@ -1,4 +1,5 @@
-//! The otolith perception model and the low-pass of drive logs.
+//! The perception models (the otolith for specific force, the semicircular canals for rotation)
+//! and the low-pass of drive logs.
 //!
 //! The otolith (Telban and Cardullo's form, as used in open NMPC cueing code) maps the specific
 //! force the vehicle feels to the one the driver perceives:
@@ -180,6 +181,74 @@ pub fn otolith_gain(cfg: &PerceptionConfig, omega: f64) -> f64 {
     cfg.k * m(cfg.tau_a_s) / (m(cfg.tau_l_s) * m(cfg.tau_s_s))
 }
 
+/// The semicircular canals' model of the perception of rotation (the yaw reference's pre-filter,
+/// as the otolith is the specific force's):
+///
+/// ```text
+/// G(s) = tau_a tau_L s^2 / ((1 + tau_a s) (1 + tau_L s)),   tau_a = 80 s (adaptation), tau_L = 5.73 s
+/// ```
+///
+/// A rate held for long is no longer felt (static gain 0: the canals adapt); above `1/tau_L`
+/// (0.03 Hz) a change of rate is felt as it is (gain 1). Discretised exactly for an input held
+/// over each step (zero-order hold): with `a = 1/tau_a`, `b = 1/tau_L`,
+/// `G = 1 + a^2 / (b - a) / (s + a) - b^2 / (b - a) / (s + b)`, the feed-through and two
+/// first-order modes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Canal {
+    /// Pole factors `exp(-T p)` of the `a` and `b` modes.
+    phi: [f64; 2],
+    /// Each mode's response to a held unit input over one step: `r (1 - phi) / p`.
+    gain: [f64; 2],
+    /// Mode states.
+    y: [f64; 2],
+}
+
+impl Canal {
+    /// The model of the time constants `tau_a` (adaptation) and `tau_l`, s, at the step `ts`;
+    /// `None` where they are not finite and positive, or equal (the partial fractions need two
+    /// poles).
+    pub fn new(tau_a: f64, tau_l: f64, ts: f64) -> Option<Self> {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if !(ok(tau_a) && ok(tau_l) && ok(ts)) || tau_a == tau_l {
+            return None;
+        }
+        let (a, b) = (1.0 / tau_a, 1.0 / tau_l);
+        let r = [a * a / (b - a), -b * b / (b - a)];
+        let p = [a, b];
+        let phi = [(-ts * a).exp(), (-ts * b).exp()];
+        Some(Self {
+            phi,
+            // (1 - exp(-p T)) / p by expm1, for accuracy at small p T
+            gain: [
+                r[0] * -(-ts * p[0]).exp_m1() / p[0],
+                r[1] * -(-ts * p[1]).exp_m1() / p[1],
+            ],
+            y: [0.0; 2],
+        })
+    }
+
+    /// One sample of angular rate in (rad/s), the perceived one out: the feed-through of this
+    /// sample and the modes' response to the samples before.
+    pub fn step(&mut self, u: f64) -> f64 {
+        let out = u + self.y[0] + self.y[1];
+        for i in 0..2 {
+            self.y[i] = self.phi[i] * self.y[i] + self.gain[i] * u;
+        }
+        out
+    }
+
+    /// A whole signal from rest.
+    pub fn filter(mut self, x: &[f64]) -> Vec<f64> {
+        x.iter().map(|&v| self.step(v)).collect()
+    }
+}
+
+/// `|G(j omega)|` of the continuous canal model.
+pub fn canal_gain(tau_a: f64, tau_l: f64, omega: f64) -> f64 {
+    let m = |tau: f64| (1.0 + (tau * omega).powi(2)).sqrt();
+    tau_a * tau_l * omega * omega / (m(tau_a) * m(tau_l))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -257,5 +326,47 @@ mod tests {
             let slow = (2.0 * PI * 0.2 * k as f64 * ts).sin();
             assert!((v - slow).abs() < 0.01, "k {k}: {v} vs {slow}");
         }
+    }
+
+    /// The canals' step response at the samples equals the continuous one,
+    /// `y(t) = (a exp(-a t) - b exp(-b t)) / (a - b)` with `a = 1/tau_a`, `b = 1/tau_L` (a step
+    /// held is a held input: the discretisation is exact), and a held rate fades to nothing.
+    #[test]
+    fn canal_step_response_is_the_closed_form() {
+        let (ta, tl, ts) = (80.0, 5.73, 0.01);
+        let (a, b) = (1.0 / ta, 1.0 / tl);
+        let y = Canal::new(ta, tl, ts).unwrap().filter(&vec![1.0; 100_000]);
+        for (k, v) in y.iter().enumerate().step_by(997) {
+            let t = k as f64 * ts;
+            let want = (a * (-a * t).exp() - b * (-b * t).exp()) / (a - b);
+            assert!((v - want).abs() < 1e-12, "t = {t}: {v} against {want}");
+        }
+        assert!((y[0] - 1.0).abs() < 1e-15, "a step is felt at once");
+        // after 1000 s (12.5 tau_a) of a held rate, a/(b - a) e^{-12.5}, 3e-7, is left
+        assert!(y.last().unwrap().abs() < 1e-6);
+    }
+
+    /// The canals' steady gain to a sine is the continuous model's: about 1 at a yaw manoeuvre's
+    /// 0.2 Hz, and small at 0.002 Hz, where a slow turn is not felt.
+    #[test]
+    fn canal_gain_matches_the_continuous_model() {
+        let (ta, tl, ts) = (80.0, 5.73, 0.01);
+        for f in [0.2, 0.02] {
+            let omega = 2.0 * PI * f;
+            // settle for 8 tau_a, then measure over four periods
+            let settle = (8.0 * ta / ts) as usize;
+            let periods = (4.0 / (f * ts)).round() as usize;
+            let x: Vec<f64> = (0..settle + periods)
+                .map(|k| (omega * k as f64 * ts).sin())
+                .collect();
+            let y = Canal::new(ta, tl, ts).unwrap().filter(&x);
+            let g = y[settle..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let want = canal_gain(ta, tl, omega);
+            assert!((g - want).abs() < 2e-3 * want, "{f} Hz: {g} against {want}");
+        }
+        assert!((canal_gain(ta, tl, 2.0 * PI * 0.2) - 1.0).abs() < 0.02);
+        assert!(canal_gain(ta, tl, 2.0 * PI * 0.002) < 0.1);
+        assert!(Canal::new(5.0, 5.0, ts).is_none());
+        assert!(Canal::new(f64::NAN, 5.0, ts).is_none());
     }
 }
