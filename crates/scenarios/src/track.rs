@@ -292,6 +292,25 @@ impl Lap {
         (self.speed[(i + 1) % n].powi(2) - self.speed[i].powi(2)) / (2.0 * self.ds)
     }
 
+    /// The yaw rate at each point, rad/s: `v kappa` (positive to the left, as the curvature),
+    /// the car's rotation along the line at the lap's speed.
+    pub fn yaw_rate(&self) -> Vec<f64> {
+        self.speed
+            .iter()
+            .zip(&self.curvature)
+            .map(|(v, k)| v * k)
+            .collect()
+    }
+
+    /// The yaw rate at `t_k = k ts` over the lap (closing back to its first point), rad/s.
+    pub fn sampled_yaw_rate(&self, ts: f64) -> Vec<f64> {
+        let mut t = self.time.clone();
+        t.push(self.lap_time);
+        let mut r = self.yaw_rate();
+        r.push(r[0]);
+        resample(&t, &r, ts)
+    }
+
     /// `[a_long, a_lat]` at `t_k = k ts` over the lap (closing back to its first point).
     pub fn sampled(&self, ts: f64) -> Vec<Output> {
         let mut t = self.time.clone();
@@ -390,6 +409,42 @@ mod tests {
         let lap = t.lap(&fast);
         let v = (8.0 * r).sqrt();
         assert!(lap.speed.iter().all(|s| (s - v).abs() < 1e-3 * v));
+    }
+
+    /// On a circle at constant speed the yaw rate is `v / r` everywhere, and over any closed
+    /// lap it integrates to one turn (`2 pi`, negative clockwise): the car comes back heading
+    /// as it started.
+    #[test]
+    fn the_yaw_rate_is_v_over_r_and_a_lap_turns_once() {
+        let r = 100.0;
+        let cfg = TrackConfig {
+            v_max_kmh: 72.0,
+            ..TrackConfig::default()
+        };
+        for clockwise in [false, true] {
+            let lap = circle(r, 2000, clockwise).lap(&cfg);
+            let want = if clockwise { -20.0 / r } else { 20.0 / r };
+            assert!(lap
+                .yaw_rate()
+                .iter()
+                .all(|w| (w - want).abs() < 1e-4 * want.abs()));
+            let turn: f64 = lap.sampled_yaw_rate(0.01).iter().sum::<f64>() * 0.01;
+            let one = if clockwise { -2.0 * PI } else { 2.0 * PI };
+            assert!((turn - one).abs() < 1e-3 * 2.0 * PI, "{turn}");
+        }
+        // Hockenheim, driven: one turn too, whatever its speeds
+        let lap = Track::hockenheim().lap(&TrackConfig::default());
+        let w = lap.yaw_rate();
+        let turn: f64 = (0..w.len())
+            .map(|i| {
+                let dt = lap.time.get(i + 1).unwrap_or(&lap.lap_time) - lap.time[i];
+                0.5 * (w[i] + w[(i + 1) % w.len()]) * dt
+            })
+            .sum();
+        assert!(
+            (turn.abs() - 2.0 * PI).abs() < 0.05,
+            "Hockenheim turns {turn} rad"
+        );
     }
 
     fn assert_within_limits(lap: &Lap, cfg: &TrackConfig) {
