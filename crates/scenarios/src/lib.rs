@@ -22,6 +22,7 @@
 pub mod config;
 mod csvref;
 pub mod perception;
+pub mod road;
 pub mod track;
 
 use std::path::{Path, PathBuf};
