@@ -25,17 +25,6 @@ pub enum ControllerKind {
     Hybrid,
 }
 
-impl ControllerKind {
-    /// The name on the command line, in the C and Python interfaces and in summaries.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Washout => "washout",
-            Self::Nmpc => "nmpc",
-            Self::Hybrid => "hybrid",
-        }
-    }
-}
-
 /// A controller to make: its kind and what it changes of the configuration's `[nmpc]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ControllerSpec {

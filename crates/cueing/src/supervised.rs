@@ -137,11 +137,6 @@ impl<'c> SupervisedController<'c> {
         }
     }
 
-    /// The last command sent (zero before the first step).
-    pub fn command(&self) -> &Input {
-        &self.u
-    }
-
     /// The controller.
     pub fn controller(&self) -> &dyn Controller {
         self.controller.get_ref()

@@ -1,5 +1,6 @@
 //! The recorded run and its CSV forms.
 
+use std::fmt::Write as _;
 use std::io::Write;
 
 use mca_cueing::supervisor::Transition;
@@ -147,7 +148,9 @@ impl Trace {
                 }
                 out.number(p.f[0])?;
                 out.number(p.f[1])?;
-                out.field(|s| s.push_str(&p.hits.to_string()))?;
+                out.field(|s| {
+                    let _ = write!(s, "{}", p.hits);
+                })?;
             }
             out.end_row()?;
         }

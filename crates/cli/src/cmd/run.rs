@@ -283,14 +283,14 @@ fn print_phases(trace: &mca_sim::Trace) {
         "{:<24} {:>7}   {:>7}   {:>7}",
         "phase", "p50 ms", "p99 ms", "max ms"
     );
-    for (name, v) in &mut phases {
-        v.sort_by(f64::total_cmp);
-        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize] * 1e-3;
+    for (name, v) in &phases {
+        // the summary's nearest-rank percentiles, ms
+        let q = |p: f64| mca_sim::metrics::percentile(v, p).unwrap_or(f64::NAN) * 1e-3;
         println!(
-            "{name:<20} {:>7.3}   {:>7.3}   {:>7.3}",
-            q(0.5),
-            q(0.99),
-            q(1.0)
+            "{name:<24} {:>7.3}   {:>7.3}   {:>7.3}",
+            q(50.0),
+            q(99.0),
+            q(100.0)
         );
     }
 }

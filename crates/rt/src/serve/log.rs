@@ -2,6 +2,7 @@
 //! `sends.csv` and `events.csv`, prints the events and the live status line, and keeps the
 //! series the summary is made of. A full ring drops records (counted), never blocks the loop.
 
+use std::fmt::Write as _;
 use std::io::{IsTerminal, Write};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -360,11 +361,11 @@ fn write_tick<W: Write>(w: &mut TraceWriter<W>, t: &TickRow) -> csv::Result<()> 
     })?;
     let (lateness, sample_t) = (t.lateness_us, t.sample_t);
     w.field(|s| {
-        let _ = std::fmt::Write::write_fmt(s, format_args!("{lateness:.1}"));
+        let _ = write!(s, "{lateness:.1}");
     })?;
     w.field(|s| {
         if sample_t.is_finite() {
-            let _ = std::fmt::Write::write_fmt(s, format_args!("{sample_t:.4}"));
+            let _ = write!(s, "{sample_t:.4}");
         }
     })?;
     for b in [t.new, t.fresh] {
@@ -382,7 +383,7 @@ fn write_tick<W: Write>(w: &mut TraceWriter<W>, t: &TickRow) -> csv::Result<()> 
         t.invalid,
     ] {
         w.field(|s| {
-            let _ = std::fmt::Write::write_fmt(s, format_args!("{v}"));
+            let _ = write!(s, "{v}");
         })?;
     }
     w.end_row()
