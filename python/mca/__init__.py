@@ -120,7 +120,8 @@ def sweep(cases, client=None):
 
 
 def reference(scenario="multi-event", config=None, duration=None):
-    """A scenario's reference: a list of ``[long, lat]`` samples at the configuration's step."""
+    """A scenario's reference: a list of samples at the configuration's step, ``[long, lat]``
+    (m/s^2) in 4-DoF and ``[long, lat, vert, yaw_rate]`` (m/s^2, rad/s) in 6-DoF."""
     return _reference(scenario, to_toml(config), duration)
 
 
@@ -130,7 +131,9 @@ def _model(toml):
 
 
 def model_step(x, u, config=None):
-    """The configuration's model one step on: ``(x_next, f)`` (``f``: the specific force of x).
+    """The configuration's model one step on: ``(x_next, f)`` (``f``: what the driver feels at
+    x, ``[f_long, f_lat, f_vert - g, omega_yaw]``; x of 12 values, the 4-DoF layout with heave
+    and yaw at 0, or of 18; x_next as long as x).
     The model is discretised once per configuration (the last 16 are kept)."""
     return _model(to_toml(config)).step([float(v) for v in x], [float(v) for v in u])
 
@@ -147,9 +150,10 @@ class Controller:
         return self._c.window
 
     def step(self, x, reference):
-        """The command sent (4 values) and the report (a dict) for state x and the reference
-        from now on (pairs ``[long, lat]``)."""
-        return self._c.step([float(v) for v in x], [[float(a), float(b)] for a, b in reference])
+        """The command sent (6 values; heave and yaw 0 in 4-DoF) and the report (a dict) for
+        state x (12 or 18 values) and the reference from now on (samples ``[long, lat]`` or
+        ``[long, lat, vert, yaw_rate]``)."""
+        return self._c.step([float(v) for v in x], [[float(v) for v in r] for r in reference])
 
     def reset(self):
         self._c.reset()

@@ -5,7 +5,7 @@
 
 use std::path::Path;
 
-use mca_model::{Input, PlatformModel, State, NU, NX};
+use mca_model::{Input, Output, PlatformModel, State, NU, NU4, NX, NX4, NY};
 use mca_scenarios::{Scenario, ScenarioParams};
 use mca_sim::faults::Faults;
 use mca_config::Config;
@@ -19,6 +19,45 @@ create_exception!(mca, McaError, pyo3::exceptions::PyException);
 
 fn err(e: impl std::fmt::Display) -> PyErr {
     McaError::new_err(e.to_string())
+}
+
+/// A state of the paper's 12 values (heave and yaw at 0) or of all 18.
+fn state_of(x: &[f64]) -> PyResult<State> {
+    let mut s = State::zeros();
+    match x.len() {
+        NX4 | NX => s.as_mut_slice()[..x.len()].copy_from_slice(x),
+        n => {
+            return Err(err(format!(
+                "x has {n} values: a state has {NX4} (4-DoF) or {NX} (6-DoF)"
+            )))
+        }
+    }
+    Ok(s)
+}
+
+/// A command of the paper's 4 values or of all 6.
+fn input_of(u: &[f64]) -> PyResult<Input> {
+    let mut v = Input::zeros();
+    match u.len() {
+        NU4 | NU => v.as_mut_slice()[..u.len()].copy_from_slice(u),
+        n => {
+            return Err(err(format!(
+                "u has {n} values: a command has {NU4} (4-DoF) or {NU} (6-DoF)"
+            )))
+        }
+    }
+    Ok(v)
+}
+
+/// A reference sample `[long, lat]` or `[long, lat, vert, yaw_rate]`.
+fn sample_of(k: usize, r: &[f64]) -> PyResult<Output> {
+    match r.len() {
+        2 => Ok(mca_model::planar(r[0], r[1])),
+        NY => Ok(Output::from_column_slice(r)),
+        n => Err(err(format!(
+            "reference sample {k} has {n} values: [long, lat] or [long, lat, vert, yaw_rate]"
+        ))),
+    }
 }
 
 fn config(toml: &str) -> PyResult<Config> {
@@ -65,10 +104,11 @@ fn run(
     Ok((json, String::from_utf8_lossy(&csv).into_owned()))
 }
 
-/// A scenario's reference samples `[long, lat]` at the configuration's step.
+/// A scenario's reference samples at the configuration's step: `[long, lat]` in 4-DoF,
+/// `[long, lat, vert, yaw_rate]` in 6-DoF.
 #[pyfunction]
 #[pyo3(signature = (scenario, config_toml="", duration=None))]
-fn reference(scenario: &str, config_toml: &str, duration: Option<f64>) -> PyResult<Vec<[f64; 2]>> {
+fn reference(scenario: &str, config_toml: &str, duration: Option<f64>) -> PyResult<Vec<Vec<f64>>> {
     let cfg = config(config_toml)?;
     let params = ScenarioParams {
         duration,
@@ -76,7 +116,8 @@ fn reference(scenario: &str, config_toml: &str, duration: Option<f64>) -> PyResu
     };
     let sc = Scenario::parse(scenario, &params).map_err(err)?;
     let r = sc.reference_for(&cfg.scenario()).map_err(err)?;
-    Ok(r.samples.iter().map(|s| [s[0], s[1]]).collect())
+    let ny = cfg.model().dof().ny();
+    Ok(r.samples.iter().map(|s| s.as_slice()[..ny].to_vec()).collect())
 }
 
 /// The configuration's platform model, discretised once.
@@ -96,19 +137,13 @@ impl Model {
         })
     }
 
-    /// One step on: `(x_next, [f_long, f_lat])` (the specific force of `x`).
+    /// One step on: `(x_next, f)`, `f` what the driver feels at `x`
+    /// (`[f_long, f_lat, f_vert - g, omega_yaw]`); `x_next` has as many values as `x`.
     fn step(&self, x: Vec<f64>, u: Vec<f64>) -> PyResult<(Vec<f64>, Vec<f64>)> {
-        if x.len() != NX || u.len() != NU {
-            return Err(err(format!(
-                "x has {} values and u {}: the model has {NX} states and {NU} inputs",
-                x.len(),
-                u.len()
-            )));
-        }
-        let xs = State::from_column_slice(&x);
+        let xs = state_of(&x)?;
         let f = self.model.output(&xs);
-        let next = self.model.step(&xs, &Input::from_column_slice(&u));
-        Ok((next.as_slice().to_vec(), vec![f[0], f[1]]))
+        let next = self.model.step(&xs, &input_of(&u)?);
+        Ok((next.as_slice()[..x.len()].to_vec(), f.as_slice().to_vec()))
     }
 }
 
@@ -143,19 +178,21 @@ impl Controller {
         self.inner.window_len()
     }
 
-    /// One supervised step: the state (12 values), the reference from now on (1 to horizon + 1
-    /// pairs `[long, lat]`); returns the command sent (4 values) and the report.
+    /// One supervised step: the state (12 values in 4-DoF, or 18), the reference from now on
+    /// (1 to horizon + 1 samples `[long, lat]` or `[long, lat, vert, yaw_rate]`); returns the
+    /// command sent (6 values: heave and yaw 0 in 4-DoF) and the report.
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         x: Vec<f64>,
-        reference: Vec<[f64; 2]>,
+        reference: Vec<Vec<f64>>,
     ) -> PyResult<(Vec<f64>, Bound<'py, PyDict>)> {
-        if x.len() != NX {
-            return Err(err(format!("x has {} values, the state {NX}", x.len())));
+        let xs = state_of(&x)?;
+        let mut samples = Vec::with_capacity(reference.len());
+        for (k, r) in reference.iter().enumerate() {
+            samples.push(sample_of(k, r)?);
         }
-        let xs = State::from_column_slice(&x);
-        let st = mca::step_samples(&mut self.inner, &xs, reference.len(), |k| reference[k])
+        let st = mca::step_samples(&mut self.inner, &xs, samples.len(), |k| samples[k])
             .map_err(|(_, m)| err(m))?;
         let d = PyDict::new(py);
         d.set_item("status", st.report.status.as_str())?;

@@ -43,18 +43,18 @@ int main(int argc, char **argv) {
     const double *r = mca_reference_data(ref, &len, &ts);
     size_t window = mca_config_horizon(cfg) + 1;
 
-    double x[MCA_NX] = {0}, next[MCA_NX], u[MCA_NU], f[2];
+    double x[MCA_NX] = {0}, next[MCA_NX], u[MCA_NU], f[MCA_NY];
     double sq[2] = {0, 0}, outside = 0, inside = 0;
     McaReport rep;
     for (size_t k = 0; k < len; k++) {
         size_t n = len - k < window ? len - k : window;
         double t0 = now_us();
-        check(mca_controller_step(ctl, x, r + 2 * k, n, u, &rep), "mca_controller_step");
+        check(mca_controller_step(ctl, x, r + MCA_NY * k, n, u, &rep), "mca_controller_step");
         outside += now_us() - t0;
         inside += rep.solve_us;
         check(mca_model_step(cfg, x, u, next, f), "mca_model_step");
         for (int c = 0; c < 2; c++) {
-            double e = f[c] - r[2 * k + c];
+            double e = f[c] - r[MCA_NY * k + c];
             sq[c] += e * e;
         }
         for (int i = 0; i < MCA_NX; i++) x[i] = next[i];

@@ -45,14 +45,22 @@
 #define MCA_ERR_PANIC 6
 
 /**
- * The number of states.
+ * The number of states: all six degrees of freedom, the paper's four first (a 4-DoF
+ * configuration holds heave and yaw, states 12 to 17, at 0).
  */
-#define MCA_NX 12
+#define MCA_NX 18
 
 /**
- * The number of inputs.
+ * The number of inputs (heave and yaw, inputs 4 and 5, are 0 in 4-DoF).
  */
-#define MCA_NU 4
+#define MCA_NU 6
+
+/**
+ * The number of values of a reference sample and of the felt output:
+ * `[f_long, f_lat, f_vert - g, omega_yaw]` (m/s^2 and rad/s; a 4-DoF configuration reads
+ * only the first two).
+ */
+#define MCA_NY 4
 
 /**
  * A step's outcome, as `McaReport::status`: the controller's own command.
@@ -246,8 +254,9 @@ int32_t mca_controller_new(const struct McaConfig *cfg,
 
 /**
  * One supervised step: the measured state `x` (`MCA_NX` values, the layout of
- * `docs/problem.md`), the reference from now on `reference` (`n` samples of `[long, lat]`,
- * m/s^2, `1 <= n <= horizon + 1`; fewer than `horizon + 1` are held at the last), the
+ * `docs/problem.md`), the reference from now on `reference` (`n` samples of `MCA_NY` values,
+ * `[f_long, f_lat, f_vert - g, omega_yaw]` in m/s^2 and rad/s, `1 <= n <= horizon + 1`; fewer
+ * than `horizon + 1` are held at the last), the
  * command sent into `u` (`MCA_NU` values), the report into `*report` (may be null). Allocates
  * nothing; the command is always finite and inside the input bounds.
  */
@@ -271,8 +280,9 @@ void mca_controller_free(struct McaController *ctl);
 
 /**
  * The configuration's platform model one step on: `x_next = Ad x + Bd u` (the plant of a
- * closed loop in the host program), and its specific force `f = y(x)` (`[long, lat]`), each
- * array of its length (`MCA_NX`, `MCA_NU`, 2); `f` may be null.
+ * closed loop in the host program), and what the driver feels `f = y(x)`
+ * (`[f_long, f_lat, f_vert - g, omega_yaw]`), each array of its length (`MCA_NX`, `MCA_NU`,
+ * `MCA_NY`); `f` may be null.
  */
 int32_t mca_model_step(const struct McaConfig *cfg,
                        const double *x,
@@ -290,7 +300,7 @@ int32_t mca_reference_new(const struct McaConfig *cfg,
                           struct McaReference **out);
 
 /**
- * The reference's samples: `*len` of them, `[long, lat]` each, at `*ts` s; the pointer lives
+ * The reference's samples: `*len` of them, `MCA_NY` values each, at `*ts` s; the pointer lives
  * as long as the reference.
  */
 const double *mca_reference_data(const struct McaReference *r, size_t *len, double *ts);

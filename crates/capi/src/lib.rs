@@ -21,7 +21,7 @@ use std::path::Path;
 use mca_config::Config;
 use mca_cueing::supervisor::Request;
 use mca_cueing::{Controller, ControllerSpec, SpecError, Stepped, SupervisedController};
-use mca_model::{Input, Output, PlatformModel, State, NU, NX};
+use mca_model::{Input, Output, PlatformModel, State, NU, NX, NY};
 use mca_scenarios::{Scenario, ScenarioParams};
 
 /// Success.
@@ -39,12 +39,17 @@ pub const MCA_ERR_CONTROLLER: i32 = 5;
 /// A panic inside the library (a bug): caught, reported, the object left as it was.
 pub const MCA_ERR_PANIC: i32 = 6;
 
-/// The number of states.
-pub const MCA_NX: usize = 12;
-/// The number of inputs.
-pub const MCA_NU: usize = 4;
+/// The number of states: all six degrees of freedom, the paper's four first (a 4-DoF
+/// configuration holds heave and yaw, states 12 to 17, at 0).
+pub const MCA_NX: usize = 18;
+/// The number of inputs (heave and yaw, inputs 4 and 5, are 0 in 4-DoF).
+pub const MCA_NU: usize = 6;
+/// The number of values of a reference sample and of the felt output:
+/// `[f_long, f_lat, f_vert - g, omega_yaw]` (m/s^2 and rad/s; a 4-DoF configuration reads
+/// only the first two).
+pub const MCA_NY: usize = 4;
 // the header's numbers are the model's
-const _: () = assert!(MCA_NX == NX && MCA_NU == NU);
+const _: () = assert!(MCA_NX == NX && MCA_NU == NU && MCA_NY == NY);
 
 /// A step's outcome, as `McaReport::status`: the controller's own command.
 pub const MCA_STATUS_OK: i32 = 0;
@@ -132,13 +137,13 @@ pub fn supervised(
 }
 
 /// One supervised step from state `x` with the `n` reference samples `sample(0..n)`
-/// (`[long, lat]`, m/s^2; `1 <= n <=` the window, fewer held at the last): an error where `n`
+/// ([`Output`]'s layout; `1 <= n <=` the window, fewer held at the last): an error where `n`
 /// is not in that range. Allocates nothing but the error's message.
 pub fn step_samples(
     sc: &mut SupervisedController<'_>,
     x: &State,
     n: usize,
-    sample: impl Fn(usize) -> [f64; 2],
+    sample: impl Fn(usize) -> Output,
 ) -> Result<Stepped, (i32, String)> {
     let len = sc.window_len();
     if n == 0 || n > len {
@@ -148,8 +153,7 @@ pub fn step_samples(
         ));
     }
     for (k, w) in sc.window_mut().iter_mut().take(n).enumerate() {
-        let [l, a] = sample(k);
-        *w = Output::new(l, a);
+        *w = sample(k);
     }
     // a host of the C or Python interface gives the reference it has: fresh on every step
     Ok(sc.step(x, n, true, Request::None))
@@ -157,7 +161,7 @@ pub fn step_samples(
 
 /// A scenario's reference samples (opaque).
 pub struct McaReference {
-    /// `[long, lat]` per sample, m/s^2.
+    /// `MCA_NY` values per sample.
     data: Vec<f64>,
     ts: f64,
 }
@@ -362,8 +366,9 @@ pub fn controller(
 }
 
 /// One supervised step: the measured state `x` (`MCA_NX` values, the layout of
-/// `docs/problem.md`), the reference from now on `reference` (`n` samples of `[long, lat]`,
-/// m/s^2, `1 <= n <= horizon + 1`; fewer than `horizon + 1` are held at the last), the
+/// `docs/problem.md`), the reference from now on `reference` (`n` samples of `MCA_NY` values,
+/// `[f_long, f_lat, f_vert - g, omega_yaw]` in m/s^2 and rad/s, `1 <= n <= horizon + 1`; fewer
+/// than `horizon + 1` are held at the last), the
 /// command sent into `u` (`MCA_NU` values), the report into `*report` (may be null). Allocates
 /// nothing; the command is always finite and inside the input bounds.
 #[no_mangle]
@@ -388,11 +393,13 @@ pub unsafe extern "C" fn mca_controller_step(
         let xs = State::from_column_slice(std::slice::from_raw_parts(x, NX));
         // read only the samples asked for, once n is known to fit the window
         let r = if n <= c.inner.window_len() {
-            std::slice::from_raw_parts(reference, 2 * n)
+            std::slice::from_raw_parts(reference, NY * n)
         } else {
             &[]
         };
-        let st = match step_samples(&mut c.inner, &xs, n, |k| [r[2 * k], r[2 * k + 1]]) {
+        let st = match step_samples(&mut c.inner, &xs, n, |k| {
+            Output::from_column_slice(&r[NY * k..NY * (k + 1)])
+        }) {
             Ok(st) => st,
             Err((code, msg)) => return fail(code, msg),
         };
@@ -434,8 +441,9 @@ pub unsafe extern "C" fn mca_controller_free(ctl: *mut McaController) {
 }
 
 /// The configuration's platform model one step on: `x_next = Ad x + Bd u` (the plant of a
-/// closed loop in the host program), and its specific force `f = y(x)` (`[long, lat]`), each
-/// array of its length (`MCA_NX`, `MCA_NU`, 2); `f` may be null.
+/// closed loop in the host program), and what the driver feels `f = y(x)`
+/// (`[f_long, f_lat, f_vert - g, omega_yaw]`), each array of its length (`MCA_NX`, `MCA_NU`,
+/// `MCA_NY`); `f` may be null.
 #[no_mangle]
 pub unsafe extern "C" fn mca_model_step(
     cfg: *const McaConfig,
@@ -456,7 +464,7 @@ pub unsafe extern "C" fn mca_model_step(
         let us = Input::from_column_slice(std::slice::from_raw_parts(u, NU));
         if !f.is_null() {
             let y = model.output(&xs);
-            std::slice::from_raw_parts_mut(f, 2).copy_from_slice(&[y[0], y[1]]);
+            std::slice::from_raw_parts_mut(f, NY).copy_from_slice(y.as_slice());
         }
         let next = model.step(&xs, &us);
         std::slice::from_raw_parts_mut(x_next, NX).copy_from_slice(next.as_slice());
@@ -489,7 +497,7 @@ pub unsafe extern "C" fn mca_reference_new(
             .and_then(|s| s.reference_for(&c.cfg.scenario()));
         match r {
             Ok(r) => {
-                let data = r.samples.iter().flat_map(|s| [s[0], s[1]]).collect();
+                let data = r.samples.iter().flat_map(|s| s.iter().copied()).collect();
                 *out = Box::into_raw(Box::new(McaReference { data, ts: r.ts }));
                 MCA_OK
             }
@@ -498,7 +506,7 @@ pub unsafe extern "C" fn mca_reference_new(
     })
 }
 
-/// The reference's samples: `*len` of them, `[long, lat]` each, at `*ts` s; the pointer lives
+/// The reference's samples: `*len` of them, `MCA_NY` values each, at `*ts` s; the pointer lives
 /// as long as the reference.
 #[no_mangle]
 pub unsafe extern "C" fn mca_reference_data(
@@ -509,7 +517,7 @@ pub unsafe extern "C" fn mca_reference_data(
     match r.as_ref() {
         Some(r) => {
             if let Some(l) = len.as_mut() {
-                *l = r.data.len() / 2;
+                *l = r.data.len() / NY;
             }
             if let Some(t) = ts.as_mut() {
                 *t = r.ts;

@@ -158,7 +158,7 @@ fn a_step_through_the_interface_is_the_runners_step() {
     let reference = mca_scenarios::Scenario::MultiEvent { duration_s: 3.0 }
         .reference_for(&cfg_rs.scenario())
         .unwrap();
-    let mut ctrl = mca_cueing::nmpc::NmpcController::new(
+    let mut ctrl = <mca_cueing::nmpc::NmpcController>::new(
         &cfg_rs.cueing(),
         mca_implicit::NmpcSettings::from_config(&cfg_rs.nmpc),
         mca_cueing::nmpc::WarmStart::Shift,

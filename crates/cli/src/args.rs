@@ -43,6 +43,9 @@ pub enum GridArg {
     Quick,
     /// A flying lap of Hockenheim (the paper's track test).
     Track,
+    /// Multi-event, bumps, a slalom and a double lane change (with `platform.dof = 6`, the
+    /// heave and yaw channels' test).
+    SixDof,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]

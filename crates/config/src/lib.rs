@@ -26,7 +26,7 @@
 //! let model = PlatformModel::new(&cfg.model());
 //! let mut x = State::zeros();
 //! for _ in 0..100 {
-//!     sc.window_mut()[0] = mca_model::Output::new(0.5, 0.0); // the reference now, m/s^2
+//!     sc.window_mut()[0] = mca_model::planar(0.5, 0.0); // the reference now, m/s^2
 //!     let step = sc.step(&x, 1, true, Request::None); // always inside the hard limits
 //!     x = model.step(&x, &step.u);
 //! }

@@ -16,7 +16,7 @@ pub const MAX_LOG_RING_BYTES: f64 = 256e6;
 
 /// The size of one record on that ring, bytes, as an upper bound (the network crate asserts at
 /// compile time that its record fits), so that the ring's size is checked with the file.
-pub const LOG_RECORD_BYTES: usize = 288;
+pub const LOG_RECORD_BYTES: usize = 416;
 
 /// The vehicle simulation's packet format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]

@@ -6,7 +6,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use mca_cueing::config::CueingConfig;
 use mca_cueing::supervisor::{Request, SafetyRule, Supervisor};
 use mca_cueing::washout::ClassicalWashout;
-use mca_model::{ix, Input, Output, State};
+use mca_model::{ix, Input, State};
 
 fn bench(c: &mut Criterion) {
     let cfg = CueingConfig::default();
@@ -48,7 +48,7 @@ fn bench(c: &mut Criterion) {
     let mut sup = Supervisor::new(&cfg, cfg.horizon()).unwrap();
     let mut w = ClassicalWashout::new(&cfg);
     let mut u = Input::zeros();
-    let r = [Output::new(0.5, 0.5)];
+    let r = [mca_model::planar(0.5, 0.5)];
     c.bench_function("supervised washout step", |b| {
         b.iter(|| sup.step(&mut w, &rest, &r, true, Request::None, &mut u))
     });

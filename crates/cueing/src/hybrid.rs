@@ -8,8 +8,8 @@
 //! supervisor's [`Rung::Table`] fallback where the parameter is inside the table.
 
 use crate::config::CueingConfig;
-use mca_implicit::NmpcSettings;
-use mca_model::{Constraints, Input, Output, State, NU};
+use mca_implicit::{AsAnySolver, NmpcSettings, NmpcSolver};
+use mca_model::{Constraints, Input, Output, State, NU4};
 use mca_table::{Lookup, Table};
 
 use crate::nmpc::{ControllerError, NmpcController, WarmStart};
@@ -22,8 +22,12 @@ const MAX_EXPLICIT_STEPS: usize = 16;
 
 /// The NMPC with the explicit table.
 #[derive(Clone, Debug)]
-pub struct HybridController {
-    nmpc: NmpcController,
+pub struct HybridController<
+    const NX: usize = { mca_model::NX4 },
+    const NU: usize = { mca_model::NU4 },
+    const NZ: usize = { mca_model::NX4 + mca_model::NU4 },
+> {
+    nmpc: NmpcController<NX, NU, NZ>,
     table: Table,
     /// Steps of `Ts` per explicit step `Ts_e`.
     hold_steps: usize,
@@ -35,7 +39,13 @@ pub struct HybridController {
     constraints: Constraints,
 }
 
-impl HybridController {
+/// The 6-DoF hybrid controller.
+pub type HybridController6 = HybridController<{ mca_model::NX }, { mca_model::NU }, 24>;
+
+impl<const NX: usize, const NU: usize, const NZ: usize> HybridController<NX, NU, NZ>
+where
+    NmpcSolver<NX, NU, NZ>: AsAnySolver,
+{
     /// The hybrid controller of a configuration with its table (any strategy; the `hybrid-*`
     /// ones read the table for their guess, every one uses it for its fallback).
     pub fn new(
@@ -45,7 +55,7 @@ impl HybridController {
         table: Table,
     ) -> Result<Self, ControllerError> {
         // only a converged solve's first input becomes the next `hold-first` guess
-        let nmpc = NmpcController::with_any_strategy(cfg, settings, strategy, true)?;
+        let nmpc = NmpcController::<NX, NU, NZ>::with_any_strategy(cfg, settings, strategy, true)?;
         Ok(Self {
             nmpc,
             hold_steps: (cfg.explicit.ts_s / cfg.model.platform.ts_s)
@@ -60,7 +70,7 @@ impl HybridController {
     }
 
     /// The NMPC inside.
-    pub fn nmpc(&self) -> &NmpcController {
+    pub fn nmpc(&self) -> &NmpcController<NX, NU, NZ> {
         &self.nmpc
     }
 
@@ -85,11 +95,11 @@ impl HybridController {
     /// The explicit law's input `k` of its horizon (the last one beyond it).
     pub fn explicit_input(&self, k: usize) -> Input {
         let mut u = Input::zeros();
-        let n = self.explicit_u.len() / NU;
+        let n = self.explicit_u.len() / NU4;
         if n > 0 {
             let k = k.min(n - 1);
-            for j in 0..NU {
-                u[j] = self.explicit_u[k * NU + j];
+            for j in 0..NU4 {
+                u[j] = self.explicit_u[k * NU4 + j];
             }
         }
         u
@@ -102,12 +112,12 @@ impl HybridController {
         &mut self,
         x: &State,
         r: &Output,
-        then: impl FnOnce(&mut NmpcController, Option<&dyn Fn(usize) -> Input>) -> T,
+        then: impl FnOnce(&mut NmpcController<NX, NU, NZ>, Option<&dyn Fn(usize) -> Input>) -> T,
     ) -> (bool, T) {
         let inside = self.locate(x, r);
         let strategy = self.nmpc.warm_start();
         if strategy.uses_table() && inside {
-            let ne = (self.explicit_u.len() / NU).clamp(1, MAX_EXPLICIT_STEPS);
+            let ne = (self.explicit_u.len() / NU4).clamp(1, MAX_EXPLICIT_STEPS);
             let mut inputs = [Input::zeros(); MAX_EXPLICIT_STEPS];
             for (k, v) in inputs.iter_mut().enumerate().take(ne) {
                 *v = self.explicit_input(k);
@@ -135,7 +145,10 @@ impl HybridController {
     }
 }
 
-impl Controller for HybridController {
+impl<const NX: usize, const NU: usize, const NZ: usize> Controller for HybridController<NX, NU, NZ>
+where
+    NmpcSolver<NX, NU, NZ>: AsAnySolver,
+{
     fn name(&self) -> &'static str {
         "hybrid"
     }
@@ -150,7 +163,7 @@ impl Controller for HybridController {
 
     fn step(&mut self, x: &State, reference: &[Output], u: &mut Input) -> StepReport {
         self.inside = false;
-        if !NmpcController::inputs_finite(x, reference) {
+        if !NmpcController::<NX, NU, NZ>::inputs_finite(x, reference) {
             // the NMPC refuses the step (its report says why); the table is not read
             return self.nmpc.step_from(x, reference, u, None);
         }
@@ -173,8 +186,8 @@ impl Controller for HybridController {
         }
     }
 
-    fn nmpc_solver_mut(&mut self) -> Option<&mut mca_implicit::NmpcSolver> {
-        Some(self.nmpc.solver_mut())
+    fn nmpc_solver_mut(&mut self) -> Option<mca_implicit::AnySolverMut<'_>> {
+        Some(self.nmpc.solver_mut().as_any_solver())
     }
 
     fn reset(&mut self) {

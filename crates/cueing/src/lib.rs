@@ -19,7 +19,7 @@
 //! use mca_model::{Input, Output, State};
 //! let mut c = ClassicalWashout::new(&CueingConfig::default());
 //! let mut u = Input::zeros();
-//! let report = c.step(&State::zeros(), &[Output::new(1.0, 0.0)], &mut u);
+//! let report = c.step(&State::zeros(), &[mca_model::planar(1.0, 0.0)], &mut u);
 //! assert_eq!(report.status, StepStatus::Ok);
 //! assert!(u[0] > 0.0 && u[0] <= 5.0);
 //! ```
@@ -157,7 +157,7 @@ pub trait Controller {
     /// The NMPC solver behind the controller, where it has one: how work off the real-time
     /// path reaches it (the check of its solutions against Clarabel, `mca compare --check`;
     /// the simulator's `solver-slow` fault, which sets its time budget to zero).
-    fn nmpc_solver_mut(&mut self) -> Option<&mut mca_implicit::NmpcSolver> {
+    fn nmpc_solver_mut(&mut self) -> Option<mca_implicit::AnySolverMut<'_>> {
         None
     }
 }
@@ -169,7 +169,7 @@ pub fn set_time_budget(
     controller: &mut dyn Controller,
     budget: Option<std::time::Duration>,
 ) -> Option<std::time::Duration> {
-    let solver = controller.nmpc_solver_mut()?;
+    let mut solver = controller.nmpc_solver_mut()?;
     let mut s = *solver.settings();
     let before = s.time_budget;
     s.time_budget = budget;

@@ -3,7 +3,8 @@
 
 use crate::config::CueingConfig;
 use mca_implicit::{
-    Guess, NmpcProblem, NmpcSettings, NmpcSolver, SetupError, SolveReport, SolveStatus,
+    AnySolverMut, AsAnySolver, Guess, NmpcProblem, NmpcSettings, NmpcSolver, SetupError,
+    SolveReport, SolveStatus,
 };
 use mca_model::{Constraints, Input, Output, State};
 
@@ -105,9 +106,16 @@ pub fn problem(cfg: &CueingConfig) -> Result<NmpcProblem, ControllerError> {
 /// supervisor ([`crate::supervisor`]) decides what is sent, asking [`Controller::fallback`] for
 /// the previous plan's input for this step (the last converged solution, `k` steps on). The
 /// command is always clamped into the input bounds.
+///
+/// Its dimensions are its solver's ([`NmpcSolver`]): the paper's 4-DoF by default,
+/// [`NmpcController6`] for all six degrees of freedom.
 #[derive(Clone, Debug)]
-pub struct NmpcController {
-    solver: NmpcSolver,
+pub struct NmpcController<
+    const NX: usize = { mca_model::NX4 },
+    const NU: usize = { mca_model::NU4 },
+    const NZ: usize = { mca_model::NX4 + mca_model::NU4 },
+> {
+    solver: NmpcSolver<NX, NU, NZ>,
     strategy: WarmStart,
     constraints: Constraints,
     has_previous: bool,
@@ -122,7 +130,13 @@ pub struct NmpcController {
     has_plan: bool,
 }
 
-impl NmpcController {
+/// The 6-DoF NMPC controller.
+pub type NmpcController6 = NmpcController<{ mca_model::NX }, { mca_model::NU }, 24>;
+
+impl<const NX: usize, const NU: usize, const NZ: usize> NmpcController<NX, NU, NZ>
+where
+    NmpcSolver<NX, NU, NZ>: AsAnySolver,
+{
     /// The controller of a configuration, with explicit settings and a strategy that needs no
     /// table (`cold`, `hold-first`, `shift`).
     pub fn new(
@@ -146,7 +160,7 @@ impl NmpcController {
         previous_needs_convergence: bool,
     ) -> Result<Self, ControllerError> {
         Ok(Self {
-            solver: NmpcSolver::new(problem(cfg)?, settings)?,
+            solver: NmpcSolver::<NX, NU, NZ>::new(problem(cfg)?, settings)?,
             strategy,
             constraints: Constraints::new(&cfg.model),
             has_previous: false,
@@ -165,12 +179,12 @@ impl NmpcController {
     }
 
     /// The solver (its solution, settings).
-    pub fn solver(&self) -> &NmpcSolver {
+    pub fn solver(&self) -> &NmpcSolver<NX, NU, NZ> {
         &self.solver
     }
 
     /// Mutable access to the solver (e.g. to change its settings).
-    pub fn solver_mut(&mut self) -> &mut NmpcSolver {
+    pub fn solver_mut(&mut self) -> &mut NmpcSolver<NX, NU, NZ> {
         &mut self.solver
     }
 
@@ -240,19 +254,21 @@ impl NmpcController {
         let converged = rep.status == SolveStatus::Converged;
         if usable {
             // the solution, or the best iterate of a solve cut short
-            *u = self.solver.inputs()[0];
+            *u = self.solver.input(0);
         } else {
             u.fill(0.0);
         }
         if converged || (usable && !self.previous_needs_convergence) {
-            self.previous_first = self.solver.inputs()[0];
+            self.previous_first = self.solver.input(0);
             self.has_previous = true;
         } else if !usable {
             // the next step starts afresh
             self.has_previous = false;
         }
         if converged {
-            self.plan.copy_from_slice(self.solver.inputs());
+            for (k, p) in self.plan.iter_mut().enumerate() {
+                *p = self.solver.input(k);
+            }
             self.plan_age = 0;
             self.has_plan = true;
         }
@@ -281,7 +297,10 @@ impl NmpcController {
     }
 }
 
-impl Controller for NmpcController {
+impl<const NX: usize, const NU: usize, const NZ: usize> Controller for NmpcController<NX, NU, NZ>
+where
+    NmpcSolver<NX, NU, NZ>: AsAnySolver,
+{
     fn name(&self) -> &'static str {
         "nmpc"
     }
@@ -309,8 +328,8 @@ impl Controller for NmpcController {
         true
     }
 
-    fn nmpc_solver_mut(&mut self) -> Option<&mut NmpcSolver> {
-        Some(&mut self.solver)
+    fn nmpc_solver_mut(&mut self) -> Option<AnySolverMut<'_>> {
+        Some(self.solver.as_any_solver())
     }
 
     fn reset(&mut self) {

@@ -7,10 +7,11 @@ use mca_implicit::{Mode, NmpcConfig, NmpcSettings, QpSolverKind};
 use mca_table::Table;
 
 use crate::config::CueingConfig;
-use crate::hybrid::HybridController;
-use crate::nmpc::{ControllerError, NmpcController, WarmStart};
+use crate::hybrid::{HybridController, HybridController6};
+use crate::nmpc::{ControllerError, NmpcController, NmpcController6, WarmStart};
 use crate::washout::ClassicalWashout;
 use crate::Controller;
+use mca_model::Dof;
 
 /// The kinds of controller.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -170,20 +171,23 @@ impl ControllerSpec {
                 if self.strategy.uses_table() {
                     return Err(SpecError::NeedsTable(self.strategy));
                 }
-                Box::new(NmpcController::new(
-                    cueing,
-                    self.settings(nmpc)?,
-                    self.strategy,
-                )?)
+                let settings = self.settings(nmpc)?;
+                match cueing.model.dof() {
+                    Dof::Four => Box::new(<NmpcController>::new(cueing, settings, self.strategy)?),
+                    Dof::Six => Box::new(NmpcController6::new(cueing, settings, self.strategy)?),
+                }
             }
             ControllerKind::Hybrid => {
                 let table = table.ok_or(SpecError::NoTable)?;
-                Box::new(HybridController::new(
-                    cueing,
-                    self.settings(nmpc)?,
-                    self.strategy,
-                    table,
-                )?)
+                let (settings, strategy) = (self.settings(nmpc)?, self.strategy);
+                match cueing.model.dof() {
+                    Dof::Four => {
+                        Box::new(<HybridController>::new(cueing, settings, strategy, table)?)
+                    }
+                    Dof::Six => {
+                        Box::new(HybridController6::new(cueing, settings, strategy, table)?)
+                    }
+                }
             }
         })
     }

@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 use std::io::Write;
 
-use mca_model::{Input, Output, State, INPUT_NAMES, INPUT_UNITS, NU, NX, STATE_NAMES, STATE_UNITS};
+use mca_model::{Dof, Input, Output, State, INPUT_NAMES, INPUT_UNITS, STATE_NAMES, STATE_UNITS};
 
 use crate::supervisor::{Rung, SupervisorState};
 use crate::StepReport;
@@ -12,56 +12,83 @@ use crate::StepReport;
 /// A column: its name, unit and meaning.
 pub type Column = (&'static str, &'static str, &'static str);
 
-/// The columns of a supervised step, in order: `t,f_ref_long,f_ref_lat,f_long,f_lat`, the 12
-/// states, the 4 inputs, `iterations,qp_iterations,solve_us,status,fallback,supervisor`.
-pub fn step_columns() -> Vec<Column> {
-    let mut c = vec![
-        ("t", "s", "time of the step's start"),
-        (
-            "f_ref_long",
-            "m/s^2",
-            "reference specific force, longitudinal, as given (before the input guard)",
-        ),
-        (
-            "f_ref_lat",
-            "m/s^2",
-            "reference specific force, lateral, as given (before the input guard)",
-        ),
-        (
-            "f_long",
-            "m/s^2",
-            "achieved specific force y(x), longitudinal",
-        ),
-        ("f_lat", "m/s^2", "achieved specific force y(x), lateral"),
-    ];
-    for (n, u) in STATE_NAMES.iter().zip(STATE_UNITS) {
+/// The columns of a supervised step, in order: `t`, the references, the outputs, the states,
+/// the inputs, `iterations,qp_iterations,solve_us,status,fallback,supervisor`. In 4-DoF the
+/// references and outputs are `f_ref_long,f_ref_lat,f_long,f_lat` with the 12 states and 4
+/// inputs of the paper; in 6-DoF `f_ref_vert,yaw_rate_ref` follow the references,
+/// `f_vert,yaw_rate` the outputs, and all 18 states and 6 inputs are written.
+pub fn step_columns(dof: Dof) -> Vec<Column> {
+    let mut c = vec![("t", "s", "time of the step's start")];
+    c.extend(&REFERENCE_COLUMNS[..dof.ny()]);
+    c.extend(&OUTPUT_COLUMNS[..dof.ny()]);
+    for (n, u) in STATE_NAMES.iter().zip(STATE_UNITS).take(dof.nx()) {
         c.push((n, u, "state at the step's start"));
     }
-    for (n, u) in INPUT_NAMES.iter().zip(INPUT_UNITS) {
+    for (n, u) in INPUT_NAMES.iter().zip(INPUT_UNITS).take(dof.nu()) {
         c.push((n, u, "command sent in the step"));
     }
-    c.extend([
-        (
-            "iterations",
-            "-",
-            "SQP iterations of the step (empty where none)",
-        ),
-        (
-            "qp_iterations",
-            "-",
-            "QP iterations of the step (empty where none)",
-        ),
-        ("solve_us", "us", "wall-clock time of the supervised step"),
-        ("status", "-", "the controller's status"),
-        (
-            "fallback",
-            "-",
-            "the rung of the supervisor's chain that was sent (primary: the controller's own)",
-        ),
-        ("supervisor", "-", "the supervisor's state"),
-    ]);
+    c.extend(STATUS_COLUMNS);
     c
 }
+
+const REFERENCE_COLUMNS: [Column; 4] = [
+    (
+        "f_ref_long",
+        "m/s^2",
+        "reference specific force, longitudinal, as given (before the input guard)",
+    ),
+    (
+        "f_ref_lat",
+        "m/s^2",
+        "reference specific force, lateral, as given (before the input guard)",
+    ),
+    (
+        "f_ref_vert",
+        "m/s^2",
+        "reference specific force, vertical, minus g, as given (before the input guard)",
+    ),
+    (
+        "yaw_rate_ref",
+        "rad/s",
+        "reference yaw rate, as given (before the input guard)",
+    ),
+];
+
+const OUTPUT_COLUMNS: [Column; 4] = [
+    (
+        "f_long",
+        "m/s^2",
+        "achieved specific force y(x), longitudinal",
+    ),
+    ("f_lat", "m/s^2", "achieved specific force y(x), lateral"),
+    (
+        "f_vert",
+        "m/s^2",
+        "achieved specific force y(x), vertical, minus g",
+    ),
+    ("yaw_rate", "rad/s", "achieved yaw rate y(x)"),
+];
+
+const STATUS_COLUMNS: [Column; 6] = [
+    (
+        "iterations",
+        "-",
+        "SQP iterations of the step (empty where none)",
+    ),
+    (
+        "qp_iterations",
+        "-",
+        "QP iterations of the step (empty where none)",
+    ),
+    ("solve_us", "us", "wall-clock time of the supervised step"),
+    ("status", "-", "the controller's status"),
+    (
+        "fallback",
+        "-",
+        "the rung of the supervisor's chain that was sent (primary: the controller's own)",
+    ),
+    ("supervisor", "-", "the supervisor's state"),
+];
 
 /// One supervised step, as a trace row records it.
 #[derive(Clone, Copy, Debug)]
@@ -91,19 +118,21 @@ pub struct StepFields<'a> {
 pub struct TraceWriter<W: Write> {
     out: csv::Writer<W>,
     field: String,
+    dof: Dof,
 }
 
 impl<W: Write> TraceWriter<W> {
-    /// A trace into `w` whose header is [`step_columns`] then `extra`.
-    pub fn new(w: W, extra: &[Column]) -> csv::Result<Self> {
+    /// A trace into `w` whose header is [`step_columns`] of `dof` then `extra`.
+    pub fn new(w: W, dof: Dof, extra: &[Column]) -> csv::Result<Self> {
         let mut out = csv::Writer::from_writer(w);
-        for (n, _, _) in step_columns().iter().chain(extra) {
+        for (n, _, _) in step_columns(dof).iter().chain(extra) {
             out.write_field(n)?;
         }
         out.write_record(None::<&[u8]>)?;
         Ok(Self {
             out,
             field: String::new(),
+            dof,
         })
     }
 
@@ -132,13 +161,17 @@ impl<W: Write> TraceWriter<W> {
         self.put(|b| {
             let _ = write!(b, "{t:.4}");
         })?;
-        for v in [s.f_ref[0], s.f_ref[1], s.f[0], s.f[1]] {
-            self.number(v)?;
+        let ny = self.dof.ny();
+        for i in 0..ny {
+            self.number(s.f_ref[i])?;
         }
-        for i in 0..NX {
+        for i in 0..ny {
+            self.number(s.f[i])?;
+        }
+        for i in 0..self.dof.nx() {
             self.number(s.x[i])?;
         }
-        for i in 0..NU {
+        for i in 0..self.dof.nu() {
             self.number(s.u[i])?;
         }
         for v in [s.report.iterations, s.report.qp_iterations] {

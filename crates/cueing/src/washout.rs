@@ -144,6 +144,10 @@ impl Controller for ClassicalWashout {
             self.hp[k].advance(r[k]);
             self.lp[k].advance(r[k]);
         }
+        // the classical baseline cues the paper's four degrees of freedom: heave and yaw stay
+        // at neutral in 6-DoF too (docs/problem.md section 7)
+        u[mca_model::iu::VERT_TRAN] = 0.0;
+        u[mca_model::iu::YAW_ROT] = 0.0;
         let clamped = self.constraints.clamp_input(u);
         StepReport::simple(StepStatus::Ok, clamped)
     }
@@ -213,8 +217,8 @@ mod tests {
     fn non_finite_reference_keeps_a_bounded_command() {
         let cfg = CueingConfig::default();
         let mut c = ClassicalWashout::new(&cfg);
-        let mut u = Input::new(9.0, 0.0, 0.0, 0.0);
-        let rep = c.step(&State::zeros(), &[Output::new(f64::NAN, 0.0)], &mut u);
+        let mut u = mca_model::planar_input(9.0, 0.0, 0.0, 0.0);
+        let rep = c.step(&State::zeros(), &[mca_model::planar(f64::NAN, 0.0)], &mut u);
         assert_eq!(rep.status, StepStatus::NonFinite);
         assert!(rep.clamped);
         assert_eq!(u[0], 5.0);

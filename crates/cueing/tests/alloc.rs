@@ -108,7 +108,7 @@ fn control_steps_allocate_nothing() {
                     qp_solver,
                     ..NmpcSettings::from_config(&cfg.nmpc)
                 };
-                let mut c = NmpcController::new(&cfg, settings, strategy).unwrap();
+                let mut c = <NmpcController>::new(&cfg, settings, strategy).unwrap();
                 let n = allocations_per_run(&mut c, 60);
                 assert_eq!(n, 0, "{qp_solver:?} {mode:?} {strategy:?}: {n} allocations");
             }
@@ -134,7 +134,7 @@ fn hybrid_steps_and_table_lookups_allocate_nothing() {
                 qp_solver,
                 ..NmpcSettings::from_config(&cfg.nmpc)
             };
-            let mut c = HybridController::new(&cfg, settings, strategy, table.clone()).unwrap();
+            let mut c = <HybridController>::new(&cfg, settings, strategy, table.clone()).unwrap();
             let n = allocations_per_run(&mut c, 60);
             assert_eq!(n, 0, "hybrid {qp_solver:?} {strategy:?}: {n} allocations");
         }
@@ -167,7 +167,7 @@ fn supervised_steps_allocate_nothing() {
     let reference = multi_event(&cfg);
     let settings = NmpcSettings::from_config(&cfg.nmpc);
     let mut controllers: Vec<Box<dyn Controller>> = vec![
-        Box::new(NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap()),
+        Box::new(<NmpcController>::new(&cfg, settings, WarmStart::Shift).unwrap()),
         Box::new(ClassicalWashout::new(&cfg)),
     ];
     for c in &mut controllers {
@@ -184,7 +184,7 @@ fn supervised_steps_allocate_nothing() {
             let j = k + 90;
             window.copy_from_slice(&reference.samples[j..j + 51]);
             if k % 37 == 5 {
-                window[0] = mca_model::Output::new(f64::NAN, 1e30);
+                window[0] = mca_model::planar(f64::NAN, 1e30);
             }
             if k == 120 {
                 saved = mca_cueing::set_time_budget(c.as_mut(), Some(Duration::ZERO));

@@ -84,7 +84,7 @@ impl Run {
 
 fn sine(k: usize) -> Output {
     let t = k as f64 * 0.01;
-    Output::new(0.8 * (0.5 * t).sin(), 0.6 * (0.3 * t).sin())
+    mca_model::planar(0.8 * (0.5 * t).sin(), 0.6 * (0.3 * t).sin())
 }
 
 /// Fresh on each step with probability `1 - loss`.
@@ -184,7 +184,7 @@ fn a_jump_across_the_drop_out_does_not_resume() {
     assert_eq!(run.sup.state(), S::WashingOut);
     // the reference comes back 3 m/s^2 away: no resume, the washout goes on to rest
     for _ in 0..4000 {
-        run.step(Output::new(3.0, 0.0), true);
+        run.step(mca_model::planar(3.0, 0.0), true);
     }
     assert_eq!(run.count(Cause::Resumed), 0, "{:?}", run.events);
     assert!(

@@ -12,7 +12,7 @@ use mca_cueing::{Controller, StepStatus};
 use mca_explicit::{build, LinearMpc, Table};
 use mca_implicit::QpSolverKind;
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{ix, Constraints, Input, Output, PlatformModel, State};
+use mca_model::{ix, Constraints, Input, PlatformModel, State};
 use mca_scenarios::Scenario;
 
 fn table() -> Table {
@@ -40,7 +40,7 @@ fn hybrid_with(mode: Mode, strategy: WarmStart, qp: QpSolverKind) -> HybridContr
         qp_solver: qp,
         ..NmpcSettings::from_config(&cfg.nmpc)
     };
-    HybridController::new(&cfg, settings, strategy, table()).unwrap()
+    <HybridController>::new(&cfg, settings, strategy, table()).unwrap()
 }
 
 fn moving_state() -> State {
@@ -50,13 +50,22 @@ fn moving_state() -> State {
     x
 }
 
+/// The solver's plan as platform commands.
+fn plan(c: &HybridController) -> Vec<Input> {
+    let s = c.nmpc().solver();
+    (0..s.inputs().len()).map(|k| s.input(k)).collect()
+}
+
 fn assert_rollout(c: &HybridController, x0: &State) {
     let model = PlatformModel::new(&CueingConfig::default().model);
-    let (xs, us) = (c.nmpc().solver().states(), c.nmpc().solver().inputs());
-    assert_eq!(xs[0], *x0);
-    for k in 0..us.len() {
-        let next = model.step(&xs[k], &us[k]);
-        assert!((next - xs[k + 1]).amax() <= 1e-12, "rollout breaks at {k}");
+    let s = c.nmpc().solver();
+    assert_eq!(s.state(0), *x0);
+    for k in 0..s.inputs().len() {
+        let next = model.step(&s.state(k), &s.input(k));
+        assert!(
+            (next - s.state(k + 1)).amax() <= 1e-12,
+            "rollout breaks at {k}"
+        );
     }
 }
 
@@ -64,13 +73,13 @@ fn assert_rollout(c: &HybridController, x0: &State) {
 fn hybrid_all_holds_each_explicit_input_for_25_steps() {
     let mut c = hybrid(Mode::Rti, WarmStart::HybridAll);
     let x = moving_state();
-    assert!(c.guess_for(&x, &Output::new(0.8, -0.4)));
+    assert!(c.guess_for(&x, &mca_model::planar(0.8, -0.4)));
     let (e0, e1) = (c.explicit_input(0), c.explicit_input(1));
     assert!(
         (e0 - e1).amax() > 1e-6,
         "the two explicit inputs differ here"
     );
-    let u = c.nmpc().solver().inputs();
+    let u = plan(&c);
     for (k, uk) in u.iter().enumerate() {
         let want = if k < 25 { e0 } else { e1 };
         assert_eq!(*uk, want, "step {k}");
@@ -82,31 +91,26 @@ fn hybrid_all_holds_each_explicit_input_for_25_steps() {
 fn hybrid_first_holds_the_first_explicit_input() {
     let mut c = hybrid(Mode::Rti, WarmStart::HybridFirst);
     let x = moving_state();
-    assert!(c.guess_for(&x, &Output::new(0.8, -0.4)));
+    assert!(c.guess_for(&x, &mca_model::planar(0.8, -0.4)));
     let e0 = c.explicit_input(0);
-    assert!(c.nmpc().solver().inputs().iter().all(|u| *u == e0));
+    assert!(plan(&c).iter().all(|u| *u == e0));
     assert_rollout(&c, &x);
 }
 
 #[test]
 fn cold_and_hold_first_guesses() {
     let x = moving_state();
-    let r = [Output::new(0.8, -0.4)];
+    let r = [mca_model::planar(0.8, -0.4)];
     let mut c = hybrid(Mode::Rti, WarmStart::Cold);
     c.guess_for(&x, &r[0]);
-    assert!(c
-        .nmpc()
-        .solver()
-        .inputs()
-        .iter()
-        .all(|u| *u == Input::zeros()));
+    assert!(plan(&c).iter().all(|u| *u == Input::zeros()));
     assert_rollout(&c, &x);
     let mut c = hybrid(Mode::Rti, WarmStart::HoldFirst);
     let mut u = Input::zeros();
     c.step(&x, &r, &mut u);
-    let first = c.nmpc().solver().inputs()[0];
+    let first = c.nmpc().solver().input(0);
     c.guess_for(&x, &r[0]);
-    assert!(c.nmpc().solver().inputs().iter().all(|v| *v == first));
+    assert!(plan(&c).iter().all(|v| *v == first));
     assert_rollout(&c, &x);
 }
 
@@ -115,12 +119,12 @@ fn shift_repeats_the_last_stage() {
     let mut c = hybrid(Mode::Rti, WarmStart::Shift);
     let x = moving_state();
     let mut u = Input::zeros();
-    c.step(&x, &[Output::new(0.8, -0.4)], &mut u);
+    c.step(&x, &[mca_model::planar(0.8, -0.4)], &mut u);
     let (xs, us) = (
         c.nmpc().solver().states().to_vec(),
         c.nmpc().solver().inputs().to_vec(),
     );
-    c.guess_for(&x, &Output::new(0.8, -0.4));
+    c.guess_for(&x, &mca_model::planar(0.8, -0.4));
     let (xs2, us2) = (c.nmpc().solver().states(), c.nmpc().solver().inputs());
     let n = us.len();
     for k in 0..n - 1 {
@@ -196,8 +200,8 @@ fn bounded(u: &Input) -> bool {
 #[test]
 fn nan_reference_keeps_a_bounded_command() {
     let mut c = hybrid(Mode::Rti, WarmStart::HybridAll);
-    let mut u = Input::new(7.0, 0.0, 0.0, 0.0);
-    let rep = c.step(&State::zeros(), &[Output::new(f64::NAN, 0.0)], &mut u);
+    let mut u = mca_model::planar_input(7.0, 0.0, 0.0, 0.0);
+    let rep = c.step(&State::zeros(), &[mca_model::planar(f64::NAN, 0.0)], &mut u);
     assert_eq!(rep.status, StepStatus::NonFinite);
     assert!(bounded(&u));
 }
@@ -209,12 +213,12 @@ fn state_outside_the_table_is_a_counted_miss() {
     x[ix::V_LONG] = 7.0; // fast, near the displacement bound: no explicit solution
     x[ix::S_LONG] = 0.3;
     let mut u = Input::zeros();
-    let rep = c.step(&x, &[Output::new(0.5, 0.5)], &mut u);
+    let rep = c.step(&x, &[mca_model::planar(0.5, 0.5)], &mut u);
     assert!(rep.explicit_miss);
     // the solver's own input (before the controller's clamp) keeps the bounds
-    assert!(bounded(&c.nmpc().solver().inputs()[0]));
+    assert!(bounded(&c.nmpc().solver().input(0)));
     // and inside, no miss
-    let rep = c.step(&State::zeros(), &[Output::new(0.5, 0.5)], &mut u);
+    let rep = c.step(&State::zeros(), &[mca_model::planar(0.5, 0.5)], &mut u);
     assert!(!rep.explicit_miss);
 }
 
@@ -226,13 +230,13 @@ fn iteration_cap_of_one_gives_the_best_iterate_and_the_table_as_fallback() {
         max_iterations: 1,
         ..NmpcSettings::from_config(&cfg.nmpc)
     };
-    let mut c = HybridController::new(&cfg, settings, WarmStart::Cold, table()).unwrap();
+    let mut c = <HybridController>::new(&cfg, settings, WarmStart::Cold, table()).unwrap();
     let x = moving_state();
     let mut u = Input::zeros();
-    let rep = c.step(&x, &[Output::new(1.5, -1.5)], &mut u);
+    let rep = c.step(&x, &[mca_model::planar(1.5, -1.5)], &mut u);
     assert_eq!(rep.status, StepStatus::MaxIterations);
     // the command is the best iterate's first input
-    let mut best = c.nmpc().solver().inputs()[0];
+    let mut best = c.nmpc().solver().input(0);
     Constraints::new(&cfg.model).clamp_input(&mut best);
     assert_eq!(u, best);
     assert!(bounded(&u));
@@ -256,10 +260,10 @@ fn zero_deadline_commands_a_bounded_fallback() {
         ..NmpcSettings::from_config(&cfg.nmpc)
     };
     for strategy in [WarmStart::HybridAll, WarmStart::Shift] {
-        let mut c = HybridController::new(&cfg, settings, strategy, table()).unwrap();
+        let mut c = <HybridController>::new(&cfg, settings, strategy, table()).unwrap();
         let mut u = Input::zeros();
         for _ in 0..3 {
-            let rep = c.step(&moving_state(), &[Output::new(1.0, 1.0)], &mut u);
+            let rep = c.step(&moving_state(), &[mca_model::planar(1.0, 1.0)], &mut u);
             assert_eq!(rep.status, StepStatus::Deadline);
             assert!(bounded(&u));
         }

@@ -5,7 +5,7 @@ use mca_cueing::config::CueingConfig;
 use mca_cueing::nmpc::{NmpcController, WarmStart};
 use mca_cueing::{Controller, StepStatus};
 use mca_implicit::{Mode, NmpcSettings};
-use mca_model::{ix, Constraints, Input, Output, PlatformModel, State, StateConstraint};
+use mca_model::{ix, Constraints, Input, PlatformModel, State, StateConstraint};
 use mca_scenarios::Scenario;
 
 fn controller(mode: Mode, strategy: WarmStart) -> NmpcController {
@@ -14,7 +14,7 @@ fn controller(mode: Mode, strategy: WarmStart) -> NmpcController {
         mode,
         ..NmpcSettings::from_config(&cfg.nmpc)
     };
-    NmpcController::new(&cfg, settings, strategy).unwrap()
+    <NmpcController>::new(&cfg, settings, strategy).unwrap()
 }
 
 /// The most the solver's final clamp may move an input onto its box, m/s^2 or rad/s^2: the QP
@@ -122,7 +122,7 @@ fn platform_outside_the_workspace_is_brought_back() {
         x[ix::V_LONG] = 0.4;
         x[ix::OMEGA_LAT] = 0.08;
         let mut u = Input::zeros();
-        let r = [Output::new(0.0, 0.0)];
+        let r = [mca_model::planar(0.0, 0.0)];
         let mut last_violation = f64::INFINITY;
         for k in 0..500 {
             let rep = c.step(&x, &r, &mut u);
@@ -163,7 +163,7 @@ fn qps_past_the_active_set_cap_are_solved_within_the_limits() {
             ..NmpcSettings::from_config(&cfg.nmpc)
         };
         settings.active.max_iterations = 3;
-        let mut c = NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap();
+        let mut c = <NmpcController>::new(&cfg, settings, WarmStart::Shift).unwrap();
         let (du, dx, worst) = run(&mut c, &Scenario::MultiEvent { duration_s: 10.0 });
         assert!(
             c.solver().qp_fallbacks() > 100,

@@ -83,14 +83,21 @@ fn moving() -> State {
 
 /// A command that throws the platform out: full surge acceleration.
 fn runaway() -> Input {
-    Input::new(5.0, 0.0, 0.0, 0.0)
+    mca_model::planar_input(5.0, 0.0, 0.0, 0.0)
 }
 
 fn one_step(c: &mut dyn Controller, x: &State) -> (Input, Rung, bool) {
     let cfg = cfg();
     let mut sup = Supervisor::new(&cfg, 50).unwrap();
     let mut u = Input::zeros();
-    let (_, r) = sup.step(c, x, &[Output::new(1.0, 1.0)], true, Request::None, &mut u);
+    let (_, r) = sup.step(
+        c,
+        x,
+        &[mca_model::planar(1.0, 1.0)],
+        true,
+        Request::None,
+        &mut u,
+    );
     assert_safe(&cfg, x, &u);
     (u, r.rung, r.admissible)
 }
@@ -98,7 +105,7 @@ fn one_step(c: &mut dyn Controller, x: &State) -> (Input, Rung, bool) {
 #[test]
 fn each_rung_of_the_chain() {
     let x = moving();
-    let small = Input::new(-0.1, 0.0, 0.0, 0.0);
+    let small = mca_model::planar_input(-0.1, 0.0, 0.0, 0.0);
     let cases = [
         // (status, command, table, plan) -> rung
         (StepStatus::Converged, small, None, None, Rung::Primary),
@@ -173,7 +180,7 @@ fn each_rung_of_the_chain() {
 fn a_non_finite_command_is_never_sent() {
     let mut c = Scripted::new(
         StepStatus::Converged,
-        Input::new(f64::NAN, 0.0, f64::INFINITY, 0.0),
+        mca_model::planar_input(f64::NAN, 0.0, f64::INFINITY, 0.0),
     );
     let (_, rung, _) = one_step(&mut c, &moving());
     assert_eq!(rung, Rung::Brake);
@@ -185,7 +192,10 @@ fn the_held_runaway_command_is_refused_every_step() {
     // platform stays inside its limits for 20 s
     let cfg = cfg();
     let model = PlatformModel::new(&cfg.model);
-    let mut c = Scripted::new(StepStatus::Converged, Input::new(2.0, 0.3, -2.0, -0.3));
+    let mut c = Scripted::new(
+        StepStatus::Converged,
+        mca_model::planar_input(2.0, 0.3, -2.0, -0.3),
+    );
     let mut sup = Supervisor::new(&cfg, 50).unwrap();
     let mut x = State::zeros();
     let mut u = Input::zeros();
@@ -194,7 +204,7 @@ fn the_held_runaway_command_is_refused_every_step() {
         let (_, r) = sup.step(
             &mut c,
             &x,
-            &[Output::new(1.0, 1.0)],
+            &[mca_model::planar(1.0, 1.0)],
             true,
             Request::None,
             &mut u,
@@ -298,7 +308,7 @@ fn every_transition() {
     let mut sup = Supervisor::new(&cfg, 50).unwrap();
     let mut w = ClassicalWashout::new(&cfg);
     let mut x = State::zeros();
-    let r = Output::new(0.5, -0.5);
+    let r = mca_model::planar(0.5, -0.5);
     // idle -> engaging at once, engaging -> engaged after the 1 s ramp
     let e = run(&mut sup, &mut w, &mut x, 150, |_| (r, true, Request::None));
     assert_eq!(
@@ -368,7 +378,7 @@ fn every_transition() {
         .iter()
         .any(|e| e.1 == S::Parked && e.2 == S::Engaging && e.3 == Cause::Reengage));
     // invalid input for longer than 0.1 s -> washing-out
-    let nan = Output::new(f64::NAN, 0.0);
+    let nan = mca_model::planar(f64::NAN, 0.0);
     let e = run(&mut sup, &mut w, &mut x, 30, |_| (nan, true, Request::None));
     assert_eq!(e.last().unwrap().3, Cause::InvalidInput);
     // too many fallbacks -> washing-out
@@ -413,7 +423,7 @@ fn engaging_resets_the_controller_and_ramps_the_reference() {
     sup.step(
         &mut c,
         &State::zeros(),
-        &[Output::new(1.0, 1.0)],
+        &[mca_model::planar(1.0, 1.0)],
         true,
         Request::None,
         &mut u,
@@ -426,18 +436,18 @@ fn engaging_resets_the_controller_and_ramps_the_reference() {
 fn guard_replaces_clips_and_limits() {
     let cfg = cfg();
     let mut g = InputGuard::new(&cfg.guard, 0.01);
-    let (v, f) = g.filter(&Output::new(1.0, -1.0));
-    assert_eq!(v, Output::new(1.0, -1.0));
+    let (v, f) = g.filter(&mca_model::planar(1.0, -1.0));
+    assert_eq!(v, mca_model::planar(1.0, -1.0));
     assert_eq!(f, Default::default());
     // a NaN: held for 50 ms, then decays to zero (time constant 0.2 s)
     for _ in 0..5 {
-        let (v, f) = g.filter(&Output::new(f64::NAN, 0.0));
+        let (v, f) = g.filter(&mca_model::planar(f64::NAN, 0.0));
         assert!(f.replaced);
-        assert_eq!(v, Output::new(1.0, -1.0));
+        assert_eq!(v, mca_model::planar(1.0, -1.0));
     }
     let mut last = 1.0;
     for _ in 0..200 {
-        let (v, _) = g.filter(&Output::new(f64::NAN, f64::NAN));
+        let (v, _) = g.filter(&mca_model::planar(f64::NAN, f64::NAN));
         assert!(v[0] < last && v[0] > 0.0);
         last = v[0];
     }
@@ -445,26 +455,26 @@ fn guard_replaces_clips_and_limits() {
     // a spike: clipped to 2 g and its jump limited to 500 m/s^3 (5 m/s^2 a step)
     let mut g = InputGuard::new(&cfg.guard, 0.01);
     g.filter(&Output::zeros());
-    let (v, f) = g.filter(&Output::new(1e30, -1e30));
+    let (v, f) = g.filter(&mca_model::planar(1e30, -1e30));
     assert!(f.clipped && f.rate_limited);
-    assert_eq!(v, Output::new(5.0, -5.0));
-    let (v, _) = g.filter(&Output::new(1e30, -1e30));
-    assert_eq!(v, Output::new(10.0, -10.0));
+    assert_eq!(v, mca_model::planar(5.0, -5.0));
+    let (v, _) = g.filter(&mca_model::planar(1e30, -1e30));
+    assert_eq!(v, mca_model::planar(10.0, -10.0));
     for _ in 0..5 {
-        g.filter(&Output::new(1e30, -1e30));
+        g.filter(&mca_model::planar(1e30, -1e30));
     }
-    let (v, _) = g.filter(&Output::new(1e30, -1e30));
+    let (v, _) = g.filter(&mca_model::planar(1e30, -1e30));
     assert!((v[0] - 19.62).abs() < 1e-12);
     // the paper's steps (2 m/s^2 in one step) pass untouched
     let mut g = InputGuard::new(&cfg.guard, 0.01);
     g.filter(&Output::zeros());
-    let (v, f) = g.filter(&Output::new(2.0, 2.0));
-    assert_eq!((v, f), (Output::new(2.0, 2.0), Default::default()));
+    let (v, f) = g.filter(&mca_model::planar(2.0, 2.0));
+    assert_eq!((v, f), (mca_model::planar(2.0, 2.0), Default::default()));
     // the optional low-pass: a first-order filter
     let mut c2 = cfg.clone();
     c2.guard.lowpass_hz = 1.0;
     let mut g = InputGuard::new(&c2.guard, 0.01);
-    let (v, _) = g.filter(&Output::new(1.0, 1.0));
+    let (v, _) = g.filter(&mca_model::planar(1.0, 1.0));
     let k = 1.0 - (-2.0 * std::f64::consts::PI * 0.01f64).exp();
     assert!((v[0] - k).abs() < 1e-12);
 }
@@ -475,7 +485,7 @@ fn nmpc(cfg: &CueingConfig, mode: Mode, budget: Option<Duration>) -> NmpcControl
         time_budget: budget,
         ..NmpcSettings::from_config(&cfg.nmpc)
     };
-    NmpcController::new(cfg, settings, WarmStart::Shift).unwrap()
+    <NmpcController>::new(cfg, settings, WarmStart::Shift).unwrap()
 }
 
 /// The first case, made deterministic: a zero time budget (every solve ends `deadline`

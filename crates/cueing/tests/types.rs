@@ -59,9 +59,9 @@ fn settings_updated_equal_settings_built_fresh() {
         soft_l1: base.soft_l1 * 2.0,
         ..base
     };
-    let mut changed = NmpcController::new(&cfg, a, WarmStart::Shift).unwrap();
+    let mut changed = <NmpcController>::new(&cfg, a, WarmStart::Shift).unwrap();
     changed.solver_mut().set_settings(b).unwrap();
-    let mut fresh = NmpcController::new(&cfg, b, WarmStart::Shift).unwrap();
+    let mut fresh = <NmpcController>::new(&cfg, b, WarmStart::Shift).unwrap();
     let (x, y) = (commands(&mut changed, 300), commands(&mut fresh, 300));
     for (k, (p, q)) in x.iter().zip(&y).enumerate() {
         assert_eq!(p, q, "step {k}");
@@ -79,7 +79,7 @@ fn the_preview_reference_reads_the_window_and_holds_its_last_sample() {
         let mut cfg = CueingConfig::default();
         cfg.nmpc.reference = mode;
         let settings = NmpcSettings::from_config(&cfg.nmpc);
-        let mut c = NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap();
+        let mut c = <NmpcController>::new(&cfg, settings, WarmStart::Shift).unwrap();
         let mut u = Input::zeros();
         // a state away from rest, so that no input sits on its bound
         let mut x = State::zeros();
@@ -88,11 +88,11 @@ fn the_preview_reference_reads_the_window_and_holds_its_last_sample() {
         u
     };
     let cfg = CueingConfig::default();
-    let r = Output::new(0.3, -0.2);
+    let r = mca_model::planar(0.3, -0.2);
     let held = vec![r; cfg.horizon() + 1];
     let mut changing = held.clone();
     for (k, s) in changing.iter_mut().enumerate().skip(5) {
-        *s = Output::new(-0.3 + 0.01 * k as f64, 0.2);
+        *s = mca_model::planar(-0.3 + 0.01 * k as f64, 0.2);
     }
     let p = ReferenceMode::Preview;
     assert_eq!(first_command(p, &[r]), first_command(p, &held));
@@ -118,9 +118,9 @@ fn phase_times_are_off_by_default_and_change_nothing_when_on() {
         time_phases: true,
         ..base
     };
-    let mut off = NmpcController::new(&cfg, base, WarmStart::Shift).unwrap();
-    let mut on = NmpcController::new(&cfg, timed, WarmStart::Shift).unwrap();
-    let r = vec![Output::new(0.5, -0.3); cfg.horizon() + 1];
+    let mut off = <NmpcController>::new(&cfg, base, WarmStart::Shift).unwrap();
+    let mut on = <NmpcController>::new(&cfg, timed, WarmStart::Shift).unwrap();
+    let r = vec![mca_model::planar(0.5, -0.3); cfg.horizon() + 1];
     let mut x = State::zeros();
     let model = PlatformModel::new(&cfg.model);
     let (mut u, mut v) = (Input::zeros(), Input::zeros());
@@ -148,11 +148,11 @@ fn the_supervisors_share_is_timed_with_the_phases() {
             time_phases: timed,
             ..NmpcSettings::from_config(&cfg.nmpc)
         };
-        let c = NmpcController::new(&cfg, settings, WarmStart::Shift).unwrap();
+        let c = <NmpcController>::new(&cfg, settings, WarmStart::Shift).unwrap();
         let mut sc = SupervisedController::new(Box::new(c), &cfg).unwrap();
         let mut engaged = 0;
         for _ in 0..100 {
-            sc.window_mut()[0] = Output::new(0.4, 0.2);
+            sc.window_mut()[0] = mca_model::planar(0.4, 0.2);
             let s = sc.step(&State::zeros(), 1, true, Request::None);
             if s.report.phases.is_some() {
                 engaged += 1;

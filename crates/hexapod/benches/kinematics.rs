@@ -4,7 +4,7 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use mca_hexapod::{Emulator, EmulatorConfig, Hexapod, HexapodConfig};
-use mca_model::{ix, Input, State};
+use mca_model::{ix, State};
 
 fn bench(c: &mut Criterion) {
     let hex = Hexapod::new(&HexapodConfig::default()).unwrap();
@@ -28,7 +28,7 @@ fn bench(c: &mut Criterion) {
         b.iter(|| hex.forward(std::hint::black_box(&legs), &guess))
     });
     let mut e = Emulator::new(&hex, &EmulatorConfig::default(), 0.01, 0.01, 9.81, &x).unwrap();
-    let u = Input::new(0.1, 0.0, -0.1, 0.0);
+    let u = mca_model::planar_input(0.1, 0.0, -0.1, 0.0);
     c.bench_function("emulator step (advance and sample)", |b| {
         b.iter(|| {
             e.advance(std::hint::black_box(&x), &u);

@@ -21,6 +21,17 @@ use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use crate::config::HexapodConfig;
 
+/// The states a leg's length depends on, in the order of
+/// [`Hexapod::legs_with_gradient`]'s gradients (the 4-DoF ones first).
+pub const LEG_STATES: [usize; 6] = [
+    ix::S_LONG,
+    ix::S_LAT,
+    ix::THETA_LONG,
+    ix::THETA_LAT,
+    ix::S_VERT,
+    ix::PSI,
+];
+
 /// A platform pose: position of the upper joint plane's centre in the base frame, m, and the
 /// z-y'-x'' Euler angles, rad.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -402,36 +413,37 @@ impl Hexapod {
     }
 
     /// The pose the motion cueing algorithm's state commands: the head at
-    /// `(s_long, s_lat, neutral)`, `roll = -theta_lat`, `pitch = -theta_long`, no yaw.
+    /// `(s_long, s_lat, neutral + s_vert)`, `roll = -theta_lat`, `pitch = -theta_long`,
+    /// `yaw = psi` (a 4-DoF state's heave and yaw are 0).
     pub fn mca_pose(&self, x: &State) -> Pose {
         let mut pose = Pose {
             position: Vector3::zeros(),
             roll: -x[ix::THETA_LAT],
             pitch: -x[ix::THETA_LONG],
-            yaw: 0.0,
+            yaw: x[ix::PSI],
         };
         let head = Vector3::new(
             x[ix::S_LONG],
             x[ix::S_LAT],
-            self.neutral_height + self.head.z,
+            self.neutral_height + self.head.z + x[ix::S_VERT],
         );
         pose.position = head - pose.rotation() * self.head;
         pose
     }
 
     /// The motion the state commands: [`Self::mca_pose`] with the head's velocity
-    /// `(v_long, v_lat, 0)` and acceleration `(a_long_tran, a_lat_tran, 0)` and the tilts' rates
-    /// and accelerations, carried to the platform frame's origin.
+    /// `(v_long, v_lat, v_vert)` and acceleration `(a_long_tran, a_lat_tran, a_vert_tran)` and
+    /// the angles' rates and accelerations, carried to the platform frame's origin.
     pub fn mca_motion(&self, x: &State) -> Motion {
         let pose = self.mca_pose(x);
-        let rates = Vector3::new(-x[ix::OMEGA_LAT], -x[ix::OMEGA_LONG], 0.0);
-        let accs = Vector3::new(-x[ix::A_LAT_ROT], -x[ix::A_LONG_ROT], 0.0);
+        let rates = Vector3::new(-x[ix::OMEGA_LAT], -x[ix::OMEGA_LONG], x[ix::OMEGA_YAW]);
+        let accs = Vector3::new(-x[ix::A_LAT_ROT], -x[ix::A_LONG_ROT], x[ix::A_YAW_ROT]);
         let e = pose.rate_matrix();
         let w = e * rates;
         let al = e * accs + pose.rate_matrix_derivative_times(&rates);
         let rh = pose.rotation() * self.head;
-        let v_head = Vector3::new(x[ix::V_LONG], x[ix::V_LAT], 0.0);
-        let a_head = Vector3::new(x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN], 0.0);
+        let v_head = Vector3::new(x[ix::V_LONG], x[ix::V_LAT], x[ix::V_VERT]);
+        let a_head = Vector3::new(x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN], x[ix::A_VERT_TRAN]);
         Motion {
             pose,
             velocity: Twist {
@@ -446,24 +458,35 @@ impl Hexapod {
     }
 
     /// The leg lengths of the state's pose and their gradients with respect to
-    /// `[s_long, s_lat, theta_long, theta_lat]` (the NMPC's leg rows): with
-    /// `l_i = h + R (a_i - head) - b_i`, `dl/ds = e_x, e_y`, `dl/dtheta_long = -c_2 x R (a_i - head)`,
-    /// `dl/dtheta_lat = -c_1 x R (a_i - head)` (`c_1, c_2` the columns of `E`), and
-    /// `dL = n . dl`.
-    pub fn legs_with_gradient(&self, x: &State) -> ([f64; 6], [[f64; 4]; 6]) {
+    /// [`LEG_STATES`] `[s_long, s_lat, theta_long, theta_lat, s_vert, psi]` (the NMPC's leg
+    /// rows): with `l_i = h + R (a_i - head) - b_i`, `dl/ds = e_x, e_y, e_z`,
+    /// `dl/dtheta_long = -c_2 x R (a_i - head)`, `dl/dtheta_lat = -c_1 x R (a_i - head)`,
+    /// `dl/dpsi = c_3 x R (a_i - head)` (`c_1, c_2, c_3` the columns of `E`), and `dL = n . dl`.
+    pub fn legs_with_gradient(&self, x: &State) -> ([f64; 6], [[f64; 6]; 6]) {
         let pose = self.mca_pose(x);
         let r = pose.rotation();
         let e = pose.rate_matrix();
-        let (c1, c2) = (e.column(0).into_owned(), e.column(1).into_owned());
+        let (c1, c2, c3) = (
+            e.column(0).into_owned(),
+            e.column(1).into_owned(),
+            e.column(2).into_owned(),
+        );
         let mut legs = [0.0; 6];
-        let mut grad = [[0.0; 4]; 6];
+        let mut grad = [[0.0; 6]; 6];
         for i in 0..6 {
             let ra = r * (self.platform[i] - self.head);
             let l = pose.position + r * self.platform[i] - self.base[i];
             let len = l.norm();
             let n = l / len;
             legs[i] = len;
-            grad[i] = [n.x, n.y, -n.dot(&c2.cross(&ra)), -n.dot(&c1.cross(&ra))];
+            grad[i] = [
+                n.x,
+                n.y,
+                -n.dot(&c2.cross(&ra)),
+                -n.dot(&c1.cross(&ra)),
+                n.z,
+                n.dot(&c3.cross(&ra)),
+            ];
         }
         (legs, grad)
     }

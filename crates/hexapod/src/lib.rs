@@ -27,4 +27,4 @@ pub mod workspace;
 
 pub use config::{EmulatorConfig, HexapodConfig};
 pub use emulator::{Emulator, EmulatorSample};
-pub use kinematics::{Hexapod, Motion, Pose, Twist};
+pub use kinematics::{Hexapod, Motion, Pose, Twist, LEG_STATES};

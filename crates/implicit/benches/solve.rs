@@ -18,7 +18,7 @@ fn warmed_up(mode: Mode) -> (NmpcSolver, State, Vec<mca_model::Output>) {
     };
     let problem = NmpcProblem::new(&cfg, &nmpc).unwrap();
     let model = problem.model.clone();
-    let mut s = NmpcSolver::new(problem, settings).unwrap();
+    let mut s = <NmpcSolver>::new(problem, settings).unwrap();
     let r = Scenario::parse("multi-event", &ScenarioParams::default())
         .unwrap()
         .reference(cfg.platform.ts_s)
@@ -30,7 +30,7 @@ fn warmed_up(mode: Mode) -> (NmpcSolver, State, Vec<mca_model::Output>) {
             s.shift();
         }
         s.solve(&x, &r.samples[k..k + 51]);
-        x = model.step(&x, &s.inputs()[0]);
+        x = model.step(&x, &s.input(0));
     }
     s.shift();
     (s, x, r.samples[k_end..k_end + 51].to_vec())

@@ -29,7 +29,7 @@ fn main() {
     }
     let problem = NmpcProblem::new(&cfg, &nmpc).unwrap();
     let model = problem.model.clone();
-    let mut solver = NmpcSolver::new(problem, settings).expect("settings");
+    let mut solver = <NmpcSolver>::new(problem, settings).expect("settings");
     let reference = Scenario::parse("multi-event", &ScenarioParams::default())
         .expect("scenario")
         .reference(cfg.platform.ts_s)
@@ -76,7 +76,7 @@ fn main() {
         qp += u64::from(rep.qp_iterations);
         corr += u64::from(rep.corrections);
         times.push(rep.solve_time.as_secs_f64() * 1e6);
-        x = model.step(&x, &solver.inputs()[0]);
+        x = model.step(&x, &solver.input(0));
     }
     times.sort_by(f64::total_cmp);
     let n = times.len();

@@ -34,6 +34,16 @@ pub enum SetupError {
         /// Entries a row holds.
         capacity: usize,
     },
+    /// A solver of other dimensions than the problem's degrees of freedom.
+    #[error("a {dof}-DoF problem has {want} states, this solver {got}")]
+    Dimensions {
+        /// The problem's degrees of freedom.
+        dof: u8,
+        /// The states it plans.
+        want: usize,
+        /// The solver's.
+        got: usize,
+    },
     /// The QP could not be made.
     #[error("the NMPC's QP: {0}")]
     Qp(String),

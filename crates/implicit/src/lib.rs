@@ -18,8 +18,8 @@
 //! use mca_implicit::{NmpcConfig, NmpcProblem, NmpcSettings, NmpcSolver, SolveStatus};
 //! use mca_model::{ModelConfig, Output, State};
 //! let problem = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
-//! let mut solver = NmpcSolver::new(problem, NmpcSettings::default()).unwrap();
-//! let report = solver.solve(&State::zeros(), &[Output::new(0.5, 0.5)]);
+//! let mut solver = <NmpcSolver>::new(problem, NmpcSettings::default()).unwrap();
+//! let report = solver.solve(&State::zeros(), &[mca_model::planar(0.5, 0.5)]);
 //! assert_eq!(report.status, SolveStatus::Converged);
 //! assert!(solver.inputs()[0][0] > 0.0);
 //! ```
@@ -35,8 +35,8 @@ pub mod qp;
 pub use config::{Mode, NmpcConfig, QpSolverKind, ReferenceMode, MAX_HORIZON};
 pub use error::SetupError;
 pub use nmpc::{
-    Guess, KktResiduals, NmpcProblem, NmpcSettings, NmpcSolver, PhaseTimes, Reach, RowKind,
-    RowLayout, SolveReport, SolveStatus,
+    AnySolverMut, AsAnySolver, Guess, KktResiduals, NmpcProblem, NmpcSettings, NmpcSolver,
+    NmpcSolver6, PhaseTimes, Reach, RowKind, RowLayout, SolveReport, SolveStatus,
 };
 pub use qp::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 pub use qp::ipm::{IpmSettings, RiccatiIpm};

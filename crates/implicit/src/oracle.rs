@@ -23,16 +23,16 @@ use crate::NmpcSolver;
 
 /// Clarabel's solution of a QP.
 #[derive(Clone, Debug, PartialEq)]
-pub struct OracleSolution {
+pub struct OracleSolution<const NZ: usize = { crate::qp::NZ }> {
     /// Clarabel's status.
     pub status: SolverStatus,
     /// The objective (with the slacks' penalties), constants included.
     pub objective: f64,
     /// Every stage's `z_k = [x_k; u_k]` (`x_0` the fixed initial state; `u_N` zero).
-    pub z: Vec<SVector<f64, { crate::qp::NZ }>>,
+    pub z: Vec<SVector<f64, NZ>>,
 }
 
-impl OracleSolution {
+impl<const NZ: usize> OracleSolution<NZ> {
     /// Whether Clarabel solved it (to its full or reduced tolerances).
     pub fn solved(&self) -> bool {
         matches!(
@@ -43,10 +43,9 @@ impl OracleSolution {
 }
 
 /// Solves `qp` with Clarabel (gaps and feasibility to 1e-10).
-pub fn clarabel_solve(qp: &OcpQp) -> OracleSolution {
-    const NX: usize = mca_model::NX;
-    const NU: usize = mca_model::NU;
-    const NZ: usize = NX + NU;
+pub fn clarabel_solve<const NX: usize, const NU: usize, const NZ: usize>(
+    qp: &OcpQp<NX, NU, NZ>,
+) -> OracleSolution<NZ> {
     let n = qp.horizon();
     // variables: x_1..x_N, u_0..u_{N-1}, then one slack per soft side
     let var = |k: usize, i: usize| -> Option<usize> {
@@ -204,7 +203,9 @@ pub fn clarabel_solve(qp: &OcpQp) -> OracleSolution {
 }
 
 /// The QP's objective at the zero step: the penalties of the soft sides the point violates.
-fn zero_step_objective(qp: &OcpQp) -> f64 {
+fn zero_step_objective<const NX: usize, const NU: usize, const NZ: usize>(
+    qp: &OcpQp<NX, NU, NZ>,
+) -> f64 {
     let mut f = 0.0;
     for st in &qp.stages {
         for (_, d) in st.sides().filter(|(_, d)| d.soft) {
@@ -242,8 +243,9 @@ pub struct SolutionCheck {
 /// objective hardly changes (a converged solve and Clarabel differed by 6e-4 m/s^2 in a first
 /// input at a cost difference of 1e-8, 5e-9 of the objective), while a solve stopped short
 /// left 3e-3 to 0.9 of the objective to gain (multi-event, stopped after one SQP iteration).
-pub fn check_solution(solver: &mut NmpcSolver) -> SolutionCheck {
-    const NX: usize = mca_model::NX;
+pub fn check_solution<const NX: usize, const NU: usize, const NZ: usize>(
+    solver: &mut NmpcSolver<NX, NU, NZ>,
+) -> SolutionCheck {
     let n = solver.horizon();
     let objective = solver.penalised_objective();
     let sol = clarabel_solve(solver.qp_at_solution());
@@ -264,7 +266,7 @@ pub fn check_solution(solver: &mut NmpcSolver) -> SolutionCheck {
     c.max_input_step = 0.0;
     c.max_state_step = 0.0;
     for (k, z) in sol.z.iter().enumerate() {
-        let (x, u) = (z.fixed_rows::<NX>(0), z.fixed_rows::<{ mca_model::NU }>(NX));
+        let (x, u) = (z.fixed_rows::<NX>(0), z.fixed_rows::<NU>(NX));
         if k > 0 {
             c.max_state_step = c.max_state_step.max(x.amax());
         }

@@ -10,7 +10,7 @@ use common::demanding_state;
 use mca_implicit::qp::{QpStage, VecZ, NZ};
 use mca_implicit::NmpcConfig;
 use mca_implicit::{Guess, Mode, NmpcProblem, NmpcSettings, NmpcSolver, QpSolverKind, SolveStatus};
-use mca_model::{Input, ModelConfig, Output, State, NU, NX};
+use mca_model::{Input, ModelConfig, Output, State, NU4 as NU, NX4 as NX};
 
 fn solver(mode: Mode) -> NmpcSolver {
     let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
@@ -18,7 +18,21 @@ fn solver(mode: Mode) -> NmpcSolver {
         mode,
         ..NmpcSettings::from_config(&nmpc)
     };
-    NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
+    <NmpcSolver>::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
+}
+
+/// The platform state of a 4-DoF stage point.
+fn plat_x(z: &VecZ) -> State {
+    let mut x = State::zeros();
+    x.fixed_rows_mut::<NX>(0).copy_from(&z.fixed_rows::<NX>(0));
+    x
+}
+
+/// The platform command of a 4-DoF stage point.
+fn plat_u(z: &VecZ) -> Input {
+    let mut u = Input::zeros();
+    u.fixed_rows_mut::<NU>(0).copy_from(&z.fixed_rows::<NU>(NX));
+    u
 }
 
 fn stage_z(s: &NmpcSolver, k: usize) -> VecZ {
@@ -38,8 +52,7 @@ fn fd_stationarity(s: &NmpcSolver, window: &[Output]) -> f64 {
     let n = s.horizon();
     let lam = s.row_multipliers();
     let pi = s.transition_multipliers();
-    let ad = p.model.ad;
-    let bd = p.model.bd;
+    let (ad, bd) = p.matrices::<NX, NU>();
     let h = 1e-6;
     let mut worst = 0.0f64;
     let mut gmax = 0.0f64;
@@ -48,8 +61,8 @@ fn fd_stationarity(s: &NmpcSolver, window: &[Output]) -> f64 {
         let z = stage_z(s, k);
         let r = p.stage_reference(window, k);
         let cost = |z: &VecZ| {
-            let x: State = z.fixed_rows::<NX>(0).into_owned();
-            let u: Input = z.fixed_rows::<NU>(NX).into_owned();
+            let x = plat_x(z);
+            let u = plat_u(z);
             if k < n {
                 p.stage_cost(&x, Some(&u), &r)
             } else {
@@ -89,9 +102,9 @@ fn fd_stationarity(s: &NmpcSolver, window: &[Output]) -> f64 {
         let (mut zp, mut zm) = (z, z);
         zp[i] += h;
         zm[i] -= h;
-        let xs: State = z.fixed_rows::<NX>(0).into_owned();
-        let up: Input = zp.fixed_rows::<NU>(NX).into_owned();
-        let um: Input = zm.fixed_rows::<NU>(NX).into_owned();
+        let xs = plat_x(&z);
+        let up = plat_u(&zp);
+        let um = plat_u(&zm);
         let mut g =
             (p.stage_cost(&xs, Some(&up), &r) - p.stage_cost(&xs, Some(&um), &r)) / (2.0 * h);
         p.linearise_rows(0, &zp, &mut st);
@@ -125,7 +138,7 @@ fn complementarity(s: &NmpcSolver) -> (f64, f64) {
 #[test]
 fn sqp_solution_satisfies_the_kkt_conditions() {
     let mut s = solver(Mode::Sqp);
-    let r = Output::new(1.5, -1.5);
+    let r = mca_model::planar(1.5, -1.5);
     let rep = s.solve(&demanding_state(), &[r]);
     assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
     assert!(rep.kkt.max() <= 1e-6, "{rep:?}");
@@ -151,7 +164,7 @@ fn sqp_solution_satisfies_the_kkt_conditions() {
 /// iterate is there on demand and is the sqp report's kind of figure (finite, positive).
 #[test]
 fn rti_leaves_the_report_only_figures_to_be_asked_for() {
-    let r = Output::new(1.5, -1.5);
+    let r = mca_model::planar(1.5, -1.5);
     let mut s = solver(Mode::Rti);
     let rep = s.solve(&demanding_state(), &[r]);
     assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
@@ -172,14 +185,14 @@ fn rti_leaves_the_report_only_figures_to_be_asked_for() {
 #[test]
 fn sqp_reaches_the_same_optimum_from_different_warm_starts() {
     let x0 = demanding_state();
-    let r = Output::new(1.0, 0.5);
-    let mut reference: Option<(f64, Vec<Input>)> = None;
+    let r = mca_model::planar(1.0, 0.5);
+    let mut reference: Option<(f64, Vec<nalgebra::SVector<f64, NU>>)> = None;
     for guess in 0..3 {
         let mut s = solver(Mode::Sqp);
         let inputs = |k: usize| match guess {
             0 => Input::zeros(),
-            1 => Input::new(2.0, 0.05, -2.0, -0.05),
-            _ => Input::new((k as f64 * 0.3).sin(), 0.1, (k as f64 * 0.7).cos(), -0.1),
+            1 => mca_model::planar_input(2.0, 0.05, -2.0, -0.05),
+            _ => mca_model::planar_input((k as f64 * 0.3).sin(), 0.1, (k as f64 * 0.7).cos(), -0.1),
         };
         s.warm_start(&x0, Guess::Inputs(&inputs));
         let rep = s.solve(&x0, &[r]);
@@ -215,7 +228,7 @@ fn sqp_reaches_the_same_optimum_from_different_warm_starts() {
 #[test]
 fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
     let x0 = demanding_state();
-    let r = Output::new(1.0, 0.5);
+    let r = mca_model::planar(1.0, 0.5);
     let mut sols = Vec::new();
     for qp_solver in [
         QpSolverKind::Ipm,
@@ -228,7 +241,7 @@ fn sqp_with_the_active_set_qp_reaches_the_same_optimum() {
             qp_solver,
             ..NmpcSettings::from_config(&nmpc)
         };
-        let mut s = NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
+        let mut s = <NmpcSolver>::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
         s.rollout(&x0);
         let rep = s.solve(&x0, &[r]);
         assert_eq!(rep.status, SolveStatus::Converged, "{qp_solver:?}: {rep:?}");
@@ -283,9 +296,9 @@ fn sqp_ipm_qps_zero_keeps_the_interior_point() {
         sqp_ipm_qps: 0,
         ..NmpcSettings::from_config(&nmpc)
     };
-    let mut s = NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
+    let mut s = <NmpcSolver>::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
     s.warm_start(&x0, Guess::Cold);
-    let rep = s.solve(&x0, &[Output::new(1.0, 0.5)]);
+    let rep = s.solve(&x0, &[mca_model::planar(1.0, 0.5)]);
     assert_eq!(rep.status, SolveStatus::Converged, "{rep:?}");
     assert_eq!(s.qp_solves(), (u64::from(rep.iterations), 0));
 }
@@ -293,15 +306,15 @@ fn sqp_ipm_qps_zero_keeps_the_interior_point() {
 #[test]
 fn non_finite_input_leaves_the_solution_as_it_was() {
     let mut s = solver(Mode::Rti);
-    let rep = s.solve(&State::zeros(), &[Output::new(0.5, 0.5)]);
+    let rep = s.solve(&State::zeros(), &[mca_model::planar(0.5, 0.5)]);
     assert_eq!(rep.status, SolveStatus::Converged);
     let before = s.inputs().to_vec();
-    let rep = s.solve(&State::zeros(), &[Output::new(f64::NAN, 0.5)]);
+    let rep = s.solve(&State::zeros(), &[mca_model::planar(f64::NAN, 0.5)]);
     assert_eq!(rep.status, SolveStatus::NonFinite);
     let mut x = State::zeros();
     x[3] = f64::INFINITY;
     assert_eq!(
-        s.solve(&x, &[Output::new(0.5, 0.5)]).status,
+        s.solve(&x, &[mca_model::planar(0.5, 0.5)]).status,
         SolveStatus::NonFinite
     );
     assert_eq!(s.inputs(), &before[..]);
@@ -315,12 +328,12 @@ fn zero_time_budget_reports_deadline_with_the_guess_clamped() {
     s.set_settings(settings).unwrap();
     // a guess far outside the input bounds, alternating in sign
     let n = s.horizon();
-    let guess: Vec<Input> = (0..n)
-        .map(|k| Input::from_element(if k % 2 == 0 { 100.0 } else { -100.0 }))
+    let guess: Vec<nalgebra::SVector<f64, NU>> = (0..n)
+        .map(|k| nalgebra::SVector::from_element(if k % 2 == 0 { 100.0 } else { -100.0 }))
         .collect();
-    let states = vec![State::zeros(); n + 1];
+    let states = vec![nalgebra::SVector::<f64, NX>::zeros(); n + 1];
     s.set_guess(&states, &guess).unwrap();
-    let rep = s.solve(&demanding_state(), &[Output::new(2.0, 2.0)]);
+    let rep = s.solve(&demanding_state(), &[mca_model::planar(2.0, 2.0)]);
     assert_eq!(rep.status, SolveStatus::Deadline);
     assert_eq!(rep.iterations, 0);
     // no iteration ran: the iterate is the guess, its inputs clamped into the bounds
@@ -331,7 +344,7 @@ fn zero_time_budget_reports_deadline_with_the_guess_clamped() {
             assert_eq!(u[j], want, "stage {k} input {j}");
         }
     }
-    assert_eq!(s.states()[0], demanding_state());
+    assert_eq!(s.state(0), demanding_state());
 }
 
 #[test]
@@ -340,7 +353,7 @@ fn iteration_cap_of_one_reports_max_iterations() {
     let mut settings = *s.settings();
     settings.max_iterations = 1;
     s.set_settings(settings).unwrap();
-    let rep = s.solve(&demanding_state(), &[Output::new(1.5, -1.5)]);
+    let rep = s.solve(&demanding_state(), &[mca_model::planar(1.5, -1.5)]);
     assert_eq!(rep.status, SolveStatus::MaxIterations);
     assert_eq!(rep.iterations, 1);
 }
@@ -395,7 +408,7 @@ fn stall_cases() -> Vec<StallCase> {
         let n = num(18) as usize;
         assert_eq!(f.len(), 19 + 2 * n, "{path}:{}: window length", i + 1);
         let window = (0..n)
-            .map(|j| Output::new(num(19 + 2 * j), num(20 + 2 * j)))
+            .map(|j| mca_model::planar(num(19 + 2 * j), num(20 + 2 * j)))
             .collect();
         let hold = match f[1] {
             "hold" => Some(u),
@@ -557,11 +570,11 @@ proptest::proptest! {
         let window: Vec<Output> = (0..52)
             .map(|k| {
                 let t = k as f64 * 0.01;
-                Output::new(level[0] + ramp[0] * t, level[1] + ramp[1] * t)
+                mca_model::planar(level[0] + ramp[0] * t, level[1] + ramp[1] * t)
             })
             .collect();
         let lim = solver(Mode::Sqp).problem().limits().u;
-        let u_hold = Input::from_fn(|j, _| hold[j] * lim[j].max);
+        let u_hold = Input::from_fn(|j, _| if j < NU { hold[j] * lim[j].max } else { 0.0 });
         for (name, guess) in [("cold", Guess::Cold), ("hold", Guess::Hold(u_hold))] {
             let mut s = solver(Mode::Sqp);
             s.warm_start(&x0, guess);
@@ -570,7 +583,7 @@ proptest::proptest! {
             proptest::prop_assert!(rep.iterations <= 50, "{}: {:?}", name, rep);
             if name == "cold" {
                 // one step on from the shifted solution
-                let x1 = s.problem().model.step(&x0, &s.inputs()[0]);
+                let x1 = s.problem().model.step(&x0, &s.input(0));
                 s.warm_start(&x1, Guess::Shift);
                 let rep = s.solve(&x1, &window[1..]);
                 proptest::prop_assert_eq!(rep.status, SolveStatus::Converged, "shift: {:?}", rep);
@@ -627,7 +640,7 @@ fn polishing_the_discs_saves_iterations_at_the_same_optimum() {
             polish_kkt,
             ..NmpcSettings::from_config(&nmpc)
         };
-        NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
+        <NmpcSolver>::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
     };
     // off by default (D54); the measured setting
     assert_eq!(NmpcSettings::from_config(&nmpc).polish_kkt, 0.0);
@@ -669,7 +682,7 @@ fn polishing_the_discs_saves_iterations_at_the_same_optimum() {
             corrected + a.corrections,
         );
         // the plant follows the polished solution; both solvers start from the same state
-        x = model.step(&x, &on.inputs()[0]);
+        x = model.step(&x, &on.input(0));
     }
     assert!(corrected > 0, "no step corrected: the test tests nothing");
     assert!(

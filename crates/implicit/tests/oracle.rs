@@ -26,7 +26,7 @@ fn solver_with(max_iterations: u32, qp_solver: QpSolverKind) -> NmpcSolver {
         qp_solver,
         ..NmpcSettings::from_config(&nmpc)
     };
-    NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
+    <NmpcSolver>::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
 }
 
 proptest! {
@@ -60,7 +60,7 @@ proptest! {
 #[test]
 fn a_converged_solve_passes_and_a_short_one_fails() {
     let x0 = demanding_state();
-    let window = vec![Output::new(1.5, -1.0); 51];
+    let window = vec![mca_model::planar(1.5, -1.0); 51];
     let mut s = solver(50);
     s.warm_start(&x0, Guess::Cold);
     let rep = s.solve(&x0, &window);
@@ -94,7 +94,7 @@ fn active_set_solutions_outside_a_soft_side_by_1e_9_are_one_point() {
     let refs: Vec<Output> = (0..800)
         .map(|k| {
             let v = mca_scenarios::multi_event(k as f64 * 0.01);
-            Output::new(v, -0.8 * v)
+            mca_model::planar(v, -0.8 * v)
         })
         .collect();
     let mut x = State::zeros();
@@ -111,7 +111,7 @@ fn active_set_solutions_outside_a_soft_side_by_1e_9_are_one_point() {
                 one_point += 1;
             }
         }
-        x = model.step(&x, &s.inputs()[0]);
+        x = model.step(&x, &s.input(0));
     }
     assert!(
         one_point > 0,

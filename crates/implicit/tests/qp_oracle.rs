@@ -170,7 +170,7 @@ fn warm_check(seed: u64, soft: bool) -> Result<(), TestCaseError> {
         (
             vec![VecZ::zeros(); n + 1],
             vec![[v; mca_implicit::qp::MAX_SIDES]; n + 1],
-            vec![mca_model::State::repeat(v); n + 1],
+            vec![nalgebra::SVector::<f64, { mca_model::NX4 }>::repeat(v); n + 1],
         )
     };
     // duals of the first three stages only: the rest start from the default multipliers

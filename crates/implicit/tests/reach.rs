@@ -21,16 +21,15 @@ fn solver(leave_out: bool, tol: f64) -> NmpcSolver {
         tol,
         ..NmpcSettings::from_config(&nmpc)
     };
-    NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
+    <NmpcSolver>::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap()
 }
 
 /// The largest violation of any state constraint along the solver's planned states, in each
 /// constraint's unit.
 fn plan_violation(s: &NmpcSolver) -> f64 {
     let cons = Constraints::new(&ModelConfig::default());
-    s.states()[1..]
-        .iter()
-        .flat_map(|x| StateConstraint::ALL.map(|c| cons.eval(c, x).1))
+    (1..s.states().len())
+        .flat_map(|k| StateConstraint::ALL.map(|c| cons.eval(c, &s.state(k)).1))
         .fold(0.0, f64::max)
 }
 
@@ -57,7 +56,7 @@ proptest::proptest! {
         let window: Vec<Output> = (0..52)
             .map(|k| {
                 let t = k as f64 * 0.01;
-                Output::new(level[0] + ramp[0] * t, level[1] + ramp[1] * t)
+                mca_model::planar(level[0] + ramp[0] * t, level[1] + ramp[1] * t)
             })
             .collect();
         // From a state inside the limits the inputs are compared, and the optimum is flat in
@@ -108,7 +107,7 @@ proptest::proptest! {
                 let du = (0..with.inputs().len()).map(share).fold(0.0, f64::max);
                 proptest::prop_assert!(du0 < 5e-5 && du < 1e-3, "step {}: du0 {:e} du {:e}", step, du0, du);
             }
-            x = with.problem().model.step(&x, &with.inputs()[0]);
+            x = with.problem().model.step(&x, &with.input(0));
         }
         // something was left out (the speed and acceleration bounds at least)
         proptest::prop_assert!(left_out > 0);
@@ -139,7 +138,7 @@ fn a_step_at_the_merits_rounding_far_outside_converges() {
     ];
     let x0 = state_from_draws(&d, 1.3403715649099228);
     assert!(!inside_limits(&x0));
-    let window = vec![Output::new(-2.141081719726369, -0.5963287742616156); 51];
+    let window = vec![mca_model::planar(-2.141081719726369, -0.5963287742616156); 51];
     let mut costs = Vec::new();
     for leave_out in [true, false] {
         let mut s = solver(leave_out, NmpcConfig::default().tol);
@@ -166,7 +165,8 @@ fn the_screen_leaves_out_only_what_no_input_reaches() {
         let mut stages = vec![QpStage::default(); n + 1];
         for (k, st) in stages.iter_mut().enumerate() {
             let mut z = z0;
-            z.fixed_rows_mut::<{ mca_model::NX }>(0).copy_from(x0);
+            z.fixed_rows_mut::<{ mca_model::NX4 }>(0)
+                .copy_from(&x0.fixed_rows::<{ mca_model::NX4 }>(0));
             p.linearise_rows(k, &z, st);
         }
         let dropped = p.reach().screen(x0, &mut stages);

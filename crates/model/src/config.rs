@@ -14,6 +14,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::platform::Dof;
+
 /// One key of a configuration section: what `mca config show --keys` and `docs/config.md` list.
 #[derive(Clone, Debug, PartialEq)]
 pub struct KeyInfo {
@@ -161,6 +163,9 @@ section! {
         pub lag_tau_s: f64,
         /// Gravitational acceleration `g`, m/s^2.
         pub gravity_mps2: f64,
+        /// Degrees of freedom cued: 4 (the paper's: surge, sway, pitch, roll; heave and yaw at
+        /// neutral) or 6 (heave and yaw as well).
+        pub dof: u8,
     }
 }
 
@@ -201,6 +206,22 @@ section! {
         pub braking_theta_long_deg: Bound,
         /// Braking roll tilt, deg.
         pub braking_theta_lat_deg: Bound,
+        /// Heave displacement (6-DoF), m.
+        pub s_vert_m: Bound,
+        /// Heave velocity (6-DoF), m/s.
+        pub v_vert_mps: Bound,
+        /// Yaw angle (6-DoF), deg.
+        pub psi_deg: Bound,
+        /// Yaw rate (6-DoF), deg/s.
+        pub omega_yaw_deg_s: Bound,
+        /// Commanded heave acceleration (6-DoF input), m/s^2.
+        pub a_cmd_vert_tran_mps2: Bound,
+        /// Commanded yaw angular acceleration (6-DoF input), deg/s^2.
+        pub a_cmd_yaw_rot_deg_s2: Bound,
+        /// Braking heave displacement (6-DoF), m.
+        pub braking_s_vert_m: Bound,
+        /// Braking yaw angle (6-DoF), deg.
+        pub braking_psi_deg: Bound,
     }
 }
 
@@ -219,6 +240,10 @@ section! {
         pub t_brk_p_s: f64,
         /// Braking time of the tilt `T_brk_theta`, s.
         pub t_brk_theta_s: f64,
+        /// Braking time of the heave `T_brk_vert` (6-DoF), s.
+        pub t_brk_vert_s: f64,
+        /// Braking time of the yaw `T_brk_yaw` (6-DoF), s.
+        pub t_brk_yaw_s: f64,
     }
 }
 
@@ -239,6 +264,19 @@ section! {
         /// Adaptive tilt-rate weight `w_w1..w_w5` (`w_w5` in deg/s).
         #[serde(deserialize_with = "exact_array")]
         pub washout_omega: [f64; 5],
+        /// Weight of the vertical specific-force error (6-DoF), (m/s^2)^-2.
+        pub w_f_vert: f64,
+        /// Weight of the yaw-rate error (6-DoF), (rad/s)^-2.
+        pub w_omega_yaw: f64,
+        /// Weights of the heave and yaw inputs (6-DoF) `[vert, yaw]`.
+        #[serde(deserialize_with = "exact_array")]
+        pub w_u_heave_yaw: [f64; 2],
+        /// Adaptive heave displacement weight (6-DoF), as `washout_s` (`w5` in m).
+        #[serde(deserialize_with = "exact_array")]
+        pub washout_s_vert: [f64; 5],
+        /// Adaptive yaw angle weight (6-DoF), as `washout_s` (`w5` in deg).
+        #[serde(deserialize_with = "exact_array")]
+        pub washout_psi: [f64; 5],
     }
 }
 
@@ -504,6 +542,7 @@ impl Default for PlatformConfig {
             ts_s: 0.01,
             lag_tau_s: 0.01,
             gravity_mps2: 9.81,
+            dof: 4,
         }
     }
 }
@@ -527,6 +566,14 @@ impl Default for LimitsConfig {
             braking_displacement_radius_m: 0.5,
             braking_theta_long_deg: Bound::sym(30.0),
             braking_theta_lat_deg: Bound::sym(30.0),
+            s_vert_m: Bound::sym(0.3),
+            v_vert_mps: Bound::sym(0.5),
+            psi_deg: Bound::sym(25.0),
+            omega_yaw_deg_s: Bound::sym(30.0),
+            a_cmd_vert_tran_mps2: Bound::sym(5.0),
+            a_cmd_yaw_rot_deg_s2: Bound::sym(300.0),
+            braking_s_vert_m: Bound::sym(0.3),
+            braking_psi_deg: Bound::sym(25.0),
         }
     }
 }
@@ -539,6 +586,8 @@ impl Default for BrakingConfig {
             c_u: 0.45,
             t_brk_p_s: 2.5,
             t_brk_theta_s: 0.5,
+            t_brk_vert_s: 0.5,
+            t_brk_yaw_s: 0.5,
         }
     }
 }
@@ -550,6 +599,11 @@ impl Default for CostConfig {
             w_u: [1e-3; 4],
             washout_s: [0.01, 20.0, 20.0, 20.0, 0.5],
             washout_omega: [0.0001, 0.7, 0.7, 0.7, 3.0],
+            w_f_vert: 1.0,
+            w_omega_yaw: 30.0,
+            w_u_heave_yaw: [1e-3; 2],
+            washout_s_vert: [0.01, 20.0, 20.0, 20.0, 0.3],
+            washout_psi: [0.01, 20.0, 20.0, 20.0, 25.0],
         }
     }
 }
@@ -562,6 +616,13 @@ impl ModelConfig {
         check_key!(positive, self.platform.lag_tau_s)?;
         check_key!(in_range, self.platform.lag_tau_s, 1e-5, 10.0, "s")?;
         check_key!(positive, self.platform.gravity_mps2)?;
+        if Dof::from_number(self.platform.dof).is_none() {
+            return Err(Invalid::new(
+                "platform.dof",
+                self.platform.dof,
+                "must be 4 (surge, sway, pitch, roll) or 6 (with heave and yaw)",
+            ));
+        }
 
         let l = &self.limits;
         for (key, b) in [
@@ -579,8 +640,29 @@ impl ModelConfig {
             ("limits.a_cmd_lat_rot_deg_s2", l.a_cmd_lat_rot_deg_s2),
             ("limits.braking_theta_long_deg", l.braking_theta_long_deg),
             ("limits.braking_theta_lat_deg", l.braking_theta_lat_deg),
+            ("limits.s_vert_m", l.s_vert_m),
+            ("limits.v_vert_mps", l.v_vert_mps),
+            ("limits.psi_deg", l.psi_deg),
+            ("limits.omega_yaw_deg_s", l.omega_yaw_deg_s),
+            ("limits.a_cmd_vert_tran_mps2", l.a_cmd_vert_tran_mps2),
+            ("limits.a_cmd_yaw_rot_deg_s2", l.a_cmd_yaw_rot_deg_s2),
+            ("limits.braking_s_vert_m", l.braking_s_vert_m),
+            ("limits.braking_psi_deg", l.braking_psi_deg),
         ] {
             bound(key, b)?;
+        }
+        // a yaw of half a turn is no platform's, and the head frame's yaw rotation would fold
+        for (key, b) in [
+            ("limits.psi_deg", l.psi_deg),
+            ("limits.braking_psi_deg", l.braking_psi_deg),
+        ] {
+            if !(b.min > -MAX_TILT_DEG && b.max < MAX_TILT_DEG) {
+                return Err(Invalid::new(
+                    key,
+                    format!("{{ min = {}, max = {} }}", num(b.min), num(b.max)),
+                    "must lie inside (-90, 90) deg",
+                ));
+            }
         }
         // the model's tilts are small angles of a platform whose gravity share is `g sin theta`:
         // at 90 deg and beyond it is no model of a tilt at all, and the washout filter's clamps
@@ -607,6 +689,8 @@ impl ModelConfig {
         check_key!(non_negative, self.braking.c_u)?;
         check_key!(non_negative, self.braking.t_brk_p_s)?;
         check_key!(non_negative, self.braking.t_brk_theta_s)?;
+        check_key!(non_negative, self.braking.t_brk_vert_s)?;
+        check_key!(non_negative, self.braking.t_brk_yaw_s)?;
 
         let c = &self.cost;
         for (i, w) in c.w_f.iter().enumerate() {
@@ -615,9 +699,16 @@ impl ModelConfig {
         for (i, w) in c.w_u.iter().enumerate() {
             positive(&format!("cost.w_u[{i}]"), *w)?;
         }
+        check_key!(non_negative, self.cost.w_f_vert)?;
+        check_key!(non_negative, self.cost.w_omega_yaw)?;
+        for (i, w) in c.w_u_heave_yaw.iter().enumerate() {
+            positive(&format!("cost.w_u_heave_yaw[{i}]"), *w)?;
+        }
         for (name, ws) in [
             ("cost.washout_s", c.washout_s),
             ("cost.washout_omega", c.washout_omega),
+            ("cost.washout_s_vert", c.washout_s_vert),
+            ("cost.washout_psi", c.washout_psi),
         ] {
             for (i, w) in ws[..4].iter().enumerate() {
                 non_negative(&format!("{name}[{i}]"), *w)?;
@@ -627,10 +718,21 @@ impl ModelConfig {
         Ok(())
     }
 
-    /// The limits in SI units.
+    /// The degrees of freedom cued (a validated configuration's `platform.dof`; anything but
+    /// 6 is the paper's 4).
+    pub fn dof(&self) -> Dof {
+        Dof::from_number(self.platform.dof).unwrap_or_default()
+    }
+
+    /// The limits in SI units. In 4-DoF heave and yaw are held at neutral: their inputs'
+    /// bounds are `[0, 0]`.
     pub fn limits(&self) -> Limits {
         let l = &self.limits;
         let d = std::f64::consts::PI / 180.0;
+        let (vert, yaw) = match self.dof() {
+            Dof::Four => (Bound::sym(0.0), Bound::sym(0.0)),
+            Dof::Six => (l.a_cmd_vert_tran_mps2, l.a_cmd_yaw_rot_deg_s2.scaled(d)),
+        };
         Limits {
             omega_long: l.omega_long_deg_s.scaled(d),
             omega_lat: l.omega_lat_deg_s.scaled(d),
@@ -645,11 +747,19 @@ impl ModelConfig {
                 l.a_cmd_long_rot_deg_s2.scaled(d),
                 l.a_cmd_lat_tran_mps2,
                 l.a_cmd_lat_rot_deg_s2.scaled(d),
+                vert,
+                yaw,
             ],
             displacement_radius: l.displacement_radius_m,
             braking_displacement_radius: l.braking_displacement_radius_m,
             braking_theta_long: l.braking_theta_long_deg.scaled(d),
             braking_theta_lat: l.braking_theta_lat_deg.scaled(d),
+            s_vert: l.s_vert_m,
+            v_vert: l.v_vert_mps,
+            psi: l.psi_deg.scaled(d),
+            omega_yaw: l.omega_yaw_deg_s.scaled(d),
+            braking_s_vert: l.braking_s_vert_m,
+            braking_psi: l.braking_psi_deg.scaled(d),
         }
     }
 }
@@ -678,8 +788,8 @@ pub struct Limits {
     pub a_long_tran: Bound,
     /// Sway acceleration (state), m/s^2.
     pub a_lat_tran: Bound,
-    /// Input bounds in the input layout (m/s^2 and rad/s^2).
-    pub u: [Bound; 4],
+    /// Input bounds in the input layout (m/s^2 and rad/s^2; heave's and yaw's `[0, 0]` in 4-DoF).
+    pub u: [Bound; 6],
     /// Workspace circle radius, m.
     pub displacement_radius: f64,
     /// Braking-displacement circle radius, m.
@@ -688,6 +798,18 @@ pub struct Limits {
     pub braking_theta_long: Bound,
     /// Braking roll tilt, rad.
     pub braking_theta_lat: Bound,
+    /// Heave displacement, m.
+    pub s_vert: Bound,
+    /// Heave velocity, m/s.
+    pub v_vert: Bound,
+    /// Yaw angle, rad.
+    pub psi: Bound,
+    /// Yaw rate, rad/s.
+    pub omega_yaw: Bound,
+    /// Braking heave displacement, m.
+    pub braking_s_vert: Bound,
+    /// Braking yaw angle, rad.
+    pub braking_psi: Bound,
 }
 
 #[cfg(test)]

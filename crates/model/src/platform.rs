@@ -1,22 +1,114 @@
-//! The 12-state platform model of docs/problem.md section 1: layout, exact discretisation, specific force.
+//! The platform model of docs/problem.md section 1: layout, exact discretisation, specific force.
+//!
+//! Six chains `q' = r, r' = a, a' = (u - a) / tau`: surge and pitch, sway and roll (the paper's
+//! four degrees of freedom, the first 12 states and 4 inputs), then heave and yaw (states 12 to
+//! 17, inputs 4 and 5). A 4-DoF configuration ([`Dof::Four`]) holds heave and yaw at neutral:
+//! their input bounds are `[0, 0]` and nothing commands them.
 
 use nalgebra::{SMatrix, SVector};
 
 use crate::config::{Bound, BrakingConfig, CostConfig, Limits, ModelConfig};
 
-/// Number of states.
-pub const NX: usize = 12;
+/// Number of states (all six degrees of freedom).
+pub const NX: usize = 18;
 /// Number of inputs.
-pub const NU: usize = 4;
-/// Number of outputs (specific force, long and lat).
-pub const NY: usize = 2;
+pub const NU: usize = 6;
+/// Number of outputs: the head's specific force in three components and its yaw rate.
+pub const NY: usize = 4;
+/// States of the paper's four degrees of freedom (the first ones of [`ix`]).
+pub const NX4: usize = 12;
+/// Inputs of the paper's four degrees of freedom (the first ones of [`iu`]).
+pub const NU4: usize = 4;
 
 /// A platform state in the public layout of [`ix`].
 pub type State = SVector<f64, NX>;
 /// Commanded accelerations in the layout of [`iu`].
 pub type Input = SVector<f64, NU>;
-/// Specific force `[f_long, f_lat]`, m/s^2.
+/// What the driver feels: `[f_long, f_lat, f_vert - g, omega_yaw]` (m/s^2 and rad/s; the
+/// vertical component measured from gravity, so that it is 0 at rest).
 pub type Output = SVector<f64, NY>;
+
+/// Output indices.
+pub mod iy {
+    /// Longitudinal specific force, m/s^2.
+    pub const F_LONG: usize = 0;
+    /// Lateral specific force, m/s^2.
+    pub const F_LAT: usize = 1;
+    /// Vertical specific force minus `g`, m/s^2.
+    pub const F_VERT: usize = 2;
+    /// Yaw rate, rad/s.
+    pub const OMEGA_YAW: usize = 3;
+}
+
+/// Output names in layout order.
+pub const OUTPUT_NAMES: [&str; NY] = ["f_long", "f_lat", "f_vert", "omega_yaw"];
+/// Output units in layout order (SI).
+pub const OUTPUT_UNITS: [&str; NY] = ["m/s^2", "m/s^2", "m/s^2", "rad/s"];
+
+/// The reference of the paper's two channels (`f_vert` and `omega_yaw` zero).
+#[inline]
+pub fn planar(f_long: f64, f_lat: f64) -> Output {
+    Output::new(f_long, f_lat, 0.0, 0.0)
+}
+
+/// The command of the paper's four inputs (heave and yaw zero).
+#[inline]
+pub fn planar_input(long_tran: f64, long_rot: f64, lat_tran: f64, lat_rot: f64) -> Input {
+    Input::from_column_slice(&[long_tran, long_rot, lat_tran, lat_rot, 0.0, 0.0])
+}
+
+/// The degrees of freedom a configuration cues.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Dof {
+    /// The paper's four: surge with pitch, sway with roll; heave and yaw at neutral.
+    #[default]
+    Four,
+    /// All six: heave and yaw as well.
+    Six,
+}
+
+impl Dof {
+    /// From the configuration's number (4 or 6).
+    pub fn from_number(n: u8) -> Option<Self> {
+        match n {
+            4 => Some(Self::Four),
+            6 => Some(Self::Six),
+            _ => None,
+        }
+    }
+
+    /// 4 or 6.
+    pub fn number(self) -> u8 {
+        match self {
+            Self::Four => 4,
+            Self::Six => 6,
+        }
+    }
+
+    /// The states a controller of these degrees of freedom plans (a prefix of [`ix`]).
+    pub fn nx(self) -> usize {
+        match self {
+            Self::Four => NX4,
+            Self::Six => NX,
+        }
+    }
+
+    /// The inputs it commands (a prefix of [`iu`]).
+    pub fn nu(self) -> usize {
+        match self {
+            Self::Four => NU4,
+            Self::Six => NU,
+        }
+    }
+
+    /// The outputs it tracks (a prefix of [`iy`]).
+    pub fn ny(self) -> usize {
+        match self {
+            Self::Four => 2,
+            Self::Six => NY,
+        }
+    }
+}
 
 /// State indices (the project's public layout for files and interfaces).
 pub mod ix {
@@ -44,6 +136,18 @@ pub mod ix {
     pub const A_LAT_TRAN: usize = 10;
     /// Roll angular acceleration, rad/s^2.
     pub const A_LAT_ROT: usize = 11;
+    /// Heave displacement, m (up positive).
+    pub const S_VERT: usize = 12;
+    /// Heave velocity, m/s.
+    pub const V_VERT: usize = 13;
+    /// Heave acceleration, m/s^2.
+    pub const A_VERT_TRAN: usize = 14;
+    /// Yaw angle, rad (ISO 8855: positive turning left).
+    pub const PSI: usize = 15;
+    /// Yaw rate, rad/s.
+    pub const OMEGA_YAW: usize = 16;
+    /// Yaw angular acceleration, rad/s^2.
+    pub const A_YAW_ROT: usize = 17;
 }
 
 /// Input indices.
@@ -56,6 +160,10 @@ pub mod iu {
     pub const LAT_TRAN: usize = 2;
     /// Commanded roll angular acceleration, rad/s^2.
     pub const LAT_ROT: usize = 3;
+    /// Commanded heave acceleration, m/s^2.
+    pub const VERT_TRAN: usize = 4;
+    /// Commanded yaw angular acceleration, rad/s^2.
+    pub const YAW_ROT: usize = 5;
 }
 
 /// State names in layout order (column names of traces).
@@ -72,15 +180,22 @@ pub const STATE_NAMES: [&str; NX] = [
     "a_long_rot",
     "a_lat_tran",
     "a_lat_rot",
+    "s_vert",
+    "v_vert",
+    "a_vert_tran",
+    "psi",
+    "omega_yaw",
+    "a_yaw_rot",
 ];
 
 /// State units in layout order (SI).
 pub const STATE_UNITS: [&str; NX] = [
     "rad/s", "rad", "m/s", "m", "rad/s", "rad", "m/s", "m", "m/s^2", "rad/s^2", "m/s^2", "rad/s^2",
+    "m", "m/s", "m/s^2", "rad", "rad/s", "rad/s^2",
 ];
 
 /// Input units in layout order (SI).
-pub const INPUT_UNITS: [&str; NU] = ["m/s^2", "rad/s^2", "m/s^2", "rad/s^2"];
+pub const INPUT_UNITS: [&str; NU] = ["m/s^2", "rad/s^2", "m/s^2", "rad/s^2", "m/s^2", "rad/s^2"];
 
 /// Input names in layout order.
 pub const INPUT_NAMES: [&str; NU] = [
@@ -88,6 +203,8 @@ pub const INPUT_NAMES: [&str; NU] = [
     "a_cmd_long_rot",
     "a_cmd_lat_tran",
     "a_cmd_lat_rot",
+    "a_cmd_vert_tran",
+    "a_cmd_yaw_rot",
 ];
 
 /// The indices of one motion channel (a translation and a tilt).
@@ -135,8 +252,67 @@ pub const LAT: Channel = Channel {
     u_rot: iu::LAT_ROT,
 };
 
-/// Both channels.
+/// Both tilt-and-translation channels.
 pub const CHANNELS: [Channel; 2] = [LONG, LAT];
+
+/// The indices of one chain `q' = r, r' = a, a' = (u - a) / tau`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Chain {
+    /// Position (displacement or angle).
+    pub q: usize,
+    /// Rate.
+    pub r: usize,
+    /// Acceleration (state).
+    pub a: usize,
+    /// Commanded acceleration (input).
+    pub u: usize,
+}
+
+/// The heave chain.
+pub const HEAVE: Chain = Chain {
+    q: ix::S_VERT,
+    r: ix::V_VERT,
+    a: ix::A_VERT_TRAN,
+    u: iu::VERT_TRAN,
+};
+
+/// The yaw chain.
+pub const YAW: Chain = Chain {
+    q: ix::PSI,
+    r: ix::OMEGA_YAW,
+    a: ix::A_YAW_ROT,
+    u: iu::YAW_ROT,
+};
+
+/// All six chains: pitch, surge, roll, sway, heave, yaw.
+pub const CHAINS: [Chain; 6] = [
+    Chain {
+        q: ix::THETA_LONG,
+        r: ix::OMEGA_LONG,
+        a: ix::A_LONG_ROT,
+        u: iu::LONG_ROT,
+    },
+    Chain {
+        q: ix::S_LONG,
+        r: ix::V_LONG,
+        a: ix::A_LONG_TRAN,
+        u: iu::LONG_TRAN,
+    },
+    Chain {
+        q: ix::THETA_LAT,
+        r: ix::OMEGA_LAT,
+        a: ix::A_LAT_ROT,
+        u: iu::LAT_ROT,
+    },
+    Chain {
+        q: ix::S_LAT,
+        r: ix::V_LAT,
+        a: ix::A_LAT_TRAN,
+        u: iu::LAT_TRAN,
+    },
+    HEAVE,
+    YAW,
+];
 
 /// Coefficients of one exactly discretised chain `q' = r, r' = a, a' = (u - a)/tau` over `h`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -195,54 +371,62 @@ pub struct PlatformModel {
     pub ad: SMatrix<f64, NX, NX>,
     /// Discrete input matrix.
     pub bd: SMatrix<f64, NX, NU>,
+    /// The degrees of freedom cued (the output's form depends on it).
+    pub dof: Dof,
 }
 
 impl PlatformModel {
     /// The model of a configuration.
     pub fn new(cfg: &ModelConfig) -> Self {
-        Self::with_step(
+        let mut m = Self::with_step(
             cfg.platform.ts_s,
             cfg.platform.lag_tau_s,
             cfg.platform.gravity_mps2,
-        )
+        );
+        m.dof = cfg.dof();
+        m
     }
 
-    /// The model for a step `ts`, lag `tau` and gravity `g`.
+    /// The 4-DoF model for a step `ts`, lag `tau` and gravity `g` (all six chains advance;
+    /// [`Self::with_dof`] chooses the output's form).
     pub fn with_step(ts: f64, tau: f64, g: f64) -> Self {
         let c = ChainCoefficients::new(ts, tau);
         let mut ad = SMatrix::<f64, NX, NX>::identity();
         let mut bd = SMatrix::<f64, NX, NU>::zeros();
-        for ch in CHANNELS {
-            for (q, r, a, u) in [
-                (ch.theta, ch.omega, ch.a_rot, ch.u_rot),
-                (ch.s, ch.v, ch.a_tran, ch.u_tran),
-            ] {
-                ad[(a, a)] = c.a_a;
-                bd[(a, u)] = c.a_u;
-                ad[(r, a)] = c.r_a;
-                bd[(r, u)] = c.r_u;
-                ad[(q, r)] = c.q_r;
-                ad[(q, a)] = c.q_a;
-                bd[(q, u)] = c.q_u;
-            }
+        for Chain { q, r, a, u } in CHAINS {
+            ad[(a, a)] = c.a_a;
+            bd[(a, u)] = c.a_u;
+            ad[(r, a)] = c.r_a;
+            bd[(r, u)] = c.r_u;
+            ad[(q, r)] = c.q_r;
+            ad[(q, a)] = c.q_a;
+            bd[(q, u)] = c.q_u;
         }
-        Self { ts, tau, g, ad, bd }
+        Self {
+            ts,
+            tau,
+            g,
+            ad,
+            bd,
+            dof: Dof::Four,
+        }
+    }
+
+    /// The same model cueing `dof`.
+    pub fn with_dof(mut self, dof: Dof) -> Self {
+        self.dof = dof;
+        self
     }
 
     /// The continuous-time matrices `(A, B)` of `x' = A x + B u`.
     pub fn continuous(&self) -> (SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
         let mut a = SMatrix::<f64, NX, NX>::zeros();
         let mut b = SMatrix::<f64, NX, NU>::zeros();
-        for ch in CHANNELS {
-            for (q, r, acc, u) in [
-                (ch.theta, ch.omega, ch.a_rot, ch.u_rot),
-                (ch.s, ch.v, ch.a_tran, ch.u_tran),
-            ] {
-                a[(q, r)] = 1.0;
-                a[(r, acc)] = 1.0;
-                a[(acc, acc)] = -1.0 / self.tau;
-                b[(acc, u)] = 1.0 / self.tau;
-            }
+        for Chain { q, r, a: acc, u } in CHAINS {
+            a[(q, r)] = 1.0;
+            a[(r, acc)] = 1.0;
+            a[(acc, acc)] = -1.0 / self.tau;
+            b[(acc, u)] = 1.0 / self.tau;
         }
         (a, b)
     }
@@ -252,14 +436,33 @@ impl PlatformModel {
         self.ad * x + self.bd * u
     }
 
-    /// Specific force felt by the driver, m/s^2:
+    /// What the driver feels ([`Output`]), m/s^2 and rad/s. In 4-DoF the paper's
     /// `f_long = a_long_tran + g sin(theta_long)`,
-    /// `f_lat = a_lat_tran - g cos(theta_long) sin(theta_lat)`.
+    /// `f_lat = a_lat_tran - g cos(theta_long) sin(theta_lat)`; in 6-DoF the translational
+    /// acceleration is turned into the yawed head frame,
+    /// `f_long = cos(psi) a_long_tran + sin(psi) a_lat_tran + g sin(theta_long)`,
+    /// `f_lat = -sin(psi) a_long_tran + cos(psi) a_lat_tran - g cos(theta_long) sin(theta_lat)`.
+    /// Both: `f_vert - g = a_vert_tran + g (cos(theta_long) cos(theta_lat) - 1)` and the yaw
+    /// rate `omega_yaw`. Left out (docs/problem.md section 7): the tilts' rotation of the
+    /// translational acceleration and the head's offset from the rotation centre.
     pub fn output(&self, x: &State) -> Output {
         let (tl, ta) = (x[ix::THETA_LONG], x[ix::THETA_LAT]);
+        let (al, aa) = (x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN]);
+        let (f_long, f_lat) = match self.dof {
+            Dof::Four => (al + self.g * tl.sin(), aa - self.g * tl.cos() * ta.sin()),
+            Dof::Six => {
+                let (sp, cp) = x[ix::PSI].sin_cos();
+                (
+                    cp * al + sp * aa + self.g * tl.sin(),
+                    -sp * al + cp * aa - self.g * tl.cos() * ta.sin(),
+                )
+            }
+        };
         Output::new(
-            x[ix::A_LONG_TRAN] + self.g * tl.sin(),
-            x[ix::A_LAT_TRAN] - self.g * tl.cos() * ta.sin(),
+            f_long,
+            f_lat,
+            x[ix::A_VERT_TRAN] + self.g * (tl.cos() * ta.cos() - 1.0),
+            x[ix::OMEGA_YAW],
         )
     }
 
@@ -267,11 +470,29 @@ impl PlatformModel {
     pub fn output_jacobian(&self, x: &State) -> SMatrix<f64, NY, NX> {
         let (tl, ta) = (x[ix::THETA_LONG], x[ix::THETA_LAT]);
         let mut c = SMatrix::<f64, NY, NX>::zeros();
-        c[(0, ix::A_LONG_TRAN)] = 1.0;
+        match self.dof {
+            Dof::Four => {
+                c[(0, ix::A_LONG_TRAN)] = 1.0;
+                c[(1, ix::A_LAT_TRAN)] = 1.0;
+            }
+            Dof::Six => {
+                let (al, aa) = (x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN]);
+                let (sp, cp) = x[ix::PSI].sin_cos();
+                c[(0, ix::A_LONG_TRAN)] = cp;
+                c[(0, ix::A_LAT_TRAN)] = sp;
+                c[(0, ix::PSI)] = -sp * al + cp * aa;
+                c[(1, ix::A_LONG_TRAN)] = -sp;
+                c[(1, ix::A_LAT_TRAN)] = cp;
+                c[(1, ix::PSI)] = -cp * al - sp * aa;
+            }
+        }
         c[(0, ix::THETA_LONG)] = self.g * tl.cos();
-        c[(1, ix::A_LAT_TRAN)] = 1.0;
         c[(1, ix::THETA_LONG)] = self.g * tl.sin() * ta.sin();
         c[(1, ix::THETA_LAT)] = -self.g * tl.cos() * ta.cos();
+        c[(2, ix::A_VERT_TRAN)] = 1.0;
+        c[(2, ix::THETA_LONG)] = -self.g * tl.sin() * ta.cos();
+        c[(2, ix::THETA_LAT)] = -self.g * tl.cos() * ta.sin();
+        c[(3, ix::OMEGA_YAW)] = 1.0;
         c
     }
 }
@@ -299,6 +520,24 @@ impl WashoutWeight {
     /// The tilt-rate weight (`w5` given in deg/s, applied to `|omega|` in rad/s).
     pub fn tilt_rate(c: &CostConfig) -> Self {
         let w = c.washout_omega;
+        Self {
+            w: [w[0], w[1], w[2], w[3]],
+            scale: w[4].to_radians(),
+        }
+    }
+
+    /// The heave displacement weight (`z` in m).
+    pub fn heave(c: &CostConfig) -> Self {
+        let w = c.washout_s_vert;
+        Self {
+            w: [w[0], w[1], w[2], w[3]],
+            scale: w[4],
+        }
+    }
+
+    /// The yaw angle weight (`w5` given in deg, applied to `|psi|` in rad).
+    pub fn yaw(c: &CostConfig) -> Self {
+        let w = c.washout_psi;
         Self {
             w: [w[0], w[1], w[2], w[3]],
             scale: w[4].to_radians(),
@@ -366,6 +605,10 @@ pub struct Braking {
     pub theta_long: f64,
     /// Braking roll tilt, rad.
     pub theta_lat: f64,
+    /// Braking heave displacement, m.
+    pub s_vert: f64,
+    /// Braking yaw angle, rad.
+    pub psi: f64,
 }
 
 /// Coefficients of the braking quantities as linear functions of the state.
@@ -379,6 +622,14 @@ pub struct BrakingCoefficients {
     pub theta_omega: f64,
     /// `0.5 c_u T_brk_theta^2`: coefficient of `a_rot` in `theta_br`.
     pub theta_a: f64,
+    /// `c_v T_brk_vert`: coefficient of `v_vert` in `s_vert_br`.
+    pub vert_v: f64,
+    /// `0.5 c_u T_brk_vert^2`: coefficient of `a_vert_tran` in `s_vert_br`.
+    pub vert_a: f64,
+    /// `c_w T_brk_yaw`: coefficient of `omega_yaw` in `psi_br`.
+    pub yaw_omega: f64,
+    /// `0.5 c_u T_brk_yaw^2`: coefficient of `a_yaw_rot` in `psi_br`.
+    pub yaw_a: f64,
 }
 
 impl BrakingCoefficients {
@@ -389,7 +640,21 @@ impl BrakingCoefficients {
             s_a: 0.5 * b.c_u * b.t_brk_p_s * b.t_brk_p_s,
             theta_omega: b.c_w * b.t_brk_theta_s,
             theta_a: 0.5 * b.c_u * b.t_brk_theta_s * b.t_brk_theta_s,
+            vert_v: b.c_v * b.t_brk_vert_s,
+            vert_a: 0.5 * b.c_u * b.t_brk_vert_s * b.t_brk_vert_s,
+            yaw_omega: b.c_w * b.t_brk_yaw_s,
+            yaw_a: 0.5 * b.c_u * b.t_brk_yaw_s * b.t_brk_yaw_s,
         }
+    }
+
+    /// `s_vert_br = s_vert + c_v T_brk_vert v_vert + 0.5 c_u T_brk_vert^2 a_vert_tran`.
+    pub fn s_vert(&self, x: &State) -> f64 {
+        x[ix::S_VERT] + self.vert_v * x[ix::V_VERT] + self.vert_a * x[ix::A_VERT_TRAN]
+    }
+
+    /// `psi_br = psi + c_w T_brk_yaw omega_yaw + 0.5 c_u T_brk_yaw^2 a_yaw_rot`.
+    pub fn psi(&self, x: &State) -> f64 {
+        x[ix::PSI] + self.yaw_omega * x[ix::OMEGA_YAW] + self.yaw_a * x[ix::A_YAW_ROT]
     }
 
     /// `s_br` of a channel.
@@ -402,13 +667,15 @@ impl BrakingCoefficients {
         x[ch.theta] + self.theta_omega * x[ch.omega] + self.theta_a * x[ch.a_rot]
     }
 
-    /// All four braking quantities.
+    /// All six braking quantities.
     pub fn eval(&self, x: &State) -> Braking {
         Braking {
             s_long: self.s(x, LONG),
             s_lat: self.s(x, LAT),
             theta_long: self.theta(x, LONG),
             theta_lat: self.theta(x, LAT),
+            s_vert: self.s_vert(x),
+            psi: self.psi(x),
         }
     }
 }
@@ -497,10 +764,55 @@ pub enum StateConstraint {
     BrakingThetaLat,
     /// Workspace circle.
     Displacement,
+    /// Heave displacement bound.
+    SVert,
+    /// Heave velocity bound.
+    VVert,
+    /// Yaw angle bound.
+    Psi,
+    /// Yaw rate bound.
+    OmegaYaw,
+    /// Braking heave displacement bound.
+    BrakingSVert,
+    /// Braking yaw angle bound.
+    BrakingPsi,
 }
 
 impl StateConstraint {
-    /// Every state constraint.
+    /// The state constraints of heave and yaw.
+    pub const HEAVE_YAW: [StateConstraint; 6] = [
+        Self::SVert,
+        Self::VVert,
+        Self::Psi,
+        Self::OmegaYaw,
+        Self::BrakingSVert,
+        Self::BrakingPsi,
+    ];
+
+    /// Every state constraint of all six degrees of freedom (the 4-DoF ones first, in the
+    /// order of [`Self::ALL`]).
+    pub const ALL_SIX: [StateConstraint; 18] = [
+        Self::OmegaLong,
+        Self::OmegaLat,
+        Self::ThetaLong,
+        Self::ThetaLat,
+        Self::VLong,
+        Self::VLat,
+        Self::ALongTran,
+        Self::ALatTran,
+        Self::BrakingDisplacement,
+        Self::BrakingThetaLong,
+        Self::BrakingThetaLat,
+        Self::Displacement,
+        Self::SVert,
+        Self::VVert,
+        Self::Psi,
+        Self::OmegaYaw,
+        Self::BrakingSVert,
+        Self::BrakingPsi,
+    ];
+
+    /// Every state constraint of the paper's four degrees of freedom.
     pub const ALL: [StateConstraint; 12] = [
         Self::OmegaLong,
         Self::OmegaLat,
@@ -531,19 +843,30 @@ impl StateConstraint {
             Self::BrakingThetaLong => "braking_theta_long",
             Self::BrakingThetaLat => "braking_theta_lat",
             Self::Displacement => "displacement",
+            Self::SVert => "s_vert",
+            Self::VVert => "v_vert",
+            Self::Psi => "psi",
+            Self::OmegaYaw => "omega_yaw",
+            Self::BrakingSVert => "braking_s_vert",
+            Self::BrakingPsi => "braking_psi",
         }
     }
 
     /// The SI unit its value and violation are in.
     pub fn unit(self) -> &'static str {
         match self {
-            Self::OmegaLong | Self::OmegaLat => "rad/s",
-            Self::ThetaLong | Self::ThetaLat | Self::BrakingThetaLong | Self::BrakingThetaLat => {
-                "rad"
-            }
-            Self::VLong | Self::VLat => "m/s",
+            Self::OmegaLong | Self::OmegaLat | Self::OmegaYaw => "rad/s",
+            Self::ThetaLong
+            | Self::ThetaLat
+            | Self::BrakingThetaLong
+            | Self::BrakingThetaLat
+            | Self::Psi
+            | Self::BrakingPsi => "rad",
+            Self::VLong | Self::VLat | Self::VVert => "m/s",
             Self::ALongTran | Self::ALatTran => "m/s^2",
-            Self::BrakingDisplacement | Self::Displacement => "m",
+            Self::BrakingDisplacement | Self::Displacement | Self::SVert | Self::BrakingSVert => {
+                "m"
+            }
         }
     }
 }
@@ -555,6 +878,8 @@ pub struct Constraints {
     pub limits: Limits,
     /// Braking coefficients.
     pub braking: BrakingCoefficients,
+    /// The degrees of freedom cued: which state constraints apply ([`Self::all`]).
+    pub dof: Dof,
 }
 
 impl Constraints {
@@ -563,6 +888,17 @@ impl Constraints {
         Self {
             limits: cfg.limits(),
             braking: BrakingCoefficients::new(&cfg.braking),
+            dof: cfg.dof(),
+        }
+    }
+
+    /// The state constraints that apply: the paper's twelve in 4-DoF (heave and yaw are held
+    /// at neutral by their inputs' bounds `[0, 0]`), all eighteen in 6-DoF.
+    #[inline]
+    pub fn all(&self) -> &'static [StateConstraint] {
+        match self.dof {
+            Dof::Four => &StateConstraint::ALL,
+            Dof::Six => &StateConstraint::ALL_SIX,
         }
     }
 
@@ -623,6 +959,26 @@ impl Constraints {
                 lat: LinearForm::of(&[(ix::S_LAT, 1.0)]),
                 radius: l.displacement_radius,
             },
+            StateConstraint::SVert => state(ix::S_VERT, l.s_vert),
+            StateConstraint::VVert => state(ix::V_VERT, l.v_vert),
+            StateConstraint::Psi => state(ix::PSI, l.psi),
+            StateConstraint::OmegaYaw => state(ix::OMEGA_YAW, l.omega_yaw),
+            StateConstraint::BrakingSVert => ConstraintShape::Interval {
+                form: LinearForm::of(&[
+                    (ix::S_VERT, 1.0),
+                    (ix::V_VERT, b.vert_v),
+                    (ix::A_VERT_TRAN, b.vert_a),
+                ]),
+                bound: l.braking_s_vert,
+            },
+            StateConstraint::BrakingPsi => ConstraintShape::Interval {
+                form: LinearForm::of(&[
+                    (ix::PSI, 1.0),
+                    (ix::OMEGA_YAW, b.yaw_omega),
+                    (ix::A_YAW_ROT, b.yaw_a),
+                ]),
+                bound: l.braking_psi,
+            },
         }
     }
 
@@ -646,6 +1002,12 @@ impl Constraints {
             StateConstraint::ALatTran => l.a_lat_tran,
             StateConstraint::BrakingThetaLong => l.braking_theta_long,
             StateConstraint::BrakingThetaLat => l.braking_theta_lat,
+            StateConstraint::SVert => l.s_vert,
+            StateConstraint::VVert => l.v_vert,
+            StateConstraint::Psi => l.psi,
+            StateConstraint::OmegaYaw => l.omega_yaw,
+            StateConstraint::BrakingSVert => l.braking_s_vert,
+            StateConstraint::BrakingPsi => l.braking_psi,
             StateConstraint::BrakingDisplacement => return l.braking_displacement_radius - v,
             StateConstraint::Displacement => return l.displacement_radius - v,
         };
@@ -655,7 +1017,7 @@ impl Constraints {
     /// The largest state-constraint violation and which constraint it is (each in its own unit).
     pub fn max_state_violation(&self, x: &State) -> (f64, StateConstraint) {
         let mut worst = (0.0, StateConstraint::OmegaLong);
-        for c in StateConstraint::ALL {
+        for &c in self.all() {
             let (_, v) = self.eval(c, x);
             if v > worst.0 || v.is_nan() {
                 worst = (v, c);
@@ -703,7 +1065,7 @@ mod tests {
         for (ts, tau) in [(0.01, 0.01), (0.25, 0.01), (0.01, 0.05), (0.1, 0.3)] {
             let m = PlatformModel::with_step(ts, tau, 9.81);
             let (a, b) = m.continuous();
-            let mut aug = SMatrix::<f64, 16, 16>::zeros();
+            let mut aug = SMatrix::<f64, 24, 24>::zeros();
             aug.fixed_view_mut::<NX, NX>(0, 0).copy_from(&(a * ts));
             aug.fixed_view_mut::<NX, NU>(0, NX).copy_from(&(b * ts));
             let e = aug.exp();
@@ -716,10 +1078,20 @@ mod tests {
 
     #[test]
     fn output_jacobian_matches_finite_differences() {
-        let m = PlatformModel::new(&ModelConfig::default());
+        for dof in [Dof::Four, Dof::Six] {
+            output_jacobian_matches_finite_differences_in(dof);
+        }
+    }
+
+    fn output_jacobian_matches_finite_differences_in(dof: Dof) {
+        let m = PlatformModel::new(&ModelConfig::default()).with_dof(dof);
         let mut x = State::zeros();
         for (i, v) in x.iter_mut().enumerate() {
-            *v = 0.1 * (i as f64 + 1.0).sin();
+            *v = 0.1 * (i as f64 + 1.0).sin() + 0.05;
+        }
+        if dof == Dof::Four {
+            // a 4-DoF state holds heave and yaw at neutral
+            x.fixed_rows_mut::<6>(NX4).fill(0.0);
         }
         let j = m.output_jacobian(&x);
         // central differences: error O(h^2 |y'''|) ~ 1e-12 with h = 1e-6; 1e-8 leaves room for
@@ -732,9 +1104,108 @@ mod tests {
             xm[k] -= h;
             let d = (m.output(&xp) - m.output(&xm)) / (2.0 * h);
             for r in 0..NY {
+                if dof == Dof::Four && k == ix::PSI && r < 2 {
+                    // the 4-DoF output leaves the yaw out: it is held at 0
+                    assert_eq!(j[(r, k)], 0.0);
+                    continue;
+                }
                 assert_relative_eq!(j[(r, k)], d[r], epsilon = 1e-8);
             }
         }
+    }
+
+    /// The 6-DoF head force is `R^T (a + g e_z)` with `R = Rz(psi) Ry Rx` and the tilts'
+    /// rotation of the translational acceleration left out: at zero tilt exactly the
+    /// acceleration turned into the yawed frame, and at zero yaw the paper's force.
+    #[test]
+    fn the_six_dof_force_is_the_yawed_acceleration_plus_the_tilted_gravity() {
+        let m = PlatformModel::new(&ModelConfig::default()).with_dof(Dof::Six);
+        let mut x = State::zeros();
+        x[ix::A_LONG_TRAN] = 1.5;
+        x[ix::A_LAT_TRAN] = -0.5;
+        x[ix::A_VERT_TRAN] = 2.0;
+        x[ix::PSI] = 0.3;
+        x[ix::OMEGA_YAW] = 0.2;
+        let y = m.output(&x);
+        let (s, c) = 0.3f64.sin_cos();
+        assert_relative_eq!(y[0], c * 1.5 - s * 0.5, epsilon = 1e-15);
+        assert_relative_eq!(y[1], -s * 1.5 - c * 0.5, epsilon = 1e-15);
+        assert_relative_eq!(y[2], 2.0, epsilon = 1e-15);
+        assert_eq!(y[3], 0.2);
+        x[ix::PSI] = 0.0;
+        x[ix::THETA_LONG] = 0.1;
+        x[ix::THETA_LAT] = -0.2;
+        let four = PlatformModel::new(&ModelConfig::default()).output(&x);
+        let six = m.output(&x);
+        assert_relative_eq!(four, six, epsilon = 1e-15);
+        // gravity through pitch then roll: g (cos theta_long cos theta_lat - 1) vertically
+        assert_relative_eq!(
+            six[2],
+            2.0 + 9.81 * (0.1f64.cos() * 0.2f64.cos() - 1.0),
+            epsilon = 1e-15
+        );
+    }
+
+    /// Heave and yaw alone reproduce the chain's closed form: a held commanded acceleration
+    /// `u` from rest gives `a = u (1 - e^{-t/tau})` and `v`, `s` its integrals.
+    #[test]
+    fn heave_and_yaw_under_a_held_command_follow_the_closed_form() {
+        let m = PlatformModel::new(&ModelConfig::default()).with_dof(Dof::Six);
+        let (tau, ts) = (m.tau, m.ts);
+        let mut u = Input::zeros();
+        u[iu::VERT_TRAN] = 2.0;
+        u[iu::YAW_ROT] = -0.5;
+        let mut x = State::zeros();
+        for _ in 0..37 {
+            x = m.step(&x, &u);
+        }
+        let t = 37.0 * ts;
+        let e = (-t / tau).exp();
+        for (ch, uc) in [(HEAVE, 2.0), (YAW, -0.5)] {
+            assert_relative_eq!(x[ch.a], uc * (1.0 - e), max_relative = 1e-12);
+            assert_relative_eq!(x[ch.r], uc * (t - tau * (1.0 - e)), max_relative = 1e-12);
+            assert_relative_eq!(
+                x[ch.q],
+                uc * (t * t / 2.0 - tau * t + tau * tau * (1.0 - e)),
+                max_relative = 1e-11
+            );
+        }
+        // the other chains stay at rest, and the vertical force is the heave acceleration
+        assert!(x.fixed_rows::<NX4>(0).iter().all(|v| *v == 0.0));
+        assert_relative_eq!(m.output(&x)[iy::F_VERT], x[ix::A_VERT_TRAN]);
+        assert_eq!(m.output(&x)[iy::OMEGA_YAW], x[ix::OMEGA_YAW]);
+    }
+
+    /// The 4-DoF configuration holds heave and yaw: their input bounds are `[0, 0]` and only
+    /// the paper's twelve state constraints apply; 6-DoF adds heave's and yaw's six.
+    #[test]
+    fn four_dof_holds_heave_and_yaw_and_six_dof_bounds_them() {
+        let four = Constraints::new(&ModelConfig::default());
+        assert_eq!(four.all(), &StateConstraint::ALL);
+        let mut u = Input::zeros();
+        u[iu::YAW_ROT] = 0.1;
+        assert_eq!(four.max_input_violation(&u), 0.1);
+        assert!(four.clamp_input(&mut u) && u[iu::YAW_ROT] == 0.0);
+        let mut cfg = ModelConfig::default();
+        cfg.platform.dof = 6;
+        let six = Constraints::new(&cfg);
+        assert_eq!(six.all().len(), 18);
+        let mut x = State::zeros();
+        x[ix::V_VERT] = 0.38;
+        x[ix::S_VERT] = 0.1;
+        // braking heave: 0.1 + 0.38 * 0.5 = 0.29, inside; 0.02 more is 0.01 over its bound
+        let (v, viol) = six.eval(StateConstraint::BrakingSVert, &x);
+        assert_relative_eq!(v, 0.29, epsilon = 1e-15);
+        assert_eq!(viol, 0.0);
+        x[ix::A_VERT_TRAN] = 0.02 / six.braking.vert_a;
+        assert_relative_eq!(six.max_state_violation(&x).0, 0.01, epsilon = 1e-12);
+        assert_eq!(six.max_state_violation(&x).1, StateConstraint::BrakingSVert);
+        x = State::zeros();
+        x[ix::OMEGA_YAW] = 31f64.to_radians();
+        let (viol, c) = six.max_state_violation(&x);
+        assert_eq!(c, StateConstraint::OmegaYaw);
+        assert_relative_eq!(viol, 1f64.to_radians(), epsilon = 1e-12);
+        assert!(six.margin(StateConstraint::Psi, &State::zeros()) > 0.4);
     }
 
     #[test]
@@ -811,7 +1282,7 @@ mod tests {
     #[test]
     fn clamp_input_respects_bounds_and_replaces_nan() {
         let c = Constraints::new(&ModelConfig::default());
-        let mut u = Input::new(7.0, f64::NAN, -1.0, -100.0);
+        let mut u = planar_input(7.0, f64::NAN, -1.0, -100.0);
         assert!(c.clamp_input(&mut u));
         assert_eq!(u[0], 5.0);
         assert_eq!(u[1], 0.0);

@@ -25,6 +25,11 @@ section! {
         pub step_m: f64,
         /// Length of the periodic Gaussian (its standard deviation) smoothing the centre line, m.
         pub smoothing_m: f64,
+        /// The road's roughness for the heave channel: an ISO 8608 class `"A"` (smoothest) to
+        /// `"H"` through a quarter-car, or `""` for a level road (no vertical reference).
+        pub road_class: String,
+        /// The seed of the road profile's random phases.
+        pub road_seed: u64,
     }
 }
 
@@ -52,6 +57,15 @@ section! {
         pub scale_long: f64,
         /// A further factor on the lateral reference (times `scale`).
         pub scale_lat: f64,
+        /// A further factor on the vertical reference (times `scale`; 6-DoF).
+        pub scale_vert: f64,
+        /// A further factor on the yaw-rate reference (times `scale`; 6-DoF).
+        pub scale_yaw: f64,
+        /// The semicircular canals' adaptation time constant `tau_a` of
+        /// `tau_a tau_L s^2 / ((1 + tau_a s)(1 + tau_L s))`, the yaw rate's model, s.
+        pub canal_tau_a_s: f64,
+        /// The canals' time constant `tau_L`, s.
+        pub canal_tau_l_s: f64,
     }
 }
 
@@ -85,6 +99,8 @@ impl Default for TrackConfig {
             friction_ellipse: false,
             step_m: 1.0,
             smoothing_m: 10.0,
+            road_class: String::new(),
+            road_seed: 1,
         }
     }
 }
@@ -101,6 +117,10 @@ impl Default for PerceptionConfig {
             scale: 1.0,
             scale_long: 1.0,
             scale_lat: 1.0,
+            scale_vert: 1.0,
+            scale_yaw: 1.0,
+            canal_tau_a_s: 80.0,
+            canal_tau_l_s: 5.73,
         }
     }
 }
@@ -120,7 +140,25 @@ impl TrackConfig {
         check_key!(positive, "track": self.a_brake_max_mps2)?;
         check_key!(positive, "track": self.step_m)?;
         check_key!(non_negative, "track": self.smoothing_m)?;
+        if !self.road_class.is_empty() && self.road_class_gd().is_none() {
+            return Err(Invalid::new(
+                "track.road_class",
+                format!("\"{}\"", self.road_class),
+                "must be an ISO 8608 class \"A\" to \"H\", or \"\" for a level road",
+            ));
+        }
         Ok(())
+    }
+}
+
+impl TrackConfig {
+    /// `Gd(n0)` of the road class, m^3 (`None`: a level road, or not a class).
+    pub fn road_class_gd(&self) -> Option<f64> {
+        let mut c = self.road_class.chars();
+        match (c.next(), c.next()) {
+            (Some(l), None) => crate::road::iso_8608_gd(l),
+            _ => None,
+        }
     }
 }
 
@@ -141,6 +179,17 @@ impl PerceptionConfig {
         check_key!(finite, "perception": self.scale)?;
         check_key!(finite, "perception": self.scale_long)?;
         check_key!(finite, "perception": self.scale_lat)?;
+        check_key!(finite, "perception": self.scale_vert)?;
+        check_key!(finite, "perception": self.scale_yaw)?;
+        check_key!(positive, "perception": self.canal_tau_a_s)?;
+        check_key!(positive, "perception": self.canal_tau_l_s)?;
+        if (self.canal_tau_a_s - self.canal_tau_l_s).abs() <= 1e-9 * self.canal_tau_a_s {
+            return Err(Invalid::new(
+                "perception.canal_tau_l_s",
+                self.canal_tau_l_s,
+                "must differ from perception.canal_tau_a_s",
+            ));
+        }
         Ok(())
     }
 }

@@ -115,7 +115,10 @@ pub fn read_columns<const K: usize>(
 /// Reads a reference file with columns `t,f_long,f_lat`.
 pub fn read_reference_csv(path: &Path) -> Result<(Vec<f64>, Vec<Output>), ScenarioError> {
     let (t, rows) = read_columns(path, "t", ["f_long", "f_lat"])?;
-    Ok((t, rows.iter().map(|r| Output::new(r[0], r[1])).collect()))
+    Ok((
+        t,
+        rows.iter().map(|r| mca_model::planar(r[0], r[1])).collect(),
+    ))
 }
 
 /// Linear interpolation of `(t, f)` (times increasing) at `t_0 + k ts` for every such time up to

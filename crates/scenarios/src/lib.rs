@@ -23,6 +23,7 @@ pub mod config;
 mod csvref;
 pub mod perception;
 pub mod road;
+pub mod synthetic;
 pub mod track;
 
 use std::path::{Path, PathBuf};
@@ -39,7 +40,8 @@ pub use track::{Lap, Track};
 pub struct Reference {
     /// Step between samples, s.
     pub ts: f64,
-    /// `[f_long, f_lat]` at `t_k = k ts`, m/s^2.
+    /// `[f_long, f_lat, f_vert - g, omega_yaw]` at `t_k = k ts`, m/s^2 and rad/s (the
+    /// paper's scenarios have only the first two).
     pub samples: Vec<Output>,
 }
 
@@ -60,7 +62,7 @@ impl Reference {
         let samples = (0..n)
             .map(|k| {
                 let v = f(k as f64 * ts);
-                Output::new(v, v)
+                mca_model::planar(v, v)
             })
             .collect();
         Self { ts, samples }
@@ -126,12 +128,38 @@ pub enum Scenario {
         /// Cut the lap after this many seconds.
         duration_s: Option<f64>,
     },
-    /// A drive log with columns `t,a_long,a_lat[,speed]` through the perception model.
+    /// A drive log with columns `t,a_long,a_lat[,speed][,a_vert][,yaw_rate]` through the
+    /// perception model.
     Drive {
         /// The log.
         path: PathBuf,
         /// Cut after this many seconds.
         duration_s: Option<f64>,
+    },
+    /// Bumps in the road at a steady speed, through a quarter-car and the perception model
+    /// (the heave channel's scenario).
+    Bumps {
+        /// Bump height, m.
+        height_m: f64,
+        /// Duration, s.
+        duration_s: f64,
+    },
+    /// A slalom at a steady speed: lateral force and yaw rate of one motion (the yaw
+    /// channel's scenario).
+    Slalom {
+        /// Lateral amplitude of the path, m.
+        amplitude_m: f64,
+        /// Weave frequency, Hz.
+        frequency_hz: f64,
+        /// Duration, s.
+        duration_s: f64,
+    },
+    /// A double lane change (out and back) at a steady speed.
+    LaneChange {
+        /// Lateral offset, m.
+        offset_m: f64,
+        /// Duration, s.
+        duration_s: f64,
     },
 }
 
@@ -209,7 +237,7 @@ pub struct ScenarioInfo {
 }
 
 /// The built-in scenarios.
-pub const SCENARIOS: [ScenarioInfo; 7] = [
+pub const SCENARIOS: [ScenarioInfo; 10] = [
     ScenarioInfo {
         name: "sine",
         description: "A sin(2 pi f t) on both channels",
@@ -243,8 +271,23 @@ pub const SCENARIOS: [ScenarioInfo; 7] = [
     },
     ScenarioInfo {
         name: "drive:PATH",
-        description: "a drive log with columns t,a_long,a_lat[,speed] (s, m/s^2, m/s), resampled, optionally low-passed ([drive]), through the otolith model",
+        description: "a drive log with columns t,a_long,a_lat[,speed][,a_vert][,yaw_rate] (s, m/s^2, m/s, m/s^2 without g, rad/s), resampled, optionally low-passed ([drive]), through the otolith and canal models",
         parameters: "--duration (s, optional cut)",
+    },
+    ScenarioInfo {
+        name: "bumps",
+        description: "three cosine bumps at 36 km/h (at 2, 6 and 10 s) through a quarter-car: the vertical channel, through the otolith model",
+        parameters: "--amplitude 0.05 (bump height, m), --duration 14 (s)",
+    },
+    ScenarioInfo {
+        name: "slalom",
+        description: "a sinusoidal slalom at 60 km/h from 1 s: lateral force and yaw rate of one path, through the otolith and canal models",
+        parameters: "--amplitude 1 (path, m), --frequency 0.4 (Hz), --duration 12 (s)",
+    },
+    ScenarioInfo {
+        name: "lane-change",
+        description: "a double lane change at 80 km/h (out at 2 s, back at 6 s, 2.5 s each): lateral force and yaw rate of one path, through the otolith and canal models",
+        parameters: "--amplitude 3.5 (offset, m), --duration 10 (s)",
     },
 ];
 
@@ -301,6 +344,25 @@ impl Scenario {
                 not_applicable("--frequency", p.frequency)?;
                 Ok(Self::MultiEvent {
                     duration_s: duration(20.0)?,
+                })
+            }
+            "bumps" => {
+                not_applicable("--frequency", p.frequency)?;
+                Ok(Self::Bumps {
+                    height_m: check(name, "--amplitude", p.amplitude.unwrap_or(0.05), true)?,
+                    duration_s: duration(14.0)?,
+                })
+            }
+            "slalom" => Ok(Self::Slalom {
+                amplitude_m: check(name, "--amplitude", p.amplitude.unwrap_or(1.0), false)?,
+                frequency_hz: check(name, "--frequency", p.frequency.unwrap_or(0.4), true)?,
+                duration_s: duration(12.0)?,
+            }),
+            "lane-change" => {
+                not_applicable("--frequency", p.frequency)?;
+                Ok(Self::LaneChange {
+                    offset_m: check(name, "--amplitude", p.amplitude.unwrap_or(3.5), false)?,
+                    duration_s: duration(10.0)?,
                 })
             }
             _ => {
@@ -388,6 +450,13 @@ impl Scenario {
             Self::Track { path: None, .. } => "hockenheim".to_owned(),
             Self::Track { path: Some(p), .. } => format!("track:{}", p.display()),
             Self::Drive { path, .. } => format!("drive:{}", path.display()),
+            Self::Bumps { height_m, .. } => format!("bumps-h{height_m}"),
+            Self::Slalom {
+                amplitude_m,
+                frequency_hz,
+                ..
+            } => format!("slalom-A{amplitude_m}-f{frequency_hz}"),
+            Self::LaneChange { offset_m, .. } => format!("lane-change-{offset_m}"),
         }
     }
 
@@ -409,7 +478,10 @@ impl Scenario {
         match *self {
             Self::Sine { duration_s, .. }
             | Self::Step { duration_s, .. }
-            | Self::MultiEvent { duration_s } => check_span(&label, duration_s, ts)?,
+            | Self::MultiEvent { duration_s }
+            | Self::Bumps { duration_s, .. }
+            | Self::Slalom { duration_s, .. }
+            | Self::LaneChange { duration_s, .. } => check_span(&label, duration_s, ts)?,
             Self::Track {
                 duration_s: Some(d),
                 ..
@@ -470,9 +542,57 @@ impl Scenario {
                 track.check_size(&cfg.track)?;
                 let lap = track.lap(&cfg.track);
                 check_span(&label, lap.lap_time, ts)?;
-                let vehicle = lap.sampled(ts);
+                let mut vehicle = lap.sampled(ts);
+                if let Some(gd) = cfg.track.road_class_gd() {
+                    // the road met along the lap, at the lap's speed, through the quarter-car
+                    let road = road::RoadProfile::iso_8608(
+                        gd,
+                        road::ROAD_N_MIN,
+                        road::ROAD_N_MAX,
+                        road::ROAD_COMPONENTS,
+                        cfg.track.road_seed,
+                    )
+                    .expect("the band and the count are constants, the class is checked");
+                    let h: Vec<f64> = lap
+                        .sampled_distance(ts)
+                        .iter()
+                        .map(|&x| road.height(x))
+                        .collect();
+                    let a = road::QuarterCar::default().accelerations(&h, ts);
+                    for (f, a) in vehicle.iter_mut().zip(a) {
+                        f[mca_model::iy::F_VERT] = a;
+                    }
+                }
                 perceived(cfg, vehicle, lap.lap_time, duration_s)
             }
+            Self::Bumps {
+                height_m,
+                duration_s,
+            } => perceived(
+                cfg,
+                synthetic::bumps(height_m, duration_s, ts),
+                duration_s,
+                None,
+            ),
+            Self::Slalom {
+                amplitude_m,
+                frequency_hz,
+                duration_s,
+            } => perceived(
+                cfg,
+                synthetic::slalom(amplitude_m, frequency_hz, duration_s, ts),
+                duration_s,
+                None,
+            ),
+            Self::LaneChange {
+                offset_m,
+                duration_s,
+            } => perceived(
+                cfg,
+                synthetic::lane_change(offset_m, duration_s, ts),
+                duration_s,
+                None,
+            ),
             Self::Drive {
                 ref path,
                 duration_s,
@@ -487,7 +607,7 @@ impl Scenario {
                 };
                 let mut vehicle = resample(&log.t, &log.a, ts);
                 if cfg.drive.lowpass_hz > 0.0 {
-                    for ch in 0..2 {
+                    for ch in 0..mca_model::NY {
                         let x: Vec<f64> = vehicle.iter().map(|f| f[ch]).collect();
                         let y = zero_phase_lowpass(&x, cfg.drive.lowpass_hz, ts);
                         for (f, v) in vehicle.iter_mut().zip(y) {
@@ -501,10 +621,11 @@ impl Scenario {
     }
 }
 
-/// The perceived reference of a vehicle's specific force (per channel through the otolith model
-/// when `[perception] enabled`, times its `scale` and the channel's `scale_long` / `scale_lat`
-/// either way) over the steps that cover its span
-/// `span_s`, cut to `duration_s`.
+/// The perceived reference of a vehicle's motion (when `[perception] enabled`, the specific
+/// force's three components through the otolith model and the yaw rate through the
+/// semicircular canals'; times `scale` and the channel's `scale_long`, `scale_lat`,
+/// `scale_vert`, `scale_yaw` either way) over the steps that cover its span `span_s`, cut to
+/// `duration_s`.
 fn perceived(
     cfg: &ScenarioConfig,
     mut vehicle: Vec<Output>,
@@ -514,14 +635,19 @@ fn perceived(
     let ts = cfg.ts_s;
     vehicle.truncate(steps(duration_s.map_or(span_s, |d| d.min(span_s)), ts));
     let p = &cfg.perception;
-    for ch in 0..2 {
+    for ch in 0..mca_model::NY {
         let x: Vec<f64> = vehicle.iter().map(|f| f[ch]).collect();
-        let y = if p.enabled {
-            Otolith::new(p, ts).filter(&x)
-        } else {
-            x.iter().map(|v| v * p.scale).collect()
+        let y = match (p.enabled, ch) {
+            (true, mca_model::iy::OMEGA_YAW) => {
+                // validated: positive and different time constants
+                let canal = Canal::new(p.canal_tau_a_s, p.canal_tau_l_s, ts)
+                    .expect("a validated [perception] makes a canal model");
+                canal.filter(&x).iter().map(|v| v * p.scale).collect()
+            }
+            (true, _) => Otolith::new(p, ts).filter(&x),
+            (false, _) => x.iter().map(|v| v * p.scale).collect(),
         };
-        let channel = [p.scale_long, p.scale_lat][ch];
+        let channel = [p.scale_long, p.scale_lat, p.scale_vert, p.scale_yaw][ch];
         for (f, v) in vehicle.iter_mut().zip(y) {
             f[ch] = channel * v;
         }
@@ -532,25 +658,44 @@ fn perceived(
     }
 }
 
-/// A drive log: times and `[a_long, a_lat]` (vehicle frame, gravity excluded), and the speed
-/// where the log has it.
+/// A drive log: times and `[a_long, a_lat, a_vert, yaw_rate]` (vehicle frame, gravity
+/// excluded; the last two 0 where the log has no such column), and the speed where the log has
+/// it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DriveLog {
     /// Times, s (strictly increasing).
     pub t: Vec<f64>,
-    /// `[a_long, a_lat]`, m/s^2.
+    /// `[a_long, a_lat, a_vert, yaw_rate]`, m/s^2 and rad/s.
     pub a: Vec<Output>,
     /// Speed, m/s, when the log has a `speed` column.
     pub speed: Option<Vec<f64>>,
 }
 
-/// Reads a drive log with columns `t,a_long,a_lat` and optionally `speed` (any order, other
-/// columns ignored); errors name the file, the line and the column.
+/// Reads a drive log with columns `t,a_long,a_lat` and optionally `speed`, `a_vert` (the
+/// vertical acceleration without gravity, m/s^2, up positive) and `yaw_rate` (rad/s, positive
+/// to the left), in any order, other columns ignored; errors name the file, the line and the
+/// column.
 pub fn read_drive_log(path: &Path) -> Result<DriveLog, ScenarioError> {
+    let mut log = read_planar_drive_log(path)?;
+    for (col, ch) in [
+        ("a_vert", mca_model::iy::F_VERT),
+        ("yaw_rate", mca_model::iy::OMEGA_YAW),
+    ] {
+        if has_column(path, col)? {
+            let (_, rows) = read_columns(path, "t", [col])?;
+            for (a, r) in log.a.iter_mut().zip(rows) {
+                a[ch] = r[0];
+            }
+        }
+    }
+    Ok(log)
+}
+
+fn read_planar_drive_log(path: &Path) -> Result<DriveLog, ScenarioError> {
     if !has_column(path, "speed")? {
         let (t, rows) = read_columns(path, "t", ["a_long", "a_lat"])?;
         return Ok(DriveLog {
-            a: rows.iter().map(|r| Output::new(r[0], r[1])).collect(),
+            a: rows.iter().map(|r| mca_model::planar(r[0], r[1])).collect(),
             speed: None,
             t,
         });
@@ -563,7 +708,7 @@ pub fn read_drive_log(path: &Path) -> Result<DriveLog, ScenarioError> {
         });
     }
     Ok(DriveLog {
-        a: rows.iter().map(|r| Output::new(r[0], r[1])).collect(),
+        a: rows.iter().map(|r| mca_model::planar(r[0], r[1])).collect(),
         speed: Some(rows.iter().map(|r| r[2]).collect()),
         t,
     })

@@ -21,6 +21,14 @@ use rand::{Rng, SeedableRng};
 /// The ISO 8608 reference spatial frequency, cycles/m.
 pub const ISO_N0: f64 = 0.1;
 
+/// The lowest spatial frequency of a track's road profile, cycles/m (a 100 m wave: longer ones
+/// are the track's own elevation, which the car follows without feeling it).
+pub const ROAD_N_MIN: f64 = 0.01;
+/// The highest, cycles/m (a 0.33 m wave: shorter ones the tyre's contact patch smooths out).
+pub const ROAD_N_MAX: f64 = 3.0;
+/// The components of a track's road profile.
+pub const ROAD_COMPONENTS: usize = 600;
+
 /// `Gd(n0)` of an ISO 8608 class, m^3 (`'A'` to `'H'`, the class's geometric mean); `None` for
 /// another letter.
 pub fn iso_8608_gd(class: char) -> Option<f64> {

@@ -311,7 +311,9 @@ impl Lap {
         resample(&t, &r, ts)
     }
 
-    /// `[a_long, a_lat]` at `t_k = k ts` over the lap (closing back to its first point).
+    /// `[a_long, a_lat, 0, yaw_rate]` at `t_k = k ts` over the lap (closing back to its first
+    /// point): the car's specific force in the plane and its yaw rate `v kappa` (the vertical,
+    /// a level road's 0: [`Self::sampled_distance`] gives where a road profile is met).
     pub fn sampled(&self, ts: f64) -> Vec<Output> {
         let mut t = self.time.clone();
         t.push(self.lap_time);
@@ -319,10 +321,19 @@ impl Lap {
             .a_long
             .iter()
             .zip(&self.a_lat)
-            .map(|(&a, &b)| Output::new(a, b))
+            .zip(self.yaw_rate())
+            .map(|((&a, &b), r)| Output::new(a, b, 0.0, r))
             .collect();
         f.push(f[0]);
         resample(&t, &f, ts)
+    }
+
+    /// The distance driven at `t_k = k ts` over the lap, m.
+    pub fn sampled_distance(&self, ts: f64) -> Vec<f64> {
+        let mut t = self.time.clone();
+        t.push(self.lap_time);
+        let d: Vec<f64> = (0..t.len()).map(|i| i as f64 * self.ds).collect();
+        resample(&t, &d, ts)
     }
 }
 

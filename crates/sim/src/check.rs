@@ -10,7 +10,7 @@
 
 use mca_cueing::{Controller, StepStatus};
 use mca_implicit::oracle::check_solution;
-use mca_implicit::{Mode, NmpcSolver};
+use mca_implicit::{AnySolverMut, Mode};
 
 use crate::Row;
 
@@ -98,8 +98,11 @@ impl Checker {
         }
     }
 
-    fn check(&mut self, k: usize, solver: &mut NmpcSolver) {
-        let c = check_solution(solver);
+    fn check(&mut self, k: usize, solver: AnySolverMut<'_>) {
+        let c = match solver {
+            AnySolverMut::Four(s) => check_solution(s),
+            AnySolverMut::Six(s) => check_solution(s),
+        };
         let s = &mut self.stats;
         s.checked += 1;
         if !c.solved {

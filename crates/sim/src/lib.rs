@@ -187,8 +187,8 @@ impl ClosedLoop {
             self.next_fault += 1;
             fault = Some(f.kind.index());
             match f.kind {
-                FaultKind::Nan => sample_override = Some(Output::new(f64::NAN, f64::NAN)),
-                FaultKind::Spike(v) => sample_override = Some(Output::new(v, v)),
+                FaultKind::Nan => sample_override = Some(mca_model::planar(f64::NAN, f64::NAN)),
+                FaultKind::Spike(v) => sample_override = Some(mca_model::planar(v, v)),
                 FaultKind::Stall(d) => self.stall_until = Some((k, k + steps(d))),
                 FaultKind::SolverSlow(d) => {
                     let saved = match self.slow_until {
@@ -231,7 +231,7 @@ impl ClosedLoop {
             let s = e.sample();
             let sample = PlantSample {
                 legs: s.legs,
-                f: Output::new(s.force.x, s.force.y),
+                f: mca_model::planar(s.force.x, s.force.y),
                 hits: s.hits,
             };
             e.advance(&self.x, &u);
@@ -281,6 +281,7 @@ pub fn simulate(
         .collect();
     Trace {
         ts: setup.reference.ts,
+        dof: setup.model.dof,
         rows,
         events,
     }

@@ -582,7 +582,7 @@ mod tests {
     use crate::Row;
     use approx::assert_relative_eq;
     use mca_cueing::StepReport;
-    use mca_model::{ix, Input, Output, State};
+    use mca_model::{ix, Input, State};
 
     #[test]
     fn rmse_by_hand() {
@@ -688,7 +688,7 @@ mod tests {
         }
         x[ix::S_LONG] = lo;
         // at rest on the stroke's edge, pushed gently outward (inside every other limit)
-        let u = Input::new(0.05, 0.0, 0.0, 0.0);
+        let u = mca_model::planar_input(0.05, 0.0, 0.0, 0.0);
         let x1 = model.step(&x, &u);
         let mut legs = SafetyStats::of(&cfg);
         legs.push(&model, &x, &u, Rung::Primary, true);
@@ -719,8 +719,8 @@ mod tests {
             }
             rows.push(Row {
                 t: k as f64 * 0.01,
-                f_ref: Output::new(1.0, 0.0),
-                f: Output::new(0.0, 0.0),
+                f_ref: mca_model::planar(1.0, 0.0),
+                f: mca_model::planar(0.0, 0.0),
                 x,
                 u: Input::zeros(),
                 report,
@@ -738,6 +738,7 @@ mod tests {
         }
         let trace = Trace {
             ts: 0.01,
+            dof: mca_model::Dof::Four,
             rows,
             events: Vec::new(),
         };

@@ -5,6 +5,7 @@ use std::io::Write;
 
 use mca_cueing::supervisor::Transition;
 use mca_cueing::trace::{step_columns, StepFields, TraceWriter};
+use mca_model::Dof;
 
 use crate::faults::FAULT_KINDS;
 use crate::Row;
@@ -14,6 +15,8 @@ use crate::Row;
 pub struct Trace {
     /// Step, s.
     pub ts: f64,
+    /// The degrees of freedom cued (the columns it is written with).
+    pub dof: Dof,
     /// One row per step.
     pub rows: Vec<Row>,
     /// The supervisor's state changes, in order.
@@ -74,8 +77,8 @@ pub const PLANT_COLUMNS: [(&str, &str, &str); 9] = [
 ];
 
 /// The columns of `trace.csv` on a plant: [`columns`], then on the emulator [`PLANT_COLUMNS`].
-pub fn columns_for(emulator: bool) -> Vec<(&'static str, &'static str, &'static str)> {
-    let mut c = columns();
+pub fn columns_for(dof: Dof, emulator: bool) -> Vec<(&'static str, &'static str, &'static str)> {
+    let mut c = columns(dof);
     if emulator {
         c.extend(PLANT_COLUMNS);
     }
@@ -85,8 +88,8 @@ pub fn columns_for(emulator: bool) -> Vec<(&'static str, &'static str, &'static 
 /// The columns of `trace.csv`: name, unit (`-` for none) and meaning, in order. The header of
 /// the file and its sidecar `trace.columns.csv` are both written from this list (with
 /// [`PLANT_COLUMNS`] after them on the emulator plant).
-pub fn columns() -> Vec<(&'static str, &'static str, &'static str)> {
-    let mut c = step_columns();
+pub fn columns(dof: Dof) -> Vec<(&'static str, &'static str, &'static str)> {
+    let mut c = step_columns(dof);
     c.push(FAULT_COLUMN);
     c
 }
@@ -102,7 +105,7 @@ impl Trace {
     pub fn write_columns_csv<W: Write>(&self, w: W) -> csv::Result<()> {
         let mut out = csv::Writer::from_writer(w);
         out.write_record(["column", "unit", "meaning"])?;
-        for (n, u, m) in columns_for(self.has_plant()) {
+        for (n, u, m) in columns_for(self.dof, self.has_plant()) {
             out.write_record([n, u, m])?;
         }
         out.flush()?;
@@ -119,7 +122,7 @@ impl Trace {
         if plant {
             extra.extend(PLANT_COLUMNS);
         }
-        let mut out = TraceWriter::new(w, &extra)?;
+        let mut out = TraceWriter::new(w, self.dof, &extra)?;
         for r in &self.rows {
             out.step(&StepFields {
                 t: r.t,

@@ -25,7 +25,7 @@ fn nmpc_with(mode: Mode, tol: Option<f64>, qp: QpSolverKind, s: WarmStart) -> Nm
     if let Some(t) = tol {
         settings.tol = t;
     }
-    NmpcController::new(&cfg.cueing(), settings, s).unwrap()
+    <NmpcController>::new(&cfg.cueing(), settings, s).unwrap()
 }
 
 /// The multi-event scenario's first 1.5 s (the braking event from 1 s on), checked every step.

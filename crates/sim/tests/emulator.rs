@@ -16,7 +16,7 @@ use mca_sim::{Summary, Trace};
 fn on_the_emulator(cfg: &Config, scenario: Scenario, label: &str) -> (Trace, Summary) {
     let r = scenario.reference_for(&cfg.scenario()).unwrap();
     let settings = NmpcSettings::from_config(&cfg.nmpc);
-    let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
+    let mut c = <NmpcController>::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
     run_on(
         cfg,
         Plant::Emulator,

@@ -43,7 +43,7 @@ fn nmpc(mode: Mode, budget: Option<Duration>) -> NmpcController {
         time_budget: budget,
         ..NmpcSettings::from_config(&cfg.nmpc)
     };
-    NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap()
+    <NmpcController>::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap()
 }
 
 fn run(
@@ -175,8 +175,8 @@ fn hybrid_with_no_time_keeps_the_platform_inside() {
             time_budget: Some(Duration::ZERO),
             ..NmpcSettings::from_config(&cfg.nmpc)
         };
-        let mut c =
-            HybridController::new(&cfg.cueing(), settings, WarmStart::HybridAll, table()).unwrap();
+        let mut c = <HybridController>::new(&cfg.cueing(), settings, WarmStart::HybridAll, table())
+            .unwrap();
         let (_, s) = run(
             &mut c,
             Scenario::MultiEvent { duration_s: 20.0 },
@@ -196,9 +196,9 @@ fn rti_keeps_the_workspace_on_every_strategy() {
     for strategy in WarmStart::ALL {
         let settings = NmpcSettings::from_config(&cfg.nmpc);
         let mut c: Box<dyn Controller + Send> = if strategy.uses_table() {
-            Box::new(HybridController::new(&cfg.cueing(), settings, strategy, table()).unwrap())
+            Box::new(<HybridController>::new(&cfg.cueing(), settings, strategy, table()).unwrap())
         } else {
-            Box::new(NmpcController::new(&cfg.cueing(), settings, strategy).unwrap())
+            Box::new(<NmpcController>::new(&cfg.cueing(), settings, strategy).unwrap())
         };
         let (trace, s) = run(
             c.as_mut(),
@@ -216,7 +216,7 @@ fn rti_keeps_the_workspace_on_every_strategy() {
 /// The `shift` NMPC with `settings` on the lap's first 20 s (the circles and tilt rates
 /// active), supervised, every command checked against the hard limits (`assert_held`).
 fn rti_on_the_lap(cfg: &Config, settings: NmpcSettings, what: &str) -> NmpcController {
-    let mut c = NmpcController::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
+    let mut c = <NmpcController>::new(&cfg.cueing(), settings, WarmStart::Shift).unwrap();
     let lap = Scenario::Track {
         path: None,
         duration_s: Some(20.0),
@@ -303,12 +303,13 @@ fn sqp_handing_over_to_the_active_set_keeps_the_platform_inside() {
     for strategy in [WarmStart::Cold, WarmStart::HybridFirst] {
         let me = Scenario::MultiEvent { duration_s: 10.0 };
         let ((trace, s), (ipm, active), fallbacks) = if strategy.uses_table() {
-            let mut c = HybridController::new(&cfg.cueing(), settings, strategy, table()).unwrap();
+            let mut c =
+                <HybridController>::new(&cfg.cueing(), settings, strategy, table()).unwrap();
             let r = run(&mut c, me, &Faults::none());
             let solver = c.nmpc().solver();
             (r, solver.qp_solves(), solver.qp_fallbacks())
         } else {
-            let mut c = NmpcController::new(&cfg.cueing(), settings, strategy).unwrap();
+            let mut c = <NmpcController>::new(&cfg.cueing(), settings, strategy).unwrap();
             let r = run(&mut c, me, &Faults::none());
             (r, c.solver().qp_solves(), c.solver().qp_fallbacks())
         };
@@ -417,9 +418,9 @@ proptest! {
             ..NmpcSettings::from_config(&cfg.nmpc)
         };
         let mut c: Box<dyn Controller + Send> = match which {
-            0 => Box::new(NmpcController::new(&cfg.cueing(), settings(None), WarmStart::Shift).unwrap()),
+            0 => Box::new(<NmpcController>::new(&cfg.cueing(), settings(None), WarmStart::Shift).unwrap()),
             1 => Box::new(
-                NmpcController::new(&cfg.cueing(), settings(Some(Duration::ZERO)), WarmStart::Shift)
+                <NmpcController>::new(&cfg.cueing(), settings(Some(Duration::ZERO)), WarmStart::Shift)
                     .unwrap(),
             ),
             _ => Box::new(ClassicalWashout::new(&cfg.cueing())),
@@ -454,7 +455,8 @@ fn short_soak_of_every_controller() {
         (
             "hybrid rti",
             Box::new(
-                HybridController::new(&cfg.cueing(), base, WarmStart::HybridAll, table()).unwrap(),
+                <HybridController>::new(&cfg.cueing(), base, WarmStart::HybridAll, table())
+                    .unwrap(),
             ),
         ),
     ];
@@ -480,7 +482,7 @@ fn rti_keeps_the_workspace_on_the_lap() {
     let cons = Constraints::new(&cfg.model());
     let model = PlatformModel::new(&cfg.model());
     for strategy in [WarmStart::Shift, WarmStart::Cold] {
-        let mut c = NmpcController::new(
+        let mut c = <NmpcController>::new(
             &cfg.cueing(),
             NmpcSettings::from_config(&cfg.nmpc),
             strategy,

@@ -7,7 +7,7 @@
 use mca_config::Config;
 use mca_cueing::supervisor::{Request, Supervisor};
 use mca_cueing::washout::ClassicalWashout;
-use mca_model::{Constraints, Input, Output, PlatformModel, State};
+use mca_model::{Constraints, Input, PlatformModel, State};
 use proptest::prelude::*;
 
 const CONFIGS: [&str; 3] = [
@@ -93,7 +93,7 @@ fn runs_inside(cfg: &Config) {
         sup.step(
             &mut w,
             &x,
-            &[Output::new(2.0, -2.0)],
+            &[mca_model::planar(2.0, -2.0)],
             true,
             Request::None,
             &mut u,

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::args::{CompareAction, CompareArgs, GridArg, Shard};
 use crate::common::{load_config, progress, table_for, CliResult};
 use mca_config::Config;
-use mca_scenarios::Scenario;
+use mca_scenarios::{Scenario, ScenarioParams};
 use mca_sim::check::{CheckStats, Checker, CHECK_STEP_TOLERANCE, CHECK_TOLERANCE};
 use mca_sim::faults::Faults;
 use mca_sim::metrics::{percentile, Summary};
@@ -170,6 +170,7 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
         GridArg::Paper => "paper",
         GridArg::Quick => "quick",
         GridArg::Track => "track",
+        GridArg::SixDof => "six-dof",
     };
     let mut spec = GridSpec {
         grid: grid_name.to_owned(),
@@ -690,14 +691,26 @@ pub fn grid(name: &str, duration: Option<f64>) -> Result<Vec<Scenario>, String> 
             path: None,
             duration_s: None,
         }],
-        other => return Err(format!("unknown grid `{other}` (paper, quick, track)")),
+        "six-dof" => ["multi-event", "bumps", "slalom", "lane-change"]
+            .iter()
+            .map(|n| Scenario::parse(n, &ScenarioParams::default()))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| e.to_string())?,
+        other => {
+            return Err(format!(
+                "unknown grid `{other}` (paper, quick, track, six-dof)"
+            ))
+        }
     };
     if let Some(d) = duration {
         for s in &mut v {
             match s {
                 Scenario::Sine { duration_s, .. }
                 | Scenario::Step { duration_s, .. }
-                | Scenario::MultiEvent { duration_s } => *duration_s = duration_s.min(d),
+                | Scenario::MultiEvent { duration_s }
+                | Scenario::Bumps { duration_s, .. }
+                | Scenario::Slalom { duration_s, .. }
+                | Scenario::LaneChange { duration_s, .. } => *duration_s = duration_s.min(d),
                 Scenario::Track { duration_s, .. } | Scenario::Drive { duration_s, .. } => {
                     *duration_s = Some(duration_s.map_or(d, |x| x.min(d)))
                 }
@@ -721,7 +734,7 @@ pub fn run_one(
     check_every: Option<usize>,
 ) -> Result<(RunResult, Trace), Box<dyn std::error::Error>> {
     let reference = scenario.reference_for(&cfg.scenario())?;
-    let mut c = HybridController::new(&cfg.cueing(), settings, strategy, table.clone())?;
+    let mut c = <HybridController>::new(&cfg.cueing(), settings, strategy, table.clone())?;
     let label = scenario.label();
     let none = Faults::none();
     let mut checker = check_every.map(Checker::new);

@@ -4,7 +4,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use crate::config::CueingConfig;
-use mca_model::{Bound, ChainCoefficients, Channel, Input, State, CHANNELS, NU};
+use mca_model::{Bound, ChainCoefficients, Channel, Dof, Input, State, CHANNELS, HEAVE, NU, YAW};
 
 use super::SupervisorError;
 
@@ -17,7 +17,8 @@ pub(super) struct Chain {
     pub(super) u: usize,
 }
 
-pub(super) fn chains() -> [Chain; 4] {
+/// The six chains: surge, pitch, sway, roll, then heave and yaw (held at 0 in 4-DoF).
+pub(super) fn chains() -> [Chain; 6] {
     let t = |c: Channel| Chain {
         q: c.s,
         r: c.v,
@@ -30,12 +31,118 @@ pub(super) fn chains() -> [Chain; 4] {
         a: c.a_rot,
         u: c.u_rot,
     };
+    let of = |c: mca_model::Chain| Chain {
+        q: c.q,
+        r: c.r,
+        a: c.a,
+        u: c.u,
+    };
     [
         t(CHANNELS[0]),
         rot(CHANNELS[0]),
         t(CHANNELS[1]),
         rot(CHANNELS[1]),
+        of(HEAVE),
+        of(YAW),
     ]
+}
+
+/// The heave chain's index in [`chains`].
+pub(super) const HEAVE_CHAIN: usize = 4;
+/// The yaw chain's index in [`chains`].
+pub(super) const YAW_CHAIN: usize = 5;
+
+/// The rest box `|z_j| <= w_j` of one chain under the linear closed loop `u = k' z`: each
+/// state gets a third of every limit of `rows` (`g' z <= limit`), with a 10% margin, so that
+/// the largest `sum_j |g' M^k e_j| w_j` over the steps `k` is at most 0.9 of the limit. An
+/// error where the loop does not decay.
+fn rest_box(
+    c: &ChainCoefficients,
+    h: f64,
+    k: [f64; 3],
+    rows: &[([f64; 3], f64)],
+) -> Result<[f64; 3], SupervisorError> {
+    // closed loop per chain (the law unclamped)
+    let step = |z: [f64; 3]| c.advance(z, k[0] * z[0] + k[1] * z[1] + k[2] * z[2]);
+    // m[row][j]: the largest |g_row' M^k e_j| over k
+    let mut m = vec![[0.0f64; 3]; rows.len()];
+    let mut decayed = [false; 3];
+    for (j, dec) in decayed.iter_mut().enumerate() {
+        let mut z = [0.0; 3];
+        z[j] = 1.0;
+        let mut steps = 0usize;
+        let max_steps = ((600.0 / h) as usize).max(1000);
+        loop {
+            for (r, (g, _)) in rows.iter().enumerate() {
+                let y = g[0] * z[0] + g[1] * z[1] + g[2] * z[2];
+                m[r][j] = m[r][j].max(y.abs());
+            }
+            let norm = z[0].abs() + z[1].abs() + z[2].abs();
+            if steps > 10 && norm < 1e-12 {
+                *dec = true;
+                break;
+            }
+            if steps >= max_steps || !norm.is_finite() {
+                break;
+            }
+            z = step(z);
+            steps += 1;
+        }
+    }
+    if !decayed.iter().all(|d| *d) {
+        return Err(SupervisorError::NoRestSet);
+    }
+    let mut w = [f64::INFINITY; 3];
+    for (r, (_, lim)) in rows.iter().enumerate() {
+        if !lim.is_finite() {
+            continue;
+        }
+        for (j, wj) in w.iter_mut().enumerate() {
+            if m[r][j] > 0.0 {
+                *wj = wj.min(0.3 * lim / m[r][j]);
+            }
+        }
+    }
+    if !w.iter().all(|v| v.is_finite() && *v > 0.0) {
+        return Err(SupervisorError::NoRestSet);
+    }
+    Ok(w)
+}
+
+/// A translational chain's braking quantity `s_br = q + s_v r + s_a a` and the law that drives
+/// it down, `s_br(x+) = rho s_br(x)`: `s_br(x+) = free . (q, r, a) + gain u`.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct TranLaw {
+    pub(super) s_v: f64,
+    pub(super) s_a: f64,
+    pub(super) free: [f64; 3],
+    pub(super) gain: f64,
+}
+
+impl TranLaw {
+    fn new(c: &ChainCoefficients, s_v: f64, s_a: f64) -> Result<Self, SupervisorError> {
+        let free = [1.0, c.q_r + s_v, c.q_a + s_v * c.r_a + s_a * c.a_a];
+        let gain = c.q_u + s_v * c.r_u + s_a * c.a_u;
+        if !(gain.abs() > 1e-12) {
+            return Err(SupervisorError::NoBrakingGain);
+        }
+        Ok(Self {
+            s_v,
+            s_a,
+            free,
+            gain,
+        })
+    }
+
+    /// Its command as a linear function of `(q, r, a)` for the decay `rho`.
+    fn gains(&self, rho: f64) -> [f64; 3] {
+        let sb = [1.0, self.s_v, self.s_a];
+        [
+            (rho * sb[0] - self.free[0]) / self.gain,
+            (rho * sb[1] - self.free[1]) / self.gain,
+            (rho * sb[2] - self.free[2]) / self.gain,
+        ]
+    }
 }
 
 /// `v` clamped into `b`, a non-finite `v` taken as 0.
@@ -67,8 +174,15 @@ pub struct BrakingLaw {
     /// Tilt-rate demand bounds per channel (long, lat).
     pub(super) omega_d: [Bound; 2],
     pub(super) u_bounds: [Bound; NU],
-    /// Rest-set half-widths per chain (order of [`chains`]) and state (q, r, a).
-    pub(super) rest: [[f64; 3]; 4],
+    /// Rest-set half-widths per chain (order of [`chains`]) and state (q, r, a); heave's and
+    /// yaw's zero in 4-DoF (held at 0).
+    pub(super) rest: [[f64; 3]; 6],
+    /// The degrees of freedom cued: in 4-DoF the law holds heave and yaw at 0.
+    pub(super) dof: Dof,
+    /// Heave's braking quantity and law (6-DoF).
+    pub(super) vert: TranLaw,
+    /// Yaw's rate demand bounds and braking-yaw coefficients (6-DoF).
+    pub(super) yaw_d: Bound,
 }
 
 impl BrakingLaw {
@@ -81,11 +195,13 @@ impl BrakingLaw {
         let bc = mca_model::BrakingCoefficients::new(&cfg.model.braking);
         let limits = cfg.model.limits();
         let (s_v, s_a) = (bc.s_v, bc.s_a);
-        let free = [1.0, c.q_r + s_v, c.q_a + s_v * c.r_a + s_a * c.a_a];
-        let gain = c.q_u + s_v * c.r_u + s_a * c.a_u;
-        if !(gain.abs() > 1e-12) {
-            return Err(SupervisorError::NoBrakingGain);
-        }
+        let tran = TranLaw::new(&c, s_v, s_a)?;
+        let (free, gain) = (tran.free, tran.gain);
+        let dof = cfg.model.dof();
+        let vert = match dof {
+            Dof::Four => tran,
+            Dof::Six => TranLaw::new(&c, bc.vert_v, bc.vert_a)?,
+        };
         let share = sv.brake_tilt_rate_share;
         let mut law = Self {
             c,
@@ -102,7 +218,10 @@ impl BrakingLaw {
                 limits.omega_lat.scaled(share),
             ],
             u_bounds: limits.u,
-            rest: [[0.0; 3]; 4],
+            rest: [[0.0; 3]; 6],
+            dof,
+            vert,
+            yaw_d: limits.omega_yaw.scaled(share),
         };
         // the rest set, per chain: the linear closed loop z+ = M z and the quantities it must
         // keep, y = g' z, with their limits
@@ -111,7 +230,7 @@ impl BrakingLaw {
             .displacement_radius
             .min(limits.braking_displacement_radius)
             / std::f64::consts::SQRT_2;
-        for (i, chain) in ch.iter().enumerate() {
+        for (i, chain) in ch.iter().take(4).enumerate() {
             let tran = i % 2 == 0;
             let lat = i >= 2;
             let ub = limits.u[chain.u];
@@ -171,80 +290,83 @@ impl BrakingLaw {
                 (k, reach(ub)),
                 ([-1.0 / law.t_theta, 0.0, 0.0], bd),
             ];
-            // closed loop per chain (the law unclamped)
-            let step = |z: [f64; 3]| c.advance(z, k[0] * z[0] + k[1] * z[1] + k[2] * z[2]);
-            // m[row][j]: the largest |g_row' M^k e_j| over k
-            let mut m = [[0.0f64; 3]; 6];
-            let mut decayed = [false; 3];
-            for (j, dec) in decayed.iter_mut().enumerate() {
-                let mut z = [0.0; 3];
-                z[j] = 1.0;
-                let mut steps = 0usize;
-                let max_steps = ((600.0 / h) as usize).max(1000);
-                loop {
-                    for (r, (g, _)) in rows.iter().enumerate() {
-                        let y = g[0] * z[0] + g[1] * z[1] + g[2] * z[2];
-                        m[r][j] = m[r][j].max(y.abs());
-                    }
-                    let norm = z[0].abs() + z[1].abs() + z[2].abs();
-                    if steps > 10 && norm < 1e-12 {
-                        *dec = true;
-                        break;
-                    }
-                    if steps >= max_steps || !norm.is_finite() {
-                        break;
-                    }
-                    z = step(z);
-                    steps += 1;
-                }
-            }
-            if !decayed.iter().all(|d| *d) {
-                return Err(SupervisorError::NoRestSet);
-            }
-            // the box |z_j| <= w_j: each state gets a third of every limit, with a 10% margin,
-            // so that sum_j m[row][j] w_j <= 0.9 limit for every row
-            let mut w = [f64::INFINITY; 3];
-            for (r, (_, lim)) in rows.iter().enumerate() {
-                if !lim.is_finite() {
-                    continue;
-                }
-                for (j, wj) in w.iter_mut().enumerate() {
-                    if m[r][j] > 0.0 {
-                        *wj = wj.min(0.3 * lim / m[r][j]);
-                    }
-                }
-            }
-            if !w.iter().all(|v| v.is_finite() && *v > 0.0) {
-                return Err(SupervisorError::NoRestSet);
-            }
-            law.rest[i] = w;
+            law.rest[i] = rest_box(&c, h, k, &rows)?;
+        }
+        if dof == Dof::Six {
+            // heave: a translation of its own braking quantity and limits (no circle, no state
+            // bound on its acceleration: its command's bound keeps it)
+            let k = vert.gains(law.rho);
+            let ub = limits.u[HEAVE.u];
+            let rows = [
+                ([1.0, 0.0, 0.0], reach(limits.s_vert)),
+                ([0.0, 1.0, 0.0], reach(limits.v_vert)),
+                ([1.0, vert.s_v, vert.s_a], reach(limits.braking_s_vert)),
+                (k, reach(ub)),
+            ];
+            law.rest[HEAVE_CHAIN] = rest_box(&c, h, k, &rows)?;
+            // yaw: a rotation that follows its rate demand, as the tilts
+            let k = [
+                -1.0 / (law.t_theta * law.t_omega),
+                -1.0 / law.t_omega,
+                -law.tau / law.t_omega,
+            ];
+            let ub = limits.u[YAW.u];
+            let rows = [
+                ([1.0, 0.0, 0.0], reach(limits.psi)),
+                ([0.0, 1.0, 0.0], reach(limits.omega_yaw)),
+                ([1.0, bc.yaw_omega, bc.yaw_a], reach(limits.braking_psi)),
+                (k, reach(ub)),
+                ([-1.0 / law.t_theta, 0.0, 0.0], reach(law.yaw_d)),
+            ];
+            law.rest[YAW_CHAIN] = rest_box(&c, h, k, &rows)?;
         }
         Ok(law)
     }
 
     /// The translational command at `[s, v, a_tran]`: `s_br(x+) = rho s_br(x)`, clamped into `ub`.
-    pub(super) fn tran_command(&self, [q, r, a]: [f64; 3], ub: Bound) -> f64 {
-        let sb = q + self.s_v * r + self.s_a * a;
-        let free = self.free[0] * q + self.free[1] * r + self.free[2] * a;
-        finite_clamp((self.rho * sb - free) / self.gain, ub)
+    pub(super) fn tran_command(&self, z: [f64; 3], ub: Bound) -> f64 {
+        self.tran_command_of(
+            &TranLaw {
+                s_v: self.s_v,
+                s_a: self.s_a,
+                free: self.free,
+                gain: self.gain,
+            },
+            z,
+            ub,
+        )
+    }
+
+    /// The command of the translational law `t` at `[q, r, a]`, clamped into `ub`.
+    pub(super) fn tran_command_of(&self, t: &TranLaw, [q, r, a]: [f64; 3], ub: Bound) -> f64 {
+        let sb = q + t.s_v * r + t.s_a * a;
+        let free = t.free[0] * q + t.free[1] * r + t.free[2] * a;
+        finite_clamp((self.rho * sb - free) / t.gain, ub)
+    }
+
+    /// The rate-demand command at `[q, r, a]` for the demand bounds `od`, clamped into `ub`.
+    pub(super) fn rate_command(&self, od: Bound, [q, r, a]: [f64; 3], ub: Bound) -> f64 {
+        let d = od.clamp(-q / self.t_theta);
+        finite_clamp((d - (r + self.tau * a)) / self.t_omega, ub)
     }
 
     /// The tilt command of channel `ch` (0 long, 1 lat) at `[theta, omega, a_rot]`, clamped into
     /// `ub`.
-    pub(super) fn rot_command(&self, ch: usize, [q, r, a]: [f64; 3], ub: Bound) -> f64 {
-        let od = self.omega_d[ch].clamp(-q / self.t_theta);
-        finite_clamp((od - (r + self.tau * a)) / self.t_omega, ub)
+    pub(super) fn rot_command(&self, ch: usize, z: [f64; 3], ub: Bound) -> f64 {
+        self.rate_command(self.omega_d[ch], z, ub)
     }
 
-    /// The braking command at `x`.
+    /// The braking command at `x` (heave and yaw 0 in 4-DoF).
     pub fn command(&self, x: &State, u: &mut Input) {
         for (i, ch) in chains().iter().enumerate() {
             let z = [x[ch.q], x[ch.r], x[ch.a]];
             let ub = self.u_bounds[ch.u];
-            u[ch.u] = if i % 2 == 0 {
-                self.tran_command(z, ub)
-            } else {
-                self.rot_command(i / 2, z, ub)
+            u[ch.u] = match (i, self.dof) {
+                (HEAVE_CHAIN | YAW_CHAIN, Dof::Four) => 0.0,
+                (HEAVE_CHAIN, Dof::Six) => self.tran_command_of(&self.vert, z, ub),
+                (YAW_CHAIN, Dof::Six) => self.rate_command(self.yaw_d, z, ub),
+                _ if i % 2 == 0 => self.tran_command(z, ub),
+                _ => self.rot_command(i / 2, z, ub),
             };
         }
     }
@@ -258,8 +380,9 @@ impl BrakingLaw {
     }
 
     /// The rest set's half-widths per chain (`s, v, a_tran` long, `theta, omega, a_rot` long,
-    /// then lat), for inspection.
-    pub fn rest_set(&self) -> [[f64; 3]; 4] {
+    /// then lat, then heave's and yaw's: zero in 4-DoF, where they are held at 0), for
+    /// inspection.
+    pub fn rest_set(&self) -> [[f64; 3]; 6] {
         self.rest
     }
 }

@@ -20,7 +20,8 @@
 //! The rest set is a box around the neutral point inside which the braking law is linear (no
 //! input saturated, the tilt-rate demand unsaturated) and the closed loop it makes provably keeps
 //! every limit forever: for each of the four chains (`s, v, a_tran` and `theta, omega, a_rot` of
-//! each channel) [`BrakingLaw::new`] computes the largest response of every limited quantity to
+//! each channel; in 6-DoF also heave's `s_vert, v_vert, a_vert_tran` and yaw's
+//! `psi, omega_yaw, a_yaw_rot`) [`BrakingLaw::new`] computes the largest response of every limited quantity to
 //! each state over the whole decay of the linear closed loop, and scales the box so that the sum
 //! of the responses stays inside the limits (the two circles are kept by their inscribed squares).
 //!
@@ -32,7 +33,11 @@
 //! follows `c_u T^2/2 s'' + c_v T s' + s = s_br`, which is overdamped for the spec's coefficients.
 //! Rotational chain: a tilt-rate demand `omega_d = clamp(-theta / T_theta, share * omega bounds)`
 //! followed by `a_rot_cmd = (omega_d - omega) / T_omega` (overdamped for `T_omega > 4 tau`).
-//! Every command is clamped into the input bounds.
+//! Heave brakes as a translation (its braking displacement `s_vert + c_v T_brk_vert v_vert +
+//! c_u T_brk_vert^2/2 a_vert_tran` decays), yaw as a tilt (a rate demand
+//! `clamp(-psi / T_theta, share * omega_yaw bounds)`), each alone; in 4-DoF both are held at 0
+//! (their command is 0, their input bounds `[0, 0]`). Every command is clamped into the input
+//! bounds.
 //!
 //! # The fallback chain
 //!
@@ -333,7 +338,7 @@ impl Supervisor {
         let n = reference.len().min(self.window.len());
         let (r0, guard) = match reference.first() {
             Some(r) => self.guard.filter(r),
-            None => self.guard.filter(&Output::new(f64::NAN, f64::NAN)),
+            None => self.guard.filter(&mca_model::planar(f64::NAN, f64::NAN)),
         };
         self.window[0] = r0;
         let max = self.guard.max;

@@ -6,7 +6,7 @@
 use crate::config::CueingConfig;
 use mca_model::{Constraints, Input, PlatformModel, State, StateConstraint};
 
-use super::braking::{chains, BrakingLaw};
+use super::braking::{chains, BrakingLaw, HEAVE_CHAIN, YAW_CHAIN};
 use super::SupervisorError;
 
 /// The rule of the module docs.
@@ -190,6 +190,9 @@ impl SafetyRule {
                 }
             }
         }
+        if law.dof == mca_model::Dof::Six {
+            self.heave_and_yaw_way_to_stop(x)?;
+        }
         // translational chains, together
         let (lo, la) = (ch[0], ch[2]);
         let mut z = [[x[lo.q], x[lo.r], x[lo.a]], [x[la.q], x[la.r], x[la.a]]];
@@ -221,6 +224,52 @@ impl SafetyRule {
                 && sbr[0] * sbr[0] + sbr[1] * sbr[1] <= r_brk)
             {
                 return Err(Refusal::NoWayToStop(k));
+            }
+        }
+        Ok(())
+    }
+
+    /// Heave and yaw under the braking law, each alone (their limits are their own): heave
+    /// drives its braking displacement down as the translations do, yaw follows its rate
+    /// demand as the tilts do; each must keep its position, rate and braking quantity until it
+    /// is in its part of the rest set.
+    fn heave_and_yaw_way_to_stop(&self, x: &State) -> Result<(), Refusal> {
+        let tol = self.tolerance;
+        let l = &self.constraints.limits;
+        let b = &self.constraints.braking;
+        let law = &self.law;
+        let c = &law.c;
+        let ch = chains();
+        let max = self.max_stop_steps;
+        for i in [HEAVE_CHAIN, YAW_CHAIN] {
+            let chain = ch[i];
+            let mut z = [x[chain.q], x[chain.r], x[chain.a]];
+            let w = law.rest[i];
+            let ub = law.u_bounds[chain.u];
+            let (qb, rb, brk, coef) = if i == HEAVE_CHAIN {
+                (l.s_vert, l.v_vert, l.braking_s_vert, (b.vert_v, b.vert_a))
+            } else {
+                (l.psi, l.omega_yaw, l.braking_psi, (b.yaw_omega, b.yaw_a))
+            };
+            let mut k = 0;
+            while !(z[0].abs() <= w[0] && z[1].abs() <= w[1] && z[2].abs() <= w[2]) {
+                if k >= max {
+                    return Err(Refusal::NoWayToStop(k));
+                }
+                let u = if i == HEAVE_CHAIN {
+                    law.tran_command_of(&law.vert, z, ub)
+                } else {
+                    law.rate_command(law.yaw_d, z, ub)
+                };
+                z = c.advance(z, u);
+                k += 1;
+                let qbr = z[0] + coef.0 * z[1] + coef.1 * z[2];
+                if !(qb.violation(z[0]) <= tol
+                    && rb.violation(z[1]) <= tol
+                    && brk.violation(qbr) <= tol)
+                {
+                    return Err(Refusal::NoWayToStop(k));
+                }
             }
         }
         Ok(())

@@ -2,12 +2,16 @@
 //! in which order, found by what they constrain ([`RowKind`]), and each row's definition, which
 //! the problem evaluates and linearises at an iterate.
 
-use mca_model::{ix, Bound, ConstraintShape, Constraints, LinearForm, State, StateConstraint, NX};
+use mca_model::{Bound, ConstraintShape, Constraints, Dof, LinearForm, State};
+use nalgebra::SVector;
 
-use mca_hexapod::Hexapod;
+use mca_hexapod::{Hexapod, LEG_STATES};
 
 use crate::error::SetupError;
-use crate::qp::{QpBound, QpRow, VecZ, MAX_BOUNDS, MAX_ROWS, MAX_ROW_NNZ};
+use crate::qp::{QpBound, QpRow, MAX_BOUNDS, MAX_ROWS, MAX_ROW_NNZ};
+
+/// The legs' lengths and their gradients with respect to [`LEG_STATES`].
+pub(crate) type Legs = ([f64; 6], [[f64; 6]; 6]);
 
 /// What one constraint of a stage's QP constrains (a bound or a general row, both ends).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -19,10 +23,10 @@ pub enum RowKind {
     },
     /// An interval state constraint (stages after 0, soft; a bound when its form is a single
     /// state, else a row).
-    Interval(StateConstraint),
+    Interval(mca_model::StateConstraint),
     /// A disc constraint `(|p|^2 - R^2) / R^2 <= 0`, linearised (stages after 0, soft; only
     /// its upper end).
-    Disc(StateConstraint),
+    Disc(mca_model::StateConstraint),
     /// Leg `leg`'s length within its stroke (stages after 0, soft; with `nmpc.leg_limits`).
     Leg {
         /// The leg, 0 to 5.
@@ -34,7 +38,7 @@ pub enum RowKind {
     /// where the disc's gradient vanishes).
     Octagon {
         /// The disc.
-        constraint: StateConstraint,
+        constraint: mca_model::StateConstraint,
         /// Which pair of opposite tangents (0 to 3).
         pair: u8,
     },
@@ -54,12 +58,12 @@ pub(crate) struct BoundDef {
 impl BoundDef {
     /// The bound's ends in step form at `z`: `(lower, upper)` of `c dz / scale`.
     #[inline]
-    pub(crate) fn ends(&self, z: &VecZ) -> (f64, f64) {
+    pub(crate) fn ends<const NZ: usize>(&self, z: &SVector<f64, NZ>) -> (f64, f64) {
         let v = self.coef * z[self.idx];
         ((self.lo - v) / self.scale, (self.hi - v) / self.scale)
     }
 
-    pub(crate) fn linearise(&self, z: &VecZ) -> QpBound {
+    pub(crate) fn linearise<const NZ: usize>(&self, z: &SVector<f64, NZ>) -> QpBound {
         let (lower, upper) = self.ends(z);
         QpBound::new(self.idx, self.coef / self.scale, lower, upper, self.soft)
     }
@@ -90,30 +94,35 @@ pub(crate) enum RowDef {
         cos: f64,
         sin: f64,
     },
-    /// `min <= L_leg(x) <= max`, normalised by the half-stroke about the neutral length.
+    /// `min <= L_leg(x) <= max`, normalised by the half-stroke about the neutral length, over
+    /// the first `states` of [`LEG_STATES`] (4 in 4-DoF, 6 in 6-DoF).
     Leg {
         leg: usize,
         min: f64,
         max: f64,
         half: f64,
+        states: usize,
     },
 }
-
-/// The state indices of a leg row's gradient, in [`Hexapod::legs_with_gradient`]'s order.
-pub(crate) const LEG_STATES: [usize; 4] = [ix::S_LONG, ix::S_LAT, ix::THETA_LONG, ix::THETA_LAT];
 
 impl RowDef {
     /// The row's ends in step form at `z`, `(lower, upper, soft)`: what [`Self::linearise`]
     /// puts in its row, without the gradient (`legs`: the legs' lengths at `x`, where the stage
     /// has leg rows; a leg row without them has no ends).
     #[inline]
-    pub(crate) fn ends(&self, z: &VecZ, x: &State, legs: Option<&[f64; 6]>) -> (f64, f64, bool) {
+    pub(crate) fn ends<const NZ: usize>(
+        &self,
+        z: &SVector<f64, NZ>,
+        x: &State,
+        legs: Option<&[f64; 6]>,
+    ) -> (f64, f64, bool) {
         match *self {
             Self::Leg {
                 leg,
                 min,
                 max,
                 half,
+                ..
             } => match legs {
                 Some(len) => ((min - len[leg]) / half, (max - len[leg]) / half, true),
                 None => (f64::NEG_INFINITY, f64::INFINITY, false),
@@ -149,11 +158,11 @@ impl RowDef {
 
     /// The row linearised at `z` (`legs`: the legs' lengths and gradients at `x`, where the
     /// stage has leg rows).
-    pub(crate) fn linearise(
+    pub(crate) fn linearise<const NZ: usize>(
         &self,
-        z: &VecZ,
+        z: &SVector<f64, NZ>,
         x: &State,
-        legs: Option<&([f64; 6], [[f64; 4]; 6])>,
+        legs: Option<&Legs>,
     ) -> QpRow {
         let (lower, upper, soft) = self.ends(z, x, legs.map(|l| &l.0));
         let mut row = QpRow {
@@ -163,12 +172,14 @@ impl RowDef {
             ..QpRow::default()
         };
         match *self {
-            Self::Leg { leg, half, .. } => {
+            Self::Leg {
+                leg, half, states, ..
+            } => {
                 // the stage's legs are evaluated wherever its class has leg rows
                 let Some((_, grad)) = legs else {
                     return QpRow::default();
                 };
-                for (c, &i) in LEG_STATES.iter().enumerate() {
+                for (c, &i) in LEG_STATES[..states].iter().enumerate() {
                     row.push(i, grad[leg][c] / half);
                 }
                 row
@@ -219,7 +230,7 @@ impl RowDef {
 
     pub(crate) fn nnz(&self) -> usize {
         match self {
-            Self::Leg { .. } => LEG_STATES.len(),
+            Self::Leg { states, .. } => *states,
             Self::Interval { form, .. } => form.terms().len(),
             Self::Disc { long, lat, .. } => long.terms().len() + lat.terms().len(),
             Self::Tangents {
@@ -331,23 +342,24 @@ impl RowLayout {
         capacity: usize,
     ) -> Result<Self, SetupError> {
         let mut classes: [ClassLayout; 3] = Default::default();
+        let (nx, nu) = (cons.dof.nx(), cons.dof.nu());
         for (class, layout) in classes.iter_mut().enumerate() {
             if class < 2 {
-                for (j, b) in cons.limits.u.iter().enumerate() {
+                for (j, b) in cons.limits.u[..nu].iter().enumerate() {
                     let form = LinearForm::of(&[(j, 1.0)]);
-                    layout.interval(RowKind::Input { input: j }, form, NX, *b, false);
+                    layout.interval(RowKind::Input { input: j }, form, nx, *b, false);
                 }
             }
             if class == 0 {
                 continue;
             }
             // intervals first, then each disc with its octagon (the order of the spec's table)
-            for c in StateConstraint::ALL {
+            for &c in cons.all() {
                 if let ConstraintShape::Interval { form, bound } = cons.shape(c) {
                     layout.interval(RowKind::Interval(c), form, 0, bound, true);
                 }
             }
-            for c in StateConstraint::ALL {
+            for &c in cons.all() {
                 if let ConstraintShape::Disc { long, lat, radius } = cons.shape(c) {
                     let con = layout.bounds.len() + layout.rows.len();
                     layout.discs.push((con, long, lat, radius));
@@ -377,6 +389,10 @@ impl RowLayout {
                         min: hex.leg_min + margin,
                         max: hex.leg_max - margin,
                         half,
+                        states: match cons.dof {
+                            Dof::Four => 4,
+                            Dof::Six => LEG_STATES.len(),
+                        },
                     };
                     layout.row(RowKind::Leg { leg: leg as u8 }, def);
                 }

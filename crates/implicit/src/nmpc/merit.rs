@@ -3,10 +3,11 @@
 //! the QP model's prediction of its decrease. It reads the problem and a point; the solver
 //! owns it (imports run one way: `solver -> merit -> problem`).
 
-use mca_model::{Input, Output, State, NU, NX};
+use mca_model::{Input, Output, State};
+use nalgebra::{SMatrix, SVector};
 
 use crate::nmpc::problem::NmpcProblem;
-use crate::qp::{OcpQp, VecZ, MAX_SIDES};
+use crate::qp::{OcpQp, MAX_SIDES};
 
 /// A soft side's term in the SQP's merit function at its violation `v >= 0`: the exact `l1`
 /// merit of the slack form (`g <= s`, `s >= 0`, `psi(s) = a s + b/2 s^2` in the objective) with
@@ -26,8 +27,12 @@ pub(crate) fn soft_merit(v: f64, a: f64, b: f64, nu: f64) -> f64 {
 }
 
 /// Stage `k`'s point `z = [x_k; u_k]` of a trajectory (`u_N` zero).
-pub(super) fn stage_point(x: &[State], u: &[Input], k: usize) -> VecZ {
-    let mut z: VecZ = VecZ::zeros();
+pub(super) fn stage_point<const NX: usize, const NU: usize, const NZ: usize>(
+    x: &[SVector<f64, NX>],
+    u: &[SVector<f64, NU>],
+    k: usize,
+) -> SVector<f64, NZ> {
+    let mut z = SVector::<f64, NZ>::zeros();
     z.fixed_rows_mut::<NX>(0).copy_from(&x[k]);
     if let Some(u) = u.get(k) {
         z.fixed_rows_mut::<NU>(NX).copy_from(u);
@@ -35,15 +40,34 @@ pub(super) fn stage_point(x: &[State], u: &[Input], k: usize) -> VecZ {
     z
 }
 
+/// The platform state of a plan's state (the states it does not plan are 0).
+#[inline]
+pub(crate) fn platform_state<const NX: usize>(x: &SVector<f64, NX>) -> State {
+    let mut p = State::zeros();
+    p.fixed_rows_mut::<NX>(0).copy_from(x);
+    p
+}
+
+/// The platform input of a plan's input (the inputs it does not command are 0).
+#[inline]
+pub(crate) fn platform_input<const NU: usize>(u: &SVector<f64, NU>) -> Input {
+    let mut p = Input::zeros();
+    p.fixed_rows_mut::<NU>(0).copy_from(u);
+    p
+}
+
 /// A point the merit is taken at, with what it is measured against.
-pub(super) struct At<'a> {
+pub(super) struct At<'a, const NX: usize, const NU: usize> {
     /// The problem (costs, model, soft sides).
     pub problem: &'a NmpcProblem,
+    /// The model's transition matrices over the planned states.
+    pub a: &'a SMatrix<f64, NX, NX>,
+    pub b: &'a SMatrix<f64, NX, NU>,
     /// The stage references.
     pub refs: &'a [Output],
     /// The states and inputs of the point.
-    pub x: &'a [State],
-    pub u: &'a [Input],
+    pub x: &'a [SVector<f64, NX>],
+    pub u: &'a [SVector<f64, NU>],
 }
 
 /// The merit function's state over one solve.
@@ -92,9 +116,15 @@ impl Merit {
     /// nu_dyn |defects|_1` over the soft sides `g_i <= 0`, with `Psi_i` [`soft_merit`] at the
     /// side's weight `nu_i` ([`Merit::nu_soft`]); with `objective`, the penalised objective
     /// `f + sum psi(max(g_i, 0))` itself.
-    pub(super) fn value(&self, at: &At, rho: (f64, f64), nu_dyn: f64, objective: bool) -> f64 {
+    pub(super) fn value<const NX: usize, const NU: usize, const NZ: usize>(
+        &self,
+        at: &At<NX, NU>,
+        rho: (f64, f64),
+        nu_dyn: f64,
+        objective: bool,
+    ) -> f64 {
         let mut f = 0.0;
-        let defect = Self::walk(at, |side, v| {
+        let defect = Self::walk::<NX, NU, NZ>(at, |side, v| {
             f += self.term(rho, side, v, objective);
         });
         f + nu_dyn * defect
@@ -123,18 +153,23 @@ impl Merit {
     /// on its weights, in the order the merit sums them: per stage its cost
     /// (`term(None, cost)`), then each present soft side's excess (`term(Some((stage,
     /// slot)), excess)`, [`NmpcProblem::soft_excess`]); returns the defects' 1-norm.
-    fn walk(at: &At, mut term: impl FnMut(Option<(usize, usize)>, f64)) -> f64 {
+    fn walk<const NX: usize, const NU: usize, const NZ: usize>(
+        at: &At<NX, NU>,
+        mut term: impl FnMut(Option<(usize, usize)>, f64),
+    ) -> f64 {
         let p = at.problem;
         let n = p.horizon();
         let (x, u) = (at.x, at.u);
         let mut defect = 0.0;
         for k in 0..=n {
-            let z = stage_point(x, u, k);
+            let z = stage_point::<NX, NU, NZ>(x, u, k);
+            let xk = platform_state(&x[k]);
             if k < n {
-                term(None, p.stage_cost(&x[k], Some(&u[k]), &at.refs[k]));
-                defect += (p.model.step(&x[k], &u[k]) - x[k + 1]).lp_norm(1);
+                let uk = platform_input(&u[k]);
+                term(None, p.stage_cost(&xk, Some(&uk), &at.refs[k]));
+                defect += (at.a * x[k] + at.b * u[k] - x[k + 1]).lp_norm(1);
             } else {
-                term(None, p.stage_cost(&x[k], None, &at.refs[k]));
+                term(None, p.stage_cost(&xk, None, &at.refs[k]));
             }
             p.soft_excess(k, &z, |i, v| term(Some((k, i)), v));
         }
@@ -146,13 +181,19 @@ impl Merit {
     /// `nu_dyn` and [`Merit::nu_soft`] as they are now, in the walk's order (bit for bit; the
     /// costs and the excesses apart, so that the sum runs over plain arrays).
     /// Allocates nothing.
-    pub(super) fn cached(&mut self, w: usize, at: &At, rho: (f64, f64), nu_dyn: f64) -> f64 {
+    pub(super) fn cached<const NX: usize, const NU: usize, const NZ: usize>(
+        &mut self,
+        w: usize,
+        at: &At<NX, NU>,
+        rho: (f64, f64),
+        nu_dyn: f64,
+    ) -> f64 {
         if !self.terms_valid[w] {
             let mut t = std::mem::take(&mut self.terms[w]);
             t.cost.clear();
             t.excess.clear();
             t.ends.clear();
-            t.defect = Self::walk(at, |side, v| match side {
+            t.defect = Self::walk::<NX, NU, NZ>(at, |side, v| match side {
                 None => {
                     // a stage's cost opens it: the sides so far are the last stage's
                     if !t.cost.is_empty() {
@@ -187,10 +228,10 @@ impl Merit {
 
     /// The QP model's change of the merit function along the step: the QP's objective change,
     /// each soft side's merit term at its linearisation, and the defects removed.
-    pub(super) fn predicted_decrease(
+    pub(super) fn predicted_decrease<const NX: usize, const NU: usize, const NZ: usize>(
         &self,
-        qp: &OcpQp,
-        step: &[VecZ],
+        qp: &OcpQp<NX, NU, NZ>,
+        step: &[SVector<f64, NZ>],
         (rho1, rho2): (f64, f64),
         nu_dyn: f64,
     ) -> f64 {

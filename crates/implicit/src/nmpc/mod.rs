@@ -21,4 +21,4 @@ pub use problem::NmpcProblem;
 pub use reach::Reach;
 pub use report::{KktResiduals, PhaseTimes, SolveReport, SolveStatus};
 pub use settings::NmpcSettings;
-pub use solver::{Guess, NmpcSolver};
+pub use solver::{AnySolverMut, AsAnySolver, Guess, NmpcSolver, NmpcSolver6};

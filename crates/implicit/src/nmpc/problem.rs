@@ -28,10 +28,9 @@
 //! tangents `j` and `j + 4` one two-sided row; the `g_i` above are its sides.
 
 use mca_model::{
-    ix, Constraints, Input, Limits, ModelConfig, Output, PlatformModel, State, WashoutWeight, NU,
-    NX,
+    ix, Constraints, Dof, Input, Limits, ModelConfig, Output, PlatformModel, State, WashoutWeight,
 };
-use nalgebra::SMatrix;
+use nalgebra::{SMatrix, SVector};
 
 use mca_hexapod::Hexapod;
 
@@ -39,25 +38,37 @@ use crate::config::{NmpcConfig, ReferenceMode};
 use crate::error::SetupError;
 use crate::nmpc::layout::RowLayout;
 use crate::nmpc::reach::Reach;
-use crate::qp::{QpStage, VecZ, MAX_ROWS, NZ};
+use crate::qp::{QpStage, MAX_ROWS};
 
-/// The problem data: model, weights, limits, horizon.
+/// The platform state of a stage point's first `nx` entries (the states a controller of fewer
+/// degrees of freedom does not plan are 0: they are held at neutral).
+#[inline]
+pub(crate) fn state_of_point<const NZ: usize>(z: &SVector<f64, NZ>, nx: usize) -> State {
+    let mut x = State::zeros();
+    x.as_mut_slice()[..nx].copy_from_slice(&z.as_slice()[..nx]);
+    x
+}
+
+/// The problem data: model, weights, limits, horizon. Its degrees of freedom
+/// ([`Self::dof`]) fix the states and inputs it plans, a prefix of the platform's: 12 and 4 in
+/// 4-DoF, 18 and 6 in 6-DoF (the solver's dimensions, [`crate::NmpcSolver`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct NmpcProblem {
-    /// The 12-state model.
+    /// The platform model.
     pub model: PlatformModel,
     /// Horizon `N` (the row layout is built for it, so it is fixed when the problem is made).
     horizon: usize,
     /// Reference over the horizon.
     pub reference: ReferenceMode,
-    /// `W_f` diagonal.
-    pub w_f: [f64; 2],
+    /// `W_f` diagonal, by output ([`mca_model::iy`]; only the first [`Dof::ny`] count).
+    pub w_f: [f64; 4],
     /// `W_u` diagonal.
-    pub w_u: [f64; 4],
-    /// Adaptive displacement weight.
-    pub washout_s: WashoutWeight,
-    /// Adaptive tilt-rate weight.
-    pub washout_omega: WashoutWeight,
+    pub w_u: [f64; 6],
+    /// The adaptive washout terms: state and weight (surge, sway, pitch and roll rates; in
+    /// 6-DoF heave and yaw angle as well).
+    washout: [(usize, WashoutWeight); 6],
+    /// How many of them apply.
+    n_washout: usize,
     /// The hard limits and the braking coefficients the rows were built from.
     constraints: Constraints,
     /// The constraint rows of each stage.
@@ -86,14 +97,33 @@ impl NmpcProblem {
         let model = PlatformModel::new(cfg);
         let layout = RowLayout::new(&constraints, horizon)?;
         let reach = Reach::new(&model.ad, &model.bd, &constraints, &layout, horizon);
+        let c = &cfg.cost;
+        let (s, omega) = (WashoutWeight::displacement(c), WashoutWeight::tilt_rate(c));
         Ok(Self {
-            model,
             horizon,
             reference: nmpc.reference,
-            w_f: cfg.cost.w_f,
-            w_u: cfg.cost.w_u,
-            washout_s: WashoutWeight::displacement(&cfg.cost),
-            washout_omega: WashoutWeight::tilt_rate(&cfg.cost),
+            w_f: [c.w_f[0], c.w_f[1], c.w_f_vert, c.w_omega_yaw],
+            w_u: [
+                c.w_u[0],
+                c.w_u[1],
+                c.w_u[2],
+                c.w_u[3],
+                c.w_u_heave_yaw[0],
+                c.w_u_heave_yaw[1],
+            ],
+            washout: [
+                (ix::S_LONG, s),
+                (ix::S_LAT, s),
+                (ix::OMEGA_LONG, omega),
+                (ix::OMEGA_LAT, omega),
+                (ix::S_VERT, WashoutWeight::heave(c)),
+                (ix::PSI, WashoutWeight::yaw(c)),
+            ],
+            n_washout: match model.dof {
+                Dof::Four => 4,
+                Dof::Six => 6,
+            },
+            model,
             layout,
             constraints,
             legs: None,
@@ -129,6 +159,22 @@ impl NmpcProblem {
         Ok(self)
     }
 
+    /// The degrees of freedom it cues.
+    pub fn dof(&self) -> Dof {
+        self.model.dof
+    }
+
+    /// The model's transition matrices over the states and inputs the problem plans (`NX`,
+    /// `NU`: [`Dof::nx`], [`Dof::nu`]; the other chains are decoupled from them).
+    pub fn matrices<const NX: usize, const NU: usize>(
+        &self,
+    ) -> (SMatrix<f64, NX, NX>, SMatrix<f64, NX, NU>) {
+        (
+            self.model.ad.fixed_view::<NX, NX>(0, 0).into_owned(),
+            self.model.bd.fixed_view::<NX, NU>(0, 0).into_owned(),
+        )
+    }
+
     /// The hexapod whose legs the rows hold, if any.
     pub fn leg_limits(&self) -> Option<&Hexapod> {
         self.legs.as_ref()
@@ -153,29 +199,25 @@ impl NmpcProblem {
         }
     }
 
-    fn washout_terms(&self) -> [(usize, WashoutWeight); 4] {
-        [
-            (ix::S_LONG, self.washout_s),
-            (ix::S_LAT, self.washout_s),
-            (ix::OMEGA_LONG, self.washout_omega),
-            (ix::OMEGA_LAT, self.washout_omega),
-        ]
+    /// The adaptive washout terms that apply: state index and weight.
+    pub fn washout_terms(&self) -> &[(usize, WashoutWeight)] {
+        &self.washout[..self.n_washout]
     }
 
     /// The stage cost `l(x, u, r)` (`u = None` for the terminal cost).
     pub fn stage_cost(&self, x: &State, u: Option<&Input>, r: &Output) -> f64 {
         let y = self.model.output(x);
         let mut c = 0.0;
-        for i in 0..2 {
+        for i in 0..self.dof().ny() {
             let e = y[i] - r[i];
             c += self.w_f[i] * e * e;
         }
-        for (i, w) in self.washout_terms() {
+        for &(i, w) in self.washout_terms() {
             let (rho, _) = w.residual(x[i]);
             c += rho * rho;
         }
         if let Some(u) = u {
-            for j in 0..NU {
+            for j in 0..self.dof().nu() {
                 c += self.w_u[j] * u[j] * u[j];
             }
         }
@@ -185,31 +227,33 @@ impl NmpcProblem {
     /// The (generalised) Gauss-Newton Hessian and the exact gradient of the stage cost at `z`
     /// (`terminal`: no input term; the input block then holds an identity so that it stays
     /// definite, and its gradient is zero).
-    pub fn cost_derivatives(
+    pub fn cost_derivatives<const NZ: usize>(
         &self,
-        z: &VecZ,
+        z: &SVector<f64, NZ>,
         r: &Output,
         terminal: bool,
         h: &mut SMatrix<f64, NZ, NZ>,
-        g: &mut VecZ,
+        g: &mut SVector<f64, NZ>,
     ) {
         // assigned whole (a store of zeros), where `fill` walked nalgebra's element iterator
         // (3.6% of an sqp run's instructions)
         *h = SMatrix::zeros();
-        *g = VecZ::zeros();
-        let x: State = z.fixed_rows::<NX>(0).into_owned();
+        *g = SVector::zeros();
+        let (nx, nu) = (self.dof().nx(), self.dof().nu());
+        debug_assert_eq!(nx + nu, NZ);
+        let x = state_of_point(z, nx);
         let y = self.model.output(&x);
         let c = self.model.output_jacobian(&x);
-        for i in 0..2 {
+        for i in 0..self.dof().ny() {
             let sw = self.w_f[i].sqrt();
             let e = sw * (y[i] - r[i]);
             let row = c.row(i) * sw;
-            for a in 0..NX {
+            for a in 0..nx {
                 if row[a] == 0.0 {
                     continue;
                 }
                 g[a] += 2.0 * row[a] * e;
-                for b in 0..NX {
+                for b in 0..nx {
                     h[(a, b)] += 2.0 * row[a] * row[b];
                 }
             }
@@ -217,17 +261,17 @@ impl NmpcProblem {
         // the washout terms are convex scalar functions: their exact second derivative keeps
         // the Hessian semidefinite and gives the SQP its fast local convergence (the
         // Gauss-Newton `2 rho'^2` converges only linearly: docs/decisions.md D5)
-        for (i, w) in self.washout_terms() {
+        for &(i, w) in self.washout_terms() {
             let (_, d1, d2) = w.term(x[i]);
             h[(i, i)] += d2;
             g[i] += d1;
         }
-        for j in 0..NU {
+        for j in 0..nu {
             if terminal {
-                h[(NX + j, NX + j)] = 1.0;
+                h[(nx + j, nx + j)] = 1.0;
             } else {
-                h[(NX + j, NX + j)] = 2.0 * self.w_u[j];
-                g[NX + j] = 2.0 * self.w_u[j] * z[NX + j];
+                h[(nx + j, nx + j)] = 2.0 * self.w_u[j];
+                g[nx + j] = 2.0 * self.w_u[j] * z[nx + j];
             }
         }
     }
@@ -252,8 +296,13 @@ impl NmpcProblem {
     /// rows, in the order of [`RowLayout::rows`]: each constraint is
     /// `lo(z) <= grad g(z)' dz <= hi(z)` with its ends measured from the value at `z`, so a
     /// side's right-hand side `ub` is minus that side's value at `z`.
-    pub fn linearise_rows(&self, k: usize, z: &VecZ, stage: &mut QpStage) {
-        let x: State = z.fixed_rows::<NX>(0).into_owned();
+    pub fn linearise_rows<const NX: usize, const NU: usize, const NZ: usize>(
+        &self,
+        k: usize,
+        z: &SVector<f64, NZ>,
+        stage: &mut QpStage<NX, NU, NZ>,
+    ) {
+        let x = state_of_point(z, NX);
         let (bounds, rows) = self.layout.defs(k);
         // the layout was checked against the capacities when it was made
         stage.n_bounds = bounds.len();
@@ -276,8 +325,13 @@ impl NmpcProblem {
     /// `2 j + 1` the lower) and its violation at `z`, `max(value, 0)`. The values
     /// [`Self::linearise_rows`] gives the same sides, without their gradients (the merit
     /// function reads only these).
-    pub fn soft_excess(&self, k: usize, z: &VecZ, mut f: impl FnMut(usize, f64)) {
-        let x: State = z.fixed_rows::<NX>(0).into_owned();
+    pub fn soft_excess<const NZ: usize>(
+        &self,
+        k: usize,
+        z: &SVector<f64, NZ>,
+        mut f: impl FnMut(usize, f64),
+    ) {
+        let x = state_of_point(z, self.dof().nx());
         let (bounds, rows) = self.layout.defs(k);
         let legs = match &self.legs {
             // the lengths exactly as the linearisation computes them
@@ -312,10 +366,16 @@ impl NmpcProblem {
     /// (Nocedal and Wright, section 18.3; IPOPT's correction). `stage` holds the rows
     /// linearised at `z`; the other rows are linear and stay as they are. Returns the largest
     /// correction.
-    pub fn correct_discs(&self, k: usize, z: &VecZ, dz: &VecZ, stage: &mut QpStage) -> f64 {
+    pub fn correct_discs<const NX: usize, const NU: usize, const NZ: usize>(
+        &self,
+        k: usize,
+        z: &SVector<f64, NZ>,
+        dz: &SVector<f64, NZ>,
+        stage: &mut QpStage<NX, NU, NZ>,
+    ) -> f64 {
         let (_, rows) = self.layout.defs(k);
         let zt = z + dz;
-        let xt: State = zt.fixed_rows::<NX>(0).into_owned();
+        let xt = state_of_point(&zt, NX);
         let nb = stage.n_bounds;
         let mut largest = 0.0f64;
         for &(con, ..) in self.layout.discs(k) {
@@ -342,7 +402,12 @@ impl NmpcProblem {
     /// Hessian of those rows; positive semidefinite since the discs are convex and the
     /// multipliers nonnegative). Without it the SQP converges only linearly along the workspace
     /// boundary.
-    pub fn add_circle_curvature(&self, k: usize, lam: &[f64], h: &mut SMatrix<f64, NZ, NZ>) {
+    pub fn add_circle_curvature<const NZ: usize>(
+        &self,
+        k: usize,
+        lam: &[f64],
+        h: &mut SMatrix<f64, NZ, NZ>,
+    ) {
         for &(con, long, lat, r) in self.layout.discs(k) {
             // a disc has only its upper side, 2j
             let m = lam.get(2 * con).copied().unwrap_or(0.0).max(0.0);
@@ -365,9 +430,9 @@ impl NmpcProblem {
 mod tests {
     use super::*;
     use crate::nmpc::layout::RowKind;
-    use crate::qp::QpRow;
+    use crate::qp::{QpRow, VecZ, NZ};
     use approx::assert_relative_eq;
-    use mca_model::StateConstraint;
+    use mca_model::{StateConstraint, NU4 as NU, NX4 as NX};
 
     fn z_sample() -> VecZ {
         let mut z: VecZ = VecZ::zeros();
@@ -381,13 +446,14 @@ mod tests {
     fn gradient_matches_finite_differences() {
         let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
         let z = z_sample();
-        let r = Output::new(0.4, -0.2);
+        let r = mca_model::planar(0.4, -0.2);
         let mut h = SMatrix::zeros();
         let mut g = VecZ::zeros();
         p.cost_derivatives(&z, &r, false, &mut h, &mut g);
         let f = |z: &VecZ| {
-            let x: State = z.fixed_rows::<NX>(0).into_owned();
-            let u: Input = z.fixed_rows::<NU>(NX).into_owned();
+            let x = state_of_point(z, NX);
+            let mut u = Input::zeros();
+            u.fixed_rows_mut::<NU>(0).copy_from(&z.fixed_rows::<NU>(NX));
             p.stage_cost(&x, Some(&u), &r)
         };
         for i in 0..NZ {
@@ -423,7 +489,7 @@ mod tests {
             // its curvature: 2 m / R^2 on s_long and s_lat, and on nothing else
             let mut lam = [0.0; crate::qp::MAX_SIDES];
             lam[2 * c] = 0.5;
-            let mut h = SMatrix::zeros();
+            let mut h = SMatrix::<f64, NZ, NZ>::zeros();
             p.add_circle_curvature(k, &lam, &mut h);
             assert!((h[(ix::S_LONG, ix::S_LONG)] - 4.0).abs() < 1e-12);
             assert!((h[(ix::S_LAT, ix::S_LAT)] - 4.0).abs() < 1e-12);
@@ -475,7 +541,7 @@ mod tests {
                 ] {
                     z[i] = scale * m * next();
                 }
-                for (j, b) in l.u.iter().enumerate() {
+                for (j, b) in l.u.iter().take(NU).enumerate() {
                     z[NX + j] = scale * b.max * next();
                 }
                 z[ix::S_LONG] = 0.6 * scale * next();
@@ -517,7 +583,7 @@ mod tests {
         let mut z = z_sample();
         z[ix::S_LONG] = 0.3;
         z[ix::THETA_LAT] = -0.2;
-        let x: State = z.fixed_rows::<NX>(0).into_owned();
+        let x = state_of_point(&z, NX);
         let legs = hex.legs(&hex.mca_pose(&x));
         let half = 0.5 * (hex.leg_max - hex.leg_min);
         for k in [1, p.horizon()] {
@@ -556,7 +622,7 @@ mod tests {
         // correction along any step keeps it out, and corrects the discs that stay
         let p = NmpcProblem::new(&ModelConfig::default(), &NmpcConfig::default()).unwrap();
         let n = p.horizon();
-        let mut stages = vec![QpStage::default(); n + 1];
+        let mut stages = vec![<QpStage>::default(); n + 1];
         for (k, st) in stages.iter_mut().enumerate() {
             p.linearise_rows(k, &VecZ::zeros(), st);
         }

@@ -155,7 +155,11 @@ impl Reach {
 
     /// Leaves out of `stages` (a QP linearised at an iterate whose initial state is `x0`) the
     /// constraints no feasible point of the QP can reach; returns how many it left out.
-    pub fn screen(&self, x0: &State, stages: &mut [QpStage]) -> usize {
+    pub fn screen<const NX: usize, const NU: usize, const NZ: usize>(
+        &self,
+        x0: &State,
+        stages: &mut [QpStage<NX, NU, NZ>],
+    ) -> usize {
         if stages.len() != self.horizon + 1 || !x0.iter().all(|v| v.is_finite()) {
             return 0;
         }
@@ -205,7 +209,10 @@ impl Reach {
 
 /// Whether the iterate the stage was linearised at satisfies constraint `j` (its ends are
 /// measured from the value there).
-fn satisfied(st: &QpStage, j: usize) -> bool {
+fn satisfied<const NX: usize, const NU: usize, const NZ: usize>(
+    st: &QpStage<NX, NU, NZ>,
+    j: usize,
+) -> bool {
     let (lo, hi, ..) = st.con_ends(j);
     lo <= 0.0 && hi >= 0.0
 }

@@ -23,18 +23,73 @@
 
 use std::time::{Duration, Instant};
 
-use mca_model::{Input, Output, State, NU, NX};
+use mca_model::{Input, Output, State, NU4, NX4};
+use nalgebra::{SMatrix, SVector};
 
 use crate::config::Mode;
 use crate::error::SetupError;
-use crate::nmpc::merit::{stage_point, At, Merit, MeritTerms};
+use crate::nmpc::merit::{platform_input, platform_state, stage_point, At, Merit, MeritTerms};
 use crate::nmpc::problem::NmpcProblem;
 use crate::nmpc::report::{KktResiduals, PhaseTimes, SolveReport, SolveStatus};
 use crate::nmpc::settings::NmpcSettings;
 use crate::qp::active::WarmSet;
 use crate::qp::dispatch::{QpCall, QpDispatch, QpStart};
 use crate::qp::riccati::Transitions;
-use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStatus, VecZ, MAX_ROWS, MAX_SIDES};
+use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStatus, MAX_ROWS, MAX_SIDES};
+
+/// A planned state.
+type X<const NX: usize> = SVector<f64, NX>;
+/// A planned input.
+type U<const NU: usize> = SVector<f64, NU>;
+
+/// The solver of the 6-DoF problem: 18 states, 6 inputs ([`NmpcSolver`] is the 4-DoF one).
+pub type NmpcSolver6 = NmpcSolver<{ mca_model::NX }, { mca_model::NU }, 24>;
+
+/// A solver of either degrees of freedom, by mutable reference (for what needs the solver
+/// itself, such as the check against Clarabel).
+#[derive(Debug)]
+pub enum AnySolverMut<'a> {
+    /// The 4-DoF solver.
+    Four(&'a mut NmpcSolver),
+    /// The 6-DoF solver.
+    Six(&'a mut NmpcSolver6),
+}
+
+impl AnySolverMut<'_> {
+    /// The solver's settings.
+    pub fn settings(&self) -> &NmpcSettings {
+        match self {
+            Self::Four(s) => s.settings(),
+            Self::Six(s) => s.settings(),
+        }
+    }
+
+    /// Changes the solver's settings (validated).
+    pub fn set_settings(&mut self, settings: NmpcSettings) -> Result<(), SetupError> {
+        match self {
+            Self::Four(s) => s.set_settings(settings),
+            Self::Six(s) => s.set_settings(settings),
+        }
+    }
+}
+
+/// The solvers of the degrees of freedom there are, each as [`AnySolverMut`].
+pub trait AsAnySolver {
+    /// This solver, by its dimensions.
+    fn as_any_solver(&mut self) -> AnySolverMut<'_>;
+}
+
+impl AsAnySolver for NmpcSolver {
+    fn as_any_solver(&mut self) -> AnySolverMut<'_> {
+        AnySolverMut::Four(self)
+    }
+}
+
+impl AsAnySolver for NmpcSolver6 {
+    fn as_any_solver(&mut self) -> AnySolverMut<'_> {
+        AnySolverMut::Six(self)
+    }
+}
 
 /// The guess a solve starts from ([`NmpcSolver::warm_start`]).
 #[derive(Clone, Copy)]
@@ -62,89 +117,106 @@ impl std::fmt::Debug for Guess<'_> {
 }
 
 /// The NMPC solver: problem, settings, and all memory, allocated in [`NmpcSolver::new`].
+///
+/// Its dimensions are those of the states and inputs the problem plans (`NX`, `NU`,
+/// `NZ = NX + NU`): 12 and 4 for the paper's 4-DoF problem (the defaults), 18 and 6 for 6-DoF
+/// ([`NmpcSolver6`]); fixed-size blocks, so each is compiled for. Its interface speaks the
+/// platform's full state and input ([`State`], [`Input`]); the plan's own are
+/// [`Self::states`] and [`Self::inputs`].
 #[derive(Clone, Debug)]
-pub struct NmpcSolver {
+pub struct NmpcSolver<const NX: usize = NX4, const NU: usize = NU4, const NZ: usize = { NX4 + NU4 }>
+{
     problem: NmpcProblem,
     settings: NmpcSettings,
-    qp: OcpQp,
+    qp: OcpQp<NX, NU, NZ>,
     /// Both QP solvers and the choice between them.
-    dispatch: QpDispatch,
+    dispatch: QpDispatch<NX, NU, NZ>,
+    /// The model's transition matrices over the planned states.
+    a: SMatrix<f64, NX, NX>,
+    b: SMatrix<f64, NX, NU>,
     /// The model's transition matrices by their nonzeros (for the KKT test).
     tr: Transitions<NX, NU>,
     /// The constraints the last QP left out ([`crate::nmpc::reach`]).
     left_out: usize,
     /// Current iterate / solution.
-    x: Vec<State>,
-    u: Vec<Input>,
+    x: Vec<X<NX>>,
+    u: Vec<U<NU>>,
     lam: Vec<[f64; MAX_SIDES]>,
-    pi: Vec<State>,
+    pi: Vec<X<NX>>,
     duals_valid: bool,
     refs: Vec<Output>,
     /// The step of the last QP accepted as the search direction, with its multipliers (copied
     /// from the solver that solved it, so that a second-order correction's QP can be tried and
     /// dropped).
-    step: Step,
+    step: Step<NX, NZ>,
     /// The step a second-order correction's QP replaced, kept to fall back to.
-    kept: Step,
+    kept: Step<NX, NZ>,
     /// The rows' upper ends before a second-order correction moved them.
     saved_upper: Vec<[f64; MAX_ROWS]>,
     // trial point of the line search
-    xt: Vec<State>,
-    ut: Vec<Input>,
+    xt: Vec<X<NX>>,
+    ut: Vec<U<NU>>,
     /// The merit function's weights and cached terms.
     merit: Merit,
 }
 
 /// A QP's step and its multipliers.
 #[derive(Clone, Debug)]
-struct Step {
-    z: Vec<VecZ>,
+struct Step<const NX: usize, const NZ: usize> {
+    z: Vec<SVector<f64, NZ>>,
     lam: Vec<[f64; MAX_SIDES]>,
-    pi: Vec<State>,
+    pi: Vec<X<NX>>,
 }
 
-impl Step {
+impl<const NX: usize, const NZ: usize> Step<NX, NZ> {
     fn new(n: usize) -> Self {
         Self {
-            z: vec![VecZ::zeros(); n + 1],
+            z: vec![SVector::zeros(); n + 1],
             lam: vec![[0.0; MAX_SIDES]; n + 1],
-            pi: vec![State::zeros(); n + 1],
+            pi: vec![X::zeros(); n + 1],
         }
     }
 
-    fn copy_from(&mut self, sol: &QpSolution) {
+    fn copy_from(&mut self, sol: &QpSolution<NX, NZ>) {
         self.z.copy_from_slice(&sol.z);
         self.lam.copy_from_slice(&sol.lambda);
         self.pi.copy_from_slice(&sol.pi);
     }
 }
 
-impl NmpcSolver {
-    /// Allocates the solver for `problem`.
+impl<const NX: usize, const NU: usize, const NZ: usize> NmpcSolver<NX, NU, NZ> {
+    /// Allocates the solver for `problem`; fails where the problem's degrees of freedom plan
+    /// other dimensions than the solver's.
     pub fn new(problem: NmpcProblem, settings: NmpcSettings) -> Result<Self, SetupError> {
         settings.validate()?;
+        let dof = problem.dof();
+        if dof.nx() != NX || dof.nu() != NU || NX + NU != NZ {
+            return Err(SetupError::Dimensions {
+                dof: dof.number(),
+                want: dof.nx(),
+                got: NX,
+            });
+        }
         // at least 1: the problem refuses an empty horizon
         let n = problem.horizon();
-        let mut qp = <OcpQp>::new(n, problem.model.ad, problem.model.bd)
-            .map_err(|e| SetupError::Qp(e.to_string()))?;
+        let (a, b) = problem.matrices::<NX, NU>();
+        let mut qp =
+            OcpQp::<NX, NU, NZ>::new(n, a, b).map_err(|e| SetupError::Qp(e.to_string()))?;
         qp.rho_l1 = settings.soft_l1;
         qp.rho_l2 = settings.soft_l2;
-        let dispatch = QpDispatch::new(
-            n,
-            &problem.model.ad,
-            &problem.model.bd,
-            settings.dispatch_settings(),
-        )
-        .map_err(|e| SetupError::Qp(e.to_string()))?;
+        let dispatch = QpDispatch::new(n, &a, &b, settings.dispatch_settings())
+            .map_err(|e| SetupError::Qp(e.to_string()))?;
         Ok(Self {
             qp,
             dispatch,
-            tr: Transitions::new(&problem.model.ad, &problem.model.bd),
+            tr: Transitions::new(&a, &b),
+            a,
+            b,
             left_out: 0,
-            x: vec![State::zeros(); n + 1],
-            u: vec![Input::zeros(); n],
+            x: vec![X::zeros(); n + 1],
+            u: vec![U::zeros(); n],
             lam: vec![[0.0; MAX_SIDES]; n + 1],
-            pi: vec![State::zeros(); n + 1],
+            pi: vec![X::zeros(); n + 1],
             duals_valid: false,
             refs: vec![Output::zeros(); n + 1],
             step: Step::new(n),
@@ -156,8 +228,8 @@ impl NmpcSolver {
                 terms: [MeritTerms::new(n), MeritTerms::new(n)],
                 terms_valid: [false; 2],
             },
-            xt: vec![State::zeros(); n + 1],
-            ut: vec![Input::zeros(); n],
+            xt: vec![X::zeros(); n + 1],
+            ut: vec![U::zeros(); n],
             problem,
             settings,
         })
@@ -207,14 +279,14 @@ impl NmpcSolver {
     }
 
     /// The QP of the last SQP iteration (its linearisation), e.g. for benchmarks.
-    pub fn last_qp(&self) -> &OcpQp {
+    pub fn last_qp(&self) -> &OcpQp<NX, NU, NZ> {
         &self.qp
     }
 
     /// Rebuilds the QP at the current point (the last solution) with its multipliers and returns
     /// it: the OCP's local model there, whose zero step is its solution exactly where the point
     /// is a KKT point (for checks: [`crate::oracle`]). The next solve builds its own.
-    pub fn qp_at_solution(&mut self) -> &OcpQp {
+    pub fn qp_at_solution(&mut self) -> &OcpQp<NX, NU, NZ> {
         self.build_qp();
         &self.qp
     }
@@ -225,18 +297,28 @@ impl NmpcSolver {
         self.merit(false, 0.0, true)
     }
 
-    /// The solution (or guess): states `x_0..x_N`.
-    pub fn states(&self) -> &[State] {
+    /// The solution (or guess): states `x_0..x_N`, as planned.
+    pub fn states(&self) -> &[X<NX>] {
         &self.x
     }
 
-    /// The solution (or guess): inputs `u_0..u_{N-1}`.
-    pub fn inputs(&self) -> &[Input] {
+    /// The solution (or guess): inputs `u_0..u_{N-1}`, as planned.
+    pub fn inputs(&self) -> &[U<NU>] {
         &self.u
     }
 
+    /// State `k` of the solution as a platform state (the states not planned 0).
+    pub fn state(&self, k: usize) -> State {
+        platform_state(&self.x[k])
+    }
+
+    /// Input `k` of the solution as a platform command (the inputs not planned 0).
+    pub fn input(&self, k: usize) -> Input {
+        platform_input(&self.u[k])
+    }
+
     /// Sets a full primal guess.
-    pub fn set_guess(&mut self, x: &[State], u: &[Input]) -> Result<(), SetupError> {
+    pub fn set_guess(&mut self, x: &[X<NX>], u: &[U<NU>]) -> Result<(), SetupError> {
         let n = self.horizon();
         if x.len() != n + 1 {
             return Err(SetupError::GuessLength {
@@ -260,7 +342,7 @@ impl NmpcSolver {
 
     /// Sets the duals of the guess: per stage the row multipliers (in the order of
     /// [`NmpcProblem::linearise_rows`]) and the transition multipliers.
-    pub fn set_duals(&mut self, lam: &[[f64; MAX_SIDES]], pi: &[State]) -> Result<(), SetupError> {
+    pub fn set_duals(&mut self, lam: &[[f64; MAX_SIDES]], pi: &[X<NX>]) -> Result<(), SetupError> {
         let n = self.horizon();
         if lam.len() != n + 1 || pi.len() != n + 1 {
             return Err(SetupError::GuessLength {
@@ -281,7 +363,7 @@ impl NmpcSolver {
     }
 
     /// The transition multipliers of the solution.
-    pub fn transition_multipliers(&self) -> &[State] {
+    pub fn transition_multipliers(&self) -> &[X<NX>] {
         &self.pi
     }
 
@@ -317,12 +399,13 @@ impl NmpcSolver {
                 self.dispatch.set_first_warm(WarmSet::Empty);
             }
             Guess::Hold(u0) => {
+                let u0 = u0.fixed_rows::<NU>(0).into_owned();
                 self.u.iter_mut().for_each(|u| *u = u0);
                 self.dispatch.set_first_warm(WarmSet::FromData);
             }
             Guess::Inputs(f) => {
                 for (k, u) in self.u.iter_mut().enumerate() {
-                    *u = f(k);
+                    *u = f(k).fixed_rows::<NU>(0).into_owned();
                 }
                 self.dispatch.set_first_warm(WarmSet::FromData);
             }
@@ -331,11 +414,12 @@ impl NmpcSolver {
         self.rollout(x0);
     }
 
-    /// Replaces the states of the guess by the rollout of the model from `x0` under its inputs.
+    /// Replaces the states of the guess by the rollout of the model from `x0` (its planned
+    /// states) under its inputs.
     pub fn rollout(&mut self, x0: &State) {
-        self.x[0] = *x0;
+        self.x[0] = x0.fixed_rows::<NX>(0).into_owned();
         for k in 0..self.horizon() {
-            self.x[k + 1] = self.problem.model.step(&self.x[k], &self.u[k]);
+            self.x[k + 1] = self.a * self.x[k] + self.b * self.u[k];
         }
     }
 
@@ -346,7 +430,7 @@ impl NmpcSolver {
         let p = &self.problem;
         let mut gmax: f64 = 0.0;
         for k in 0..=n {
-            let z = stage_point(&self.x, &self.u, k);
+            let z = stage_point::<NX, NU, NZ>(&self.x, &self.u, k);
             let st = &mut self.qp.stages[k];
             p.cost_derivatives(&z, &self.refs[k], k == n, &mut st.h, &mut st.g);
             if k == 0 {
@@ -362,11 +446,12 @@ impl NmpcSolver {
                 p.add_circle_curvature(k, &self.lam[k], &mut st.h);
             }
             if k < n {
-                st.b = p.model.step(&self.x[k], &self.u[k]) - self.x[k + 1];
+                st.b = self.a * self.x[k] + self.b * self.u[k] - self.x[k + 1];
             }
         }
         self.left_out = if self.settings.leave_out_unreachable {
-            p.reach().screen(&self.x[0], &mut self.qp.stages)
+            p.reach()
+                .screen(&platform_state(&self.x[0]), &mut self.qp.stages)
         } else {
             0
         };
@@ -379,7 +464,7 @@ impl NmpcSolver {
     fn kkt(&self, gmax: f64) -> KktResiduals {
         let n = self.horizon();
         let (rho1, rho2) = (self.settings.soft_l1, self.settings.soft_l2);
-        let zero = State::zeros();
+        let zero = X::<NX>::zeros();
         let mut r = KktResiduals::default();
         for k in 0..=n {
             let st = &self.qp.stages[k];
@@ -434,7 +519,7 @@ impl NmpcSolver {
     }
 
     /// The point the merit is taken at: the iterate, or the trial point.
-    fn merit_at(&self, trial: bool) -> At<'_> {
+    fn merit_at(&self, trial: bool) -> At<'_, NX, NU> {
         let (x, u) = if trial {
             (&self.xt, &self.ut)
         } else {
@@ -442,6 +527,8 @@ impl NmpcSolver {
         };
         At {
             problem: &self.problem,
+            a: &self.a,
+            b: &self.b,
             refs: &self.refs,
             x,
             u,
@@ -456,7 +543,7 @@ impl NmpcSolver {
     /// [`Merit::value`] at the iterate or the trial point.
     fn merit(&self, trial: bool, nu_dyn: f64, objective: bool) -> f64 {
         self.merit
-            .value(&self.merit_at(trial), self.rho(), nu_dyn, objective)
+            .value::<NX, NU, NZ>(&self.merit_at(trial), self.rho(), nu_dyn, objective)
     }
 
     /// [`Merit::cached`] at the iterate or the trial point. Allocates nothing.
@@ -469,11 +556,14 @@ impl NmpcSolver {
         };
         let at = At {
             problem: &self.problem,
+            a: &self.a,
+            b: &self.b,
             refs: &self.refs,
             x,
             u,
         };
-        self.merit.cached(usize::from(trial), &at, rho, nu_dyn)
+        self.merit
+            .cached::<NX, NU, NZ>(usize::from(trial), &at, rho, nu_dyn)
     }
 
     /// [`Merit::sum_terms`] under the current weights.
@@ -528,7 +618,7 @@ impl NmpcSolver {
             self.rollout(x0);
             self.duals_valid = false;
         }
-        self.x[0] = *x0;
+        self.x[0] = x0.fixed_rows::<NX>(0).into_owned();
         // keep the input guess within its bounds
         let lim = self.problem.limits().u;
         for u in &mut self.u {
@@ -619,7 +709,7 @@ impl NmpcSolver {
             self.merit.terms_valid.swap(0, 1);
             self.lam.copy_from_slice(&self.step.lam);
             self.pi.copy_from_slice(&self.step.pi);
-            self.pi[0] = State::zeros();
+            self.pi[0] = X::zeros();
             self.duals_valid = true;
             if self.settings.mode == Mode::Rti {
                 report.status = if status.is_solved() {
@@ -688,8 +778,9 @@ impl NmpcSolver {
             return 0.0;
         };
         let cons = self.problem.constraints();
-        let (_, braking) = cons.eval(mca_model::StateConstraint::BrakingDisplacement, x1);
-        let (_, workspace) = cons.eval(mca_model::StateConstraint::Displacement, x1);
+        let x1 = platform_state(x1);
+        let (_, braking) = cons.eval(mca_model::StateConstraint::BrakingDisplacement, &x1);
+        let (_, workspace) = cons.eval(mca_model::StateConstraint::Displacement, &x1);
         braking.max(workspace)
     }
 
@@ -820,17 +911,16 @@ impl NmpcSolver {
     /// the weight `nu` (each stage's `Ad x_k + Bd u_k - x_{k+1}` formed from its terms, at most
     /// a few ulps of the sum of their magnitudes per entry, at both points).
     fn merit_rounding(&self, m0: f64, nu: f64) -> f64 {
-        let m = &self.problem.model;
         let mut terms = 0.0;
         for k in 0..self.horizon() {
             let (x, u, next) = (&self.x[k], &self.u[k], &self.x[k + 1]);
             for i in 0..NX {
                 let mut t = next[i].abs();
                 for j in 0..NX {
-                    t += (m.ad[(i, j)] * x[j]).abs();
+                    t += (self.a[(i, j)] * x[j]).abs();
                 }
                 for j in 0..NU {
-                    t += (m.bd[(i, j)] * u[j]).abs();
+                    t += (self.b[(i, j)] * u[j]).abs();
                 }
                 terms += t;
             }
@@ -876,7 +966,7 @@ impl NmpcSolver {
         for c in 0..rounds {
             let mut largest = 0.0f64;
             for k in 1..=n {
-                let z = stage_point(&self.x, &self.u, k);
+                let z = stage_point::<NX, NU, NZ>(&self.x, &self.u, k);
                 let st = &mut self.qp.stages[k];
                 let m = st.n_rows;
                 for (row, saved) in st.rows[..m].iter_mut().zip(&self.saved_upper[k]) {
@@ -945,21 +1035,21 @@ mod tests {
             mode: Mode::Sqp,
             ..NmpcSettings::from_config(&nmpc)
         };
-        let mut s = NmpcSolver::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
+        let mut s = <NmpcSolver>::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
         let mut x0 = State::zeros();
         // far out in both channels: the discs' soft sides are violated along the horizon
         x0[ix::S_LONG] = 0.4;
         x0[ix::S_LAT] = 0.4;
         x0[ix::V_LONG] = 0.3;
-        let r = [Output::new(2.0, -1.0)];
+        let r = [mca_model::planar(2.0, -1.0)];
         s.warm_start(&x0, Guess::Cold);
         let rep = s.solve(&x0, &r);
         // the report's objective, summed from the last trial's terms, is the one evaluated
         assert_eq!(rep.cost.to_bits(), s.penalised_objective().to_bits());
         assert!(rep.cost.is_finite());
-        s.x[0] = x0;
+        s.x[0] = x0.fixed_rows::<12>(0).into_owned();
         for k in 0..s.horizon() {
-            s.x[k + 1] = s.problem.model.step(&s.x[k], &s.u[k]) * 1.01;
+            s.x[k + 1] = (s.a * s.x[k] + s.b * s.u[k]) * 1.01;
         }
         s.step.z.iter_mut().for_each(|z| z.fill(0.01));
         s.merit.terms_valid = [false; 2];

@@ -145,9 +145,9 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// The solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
 pub struct ActiveSetQp<
-    const NX: usize = { mca_model::NX },
-    const NU: usize = { mca_model::NU },
-    const NZ: usize = { mca_model::NX + mca_model::NU },
+    const NX: usize = { mca_model::NX4 },
+    const NU: usize = { mca_model::NU4 },
+    const NZ: usize = { mca_model::NX4 + mca_model::NU4 },
 > {
     /// Settings.
     pub settings: ActiveSetSettings,

@@ -38,7 +38,7 @@ use super::riccati::{MatX, MatZ, Transitions, VecU, VecX};
 
 /// The platform's stage variables `[x; u]`, the dimensions the NMPC's QPs have (the QP layer is
 /// generic over `NX`, `NU` and `NZ = NX + NU`; these are its defaults).
-pub const NZ: usize = mca_model::NX + mca_model::NU;
+pub const NZ: usize = mca_model::NX4 + mca_model::NU4;
 /// Most nonzeros of one general row.
 pub const MAX_ROW_NNZ: usize = 6;
 /// Most general rows of one stage.
@@ -268,9 +268,9 @@ pub struct Side {
 /// The data of one stage (the platform's dimensions by default).
 #[derive(Clone, Debug, PartialEq)]
 pub struct QpStage<
-    const NX: usize = { mca_model::NX },
-    const NU: usize = { mca_model::NU },
-    const NZ: usize = { mca_model::NX + mca_model::NU },
+    const NX: usize = { mca_model::NX4 },
+    const NU: usize = { mca_model::NU4 },
+    const NZ: usize = { mca_model::NX4 + mca_model::NU4 },
 > {
     /// Hessian of `z_k = [x; u]` (symmetric positive semidefinite; its `u` block definite).
     pub h: MatZ<NZ>,
@@ -516,9 +516,9 @@ fn usable_weight(w: f64) -> bool {
 /// An OCP-structured QP over `N` stages (`stages.len() == N + 1`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct OcpQp<
-    const NX: usize = { mca_model::NX },
-    const NU: usize = { mca_model::NU },
-    const NZ: usize = { mca_model::NX + mca_model::NU },
+    const NX: usize = { mca_model::NX4 },
+    const NU: usize = { mca_model::NU4 },
+    const NZ: usize = { mca_model::NX4 + mca_model::NU4 },
 > {
     /// State transition matrix.
     pub a: MatX<NX>,
@@ -674,8 +674,8 @@ impl QpInfo {
 /// A QP's primal-dual solution, per stage `0..=N`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct QpSolution<
-    const NX: usize = { mca_model::NX },
-    const NZ: usize = { mca_model::NX + mca_model::NU },
+    const NX: usize = { mca_model::NX4 },
+    const NZ: usize = { mca_model::NX4 + mca_model::NU4 },
 > {
     /// `[x_k; u_k]` (`u_N` zero).
     pub z: Vec<VecZ<NZ>>,
@@ -771,7 +771,7 @@ pub(crate) fn stationarity<const NX: usize, const NU: usize, const NZ: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mca_model::{NU, NX};
+    use mca_model::{NU4 as NU, NX4 as NX};
 
     #[test]
     fn row_kernels_equal_the_dense_row_for_every_entry_count() {

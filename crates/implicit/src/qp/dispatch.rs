@@ -31,7 +31,7 @@
 
 use std::time::Instant;
 
-use mca_model::{State, NU, NX};
+use nalgebra::SVector;
 
 use super::active::{ActiveSetQp, ActiveSetSettings, WarmSet};
 use super::ipm::{IpmSettings, RiccatiIpm};
@@ -73,9 +73,12 @@ pub enum QpStart {
     Correction,
 }
 
+/// An iterate's multipliers: per stage the rows' (by side) and the transitions'.
+pub type Duals<'a, const NX: usize> = (&'a [[f64; MAX_SIDES]], &'a [SVector<f64, NX>]);
+
 /// What the caller knows about the SQP when it asks for a QP.
 #[derive(Clone, Copy, Debug)]
-pub struct QpCall<'a> {
+pub struct QpCall<'a, const NX: usize = { mca_model::NX4 }> {
     /// How the QP starts.
     pub start: QpStart,
     /// SQP iterations of this solve so far (the QP to solve is number `iteration + 1`).
@@ -83,10 +86,10 @@ pub struct QpCall<'a> {
     /// The last KKT test's largest residual (infinite before any).
     pub kkt: f64,
     /// The iterate's multipliers (rows and transitions), where it has any.
-    pub duals: Option<(&'a [[f64; MAX_SIDES]], &'a [State])>,
+    pub duals: Option<Duals<'a, NX>>,
 }
 
-impl Default for QpCall<'_> {
+impl<const NX: usize> Default for QpCall<'_, NX> {
     fn default() -> Self {
         Self {
             start: QpStart::First,
@@ -99,10 +102,14 @@ impl Default for QpCall<'_> {
 
 /// Both QP solvers and the choice between them (the module's rules).
 #[derive(Clone, Debug)]
-pub struct QpDispatch {
+pub struct QpDispatch<
+    const NX: usize = { mca_model::NX4 },
+    const NU: usize = { mca_model::NU4 },
+    const NZ: usize = { mca_model::NX4 + mca_model::NU4 },
+> {
     settings: DispatchSettings,
-    ipm: RiccatiIpm,
-    active: ActiveSetQp,
+    ipm: RiccatiIpm<NX, NU, NZ>,
+    active: ActiveSetQp<NX, NU, NZ>,
     /// The solver whose solution is the last QP's.
     solved_by: QpSolverKind,
     /// How the next solve's first QP starts the active set (from the guess).
@@ -118,7 +125,7 @@ pub struct QpDispatch {
     solves: (u64, u64),
 }
 
-impl QpDispatch {
+impl<const NX: usize, const NU: usize, const NZ: usize> QpDispatch<NX, NU, NZ> {
     /// Both solvers for the QPs of horizon `n` of the dynamics `(ad, bd)`.
     pub fn new(
         n: usize,
@@ -126,8 +133,8 @@ impl QpDispatch {
         bd: &nalgebra::SMatrix<f64, NX, NU>,
         settings: DispatchSettings,
     ) -> Result<Self, QpError> {
-        let ipm = <RiccatiIpm>::new(n, ad, bd, settings.ipm);
-        let mut active = <ActiveSetQp>::new(n, settings.active);
+        let ipm = RiccatiIpm::<NX, NU, NZ>::new(n, ad, bd, settings.ipm);
+        let mut active = ActiveSetQp::<NX, NU, NZ>::new(n, settings.active);
         active.set_transitions(ad, bd);
         active.warm = WarmSet::Empty;
         Ok(Self {
@@ -178,7 +185,12 @@ impl QpDispatch {
     }
 
     /// Solves `qp` by the rules; the iterations are those of every attempt.
-    pub fn solve_with(&mut self, qp: &OcpQp, deadline: Option<Instant>, call: QpCall) -> QpInfo {
+    pub fn solve_with(
+        &mut self,
+        qp: &OcpQp<NX, NU, NZ>,
+        deadline: Option<Instant>,
+        call: QpCall<NX>,
+    ) -> QpInfo {
         let warm = match call.start {
             QpStart::First => self.first_warm,
             QpStart::Next => WarmSet::Keep,
@@ -258,7 +270,7 @@ impl QpDispatch {
     }
 
     /// The last QP's solution, from the solver that solved it.
-    pub fn solution(&self) -> &QpSolution {
+    pub fn solution(&self) -> &QpSolution<NX, NZ> {
         match self.solved_by {
             QpSolverKind::ActiveSet => self.active.solution(),
             // `solved_by` is a solver, never `Auto`
@@ -324,12 +336,12 @@ impl QpDispatch {
     /// else from the solver's cold start.
     fn solve_ipm(
         &mut self,
-        qp: &OcpQp,
-        duals: Option<(&[[f64; MAX_SIDES]], &[State])>,
+        qp: &OcpQp<NX, NU, NZ>,
+        duals: Option<Duals<'_, NX>>,
         deadline: Option<Instant>,
     ) -> QpInfo {
         for k in 0..=qp.horizon() {
-            self.ipm.set_primal(k, &VecZ::zeros());
+            self.ipm.set_primal(k, &VecZ::<NZ>::zeros());
         }
         if let Some((lam, pi)) = duals {
             self.ipm
@@ -339,15 +351,17 @@ impl QpDispatch {
     }
 }
 
-impl QpSolver<NX, NU, { NX + NU }> for QpDispatch {
+impl<const NX: usize, const NU: usize, const NZ: usize> QpSolver<NX, NU, NZ>
+    for QpDispatch<NX, NU, NZ>
+{
     /// The first QP of a solve, without multipliers: [`QpDispatch::begin_solve`] and
     /// [`QpDispatch::solve_with`] with the default call.
-    fn solve(&mut self, qp: &OcpQp, deadline: Option<Instant>) -> QpInfo {
+    fn solve(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
         self.begin_solve();
         self.solve_with(qp, deadline, QpCall::default())
     }
 
-    fn solution(&self) -> &QpSolution {
+    fn solution(&self) -> &QpSolution<NX, NZ> {
         QpDispatch::solution(self)
     }
 }

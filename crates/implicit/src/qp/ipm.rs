@@ -381,9 +381,9 @@ fn lane_min(v: &[f64; LANES]) -> f64 {
 /// The interior-point solver and its workspace for one horizon.
 #[derive(Clone, Debug)]
 pub struct RiccatiIpm<
-    const NX: usize = { mca_model::NX },
-    const NU: usize = { mca_model::NU },
-    const NZ: usize = { mca_model::NX + mca_model::NU },
+    const NX: usize = { mca_model::NX4 },
+    const NU: usize = { mca_model::NU4 },
+    const NZ: usize = { mca_model::NX4 + mca_model::NU4 },
 > {
     /// Settings.
     pub settings: IpmSettings,
@@ -1274,7 +1274,8 @@ mod tests {
     /// generic over them).
     #[test]
     fn riccati_solves_the_newton_system() {
-        newton_system_is_solved::<{ mca_model::NX }, { mca_model::NU }, { crate::qp::NZ }>();
+        newton_system_is_solved::<{ mca_model::NX4 }, { mca_model::NU4 }, { crate::qp::NZ }>();
+        newton_system_is_solved::<{ mca_model::NX }, { mca_model::NU }, 24>();
         newton_system_is_solved::<3, 2, 5>();
         newton_system_is_solved::<7, 1, 8>();
     }
@@ -1286,11 +1287,12 @@ mod tests {
     fn the_cold_start_is_central() {
         let n = 20;
         let mut rnd = crate::uniform_for_tests(0x0dd_ba11_5eed);
-        let mut qp =
-            crate::random_ocp_for_tests::<{ mca_model::NX }, { mca_model::NU }, { crate::qp::NZ }>(
-                n, true, &mut rnd,
-            );
-        let nx = mca_model::NX;
+        let mut qp = crate::random_ocp_for_tests::<
+            { mca_model::NX4 },
+            { mca_model::NU4 },
+            { crate::qp::NZ },
+        >(n, true, &mut rnd);
+        let nx = mca_model::NX4;
         for st in qp.stages[..n].iter_mut() {
             // rows with an input each (the hard ones on inputs 1 and 3, which nothing else
             // bounds, so the QP stays feasible), ends on either side of zero: some violated at

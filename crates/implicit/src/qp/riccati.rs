@@ -22,7 +22,7 @@ pub(crate) type MatZ<const NZ: usize> = SMatrix<f64, NZ, NZ>;
 pub(crate) type VecX<const NX: usize> = SVector<f64, NX>;
 pub(crate) type VecU<const NU: usize> = SVector<f64, NU>;
 /// A stage vector `[x; u]` (the platform's by default).
-pub type VecZ<const NZ: usize = { mca_model::NX + mca_model::NU }> = SVector<f64, NZ>;
+pub type VecZ<const NZ: usize = { mca_model::NX4 + mca_model::NU4 }> = SVector<f64, NZ>;
 
 /// Sparsity of a fixed matrix: its nonzero entries `(row, col, value)`.
 ///

@@ -38,7 +38,7 @@ pub const MIN_CURVATURE: f64 = 0.05;
 /// boxes that bind (bounds), random sparse state rows (hard, or soft when `soft`) that bind,
 /// one-sided or two-sided, and on some stages a scaled bound on a state.
 pub fn random_qp(seed: u64, n: usize, soft: bool, rows_per_stage: usize) -> OcpQp {
-    random_qp_of::<{ mca_model::NX }, { mca_model::NU }, { mca_implicit::qp::NZ }>(
+    random_qp_of::<{ mca_model::NX4 }, { mca_model::NU4 }, { mca_implicit::qp::NZ }>(
         seed,
         n,
         soft,

@@ -67,7 +67,7 @@ pub(super) fn logger(
             write_err = Some(e);
         }
     };
-    let mut trace = match TraceWriter::new(&mut files.trace, &SERVE_COLUMNS) {
+    let mut trace = match TraceWriter::new(&mut files.trace, cons.dof, &SERVE_COLUMNS) {
         Ok(t) => Some(t),
         Err(e) => {
             note(Err(e.into()));

@@ -706,7 +706,10 @@ impl<'a> Serve<'a> {
                 if new {
                     st.sample_arrival = Some(arrival);
                 }
-                (Output::new(s.f[0], s.f[1]), s.time_s.unwrap_or(f64::NAN))
+                (
+                    mca_model::planar(s.f[0], s.f[1]),
+                    s.time_s.unwrap_or(f64::NAN),
+                )
             }
             None => (Output::zeros(), f64::NAN),
         };

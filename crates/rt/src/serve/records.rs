@@ -130,6 +130,9 @@ pub struct EventRow {
 }
 
 /// A record on the ring to the logging thread.
+// the ring is preallocated and a record copied into it: boxing the tick would allocate on
+// every tick of the real-time loop
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Copy, Debug)]
 pub enum Record {
     /// A tick.
