@@ -66,6 +66,9 @@ section! {
         pub canal_tau_a_s: f64,
         /// The canals' time constant `tau_L`, s.
         pub canal_tau_l_s: f64,
+        /// The yaw-rate perception threshold, deg/s: a platform yaw rate above it of the other
+        /// sign to the reference's, or while the reference is below it, is a false cue.
+        pub yaw_threshold_deg_s: f64,
     }
 }
 
@@ -121,6 +124,7 @@ impl Default for PerceptionConfig {
             scale_yaw: 1.0,
             canal_tau_a_s: 80.0,
             canal_tau_l_s: 5.73,
+            yaw_threshold_deg_s: 2.6,
         }
     }
 }
@@ -183,6 +187,7 @@ impl PerceptionConfig {
         check_key!(finite, "perception": self.scale_yaw)?;
         check_key!(positive, "perception": self.canal_tau_a_s)?;
         check_key!(positive, "perception": self.canal_tau_l_s)?;
+        check_key!(positive, "perception": self.yaw_threshold_deg_s)?;
         if (self.canal_tau_a_s - self.canal_tau_l_s).abs() <= 1e-9 * self.canal_tau_a_s {
             return Err(Invalid::new(
                 "perception.canal_tau_l_s",

@@ -28,11 +28,12 @@ pub struct SafetyStats {
     legs: Option<Box<SafetyRule>>,
     /// Steps seen.
     pub steps: u64,
-    /// Per limit (order of [`StateConstraint::ALL`]) the largest violation of a commanded next
-    /// state, in the limit's unit.
-    pub max_violation: [f64; 12],
+    /// Per limit (order of [`StateConstraint::ALL_SIX`]: the 4-DoF ones first, heave's and
+    /// yaw's counted in 6-DoF only) the largest violation of a commanded next state, in the
+    /// limit's unit.
+    pub max_violation: [f64; 18],
     /// Per limit the smallest margin of a commanded next state (negative: a violation).
-    pub min_margin: [f64; 12],
+    pub min_margin: [f64; 18],
     /// The largest input-bound violation of a command.
     pub max_input_violation: f64,
     /// The largest excess of a leg over its stroke at a commanded next state, m (with leg
@@ -58,8 +59,8 @@ impl SafetyStats {
             cons: *cons,
             tolerance,
             steps: 0,
-            max_violation: [0.0; 12],
-            min_margin: [f64::INFINITY; 12],
+            max_violation: [0.0; 18],
+            min_margin: [f64::INFINITY; 18],
             max_input_violation: 0.0,
             max_leg_violation: 0.0,
             min_leg_margin: f64::INFINITY,
@@ -151,7 +152,7 @@ impl SafetyStats {
                 self.min_leg_margin = self.min_leg_margin.min(m);
             }
         }
-        for (i, c) in StateConstraint::ALL.iter().enumerate() {
+        for (i, c) in self.cons.all().iter().enumerate() {
             let m = self.cons.margin(*c, &x1);
             let m = if m.is_nan() { f64::NEG_INFINITY } else { m };
             self.min_margin[i] = self.min_margin[i].min(m);
@@ -162,7 +163,7 @@ impl SafetyStats {
     /// The largest commanded violation of any limit, and which.
     pub fn worst(&self) -> (f64, StateConstraint) {
         let mut w = (0.0, StateConstraint::ALL[0]);
-        for (i, c) in StateConstraint::ALL.iter().enumerate() {
+        for (i, c) in self.cons.all().iter().enumerate() {
             if self.max_violation[i] > w.0 {
                 w = (self.max_violation[i], *c);
             }
@@ -409,6 +410,133 @@ pub struct Summary {
     /// The figures against the force the emulator achieved (only on that plant).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub emulator: Option<EmulatorSummary>,
+    /// The heave and yaw channels' figures, every channel's as perceived, the yaw's false
+    /// cues and the workspace each degree of freedom and leg used (6-DoF runs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub six_dof: Option<SixDofSummary>,
+}
+
+/// The figures a lab reads of a 6-DoF run, per channel `[long, lat, vert, yaw]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SixDofSummary {
+    /// RMSE of `f_vert - f_ref_vert`, m/s^2.
+    pub rmse_vert: Option<f64>,
+    /// RMSE of `yaw_rate - yaw_rate_ref`, rad/s.
+    pub rmse_yaw: Option<f64>,
+    /// Pearson correlation of `f_vert` and `f_ref_vert`.
+    pub corr_vert: Option<f64>,
+    /// Pearson correlation of `yaw_rate` and `yaw_rate_ref`.
+    pub corr_yaw: Option<f64>,
+    /// RMSE per channel of what the driver perceives of the platform against what the driver
+    /// would perceive of the reference (both through the otolith model, the yaw rate through
+    /// the semicircular canals', of `[perception]`), m/s^2 and rad/s.
+    pub rmse_perceived: [Option<f64>; 4],
+    /// Pearson correlation per channel of the same two.
+    pub corr_perceived: [Option<f64>; 4],
+    /// Steps with a false yaw cue: the platform's yaw rate above the threshold and of the
+    /// other sign to the reference's, or while the reference is below the threshold.
+    pub yaw_false_cues: usize,
+    /// Their time, s.
+    pub yaw_false_cue_s: f64,
+    /// The threshold, rad/s (`perception.yaw_threshold_deg_s`).
+    pub yaw_threshold: f64,
+    /// The largest use of each degree of freedom's position limit, `|q| / limit` (1: on it):
+    /// `[s_long, s_lat, s_vert, theta_long, theta_lat, psi]` (surge and sway against the
+    /// workspace circle's radius).
+    pub workspace_use: [f64; 6],
+    /// The largest stroke use per leg of the poses the states command, `|L - L0| / (stroke /
+    /// 2)` (1: an end-stop; of the configuration's hexapod).
+    pub leg_stroke_use: [f64; 6],
+}
+
+impl SixDofSummary {
+    /// The figures of a trace with the perception models of `perception` and the hexapod
+    /// `hex` (`None`: no leg figures).
+    pub fn of(
+        trace: &Trace,
+        cons: &Constraints,
+        perception: &mca_scenarios::PerceptionConfig,
+        hex: Option<&Hexapod>,
+    ) -> Self {
+        use mca_model::{ix, iy};
+        let col = |f: &dyn Fn(&Row) -> f64| trace.rows.iter().map(f).collect::<Vec<f64>>();
+        let achieved: Vec<Vec<f64>> = (0..4).map(|i| col(&|r| r.f[i])).collect();
+        let reference: Vec<Vec<f64>> = (0..4).map(|i| col(&|r| r.f_ref[i])).collect();
+        let ts = trace.ts;
+        let perceive = |i: usize, x: &[f64]| -> Vec<f64> {
+            // a non-finite sample would poison the filter's state: held at 0 for it
+            let x: Vec<f64> = x
+                .iter()
+                .map(|v| if v.is_finite() { *v } else { 0.0 })
+                .collect();
+            if i == iy::OMEGA_YAW {
+                match mca_scenarios::Canal::new(
+                    perception.canal_tau_a_s,
+                    perception.canal_tau_l_s,
+                    ts,
+                ) {
+                    Some(c) => c.filter(&x),
+                    None => x,
+                }
+            } else {
+                let p = mca_scenarios::PerceptionConfig {
+                    scale: 1.0,
+                    ..perception.clone()
+                };
+                mca_scenarios::Otolith::new(&p, ts).filter(&x)
+            }
+        };
+        let mut rmse_perceived = [None; 4];
+        let mut corr_perceived = [None; 4];
+        for i in 0..4 {
+            let (a, r) = (perceive(i, &achieved[i]), perceive(i, &reference[i]));
+            rmse_perceived[i] = rmse(&a, &r);
+            corr_perceived[i] = pearson(&a, &r);
+        }
+        let th = perception.yaw_threshold_deg_s.to_radians();
+        let false_cue = |w: f64, r: f64| w.abs() > th && (r.abs() < th || w * r < 0.0);
+        let yaw_false_cues = achieved[iy::OMEGA_YAW]
+            .iter()
+            .zip(&reference[iy::OMEGA_YAW])
+            .filter(|(w, r)| false_cue(**w, **r))
+            .count();
+        let l = &cons.limits;
+        let reach = |b: mca_model::Bound| b.max.abs().min(b.min.abs());
+        let mut workspace_use = [0.0f64; 6];
+        let mut leg_stroke_use = [0.0f64; 6];
+        for r in &trace.rows {
+            let x = &r.x;
+            let uses = [
+                x[ix::S_LONG].abs() / l.displacement_radius,
+                x[ix::S_LAT].abs() / l.displacement_radius,
+                x[ix::S_VERT].abs() / reach(l.s_vert),
+                x[ix::THETA_LONG].abs() / reach(l.theta_long),
+                x[ix::THETA_LAT].abs() / reach(l.theta_lat),
+                x[ix::PSI].abs() / reach(l.psi),
+            ];
+            for (w, u) in workspace_use.iter_mut().zip(uses) {
+                *w = w.max(u);
+            }
+            if let Some(hex) = hex {
+                for (s, l) in leg_stroke_use.iter_mut().zip(hex.legs(&hex.mca_pose(x))) {
+                    *s = s.max(hex.stroke_use(l));
+                }
+            }
+        }
+        Self {
+            rmse_vert: rmse(&achieved[iy::F_VERT], &reference[iy::F_VERT]),
+            rmse_yaw: rmse(&achieved[iy::OMEGA_YAW], &reference[iy::OMEGA_YAW]),
+            corr_vert: pearson(&achieved[iy::F_VERT], &reference[iy::F_VERT]),
+            corr_yaw: pearson(&achieved[iy::OMEGA_YAW], &reference[iy::OMEGA_YAW]),
+            rmse_perceived,
+            corr_perceived,
+            yaw_false_cues,
+            yaw_false_cue_s: yaw_false_cues as f64 * ts,
+            yaw_threshold: th,
+            workspace_use,
+            leg_stroke_use,
+        }
+    }
 }
 
 /// What is needed to summarise a trace besides the trace.
@@ -435,6 +563,9 @@ pub struct SummaryContext<'a> {
     /// The configuration the run held (its legs counted where `nmpc.leg_limits` is on);
     /// `None`: the 12 state limits of `model` and `tolerance` only.
     pub cueing: Option<&'a mca_cueing::config::CueingConfig>,
+    /// The perception models the 6-DoF figures perceive with, and the hexapod whose legs they
+    /// measure (`None`: no 6-DoF figures).
+    pub six_dof: Option<(&'a mca_scenarios::PerceptionConfig, Option<&'a Hexapod>)>,
 }
 
 /// The figures of a run on the emulator plant, against the specific force achieved at the head.
@@ -573,6 +704,10 @@ pub fn summarize(trace: &Trace, cons: &Constraints, ctx: &SummaryContext) -> Sum
         clamped: count(&|r| r.report.clamped),
         worst_constraint: worst,
         emulator: ctx.hexapod.map(|h| EmulatorSummary::of(trace, h)),
+        six_dof: match (trace.dof, ctx.six_dof) {
+            (mca_model::Dof::Six, Some((p, hex))) => Some(SixDofSummary::of(trace, cons, p, hex)),
+            _ => None,
+        },
     }
 }
 
@@ -744,6 +879,7 @@ mod tests {
         };
         let model = mca_model::PlatformModel::new(&cfg);
         let ctx = SummaryContext {
+            six_dof: None,
             scenario: "s",
             controller: "c",
             strategy: None,

@@ -134,6 +134,7 @@ pub fn run_on(
         on_step,
     );
     let cueing = cfg.cueing();
+    let hex = mca_hexapod::Hexapod::new(&cfg.hexapod).ok();
     let summary = summarize(
         &trace,
         &cons,
@@ -148,6 +149,7 @@ pub fn run_on(
             tolerance: cfg.supervisor.tolerance,
             hexapod: plant.as_ref().map(|p| &p.0),
             cueing: Some(&cueing),
+            six_dof: Some((&cfg.perception, hex.as_ref())),
         },
     );
     Ok((trace, summary))

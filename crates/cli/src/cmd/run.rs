@@ -156,6 +156,33 @@ fn print_summary(s: &Summary, trace: &mca_sim::Trace, out: &Path) {
         fmt_opt(s.corr_long, 3),
         fmt_opt(s.corr_lat, 3)
     );
+    if let Some(d) = &s.six_dof {
+        let pct = |v: &[f64]| {
+            v.iter()
+                .map(|u| format!("{:.0}%", 100.0 * u))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        println!(
+            "  rmse  vert {} m/s^2 yaw {} deg/s   corr vert {} yaw {}   perceived rmse long {} lat {} vert {} yaw {} deg/s",
+            fmt_opt(d.rmse_vert, 4),
+            fmt_opt(d.rmse_yaw.map(f64::to_degrees), 3),
+            fmt_opt(d.corr_vert, 3),
+            fmt_opt(d.corr_yaw, 3),
+            fmt_opt(d.rmse_perceived[0], 4),
+            fmt_opt(d.rmse_perceived[1], 4),
+            fmt_opt(d.rmse_perceived[2], 4),
+            fmt_opt(d.rmse_perceived[3].map(f64::to_degrees), 3),
+        );
+        println!(
+            "  yaw false cues {} steps ({:.2} s, above {:.1} deg/s)   workspace use s_long s_lat s_vert theta_long theta_lat psi {}   legs {}",
+            d.yaw_false_cues,
+            d.yaw_false_cue_s,
+            d.yaw_threshold.to_degrees(),
+            pct(&d.workspace_use),
+            pct(&d.leg_stroke_use)
+        );
+    }
     if s.iterations.mean.is_some() {
         println!(
             "  iterations mean {} std {} p50 {} p99 {} max {}   qp iterations mean {} max {}",
