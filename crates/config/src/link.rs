@@ -167,6 +167,10 @@ section! {
         pub scale_long: f64,
         /// Gain on the lateral specific force (negative flips the axis).
         pub scale_lat: f64,
+        /// Gain on the vertical specific force (6-DoF; negative flips the axis).
+        pub scale_vert: f64,
+        /// Gain on the yaw rate (6-DoF; negative flips the axis).
+        pub scale_yaw: f64,
         /// BeamNG: add the share of gravity of the car's pitch and roll to the specific force.
         pub tilt_gravity: bool,
     }
@@ -183,6 +187,8 @@ impl Default for InputConfig {
             rate_hz: 100.0,
             scale_long: 1.0,
             scale_lat: 1.0,
+            scale_vert: 1.0,
+            scale_yaw: 1.0,
             tilt_gravity: true,
         }
     }
@@ -340,6 +346,8 @@ impl InputConfig {
         check_key!(in_range, "input": self.rate_hz, 1.0, 10_000.0, "Hz")?;
         check_key!(in_range, "input": self.scale_long, -10.0, 10.0, "")?;
         check_key!(in_range, "input": self.scale_lat, -10.0, 10.0, "")?;
+        check_key!(in_range, "input": self.scale_vert, -10.0, 10.0, "")?;
+        check_key!(in_range, "input": self.scale_yaw, -10.0, 10.0, "")?;
         Ok(())
     }
 

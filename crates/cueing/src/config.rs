@@ -123,6 +123,11 @@ section! {
         pub decay_s: f64,
         /// Anti-alias first-order low-pass of the reference (0: off), Hz.
         pub lowpass_hz: f64,
+        /// Plausible bound of a yaw-rate reference sample (6-DoF; beyond it clipped), deg/s.
+        pub max_yaw_rate_deg_s: f64,
+        /// Largest change of a yaw-rate sample per second (6-DoF; a larger jump is limited),
+        /// deg/s^2.
+        pub max_yaw_accel_deg_s2: f64,
     }
 }
 
@@ -134,6 +139,8 @@ impl Default for GuardConfig {
             hold_s: 0.05,
             decay_s: 0.2,
             lowpass_hz: 0.0,
+            max_yaw_rate_deg_s: 180.0,
+            max_yaw_accel_deg_s2: 3600.0,
         }
     }
 }
@@ -247,6 +254,8 @@ impl GuardConfig {
     pub fn validate(&self, ts_s: f64) -> Result<(), Invalid> {
         check_key!(positive, "guard": self.max_mps2)?;
         check_key!(positive, "guard": self.max_rate_mps3)?;
+        check_key!(positive, "guard": self.max_yaw_rate_deg_s)?;
+        check_key!(positive, "guard": self.max_yaw_accel_deg_s2)?;
         check_key!(in_range, "guard": self.hold_s, 0.0, 60.0, "s")?;
         check_key!(in_range, "guard": self.decay_s, 1e-3, 60.0, "s")?;
         check_key!(non_negative, "guard": self.lowpass_hz)?;

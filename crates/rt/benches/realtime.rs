@@ -15,6 +15,8 @@ fn bench(c: &mut Criterion) {
         time_s: Some(1.0),
         f: [0.5, -0.2],
         speed: Some(20.0),
+        vert: None,
+        rates: None,
     });
     c.bench_function("decode generic input", |x| {
         x.iter(|| generic_input::decode(black_box(&b)))

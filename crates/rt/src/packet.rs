@@ -87,24 +87,59 @@ pub struct VehicleSample {
     pub f: [f64; 2],
     /// The vehicle's speed, m/s, where sent.
     pub speed: Option<f64>,
+    /// Vertical specific force minus `g` (z up; 0 at rest on a level road), m/s^2, where sent.
+    pub vert: Option<f64>,
+    /// Angular velocity `[roll, pitch, yaw]` rates, ISO 8855 (about x forward, y left, z up:
+    /// roll right side down, pitch nose down, yaw to the left), rad/s, where sent.
+    pub rates: Option<[f64; 3]>,
 }
 
-/// The generic input packet (little-endian, 32 bytes):
+impl VehicleSample {
+    /// A sample of the paper's two channels.
+    pub fn planar(seq: Option<u32>, time_s: Option<f64>, f: [f64; 2], speed: Option<f64>) -> Self {
+        Self {
+            seq,
+            time_s,
+            f,
+            speed,
+            vert: None,
+            rates: None,
+        }
+    }
+
+    /// The reference it gives: `[long, lat, vert, yaw rate]` (0 where not sent).
+    pub fn reference(&self) -> mca_model::Output {
+        mca_model::Output::new(
+            self.f[0],
+            self.f[1],
+            self.vert.unwrap_or(0.0),
+            self.rates.map_or(0.0, |r| r[2]),
+        )
+    }
+}
+
+/// The generic input packet (little-endian, 32 bytes in version 1, 48 in version 3):
 ///
 /// | offset | type | field |
 /// |---|---|---|
 /// | 0 | `[u8; 4]` | magic `"MCAI"` |
-/// | 4 | `u16` | version (1) |
-/// | 6 | `u16` | flags: bit 0, the speed is valid |
+/// | 4 | `u16` | version (1 or 3) |
+/// | 6 | `u16` | flags: bit 0, the speed is valid; bit 1, the vertical force; bit 2, the rates |
 /// | 8 | `u32` | sequence number (wraps) |
 /// | 12 | `f64` | simulation time, s |
 /// | 20 | `f32` | specific force, longitudinal (x forward), m/s^2 |
 /// | 24 | `f32` | specific force, lateral (y left), m/s^2 |
 /// | 28 | `f32` | speed, m/s |
+/// | 32 | `f32` | version 3: specific force, vertical (z up) minus g, m/s^2 |
+/// | 36 | `f32` | version 3: roll rate (right side down), rad/s |
+/// | 40 | `f32` | version 3: pitch rate (nose down), rad/s |
+/// | 44 | `f32` | version 3: yaw rate (to the left), rad/s |
 ///
-/// Version 2 is the same 32 bytes with version 2, followed by the 32 bytes of HMAC-SHA256 under
-/// the shared key (`[input] key_file`) over those 32 (64 bytes in all); a serve with a key reads
-/// only version 2, one without only version 1.
+/// Versions 2 and 4 are versions 1 and 3 followed by the 32 bytes of HMAC-SHA256 under the
+/// shared key (`[input] key_file`) over the packet before them (64 and 80 bytes in all); a serve
+/// with a key reads only versions 2 and 4, one without only 1 and 3. A sample with a vertical
+/// force or rates is written in version 3 (or 4), one without in version 1 (or 2), which every
+/// reader of before reads.
 pub mod generic_input {
     use super::*;
     use hmac::{Hmac, Mac};
@@ -116,6 +151,19 @@ pub mod generic_input {
     pub const KEYED_VERSION: u16 = 2;
     /// The length of an authenticated packet, bytes.
     pub const KEYED_LEN: usize = LEN + 32;
+    /// The version with the vertical force and the angular rates.
+    pub const SIX_VERSION: u16 = 3;
+    /// Its length, bytes.
+    pub const SIX_LEN: usize = 48;
+    /// The version of an authenticated packet with the vertical force and the rates.
+    pub const KEYED_SIX_VERSION: u16 = 4;
+    /// Its length, bytes.
+    pub const KEYED_SIX_LEN: usize = SIX_LEN + 32;
+
+    /// Whether a sample needs version 3's fields.
+    fn six(s: &VehicleSample) -> bool {
+        s.vert.is_some() || s.rates.is_some()
+    }
 
     /// The keyed MAC of a key (any length is accepted by HMAC; the configuration asks at least
     /// 16 bytes).
@@ -124,45 +172,99 @@ pub mod generic_input {
         <Tag as Mac>::new_from_slice(key).unwrap_or_else(|_| unreachable!())
     }
 
-    /// The authenticated packet of a sample.
-    pub fn encode_keyed(s: &VehicleSample, mac: &Tag) -> [u8; KEYED_LEN] {
-        let mut b = [0u8; KEYED_LEN];
-        b[..LEN].copy_from_slice(&encode(s));
-        b[4..6].copy_from_slice(&KEYED_VERSION.to_le_bytes());
+    /// A packet of either length, as bytes.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub struct Encoded {
+        bytes: [u8; KEYED_SIX_LEN],
+        len: usize,
+    }
+
+    impl Encoded {
+        /// Its bytes.
+        pub fn as_bytes(&self) -> &[u8] {
+            &self.bytes[..self.len]
+        }
+    }
+
+    impl std::ops::Deref for Encoded {
+        type Target = [u8];
+        fn deref(&self) -> &[u8] {
+            self.as_bytes()
+        }
+    }
+
+    impl std::ops::DerefMut for Encoded {
+        fn deref_mut(&mut self) -> &mut [u8] {
+            &mut self.bytes[..self.len]
+        }
+    }
+
+    /// The authenticated packet of a sample (version 2, or 4 with the vertical force or the
+    /// rates).
+    pub fn encode_keyed(s: &VehicleSample, mac: &Tag) -> Encoded {
+        let plain = encode(s);
+        let n = plain.len;
+        let mut e = Encoded {
+            bytes: [0u8; KEYED_SIX_LEN],
+            len: n + 32,
+        };
+        e.bytes[..n].copy_from_slice(plain.as_bytes());
+        let v = if six(s) {
+            KEYED_SIX_VERSION
+        } else {
+            KEYED_VERSION
+        };
+        e.bytes[4..6].copy_from_slice(&v.to_le_bytes());
         let mut m = mac.clone();
-        m.update(&b[..LEN]);
-        b[LEN..].copy_from_slice(&m.finalize().into_bytes());
-        b
+        m.update(&e.bytes[..n]);
+        e.bytes[n..n + 32].copy_from_slice(&m.finalize().into_bytes());
+        e
     }
 
     /// The sample of an authenticated packet, checked against the key (in constant time).
     pub fn decode_keyed(b: &[u8], mac: &Tag) -> Result<VehicleSample, PacketError> {
-        if b.len() == LEN && b[0..4] == MAGIC {
+        if (b.len() == LEN || b.len() == SIX_LEN) && b[0..4] == MAGIC {
             // a plain packet where a key is configured
             return Err(PacketError::Authentication);
         }
-        expect_len(b, KEYED_LEN)?;
+        let (n, want) = match b.len() {
+            KEYED_SIX_LEN => (SIX_LEN, KEYED_SIX_VERSION),
+            _ => {
+                expect_len(b, KEYED_LEN)?;
+                (LEN, KEYED_VERSION)
+            }
+        };
         if b[0..4] != MAGIC {
             return Err(PacketError::Magic);
         }
         let v = u16_le(b, 4);
-        if v != KEYED_VERSION {
+        if v != want {
             return Err(PacketError::Version(v));
         }
         let mut m = mac.clone();
-        m.update(&b[..LEN]);
-        m.verify_slice(&b[LEN..])
+        m.update(&b[..n]);
+        m.verify_slice(&b[n..n + 32])
             .map_err(|_| PacketError::Authentication)?;
-        Ok(fields(b))
+        Ok(fields(&b[..n]))
     }
 
+    /// The fields of a packet of [`LEN`] or [`SIX_LEN`] bytes (checked by the caller).
     fn fields(b: &[u8]) -> VehicleSample {
         let flags = u16_le(b, 6);
+        let six = b.len() == SIX_LEN;
         VehicleSample {
             seq: Some(u32_le(b, 8)),
             time_s: Some(f64_le(b, 12)),
             f: [f64::from(f32_le(b, 20)), f64::from(f32_le(b, 24))],
             speed: (flags & 1 == 1).then(|| f64::from(f32_le(b, 28))),
+            vert: (six && flags & 2 == 2).then(|| f64::from(f32_le(b, 32))),
+            rates: (six && flags & 4 == 4).then(|| {
+                [
+                    f64::from(f32_le(b, 36)),
+                    f64::from(f32_le(b, 40)),
+                    f64::from(f32_le(b, 44)),
+                ]
+            }),
         }
     }
 
@@ -171,33 +273,54 @@ pub mod generic_input {
     /// The length, bytes.
     pub const LEN: usize = 32;
 
-    /// The packet of a sample (`seq` and `time_s` taken as 0 where `None`).
-    pub fn encode(s: &VehicleSample) -> [u8; LEN] {
-        let mut b = [0u8; LEN];
+    /// The packet of a sample (`seq` and `time_s` taken as 0 where `None`): version 3 where it
+    /// has a vertical force or rates, else version 1.
+    pub fn encode(s: &VehicleSample) -> Encoded {
+        let mut e = Encoded {
+            bytes: [0u8; KEYED_SIX_LEN],
+            len: if six(s) { SIX_LEN } else { LEN },
+        };
+        let b = &mut e.bytes;
         b[0..4].copy_from_slice(&MAGIC);
-        b[4..6].copy_from_slice(&GENERIC_VERSION.to_le_bytes());
-        let flags: u16 = u16::from(s.speed.is_some());
+        let v = if six(s) { SIX_VERSION } else { GENERIC_VERSION };
+        b[4..6].copy_from_slice(&v.to_le_bytes());
+        let flags: u16 = u16::from(s.speed.is_some())
+            | (u16::from(s.vert.is_some()) << 1)
+            | (u16::from(s.rates.is_some()) << 2);
         b[6..8].copy_from_slice(&flags.to_le_bytes());
         b[8..12].copy_from_slice(&s.seq.unwrap_or(0).to_le_bytes());
         b[12..20].copy_from_slice(&s.time_s.unwrap_or(0.0).to_le_bytes());
         b[20..24].copy_from_slice(&(s.f[0] as f32).to_le_bytes());
         b[24..28].copy_from_slice(&(s.f[1] as f32).to_le_bytes());
         b[28..32].copy_from_slice(&(s.speed.unwrap_or(0.0) as f32).to_le_bytes());
-        b
+        if six(s) {
+            b[32..36].copy_from_slice(&(s.vert.unwrap_or(0.0) as f32).to_le_bytes());
+            let r = s.rates.unwrap_or([0.0; 3]);
+            for (i, v) in r.iter().enumerate() {
+                b[36 + 4 * i..40 + 4 * i].copy_from_slice(&(*v as f32).to_le_bytes());
+            }
+        }
+        e
     }
 
-    /// The sample of a packet.
+    /// The sample of a packet (version 1 or 3).
     pub fn decode(b: &[u8]) -> Result<VehicleSample, PacketError> {
-        if b.len() == KEYED_LEN && b[0..4] == MAGIC {
+        if (b.len() == KEYED_LEN || b.len() == KEYED_SIX_LEN) && b[0..4] == MAGIC {
             // a keyed packet where no key is configured: it cannot be checked
             return Err(PacketError::Authentication);
         }
-        expect_len(b, LEN)?;
+        let want = match b.len() {
+            SIX_LEN => SIX_VERSION,
+            _ => {
+                expect_len(b, LEN)?;
+                GENERIC_VERSION
+            }
+        };
         if b[0..4] != MAGIC {
             return Err(PacketError::Magic);
         }
         let v = u16_le(b, 4);
-        if v != GENERIC_VERSION {
+        if v != want {
             return Err(PacketError::Version(v));
         }
         Ok(fields(b))
@@ -237,6 +360,8 @@ pub mod beamng {
         pub pitch: f32,
         /// Yaw, rad.
         pub yaw: f32,
+        /// Roll, pitch and yaw rates, rad/s.
+        pub rates: [f32; 3],
     }
 
     /// The packet of its fields (the rest zero, the up vector `+z`): for `mca replay`.
@@ -248,6 +373,7 @@ pub mod beamng {
         f[12] = p.roll;
         f[13] = p.pitch;
         f[14] = p.yaw;
+        f[15..18].copy_from_slice(&p.rates);
         let mut b = [0u8; LEN];
         b[0..4].copy_from_slice(&MAGIC);
         for (i, v) in f.iter().enumerate() {
@@ -269,7 +395,29 @@ pub mod beamng {
             roll: f(12),
             pitch: f(13),
             yaw: f(14),
+            rates: [f(15), f(16), f(17)],
         })
+    }
+
+    /// The vertical specific force minus `g` of a packet, m/s^2: the vehicle frame's `z`
+    /// acceleration (gravity not included, `z` up), with [`specific_force`]'s tilt share of
+    /// gravity `g (cos pitch cos roll - 1)` where `tilt_gravity`.
+    pub fn vertical_force(p: &Packet, g: f64, tilt_gravity: bool) -> f64 {
+        let mut v = f64::from(p.acceleration[2]);
+        if tilt_gravity {
+            v += g * (f64::from(p.pitch).cos() * f64::from(p.roll).cos() - 1.0);
+        }
+        v
+    }
+
+    /// The ISO 8855 angular rates `[roll, pitch, yaw]` of a packet, rad/s. The packet's yaw
+    /// rate is taken as ISO's (positive to the left, as BeamNG's heading turns in a left-hand
+    /// bend); its roll and pitch are sign-flipped "as motion sims expect" (roll right side
+    /// down, pitch nose up), so the pitch rate is negated into ISO's nose-down.
+    /// `[input] scale_yaw` flips the yaw where a game version differs.
+    pub fn rates(p: &Packet) -> [f64; 3] {
+        let r = p.rates.map(f64::from);
+        [r[0], -r[1], r[2]]
     }
 
     /// The ISO 8855 specific force `[long, lat]` of a packet (see the module's docs).
@@ -293,6 +441,15 @@ pub mod beamng {
             acceleration: [f[1] as f32, -f[0] as f32, 0.0],
             ..Packet::default()
         }
+    }
+
+    /// A packet whose reference is `r` (`[long, lat, vert, yaw rate]`) on a level road: for
+    /// `mca replay` of a 6-DoF reference.
+    pub fn level_six(r: &mca_model::Output, speed: f64) -> Packet {
+        let mut p = level([r[0], r[1]], speed);
+        p.acceleration[2] = r[2] as f32;
+        p.rates[2] = r[3] as f32;
+        p
     }
 }
 

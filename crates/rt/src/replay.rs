@@ -33,21 +33,27 @@ pub struct ReplayStats {
 
 /// The reference at time `t` (s), linear between its samples, 0 outside.
 pub fn sample_at(r: &Reference, t: f64) -> [f64; 2] {
+    let s = sample6_at(r, t);
+    [s[0], s[1]]
+}
+
+/// The reference `[long, lat, vert, yaw rate]` at `t`, as [`sample_at`].
+pub fn sample6_at(r: &Reference, t: f64) -> mca_model::Output {
     if t < 0.0 || r.is_empty() {
-        return [0.0; 2];
+        return mca_model::Output::zeros();
     }
     let k = t / r.ts;
     let i = k.floor() as usize;
     if i + 1 >= r.len() {
         return if i < r.len() {
-            [r.samples[i][0], r.samples[i][1]]
+            r.samples[i]
         } else {
-            [0.0; 2]
+            mca_model::Output::zeros()
         };
     }
     let w = k - i as f64;
     let (a, b) = (r.samples[i], r.samples[i + 1]);
-    [a[0] + (b[0] - a[0]) * w, a[1] + (b[1] - a[1]) * w]
+    a + (b - a) * w
 }
 
 /// Streams `r` to `to` at `rate_hz` on absolute deadlines, after `lead_in_s` of zeros (time
@@ -73,6 +79,8 @@ pub fn replay(
     let total = lead_in_s + r.len() as f64 * r.ts;
     let n = (total / period).ceil() as u64;
     let mut stats = ReplayStats::default();
+    // whether the reference has heave or yaw to send
+    let six = r.samples.iter().any(|s| s[2] != 0.0 || s[3] != 0.0);
     let t0 = Instant::now();
     for j in 0..n {
         if stop.load(Ordering::Relaxed) {
@@ -84,7 +92,8 @@ pub fn replay(
             .max_lateness_us
             .max((Instant::now() - deadline).as_secs_f64() * 1e6);
         let t = j as f64 * period - lead_in_s;
-        let f = sample_at(r, t);
+        let f6 = sample6_at(r, t);
+        let f = [f6[0], f6[1]];
         let sent = match protocol {
             ReplayProtocol::Generic => {
                 let sample = VehicleSample {
@@ -92,13 +101,18 @@ pub fn replay(
                     time_s: Some(t),
                     f,
                     speed: None,
+                    // a reference of heave and yaw goes out in version 3
+                    vert: six.then_some(f6[2]),
+                    rates: six.then_some([0.0, 0.0, f6[3]]),
                 };
                 match &mac {
                     Some(mac) => socket.send_to(&generic_input::encode_keyed(&sample, mac), to),
                     None => socket.send_to(&generic_input::encode(&sample), to),
                 }
             }
-            ReplayProtocol::Beamng => socket.send_to(&beamng::encode(&beamng::level(f, 0.0)), to),
+            ReplayProtocol::Beamng => {
+                socket.send_to(&beamng::encode(&beamng::level_six(&f6, 0.0)), to)
+            }
         };
         match sent {
             Ok(_) => stats.sent += 1,

@@ -12,6 +12,8 @@ fn the_generic_input_packet_is_little_endian_at_its_offsets() {
         time_s: Some(12.5),
         f: [1.5, -2.25],
         speed: Some(30.0),
+        vert: None,
+        rates: None,
     };
     let b = generic_input::encode(&s);
     assert_eq!(b.len(), 32);
@@ -35,6 +37,8 @@ fn refusals_name_the_problem() {
         time_s: Some(0.0),
         f: [0.0; 2],
         speed: None,
+        vert: None,
+        rates: None,
     });
     assert_eq!(
         generic_input::decode(&b[..31]),
@@ -181,6 +185,8 @@ fn keyed_packets_authenticate_and_nothing_else_passes() {
         time_s: Some(1.5),
         f: [1.25, -0.5],
         speed: Some(20.0),
+        vert: None,
+        rates: None,
     };
     let b = generic_input::encode_keyed(&s, &mac);
     assert_eq!(b.len(), 64);
@@ -300,4 +306,96 @@ proptest! {
         b[0..4].copy_from_slice(b"MCAI");
         let _ = generic_input::decode(&b[..32]);
     }
+}
+
+/// Version 3 carries the vertical force and the three angular rates at their offsets after
+/// version 1's fields; a sample without them is still written in version 1 (what every reader
+/// before reads); version 4 is version 3 authenticated; every malformed packet is refused by
+/// what is wrong with it.
+#[test]
+fn the_six_dof_input_packet_is_version_3_at_its_offsets() {
+    let s = VehicleSample {
+        seq: Some(7),
+        time_s: Some(1.25),
+        f: [0.5, -0.25],
+        speed: None,
+        vert: Some(-1.5),
+        rates: Some([0.01, -0.02, 0.3]),
+    };
+    let b = generic_input::encode(&s);
+    assert_eq!(b.len(), generic_input::SIX_LEN);
+    assert_eq!(&b[4..6], &[3, 0]);
+    assert_eq!(&b[6..8], &[6, 0]);
+    assert_eq!(&b[32..36], &(-1.5f32).to_le_bytes());
+    assert_eq!(&b[36..40], &0.01f32.to_le_bytes());
+    assert_eq!(&b[40..44], &(-0.02f32).to_le_bytes());
+    assert_eq!(&b[44..48], &0.3f32.to_le_bytes());
+    let back = generic_input::decode(&b).unwrap();
+    assert_eq!(back.vert, Some(f64::from(-1.5f32)));
+    assert_eq!(back.rates.unwrap()[2], f64::from(0.3f32));
+    assert_eq!(back.reference()[3], f64::from(0.3f32));
+    // flags clear: the fields are not valid, and the reference has 0 there
+    let mut none = b;
+    none[6] = 0;
+    let n = generic_input::decode(&none).unwrap();
+    assert_eq!((n.vert, n.rates), (None, None));
+    assert_eq!(n.reference()[2], 0.0);
+    // a version 3 packet of version 1's length, and a version 1 of version 3's, are refused
+    let mut short = generic_input::encode(&VehicleSample::planar(Some(1), None, [0.0; 2], None));
+    short[4] = 3;
+    assert_eq!(generic_input::decode(&short), Err(PacketError::Version(3)));
+    let mut long = b;
+    long[4] = 1;
+    assert_eq!(generic_input::decode(&long), Err(PacketError::Version(1)));
+    assert_eq!(
+        generic_input::decode(&b[..40]),
+        Err(PacketError::Size { got: 40, want: 32 })
+    );
+    // authenticated: version 4, 80 bytes; a changed rate fails the check; a plain version 3
+    // packet where a key is configured, and a keyed one where none is, are refused
+    let mac = generic_input::keyed(b"0123456789abcdef");
+    let k = generic_input::encode_keyed(&s, &mac);
+    assert_eq!(k.len(), generic_input::KEYED_SIX_LEN);
+    assert_eq!(&k[4..6], &[4, 0]);
+    assert_eq!(
+        generic_input::decode_keyed(&k, &mac).unwrap().vert,
+        back.vert
+    );
+    let mut t = k;
+    t[44] ^= 1;
+    assert_eq!(
+        generic_input::decode_keyed(&t, &mac),
+        Err(PacketError::Authentication)
+    );
+    assert_eq!(
+        generic_input::decode_keyed(&b, &mac),
+        Err(PacketError::Authentication)
+    );
+    assert_eq!(generic_input::decode(&k), Err(PacketError::Authentication));
+    // a sample without heave or yaw is version 2 when keyed, as before
+    let k1 =
+        generic_input::encode_keyed(&VehicleSample::planar(None, None, [1.0, 0.0], None), &mac);
+    assert_eq!((k1.len(), k1[4]), (generic_input::KEYED_LEN, 2));
+}
+
+/// BeamNG's vertical acceleration (gravity not included, z up) is the vertical specific force
+/// minus g on a level road, with the tilt's share of gravity where `tilt_gravity`; its yaw rate
+/// is ISO's, its pitch rate flipped into ISO's nose down.
+#[test]
+fn beamng_gives_the_vertical_force_and_the_yaw_rate() {
+    let mut p = beamng::level_six(&mca_model::Output::new(1.0, -0.5, 2.0, 0.25), 10.0);
+    let back = beamng::decode(&beamng::encode(&p)).unwrap();
+    assert_eq!(beamng::specific_force(&back, 9.81, false), [1.0, -0.5]);
+    assert_eq!(beamng::vertical_force(&back, 9.81, false), 2.0);
+    assert_eq!(beamng::rates(&back)[2], 0.25);
+    p.pitch = 0.1;
+    p.roll = -0.2;
+    p.rates = [0.1, 0.2, 0.3];
+    let want = 2.0 + 9.81 * ((0.1f32 as f64).cos() * (-0.2f32 as f64).cos() - 1.0);
+    assert!((beamng::vertical_force(&p, 9.81, true) - want).abs() < 1e-12);
+    let r = beamng::rates(&p);
+    assert_eq!(
+        r,
+        [f64::from(0.1f32), -f64::from(0.2f32), f64::from(0.3f32)]
+    );
 }

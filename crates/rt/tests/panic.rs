@@ -91,6 +91,8 @@ fn a_panic_in_the_loop_parks_the_platform_and_writes_the_summary() {
                     time_s: Some(f64::from(j) * 0.01),
                     f: [0.0, 0.0],
                     speed: None,
+                    vert: None,
+                    rates: None,
                 });
                 let _ = sock.send_to(&b, ("127.0.0.1", input));
                 j += 1;
@@ -118,6 +120,7 @@ fn a_panic_in_the_loop_parks_the_platform_and_writes_the_summary() {
         input: &input_cfg,
         output: &output_cfg,
         hexapod: &hex,
+        perception: &mca_scenarios::PerceptionConfig::default(),
         out: &dir.join("serve"),
         verbose: false,
     };

@@ -97,8 +97,9 @@ pub struct Row {
 pub struct PlantSample {
     /// The six leg lengths, m.
     pub legs: [f64; 6],
-    /// The specific force at the head in the head frame, `[x, y]` (longitudinal, lateral),
-    /// m/s^2 (NaN where the forward kinematics failed).
+    /// What the driver feels on the emulator, in [`Output`]'s layout: the specific force at the
+    /// head in the head frame `[x, y, z - g]` and the head frame's yaw rate (its angular
+    /// velocity's `z`), m/s^2 and rad/s (NaN where the forward kinematics failed).
     pub f: Output,
     /// End-stop strikes during the step that led here.
     pub hits: u32,
@@ -229,9 +230,13 @@ impl ClosedLoop {
         } = supervised.step(&self.x, len, fresh, request);
         let plant = self.emulator.as_mut().map(|e| {
             let s = e.sample();
+            let yaw_rate = s.motion.map_or(f64::NAN, |m| {
+                (m.pose.rotation().transpose() * m.velocity.angular).z
+            });
+            let g = setup.model.g;
             let sample = PlantSample {
                 legs: s.legs,
-                f: mca_model::planar(s.force.x, s.force.y),
+                f: Output::new(s.force.x, s.force.y, s.force.z - g, yaw_rate),
                 hits: s.hits,
             };
             e.advance(&self.x, &u);

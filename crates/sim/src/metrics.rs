@@ -588,6 +588,24 @@ pub struct EmulatorSummary {
     pub end_stop_hits: u64,
     /// Samples whose forward kinematics failed (their force is not counted).
     pub fk_failures: usize,
+    /// The vertical force's and the yaw rate's figures (6-DoF runs only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub six_dof: Option<EmulatorSixDof>,
+}
+
+/// The emulator's heave and yaw figures of a 6-DoF run.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct EmulatorSixDof {
+    /// RMSE of the achieved `f_vert - g` against the reference, m/s^2.
+    pub rmse_vert: Option<f64>,
+    /// RMSE of the achieved yaw rate against the reference, rad/s.
+    pub rmse_yaw: Option<f64>,
+    /// Pearson correlation of the achieved `f_vert` and the reference.
+    pub corr_vert: Option<f64>,
+    /// Pearson correlation of the achieved yaw rate and the reference.
+    pub corr_yaw: Option<f64>,
+    /// RMSE of the achieved against the model's `y(x)`, `[vert, yaw]`, m/s^2 and rad/s.
+    pub rmse_to_model: [Option<f64>; 2],
 }
 
 impl EmulatorSummary {
@@ -611,6 +629,18 @@ impl EmulatorSummary {
             }
             hits += u64::from(p.hits);
         }
+        let six_dof = (trace.dof == mca_model::Dof::Six).then(|| {
+            let (ev, ey) = (achieved(2), achieved(3));
+            let (rv, ry) = (col(&|r| r.f_ref[2]), col(&|r| r.f_ref[3]));
+            let (mv, my) = (col(&|r| r.f[2]), col(&|r| r.f[3]));
+            EmulatorSixDof {
+                rmse_vert: rmse(&ev, &rv),
+                rmse_yaw: rmse(&ey, &ry),
+                corr_vert: pearson(&ev, &rv),
+                corr_yaw: pearson(&ey, &ry),
+                rmse_to_model: [rmse(&ev, &mv), rmse(&ey, &my)],
+            }
+        });
         Self {
             rmse_long: rmse(&el, &rl),
             rmse_lat: rmse(&ea, &ra),
@@ -620,6 +650,7 @@ impl EmulatorSummary {
             stroke_use,
             end_stop_hits: hits,
             fk_failures: trace.rows.iter().filter(|r| r.plant.is_some()).count() - rows.len(),
+            six_dof,
         }
     }
 }

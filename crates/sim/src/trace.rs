@@ -76,11 +76,29 @@ pub const PLANT_COLUMNS: [(&str, &str, &str); 9] = [
     ),
 ];
 
-/// The columns of `trace.csv` on a plant: [`columns`], then on the emulator [`PLANT_COLUMNS`].
+/// The emulator plant's columns of heave and yaw, after [`PLANT_COLUMNS`] in 6-DoF.
+pub const PLANT_SIX_COLUMNS: [(&str, &str, &str); 2] = [
+    (
+        "f_emu_vert",
+        "m/s^2",
+        "specific force achieved at the head, head frame z, minus g (emulator, full 3-D)",
+    ),
+    (
+        "yaw_rate_emu",
+        "rad/s",
+        "yaw rate achieved at the head, head frame z (emulator, full 3-D)",
+    ),
+];
+
+/// The columns of `trace.csv` on a plant: [`columns`], then on the emulator [`PLANT_COLUMNS`]
+/// (and in 6-DoF [`PLANT_SIX_COLUMNS`]).
 pub fn columns_for(dof: Dof, emulator: bool) -> Vec<(&'static str, &'static str, &'static str)> {
     let mut c = columns(dof);
     if emulator {
         c.extend(PLANT_COLUMNS);
+        if dof == Dof::Six {
+            c.extend(PLANT_SIX_COLUMNS);
+        }
     }
     c
 }
@@ -119,8 +137,12 @@ impl Trace {
     pub fn write_csv<W: Write>(&self, w: W) -> csv::Result<()> {
         let plant = self.has_plant();
         let mut extra = vec![FAULT_COLUMN];
+        let six = self.dof == Dof::Six;
         if plant {
             extra.extend(PLANT_COLUMNS);
+            if six {
+                extra.extend(PLANT_SIX_COLUMNS);
+            }
         }
         let mut out = TraceWriter::new(w, self.dof, &extra)?;
         for r in &self.rows {
@@ -154,6 +176,10 @@ impl Trace {
                 out.field(|s| {
                     let _ = write!(s, "{}", p.hits);
                 })?;
+                if six {
+                    out.number(p.f[2])?;
+                    out.number(p.f[3])?;
+                }
             }
             out.end_row()?;
         }

@@ -116,6 +116,7 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
         input: &cfg.input,
         output: &cfg.output,
         hexapod: &hex,
+        perception: &cfg.perception,
         out: &a.out,
         verbose: true,
     };

@@ -1,7 +1,7 @@
 //! The input guard: what the reference passes through before any controller sees it.
 
 use crate::config::GuardConfig;
-use mca_model::Output;
+use mca_model::{iy, Dof, Output};
 
 /// What the input guard did to this step's reference sample.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -20,6 +20,11 @@ pub struct GuardFlags {
 pub struct InputGuard {
     pub(super) max: f64,
     max_step: f64,
+    /// The yaw rate's bound and largest change a step, rad/s (6-DoF).
+    max_yaw: f64,
+    max_yaw_step: f64,
+    /// The channels that are cued: the others are 0 (heave and yaw in 4-DoF).
+    dof: Dof,
     hold_steps: usize,
     decay: f64,
     lowpass: Option<f64>,
@@ -35,6 +40,9 @@ impl InputGuard {
         Self {
             max: g.max_mps2,
             max_step: g.max_rate_mps3 * ts,
+            max_yaw: g.max_yaw_rate_deg_s.to_radians(),
+            max_yaw_step: g.max_yaw_accel_deg_s2.to_radians() * ts,
+            dof: Dof::Four,
             hold_steps: (g.hold_s / ts).round() as usize,
             decay: (-ts / g.decay_s).exp(),
             lowpass: (g.lowpass_hz > 0.0)
@@ -46,6 +54,12 @@ impl InputGuard {
         }
     }
 
+    /// The guard of the channels `dof` cues (the others' samples become 0).
+    pub fn with_dof(mut self, dof: Dof) -> Self {
+        self.dof = dof;
+        self
+    }
+
     /// Steps in a row whose sample was not finite.
     pub fn bad_steps(&self) -> usize {
         self.bad_steps
@@ -54,10 +68,13 @@ impl InputGuard {
     /// The guarded value of this step's sample `r`.
     pub fn filter(&mut self, r: &Output) -> (Output, GuardFlags) {
         let mut flags = GuardFlags::default();
+        let ny = self.dof.ny();
+        let mut r = *r;
+        r.as_mut_slice()[ny..].fill(0.0);
         let finite = r.iter().all(|v| v.is_finite());
         let mut v = if finite {
             self.bad_steps = 0;
-            *r
+            r
         } else {
             flags.replaced = true;
             self.bad_steps += 1;
@@ -67,17 +84,26 @@ impl InputGuard {
                 self.last * self.decay
             }
         };
-        for c in v.iter_mut() {
-            if c.abs() > self.max {
-                *c = c.signum() * self.max;
+        let bound = |i: usize| {
+            if i == iy::OMEGA_YAW {
+                (self.max_yaw, self.max_yaw_step)
+            } else {
+                (self.max, self.max_step)
+            }
+        };
+        for (i, c) in v.iter_mut().enumerate() {
+            let max = bound(i).0;
+            if c.abs() > max {
+                *c = c.signum() * max;
                 flags.clipped = true;
             }
         }
         if self.started {
-            for i in 0..2 {
+            for i in 0..ny {
+                let max_step = bound(i).1;
                 let d = v[i] - self.last[i];
-                if d.abs() > self.max_step {
-                    v[i] = self.last[i] + d.signum() * self.max_step;
+                if d.abs() > max_step {
+                    v[i] = self.last[i] + d.signum() * max_step;
                     flags.rate_limited = true;
                 }
             }

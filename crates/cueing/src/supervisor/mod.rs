@@ -188,7 +188,7 @@ impl Supervisor {
         let steps = |s: f64| (s / ts).round() as usize;
         let mut s = Self {
             rule: SafetyRule::new(cfg)?,
-            guard: InputGuard::new(&cfg.guard, ts),
+            guard: InputGuard::new(&cfg.guard, ts).with_dof(cfg.model.dof()),
             ts,
             engage_steps: steps(sv.engage_s),
             stale_steps_max: steps(sv.stale_s),

@@ -21,7 +21,8 @@ pub(super) struct InputSide {
     pub(super) owner: Option<(SocketAddr, Instant)>,
     /// When each kind of refusal was last told (refused sender, unauthenticated, other sender).
     pub(super) noted: [Option<Instant>; 3],
-    pub(super) scale: [f64; 2],
+    /// Gains on `[long, lat, vert, yaw rate]`.
+    pub(super) scale: [f64; 4],
     pub(super) tilt_gravity: bool,
     pub(super) g: f64,
     pub(super) period: f64,
@@ -43,7 +44,7 @@ impl InputSide {
             mac: c.key()?.map(|k| generic_input::keyed(&k)),
             owner: None,
             noted: [None; 3],
-            scale: [c.scale_long, c.scale_lat],
+            scale: [c.scale_long, c.scale_lat, c.scale_vert, c.scale_yaw],
             tilt_gravity: c.tilt_gravity,
             g: gravity,
             period: 1.0 / c.rate_hz,
@@ -129,6 +130,8 @@ impl InputSide {
                         time_s: None,
                         f: beamng::specific_force(&p, self.g, self.tilt_gravity),
                         speed: Some((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()),
+                        vert: Some(beamng::vertical_force(&p, self.g, self.tilt_gravity)),
+                        rates: Some(beamng::rates(&p)),
                     }
                 }
                 Err(e) => return self.refuse(e, from, log),
@@ -179,6 +182,8 @@ impl InputSide {
         }
         let mut s = sample;
         s.f = [s.f[0] * self.scale[0], s.f[1] * self.scale[1]];
+        s.vert = s.vert.map(|v| v * self.scale[2]);
+        s.rates = s.rates.map(|[p, q, r]| [p, q, r * self.scale[3]]);
         self.sample = Some((s, now));
         self.fresh = true;
     }

@@ -215,6 +215,9 @@ pub struct ServeSetup<'a> {
     pub output: &'a OutputConfig,
     /// The hexapod (its legs' stroke is checked on every pose sent).
     pub hexapod: &'a Hexapod,
+    /// `[perception]`: in 6-DoF the yaw rate received passes through its semicircular-canal
+    /// model (where `enabled`), as a drive's yaw rate does.
+    pub perception: &'a mca_scenarios::PerceptionConfig,
     /// The output folder.
     pub out: &'a Path,
     /// Print the events and the status line to stderr.
@@ -371,6 +374,9 @@ pub struct Serve<'a> {
     /// The supervisor engages on the first fresh input where it does not engage by itself.
     reengage_on_request: bool,
     outcome: Option<Outcome>,
+    /// The canal model the yaw rate received passes through (6-DoF with `[perception]
+    /// enabled`), stepped once a tick.
+    canal: Option<mca_scenarios::Canal>,
 }
 
 impl<'a> Serve<'a> {
@@ -403,7 +409,12 @@ impl<'a> Serve<'a> {
             engage: Duration::from_secs_f64(setup.output.engage_timeout_s),
             shutdown: Duration::from_secs_f64(sc.shutdown_timeout_s),
         };
+        let p = setup.perception;
+        let canal = (cfg.model.dof() == mca_model::Dof::Six && p.enabled)
+            .then(|| mca_scenarios::Canal::new(p.canal_tau_a_s, p.canal_tau_l_s, ts))
+            .flatten();
         Ok(Self {
+            canal,
             supervised: SupervisedController::borrowing(controller, supervisor),
             model: PlatformModel::new(&cfg.model),
             cons: Constraints::new(&cfg.model),
@@ -706,13 +717,19 @@ impl<'a> Serve<'a> {
                 if new {
                     st.sample_arrival = Some(arrival);
                 }
-                (
-                    mca_model::planar(s.f[0], s.f[1]),
-                    s.time_s.unwrap_or(f64::NAN),
-                )
+                (s.reference(), s.time_s.unwrap_or(f64::NAN))
             }
             None => (Output::zeros(), f64::NAN),
         };
+        let mut r = r;
+        if let Some(c) = self.canal.as_mut() {
+            // a non-finite rate is the guard's to replace; the filter's state stays finite
+            let w = r[mca_model::iy::OMEGA_YAW];
+            let perceived = c.step(if w.is_finite() { w } else { 0.0 });
+            if w.is_finite() {
+                r[mca_model::iy::OMEGA_YAW] = perceived;
+            }
+        }
         st.x = st.x_next;
         let x = st.x;
         let mut report = mca_cueing::StepReport::simple(StepStatus::Ok, false);
