@@ -43,8 +43,8 @@ pub enum GridArg {
     Quick,
     /// A flying lap of Hockenheim (the paper's track test).
     Track,
-    /// Multi-event, bumps, a slalom and a double lane change (with `platform.dof = 6`, the
-    /// heave and yaw channels' test).
+    /// Multi-event with heave and yaw events, bumps, a slalom and a double lane change (with
+    /// `platform.dof = 6`, the heave and yaw channels' test).
     SixDof,
 }
 

@@ -151,6 +151,11 @@ struct Chain {
 
 impl Chain {
     fn new(name: &str) -> Self {
+        Self::with(name, "")
+    }
+
+    /// The chain with `extra` sections in serve's configuration.
+    fn with(name: &str, extra: &str) -> Self {
         let dir = tmp(name);
         let (input, feedback, platform) = (port(), port(), port());
         let config = dir.join("serve.toml");
@@ -159,7 +164,7 @@ impl Chain {
             format!(
                 "[input]\nlisten = \"127.0.0.1:{input}\"\n\
                  [output]\nto = \"127.0.0.1:{platform}\"\nbind = \"127.0.0.1:{feedback}\"\n\
-                 [nmpc]\nleg_limits = true\n"
+                 [nmpc]\nleg_limits = true\n{extra}"
             ),
         )
         .unwrap();
@@ -507,6 +512,58 @@ fn replay_serve_emulator_track_multi_event_as_mca_run_does() {
             100.0 * rel
         );
     }
+}
+
+/// All six degrees of freedom through the chain: `mca replay` sends multi-event's heave and yaw
+/// events in version 3 of the generic packet, serve in 6-DoF cues them, the emulator executes
+/// all six; every limit held, the platform yawed and heaved.
+#[test]
+fn replay_serve_emulator_in_six_dof_yaws_and_heaves_the_platform() {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let c = Chain::with("chain6", "[platform]\ndof = 6\n");
+    let mut emu = c.emulator();
+    let mut serve = c.serve();
+    let replay = mca()
+        .args(["replay", "multi-event-6dof", "--lead-in", "4", "--to"])
+        .arg(format!("127.0.0.1:{}", c.input))
+        .output()
+        .unwrap();
+    assert!(
+        replay.status.success(),
+        "{}",
+        String::from_utf8_lossy(&replay.stderr)
+    );
+    wait_for(
+        &c.dir.join("serve/events.csv"),
+        "engaged,washing-out,stale input",
+        Duration::from_secs(10),
+        &serve,
+    );
+    assert!(
+        serve.stop(Duration::from_secs(30)).success(),
+        "{}",
+        serve.log()
+    );
+    assert!(emu.stop(Duration::from_secs(10)).success(), "{}", emu.log());
+    let s = json(&c.dir.join("serve/summary.json"));
+    check_serve_safe(&s);
+    assert_eq!(s["platform_faults"], "none", "{s}");
+    let e = json(&c.dir.join("emulator/summary.json"));
+    assert_eq!(e["faults"], "none", "{e}");
+    let rows = serve_trace(&c.dir);
+    let peak = |col: &str| {
+        rows.iter()
+            .map(|r| num(r, col).abs())
+            .fold(0.0f64, f64::max)
+    };
+    // the yaw rate reached the platform (pulses of 0.2 and 0.3 rad/s through the canals) and
+    // so did the vertical force (1 m/s^2)
+    assert!(peak("yaw_rate_ref") > 0.15, "{}", peak("yaw_rate_ref"));
+    assert!(peak("psi") > 2f64.to_radians(), "psi {}", peak("psi"));
+    assert!(peak("f_ref_vert") > 0.8, "{}", peak("f_ref_vert"));
+    assert!(peak("s_vert") > 0.005, "s_vert {}", peak("s_vert"));
+    assert!(peak("psi") <= 25f64.to_radians() + 1e-3);
+    assert!(peak("s_vert") <= 0.3 + 1e-3);
 }
 
 /// A relay that loses 10% of the packets, duplicates 10% and delays 10% behind the next one.

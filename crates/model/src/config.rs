@@ -586,7 +586,7 @@ impl Default for BrakingConfig {
             c_u: 0.45,
             t_brk_p_s: 2.5,
             t_brk_theta_s: 0.5,
-            t_brk_vert_s: 0.5,
+            t_brk_vert_s: 0.25,
             t_brk_yaw_s: 0.5,
         }
     }
@@ -603,7 +603,7 @@ impl Default for CostConfig {
             w_omega_yaw: 30.0,
             w_u_heave_yaw: [1e-3; 2],
             washout_s_vert: [0.01, 20.0, 20.0, 20.0, 0.3],
-            washout_psi: [0.01, 20.0, 20.0, 20.0, 25.0],
+            washout_psi: [0.01, 2.0, 2.0, 2.0, 25.0],
         }
     }
 }

@@ -113,6 +113,11 @@ pub enum Scenario {
         /// Duration, s.
         duration_s: f64,
     },
+    /// The paper's figure with heave and yaw events ([`synthetic::multi_event_six`]).
+    MultiEventSix {
+        /// Duration, s.
+        duration_s: f64,
+    },
     /// A reference file with columns `t,f_long,f_lat`.
     Csv {
         /// The file.
@@ -237,7 +242,7 @@ pub struct ScenarioInfo {
 }
 
 /// The built-in scenarios.
-pub const SCENARIOS: [ScenarioInfo; 10] = [
+pub const SCENARIOS: [ScenarioInfo; 11] = [
     ScenarioInfo {
         name: "sine",
         description: "A sin(2 pi f t) on both channels",
@@ -252,6 +257,11 @@ pub const SCENARIOS: [ScenarioInfo; 10] = [
         name: "multi-event",
         description:
             "the paper's figure: 0.5 from 1 s to 8 s, 0.5 sin(2 pi 0.25 (t-10)) from 10 s to 18 s",
+        parameters: "--duration 20 (s)",
+    },
+    ScenarioInfo {
+        name: "multi-event-6dof",
+        description: "multi-event with heave (1 Hz sine of 1 m/s^2 at 2-4 s, 0.5 m/s^2 at 12-14 s) and yaw events (0.2 rad/s at 4-5 s, a 0.5 Hz sine of 0.3 rad/s at 14-18 s)",
         parameters: "--duration 20 (s)",
     },
     ScenarioInfo {
@@ -343,6 +353,13 @@ impl Scenario {
                 not_applicable("--amplitude", p.amplitude)?;
                 not_applicable("--frequency", p.frequency)?;
                 Ok(Self::MultiEvent {
+                    duration_s: duration(20.0)?,
+                })
+            }
+            "multi-event-6dof" => {
+                not_applicable("--amplitude", p.amplitude)?;
+                not_applicable("--frequency", p.frequency)?;
+                Ok(Self::MultiEventSix {
                     duration_s: duration(20.0)?,
                 })
             }
@@ -446,6 +463,7 @@ impl Scenario {
             } => format!("sine-A{amplitude}-f{frequency_hz}"),
             Self::Step { amplitude, .. } => format!("step-A{amplitude}"),
             Self::MultiEvent { .. } => "multi-event".to_owned(),
+            Self::MultiEventSix { .. } => "multi-event-6dof".to_owned(),
             Self::Csv { path, .. } => format!("csv:{}", path.display()),
             Self::Track { path: None, .. } => "hockenheim".to_owned(),
             Self::Track { path: Some(p), .. } => format!("track:{}", p.display()),
@@ -479,6 +497,7 @@ impl Scenario {
             Self::Sine { duration_s, .. }
             | Self::Step { duration_s, .. }
             | Self::MultiEvent { duration_s }
+            | Self::MultiEventSix { duration_s }
             | Self::Bumps { duration_s, .. }
             | Self::Slalom { duration_s, .. }
             | Self::LaneChange { duration_s, .. } => check_span(&label, duration_s, ts)?,
@@ -505,6 +524,12 @@ impl Scenario {
                 duration_s,
             } => Reference::from_fn(ts, duration_s, |t| if t >= 1.0 { amplitude } else { 0.0 }),
             Self::MultiEvent { duration_s } => Reference::from_fn(ts, duration_s, multi_event),
+            Self::MultiEventSix { duration_s } => Reference {
+                ts,
+                samples: (0..steps(duration_s, ts))
+                    .map(|k| synthetic::multi_event_six(k as f64 * ts))
+                    .collect(),
+            },
             Self::Csv {
                 ref path,
                 duration_s,

@@ -119,6 +119,29 @@ pub fn lane_change(offset: f64, duration_s: f64, ts: f64) -> Vec<Output> {
         .collect()
 }
 
+/// The paper's multi-event on both planar channels with heave and yaw events of their own:
+/// vertically a 1 Hz sine of 1 m/s^2 from 2 s to 4 s and a plateau of 0.5 m/s^2 from 12 s to
+/// 14 s; in yaw a pulse of 0.2 rad/s from 4 s to 5 s and a 0.5 Hz sine of 0.3 rad/s from 14 s
+/// to 18 s (a reference as given, as multi-event's).
+pub fn multi_event_six(t: f64) -> Output {
+    let m = crate::multi_event(t);
+    let vert = if (2.0..4.0).contains(&t) {
+        (2.0 * PI * (t - 2.0)).sin()
+    } else if (12.0..14.0).contains(&t) {
+        0.5
+    } else {
+        0.0
+    };
+    let yaw = if (4.0..5.0).contains(&t) {
+        0.2
+    } else if (14.0..18.0).contains(&t) {
+        0.3 * (PI * (t - 14.0)).sin()
+    } else {
+        0.0
+    };
+    Output::new(m, m, vert, yaw)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

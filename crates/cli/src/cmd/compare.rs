@@ -691,7 +691,7 @@ pub fn grid(name: &str, duration: Option<f64>) -> Result<Vec<Scenario>, String> 
             path: None,
             duration_s: None,
         }],
-        "six-dof" => ["multi-event", "bumps", "slalom", "lane-change"]
+        "six-dof" => ["multi-event-6dof", "bumps", "slalom", "lane-change"]
             .iter()
             .map(|n| Scenario::parse(n, &ScenarioParams::default()))
             .collect::<Result<Vec<_>, _>>()
@@ -708,6 +708,7 @@ pub fn grid(name: &str, duration: Option<f64>) -> Result<Vec<Scenario>, String> 
                 Scenario::Sine { duration_s, .. }
                 | Scenario::Step { duration_s, .. }
                 | Scenario::MultiEvent { duration_s }
+                | Scenario::MultiEventSix { duration_s }
                 | Scenario::Bumps { duration_s, .. }
                 | Scenario::Slalom { duration_s, .. }
                 | Scenario::LaneChange { duration_s, .. } => *duration_s = duration_s.min(d),
