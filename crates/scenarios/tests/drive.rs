@@ -219,3 +219,66 @@ fn hockenheim_lap_reference() {
     let t = Scenario::parse(&format!("track:{path}"), &ScenarioParams::default()).unwrap();
     assert!(t.reference_for(&cfg).unwrap().len() > 10_000);
 }
+
+/// A log's optional `a_vert` and `yaw_rate` columns: read into the reference's vertical and
+/// yaw channels (the yaw rate through the canals, the vertical force through the otolith, as
+/// the others), absent columns 0, and a malformed value refused by file, line and column.
+#[test]
+fn drive_logs_carry_heave_and_yaw_and_refuse_them_malformed() {
+    let mut text = String::from("t,yaw_rate,a_long,a_lat,a_vert\n");
+    for k in 0..=200 {
+        let t = k as f64 * 0.05;
+        text += &format!(
+            "{t},{},0.5,-0.5,{}\n",
+            0.2 * (t).sin(),
+            0.3 * (2.0 * t).cos()
+        );
+    }
+    let p = write("six.csv", &text);
+    let log = read_drive_log(&p).unwrap();
+    assert_eq!(log.a[10][3], 0.2 * 0.5f64.sin());
+    assert_eq!(log.a[10][2], 0.3 * 1.0f64.cos());
+    let r = drive(&p).reference_for(&no_perception()).unwrap();
+    assert!((r.samples[100][3] - 0.2 * 1.0f64.sin()).abs() < 1e-3);
+    assert!((r.samples[100][2] - 0.3 * 2.0f64.cos()).abs() < 2e-3);
+    // through the canals a held yaw rate fades: its reference is the canal model's
+    let held = write(
+        "held.csv",
+        "t,a_long,a_lat,yaw_rate\n0,0,0,0.2\n60,0,0,0.2\n",
+    );
+    let r = drive(&held).reference_for(&Config::default()).unwrap();
+    let early = r.samples[10][3];
+    let late = r.samples[5999][3];
+    assert!(early > 0.19 && late.abs() < 0.1 * early, "{early} {late}");
+    // a log without the columns: 0 there
+    let planar = read_drive_log(&write("planar.csv", "t,a_long,a_lat\n0,1,2\n1,1,2\n")).unwrap();
+    assert!(planar.a.iter().all(|a| a[2] == 0.0 && a[3] == 0.0));
+    for (name, text, col) in [
+        (
+            "badv.csv",
+            "t,a_long,a_lat,a_vert\n0,1,1,0\n1,1,1,up\n",
+            "`a_vert`",
+        ),
+        (
+            "nany.csv",
+            "t,a_long,a_lat,yaw_rate\n0,1,1,0\n1,1,1,nan\n",
+            "`yaw_rate`",
+        ),
+        (
+            "infv.csv",
+            "t,a_long,a_lat,a_vert\n0,1,1,inf\n1,1,1,0\n",
+            "`a_vert`",
+        ),
+        (
+            "emptyy.csv",
+            "t,a_long,a_lat,yaw_rate\n0,1,1,\n1,1,1,0\n",
+            "`yaw_rate`",
+        ),
+    ] {
+        let e = read_drive_log(&write(name, text)).unwrap_err().to_string();
+        assert!(
+            e.contains(name) && e.contains(col) && e.contains("line"),
+            "{name}: {e}"
+        );
+    }
+}

@@ -8,7 +8,7 @@
 //! | `spike@T:VALUE` | m/s^2 | the reference sample is `VALUE` (both channels) |
 //! | `stall@T:DURATION` | s | the reference stops updating for `DURATION` (held, not fresh) |
 //! | `solver-slow@T:DURATION` | s | the solver's time budget is forced to zero for `DURATION` |
-//! | `state-jump@T:VALUE` | m | the plant's surge displacement jumps by `VALUE` (a disturbance) |
+//! | `state-jump@T:VALUE` | m | the plant's surge displacement jumps by `VALUE` (a disturbance; in 6-DoF its heave displacement and its yaw, in rad, too) |
 
 use std::fmt;
 

@@ -188,8 +188,10 @@ impl ClosedLoop {
             self.next_fault += 1;
             fault = Some(f.kind.index());
             match f.kind {
-                FaultKind::Nan => sample_override = Some(mca_model::planar(f64::NAN, f64::NAN)),
-                FaultKind::Spike(v) => sample_override = Some(mca_model::planar(v, v)),
+                // every channel of the sample (the guard zeroes those the configuration does
+                // not cue)
+                FaultKind::Nan => sample_override = Some(Output::repeat(f64::NAN)),
+                FaultKind::Spike(v) => sample_override = Some(Output::repeat(v)),
                 FaultKind::Stall(d) => self.stall_until = Some((k, k + steps(d))),
                 FaultKind::SolverSlow(d) => {
                     let saved = match self.slow_until {
@@ -198,7 +200,13 @@ impl ClosedLoop {
                     };
                     self.slow_until = Some((k + steps(d), saved));
                 }
-                FaultKind::StateJump(v) => self.x[ix::S_LONG] += v,
+                FaultKind::StateJump(v) => {
+                    self.x[ix::S_LONG] += v;
+                    if setup.model.dof == mca_model::Dof::Six {
+                        self.x[ix::S_VERT] += v;
+                        self.x[ix::PSI] += v;
+                    }
+                }
             }
         }
         if let Some((end, saved)) = self.slow_until {

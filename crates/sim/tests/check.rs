@@ -84,3 +84,42 @@ fn what_cannot_be_checked_is_not() {
     let (s, steps) = checked_run(&mut ClassicalWashout::new(&cfg.cueing()));
     assert_eq!((s.checked, s.unchecked), (0, steps));
 }
+
+/// The 6-DoF OCP's converged solutions (18 states, 6 inputs, the legs held) pass the check
+/// against Clarabel, with both QP solvers, on multi-event's heave and yaw events.
+#[test]
+fn six_dof_converged_solutions_pass() {
+    let mut cfg = Config::default();
+    cfg.platform.dof = 6;
+    cfg.nmpc.leg_limits = true;
+    let r = Scenario::MultiEventSix { duration_s: 6.0 }
+        .reference(cfg.platform.ts_s)
+        .unwrap();
+    for (qp, s) in [
+        (QpSolverKind::Ipm, WarmStart::Cold),
+        (QpSolverKind::Auto, WarmStart::Shift),
+    ] {
+        let settings = NmpcSettings {
+            mode: Mode::Sqp,
+            qp_solver: qp,
+            ..NmpcSettings::from_config(&cfg.nmpc)
+        };
+        let mut c = mca_cueing::nmpc::NmpcController6::new(&cfg.cueing(), settings, s).unwrap();
+        let mut checker = Checker::new(5);
+        let (trace, summary) =
+            mca_sim::runner::run(&cfg, &mut c, "check6", &r, &Faults::none(), |k, row, c| {
+                checker.after_step(k, row, c)
+            })
+            .unwrap();
+        let st = checker.stats;
+        assert_eq!(st.checked + st.unchecked, trace.rows.len().div_ceil(5));
+        assert!(st.checked >= trace.rows.len() / 5 - 2, "{qp:?}: {st:?}");
+        assert!(st.passed(), "{qp:?}: {st:?}");
+        // the heave and yaw events moved the platform
+        let d = summary.six_dof.unwrap();
+        assert!(
+            d.workspace_use[2] > 0.05 && d.workspace_use[5] > 0.05,
+            "{d:?}"
+        );
+    }
+}

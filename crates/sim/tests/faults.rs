@@ -61,8 +61,19 @@ fn run_on(
     scenario: Scenario,
     faults: &Faults,
 ) -> (Trace, SafetyStats) {
-    let model = PlatformModel::new(&cfg.model());
     let r = scenario.reference(cfg.platform.ts_s).unwrap();
+    run_reference(cfg, c, &r, faults)
+}
+
+/// [`run_on`] of a reference.
+fn run_reference(
+    cfg: &Config,
+    c: &mut (dyn Controller + Send),
+    r: &mca_scenarios::Reference,
+    faults: &Faults,
+) -> (Trace, SafetyStats) {
+    let r = r.clone();
+    let model = PlatformModel::new(&cfg.model());
     let sup = Supervisor::new(&cfg.cueing(), cfg.horizon()).unwrap();
     let setup = Setup {
         model: &model,
@@ -427,6 +438,66 @@ proptest! {
         };
         let (_, s) = run_on(&cfg, c.as_mut(), scenario, &faults);
         prop_assert!(s.counts_legs());
+        prop_assert!(
+            s.held(),
+            "legs by {:.3e} m, {:?} by {:.3e}: {:?}",
+            s.max_leg_violation,
+            s.worst().1.name(),
+            s.worst().0,
+            s
+        );
+    }
+}
+
+/// A random 6-DoF reference: sines of their own amplitude and frequency on every channel (the
+/// yaw rate's up to 0.6 rad/s, the vertical force's up to 4 m/s^2).
+fn six_dof_sines(amp: [f64; 4], freq: [f64; 4], ts: f64) -> mca_scenarios::Reference {
+    let n = mca_scenarios::steps(6.0, ts);
+    let samples = (0..n)
+        .map(|k| {
+            let t = k as f64 * ts;
+            mca_model::Output::from_fn(|i, _| {
+                amp[i] * (2.0 * std::f64::consts::PI * freq[i] * t).sin()
+            })
+        })
+        .collect();
+    mca_scenarios::Reference { ts, samples }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 10, ..ProptestConfig::default() })]
+
+    /// In 6-DoF, random sines on all four channels, random faults, a random budget, with and
+    /// without the legs: every limit of all six degrees of freedom held, every leg in its
+    /// stroke where the legs are held, never a non-finite command.
+    #[test]
+    fn six_dof_never_a_violation_nor_a_leg_out_of_its_stroke(
+        amp in proptest::array::uniform4(-1.0..1.0f64),
+        freq in proptest::array::uniform4(0.05..2.0f64),
+        faults in arb_faults(),
+        which in 0u8..4,
+        legs in any::<bool>(),
+    ) {
+        let mut cfg = Config::default();
+        cfg.platform.dof = 6;
+        cfg.nmpc.leg_limits = legs;
+        let scale = [3.0, 3.0, 4.0, 0.6];
+        let amp = [0, 1, 2, 3].map(|i| amp[i] * scale[i]);
+        let r = six_dof_sines(amp, freq, cfg.platform.ts_s);
+        let settings = |mode, budget| NmpcSettings {
+            mode,
+            time_budget: budget,
+            ..NmpcSettings::from_config(&cfg.nmpc)
+        };
+        let c6 = |s| mca_cueing::nmpc::NmpcController6::new(&cfg.cueing(), s, WarmStart::Shift).unwrap();
+        let mut c: Box<dyn Controller + Send> = match which {
+            0 => Box::new(c6(settings(Mode::Rti, None))),
+            1 => Box::new(c6(settings(Mode::Rti, Some(Duration::ZERO)))),
+            2 => Box::new(c6(settings(Mode::Sqp, None))),
+            _ => Box::new(ClassicalWashout::new(&cfg.cueing())),
+        };
+        let (_, s) = run_reference(&cfg, c.as_mut(), &r, &faults_of(&faults));
+        prop_assert_eq!(s.counts_legs(), legs);
         prop_assert!(
             s.held(),
             "legs by {:.3e} m, {:?} by {:.3e}: {:?}",

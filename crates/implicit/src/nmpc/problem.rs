@@ -616,6 +616,75 @@ mod tests {
         }
     }
 
+    /// In 6-DoF the leg rows hold the whole pose: their gradients with respect to all six
+    /// position states (heave and yaw too) against central differences of the legs' lengths,
+    /// and the cost's gradient against central differences of the 6-DoF stage cost.
+    #[test]
+    fn six_dof_leg_rows_and_cost_match_finite_differences() {
+        const NX6: usize = mca_model::NX;
+        const NU6: usize = mca_model::NU;
+        const NZ6: usize = NX6 + NU6;
+        type Z6 = SVector<f64, NZ6>;
+        let hex = Hexapod::new(&mca_hexapod::HexapodConfig::default()).unwrap();
+        let mut cfg = ModelConfig::default();
+        cfg.platform.dof = 6;
+        let p = NmpcProblem::new(&cfg, &NmpcConfig::default())
+            .unwrap()
+            .with_leg_limits(&hex)
+            .unwrap();
+        assert_eq!(p.dof(), Dof::Six);
+        let mut z = Z6::zeros();
+        for (i, v) in z.iter_mut().enumerate() {
+            *v = 0.03 * ((i as f64) * 1.3 + 0.7).sin();
+        }
+        z[ix::S_VERT] = 0.08;
+        z[ix::PSI] = 0.2;
+        let x = state_of_point(&z, NX6);
+        let half = 0.5 * (hex.leg_max - hex.leg_min);
+        let mut st = QpStage::<NX6, NU6, NZ6>::default();
+        p.linearise_rows(1, &z, &mut st);
+        for leg in 0..6u8 {
+            let j = p.layout().find(1, RowKind::Leg { leg }).unwrap();
+            let row: QpRow = st.rows[j - st.n_bounds()];
+            for i in mca_hexapod::LEG_STATES {
+                let eps = 1e-6;
+                let (mut xp, mut xm) = (x, x);
+                xp[i] += eps;
+                xm[i] -= eps;
+                let fd = (hex.legs(&hex.mca_pose(&xp))[leg as usize]
+                    - hex.legs(&hex.mca_pose(&xm))[leg as usize])
+                    / (2.0 * eps * half);
+                let mut e = Z6::zeros();
+                e[i] = 1.0;
+                assert!((row.dot(&e) - fd).abs() < 1e-8, "leg {leg} state {i}");
+            }
+        }
+        // the heave and yaw bounds and braking rows are there
+        for c in mca_model::StateConstraint::HEAVE_YAW {
+            assert!(p.layout().find(1, RowKind::Interval(c)).is_some(), "{c:?}");
+        }
+        assert!(p.layout().find(0, RowKind::Input { input: 5 }).is_some());
+        // the cost: 4 outputs, 6 washout terms, 6 inputs
+        let r = Output::new(0.4, -0.2, 0.3, 0.1);
+        let mut h = SMatrix::<f64, NZ6, NZ6>::zeros();
+        let mut g = Z6::zeros();
+        p.cost_derivatives(&z, &r, false, &mut h, &mut g);
+        let f = |z: &Z6| {
+            let x = state_of_point(z, NX6);
+            let u = Input::from_fn(|j, _| z[NX6 + j]);
+            p.stage_cost(&x, Some(&u), &r)
+        };
+        for i in 0..NZ6 {
+            let step = 1e-6;
+            let (mut zp, mut zm) = (z, z);
+            zp[i] += step;
+            zm[i] -= step;
+            let fd = (f(&zp) - f(&zm)) / (2.0 * step);
+            assert_relative_eq!(g[i], fd, epsilon = 1e-6, max_relative = 1e-6);
+        }
+        assert!(g[ix::PSI].abs() > 0.0 && g[ix::S_VERT].abs() > 0.0);
+    }
+
     #[test]
     fn the_correction_leaves_a_disc_left_out_as_it_is() {
         // at rest the displacement disc of stage 1 is out of reach and left out; a second-order
