@@ -719,6 +719,25 @@ fn hexapod_info_prints_the_geometry_the_reach_and_the_workspace() {
         );
     }
     assert!(s.contains("is NOT inside the hexapod's"), "{s}");
+    assert!(s.contains("(not cued: platform.dof = 4)"), "{s}");
+    // in 6-DoF heave's and yaw's limits against their reach, and the legs' rows named
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let o6 = mca()
+        .args(["hexapod", "info", "--config"])
+        .arg(format!("{root}/config/six-dof.toml"))
+        .arg("--out")
+        .arg(out.join("six"))
+        .output()
+        .unwrap();
+    assert!(
+        o6.status.success(),
+        "{}",
+        String::from_utf8_lossy(&o6.stderr)
+    );
+    let s6 = String::from_utf8_lossy(&o6.stdout);
+    assert!(s6.contains("(MCA: s_vert -0.30 .. 0.30 m)"), "{s6}");
+    assert!(s6.contains("(MCA: psi -25.0 .. 25.0 deg)"), "{s6}");
+    assert!(s6.contains("nmpc.leg_limits on"), "{s6}");
     let csv = std::fs::read_to_string(out.join("workspace.csv")).unwrap();
     assert!(csv.starts_with("s_long_m,s_lat_m,tilt_reach_deg\n"));
     // the centre holds a tilt, the corners of the grid are out of reach

@@ -14,6 +14,20 @@ const CELL_M: f64 = 0.025;
 /// The largest tilt the map looks for, deg.
 const TILT_CAP_DEG: f64 = 60.0;
 
+/// Whether a limit lies inside a degree of freedom's reach alone (`(neg, pos)`, both
+/// positive), as a note.
+fn fits(b: mca_model::Bound, (neg, pos): (f64, f64), scale: f64) -> String {
+    if -b.min <= neg + 1e-12 && b.max <= pos + 1e-12 {
+        String::new()
+    } else {
+        format!(
+            ", beyond the reach alone -{:.2} .. +{:.2}: nmpc.leg_limits holds the legs",
+            neg * scale,
+            pos * scale
+        )
+    }
+}
+
 pub fn info(config: Option<&Path>, out: &Path) -> CliResult<()> {
     let cfg = load_config(config)?;
     let hex = Hexapod::new(&cfg.hexapod).map_err(|e| e.to_string())?;
@@ -85,13 +99,34 @@ pub fn info(config: Option<&Path>, out: &Path) -> CliResult<()> {
                 l.theta_lat.min * deg,
                 l.theta_lat.max * deg
             ),
-            Dof::Heave | Dof::Yaw => "   (not used by the MCA)".to_owned(),
+            Dof::Heave | Dof::Yaw if cfg.platform.dof != 6 => {
+                "   (not cued: platform.dof = 4)".to_owned()
+            }
+            Dof::Heave => format!(
+                "   (MCA: s_vert {:.2} .. {:.2} m{})",
+                l.s_vert.min,
+                l.s_vert.max,
+                fits(l.s_vert, workspace::single_axis_reach(&hex, dof), 1.0)
+            ),
+            Dof::Yaw => format!(
+                "   (MCA: psi {:.1} .. {:.1} deg{})",
+                l.psi.min * deg,
+                l.psi.max * deg,
+                fits(l.psi, workspace::single_axis_reach(&hex, dof), deg)
+            ),
         };
         println!(
             "            {:<6} -{:.4} .. +{:.4} {unit}{mca}",
             dof.name(),
             neg * scale,
             pos * scale
+        );
+    }
+    if cfg.platform.dof == 6 {
+        println!(
+            "six dof     the MCA's six limits together are more than the legs give: nmpc.leg_limits {} (the NMPC {} inside the legs over the whole pose)",
+            if cfg.nmpc.leg_limits { "on" } else { "off" },
+            if cfg.nmpc.leg_limits { "plans" } else { "does not plan" }
         );
     }
     // the tilt reachable at each surge/sway offset
