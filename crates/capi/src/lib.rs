@@ -348,7 +348,7 @@ pub fn controller(
                 "the hybrid controller needs its table file (mca table build)".into(),
             ));
         };
-        let mpc = mca_table::LinearMpc::paper(&cfg.model(), &cfg.explicit);
+        let mpc = mca_table::LinearMpc::of(&cfg.model(), &cfg.explicit);
         Some(
             mca_table::Table::load(p, &mpc)
                 .map_err(|e| (MCA_ERR_IO, format!("{}: {e}", p.display())))?,

@@ -76,7 +76,7 @@ pub fn make_controller(
 /// The table of a configuration: the given file (checked against it), else the cached build in
 /// `.mca-cache/`, else a fresh build (then cached).
 pub fn table_for(cfg: &Config, file: Option<&Path>) -> CliResult<Table> {
-    let mpc = LinearMpc::paper(&cfg.model(), &cfg.explicit);
+    let mpc = LinearMpc::of(&cfg.model(), &cfg.explicit);
     if let Some(f) = file {
         return Ok(Table::load(f, &mpc)?);
     }

@@ -9,7 +9,10 @@
 
 use crate::config::CueingConfig;
 use mca_implicit::{AsAnySolver, NmpcSettings, NmpcSolver};
-use mca_model::{Constraints, Input, Output, State, NU4};
+use mca_model::{ix, Constraints, Input, Output, State, NU4};
+
+/// The parameters of a 6-DoF table: 12 states and 4 references.
+const SIX_PARAMS: usize = 16;
 use mca_table::{Lookup, Table};
 
 use crate::nmpc::{ControllerError, NmpcController, WarmStart};
@@ -54,6 +57,18 @@ where
         strategy: WarmStart,
         table: Table,
     ) -> Result<Self, ControllerError> {
+        let dof = cfg.model.dof();
+        let want = match dof {
+            mca_model::Dof::Four => 10,
+            mca_model::Dof::Six => SIX_PARAMS,
+        };
+        if table.n_p != want {
+            return Err(ControllerError::TableDof {
+                dof: dof.number(),
+                want,
+                got: table.n_p,
+            });
+        }
         // only a converged solve's first input becomes the next `hold-first` guess
         let nmpc = NmpcController::<NX, NU, NZ>::with_any_strategy(cfg, settings, strategy, true)?;
         Ok(Self {
@@ -78,13 +93,26 @@ where
     /// `explicit_u`).
     fn locate(&mut self, x: &State, r: &Output) -> bool {
         let t = &self.table;
-        let nx = t.n_p.saturating_sub(2).min(self.param.len()).min(8);
-        for i in 0..nx {
-            self.param[i] = x[i];
-        }
-        if self.param.len() >= nx + 2 {
-            self.param[nx] = r[0];
-            self.param[nx + 1] = r[1];
+        if self.param.len() == SIX_PARAMS {
+            // the 6-DoF table's states: the paper's 8, then heave's and yaw's rate and position
+            self.param[..8].copy_from_slice(&x.as_slice()[..8]);
+            for (p, i) in
+                self.param[8..12]
+                    .iter_mut()
+                    .zip([ix::V_VERT, ix::S_VERT, ix::OMEGA_YAW, ix::PSI])
+            {
+                *p = x[i];
+            }
+            self.param[12..16].copy_from_slice(r.as_slice());
+        } else {
+            let nx = t.n_p.saturating_sub(2).min(self.param.len()).min(8);
+            for i in 0..nx {
+                self.param[i] = x[i];
+            }
+            if self.param.len() >= nx + 2 {
+                self.param[nx] = r[0];
+                self.param[nx + 1] = r[1];
+            }
         }
         matches!(
             t.evaluate(&self.param, &mut self.explicit_u),
@@ -95,14 +123,24 @@ where
     /// The explicit law's input `k` of its horizon (the last one beyond it).
     pub fn explicit_input(&self, k: usize) -> Input {
         let mut u = Input::zeros();
-        let n = self.explicit_u.len() / NU4;
+        let nu = self.explicit_nu();
+        let n = self.explicit_u.len() / nu;
         if n > 0 {
             let k = k.min(n - 1);
-            for j in 0..NU4 {
-                u[j] = self.explicit_u[k * NU4 + j];
+            for j in 0..nu {
+                u[j] = self.explicit_u[k * nu + j];
             }
         }
         u
+    }
+
+    /// The inputs a step of the table's law has: the paper's 4, or 6 with heave and yaw.
+    fn explicit_nu(&self) -> usize {
+        if self.param.len() == SIX_PARAMS {
+            mca_model::NU
+        } else {
+            NU4
+        }
     }
 
     /// Locates `(x, r)` in the table and hands the strategy's guess to `then` (the table's
@@ -117,7 +155,7 @@ where
         let inside = self.locate(x, r);
         let strategy = self.nmpc.warm_start();
         if strategy.uses_table() && inside {
-            let ne = (self.explicit_u.len() / NU4).clamp(1, MAX_EXPLICIT_STEPS);
+            let ne = (self.explicit_u.len() / self.explicit_nu()).clamp(1, MAX_EXPLICIT_STEPS);
             let mut inputs = [Input::zeros(); MAX_EXPLICIT_STEPS];
             for (k, v) in inputs.iter_mut().enumerate().take(ne) {
                 *v = self.explicit_input(k);

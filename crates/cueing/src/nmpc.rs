@@ -82,6 +82,16 @@ pub enum ControllerError {
     /// A strategy that reads the explicit table, on a controller without one.
     #[error("strategy {0} needs the explicit table: use the hybrid controller")]
     NeedsTable(&'static str),
+    /// A table of other degrees of freedom than the configuration's.
+    #[error("the explicit table has {got} parameters, a {dof}-DoF configuration's has {want}: build it for this configuration (mca table build)")]
+    TableDof {
+        /// The configuration's degrees of freedom.
+        dof: u8,
+        /// Its table's parameters.
+        want: usize,
+        /// The table's.
+        got: usize,
+    },
     /// `nmpc.leg_limits` with a `[hexapod]` that makes no hexapod.
     #[error("nmpc.leg_limits: {0}")]
     Hexapod(String),

@@ -27,8 +27,15 @@ section! {
         pub a_tran_bound_mps2: f64,
         /// Rotational input bound, deg/s^2.
         pub a_rot_bound_deg_s2: f64,
-        /// Range of the reference parameters `r_long, r_lat` the table covers, m/s^2.
+        /// Range of the reference parameters `r_long, r_lat` (and in 6-DoF `r_vert`) the table
+        /// covers, m/s^2.
         pub reference_bound_mps2: f64,
+        /// Weight of the vertical specific-force error (6-DoF: the heave block).
+        pub w_y_vert: f64,
+        /// Weight of the yaw-rate error, (rad/s)^-2 (6-DoF: the yaw block).
+        pub w_y_yaw: f64,
+        /// Range of the yaw-rate reference the table covers (6-DoF), deg/s.
+        pub yaw_rate_reference_bound_deg_s: f64,
     }
 }
 
@@ -43,6 +50,9 @@ impl Default for ExplicitConfig {
             a_tran_bound_mps2: 9.81,
             a_rot_bound_deg_s2: 300.0,
             reference_bound_mps2: 6.0,
+            w_y_vert: 1.0,
+            w_y_yaw: 30.0,
+            yaw_rate_reference_bound_deg_s: 60.0,
         }
     }
 }
@@ -88,6 +98,9 @@ impl ExplicitConfig {
         check_key!(positive, "explicit": self.a_tran_bound_mps2)?;
         check_key!(positive, "explicit": self.a_rot_bound_deg_s2)?;
         check_key!(positive, "explicit": self.reference_bound_mps2)?;
+        check_key!(non_negative, "explicit": self.w_y_vert)?;
+        check_key!(non_negative, "explicit": self.w_y_yaw)?;
+        check_key!(positive, "explicit": self.yaw_rate_reference_bound_deg_s)?;
         Ok(())
     }
 }

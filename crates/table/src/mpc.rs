@@ -100,6 +100,71 @@ impl LinearMpc {
         }
     }
 
+    /// The problem a configuration's table solves: [`Self::paper`] in 4-DoF, [`Self::six_dof`]
+    /// in 6-DoF.
+    pub fn of(cfg: &ModelConfig, e: &ExplicitConfig) -> Self {
+        match cfg.dof() {
+            mca_model::Dof::Four => Self::paper(cfg, e),
+            mca_model::Dof::Six => Self::six_dof(cfg, e),
+        }
+    }
+
+    /// The 6-DoF problem: the paper's 8 states and 4 inputs, then heave `[v_vert, s_vert]` and
+    /// yaw `[omega_yaw, psi]` (double integrators at `Ts_e`, no lag, as the paper's channels),
+    /// inputs `a_vert`, `a_yaw`, outputs `f_vert - g = a_vert` and the yaw rate `omega_yaw`.
+    /// The four chains are coupled by nothing: the table's blocks are surge-pitch,
+    /// sway-roll, heave and yaw. Parameters: the 12 states, then `r_long, r_lat, r_vert,
+    /// r_yaw`.
+    pub fn six_dof(cfg: &ModelConfig, e: &ExplicitConfig) -> Self {
+        let p = Self::paper(cfg, e);
+        let h = e.ts_s;
+        let mut a = DMatrix::identity(12, 12);
+        a.view_mut((0, 0), (8, 8)).copy_from(&p.a);
+        let mut b = DMatrix::zeros(12, 6);
+        b.view_mut((0, 0), (8, 4)).copy_from(&p.b);
+        // heave: states 8 (v), 9 (s), input 4; yaw: states 10 (omega), 11 (psi), input 5
+        for (r, q, u) in [(8, 9, 4), (10, 11, 5)] {
+            a[(q, r)] = h;
+            b[(r, u)] = h;
+            b[(q, u)] = h * h / 2.0;
+        }
+        let mut c = DMatrix::zeros(4, 12);
+        c.view_mut((0, 0), (2, 8)).copy_from(&p.c);
+        c[(3, 10)] = 1.0;
+        let mut d = DMatrix::zeros(4, 6);
+        d.view_mut((0, 0), (2, 4)).copy_from(&p.d);
+        d[(2, 4)] = 1.0;
+        let l = cfg.limits();
+        let mut x_bounds = p.x_bounds.clone();
+        x_bounds.extend([
+            Some((l.v_vert.min, l.v_vert.max)),
+            Some((l.s_vert.min, l.s_vert.max)),
+            Some((l.omega_yaw.min, l.omega_yaw.max)),
+            Some((l.psi.min, l.psi.max)),
+        ]);
+        let mut u_bounds = p.u_bounds.clone();
+        u_bounds.extend([(l.u[4].min, l.u[4].max), (l.u[5].min, l.u[5].max)]);
+        let mut param_box: Vec<(f64, f64)> =
+            x_bounds.iter().map(|b| b.unwrap_or((-1.0, 1.0))).collect();
+        let rb = e.reference_bound_mps2;
+        let yb = e.yaw_rate_reference_bound_deg_s.to_radians();
+        param_box.extend([(-rb, rb), (-rb, rb), (-rb, rb), (-yb, yb)]);
+        let mut w_y = p.w_y.clone();
+        w_y.extend([e.w_y_vert, e.w_y_yaw]);
+        Self {
+            a,
+            b,
+            c,
+            d,
+            horizon: p.horizon,
+            w_y,
+            w_u: vec![e.w_u; 6],
+            x_bounds,
+            u_bounds,
+            param_box,
+        }
+    }
+
     /// Number of states.
     pub fn nx(&self) -> usize {
         self.a.nrows()

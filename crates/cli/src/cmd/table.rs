@@ -13,7 +13,7 @@ pub fn command(action: &TableAction) -> CliResult<()> {
     match action {
         TableAction::Build { config, out } => {
             let cfg = load_config(config.as_deref())?;
-            let mpc = LinearMpc::paper(&cfg.model(), &cfg.explicit);
+            let mpc = LinearMpc::of(&cfg.model(), &cfg.explicit);
             let pb = if std::io::stderr().is_terminal() {
                 let pb = ProgressBar::new_spinner();
                 pb.set_style(
@@ -55,7 +55,7 @@ pub fn command(action: &TableAction) -> CliResult<()> {
             seed,
         } => {
             let cfg = load_config(config.as_deref())?;
-            let mpc = LinearMpc::paper(&cfg.model(), &cfg.explicit);
+            let mpc = LinearMpc::of(&cfg.model(), &cfg.explicit);
             let table = Table::load(file, &mpc)?;
             let qp = mpc.condense();
             let r = mca_explicit::check::compare(&table, &qp, *samples, *seed);
@@ -101,8 +101,17 @@ fn print_table_info(t: &Table, path: &Path) {
         t.n_u
     );
     for (i, b) in t.blocks.iter().enumerate() {
+        // the channel a block cues, by the first state it reads (the tables' state layouts:
+        // the paper's [omega, theta, v, s] per channel, then heave's [v, s] and yaw's [omega, psi])
+        let name = match b.p_idx.first() {
+            Some(0..=3) => "surge-pitch",
+            Some(4..=7) => "sway-roll",
+            Some(8..=9) if t.n_p == 16 => "heave",
+            Some(10..=11) if t.n_p == 16 => "yaw",
+            _ => "-",
+        };
         println!(
-            "  block {i}: parameters {:?}, inputs {:?}: {} regions, {} half-planes ({} references), {} laws, tree of {} nodes",
+            "  block {i} ({name}): parameters {:?}, inputs {:?}: {} regions, {} half-planes ({} references), {} laws, tree of {} nodes",
             b.p_idx,
             b.u_idx,
             b.regions.len(),
