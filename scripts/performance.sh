@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # Regenerates docs/performance.md from this build's own runs: the per-step times of multi-event
 # in rti and sqp (the default QP choice), the Hockenheim lap in rti against real time, the
-# tracking and the largest limit violation of each, and the golden traces' check.
+# tracking and the largest limit violation of each, the same in six degrees of freedom
+# (config/six-dof.toml, with and without the legs' rows) with every channel's tracking, and
+# the golden traces' check.
 # Run with nothing else on the machine (a build beside a run inflates its p99 tenfold):
 #   cargo build --release -p mca-cli && scripts/performance.sh [BASELINE_MCA]
 # With BASELINE_MCA (another build's binary), each figure is measured for both, run after run.
@@ -31,6 +33,25 @@ print(f"| {sys.argv[2]} | {s['mode'] or '-'} | {us['p50']/1e3:.3f} | {us['p99']/
 PY
 }
 
+row6() { # name binary args...
+    local name=$1 bin=$2; shift 2
+    local t0 t1
+    t0=$(date +%s.%N)
+    "$bin" run "$@" --out "$OUT/$name" >/dev/null 2>&1
+    t1=$(date +%s.%N)
+    python3 - "$OUT/$name/summary.json" "$name" "$t0" "$t1" <<'PY'
+import json, math, sys
+s = json.load(open(sys.argv[1]))
+d = s["six_dof"]
+wall = float(sys.argv[4]) - float(sys.argv[3])
+sim = s["steps"] * 0.01
+us = s["solve_us"]
+print(f"| {sys.argv[2]} | {s['mode']} | {us['p50']/1e3:.3f} | {us['p99']/1e3:.3f} | {us['max']/1e3:.3f} "
+      f"| {sim / wall:.0f} | {s['rmse_long']:.3f} / {s['rmse_lat']:.3f} / {d['rmse_vert']:.3f} / {math.degrees(d['rmse_yaw']):.2f} "
+      f"| {d['yaw_false_cue_s']:.2f} | {max(d['leg_stroke_use']) * 100:.0f}% | {s['max_commanded_violation']:.1e} |")
+PY
+}
+
 {
 echo "# Performance"
 echo
@@ -52,6 +73,28 @@ for b in "$MCA" ${BASE:+"$BASE"}; do
     row "multi-event rti$tag" "$b" --mode rti
     row "multi-event sqp$tag" "$b" --mode sqp
     row "hockenheim lap rti$tag" "$b" --scenario hockenheim --mode rti
+done
+echo
+echo "Six degrees of freedom (\`config/six-dof.toml\`: its limits, heave +-0.3 m, yaw +-25 deg, the"
+echo "road of ISO 8608 class B on the lap, supervisor tolerance 1e-3; \"no legs\": \`nmpc.leg_limits = false\`)."
+echo "RMSE of the specific force long / lat / vert (m/s^2) and of the yaw rate (deg/s); \"false yaw\": the"
+echo "time the platform's yaw rate was above 2.6 deg/s against the reference's sign or while the"
+echo "reference was below it; \"legs\": the largest stroke use of a leg. The 4-DoF rows above are the"
+echo "same build's."
+echo
+echo "| run | mode | p50 | p99 | max | x real time | RMSE long / lat / vert / yaw | false yaw, s | legs | worst |"
+echo "|---|---|---|---|---|---|---|---|---|---|"
+SIX=config/six-dof.toml
+NOLEGS="$OUT/six-no-legs.toml"
+sed 's/^leg_limits = true /leg_limits = false/' "$SIX" > "$NOLEGS"
+row6 "multi-event-6dof rti, no legs" "$MCA" --config "$NOLEGS" --scenario multi-event-6dof --mode rti
+row6 "multi-event-6dof sqp, no legs" "$MCA" --config "$NOLEGS" --scenario multi-event-6dof --mode sqp
+row6 "multi-event-6dof rti" "$MCA" --config "$SIX" --scenario multi-event-6dof --mode rti
+row6 "multi-event-6dof sqp" "$MCA" --config "$SIX" --scenario multi-event-6dof --mode sqp
+row6 "hockenheim lap rti, no legs" "$MCA" --config "$NOLEGS" --scenario hockenheim --mode rti
+row6 "hockenheim lap rti" "$MCA" --config "$SIX" --scenario hockenheim --mode rti
+for sc in bumps slalom lane-change; do
+    row6 "$sc rti" "$MCA" --config "$SIX" --scenario "$sc" --mode rti
 done
 echo
 echo "Golden traces (\`mca golden --check\`, every step against \`crates/sim/tests/golden/\`):"
