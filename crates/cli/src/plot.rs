@@ -165,10 +165,14 @@ fn draw_panel_over(
 /// displacements, and the radii of the displacement and of the braking displacement against
 /// their circles.
 pub fn tracking_svg(path: &Path, title: &str, trace: &Trace, cons: &Constraints) -> PlotResult {
-    let root = SVGBackend::new(path, (1400, 1800)).into_drawing_area();
+    // in 6-DoF two more rows: the vertical force and the yaw rate, heave and yaw against their
+    // limits
+    let six = trace.dof == mca_model::Dof::Six;
+    let rows = if six { 8 } else { 6 };
+    let root = SVGBackend::new(path, (1400, 300 * rows as u32)).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 20))?;
-    let areas = root.split_evenly((6, 2));
+    let areas = root.split_evenly((rows, 2));
     let col = |f: &dyn Fn(&mca_sim::Row) -> f64| -> Vec<(f64, f64)> {
         drawable(trace.rows.iter().map(|r| (r.t, f(r))))
     };
@@ -297,6 +301,51 @@ pub fn tracking_svg(path: &Path, title: &str, trace: &Trace, cons: &Constraints)
             limits: Some((r_disp.min(r_br), r_disp.max(r_br))),
         },
     )?;
+    if six {
+        let six_panels = [
+            Panel {
+                title: "vertical specific force",
+                y_label: "f_vert - g (m/s^2)",
+                series: vec![
+                    ("reference", BLACK, col(&|r| r.f_ref[mca_model::iy::F_VERT])),
+                    ("platform", BLUE, col(&|r| r.f[mca_model::iy::F_VERT])),
+                ],
+                limits: None,
+            },
+            Panel {
+                title: "yaw rate",
+                y_label: "omega_yaw (deg/s)",
+                series: vec![
+                    (
+                        "reference",
+                        BLACK,
+                        col(&|r| r.f_ref[mca_model::iy::OMEGA_YAW] * deg),
+                    ),
+                    (
+                        "platform",
+                        BLUE,
+                        col(&|r| r.f[mca_model::iy::OMEGA_YAW] * deg),
+                    ),
+                ],
+                limits: dg(l.omega_yaw),
+            },
+            Panel {
+                title: "heave",
+                y_label: "s_vert (m)",
+                series: vec![("s_vert", BLUE, col(&|r| r.x[ix::S_VERT]))],
+                limits: pm(l.s_vert),
+            },
+            Panel {
+                title: "yaw",
+                y_label: "psi (deg)",
+                series: vec![("psi", BLUE, col(&|r| r.x[ix::PSI] * deg))],
+                limits: dg(l.psi),
+            },
+        ];
+        for (i, p) in six_panels.iter().enumerate() {
+            draw_panel(&areas[12 + i], p)?;
+        }
+    }
     root.present()?;
     Ok(())
 }

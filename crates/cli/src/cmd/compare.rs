@@ -335,6 +335,9 @@ fn write_outputs(spec: &GridSpec, runs: &[CaseRun], notes: &Notes, out: &Path) -
     if spec.plant == Plant::Emulator.as_str() {
         md += &emulator_markdown(&pooled);
     }
+    if pooled.iter().any(|p| p.six_dof.is_some()) {
+        md += &six_dof_markdown(&pooled);
+    }
     let mut outputs = String::new();
     if spec.check_every.is_some() {
         write_check_csv(&out.join("check.csv"), &rows)?;
@@ -735,14 +738,28 @@ pub fn run_one(
     check_every: Option<usize>,
 ) -> Result<(RunResult, Trace), Box<dyn std::error::Error>> {
     let reference = scenario.reference_for(&cfg.scenario())?;
-    let mut c = <HybridController>::new(&cfg.cueing(), settings, strategy, table.clone())?;
+    let cueing = cfg.cueing();
+    let mut c: Box<dyn mca_cueing::Controller + Send> = match cfg.model().dof() {
+        mca_model::Dof::Four => Box::new(<HybridController>::new(
+            &cueing,
+            settings,
+            strategy,
+            table.clone(),
+        )?),
+        mca_model::Dof::Six => Box::new(mca_cueing::hybrid::HybridController6::new(
+            &cueing,
+            settings,
+            strategy,
+            table.clone(),
+        )?),
+    };
     let label = scenario.label();
     let none = Faults::none();
     let mut checker = check_every.map(Checker::new);
     let (trace, summary) = mca_sim::runner::run_on(
         cfg,
         plant,
-        &mut c,
+        c.as_mut(),
         &label,
         &reference,
         &none,
@@ -931,6 +948,23 @@ pub struct Pooled {
     /// On the emulator plant: the mean RMSE against the achieved force, long and lat, and the
     /// end-stop hits.
     pub emulator: Option<((f64, f64), u64)>,
+    /// In 6-DoF: the mean RMSE of the vertical force (m/s^2) and of the yaw rate (rad/s), the
+    /// mean correlation of each, the false yaw cues' time summed over the runs (s) and the
+    /// largest leg stroke use.
+    pub six_dof: Option<SixDofPooled>,
+}
+
+/// The 6-DoF figures of a strategy's runs, pooled.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SixDofPooled {
+    /// Mean RMSE of the vertical force, m/s^2, and of the yaw rate, rad/s.
+    pub rmse: (f64, f64),
+    /// Mean correlation of each (over the runs where it is defined).
+    pub corr: (f64, f64),
+    /// The false yaw cues' time over all runs, s.
+    pub false_yaw_s: f64,
+    /// The largest stroke use of a leg over all runs.
+    pub legs: f64,
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -1002,9 +1036,67 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
                         es.iter().map(|e| e.end_stop_hits).sum(),
                     )
                 }),
+            six_dof: runs
+                .iter()
+                .map(|r| r.summary.six_dof.as_ref())
+                .collect::<Option<Vec<_>>>()
+                .map(|ds| {
+                    // NaN where no run has the figure (a channel the scenarios never moved)
+                    let mean = |v: Vec<f64>| {
+                        if v.is_empty() {
+                            f64::NAN
+                        } else {
+                            v.iter().sum::<f64>() / v.len() as f64
+                        }
+                    };
+                    SixDofPooled {
+                        rmse: (
+                            mean(ds.iter().filter_map(|d| d.rmse_vert).collect()),
+                            mean(ds.iter().filter_map(|d| d.rmse_yaw).collect()),
+                        ),
+                        corr: (
+                            mean(ds.iter().filter_map(|d| d.corr_vert).collect()),
+                            mean(ds.iter().filter_map(|d| d.corr_yaw).collect()),
+                        ),
+                        false_yaw_s: ds.iter().map(|d| d.yaw_false_cue_s).sum(),
+                        legs: ds.iter().flat_map(|d| d.leg_stroke_use).fold(0.0, f64::max),
+                    }
+                }),
         });
     }
     out
+}
+
+/// In 6-DoF: each strategy's heave and yaw figures.
+pub fn six_dof_markdown(pooled: &[Pooled]) -> String {
+    let mut s = String::from(
+        "Heave and yaw (6-DoF): the mean RMSE and correlation of the vertical force and of the yaw rate over the scenarios, the false yaw cues' time over all runs (the platform's yaw rate above `perception.yaw_threshold_deg_s` against the reference's sign or while it is below it) and the largest stroke use of a leg.\n\n| qp | strategy | RMSE vert (m/s^2) / yaw (deg/s) | corr vert / yaw | false yaw (s) | legs |\n|---|---|---|---|---|---|\n",
+    );
+    for p in pooled {
+        if let Some(d) = p.six_dof {
+            let f = |v: f64, digits: usize| {
+                if v.is_finite() {
+                    format!("{v:.digits$}")
+                } else {
+                    "-".to_owned()
+                }
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} / {} | {} / {} | {:.2} | {:.0}% |",
+                p.qp_solver,
+                p.strategy.as_str(),
+                f(d.rmse.0, 4),
+                f(d.rmse.1.to_degrees(), 3),
+                f(d.corr.0, 3),
+                f(d.corr.1, 3),
+                d.false_yaw_s,
+                100.0 * d.legs
+            );
+        }
+    }
+    s.push('\n');
+    s
 }
 
 /// The change of `v` against `base` in percent; `-` where `base` is too close to zero for a
