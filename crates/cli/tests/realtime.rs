@@ -564,6 +564,24 @@ fn replay_serve_emulator_in_six_dof_yaws_and_heaves_the_platform() {
     assert!(peak("s_vert") > 0.005, "s_vert {}", peak("s_vert"));
     assert!(peak("psi") <= 25f64.to_radians() + 1e-3);
     assert!(peak("s_vert") <= 0.3 + 1e-3);
+    // and the motion computer was sent them, and executed them
+    let text = std::fs::read_to_string(c.dir.join("emulator/executed.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let (cz, cy, ey) = (at("cmd_z"), at("cmd_yaw"), at("yaw"));
+    let (mut z, mut yaw, mut executed) = (0.0f64, 0.0f64, 0.0f64);
+    for l in lines {
+        let v: Vec<f64> = l.split(',').map(|f| f.parse().unwrap_or(0.0)).collect();
+        z = z.max(v[cz].abs());
+        yaw = yaw.max(v[cy].abs());
+        executed = executed.max(v[ey].abs());
+    }
+    assert!(
+        z > 0.005 && yaw > 2f64.to_radians(),
+        "sent heave {z} m, yaw {yaw} rad"
+    );
+    assert!(executed > 2f64.to_radians(), "executed yaw {executed} rad");
 }
 
 /// A relay that loses 10% of the packets, duplicates 10% and delays 10% behind the next one.

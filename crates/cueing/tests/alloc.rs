@@ -199,3 +199,64 @@ fn supervised_steps_allocate_nothing() {
         assert_eq!(n, 0, "{}: {n} allocations", c.name());
     }
 }
+
+/// A 6-DoF step allocates nothing either: the NMPC (both modes, the QP choices, the legs held)
+/// and the hybrid (its four-block table), on multi-event's heave and yaw events, and the
+/// supervised step around them.
+#[test]
+fn six_dof_steps_allocate_nothing() {
+    use mca_cueing::nmpc::NmpcController6;
+    use mca_cueing::supervisor::{Request, Supervisor};
+    COUNTING.with(|c| c.set(true));
+    let mut cfg = CueingConfig::default();
+    cfg.model.platform.dof = 6;
+    cfg.nmpc.leg_limits = true;
+    let model = PlatformModel::new(&cfg.model);
+    let reference = Scenario::parse("multi-event-6dof", &ScenarioParams::default())
+        .unwrap()
+        .reference(cfg.model.platform.ts_s)
+        .unwrap();
+    let table = mca_explicit::build(
+        &mca_explicit::LinearMpc::of(&cfg.model, &cfg.explicit),
+        &mut |_| {},
+    );
+    let mut controllers: Vec<Box<dyn Controller>> = Vec::new();
+    for qp_solver in [QpSolverKind::Ipm, QpSolverKind::Auto] {
+        for mode in [Mode::Rti, Mode::Sqp] {
+            let settings = NmpcSettings {
+                mode,
+                qp_solver,
+                ..NmpcSettings::from_config(&cfg.nmpc)
+            };
+            controllers.push(Box::new(
+                NmpcController6::new(&cfg, settings, WarmStart::Shift).unwrap(),
+            ));
+        }
+    }
+    let settings = NmpcSettings::from_config(&cfg.nmpc);
+    controllers.push(Box::new(
+        mca_cueing::hybrid::HybridController6::new(&cfg, settings, WarmStart::HybridAll, table)
+            .unwrap(),
+    ));
+    for c in &mut controllers {
+        let mut sup = Supervisor::new(&cfg, cfg.horizon()).unwrap();
+        let mut x = State::zeros();
+        let mut u = Input::zeros();
+        let mut window = vec![mca_model::Output::zeros(); 51];
+        let mut before = 0;
+        // from 1.8 s: the heave sine, the yaw pulse
+        for k in 0..300 {
+            if k == 1 {
+                before = ALLOCATIONS.load(Ordering::SeqCst);
+            }
+            let j = k + 180;
+            window.copy_from_slice(&reference.samples[j..j + 51]);
+            sup.step(c.as_mut(), &x, &window, true, Request::None, &mut u);
+            x = model.step(&x, &u);
+        }
+        let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        assert_eq!(n, 0, "{}: {n} allocations", c.name());
+        // the platform heaved and yawed
+        assert!(x[mca_model::ix::PSI].abs() > 0.01, "{}", c.name());
+    }
+}

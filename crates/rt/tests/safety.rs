@@ -26,6 +26,21 @@ fn the_state_commands_the_pose_the_hexapod_crate_computes() {
     for i in 0..6 {
         assert!((a[i] - b[i]).abs() < 1e-12, "leg {i}: {} {}", a[i], b[i]);
     }
+    // all six: heave and yaw go out too
+    x[mca_model::ix::S_VERT] = 0.12;
+    x[mca_model::ix::PSI] = -0.3;
+    let d = dofs_of_state(&x);
+    assert_eq!((d.q[2], d.q[5]), (0.12, -0.3));
+    let a = h.legs(&h.mca_pose(&x));
+    let b = h.legs(&pose_of(&h, &d));
+    for i in 0..6 {
+        assert!(
+            (a[i] - b[i]).abs() < 1e-12,
+            "6-DoF leg {i}: {} {}",
+            a[i],
+            b[i]
+        );
+    }
 }
 
 proptest! {

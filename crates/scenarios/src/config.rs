@@ -66,8 +66,8 @@ section! {
         pub canal_tau_a_s: f64,
         /// The canals' time constant `tau_L`, s.
         pub canal_tau_l_s: f64,
-        /// The yaw-rate perception threshold, deg/s: a platform yaw rate above it of the other
-        /// sign to the reference's, or while the reference is below it, is a false cue.
+        /// The yaw-rate perception threshold (a platform yaw rate above it of the other sign to
+        /// the reference's, or while the reference is below it, is a false cue), deg/s.
         pub yaw_threshold_deg_s: f64,
     }
 }

@@ -6,8 +6,10 @@
 //! the paper's multi-event shape scaled by 0.5-4, and silence. Faults arrive as a Poisson
 //! process (on average one every `fault_every_s`), each of a kind drawn uniformly: `nan`,
 //! `spike` (a value of magnitude 1 to 1e30 m/s^2, either sign), `stall` (0.05-1 s),
-//! `solver-slow` (0.05-2 s), `state-jump` (+-0.05 m of surge). Nothing is recorded per step; the
-//! figures stream into [`SafetyStats`].
+//! `solver-slow` (0.05-2 s), `state-jump` (+-0.05 m of surge; in 6-DoF of heave and rad of yaw
+//! too). In 6-DoF the vertical force and the yaw rate get segments of their own (the yaw rate's
+//! a tenth of the others' in rad/s). Nothing is recorded per step; the figures stream into
+//! [`SafetyStats`].
 
 use mca_config::Config;
 use mca_cueing::supervisor::{Request, Supervisor, SupervisorState};
@@ -63,15 +65,22 @@ fn state_index(s: SupervisorState) -> usize {
     }
 }
 
-/// The random reference of a soak, `ts` apart.
-pub fn random_reference(rng: &mut StdRng, duration_s: f64, ts: f64) -> Reference {
+/// The random reference of a soak, `ts` apart, on the first `channels` of [`Output`] (2: the
+/// paper's; 4 in 6-DoF, the yaw rate's segments a tenth of the others' in rad/s, up to about
+/// 0.4 rad/s).
+pub fn random_reference(rng: &mut StdRng, duration_s: f64, ts: f64, channels: usize) -> Reference {
     let n = (duration_s / ts).floor() as usize + 1;
     let mut samples = vec![Output::zeros(); n];
     let mut k = 0;
     while k < n {
         let len = ((rng.random_range(5.0..60.0) / ts) as usize).max(1);
         let end = (k + len).min(n);
-        for ch in 0..2 {
+        for ch in 0..channels.min(4) {
+            let unit = if ch == mca_model::iy::OMEGA_YAW {
+                0.1
+            } else {
+                1.0
+            };
             let kind = rng.random_range(0..5);
             let a = rng.random_range(-3.0..3.0);
             let f = rng.random_range(0.05..2.0);
@@ -80,19 +89,20 @@ pub fn random_reference(rng: &mut StdRng, duration_s: f64, ts: f64) -> Reference
             let mut lp = 0.0;
             for (j, s) in samples[k..end].iter_mut().enumerate() {
                 let t = j as f64 * ts;
-                s[ch] = match kind {
-                    0 => a * (2.0 * std::f64::consts::PI * f * t).sin(),
-                    1 if t >= 1.0 => a,
-                    1 => 0.0,
-                    2 => {
-                        walk += rng.random_range(-1.0..1.0) * 0.3;
-                        walk *= 0.999;
-                        lp += (walk - lp) * 0.05;
-                        lp
-                    }
-                    3 => scale * mca_scenarios::multi_event(t % 20.0),
-                    _ => 0.0,
-                };
+                s[ch] = unit
+                    * match kind {
+                        0 => a * (2.0 * std::f64::consts::PI * f * t).sin(),
+                        1 if t >= 1.0 => a,
+                        1 => 0.0,
+                        2 => {
+                            walk += rng.random_range(-1.0..1.0) * 0.3;
+                            walk *= 0.999;
+                            lp += (walk - lp) * 0.05;
+                            lp
+                        }
+                        3 => scale * mca_scenarios::multi_event(t % 20.0),
+                        _ => 0.0,
+                    };
             }
         }
         k = end;
@@ -136,7 +146,7 @@ pub fn soak(
     let clock = std::time::Instant::now();
     let ts = cfg.platform.ts_s;
     let mut rng = StdRng::seed_from_u64(settings.seed);
-    let reference = random_reference(&mut rng, settings.duration_s, ts);
+    let reference = random_reference(&mut rng, settings.duration_s, ts, cfg.model().dof().ny());
     let faults = random_faults(&mut rng, settings.duration_s, settings.fault_every_s);
     let model = PlatformModel::new(&cfg.model());
     let sup = Supervisor::new(&cfg.cueing(), cfg.horizon())?;

@@ -1,6 +1,5 @@
 //! `mca soak`: random faults of every kind on random references, on a virtual clock.
 
-use mca_model::StateConstraint;
 use mca_sim::faults::FAULT_KINDS;
 use mca_sim::soak::{soak, SoakSettings};
 
@@ -87,7 +86,11 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         "  per limit (tolerance {:e}): largest violation / smallest margin of the commanded next states",
         cfg.supervisor.tolerance
     );
-    for (i, c) in StateConstraint::ALL.iter().enumerate() {
+    for (i, c) in mca_model::Constraints::new(&cfg.model())
+        .all()
+        .iter()
+        .enumerate()
+    {
         println!(
             "    {:<22} {:>10.3e} / {:>10.3e} {}",
             c.name(),

@@ -24,16 +24,17 @@ pub fn supervisor_code(s: Option<SupervisorState>) -> u16 {
 }
 
 /// The head's degrees of freedom relative to neutral that the model's state commands (as
-/// [`mca_hexapod::Hexapod::mca_pose`]: `roll = -theta_lat`, `pitch = -theta_long`).
+/// [`mca_hexapod::Hexapod::mca_pose`]: `roll = -theta_lat`, `pitch = -theta_long`, heave
+/// `s_vert`, yaw `psi`; the last two 0 in 4-DoF).
 pub fn dofs_of_state(x: &State) -> Dofs {
     Dofs {
         q: [
             x[ix::S_LONG],
             x[ix::S_LAT],
-            0.0,
+            x[ix::S_VERT],
             -x[ix::THETA_LAT],
             -x[ix::THETA_LONG],
-            0.0,
+            x[ix::PSI],
         ],
     }
 }
