@@ -54,7 +54,7 @@ fn a_step_through_the_c_interface_allocates_nothing() {
             let mut x = [0.0; MCA_NX];
             let mut next = [0.0; MCA_NX];
             let mut u = [0.0; MCA_NU];
-            let r: Vec<f64> = (0..102)
+            let r: Vec<f64> = (0..(51 * MCA_NY) as u32)
                 .map(|i| 0.8 * (0.05 * f64::from(i)).sin())
                 .collect();
             let mut rep = McaReport::default();

@@ -93,7 +93,7 @@ fn refusals_are_codes_and_messages() {
             MCA_OK
         );
         let x = [0.0; MCA_NX];
-        let r = [0.5; 2 * 60];
+        let r = [0.5; MCA_NY * 60];
         let mut u = [0.0; MCA_NU];
         let n = mca_config_horizon(cfg) + 1;
         assert_eq!(n, 51);
@@ -195,7 +195,7 @@ fn a_step_through_the_interface_is_the_runners_step() {
         let r: Vec<f64> = reference
             .samples
             .iter()
-            .flat_map(|s| [s[0], s[1]])
+            .flat_map(|s| s.iter().copied())
             .collect();
         let n = reference.len();
         let mut x = [0.0; MCA_NX];
@@ -208,7 +208,7 @@ fn a_step_through_the_interface_is_the_runners_step() {
                 mca_controller_step(
                     ctl,
                     x.as_ptr(),
-                    r[2 * k..].as_ptr(),
+                    r[MCA_NY * k..].as_ptr(),
                     len,
                     u.as_mut_ptr(),
                     &mut rep

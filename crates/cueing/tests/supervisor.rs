@@ -271,10 +271,38 @@ fn braking_law_rests_and_stays_admissible_from_every_certified_state() {
 #[test]
 fn braking_law_of_the_defaults_exists_and_its_rest_set_is_not_empty() {
     let law = BrakingLaw::new(&cfg()).unwrap();
+    let rest = law.rest_set();
+    for chain in &rest[..4] {
+        assert!(chain.iter().all(|w| *w > 0.0 && w.is_finite()), "{chain:?}");
+    }
+    // 4-DoF holds heave and yaw at 0: their rest is the point
+    assert_eq!(rest[4..], [[0.0; 3]; 2]);
+    assert!(law.at_rest(&State::zeros()));
+    let mut x = State::zeros();
+    x[mca_model::ix::PSI] = 1e-9;
+    assert!(!law.at_rest(&x));
+    // 6-DoF: every chain has a box, and heave and yaw brake inside their limits
+    let mut six = cfg();
+    six.model.platform.dof = 6;
+    let law = BrakingLaw::new(&six).unwrap();
     for chain in law.rest_set() {
         assert!(chain.iter().all(|w| *w > 0.0 && w.is_finite()), "{chain:?}");
     }
-    assert!(law.at_rest(&State::zeros()));
+    let rule = SafetyRule::new(&six).unwrap();
+    let model = PlatformModel::new(&six.model);
+    let mut x = State::zeros();
+    x[mca_model::ix::S_VERT] = 0.2;
+    x[mca_model::ix::V_VERT] = 0.1;
+    x[mca_model::ix::PSI] = -0.3;
+    x[mca_model::ix::OMEGA_YAW] = -0.2;
+    assert!(rule.inside(&x) && rule.way_to_stop(&x).is_ok());
+    let mut u = Input::zeros();
+    for _ in 0..1500 {
+        law.command(&x, &mut u);
+        assert!(rule.check(&x, &u).is_ok());
+        x = model.step(&x, &u);
+    }
+    assert!(law.at_rest(&x), "{x:?}");
 }
 
 fn run(

@@ -1188,6 +1188,7 @@ mod tests {
         assert!(four.clamp_input(&mut u) && u[iu::YAW_ROT] == 0.0);
         let mut cfg = ModelConfig::default();
         cfg.platform.dof = 6;
+        cfg.braking.t_brk_vert_s = 0.5;
         let six = Constraints::new(&cfg);
         assert_eq!(six.all().len(), 18);
         let mut x = State::zeros();
