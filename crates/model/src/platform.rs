@@ -508,40 +508,32 @@ pub struct WashoutWeight {
 }
 
 impl WashoutWeight {
-    /// The displacement weight of a cost configuration (`z` in m).
-    pub fn displacement(c: &CostConfig) -> Self {
-        let w = c.washout_s;
+    /// The weight of the coefficients `w1..w5`, `w5` in the unit that `to_si` converts to SI.
+    fn of(w: [f64; 5], to_si: f64) -> Self {
         Self {
             w: [w[0], w[1], w[2], w[3]],
-            scale: w[4],
+            scale: w[4] * to_si,
         }
+    }
+
+    /// The displacement weight of a cost configuration (`z` in m).
+    pub fn displacement(c: &CostConfig) -> Self {
+        Self::of(c.washout_s, 1.0)
     }
 
     /// The tilt-rate weight (`w5` given in deg/s, applied to `|omega|` in rad/s).
     pub fn tilt_rate(c: &CostConfig) -> Self {
-        let w = c.washout_omega;
-        Self {
-            w: [w[0], w[1], w[2], w[3]],
-            scale: w[4].to_radians(),
-        }
+        Self::of(c.washout_omega, std::f64::consts::PI / 180.0)
     }
 
     /// The heave displacement weight (`z` in m).
     pub fn heave(c: &CostConfig) -> Self {
-        let w = c.washout_s_vert;
-        Self {
-            w: [w[0], w[1], w[2], w[3]],
-            scale: w[4],
-        }
+        Self::of(c.washout_s_vert, 1.0)
     }
 
     /// The yaw angle weight (`w5` given in deg, applied to `|psi|` in rad).
     pub fn yaw(c: &CostConfig) -> Self {
-        let w = c.washout_psi;
-        Self {
-            w: [w[0], w[1], w[2], w[3]],
-            scale: w[4].to_radians(),
-        }
+        Self::of(c.washout_psi, std::f64::consts::PI / 180.0)
     }
 
     /// `W(|z|)`.
