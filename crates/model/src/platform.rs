@@ -446,38 +446,48 @@ impl PlatformModel {
     /// rate `omega_yaw`. Left out (docs/problem.md section 7): the tilts' rotation of the
     /// translational acceleration and the head's offset from the rotation centre.
     pub fn output(&self, x: &State) -> Output {
-        let (tl, ta) = (x[ix::THETA_LONG], x[ix::THETA_LAT]);
-        let (al, aa) = (x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN]);
-        let (f_long, f_lat) = match self.dof {
-            Dof::Four => (al + self.g * tl.sin(), aa - self.g * tl.cos() * ta.sin()),
-            Dof::Six => {
-                let (sp, cp) = x[ix::PSI].sin_cos();
-                (
-                    cp * al + sp * aa + self.g * tl.sin(),
-                    -sp * al + cp * aa - self.g * tl.cos() * ta.sin(),
-                )
-            }
-        };
-        Output::new(
-            f_long,
-            f_lat,
-            x[ix::A_VERT_TRAN] + self.g * (tl.cos() * ta.cos() - 1.0),
-            x[ix::OMEGA_YAW],
-        )
+        self.output_and_jacobian(x, false).0
     }
 
     /// Jacobian `dy/dx` of [`Self::output`].
     pub fn output_jacobian(&self, x: &State) -> SMatrix<f64, NY, NX> {
+        self.output_and_jacobian(x, true).1
+    }
+
+    /// [`Self::output`] and, with `jacobian` (else zeros), [`Self::output_jacobian`], their
+    /// sines and cosines taken once (the NMPC's stages need both).
+    pub fn output_and_jacobian(&self, x: &State, jacobian: bool) -> (Output, SMatrix<f64, NY, NX>) {
         let (tl, ta) = (x[ix::THETA_LONG], x[ix::THETA_LAT]);
+        let (stl, ctl) = (tl.sin(), tl.cos());
+        let (sta, cta) = (ta.sin(), ta.cos());
+        let (al, aa) = (x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN]);
+        let (sp, cp) = match self.dof {
+            Dof::Four => (0.0, 1.0),
+            Dof::Six => x[ix::PSI].sin_cos(),
+        };
+        let (f_long, f_lat) = match self.dof {
+            Dof::Four => (al + self.g * stl, aa - self.g * ctl * sta),
+            Dof::Six => (
+                cp * al + sp * aa + self.g * stl,
+                -sp * al + cp * aa - self.g * ctl * sta,
+            ),
+        };
+        let y = Output::new(
+            f_long,
+            f_lat,
+            x[ix::A_VERT_TRAN] + self.g * (ctl * cta - 1.0),
+            x[ix::OMEGA_YAW],
+        );
         let mut c = SMatrix::<f64, NY, NX>::zeros();
+        if !jacobian {
+            return (y, c);
+        }
         match self.dof {
             Dof::Four => {
                 c[(0, ix::A_LONG_TRAN)] = 1.0;
                 c[(1, ix::A_LAT_TRAN)] = 1.0;
             }
             Dof::Six => {
-                let (al, aa) = (x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN]);
-                let (sp, cp) = x[ix::PSI].sin_cos();
                 c[(0, ix::A_LONG_TRAN)] = cp;
                 c[(0, ix::A_LAT_TRAN)] = sp;
                 c[(0, ix::PSI)] = -sp * al + cp * aa;
@@ -486,14 +496,14 @@ impl PlatformModel {
                 c[(1, ix::PSI)] = -cp * al - sp * aa;
             }
         }
-        c[(0, ix::THETA_LONG)] = self.g * tl.cos();
-        c[(1, ix::THETA_LONG)] = self.g * tl.sin() * ta.sin();
-        c[(1, ix::THETA_LAT)] = -self.g * tl.cos() * ta.cos();
+        c[(0, ix::THETA_LONG)] = self.g * ctl;
+        c[(1, ix::THETA_LONG)] = self.g * stl * sta;
+        c[(1, ix::THETA_LAT)] = -self.g * ctl * cta;
         c[(2, ix::A_VERT_TRAN)] = 1.0;
-        c[(2, ix::THETA_LONG)] = -self.g * tl.sin() * ta.cos();
-        c[(2, ix::THETA_LAT)] = -self.g * tl.cos() * ta.sin();
+        c[(2, ix::THETA_LONG)] = -self.g * stl * cta;
+        c[(2, ix::THETA_LAT)] = -self.g * ctl * sta;
         c[(3, ix::OMEGA_YAW)] = 1.0;
-        c
+        (y, c)
     }
 }
 
