@@ -73,3 +73,26 @@ def test_compare_runs_every_strategy_on_every_scenario():
     rows = mca.compare(["multi-event", "sine"], ["cold", "shift"], mode="rti", duration=1.0)
     assert [(r["scenario"], r["strategy"]) for r in rows][:2] == [("multi-event", "cold"), ("multi-event", "shift")]
     assert len(rows) == 4 and all(r["max_commanded_violation"] <= 1e-3 for r in rows)
+
+
+def test_six_degrees_of_freedom_take_18_states_and_4_value_references():
+    six = {"platform": {"dof": 6}}
+    ref = mca.reference("multi-event-6dof", config=six, duration=6.0)
+    assert len(ref[0]) == 4 and max(abs(r[3]) for r in ref) > 0.1
+    assert len(mca.reference("multi-event", duration=1.0)[0]) == 2
+    c = mca.Controller(strategy="shift", config=six)
+    x = [0.0] * 18
+    psi = 0.0
+    for k in range(len(ref)):
+        u, rep = c.step(x, ref[k:k + c.window])
+        assert len(u) == 6 and rep["supervisor"] == "engaged"
+        x, f = mca.model_step(x, u, config=six)
+        assert len(x) == 18 and len(f) == 4
+        psi = max(psi, abs(x[15]))
+    assert psi > 0.02
+    # a 4-DoF controller refuses a state with heave or yaw, and a sample of 3 values
+    c4 = mca.Controller()
+    with pytest.raises(mca.McaError, match="heave and yaw"):
+        c4.step([0.0] * 12 + [0.01] + [0.0] * 5, [[0.0, 0.0]])
+    with pytest.raises(mca.McaError, match="reference sample 0 has 3 values"):
+        c4.step([0.0] * 12, [[0.0, 0.0, 0.0]])

@@ -145,6 +145,19 @@ pub fn step_samples(
     n: usize,
     sample: impl Fn(usize) -> Output,
 ) -> Result<Stepped, (i32, String)> {
+    if sc.supervisor().rule().dof() == mca_model::Dof::Four
+        // a non-finite state is the supervisor's to handle (a fault), as in 6-DoF
+        && x.as_slice()[mca_model::NX4..]
+            .iter()
+            .any(|v| v.is_finite() && *v != 0.0)
+    {
+        return Err((
+            MCA_ERR_ARGUMENT,
+            "state entries 12 to 17 (heave and yaw) must be 0: the configuration cues 4 \
+             degrees of freedom (platform.dof = 4) and holds them at neutral"
+                .to_owned(),
+        ));
+    }
     let len = sc.window_len();
     if n == 0 || n > len {
         return Err((

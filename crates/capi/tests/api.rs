@@ -123,6 +123,21 @@ fn refusals_are_codes_and_messages() {
             ),
             MCA_ERR_NULL
         );
+        // a 4-DoF configuration refuses a state with heave or yaw, by name
+        let mut heaved = [0.0; MCA_NX];
+        heaved[12] = 0.01;
+        assert_eq!(
+            mca_controller_step(
+                ctl,
+                heaved.as_ptr(),
+                r.as_ptr(),
+                n,
+                u.as_mut_ptr(),
+                null_mut()
+            ),
+            MCA_ERR_ARGUMENT
+        );
+        assert!(last().contains("heave and yaw"), "{}", last());
         // a non-finite state is the supervisor's fault, not a crash: a bounded command
         let nan = [f64::NAN; MCA_NX];
         let mut rep = McaReport::default();

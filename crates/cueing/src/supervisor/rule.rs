@@ -97,6 +97,11 @@ impl SafetyRule {
         self.legs.as_ref()
     }
 
+    /// The degrees of freedom the rule holds (in 4-DoF heave and yaw are held at 0).
+    pub fn dof(&self) -> mca_model::Dof {
+        self.constraints.dof
+    }
+
     /// The braking law.
     pub fn law(&self) -> &BrakingLaw {
         &self.law
