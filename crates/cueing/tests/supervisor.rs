@@ -460,6 +460,30 @@ fn engaging_resets_the_controller_and_ramps_the_reference() {
     assert_eq!(sup.state(), SupervisorState::Engaging);
 }
 
+/// The guard's yaw-rate channel: in 6-DoF clipped at `guard.max_yaw_rate_deg_s` and its jumps
+/// limited to `max_yaw_accel_deg_s2` a second, the vertical force like the planar ones; in
+/// 4-DoF the channels not cued are 0 whatever was sent (a non-finite one too).
+#[test]
+fn guard_bounds_the_yaw_rate_and_zeroes_what_is_not_cued() {
+    let cfg = cfg();
+    let mut four = InputGuard::new(&cfg.guard, 0.01);
+    let (v, f) = four.filter(&Output::new(0.5, 0.1, 3.0, f64::NAN));
+    assert_eq!(v, mca_model::planar(0.5, 0.1));
+    assert_eq!(f, Default::default());
+    let mut six = InputGuard::new(&cfg.guard, 0.01).with_dof(mca_model::Dof::Six);
+    let max = cfg.guard.max_yaw_rate_deg_s.to_radians();
+    let (v, f) = six.filter(&Output::new(0.0, 0.0, 1.0, 10.0));
+    assert_eq!((v[2], v[3]), (1.0, max));
+    assert!(f.clipped && !f.rate_limited);
+    // a jump of the yaw rate from the clip to 0 is limited to 36 deg/s in a 10 ms step
+    let (v, f) = six.filter(&Output::new(0.0, 0.0, 1.0, 0.0));
+    let step = cfg.guard.max_yaw_accel_deg_s2.to_radians() * 0.01;
+    assert!((v[3] - (max - step)).abs() < 1e-12 && f.rate_limited);
+    // the vertical force's jumps are the planar channels' bound
+    let (v, f) = six.filter(&Output::new(0.0, 0.0, 50.0, v[3]));
+    assert!((v[2] - (1.0 + cfg.guard.max_rate_mps3 * 0.01)).abs() < 1e-12 && f.rate_limited);
+}
+
 #[test]
 fn guard_replaces_clips_and_limits() {
     let cfg = cfg();

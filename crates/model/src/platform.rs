@@ -446,25 +446,37 @@ impl PlatformModel {
     /// rate `omega_yaw`. Left out (docs/problem.md section 7): the tilts' rotation of the
     /// translational acceleration and the head's offset from the rotation centre.
     pub fn output(&self, x: &State) -> Output {
-        self.output_and_jacobian(x, false).0
+        self.output_at(x, &self.angles(x))
     }
 
     /// Jacobian `dy/dx` of [`Self::output`].
     pub fn output_jacobian(&self, x: &State) -> SMatrix<f64, NY, NX> {
-        self.output_and_jacobian(x, true).1
+        self.jacobian_at(x, &self.angles(x))
     }
 
-    /// [`Self::output`] and, with `jacobian` (else zeros), [`Self::output_jacobian`], their
-    /// sines and cosines taken once (the NMPC's stages need both).
-    pub fn output_and_jacobian(&self, x: &State, jacobian: bool) -> (Output, SMatrix<f64, NY, NX>) {
+    /// [`Self::output`] and [`Self::output_jacobian`], their sines and cosines taken once (the
+    /// NMPC's stages need both).
+    pub fn output_and_jacobian(&self, x: &State) -> (Output, SMatrix<f64, NY, NX>) {
+        let a = self.angles(x);
+        (self.output_at(x, &a), self.jacobian_at(x, &a))
+    }
+
+    /// The sines and cosines the output reads (the yaw's `(0, 1)` in 4-DoF, where it is left out).
+    fn angles(&self, x: &State) -> Angles {
         let (tl, ta) = (x[ix::THETA_LONG], x[ix::THETA_LAT]);
-        let (stl, ctl) = (tl.sin(), tl.cos());
-        let (sta, cta) = (ta.sin(), ta.cos());
+        Angles {
+            tl: tl.sin_cos(),
+            ta: ta.sin_cos(),
+            psi: match self.dof {
+                Dof::Four => (0.0, 1.0),
+                Dof::Six => x[ix::PSI].sin_cos(),
+            },
+        }
+    }
+
+    fn output_at(&self, x: &State, a: &Angles) -> Output {
+        let ((stl, ctl), (sta, cta), (sp, cp)) = (a.tl, a.ta, a.psi);
         let (al, aa) = (x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN]);
-        let (sp, cp) = match self.dof {
-            Dof::Four => (0.0, 1.0),
-            Dof::Six => x[ix::PSI].sin_cos(),
-        };
         let (f_long, f_lat) = match self.dof {
             Dof::Four => (al + self.g * stl, aa - self.g * ctl * sta),
             Dof::Six => (
@@ -472,22 +484,24 @@ impl PlatformModel {
                 -sp * al + cp * aa - self.g * ctl * sta,
             ),
         };
-        let y = Output::new(
+        Output::new(
             f_long,
             f_lat,
             x[ix::A_VERT_TRAN] + self.g * (ctl * cta - 1.0),
             x[ix::OMEGA_YAW],
-        );
+        )
+    }
+
+    fn jacobian_at(&self, x: &State, a: &Angles) -> SMatrix<f64, NY, NX> {
+        let ((stl, ctl), (sta, cta), (sp, cp)) = (a.tl, a.ta, a.psi);
         let mut c = SMatrix::<f64, NY, NX>::zeros();
-        if !jacobian {
-            return (y, c);
-        }
         match self.dof {
             Dof::Four => {
                 c[(0, ix::A_LONG_TRAN)] = 1.0;
                 c[(1, ix::A_LAT_TRAN)] = 1.0;
             }
             Dof::Six => {
+                let (al, aa) = (x[ix::A_LONG_TRAN], x[ix::A_LAT_TRAN]);
                 c[(0, ix::A_LONG_TRAN)] = cp;
                 c[(0, ix::A_LAT_TRAN)] = sp;
                 c[(0, ix::PSI)] = -sp * al + cp * aa;
@@ -503,8 +517,15 @@ impl PlatformModel {
         c[(2, ix::THETA_LONG)] = -self.g * stl * cta;
         c[(2, ix::THETA_LAT)] = -self.g * ctl * sta;
         c[(3, ix::OMEGA_YAW)] = 1.0;
-        (y, c)
+        c
     }
+}
+
+/// The sines and cosines of the tilts and the yaw, `(sin, cos)`.
+struct Angles {
+    tl: (f64, f64),
+    ta: (f64, f64),
+    psi: (f64, f64),
 }
 
 /// The adaptive washout weight `W(z) = w1 + w2 (z/w5) + w3 (z/w5)^2 + w4 (z/w5)^4` and its

@@ -161,7 +161,6 @@ mod tests {
             let mut heading = 0.0;
             let mut peak: f64 = 0.0;
             for f in &r {
-                assert!(f[iy::F_LAT].abs() <= 30.0 * f[iy::OMEGA_YAW].abs() + 1e-12);
                 heading += f[iy::OMEGA_YAW] * ts;
                 peak = peak.max(heading.abs());
             }
@@ -177,6 +176,12 @@ mod tests {
             (2.0f64 * 3.5 / (2.5 * v)).atan(),
             max_relative = 1e-2
         );
+        // its largest lateral force is the path's largest y'' = 2 pi D / T^2 (3.52 m/s^2),
+        // less the share the heading turns away, y'' / sqrt(1 + (y'/v)^2) at y' = D / T
+        let peak = r.iter().fold(0.0f64, |m, f| m.max(f[iy::F_LAT].abs()));
+        let ddy = 2.0 * std::f64::consts::PI * 3.5 / (2.5 * 2.5);
+        let want = ddy / (1.0 + (3.5 / 2.5 / v).powi(2)).sqrt();
+        assert_relative_eq!(peak, want, max_relative = 1e-3);
         // a_lat = V psi' with V = sqrt(v^2 + y'^2): at the peak heading V = v / cos(psi)
         let f = path_motion(v, 1.0, 0.5);
         assert_relative_eq!(

@@ -32,12 +32,12 @@ fn on_the_emulator(cfg: &Config, scenario: Scenario, label: &str) -> (Trace, Sum
     .unwrap()
 }
 
-#[test]
-fn ideal_servos_reproduce_the_models_force_to_the_linearisations_error() {
-    // an ideal servo: no delay, no saturation, a bandwidth far above the motion's (its lag,
-    // 2 zeta / w = 74 us, and the command's kinks between nodes, w dt = 0.094, cost about
-    // 2e-3 m/s^2 at the head: measured 2.2e-3; 1.5e-2 at 1 kHz and 100 substeps)
-    let cfg = Config {
+/// The built-in configuration on ideal servos: no delay, no saturation, a bandwidth far above
+/// the motion's (their lag, 2 zeta / w = 74 us, and the command's kinks between nodes,
+/// w dt = 0.094, cost about 2e-3 m/s^2 at the head: measured 2.2e-3; 1.5e-2 at 1 kHz and 100
+/// substeps).
+fn ideal_servos() -> Config {
+    Config {
         emulator: EmulatorConfig {
             servo_hz: 3000.0,
             servo_damping: 0.7,
@@ -46,7 +46,12 @@ fn ideal_servos_reproduce_the_models_force_to_the_linearisations_error() {
             saturate: false,
         },
         ..Config::default()
-    };
+    }
+}
+
+#[test]
+fn ideal_servos_reproduce_the_models_force_to_the_linearisations_error() {
+    let cfg = ideal_servos();
     let (trace, summary) =
         on_the_emulator(&cfg, Scenario::MultiEvent { duration_s: 20.0 }, "ideal");
     let hex = Hexapod::new(&cfg.hexapod).unwrap();
@@ -139,16 +144,7 @@ fn with_leg_limits_no_leg_leaves_its_stroke_on_the_lap() {
 /// largest differences are stated.
 #[test]
 fn in_six_dof_ideal_servos_reproduce_every_output_to_what_the_model_leaves_out() {
-    let mut cfg = Config {
-        emulator: EmulatorConfig {
-            servo_hz: 3000.0,
-            servo_damping: 0.7,
-            delay_ms: 0.0,
-            substeps: 2000,
-            saturate: false,
-        },
-        ..Config::default()
-    };
+    let mut cfg = ideal_servos();
     cfg.platform.dof = 6;
     cfg.nmpc.leg_limits = true;
     let hex = Hexapod::new(&cfg.hexapod).unwrap();

@@ -159,14 +159,10 @@ fn reach(b: Bound) -> f64 {
 #[derive(Clone, Debug)]
 pub struct BrakingLaw {
     pub(super) c: ChainCoefficients,
-    /// `s_br = q + s_v r + s_a a`.
-    pub(super) s_v: f64,
-    pub(super) s_a: f64,
+    /// The translations' braking quantity and law.
+    pub(super) tran: TranLaw,
     /// One-step decay factor of `s_br`.
     pub(super) rho: f64,
-    /// `s_br(x+) = free . (q, r, a) + gain u`.
-    pub(super) free: [f64; 3],
-    pub(super) gain: f64,
     pub(super) t_theta: f64,
     pub(super) t_omega: f64,
     /// The lag `tau`: `omega + tau a_rot` is the tilt rate the chain settles at with no command.
@@ -181,7 +177,7 @@ pub struct BrakingLaw {
     pub(super) dof: Dof,
     /// Heave's braking quantity and law (6-DoF).
     pub(super) vert: TranLaw,
-    /// Yaw's rate demand bounds and braking-yaw coefficients (6-DoF).
+    /// Yaw's rate demand bounds (6-DoF).
     pub(super) yaw_d: Bound,
 }
 
@@ -194,9 +190,7 @@ impl BrakingLaw {
         let c = ChainCoefficients::new(h, cfg.model.platform.lag_tau_s);
         let bc = mca_model::BrakingCoefficients::new(&cfg.model.braking);
         let limits = cfg.model.limits();
-        let (s_v, s_a) = (bc.s_v, bc.s_a);
-        let tran = TranLaw::new(&c, s_v, s_a)?;
-        let (free, gain) = (tran.free, tran.gain);
+        let tran = TranLaw::new(&c, bc.s_v, bc.s_a)?;
         let dof = cfg.model.dof();
         let vert = match dof {
             Dof::Four => tran,
@@ -205,11 +199,8 @@ impl BrakingLaw {
         let share = sv.brake_tilt_rate_share;
         let mut law = Self {
             c,
-            s_v,
-            s_a,
+            tran,
             rho: (-sv.brake_rate_1_s * h).exp(),
-            free,
-            gain,
             t_theta: sv.brake_tilt_time_s,
             t_omega: sv.brake_tilt_rate_time_s,
             tau: cfg.model.platform.lag_tau_s,
@@ -236,19 +227,9 @@ impl BrakingLaw {
             let ub = limits.u[chain.u];
             // the law's command as a linear function of (q, r, a)
             let k = if tran {
-                let sb = [1.0, s_v, s_a];
-                [
-                    (law.rho * sb[0] - free[0]) / gain,
-                    (law.rho * sb[1] - free[1]) / gain,
-                    (law.rho * sb[2] - free[2]) / gain,
-                ]
+                law.tran.gains(law.rho)
             } else {
-                // u = (-q / T_theta - r - tau a) / T_omega
-                [
-                    -1.0 / (law.t_theta * law.t_omega),
-                    -1.0 / law.t_omega,
-                    -law.tau / law.t_omega,
-                ]
+                law.rate_gains()
             };
             // rows: q, r, a, braking quantity, command, tilt-rate demand (rotational)
             let (bq, br, ba, bb, bd) = if tran {
@@ -278,7 +259,7 @@ impl BrakingLaw {
                 (reach(th), reach(om), f64::INFINITY, reach(thb), reach(od))
             };
             let braking_row = if tran {
-                [1.0, s_v, s_a]
+                [1.0, law.tran.s_v, law.tran.s_a]
             } else {
                 [1.0, bc.theta_omega, bc.theta_a]
             };
@@ -305,11 +286,7 @@ impl BrakingLaw {
             ];
             law.rest[HEAVE_CHAIN] = rest_box(&c, h, k, &rows)?;
             // yaw: a rotation that follows its rate demand, as the tilts
-            let k = [
-                -1.0 / (law.t_theta * law.t_omega),
-                -1.0 / law.t_omega,
-                -law.tau / law.t_omega,
-            ];
+            let k = law.rate_gains();
             let ub = limits.u[YAW.u];
             let rows = [
                 ([1.0, 0.0, 0.0], reach(limits.psi)),
@@ -323,18 +300,19 @@ impl BrakingLaw {
         Ok(law)
     }
 
+    /// The rate-demand law's command as a linear function of `(q, r, a)` where its demand is
+    /// not saturated: `u = (-q / T_theta - r - tau a) / T_omega`.
+    fn rate_gains(&self) -> [f64; 3] {
+        [
+            -1.0 / (self.t_theta * self.t_omega),
+            -1.0 / self.t_omega,
+            -self.tau / self.t_omega,
+        ]
+    }
+
     /// The translational command at `[s, v, a_tran]`: `s_br(x+) = rho s_br(x)`, clamped into `ub`.
     pub(super) fn tran_command(&self, z: [f64; 3], ub: Bound) -> f64 {
-        self.tran_command_of(
-            &TranLaw {
-                s_v: self.s_v,
-                s_a: self.s_a,
-                free: self.free,
-                gain: self.gain,
-            },
-            z,
-            ub,
-        )
+        self.tran_command_of(&self.tran, z, ub)
     }
 
     /// The command of the translational law `t` at `[q, r, a]`, clamped into `ub`.

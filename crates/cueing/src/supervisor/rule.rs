@@ -222,7 +222,7 @@ impl SafetyRule {
                 }
             }
             for (sb, zc) in sbr.iter_mut().zip(&z) {
-                *sb = zc[0] + law.s_v * zc[1] + law.s_a * zc[2];
+                *sb = zc[0] + law.tran.s_v * zc[1] + law.tran.s_a * zc[2];
             }
             k += 1;
             if !(z[0][0] * z[0][0] + z[1][0] * z[1][0] <= r_disp

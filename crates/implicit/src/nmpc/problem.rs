@@ -242,7 +242,7 @@ impl NmpcProblem {
         let (nx, nu) = (self.dof().nx(), self.dof().nu());
         debug_assert_eq!(nx + nu, NZ);
         let x = state_of_point(z, nx);
-        let (y, c) = self.model.output_and_jacobian(&x, true);
+        let (y, c) = self.model.output_and_jacobian(&x);
         for i in 0..self.dof().ny() {
             let sw = self.w_f[i].sqrt();
             let e = sw * (y[i] - r[i]);
