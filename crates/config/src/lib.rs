@@ -52,7 +52,7 @@ use serde::{Deserialize, Serialize};
 
 pub mod link;
 
-use link::{InputConfig, MotionComputerConfig, OutputConfig, ServeConfig};
+use link::{InputConfig, MotionComputerConfig, OutputConfig, ServeConfig, UiConfig};
 
 section! {
     /// The whole configuration; each field's documentation is its section's in the reference.
@@ -89,6 +89,8 @@ section! {
         pub emulator: EmulatorConfig,
         /// The real-time loop of `mca serve`.
         pub serve: ServeConfig,
+        /// The operator's console of `mca serve` (`--ui`).
+        pub ui: UiConfig,
         /// The vehicle simulation's stream into `mca serve`.
         pub input: InputConfig,
         /// The motion system's stream out of `mca serve`.
@@ -100,7 +102,7 @@ section! {
 
 impl Config {
     /// Every section: its name, its documentation and its fields' documentation.
-    pub fn sections() -> [SectionInfo; 18] {
+    pub fn sections() -> [SectionInfo; 19] {
         let fields = [
             PlatformConfig::FIELDS,
             LimitsConfig::FIELDS,
@@ -117,6 +119,7 @@ impl Config {
             HexapodConfig::FIELDS,
             EmulatorConfig::FIELDS,
             ServeConfig::FIELDS,
+            UiConfig::FIELDS,
             InputConfig::FIELDS,
             OutputConfig::FIELDS,
             MotionComputerConfig::FIELDS,
@@ -265,6 +268,7 @@ impl Config {
         mca_hexapod::Hexapod::new(&self.hexapod)?;
         self.emulator.validate()?;
         self.serve.validate()?;
+        self.ui.validate()?;
         self.input.validate()?;
         self.output.validate()?;
         self.motion_computer.validate()

@@ -453,3 +453,90 @@ impl MotionComputerConfig {
         Ok(())
     }
 }
+
+/// The most operator's-console clients served at once (a further one is refused, so that
+/// browsers left open cannot pile up threads).
+pub const MAX_UI_CLIENTS: i64 = 16;
+
+section! {
+    /// The operator's console of `mca serve` (`--ui`): a web page the serve process serves
+    /// itself, live from the logging side of the loop, with engage, wash out, park, stop and
+    /// reset for the holder of the token.
+    #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    pub struct UiConfig {
+        /// The console's address (`IP:PORT`); empty: no console. An address other than
+        /// loopback needs `token`.
+        pub addr: String,
+        /// The operators' token, sent by the page in the `X-MCA-Token` header with each
+        /// control; empty: a random one each run, printed by serve (loopback only). Without it
+        /// the page is read-only.
+        pub token: String,
+        /// The live stream's rate, Hz.
+        pub rate_hz: f64,
+        /// The history a page is given when it connects, s.
+        pub history_s: f64,
+        /// The most pages connected at once.
+        pub max_clients: i64,
+    }
+}
+
+impl Default for UiConfig {
+    fn default() -> Self {
+        Self {
+            addr: String::new(),
+            token: String::new(),
+            rate_hz: 30.0,
+            history_s: 20.0,
+            max_clients: 8,
+        }
+    }
+}
+
+impl UiConfig {
+    /// Checks every value; the first refusal names its key.
+    pub fn validate(&self) -> Result<(), Invalid> {
+        if !self.addr.is_empty() {
+            let a = address("ui.addr", &self.addr)?;
+            if !a.ip().is_loopback() && self.token.is_empty() {
+                return Err(Invalid::new(
+                    "ui.addr",
+                    &self.addr,
+                    "is not a loopback address: an operator's console on the network needs \
+                     ui.token (anyone who can reach it could otherwise move the platform)",
+                ));
+            }
+        }
+        if !self.token.is_empty()
+            && (self.token.len() < 8
+                || !self
+                    .token
+                    .chars()
+                    .all(|c| c.is_ascii_graphic() && c != '"' && c != '\\'))
+        {
+            return Err(Invalid::new(
+                "ui.token",
+                "(not shown)",
+                "must be at least 8 printable ASCII characters without quotes or backslashes",
+            ));
+        }
+        check_key!(in_range, "ui": self.rate_hz, 30.0, 100.0, "Hz")?;
+        check_key!(in_range, "ui": self.history_s, 1.0, 120.0, "s")?;
+        if !(1..=MAX_UI_CLIENTS).contains(&self.max_clients) {
+            return Err(Invalid::new(
+                "ui.max_clients",
+                self.max_clients,
+                &format!("must be between 1 and {MAX_UI_CLIENTS}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The console's address, where one is asked for (validated).
+    pub fn socket_addr(&self) -> Result<Option<SocketAddr>, Invalid> {
+        if self.addr.is_empty() {
+            return Ok(None);
+        }
+        address("ui.addr", &self.addr).map(Some)
+    }
+}

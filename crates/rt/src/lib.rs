@@ -17,6 +17,7 @@ pub mod packet;
 pub mod replay;
 pub mod sequence;
 pub mod serve;
+pub mod ui;
 
 pub use config::{
     InputConfig, InputKind, MotionComputerConfig, OutputConfig, OutputKind, ServeConfig,

@@ -121,6 +121,7 @@ fn a_panic_in_the_loop_parks_the_platform_and_writes_the_summary() {
         output: &output_cfg,
         hexapod: &hex,
         perception: &mca_scenarios::PerceptionConfig::default(),
+        ui: &mca_rt::config::UiConfig::default(),
         out: &dir.join("serve"),
         verbose: false,
     };

@@ -69,6 +69,9 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
     if let Some(k) = a.output {
         cfg.output.kind = k;
     }
+    if let Some(u) = &a.ui {
+        cfg.ui.addr = u.clone();
+    }
     if let Some(d) = a.duration {
         if !(d.is_finite() && d >= 0.0) {
             return Err(format!("--duration {d}: must be a non-negative number of seconds").into());
@@ -117,10 +120,20 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
         output: &cfg.output,
         hexapod: &hex,
         perception: &cfg.perception,
+        ui: &cfg.ui,
         out: &a.out,
         verbose: true,
     };
-    let s = mca_rt::serve::serve(&setup, controller.as_mut(), &controls)?;
+    let mut run = mca_rt::serve::Serve::new(setup, controller.as_mut(), &controls)?;
+    if let Some((addr, token)) = run.console() {
+        eprintln!(
+            "mca serve: operator's console on http://{addr}/ (controls need the token {token}, \
+             sent in the {} header; the page asks for it)",
+            mca_rt::ui::TOKEN_HEADER
+        );
+    }
+    run.run(&controls);
+    let s = run.finish()?;
     print_serve(&s, &a.out);
     if s.engaged_ticks > 0 && s.rungs[0] == 0 {
         return Err(format!(

@@ -6,7 +6,8 @@
 //! answers with a latched fault: reset until idle) `-> engaging` (engage at neutral until it
 //! reports engaged, within the engage timeout) `-> engaged` (new positions) `-> parking` (on
 //! shutdown, after the supervisor washed out: park until the platform reports idle) `-> done`.
-//! No answer for the feedback timeout, a latched fault, or the platform leaving `engaged` is a
+//! The operator's park parks the same way but ends `parked`, where the loop goes on and the
+//! operator's engage engages again (`parked -> engaging`). No answer for the feedback timeout, a latched fault, or the platform leaving `engaged` is a
 //! link `fault` (park sent); the operator's reset of a fault at rest connects again.
 
 use std::time::{Duration, Instant};
@@ -24,8 +25,10 @@ pub enum Link {
     Engaging,
     /// Engaged: the cueing drives it.
     Engaged,
-    /// Parking on shutdown.
+    /// Parking, on shutdown or on the operator's request.
     Parking,
+    /// Parked on the operator's request: the loop goes on, the operator's engage engages.
+    Parked,
     /// A fault of the link or the platform: parking.
     Fault,
     /// Parked after a shutdown: the loop ends.
@@ -41,6 +44,7 @@ impl Link {
             Self::Engaging => "engaging",
             Self::Engaged => "engaged",
             Self::Parking => "parking",
+            Self::Parked => "parked",
             Self::Fault => "fault",
             Self::Done => "done",
         }
@@ -53,7 +57,7 @@ impl Link {
             Self::Resetting => Word::Reset,
             Self::Engaging => Word::Engage,
             Self::Engaged => Word::NewPosition,
-            Self::Parking | Self::Fault | Self::Done => Word::Park,
+            Self::Parking | Self::Parked | Self::Fault | Self::Done => Word::Park,
         }
     }
 }
@@ -105,6 +109,8 @@ pub struct LinkMachine {
     faults: u64,
     resets: u64,
     silent_told: Instant,
+    /// Where a park ends: `parked` on the operator's request, `done` on shutdown.
+    park_to: Link,
 }
 
 impl LinkMachine {
@@ -118,6 +124,7 @@ impl LinkMachine {
             faults: 0,
             resets: 0,
             silent_told: now,
+            park_to: Link::Done,
         }
     }
 
@@ -173,7 +180,9 @@ impl LinkMachine {
                     None
                 }
             }
-            Link::Resetting | Link::Engaging | Link::Engaged | Link::Parking if silent => {
+            Link::Resetting | Link::Engaging | Link::Engaged | Link::Parking | Link::Parked
+                if silent =>
+            {
                 self.go(Link::Fault, "platform silent", now)
             }
             Link::Resetting if p.state == state::IDLE && p.faults == 0 => {
@@ -190,11 +199,12 @@ impl LinkMachine {
                 self.go(Link::Fault, "platform fault", now)
             }
             Link::Parking if p.state == state::IDLE || state::is_fault(p.state) => {
-                self.go(Link::Done, "platform parked", now)
+                self.go(self.park_to, "platform parked", now)
             }
             Link::Parking if in_state > self.timeouts.shutdown => {
-                self.go(Link::Done, "park timeout", now)
+                self.go(self.park_to, "park timeout", now)
             }
+            Link::Parked if latched => self.go(Link::Fault, "platform fault", now),
             _ => None,
         }
     }
@@ -208,8 +218,11 @@ impl LinkMachine {
         now: Instant,
     ) -> Option<Change> {
         let late = now.saturating_duration_since(since) > self.timeouts.shutdown;
+        self.park_to = Link::Done;
         match self.link {
-            Link::Connecting | Link::Resetting => self.go(Link::Done, "shutdown", now),
+            Link::Connecting | Link::Resetting | Link::Parked => {
+                self.go(Link::Done, "shutdown", now)
+            }
             Link::Engaging => self.go(Link::Parking, "shutdown", now),
             Link::Engaged if supervisor_at_rest || late => {
                 self.go(Link::Parking, "washed out", now)
@@ -229,6 +242,26 @@ impl LinkMachine {
         self.resets += 1;
         self.silent_told = now;
         self.go(Link::Connecting, "operator reset", now)
+    }
+
+    /// The operator's park, once the supervisor washed out (`supervisor_at_rest`): an engaged
+    /// link parks and ends `parked`; `None` while the supervisor still moves, or where the link
+    /// is not engaged (the caller tells which).
+    pub fn operator_park(&mut self, supervisor_at_rest: bool, now: Instant) -> Option<Change> {
+        if self.link != Link::Engaged || !supervisor_at_rest {
+            return None;
+        }
+        self.park_to = Link::Parked;
+        self.go(Link::Parking, "operator park", now)
+    }
+
+    /// The operator's engage of a link parked on the operator's request: engaging again (the
+    /// supervisor then waits parked for live input, as at start); `None` from any other state.
+    pub fn operator_engage(&mut self, now: Instant) -> Option<Change> {
+        if self.link != Link::Parked {
+            return None;
+        }
+        self.go(Link::Engaging, "operator engage", now)
     }
 
     /// Whether to report now that the platform does not answer while connecting: after a
@@ -392,6 +425,60 @@ mod tests {
             c.map(|c| (c.to, c.cause)),
             Some((Link::Done, "park timeout"))
         );
+    }
+
+    #[test]
+    fn the_operators_park_ends_parked_and_the_operators_engage_engages_again() {
+        let t0 = Instant::now();
+        let mut m = LinkMachine::new(T, t0);
+        m.update(&says(state::IDLE, 0, at(t0, 10)), at(t0, 10));
+        m.update(&says(state::ENGAGED, 0, at(t0, 20)), at(t0, 20));
+        // not before the supervisor washed out; not engaging from anything but parked
+        assert_eq!(m.operator_park(false, at(t0, 30)), None);
+        assert_eq!(m.operator_engage(at(t0, 30)), None);
+        let c = m.operator_park(true, at(t0, 40));
+        assert_eq!(
+            c.map(|c| (c.to, c.cause)),
+            Some((Link::Parking, "operator park"))
+        );
+        assert_eq!(m.link().word(), Word::Park);
+        let c = m.update(&says(state::IDLE, 0, at(t0, 50)), at(t0, 50));
+        assert_eq!(
+            c.map(|c| (c.to, c.cause)),
+            Some((Link::Parked, "platform parked"))
+        );
+        // parked: it stays (sending park) until the operator engages
+        assert_eq!(
+            m.update(&says(state::IDLE, 0, at(t0, 60)), at(t0, 60)),
+            None
+        );
+        assert_eq!(m.link().word(), Word::Park);
+        let c = m.operator_engage(at(t0, 70));
+        assert_eq!(c.map(|c| c.to), Some(Link::Engaging));
+        let c = m.update(&says(state::ENGAGED, 0, at(t0, 80)), at(t0, 80));
+        assert_eq!(c.map(|c| c.to), Some(Link::Engaged));
+        // a shutdown after an operator's park ends done, not parked
+        m.operator_park(true, at(t0, 90));
+        m.shutdown(at(t0, 95), true, at(t0, 95));
+        let c = m.update(&says(state::IDLE, 0, at(t0, 100)), at(t0, 100));
+        assert_eq!(c.map(|c| c.to), Some(Link::Done));
+        // a shutdown while parked ends at once
+        let mut m = LinkMachine::new(T, t0);
+        m.update(&says(state::IDLE, 0, at(t0, 10)), at(t0, 10));
+        m.update(&says(state::ENGAGED, 0, at(t0, 20)), at(t0, 20));
+        m.operator_park(true, at(t0, 30));
+        m.update(&says(state::IDLE, 0, at(t0, 40)), at(t0, 40));
+        assert_eq!(m.link(), Link::Parked);
+        let c = m.shutdown(at(t0, 50), true, at(t0, 50));
+        assert_eq!(c.map(|c| c.to), Some(Link::Done));
+        // silence while parked is a fault
+        let mut m = LinkMachine::new(T, t0);
+        m.update(&says(state::IDLE, 0, at(t0, 10)), at(t0, 10));
+        m.update(&says(state::ENGAGED, 0, at(t0, 20)), at(t0, 20));
+        m.operator_park(true, at(t0, 30));
+        m.update(&says(state::IDLE, 0, at(t0, 40)), at(t0, 40));
+        let c = m.update(&says(state::IDLE, 0, at(t0, 40)), at(t0, 300));
+        assert_eq!(c.map(|c| c.to), Some(Link::Fault));
     }
 
     #[test]

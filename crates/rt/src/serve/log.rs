@@ -42,6 +42,73 @@ pub(super) struct Files {
     pub(super) events: std::io::BufWriter<std::fs::File>,
 }
 
+/// What the console is fed from the logging side.
+pub(super) struct UiFeed {
+    pub(super) hub: std::sync::Arc<crate::ui::Hub>,
+    pub(super) framer: crate::ui::frame::Framer,
+    /// A frame at most this often, s (of the ticks' time).
+    pub(super) every: f64,
+}
+
+impl UiFeed {
+    /// The frame of tick `t` (the perception models step on every tick), published where one
+    /// is due, with the events since the last one.
+    fn tick(&mut self, t: &TickRow, state: &mut UiState) {
+        let mut f = self.framer.frame(
+            0,
+            &crate::ui::frame::TickView {
+                t: t.t,
+                r: &t.f_given,
+                f: &t.f,
+                x: &t.x,
+            },
+        );
+        state.lateness.push(t.lateness_us);
+        if t.supervisor
+            .is_some_and(|s| matches!(s, SupervisorState::Engaging | SupervisorState::Engaged))
+        {
+            state.rungs[t.rung.index()] += 1;
+        }
+        if t.t < state.next {
+            return;
+        }
+        state.next = t.t + self.every;
+        let mut late = std::mem::take(&mut state.lateness);
+        late.sort_by(f64::total_cmp);
+        let p99 = percentile(&late, 99.0);
+        late.clear();
+        state.lateness = late;
+        f.sup = t
+            .supervisor
+            .unwrap_or(SupervisorState::Idle)
+            .as_str()
+            .into();
+        f.rung = t.rung.as_str().into();
+        f.status = t.status.as_str().into();
+        f.link = Some(t.link.as_str().into());
+        f.platform = Some(state::name(t.platform).into());
+        f.solve_us = t.solve_us;
+        f.counters = Some(crate::ui::frame::Counters {
+            misses: t.misses,
+            gaps: t.gaps,
+            invalid: t.invalid,
+            rungs: state.rungs,
+            lateness_p99_us: p99,
+        });
+        f.events = std::mem::take(&mut state.events);
+        self.hub.publish(&f);
+    }
+}
+
+/// The console's running figures between frames.
+#[derive(Default)]
+struct UiState {
+    next: f64,
+    lateness: Vec<f64>,
+    rungs: [u64; 5],
+    events: Vec<crate::ui::frame::EventLine>,
+}
+
 pub(super) fn create(path: PathBuf) -> Result<std::io::BufWriter<std::fs::File>, ServeError> {
     std::fs::File::create(&path)
         .map(std::io::BufWriter::new)
@@ -58,7 +125,9 @@ pub(super) fn logger(
     leg_limits: bool,
     status_every: Duration,
     verbose: bool,
+    mut ui: Option<UiFeed>,
 ) -> LogResult {
+    let mut ui_state = UiState::default();
     let tty = verbose && std::io::stderr().is_terminal();
     let mut r = LogResult::new();
     let mut write_err: Option<std::io::Error> = None;
@@ -118,6 +187,9 @@ pub(super) fn logger(
                     if let Some(w) = trace.as_mut() {
                         note(write_tick(w, &t).map_err(Into::into));
                     }
+                    if let Some(u) = ui.as_mut() {
+                        u.tick(&t, &mut ui_state);
+                    }
                     last = Some(t);
                 }
                 Record::Send(s) => {
@@ -161,6 +233,15 @@ pub(super) fn logger(
                         e.t, e.what, e.from, e.to, cause, value
                     ));
                     note(files.events.flush());
+                    if ui.is_some() && ui_state.events.len() < 256 {
+                        ui_state.events.push(crate::ui::frame::EventLine {
+                            t: e.t,
+                            what: e.what.into(),
+                            from: e.from.into(),
+                            to: e.to.into(),
+                            cause: cause.clone(),
+                        });
+                    }
                     if verbose {
                         let clear = if tty { "\r\x1b[2K" } else { "" };
                         let extra = if e.what == "platform" {

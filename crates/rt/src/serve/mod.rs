@@ -47,6 +47,7 @@
 mod input;
 pub mod link;
 mod log;
+pub mod operator;
 mod output;
 pub mod records;
 pub mod stats;
@@ -54,6 +55,7 @@ pub mod stats;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use mca_cueing::config::CueingConfig;
@@ -99,6 +101,9 @@ pub enum ServeError {
     /// The loop panicked (a defect): the platform was sent park and the summary written.
     #[error("the real-time loop panicked ({0}): the platform was sent park; see summary.json")]
     Panicked(String),
+    /// The operator's console could not start.
+    #[error("{0}")]
+    Console(#[from] crate::ui::ConsoleError),
     /// The supervisor cannot be made of the configuration.
     #[error("{0}")]
     NoSupervisor(#[from] mca_cueing::supervisor::SupervisorError),
@@ -129,6 +134,8 @@ pub struct Controls {
     /// the supervisor parked, engaging only on live input as at start). Never into motion by
     /// itself: only on this request.
     pub reset_link: std::sync::Arc<AtomicBool>,
+    /// The operator's requests (the console's): engage, wash out, park, stop, reset.
+    pub operator: std::sync::Arc<operator::Requests>,
 }
 
 /// What `mca serve` writes to `summary.json`.
@@ -218,6 +225,8 @@ pub struct ServeSetup<'a> {
     /// `[perception]`: in 6-DoF the yaw rate received passes through its semicircular-canal
     /// model (where `enabled`), as a drive's yaw rate does.
     pub perception: &'a mca_scenarios::PerceptionConfig,
+    /// `[ui]`: the operator's console, where it has an address.
+    pub ui: &'a crate::config::UiConfig,
     /// The output folder.
     pub out: &'a Path,
     /// Print the events and the status line to stderr.
@@ -314,6 +323,13 @@ struct LoopState {
     fallbacks: u64,
     bad_status: u64,
     shutting: Option<Instant>,
+    /// The operator's washout (or park) holds: the supervisor washes out and stays parked
+    /// until the operator's engage.
+    hold: bool,
+    /// The operator asked to park: the link parks once the supervisor washed out.
+    park_asked: bool,
+    /// The operator asked to engage: the parked supervisor engages on fresh input.
+    engage_asked: bool,
 }
 
 impl LoopState {
@@ -336,6 +352,9 @@ impl LoopState {
             fallbacks: 0,
             bad_status: 0,
             shutting: None,
+            hold: false,
+            park_asked: false,
+            engage_asked: false,
         }
     }
 
@@ -377,6 +396,8 @@ pub struct Serve<'a> {
     /// The canal model the yaw rate received passes through (6-DoF with `[perception]
     /// enabled`), stepped once a tick.
     canal: Option<mca_scenarios::Canal>,
+    /// The operator's console, its hub and its token, where `[ui]` has an address.
+    console: Option<(crate::ui::Console, Arc<crate::ui::Hub>, String)>,
 }
 
 impl<'a> Serve<'a> {
@@ -385,10 +406,12 @@ impl<'a> Serve<'a> {
     pub fn new(
         setup: ServeSetup<'a>,
         controller: &'a mut (dyn Controller + Send),
+        controls: &Controls,
     ) -> Result<Self, ServeError> {
         let cfg = setup.cueing;
         let sc = setup.serve;
         sc.validate()?;
+        setup.ui.validate()?;
         setup.input.validate()?;
         setup.output.validate()?;
         let ts = cfg.model.platform.ts_s;
@@ -413,8 +436,43 @@ impl<'a> Serve<'a> {
         let canal = (cfg.model.dof() == mca_model::Dof::Six && p.enabled)
             .then(|| mca_scenarios::Canal::new(p.canal_tau_a_s, p.canal_tau_l_s, ts))
             .flatten();
+        let console = match setup.ui.socket_addr()? {
+            None => None,
+            Some(addr) => {
+                let ui = setup.ui;
+                let token = if ui.token.is_empty() {
+                    crate::ui::random_token()
+                } else {
+                    ui.token.clone()
+                };
+                let hub = Arc::new(crate::ui::Hub::new(
+                    (ui.history_s * ui.rate_hz).ceil() as usize
+                ));
+                let info = crate::ui::frame::Info {
+                    mode: "live",
+                    runs: vec![crate::ui::frame::RunInfo::new(
+                        "live",
+                        cfg.model.dof(),
+                        ts,
+                        setup.hexapod,
+                        &cfg.model.limits(),
+                    )],
+                    channels: crate::ui::frame::CHANNELS.to_vec(),
+                    controls: operator::Operator::ALL.map(|o| o.as_str()).to_vec(),
+                    token_header: crate::ui::TOKEN_HEADER,
+                };
+                let source = crate::ui::Source::Live {
+                    hub: Arc::clone(&hub),
+                    requests: Arc::clone(&controls.operator),
+                    token: token.clone(),
+                };
+                let c = crate::ui::Console::start(addr, &info, source, ui.max_clients as usize)?;
+                Some((c, hub, token))
+            }
+        };
         Ok(Self {
             canal,
+            console,
             supervised: SupervisedController::borrowing(controller, supervisor),
             model: PlatformModel::new(&cfg.model),
             cons: Constraints::new(&cfg.model),
@@ -438,6 +496,13 @@ impl<'a> Serve<'a> {
         })
     }
 
+    /// The operator's console's address and token, where it runs.
+    pub fn console(&self) -> Option<(SocketAddr, &str)> {
+        self.console
+            .as_ref()
+            .map(|(c, _, token)| (c.addr(), token.as_str()))
+    }
+
     /// Runs the loop until `controls.stop` is set (or `[serve] duration_s` passes), then washes
     /// out and parks. A panic of the loop (a defect) sends the platform park within a second;
     /// [`Self::finish`] then reports it. Runs once: a second call does nothing.
@@ -452,6 +517,16 @@ impl<'a> Serve<'a> {
         let hex = self.setup.hexapod.clone();
         let leg_limits = self.setup.cueing.nmpc.leg_limits;
         let (status_every, verbose) = (self.timing.status_every, self.setup.verbose);
+        let ui = self.console.as_ref().map(|(_, hub, _)| log::UiFeed {
+            hub: Arc::clone(hub),
+            framer: crate::ui::frame::Framer::new(
+                &hex,
+                cons.dof,
+                self.setup.perception,
+                self.timing.ts,
+            ),
+            every: 1.0 / self.setup.ui.rate_hz,
+        });
         // a panic's report without the default hook's backtrace, which can take longer to write
         // than the motion computer's watchdog waits for the park that follows it
         let default_hook = std::panic::take_hook();
@@ -469,6 +544,7 @@ impl<'a> Serve<'a> {
                     leg_limits,
                     status_every,
                     verbose,
+                    ui,
                 )
             });
             // after the logging thread is made: it must not inherit the real-time policy
@@ -654,6 +730,9 @@ impl<'a> Serve<'a> {
         controls: &Controls,
         now: Instant,
     ) {
+        if let Some(c) = controls.operator.take() {
+            self.operate(st, log, controls, c, now);
+        }
         let platform = self.output.platform;
         // the operator's reset of a link fault, once the supervisor is at rest: connect again
         // as at start (the platform resets its faults and engages; the supervisor waits parked
@@ -685,6 +764,25 @@ impl<'a> Serve<'a> {
         }
         let change = self.link.update(&platform, now);
         self.log_link(log, change, now);
+        if change.is_some_and(|c| c.to == Link::Parked) {
+            // parked on its base: the supervisor waits, at neutral, for the link's next engage
+            st.sup_active = false;
+            st.x = State::zeros();
+            st.x_next = State::zeros();
+        }
+        if st.park_asked && st.shutting.is_none() {
+            match self.link.link() {
+                Link::Engaged => {
+                    let c = self.link.operator_park(self.supervisor_at_rest(st), now);
+                    if c.is_some() {
+                        st.park_asked = false;
+                    }
+                    self.log_link(log, c, now);
+                }
+                // parking or parked already, or not engaged: nothing to park
+                _ => st.park_asked = false,
+            }
+        }
         if change.is_some_and(|c| c.to == Link::Engaged) && !st.sup_active {
             self.supervised.supervisor_mut().park();
             st.sup_active = true;
@@ -701,6 +799,64 @@ impl<'a> Serve<'a> {
         if let Some(since) = st.shutting {
             let at_rest = self.supervisor_at_rest(st);
             let change = self.link.shutdown(since, at_rest, now);
+            self.log_link(log, change, now);
+        }
+    }
+
+    /// Applies the operator's request `c` (or logs its refusal) and logs it with its source.
+    fn operate(
+        &mut self,
+        st: &mut LoopState,
+        log: &mut Log,
+        controls: &Controls,
+        c: operator::Control,
+        now: Instant,
+    ) {
+        use operator::Operator;
+        let name = c.request.as_str();
+        if let Some(why) = c.refused {
+            log.event_at(now, "operator", "-", name, why, 0, c.source);
+            return;
+        }
+        let link = self.link.link();
+        let verdict = match c.request {
+            _ if st.shutting.is_some() && c.request != Operator::Stop => {
+                Err("refused: serve is stopping")
+            }
+            Operator::Washout => {
+                st.hold = true;
+                st.engage_asked = false;
+                Ok("console")
+            }
+            Operator::Park => {
+                st.hold = true;
+                st.engage_asked = false;
+                st.park_asked = true;
+                Ok("console")
+            }
+            Operator::Stop => {
+                controls.stop.store(true, Ordering::Relaxed);
+                Ok("console")
+            }
+            Operator::Reset => {
+                // the reset's own event says whether it was done
+                controls.reset_link.store(true, Ordering::Relaxed);
+                Ok("console")
+            }
+            Operator::Engage if link == Link::Fault => {
+                Err("refused: a platform-link fault (reset it first)")
+            }
+            Operator::Engage => {
+                st.hold = false;
+                st.park_asked = false;
+                st.engage_asked = true;
+                Ok("console")
+            }
+        };
+        let cause = verdict.unwrap_or_else(|e| e);
+        log.event_at(now, "operator", "-", name, cause, 0, c.source);
+        if c.request == Operator::Engage && verdict.is_ok() {
+            let change = self.link.operator_engage(now);
             self.log_link(log, change, now);
         }
     }
@@ -739,9 +895,21 @@ impl<'a> Serve<'a> {
         let mut solve_us = 0.0;
         if st.sup_active {
             let sup_state = self.supervised.supervisor().state();
-            let wash = st.shutting.is_some() || self.link.link() == Link::Fault;
+            if matches!(
+                sup_state,
+                SupervisorState::Engaging | SupervisorState::Engaged
+            ) {
+                st.engage_asked = false;
+            }
+            let wash = st.shutting.is_some() || self.link.link() == Link::Fault || st.hold;
             let request = if wash {
                 Request::Washout
+            } else if st.engage_asked
+                && fresh
+                && matches!(sup_state, SupervisorState::Parked | SupervisorState::Idle)
+            {
+                st.engage_asked = false;
+                Request::Engage
             } else if self.reengage_on_request
                 && !st.sup_engaged_once
                 && fresh
@@ -891,7 +1059,7 @@ pub fn serve(
     controller: &mut (dyn Controller + Send),
     controls: &Controls,
 ) -> Result<ServeSummary, ServeError> {
-    let mut s = Serve::new(*setup, controller)?;
+    let mut s = Serve::new(*setup, controller, controls)?;
     s.run(controls);
     s.finish()
 }
