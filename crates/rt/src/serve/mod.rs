@@ -207,6 +207,8 @@ pub struct ServeSummary {
     pub cpu_share: f64,
     /// What became of `[serve] realtime` (`off`, `on`, or the refusal).
     pub realtime: String,
+    /// The operator's console's pages dropped for falling behind or gone (`None`: no console).
+    pub console_clients_dropped: Option<usize>,
 }
 
 /// What `mca serve` is built of.
@@ -647,6 +649,7 @@ impl<'a> Serve<'a> {
             log_dropped: o.dropped,
             cpu_share: clock::cpu_time_s().map_or(f64::NAN, |c| c / o.wall.max(1e-9)),
             realtime: o.realtime,
+            console_clients_dropped: self.console.as_ref().map(|(_, hub, _)| hub.dropped()),
         };
         let path = out.join("summary.json");
         let json = serde_json::to_string_pretty(&summary).unwrap_or_default();

@@ -101,13 +101,20 @@ impl Hub {
             .fetch_add(before - h.clients.len(), Ordering::Relaxed);
     }
 
-    /// A new client: its queue, with the recent frames in it.
+    /// A new client: its queue, the recent frames in it first as one JSON array (so that a
+    /// client is dropped after the same `CLIENT_QUEUE` frames whatever the history's length).
     fn subscribe(&self) -> Option<Receiver<Arc<str>>> {
-        let (tx, rx) = sync_channel(CLIENT_QUEUE + self.history);
+        let (tx, rx) = sync_channel(CLIENT_QUEUE + 1);
         let mut h = self.inner.lock().ok()?;
-        for f in &h.recent {
-            tx.try_send(Arc::clone(f)).ok()?;
+        let mut history = String::from("[");
+        for (i, f) in h.recent.iter().enumerate() {
+            if i > 0 {
+                history.push(',');
+            }
+            history.push_str(f);
         }
+        history.push(']');
+        tx.try_send(history.into()).ok()?;
         h.clients.push(tx);
         Some(rx)
     }
@@ -158,10 +165,13 @@ impl Console {
         source: Source,
         max_clients: usize,
     ) -> Result<Self, ConsoleError> {
-        let server = Server::http(addr).map_err(|e| ConsoleError {
+        let fail = |e: &dyn std::fmt::Display| ConsoleError {
             addr,
             err: e.to_string(),
-        })?;
+        };
+        let listener = std::net::TcpListener::bind(addr).map_err(|e| fail(&e))?;
+        bound_send_buffer(&listener);
+        let server = Server::from_listener(listener, None).map_err(|e| fail(&e))?;
         let addr = server.server_addr().to_ip().ok_or_else(|| ConsoleError {
             addr,
             err: "not an IP address".into(),
@@ -209,6 +219,32 @@ impl Drop for Console {
         }
     }
 }
+
+/// The send buffer of each connection (the accepted sockets inherit it from the listener):
+/// small and fixed, where the kernel would grow it to megabytes, so that a page that stops
+/// reading fills it within seconds and is dropped, rather than minutes later.
+const SEND_BUFFER_BYTES: i32 = 64 * 1024;
+
+#[cfg(unix)]
+fn bound_send_buffer(l: &std::net::TcpListener) {
+    use std::os::fd::AsRawFd;
+    let v: libc::c_int = SEND_BUFFER_BYTES;
+    // SAFETY: setsockopt on an open socket with a pointer to a c_int and its size. Where it
+    // fails the kernel's own sizing stays: a stalled page is then dropped later, never
+    // sooner, and the loop is not concerned either way.
+    unsafe {
+        libc::setsockopt(
+            l.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_SNDBUF,
+            std::ptr::addr_of!(v).cast(),
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+}
+
+#[cfg(not(unix))]
+fn bound_send_buffer(_: &std::net::TcpListener) {}
 
 /// A random token (128 bits, hex) for a run whose configuration sets none.
 pub fn random_token() -> String {
