@@ -15,11 +15,15 @@ import re
 import signal
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "recordings"))
+from test_mcap import check_recording  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 MCA = os.environ.get("MCA_BIN", str(ROOT / "target" / "release" / "mca"))
@@ -85,10 +89,12 @@ class Chain:
         self.spawn("emulator", [
             "emulator", "--listen", f"127.0.0.1:{self.platform}", "--host",
             f"127.0.0.1:{self.feedback}", "--config", str(self.config),
-            "--duration", str(duration + 30), "--out", str(self.emu_dir)])
+            "--duration", str(duration + 30), "--out", str(self.emu_dir),
+            "--record", str(self.tmp / "emulator.mcap")])
         self.serve = self.spawn("serve", [
             "serve", "--config", str(self.config), "--ui", f"127.0.0.1:{self.ui}",
-            "--duration", str(duration), "--out", str(self.serve_dir)])
+            "--duration", str(duration), "--out", str(self.serve_dir),
+            "--record", str(self.tmp / "serve.mcap")])
         log = self.tmp / "serve.log"
         m = wait_for(lambda: re.search(r"the token ([0-9a-f]{32})", log.read_text()), 20,
                      "serve prints the console's token")
@@ -115,6 +121,9 @@ class Chain:
     def stop(self):
         self.serve.send_signal(signal.SIGTERM)
         self.serve.wait(timeout=30)
+        emulator = self.procs[0]
+        emulator.send_signal(signal.SIGTERM)
+        emulator.wait(timeout=30)
 
     def close(self):
         for p in self.procs:
@@ -198,6 +207,9 @@ def test_the_console_plots_the_stream_as_the_trace_and_draws_the_platform(browse
                 for i, name in enumerate(["f_long", "f_lat", "f_vert", "yaw_rate"]):
                     assert abs(f[i] - float(row[name])) < 1e-6, (t, name, f[i], row[name])
             assert matched > 100, f"only {matched} frames found in the trace"
+            # both ends' MCAP recordings equal their CSV files message for message
+            check_recording(c.serve_dir, Path(tmp) / "serve.mcap")
+            check_recording(c.emu_dir, Path(tmp) / "emulator.mcap", "executed.csv")
             # the last plotted point of each channel is a frame's value
             assert all("f0" in p for p in plotted), plotted
             assert errors == [], errors

@@ -272,6 +272,10 @@ pub struct RunArgs {
     /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Also write an MCAP recording of the run here (Foxglove, PlotJuggler: docs/recordings.md),
+    /// made of its trace and events when it ends.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
@@ -332,6 +336,10 @@ pub struct ServeArgs {
     pub duration: Option<f64>,
     #[command(flatten)]
     pub ctl: ControllerArgs,
+    /// Also write an MCAP recording of the run here (Foxglove, PlotJuggler: docs/recordings.md),
+    /// made of its trace and events when it ends.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "out/serve")]
     pub out: PathBuf,
@@ -355,6 +363,10 @@ pub struct EmulatorArgs {
     /// Stop after this long, s (default: until SIGINT or SIGTERM).
     #[arg(long)]
     pub duration: Option<f64>,
+    /// Also write an MCAP recording of the run here (Foxglove, PlotJuggler: docs/recordings.md),
+    /// made of its trace and events when it ends.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "out/emulator")]
     pub out: PathBuf,

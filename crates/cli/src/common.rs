@@ -93,3 +93,29 @@ pub fn table_for(cfg: &Config, file: Option<&Path>) -> CliResult<Table> {
     }
     Ok(t)
 }
+
+/// Writes the MCAP recording of the run in `dir` to `file`, where one is asked for.
+pub fn write_recording(
+    file: Option<&std::path::Path>,
+    dir: &std::path::Path,
+    cfg: &mca_config::Config,
+) -> CliResult<()> {
+    let Some(file) = file else {
+        return Ok(());
+    };
+    let hex = mca_hexapod::Hexapod::new(&cfg.hexapod)?;
+    let setup = mca_rt::record::RecordSetup {
+        hexapod: &hex,
+        perception: &cfg.perception,
+        ts: cfg.platform.ts_s,
+    };
+    let r = mca_rt::record::record(dir, file, &setup)?;
+    println!(
+        "recorded {} ({} rows, {} messages, {})",
+        file.display(),
+        r.rows,
+        r.messages,
+        mca_model::config::bytes(r.bytes as f64)
+    );
+    Ok(())
+}

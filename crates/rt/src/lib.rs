@@ -14,6 +14,7 @@ pub use mca_config::link as config;
 pub mod machine;
 pub mod motion;
 pub mod packet;
+pub mod record;
 pub mod replay;
 pub mod sequence;
 pub mod serve;

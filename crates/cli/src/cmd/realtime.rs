@@ -135,6 +135,7 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
     run.run(&controls);
     let s = run.finish()?;
     print_serve(&s, &a.out);
+    crate::common::write_recording(a.record.as_deref(), &a.out, &cfg)?;
     if s.engaged_ticks > 0 && s.rungs[0] == 0 {
         return Err(format!(
             "the controller was never the primary command over {} engaged ticks: every one fell \
@@ -295,6 +296,7 @@ pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
         "wrote {}/executed.csv, events.csv, summary.json",
         a.out.display()
     );
+    crate::common::write_recording(a.record.as_deref(), &a.out, &cfg)?;
     Ok(())
 }
 
