@@ -305,9 +305,9 @@ pub fn record(dir: &Path, path: &Path, setup: &RecordSetup) -> Result<Recorded, 
     };
     let t_col = col("t");
     let state_cols: Vec<Option<usize>> = STATE_NAMES.iter().map(|n| col(n)).collect();
-    let ref_cols = REFERENCE.map(|n| col(n));
-    let felt_cols = FELT.map(|n| col(n));
-    let pose_cols = ["x", "y", "z", "roll", "pitch", "yaw"].map(|n| col(n));
+    let ref_cols = REFERENCE.map(&col);
+    let felt_cols = FELT.map(&col);
+    let pose_cols = ["x", "y", "z", "roll", "pitch", "yaw"].map(&col);
     for row in &rows {
         let t = num(row, t_col);
         // the columns in the CSV's order (a JSON map would sort them)
