@@ -348,3 +348,77 @@ def test_a_stalled_and_a_reading_client_cost_the_loop_nothing():
     print(f"lateness p50/p99 us without clients {none['p50']:.0f}/{none['p99']:.0f}, "
           f"with two (one stalled) {two['p50']:.0f}/{two['p99']:.0f}")
     assert two["p99"] <= none["p99"] * LATENESS_SHARE + LATENESS_SLACK_US, (none, two)
+
+
+def listening(port):
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=1).close()
+        return True
+    except OSError:
+        return False
+
+
+def run(out, *args):
+    subprocess.run([MCA, "run", *args, "--out", str(out)], check=True, capture_output=True, cwd=ROOT)
+
+
+def test_view_plays_two_recorded_runs_side_by_side(browser):
+    with tempfile.TemporaryDirectory() as tmp:
+        four, six = Path(tmp) / "four", Path(tmp) / "six"
+        run(four)
+        run(six, "--config", str(ROOT / "config" / "six-dof.toml"), "--scenario", "multi-event-6dof")
+        port = free_port(socket.SOCK_STREAM)
+        view = subprocess.Popen([MCA, "view", str(four), str(six), "--addr", f"127.0.0.1:{port}",
+                                 "--duration", "60"], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.PIPE, cwd=ROOT)
+        try:
+            wait_for(lambda: listening(port), 10, "mca view listens")
+            page, errors = open_page(browser, f"http://127.0.0.1:{port}/")
+            assert page.evaluate("window.mca.info.runs.map(r => r.dof)") == [4, 6]
+            assert page.evaluate("window.mca.info.mode") == "recording"
+            # the slider: both runs at the time asked, their values those of their traces
+            page.evaluate("window.mca.seek(12.5)")
+            t = page.evaluate("window.mca.latest.map(f => f.t)")
+            assert all(abs(x - 12.5) < 0.05 for x in t), t
+            rows = {round(float(r["t"]), 4): r for r in trace_rows(six / "trace.csv")}
+            f = page.evaluate("window.mca.latest[1]")
+            assert abs(f["f"][0] - float(rows[round(f["t"], 4)]["f_long"])) < 1e-6
+            assert f["f"][2] is not None and page.evaluate("window.mca.latest[0].f[2]") is None
+            assert coloured_pixels(page, "hex0") > 1000 and coloured_pixels(page, "hex1") > 1000
+            # play, pause
+            page.click("#play")
+            wait_for(lambda: page.evaluate("window.mca.now") > 13.5, 10, "it plays")
+            page.click("#play")
+            now = page.evaluate("window.mca.now")
+            time.sleep(0.5)
+            assert page.evaluate("window.mca.now") == now
+            if os.environ.get("MCA_SCREENSHOTS"):
+                page.evaluate("window.mca.seek(10)")
+                page.screenshot(path=os.path.join(os.environ["MCA_SCREENSHOTS"], "view.png"))
+            assert errors == [], errors
+        finally:
+            view.kill()
+            view.wait(timeout=10)
+
+
+def test_reports_of_a_run_and_a_comparison_load_without_errors(browser):
+    with tempfile.TemporaryDirectory() as tmp:
+        one, cmp = Path(tmp) / "run", Path(tmp) / "compare"
+        run(one, "--config", str(ROOT / "config" / "six-dof.toml"), "--scenario", "bumps")
+        subprocess.run([MCA, "compare", "--grid", "quick", "--mode", "rti", "--duration", "4",
+                        "--out", str(cmp)], check=True, capture_output=True, cwd=ROOT)
+        for d in (one, cmp):
+            subprocess.run([MCA, "report", str(d)], check=True, capture_output=True, cwd=ROOT)
+            page = browser.new_page()
+            errors = []
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto((d / "report.html").as_uri())
+            assert page.locator("svg").count() >= 1
+            assert page.locator("pre").inner_text().count("[platform]") == 1  # the configuration
+            text = page.inner_text("body")
+            assert ("rmse_long" in text) if d == one else ("RMSE" in text), text[:500]
+            assert errors == [], errors
+            # one file: nothing it refers to outside itself
+            html = (d / "report.html").read_text()
+            assert "src=" not in html and "href=\"http" not in html

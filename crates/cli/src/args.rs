@@ -405,3 +405,31 @@ pub struct ReplayArgs {
     #[arg(long)]
     pub key_file: Option<String>,
 }
+
+#[derive(Args, Debug)]
+pub struct ViewArgs {
+    /// A run's output folder (its trace.csv or executed.csv, events.csv).
+    pub dir: PathBuf,
+    /// A second run's folder, shown beside the first (two warm starts, 4-DoF against 6-DoF).
+    pub dir2: Option<PathBuf>,
+    /// The page's address (`IP:PORT`; port 0: any free one).
+    #[arg(long, default_value = "127.0.0.1:8090")]
+    pub addr: String,
+    /// The configuration the runs were made with (its hexapod and perception model; default:
+    /// the built-in values).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Serve for this long, s (default: until SIGINT or SIGTERM).
+    #[arg(long)]
+    pub duration: Option<f64>,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// A run's output folder (`mca run`, `mca serve`, `mca emulator`) or a comparison's
+    /// (`mca compare`).
+    pub dir: PathBuf,
+    /// The report's file (default: DIR/report.html).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}

@@ -119,3 +119,40 @@ pub fn write_recording(
     );
     Ok(())
 }
+
+/// Writes the effective configuration a run was made with to `dir/config.toml` (what `mca
+/// report` shows, and what makes a result found later traceable to its settings).
+pub fn write_config(dir: &std::path::Path, cfg: &mca_config::Config) -> CliResult<()> {
+    let path = dir.join("config.toml");
+    let text = format!(
+        "# the effective configuration of this run (mca {}, {})\n{}",
+        env!("CARGO_PKG_VERSION"),
+        utc_now(),
+        cfg.to_toml()
+    );
+    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()).into())
+}
+
+/// The current time in UTC, `YYYY-MM-DD HH:MM:SS UTC`.
+pub fn utc_now() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    // the proleptic Gregorian date of a day count since 1970-01-01 (H. Hinnant's algorithm)
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02} {:02}:{:02}:{:02} UTC",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}

@@ -12,8 +12,8 @@ use clap::{Parser, Subcommand};
 use mca_scenarios::SCENARIOS;
 
 use args::{
-    CompareArgs, ConfigAction, EmulatorArgs, HexapodAction, ReplayArgs, RunArgs, ScaleArgs,
-    ServeArgs, SoakArgs, TableAction, TrackAction,
+    CompareArgs, ConfigAction, EmulatorArgs, HexapodAction, ReplayArgs, ReportArgs, RunArgs,
+    ScaleArgs, ServeArgs, SoakArgs, TableAction, TrackAction, ViewArgs,
 };
 
 /// Motion cueing for driving simulators by model predictive control.
@@ -73,6 +73,12 @@ enum Command {
     Emulator(EmulatorArgs),
     /// Stream a scenario in real time to `mca serve`, as a vehicle simulation would.
     Replay(ReplayArgs),
+    /// The operator's console's page over recorded runs (`mca run`, `mca serve`, `mca
+    /// emulator` output folders): play, pause, a time slider, two runs side by side.
+    View(ViewArgs),
+    /// A self-contained HTML report of a run or a comparison (its figures, its summary
+    /// tables, the configuration it ran), one file to mail.
+    Report(ReportArgs),
     /// Write the golden traces (every step of the reference runs the test `golden` compares
     /// against), or compare this build with them (`--check`).
     Golden {
@@ -130,6 +136,8 @@ fn main() -> ExitCode {
         Command::Serve(a) => cmd::realtime::serve(a),
         Command::Emulator(a) => cmd::realtime::emulator(a),
         Command::Replay(a) => cmd::realtime::replay(a),
+        Command::View(a) => cmd::view::view(a),
+        Command::Report(a) => cmd::view::report(a),
         Command::Golden { dir, check } => cmd::golden::command(dir, *check),
     };
     match result {

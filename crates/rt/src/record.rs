@@ -405,3 +405,128 @@ pub fn record(dir: &Path, path: &Path, setup: &RecordSetup) -> Result<Recorded, 
         bytes,
     })
 }
+
+/// The frames `mca view` plays of the run in `dir` (`trace.csv`, or an emulator's
+/// `executed.csv`, and `events.csv`), one every `every` seconds of the run's time, each
+/// event in the frame at or after it; `run` is the run's index on the page.
+pub fn frames_of_dir(
+    dir: &Path,
+    run: usize,
+    every: f64,
+    setup: &RecordSetup,
+) -> Result<(Dof, Vec<crate::ui::frame::Frame>), RecordError> {
+    let trace = dir.join("trace.csv");
+    let executed = dir.join("executed.csv");
+    let emulator = !trace.exists() && executed.exists();
+    let (header, rows) = read_csv(if emulator { &executed } else { &trace })?;
+    let col = |name: &str| header.iter().position(|h| h == name);
+    let dof = if col("f_ref_vert").is_some() {
+        Dof::Six
+    } else {
+        Dof::Four
+    };
+    let num = |row: &csv::StringRecord, i: Option<usize>| {
+        i.and_then(|i| row.get(i))
+            .and_then(|s| s.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    let text = |row: &csv::StringRecord, name: &str| {
+        col(name).and_then(|i| row.get(i)).unwrap_or("").to_owned()
+    };
+    let mut events = Vec::new();
+    let ev_path = dir.join("events.csv");
+    if ev_path.exists() {
+        let (eh, erows) = read_csv(&ev_path)?;
+        let ecol = |name: &str| eh.iter().position(|h| h == name);
+        let get = |r: &csv::StringRecord, name: &str| {
+            ecol(name).and_then(|i| r.get(i)).unwrap_or("").to_owned()
+        };
+        for r in &erows {
+            let t = r.get(0).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
+            let what = if emulator {
+                "platform".to_owned()
+            } else {
+                get(r, "what")
+            };
+            events.push(crate::ui::frame::EventLine {
+                t,
+                what,
+                from: get(r, "from"),
+                to: get(r, "to"),
+                cause: get(r, "cause"),
+            });
+        }
+    }
+    let mut events = events.into_iter().peekable();
+    let mut framer = Framer::new(setup.hexapod, dof, setup.perception, setup.ts);
+    let t_col = col("t");
+    let state_cols: Vec<Option<usize>> = STATE_NAMES.iter().map(|n| col(n)).collect();
+    let ref_cols = REFERENCE.map(&col);
+    let felt_cols = FELT.map(&col);
+    let pose_cols = ["x", "y", "z", "roll", "pitch", "yaw"].map(&col);
+    let mut frames = Vec::new();
+    let mut next = f64::NEG_INFINITY;
+    for row in &rows {
+        let t = num(row, t_col);
+        let mut r = Output::from_element(f64::NAN);
+        let mut f = Output::from_element(f64::NAN);
+        let mut x = State::zeros();
+        if emulator {
+            let d = Dofs {
+                q: pose_cols.map(|c| num(row, c)),
+            };
+            let p = pose_of(setup.hexapod, &d);
+            // the state of that pose: the head's displacement and the angles (what the
+            // page draws of it)
+            x[mca_model::ix::S_LONG] = d.q[0];
+            x[mca_model::ix::S_LAT] = d.q[1];
+            x[mca_model::ix::S_VERT] = d.q[2];
+            x[mca_model::ix::THETA_LAT] = -p.roll;
+            x[mca_model::ix::THETA_LONG] = -p.pitch;
+            x[mca_model::ix::PSI] = p.yaw;
+        } else {
+            for (i, c) in state_cols.iter().enumerate() {
+                let v = num(row, *c);
+                x[i] = if v.is_finite() { v } else { 0.0 };
+            }
+            for i in 0..dof.ny() {
+                r[i] = num(row, ref_cols[i]);
+                f[i] = num(row, felt_cols[i]);
+            }
+        }
+        let mut fr = framer.frame(
+            run,
+            &TickView {
+                t,
+                r: &r,
+                f: &f,
+                x: &x,
+            },
+        );
+        if t < next {
+            continue;
+        }
+        next = t + every;
+        if emulator {
+            fr.sup = text(row, "state");
+            fr.platform = Some(text(row, "state"));
+        } else {
+            fr.sup = text(row, "supervisor");
+            fr.rung = text(row, "fallback");
+            fr.status = text(row, "status");
+            fr.solve_us = num(row, col("solve_us"));
+            if col("link").is_some() {
+                fr.link = Some(text(row, "link"));
+                fr.platform = Some(text(row, "platform"));
+            }
+        }
+        while let Some(e) = events.next_if(|e| e.t <= t) {
+            fr.events.push(e);
+        }
+        frames.push(fr);
+    }
+    if let Some(last) = frames.last_mut() {
+        last.events.extend(events);
+    }
+    Ok((dof, frames))
+}

@@ -345,6 +345,15 @@ fn write_outputs(spec: &GridSpec, runs: &[CaseRun], notes: &Notes, out: &Path) -
         outputs += &format!(", {}/check.csv", out.display());
     }
     std::fs::write(out.join("compare.md"), &md)?;
+    std::fs::write(
+        out.join("config.toml"),
+        format!(
+            "# the effective configuration of this comparison (mca {}, {})\n{}",
+            env!("CARGO_PKG_VERSION"),
+            crate::common::utc_now(),
+            spec.config
+        ),
+    )?;
     iterations_svg(&out.join("iterations.svg"), &pooled)
         .map_err(|e| format!("cannot draw iterations.svg: {e}"))?;
     let mut figures = String::new();

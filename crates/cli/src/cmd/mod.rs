@@ -10,3 +10,4 @@ pub mod scale;
 pub mod soak;
 pub mod table;
 pub mod track;
+pub mod view;

@@ -15,7 +15,7 @@ use crate::common::{load_config, make_controller, CliResult};
 
 /// A flag that SIGINT and SIGTERM set (the loops poll it and shut down in order); a second
 /// SIGINT or SIGTERM ends the process at once (exit 1), whatever it is doing.
-fn stop_flag() -> CliResult<Arc<AtomicBool>> {
+pub(crate) fn stop_flag() -> CliResult<Arc<AtomicBool>> {
     let stop = Arc::new(AtomicBool::new(false));
     #[cfg(unix)]
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -134,6 +134,7 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
     }
     run.run(&controls);
     let s = run.finish()?;
+    crate::common::write_config(&a.out, &cfg)?;
     print_serve(&s, &a.out);
     crate::common::write_recording(a.record.as_deref(), &a.out, &cfg)?;
     if s.engaged_ticks > 0 && s.rungs[0] == 0 {
@@ -296,6 +297,7 @@ pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
         "wrote {}/executed.csv, events.csv, summary.json",
         a.out.display()
     );
+    crate::common::write_config(&a.out, &cfg)?;
     crate::common::write_recording(a.record.as_deref(), &a.out, &cfg)?;
     Ok(())
 }

@@ -121,6 +121,7 @@ fn write_outputs(out: &Path, trace: &mca_sim::Trace, s: &Summary, cfg: &Config) 
     trace.write_events_csv(std::io::BufWriter::new(f))?;
     let json = serde_json::to_string_pretty(s)?;
     std::fs::write(out.join("summary.json"), json + "\n")?;
+    crate::common::write_config(out, cfg)?;
     let title = format!(
         "{} / {}{}",
         s.scenario,
