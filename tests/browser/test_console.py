@@ -266,6 +266,13 @@ def test_controls_need_the_token_and_wash_out_and_park_reach_the_emulator(browse
             print(f"washout to parked {washout_s:.1f} s, park to parked {park_s:.1f} s")
             assert "refused" not in page.inner_text("#reply"), page.inner_text("#reply")
             c.stop()
+            # every command inside the platform's limits through washout, park and engage
+            s = serve_summary(c)
+            assert s["max_violation"] <= 1e-3 and s["max_leg_excess"] == 0.0, s
+            assert s["output"]["clamped"] == 0, s
+            import json
+            e = json.loads((c.emu_dir / "summary.json").read_text())
+            assert e["end_stop_hits"] == 0 and e["max_leg_excess_m"] == 0.0, e
             # the browser reports the refused controls' 403s as failed loads; nothing else
             assert [e for e in errors if "status of 403" not in e] == [], errors
         finally:

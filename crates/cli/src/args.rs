@@ -326,9 +326,10 @@ pub struct ServeArgs {
     /// The output's format (default: the config's `output.kind`).
     #[arg(long, value_enum)]
     pub output: Option<mca_rt::OutputKind>,
-    /// Serve the operator's console on this address (`IP:PORT`, for example 127.0.0.1:8080;
-    /// default: the config's `ui.addr`, none). An address other than loopback needs `ui.token`.
-    #[arg(long, value_name = "ADDR")]
+    /// Serve the operator's console on this address (`IP:PORT`; `--ui` alone:
+    /// 127.0.0.1:8080; default: the config's `ui.addr`, none). An address other than loopback
+    /// needs `ui.token`.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8080")]
     pub ui: Option<String>,
     /// Stop after this long, s (default: the config's `serve.duration_s`; 0 for until SIGINT or
     /// SIGTERM).

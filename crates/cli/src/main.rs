@@ -76,6 +76,18 @@ enum Command {
     /// The operator's console's page over recorded runs (`mca run`, `mca serve`, `mca
     /// emulator` output folders): play, pause, a time slider, two runs side by side.
     View(ViewArgs),
+    /// The MCAP recording of a run's output folder (what `--record` writes when the run ends),
+    /// afterwards.
+    Record {
+        /// The run's output folder (`mca run`, `mca serve`, `mca emulator`).
+        dir: std::path::PathBuf,
+        /// The recording.
+        file: std::path::PathBuf,
+        /// The configuration the run was made with (its hexapod and perception model; default:
+        /// the folder's config.toml, else the built-in values).
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+    },
     /// A self-contained HTML report of a run or a comparison (its figures, its summary
     /// tables, the configuration it ran), one file to mail.
     Report(ReportArgs),
@@ -137,6 +149,7 @@ fn main() -> ExitCode {
         Command::Emulator(a) => cmd::realtime::emulator(a),
         Command::Replay(a) => cmd::realtime::replay(a),
         Command::View(a) => cmd::view::view(a),
+        Command::Record { dir, file, config } => cmd::view::record(dir, file, config.as_deref()),
         Command::Report(a) => cmd::view::report(a),
         Command::Golden { dir, check } => cmd::golden::command(dir, *check),
     };

@@ -1038,6 +1038,23 @@ fn bad_addresses_and_options_are_refused_by_name() {
             vec!["replay", "no-such-scenario"],
             "no-such-scenario".into(),
         ),
+        // a console anyone on the network could move the platform from
+        (
+            vec!["serve", "--ui", "0.0.0.0:8080", "--duration", "1"],
+            "ui.addr = 0.0.0.0:8080: is not a loopback address".into(),
+        ),
+        (
+            vec!["serve", "--ui", "localhost", "--duration", "1"],
+            "ui.addr = localhost".into(),
+        ),
+        (
+            vec!["view", "/nonexistent-run", "--duration", "1"],
+            "/nonexistent-run: no trace.csv or executed.csv".into(),
+        ),
+        (
+            vec!["report", "/nonexistent-run"],
+            "/nonexistent-run: no summary.json or compare.md".into(),
+        ),
     ];
     for (args, want) in cases {
         let o = mca()
@@ -1067,6 +1084,16 @@ fn bad_addresses_and_options_are_refused_by_name() {
         .output()
         .unwrap();
     assert!(String::from_utf8_lossy(&o.stderr).contains("serve.spin_ms"));
+    // a token too short to guess-proof is refused by key, without showing it
+    std::fs::write(&bad, "[ui]\naddr = \"192.168.1.2:8080\"\ntoken = \"abc\"\n").unwrap();
+    let o = mca()
+        .arg("serve")
+        .arg("--config")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("ui.token") && !err.contains("abc"), "{err}");
     drop(taken);
 }
 

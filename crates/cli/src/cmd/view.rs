@@ -72,6 +72,20 @@ pub fn view(a: &ViewArgs) -> CliResult<()> {
     Ok(())
 }
 
+pub fn record(
+    dir: &std::path::Path,
+    file: &std::path::Path,
+    config: Option<&std::path::Path>,
+) -> CliResult<()> {
+    let own = dir.join("config.toml");
+    let cfg = match config {
+        Some(c) => load_config(Some(c))?,
+        None if own.exists() => load_config(Some(&own))?,
+        None => load_config(None)?,
+    };
+    crate::common::write_recording(Some(file), dir, &cfg)
+}
+
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
