@@ -97,6 +97,13 @@ for sc in bumps slalom lane-change; do
     row6 "$sc rti" "$MCA" --config "$SIX" --scenario "$sc" --mode rti
 done
 echo
+echo "The operator's console (\`mca serve --ui\`, \`config/serve.toml\`'s limits, every command inside them;"
+echo "\`mca replay multi-event-6dof\` into serve, \`mca emulator\` as the platform, 25 s each on loopback;"
+echo "\"no console\" is serve without \`--ui\`): the ticks' lateness. A Chromium page on the same two cores"
+echo "measures the browser's rendering beside the loop, which a control room's own PC does elsewhere."
+echo
+python3 scripts/console_lateness.py
+echo
 echo "Golden traces (\`mca golden --check\`, every step against \`crates/sim/tests/golden/\`):"
 echo
 echo '```'

@@ -73,7 +73,7 @@ def read_events(path):
 class Chain:
     """emulator -> serve --ui; the replay started by `drive`."""
 
-    def __init__(self, tmp, duration=60.0, scenario="multi-event-6dof"):
+    def __init__(self, tmp, duration=60.0, scenario="multi-event-6dof", ui=True):
         self.tmp = Path(tmp)
         self.procs = []
         self.platform, self.feedback, self.input = free_port(), free_port(), free_port()
@@ -92,9 +92,11 @@ class Chain:
             "--duration", str(duration + 30), "--out", str(self.emu_dir),
             "--record", str(self.tmp / "emulator.mcap")])
         self.serve = self.spawn("serve", [
-            "serve", "--config", str(self.config), "--ui", f"127.0.0.1:{self.ui}",
-            "--duration", str(duration), "--out", str(self.serve_dir),
-            "--record", str(self.tmp / "serve.mcap")])
+            "serve", "--config", str(self.config), "--duration", str(duration),
+            "--out", str(self.serve_dir), "--record", str(self.tmp / "serve.mcap"),
+            *(["--ui", f"127.0.0.1:{self.ui}"] if ui else [])])
+        if not ui:
+            return
         log = self.tmp / "serve.log"
         m = wait_for(lambda: re.search(r"the token ([0-9a-f]{32})", log.read_text()), 20,
                      "serve prints the console's token")
@@ -224,6 +226,14 @@ def test_controls_need_the_token_and_wash_out_and_park_reach_the_emulator(browse
             page, errors = open_page(browser, c.url)
             c.drive()
             wait_for(lambda: ",supervisor,engaging,engaged," in c.events(), 30, "engaged")
+            # another site's page may not read the stream
+            s = socket.create_connection(("127.0.0.1", c.ui), timeout=5)
+            s.sendall(
+                f"GET /api/stream HTTP/1.1\r\nHost: 127.0.0.1:{c.ui}\r\nOrigin: http://evil.example\r\n"
+                "Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n"
+                "Sec-WebSocket-Version: 13\r\n\r\n".encode())
+            assert s.recv(64).startswith(b"HTTP/1.1 403"), "a cross-origin stream was served"
+            s.close()
             # without the token: refused, logged, nothing changes
             status = page.evaluate(
                 "fetch('/api/control/washout', {method: 'POST'}).then(r => r.status)")

@@ -375,6 +375,23 @@ fn control(mut rq: Request, url: &str, source: &Source) -> std::io::Result<()> {
     }
 }
 
+/// Whether a request's `Origin` (where a browser sends one) is the console's own host.
+fn same_origin(rq: &Request) -> bool {
+    let get = |name: &'static str| {
+        rq.headers()
+            .iter()
+            .find(|h| h.field.equiv(name))
+            .map(|h| h.value.as_str().to_owned())
+    };
+    match (get("Origin"), get("Host")) {
+        (None, _) => true,
+        (Some(o), Some(h)) => o
+            .split_once("://")
+            .is_some_and(|(scheme, authority)| scheme == "http" && authority == h),
+        (Some(_), None) => false,
+    }
+}
+
 /// A WebSocket of the live frames, on a thread of its own.
 fn stream(rq: Request, hub: &Arc<Hub>, streams: &Arc<AtomicUsize>, max_clients: usize) {
     let key = rq
@@ -386,6 +403,15 @@ fn stream(rq: Request, hub: &Arc<Hub>, streams: &Arc<AtomicUsize>, max_clients: 
         let _ = rq.respond(message(400, false, "a WebSocket request is expected here"));
         return;
     };
+    if !same_origin(&rq) {
+        // another site's page, open in a browser of the control room, may not read the stream
+        let _ = rq.respond(message(
+            403,
+            false,
+            "a page of another origin may not read the stream",
+        ));
+        return;
+    }
     if streams.load(Ordering::Relaxed) >= max_clients {
         let _ = rq.respond(message(
             503,
