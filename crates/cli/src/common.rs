@@ -156,3 +156,97 @@ pub fn utc_now() -> String {
         rem % 60
     )
 }
+
+/// Where an output came from: what made it, of what, when and where. Carried by every
+/// `summary.json`, `compare.md` and, beside the trace, `provenance.json`.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Provenance {
+    /// The project's version.
+    pub version: &'static str,
+    /// The commit the binary was built from (`null` outside a git checkout).
+    pub commit: Option<&'static str>,
+    /// SHA-256 of the effective configuration (`config.toml` beside the output, without its
+    /// first comment line).
+    pub config_sha256: String,
+    /// The configuration file given (`null`: the built-in values, or a merged comparison's
+    /// parts, each of which ran the same configuration: its hash).
+    pub config_file: Option<String>,
+    /// When, UTC.
+    pub date: String,
+    /// The machine: its host name, CPU and cores, and the operating system.
+    pub machine: String,
+    /// The command line.
+    pub command: Vec<String>,
+}
+
+impl Provenance {
+    /// The provenance of an output made now with `cfg` (from `file`, where one was given).
+    pub fn of(cfg: &mca_config::Config, file: Option<&std::path::Path>) -> Self {
+        Self::of_toml(&cfg.to_toml(), file)
+    }
+
+    /// The same of a configuration as TOML (`Config::to_toml`).
+    pub fn of_toml(toml: &str, file: Option<&std::path::Path>) -> Self {
+        use sha2::Digest as _;
+        let hash = sha2::Sha256::digest(toml.as_bytes());
+        let commit = env!("MCA_COMMIT");
+        Self {
+            version: env!("CARGO_PKG_VERSION"),
+            commit: (!commit.is_empty()).then_some(commit),
+            config_sha256: hash.iter().map(|b| format!("{b:02x}")).collect(),
+            config_file: file.map(|f| f.display().to_string()),
+            date: utc_now(),
+            machine: machine(),
+            command: std::env::args().collect(),
+        }
+    }
+
+    /// The provenance as the lines of a Markdown section.
+    pub fn markdown(&self) -> String {
+        format!(
+            "\n## Provenance\n\n- mca {}{}\n- configuration: {} (sha256 {})\n- date: {}\n- machine: {}\n- command: `{}`\n",
+            self.version,
+            self.commit.map_or(String::new(), |c| format!(", commit {c}")),
+            self.config_file.as_deref().unwrap_or("the built-in values"),
+            self.config_sha256,
+            self.date,
+            self.machine,
+            self.command.join(" ")
+        )
+    }
+
+    /// Writes `provenance.json` into `dir` and adds it to `dir/summary.json` where there is one.
+    pub fn stamp(&self, dir: &std::path::Path) -> CliResult<()> {
+        let json = serde_json::to_value(self)?;
+        std::fs::write(
+            dir.join("provenance.json"),
+            serde_json::to_string_pretty(&json)? + "\n",
+        )?;
+        let summary = dir.join("summary.json");
+        if let Ok(text) = std::fs::read_to_string(&summary) {
+            if let Ok(serde_json::Value::Object(mut m)) = serde_json::from_str(&text) {
+                m.insert("provenance".into(), json);
+                std::fs::write(&summary, serde_json::to_string_pretty(&m)? + "\n")?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The host name, the CPU's model and cores, and the operating system, as one line.
+fn machine() -> String {
+    let host = std::fs::read_to_string("/etc/hostname")
+        .map(|h| h.trim().to_owned())
+        .unwrap_or_else(|_| "unknown host".into());
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|c| {
+            c.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, m)| m.trim().to_owned())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_owned());
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    format!("{host}: {cpu}, {cores} cores, {}", std::env::consts::OS)
+}

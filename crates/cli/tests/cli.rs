@@ -1277,3 +1277,77 @@ fn configuration_errors_speak_plainly_and_suggest_the_nearest_key() {
         assert!(!err.contains("expected one of"), "{err}");
     }
 }
+
+#[test]
+fn every_output_says_what_made_it_of_what_when_and_where() {
+    use sha2::Digest as _;
+    let out = tmp("provenance");
+    let cfg = concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/six-dof.toml");
+    let o = mca()
+        .args([
+            "run",
+            "--scenario",
+            "bumps",
+            "--duration",
+            "1",
+            "--config",
+            cfg,
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("provenance.json")).unwrap())
+            .unwrap();
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["provenance"], p);
+    assert_eq!(p["version"], env!("CARGO_PKG_VERSION"));
+    assert!(p["config_file"].as_str().unwrap().ends_with("six-dof.toml"));
+    assert!(p["command"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|a| a == "bumps"));
+    assert!(p["machine"].as_str().unwrap().contains("cores"));
+    // the hash is the configuration's beside the run (its first line a comment)
+    let text = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    let (first, body) = text.split_once('\n').unwrap();
+    assert!(first.starts_with('#'));
+    let hash: String = sha2::Sha256::digest(body.as_bytes())
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(p["config_sha256"], hash.as_str());
+    // the configuration beside the run runs the same run again
+    let again = tmp("provenance-again");
+    let o = mca()
+        .args(["run", "--scenario", "bumps", "--duration", "1", "--config"])
+        .arg(out.join("config.toml"))
+        .arg("--out")
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    // every column but the step's wall time
+    let without_time = |dir: &std::path::Path| {
+        let text = std::fs::read_to_string(dir.join("trace.csv")).unwrap();
+        let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        let skip = header.iter().position(|h| *h == "solve_us").unwrap();
+        text.lines()
+            .map(|l| {
+                l.split(',')
+                    .enumerate()
+                    .filter(|(i, _)| *i != skip)
+                    .map(|(_, v)| v)
+                    .collect::<Vec<_>>()
+                    .join(",")
+            })
+            .collect::<Vec<_>>()
+    };
+    let (a, b) = (without_time(&out), without_time(&again));
+    assert_eq!(a.len(), 101);
+    assert!(a == b, "the configuration beside the run made another run");
+}

@@ -267,7 +267,7 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
         jobs: a.jobs,
         parts: 0,
     };
-    write_outputs(&spec, &runs, &notes, &a.out)
+    write_outputs(&spec, &runs, &notes, &a.out, a.config.as_deref())
 }
 
 /// How the runs were made, for the notes of compare.md.
@@ -293,7 +293,13 @@ fn check_failures(runs: &[CaseRun], see: &str) -> CliResult<()> {
 
 /// `compare.csv`, `compare.md`, `iterations.svg`, the tracking figures (and `check.csv`) of a
 /// grid's runs, in the grid's order.
-fn write_outputs(spec: &GridSpec, runs: &[CaseRun], notes: &Notes, out: &Path) -> CliResult<()> {
+fn write_outputs(
+    spec: &GridSpec,
+    runs: &[CaseRun],
+    notes: &Notes,
+    out: &Path,
+    config_file: Option<&Path>,
+) -> CliResult<()> {
     std::fs::create_dir_all(out)
         .map_err(|e| format!("cannot create output folder {}: {e}", out.display()))?;
     let all = cases(spec)?;
@@ -344,7 +350,10 @@ fn write_outputs(spec: &GridSpec, runs: &[CaseRun], notes: &Notes, out: &Path) -
         md += &check_markdown(&rows);
         outputs += &format!(", {}/check.csv", out.display());
     }
+    let provenance = crate::common::Provenance::of_toml(&spec.config, config_file);
+    md += &provenance.markdown();
     std::fs::write(out.join("compare.md"), &md)?;
+    provenance.stamp(out)?;
     std::fs::write(
         out.join("config.toml"),
         format!(
@@ -666,7 +675,8 @@ pub fn merge(given: &[PathBuf], out: &Path) -> CliResult<()> {
         jobs,
         parts: parts.len(),
     };
-    write_outputs(&spec, &runs, &notes, out)
+    // the parts' configuration is the one of each part's own command (all the same: checked)
+    write_outputs(&spec, &runs, &notes, out, None)
 }
 
 /// One run's figures with what pooling needs.

@@ -135,6 +135,7 @@ pub fn serve(a: &ServeArgs) -> CliResult<()> {
     run.run(&controls);
     let s = run.finish()?;
     crate::common::write_config(&a.out, &cfg)?;
+    crate::common::Provenance::of(&cfg, a.config.as_deref()).stamp(&a.out)?;
     print_serve(&s, &a.out);
     crate::common::write_recording(a.record.as_deref(), &a.out, &cfg)?;
     if s.engaged_ticks > 0 && s.rungs[0] == 0 {
@@ -298,6 +299,7 @@ pub fn emulator(a: &EmulatorArgs) -> CliResult<()> {
         a.out.display()
     );
     crate::common::write_config(&a.out, &cfg)?;
+    crate::common::Provenance::of(&cfg, a.config.as_deref()).stamp(&a.out)?;
     crate::common::write_recording(a.record.as_deref(), &a.out, &cfg)?;
     Ok(())
 }

@@ -53,6 +53,7 @@ pub fn command(args: &RunArgs) -> CliResult<()> {
     )?;
     pb.finish_and_clear();
     write_outputs(&args.out, &trace, &summary, &cfg)?;
+    crate::common::Provenance::of(&cfg, args.config.as_deref()).stamp(&args.out)?;
     crate::common::write_recording(args.record.as_deref(), &args.out, &cfg)?;
     print_summary(&summary, &trace, &args.out);
     if args.ctl.phase_times {
