@@ -18,7 +18,7 @@ cat "$dir/c.txt"
 "$lib/mca" run --out "$dir/run" > /dev/null
 python3 - "$dir/c.txt" "$dir/run/summary.json" <<'PY'
 import json, sys
-c = dict(l.split(" ", 1) for l in open(sys.argv[1]) if " " in l and not l.startswith("bad"))
+c = dict(l.split(" ", 1) for l in open(sys.argv[1]) if " " in l)
 s = json.load(open(sys.argv[2]))
 for k in ("rmse_long", "rmse_lat"):
     a, b = float(c[k]), s[k]
@@ -26,3 +26,25 @@ for k in ("rmse_long", "rmse_lat"):
     print(f"{k}: C {a:.12f}, mca run {b:.12f}: equal to 1e-9")
 assert int(c["steps"]) == s["steps"]
 PY
+
+# installed, found by pkg-config and by CMake's find_package, the same example the same run
+for tool in pkg-config cmake; do
+  if ! command -v "$tool" > /dev/null; then
+    apt-get update -q && apt-get install -y -q pkg-config cmake
+  fi
+done
+bash crates/capi/install.sh "$dir/prefix" > /dev/null
+export PKG_CONFIG_PATH="$dir/prefix/lib/pkgconfig"
+test "$(pkg-config --modversion mca)" = "$(sed -n 's/^version \(.*\)/\1/p' "$dir/c.txt")"
+# shellcheck disable=SC2046
+cc -O2 -Wall -Wextra -Werror crates/capi/examples/closed_loop.c $(pkg-config --cflags --libs mca) \
+   -lm -o "$dir/closed_loop_pc"
+LD_LIBRARY_PATH="$dir/prefix/lib" "$dir/closed_loop_pc" > "$dir/pc.txt"
+cmake -S crates/capi/examples/cmake -B "$dir/cmake" -DCMAKE_PREFIX_PATH="$dir/prefix" > /dev/null
+cmake --build "$dir/cmake" > /dev/null
+LD_LIBRARY_PATH="$dir/prefix/lib" "$dir/cmake/closed_loop" > "$dir/cm.txt"
+for f in pc cm; do
+  diff <(grep -E '^(steps|rmse|pose|legs|parked|version)' "$dir/c.txt") \
+       <(grep -E '^(steps|rmse|pose|legs|parked|version)' "$dir/$f.txt")
+done
+echo "pkg-config and CMake (find_package(mca)) builds against the installed library: the same run"

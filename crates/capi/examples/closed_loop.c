@@ -63,13 +63,28 @@ int main(int argc, char **argv) {
     printf("rmse_long %.17g\nrmse_lat %.17g\n", sqrt(sq[0] / len), sqrt(sq[1] / len));
     printf("step_us_outside %.3f\nstep_us_inside %.3f\n", outside / len, inside / len);
 
-    /* a refusal is a code and a message, never a crash */
-    McaConfig *bad = NULL;
-    int code = mca_config_from_toml("[nmpc]\nhorizon = -3\n", &bad);
-    printf("bad config: error %d: %s\n", code, mca_last_error());
+    /* what the motion system is sent of the last state: the pose and the six legs */
+    double pose[6], legs[6];
+    check(mca_platform_pose(cfg, x, pose, legs), "mca_platform_pose");
+    printf("pose %.6f %.6f %.6f %.6f %.6f %.6f\n", pose[0], pose[1], pose[2], pose[3], pose[4],
+           pose[5]);
+    printf("legs %.6f %.6f %.6f %.6f %.6f %.6f\n", legs[0], legs[1], legs[2], legs[3], legs[4],
+           legs[5]);
+
+    /* the operator parks: a washout that holds, then the host parks its motion system */
+    check(mca_controller_request(ctl, MCA_REQUEST_PARK), "mca_controller_request");
+    const double *last = r + MCA_NY * (len - 1);
+    size_t k = 0;
+    for (; k < 3000 && mca_controller_state(ctl) != MCA_SUPERVISOR_PARKED; k++) {
+        check(mca_controller_step(ctl, x, last, 1, u, &rep), "mca_controller_step");
+        check(mca_model_step(cfg, x, u, next, NULL), "mca_model_step");
+        for (int i = 0; i < MCA_NX; i++) x[i] = next[i];
+    }
+    printf("parked_after_steps %zu\n", k);
+    printf("version %s\n", mca_version());
 
     mca_reference_free(ref);
     mca_controller_free(ctl);
     mca_config_free(cfg);
-    return code == MCA_ERR_CONFIG ? 0 : 1;
+    return k == 3000 ? 1 : 0;
 }

@@ -153,6 +153,43 @@
 #define MCA_SUPERVISOR_FAULT 5
 
 /**
+ * No request: the supervisor goes on as it is.
+ */
+#define MCA_REQUEST_NONE 0
+
+/**
+ * Engage: a parked or idle supervisor engages through its ramp (and a washout or park
+ * requested before ends).
+ */
+#define MCA_REQUEST_ENGAGE 1
+
+/**
+ * Wash out to neutral by the braking law and hold there (parked) until engage.
+ */
+#define MCA_REQUEST_WASHOUT 2
+
+/**
+ * Wash out and hold, as `MCA_REQUEST_WASHOUT`: the host parks its motion system once the
+ * supervisor's state is `MCA_SUPERVISOR_PARKED` (`mca_controller_state`).
+ */
+#define MCA_REQUEST_PARK 3
+
+/**
+ * The library's version, major.
+ */
+#define MCA_VERSION_MAJOR 0
+
+/**
+ * The library's version, minor.
+ */
+#define MCA_VERSION_MINOR 1
+
+/**
+ * The library's version, patch.
+ */
+#define MCA_VERSION_PATCH 0
+
+/**
  * A configuration (opaque).
  */
 typedef struct McaConfig McaConfig;
@@ -266,6 +303,32 @@ int32_t mca_controller_step(struct McaController *ctl,
                             size_t n,
                             double *u,
                             struct McaReport *report);
+
+/**
+ * A request to the supervisor, taken on the next step (`MCA_REQUEST_*`): engage, wash out,
+ * park (a washout that holds, for the host to park its motion system once the state is
+ * `MCA_SUPERVISOR_PARKED`). Every command still passes the supervisor's rule.
+ */
+int32_t mca_controller_request(struct McaController *ctl, int32_t request);
+
+/**
+ * The supervisor's state now (`MCA_SUPERVISOR_*`; -1 for a null controller).
+ */
+int32_t mca_controller_state(const struct McaController *ctl);
+
+/**
+ * What a state commands of the motion system, as `mca serve` sends it: `pose` (6 values: the
+ * head's displacement from neutral x, y, z in m and the platform's roll, pitch, yaw in rad;
+ * `roll = -theta_lat`, `pitch = -theta_long`) and `legs` (the six leg lengths of the
+ * configuration's hexapod, m); either may be null.
+ */
+int32_t mca_platform_pose(const struct McaConfig *cfg, const double *x, double *pose, double *legs);
+
+/**
+ * The library's version, `"MAJOR.MINOR.PATCH"` (static; the header's `MCA_VERSION_*` are the
+ * version it was compiled against).
+ */
+const char *mca_version(void);
 
 /**
  * Back to the start: the controller's warm starts and filters forgotten, the supervisor as

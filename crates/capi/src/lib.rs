@@ -90,6 +90,24 @@ pub const MCA_SUPERVISOR_PARKED: i32 = 4;
 /// Latched fault.
 pub const MCA_SUPERVISOR_FAULT: i32 = 5;
 
+/// No request: the supervisor goes on as it is.
+pub const MCA_REQUEST_NONE: i32 = 0;
+/// Engage: a parked or idle supervisor engages through its ramp (and a washout or park
+/// requested before ends).
+pub const MCA_REQUEST_ENGAGE: i32 = 1;
+/// Wash out to neutral by the braking law and hold there (parked) until engage.
+pub const MCA_REQUEST_WASHOUT: i32 = 2;
+/// Wash out and hold, as `MCA_REQUEST_WASHOUT`: the host parks its motion system once the
+/// supervisor's state is `MCA_SUPERVISOR_PARKED` (`mca_controller_state`).
+pub const MCA_REQUEST_PARK: i32 = 3;
+
+/// The library's version, major.
+pub const MCA_VERSION_MAJOR: i32 = 0;
+/// The library's version, minor.
+pub const MCA_VERSION_MINOR: i32 = 1;
+/// The library's version, patch.
+pub const MCA_VERSION_PATCH: i32 = 0;
+
 /// What one supervised step did.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default)]
@@ -115,11 +133,17 @@ pub struct McaConfig {
     cfg: Config,
     /// The platform model of `cfg`, made once (its discretisation is a matrix exponential).
     model: PlatformModel,
+    /// The hexapod of `cfg` (the pose's legs).
+    hex: mca_hexapod::Hexapod,
 }
 
 /// A supervised controller (opaque).
 pub struct McaController {
     inner: SupervisedController<'static>,
+    /// The request for the next step (`mca_controller_request`).
+    pending: Request,
+    /// A washout or park holds until engage.
+    hold: bool,
 }
 
 /// The configuration's controller by name ([`controller`]) behind its supervisor, or an error
@@ -145,6 +169,19 @@ pub fn step_samples(
     n: usize,
     sample: impl Fn(usize) -> Output,
 ) -> Result<Stepped, (i32, String)> {
+    step_requested(sc, x, n, sample, Request::None, true)
+}
+
+/// [`step_samples`] with a request to the supervisor, and whether the reference counts as fresh
+/// (a held washout tells the supervisor its input is stale, so that it does not engage again).
+pub fn step_requested(
+    sc: &mut SupervisedController<'_>,
+    x: &State,
+    n: usize,
+    sample: impl Fn(usize) -> Output,
+    request: Request,
+    fresh: bool,
+) -> Result<Stepped, (i32, String)> {
     if sc.supervisor().rule().dof() == mca_model::Dof::Four
         // a non-finite state is the supervisor's to handle (a fault), as in 6-DoF
         && x.as_slice()[mca_model::NX4..]
@@ -169,7 +206,8 @@ pub fn step_samples(
         *w = sample(k);
     }
     // a host of the C or Python interface gives the reference it has: fresh on every step
-    Ok(sc.step(x, n, true, Request::None))
+    // unless a washout holds
+    Ok(sc.step(x, n, fresh, request))
 }
 
 /// A scenario's reference samples (opaque).
@@ -222,7 +260,12 @@ fn config_out(r: Result<Config, String>, out: *mut *mut McaConfig) -> i32 {
         Ok(cfg) => {
             // SAFETY: checked non-null by the callers
             let model = PlatformModel::new(&cfg.model());
-            unsafe { *out = Box::into_raw(Box::new(McaConfig { cfg, model })) };
+            // a validated configuration's geometry makes a hexapod (checked by validate)
+            let hex = match mca_hexapod::Hexapod::new(&cfg.hexapod) {
+                Ok(h) => h,
+                Err(e) => return fail(MCA_ERR_CONFIG, e.to_string()),
+            };
+            unsafe { *out = Box::into_raw(Box::new(McaConfig { cfg, model, hex })) };
             MCA_OK
         }
         Err(e) => fail(MCA_ERR_CONFIG, e),
@@ -337,7 +380,11 @@ unsafe fn make(
     let table = text(table_path, "table path")?.map(Path::new);
     let inner =
         supervised(cfg, kind, mode, strategy, qp, table).map_err(|(code, msg)| fail(code, msg))?;
-    Ok(McaController { inner })
+    Ok(McaController {
+        inner,
+        pending: Request::None,
+        hold: false,
+    })
 }
 
 /// The configuration's controller by name (`washout`, `nmpc`, `hybrid` with its table file;
@@ -410,9 +457,19 @@ pub unsafe extern "C" fn mca_controller_step(
         } else {
             &[]
         };
-        let st = match step_samples(&mut c.inner, &xs, n, |k| {
-            Output::from_column_slice(&r[NY * k..NY * (k + 1)])
-        }) {
+        let request = if c.hold {
+            Request::Washout
+        } else {
+            std::mem::replace(&mut c.pending, Request::None)
+        };
+        let st = match step_requested(
+            &mut c.inner,
+            &xs,
+            n,
+            |k| Output::from_column_slice(&r[NY * k..NY * (k + 1)]),
+            request,
+            !c.hold,
+        ) {
             Ok(st) => st,
             Err((code, msg)) => return fail(code, msg),
         };
@@ -432,6 +489,89 @@ pub unsafe extern "C" fn mca_controller_step(
     })
 }
 
+/// A request to the supervisor, taken on the next step (`MCA_REQUEST_*`): engage, wash out,
+/// park (a washout that holds, for the host to park its motion system once the state is
+/// `MCA_SUPERVISOR_PARKED`). Every command still passes the supervisor's rule.
+#[no_mangle]
+pub unsafe extern "C" fn mca_controller_request(ctl: *mut McaController, request: i32) -> i32 {
+    guard(|| {
+        let Some(c) = ctl.as_mut() else {
+            return fail(MCA_ERR_NULL, "mca_controller_request: a null controller");
+        };
+        match request {
+            MCA_REQUEST_NONE => {}
+            MCA_REQUEST_ENGAGE => {
+                c.hold = false;
+                c.pending = Request::Engage;
+            }
+            MCA_REQUEST_WASHOUT | MCA_REQUEST_PARK => {
+                c.hold = true;
+                c.pending = Request::None;
+            }
+            other => {
+                return fail(
+                    MCA_ERR_ARGUMENT,
+                    format!("mca_controller_request: {other} is no MCA_REQUEST_* (0 to 3)"),
+                )
+            }
+        }
+        MCA_OK
+    })
+}
+
+/// The supervisor's state now (`MCA_SUPERVISOR_*`; -1 for a null controller).
+#[no_mangle]
+pub unsafe extern "C" fn mca_controller_state(ctl: *const McaController) -> i32 {
+    ctl.as_ref()
+        .map_or(-1, |c| c.inner.supervisor().state() as i32)
+}
+
+/// What a state commands of the motion system, as `mca serve` sends it: `pose` (6 values: the
+/// head's displacement from neutral x, y, z in m and the platform's roll, pitch, yaw in rad;
+/// `roll = -theta_lat`, `pitch = -theta_long`) and `legs` (the six leg lengths of the
+/// configuration's hexapod, m); either may be null.
+#[no_mangle]
+pub unsafe extern "C" fn mca_platform_pose(
+    cfg: *const McaConfig,
+    x: *const f64,
+    pose: *mut f64,
+    legs: *mut f64,
+) -> i32 {
+    guard(|| {
+        let Some(c) = cfg.as_ref() else {
+            return fail(MCA_ERR_NULL, "mca_platform_pose: a null configuration");
+        };
+        if x.is_null() {
+            return fail(MCA_ERR_NULL, "mca_platform_pose: a null x");
+        }
+        let xs = State::from_column_slice(std::slice::from_raw_parts(x, NX));
+        if !pose.is_null() {
+            use mca_model::ix;
+            let q = [
+                xs[ix::S_LONG],
+                xs[ix::S_LAT],
+                xs[ix::S_VERT],
+                -xs[ix::THETA_LAT],
+                -xs[ix::THETA_LONG],
+                xs[ix::PSI],
+            ];
+            std::slice::from_raw_parts_mut(pose, 6).copy_from_slice(&q);
+        }
+        if !legs.is_null() {
+            let l = c.hex.legs(&c.hex.mca_pose(&xs));
+            std::slice::from_raw_parts_mut(legs, 6).copy_from_slice(&l);
+        }
+        MCA_OK
+    })
+}
+
+/// The library's version, `"MAJOR.MINOR.PATCH"` (static; the header's `MCA_VERSION_*` are the
+/// version it was compiled against).
+#[no_mangle]
+pub extern "C" fn mca_version() -> *const c_char {
+    concat!(env!("CARGO_PKG_VERSION"), "\0").as_ptr().cast()
+}
+
 /// Back to the start: the controller's warm starts and filters forgotten, the supervisor as
 /// configured (engaged, or idle and engaging on the next step).
 #[no_mangle]
@@ -441,6 +581,8 @@ pub unsafe extern "C" fn mca_controller_reset(ctl: *mut McaController) -> i32 {
             return fail(MCA_ERR_NULL, "mca_controller_reset: a null controller");
         };
         c.inner.reset();
+        c.pending = Request::None;
+        c.hold = false;
         MCA_OK
     })
 }

@@ -248,3 +248,128 @@ fn a_step_through_the_interface_is_the_runners_step() {
         mca_config_free(cfg);
     }
 }
+
+#[test]
+fn the_version_query_and_macros_agree_with_the_package() {
+    let v = unsafe { CStr::from_ptr(mca_version()) }.to_str().unwrap();
+    assert_eq!(v, env!("CARGO_PKG_VERSION"));
+    assert_eq!(
+        v,
+        format!("{MCA_VERSION_MAJOR}.{MCA_VERSION_MINOR}.{MCA_VERSION_PATCH}")
+    );
+}
+
+#[test]
+fn the_pose_and_the_legs_are_what_serve_sends() {
+    let cfg_text = c("[platform]\ndof = 6\n");
+    unsafe {
+        let mut cfg = null_mut();
+        assert_eq!(mca_config_from_toml(cfg_text.as_ptr(), &mut cfg), MCA_OK);
+        let hex = mca_hexapod::Hexapod::new(&mca_config::Config::default().hexapod).unwrap();
+        let mut x = [0.0; MCA_NX];
+        let (mut pose, mut legs) = ([0.0; 6], [0.0; 6]);
+        // neutral: every leg its neutral length
+        assert_eq!(
+            mca_platform_pose(cfg, x.as_ptr(), pose.as_mut_ptr(), legs.as_mut_ptr()),
+            MCA_OK
+        );
+        assert_eq!(pose, [0.0; 6]);
+        for l in legs {
+            assert!((l - hex.neutral_leg).abs() < 1e-12, "{l}");
+        }
+        // a pose of every degree of freedom: serve's mapping (its packets' pose and legs)
+        use mca_model::ix;
+        for (i, v) in [
+            (ix::S_LONG, 0.1),
+            (ix::S_LAT, -0.08),
+            (ix::S_VERT, 0.05),
+            (ix::THETA_LONG, 0.07),
+            (ix::THETA_LAT, -0.05),
+            (ix::PSI, 0.2),
+        ] {
+            x[i] = v;
+        }
+        assert_eq!(
+            mca_platform_pose(cfg, x.as_ptr(), pose.as_mut_ptr(), legs.as_mut_ptr()),
+            MCA_OK
+        );
+        let state = mca_model::State::from_column_slice(&x);
+        let dofs = mca_rt::serve::dofs_of_state(&state);
+        assert_eq!(pose, dofs.q);
+        let served = hex.legs(&mca_rt::motion::pose_of(&hex, &dofs));
+        for (a, b) in legs.iter().zip(served) {
+            assert!((a - b).abs() < 1e-12, "{a} against serve's {b}");
+        }
+        // either output may be null; a null state is refused
+        assert_eq!(
+            mca_platform_pose(cfg, x.as_ptr(), null_mut(), legs.as_mut_ptr()),
+            MCA_OK
+        );
+        assert_eq!(
+            mca_platform_pose(cfg, null(), pose.as_mut_ptr(), null_mut()),
+            MCA_ERR_NULL
+        );
+        mca_config_free(cfg);
+    }
+}
+
+#[test]
+fn park_washes_out_and_holds_and_engage_engages_again_inside_the_limits() {
+    unsafe {
+        let mut cfg = null_mut();
+        assert_eq!(mca_config_from_toml(c("").as_ptr(), &mut cfg), MCA_OK);
+        let mut ctl = null_mut();
+        let nmpc = c("nmpc");
+        assert_eq!(
+            mca_controller_new(cfg, nmpc.as_ptr(), null(), null(), null(), null(), &mut ctl),
+            MCA_OK
+        );
+        let cons = mca_model::Constraints::new(&mca_config::Config::default().model());
+        let (mut x, mut next, mut u) = ([0.0; MCA_NX], [0.0; MCA_NX], [0.0; MCA_NU]);
+        let r = [1.5, -1.0, 0.0, 0.0];
+        let mut rep = McaReport::default();
+        let mut run = |ctl: *mut McaController, steps: usize, x: &mut [f64; MCA_NX]| {
+            let mut states = Vec::new();
+            for _ in 0..steps {
+                assert_eq!(
+                    mca_controller_step(ctl, x.as_ptr(), r.as_ptr(), 1, u.as_mut_ptr(), &mut rep),
+                    MCA_OK
+                );
+                assert_eq!(
+                    mca_model_step(cfg, x.as_ptr(), u.as_ptr(), next.as_mut_ptr(), null_mut()),
+                    MCA_OK
+                );
+                *x = next;
+                let (v, _) = cons.max_state_violation(&mca_model::State::from_column_slice(x));
+                assert!(v <= 1e-3, "a limit broken by {v}");
+                states.push(mca_controller_state(ctl));
+            }
+            states
+        };
+        let s = run(ctl, 300, &mut x);
+        assert_eq!(*s.last().unwrap(), MCA_SUPERVISOR_ENGAGED);
+        assert_eq!(mca_controller_request(ctl, MCA_REQUEST_PARK), MCA_OK);
+        let s = run(ctl, 600, &mut x);
+        let parked = s
+            .iter()
+            .position(|&v| v == MCA_SUPERVISOR_PARKED)
+            .expect("parks");
+        // it holds: still parked on a fresh reference, the platform at rest near neutral
+        assert!(
+            s[parked..].iter().all(|&v| v == MCA_SUPERVISOR_PARKED),
+            "{s:?}"
+        );
+        // (the supervisor's rest box: near neutral and slow, not exactly at rest)
+        assert!(x.iter().all(|v| v.abs() < 0.05), "{x:?}");
+        assert_eq!(mca_controller_request(ctl, MCA_REQUEST_ENGAGE), MCA_OK);
+        let s = run(ctl, 300, &mut x);
+        assert!(s.contains(&MCA_SUPERVISOR_ENGAGING), "{s:?}");
+        assert_eq!(*s.last().unwrap(), MCA_SUPERVISOR_ENGAGED);
+        // an unknown request is refused by value
+        assert_eq!(mca_controller_request(ctl, 7), MCA_ERR_ARGUMENT);
+        assert!(last().contains("7 is no MCA_REQUEST_*"), "{}", last());
+        assert_eq!(mca_controller_state(null()), -1);
+        mca_controller_free(ctl);
+        mca_config_free(cfg);
+    }
+}

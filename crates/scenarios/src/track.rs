@@ -25,9 +25,9 @@ use mca_model::Output;
 use crate::csvref::resample;
 use crate::ScenarioError;
 
-/// The built-in Hockenheim centre line (`data/tracks/Hockenheim_centerline.csv`, TUMFTM
-/// racetrack-database, LGPL-3.0; see `data/tracks/SOURCE.md`).
-const HOCKENHEIM: &str = include_str!("../../../data/tracks/Hockenheim_centerline.csv");
+/// The built-in Hockenheim centre line (`crates/scenarios/data/tracks/Hockenheim_centerline.csv`, TUMFTM
+/// racetrack-database, LGPL-3.0; see `crates/scenarios/data/tracks/SOURCE.md`).
+const HOCKENHEIM: &str = include_str!("../data/tracks/Hockenheim_centerline.csv");
 
 /// A closed track: its centre line's points (the last connects back to the first).
 #[derive(Clone, Debug, PartialEq)]

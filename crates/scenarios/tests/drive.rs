@@ -214,7 +214,7 @@ fn hockenheim_lap_reference() {
     // a track file: the race line, through `track:PATH`
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../data/tracks/Hockenheim_raceline.csv"
+        "/data/tracks/Hockenheim_raceline.csv"
     );
     let t = Scenario::parse(&format!("track:{path}"), &ScenarioParams::default()).unwrap();
     assert!(t.reference_for(&cfg).unwrap().len() > 10_000);

@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# The portable build (the default: no target-cpu) against one for this machine's CPU
+# (target-cpu=native): multi-event and the 6-DoF multi-event in rti and sqp, medians of
+# alternating runs, and the binaries' sizes. Prints a Markdown table for docs/performance.md.
+# Run with nothing else on the machine:  scripts/portable.sh [RUNS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+RUNS=${1:-5}
+NATIVE_DIR=${NATIVE_DIR:-target/native}
+cargo build --release -p mca-cli -q
+RUSTFLAGS="-C target-cpu=native" CARGO_TARGET_DIR="$NATIVE_DIR" cargo build --release -p mca-cli -q
+PORT=target/release/mca
+NAT="$NATIVE_DIR/release/mca"
+OUT=$(mktemp -d)
+trap 'rm -rf "$OUT"' EXIT
+figure() { # binary name args... -> "p50 p99" in us
+    local bin=$1; shift
+    "$bin" run "$@" --out "$OUT/r" >/dev/null 2>&1
+    python3 -c "import json,sys; s=json.load(open('$OUT/r/summary.json')); print(s['solve_us']['p50'], s['solve_us']['p99'])"
+}
+echo "| run | portable p50 / p99, us | native p50 / p99, us | portable / native (p50) |"
+echo "|---|---|---|---|"
+while read -r name args; do
+    : > "$OUT/p"; : > "$OUT/n"
+    for _ in $(seq "$RUNS"); do
+        # shellcheck disable=SC2086
+        figure "$PORT" $args >> "$OUT/p"
+        # shellcheck disable=SC2086
+        figure "$NAT" $args >> "$OUT/n"
+    done
+    python3 - "$OUT/p" "$OUT/n" "$name" <<'PY'
+import statistics, sys
+p = [tuple(map(float, l.split())) for l in open(sys.argv[1])]
+n = [tuple(map(float, l.split())) for l in open(sys.argv[2])]
+med = lambda xs, i: statistics.median(x[i] for x in xs)
+print(f"| {sys.argv[3]} | {med(p,0):.0f} / {med(p,1):.0f} | {med(n,0):.0f} / {med(n,1):.0f} | {med(p,0)/med(n,0):.3f} |")
+PY
+done <<'RUNS'
+multi-event-rti --mode rti
+multi-event-sqp --mode sqp
+multi-event-rti-active-set --mode rti --qp active-set
+multi-event-6dof-rti --config config/six-dof.toml --scenario multi-event-6dof --mode rti
+multi-event-6dof-sqp --config config/six-dof.toml --scenario multi-event-6dof --mode sqp
+RUNS
+echo
+echo "Sizes: the portable release binary $(du -h "$PORT" | cut -f1) ($(stat -c %s "$PORT") bytes, no debug information)."
