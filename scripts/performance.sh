@@ -104,6 +104,14 @@ echo "measures the browser's rendering beside the loop, which a control room's o
 echo
 python3 scripts/console_lateness.py
 echo
+echo "## Portable build"
+echo
+echo "The default build (no \`target-cpu\`: runs on any x86-64) against one for this machine's CPU"
+echo "(\`RUSTFLAGS=\"-C target-cpu=native\"\`), per supervised step, medians of 5 alternating runs"
+echo "(\`scripts/portable.sh\`, the built-in and the 6-DoF configuration's limits, every command inside them):"
+echo
+scripts/portable.sh 5
+echo
 echo "Golden traces (\`mca golden --check\`, every step against \`crates/sim/tests/golden/\`):"
 echo
 echo '```'

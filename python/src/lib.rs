@@ -13,12 +13,29 @@ use pyo3::create_exception;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-// named as `mca.McaError`, where the package exports it, so that an error pickled on a Dask worker
-// is the same class again where it is unpickled
+// named as `mca.McaError` and its kinds, where the package exports them, so that an error
+// pickled on a Dask worker is the same class again where it is unpickled
 create_exception!(mca, McaError, pyo3::exceptions::PyException);
+create_exception!(mca, ConfigError, McaError);
+create_exception!(mca, InputError, McaError);
+create_exception!(mca, SolverError, McaError);
 
+/// An error of an argument or a value given (a state, a reference, a scenario, a name).
 fn err(e: impl std::fmt::Display) -> PyErr {
-    McaError::new_err(e.to_string())
+    InputError::new_err(e.to_string())
+}
+
+fn config_err(e: impl std::fmt::Display) -> PyErr {
+    ConfigError::new_err(e.to_string())
+}
+
+/// The C interface's error code and message as the exception of its kind.
+fn coded((code, msg): (i32, String)) -> PyErr {
+    match code {
+        mca::MCA_ERR_CONFIG => ConfigError::new_err(msg),
+        mca::MCA_ERR_CONTROLLER => SolverError::new_err(msg),
+        _ => InputError::new_err(msg),
+    }
 }
 
 /// A state of the paper's 12 values (heave and yaw at 0) or of all 18.
@@ -61,7 +78,14 @@ fn sample_of(k: usize, r: &[f64]) -> PyResult<Output> {
 }
 
 fn config(toml: &str) -> PyResult<Config> {
-    Config::from_toml_str(toml, "<config>").map_err(err)
+    Config::from_toml_str(toml, "<config>").map_err(config_err)
+}
+
+/// The effective configuration of `config_toml` (every key, defaults included) as TOML.
+#[pyfunction]
+#[pyo3(signature = (config_toml=""))]
+fn effective_config(config_toml: &str) -> PyResult<String> {
+    Ok(config(config_toml)?.to_toml())
 }
 
 /// One supervised closed-loop run, as `mca run`: `(summary JSON, trace CSV)`.
@@ -85,9 +109,8 @@ fn run(
     };
     let sc = Scenario::parse(scenario, &params).map_err(err)?;
     let reference = sc.reference_for(&cfg.scenario()).map_err(err)?;
-    let mut ctrl =
-        mca::controller(&cfg, controller, mode, strategy, qp, table.map(Path::new))
-            .map_err(|(_, m)| err(m))?;
+    let mut ctrl = mca::controller(&cfg, controller, mode, strategy, qp, table.map(Path::new))
+        .map_err(coded)?;
     let label = sc.label();
     let (trace, summary) = mca_sim::runner::run(
         &cfg,
@@ -97,7 +120,7 @@ fn run(
         &Faults::none(),
         |_, _, _| {},
     )
-    .map_err(err)?;
+    .map_err(|e| SolverError::new_err(e.to_string()))?;
     let json = serde_json::to_string(&summary).map_err(err)?;
     let mut csv = Vec::new();
     trace.write_csv(&mut csv).map_err(err)?;
@@ -166,9 +189,8 @@ impl Controller {
         config_toml: &str,
     ) -> PyResult<Self> {
         let cfg = config(config_toml)?;
-        let inner =
-            mca::supervised(&cfg, controller, mode, strategy, qp, table.map(Path::new))
-                .map_err(|(_, m)| err(m))?;
+        let inner = mca::supervised(&cfg, controller, mode, strategy, qp, table.map(Path::new))
+            .map_err(coded)?;
         Ok(Self { inner })
     }
 
@@ -193,7 +215,7 @@ impl Controller {
             samples.push(sample_of(k, r)?);
         }
         let st = mca::step_samples(&mut self.inner, &xs, samples.len(), |k| samples[k])
-            .map_err(|(_, m)| err(m))?;
+            .map_err(coded)?;
         let d = PyDict::new(py);
         d.set_item("status", st.report.status.as_str())?;
         d.set_item("iterations", st.report.iterations)?;
@@ -214,6 +236,14 @@ impl Controller {
 #[pymodule]
 fn _mca(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("McaError", m.py().get_type::<McaError>())?;
+    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add("InputError", m.py().get_type::<InputError>())?;
+    m.add("SolverError", m.py().get_type::<SolverError>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("STATE_NAMES", mca_model::STATE_NAMES.to_vec())?;
+    m.add("INPUT_NAMES", mca_model::INPUT_NAMES.to_vec())?;
+    m.add("OUTPUT_NAMES", mca_model::OUTPUT_NAMES.to_vec())?;
+    m.add_function(wrap_pyfunction!(effective_config, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_class::<Model>()?;
     m.add_function(wrap_pyfunction!(reference, m)?)?;

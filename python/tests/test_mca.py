@@ -96,3 +96,36 @@ def test_six_degrees_of_freedom_take_18_states_and_4_value_references():
         c4.step([0.0] * 12 + [0.01] + [0.0] * 5, [[0.0, 0.0]])
     with pytest.raises(mca.McaError, match="reference sample 0 has 3 values"):
         c4.step([0.0] * 12, [[0.0, 0.0, 0.0]])
+
+
+def test_version_kinds_of_error_reprs_and_names():
+    assert mca.__version__ == "0.1.0"
+    assert issubclass(mca.ConfigError, mca.McaError) and issubclass(mca.InputError, mca.McaError)
+    assert issubclass(mca.SolverError, mca.McaError)
+    with pytest.raises(mca.ConfigError, match="nmpc.horizon"):
+        mca.Controller(config={"nmpc": {"horizon": -3}})
+    with pytest.raises(mca.InputError, match="unknown scenario"):
+        mca.run("no-such-scenario")
+    with pytest.raises(mca.InputError, match="strategy `bogus`"):
+        mca.Controller(strategy="bogus")
+    with pytest.raises(mca.InputError, match="state names"):
+        mca.Controller().step({"s_sideways": 1.0}, [[0.0, 0.0]])
+    c = mca.Controller(mode="rti")
+    assert repr(c) == f"Controller('nmpc', mode='rti', dof=4, window={c.window})"
+    # the state and the reference by name are the same step as by position
+    x = [0.0] * 12
+    x[mca.STATE_NAMES.index("s_long")] = 0.05
+    a = mca.Controller(mode="rti")
+    u1, _ = a.step(x, [[0.5, -0.2]])
+    b = mca.Controller(mode="rti")
+    u2, _ = b.step({"s_long": 0.05}, [{"f_long": 0.5, "f_lat": -0.2}])
+    assert u1 == u2
+    s, trace = mca.run("multi-event", duration=1.0)
+    assert repr(s).startswith("Summary(scenario='multi-event'") and "rmse_long=" in repr(s)
+    assert repr(trace).startswith("Trace(100 rows")
+    # the summary carries the configuration it ran: it runs the same run again
+    assert "[nmpc]" in s["config"] and s["config"] == mca.effective_config(None)
+    s2, _ = mca.run("multi-event", duration=1.0, config=s["config"])
+    assert s2["rmse_long"] == s["rmse_long"]
+    import importlib.resources
+    assert (importlib.resources.files("mca") / "py.typed").is_file()
