@@ -14,12 +14,18 @@ BASE=${1:-}
 OUT=$(mktemp -d)
 trap 'rm -rf "$OUT"' EXIT
 
-row() { # name binary args...
+timed() { # name binary args...: runs mca run into $OUT/name, prints its start and end
     local name=$1 bin=$2; shift 2
     local t0 t1
     t0=$(date +%s.%N)
     "$bin" run "$@" --out "$OUT/$name" >/dev/null 2>&1
     t1=$(date +%s.%N)
+    echo "$t0" "$t1"
+}
+
+row() { # name binary args...
+    local name=$1
+    read -r t0 t1 < <(timed "$@")
     python3 - "$OUT/$name/summary.json" "$name" "$t0" "$t1" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
@@ -34,11 +40,8 @@ PY
 }
 
 row6() { # name binary args...
-    local name=$1 bin=$2; shift 2
-    local t0 t1
-    t0=$(date +%s.%N)
-    "$bin" run "$@" --out "$OUT/$name" >/dev/null 2>&1
-    t1=$(date +%s.%N)
+    local name=$1
+    read -r t0 t1 < <(timed "$@")
     python3 - "$OUT/$name/summary.json" "$name" "$t0" "$t1" <<'PY'
 import json, math, sys
 s = json.load(open(sys.argv[1]))

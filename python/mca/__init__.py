@@ -317,12 +317,11 @@ class Controller:
         toml = to_toml(config)
         self._c = _Controller(controller, mode, strategy, qp, table, toml)
         self._what = (controller, mode, strategy, qp)
-        self._dof = 6 if "dof = 6" in _effective_config(toml) else 4
 
     def __repr__(self) -> str:
         controller, mode, strategy, qp = self._what
         extra = "".join(f", {k}={v!r}" for k, v in (("mode", mode), ("strategy", strategy), ("qp", qp)) if v)
-        return f"Controller({controller!r}{extra}, dof={self._dof}, window={self.window})"
+        return f"Controller({controller!r}{extra}, dof={self.dof}, window={self.window})"
 
     @property
     def window(self) -> int:
@@ -332,7 +331,7 @@ class Controller:
     @property
     def dof(self) -> int:
         """The degrees of freedom cued: 4 or 6 (``platform.dof``)."""
-        return self._dof
+        return self._c.dof
 
     def step(self, x, reference) -> Tuple[List[float], Dict[str, Any]]:
         """One supervised step.

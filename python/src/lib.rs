@@ -200,6 +200,12 @@ impl Controller {
         self.inner.window_len()
     }
 
+    /// The degrees of freedom cued: 4 or 6 (`platform.dof`).
+    #[getter]
+    fn dof(&self) -> u8 {
+        self.inner.supervisor().rule().dof().number()
+    }
+
     /// One supervised step: the state (12 values in 4-DoF, or 18), the reference from now on
     /// (1 to horizon + 1 samples `[long, lat]` or `[long, lat, vert, yaw_rate]`); returns the
     /// command sent (6 values: heave and yaw 0 in 4-DoF) and the report.

@@ -112,6 +112,7 @@ def test_version_kinds_of_error_reprs_and_names():
         mca.Controller().step({"s_sideways": 1.0}, [[0.0, 0.0]])
     c = mca.Controller(mode="rti")
     assert repr(c) == f"Controller('nmpc', mode='rti', dof=4, window={c.window})"
+    assert mca.Controller(config={"platform": {"dof": 6}}).dof == 6
     # the state and the reference by name are the same step as by position
     x = [0.0] * 12
     x[mca.STATE_NAMES.index("s_long")] = 0.05

@@ -546,15 +546,7 @@ pub unsafe extern "C" fn mca_platform_pose(
         }
         let xs = State::from_column_slice(std::slice::from_raw_parts(x, NX));
         if !pose.is_null() {
-            use mca_model::ix;
-            let q = [
-                xs[ix::S_LONG],
-                xs[ix::S_LAT],
-                xs[ix::S_VERT],
-                -xs[ix::THETA_LAT],
-                -xs[ix::THETA_LONG],
-                xs[ix::PSI],
-            ];
+            let q = mca_hexapod::Hexapod::mca_dofs(&xs);
             std::slice::from_raw_parts_mut(pose, 6).copy_from_slice(&q);
         }
         if !legs.is_null() {

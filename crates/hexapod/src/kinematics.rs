@@ -412,6 +412,21 @@ impl Hexapod {
         r.transpose() * (a_head + Vector3::new(0.0, 0.0, g))
     }
 
+    /// The degrees of freedom relative to neutral a state commands, `[x, y, z, roll, pitch,
+    /// yaw]`: the head's displacement `(s_long, s_lat, s_vert)` and the angles of
+    /// [`Self::mca_pose`] (`roll = -theta_lat`, `pitch = -theta_long`, `yaw = psi`): what `mca
+    /// serve` sends a motion system and the C interface's pose.
+    pub fn mca_dofs(x: &State) -> [f64; 6] {
+        [
+            x[ix::S_LONG],
+            x[ix::S_LAT],
+            x[ix::S_VERT],
+            -x[ix::THETA_LAT],
+            -x[ix::THETA_LONG],
+            x[ix::PSI],
+        ]
+    }
+
     /// The pose the motion cueing algorithm's state commands: the head at
     /// `(s_long, s_lat, neutral + s_vert)`, `roll = -theta_lat`, `pitch = -theta_long`,
     /// `yaw = psi` (a 4-DoF state's heave and yaw are 0).

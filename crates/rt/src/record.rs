@@ -16,13 +16,13 @@ use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use mca_hexapod::{Hexapod, Pose};
-use mca_model::{Dof, Output, State, OUTPUT_NAMES, STATE_NAMES};
+use mca_model::{Dof, Output, State, STATE_NAMES};
 use mca_scenarios::PerceptionConfig;
 use serde_json::{json, Value};
 
 use crate::motion::pose_of;
 use crate::packet::Dofs;
-use crate::ui::frame::{Framer, TickView};
+use crate::ui::frame::{EventLine, Frame, Framer, TickView};
 
 /// Why a recording could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -244,14 +244,151 @@ fn pose_messages(out: &mut Out, hex: &Hexapod, pose: &Pose, t: f64) -> Result<()
     )
 }
 
+/// A run's rows as the recordings and `mca view` read them: `trace.csv` (`mca run`, `mca
+/// serve`) or, where there is none, the emulator's `executed.csv`; and its events.
+struct RunRows {
+    emulator: bool,
+    header: csv::StringRecord,
+    rows: Vec<csv::StringRecord>,
+    dof: Dof,
+    t: Option<usize>,
+    state: Vec<Option<usize>>,
+    reference: [Option<usize>; 4],
+    felt: [Option<usize>; 4],
+    pose: [Option<usize>; 6],
+    events: Vec<EventLine>,
+}
+
+/// One row's values: the state (the emulator's: of its executed pose), the reference and the
+/// platform's output (NaN where the run has none), the emulator's pose.
+struct Tick {
+    t: f64,
+    x: State,
+    r: Output,
+    f: Output,
+    dofs: Option<Dofs>,
+}
+
+/// A number of a row's column: NaN where the column is missing or its text no number.
+fn number(row: &csv::StringRecord, i: Option<usize>) -> f64 {
+    i.and_then(|i| row.get(i))
+        .and_then(|s| s.parse::<f64>().ok())
+        .unwrap_or(f64::NAN)
+}
+
+impl RunRows {
+    fn read(dir: &Path) -> Result<Self, RecordError> {
+        let trace = dir.join("trace.csv");
+        let executed = dir.join("executed.csv");
+        let emulator = !trace.exists() && executed.exists();
+        let (header, rows) = read_csv(if emulator { &executed } else { &trace })?;
+        let col = |name: &str| header.iter().position(|h| h == name);
+        let dof = if col("f_ref_vert").is_some() {
+            Dof::Six
+        } else {
+            Dof::Four
+        };
+        let mut events = Vec::new();
+        let ev_path = dir.join("events.csv");
+        if ev_path.exists() {
+            let (eh, erows) = read_csv(&ev_path)?;
+            let ecol = |name: &str| eh.iter().position(|h| h == name);
+            let get = |r: &csv::StringRecord, name: &str| {
+                ecol(name).and_then(|i| r.get(i)).unwrap_or("").to_owned()
+            };
+            for r in &erows {
+                let mut cause = get(r, "cause");
+                // the emulator's events carry its latched faults in a column of their own
+                let faults = get(r, "faults");
+                if !faults.is_empty() && faults != "none" {
+                    cause = format!("{cause} [faults {faults}]");
+                }
+                events.push(EventLine {
+                    t: number(r, Some(0)).max(0.0),
+                    what: if emulator {
+                        "platform".to_owned()
+                    } else {
+                        get(r, "what")
+                    },
+                    from: get(r, "from"),
+                    to: get(r, "to"),
+                    cause,
+                });
+            }
+        }
+        Ok(Self {
+            emulator,
+            dof,
+            t: col("t"),
+            state: STATE_NAMES.iter().map(|n| col(n)).collect(),
+            reference: REFERENCE.map(&col),
+            felt: FELT.map(&col),
+            pose: ["x", "y", "z", "roll", "pitch", "yaw"].map(&col),
+            header,
+            rows,
+            events,
+        })
+    }
+
+    fn col(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+
+    /// A column's text of a row (empty where the run has no such column).
+    fn text<'r>(&self, row: &'r csv::StringRecord, name: &str) -> &'r str {
+        self.col(name).and_then(|i| row.get(i)).unwrap_or("")
+    }
+
+    fn tick(&self, row: &csv::StringRecord) -> Tick {
+        let t = number(row, self.t);
+        let t = if t.is_finite() { t } else { 0.0 };
+        let mut x = State::zeros();
+        let mut r = Output::from_element(f64::NAN);
+        let mut f = Output::from_element(f64::NAN);
+        if self.emulator {
+            let q = self
+                .pose
+                .map(|c| number(row, c))
+                .map(|v| if v.is_finite() { v } else { 0.0 });
+            // the state of that pose: the head's displacement and the angles (the inverse of
+            // `Hexapod::mca_dofs`)
+            use mca_model::ix;
+            x[ix::S_LONG] = q[0];
+            x[ix::S_LAT] = q[1];
+            x[ix::S_VERT] = q[2];
+            x[ix::THETA_LAT] = -q[3];
+            x[ix::THETA_LONG] = -q[4];
+            x[ix::PSI] = q[5];
+            return Tick {
+                t,
+                x,
+                r,
+                f,
+                dofs: Some(Dofs { q }),
+            };
+        }
+        for (i, c) in self.state.iter().enumerate() {
+            let v = number(row, *c);
+            x[i] = if v.is_finite() { v } else { 0.0 };
+        }
+        for i in 0..self.dof.ny() {
+            r[i] = number(row, self.reference[i]);
+            f[i] = number(row, self.felt[i]);
+        }
+        Tick {
+            t,
+            x,
+            r,
+            f,
+            dofs: None,
+        }
+    }
+}
+
 /// Writes the recording of the run in `dir` (`trace.csv`, or an emulator's `executed.csv`,
 /// and `events.csv` where there is one) to `path`.
 pub fn record(dir: &Path, path: &Path, setup: &RecordSetup) -> Result<Recorded, RecordError> {
-    let trace = dir.join("trace.csv");
-    let executed = dir.join("executed.csv");
-    let emulator = !trace.exists() && executed.exists();
-    let source = if emulator { executed } else { trace };
-    let (header, rows) = read_csv(&source)?;
+    let run = RunRows::read(dir)?;
     let file = std::fs::File::create(path).map_err(|e| RecordError::Write {
         path: path.to_path_buf(),
         err: e.to_string(),
@@ -267,6 +404,7 @@ pub fn record(dir: &Path, path: &Path, setup: &RecordSetup) -> Result<Recorded, 
         seq: 0,
         messages: 0,
     };
+    let emulator = run.emulator;
     out.channel(
         "/trace",
         if emulator {
@@ -285,67 +423,38 @@ pub fn record(dir: &Path, path: &Path, setup: &RecordSetup) -> Result<Recorded, 
     out.channel("/platform/scene", "foxglove.SceneUpdate")?;
     out.channel("/legs", "mca.Legs")?;
     out.channel("/events", "foxglove.Log")?;
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let names: Vec<String> = header.iter().map(str::to_owned).collect();
-    let dof = if col("f_ref_vert").is_some() {
-        Dof::Six
-    } else {
-        Dof::Four
-    };
+    let dof = run.dof;
     let mut framer = Framer::new(setup.hexapod, dof, setup.perception, setup.ts);
-    let num = |row: &csv::StringRecord, i: Option<usize>| {
-        i.and_then(|i| row.get(i))
-            .and_then(|s| s.parse::<f64>().ok())
-            .unwrap_or(0.0)
+    let text = |row: &csv::StringRecord, name: &str| match run.col(name) {
+        Some(_) => field(run.text(row, name)),
+        None => Value::Null,
     };
-    let text = |row: &csv::StringRecord, name: &str| {
-        col(name)
-            .and_then(|i| row.get(i))
-            .map_or(Value::Null, field)
-    };
-    let t_col = col("t");
-    let state_cols: Vec<Option<usize>> = STATE_NAMES.iter().map(|n| col(n)).collect();
-    let ref_cols = REFERENCE.map(&col);
-    let felt_cols = FELT.map(&col);
-    let pose_cols = ["x", "y", "z", "roll", "pitch", "yaw"].map(&col);
-    for row in &rows {
-        let t = num(row, t_col);
+    for row in &run.rows {
+        let tick = run.tick(row);
+        let t = tick.t;
         // the columns in the CSV's order (a JSON map would sort them)
         let mut m = String::from("{");
-        for (i, (name, v)) in names.iter().zip(row.iter()).enumerate() {
+        for (i, (name, v)) in run.header.iter().zip(row.iter()).enumerate() {
             if i > 0 {
                 m.push(',');
             }
-            m.push_str(&Value::String(name.clone()).to_string());
+            m.push_str(&Value::String(name.to_owned()).to_string());
             m.push(':');
             m.push_str(&field(v).to_string());
         }
         m.push('}');
         out.put_raw("/trace", t, &m)?;
-        if emulator {
-            let d = Dofs {
-                q: pose_cols.map(|c| num(row, c)),
-            };
-            pose_messages(&mut out, setup.hexapod, &pose_of(setup.hexapod, &d), t)?;
+        if let Some(d) = &tick.dofs {
+            pose_messages(&mut out, setup.hexapod, &pose_of(setup.hexapod, d), t)?;
             continue;
-        }
-        let mut x = State::zeros();
-        for (i, c) in state_cols.iter().enumerate() {
-            x[i] = num(row, *c);
-        }
-        let mut r = Output::zeros();
-        let mut f = Output::zeros();
-        for i in 0..OUTPUT_NAMES.len() {
-            r[i] = ref_cols[i].map_or(0.0, |c| num(row, Some(c)));
-            f[i] = felt_cols[i].map_or(0.0, |c| num(row, Some(c)));
         }
         let fr = framer.frame(
             0,
             &TickView {
                 t,
-                r: &r,
-                f: &f,
-                x: &x,
+                r: &tick.r,
+                f: &tick.f,
+                x: &tick.x,
             },
         );
         let n = dof.ny();
@@ -369,39 +478,26 @@ pub fn record(dir: &Path, path: &Path, setup: &RecordSetup) -> Result<Recorded, 
                      "qp_iterations": text(row, "qp_iterations"), "solve_us": text(row, "solve_us"),
                      "link": text(row, "link"), "platform": text(row, "platform") }),
         )?;
-        pose_messages(&mut out, setup.hexapod, &setup.hexapod.mca_pose(&x), t)?;
+        pose_messages(&mut out, setup.hexapod, &setup.hexapod.mca_pose(&tick.x), t)?;
     }
-    let events = dir.join("events.csv");
-    if events.exists() {
-        let (eh, erows) = read_csv(&events)?;
-        for row in &erows {
-            let t = row
-                .get(0)
-                .and_then(|s| s.parse::<f64>().ok())
-                .unwrap_or(0.0);
-            let parts: Vec<String> = eh
-                .iter()
-                .zip(row.iter())
-                .skip(1)
-                .map(|(h, v)| format!("{h}={v}"))
-                .collect();
-            let fault = row
-                .iter()
-                .any(|v| v.contains("fault") || v.contains("refused"));
-            out.put(
-                "/events",
-                t,
-                &json!({ "timestamp": stamp(t), "level": if fault { 3 } else { 2 },
-                         "message": parts.join(" "), "name": "mca", "file": "events.csv", "line": 0 }),
-            )?;
-        }
+    for e in &run.events {
+        let message = format!("{} {} -> {} ({})", e.what, e.from, e.to, e.cause);
+        let fault = [&e.from, &e.to, &e.cause]
+            .iter()
+            .any(|v| v.contains("fault") || v.contains("refused"));
+        out.put(
+            "/events",
+            e.t,
+            &json!({ "timestamp": stamp(e.t), "level": if fault { 3 } else { 2 },
+                     "message": message, "name": "mca", "file": "events.csv", "line": 0 }),
+        )?;
     }
     out.w.finish().map_err(|e| out.err(e))?;
     drop(out.w);
     let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
     Ok(Recorded {
         messages: out.messages,
-        rows: rows.len() as u64,
+        rows: run.rows.len() as u64,
         bytes,
     })
 }
@@ -414,108 +510,39 @@ pub fn frames_of_dir(
     run: usize,
     every: f64,
     setup: &RecordSetup,
-) -> Result<(Dof, Vec<crate::ui::frame::Frame>), RecordError> {
-    let trace = dir.join("trace.csv");
-    let executed = dir.join("executed.csv");
-    let emulator = !trace.exists() && executed.exists();
-    let (header, rows) = read_csv(if emulator { &executed } else { &trace })?;
-    let col = |name: &str| header.iter().position(|h| h == name);
-    let dof = if col("f_ref_vert").is_some() {
-        Dof::Six
-    } else {
-        Dof::Four
-    };
-    let num = |row: &csv::StringRecord, i: Option<usize>| {
-        i.and_then(|i| row.get(i))
-            .and_then(|s| s.parse::<f64>().ok())
-            .unwrap_or(f64::NAN)
-    };
-    let text = |row: &csv::StringRecord, name: &str| {
-        col(name).and_then(|i| row.get(i)).unwrap_or("").to_owned()
-    };
-    let mut events = Vec::new();
-    let ev_path = dir.join("events.csv");
-    if ev_path.exists() {
-        let (eh, erows) = read_csv(&ev_path)?;
-        let ecol = |name: &str| eh.iter().position(|h| h == name);
-        let get = |r: &csv::StringRecord, name: &str| {
-            ecol(name).and_then(|i| r.get(i)).unwrap_or("").to_owned()
-        };
-        for r in &erows {
-            let t = r.get(0).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0);
-            let what = if emulator {
-                "platform".to_owned()
-            } else {
-                get(r, "what")
-            };
-            events.push(crate::ui::frame::EventLine {
-                t,
-                what,
-                from: get(r, "from"),
-                to: get(r, "to"),
-                cause: get(r, "cause"),
-            });
-        }
-    }
-    let mut events = events.into_iter().peekable();
-    let mut framer = Framer::new(setup.hexapod, dof, setup.perception, setup.ts);
-    let t_col = col("t");
-    let state_cols: Vec<Option<usize>> = STATE_NAMES.iter().map(|n| col(n)).collect();
-    let ref_cols = REFERENCE.map(&col);
-    let felt_cols = FELT.map(&col);
-    let pose_cols = ["x", "y", "z", "roll", "pitch", "yaw"].map(&col);
+) -> Result<(Dof, Vec<Frame>), RecordError> {
+    let rows = RunRows::read(dir)?;
+    let text = |row: &csv::StringRecord, name: &str| rows.text(row, name).to_owned();
+    let mut framer = Framer::new(setup.hexapod, rows.dof, setup.perception, setup.ts);
+    let mut events = rows.events.iter().cloned().peekable();
     let mut frames = Vec::new();
     let mut next = f64::NEG_INFINITY;
-    for row in &rows {
-        let t = num(row, t_col);
-        let mut r = Output::from_element(f64::NAN);
-        let mut f = Output::from_element(f64::NAN);
-        let mut x = State::zeros();
-        if emulator {
-            let d = Dofs {
-                q: pose_cols.map(|c| num(row, c)),
-            };
-            let p = pose_of(setup.hexapod, &d);
-            // the state of that pose: the head's displacement and the angles (what the
-            // page draws of it)
-            x[mca_model::ix::S_LONG] = d.q[0];
-            x[mca_model::ix::S_LAT] = d.q[1];
-            x[mca_model::ix::S_VERT] = d.q[2];
-            x[mca_model::ix::THETA_LAT] = -p.roll;
-            x[mca_model::ix::THETA_LONG] = -p.pitch;
-            x[mca_model::ix::PSI] = p.yaw;
-        } else {
-            for (i, c) in state_cols.iter().enumerate() {
-                let v = num(row, *c);
-                x[i] = if v.is_finite() { v } else { 0.0 };
-            }
-            for i in 0..dof.ny() {
-                r[i] = num(row, ref_cols[i]);
-                f[i] = num(row, felt_cols[i]);
-            }
-        }
+    for row in &rows.rows {
+        let tick = rows.tick(row);
+        let t = tick.t;
+        // the perception models step on every row, a frame is kept every `every`
         let mut fr = framer.frame(
             run,
             &TickView {
                 t,
-                r: &r,
-                f: &f,
-                x: &x,
+                r: &tick.r,
+                f: &tick.f,
+                x: &tick.x,
             },
         );
         if t < next {
             continue;
         }
         next = t + every;
-        if emulator {
+        if rows.emulator {
             fr.sup = text(row, "state");
             fr.platform = Some(text(row, "state"));
         } else {
             fr.sup = text(row, "supervisor");
             fr.rung = text(row, "fallback");
             fr.status = text(row, "status");
-            fr.solve_us = num(row, col("solve_us"));
-            if col("link").is_some() {
+            fr.solve_us = number(row, rows.col("solve_us"));
+            if rows.col("link").is_some() {
                 fr.link = Some(text(row, "link"));
                 fr.platform = Some(text(row, "platform"));
             }
@@ -528,5 +555,5 @@ pub fn frames_of_dir(
     if let Some(last) = frames.last_mut() {
         last.events.extend(events);
     }
-    Ok((dof, frames))
+    Ok((rows.dof, frames))
 }

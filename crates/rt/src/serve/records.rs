@@ -5,7 +5,7 @@ use std::net::SocketAddr;
 
 use mca_cueing::supervisor::{Rung, SupervisorState};
 use mca_cueing::StepStatus;
-use mca_model::{ix, Input, Output, State};
+use mca_model::{Input, Output, State};
 
 use super::link::Link;
 use crate::packet::moog::Word;
@@ -28,14 +28,7 @@ pub fn supervisor_code(s: Option<SupervisorState>) -> u16 {
 /// `s_vert`, yaw `psi`; the last two 0 in 4-DoF).
 pub fn dofs_of_state(x: &State) -> Dofs {
     Dofs {
-        q: [
-            x[ix::S_LONG],
-            x[ix::S_LAT],
-            x[ix::S_VERT],
-            -x[ix::THETA_LAT],
-            -x[ix::THETA_LONG],
-            x[ix::PSI],
-        ],
+        q: mca_hexapod::Hexapod::mca_dofs(x),
     }
 }
 

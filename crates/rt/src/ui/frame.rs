@@ -3,7 +3,7 @@
 //! `mca view`'s trace reader make them the same way).
 
 use mca_hexapod::Hexapod;
-use mca_model::{ix, Dof, Output, State};
+use mca_model::{Dof, Output, State};
 use mca_scenarios::{Canal, Otolith, PerceptionConfig};
 use serde::Serialize;
 
@@ -257,14 +257,7 @@ impl Framer {
             f: four(v.f),
             rp,
             fp,
-            pose: [
-                x[ix::S_LONG],
-                x[ix::S_LAT],
-                x[ix::S_VERT],
-                pose.roll,
-                pose.pitch,
-                pose.yaw,
-            ],
+            pose: Hexapod::mca_dofs(x),
             top,
             legs: legs.map(|l| (l - self.hex.neutral_leg) / half),
             sup: String::new(),
