@@ -16,16 +16,32 @@ cc -O2 -Wall -Wextra -Werror -Icrates/capi/include crates/capi/examples/closed_l
 LD_LIBRARY_PATH="$lib" "$dir/closed_loop" > "$dir/c.txt"
 cat "$dir/c.txt"
 "$lib/mca" run --out "$dir/run" > /dev/null
-python3 - "$dir/c.txt" "$dir/run/summary.json" <<'PY'
+same_as_mca_run() {
+  python3 - "$1" "$dir/run/summary.json" "$2" <<'PY'
 import json, sys
 c = dict(l.split(" ", 1) for l in open(sys.argv[1]) if " " in l)
 s = json.load(open(sys.argv[2]))
 for k in ("rmse_long", "rmse_lat"):
     a, b = float(c[k]), s[k]
-    assert abs(a - b) <= 1e-9, f"{k}: C {a!r} against mca run {b!r}"
-    print(f"{k}: C {a:.12f}, mca run {b:.12f}: equal to 1e-9")
+    assert abs(a - b) <= 1e-9, f"{k}: {sys.argv[3]} {a!r} against mca run {b!r}"
+    print(f"{k}: {sys.argv[3]} {a:.12f}, mca run {b:.12f}: equal to 1e-9")
 assert int(c["steps"]) == s["steps"]
 PY
+}
+same_as_mca_run "$dir/c.txt" C
+
+# the Simulink S-function and the CarMaker sketch, compiled against stand-ins of their hosts'
+# headers and stepped as those hosts call them
+hosts=crates/capi/hosts
+cc -O2 -Wall -Wextra -Werror -I$hosts/standin -I$hosts/simulink -Icrates/capi/include \
+   $hosts/simulink/simulink_host.c -L"$lib" -lmca -lm -o "$dir/simulink_host"
+LD_LIBRARY_PATH="$lib" "$dir/simulink_host" > "$dir/sfun.txt"
+same_as_mca_run "$dir/sfun.txt" "the S-function"
+cc -O2 -Wall -Wextra -Werror -I$hosts/standin -Icrates/capi/include $hosts/carmaker/mca_user.c \
+   $hosts/carmaker/carmaker_host.c -L"$lib" -lmca -lm -o "$dir/carmaker_host"
+LD_LIBRARY_PATH="$lib" "$dir/carmaker_host" > "$dir/carmaker.txt" 2> /dev/null
+same_as_mca_run "$dir/carmaker.txt" "the CarMaker sketch"
+grep -E '^parked' "$dir/sfun.txt" "$dir/carmaker.txt"
 
 # installed, found by pkg-config and by CMake's find_package, the same example the same run
 for tool in pkg-config cmake; do

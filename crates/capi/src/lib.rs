@@ -146,6 +146,63 @@ pub struct McaController {
     hold: bool,
 }
 
+impl McaController {
+    /// A controller of the C interface over a supervised controller (for hosts written in
+    /// Rust over this crate: the FMU).
+    pub fn of(inner: SupervisedController<'static>) -> Self {
+        Self {
+            inner,
+            pending: Request::None,
+            hold: false,
+        }
+    }
+
+    /// The supervised controller.
+    pub fn supervised(&self) -> &SupervisedController<'static> {
+        &self.inner
+    }
+
+    /// A request (`MCA_REQUEST_*`) for the next step, or a message naming a value that is none.
+    pub fn request(&mut self, request: i32) -> Result<(), String> {
+        match request {
+            MCA_REQUEST_NONE => {}
+            MCA_REQUEST_ENGAGE => {
+                self.hold = false;
+                self.pending = Request::Engage;
+            }
+            MCA_REQUEST_WASHOUT | MCA_REQUEST_PARK => {
+                self.hold = true;
+                self.pending = Request::None;
+            }
+            other => return Err(format!("request {other} is no MCA_REQUEST_* (0 to 3)")),
+        }
+        Ok(())
+    }
+
+    /// One supervised step from `x` with the `n` reference samples `sample(0..n)`, the pending
+    /// request taken ([`step_requested`]).
+    pub fn step(
+        &mut self,
+        x: &State,
+        n: usize,
+        sample: impl Fn(usize) -> Output,
+    ) -> Result<Stepped, (i32, String)> {
+        let request = if self.hold {
+            Request::Washout
+        } else {
+            std::mem::replace(&mut self.pending, Request::None)
+        };
+        step_requested(&mut self.inner, x, n, sample, request, !self.hold)
+    }
+
+    /// Back to the start ([`mca_controller_reset`]).
+    pub fn reset(&mut self) {
+        self.inner.reset();
+        self.pending = Request::None;
+        self.hold = false;
+    }
+}
+
 /// The configuration's controller by name ([`controller`]) behind its supervisor, or an error
 /// code and message: the C library's `McaController` and the Python package's `Controller`.
 pub fn supervised(
@@ -380,11 +437,7 @@ unsafe fn make(
     let table = text(table_path, "table path")?.map(Path::new);
     let inner =
         supervised(cfg, kind, mode, strategy, qp, table).map_err(|(code, msg)| fail(code, msg))?;
-    Ok(McaController {
-        inner,
-        pending: Request::None,
-        hold: false,
-    })
+    Ok(McaController::of(inner))
 }
 
 /// The configuration's controller by name (`washout`, `nmpc`, `hybrid` with its table file;
@@ -457,19 +510,9 @@ pub unsafe extern "C" fn mca_controller_step(
         } else {
             &[]
         };
-        let request = if c.hold {
-            Request::Washout
-        } else {
-            std::mem::replace(&mut c.pending, Request::None)
-        };
-        let st = match step_requested(
-            &mut c.inner,
-            &xs,
-            n,
-            |k| Output::from_column_slice(&r[NY * k..NY * (k + 1)]),
-            request,
-            !c.hold,
-        ) {
+        let st = match c.step(&xs, n, |k| {
+            Output::from_column_slice(&r[NY * k..NY * (k + 1)])
+        }) {
             Ok(st) => st,
             Err((code, msg)) => return fail(code, msg),
         };
@@ -498,24 +541,10 @@ pub unsafe extern "C" fn mca_controller_request(ctl: *mut McaController, request
         let Some(c) = ctl.as_mut() else {
             return fail(MCA_ERR_NULL, "mca_controller_request: a null controller");
         };
-        match request {
-            MCA_REQUEST_NONE => {}
-            MCA_REQUEST_ENGAGE => {
-                c.hold = false;
-                c.pending = Request::Engage;
-            }
-            MCA_REQUEST_WASHOUT | MCA_REQUEST_PARK => {
-                c.hold = true;
-                c.pending = Request::None;
-            }
-            other => {
-                return fail(
-                    MCA_ERR_ARGUMENT,
-                    format!("mca_controller_request: {other} is no MCA_REQUEST_* (0 to 3)"),
-                )
-            }
+        match c.request(request) {
+            Ok(()) => MCA_OK,
+            Err(msg) => fail(MCA_ERR_ARGUMENT, format!("mca_controller_request: {msg}")),
         }
-        MCA_OK
     })
 }
 
@@ -572,9 +601,7 @@ pub unsafe extern "C" fn mca_controller_reset(ctl: *mut McaController) -> i32 {
         let Some(c) = ctl.as_mut() else {
             return fail(MCA_ERR_NULL, "mca_controller_reset: a null controller");
         };
-        c.inner.reset();
-        c.pending = Request::None;
-        c.hold = false;
+        c.reset();
         MCA_OK
     })
 }

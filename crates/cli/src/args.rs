@@ -194,6 +194,32 @@ pub enum TableAction {
 }
 
 #[derive(Subcommand, Debug)]
+pub enum FmuAction {
+    /// Pack the FMU: its model description, the FMI library (`libmca_fmu`, from `cargo build
+    /// --release -p mca-fmu`) and the configuration.
+    Build {
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml);
+        /// its main keys become the FMU's parameters.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// The FMU to write.
+        #[arg(long, default_value = "mca.fmu")]
+        out: PathBuf,
+        /// The FMI library to pack (default: `libmca_fmu` beside this program, as `cargo build
+        /// --release` leaves them).
+        #[arg(long)]
+        lib: Option<PathBuf>,
+        /// The state as 18 inputs `x_measured[1..18]` (a real motion system's measurement)
+        /// instead of the FMU's own model of the platform.
+        #[arg(long)]
+        measured_state: bool,
+        /// The model's name in the importer.
+        #[arg(long, default_value = "mca")]
+        name: String,
+    },
+}
+
+#[derive(Subcommand, Debug)]
 pub enum ConfigAction {
     /// Print the effective configuration (the defaults, or FILE validated) as TOML; with
     /// `--keys`, every key with its unit, default and meaning.

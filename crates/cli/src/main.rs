@@ -91,6 +91,12 @@ enum Command {
     /// A self-contained HTML report of a run or a comparison (its figures, its summary
     /// tables, the configuration it ran), one file to mail.
     Report(ReportArgs),
+    /// Build an FMI 2.0 co-simulation FMU of the supervised controller (Simulink, CarMaker,
+    /// Dymola and other FMI importers run it: docs/fmu.md).
+    Fmu {
+        #[command(subcommand)]
+        action: args::FmuAction,
+    },
     /// Write the golden traces (every step of the reference runs the test `golden` compares
     /// against), or compare this build with them (`--check`).
     Golden {
@@ -151,6 +157,7 @@ fn main() -> ExitCode {
         Command::View(a) => cmd::view::view(a),
         Command::Record { dir, file, config } => cmd::view::record(dir, file, config.as_deref()),
         Command::Report(a) => cmd::view::report(a),
+        Command::Fmu { action } => cmd::fmu::command(action),
         Command::Golden { dir, check } => cmd::golden::command(dir, *check),
     };
     match result {

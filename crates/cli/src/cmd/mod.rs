@@ -2,6 +2,7 @@
 
 pub mod compare;
 pub mod config;
+pub mod fmu;
 pub mod golden;
 pub mod hexapod;
 pub mod realtime;
