@@ -43,4 +43,7 @@ multi-event-6dof-rti --config config/six-dof.toml --scenario multi-event-6dof --
 multi-event-6dof-sqp --config config/six-dof.toml --scenario multi-event-6dof --mode sqp
 RUNS
 echo
-echo "Sizes: the portable release binary $(du -h "$PORT" | cut -f1) ($(stat -c %s "$PORT") bytes, no debug information)."
+cargo build --release -p mca-fmu -q
+"$PORT" fmu build --config config/six-dof.toml --out "$OUT/mca.fmu" > /dev/null
+size() { echo "$(du -h "$1" | cut -f1) ($(stat -c %s "$1") bytes)"; }
+echo "Sizes: the portable release binary $(size "$PORT"), no debug information; the FMU $(size "$OUT/mca.fmu")."
