@@ -109,8 +109,9 @@ python3 scripts/console_lateness.py
 echo
 echo "## Portable build"
 echo
-echo "The default build (no \`target-cpu\`: runs on any x86-64) against one for this machine's CPU"
-echo "(\`RUSTFLAGS=\"-C target-cpu=native\"\`), per supervised step, medians of 5 alternating runs"
+echo "The default build (no \`target-cpu\`: runs on any x86-64) against one for x86-64-v3 (AVX2 and FMA:"
+echo "\`RUSTFLAGS=\"-C target-cpu=x86-64-v3\"\`, every x86-64 CPU since Intel's Haswell and AMD's Excavator)"
+echo "and one for this machine's CPU (\`RUSTFLAGS=\"-C target-cpu=native\"\`), per supervised step, medians of 5 alternating runs"
 echo "(\`scripts/portable.sh\`, the built-in and the 6-DoF configuration's limits, every command inside them):"
 echo
 scripts/portable.sh 5

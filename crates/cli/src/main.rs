@@ -91,6 +91,12 @@ enum Command {
     /// A self-contained HTML report of a run or a comparison (its figures, its summary
     /// tables, the configuration it ran), one file to mail.
     Report(ReportArgs),
+    /// The classical washout filter: its parameters searched so that its own command keeps the
+    /// limits, then for tracking, against the NMPC.
+    Washout {
+        #[command(subcommand)]
+        action: WashoutAction,
+    },
     /// Build an FMI 2.0 co-simulation FMU of the supervised controller (Simulink, CarMaker,
     /// Dymola and other FMI importers run it: docs/fmu.md).
     Fmu {
@@ -108,6 +114,13 @@ enum Command {
         check: bool,
     },
 }
+#[derive(Subcommand, Debug)]
+enum WashoutAction {
+    /// Search the `[washout]` parameters on scenarios (the supervisor's braked steps first,
+    /// then the tracking); writes tune.md, tune.csv and washout.toml.
+    Tune(cmd::washout::TuneArgs),
+}
+
 /// Printing into a closed pipe (`mca track info hockenheim | head -1`) ends the process quietly,
 /// as other command-line tools do, instead of a panic in `println!`: Rust starts with SIGPIPE
 /// ignored, so the write fails; the default action is restored here.
@@ -158,6 +171,9 @@ fn main() -> ExitCode {
         Command::Record { dir, file, config } => cmd::view::record(dir, file, config.as_deref()),
         Command::Report(a) => cmd::view::report(a),
         Command::Fmu { action } => cmd::fmu::command(action),
+        Command::Washout {
+            action: WashoutAction::Tune(a),
+        } => cmd::washout::tune(a),
         Command::Golden { dir, check } => cmd::golden::command(dir, *check),
     };
     match result {

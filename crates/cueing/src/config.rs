@@ -30,6 +30,10 @@ section! {
         pub tilt_rate_gain_1_s: f64,
         /// Share (0..1] of the tilt-rate threshold the tilt-rate demand is limited to.
         pub tilt_rate_margin: f64,
+        /// Gain [0, 1] on the high-passed reference the translation renders (1: all of it).
+        pub tran_scale: f64,
+        /// Gain [0, 1] on the low-passed reference the tilt renders (1: all of it).
+        pub tilt_scale: f64,
     }
 }
 
@@ -148,15 +152,19 @@ impl Default for GuardConfig {
 impl Default for WashoutConfig {
     fn default() -> Self {
         Self {
-            hp_cutoff_hz: 0.2,
-            hp_damping: 1.0,
-            return_stiffness_1_s2: 1.0,
-            return_damping_1_s: 2.0,
-            lp_cutoff_hz: 1.0,
+            // `mca washout tune --samples 300 --seed 1` (config/paper.toml's section says so;
+            // the values tuned on multi-event alone are config/washout-classic.toml)
+            hp_cutoff_hz: 0.08651,
+            hp_damping: 1.139,
+            return_stiffness_1_s2: 11.07,
+            return_damping_1_s: 7.38,
+            lp_cutoff_hz: 3.0,
             lp_damping: 1.0,
-            tilt_gain_1_s: 10.0,
+            tilt_gain_1_s: 3.403,
             tilt_rate_gain_1_s: 20.0,
             tilt_rate_margin: 0.95,
+            tran_scale: 0.04156,
+            tilt_scale: 0.4788,
         }
     }
 }
@@ -173,6 +181,8 @@ impl WashoutConfig {
         check_key!(positive, "washout": self.tilt_gain_1_s)?;
         check_key!(positive, "washout": self.tilt_rate_gain_1_s)?;
         check_key!(positive, "washout": self.tilt_rate_margin)?;
+        check_key!(in_range, "washout": self.tran_scale, 0.0, 1.0, "")?;
+        check_key!(in_range, "washout": self.tilt_scale, 0.0, 1.0, "")?;
         if self.tilt_rate_margin > 1.0 {
             return Err(Invalid::new(
                 "washout.tilt_rate_margin",

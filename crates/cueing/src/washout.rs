@@ -2,11 +2,11 @@
 //!
 //! Per channel (`c` = long or lat, reference `f_c` in m/s^2):
 //!
-//! - translation: `a_cmd = HP(f_c) - k_s s - k_v v`, where `HP(s) = s^2 / (s^2 + 2 zeta w s + w^2)`
+//! - translation: `a_cmd = k_tran HP(f_c) - k_s s - k_v v` (`k_tran`: `tran_scale`), where `HP(s) = s^2 / (s^2 + 2 zeta w s + w^2)`
 //!   keeps the onset of an acceleration and the feedback returns the platform to the centre;
 //! - tilt coordination: the sustained part `LP(f_c)` (`LP(s) = w^2 / (s^2 + 2 zeta w s + w^2)`) is
-//!   rendered by tilting, `theta_long = asin(LP(f_long) / g)`,
-//!   `theta_lat = -asin(LP(f_lat) / (g cos theta_long))`, followed at a tilt rate limited to a share
+//!   rendered by tilting, `theta_long = asin(k_tilt LP(f_long) / g)`,
+//!   `theta_lat = -asin(k_tilt LP(f_lat) / (g cos theta_long))` (`k_tilt`: `tilt_scale`), followed at a tilt rate limited to a share
 //!   of the thresholds (3 and 2.6 deg/s): `omega_d = clamp(k_theta (theta_d - theta), +-m omega_max)`,
 //!   `a_rot_cmd = k_omega (omega_d - omega)`. With `k_omega < 1 / (4 tau)` the inner loop is
 //!   overdamped, so the tilt rate does not overshoot its demand.
@@ -114,14 +114,14 @@ impl Controller for ClassicalWashout {
         // tilt targets from the sustained part
         let sin_max_long = l.theta_long.max.abs().min(l.theta_long.min.abs()).sin();
         let theta_long_d = l.theta_long.clamp(
-            (self.lp[0].low() / self.g)
+            (p.tilt_scale * self.lp[0].low() / self.g)
                 .clamp(-sin_max_long, sin_max_long)
                 .asin(),
         );
         let cos_long = x[LONG.theta].cos().max(0.5);
         let sin_max_lat = l.theta_lat.max.abs().min(l.theta_lat.min.abs()).sin();
         let theta_lat_d = l.theta_lat.clamp(
-            -(self.lp[1].low() / (self.g * cos_long))
+            -(p.tilt_scale * self.lp[1].low() / (self.g * cos_long))
                 .clamp(-sin_max_lat, sin_max_lat)
                 .asin(),
         );
@@ -133,7 +133,7 @@ impl Controller for ClassicalWashout {
         .into_iter()
         .enumerate()
         {
-            u[ch.u_tran] = self.hp[k].high(r[k])
+            u[ch.u_tran] = p.tran_scale * self.hp[k].high(r[k])
                 - p.return_stiffness_1_s2 * x[ch.s]
                 - p.return_damping_1_s * x[ch.v];
             let omega_d = (p.tilt_gain_1_s * (theta_d - x[ch.theta])).clamp(

@@ -341,18 +341,26 @@ fn sqp_handing_over_to_the_active_set_keeps_the_platform_inside() {
 
 #[test]
 fn the_washout_baseline_goes_through_the_supervisor_on_the_lap() {
-    let mut w = ClassicalWashout::new(&Config::default().cueing());
-    let (_, s) = run(
-        &mut w,
-        Scenario::Track {
-            path: None,
-            duration_s: Some(40.0),
-        },
-        &Faults::none(),
-    );
-    assert_held(&s, "washout on the lap");
-    // it leaves the workspace by metres alone: the supervisor had to brake
+    let lap = || Scenario::Track {
+        path: None,
+        duration_s: Some(40.0),
+    };
+    // the values tuned on multi-event alone leave the workspace by metres: the supervisor
+    // brakes them
+    let classic = Config::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/washout-classic.toml"
+    )))
+    .unwrap();
+    let mut w = ClassicalWashout::new(&classic.cueing());
+    let (_, s) = run_on(&classic, &mut w, lap(), &Faults::none());
+    assert_held(&s, "washout-classic on the lap");
     assert!(s.rungs[Rung::Brake.index()] > 100);
+    // the tuned defaults keep the limits by their own command
+    let mut w = ClassicalWashout::new(&Config::default().cueing());
+    let (_, s) = run(&mut w, lap(), &Faults::none());
+    assert_held(&s, "washout on the lap");
+    assert_eq!(s.rungs[Rung::Primary.index()], s.steps, "{:?}", s.rungs);
 }
 
 fn arb_faults() -> impl Strategy<Value = Vec<(f64, u8, f64)>> {

@@ -12,3 +12,4 @@ pub mod soak;
 pub mod table;
 pub mod track;
 pub mod view;
+pub mod washout;
