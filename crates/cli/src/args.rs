@@ -110,6 +110,10 @@ pub struct CompareArgs {
     /// Inner QP solver.
     #[arg(long, value_enum, default_value_t = QpChoice::Auto)]
     pub qp: QpChoice,
+    /// The warm-start strategies, comma-separated, in the table's order (default: the paper's
+    /// five; `hybrid-shift` is this project's).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = WarmStart::ALL.to_vec())]
+    pub strategies: Vec<WarmStart>,
     /// Cap every scenario's duration, s (for a quicker look).
     #[arg(long)]
     pub duration: Option<f64>,

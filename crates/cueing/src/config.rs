@@ -85,6 +85,11 @@ section! {
         pub brake_tilt_rate_time_s: f64,
         /// Braking law: share of the tilt-rate limits the tilt-rate demand stays within.
         pub brake_tilt_rate_share: f64,
+        /// Where the explicit table's law is refused, the table rung sends it blended toward
+        /// the braking law, `u_brake + a (u_table - u_brake)` with the largest `a` down to 1/16
+        /// that the rule accepts, before the previous plan (`false`: the table's law as it is
+        /// or not at all).
+        pub table_blend: bool,
     }
 }
 
@@ -104,6 +109,7 @@ impl Default for SupervisorConfig {
             resume_jump_mps2: 1.0,
             stop_check: true,
             stop_horizon_s: 30.0,
+            table_blend: true,
             brake_rate_1_s: 1.0,
             brake_tilt_time_s: 1.0,
             brake_tilt_rate_time_s: 0.01,

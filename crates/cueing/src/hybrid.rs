@@ -40,6 +40,10 @@ pub struct HybridController<
     inside: bool,
     /// The platform's limits, to clamp the table's command.
     constraints: Constraints,
+    /// The last step's reference (`hybrid-shift` compares the new one with it).
+    last_reference: Option<Output>,
+    /// `explicit.shift_jump_mps2`.
+    jump: f64,
 }
 
 /// The 6-DoF hybrid controller.
@@ -81,6 +85,8 @@ where
             table,
             inside: false,
             constraints: Constraints::new(&cfg.model),
+            last_reference: None,
+            jump: cfg.explicit.shift_jump_mps2,
         })
     }
 
@@ -154,14 +160,21 @@ where
     ) -> (bool, T) {
         let inside = self.locate(x, r);
         let strategy = self.nmpc.warm_start();
-        if strategy.uses_table() && inside {
+        let jumped = match self.last_reference {
+            Some(last) => (r - last).amax() > self.jump,
+            None => true,
+        };
+        self.last_reference = Some(*r);
+        // hybrid-shift reads the table only where the shifted plan is stale or missing
+        let reads = strategy != WarmStart::HybridShift || jumped || !self.nmpc.has_previous();
+        if strategy.uses_table() && inside && reads {
             let ne = (self.explicit_u.len() / self.explicit_nu()).clamp(1, MAX_EXPLICIT_STEPS);
             let mut inputs = [Input::zeros(); MAX_EXPLICIT_STEPS];
             for (k, v) in inputs.iter_mut().enumerate().take(ne) {
                 *v = self.explicit_input(k);
             }
             let steps = self.hold_steps;
-            let all = strategy == WarmStart::HybridAll;
+            let all = matches!(strategy, WarmStart::HybridAll | WarmStart::HybridShift);
             let f = move |k: usize| {
                 if all {
                     inputs[(k / steps).min(ne - 1)]
@@ -231,5 +244,6 @@ where
     fn reset(&mut self) {
         self.nmpc.reset();
         self.inside = false;
+        self.last_reference = None;
     }
 }

@@ -26,6 +26,10 @@ pub enum WarmStart {
     HybridFirst,
     /// Every explicit input `k` held for `Ts_e / Ts` steps (needs a table).
     HybridAll,
+    /// The shifted plan, except on a step where the reference moved by more than
+    /// `explicit.shift_jump_mps2` since the last one (or no plan is there to shift): there
+    /// `hybrid-all`'s guess (needs a table).
+    HybridShift,
 }
 
 impl std::fmt::Display for WarmStart {
@@ -43,10 +47,12 @@ impl WarmStart {
             Self::Shift => "shift",
             Self::HybridFirst => "hybrid-first",
             Self::HybridAll => "hybrid-all",
+            Self::HybridShift => "hybrid-shift",
         }
     }
 
-    /// Every strategy, in the order of the paper's comparison.
+    /// Every strategy of the paper's comparison, in its order (`hybrid-shift`, this project's,
+    /// is measured against `shift` apart: `docs/explicit.md`).
     pub const ALL: [WarmStart; 5] = [
         Self::Cold,
         Self::HoldFirst,
@@ -57,7 +63,10 @@ impl WarmStart {
 
     /// Whether the strategy reads the explicit table.
     pub fn uses_table(self) -> bool {
-        matches!(self, Self::HybridFirst | Self::HybridAll)
+        matches!(
+            self,
+            Self::HybridFirst | Self::HybridAll | Self::HybridShift
+        )
     }
 }
 
@@ -221,6 +230,11 @@ where
         self.solve_and_command(x, reference, u)
     }
 
+    /// Whether a previous solution is there to shift or hold.
+    pub fn has_previous(&self) -> bool {
+        self.has_previous
+    }
+
     /// Sets the guess a step would for the measured state `x`: from `inputs` where given, else
     /// the strategy's own ([`NmpcSolver::warm_start`]).
     pub fn set_guess_from(&mut self, x: &State, inputs: Option<&dyn Fn(usize) -> Input>) {
@@ -235,7 +249,7 @@ where
     /// (`hold-first`'s: the previous first input, else zero).
     fn own_guess(&self) -> Guess<'static> {
         match self.strategy {
-            WarmStart::Shift if self.has_previous => Guess::Shift,
+            WarmStart::Shift | WarmStart::HybridShift if self.has_previous => Guess::Shift,
             WarmStart::Cold => Guess::Cold,
             _ if self.has_previous => Guess::Hold(self.previous_first),
             _ => Guess::Hold(Input::zeros()),

@@ -126,7 +126,7 @@ impl ControllerSpec {
             spec.strategy = named(
                 s,
                 "strategy",
-                "cold, hold-first, hybrid-first, hybrid-all, shift",
+                "cold, hold-first, hybrid-first, hybrid-all, hybrid-shift, shift",
             )?;
         }
         Ok(spec)

@@ -87,7 +87,11 @@ fn runaway() -> Input {
 }
 
 fn one_step(c: &mut dyn Controller, x: &State) -> (Input, Rung, bool) {
-    let cfg = cfg();
+    one_step_with(&cfg(), c, x)
+}
+
+fn one_step_with(cfg: &CueingConfig, c: &mut dyn Controller, x: &State) -> (Input, Rung, bool) {
+    let cfg = cfg.clone();
     let mut sup = Supervisor::new(&cfg, 50).unwrap();
     let mut u = Input::zeros();
     let (_, r) = sup.step(
@@ -161,11 +165,14 @@ fn each_rung_of_the_chain() {
         ),
         (StepStatus::Infeasible, small, None, None, Rung::Brake),
     ];
+    // the table's law as it is (its blends toward the braking law: the next test)
+    let mut plain = cfg();
+    plain.supervisor.table_blend = false;
     for (status, command, table, plan, want) in cases {
         let mut c = Scripted::new(status, command);
         c.table = table;
         c.plan = plan;
-        let (u, rung, ok) = one_step(&mut c, &x);
+        let (u, rung, ok) = one_step_with(&plain, &mut c, &x);
         assert_eq!(rung, want, "{status:?}");
         assert!(ok);
         if want == Rung::Brake {
@@ -174,6 +181,86 @@ fn each_rung_of_the_chain() {
             assert_eq!(u, b);
         }
     }
+}
+
+#[test]
+fn a_refused_table_law_is_sent_blended_toward_the_braking_law() {
+    // at rest, where full surge acceleration would leave the braking circle
+    let x = State::zeros();
+    let cfg = cfg();
+    let rule = SafetyRule::new(&cfg).unwrap();
+    let mut brake = Input::zeros();
+    rule.law().command(&x, &mut brake);
+    // the table's law alone breaks the rule here
+    assert!(rule.check(&x, &runaway()).is_err());
+    let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
+    c.table = Some(runaway());
+    c.plan = Some(Input::zeros());
+    let (u, rung, ok) = one_step(&mut c, &x);
+    assert_eq!(rung, Rung::Table);
+    assert!(ok);
+    assert!(rule.check(&x, &u).is_ok());
+    // a blend of a share in sixteenths: brake + a (table - brake)
+    let a = (u[0] - brake[0]) / (runaway()[0] - brake[0]);
+    assert!(a > 0.0 && a < 1.0, "{a}");
+    assert!((a * 16.0 - (a * 16.0).round()).abs() < 1e-9, "{a}");
+    assert!(
+        (u - (brake + (runaway() - brake) * a)).amax() < 1e-12,
+        "{u:?}"
+    );
+    // it keeps some of the table's cue: more surge acceleration than the braking law's
+    assert!(u[0] > brake[0], "{u:?} against {brake:?}");
+    // and without the blend, the previous plan
+    let mut plain = cfg.clone();
+    plain.supervisor.table_blend = false;
+    let (_, rung, _) = one_step_with(&plain, &mut c, &x);
+    assert_eq!(rung, Rung::PreviousPlan);
+}
+
+#[test]
+fn an_always_refused_table_law_blended_keeps_every_limit_in_closed_loop() {
+    // a controller that never solves, and a table that always commands more than the
+    // platform can take: every step falls to the table rung or below, and the platform stays
+    // inside its limits throughout
+    let cfg = cfg();
+    let model = PlatformModel::new(&cfg.model);
+    let rule = SafetyRule::new(&cfg).unwrap();
+    let mut sup = Supervisor::new(&cfg, 50).unwrap();
+    let mut x = State::zeros();
+    let (mut table_steps, mut cue) = (0, 0.0f64);
+    let mut rungs = std::collections::BTreeMap::new();
+    for k in 0..3000 {
+        let t = k as f64 * cfg.model.platform.ts_s;
+        let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
+        c.table = Some(mca_model::planar_input(
+            2.0 * (0.7 * t).sin(),
+            1.0 * (0.9 * t).cos(),
+            -2.0 * (0.3 * t).sin(),
+            1.0 * (1.1 * t).sin(),
+        ));
+        let mut u = Input::zeros();
+        let (_, r) = sup.step(
+            &mut c,
+            &x,
+            &[mca_model::planar(1.0, -1.0)],
+            true,
+            Request::None,
+            &mut u,
+        );
+        assert!(r.admissible, "step {k}");
+        assert!(rule.check(&x, &u).is_ok(), "step {k}");
+        assert_safe(&cfg, &x, &u);
+        if r.rung == Rung::Table {
+            table_steps += 1;
+        }
+        *rungs
+            .entry(format!("{:?}/{:?}", r.rung, r.state))
+            .or_insert(0) += 1;
+        x = model.step(&x, &u);
+        cue = cue.max(model.output(&x)[0].abs());
+    }
+    assert!(table_steps > 100, "{table_steps} table steps, {rungs:?}");
+    assert!(cue > 0.1, "{cue}");
 }
 
 #[test]

@@ -52,6 +52,10 @@ pub struct SoakReport {
     pub step_us: [f64; 3],
     /// Wall-clock time of the whole soak, s.
     pub wall_s: f64,
+    /// Per rung (order of [`mca_cueing::supervisor::Rung::ALL`]), the RMSE of the felt
+    /// longitudinal and lateral force against the reference over the engaged steps it sent,
+    /// m/s^2 (`None` where it sent none): how much cue each rung keeps.
+    pub rung_rmse: [Option<f64>; 5],
 }
 
 fn state_index(s: SupervisorState) -> usize {
@@ -165,8 +169,19 @@ pub fn soak(
     let mut states = [0u64; 6];
     let mut times = Vec::with_capacity(reference.len());
     let mut fault_steps = 0usize;
+    let mut rung_sq = [(0.0f64, 0u64); 5];
     while let Some(row) = lp.step(&mut supervised, &setup, Request::None) {
         safety.push(&model, &row.x, &row.u, row.rung, row.admissible);
+        if row.state == SupervisorState::Engaged {
+            let e = &mut rung_sq[row.rung.index()];
+            for ch in 0..2 {
+                let d = row.f[ch] - row.f_ref[ch];
+                if d.is_finite() {
+                    e.0 += d * d;
+                    e.1 += 1;
+                }
+            }
+        }
         if let Some(f) = row.fault {
             faults_seen[f] += 1;
         }
@@ -203,6 +218,7 @@ pub fn soak(
             percentile(&times, 100.0).unwrap_or(0.0),
         ],
         wall_s: clock.elapsed().as_secs_f64(),
+        rung_rmse: rung_sq.map(|(sq, n)| (n > 0).then(|| (sq / n as f64).sqrt())),
     };
     Ok(report)
 }

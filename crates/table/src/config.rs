@@ -36,6 +36,9 @@ section! {
         pub w_y_yaw: f64,
         /// Range of the yaw-rate reference the table covers (6-DoF), deg/s.
         pub yaw_rate_reference_bound_deg_s: f64,
+        /// `hybrid-shift`: a change of the reference since the last step above this (any
+        /// channel, m/s^2 or rad/s) takes the explicit law's guess instead of the shifted plan.
+        pub shift_jump_mps2: f64,
     }
 }
 
@@ -53,6 +56,7 @@ impl Default for ExplicitConfig {
             w_y_vert: 1.0,
             w_y_yaw: 30.0,
             yaw_rate_reference_bound_deg_s: 60.0,
+            shift_jump_mps2: 0.1,
         }
     }
 }
@@ -101,6 +105,7 @@ impl ExplicitConfig {
         check_key!(non_negative, "explicit": self.w_y_vert)?;
         check_key!(non_negative, "explicit": self.w_y_yaw)?;
         check_key!(positive, "explicit": self.yaw_rate_reference_bound_deg_s)?;
+        check_key!(non_negative, "explicit": self.shift_jump_mps2)?;
         Ok(())
     }
 }

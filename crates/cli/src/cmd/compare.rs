@@ -59,6 +59,13 @@ pub struct GridSpec {
     pub table: String,
     /// The cases of the whole grid.
     pub cases: usize,
+    /// The warm-start strategies compared, in the table's order.
+    #[serde(default = "paper_strategies")]
+    pub strategies: Vec<WarmStart>,
+}
+
+fn paper_strategies() -> Vec<WarmStart> {
+    WarmStart::ALL.to_vec()
 }
 
 /// The first line of a part.
@@ -127,10 +134,10 @@ pub struct CaseRun {
 /// The cases of a grid, in the table's order (QP solver, scenario, strategy).
 pub fn cases(spec: &GridSpec) -> Result<Vec<Case>, String> {
     let scenarios = grid(&spec.grid, spec.duration_s)?;
-    let mut v = Vec::with_capacity(spec.qp.len() * scenarios.len() * WarmStart::ALL.len());
+    let mut v = Vec::with_capacity(spec.qp.len() * scenarios.len() * spec.strategies.len());
     for (qi, &kind) in spec.qp.iter().enumerate() {
         for sc in &scenarios {
-            for s in WarmStart::ALL {
+            for &s in &spec.strategies {
                 v.push(Case {
                     qi,
                     kind,
@@ -182,6 +189,7 @@ pub fn command(a: &CompareArgs) -> CliResult<()> {
         config: cfg.to_toml(),
         table: format!("{:016x}", mca_model::checksum::fnv1a(&table.to_bytes())),
         cases: 0,
+        strategies: a.strategies.clone(),
     };
     let all = cases(&spec)?;
     spec.cases = all.len();
@@ -511,6 +519,8 @@ fn grid_difference(a: &GridSpec, b: &GridSpec) -> Option<&'static str> {
         Some("configuration")
     } else if a.table != b.table {
         Some("explicit table")
+    } else if a.strategies != b.strategies {
+        Some("strategies")
     } else if a.cases != b.cases {
         Some("number of cases")
     } else {
@@ -1001,10 +1011,16 @@ pub fn pool(rows: &[(String, RunResult)]) -> Vec<Pooled> {
             qps.push(q);
         }
     }
+    let mut strategies: Vec<WarmStart> = Vec::new();
+    for s in rows.iter().filter_map(|r| r.1.summary.strategy) {
+        if !strategies.contains(&s) {
+            strategies.push(s);
+        }
+    }
     let mut out = Vec::new();
     for (q, s) in qps
         .iter()
-        .flat_map(|q| WarmStart::ALL.iter().map(move |s| (*q, *s)))
+        .flat_map(|q| strategies.iter().map(move |s| (*q, *s)))
     {
         let runs: Vec<&RunResult> = rows
             .iter()
@@ -1149,12 +1165,20 @@ pub fn markdown(pooled: &[Pooled], grid: &str, mode: Mode, runs: usize) -> Strin
 fn markdown_one(s: &mut String, pooled: &[&Pooled], grid: &str, mode: Mode, qp: &str, runs: usize) {
     let _ = writeln!(
         s,
-        "Grid `{grid}`, mode `{}`, QP `{qp}`, {runs} runs in all. Iterations are per control step, pooled over every step of every scenario (QP iterations: interior-point iterations, or active-set iterations plus those of any QP the IPM solved instead); RMSE is the mean over the scenarios; the change is against `cold`.\n",
-        mode.as_str()
+        "Grid `{grid}`, mode `{}`, QP `{qp}`, {runs} runs in all. Iterations are per control step, pooled over every step of every scenario (QP iterations: interior-point iterations, or active-set iterations plus those of any QP the IPM solved instead); RMSE is the mean over the scenarios; the change is against `{}`.\n",
+        mode.as_str(),
+        pooled
+            .iter()
+            .find(|p| p.strategy == WarmStart::Cold)
+            .or(pooled.first())
+            .map_or("cold", |p| p.strategy.as_str())
     );
     s.push_str("| strategy | SQP iterations mean (std) | p50 / p99 | change | QP iterations mean (std) | change | RMSE long / lat (m/s^2) | change long / lat | step time p50 / p99 (ms) | cap hits | stalls | table misses |\n");
     s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    let base = pooled.iter().find(|p| p.strategy == WarmStart::Cold);
+    let base = pooled
+        .iter()
+        .find(|p| p.strategy == WarmStart::Cold)
+        .or(pooled.first());
     for p in pooled.iter() {
         let (bi, bq, bl, ba) = base.map_or((0.0, 0.0, 0.0, 0.0), |b| {
             (b.it.0, b.qp.0, b.rmse.0, b.rmse.1)

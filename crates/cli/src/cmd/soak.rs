@@ -70,6 +70,15 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         "  commands: primary {}  best-iterate {}  table {}  previous-plan {}  brake {}   not admissible {}",
         s.rungs[0], s.rungs[1], s.rungs[2], s.rungs[3], s.rungs[4], s.inadmissible
     );
+    let rmse: Vec<String> = r
+        .rung_rmse
+        .iter()
+        .map(|v| v.map_or("-".to_owned(), |v| format!("{v:.3}")))
+        .collect();
+    println!(
+        "  RMSE of the felt force while engaged, per rung (m/s^2): primary {}  best-iterate {}  table {}  previous-plan {}  brake {}",
+        rmse[0], rmse[1], rmse[2], rmse[3], rmse[4]
+    );
     println!(
         "  supervisor: {} transitions, {} fault resets; steps engaged {} engaging {} washing-out {} parked {}",
         r.transitions, r.resets, r.states[2], r.states[1], r.states[3], r.states[4]

@@ -45,7 +45,10 @@
 //! `MaxIterations`, `Stalled`, `Infeasible` or `NonFinite`, the supervisor tries in order: the
 //! solver's best iterate ([`Rung::BestIterate`], the command of a `Deadline`, `MaxIterations` or
 //! `Stalled` solve), the
-//! explicit table's law at the current parameter ([`Rung::Table`]), the previous plan's input for
+//! explicit table's law at the current parameter ([`Rung::Table`]; where it is refused, with
+//! `supervisor.table_blend` the law blended toward the braking law's command, the largest share
+//! of it down to 1/16 that the rule accepts),
+//! the previous plan's input for
 //! this step ([`Rung::PreviousPlan`]) and the braking law ([`Rung::Brake`]); the first admissible
 //! one is sent. The last command is never held.
 //!
@@ -94,6 +97,10 @@ pub use rule::{Refusal, SafetyRule};
 pub use state::{Cause, Rung, SupervisorReport, SupervisorState, Transition};
 
 use crate::config::CueingConfig;
+
+/// The bisection steps of the table rung's blend toward the braking law: its share of the
+/// table's law is found to `2^-TABLE_BLEND_STEPS`, the smallest share it sends.
+pub const TABLE_BLEND_STEPS: usize = 4;
 use mca_model::{Input, Output, State};
 
 use crate::{Controller, StepReport, StepStatus};
@@ -149,6 +156,8 @@ pub struct Supervisor {
     stale_steps_max: usize,
     invalid_steps_max: usize,
     max_fallbacks: usize,
+    /// `supervisor.table_blend`.
+    table_blend: bool,
     reengage_steps: usize,
     engage_share: f64,
     hold_share: f64,
@@ -194,6 +203,7 @@ impl Supervisor {
             stale_steps_max: steps(sv.stale_s),
             invalid_steps_max: steps(sv.invalid_s),
             max_fallbacks: sv.max_fallbacks.max(1) as usize,
+            table_blend: sv.table_blend,
             reengage_steps: steps(sv.reengage_s),
             engage_share: sv.engage_fresh_share,
             hold_share: sv.hold_fresh_share,
@@ -306,6 +316,40 @@ impl Supervisor {
         self.state = to;
         self.in_state = 0;
         self.fallbacks_in_row = 0;
+    }
+
+    /// The table rung with the table's law in `u`: whether it, or with `supervisor.table_blend`
+    /// a blend of it toward the braking law, passes the rule; `u` is then the command. The blend
+    /// `u_brake + a (u_table - u_brake)` takes the largest `a` of a bisection over `(0, 1)` to
+    /// 1/16 that passes ([`TABLE_BLEND_STEPS`] checks): it keeps some of the table's cue where
+    /// its own command would leave the braking law no way to rest (the braking law's command
+    /// passes from every state inside, so the blends near it often do).
+    fn table_rung(&self, xs: &State, u: &mut Input) -> bool {
+        if self.rule.check(xs, u).is_ok() {
+            return true;
+        }
+        if !self.table_blend {
+            return false;
+        }
+        let table = *u;
+        let mut brake = Input::zeros();
+        self.rule.law().command(xs, &mut brake);
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..TABLE_BLEND_STEPS {
+            let a = 0.5 * (lo + hi);
+            if self.rule.check(xs, &(brake + (table - brake) * a)).is_ok() {
+                lo = a;
+            } else {
+                hi = a;
+            }
+        }
+        if lo > 0.0 {
+            *u = brake + (table - brake) * lo;
+            true
+        } else {
+            *u = table;
+            false
+        }
     }
 
     /// One step: the controller (where the state lets it drive) and the fallback chain; writes
@@ -467,14 +511,18 @@ impl Supervisor {
                     admissible = true;
                 }
             }
-            if !admissible {
-                for r in [Rung::Table, Rung::PreviousPlan] {
-                    if ctrl.fallback(r, &xs, u) && self.rule.check(&xs, u).is_ok() {
-                        rung = r;
-                        admissible = true;
-                        break;
-                    }
+            if !admissible && ctrl.fallback(Rung::Table, &xs, u) {
+                admissible = self.table_rung(&xs, u);
+                if admissible {
+                    rung = Rung::Table;
                 }
+            }
+            if !admissible
+                && ctrl.fallback(Rung::PreviousPlan, &xs, u)
+                && self.rule.check(&xs, u).is_ok()
+            {
+                rung = Rung::PreviousPlan;
+                admissible = true;
             }
             if matches!(rung, Rung::PreviousPlan | Rung::Brake) {
                 self.fallbacks_in_row += 1;
