@@ -53,9 +53,13 @@ pub struct SoakReport {
     /// Wall-clock time of the whole soak, s.
     pub wall_s: f64,
     /// Per rung (order of [`mca_cueing::supervisor::Rung::ALL`]), the RMSE of the felt
-    /// longitudinal and lateral force against the reference over the engaged steps it sent,
-    /// m/s^2 (`None` where it sent none): how much cue each rung keeps.
+    /// longitudinal and lateral force against the reference over the engaged steps it sent
+    /// whose sample no fault and no guard changed, m/s^2 (`None` where it sent none): how much
+    /// cue each rung keeps.
     pub rung_rmse: [Option<f64>; 5],
+    /// Steps per rung while the controller drives (engaging or engaged): the others are the
+    /// braking law's by the supervisor's state (washing out, parked, fault).
+    pub driving_rungs: [u64; 5],
 }
 
 fn state_index(s: SupervisorState) -> usize {
@@ -170,9 +174,22 @@ pub fn soak(
     let mut times = Vec::with_capacity(reference.len());
     let mut fault_steps = 0usize;
     let mut rung_sq = [(0.0f64, 0u64); 5];
+    let mut driving_rungs = [0u64; 5];
     while let Some(row) = lp.step(&mut supervised, &setup, Request::None) {
         safety.push(&model, &row.x, &row.u, row.rung, row.admissible);
-        if row.state == SupervisorState::Engaged {
+        if matches!(
+            row.state,
+            SupervisorState::Engaging | SupervisorState::Engaged
+        ) {
+            driving_rungs[row.rung.index()] += 1;
+        }
+        // the tracking of the reference as it was meant: not where a fault or the guard
+        // changed the sample
+        let g = row.guard;
+        if row.state == SupervisorState::Engaged
+            && row.fault.is_none()
+            && !(g.replaced || g.clipped || g.rate_limited)
+        {
             let e = &mut rung_sq[row.rung.index()];
             for ch in 0..2 {
                 let d = row.f[ch] - row.f_ref[ch];
@@ -219,6 +236,7 @@ pub fn soak(
         ],
         wall_s: clock.elapsed().as_secs_f64(),
         rung_rmse: rung_sq.map(|(sq, n)| (n > 0).then(|| (sq / n as f64).sqrt())),
+        driving_rungs,
     };
     Ok(report)
 }

@@ -70,6 +70,11 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         "  commands: primary {}  best-iterate {}  table {}  previous-plan {}  brake {}   not admissible {}",
         s.rungs[0], s.rungs[1], s.rungs[2], s.rungs[3], s.rungs[4], s.inadmissible
     );
+    let d = &r.driving_rungs;
+    println!(
+        "  while the controller drives (engaging, engaged): primary {}  best-iterate {}  table {}  previous-plan {}  brake {}",
+        d[0], d[1], d[2], d[3], d[4]
+    );
     let rmse: Vec<String> = r
         .rung_rmse
         .iter()

@@ -433,7 +433,7 @@ fn report(
         .fold(0.0f64, f64::max);
     let _ = writeln!(
         md,
-        "\nThe largest commanded violation of any limit in these runs: {worst:.1e} (tolerance {}).",
+        "\nThe largest commanded violation of any limit in these runs: {worst:.2e} (tolerance {}).",
         cfg.supervisor.tolerance
     );
     md
