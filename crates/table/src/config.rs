@@ -36,8 +36,9 @@ section! {
         pub w_y_yaw: f64,
         /// Range of the yaw-rate reference the table covers (6-DoF), deg/s.
         pub yaw_rate_reference_bound_deg_s: f64,
-        /// `hybrid-shift`: a change of the reference since the last step above this (any
-        /// channel, m/s^2 or rad/s) takes the explicit law's guess instead of the shifted plan.
+        /// `hybrid-shift`: a change of the reference since the last step above this (on any
+        /// channel; the yaw rate's in rad/s) takes the explicit law's guess instead of the
+        /// shifted plan, m/s^2.
         pub shift_jump_mps2: f64,
     }
 }
