@@ -101,6 +101,11 @@ struct Run {
     ts: f64,
     x: State,
     u: Input,
+    /// The pose, the legs and the felt force of `x`, made once a step (an importer reads
+    /// every output after each).
+    pose: [f64; 6],
+    legs: [f64; 6],
+    felt: Output,
     status: i32,
     rung: i32,
     supervisor: i32,
@@ -127,7 +132,7 @@ impl Run {
         };
         let ctl = McaController::of(sc);
         let supervisor = ctl.supervised().supervisor().state() as i32;
-        Ok(Self {
+        let mut run = Self {
             model,
             hex,
             ctl,
@@ -136,11 +141,23 @@ impl Run {
             ts: cfg.platform.ts_s,
             x: State::zeros(),
             u: Input::zeros(),
+            pose: [0.0; 6],
+            legs: [0.0; 6],
+            felt: Output::zeros(),
             status: 0,
             rung: 0,
             supervisor,
             admissible: true,
-        })
+        };
+        run.publish();
+        Ok(run)
+    }
+
+    /// The outputs of the state reached.
+    fn publish(&mut self) {
+        self.pose = Hexapod::mca_dofs(&self.x);
+        self.legs = self.hex.legs(&self.hex.mca_pose(&self.x));
+        self.felt = self.model.output(&self.x);
     }
 
     /// One controller step from `x` with the reference `r` (as received), the plant the model.
@@ -171,15 +188,9 @@ impl Run {
     fn real(&self, v: u32) -> Option<f64> {
         let x = &self.x;
         Some(match v {
-            _ if (vr::POSE..vr::POSE + 6).contains(&v) => {
-                Hexapod::mca_dofs(x)[(v - vr::POSE) as usize]
-            }
-            _ if (vr::LEGS..vr::LEGS + 6).contains(&v) => {
-                self.hex.legs(&self.hex.mca_pose(x))[(v - vr::LEGS) as usize]
-            }
-            _ if (vr::FELT..vr::FELT + 4).contains(&v) => {
-                self.model.output(x)[(v - vr::FELT) as usize]
-            }
+            _ if (vr::POSE..vr::POSE + 6).contains(&v) => self.pose[(v - vr::POSE) as usize],
+            _ if (vr::LEGS..vr::LEGS + 6).contains(&v) => self.legs[(v - vr::LEGS) as usize],
+            _ if (vr::FELT..vr::FELT + 4).contains(&v) => self.felt[(v - vr::FELT) as usize],
             _ if (vr::COMMAND..vr::COMMAND + 6).contains(&v) => self.u[(v - vr::COMMAND) as usize],
             _ if (vr::STATE..vr::STATE + NX as u32).contains(&v) => x[(v - vr::STATE) as usize],
             _ => return None,
@@ -282,6 +293,7 @@ impl Instance {
             };
             run.step(&x, &self.reference)?;
         }
+        run.publish();
         self.time = t + h;
         Ok(())
     }

@@ -336,3 +336,52 @@ fn resource_uris_are_decoded() {
     assert!(path_of_uri("http://example.org/x").is_none());
     assert!(path_of_uri("file:///bad%zz").is_none());
 }
+
+#[test]
+fn an_fmu_asked_beyond_the_platforms_reach_keeps_every_limit() {
+    // the reference far past what the platform renders, in both degrees of freedom: every
+    // state the FMU reaches (its output x) keeps every hard limit, and every leg its stroke
+    // where the configuration holds the legs (nmpc.leg_limits)
+    for name in ["paper.toml", "six-dof.toml"] {
+        let cfg = config(name);
+        let cons = mca_model::Constraints::new(&cfg.model());
+        let hex = mca_hexapod::Hexapod::new(&cfg.hexapod).unwrap();
+        let tol = cfg.supervisor.tolerance;
+        let six = cfg.model().dof() == mca_model::Dof::Six;
+        let (guid, uri, _dir) = unpacked(&cfg, false);
+        let cb = callbacks();
+        unsafe {
+            let c = instantiate(&guid, &uri, &cb);
+            assert!(!c.is_null(), "{}", last_message());
+            assert_eq!(fmi2EnterInitializationMode(c), FMI2_OK);
+            assert_eq!(fmi2ExitInitializationMode(c), FMI2_OK, "{}", last_message());
+            for k in 0..1500 {
+                let t = k as f64 * 0.01;
+                let s = if (t * 0.5).sin() > 0.0 { 1.0 } else { -1.0 };
+                set(c, vr::REFERENCE, 12.0 * s);
+                set(c, vr::REFERENCE + 1, -9.0 * s);
+                if six {
+                    set(c, vr::REFERENCE + 2, 8.0 * s);
+                    set(c, vr::REFERENCE + 3, 1.5 * s);
+                }
+                assert_eq!(fmi2DoStep(c, t, 0.01, 1), FMI2_OK, "{}", last_message());
+                let mut x = mca_model::State::zeros();
+                for i in 0..18 {
+                    x[i] = get(c, vr::STATE + i as u32);
+                }
+                let (v, which) = cons.max_state_violation(&x);
+                assert!(v <= tol, "{name} step {k}: {} by {v}", which.name());
+                let legs: Vec<f64> = (0..6).map(|i| get(c, vr::LEGS + i)).collect();
+                assert_eq!(
+                    legs,
+                    hex.legs(&hex.mca_pose(&x)).to_vec(),
+                    "{name} step {k}"
+                );
+                if cfg.nmpc.leg_limits {
+                    assert!(hex.state_leg_excess(&x) <= tol, "{name} step {k}");
+                }
+            }
+            fmi2FreeInstance(c);
+        }
+    }
+}

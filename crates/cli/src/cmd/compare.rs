@@ -1163,22 +1163,19 @@ pub fn markdown(pooled: &[Pooled], grid: &str, mode: Mode, runs: usize) -> Strin
 }
 
 fn markdown_one(s: &mut String, pooled: &[&Pooled], grid: &str, mode: Mode, qp: &str, runs: usize) {
-    let _ = writeln!(
-        s,
-        "Grid `{grid}`, mode `{}`, QP `{qp}`, {runs} runs in all. Iterations are per control step, pooled over every step of every scenario (QP iterations: interior-point iterations, or active-set iterations plus those of any QP the IPM solved instead); RMSE is the mean over the scenarios; the change is against `{}`.\n",
-        mode.as_str(),
-        pooled
-            .iter()
-            .find(|p| p.strategy == WarmStart::Cold)
-            .or(pooled.first())
-            .map_or("cold", |p| p.strategy.as_str())
-    );
-    s.push_str("| strategy | SQP iterations mean (std) | p50 / p99 | change | QP iterations mean (std) | change | RMSE long / lat (m/s^2) | change long / lat | step time p50 / p99 (ms) | cap hits | stalls | table misses |\n");
-    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    // the changes are against cold where it ran, else against the first strategy
     let base = pooled
         .iter()
         .find(|p| p.strategy == WarmStart::Cold)
         .or(pooled.first());
+    let _ = writeln!(
+        s,
+        "Grid `{grid}`, mode `{}`, QP `{qp}`, {runs} runs in all. Iterations are per control step, pooled over every step of every scenario (QP iterations: interior-point iterations, or active-set iterations plus those of any QP the IPM solved instead); RMSE is the mean over the scenarios; the change is against `{}`.\n",
+        mode.as_str(),
+        base.map_or("cold", |p| p.strategy.as_str())
+    );
+    s.push_str("| strategy | SQP iterations mean (std) | p50 / p99 | change | QP iterations mean (std) | change | RMSE long / lat (m/s^2) | change long / lat | step time p50 / p99 (ms) | cap hits | stalls | table misses |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for p in pooled.iter() {
         let (bi, bq, bl, ba) = base.map_or((0.0, 0.0, 0.0, 0.0), |b| {
             (b.it.0, b.qp.0, b.rmse.0, b.rmse.1)

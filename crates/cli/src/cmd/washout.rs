@@ -166,76 +166,67 @@ fn evaluate(
     })
 }
 
+/// The searched parameters: name, range, and whether drawn log-uniformly (a range of decades).
+const SEARCH: [(&str, f64, f64, bool); 9] = [
+    ("hp_cutoff_hz", 0.05, 2.0, true),
+    ("hp_damping", 0.5, 3.0, false),
+    ("return_stiffness_1_s2", 0.2, 20.0, true),
+    ("return_damping_1_s", 0.5, 20.0, true),
+    ("lp_cutoff_hz", 0.1, 3.0, true),
+    ("tilt_gain_1_s", 1.0, 20.0, true),
+    ("tilt_rate_margin", 0.5, 0.95, false),
+    ("tran_scale", 0.0, 1.0, false),
+    ("tilt_scale", 0.3, 1.0, false),
+];
+
+/// The searched parameters of `w`, in [`SEARCH`]'s order.
+fn fields(w: &mut WashoutConfig) -> [&mut f64; 9] {
+    [
+        &mut w.hp_cutoff_hz,
+        &mut w.hp_damping,
+        &mut w.return_stiffness_1_s2,
+        &mut w.return_damping_1_s,
+        &mut w.lp_cutoff_hz,
+        &mut w.tilt_gain_1_s,
+        &mut w.tilt_rate_margin,
+        &mut w.tran_scale,
+        &mut w.tilt_scale,
+    ]
+}
+
+fn values(w: &WashoutConfig) -> [f64; 9] {
+    fields(&mut w.clone()).map(|v| *v)
+}
+
 /// A random candidate: the searched parameters drawn from their ranges (the others as `base`).
 fn draw(rng: &mut impl Rng, base: &WashoutConfig) -> WashoutConfig {
-    let log = |rng: &mut dyn rand::RngCore, lo: f64, hi: f64| {
-        (lo.ln() + rng.random::<f64>() * (hi.ln() - lo.ln())).exp()
-    };
-    let lin = |rng: &mut dyn rand::RngCore, lo: f64, hi: f64| lo + rng.random::<f64>() * (hi - lo);
-    WashoutConfig {
-        hp_cutoff_hz: log(rng, 0.05, 2.0),
-        hp_damping: lin(rng, 0.5, 3.0),
-        return_stiffness_1_s2: log(rng, 0.2, 20.0),
-        return_damping_1_s: log(rng, 0.5, 20.0),
-        lp_cutoff_hz: log(rng, 0.1, 3.0),
-        tilt_gain_1_s: log(rng, 1.0, 20.0),
-        tilt_rate_margin: lin(rng, 0.5, 0.95),
-        tran_scale: lin(rng, 0.0, 1.0),
-        tilt_scale: lin(rng, 0.3, 1.0),
-        ..base.clone()
+    let mut w = base.clone();
+    for (&(_, lo, hi, log), v) in SEARCH.iter().zip(fields(&mut w)) {
+        let u = rng.random::<f64>();
+        *v = if log {
+            (lo.ln() + u * (hi.ln() - lo.ln())).exp()
+        } else {
+            lo + u * (hi - lo)
+        };
     }
+    w
 }
 
 /// A perturbation of `w`: each searched parameter times `exp(0.25 n)` (`n` uniform in
-/// [-1, 1]), kept in its range.
+/// [-1, 1]), kept in its range (one at 0 starts from a hundredth of its range's top).
 fn perturb(rng: &mut impl Rng, w: &WashoutConfig) -> WashoutConfig {
-    let mut f = |v: f64, lo: f64, hi: f64| {
-        (v * (0.25 * (2.0 * rng.random::<f64>() - 1.0)).exp()).clamp(lo, hi)
-    };
-    WashoutConfig {
-        hp_cutoff_hz: f(w.hp_cutoff_hz, 0.05, 2.0),
-        hp_damping: f(w.hp_damping, 0.5, 3.0),
-        return_stiffness_1_s2: f(w.return_stiffness_1_s2, 0.2, 20.0),
-        return_damping_1_s: f(w.return_damping_1_s, 0.5, 20.0),
-        lp_cutoff_hz: f(w.lp_cutoff_hz, 0.1, 3.0),
-        tilt_gain_1_s: f(w.tilt_gain_1_s, 1.0, 20.0),
-        tilt_rate_margin: f(w.tilt_rate_margin, 0.5, 0.95),
-        tran_scale: f(w.tran_scale.max(0.01), 0.0, 1.0),
-        tilt_scale: f(w.tilt_scale, 0.3, 1.0),
-        ..w.clone()
+    let mut w = w.clone();
+    for (&(_, lo, hi, _), v) in SEARCH.iter().zip(fields(&mut w)) {
+        let n = 2.0 * rng.random::<f64>() - 1.0;
+        *v = (v.max(0.01 * hi) * (0.25 * n).exp()).clamp(lo, hi);
     }
-}
-
-const FIELDS: [&str; 9] = [
-    "hp_cutoff_hz",
-    "hp_damping",
-    "return_stiffness_1_s2",
-    "return_damping_1_s",
-    "lp_cutoff_hz",
-    "tilt_gain_1_s",
-    "tilt_rate_margin",
-    "tran_scale",
-    "tilt_scale",
-];
-
-fn values(w: &WashoutConfig) -> [f64; 9] {
-    [
-        w.hp_cutoff_hz,
-        w.hp_damping,
-        w.return_stiffness_1_s2,
-        w.return_damping_1_s,
-        w.lp_cutoff_hz,
-        w.tilt_gain_1_s,
-        w.tilt_rate_margin,
-        w.tran_scale,
-        w.tilt_scale,
-    ]
+    w
 }
 
 /// The `[washout]` section of `w`, for a configuration file.
 fn section(w: &WashoutConfig, comment: &str) -> String {
     let mut s = format!("# {comment}\n[washout]\n");
-    for (k, v) in FIELDS.iter().zip(values(w)) {
+    for ((k, ..), v) in SEARCH.iter().zip(values(w)) {
         let _ = writeln!(s, "{k} = {}", round(v));
     }
     let _ = writeln!(s, "lp_damping = {}", round(w.lp_damping));
@@ -306,7 +297,8 @@ pub fn tune(a: &TuneArgs) -> CliResult<()> {
     let start_eval = &evals[0];
 
     // every candidate
-    let mut csv = String::from(&FIELDS.join(","));
+    let names: Vec<&str> = SEARCH.iter().map(|s| s.0).collect();
+    let mut csv = names.join(",");
     csv.push_str(",braked,score\n");
     for e in &evals {
         let v: Vec<String> = values(&e.washout).iter().map(|x| format!("{x}")).collect();
@@ -349,19 +341,11 @@ pub fn tune(a: &TuneArgs) -> CliResult<()> {
 
 /// `w` with the values as `washout.toml` writes them, so that the comparison is of the file.
 fn rounded(w: &WashoutConfig) -> WashoutConfig {
-    let v = values(w).map(round);
-    WashoutConfig {
-        hp_cutoff_hz: v[0],
-        hp_damping: v[1],
-        return_stiffness_1_s2: v[2],
-        return_damping_1_s: v[3],
-        lp_cutoff_hz: v[4],
-        tilt_gain_1_s: v[5],
-        tilt_rate_margin: v[6],
-        tran_scale: v[7],
-        tilt_scale: v[8],
-        ..w.clone()
+    let mut w = w.clone();
+    for v in fields(&mut w) {
+        *v = round(*v);
     }
+    w
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -384,7 +368,7 @@ fn report(
         a.scenarios, a.samples, a.seed, cfg.supervisor.tolerance
     );
     let _ = writeln!(md, "| parameter | as configured | tuned |\n|---|---|---|");
-    for (k, (x, y)) in FIELDS
+    for ((k, ..), (x, y)) in SEARCH
         .iter()
         .zip(values(&start.washout).iter().zip(values(&best.washout)))
     {
