@@ -420,7 +420,26 @@ fn a_huge_reference_is_guarded_and_plotted() {
         "t,f_long,f_lat\n0,0,0\n1,1e30,1.7e308\n2,-1.7e308,0\n3,0,0\n",
     )
     .unwrap();
-    let (s, _) = run_ok(&["run", "--scenario", &format!("csv:{}", p.display())], &d);
+    let scenario = format!("csv:{}", p.display());
+    // refused by default, naming the line and the key that bounds it
+    let out = mca()
+        .args(["run", "--scenario", &scenario, "--out"])
+        .arg(d.join("refused"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("line 3, column `f_long`")
+            && err.contains("1e30 m/s^2")
+            && err.contains("drive.max_accel_mps2"),
+        "{err}"
+    );
+    // allowed, it reaches the guard, which clips it
+    let wide = d.join("wide.toml");
+    std::fs::write(&wide, "[drive]\nmax_accel_mps2 = 1.7976931348623157e308\n").unwrap();
+    let wide = wide.display().to_string();
+    let (s, _) = run_ok(&["run", "--config", &wide, "--scenario", &scenario], &d);
     assert_inside(&s);
     assert!(s["guard"]["clipped"].as_u64().unwrap() > 0);
     assert!(s["max_violation"].as_f64().unwrap() <= 1e-3);
@@ -430,7 +449,13 @@ fn a_huge_reference_is_guarded_and_plotted() {
     let p = d.join("log.csv");
     std::fs::write(&p, "t,a_long,a_lat\n0,0,0\n1,1e30,1e30\n2,0,0\n3,0,0\n").unwrap();
     let (s, _) = run_ok(
-        &["run", "--scenario", &format!("drive:{}", p.display())],
+        &[
+            "run",
+            "--config",
+            &wide,
+            "--scenario",
+            &format!("drive:{}", p.display()),
+        ],
         &d,
     );
     assert_inside(&s);
@@ -1215,9 +1240,14 @@ fn a_huge_reference_sample_gives_a_finite_rmse_over_its_samples() {
     let d = tmp("huge-sample");
     let p = d.join("huge.csv");
     std::fs::write(&p, "t,f_long,f_lat\n0,0,0\n1,1.7e308,0\n2,0,0\n4,0,0\n").unwrap();
+    // a sample the readers refuse by default (drive.max_accel_mps2), allowed here
+    let wide = d.join("wide.toml");
+    std::fs::write(&wide, "[drive]\nmax_accel_mps2 = 1.7976931348623157e308\n").unwrap();
     let (s, _) = run_ok(
         &[
             "run",
+            "--config",
+            &wide.display().to_string(),
             "--controller",
             "washout",
             "--scenario",

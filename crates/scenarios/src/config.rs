@@ -89,6 +89,13 @@ section! {
     pub struct DriveConfig {
         /// Cut-off of the zero-phase low-pass applied to the logged accelerations (0 for none), Hz.
         pub lowpass_hz: f64,
+        /// Largest magnitude an acceleration of a drive log or a force of a reference file
+        /// (`csv:PATH`) may have; a larger value is refused with its line (a glitch, or a file in
+        /// another unit), m/s^2.
+        pub max_accel_mps2: f64,
+        /// Largest magnitude a drive log's yaw rate may have; a larger value is refused with its
+        /// line (a log in deg/s reads as rad/s), deg/s.
+        pub max_yaw_rate_deg_s: f64,
     }
 }
 
@@ -131,7 +138,15 @@ impl Default for PerceptionConfig {
 
 impl Default for DriveConfig {
     fn default() -> Self {
-        Self { lowpass_hz: 0.0 }
+        Self {
+            lowpass_hz: 0.0,
+            // 10 g: above any road vehicle's acceleration, below a unit error's (mm/s^2, ft/s^2
+            // at speed) or a sensor's spike
+            max_accel_mps2: 100.0,
+            // a spinning car turns at about 180 deg/s; a log in deg/s gives values far above
+            // its rad/s reading
+            max_yaw_rate_deg_s: 360.0,
+        }
     }
 }
 
@@ -204,6 +219,8 @@ impl DriveConfig {
     /// Nyquist frequency); the first refusal names its key.
     pub fn validate(&self, ts_s: f64) -> Result<(), Invalid> {
         check_key!(non_negative, "drive": self.lowpass_hz)?;
+        check_key!(positive, "drive": self.max_accel_mps2)?;
+        check_key!(positive, "drive": self.max_yaw_rate_deg_s)?;
         if self.lowpass_hz > 0.0 && self.lowpass_hz >= 0.5 / ts_s {
             return Err(Invalid::new(
                 "drive.lowpass_hz",
@@ -212,6 +229,30 @@ impl DriveConfig {
             ));
         }
         Ok(())
+    }
+}
+
+impl DriveConfig {
+    /// The bound of an acceleration column (`max_accel_mps2`).
+    pub fn accel_bound(&self) -> crate::csvref::Bound<'static> {
+        crate::csvref::Bound {
+            max_abs: self.max_accel_mps2,
+            key: "drive.max_accel_mps2",
+            written: self.max_accel_mps2,
+            unit: "m/s^2",
+            to_key_unit: 1.0,
+        }
+    }
+
+    /// The bound of the yaw-rate column, in rad/s (`max_yaw_rate_deg_s`).
+    pub fn yaw_rate_bound(&self) -> crate::csvref::Bound<'static> {
+        crate::csvref::Bound {
+            max_abs: self.max_yaw_rate_deg_s.to_radians(),
+            key: "drive.max_yaw_rate_deg_s",
+            written: self.max_yaw_rate_deg_s,
+            unit: "rad/s",
+            to_key_unit: 180.0 / std::f64::consts::PI,
+        }
     }
 }
 

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use mca_model::Output;
 
-use crate::ScenarioError;
+use crate::{DriveConfig, ScenarioError};
 
 /// Whether the CSV file's header (its first line that is not a `#` comment) names `col`.
 pub fn has_column(path: &Path, col: &str) -> Result<bool, ScenarioError> {
@@ -23,6 +23,46 @@ pub fn has_column(path: &Path, col: &str) -> Result<bool, ScenarioError> {
     Ok(headers.iter().any(|h| h == col))
 }
 
+/// The largest magnitude a column's values may have, and the configuration key (and the unit
+/// it is read in) that sets it, for the error that refuses a larger one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bound<'a> {
+    /// The largest magnitude, in the column's unit.
+    pub max_abs: f64,
+    /// The key that sets it, as the error names it, e.g. `drive.max_accel_mps2`.
+    pub key: &'a str,
+    /// The key's value as written (in its own unit).
+    pub written: f64,
+    /// The column's unit.
+    pub unit: &'a str,
+    /// The factor from the column's unit to the key's.
+    pub to_key_unit: f64,
+}
+
+impl Bound<'_> {
+    /// `v` in the column's unit and, where the key's differs, in the key's.
+    fn show(&self, v: f64) -> String {
+        // 1e30 as written, not as thirty-one digits
+        let n = |v: f64| {
+            if v.abs() >= 1e6 {
+                format!("{v:e}")
+            } else {
+                format!("{v}")
+            }
+        };
+        if self.to_key_unit == 1.0 {
+            format!("{} {}", n(v), self.unit)
+        } else {
+            format!(
+                "{} {} ({} in the key's unit)",
+                n(v),
+                self.unit,
+                n((v * self.to_key_unit).round())
+            )
+        }
+    }
+}
+
 /// Reads the named numeric columns of a CSV file in which `time_col` strictly increases.
 ///
 /// Returns the times and, per row, the values of `cols` in their order. Errors name the file, the
@@ -31,6 +71,17 @@ pub fn read_columns<const K: usize>(
     path: &Path,
     time_col: &str,
     cols: [&str; K],
+) -> Result<(Vec<f64>, Vec<[f64; K]>), ScenarioError> {
+    read_columns_within(path, time_col, cols, [None; K])
+}
+
+/// [`read_columns`], each column with its [`Bound`] where given: a value beyond it is refused
+/// with its line, its column and the key that bounds it.
+pub fn read_columns_within<const K: usize>(
+    path: &Path,
+    time_col: &str,
+    cols: [&str; K],
+    bounds: [Option<Bound<'_>>; K],
 ) -> Result<(Vec<f64>, Vec<[f64; K]>), ScenarioError> {
     let file_err = |message: String| ScenarioError::File {
         path: path.display().to_string(),
@@ -99,6 +150,18 @@ pub fn read_columns<const K: usize>(
         let mut row = [0.0; K];
         for k in 0..K {
             row[k] = field(idx[k], cols[k])?;
+            if let Some(b) = bounds[k] {
+                if row[k].abs() > b.max_abs || b.max_abs.is_nan() {
+                    return Err(file_err(format!(
+                        "line {line}, column `{}` (column {}): {} is beyond {} = {} (a glitch, or a file in another unit)",
+                        cols[k],
+                        idx[k] + 1,
+                        b.show(row[k]),
+                        b.key,
+                        b.written
+                    )));
+                }
+            }
         }
         times.push(t);
         rows.push(row);
@@ -112,9 +175,14 @@ pub fn read_columns<const K: usize>(
     Ok((times, rows))
 }
 
-/// Reads a reference file with columns `t,f_long,f_lat`.
-pub fn read_reference_csv(path: &Path) -> Result<(Vec<f64>, Vec<Output>), ScenarioError> {
-    let (t, rows) = read_columns(path, "t", ["f_long", "f_lat"])?;
+/// Reads a reference file with columns `t,f_long,f_lat`, each force within
+/// `drive.max_accel_mps2`.
+pub fn read_reference_csv(
+    path: &Path,
+    drive: &DriveConfig,
+) -> Result<(Vec<f64>, Vec<Output>), ScenarioError> {
+    let b = Some(drive.accel_bound());
+    let (t, rows) = read_columns_within(path, "t", ["f_long", "f_lat"], [b, b])?;
     Ok((
         t,
         rows.iter().map(|r| mca_model::planar(r[0], r[1])).collect(),
@@ -158,7 +226,7 @@ mod tests {
     }
 
     fn err(name: &str, text: &str) -> String {
-        read_reference_csv(&write(name, text))
+        read_reference_csv(&write(name, text), &DriveConfig::default())
             .unwrap_err()
             .to_string()
     }
@@ -166,7 +234,7 @@ mod tests {
     #[test]
     fn reads_and_resamples_linearly() {
         let p = write("ok.csv", "t,f_lat,f_long\n0,0,0\n0.1,1,2\n0.3,3,2\n");
-        let (t, f) = read_reference_csv(&p).unwrap();
+        let (t, f) = read_reference_csv(&p, &DriveConfig::default()).unwrap();
         let r = resample(&t, &f, 0.05);
         assert_eq!(r.len(), 7);
         assert_relative_eq!(r[1][0], 1.0, max_relative = 1e-12); // f_long at 0.05

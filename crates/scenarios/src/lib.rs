@@ -31,7 +31,9 @@ use std::path::{Path, PathBuf};
 use mca_model::Output;
 
 pub use config::{Discretisation, DriveConfig, PerceptionConfig, ScenarioConfig, TrackConfig};
-pub use csvref::{has_column, read_columns, read_reference_csv, resample};
+pub use csvref::{
+    has_column, read_columns, read_columns_within, read_reference_csv, resample, Bound,
+};
 pub use perception::{canal_gain, otolith_gain, zero_phase_lowpass, Canal, Otolith};
 pub use track::{Lap, Track};
 
@@ -534,7 +536,7 @@ impl Scenario {
                 ref path,
                 duration_s,
             } => {
-                let (mut t, mut f) = read_reference_csv(path)?;
+                let (mut t, mut f) = read_reference_csv(path, &cfg.drive)?;
                 if let (Some(d), Some(&t0)) = (duration_s, t.first()) {
                     // keep the samples up to the cut and the first one past it (for the
                     // interpolation up to the cut)
@@ -622,7 +624,7 @@ impl Scenario {
                 ref path,
                 duration_s,
             } => {
-                let log = read_drive_log(path)?;
+                let log = read_drive_log(path, &cfg.drive)?;
                 if let (Some(a), Some(b)) = (log.t.first(), log.t.last()) {
                     check_span(&label, b - a, ts)?;
                 }
@@ -699,15 +701,16 @@ pub struct DriveLog {
 /// Reads a drive log with columns `t,a_long,a_lat` and optionally `speed`, `a_vert` (the
 /// vertical acceleration without gravity, m/s^2, up positive) and `yaw_rate` (rad/s, positive
 /// to the left), in any order, other columns ignored; errors name the file, the line and the
-/// column.
-pub fn read_drive_log(path: &Path) -> Result<DriveLog, ScenarioError> {
-    let mut log = read_planar_drive_log(path)?;
-    for (col, ch) in [
-        ("a_vert", mca_model::iy::F_VERT),
-        ("yaw_rate", mca_model::iy::OMEGA_YAW),
+/// column. Every acceleration within `drive.max_accel_mps2`, the yaw rate within
+/// `drive.max_yaw_rate_deg_s`.
+pub fn read_drive_log(path: &Path, drive: &DriveConfig) -> Result<DriveLog, ScenarioError> {
+    let mut log = read_planar_drive_log(path, drive)?;
+    for (col, ch, bound) in [
+        ("a_vert", mca_model::iy::F_VERT, drive.accel_bound()),
+        ("yaw_rate", mca_model::iy::OMEGA_YAW, drive.yaw_rate_bound()),
     ] {
         if has_column(path, col)? {
-            let (_, rows) = read_columns(path, "t", [col])?;
+            let (_, rows) = read_columns_within(path, "t", [col], [Some(bound)])?;
             for (a, r) in log.a.iter_mut().zip(rows) {
                 a[ch] = r[0];
             }
@@ -716,16 +719,17 @@ pub fn read_drive_log(path: &Path) -> Result<DriveLog, ScenarioError> {
     Ok(log)
 }
 
-fn read_planar_drive_log(path: &Path) -> Result<DriveLog, ScenarioError> {
+fn read_planar_drive_log(path: &Path, drive: &DriveConfig) -> Result<DriveLog, ScenarioError> {
+    let a = Some(drive.accel_bound());
     if !has_column(path, "speed")? {
-        let (t, rows) = read_columns(path, "t", ["a_long", "a_lat"])?;
+        let (t, rows) = read_columns_within(path, "t", ["a_long", "a_lat"], [a, a])?;
         return Ok(DriveLog {
             a: rows.iter().map(|r| mca_model::planar(r[0], r[1])).collect(),
             speed: None,
             t,
         });
     }
-    let (t, rows) = read_columns(path, "t", ["a_long", "a_lat", "speed"])?;
+    let (t, rows) = read_columns_within(path, "t", ["a_long", "a_lat", "speed"], [a, a, None])?;
     if let Some((k, r)) = rows.iter().enumerate().find(|(_, r)| r[2] < 0.0) {
         return Err(ScenarioError::File {
             path: path.display().to_string(),

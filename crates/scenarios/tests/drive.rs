@@ -2,7 +2,7 @@
 //! the reference, the built-in Hockenheim lap.
 
 use mca_scenarios::ScenarioConfig as Config;
-use mca_scenarios::{read_drive_log, Scenario, ScenarioParams, Track};
+use mca_scenarios::{read_drive_log, DriveConfig, Scenario, ScenarioParams, Track};
 
 fn write(name: &str, text: &str) -> std::path::PathBuf {
     let dir = std::env::temp_dir().join(format!("mca-drive-{}", std::process::id()));
@@ -35,7 +35,7 @@ fn drive_log_round_trip() {
         text += &format!("{t},{},{},{}\n", 2.0 - 0.5 * t, 10.0 + t, 0.3 * t);
     }
     let p = write("round.csv", &text);
-    let log = read_drive_log(&p).unwrap();
+    let log = read_drive_log(&p, &DriveConfig::default()).unwrap();
     assert_eq!(log.t.len(), 201);
     assert_eq!(log.speed.as_ref().map(Vec::len), Some(201));
     let r = drive(&p).reference_for(&no_perception()).unwrap();
@@ -50,7 +50,10 @@ fn drive_log_round_trip() {
 #[test]
 fn drive_log_without_speed_and_cut() {
     let p = write("nospeed.csv", "t,a_long,a_lat\n0,1,2\n1,1,2\n2,1,2\n");
-    assert!(read_drive_log(&p).unwrap().speed.is_none());
+    assert!(read_drive_log(&p, &DriveConfig::default())
+        .unwrap()
+        .speed
+        .is_none());
     let s = Scenario::parse(
         &format!("drive:{}", p.display()),
         &ScenarioParams {
@@ -122,35 +125,44 @@ fn lowpass_removes_vibration_from_a_log() {
 
 #[test]
 fn bad_drive_logs_are_refused_with_file_line_and_column() {
-    let e = read_drive_log(&write("miss.csv", "t,a_long\n0,1\n1,1\n"))
-        .unwrap_err()
-        .to_string();
+    let e = read_drive_log(
+        &write("miss.csv", "t,a_long\n0,1\n1,1\n"),
+        &DriveConfig::default(),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("miss.csv") && e.contains("`a_lat`"), "{e}");
-    let e = read_drive_log(&write("nn.csv", "t,a_long,a_lat\n0,1,1\n1,x,1\n"))
-        .unwrap_err()
-        .to_string();
+    let e = read_drive_log(
+        &write("nn.csv", "t,a_long,a_lat\n0,1,1\n1,x,1\n"),
+        &DriveConfig::default(),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(
         e.contains("line 3") && e.contains("`a_long`") && e.contains('x'),
         "{e}"
     );
-    let e = read_drive_log(&write("tt.csv", "t,a_long,a_lat\n0,1,1\n0,1,1\n"))
-        .unwrap_err()
-        .to_string();
+    let e = read_drive_log(
+        &write("tt.csv", "t,a_long,a_lat\n0,1,1\n0,1,1\n"),
+        &DriveConfig::default(),
+    )
+    .unwrap_err()
+    .to_string();
     assert!(
         e.contains("line 3") && e.contains("does not increase"),
         "{e}"
     );
-    let e = read_drive_log(&write(
-        "sp.csv",
-        "t,a_long,a_lat,speed\n0,1,1,3\n1,1,1,nan\n",
-    ))
+    let e = read_drive_log(
+        &write("sp.csv", "t,a_long,a_lat,speed\n0,1,1,3\n1,1,1,nan\n"),
+        &DriveConfig::default(),
+    )
     .unwrap_err()
     .to_string();
     assert!(e.contains("line 3") && e.contains("`speed`"), "{e}");
-    let e = read_drive_log(&write(
-        "neg.csv",
-        "t,a_long,a_lat,speed\n0,1,1,3\n1,1,1,-2\n",
-    ))
+    let e = read_drive_log(
+        &write("neg.csv", "t,a_long,a_lat,speed\n0,1,1,3\n1,1,1,-2\n"),
+        &DriveConfig::default(),
+    )
     .unwrap_err()
     .to_string();
     assert!(e.contains("`speed`") && e.contains("negative"), "{e}");
@@ -235,7 +247,7 @@ fn drive_logs_carry_heave_and_yaw_and_refuse_them_malformed() {
         );
     }
     let p = write("six.csv", &text);
-    let log = read_drive_log(&p).unwrap();
+    let log = read_drive_log(&p, &DriveConfig::default()).unwrap();
     assert_eq!(log.a[10][3], 0.2 * 0.5f64.sin());
     assert_eq!(log.a[10][2], 0.3 * 1.0f64.cos());
     let r = drive(&p).reference_for(&no_perception()).unwrap();
@@ -251,7 +263,11 @@ fn drive_logs_carry_heave_and_yaw_and_refuse_them_malformed() {
     let late = r.samples[5999][3];
     assert!(early > 0.19 && late.abs() < 0.1 * early, "{early} {late}");
     // a log without the columns: 0 there
-    let planar = read_drive_log(&write("planar.csv", "t,a_long,a_lat\n0,1,2\n1,1,2\n")).unwrap();
+    let planar = read_drive_log(
+        &write("planar.csv", "t,a_long,a_lat\n0,1,2\n1,1,2\n"),
+        &DriveConfig::default(),
+    )
+    .unwrap();
     assert!(planar.a.iter().all(|a| a[2] == 0.0 && a[3] == 0.0));
     for (name, text, col) in [
         (
@@ -275,10 +291,81 @@ fn drive_logs_carry_heave_and_yaw_and_refuse_them_malformed() {
             "`yaw_rate`",
         ),
     ] {
-        let e = read_drive_log(&write(name, text)).unwrap_err().to_string();
+        let e = read_drive_log(&write(name, text), &DriveConfig::default())
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains(name) && e.contains(col) && e.contains("line"),
             "{name}: {e}"
         );
     }
+}
+
+/// A value beyond the plausible (a sensor's spike, a log in mm/s^2 or in deg/s) is refused with
+/// its line, its column and the key that bounds it; the bound is the configuration's.
+#[test]
+fn implausible_values_are_refused_with_their_line_and_key() {
+    let d = DriveConfig::default();
+    for (name, text, col, key) in [
+        (
+            "spike.csv",
+            "t,a_long,a_lat\n0,1,1\n0.1,1e6,1\n0.2,1,1\n",
+            "`a_long` (column 2)",
+            "drive.max_accel_mps2 = 100",
+        ),
+        (
+            "lat.csv",
+            "t,a_lat,a_long\n0,-101,1\n0.1,1,1\n",
+            "`a_lat` (column 2)",
+            "drive.max_accel_mps2 = 100",
+        ),
+        (
+            "vert.csv",
+            "t,a_long,a_lat,a_vert\n0,1,1,0\n0.1,1,1,-250\n",
+            "`a_vert` (column 4)",
+            "drive.max_accel_mps2 = 100",
+        ),
+        (
+            "degs.csv",
+            "t,a_long,a_lat,yaw_rate\n0,1,1,0\n0.1,1,1,0\n0.2,1,1,45\n",
+            "`yaw_rate` (column 4)",
+            "drive.max_yaw_rate_deg_s = 360",
+        ),
+    ] {
+        let e = read_drive_log(&write(name, text), &d)
+            .unwrap_err()
+            .to_string();
+        let line = if name == "degs.csv" {
+            "line 4"
+        } else {
+            "line 3"
+        };
+        let line = if name == "lat.csv" { "line 2" } else { line };
+        assert!(
+            e.contains(name) && e.contains(col) && e.contains(key) && e.contains(line),
+            "{name}: {e}"
+        );
+    }
+    // at the bound it is read; a configuration that allows more reads more
+    let at = write(
+        "at.csv",
+        "t,a_long,a_lat,yaw_rate\n0,100,-100,6.2\n1,0,0,-6.2\n",
+    );
+    let log = read_drive_log(&at, &d).unwrap();
+    assert_eq!(log.a[0][0], 100.0);
+    let wide = DriveConfig {
+        max_accel_mps2: 2e6,
+        ..DriveConfig::default()
+    };
+    let spike = write("spike2.csv", "t,a_long,a_lat\n0,1,1\n0.1,1e6,1\n0.2,1,1\n");
+    assert_eq!(read_drive_log(&spike, &wide).unwrap().a[1][0], 1e6);
+    // and a reference file's forces are held to the same bound
+    let r = write("ref.csv", "t,f_long,f_lat\n0,0,0\n1,0,150\n");
+    let e = mca_scenarios::read_reference_csv(&r, &d)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("line 3") && e.contains("`f_lat`") && e.contains("drive.max_accel_mps2"),
+        "{e}"
+    );
 }

@@ -169,10 +169,10 @@ proptest! {
             text += "\n";
         }
         std::fs::write(&p, &text).unwrap();
-        if let Err(e) = mca_scenarios::read_reference_csv(&p) {
+        if let Err(e) = mca_scenarios::read_reference_csv(&p, &mca_scenarios::DriveConfig::default()) {
             prop_assert!(e.to_string().contains("f.csv"), "{e}");
         }
-        if let Err(e) = mca_scenarios::read_drive_log(&p) {
+        if let Err(e) = mca_scenarios::read_drive_log(&p, &mca_scenarios::DriveConfig::default()) {
             prop_assert!(e.to_string().contains("f.csv"), "{e}");
         }
     }
