@@ -465,14 +465,14 @@ pub fn bound(key: &str, b: Bound) -> Result<(), Invalid> {
     if b.min > b.max {
         return Err(Invalid::new(
             key,
-            format!("{{ min = {}, max = {} }}", b.min, b.max),
+            format!("{{ min = {}, max = {} }}", num(b.min), num(b.max)),
             "min is greater than max",
         ));
     }
     if b.min > 0.0 || b.max < 0.0 {
         return Err(Invalid::new(
             key,
-            format!("{{ min = {}, max = {} }}", b.min, b.max),
+            format!("{{ min = {}, max = {} }}", num(b.min), num(b.max)),
             "must contain 0, the platform's neutral point (it must be able to rest there)",
         ));
     }

@@ -44,7 +44,7 @@ impl Bound<'_> {
     fn show(&self, v: f64) -> String {
         // 1e30 as written, not as thirty-one digits
         let n = |v: f64| {
-            if v.abs() >= 1e6 {
+            if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
                 format!("{v:e}")
             } else {
                 format!("{v}")
