@@ -702,7 +702,8 @@ pub struct DriveLog {
 /// vertical acceleration without gravity, m/s^2, up positive) and `yaw_rate` (rad/s, positive
 /// to the left), in any order, other columns ignored; errors name the file, the line and the
 /// column. Every acceleration within `drive.max_accel_mps2`, the yaw rate within
-/// `drive.max_yaw_rate_deg_s`.
+/// `drive.max_yaw_rate_deg_s`, and `a_vert`'s time mean within [`VERT_MEAN_MAX_MPS2`] (a
+/// column with gravity in it is refused).
 pub fn read_drive_log(path: &Path, drive: &DriveConfig) -> Result<DriveLog, ScenarioError> {
     let mut log = read_planar_drive_log(path, drive)?;
     for (col, ch, bound) in [
@@ -716,8 +717,35 @@ pub fn read_drive_log(path: &Path, drive: &DriveConfig) -> Result<DriveLog, Scen
             }
         }
     }
+    if has_column(path, "a_vert")? {
+        // an accelerometer's vertical reading holds gravity (+g at rest): as a reference it
+        // would be a held 1 g heave demand. Over a whole log the vertical acceleration of a
+        // road vehicle averages to about 0, so a time mean beyond half of g is that mistake.
+        let dur = log.t[log.t.len() - 1] - log.t[0];
+        let mean = log
+            .t
+            .windows(2)
+            .zip(log.a.windows(2))
+            .map(|(t, a)| {
+                0.5 * (a[0][mca_model::iy::F_VERT] + a[1][mca_model::iy::F_VERT]) * (t[1] - t[0])
+            })
+            .sum::<f64>()
+            / dur;
+        if mean.abs() > VERT_MEAN_MAX_MPS2 {
+            return Err(ScenarioError::File {
+                path: path.display().to_string(),
+                message: format!(
+                    "column `a_vert`: its time mean is {mean:.2} m/s^2, which a vehicle's vertical acceleration does not keep; the column must exclude gravity (0 at rest, subtract {:.2} where it reads +g)",
+                    9.81
+                ),
+            });
+        }
+    }
     Ok(log)
 }
+
+/// The largest time mean of a drive log's `a_vert` (half of g), m/s^2: see [`read_drive_log`].
+pub const VERT_MEAN_MAX_MPS2: f64 = 0.5 * 9.81;
 
 fn read_planar_drive_log(path: &Path, drive: &DriveConfig) -> Result<DriveLog, ScenarioError> {
     let a = Some(drive.accel_bound());

@@ -369,3 +369,44 @@ fn implausible_values_are_refused_with_their_line_and_key() {
         "{e}"
     );
 }
+
+/// An accelerometer's vertical reading with gravity in it (+g at rest) is refused, saying so;
+/// a vertical acceleration about 0, bumps and all, is read.
+#[test]
+fn a_vertical_column_with_gravity_in_it_is_refused() {
+    let d = DriveConfig::default();
+    let mut with_g = String::from("t,a_long,a_lat,a_vert\n");
+    let mut without = with_g.clone();
+    for k in 0..200 {
+        let t = k as f64 * 0.05;
+        let bump = 3.0 * (7.0 * t).sin();
+        with_g.push_str(&format!("{t},0.5,0.2,{}\n", 9.81 + bump));
+        without.push_str(&format!("{t},0.5,0.2,{bump}\n"));
+    }
+    let e = read_drive_log(&write("g.csv", &with_g), &d)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("g.csv") && e.contains("`a_vert`") && e.contains("exclude gravity"),
+        "{e}"
+    );
+    // an axis pointing down reads -g: the same mistake
+    let minus_g: String = with_g
+        .lines()
+        .enumerate()
+        .map(|(k, l)| {
+            if k == 0 {
+                format!("{l}\n")
+            } else {
+                let (head, v) = l.rsplit_once(',').unwrap();
+                format!("{head},{}\n", -v.parse::<f64>().unwrap())
+            }
+        })
+        .collect();
+    let e = read_drive_log(&write("minus_g.csv", &minus_g), &d)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("exclude gravity"), "{e}");
+    let log = read_drive_log(&write("nog.csv", &without), &d).unwrap();
+    assert!((log.a[10][2] - 3.0 * (3.5f64).sin()).abs() < 1e-12);
+}
