@@ -1,11 +1,13 @@
 //! Benchmarks of one NMPC solve (rti and sqp) and of one QP, at a state of the multi-event
-//! scenario's plateau (t = 1.5 s) where the braking and workspace constraints are active.
+//! scenario's plateau (t = 1.5 s) where the braking and workspace constraints are active; and
+//! the same solves in six degrees of freedom (18 states, 6 inputs) at a state of
+//! multi-event-6dof's heave sine and yaw step (t = 4.5 s), without and with the legs' rows.
 
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use mca_implicit::NmpcConfig;
 use mca_implicit::{
     ActiveSetQp, ActiveSetSettings, IpmSettings, Mode, NmpcProblem, NmpcSettings, NmpcSolver,
-    RiccatiIpm, WarmSet,
+    NmpcSolver6, RiccatiIpm, WarmSet,
 };
 use mca_model::{ModelConfig, State};
 use mca_scenarios::{Scenario, ScenarioParams};
@@ -36,12 +38,62 @@ fn warmed_up(mode: Mode) -> (NmpcSolver, State, Vec<mca_model::Output>) {
     (s, x, r.samples[k_end..k_end + 51].to_vec())
 }
 
+/// The 6-DoF solver warmed up along multi-event-6dof to `t = 4.5 s`, the state there and the
+/// reference window; `legs`: with `nmpc.leg_limits`.
+fn warmed_up_six(mode: Mode, legs: bool) -> (NmpcSolver6, State, Vec<mca_model::Output>) {
+    let mut cfg = ModelConfig::default();
+    cfg.platform.dof = 6;
+    let nmpc = NmpcConfig {
+        leg_limits: legs,
+        ..NmpcConfig::default()
+    };
+    let settings = NmpcSettings {
+        mode,
+        ..NmpcSettings::from_config(&nmpc)
+    };
+    let mut problem = NmpcProblem::new(&cfg, &nmpc).unwrap();
+    if legs {
+        let hexapod = mca_hexapod::Hexapod::new(&Default::default()).unwrap();
+        problem = problem.with_leg_limits(&hexapod).unwrap();
+    }
+    let model = problem.model.clone();
+    let mut s = NmpcSolver6::new(problem, settings).unwrap();
+    let r = Scenario::parse("multi-event-6dof", &ScenarioParams::default())
+        .unwrap()
+        .reference(cfg.platform.ts_s)
+        .unwrap();
+    let mut x = State::zeros();
+    let k_end = 450;
+    for k in 0..k_end {
+        if k > 0 {
+            s.shift();
+        }
+        s.solve(&x, &r.samples[k..k + 51]);
+        x = model.step(&x, &s.input(0));
+    }
+    s.shift();
+    (s, x, r.samples[k_end..k_end + 51].to_vec())
+}
+
 fn bench(c: &mut Criterion) {
     for mode in [Mode::Rti, Mode::Sqp] {
         let (s, x, r) = warmed_up(mode);
         c.bench_function(&format!("nmpc_solve_{}", mode.as_str()), |b| {
             b.iter_batched_ref(|| s.clone(), |s| s.solve(&x, &r), BatchSize::LargeInput)
         });
+    }
+    for legs in [false, true] {
+        for mode in [Mode::Rti, Mode::Sqp] {
+            let (s, x, r) = warmed_up_six(mode, legs);
+            let name = format!(
+                "nmpc6_solve_{}{}",
+                mode.as_str(),
+                if legs { "_legs" } else { "" }
+            );
+            c.bench_function(&name, |b| {
+                b.iter_batched_ref(|| s.clone(), |s| s.solve(&x, &r), BatchSize::LargeInput)
+            });
+        }
     }
     let (mut s, x, r) = warmed_up(Mode::Rti);
     s.solve(&x, &r);
