@@ -90,6 +90,10 @@ section! {
         /// that the rule accepts, before the previous plan (`false`: the table's law as it is
         /// or not at all).
         pub table_blend: bool,
+        /// Where the previous plan's input is refused, the previous-plan rung sends it
+        /// blended toward the braking law the same way, before the braking law alone (`false`:
+        /// the plan's input as it is or not at all).
+        pub plan_blend: bool,
     }
 }
 
@@ -110,6 +114,7 @@ impl Default for SupervisorConfig {
             stop_check: true,
             stop_horizon_s: 30.0,
             table_blend: true,
+            plan_blend: true,
             brake_rate_1_s: 1.0,
             brake_tilt_time_s: 1.0,
             brake_tilt_rate_time_s: 0.01,

@@ -165,9 +165,11 @@ fn each_rung_of_the_chain() {
         ),
         (StepStatus::Infeasible, small, None, None, Rung::Brake),
     ];
-    // the table's law as it is (its blends toward the braking law: the next test)
+    // the table's law and the plan's input as they are (their blends toward the braking law:
+    // the next tests)
     let mut plain = cfg();
     plain.supervisor.table_blend = false;
+    plain.supervisor.plan_blend = false;
     for (status, command, table, plan, want) in cases {
         let mut c = Scripted::new(status, command);
         c.table = table;
@@ -215,6 +217,110 @@ fn a_refused_table_law_is_sent_blended_toward_the_braking_law() {
     plain.supervisor.table_blend = false;
     let (_, rung, _) = one_step_with(&plain, &mut c, &x);
     assert_eq!(rung, Rung::PreviousPlan);
+}
+
+#[test]
+fn a_refused_previous_plan_is_sent_blended_toward_the_braking_law() {
+    // at rest, no table, and a plan whose input would leave the braking circle
+    let x = State::zeros();
+    let cfg = cfg();
+    let rule = SafetyRule::new(&cfg).unwrap();
+    let mut brake = Input::zeros();
+    rule.law().command(&x, &mut brake);
+    assert!(rule.check(&x, &runaway()).is_err());
+    let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
+    c.plan = Some(runaway());
+    let (u, rung, ok) = one_step(&mut c, &x);
+    assert_eq!(rung, Rung::PreviousPlan);
+    assert!(ok);
+    assert!(rule.check(&x, &u).is_ok());
+    let a = (u[0] - brake[0]) / (runaway()[0] - brake[0]);
+    assert!(a > 0.0 && a < 1.0, "{a}");
+    assert!((a * 16.0 - (a * 16.0).round()).abs() < 1e-9, "{a}");
+    assert!(
+        (u - (brake + (runaway() - brake) * a)).amax() < 1e-12,
+        "{u:?}"
+    );
+    assert!(u[0] > brake[0], "{u:?} against {brake:?}");
+    // without the blend, the braking law
+    let mut plain = cfg.clone();
+    plain.supervisor.plan_blend = false;
+    let (u, rung, _) = one_step_with(&plain, &mut c, &x);
+    assert_eq!(rung, Rung::Brake);
+    assert_eq!(u, brake);
+    // a plan that is not finite is never sent, blended or not
+    c.plan = Some(mca_model::planar_input(f64::NAN, 0.0, 0.0, 0.0));
+    let (u, rung, _) = one_step(&mut c, &x);
+    assert_eq!(rung, Rung::Brake);
+    assert_eq!(u, brake);
+}
+
+/// A controller that never solves and whose previous plan always asks for more than the
+/// platform can take, in closed loop for 30 s, in 4-DoF and in 6-DoF with the legs: every
+/// command passes the rule, the platform stays inside every limit (and its legs inside their
+/// stroke), and the blended plan is sent on many steps with some cue in it.
+#[test]
+fn an_always_refused_plan_blended_keeps_every_limit_in_closed_loop() {
+    let mut six = cfg();
+    six.model.platform.dof = 6;
+    six.nmpc.leg_limits = true;
+    for cfg in [cfg(), six] {
+        let model = PlatformModel::new(&cfg.model);
+        let rule = SafetyRule::new(&cfg).unwrap();
+        let mut sup = Supervisor::new(&cfg, 50).unwrap();
+        let mut x = State::zeros();
+        // the steps the plan was refused and sent blended
+        let (mut plan_steps, mut cue) = (0, 0.0f64);
+        let mut rungs = std::collections::BTreeMap::new();
+        for k in 0..3000 {
+            let t = k as f64 * cfg.model.platform.ts_s;
+            let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
+            // more than the platform can take (as the table's law of the test below), and in
+            // 4-DoF heave's and yaw's pinned at 0 as the configuration's are
+            let mut p = Input::from([
+                2.0 * (0.7 * t).sin(),
+                1.0 * (0.9 * t).cos(),
+                -2.0 * (0.3 * t).sin(),
+                1.0 * (1.1 * t).sin(),
+                2.0 * (1.3 * t).sin(),
+                1.0 * (0.5 * t).cos(),
+            ]);
+            for v in p.iter_mut().skip(cfg.model.dof().nu()) {
+                *v = 0.0;
+            }
+            c.plan = Some(p);
+            let mut u = Input::zeros();
+            let (_, r) = sup.step(
+                &mut c,
+                &x,
+                &[mca_model::Output::from([1.0, -1.0, 0.5, 0.1])],
+                true,
+                Request::None,
+                &mut u,
+            );
+            assert!(r.admissible, "step {k}");
+            assert!(rule.check(&x, &u).is_ok(), "step {k}");
+            assert_safe(&cfg, &x, &u);
+            let blended = r.rung == Rung::PreviousPlan && rule.check(&x, &p).is_err();
+            x = model.step(&x, &u);
+            assert!(rule.inside(&x), "step {k}: {x:?}");
+            *rungs
+                .entry(format!("{:?}/{:?}", r.rung, r.state))
+                .or_insert(0) += 1;
+            if blended {
+                plan_steps += 1;
+                cue = cue.max(model.output(&x).amax());
+            }
+        }
+        // a plan rung in a row is a fallback: `max_fallbacks` of them wash out, so each
+        // engagement sends at most 50 before it parks and engages again
+        assert!(
+            plan_steps > 20,
+            "{} DoF: {plan_steps} plan steps, {rungs:?}",
+            cfg.model.platform.dof
+        );
+        assert!(cue > 0.1, "{cue}");
+    }
 }
 
 #[test]

@@ -49,8 +49,9 @@
 //! `supervisor.table_blend` the law blended toward the braking law's command, the largest share
 //! of it down to 1/16 that the rule accepts),
 //! the previous plan's input for
-//! this step ([`Rung::PreviousPlan`]) and the braking law ([`Rung::Brake`]); the first admissible
-//! one is sent. The last command is never held.
+//! this step ([`Rung::PreviousPlan`]; where it is refused, with `supervisor.plan_blend` blended
+//! toward the braking law in the same way) and the braking law ([`Rung::Brake`]); the first
+//! admissible one is sent. The last command is never held.
 //!
 //! # States
 //!
@@ -98,8 +99,9 @@ pub use state::{Cause, Rung, SupervisorReport, SupervisorState, Transition};
 
 use crate::config::CueingConfig;
 
-/// The bisection steps of the table rung's blend toward the braking law: its share of the
-/// table's law is found to `2^-TABLE_BLEND_STEPS`, the smallest share it sends.
+/// The bisection steps of a rung's blend toward the braking law (the table's, the previous
+/// plan's): its share of the candidate is found to `2^-TABLE_BLEND_STEPS`, the smallest share
+/// it sends.
 pub const TABLE_BLEND_STEPS: usize = 4;
 use mca_model::{Input, Output, State};
 
@@ -158,6 +160,8 @@ pub struct Supervisor {
     max_fallbacks: usize,
     /// `supervisor.table_blend`.
     table_blend: bool,
+    /// `supervisor.plan_blend`.
+    plan_blend: bool,
     reengage_steps: usize,
     engage_share: f64,
     hold_share: f64,
@@ -204,6 +208,7 @@ impl Supervisor {
             invalid_steps_max: steps(sv.invalid_s),
             max_fallbacks: sv.max_fallbacks.max(1) as usize,
             table_blend: sv.table_blend,
+            plan_blend: sv.plan_blend,
             reengage_steps: steps(sv.reengage_s),
             engage_share: sv.engage_fresh_share,
             hold_share: sv.hold_fresh_share,
@@ -318,36 +323,41 @@ impl Supervisor {
         self.fallbacks_in_row = 0;
     }
 
-    /// The table rung with the table's law in `u`: whether it, or with `supervisor.table_blend`
-    /// a blend of it toward the braking law, passes the rule; `u` is then the command. The blend
-    /// `u_brake + a (u_table - u_brake)` takes the largest `a` of a bisection over `(0, 1)` to
-    /// 1/16 that passes ([`TABLE_BLEND_STEPS`] checks): it keeps some of the table's cue where
-    /// its own command would leave the braking law no way to rest (the braking law's command
-    /// passes from every state inside, so the blends near it often do).
-    fn table_rung(&self, xs: &State, u: &mut Input) -> bool {
+    /// A rung's candidate in `u` (the table's law, the previous plan's input): whether it, or
+    /// where `blend` a blend of it toward the braking law, passes the rule; `u` is then the
+    /// command. The blend `u_brake + a (u - u_brake)` takes the largest `a` of a bisection over
+    /// `(0, 1)` to 1/16 that passes ([`TABLE_BLEND_STEPS`] checks): it keeps some of the
+    /// candidate's cue where the candidate itself would leave the braking law no way to rest
+    /// (the braking law's command passes from every state inside, so the blends near it often
+    /// do).
+    fn blended_rung(&self, xs: &State, u: &mut Input, blend: bool) -> bool {
         if self.rule.check(xs, u).is_ok() {
             return true;
         }
-        if !self.table_blend {
+        if !blend {
             return false;
         }
-        let table = *u;
+        let candidate = *u;
         let mut brake = Input::zeros();
         self.rule.law().command(xs, &mut brake);
         let (mut lo, mut hi) = (0.0, 1.0);
         for _ in 0..TABLE_BLEND_STEPS {
             let a = 0.5 * (lo + hi);
-            if self.rule.check(xs, &(brake + (table - brake) * a)).is_ok() {
+            if self
+                .rule
+                .check(xs, &(brake + (candidate - brake) * a))
+                .is_ok()
+            {
                 lo = a;
             } else {
                 hi = a;
             }
         }
         if lo > 0.0 {
-            *u = brake + (table - brake) * lo;
+            *u = brake + (candidate - brake) * lo;
             true
         } else {
-            *u = table;
+            *u = candidate;
             false
         }
     }
@@ -512,14 +522,14 @@ impl Supervisor {
                 }
             }
             if !admissible && ctrl.fallback(Rung::Table, &xs, u) {
-                admissible = self.table_rung(&xs, u);
+                admissible = self.blended_rung(&xs, u, self.table_blend);
                 if admissible {
                     rung = Rung::Table;
                 }
             }
             if !admissible
                 && ctrl.fallback(Rung::PreviousPlan, &xs, u)
-                && self.rule.check(&xs, u).is_ok()
+                && self.blended_rung(&xs, u, self.plan_blend)
             {
                 rung = Rung::PreviousPlan;
                 admissible = true;
