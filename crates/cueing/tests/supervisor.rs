@@ -185,24 +185,31 @@ fn each_rung_of_the_chain() {
     }
 }
 
-#[test]
-fn a_refused_table_law_is_sent_blended_toward_the_braking_law() {
-    // at rest, where full surge acceleration would leave the braking circle
+/// At rest, where full surge acceleration would leave the braking circle, a controller that
+/// does not solve and whose `rung` (the table or the previous plan) offers that acceleration:
+/// the rung sends it blended toward the braking law, `brake + a (candidate - brake)` with `a`
+/// a share in sixteenths that the rule accepts and that keeps some of the candidate's cue.
+/// Returns the controller and the braking law's command there.
+fn assert_sent_blended(rung: Rung) -> (Scripted, Input) {
     let x = State::zeros();
     let cfg = cfg();
     let rule = SafetyRule::new(&cfg).unwrap();
     let mut brake = Input::zeros();
     rule.law().command(&x, &mut brake);
-    // the table's law alone breaks the rule here
+    // the candidate alone breaks the rule here
     assert!(rule.check(&x, &runaway()).is_err());
     let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
-    c.table = Some(runaway());
-    c.plan = Some(Input::zeros());
-    let (u, rung, ok) = one_step(&mut c, &x);
-    assert_eq!(rung, Rung::Table);
+    match rung {
+        Rung::Table => {
+            c.table = Some(runaway());
+            c.plan = Some(Input::zeros());
+        }
+        _ => c.plan = Some(runaway()),
+    }
+    let (u, sent, ok) = one_step(&mut c, &x);
+    assert_eq!(sent, rung);
     assert!(ok);
     assert!(rule.check(&x, &u).is_ok());
-    // a blend of a share in sixteenths: brake + a (table - brake)
     let a = (u[0] - brake[0]) / (runaway()[0] - brake[0]);
     assert!(a > 0.0 && a < 1.0, "{a}");
     assert!((a * 16.0 - (a * 16.0).round()).abs() < 1e-9, "{a}");
@@ -210,40 +217,27 @@ fn a_refused_table_law_is_sent_blended_toward_the_braking_law() {
         (u - (brake + (runaway() - brake) * a)).amax() < 1e-12,
         "{u:?}"
     );
-    // it keeps some of the table's cue: more surge acceleration than the braking law's
+    // more surge acceleration than the braking law's
     assert!(u[0] > brake[0], "{u:?} against {brake:?}");
+    (c, brake)
+}
+
+#[test]
+fn a_refused_table_law_is_sent_blended_toward_the_braking_law() {
+    let (mut c, _) = assert_sent_blended(Rung::Table);
     // and without the blend, the previous plan
-    let mut plain = cfg.clone();
+    let mut plain = cfg();
     plain.supervisor.table_blend = false;
-    let (_, rung, _) = one_step_with(&plain, &mut c, &x);
+    let (_, rung, _) = one_step_with(&plain, &mut c, &State::zeros());
     assert_eq!(rung, Rung::PreviousPlan);
 }
 
 #[test]
 fn a_refused_previous_plan_is_sent_blended_toward_the_braking_law() {
-    // at rest, no table, and a plan whose input would leave the braking circle
+    let (mut c, brake) = assert_sent_blended(Rung::PreviousPlan);
     let x = State::zeros();
-    let cfg = cfg();
-    let rule = SafetyRule::new(&cfg).unwrap();
-    let mut brake = Input::zeros();
-    rule.law().command(&x, &mut brake);
-    assert!(rule.check(&x, &runaway()).is_err());
-    let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
-    c.plan = Some(runaway());
-    let (u, rung, ok) = one_step(&mut c, &x);
-    assert_eq!(rung, Rung::PreviousPlan);
-    assert!(ok);
-    assert!(rule.check(&x, &u).is_ok());
-    let a = (u[0] - brake[0]) / (runaway()[0] - brake[0]);
-    assert!(a > 0.0 && a < 1.0, "{a}");
-    assert!((a * 16.0 - (a * 16.0).round()).abs() < 1e-9, "{a}");
-    assert!(
-        (u - (brake + (runaway() - brake) * a)).amax() < 1e-12,
-        "{u:?}"
-    );
-    assert!(u[0] > brake[0], "{u:?} against {brake:?}");
     // without the blend, the braking law
-    let mut plain = cfg.clone();
+    let mut plain = cfg();
     plain.supervisor.plan_blend = false;
     let (u, rung, _) = one_step_with(&plain, &mut c, &x);
     assert_eq!(rung, Rung::Brake);
@@ -255,68 +249,83 @@ fn a_refused_previous_plan_is_sent_blended_toward_the_braking_law() {
     assert_eq!(u, brake);
 }
 
+/// What a closed loop of 30 s sent on `rung`: a controller that never solves, and on that
+/// rung (the table or the previous plan) a candidate that asks more than the platform can take
+/// (in 4-DoF heave's and yaw's pinned at 0 as the configuration's are). Every command passes
+/// the rule and keeps the state inside the limits (and the legs inside their stroke, with
+/// `nmpc.leg_limits`). Returns the steps sent on the rung, those of them where the candidate
+/// alone was refused (sent blended), the largest felt force or yaw rate on the rung, and the
+/// steps per rung and state.
+fn on_a_refused_rung(
+    cfg: &CueingConfig,
+    rung: Rung,
+) -> (usize, usize, f64, std::collections::BTreeMap<String, usize>) {
+    let model = PlatformModel::new(&cfg.model);
+    let rule = SafetyRule::new(cfg).unwrap();
+    let mut sup = Supervisor::new(cfg, 50).unwrap();
+    let mut x = State::zeros();
+    let (mut sent, mut blended, mut cue) = (0, 0, 0.0f64);
+    let mut rungs = std::collections::BTreeMap::new();
+    for k in 0..3000 {
+        let t = k as f64 * cfg.model.platform.ts_s;
+        let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
+        let mut p = Input::from([
+            2.0 * (0.7 * t).sin(),
+            1.0 * (0.9 * t).cos(),
+            -2.0 * (0.3 * t).sin(),
+            1.0 * (1.1 * t).sin(),
+            2.0 * (1.3 * t).sin(),
+            1.0 * (0.5 * t).cos(),
+        ]);
+        for v in p.iter_mut().skip(cfg.model.dof().nu()) {
+            *v = 0.0;
+        }
+        match rung {
+            Rung::Table => c.table = Some(p),
+            _ => c.plan = Some(p),
+        }
+        let mut u = Input::zeros();
+        let (_, r) = sup.step(
+            &mut c,
+            &x,
+            &[mca_model::Output::from([1.0, -1.0, 0.5, 0.1])],
+            true,
+            Request::None,
+            &mut u,
+        );
+        assert!(r.admissible, "step {k}");
+        assert!(rule.check(&x, &u).is_ok(), "step {k}");
+        assert_safe(cfg, &x, &u);
+        let refused = rule.check(&x, &p).is_err();
+        x = model.step(&x, &u);
+        assert!(rule.inside(&x), "step {k}: {x:?}");
+        *rungs
+            .entry(format!("{:?}/{:?}", r.rung, r.state))
+            .or_insert(0) += 1;
+        if r.rung == rung {
+            sent += 1;
+            blended += usize::from(refused);
+            cue = cue.max(model.output(&x).amax());
+        }
+    }
+    (sent, blended, cue, rungs)
+}
+
 /// A controller that never solves and whose previous plan always asks for more than the
-/// platform can take, in closed loop for 30 s, in 4-DoF and in 6-DoF with the legs: every
-/// command passes the rule, the platform stays inside every limit (and its legs inside their
-/// stroke), and the blended plan is sent on many steps with some cue in it.
+/// platform can take, in 4-DoF and in 6-DoF with the legs: the blended plan is sent on many
+/// steps with some cue in it, every limit kept.
 #[test]
 fn an_always_refused_plan_blended_keeps_every_limit_in_closed_loop() {
     let mut six = cfg();
     six.model.platform.dof = 6;
     six.nmpc.leg_limits = true;
     for cfg in [cfg(), six] {
-        let model = PlatformModel::new(&cfg.model);
-        let rule = SafetyRule::new(&cfg).unwrap();
-        let mut sup = Supervisor::new(&cfg, 50).unwrap();
-        let mut x = State::zeros();
-        // the steps the plan was refused and sent blended
-        let (mut plan_steps, mut cue) = (0, 0.0f64);
-        let mut rungs = std::collections::BTreeMap::new();
-        for k in 0..3000 {
-            let t = k as f64 * cfg.model.platform.ts_s;
-            let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
-            // more than the platform can take (as the table's law of the test below), and in
-            // 4-DoF heave's and yaw's pinned at 0 as the configuration's are
-            let mut p = Input::from([
-                2.0 * (0.7 * t).sin(),
-                1.0 * (0.9 * t).cos(),
-                -2.0 * (0.3 * t).sin(),
-                1.0 * (1.1 * t).sin(),
-                2.0 * (1.3 * t).sin(),
-                1.0 * (0.5 * t).cos(),
-            ]);
-            for v in p.iter_mut().skip(cfg.model.dof().nu()) {
-                *v = 0.0;
-            }
-            c.plan = Some(p);
-            let mut u = Input::zeros();
-            let (_, r) = sup.step(
-                &mut c,
-                &x,
-                &[mca_model::Output::from([1.0, -1.0, 0.5, 0.1])],
-                true,
-                Request::None,
-                &mut u,
-            );
-            assert!(r.admissible, "step {k}");
-            assert!(rule.check(&x, &u).is_ok(), "step {k}");
-            assert_safe(&cfg, &x, &u);
-            let blended = r.rung == Rung::PreviousPlan && rule.check(&x, &p).is_err();
-            x = model.step(&x, &u);
-            assert!(rule.inside(&x), "step {k}: {x:?}");
-            *rungs
-                .entry(format!("{:?}/{:?}", r.rung, r.state))
-                .or_insert(0) += 1;
-            if blended {
-                plan_steps += 1;
-                cue = cue.max(model.output(&x).amax());
-            }
-        }
+        let (_, blended, cue, rungs) = on_a_refused_rung(&cfg, Rung::PreviousPlan);
         // a plan rung in a row is a fallback: `max_fallbacks` of them wash out, so each
         // engagement sends at most 50 before it parks and engages again
         assert!(
-            plan_steps > 20,
-            "{} DoF: {plan_steps} plan steps, {rungs:?}",
+            blended > 20,
+            "{} DoF: {blended} plan steps blended, {rungs:?}",
             cfg.model.platform.dof
         );
         assert!(cue > 0.1, "{cue}");
@@ -325,47 +334,10 @@ fn an_always_refused_plan_blended_keeps_every_limit_in_closed_loop() {
 
 #[test]
 fn an_always_refused_table_law_blended_keeps_every_limit_in_closed_loop() {
-    // a controller that never solves, and a table that always commands more than the
-    // platform can take: every step falls to the table rung or below, and the platform stays
-    // inside its limits throughout
-    let cfg = cfg();
-    let model = PlatformModel::new(&cfg.model);
-    let rule = SafetyRule::new(&cfg).unwrap();
-    let mut sup = Supervisor::new(&cfg, 50).unwrap();
-    let mut x = State::zeros();
-    let (mut table_steps, mut cue) = (0, 0.0f64);
-    let mut rungs = std::collections::BTreeMap::new();
-    for k in 0..3000 {
-        let t = k as f64 * cfg.model.platform.ts_s;
-        let mut c = Scripted::new(StepStatus::Infeasible, Input::zeros());
-        c.table = Some(mca_model::planar_input(
-            2.0 * (0.7 * t).sin(),
-            1.0 * (0.9 * t).cos(),
-            -2.0 * (0.3 * t).sin(),
-            1.0 * (1.1 * t).sin(),
-        ));
-        let mut u = Input::zeros();
-        let (_, r) = sup.step(
-            &mut c,
-            &x,
-            &[mca_model::planar(1.0, -1.0)],
-            true,
-            Request::None,
-            &mut u,
-        );
-        assert!(r.admissible, "step {k}");
-        assert!(rule.check(&x, &u).is_ok(), "step {k}");
-        assert_safe(&cfg, &x, &u);
-        if r.rung == Rung::Table {
-            table_steps += 1;
-        }
-        *rungs
-            .entry(format!("{:?}/{:?}", r.rung, r.state))
-            .or_insert(0) += 1;
-        x = model.step(&x, &u);
-        cue = cue.max(model.output(&x)[0].abs());
-    }
-    assert!(table_steps > 100, "{table_steps} table steps, {rungs:?}");
+    // every step falls to the table rung or below, and the platform stays inside its limits
+    // throughout
+    let (sent, _, cue, rungs) = on_a_refused_rung(&cfg(), Rung::Table);
+    assert!(sent > 100, "{sent} table steps, {rungs:?}");
     assert!(cue > 0.1, "{cue}");
 }
 

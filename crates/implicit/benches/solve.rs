@@ -20,13 +20,24 @@ fn warmed_up(mode: Mode) -> (NmpcSolver, State, Vec<mca_model::Output>) {
     };
     let problem = NmpcProblem::new(&cfg, &nmpc).unwrap();
     let model = problem.model.clone();
-    let mut s = <NmpcSolver>::new(problem, settings).unwrap();
-    let r = Scenario::parse("multi-event", &ScenarioParams::default())
+    let s = <NmpcSolver>::new(problem, settings).unwrap();
+    along(s, &model, cfg.platform.ts_s, "multi-event", 150)
+}
+
+/// The solver `s` in closed loop with `model` (step `ts`) along `scenario` to step `k_end`,
+/// shifted for the next solve: the solver, the state there and the reference window.
+fn along<const NX: usize, const NU: usize, const NZ: usize>(
+    mut s: NmpcSolver<NX, NU, NZ>,
+    model: &mca_model::PlatformModel,
+    ts: f64,
+    scenario: &str,
+    k_end: usize,
+) -> (NmpcSolver<NX, NU, NZ>, State, Vec<mca_model::Output>) {
+    let r = Scenario::parse(scenario, &ScenarioParams::default())
         .unwrap()
-        .reference(cfg.platform.ts_s)
+        .reference(ts)
         .unwrap();
     let mut x = State::zeros();
-    let k_end = 150;
     for k in 0..k_end {
         if k > 0 {
             s.shift();
@@ -57,22 +68,8 @@ fn warmed_up_six(mode: Mode, legs: bool) -> (NmpcSolver6, State, Vec<mca_model::
         problem = problem.with_leg_limits(&hexapod).unwrap();
     }
     let model = problem.model.clone();
-    let mut s = NmpcSolver6::new(problem, settings).unwrap();
-    let r = Scenario::parse("multi-event-6dof", &ScenarioParams::default())
-        .unwrap()
-        .reference(cfg.platform.ts_s)
-        .unwrap();
-    let mut x = State::zeros();
-    let k_end = 450;
-    for k in 0..k_end {
-        if k > 0 {
-            s.shift();
-        }
-        s.solve(&x, &r.samples[k..k + 51]);
-        x = model.step(&x, &s.input(0));
-    }
-    s.shift();
-    (s, x, r.samples[k_end..k_end + 51].to_vec())
+    let s = NmpcSolver6::new(problem, settings).unwrap();
+    along(s, &model, cfg.platform.ts_s, "multi-event-6dof", 450)
 }
 
 fn bench(c: &mut Criterion) {
