@@ -42,22 +42,15 @@ pub struct Bound<'a> {
 impl Bound<'_> {
     /// `v` in the column's unit and, where the key's differs, in the key's.
     fn show(&self, v: f64) -> String {
-        // 1e30 as written, not as thirty-one digits
-        let n = |v: f64| {
-            if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) {
-                format!("{v:e}")
-            } else {
-                format!("{v}")
-            }
-        };
+        use mca_model::config::num;
         if self.to_key_unit == 1.0 {
-            format!("{} {}", n(v), self.unit)
+            format!("{} {}", num(v), self.unit)
         } else {
             format!(
                 "{} {} ({} in the key's unit)",
-                n(v),
+                num(v),
                 self.unit,
-                n((v * self.to_key_unit).round())
+                num((v * self.to_key_unit).round())
             )
         }
     }

@@ -715,37 +715,44 @@ pub fn read_drive_log(path: &Path, drive: &DriveConfig) -> Result<DriveLog, Scen
             for (a, r) in log.a.iter_mut().zip(rows) {
                 a[ch] = r[0];
             }
-        }
-    }
-    if has_column(path, "a_vert")? {
-        // an accelerometer's vertical reading holds gravity (+g at rest): as a reference it
-        // would be a held 1 g heave demand. Over a whole log the vertical acceleration of a
-        // road vehicle averages to about 0, so a time mean beyond half of g is that mistake.
-        let dur = log.t[log.t.len() - 1] - log.t[0];
-        let mean = log
-            .t
-            .windows(2)
-            .zip(log.a.windows(2))
-            .map(|(t, a)| {
-                0.5 * (a[0][mca_model::iy::F_VERT] + a[1][mca_model::iy::F_VERT]) * (t[1] - t[0])
-            })
-            .sum::<f64>()
-            / dur;
-        if mean.abs() > VERT_MEAN_MAX_MPS2 {
-            return Err(ScenarioError::File {
-                path: path.display().to_string(),
-                message: format!(
-                    "column `a_vert`: its time mean is {mean:.2} m/s^2, which a vehicle's vertical acceleration does not keep; the column must exclude gravity (0 at rest, subtract {:.2} where it reads +g)",
-                    9.81
-                ),
-            });
+            if ch == mca_model::iy::F_VERT {
+                check_vertical_mean(path, &log)?;
+            }
         }
     }
     Ok(log)
 }
 
+/// Gravity, as an accelerometer's vertical reading holds it at rest, m/s^2.
+const G_MPS2: f64 = 9.81;
+
 /// The largest time mean of a drive log's `a_vert` (half of g), m/s^2: see [`read_drive_log`].
-pub const VERT_MEAN_MAX_MPS2: f64 = 0.5 * 9.81;
+pub const VERT_MEAN_MAX_MPS2: f64 = 0.5 * G_MPS2;
+
+/// An accelerometer's vertical reading holds gravity (+g at rest): as a reference it would be
+/// a held 1 g heave demand. Over a whole log the vertical acceleration of a road vehicle
+/// averages to about 0, so a time mean beyond half of g is that mistake.
+fn check_vertical_mean(path: &Path, log: &DriveLog) -> Result<(), ScenarioError> {
+    let v = mca_model::iy::F_VERT;
+    // at least two rows (read_columns)
+    let dur = log.t[log.t.len() - 1] - log.t[0];
+    let mean = log
+        .t
+        .windows(2)
+        .zip(log.a.windows(2))
+        .map(|(t, a)| 0.5 * (a[0][v] + a[1][v]) * (t[1] - t[0]))
+        .sum::<f64>()
+        / dur;
+    if mean.abs() > VERT_MEAN_MAX_MPS2 {
+        return Err(ScenarioError::File {
+            path: path.display().to_string(),
+            message: format!(
+                "column `a_vert`: its time mean is {mean:.2} m/s^2, which a vehicle's vertical acceleration does not keep; the column must exclude gravity (0 at rest, subtract {G_MPS2:.2} where it reads +g)"
+            ),
+        });
+    }
+    Ok(())
+}
 
 fn read_planar_drive_log(path: &Path, drive: &DriveConfig) -> Result<DriveLog, ScenarioError> {
     let a = Some(drive.accel_bound());
