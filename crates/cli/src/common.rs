@@ -250,3 +250,25 @@ fn machine() -> String {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     format!("{host}: {cpu}, {cores} cores, {}", std::env::consts::OS)
 }
+
+/// The supervisor's safe table of a configuration (`supervisor.safe_table`), built once per
+/// configuration in this process ([`mca_explicit::safe::for_model`] on the rule's polytopes,
+/// over the guard's plausible references). Installed as the supervisor's builder in `main`.
+pub fn safe_table(
+    cfg: &mca_cueing::config::CueingConfig,
+    rule: &mca_cueing::supervisor::SafetyRule,
+) -> Option<mca_table::SafeTable> {
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+    static CACHE: Mutex<Option<HashMap<String, mca_table::SafeTable>>> = Mutex::new(None);
+    let key = format!("{:?}{:?}", cfg.model, cfg.supervisor);
+    let mut cache = CACHE.lock().ok()?;
+    let map = cache.get_or_insert_with(HashMap::new);
+    if let Some(t) = map.get(&key) {
+        return Some(t.clone());
+    }
+    let sets = rule.viable_polytopes()?;
+    let t = mca_explicit::safe::for_model(&cfg.model, &sets, cfg.guard.max_mps2);
+    map.insert(key, t.clone());
+    Some(t)
+}

@@ -133,6 +133,7 @@ fn quiet_on_closed_pipe() {
 }
 fn main() -> ExitCode {
     quiet_on_closed_pipe();
+    mca_cueing::supervisor::install_safe_table_builder(common::safe_table);
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Run(a) => cmd::run::command(a),

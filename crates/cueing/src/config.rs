@@ -94,6 +94,11 @@ section! {
         /// blended toward the braking law the same way, before the braking law alone (`false`:
         /// the plan's input as it is or not at all).
         pub plan_blend: bool,
+        /// Before the explicit table's rung, the safe table's: an explicit MPC on the model's
+        /// own chains whose first move is projected into the braking law's polyhedral viable
+        /// set, admissible by construction where it has a region (built by the host that
+        /// links the mpQP solver, the `mca` command; none elsewhere).
+        pub safe_table: bool,
     }
 }
 
@@ -115,6 +120,7 @@ impl Default for SupervisorConfig {
             stop_horizon_s: 30.0,
             table_blend: true,
             plan_blend: true,
+            safe_table: true,
             brake_rate_1_s: 1.0,
             brake_tilt_time_s: 1.0,
             brake_tilt_rate_time_s: 0.01,

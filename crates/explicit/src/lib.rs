@@ -32,6 +32,7 @@ pub mod check;
 pub mod formulation;
 pub mod lp;
 pub mod mpqp;
+pub mod safe;
 
 pub use formulation::{Condense, MpQp};
 pub use mca_table::{LinearMpc, Lookup, Table, TableError};

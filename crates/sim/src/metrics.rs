@@ -47,7 +47,7 @@ pub struct SafetyStats {
     /// Steps whose measured state was outside the limits (after a disturbance).
     pub steps_outside: u64,
     /// Steps per rung (order of [`Rung::ALL`]).
-    pub rungs: [u64; 5],
+    pub rungs: [u64; mca_cueing::supervisor::Rung::ALL.len()],
     /// Steps whose command was not admissible.
     pub inadmissible: u64,
 }
@@ -67,7 +67,7 @@ impl SafetyStats {
             legs: None,
             non_finite_commands: 0,
             steps_outside: 0,
-            rungs: [0; 5],
+            rungs: [0; mca_cueing::supervisor::Rung::ALL.len()],
             inadmissible: 0,
         }
     }
@@ -188,6 +188,9 @@ pub struct RungCounts {
     pub primary: u64,
     /// The best iterate of a solve cut short.
     pub best_iterate: u64,
+    /// The supervisor's safe table.
+    #[serde(default)]
+    pub safe_table: u64,
     /// The explicit table's law.
     pub table: u64,
     /// The previous plan's input.
@@ -198,13 +201,15 @@ pub struct RungCounts {
 
 impl RungCounts {
     /// From counts in the order of [`Rung::ALL`].
-    pub fn of(c: &[u64; 5]) -> Self {
+    pub fn of(c: &[u64; Rung::ALL.len()]) -> Self {
+        let n = |r: Rung| c[r.index()];
         Self {
-            primary: c[0],
-            best_iterate: c[1],
-            table: c[2],
-            previous_plan: c[3],
-            brake: c[4],
+            primary: n(Rung::Primary),
+            best_iterate: n(Rung::BestIterate),
+            safe_table: n(Rung::SafeTable),
+            table: n(Rung::Table),
+            previous_plan: n(Rung::PreviousPlan),
+            brake: n(Rung::Brake),
         }
     }
 }

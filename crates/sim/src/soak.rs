@@ -56,10 +56,10 @@ pub struct SoakReport {
     /// longitudinal and lateral force against the reference over the engaged steps it sent
     /// whose sample no fault and no guard changed, m/s^2 (`None` where it sent none): how much
     /// cue each rung keeps.
-    pub rung_rmse: [Option<f64>; 5],
+    pub rung_rmse: [Option<f64>; mca_cueing::supervisor::Rung::ALL.len()],
     /// Steps per rung while the controller drives (engaging or engaged): the others are the
     /// braking law's by the supervisor's state (washing out, parked, fault).
-    pub driving_rungs: [u64; 5],
+    pub driving_rungs: [u64; mca_cueing::supervisor::Rung::ALL.len()],
 }
 
 fn state_index(s: SupervisorState) -> usize {
@@ -173,8 +173,8 @@ pub fn soak(
     let mut states = [0u64; 6];
     let mut times = Vec::with_capacity(reference.len());
     let mut fault_steps = 0usize;
-    let mut rung_sq = [(0.0f64, 0u64); 5];
-    let mut driving_rungs = [0u64; 5];
+    let mut rung_sq = [(0.0f64, 0u64); mca_cueing::supervisor::Rung::ALL.len()];
+    let mut driving_rungs = [0u64; mca_cueing::supervisor::Rung::ALL.len()];
     while let Some(row) = lp.step(&mut supervised, &setup, Request::None) {
         safety.push(&model, &row.x, &row.u, row.rung, row.admissible);
         if matches!(

@@ -10,10 +10,12 @@
 
 pub mod config;
 pub mod mpc;
+pub mod safe;
 pub mod table;
 
 pub use config::ExplicitConfig;
 pub use mpc::LinearMpc;
+pub use safe::{ChainPolytope, SafeTable};
 pub use table::{
     differences, Lookup, Node, Table, TableBlock, TableError, TableMeta, TableRegion,
     FORMAT_VERSION, LOOKUP_TOL, MAX_BLOCKS, MAX_BLOCK_PARAMS,

@@ -215,7 +215,7 @@ fn print_serve(s: &ServeSummary, out: &std::path::Path) {
     );
     println!(
         "link {}{}; platform {}, faults {}; RMSE engaged {:.4} / {:.4} m/s^2; rungs primary {} \
-         best-iterate {} table {} previous-plan {} brake {}",
+         best-iterate {} safe-table {} table {} previous-plan {} brake {}",
         s.link,
         s.link_fault
             .as_ref()
@@ -229,7 +229,8 @@ fn print_serve(s: &ServeSummary, out: &std::path::Path) {
         s.rungs[1],
         s.rungs[2],
         s.rungs[3],
-        s.rungs[4]
+        s.rungs[4],
+        s.rungs[5]
     );
     println!(
         "wrote {}/trace.csv, sends.csv, events.csv, summary.json",

@@ -135,7 +135,7 @@ impl TranLaw {
     }
 
     /// Its command as a linear function of `(q, r, a)` for the decay `rho`.
-    fn gains(&self, rho: f64) -> [f64; 3] {
+    pub(super) fn gains(&self, rho: f64) -> [f64; 3] {
         let sb = [1.0, self.s_v, self.s_a];
         [
             (rho * sb[0] - self.free[0]) / self.gain,
@@ -302,7 +302,7 @@ impl BrakingLaw {
 
     /// The rate-demand law's command as a linear function of `(q, r, a)` where its demand is
     /// not saturated: `u = (-q / T_theta - r - tau a) / T_omega`.
-    fn rate_gains(&self) -> [f64; 3] {
+    pub(super) fn rate_gains(&self) -> [f64; 3] {
         [
             -1.0 / (self.t_theta * self.t_omega),
             -1.0 / self.t_omega,

@@ -91,11 +91,14 @@ mod braking;
 mod guard;
 mod rule;
 mod state;
+mod viable;
 
 pub use braking::BrakingLaw;
 pub use guard::{GuardFlags, InputGuard};
+pub use mca_table::SafeTable;
 pub use rule::{Refusal, SafetyRule};
 pub use state::{Cause, Rung, SupervisorReport, SupervisorState, Transition};
+pub use viable::ChainPolytope;
 
 use crate::config::CueingConfig;
 
@@ -117,6 +120,8 @@ pub enum SupervisorError {
     NoRestSet,
     /// The hexapod whose legs the rule holds (`nmpc.leg_limits`) could not be built.
     Hexapod(String),
+    /// A safe table that is not this configuration's.
+    SafeTable(String),
 }
 
 impl std::fmt::Display for SupervisorError {
@@ -131,11 +136,25 @@ impl std::fmt::Display for SupervisorError {
                 "the supervisor's braking law does not come to rest for this configuration (supervisor.brake_*)"
             ),
             Self::Hexapod(m) => write!(f, "the supervisor's leg limits: {m}"),
+            Self::SafeTable(m) => write!(f, "the supervisor's safe table: {m}"),
         }
     }
 }
 
 impl std::error::Error for SupervisorError {}
+
+/// A builder of a configuration's safe table (from its rule's [`SafetyRule::viable_polytopes`]).
+pub type SafeTableBuilder = fn(&CueingConfig, &SafetyRule) -> Option<SafeTable>;
+
+/// The host's builder of safe tables: the mpQP solver that makes one is not linked by this
+/// crate (an embedded host links no solver), so a host that has it installs it once, and every
+/// [`Supervisor::new`] with `supervisor.safe_table` then gets its table from it.
+static SAFE_TABLE_BUILDER: std::sync::OnceLock<SafeTableBuilder> = std::sync::OnceLock::new();
+
+/// Installs the host's builder of safe tables (the first one installed stays).
+pub fn install_safe_table_builder(build: SafeTableBuilder) {
+    let _ = SAFE_TABLE_BUILDER.set(build);
+}
 
 /// What the caller tells the supervisor besides the state and reference.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -162,6 +181,8 @@ pub struct Supervisor {
     table_blend: bool,
     /// `supervisor.plan_blend`.
     plan_blend: bool,
+    /// The safe table (with `supervisor.safe_table` and a builder installed).
+    safe: Option<SafeTable>,
     reengage_steps: usize,
     engage_share: f64,
     hold_share: f64,
@@ -209,6 +230,7 @@ impl Supervisor {
             max_fallbacks: sv.max_fallbacks.max(1) as usize,
             table_blend: sv.table_blend,
             plan_blend: sv.plan_blend,
+            safe: None,
             reengage_steps: steps(sv.reengage_s),
             engage_share: sv.engage_fresh_share,
             hold_share: sv.hold_fresh_share,
@@ -232,8 +254,51 @@ impl Supervisor {
             window: vec![Output::zeros(); horizon + 1],
             time_controller: false,
         };
+        if sv.safe_table {
+            if let Some(build) = SAFE_TABLE_BUILDER.get() {
+                if let Some(t) = build(cfg, &s.rule) {
+                    s.set_safe_table(t)?;
+                }
+            }
+        }
         s.reset();
         Ok(s)
+    }
+
+    /// Installs `t` as the safe table's rung. An error where its polytopes are not (pruned
+    /// from) this rule's own or its dimensions are not this configuration's: a table built for
+    /// other limits would not be admissible by construction.
+    pub fn set_safe_table(&mut self, t: SafeTable) -> Result<(), SupervisorError> {
+        let own = self
+            .rule
+            .viable_polytopes()
+            .ok_or(SupervisorError::SafeTable(
+                "the braking law has no polyhedral viable set".into(),
+            ))?;
+        let nu = own.len();
+        if t.sets.len() != own.len() || t.table.mpc.nu() != nu || t.nx() > mca_model::NX {
+            return Err(SupervisorError::SafeTable(format!(
+                "built for {} chains, this configuration has {nu}",
+                t.sets.len()
+            )));
+        }
+        for (s, o) in t.sets.iter().zip(&own) {
+            let same = (s.q, s.r, s.a, s.u, s.a_mat, s.b) == (o.q, o.r, o.a, o.u, o.a_mat, o.b)
+                && s.rows.iter().all(|r| o.rows.contains(r));
+            if !same {
+                return Err(SupervisorError::SafeTable(format!(
+                    "the polytope of the chain of state {} is not this rule's",
+                    s.q
+                )));
+            }
+        }
+        self.safe = Some(t);
+        Ok(())
+    }
+
+    /// The safe table, where one is installed.
+    pub fn safe_table(&self) -> Option<&SafeTable> {
+        self.safe.as_ref()
     }
 
     /// Times the controller's step within each supervised step
@@ -519,6 +584,18 @@ impl Supervisor {
                 if self.rule.check(&xs, u).is_ok() {
                     rung = r;
                     admissible = true;
+                }
+            }
+            if !admissible {
+                if let Some(t) = &self.safe {
+                    let mut v = Input::zeros();
+                    if t.command(xs.as_slice(), self.window[0].as_slice(), v.as_mut_slice())
+                        && self.rule.check(&xs, &v).is_ok()
+                    {
+                        *u = v;
+                        rung = Rung::SafeTable;
+                        admissible = true;
+                    }
                 }
             }
             if !admissible && ctrl.fallback(Rung::Table, &xs, u) {

@@ -14,10 +14,10 @@ use super::SupervisorError;
 pub struct SafetyRule {
     pub(super) constraints: Constraints,
     pub(super) model: PlatformModel,
-    law: BrakingLaw,
+    pub(super) law: BrakingLaw,
     tolerance: f64,
     stop_check: bool,
-    max_stop_steps: usize,
+    pub(super) max_stop_steps: usize,
     /// The hexapod whose legs the rule holds too (with `nmpc.leg_limits`).
     legs: Option<mca_hexapod::Hexapod>,
 }

@@ -12,6 +12,9 @@ pub enum Rung {
     Primary,
     /// The best iterate of a solve that ended `Deadline`, `MaxIterations` or `Stalled`.
     BestIterate,
+    /// The supervisor's safe table: its law's first move projected into the braking law's
+    /// polyhedral viable set (admissible by construction where the table has it).
+    SafeTable,
     /// The explicit table's law at the current parameter.
     Table,
     /// The previous plan's input for this step.
@@ -22,9 +25,10 @@ pub enum Rung {
 
 impl Rung {
     /// Every rung, in the chain's order.
-    pub const ALL: [Rung; 5] = [
+    pub const ALL: [Rung; 6] = [
         Self::Primary,
         Self::BestIterate,
+        Self::SafeTable,
         Self::Table,
         Self::PreviousPlan,
         Self::Brake,
@@ -35,6 +39,7 @@ impl Rung {
         match self {
             Self::Primary => "primary",
             Self::BestIterate => "best-iterate",
+            Self::SafeTable => "safe-table",
             Self::Table => "table",
             Self::PreviousPlan => "previous-plan",
             Self::Brake => "brake",

@@ -105,7 +105,7 @@ impl UiFeed {
 struct UiState {
     next: f64,
     lateness: Vec<f64>,
-    rungs: [u64; 5],
+    rungs: [u64; mca_cueing::supervisor::Rung::ALL.len()],
     events: Vec<crate::ui::frame::EventLine>,
 }
 

@@ -162,7 +162,7 @@ pub struct ServeSummary {
     /// Ticks skipped because their deadline passed altogether.
     pub overruns: u64,
     /// Steps on each rung, in the chain's order.
-    pub rungs: [u64; 5],
+    pub rungs: [u64; mca_cueing::supervisor::Rung::ALL.len()],
     /// Steps whose controller status was not converged or ok.
     pub solver_fallback_status: u64,
     /// RMSE of the model's specific force against the guarded reference over the engaged
@@ -321,7 +321,7 @@ struct LoopState {
     k_send: u64,
     misses: u64,
     overruns: u64,
-    rungs: [u64; 5],
+    rungs: [u64; mca_cueing::supervisor::Rung::ALL.len()],
     fallbacks: u64,
     bad_status: u64,
     shutting: Option<Instant>,
@@ -350,7 +350,7 @@ impl LoopState {
             k_send: 0,
             misses: 0,
             overruns: 0,
-            rungs: [0; 5],
+            rungs: [0; mca_cueing::supervisor::Rung::ALL.len()],
             fallbacks: 0,
             bad_status: 0,
             shutting: None,

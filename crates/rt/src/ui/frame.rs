@@ -136,7 +136,7 @@ pub struct Counters {
     pub invalid: u64,
     /// Engaged steps per rung of the fallback chain so far (primary, best iterate, table,
     /// previous plan, brake).
-    pub rungs: [u64; 5],
+    pub rungs: [u64; mca_cueing::supervisor::Rung::ALL.len()],
     /// The ticks' lateness over the last second, 99th percentile, us.
     pub lateness_p99_us: f64,
 }

@@ -1,0 +1,130 @@
+//! What the supervisor's safe table is built from: one polytope per chain of the model (the
+//! braking law's viable set's inner approximation, made by the supervisor), and the chain's
+//! one step. Building the table is the offline crate's (`mca_explicit::safe`).
+
+/// One chain's polytope `g' z <= h` over `z = (q, r, a)`, its state and input indices, and its
+/// one step `z+ = A z + b u` under the model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChainPolytope {
+    /// The chain's position (a state index).
+    pub q: usize,
+    /// Its rate.
+    pub r: usize,
+    /// Its acceleration.
+    pub a: usize,
+    /// Its command (an input index).
+    pub u: usize,
+    /// The rows `(g, h)`: `g' z <= h`, `h > 0` (the neutral point is inside).
+    pub rows: Vec<([f64; 3], f64)>,
+    /// The chain's one step: `z+ = a_mat z + b u`.
+    pub a_mat: [[f64; 3]; 3],
+    /// Its input column.
+    pub b: [f64; 3],
+}
+
+impl ChainPolytope {
+    /// Whether `z` satisfies every row to `tol`.
+    pub fn contains(&self, z: [f64; 3], tol: f64) -> bool {
+        self.rows
+            .iter()
+            .all(|(g, h)| g[0] * z[0] + g[1] * z[1] + g[2] * z[2] <= h + tol)
+    }
+
+    /// The chain's next `z` from `z` under `u`.
+    pub fn step(&self, z: [f64; 3], u: f64) -> [f64; 3] {
+        let m = &self.a_mat;
+        [0, 1, 2].map(|i| m[i][0] * z[0] + m[i][1] * z[1] + m[i][2] * z[2] + self.b[i] * u)
+    }
+}
+
+/// The supervisor's safe law: an explicit MPC's table on the model's own chains, and the chains'
+/// polytopes its first move is projected into (`mca_explicit::safe` builds both).
+#[derive(Clone, Debug)]
+pub struct SafeTable {
+    /// The table: its parameter is `[x (the first nx states), r (one reference per output)]`,
+    /// its input sequence two moves of every input.
+    pub table: crate::Table,
+    /// The chains' polytopes.
+    pub sets: Vec<ChainPolytope>,
+}
+
+/// The most parameters and inputs of a safe table's lookup (kept on the stack).
+const MAX_SAFE: usize = 32;
+
+impl SafeTable {
+    /// The states of the parameter.
+    pub fn nx(&self) -> usize {
+        self.table.mpc.nx()
+    }
+
+    /// The law's first move at the state `x` for the references `r`, each chain's input then
+    /// projected into the interval of inputs that put the chain's next state inside its polytope
+    /// (and inside the input's bounds). `false`, and `u` untouched, where the table has no region
+    /// there, a reference is missing, or some chain's interval is empty (its state cannot reach
+    /// its polytope in one step). Allocates nothing.
+    pub fn command(&self, x: &[f64], r: &[f64], u: &mut [f64]) -> bool {
+        let (nx, ny) = (self.table.mpc.nx(), self.table.mpc.ny());
+        let nu = self.table.mpc.nu();
+        if self.table.n_p > MAX_SAFE
+            || self.table.n_u > MAX_SAFE
+            || x.len() < nx
+            || r.len() < ny
+            || u.len() < nu
+        {
+            return false;
+        }
+        let mut p = [0.0; MAX_SAFE];
+        p[..nx].copy_from_slice(&x[..nx]);
+        p[nx..nx + ny].copy_from_slice(&r[..ny]);
+        let mut moves = [0.0; MAX_SAFE];
+        if !matches!(
+            self.table
+                .evaluate(&p[..self.table.n_p], &mut moves[..self.table.n_u]),
+            crate::Lookup::Inside(_)
+        ) {
+            return false;
+        }
+        let mut first = [0.0; MAX_SAFE];
+        for s in &self.sets {
+            if s.u >= nu || s.q.max(s.r).max(s.a) >= nx {
+                return false;
+            }
+            let (lo0, hi0) = self.table.mpc.u_bounds[s.u];
+            let Some((lo, hi)) = s.interval([x[s.q], x[s.r], x[s.a]], (lo0, hi0)) else {
+                return false;
+            };
+            let v = moves[s.u];
+            first[s.u] = if v.is_finite() {
+                v.clamp(lo, hi)
+            } else {
+                return false;
+            };
+        }
+        u[..nu].copy_from_slice(&first[..nu]);
+        true
+    }
+}
+
+impl ChainPolytope {
+    /// The inputs within `(lo, hi)` that put the next state from `z` inside the polytope, as an
+    /// interval; `None` where there is none.
+    pub fn interval(&self, z: [f64; 3], (mut lo, mut hi): (f64, f64)) -> Option<(f64, f64)> {
+        if !z.iter().all(|v| v.is_finite()) {
+            return None;
+        }
+        let free = self.step(z, 0.0);
+        for (g, h) in &self.rows {
+            // g' (A z + b u) <= h
+            let c = g[0] * self.b[0] + g[1] * self.b[1] + g[2] * self.b[2];
+            let d = h - (g[0] * free[0] + g[1] * free[1] + g[2] * free[2]);
+            if c > 1e-12 {
+                hi = hi.min(d / c);
+            } else if c < -1e-12 {
+                lo = lo.max(d / c);
+            } else if d < 0.0 {
+                return None;
+            }
+        }
+        (lo <= hi).then_some((lo, hi))
+    }
+}
