@@ -181,6 +181,16 @@ pub enum TableAction {
         /// The table file.
         file: PathBuf,
     },
+    /// Build the supervisor's safe table of a configuration and print its size (the chains'
+    /// polytopes, regions, bytes, build time), checked against Clarabel at random parameters.
+    Safe {
+        /// A TOML configuration file (default: the built-in values, those of config/paper.toml).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Number of random parameters of the check.
+        #[arg(long, default_value_t = 2_000)]
+        samples: usize,
+    },
     /// Compare a table with the online QP (Clarabel) at random parameters of its box.
     Check {
         /// The table file.

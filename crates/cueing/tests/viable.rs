@@ -152,12 +152,16 @@ fn the_safe_tables_command_passes_the_rule() {
                     rng.random_range(-b..b)
                 })
                 .collect();
-            let mut u = Input::zeros();
-            let ok = t.command(x.as_slice(), &r, u.as_mut_slice());
+            let (mut u, mut brake) = (Input::zeros(), Input::zeros());
+            rule.law().command(&x, &mut brake);
+            let ok = t.command(x.as_slice(), &r, brake.as_slice(), u.as_mut_slice());
             // in the product the braking law's command is in every chain's interval, so the
             // table gives one
             assert!(ok || k % 2 == 1, "{x:?}");
-            if ok {
+            // a chain outside its set takes the braking law's input, which is certified only
+            // where the braking law's own command passes (a state reached by admissible
+            // commands): there the mixed command must pass too
+            if ok && rule.check(&x, &brake).is_ok() {
                 assert_eq!(rule.check(&x, &u), Ok(()), "{x:?} {u:?}");
                 given += usize::from(k % 2 == 1);
             }
@@ -232,4 +236,18 @@ fn a_table_of_other_limits_is_refused() {
         Err(SupervisorError::SafeTable(_))
     ));
     assert!(sup.safe_table().is_none());
+}
+
+#[test]
+fn the_safe_table_is_its_qps_solution() {
+    // the table's law against Clarabel on the same mpQP, at random parameters of its box
+    for cfg in configs() {
+        let sets = sets(&cfg);
+        let t = mca_explicit::safe::for_model(&cfg.model, &sets, cfg.guard.max_mps2);
+        let (_, qp) = mca_explicit::safe::problem_for_model(&cfg.model, &sets, cfg.guard.max_mps2);
+        let r = mca_explicit::check::compare(&t.table, &qp, 500, 5);
+        assert_eq!(r.feasible_inside, 500);
+        assert!(r.failures().is_empty(), "{:?}", r.failures());
+        assert!(r.max_u_diff < 1e-7, "{}", r.max_u_diff);
+    }
 }

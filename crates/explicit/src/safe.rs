@@ -37,27 +37,44 @@ pub struct SafeSettings {
     pub reference_bound: Vec<f64>,
 }
 
-/// `p` without the rows that the others imply (LPs over the chain's three states).
+/// `p` without the rows that the others imply (LPs over the chain's three states). A first pass
+/// keeps a row only where the rows kept so far do not imply it (a row implied by some of the
+/// rows is implied by all: the LPs are against the few kept, not the thousands given); a second
+/// drops the kept rows that the other kept rows imply.
 pub fn prune(p: &ChainPolytope) -> ChainPolytope {
-    let mut keep: Vec<([f64; 3], f64)> = p.rows.clone();
+    let implied = |g: &[f64; 3], h: f64, others: &mut dyn Iterator<Item = &([f64; 3], f64)>| {
+        let mut a = Vec::new();
+        let mut b = Vec::new();
+        for (gj, hj) in others {
+            a.extend_from_slice(gj);
+            b.push(*hj);
+        }
+        // the row itself relaxed a little, so that the LP is bounded where the others are not
+        a.extend_from_slice(g);
+        b.push(h + 1e-6 * h.abs().max(1.0));
+        match maximize(g, &a, &b) {
+            LpResult::Optimal { value, .. } => value <= h + 1e-9 * h.abs().max(1.0),
+            _ => false,
+        }
+    };
+    let mut keep: Vec<([f64; 3], f64)> = Vec::new();
+    for (g, h) in &p.rows {
+        if keep.len() < 3 || !implied(g, *h, &mut keep.iter()) {
+            keep.push((*g, *h));
+        }
+    }
     let mut i = 0;
     while i < keep.len() {
         let (g, h) = keep[i];
-        let mut a = Vec::with_capacity(3 * keep.len());
-        let mut b = Vec::with_capacity(keep.len() + 1);
-        for (j, (gj, hj)) in keep.iter().enumerate() {
-            if j != i {
-                a.extend_from_slice(gj);
-                b.push(*hj);
-            }
-        }
-        // the row itself relaxed a little, so that the LP is bounded where the others are not
-        a.extend_from_slice(&g);
-        b.push(h + 1e-6 * h.abs().max(1.0));
-        let redundant = match maximize(&g, &a, &b) {
-            LpResult::Optimal { value, .. } => value <= h + 1e-9 * h.abs().max(1.0),
-            _ => false,
-        };
+        let redundant = implied(
+            &g,
+            h,
+            &mut keep
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, r)| r),
+        );
         if redundant {
             keep.remove(i);
         } else {
@@ -70,47 +87,20 @@ pub fn prune(p: &ChainPolytope) -> ChainPolytope {
     }
 }
 
-/// The largest and smallest `z_j` from which some input in `ub` reaches the polytope.
-fn pre_extent(p: &ChainPolytope, ub: (f64, f64), j: usize) -> (f64, f64) {
-    // variables (z, u): g'(A z + b u) <= h, lo <= u <= hi
-    let mut a = Vec::new();
-    let mut b = Vec::new();
-    for (g, h) in &p.rows {
-        for c in 0..3 {
-            a.push((0..3).map(|l| g[l] * p.a_mat[l][c]).sum::<f64>());
-        }
-        a.push((0..3).map(|l| g[l] * p.b[l]).sum::<f64>());
-        b.push(*h);
-    }
-    a.extend_from_slice(&[0.0, 0.0, 0.0, 1.0]);
-    b.push(ub.1);
-    a.extend_from_slice(&[0.0, 0.0, 0.0, -1.0]);
-    b.push(-ub.0);
-    let mut c = [0.0; 4];
-    let mut ext = |s: f64| {
-        c[j] = s;
-        match maximize(&c, &a, &b) {
-            LpResult::Optimal { value, .. } => value * s,
-            _ => s * 1e3,
-        }
-    };
-    let hi = ext(1.0);
-    let lo = ext(-1.0);
-    (lo, hi)
-}
-
 /// The safe problem of the module docs: its descriptor (dimensions, model, weights, bounds and
 /// parameter box; it is never condensed) and its mpQP. `sets` are the chains' polytopes (pruned
 /// or not), `washout` the weights `(position, rate)` of each chain in `W_x`, `c` the outputs'
-/// linearisation (`ny x nx`), `u_bounds` every input's bounds.
+/// linearisation (`ny x nx`), `u_bounds` every input's bounds, `state_box` the states the table
+/// covers (one per state; wider than the polytopes, whose chains the supervisor then brakes).
 pub fn problem(
     sets: &[ChainPolytope],
     washout: &[[f64; 2]],
-    nx: usize,
     c: &DMatrix<f64>,
     u_bounds: &[(f64, f64)],
+    state_box: &[(f64, f64)],
     s: &SafeSettings,
 ) -> (LinearMpc, MpQp) {
+    let nx = state_box.len();
     let nu = u_bounds.len();
     let ny = c.nrows();
     let np = nx + ny;
@@ -169,14 +159,9 @@ pub fn problem(
         }
     }
     let m = g_rows.len();
-    // the parameter box: the states from which some input reaches the polytopes, the references'
-    // bounds; a state in no chain is not a parameter of any block
-    let mut param_box = vec![(-1.0, 1.0); np];
-    for p in sets {
-        for (j, &si) in [p.q, p.r, p.a].iter().enumerate() {
-            param_box[si] = pre_extent(p, u_bounds[p.u], j);
-        }
-    }
+    // the parameter box: the states', the references' bounds
+    let mut param_box = state_box.to_vec();
+    param_box.extend(std::iter::repeat_n((-1.0, 1.0), ny));
     for (i, rb) in s.reference_bound.iter().enumerate().take(ny) {
         param_box[nx + i] = (-rb, *rb);
     }
@@ -209,14 +194,14 @@ pub fn problem(
 pub fn build(
     sets: &[ChainPolytope],
     washout: &[[f64; 2]],
-    nx: usize,
     c: &DMatrix<f64>,
     u_bounds: &[(f64, f64)],
+    state_box: &[(f64, f64)],
     s: &SafeSettings,
 ) -> SafeTable {
     let start = std::time::Instant::now();
     let pruned: Vec<ChainPolytope> = sets.iter().map(prune).collect();
-    let (desc, qp) = problem(&pruned, washout, nx, c, u_bounds, s);
+    let (desc, qp) = problem(&pruned, washout, c, u_bounds, state_box, s);
     let solved = crate::mpqp::solve(&qp, &mut |_| {});
     let mut table = crate::assemble::assemble(&desc, &solved, 0.0);
     table.meta.build_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -233,42 +218,109 @@ pub const W_U: f64 = 1e-3;
 /// Its washout weights of a translation's position and rate.
 pub const WASHOUT: [f64; 2] = [1.0, 0.1];
 
-/// The safe table of a model on its chains' polytopes `sets` (surge, pitch, sway, roll, then in
-/// 6-DoF heave and yaw, as the supervisor makes them): the outputs linearised at neutral, the
+/// The safe problem of a model on its chains' polytopes `sets` (surge, pitch, sway, roll, then
+/// in 6-DoF heave and yaw, as the supervisor makes them): the outputs linearised at neutral, the
 /// cost's output weights, [`WASHOUT`] on the translations (surge, sway, heave; the tilts and
 /// yaw are the cue), [`W_U`], [`HORIZON_STEPS`], references up to `force_bound` (m/s^2) and
-/// pi rad/s of yaw rate.
+/// pi rad/s of yaw rate, every state inside the limits.
+pub fn problem_for_model(
+    cfg: &mca_model::ModelConfig,
+    sets: &[ChainPolytope],
+    force_bound: f64,
+) -> (LinearMpc, MpQp) {
+    let i = Inputs::of(cfg, sets, force_bound);
+    problem(
+        sets,
+        &i.washout,
+        &i.c,
+        &i.u_bounds,
+        &i.state_box,
+        &i.settings,
+    )
+}
+
+/// The safe table of [`problem_for_model`], its polytopes pruned.
 pub fn for_model(
     cfg: &mca_model::ModelConfig,
     sets: &[ChainPolytope],
     force_bound: f64,
 ) -> SafeTable {
-    let dof = cfg.dof();
-    let (nx, ny) = (dof.nx(), dof.ny());
-    let jac = mca_model::PlatformModel::new(cfg).output_jacobian(&mca_model::State::zeros());
-    let c = DMatrix::from_fn(ny, nx, |i, j| jac[(i, j)]);
-    let u_bounds: Vec<(f64, f64)> = cfg
-        .limits()
-        .u
-        .iter()
-        .take(sets.len())
-        .map(|b| (b.min, b.max))
-        .collect();
-    let washout: Vec<[f64; 2]> = (0..sets.len())
-        .map(|i| if i % 2 == 0 { WASHOUT } else { [0.0, 0.0] })
-        .collect();
-    let w = &cfg.cost;
-    let mut w_y = w.w_f.to_vec();
-    let mut reference_bound = vec![force_bound; 2];
-    if ny == 4 {
-        w_y.extend([w.w_f_vert, w.w_omega_yaw]);
-        reference_bound.extend([force_bound, std::f64::consts::PI]);
+    let i = Inputs::of(cfg, sets, force_bound);
+    build(
+        sets,
+        &i.washout,
+        &i.c,
+        &i.u_bounds,
+        &i.state_box,
+        &i.settings,
+    )
+}
+
+/// What [`problem`] takes, for a model.
+struct Inputs {
+    washout: Vec<[f64; 2]>,
+    c: DMatrix<f64>,
+    u_bounds: Vec<(f64, f64)>,
+    state_box: Vec<(f64, f64)>,
+    settings: SafeSettings,
+}
+
+impl Inputs {
+    fn of(cfg: &mca_model::ModelConfig, sets: &[ChainPolytope], force_bound: f64) -> Self {
+        let dof = cfg.dof();
+        let (nx, ny) = (dof.nx(), dof.ny());
+        let jac = mca_model::PlatformModel::new(cfg).output_jacobian(&mca_model::State::zeros());
+        let c = DMatrix::from_fn(ny, nx, |i, j| jac[(i, j)]);
+        let l = cfg.limits();
+        let u_bounds: Vec<(f64, f64)> =
+            l.u.iter()
+                .take(sets.len())
+                .map(|b| (b.min, b.max))
+                .collect();
+        let washout: Vec<[f64; 2]> = (0..sets.len())
+            .map(|i| if i % 2 == 0 { WASHOUT } else { [0.0, 0.0] })
+            .collect();
+        let w = &cfg.cost;
+        let mut w_y = w.w_f.to_vec();
+        let mut reference_bound = vec![force_bound; 2];
+        if ny == 4 {
+            w_y.extend([w.w_f_vert, w.w_omega_yaw]);
+            reference_bound.extend([force_bound, std::f64::consts::PI]);
+        }
+        // every state inside the limits: positions and rates by their bounds (the displacement
+        // by the circle), accelerations by their bounds or, without one, by three times the
+        // command's (the lag keeps an acceleration within the bounds of the command it
+        // follows; the polytopes reach further)
+        let mut state_box = vec![(-1.0, 1.0); nx];
+        let r = l.displacement_radius;
+        for p in sets {
+            let ub = l.u[p.u];
+            let reach = ub.min.abs().max(ub.max.abs());
+            let (q, rate, acc) = match p.u {
+                mca_model::iu::LONG_TRAN => ((-r, r), l.v_long, Some(l.a_long_tran)),
+                mca_model::iu::LAT_TRAN => ((-r, r), l.v_lat, Some(l.a_lat_tran)),
+                mca_model::iu::LONG_ROT => {
+                    ((l.theta_long.min, l.theta_long.max), l.omega_long, None)
+                }
+                mca_model::iu::LAT_ROT => ((l.theta_lat.min, l.theta_lat.max), l.omega_lat, None),
+                mca_model::iu::VERT_TRAN => ((l.s_vert.min, l.s_vert.max), l.v_vert, None),
+                _ => ((l.psi.min, l.psi.max), l.omega_yaw, None),
+            };
+            state_box[p.q] = q;
+            state_box[p.r] = (rate.min, rate.max);
+            state_box[p.a] = acc.map_or((-3.0 * reach, 3.0 * reach), |a| (a.min, a.max));
+        }
+        Self {
+            washout,
+            c,
+            u_bounds,
+            state_box,
+            settings: SafeSettings {
+                horizon_steps: HORIZON_STEPS,
+                w_y,
+                w_u: W_U,
+                reference_bound,
+            },
+        }
     }
-    let settings = SafeSettings {
-        horizon_steps: HORIZON_STEPS,
-        w_y,
-        w_u: W_U,
-        reference_bound,
-    };
-    build(sets, &washout, nx, &c, &u_bounds, &settings)
 }

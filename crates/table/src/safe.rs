@@ -14,6 +14,9 @@ pub struct ChainPolytope {
     pub a: usize,
     /// Its command (an input index).
     pub u: usize,
+    /// Chains of one group have limits in common (the translations' circles): their commands
+    /// come from one law, all from the table or all from the braking law.
+    pub group: usize,
     /// The rows `(g, h)`: `g' z <= h`, `h > 0` (the neutral point is inside).
     pub rows: Vec<([f64; 3], f64)>,
     /// The chain's one step: `z+ = a_mat z + b u`.
@@ -57,12 +60,18 @@ impl SafeTable {
         self.table.mpc.nx()
     }
 
-    /// The law's first move at the state `x` for the references `r`, each chain's input then
-    /// projected into the interval of inputs that put the chain's next state inside its polytope
-    /// (and inside the input's bounds). `false`, and `u` untouched, where the table has no region
-    /// there, a reference is missing, or some chain's interval is empty (its state cannot reach
-    /// its polytope in one step). Allocates nothing.
-    pub fn command(&self, x: &[f64], r: &[f64], u: &mut [f64]) -> bool {
+    /// The law's first move at the state `x` for the references `r`, each chain's input
+    /// projected into the interval of inputs that put the chain's next state inside its
+    /// polytope (and inside the input's bounds); a group of chains of which one has no such
+    /// interval (its state cannot reach its polytope in one step) takes the braking law's
+    /// inputs `brake` instead. `false`, and `u` untouched, where the table has no region there,
+    /// an input is missing, or every group takes the braking law's inputs. Allocates nothing.
+    ///
+    /// Each chain's next state is then inside its polytope, from which the braking law's
+    /// rollout keeps its limits, or on the braking law's own rollout from a state the rule
+    /// accepted: the command passes the rule by construction wherever the state was reached by
+    /// an admissible command (the rule checks it all the same).
+    pub fn command(&self, x: &[f64], r: &[f64], brake: &[f64], u: &mut [f64]) -> bool {
         let (nx, ny) = (self.table.mpc.nx(), self.table.mpc.ny());
         let nu = self.table.mpc.nu();
         if self.table.n_p > MAX_SAFE
@@ -70,6 +79,7 @@ impl SafeTable {
             || x.len() < nx
             || r.len() < ny
             || u.len() < nu
+            || brake.len() < nu
         {
             return false;
         }
@@ -84,21 +94,29 @@ impl SafeTable {
         ) {
             return false;
         }
+        // per chain: its projected input, or None; a group with a None brakes
         let mut first = [0.0; MAX_SAFE];
+        let mut braked = [false; MAX_SAFE];
         for s in &self.sets {
-            if s.u >= nu || s.q.max(s.r).max(s.a) >= nx {
+            if s.u >= nu || s.group >= MAX_SAFE || s.q.max(s.r).max(s.a) >= nx {
                 return false;
             }
-            let (lo0, hi0) = self.table.mpc.u_bounds[s.u];
-            let Some((lo, hi)) = s.interval([x[s.q], x[s.r], x[s.a]], (lo0, hi0)) else {
-                return false;
-            };
             let v = moves[s.u];
-            first[s.u] = if v.is_finite() {
-                v.clamp(lo, hi)
+            match s.interval([x[s.q], x[s.r], x[s.a]], self.table.mpc.u_bounds[s.u]) {
+                Some((lo, hi)) if v.is_finite() => first[s.u] = v.clamp(lo, hi),
+                _ => braked[s.group] = true,
+            }
+        }
+        let mut any = false;
+        for s in &self.sets {
+            if braked[s.group] {
+                first[s.u] = brake[s.u];
             } else {
-                return false;
-            };
+                any = true;
+            }
+        }
+        if !any {
+            return false;
         }
         u[..nu].copy_from_slice(&first[..nu]);
         true

@@ -1,4 +1,4 @@
-//! `mca table build | info | check`: the explicit MPC's look-up table.
+//! `mca table build | info | safe | check`: the explicit MPC's look-up tables.
 
 use std::io::IsTerminal;
 use std::path::Path;
@@ -47,6 +47,59 @@ pub fn command(action: &TableAction) -> CliResult<()> {
             let table = Table::from_bytes(&bytes, &file.display().to_string())?;
             print_table_info(&table, file);
             Ok(())
+        }
+        TableAction::Safe { config, samples } => {
+            let cfg = load_config(config.as_deref())?;
+            let cueing = cfg.cueing();
+            let rule =
+                mca_cueing::supervisor::SafetyRule::new(&cueing).map_err(|e| e.to_string())?;
+            let sets = rule
+                .viable_polytopes()
+                .ok_or("the braking law has no polyhedral viable set for this configuration")?;
+            let t = mca_explicit::safe::for_model(&cueing.model, &sets, cueing.guard.max_mps2);
+            let names = ["surge", "pitch", "sway", "roll", "heave", "yaw"];
+            println!(
+                "the supervisor's safe table ({} chains, {}-step prediction, two moves):",
+                sets.len(),
+                mca_explicit::safe::HORIZON_STEPS
+            );
+            for ((n, full), pruned) in names.iter().zip(&sets).zip(&t.sets) {
+                println!(
+                    "  {n:<6} viable set: {} rows, {} after pruning",
+                    full.rows.len(),
+                    pruned.rows.len()
+                );
+            }
+            let rows: usize = t.sets.iter().map(|s| s.rows.len()).sum();
+            let table_bytes = t.table.to_bytes().len();
+            for (i, b) in t.table.blocks.iter().enumerate() {
+                println!(
+                    "  block {i}: parameters {:?}, inputs {:?}: {} regions",
+                    b.p_idx,
+                    b.u_idx,
+                    b.regions.len()
+                );
+            }
+            println!(
+                "  {} regions, {} bytes of table and {} of polytope rows, built in {:.1} ms",
+                t.table.region_count(),
+                table_bytes,
+                rows * 4 * 8,
+                t.table.meta.build_ms
+            );
+            let (_, qp) =
+                mca_explicit::safe::problem_for_model(&cueing.model, &sets, cueing.guard.max_mps2);
+            let r = mca_explicit::check::compare(&t.table, &qp, *samples, 1);
+            println!(
+                "  against Clarabel at {} parameters: {} inside a region, largest |u| difference {:.1e}",
+                r.samples, r.feasible_inside, r.max_u_diff
+            );
+            let failures = r.failures();
+            if failures.is_empty() {
+                Ok(())
+            } else {
+                Err(failures.join("; ").into())
+            }
         }
         TableAction::Check {
             file,

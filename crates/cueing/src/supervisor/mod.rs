@@ -588,9 +588,14 @@ impl Supervisor {
             }
             if !admissible {
                 if let Some(t) = &self.safe {
-                    let mut v = Input::zeros();
-                    if t.command(xs.as_slice(), self.window[0].as_slice(), v.as_mut_slice())
-                        && self.rule.check(&xs, &v).is_ok()
+                    let (mut v, mut brake) = (Input::zeros(), Input::zeros());
+                    self.rule.law().command(&xs, &mut brake);
+                    if t.command(
+                        xs.as_slice(),
+                        self.window[0].as_slice(),
+                        brake.as_slice(),
+                        v.as_mut_slice(),
+                    ) && self.rule.check(&xs, &v).is_ok()
                     {
                         *u = v;
                         rung = Rung::SafeTable;

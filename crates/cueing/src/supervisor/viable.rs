@@ -208,6 +208,8 @@ impl SafetyRule {
                 r: ch.r,
                 a: ch.a,
                 u: ch.u,
+                // the translations share the circles: both from one law
+                group: if i == 2 { 0 } else { i },
                 rows,
                 a_mat,
                 b,
