@@ -212,6 +212,37 @@ fn table_build_info_check_and_a_corrupted_file() {
 }
 
 #[test]
+fn table_safe_prints_the_safe_tables_size_and_checks_it() {
+    for args in [
+        &["table", "safe", "--samples", "200"][..],
+        &[
+            "table",
+            "safe",
+            "--samples",
+            "200",
+            "--config",
+            concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/six-dof.toml"),
+        ][..],
+    ] {
+        let o = mca().args(args).output().unwrap();
+        let text = String::from_utf8(o.stdout).unwrap();
+        assert!(
+            o.status.success(),
+            "{text}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert!(
+            text.contains("surge  viable set")
+                && text.contains("after pruning")
+                && text.contains("regions"),
+            "{text}"
+        );
+        assert!(text.contains("200 inside a region"), "{text}");
+        assert_eq!(text.contains("heave  viable set"), args.len() > 4, "{text}");
+    }
+}
+
+#[test]
 fn compare_writes_its_table_csv_and_figures() {
     let out = tmp("compare");
     let o = mca()
@@ -482,7 +513,14 @@ fn a_tight_time_budget_keeps_the_platform_inside_and_says_so() {
         assert!(s["max_violation"].as_f64().unwrap() <= 1e-3, "{s}");
         // (how many steps hit the budget depends on this machine's speed: the counts are
         // printed, not asserted; the zero-budget library tests are the deterministic ones)
-        for k in ["primary", "best_iterate", "table", "previous_plan", "brake"] {
+        for k in [
+            "primary",
+            "best_iterate",
+            "safe_table",
+            "table",
+            "previous_plan",
+            "brake",
+        ] {
             assert!(s["fallbacks"][k].is_u64(), "{s}");
         }
         assert!(s["budget_hits"].is_u64());
