@@ -157,7 +157,8 @@ fn hybrid_steps_and_table_lookups_allocate_nothing() {
 }
 
 /// The supervised step (guard, controller, rule, fallback chain, braking law, transitions)
-/// allocates nothing either, through faults: a NaN reference, a forced deadline, a stale input.
+/// allocates nothing either, through faults: a NaN reference, a forced deadline, a stale input;
+/// and the safe table's rung, for a controller that never solves.
 #[test]
 fn supervised_steps_allocate_nothing() {
     use mca_cueing::supervisor::{Request, Supervisor};
@@ -169,14 +170,25 @@ fn supervised_steps_allocate_nothing() {
     let mut controllers: Vec<Box<dyn Controller>> = vec![
         Box::new(<NmpcController>::new(&cfg, settings, WarmStart::Shift).unwrap()),
         Box::new(ClassicalWashout::new(&cfg)),
+        Box::new(NeverSolves),
     ];
-    for c in &mut controllers {
+    // with the safe table installed for the controller that never solves: its rung drives
+    let sets = mca_cueing::supervisor::SafetyRule::new(&cfg)
+        .unwrap()
+        .viable_polytopes()
+        .unwrap();
+    let safe = mca_explicit::safe::for_model(&cfg.model, &sets, cfg.guard.max_mps2);
+    for (i, c) in controllers.iter_mut().enumerate() {
         let mut sup = Supervisor::new(&cfg, cfg.horizon()).unwrap();
+        if i == 2 {
+            sup.set_safe_table(safe.clone()).unwrap();
+        }
         let mut x = State::zeros();
         let mut u = Input::zeros();
         let mut window = vec![mca_model::Output::zeros(); 51];
         let mut before = 0;
         let mut saved = None;
+        let mut safe_steps = 0;
         for k in 0..400 {
             if k == 1 {
                 before = ALLOCATIONS.load(Ordering::SeqCst);
@@ -192,11 +204,18 @@ fn supervised_steps_allocate_nothing() {
                 mca_cueing::set_time_budget(c.as_mut(), saved);
             }
             let fresh = !(200..230).contains(&k);
-            sup.step(c.as_mut(), &x, &window, fresh, Request::None, &mut u);
+            let (_, rep) = sup.step(c.as_mut(), &x, &window, fresh, Request::None, &mut u);
+            safe_steps += usize::from(rep.rung == mca_cueing::supervisor::Rung::SafeTable);
             x = model.step(&x, &u);
         }
         let n = ALLOCATIONS.load(Ordering::SeqCst) - before;
         assert_eq!(n, 0, "{}: {n} allocations", c.name());
+        assert_eq!(
+            safe_steps > 100,
+            i == 2,
+            "{}: {safe_steps} safe-table steps",
+            c.name()
+        );
     }
 }
 
@@ -259,4 +278,23 @@ fn six_dof_steps_allocate_nothing() {
         // the platform heaved and yawed
         assert!(x[mca_model::ix::PSI].abs() > 0.01, "{}", c.name());
     }
+}
+
+/// A controller whose solves all fail (the supervisor's safe table drives it).
+struct NeverSolves;
+
+impl Controller for NeverSolves {
+    fn name(&self) -> &'static str {
+        "never-solves"
+    }
+    fn step(
+        &mut self,
+        _x: &State,
+        _r: &[mca_model::Output],
+        u: &mut Input,
+    ) -> mca_cueing::StepReport {
+        *u = Input::zeros();
+        mca_cueing::StepReport::simple(mca_cueing::StepStatus::Infeasible, false)
+    }
+    fn reset(&mut self) {}
 }
