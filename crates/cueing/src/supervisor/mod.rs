@@ -46,8 +46,9 @@
 //! solver's best iterate ([`Rung::BestIterate`], the command of a `Deadline`, `MaxIterations` or
 //! `Stalled` solve), the
 //! supervisor's safe table ([`Rung::SafeTable`]: its law's first move projected into the braking
-//! law's polyhedral viable set, chain by chain, a chain outside it on the braking law's input;
-//! admissible by construction from a state reached by admissible commands, see
+//! law's polyhedral viable set, chain by chain, a chain outside it on the braking law's input,
+//! then blended back toward the table's move as far as the rule accepts; the unblended command
+//! is admissible by construction from a state reached by admissible commands, see
 //! [`SafetyRule::viable_polytopes`]; with `supervisor.safe_table` where the host installed a
 //! builder, [`install_safe_table_builder`]), the
 //! explicit table's law at the current parameter ([`Rung::Table`]; where it is refused, with
