@@ -154,14 +154,7 @@ fn the_safe_tables_command_passes_the_rule() {
                 .collect();
             let (mut u, mut brake) = (Input::zeros(), Input::zeros());
             rule.law().command(&x, &mut brake);
-            let mut wish = Input::zeros();
-            let ok = t.command(
-                x.as_slice(),
-                &r,
-                brake.as_slice(),
-                u.as_mut_slice(),
-                wish.as_mut_slice(),
-            );
+            let ok = t.command(x.as_slice(), &r, brake.as_slice(), u.as_mut_slice());
             // in the product the braking law's command is in every chain's interval, so the
             // table gives one
             assert!(ok || k % 2 == 1, "{x:?}");

@@ -71,17 +71,7 @@ impl SafeTable {
     /// rollout keeps its limits, or on the braking law's own rollout from a state the rule
     /// accepted: the command passes the rule by construction wherever the state was reached by
     /// an admissible command (the rule checks it all the same).
-    ///
-    /// `wish` gets the table's own first move (unprojected) on the chains that take the
-    /// braking law's input, and `u`'s value on the others: the supervisor may blend toward it.
-    pub fn command(
-        &self,
-        x: &[f64],
-        r: &[f64],
-        brake: &[f64],
-        u: &mut [f64],
-        wish: &mut [f64],
-    ) -> bool {
+    pub fn command(&self, x: &[f64], r: &[f64], brake: &[f64], u: &mut [f64]) -> bool {
         let (nx, ny) = (self.table.mpc.nx(), self.table.mpc.ny());
         let nu = self.table.mpc.nu();
         if self.table.n_p > MAX_SAFE
@@ -89,7 +79,6 @@ impl SafeTable {
             || x.len() < nx
             || r.len() < ny
             || u.len() < nu
-            || wish.len() < nu
             || brake.len() < nu
         {
             return false;
@@ -119,14 +108,10 @@ impl SafeTable {
             }
         }
         let mut any = false;
-        let mut wished = [0.0; MAX_SAFE];
         for s in &self.sets {
             if braked[s.group] {
                 first[s.u] = brake[s.u];
-                let v = moves[s.u];
-                wished[s.u] = if v.is_finite() { v } else { brake[s.u] };
             } else {
-                wished[s.u] = first[s.u];
                 any = true;
             }
         }
@@ -134,7 +119,6 @@ impl SafeTable {
             return false;
         }
         u[..nu].copy_from_slice(&first[..nu]);
-        wish[..nu].copy_from_slice(&wished[..nu]);
         true
     }
 }

@@ -46,9 +46,8 @@
 //! solver's best iterate ([`Rung::BestIterate`], the command of a `Deadline`, `MaxIterations` or
 //! `Stalled` solve), the
 //! supervisor's safe table ([`Rung::SafeTable`]: its law's first move projected into the braking
-//! law's polyhedral viable set, chain by chain, a chain outside it on the braking law's input,
-//! then blended back toward the table's move as far as the rule accepts; the unblended command
-//! is admissible by construction from a state reached by admissible commands, see
+//! law's polyhedral viable set, chain by chain, a chain outside it on the braking law's input;
+//! admissible by construction from a state reached by admissible commands, see
 //! [`SafetyRule::viable_polytopes`]; with `supervisor.safe_table` where the host installed a
 //! builder, [`install_safe_table_builder`]), the
 //! explicit table's law at the current parameter ([`Rung::Table`]; where it is refused, with
@@ -433,26 +432,6 @@ impl Supervisor {
         }
     }
 
-    /// `base` (admissible) moved toward `wish` by the largest share of a bisection to 1/16 that
-    /// the rule accepts ([`TABLE_BLEND_STEPS`] checks; none where they are equal): the safe
-    /// table's chains that took the braking law's input get back what the rule allows of the
-    /// table's own.
-    fn toward(&self, xs: &State, base: &Input, wish: &Input) -> Input {
-        if wish == base {
-            return *base;
-        }
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..TABLE_BLEND_STEPS {
-            let a = 0.5 * (lo + hi);
-            if self.rule.check(xs, &(base + (wish - base) * a)).is_ok() {
-                lo = a;
-            } else {
-                hi = a;
-            }
-        }
-        base + (wish - base) * lo
-    }
-
     /// One step: the controller (where the state lets it drive) and the fallback chain; writes
     /// the command sent into `u`. `fresh`: whether the reference updated since the last step.
     /// `u` is always finite and inside the input bounds. Allocates nothing.
@@ -614,18 +593,16 @@ impl Supervisor {
             }
             if !admissible {
                 if let Some(t) = &self.safe {
-                    let (mut v, mut wish, mut brake) =
-                        (Input::zeros(), Input::zeros(), Input::zeros());
+                    let (mut v, mut brake) = (Input::zeros(), Input::zeros());
                     self.rule.law().command(&xs, &mut brake);
                     if t.command(
                         xs.as_slice(),
                         self.window[0].as_slice(),
                         brake.as_slice(),
                         v.as_mut_slice(),
-                        wish.as_mut_slice(),
                     ) && self.rule.check(&xs, &v).is_ok()
                     {
-                        *u = self.toward(&xs, &v, &wish);
+                        *u = v;
                         rung = Rung::SafeTable;
                         admissible = true;
                     }
