@@ -251,9 +251,12 @@ fn machine() -> String {
     format!("{host}: {cpu}, {cores} cores, {}", std::env::consts::OS)
 }
 
-/// The supervisor's safe table of a configuration (`supervisor.safe_table`), built once per
-/// configuration in this process ([`mca_explicit::safe::for_model`] on the rule's polytopes,
-/// over the guard's plausible references). Installed as the supervisor's builder in `main`.
+/// The supervisor's safe table of a configuration (`supervisor.safe_table`): built once per
+/// configuration ([`mca_explicit::safe::for_model`] on the rule's polytopes, over the guard's
+/// plausible references) and cached in `.mca-cache/` and in this process. A cached file that is
+/// not this configuration's is refused when the supervisor installs it (its polytopes must be
+/// the rule's own; the table's law only proposes, the projection into them decides). Installed
+/// as the supervisor's builder in `main`.
 pub fn safe_table(
     cfg: &mca_cueing::config::CueingConfig,
     rule: &mca_cueing::supervisor::SafetyRule,
@@ -261,14 +264,39 @@ pub fn safe_table(
     use std::collections::HashMap;
     use std::sync::Mutex;
     static CACHE: Mutex<Option<HashMap<String, mca_table::SafeTable>>> = Mutex::new(None);
-    let key = format!("{:?}{:?}", cfg.model, cfg.supervisor);
+    let key = format!(
+        "{:?}{:?}{:?}{}",
+        cfg.model,
+        cfg.supervisor,
+        cfg.guard.max_mps2,
+        mca_table::FORMAT_VERSION
+    );
     let mut cache = CACHE.lock().ok()?;
     let map = cache.get_or_insert_with(HashMap::new);
     if let Some(t) = map.get(&key) {
         return Some(t.clone());
     }
-    let sets = rule.viable_polytopes()?;
-    let t = mca_explicit::safe::for_model(&cfg.model, &sets, cfg.guard.max_mps2);
+    let dir = PathBuf::from(".mca-cache");
+    let path = dir.join(format!(
+        "safe-{:016x}.bin",
+        mca_model::checksum::fnv1a(key.as_bytes())
+    ));
+    let t = match std::fs::read(&path)
+        .ok()
+        .and_then(|b| mca_table::SafeTable::from_bytes(&b, &path.display().to_string()).ok())
+        .filter(|t| rule.owns(t).is_ok())
+    {
+        Some(t) => t,
+        None => {
+            let sets = rule.viable_polytopes()?;
+            let t = mca_explicit::safe::for_model(&cfg.model, &sets, cfg.guard.max_mps2);
+            if std::fs::create_dir_all(&dir).is_ok() {
+                // a cache that cannot be written is only slower next time
+                let _ = std::fs::write(&path, t.to_bytes());
+            }
+            t
+        }
+    };
     map.insert(key, t.clone());
     Some(t)
 }

@@ -243,6 +243,47 @@ fn table_safe_prints_the_safe_tables_size_and_checks_it() {
 }
 
 #[test]
+fn the_safe_table_is_cached_and_a_bad_cache_file_is_rebuilt() {
+    let d = tmp("safe-cache");
+    let run = |out: &str| {
+        let o = mca()
+            .current_dir(&d)
+            .args(["run", "--scenario", "step", "--duration", "2", "--out", out])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(d.join(out).join("summary.json")).unwrap()
+    };
+    let first = run("a");
+    let cached: Vec<_> = std::fs::read_dir(d.join(".mca-cache"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("safe-")
+        })
+        .collect();
+    assert_eq!(cached.len(), 1, "{cached:?}");
+    // a file of another configuration's polytopes, then a corrupted one: rebuilt, same run
+    let mut bytes = std::fs::read(&cached[0]).unwrap();
+    let n = bytes.len();
+    bytes[n - 9] ^= 0x10;
+    std::fs::write(&cached[0], &bytes).unwrap();
+    let second = run("b");
+    std::fs::write(&cached[0], b"garbage").unwrap();
+    let third = run("c");
+    let rmse = |s: &str| {
+        let v: serde_json::Value = serde_json::from_str(s).unwrap();
+        (v["rmse_long"].as_f64().unwrap(), v["fallbacks"].clone())
+    };
+    assert_eq!(rmse(&first), rmse(&second));
+    assert_eq!(rmse(&first), rmse(&third));
+    assert_ne!(std::fs::read(&cached[0]).unwrap(), b"garbage");
+}
+
+#[test]
 fn compare_writes_its_table_csv_and_figures() {
     let out = tmp("compare");
     let o = mca()

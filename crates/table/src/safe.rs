@@ -4,7 +4,7 @@
 
 /// One chain's polytope `g' z <= h` over `z = (q, r, a)`, its state and input indices, and its
 /// one step `z+ = A z + b u` under the model.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ChainPolytope {
     /// The chain's position (a state index).
     pub q: usize,
@@ -54,7 +54,49 @@ pub struct SafeTable {
 /// The most parameters and inputs of a safe table's lookup (kept on the stack).
 const MAX_SAFE: usize = 32;
 
+/// A safe table's file: its table's own format, and the polytopes.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Stored {
+    table: Vec<u8>,
+    sets: Vec<ChainPolytope>,
+}
+
 impl SafeTable {
+    /// Its bytes (the table's own format inside).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        postcard::to_allocvec(&Stored {
+            table: self.table.to_bytes(),
+            sets: self.sets.clone(),
+        })
+        .unwrap_or_default()
+    }
+
+    /// A safe table from [`Self::to_bytes`]'s bytes, its table validated as a table file is;
+    /// `origin` names them in the error. Whether its polytopes are a configuration's own is the
+    /// supervisor's check when it is installed.
+    pub fn from_bytes(bytes: &[u8], origin: &str) -> Result<Self, crate::TableError> {
+        let s: Stored = postcard::from_bytes(bytes).map_err(|e| crate::TableError::Decode {
+            path: origin.to_owned(),
+            message: e.to_string(),
+        })?;
+        let table = crate::Table::from_bytes(&s.table, origin)?;
+        let finite = |p: &ChainPolytope| {
+            p.rows
+                .iter()
+                .all(|(g, h)| g.iter().chain([h]).all(|v| v.is_finite()))
+        };
+        if !s.sets.iter().all(finite) {
+            return Err(crate::TableError::Invalid {
+                path: origin.to_owned(),
+                message: "a polytope row is not finite".into(),
+            });
+        }
+        Ok(Self {
+            table,
+            sets: s.sets,
+        })
+    }
+
     /// The states of the parameter.
     pub fn nx(&self) -> usize {
         self.table.mpc.nx()

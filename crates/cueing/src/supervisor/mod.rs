@@ -274,29 +274,7 @@ impl Supervisor {
     /// from) this rule's own or its dimensions are not this configuration's: a table built for
     /// other limits would not be admissible by construction.
     pub fn set_safe_table(&mut self, t: SafeTable) -> Result<(), SupervisorError> {
-        let own = self
-            .rule
-            .viable_polytopes()
-            .ok_or(SupervisorError::SafeTable(
-                "the braking law has no polyhedral viable set".into(),
-            ))?;
-        let nu = own.len();
-        if t.sets.len() != own.len() || t.table.mpc.nu() != nu || t.nx() > mca_model::NX {
-            return Err(SupervisorError::SafeTable(format!(
-                "built for {} chains, this configuration has {nu}",
-                t.sets.len()
-            )));
-        }
-        for (s, o) in t.sets.iter().zip(&own) {
-            let same = (s.q, s.r, s.a, s.u, s.a_mat, s.b) == (o.q, o.r, o.a, o.u, o.a_mat, o.b)
-                && s.rows.iter().all(|r| o.rows.contains(r));
-            if !same {
-                return Err(SupervisorError::SafeTable(format!(
-                    "the polytope of the chain of state {} is not this rule's",
-                    s.q
-                )));
-            }
-        }
+        self.rule.owns(&t).map_err(SupervisorError::SafeTable)?;
         self.safe = Some(t);
         Ok(())
     }

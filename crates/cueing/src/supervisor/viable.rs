@@ -62,6 +62,33 @@ fn sym(h: f64) -> Bound {
 }
 
 impl SafetyRule {
+    /// Whether `t`'s polytopes are (pruned from) this rule's own and its dimensions this
+    /// configuration's; the reason where not.
+    pub fn owns(&self, t: &mca_table::SafeTable) -> Result<(), String> {
+        let own = self
+            .viable_polytopes()
+            .ok_or("the braking law has no polyhedral viable set")?;
+        let nu = own.len();
+        if t.sets.len() != nu || t.table.mpc.nu() != nu || t.nx() > mca_model::NX {
+            return Err(format!(
+                "built for {} chains, this configuration has {nu}",
+                t.sets.len()
+            ));
+        }
+        for (s, o) in t.sets.iter().zip(&own) {
+            let same = (s.q, s.r, s.a, s.u, s.group, s.a_mat, s.b)
+                == (o.q, o.r, o.a, o.u, o.group, o.a_mat, o.b)
+                && s.rows.iter().all(|r| o.rows.contains(r));
+            if !same {
+                return Err(format!(
+                    "the polytope of the chain of state {} is not this rule's",
+                    s.q
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// The polytopes of the module docs, one per chain the rule holds (surge, pitch, sway, roll,
     /// then in 6-DoF heave and yaw); `None` where a chain's rows leave no room around the neutral
     /// point or its loop does not decay within the stop horizon.
