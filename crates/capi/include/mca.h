@@ -123,6 +123,12 @@
 #define MCA_RUNG_BRAKE 4
 
 /**
+ * The supervisor's safe table (only where the host installed a builder of it: not in this
+ * library, which links no mpQP solver).
+ */
+#define MCA_RUNG_SAFE_TABLE 5
+
+/**
  * The supervisor's state, as `McaReport::supervisor`.
  */
 #define MCA_SUPERVISOR_IDLE 0

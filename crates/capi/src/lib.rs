@@ -76,6 +76,9 @@ pub const MCA_RUNG_TABLE: i32 = 2;
 pub const MCA_RUNG_PREVIOUS_PLAN: i32 = 3;
 /// The braking law.
 pub const MCA_RUNG_BRAKE: i32 = 4;
+/// The supervisor's safe table (only where the host installed a builder of it: not in this
+/// library, which links no mpQP solver).
+pub const MCA_RUNG_SAFE_TABLE: i32 = 5;
 
 /// The supervisor's state, as `McaReport::supervisor`.
 pub const MCA_SUPERVISOR_IDLE: i32 = 0;

@@ -227,10 +227,10 @@ fn print_serve(s: &ServeSummary, out: &std::path::Path) {
         s.rmse[1],
         s.rungs[0],
         s.rungs[1],
+        s.rungs[5],
         s.rungs[2],
         s.rungs[3],
-        s.rungs[4],
-        s.rungs[5]
+        s.rungs[4]
     );
     println!(
         "wrote {}/trace.csv, sends.csv, events.csv, summary.json",

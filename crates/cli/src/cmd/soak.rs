@@ -67,13 +67,14 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         faults.join(", ")
     );
     println!(
-        "  commands: primary {}  best-iterate {}  safe-table {}  table {}  previous-plan {}  brake {}   not admissible {}",
-        s.rungs[0], s.rungs[1], s.rungs[2], s.rungs[3], s.rungs[4], s.rungs[5], s.inadmissible
+        "  commands: {}   not admissible {}",
+        per_rung(&s.rungs.map(|n| n.to_string())),
+        s.inadmissible
     );
     let d = &r.driving_rungs;
     println!(
-        "  while the controller drives (engaging, engaged): primary {}  best-iterate {}  safe-table {}  table {}  previous-plan {}  brake {}",
-        d[0], d[1], d[2], d[3], d[4], d[5]
+        "  while the controller drives (engaging, engaged): {}",
+        per_rung(&d.map(|n| n.to_string()))
     );
     let rmse: Vec<String> = r
         .rung_rmse
@@ -81,8 +82,8 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         .map(|v| v.map_or("-".to_owned(), |v| format!("{v:.3}")))
         .collect();
     println!(
-        "  RMSE of the felt force while engaged, per rung (m/s^2): primary {}  best-iterate {}  safe-table {}  table {}  previous-plan {}  brake {}",
-        rmse[0], rmse[1], rmse[2], rmse[3], rmse[4], rmse[5]
+        "  RMSE of the felt force while engaged, per rung (m/s^2): {}",
+        per_rung(&rmse)
     );
     println!(
         "  supervisor: {} transitions, {} fault resets; steps engaged {} engaging {} washing-out {} parked {}",
@@ -145,4 +146,13 @@ pub fn command(hours: f64, seed: u64, fault_every_s: f64, args: &RunArgs) -> Cli
         )
         .into())
     }
+}
+
+/// `name value` per rung in the chain's order, of values in the order of `Rung::index`.
+fn per_rung(v: &[String]) -> String {
+    mca_cueing::supervisor::Rung::CHAIN
+        .iter()
+        .map(|r| format!("{} {}", r.as_str(), v[r.index()]))
+        .collect::<Vec<_>>()
+        .join("  ")
 }

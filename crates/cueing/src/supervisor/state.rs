@@ -12,20 +12,32 @@ pub enum Rung {
     Primary,
     /// The best iterate of a solve that ended `Deadline`, `MaxIterations` or `Stalled`.
     BestIterate,
-    /// The supervisor's safe table: its law's first move projected into the braking law's
-    /// polyhedral viable set (admissible by construction where the table has it).
-    SafeTable,
     /// The explicit table's law at the current parameter.
     Table,
     /// The previous plan's input for this step.
     PreviousPlan,
     /// The braking law.
     Brake,
+    /// The supervisor's safe table: its law's first move projected into the braking law's
+    /// polyhedral viable set (admissible by construction where the table has it). Tried right
+    /// after the best iterate ([`Rung::CHAIN`]); last in the index order, so that the C and FMU
+    /// interfaces' numbers of the others stay.
+    SafeTable,
 }
 
 impl Rung {
-    /// Every rung, in the chain's order.
+    /// Every rung, in the order of [`Self::index`].
     pub const ALL: [Rung; 6] = [
+        Self::Primary,
+        Self::BestIterate,
+        Self::Table,
+        Self::PreviousPlan,
+        Self::Brake,
+        Self::SafeTable,
+    ];
+
+    /// Every rung, in the order the chain tries them.
+    pub const CHAIN: [Rung; 6] = [
         Self::Primary,
         Self::BestIterate,
         Self::SafeTable,
