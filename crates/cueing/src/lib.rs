@@ -31,6 +31,7 @@ pub mod nmpc;
 pub mod spec;
 pub mod supervised;
 pub mod supervisor;
+pub mod testing;
 pub mod trace;
 pub mod washout;
 

@@ -170,7 +170,7 @@ fn supervised_steps_allocate_nothing() {
     let mut controllers: Vec<Box<dyn Controller>> = vec![
         Box::new(<NmpcController>::new(&cfg, settings, WarmStart::Shift).unwrap()),
         Box::new(ClassicalWashout::new(&cfg)),
-        Box::new(NeverSolves),
+        Box::new(mca_cueing::testing::NeverSolves),
     ];
     // with the safe table installed for the controller that never solves: its rung drives
     let sets = mca_cueing::supervisor::SafetyRule::new(&cfg)
@@ -278,23 +278,4 @@ fn six_dof_steps_allocate_nothing() {
         // the platform heaved and yawed
         assert!(x[mca_model::ix::PSI].abs() > 0.01, "{}", c.name());
     }
-}
-
-/// A controller whose solves all fail (the supervisor's safe table drives it).
-struct NeverSolves;
-
-impl Controller for NeverSolves {
-    fn name(&self) -> &'static str {
-        "never-solves"
-    }
-    fn step(
-        &mut self,
-        _x: &State,
-        _r: &[mca_model::Output],
-        u: &mut Input,
-    ) -> mca_cueing::StepReport {
-        *u = Input::zeros();
-        mca_cueing::StepReport::simple(mca_cueing::StepStatus::Infeasible, false)
-    }
-    fn reset(&mut self) {}
 }

@@ -8,7 +8,6 @@ use mca_cueing::config::CueingConfig;
 use mca_cueing::supervisor::{
     ChainPolytope, Request, Rung, SafeTable, SafetyRule, Supervisor, SupervisorError,
 };
-use mca_cueing::{Controller, StepReport, StepStatus};
 use mca_model::{Input, Output, PlatformModel, State};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -171,20 +170,6 @@ fn the_safe_tables_command_passes_the_rule() {
     }
 }
 
-/// A controller whose solves all fail.
-struct NeverSolves;
-
-impl Controller for NeverSolves {
-    fn name(&self) -> &'static str {
-        "never-solves"
-    }
-    fn step(&mut self, _x: &State, _r: &[Output], u: &mut Input) -> StepReport {
-        *u = Input::zeros();
-        StepReport::simple(StepStatus::Infeasible, false)
-    }
-    fn reset(&mut self) {}
-}
-
 #[test]
 fn a_controller_that_never_solves_is_carried_by_the_safe_table() {
     for cfg in configs() {
@@ -192,7 +177,7 @@ fn a_controller_that_never_solves_is_carried_by_the_safe_table() {
         sup.set_safe_table(safe_table(&cfg)).unwrap();
         let model = PlatformModel::new(&cfg.model);
         let rule = SafetyRule::new(&cfg).unwrap();
-        let mut ctrl = NeverSolves;
+        let mut ctrl = mca_cueing::testing::NeverSolves;
         let mut x = State::zeros();
         let mut u = Input::zeros();
         let ny = cfg.model.dof().ny();

@@ -26,15 +26,15 @@ use crate::lp::{maximize, LpResult};
 
 /// The safe table's cost and horizon.
 #[derive(Clone, Debug, PartialEq)]
-pub struct SafeSettings {
+struct SafeSettings {
     /// The prediction's steps `N` (of the model's step).
-    pub horizon_steps: usize,
+    horizon_steps: usize,
     /// Output-error weights, one per output.
-    pub w_y: Vec<f64>,
+    w_y: Vec<f64>,
     /// Input weight.
-    pub w_u: f64,
+    w_u: f64,
     /// The references' bound per output (the table's parameter box).
-    pub reference_bound: Vec<f64>,
+    reference_bound: Vec<f64>,
 }
 
 /// `p` without the rows that the others imply (LPs over the chain's three states). A first pass
@@ -88,18 +88,17 @@ pub fn prune(p: &ChainPolytope) -> ChainPolytope {
 }
 
 /// The safe problem of the module docs: its descriptor (dimensions, model, weights, bounds and
-/// parameter box; it is never condensed) and its mpQP. `sets` are the chains' polytopes (pruned
-/// or not), `washout` the weights `(position, rate)` of each chain in `W_x`, `c` the outputs'
-/// linearisation (`ny x nx`), `u_bounds` every input's bounds, `state_box` the states the table
-/// covers (one per state; wider than the polytopes, whose chains the supervisor then brakes).
-pub fn problem(
-    sets: &[ChainPolytope],
-    washout: &[[f64; 2]],
-    c: &DMatrix<f64>,
-    u_bounds: &[(f64, f64)],
-    state_box: &[(f64, f64)],
-    s: &SafeSettings,
-) -> (LinearMpc, MpQp) {
+/// parameter box; it is never condensed) and its mpQP, for the chains `sets` (pruned or not) and
+/// `i`'s weights, outputs, bounds and the states the table covers (wider than the polytopes,
+/// whose chains the supervisor then brakes).
+fn problem(sets: &[ChainPolytope], i: &Inputs) -> (LinearMpc, MpQp) {
+    let (washout, c, u_bounds, state_box, s) = (
+        &i.washout,
+        &i.c,
+        &i.u_bounds[..],
+        &i.state_box[..],
+        &i.settings,
+    );
     let nx = state_box.len();
     let nu = u_bounds.len();
     let ny = c.nrows();
@@ -191,17 +190,10 @@ pub fn problem(
 
 /// Builds the safe table: the polytopes pruned, the problem solved for every parameter, the
 /// whole build's wall time in its metadata.
-pub fn build(
-    sets: &[ChainPolytope],
-    washout: &[[f64; 2]],
-    c: &DMatrix<f64>,
-    u_bounds: &[(f64, f64)],
-    state_box: &[(f64, f64)],
-    s: &SafeSettings,
-) -> SafeTable {
+fn build(sets: &[ChainPolytope], i: &Inputs) -> SafeTable {
     let start = std::time::Instant::now();
     let pruned: Vec<ChainPolytope> = sets.iter().map(prune).collect();
-    let (desc, qp) = problem(&pruned, washout, c, u_bounds, state_box, s);
+    let (desc, qp) = problem(&pruned, i);
     let solved = crate::mpqp::solve(&qp, &mut |_| {});
     let mut table = crate::assemble::assemble(&desc, &solved, 0.0);
     table.meta.build_ms = start.elapsed().as_secs_f64() * 1e3;
@@ -228,15 +220,7 @@ pub fn problem_for_model(
     sets: &[ChainPolytope],
     force_bound: f64,
 ) -> (LinearMpc, MpQp) {
-    let i = Inputs::of(cfg, sets, force_bound);
-    problem(
-        sets,
-        &i.washout,
-        &i.c,
-        &i.u_bounds,
-        &i.state_box,
-        &i.settings,
-    )
+    problem(sets, &Inputs::of(cfg, sets, force_bound))
 }
 
 /// The safe table of [`problem_for_model`], its polytopes pruned.
@@ -245,18 +229,12 @@ pub fn for_model(
     sets: &[ChainPolytope],
     force_bound: f64,
 ) -> SafeTable {
-    let i = Inputs::of(cfg, sets, force_bound);
-    build(
-        sets,
-        &i.washout,
-        &i.c,
-        &i.u_bounds,
-        &i.state_box,
-        &i.settings,
-    )
+    build(sets, &Inputs::of(cfg, sets, force_bound))
 }
 
-/// What [`problem`] takes, for a model.
+/// What [`problem`] takes, for a model: the washout's weights `(position, rate)` of each chain in
+/// `W_x`, the outputs' linearisation `c` (`ny x nx`), every input's bounds, the states the table
+/// covers.
 struct Inputs {
     washout: Vec<[f64; 2]>,
     c: DMatrix<f64>,

@@ -97,6 +97,28 @@ impl Faults {
         Self { list }
     }
 
+    /// From random draws `(t, kind, x)` (the property tests' faults): `kind` picks a NaN, a
+    /// spike, a stall, a slow solver or a state jump (0 to 4, 5 and above a state jump), and
+    /// `x` in `[0, 1)` its size: a spike of up to 5e5 m/s^2 either way, a stall of 0.05 to
+    /// 1.05 s, a slow solver of 0.05 to 2.05 s, a jump of up to 0.05 either way.
+    pub fn from_draws(draws: &[(f64, u8, f64)]) -> Self {
+        Self::new(
+            draws
+                .iter()
+                .map(|&(t, k, x)| Fault {
+                    t,
+                    kind: match k {
+                        0 => FaultKind::Nan,
+                        1 => FaultKind::Spike((x - 0.5) * 1e6),
+                        2 => FaultKind::Stall(0.05 + x),
+                        3 => FaultKind::SolverSlow(0.05 + 2.0 * x),
+                        _ => FaultKind::StateJump((x - 0.5) * 0.1),
+                    },
+                })
+                .collect(),
+        )
+    }
+
     /// Parses a spec (see the module docs); the error names the entry and what is wrong.
     pub fn parse(spec: &str) -> Result<Self, String> {
         let mut list = Vec::new();

@@ -367,23 +367,6 @@ fn arb_faults() -> impl Strategy<Value = Vec<(f64, u8, f64)>> {
     proptest::collection::vec((0.0..6.0f64, 0u8..5, 0.0..1.0f64), 0..6)
 }
 
-fn faults_of(v: &[(f64, u8, f64)]) -> Faults {
-    Faults::new(
-        v.iter()
-            .map(|&(t, k, x)| Fault {
-                t,
-                kind: match k {
-                    0 => FaultKind::Nan,
-                    1 => FaultKind::Spike((x - 0.5) * 1e6),
-                    2 => FaultKind::Stall(0.05 + x),
-                    3 => FaultKind::SolverSlow(0.05 + 2.0 * x),
-                    _ => FaultKind::StateJump((x - 0.5) * 0.1),
-                },
-            })
-            .collect(),
-    )
-}
-
 proptest! {
     #![proptest_config(ProptestConfig { cases: 12, ..ProptestConfig::default() })]
 
@@ -402,7 +385,7 @@ proptest! {
         } else {
             Scenario::Step { amplitude: amp, duration_s: 6.0 }
         };
-        let faults = faults_of(&faults);
+        let faults = Faults::from_draws(&faults);
         let mut c: Box<dyn Controller + Send> = match which {
             0 => Box::new(nmpc(Mode::Rti, None)),
             1 => Box::new(nmpc(Mode::Rti, Some(Duration::ZERO))),
@@ -431,7 +414,7 @@ proptest! {
         } else {
             Scenario::Step { amplitude: amp, duration_s: 6.0 }
         };
-        let faults = faults_of(&faults);
+        let faults = Faults::from_draws(&faults);
         let settings = |budget| NmpcSettings {
             time_budget: budget,
             ..NmpcSettings::from_config(&cfg.nmpc)
@@ -504,7 +487,7 @@ proptest! {
             2 => Box::new(c6(settings(Mode::Sqp, None))),
             _ => Box::new(ClassicalWashout::new(&cfg.cueing())),
         };
-        let (_, s) = run_reference(&cfg, c.as_mut(), &r, &faults_of(&faults));
+        let (_, s) = run_reference(&cfg, c.as_mut(), &r, &Faults::from_draws(&faults));
         prop_assert_eq!(s.counts_legs(), legs);
         prop_assert!(
             s.held(),

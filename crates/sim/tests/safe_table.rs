@@ -12,7 +12,7 @@ use mca_cueing::supervisor::{Rung, SafeTable, SafetyRule, Supervisor};
 use mca_cueing::Controller;
 use mca_implicit::{Mode, NmpcSettings};
 use mca_model::{PlatformModel, State};
-use mca_sim::faults::{Fault, FaultKind, Faults};
+use mca_sim::faults::Faults;
 use mca_sim::metrics::SafetyStats;
 use mca_sim::soak::{soak, SoakSettings};
 use mca_sim::{simulate, Setup};
@@ -71,23 +71,6 @@ fn run(
     (s, safe)
 }
 
-fn faults_of(v: &[(f64, u8, f64)]) -> Faults {
-    Faults::new(
-        v.iter()
-            .map(|&(t, k, x)| Fault {
-                t,
-                kind: match k {
-                    0 => FaultKind::Nan,
-                    1 => FaultKind::Spike((x - 0.5) * 1e6),
-                    2 => FaultKind::Stall(0.05 + x),
-                    3 => FaultKind::SolverSlow(0.05 + 2.0 * x),
-                    _ => FaultKind::StateJump((x - 0.5) * 0.1),
-                },
-            })
-            .collect(),
-    )
-}
-
 /// Sines of their own amplitude and frequency on every output of `dof`.
 fn sines(amp: &[f64], freq: &[f64], dof: mca_model::Dof, ts: f64) -> mca_scenarios::Reference {
     let n = (6.0 / ts) as usize;
@@ -131,13 +114,13 @@ proptest! {
         let r = sines(&amp, &freq, dof, cfg.platform.ts_s);
         let s = settings(&cfg, Mode::Rti, (which == 1).then_some(Duration::ZERO));
         let mut c: Box<dyn Controller + Send> = if which == 2 {
-            Box::new(NeverSolves)
+            Box::new(mca_cueing::testing::NeverSolves)
         } else if six {
             Box::new(NmpcController6::new(&cfg.cueing(), s, WarmStart::Shift).unwrap())
         } else {
             Box::new(<NmpcController>::new(&cfg.cueing(), s, WarmStart::Shift).unwrap())
         };
-        let (s, safe) = run(&cfg, c.as_mut(), &r, &faults_of(&faults));
+        let (s, safe) = run(&cfg, c.as_mut(), &r, &Faults::from_draws(&faults));
         prop_assert!(
             s.held(),
             "legs by {:.3e} m, {:?} by {:.3e}: {:?}",
@@ -152,25 +135,6 @@ proptest! {
             prop_assert!(safe > 500, "{:?}", s.rungs);
         }
     }
-}
-
-/// A controller whose solves all fail.
-struct NeverSolves;
-
-impl Controller for NeverSolves {
-    fn name(&self) -> &'static str {
-        "never-solves"
-    }
-    fn step(
-        &mut self,
-        _x: &State,
-        _r: &[mca_model::Output],
-        u: &mut mca_model::Input,
-    ) -> mca_cueing::StepReport {
-        *u = mca_model::Input::zeros();
-        mca_cueing::StepReport::simple(mca_cueing::StepStatus::Infeasible, false)
-    }
-    fn reset(&mut self) {}
 }
 
 /// Two simulated minutes of random faults on random references, the NMPC with no time: the safe
