@@ -220,7 +220,15 @@ fn a_table_of_other_limits_is_refused() {
         sup.set_safe_table(safe_table(&six)),
         Err(SupervisorError::SafeTable(_))
     ));
+    // its input bounds, into which the projection clamps, must be the limits' own
+    let mut wide = safe_table(&cfg);
+    wide.table.mpc.u_bounds[0].1 *= 2.0;
+    match sup.set_safe_table(wide) {
+        Err(SupervisorError::SafeTable(m)) => assert!(m.contains("input bounds"), "{m}"),
+        e => panic!("{e:?}"),
+    }
     assert!(sup.safe_table().is_none());
+    assert!(sup.set_safe_table(safe_table(&cfg)).is_ok());
 }
 
 #[test]

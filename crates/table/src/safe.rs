@@ -143,8 +143,11 @@ impl SafeTable {
             if s.u >= nu || s.group >= MAX_SAFE || s.q.max(s.r).max(s.a) >= nx {
                 return false;
             }
+            let Some(&bounds) = self.table.mpc.u_bounds.get(s.u) else {
+                return false;
+            };
             let v = moves[s.u];
-            match s.interval([x[s.q], x[s.r], x[s.a]], self.table.mpc.u_bounds[s.u]) {
+            match s.interval([x[s.q], x[s.r], x[s.a]], bounds) {
                 Some((lo, hi)) if v.is_finite() => first[s.u] = v.clamp(lo, hi),
                 _ => braked[s.group] = true,
             }

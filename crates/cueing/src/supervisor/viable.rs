@@ -75,6 +75,18 @@ impl SafetyRule {
                 t.sets.len()
             ));
         }
+        // the projection clamps into the table's input bounds: they must be the limits' own
+        let bounds = &self.constraints.limits.u[..nu];
+        if t.table.mpc.u_bounds.len() != nu
+            || t.table
+                .mpc
+                .u_bounds
+                .iter()
+                .zip(bounds)
+                .any(|(&(lo, hi), b)| (lo, hi) != (b.min, b.max))
+        {
+            return Err("its input bounds are not this configuration's".into());
+        }
         for (s, o) in t.sets.iter().zip(&own) {
             let same = (s.q, s.r, s.a, s.u, s.group, s.a_mat, s.b)
                 == (o.q, o.r, o.a, o.u, o.group, o.a_mat, o.b)
