@@ -33,6 +33,7 @@ use std::time::Instant;
 
 use nalgebra::SMatrix;
 
+use crate::qp::cpu;
 use crate::qp::riccati::{self, Scratch, StageFactor, Transitions};
 use crate::qp::{
     stage_stationarity, OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStatus, VecZ, MAX_SIDES,
@@ -295,6 +296,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
 
     /// The sides of the last working set that [`WarmSet::Shift`] puts at stage `k`: stage
     /// `k + 1`'s, the last two stages keeping their own (the horizon's end repeated).
+    #[inline(always)]
     fn shifted_from(&self, k: usize) -> &[bool; MAX_SIDES] {
         if k + 1 < self.n {
             &self.in_ws[k + 1]
@@ -316,6 +318,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     }
 
     /// Riccati factors of the stage Hessians under the dynamics (no rows).
+    #[inline(always)]
     fn factor(&mut self, qp: &OcpQp<NX, NU, NZ>) -> bool {
         let n = self.n;
         self.f[n].p = qp.stages[n].h.fixed_view::<NX, NX>(0, 0).into_owned();
@@ -340,6 +343,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// `b_k` and initial state `x0` of the QP) into `z0`; with `only = (stage, row)` the gradient
     /// is that single row of the QP, the offsets and `x0` are zero, and the result goes to the
     /// response pool's `slot` (the sparse transition matrices are used throughout).
+    #[inline(always)]
     fn vector_pass(
         &mut self,
         qp: &OcpQp<NX, NU, NZ>,
@@ -356,14 +360,22 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// ([`Pass::Data`]), the pool's `slot` ([`Pass::Row`]) or the solution
     /// ([`Pass::Lagrangian`]).
     #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
     fn pass(&mut self, qp: &OcpQp<NX, NU, NZ>, source: Pass, slot: usize) -> bool {
         let n = self.n;
         let only = match source {
             Pass::Row(k, i) => Some((k, i)),
             _ => None,
         };
-        let gw = &self.gw;
-        let grad = |k: usize| -> VecZ<NZ> {
+        // a function rather than a closure, so that it inlines into the solver's copy for the
+        // CPU at hand (crate::qp::cpu)
+        #[inline(always)]
+        fn gradient<const NX: usize, const NU: usize, const NZ: usize>(
+            source: Pass,
+            qp: &OcpQp<NX, NU, NZ>,
+            gw: &[VecZ<NZ>],
+            k: usize,
+        ) -> VecZ<NZ> {
             match source {
                 Pass::Data => qp.stages[k].g,
                 Pass::Lagrangian => gw[k],
@@ -377,7 +389,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
                 }
                 Pass::Row(..) => VecZ::<NZ>::zeros(),
             }
-        };
+        }
+        let gw = &self.gw;
+        let grad = |k: usize| gradient(source, qp, gw, k);
         let top = only.map_or(n, |(s, _)| s);
         for k in top + 1..=n {
             self.pvec[k].fill(0.0);
@@ -419,7 +433,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         let mut ok = true;
         for k in 0..=n {
             let u = if k < n {
-                self.f[k].k * x + self.kff[k]
+                riccati::mat_vec(&self.f[k].k, &x) + self.kff[k]
             } else {
                 VecU::<NU>::zeros()
             };
@@ -443,12 +457,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// The transition multipliers of the solution, from stationarity in the states, backwards:
     /// `pi_k = H_xx x_k + H_xu u_k + g_x + sum lambda_i c_i,x + A' pi_{k+1}` (`pi_N` without the
     /// last term).
+    #[inline(always)]
     fn multipliers(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.n;
         let mut atp = VecX::<NX>::zeros();
         for k in (1..=n).rev() {
             let st = &qp.stages[k];
-            let mut s = st.h * self.sol.z[k] + st.g;
+            let mut s = riccati::mat_vec(&st.h, &self.sol.z[k]) + st.g;
             st.add_normals(&st.net_multipliers(&self.sol.lambda[k]), &mut s);
             let mut pk = s.fixed_rows::<NX>(0).into_owned();
             if k < n {
@@ -461,6 +476,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     }
 
     /// `sign c' z` of side `i` of stage `k` (0 for an absent side, which never enters).
+    #[inline(always)]
     fn row_value(qp: &OcpQp<NX, NU, NZ>, k: usize, i: usize, z: &VecZ<NZ>) -> f64 {
         let st = &qp.stages[k];
         st.side(i).map_or(0.0, |d| d.sign * st.con_dot(d.con, z))
@@ -468,6 +484,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
 
     /// Adds side `(k, i)` at the end of the working set if it is independent of it; returns
     /// false (and leaves the set unchanged) otherwise. `col` holds `M`'s new column on return.
+    #[inline(always)]
     fn try_append(&mut self, qp: &OcpQp<NX, NU, NZ>, k: usize, i: usize) -> Result<bool, ()> {
         let q = self.ws.len();
         if q >= self.cap {
@@ -485,6 +502,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
 
     /// Adds side `(k, i)`, whose response is in the pool's slot `s`, at the end of the working
     /// set if it is independent of it; otherwise frees the slot and returns false.
+    #[inline(always)]
     fn append_slot(&mut self, qp: &OcpQp<NX, NU, NZ>, k: usize, i: usize, s: usize) -> bool {
         let q = self.ws.len();
         let w = self.n + 1;
@@ -504,6 +522,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// The entries `from..q` of the factor's new row `q` by forward substitution, each
     /// `(col(j) - sum_{m<j} L_jm y_m) / L_jj` (the entries before `from` already in place), and
     /// the pivot: `piv` less the squares of those entries, in order.
+    #[inline(always)]
     fn substitute(
         chol: &mut [f64],
         cap: usize,
@@ -530,6 +549,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// Side `(k, i)`, its response in slot `s` and its factor row substituted up to the pivot
     /// `piv` (of `M`'s diagonal entry `mpp`), enters at the end of the working set where the
     /// pivot shows it independent; otherwise its slot is freed. Whether it entered.
+    #[inline(always)]
     fn accept(
         &mut self,
         qp: &OcpQp<NX, NU, NZ>,
@@ -556,6 +576,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// Appends the sides `rows` (at most [`CHUNK`], in order) as [`Self::try_append`] does one
     /// at a time, their responses computed together by [`Self::responses`]; near the capacity,
     /// one at a time. `Err` where a response is not finite.
+    #[inline(always)]
     fn append_batch(&mut self, qp: &OcpQp<NX, NU, NZ>, rows: &[(usize, usize)]) -> Result<(), ()> {
         let m = rows.len();
         if self.ws.len() + m > self.cap || self.free.len() < m {
@@ -582,6 +603,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// subtractions (a third of a warm start's re-entry, docs/decisions.md D38); only the
     /// entries against the batch's own earlier rows are done row by row.
     #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
     fn append_slots(&mut self, qp: &OcpQp<NX, NU, NZ>, rows: &[(usize, usize)], slots: &[usize]) {
         let m = rows.len().min(CHUNK);
         let (q0, cap, w) = (self.ws.len(), self.cap, self.n + 1);
@@ -649,6 +671,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// own response, never these (docs/decisions.md D54). The pool's entries past that stage
     /// are left as they were.
     #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
     fn responses(
         &mut self,
         qp: &OcpQp<NX, NU, NZ>,
@@ -785,6 +808,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// Removes working position `j`: the factor's row and column `j` are dropped and the
     /// trailing block gets the rank-one update by the dropped column (`O(q^2)`, no refactoring).
     #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
     fn remove(&mut self, j: usize) -> bool {
         let q = self.ws.len();
         let cap = self.cap;
@@ -832,6 +856,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// Solves `M x = rhs` (the first `q` entries) with the Cholesky factor, in place.
     #[allow(clippy::needless_range_loop)]
     /// (The factor `chol`, row stride `cap`, of a working set of `q` rows.)
+    #[inline(always)]
     fn chol_solve(chol: &[f64], cap: usize, q: usize, x: &mut [f64]) {
         // over slices rather than indices (no bounds checks in the inner loops), both passes
         // along rows of the factor (docs/decisions.md D45)
@@ -858,6 +883,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// c_j` in one vector pass (the same point by linearity; the responses' sum read the whole
     /// pool, some 0.9 MB at 130 working rows, per call, docs/decisions.md D54). False where it
     /// is not finite.
+    #[inline(always)]
     fn primal(&mut self, qp: &OcpQp<NX, NU, NZ>) -> bool {
         for (g, st) in self.gw.iter_mut().zip(&qp.stages) {
             *g = st.g;
@@ -876,6 +902,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     }
 
     /// The starting working set for [`WarmSet`] `warm`.
+    #[inline(always)]
     fn choose_start(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.n;
         match self.warm {
@@ -900,6 +927,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// Builds the starting working set chosen by [`Self::warm`] from nothing: the Riccati
     /// factors, the unconstrained minimiser, and the rows entering a batch of responses at a
     /// time. False where a factor or a response is not finite.
+    #[inline(always)]
     fn start_from_scratch(&mut self, qp: &OcpQp<NX, NU, NZ>) -> bool {
         let n = self.n;
         self.choose_start(qp);
@@ -945,6 +973,23 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
     /// [`Self::solve`] with at most `iterations` iterations (the lower of them and the
     /// settings' cap): what a caller with a budget over several QPs has left.
     pub fn solve_within(
+        &mut self,
+        qp: &OcpQp<NX, NU, NZ>,
+        deadline: Option<Instant>,
+        iterations: u32,
+    ) -> QpInfo {
+        self.solve_within_cpu(qp, deadline, iterations)
+    }
+
+    cpu::dispatch! {
+        /// [`Self::solve_within`] in the copy the CPU runs ([`cpu`]).
+        fn solve_within_cpu / solve_within_wide / solve_within_body
+            (&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>, iterations: u32)
+            -> QpInfo
+    }
+
+    #[inline(always)]
+    fn solve_within_body(
         &mut self,
         qp: &OcpQp<NX, NU, NZ>,
         deadline: Option<Instant>,
@@ -1109,6 +1154,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
 
     /// The residuals of the current solution (complementarity: the largest
     /// `|lambda_i (c_i' z - ub_i)|`).
+    #[inline(always)]
     fn residuals(&self, qp: &OcpQp<NX, NU, NZ>) -> QpResiduals {
         let n = self.n;
         let zero = VecX::<NX>::zeros();

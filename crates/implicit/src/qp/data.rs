@@ -34,7 +34,7 @@ use std::time::Instant;
 use nalgebra::SMatrix;
 
 pub use super::riccati::VecZ;
-use super::riccati::{MatX, MatZ, Transitions, VecU, VecX};
+use super::riccati::{self, MatX, MatZ, Transitions, VecU, VecX};
 
 /// The platform's stage variables `[x; u]`, the dimensions the NMPC's QPs have (the QP layer is
 /// generic over `NX`, `NU` and `NZ = NX + NU`; these are its defaults).
@@ -201,19 +201,19 @@ impl QpRow {
     }
 
     /// `c' z`.
-    #[inline]
+    #[inline(always)]
     pub fn dot<const NZ: usize>(&self, z: &VecZ<NZ>) -> f64 {
         with_nnz!(self.nnz, N, self.dot_n::<N, NZ>(z), 0.0)
     }
 
     /// `out += a c`.
-    #[inline]
+    #[inline(always)]
     pub fn axpy<const NZ: usize>(&self, a: f64, out: &mut VecZ<NZ>) {
         with_nnz!(self.nnz, N, self.axpy_n::<N, NZ>(a, out), ())
     }
 
     /// `m += w c c'`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn add_outer<const NZ: usize>(&self, w: f64, m: &mut MatZ<NZ>) {
         with_nnz!(self.nnz, N, self.add_outer_n::<N, NZ>(w, m), ())
     }
@@ -373,7 +373,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     }
 
     /// `c_j' z` of constraint `j` (bounds first, then rows).
-    #[inline]
+    #[inline(always)]
     pub fn con_dot(&self, j: usize, z: &VecZ<NZ>) -> f64 {
         if j < self.n_bounds {
             let b = &self.bounds[j];
@@ -384,7 +384,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     }
 
     /// `out += a c_j`.
-    #[inline]
+    #[inline(always)]
     pub fn con_axpy(&self, j: usize, a: f64, out: &mut VecZ<NZ>) {
         if j < self.n_bounds {
             let b = &self.bounds[j];
@@ -396,7 +396,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
 
     /// `out += sum_j a_j c_j` over the stage's constraints (`a` per constraint: bounds, then
     /// rows).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn add_normals(&self, a: &[f64], out: &mut VecZ<NZ>) {
         let nb = self.n_bounds;
         for (b, &a) in self.bounds[..nb].iter().zip(a) {
@@ -409,7 +409,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
 
     /// Each constraint's net multiplier `lambda_2j - lambda_2j+1` (upper side less lower) from
     /// multipliers by side.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn net_multipliers(&self, lam: &[f64]) -> [f64; MAX_CONS] {
         let mut net = [0.0; MAX_CONS];
         for (j, v) in net.iter_mut().enumerate().take(self.n_cons()) {
@@ -431,7 +431,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     }
 
     /// `(lower, upper, soft, weight)` of constraint `j`.
-    #[inline]
+    #[inline(always)]
     pub fn con_ends(&self, j: usize) -> (f64, f64, bool, f64) {
         if j < self.n_bounds {
             let b = &self.bounds[j];
@@ -443,7 +443,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     }
 
     /// Side `s` (`None`: past the constraints, or its end is infinite, so absent).
-    #[inline]
+    #[inline(always)]
     pub fn side(&self, s: usize) -> Option<Side> {
         let con = s / 2;
         if con >= self.n_cons() {
@@ -729,6 +729,7 @@ pub(crate) fn stage_stationarity<const NX: usize, const NU: usize, const NZ: usi
 /// the residual of its Newton system as the gradient, and the step as `z`). `z` `None` is a zero
 /// step, `H z` not formed (the SQP's KKT test at its iterate).
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub(crate) fn stationarity<const NX: usize, const NU: usize, const NZ: usize>(
     qp: &OcpQp<NX, NU, NZ>,
     tr: &Transitions<NX, NU>,
@@ -741,7 +742,7 @@ pub(crate) fn stationarity<const NX: usize, const NU: usize, const NZ: usize>(
 ) -> VecZ<NZ> {
     let st = &qp.stages[k];
     let mut r = match z {
-        Some(z) => st.h * z + g,
+        Some(z) => riccati::mat_vec(&st.h, z) + g,
         None => *g,
     };
     st.add_normals(net, &mut r);

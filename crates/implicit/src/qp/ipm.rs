@@ -25,6 +25,7 @@ use std::time::Instant;
 
 use nalgebra::{SMatrix, SVector};
 
+use crate::qp::cpu;
 use crate::qp::riccati::{self, Transitions};
 use crate::qp::{
     OcpQp, QpInfo, QpResiduals, QpSolution, QpSolver, QpStage, QpStatus, VecZ, MAX_CONS, MAX_SIDES,
@@ -278,17 +279,14 @@ impl StepScan {
         step_limit(tau, t, dt, &mut self.alpha);
         step_limit(tau, lam, dlam, &mut self.alpha);
         let n = t.len().min(dt.len()).min(lam.len()).min(dlam.len());
-        let mut pair =
-            |t: &[f64; LANES], dt: &[f64; LANES], lam: &[f64; LANES], dlam: &[f64; LANES]| {
-                for l in 0..LANES {
-                    self.c0[l] += t[l] * lam[l];
-                    self.c1[l] += t[l] * dlam[l] + dt[l] * lam[l];
-                    self.c2[l] += dt[l] * dlam[l];
-                }
-            };
         let full = n / LANES * LANES;
         for c in (0..full).step_by(LANES) {
-            pair(lanes(t, c), lanes(dt, c), lanes(lam, c), lanes(dlam, c));
+            let (t, dt, lam, dlam) = (lanes(t, c), lanes(dt, c), lanes(lam, c), lanes(dlam, c));
+            for l in 0..LANES {
+                self.c0[l] += t[l] * lam[l];
+                self.c1[l] += t[l] * dlam[l] + dt[l] * lam[l];
+                self.c2[l] += dt[l] * dlam[l];
+            }
         }
         let (t, dt, lam, dlam) = (&t[..n], &dt[..n], &lam[..n], &dlam[..n]);
         for i in full..n {
@@ -301,11 +299,13 @@ impl StepScan {
     }
 
     /// The longest step.
+    #[inline(always)]
     fn alpha(&self) -> f64 {
         lane_min(&self.alpha)
     }
 
     /// The mean complementarity after a step of length `alpha`.
+    #[inline(always)]
     fn mu(&self, alpha: f64) -> f64 {
         if self.m > 0 {
             let (c0, c1, c2) = (lane_sum(&self.c0), lane_sum(&self.c1), lane_sum(&self.c2));
@@ -322,17 +322,20 @@ impl StepScan {
 /// after them one by one, dividing only where an entry shortens the step.
 #[inline(always)]
 fn step_limit(tau: f64, v: &[f64], dv: &[f64], alpha: &mut [f64; LANES]) {
-    let n = v.len().min(dv.len());
-    let mut limit = |v: &[f64; LANES], dv: &[f64; LANES]| {
+    // a function rather than a closure, so that it inlines into the solver's copy for the CPU
+    // at hand (crate::qp::cpu)
+    #[inline(always)]
+    fn limit(tau: f64, v: &[f64; LANES], dv: &[f64; LANES], alpha: &mut [f64; LANES]) {
         for l in 0..LANES {
             let q = -tau * v[l] / dv[l];
             let r = if dv[l] < 0.0 { q } else { 1.0 };
             alpha[l] = if r < alpha[l] { r } else { alpha[l] };
         }
-    };
+    }
+    let n = v.len().min(dv.len());
     let full = n / LANES * LANES;
     for c in (0..full).step_by(LANES) {
-        limit(lanes(v, c), lanes(dv, c));
+        limit(tau, lanes(v, c), lanes(dv, c), alpha);
     }
     let (v, dv) = (&v[..n], &dv[..n]);
     for i in full..n {
@@ -354,14 +357,12 @@ fn lanes(v: &[f64], c: usize) -> &[f64; LANES] {
 fn lane_dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let mut acc = [0.0f64; LANES];
-    let mut add = |a: &[f64; LANES], b: &[f64; LANES]| {
+    let full = n / LANES * LANES;
+    for c in (0..full).step_by(LANES) {
+        let (a, b) = (lanes(a, c), lanes(b, c));
         for l in 0..LANES {
             acc[l] += a[l] * b[l];
         }
-    };
-    let full = n / LANES * LANES;
-    for c in (0..full).step_by(LANES) {
-        add(lanes(a, c), lanes(b, c));
     }
     let (a, b) = (&a[..n], &b[..n]);
     for i in full..n {
@@ -370,10 +371,12 @@ fn lane_dot(a: &[f64], b: &[f64]) -> f64 {
     lane_sum(&acc)
 }
 
+#[inline(always)]
 fn lane_sum(v: &[f64; LANES]) -> f64 {
     (v[0] + v[1]) + (v[2] + v[3])
 }
 
+#[inline(always)]
 fn lane_min(v: &[f64; LANES]) -> f64 {
     v.iter().fold(1.0f64, |m, &x| if x < m { x } else { m })
 }
@@ -422,6 +425,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
     /// Packs the present sides of `st`, hard first, then soft (slack penalties `rho1`, `rho2`
     /// times each constraint's weight). Every side array is written before it is read in a
     /// solve (the iterate by [`RiccatiIpm::initialise`], the rest by the pass that uses it).
+    #[inline(always)]
     fn load_sides(&mut self, st: &QpStage<NX, NU, NZ>, rho1: f64, rho2: f64) {
         self.n_cons = st.n_cons();
         let mut i = 0;
@@ -443,7 +447,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
     }
 
     /// The side ranges: all, and the soft ones.
-    #[inline]
+    #[inline(always)]
     fn ranges(&self) -> (usize, usize) {
         let m = self.n_sides.min(MAX_SIDES);
         (m, self.n_hard.min(m))
@@ -468,7 +472,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
 
     /// The complementarity residuals `rt = t lambda (+ dt dlambda) - target` (and `rnu` of the
     /// soft sides' `xi nu`) and the condensed right-hand side `rhat` of every side.
-    #[inline]
+    #[inline(always)]
     fn condensed_rhs<const SECOND_ORDER: bool>(&mut self, target: f64) {
         let (m, nh) = self.ranges();
         for i in 0..nh {
@@ -496,7 +500,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
 
     /// Per constraint, the sum over its sides of `sign v_i` (the net multiplier of a
     /// constraint's normal, for `v` the multipliers or their step), into `cg`.
-    #[inline]
+    #[inline(always)]
     fn net(&mut self, which: Net) {
         let n = self.n_sides.min(MAX_SIDES);
         self.cg[..self.n_cons].fill(0.0);
@@ -510,7 +514,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
     }
 
     /// `cv[j] = c_j' v` for every constraint, `v` the iterate or the step.
-    #[inline]
+    #[inline(always)]
     fn con_values(&mut self, st: &QpStage<NX, NU, NZ>, which: Vector) {
         let v = match which {
             Vector::Iterate => &self.z,
@@ -526,6 +530,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
     }
 }
 
+#[inline(always)]
 fn inf_norm<const D: usize>(v: &SVector<f64, D>) -> f64 {
     v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
 }
@@ -606,7 +611,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         }
     }
 
-    fn iterate(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
+    cpu::dispatch! {
+        /// One solve's iterations, in the copy the CPU runs ([`cpu`]).
+        fn iterate / iterate_wide / iterate_body
+            (&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo
+    }
+
+    #[inline(always)]
+    fn iterate_body(&mut self, qp: &OcpQp<NX, NU, NZ>, deadline: Option<Instant>) -> QpInfo {
         let n = self.horizon();
         let mut report = QpInfo::failed();
         // a stage with more rows than its arrays hold is malformed (the fields are public)
@@ -770,6 +782,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         report
     }
 
+    #[inline(always)]
     fn save_best(&mut self) {
         for (w, b) in self.work.iter().zip(self.best.iter_mut()) {
             b.z = w.z;
@@ -783,6 +796,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         self.have_best = true;
     }
 
+    #[inline(always)]
     fn restore_best(&mut self) {
         for (w, b) in self.work.iter_mut().zip(self.best.iter()) {
             w.z = b.z;
@@ -795,6 +809,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         }
     }
 
+    #[inline(always)]
     fn initialise(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.horizon();
         // warm: the floor and the cap of the given multipliers and slacks
@@ -873,7 +888,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     }
 
     /// Residuals; returns (stationarity, equality, inequality, mu, max multiplier).
-    #[inline(never)]
+    #[inline(always)]
     fn residuals(&mut self, qp: &OcpQp<NX, NU, NZ>) -> (f64, f64, f64, f64, f64) {
         let n = self.horizon();
         let (mut rs, mut re, mut ri) = (0.0f64, 0.0f64, 0.0f64);
@@ -937,6 +952,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// vector recursion through it while its data are in cache, where three sweeps (condense,
     /// factor, vectors) read the horizon's workspace, larger than the core's cache, three times
     /// (docs/decisions.md D51); each stage's operations are the same, in the same order.
+    #[inline(always)]
     fn factor_and_solve(&mut self, qp: &OcpQp<NX, NU, NZ>, rhs: Rhs, tau: f64) -> Option<StepScan> {
         let n = self.horizon();
         let factor = rhs == Rhs::Predictor;
@@ -1041,7 +1057,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// `e = H dz + sum r dlambda + [A' dpi+ - dpi; B' dpi+] + rz`; the correction solves the same
     /// system with `e` as its only right-hand side and is added to the step. Overwrites the
     /// residual arrays, so it must be the last solve before the step is taken.
-    #[inline(never)]
+    #[inline(always)]
     fn refine(&mut self, qp: &OcpQp<NX, NU, NZ>) -> bool {
         let n = self.horizon();
         for k in 0..=n {
@@ -1097,7 +1113,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     }
 
     /// Backward pass of the vectors for the current right-hand side.
-    #[inline(never)]
+    #[inline(always)]
     fn backward_vectors(&mut self) {
         let n = self.horizon();
         {
@@ -1113,7 +1129,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// Forward pass: the primal step, the transition multipliers (where `multipliers`) and the
     /// row variables, and on the way the step's scan with fraction to boundary `tau` (`None`:
     /// not finite).
-    #[inline(never)]
+    #[inline(always)]
     fn forward(&mut self, qp: &OcpQp<NX, NU, NZ>, tau: f64, multipliers: bool) -> Option<StepScan> {
         let n = self.horizon();
         let mut dx = VecX::<NX>::zeros();
@@ -1123,10 +1139,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             let st = &qp.stages[k];
             let w = &mut self.work[k];
             if k > 0 && multipliers {
-                w.dpi = w.f.p * dx + w.pvec;
+                w.dpi = riccati::mat_vec(&w.f.p, &dx) + w.pvec;
             }
             let du = if k < n {
-                w.f.k * dx + w.kff
+                riccati::mat_vec(&w.f.k, &dx) + w.kff
             } else {
                 VecU::<NU>::zeros()
             };
@@ -1166,7 +1182,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     }
 
     /// Largest step in (0, 1] keeping `t, lambda, xi, nu` above `(1 - tau)` of their values.
-    #[inline(never)]
+    #[inline(always)]
     fn max_step(&self, tau: f64) -> f64 {
         let mut alpha = [1.0f64; LANES];
         for w in &self.work {
@@ -1182,6 +1198,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// Takes the step of length `alpha`; with `carry`, scales the linear residual arrays by
     /// `1 - alpha` (see [`Self::solve`]). Returns the new mean complementarity and the largest
     /// multiplier.
+    #[inline(always)]
     fn take_step(&mut self, alpha: f64, carry: bool) -> (f64, f64) {
         let n = self.horizon();
         let c = 1.0 - alpha;
@@ -1230,11 +1247,12 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     }
 
     /// Objective of the current iterate, slack penalties included.
+    #[inline(always)]
     pub fn objective(&self, qp: &OcpQp<NX, NU, NZ>) -> f64 {
         let mut f = 0.0;
         for (k, w) in self.work.iter().enumerate() {
             let st = &qp.stages[k];
-            f += 0.5 * w.z.dot(&(st.h * w.z)) + st.g.dot(&w.z);
+            f += 0.5 * w.z.dot(&riccati::mat_vec(&st.h, &w.z)) + st.g.dot(&w.z);
             let (m, nh) = w.ranges();
             for i in nh..m {
                 f += w.r1[i] * w.xi[i] + 0.5 * w.r2[i] * w.xi[i] * w.xi[i];

@@ -7,6 +7,7 @@
 //! solvers import both; `dispatch` imports the solvers.
 
 pub mod active;
+pub mod cpu;
 mod data;
 pub mod dispatch;
 pub mod ipm;

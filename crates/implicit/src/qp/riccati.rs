@@ -49,7 +49,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
     }
 
     /// `P M` for symmetric `P` (R x R).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn right_mul(&self, p: &SMatrix<f64, R, R>, out: &mut SMatrix<f64, R, C>) {
         let o = out.as_mut_slice();
         o.fill(0.0);
@@ -64,7 +64,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
     }
 
     /// `M' X` for `X` (R x D).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn tr_mul<const D: usize>(
         &self,
         x: &SMatrix<f64, R, D>,
@@ -87,7 +87,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
     }
 
     /// `M' v`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn tr_mul_vec(&self, v: &SVector<f64, R>, out: &mut SVector<f64, C>) {
         let o = out.as_mut_slice();
         o.fill(0.0);
@@ -102,7 +102,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
 
     /// `out = M' X` for `CH` columns stored by row (`x[r][c]`): per column the sums of
     /// [`Self::tr_mul_vec`], in its order.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn tr_mul_cols<const CH: usize>(
         &self,
         x: &[[f64; CH]; R],
@@ -122,7 +122,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
 
     /// `out += M X` for `CH` columns stored by row: per column the sums of
     /// [`Self::mul_vec_add`], in its order.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn mul_add_cols<const CH: usize>(
         &self,
         x: &[[f64; CH]; C],
@@ -138,7 +138,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
     }
 
     /// `out += M v`.
-    #[inline]
+    #[inline(always)]
     pub(crate) fn mul_vec_add(&self, v: &SVector<f64, C>, out: &mut SVector<f64, R>) {
         let o = out.as_mut_slice();
         let v = v.as_slice();
@@ -180,9 +180,53 @@ impl<const NX: usize, const NU: usize> Transitions<NX, NU> {
     }
 }
 
+/// `m v`, column by column: nalgebra's order of the sums (so its bits), in a loop that inlines
+/// into the solver's copy for the CPU at hand ([`crate::qp::cpu`]), where nalgebra's product is
+/// a call compiled for the baseline.
+#[inline(always)]
+pub(crate) fn mat_vec<const R: usize, const C: usize>(
+    m: &SMatrix<f64, R, C>,
+    v: &SVector<f64, C>,
+) -> SVector<f64, R> {
+    // the first column's products assigned, the others added: nalgebra's gemv (a product of
+    // -0 stays -0)
+    let mut out = SVector::<f64, R>::zeros();
+    let (o, ms) = (out.as_mut_slice(), m.as_slice());
+    for (j, &vj) in v.iter().enumerate() {
+        let col = &ms[j * R..j * R + R];
+        if j == 0 {
+            for (a, &mij) in o.iter_mut().zip(col) {
+                *a = mij * vj;
+            }
+        } else {
+            for (a, &mij) in o.iter_mut().zip(col) {
+                *a += mij * vj;
+            }
+        }
+    }
+    out
+}
+
+/// `m' v` in the order of nalgebra's `m.transpose() * v` (see [`mat_vec`]).
+#[inline(always)]
+pub(crate) fn tr_mat_vec<const R: usize, const C: usize>(
+    m: &SMatrix<f64, R, C>,
+    v: &SVector<f64, R>,
+) -> SVector<f64, C> {
+    let mut out = SVector::<f64, C>::zeros();
+    let ms = m.as_slice();
+    for (j, &vj) in v.iter().enumerate() {
+        for (i, a) in out.iter_mut().enumerate() {
+            let p = ms[i * R + j] * vj;
+            *a = if j == 0 { p } else { *a + p };
+        }
+    }
+    out
+}
+
 /// Cholesky factor (lower) of the `NU x NU` symmetric matrix `m` (4 x 4 for the platform); false
 /// if not positive definite.
-#[inline]
+#[inline(always)]
 pub(crate) fn chol_u<const NU: usize>(m: &MatU<NU>, l: &mut MatU<NU>) -> bool {
     l.fill(0.0);
     for j in 0..NU {
@@ -207,7 +251,7 @@ pub(crate) fn chol_u<const NU: usize>(m: &MatU<NU>, l: &mut MatU<NU>) -> bool {
 }
 
 /// Solves `L L' x = b` in place for a column vector.
-#[inline]
+#[inline(always)]
 pub(crate) fn chol_solve_u<const NU: usize>(l: &MatU<NU>, b: &mut VecU<NU>) {
     for i in 0..NU {
         let mut s = b[i];
@@ -304,7 +348,7 @@ impl<const NX: usize, const NU: usize> Scratch<NX, NU> {
 /// `P_{k+1}`; `need_p` false skips `P_k` (stage 0, whose state is fixed). False when `R_e` is
 /// not definite even after a regularisation of `1e-12 (1 + max diag)` (near the end of an IPM
 /// the weights reach 1e15 and rounding can take the definiteness).
-#[inline]
+#[inline(always)]
 pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
     tr: &Transitions<NX, NU>,
     h: &MatZ<NZ>,
@@ -399,7 +443,7 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
 /// One step of the backward vector pass: `k_ff` of stage `k` and, where asked, `p_k`, from
 /// `P_{k+1}`, `p_{k+1}`, the transition's offset (`None`: zero) and the stage gradient `g`.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
     tr: &Transitions<NX, NU>,
     p_next: &MatX<NX>,
@@ -411,7 +455,7 @@ pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
     pvec: Option<&mut VecX<NX>>,
 ) {
     let e = match offset {
-        Some(b) => p_next * b + pvec_next,
+        Some(b) => mat_vec(p_next, b) + pvec_next,
         None => *pvec_next,
     };
     let mut btv = VecU::<NU>::zeros();
@@ -423,6 +467,6 @@ pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
     if let Some(pv) = pvec {
         let mut atv = VecX::<NX>::zeros();
         tr.a.tr_mul_vec(&e, &mut atv);
-        *pv = g.fixed_rows::<NX>(0) + atv + f.k.transpose() * re;
+        *pv = g.fixed_rows::<NX>(0) + atv + tr_mat_vec(&f.k, &re);
     }
 }
