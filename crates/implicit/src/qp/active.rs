@@ -433,7 +433,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> 
         let mut ok = true;
         for k in 0..=n {
             let u = if k < n {
-                riccati::mat_vec(&self.f[k].k, &x) + self.kff[k]
+                riccati::plus(riccati::mat_vec(&self.f[k].k, &x), &self.kff[k])
             } else {
                 VecU::<NU>::zeros()
             };

@@ -742,7 +742,7 @@ pub(crate) fn stationarity<const NX: usize, const NU: usize, const NZ: usize>(
 ) -> VecZ<NZ> {
     let st = &qp.stages[k];
     let mut r = match z {
-        Some(z) => riccati::mat_vec(&st.h, z) + g,
+        Some(z) => riccati::plus(riccati::mat_vec(&st.h, z), g),
         None => *g,
     };
     st.add_normals(net, &mut r);

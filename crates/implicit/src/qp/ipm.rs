@@ -904,7 +904,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                 VecX::<NX>::zeros()
             };
             let x_next = if k < n {
-                self.work[k + 1].z.fixed_rows::<NX>(0).into_owned()
+                riccati::part::<NX, NZ>(&self.work[k + 1].z, 0)
             } else {
                 VecX::<NX>::zeros()
             };
@@ -931,9 +931,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             m += 2 * ms - nh;
             if k < n {
                 // dynamics residual
-                let x = w.z.fixed_rows::<NX>(0).into_owned();
-                let u = w.z.fixed_rows::<NU>(NX).into_owned();
-                let mut rd = st.b - x_next;
+                let x = riccati::part::<NX, NZ>(&w.z, 0);
+                let u = riccati::part::<NU, NZ>(&w.z, NX);
+                let mut rd = riccati::minus(st.b, &x_next);
                 self.tr.a.mul_vec_add(&x, &mut rd);
                 self.tr.b.mul_vec_add(&u, &mut rd);
                 w.rdyn = rd;
@@ -965,7 +965,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                     if factor {
                         w.f.p = w.hmod.fixed_view::<NX, NX>(0, 0).into_owned();
                     }
-                    w.pvec = w.gmod.fixed_rows::<NX>(0).into_owned();
+                    w.pvec = riccati::part::<NX, NZ>(&w.gmod, 0);
                 }
                 Some(next) => {
                     if factor
@@ -1100,8 +1100,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             return false;
         }
         for w in &mut self.work {
-            w.dz += w.saved.dz;
-            w.dpi += w.saved.dpi;
+            w.dz = riccati::plus(w.dz, &w.saved.dz);
+            w.dpi = riccati::plus(w.dpi, &w.saved.dpi);
             for i in 0..w.n_sides.min(MAX_SIDES) {
                 w.dlam[i] += w.saved.dlam[i];
                 w.dt[i] += w.saved.dt[i];
@@ -1118,7 +1118,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         let n = self.horizon();
         {
             let w = &mut self.work[n];
-            w.pvec = w.gmod.fixed_rows::<NX>(0).into_owned();
+            w.pvec = riccati::part::<NX, NZ>(&w.gmod, 0);
         }
         for k in (0..n).rev() {
             let (head, tail) = self.work.split_at_mut(k + 1);
@@ -1139,10 +1139,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             let st = &qp.stages[k];
             let w = &mut self.work[k];
             if k > 0 && multipliers {
-                w.dpi = riccati::mat_vec(&w.f.p, &dx) + w.pvec;
+                w.dpi = riccati::plus(riccati::mat_vec(&w.f.p, &dx), &w.pvec);
             }
             let du = if k < n {
-                riccati::mat_vec(&w.f.k, &dx) + w.kff
+                riccati::plus(riccati::mat_vec(&w.f.k, &dx), &w.kff)
             } else {
                 VecU::<NU>::zeros()
             };
@@ -1207,8 +1207,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         let mut lam_max = 0.0f64;
         for (k, w) in self.work.iter_mut().enumerate() {
             if k > 0 {
-                w.z += w.dz * alpha;
-                w.pi += w.dpi * alpha;
+                riccati::add_scaled(&mut w.z, &w.dz, alpha);
+                riccati::add_scaled(&mut w.pi, &w.dpi, alpha);
             } else {
                 let du = w.dz.fixed_rows::<NU>(NX) * alpha;
                 let mut u = w.z.fixed_rows_mut::<NU>(NX);
@@ -1232,8 +1232,8 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                 lam_max = lam_max.max(l);
             }
             if carry {
-                w.rz *= c;
-                w.rdyn *= c;
+                riccati::scale(&mut w.rz, c);
+                riccati::scale(&mut w.rdyn, c);
                 for v in &mut w.rp[..ms] {
                     *v *= c;
                 }

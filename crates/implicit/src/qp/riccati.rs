@@ -48,7 +48,7 @@ impl<const R: usize, const C: usize> Sparse<R, C> {
         Self { nz }
     }
 
-    /// `P M` for symmetric `P` (R x R).
+    /// `P M` for square `P` (R x R).
     #[inline(always)]
     pub(crate) fn right_mul(&self, p: &SMatrix<f64, R, R>, out: &mut SMatrix<f64, R, C>) {
         let o = out.as_mut_slice();
@@ -177,6 +177,56 @@ impl<const NX: usize, const NU: usize> Transitions<NX, NU> {
         if *a != self.a_dense || *b != self.b_dense {
             *self = Self::new(a, b);
         }
+    }
+}
+
+/// `a + b` elementwise, in a loop that inlines into the solver's copy for the CPU at hand
+/// ([`crate::qp::cpu`]), where nalgebra's `+` is a call compiled for the baseline.
+#[inline(always)]
+pub(crate) fn plus<const R: usize>(mut a: SVector<f64, R>, b: &SVector<f64, R>) -> SVector<f64, R> {
+    for (x, y) in a.as_mut_slice().iter_mut().zip(b.as_slice()) {
+        *x += y;
+    }
+    a
+}
+
+/// Entries `off..off + N` of `v` (see [`plus`]).
+#[inline(always)]
+pub(crate) fn part<const N: usize, const R: usize>(
+    v: &SVector<f64, R>,
+    off: usize,
+) -> SVector<f64, N> {
+    let mut out = SVector::<f64, N>::zeros();
+    out.as_mut_slice()
+        .copy_from_slice(&v.as_slice()[off..off + N]);
+    out
+}
+
+/// `a - b` elementwise (see [`plus`]).
+#[inline(always)]
+pub(crate) fn minus<const R: usize>(
+    mut a: SVector<f64, R>,
+    b: &SVector<f64, R>,
+) -> SVector<f64, R> {
+    for (x, y) in a.as_mut_slice().iter_mut().zip(b.as_slice()) {
+        *x -= y;
+    }
+    a
+}
+
+/// `a += b c` elementwise, `b c` formed first as nalgebra's `a += b * c` does (see [`plus`]).
+#[inline(always)]
+pub(crate) fn add_scaled<const R: usize>(a: &mut SVector<f64, R>, b: &SVector<f64, R>, c: f64) {
+    for (x, y) in a.as_mut_slice().iter_mut().zip(b.as_slice()) {
+        *x += y * c;
+    }
+}
+
+/// `a *= c` elementwise (see [`plus`]).
+#[inline(always)]
+pub(crate) fn scale<const R: usize>(a: &mut SVector<f64, R>, c: f64) {
+    for x in a.as_mut_slice() {
+        *x *= c;
     }
 }
 
@@ -326,6 +376,7 @@ impl<const NX: usize, const NU: usize> StageFactor<NX, NU> {
 #[derive(Clone, Debug)]
 pub(crate) struct Scratch<const NX: usize, const NU: usize> {
     pa: MatX<NX>,
+    pat: MatX<NX>,
     pb: SMatrix<f64, NX, NU>,
     atpa: MatX<NX>,
     btpa: MatUX<NU, NX>,
@@ -336,6 +387,7 @@ impl<const NX: usize, const NU: usize> Scratch<NX, NU> {
     pub(crate) fn new() -> Self {
         Self {
             pa: MatX::<NX>::zeros(),
+            pat: MatX::<NX>::zeros(),
             pb: SMatrix::zeros(),
             atpa: MatX::<NX>::zeros(),
             btpa: MatUX::<NU, NX>::zeros(),
@@ -414,26 +466,41 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
         }
     }
     if need_p {
-        tr.a.tr_mul(&s.pa, &mut s.atpa);
-        // column j of P: (H_xx + A'PA)_j - sum_m Y_mj Y_m, the upper triangle mirrored
-        let p = f.p.as_mut_slice();
-        let (hs, atpa) = (h.as_slice(), s.atpa.as_slice());
-        for j in 0..NX {
-            let mut col = [0.0f64; NX];
-            for (i, c) in col.iter_mut().enumerate() {
-                *c = hs[j * NZ + i] + atpa[j * NX + i];
-            }
-            for ym in &y {
-                let ymj = ym[j];
-                for (c, &ymi) in col.iter_mut().zip(ym) {
-                    *c -= ymi * ymj;
+        // A'PA transposed, as (PA)' A: the columns of (PA)' combined by A's entries, four lanes
+        // at a time, where A' (PA) by entries wrote one strided entry at a time. Each entry
+        // is the sum of the same products in the same order, so `atpa[(j, i)]` is A'PA's
+        // `(i, j)` to the bit.
+        {
+            let (pa, pat) = (s.pa.as_slice(), s.pat.as_mut_slice());
+            for j in 0..NX {
+                for i in 0..NX {
+                    pat[i * NX + j] = pa[j * NX + i];
                 }
             }
-            p[j * NX..j * NX + NX].copy_from_slice(&col);
         }
-        for j in 0..NX {
-            for i in 0..j {
-                p[i * NX + j] = p[j * NX + i];
+        tr.a.right_mul(&s.pat, &mut s.atpa);
+        // stored in column c: P(c, r) = H(c, r) + A'PA(c, r) - sum_m Y_mc Y_mr (contiguous in
+        // `atpa` and in `Y`'s rows, the loops of a constant length), of which the triangle
+        // r >= c is kept and mirrored: the entries of P(i, j) for i <= j computed column by
+        // column, the same sums in the same order
+        let p = f.p.as_mut_slice();
+        let (hs, atpa) = (h.as_slice(), s.atpa.as_slice());
+        for c in 0..NX {
+            let mut col = [0.0f64; NX];
+            for (r, v) in col.iter_mut().enumerate() {
+                *v = hs[r * NZ + c] + atpa[c * NX + r];
+            }
+            for ym in &y {
+                let ymc = ym[c];
+                for (v, &ymr) in col.iter_mut().zip(ym) {
+                    *v -= ymc * ymr;
+                }
+            }
+            p[c * NX..c * NX + NX].copy_from_slice(&col);
+        }
+        for c in 0..NX {
+            for r in c + 1..NX {
+                p[r * NX + c] = p[c * NX + r];
             }
         }
     }
@@ -455,18 +522,18 @@ pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
     pvec: Option<&mut VecX<NX>>,
 ) {
     let e = match offset {
-        Some(b) => mat_vec(p_next, b) + pvec_next,
+        Some(b) => plus(mat_vec(p_next, b), pvec_next),
         None => *pvec_next,
     };
     let mut btv = VecU::<NU>::zeros();
     tr.b.tr_mul_vec(&e, &mut btv);
-    let re = g.fixed_rows::<NU>(NX) + btv;
+    let re = plus(part::<NU, NZ>(g, NX), &btv);
     let mut k = -re;
     chol_solve_u(&f.l, &mut k);
     *kff = k;
     if let Some(pv) = pvec {
         let mut atv = VecX::<NX>::zeros();
         tr.a.tr_mul_vec(&e, &mut atv);
-        *pv = g.fixed_rows::<NX>(0) + atv + tr_mat_vec(&f.k, &re);
+        *pv = plus(plus(part::<NX, NZ>(g, 0), &atv), &tr_mat_vec(&f.k, &re));
     }
 }
