@@ -456,6 +456,7 @@ impl PlatformModel {
 
     /// [`Self::output`] and [`Self::output_jacobian`], their sines and cosines taken once (the
     /// NMPC's stages need both).
+    #[inline]
     pub fn output_and_jacobian(&self, x: &State) -> (Output, SMatrix<f64, NY, NX>) {
         let a = self.angles(x);
         (self.output_at(x, &a), self.jacobian_at(x, &a))
@@ -590,6 +591,7 @@ impl WashoutWeight {
     ///
     /// With `t = |z|`: `phi' = (W'(t) t + 2 W(t)) z`, `phi'' = W''(t) t^2 + 4 W'(t) t + 2 W(t)`,
     /// which is never negative for nonnegative coefficients: the term is convex.
+    #[inline]
     pub fn term(&self, z: f64) -> (f64, f64, f64) {
         let t = z.abs();
         let (w, d1, d2) = (

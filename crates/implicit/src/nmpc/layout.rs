@@ -63,6 +63,7 @@ impl BoundDef {
         ((self.lo - v) / self.scale, (self.hi - v) / self.scale)
     }
 
+    #[inline(always)]
     pub(crate) fn linearise<const NZ: usize>(&self, z: &SVector<f64, NZ>) -> QpBound {
         let (lower, upper) = self.ends(z);
         QpBound::new(self.idx, self.coef / self.scale, lower, upper, self.soft)
@@ -109,7 +110,7 @@ impl RowDef {
     /// The row's ends in step form at `z`, `(lower, upper, soft)`: what [`Self::linearise`]
     /// puts in its row, without the gradient (`legs`: the legs' lengths at `x`, where the stage
     /// has leg rows; a leg row without them has no ends).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn ends<const NZ: usize>(
         &self,
         z: &SVector<f64, NZ>,
@@ -158,6 +159,7 @@ impl RowDef {
 
     /// The row linearised at `z` (`legs`: the legs' lengths and gradients at `x`, where the
     /// stage has leg rows).
+    #[inline(always)]
     pub(crate) fn linearise<const NZ: usize>(
         &self,
         z: &SVector<f64, NZ>,
@@ -441,6 +443,7 @@ impl RowLayout {
         self.class(k).bounds.len()
     }
 
+    #[inline(always)]
     pub(crate) fn defs(&self, k: usize) -> (&[BoundDef], &[RowDef]) {
         let c = self.class(k);
         (&c.bounds, &c.rows)

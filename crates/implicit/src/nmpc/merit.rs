@@ -27,6 +27,7 @@ pub(crate) fn soft_merit(v: f64, a: f64, b: f64, nu: f64) -> f64 {
 }
 
 /// Stage `k`'s point `z = [x_k; u_k]` of a trajectory (`u_N` zero).
+#[inline(always)]
 pub(super) fn stage_point<const NX: usize, const NU: usize, const NZ: usize>(
     x: &[SVector<f64, NX>],
     u: &[SVector<f64, NU>],

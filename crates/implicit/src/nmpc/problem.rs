@@ -42,7 +42,7 @@ use crate::qp::{QpStage, MAX_ROWS};
 
 /// The platform state of a stage point's first `nx` entries (the states a controller of fewer
 /// degrees of freedom does not plan are 0: they are held at neutral).
-#[inline]
+#[inline(always)]
 pub(crate) fn state_of_point<const NZ: usize>(z: &SVector<f64, NZ>, nx: usize) -> State {
     let mut x = State::zeros();
     x.as_mut_slice()[..nx].copy_from_slice(&z.as_slice()[..nx]);
@@ -200,6 +200,7 @@ impl NmpcProblem {
     }
 
     /// The adaptive washout terms that apply: state index and weight.
+    #[inline(always)]
     pub fn washout_terms(&self) -> &[(usize, WashoutWeight)] {
         &self.washout[..self.n_washout]
     }
@@ -227,6 +228,7 @@ impl NmpcProblem {
     /// The (generalised) Gauss-Newton Hessian and the exact gradient of the stage cost at `z`
     /// (`terminal`: no input term; the input block then holds an identity so that it stays
     /// definite, and its gradient is zero).
+    #[inline(always)]
     pub fn cost_derivatives<const NZ: usize>(
         &self,
         z: &SVector<f64, NZ>,
@@ -295,6 +297,7 @@ impl NmpcProblem {
     /// rows, in the order of [`RowLayout::rows`]: each constraint is
     /// `lo(z) <= grad g(z)' dz <= hi(z)` with its ends measured from the value at `z`, so a
     /// side's right-hand side `ub` is minus that side's value at `z`.
+    #[inline(always)]
     pub fn linearise_rows<const NX: usize, const NU: usize, const NZ: usize>(
         &self,
         k: usize,
@@ -401,6 +404,7 @@ impl NmpcProblem {
     /// Hessian of those rows; positive semidefinite since the discs are convex and the
     /// multipliers nonnegative). Without it the SQP converges only linearly along the workspace
     /// boundary.
+    #[inline(always)]
     pub fn add_circle_curvature<const NZ: usize>(
         &self,
         k: usize,

@@ -155,6 +155,7 @@ impl Reach {
 
     /// Leaves out of `stages` (a QP linearised at an iterate whose initial state is `x0`) the
     /// constraints no feasible point of the QP can reach; returns how many it left out.
+    #[inline(always)]
     pub fn screen<const NX: usize, const NU: usize, const NZ: usize>(
         &self,
         x0: &State,

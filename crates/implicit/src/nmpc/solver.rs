@@ -34,7 +34,7 @@ use crate::nmpc::report::{KktResiduals, PhaseTimes, SolveReport, SolveStatus};
 use crate::nmpc::settings::NmpcSettings;
 use crate::qp::active::WarmSet;
 use crate::qp::dispatch::{QpCall, QpDispatch, QpStart};
-use crate::qp::riccati::Transitions;
+use crate::qp::riccati::{self, Transitions};
 use crate::qp::{stage_stationarity, OcpQp, QpSolution, QpStatus, MAX_ROWS, MAX_SIDES};
 
 /// A planned state.
@@ -423,8 +423,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize> NmpcSolver<NX, NU, NZ> {
         }
     }
 
-    /// Builds the QP at the current iterate; returns the largest `|grad f|`.
-    fn build_qp(&mut self) -> f64 {
+    crate::qp::cpu::dispatch! {
+        /// Builds the QP at the current iterate; returns the largest `|grad f|` (in the copy
+        /// the CPU runs, [`crate::qp::cpu`]).
+        fn build_qp / build_qp_wide / build_qp_body (&mut self) -> f64
+    }
+
+    #[inline(always)]
+    fn build_qp_body(&mut self) -> f64 {
         self.dispatch.matrices_changed();
         let n = self.horizon();
         let p = &self.problem;
@@ -446,7 +452,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> NmpcSolver<NX, NU, NZ> {
                 p.add_circle_curvature(k, &self.lam[k], &mut st.h);
             }
             if k < n {
-                st.b = self.a * self.x[k] + self.b * self.u[k] - self.x[k + 1];
+                st.b = riccati::minus(
+                    riccati::plus(
+                        riccati::mat_vec(&self.a, &self.x[k]),
+                        &riccati::mat_vec(&self.b, &self.u[k]),
+                    ),
+                    &self.x[k + 1],
+                );
             }
         }
         self.left_out = if self.settings.leave_out_unreachable {
