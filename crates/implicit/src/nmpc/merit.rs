@@ -7,6 +7,7 @@ use mca_model::{Input, Output, State};
 use nalgebra::{SMatrix, SVector};
 
 use crate::nmpc::problem::NmpcProblem;
+use crate::qp::riccati;
 use crate::qp::{OcpQp, MAX_SIDES};
 
 /// A soft side's term in the SQP's merit function at its violation `v >= 0`: the exact `l1`
@@ -134,7 +135,7 @@ impl Merit {
     /// One term of [`Self::value`]: a stage's cost (`side` `None`) as it is, the excess `v` of
     /// soft side `(stage, slot)` priced by the merit's weight (or, with `objective`, by the
     /// penalty itself).
-    #[inline]
+    #[inline(always)]
     fn term(
         &self,
         (rho1, rho2): (f64, f64),
@@ -154,6 +155,7 @@ impl Merit {
     /// on its weights, in the order the merit sums them: per stage its cost
     /// (`term(None, cost)`), then each present soft side's excess (`term(Some((stage,
     /// slot)), excess)`, [`NmpcProblem::soft_excess`]); returns the defects' 1-norm.
+    #[inline(always)]
     fn walk<const NX: usize, const NU: usize, const NZ: usize>(
         at: &At<NX, NU>,
         mut term: impl FnMut(Option<(usize, usize)>, f64),
@@ -168,7 +170,14 @@ impl Merit {
             if k < n {
                 let uk = platform_input(&u[k]);
                 term(None, p.stage_cost(&xk, Some(&uk), &at.refs[k]));
-                defect += (at.a * x[k] + at.b * u[k] - x[k + 1]).lp_norm(1);
+                defect += riccati::minus(
+                    riccati::plus(
+                        riccati::mat_vec(at.a, &x[k]),
+                        &riccati::mat_vec(at.b, &u[k]),
+                    ),
+                    &x[k + 1],
+                )
+                .lp_norm(1);
             } else {
                 term(None, p.stage_cost(&xk, None, &at.refs[k]));
             }
@@ -182,6 +191,7 @@ impl Merit {
     /// `nu_dyn` and [`Merit::nu_soft`] as they are now, in the walk's order (bit for bit; the
     /// costs and the excesses apart, so that the sum runs over plain arrays).
     /// Allocates nothing.
+    #[inline(always)]
     pub(super) fn cached<const NX: usize, const NU: usize, const NZ: usize>(
         &mut self,
         w: usize,
@@ -213,6 +223,7 @@ impl Merit {
 
     /// [`Self::value`] summed from the current [`MeritTerms`] `w` (0 the iterate's, 1 the
     /// trial's), each term priced by [`Self::term`], in the walk's order (bit for bit).
+    #[inline(always)]
     pub(super) fn sum_terms(&self, w: usize, rho: (f64, f64), nu_dyn: f64, objective: bool) -> f64 {
         let t = &self.terms[w];
         let mut f = 0.0;
@@ -229,6 +240,7 @@ impl Merit {
 
     /// The QP model's change of the merit function along the step: the QP's objective change,
     /// each soft side's merit term at its linearisation, and the defects removed.
+    #[inline(always)]
     pub(super) fn predicted_decrease<const NX: usize, const NU: usize, const NZ: usize>(
         &self,
         qp: &OcpQp<NX, NU, NZ>,
@@ -239,7 +251,7 @@ impl Merit {
         let n = qp.stages.len() - 1;
         let mut d = 0.0;
         for (k, (st, dz)) in qp.stages.iter().zip(step).enumerate() {
-            d += 0.5 * dz.dot(&(st.h * dz)) + st.g.dot(dz);
+            d += 0.5 * dz.dot(&riccati::mat_vec(&st.h, dz)) + st.g.dot(dz);
             for (i, side) in st.sides() {
                 if side.soft {
                     let (a, b) = (side.weight * rho1, side.weight * rho2);

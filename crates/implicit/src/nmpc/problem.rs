@@ -206,6 +206,7 @@ impl NmpcProblem {
     }
 
     /// The stage cost `l(x, u, r)` (`u = None` for the terminal cost).
+    #[inline(always)]
     pub fn stage_cost(&self, x: &State, u: Option<&Input>, r: &Output) -> f64 {
         let y = self.model.output(x);
         let mut c = 0.0;
@@ -327,6 +328,7 @@ impl NmpcProblem {
     /// `2 j + 1` the lower) and its violation at `z`, `max(value, 0)`. The values
     /// [`Self::linearise_rows`] gives the same sides, without their gradients (the merit
     /// function reads only these).
+    #[inline(always)]
     pub fn soft_excess<const NZ: usize>(
         &self,
         k: usize,

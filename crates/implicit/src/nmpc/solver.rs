@@ -471,9 +471,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize> NmpcSolver<NX, NU, NZ> {
         gmax
     }
 
-    /// KKT residuals at the current iterate with the stored multipliers (QP built there): the
-    /// OCP's stationarity is the QP's at a zero step.
-    fn kkt(&self, gmax: f64) -> KktResiduals {
+    crate::qp::cpu::dispatch! {
+        /// KKT residuals at the current iterate with the stored multipliers (QP built there): the
+        /// OCP's stationarity is the QP's at a zero step.
+        fn kkt / kkt_wide / kkt_body (&self, gmax: f64) -> KktResiduals
+    }
+
+    #[inline(always)]
+    fn kkt_body(&self, gmax: f64) -> KktResiduals {
         let n = self.horizon();
         let (rho1, rho2) = (self.settings.soft_l1, self.settings.soft_l2);
         let zero = X::<NX>::zeros();
@@ -558,8 +563,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> NmpcSolver<NX, NU, NZ> {
             .value::<NX, NU, NZ>(&self.merit_at(trial), self.rho(), nu_dyn, objective)
     }
 
-    /// [`Merit::cached`] at the iterate or the trial point. Allocates nothing.
-    fn merit_cached(&mut self, trial: bool, nu_dyn: f64) -> f64 {
+    crate::qp::cpu::dispatch! {
+        /// [`Merit::cached`] at the iterate or the trial point. Allocates nothing.
+        fn merit_cached / merit_cached_wide / merit_cached_body (&mut self, trial: bool, nu_dyn: f64) -> f64
+    }
+
+    #[inline(always)]
+    fn merit_cached_body(&mut self, trial: bool, nu_dyn: f64) -> f64 {
         let rho = self.rho();
         let (x, u) = if trial {
             (&self.xt, &self.ut)
@@ -583,8 +593,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> NmpcSolver<NX, NU, NZ> {
         self.merit.sum_terms(w, self.rho(), nu_dyn, objective)
     }
 
-    /// [`Merit::predicted_decrease`] along the step.
-    fn predicted_decrease(&self, nu_dyn: f64) -> f64 {
+    crate::qp::cpu::dispatch! {
+        /// [`Merit::predicted_decrease`] along the step.
+        fn predicted_decrease / predicted_decrease_wide / predicted_decrease_body (&self, nu_dyn: f64) -> f64
+    }
+
+    #[inline(always)]
+    fn predicted_decrease_body(&self, nu_dyn: f64) -> f64 {
         self.merit
             .predicted_decrease(&self.qp, &self.step.z, self.rho(), nu_dyn)
     }

@@ -210,6 +210,8 @@ enum Pass {
 impl<const NX: usize, const NU: usize, const NZ: usize> ActiveSetQp<NX, NU, NZ> {
     /// A solver for QPs of horizon `n`.
     pub fn new(n: usize, settings: ActiveSetSettings) -> Self {
+        // the CPU's copy chosen at set-up (see `RiccatiIpm::new`)
+        cpu::wide();
         // independent rows in the reduced space are at most its dimension, N nu
         let cap = n * NU + 1;
         Self {

@@ -71,5 +71,23 @@ macro_rules! dispatch {
             self.$body($($arg),*)
         }
     };
+    ($(#[$m:meta])* $vis:vis fn $name:ident / $wide:ident / $body:ident
+        (&self $(, $arg:ident : $ty:ty)* $(,)?) -> $ret:ty) => {
+        $(#[$m])*
+        $vis fn $name(&self $(, $arg: $ty)*) -> $ret {
+            #[cfg(target_arch = "x86_64")]
+            if $crate::qp::cpu::wide() {
+                // SAFETY: `wide` checked at run time that this CPU has AVX2 and FMA
+                return unsafe { self.$wide($($arg),*) };
+            }
+            self.$body($($arg),*)
+        }
+
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2,fma")]
+        fn $wide(&self $(, $arg: $ty)*) -> $ret {
+            self.$body($($arg),*)
+        }
+    };
 }
 pub(crate) use dispatch;

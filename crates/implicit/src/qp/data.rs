@@ -472,12 +472,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     }
 
     /// The present sides with their indices.
+    #[inline(always)]
     pub fn sides(&self) -> impl Iterator<Item = (usize, Side)> + '_ {
         (0..self.n_side_slots()).filter_map(|s| self.side(s).map(|d| (s, d)))
     }
 
     /// `sign c' z - ub` of side `d`.
-    #[inline]
+    #[inline(always)]
     pub fn side_value(&self, d: &Side, z: &VecZ<NZ>) -> f64 {
         d.sign * self.con_dot(d.con, z) - d.ub
     }
@@ -487,7 +488,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
     /// but each constraint's `c' z` formed once for its two ends, and the bounds apart from
     /// the rows (no branch per side: the scan of the active set's every iteration,
     /// docs/decisions.md D54).
-    #[inline]
+    #[inline(always)]
     pub fn for_each_side_value(&self, z: &VecZ<NZ>, mut f: impl FnMut(usize, f64)) {
         let mut ends = |j: usize, v: f64, lower: f64, upper: f64| {
             // absent where the end is infinite (a NaN end stays present, as in `side`)
@@ -711,6 +712,7 @@ pub trait QpSolver<const NX: usize, const NU: usize, const NZ: usize> {
 /// `H z + g + sum_j (lambda_2j - lambda_2j+1) c_j + [A' pi_next - pi; B' pi_next]`, with the fixed `x_0`'s part
 /// and `u_N`'s part zero. The one implementation of the residual: the IPM, the active-set
 /// solver's report and the SQP's KKT test read it.
+#[inline(always)]
 pub(crate) fn stage_stationarity<const NX: usize, const NU: usize, const NZ: usize>(
     qp: &OcpQp<NX, NU, NZ>,
     tr: &Transitions<NX, NU>,

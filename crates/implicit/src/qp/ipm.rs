@@ -539,6 +539,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     /// A solver for QPs of horizon `n` with transition matrices `a`, `b`, whose sparsity the
     /// Riccati recursion exploits (a QP with other matrices is re-analysed, see [`Self::solve`]).
     pub fn new(n: usize, a: &MatX<NX>, b: &SMatrix<f64, NX, NU>, settings: IpmSettings) -> Self {
+        // the CPU's copy chosen here, at set-up: the first choice reads the environment, which
+        // allocates, and a solve allocates nothing
+        cpu::wide();
         Self {
             settings,
             work: (0..=n).map(|_| StageWork::new()).collect(),
