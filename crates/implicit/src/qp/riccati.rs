@@ -379,7 +379,7 @@ pub(crate) struct Scratch<const NX: usize, const NU: usize> {
     pat: MatX<NX>,
     pb: SMatrix<f64, NX, NU>,
     atpa: MatX<NX>,
-    btpa: MatUX<NU, NX>,
+    btpat: SMatrix<f64, NX, NU>,
     btpb: MatU<NU>,
 }
 
@@ -390,7 +390,7 @@ impl<const NX: usize, const NU: usize> Scratch<NX, NU> {
             pat: MatX::<NX>::zeros(),
             pb: SMatrix::zeros(),
             atpa: MatX::<NX>::zeros(),
-            btpa: MatUX::<NU, NX>::zeros(),
+            btpat: SMatrix::zeros(),
             btpb: MatU::<NU>::zeros(),
         }
     }
@@ -410,11 +410,22 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
     need_p: bool,
 ) -> bool {
     tr.a.right_mul(p_next, &mut s.pa);
+    // (PA)': its columns are PA's rows, which B'PA and A'PA combine. Each product below forms
+    // the transpose of what `M' (PA)` would, entry by entry the same sum in the same order,
+    // four lanes at a time down a column where `M' X` wrote one strided entry at a time.
+    {
+        let (pa, pat) = (s.pa.as_slice(), s.pat.as_mut_slice());
+        for j in 0..NX {
+            for i in 0..NX {
+                pat[i * NX + j] = pa[j * NX + i];
+            }
+        }
+    }
     tr.b.right_mul(p_next, &mut s.pb);
     tr.b.tr_mul(&s.pb, &mut s.btpb);
-    tr.b.tr_mul(&s.pa, &mut s.btpa);
+    // `btpat[(j, i)]` is B'PA's `(i, j)`
+    tr.b.right_mul(&s.pat, &mut s.btpat);
     let re = h.fixed_view::<NU, NU>(NX, NX) + s.btpb;
-    let se = h.fixed_view::<NU, NX>(NX, 0) + s.btpa;
     if !chol_u(&re, &mut f.l) {
         let d = 1e-12 * (1.0 + re.diagonal().amax());
         let reg = re + MatU::<NU>::identity() * d;
@@ -429,8 +440,9 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
     let mut y = [[0.0f64; NX]; NU];
     for i in 0..NU {
         let mut v = [0.0f64; NX];
+        // S_e = H_ux + B'PA
         for (j, v) in v.iter_mut().enumerate() {
-            *v = se[(i, j)];
+            *v = h[(NX + i, j)] + s.btpat[(j, i)];
         }
         for m in 0..i {
             let lim = l[(i, m)];
@@ -466,18 +478,7 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
         }
     }
     if need_p {
-        // A'PA transposed, as (PA)' A: the columns of (PA)' combined by A's entries, four lanes
-        // at a time, where A' (PA) by entries wrote one strided entry at a time. Each entry
-        // is the sum of the same products in the same order, so `atpa[(j, i)]` is A'PA's
-        // `(i, j)` to the bit.
-        {
-            let (pa, pat) = (s.pa.as_slice(), s.pat.as_mut_slice());
-            for j in 0..NX {
-                for i in 0..NX {
-                    pat[i * NX + j] = pa[j * NX + i];
-                }
-            }
-        }
+        // `atpa[(j, i)]` is A'PA's `(i, j)`
         tr.a.right_mul(&s.pat, &mut s.atpa);
         // stored in column c: P(c, r) = H(c, r) + A'PA(c, r) - sum_m Y_mc Y_mr (contiguous in
         // `atpa` and in `Y`'s rows, the loops of a constant length), of which the triangle
