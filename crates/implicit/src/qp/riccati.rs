@@ -33,33 +33,44 @@ pub type VecZ<const NZ: usize = { mca_model::NX4 + mca_model::NU4 }> = SVector<f
 #[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Sparse<const R: usize, const C: usize> {
     nz: Vec<(usize, usize, f64)>,
+    /// Column `j`'s entries are `nz[cols[j]..cols[j + 1]]` (`nz` is by column, then row).
+    cols: Vec<usize>,
 }
 
 impl<const R: usize, const C: usize> Sparse<R, C> {
     pub(crate) fn of(m: &SMatrix<f64, R, C>) -> Self {
         let mut nz = Vec::new();
+        let mut cols = vec![0];
         for j in 0..C {
             for i in 0..R {
                 if m[(i, j)] != 0.0 {
                     nz.push((i, j, m[(i, j)]));
                 }
             }
+            cols.push(nz.len());
         }
-        Self { nz }
+        Self { nz, cols }
     }
 
     /// `P M` for square `P` (R x R).
     #[inline(always)]
     pub(crate) fn right_mul(&self, p: &SMatrix<f64, R, R>, out: &mut SMatrix<f64, R, C>) {
         let o = out.as_mut_slice();
-        o.fill(0.0);
         let p = p.as_slice();
-        for &(k, j, v) in &self.nz {
-            // column j of the product gains v times column k of P
-            let (pc, oc) = (&p[k * R..k * R + R], &mut o[j * R..j * R + R]);
-            for (a, b) in oc.iter_mut().zip(pc) {
-                *a += b * v;
+        // column j of the product is the sum of v times column k of P over column j's entries,
+        // from zero in the entries' order, summed in registers and stored once
+        for j in 0..C {
+            let mut acc = [0.0f64; R];
+            // SAFETY: `cols` has C + 1 ascending ends within `nz` (built by `of`), and every
+            // entry's k < R
+            let entries = unsafe { self.nz.get_unchecked(self.cols[j]..self.cols[j + 1]) };
+            for &(k, _, v) in entries {
+                let pc = unsafe { p.get_unchecked(k * R..k * R + R) };
+                for (a, b) in acc.iter_mut().zip(pc) {
+                    *a += b * v;
+                }
             }
+            o[j * R..j * R + R].copy_from_slice(&acc);
         }
     }
 
@@ -240,21 +251,20 @@ pub(crate) fn mat_vec<const R: usize, const C: usize>(
 ) -> SVector<f64, R> {
     // the first column's products assigned, the others added: nalgebra's gemv (a product of
     // -0 stays -0)
-    let mut out = SVector::<f64, R>::zeros();
-    let (o, ms) = (out.as_mut_slice(), m.as_slice());
-    for (j, &vj) in v.iter().enumerate() {
-        let col = &ms[j * R..j * R + R];
-        if j == 0 {
-            for (a, &mij) in o.iter_mut().zip(col) {
-                *a = mij * vj;
-            }
-        } else {
-            for (a, &mij) in o.iter_mut().zip(col) {
-                *a += mij * vj;
-            }
+    let (ms, vs) = (m.as_slice(), v.as_slice());
+    let mut acc = [0.0f64; R];
+    if C > 0 {
+        for (a, &mij) in acc.iter_mut().zip(&ms[..R]) {
+            *a = mij * vs[0];
         }
     }
-    out
+    for j in 1..C {
+        let vj = vs[j];
+        for (a, &mij) in acc.iter_mut().zip(&ms[j * R..j * R + R]) {
+            *a += mij * vj;
+        }
+    }
+    SVector::<f64, R>::from(acc)
 }
 
 /// `m' v` in the order of nalgebra's `m.transpose() * v` (see [`mat_vec`]).
