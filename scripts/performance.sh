@@ -109,12 +109,23 @@ python3 scripts/console_lateness.py
 echo
 echo "## Portable build"
 echo
-echo "The default build (no \`target-cpu\`: runs on any x86-64) against one for x86-64-v3 (AVX2 and FMA:"
+echo "The default build (no \`target-cpu\`: runs on any x86-64; its solvers' loops run their AVX2 copy where"
+echo "the CPU has AVX2 and FMA, docs/decisions.md D77) against one for x86-64-v3 (AVX2 and FMA:"
 echo "\`RUSTFLAGS=\"-C target-cpu=x86-64-v3\"\`, every x86-64 CPU since Intel's Haswell and AMD's Excavator)"
 echo "and one for this machine's CPU (\`RUSTFLAGS=\"-C target-cpu=native\"\`), per supervised step, medians of 5 alternating runs"
 echo "(\`scripts/portable.sh\`, the built-in and the 6-DoF configuration's limits, every command inside them):"
 echo
 scripts/portable.sh 5
+if [ -n "$BASE" ]; then
+    echo
+    echo "## Against the baseline build"
+    echo
+    echo "This build against BASELINE_MCA, medians of alternating runs (\`scripts/speedup.sh\`, 5 runs, the"
+    echo "lap 3; the built-in and the 6-DoF configuration's limits, every command inside them): the"
+    echo "ratios hold where this machine's speed drifts between runs of a day."
+    echo
+    scripts/speedup.sh "$BASE" 5
+fi
 echo
 echo "Golden traces (\`mca golden --check\`, every step against \`crates/sim/tests/golden/\`):"
 echo

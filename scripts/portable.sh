@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The portable build (the default: no target-cpu, the x86-64 baseline) against one for
+# The portable build (the default: no target-cpu, the x86-64 baseline, whose solvers' loops run
+# their AVX2 copy where the CPU has AVX2, docs/decisions.md D77) against one for
 # x86-64-v3 (AVX2 and FMA) and one for this machine's CPU (target-cpu=native): multi-event and
 # the 6-DoF multi-event in rti and sqp, medians of alternating runs, and the sizes. Prints a
 # Markdown table for docs/performance.md.
