@@ -170,14 +170,7 @@ impl Merit {
             if k < n {
                 let uk = platform_input(&u[k]);
                 term(None, p.stage_cost(&xk, Some(&uk), &at.refs[k]));
-                defect += riccati::minus(
-                    riccati::plus(
-                        riccati::mat_vec(at.a, &x[k]),
-                        &riccati::mat_vec(at.b, &u[k]),
-                    ),
-                    &x[k + 1],
-                )
-                .lp_norm(1);
+                defect += riccati::defect(at.a, at.b, &x[k], &u[k], &x[k + 1]).lp_norm(1);
             } else {
                 term(None, p.stage_cost(&xk, None, &at.refs[k]));
             }

@@ -452,13 +452,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> NmpcSolver<NX, NU, NZ> {
                 p.add_circle_curvature(k, &self.lam[k], &mut st.h);
             }
             if k < n {
-                st.b = riccati::minus(
-                    riccati::plus(
-                        riccati::mat_vec(&self.a, &self.x[k]),
-                        &riccati::mat_vec(&self.b, &self.u[k]),
-                    ),
-                    &self.x[k + 1],
-                );
+                st.b = riccati::defect(&self.a, &self.b, &self.x[k], &self.u[k], &self.x[k + 1]);
             }
         }
         self.left_out = if self.settings.leave_out_unreachable {

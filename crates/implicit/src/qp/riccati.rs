@@ -267,6 +267,19 @@ pub(crate) fn mat_vec<const R: usize, const C: usize>(
     SVector::<f64, R>::from(acc)
 }
 
+/// The transition's defect `A x + B u - x_next`, summed as nalgebra's `a * x + b * u - x_next`
+/// (see [`mat_vec`]): the QP's offsets and the merit's defects.
+#[inline(always)]
+pub(crate) fn defect<const NX: usize, const NU: usize>(
+    a: &MatX<NX>,
+    b: &SMatrix<f64, NX, NU>,
+    x: &VecX<NX>,
+    u: &VecU<NU>,
+    x_next: &VecX<NX>,
+) -> VecX<NX> {
+    minus(plus(mat_vec(a, x), &mat_vec(b, u)), x_next)
+}
+
 /// `m' v` in the order of nalgebra's `m.transpose() * v` (see [`mat_vec`]).
 #[inline(always)]
 pub(crate) fn tr_mat_vec<const R: usize, const C: usize>(
