@@ -259,6 +259,44 @@ fn rti_with_loose_qps_keeps_the_platform_inside() {
     }
 }
 
+/// `config/six-dof.toml` (the 6-DoF default, its rti QPs stopped at looser tolerances than the
+/// paper's, docs/decisions.md D78) on the lap's first 20 s and on the heave and yaw events, and
+/// with its tolerances ten times looser still on the lap: every command sent holds every limit
+/// of the six degrees of freedom, and every leg its stroke.
+#[test]
+fn six_dof_rti_with_its_qp_tolerances_keeps_the_platform_and_the_legs_inside() {
+    let cfg = Config::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../config/six-dof.toml"
+    )))
+    .unwrap();
+    assert!(cfg.nmpc.leg_limits && cfg.platform.dof == 6);
+    let lap = || Scenario::Track {
+        path: None,
+        duration_s: Some(20.0),
+    };
+    let events = Scenario::MultiEventSix { duration_s: 20.0 };
+    let base = NmpcSettings::from_config(&cfg.nmpc);
+    let looser = NmpcSettings {
+        rti_qp_tol_mu: 10.0 * base.rti_qp_tol_mu,
+        rti_qp_tol_residual: 10.0 * base.rti_qp_tol_residual,
+        ..base
+    };
+    for (settings, scenario, what) in [
+        (base, lap(), "six-dof.toml on the lap"),
+        (base, events, "six-dof.toml on multi-event-6dof"),
+        (looser, lap(), "six-dof.toml, tolerances x10, on the lap"),
+    ] {
+        assert_eq!(settings.mode, Mode::Rti);
+        let mut c =
+            mca_cueing::nmpc::NmpcController6::new(&cfg.cueing(), settings, WarmStart::Shift)
+                .unwrap();
+        let (_, s) = run_on(&cfg, &mut c, scenario, &Faults::none());
+        assert!(s.counts_legs(), "{what}");
+        assert_held(&s, what);
+    }
+}
+
 /// With `qp = "auto"` rti hands each step to the active set or the interior point by the size
 /// of its shifted working set (`nmpc.rti_active_set_rows`, D46), the active set's iterations in
 /// a step bounded (`nmpc.rti_active_set_max_iterations`, D48): at thresholds that make it
