@@ -580,11 +580,7 @@ impl Scenario {
                         cfg.track.road_seed,
                     )
                     .expect("the band and the count are constants, the class is checked");
-                    let h: Vec<f64> = lap
-                        .sampled_distance(ts)
-                        .iter()
-                        .map(|&x| road.height(x))
-                        .collect();
+                    let h = road.heights(&lap.sampled_distance(ts));
                     let a = road::QuarterCar::default().accelerations(&h, ts);
                     for (f, a) in vehicle.iter_mut().zip(a) {
                         f[mca_model::iy::F_VERT] = a;

@@ -39,9 +39,16 @@ pub fn iso_8608_gd(class: char) -> Option<f64> {
 /// A road profile: a sum of cosines (see the module docs).
 #[derive(Clone, Debug, PartialEq)]
 pub struct RoadProfile {
-    /// Per component: spatial frequency (cycles/m), amplitude (m), phase (rad).
+    /// Per component: spatial frequency (cycles/m), amplitude (m), phase (rad); the
+    /// frequencies equally spaced, `n_first + i dn`.
     components: Vec<(f64, f64, f64)>,
+    n_first: f64,
+    dn: f64,
 }
+
+/// Components between two phasors computed directly in [`RoadProfile::heights`]: the product
+/// recurrence between them drifts by about one rounding per component.
+const ANCHOR_EVERY: usize = 32;
 
 impl RoadProfile {
     /// A random road of the class's `Gd(n0)` (m^3) between `n_min` and `n_max` (cycles/m) in
@@ -62,7 +69,11 @@ impl RoadProfile {
                 (n, (2.0 * gd * dn).sqrt(), phase)
             })
             .collect();
-        Some(Self { components })
+        Some(Self {
+            components,
+            n_first: n_min + 0.5 * dn,
+            dn,
+        })
     }
 
     /// The height at distance `x` along the road, m.
@@ -71,6 +82,36 @@ impl RoadProfile {
             .iter()
             .map(|&(n, a, p)| a * (std::f64::consts::TAU * n * x + p).cos())
             .sum()
+    }
+
+    /// The heights at the distances `xs`, m: [`Self::height`] of each, to the rounding of the
+    /// phases (a few ulps of `2 pi n x` per component). A lap's road is hundreds of components at every one of its samples,
+    /// where a cosine each was the longest part of making the lap's reference; at equally
+    /// spaced frequencies component `i`'s phasor `exp(2 pi j n_i x)` is the previous one's times
+    /// `exp(2 pi j dn x)`, so a sample costs a complex product per component and a sine and
+    /// cosine per [`ANCHOR_EVERY`] of them.
+    pub fn heights(&self, xs: &[f64]) -> Vec<f64> {
+        // a cos(theta + p) = (a cos p) cos theta - (a sin p) sin theta
+        let weights: Vec<(f64, f64)> = self
+            .components
+            .iter()
+            .map(|&(_, a, p)| (a * p.cos(), a * p.sin()))
+            .collect();
+        xs.iter()
+            .map(|&x| {
+                let (ws, wc) = (std::f64::consts::TAU * self.dn * x).sin_cos();
+                let mut h = 0.0;
+                for (c, chunk) in weights.chunks(ANCHOR_EVERY).enumerate() {
+                    let n = self.n_first + (c * ANCHOR_EVERY) as f64 * self.dn;
+                    let (mut es, mut ec) = (std::f64::consts::TAU * n * x).sin_cos();
+                    for &(wa, wb) in chunk {
+                        h += wa * ec - wb * es;
+                        (ec, es) = (ec * wc - es * ws, es * wc + ec * ws);
+                    }
+                }
+                h
+            })
+            .collect()
     }
 
     /// The profile's variance over an infinitely long road, m^2: the sum of its components'.
@@ -200,6 +241,24 @@ mod tests {
             (var - integral).abs() < 0.1 * integral,
             "{var} against {integral}"
         );
+        // the lap's sums by recurrence are the direct sums
+        let xs: Vec<f64> = (0..2_000)
+            .map(|i| 0.37 * i as f64 + 0.01 * (i % 7) as f64)
+            .collect();
+        for (x, h) in xs.iter().zip(road.heights(&xs)) {
+            let d = road.height(*x);
+            // both to the rounding of their phases: a few ulps of `2 pi n x` (and of the
+            // recurrence's products) per component
+            let tol: f64 = road
+                .components
+                .iter()
+                .map(|&(n, a, _)| 4.0 * f64::EPSILON * a * (TAU * n * x + ANCHOR_EVERY as f64))
+                .sum();
+            assert!(
+                (h - d).abs() <= tol,
+                "{x}: {h} against {d} (tolerance {tol:e})"
+            );
+        }
         assert!(RoadProfile::iso_8608(gd, 1.0, 0.5, 10, 1).is_none());
         assert!(RoadProfile::iso_8608(f64::NAN, 0.1, 1.0, 10, 1).is_none());
     }
