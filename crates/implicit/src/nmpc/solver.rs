@@ -728,8 +728,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> NmpcSolver<NX, NU, NZ> {
             // the trial's merit terms (where its point was evaluated) are the iterate's now
             self.merit.terms.swap(0, 1);
             self.merit.terms_valid.swap(0, 1);
-            self.lam.copy_from_slice(&self.step.lam);
-            self.pi.copy_from_slice(&self.step.pi);
+            // the step's multipliers are the iterate's now; the step's are not read again
+            // before the next QP's solution overwrites them (so exchanged, not copied)
+            std::mem::swap(&mut self.lam, &mut self.step.lam);
+            std::mem::swap(&mut self.pi, &mut self.step.pi);
             self.pi[0] = X::zeros();
             self.duals_valid = true;
             if self.settings.mode == Mode::Rti {
