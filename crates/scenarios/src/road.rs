@@ -89,7 +89,7 @@ impl RoadProfile {
     /// where a cosine each was the longest part of making the lap's reference; at equally
     /// spaced frequencies component `i`'s phasor `exp(2 pi j n_i x)` is the previous one's times
     /// `exp(2 pi j dn x)`, so a sample costs a complex product per component and a sine and
-    /// cosine per [`ANCHOR_EVERY`] of them.
+    /// cosine per 32 of them.
     pub fn heights(&self, xs: &[f64]) -> Vec<f64> {
         // a cos(theta + p) = (a cos p) cos theta - (a sin p) sin theta
         let weights: Vec<(f64, f64)> = self
