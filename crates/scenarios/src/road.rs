@@ -85,11 +85,11 @@ impl RoadProfile {
     }
 
     /// The heights at the distances `xs`, m: [`Self::height`] of each, to the rounding of the
-    /// phases (a few ulps of `2 pi n x` per component). A lap's road is hundreds of components at every one of its samples,
-    /// where a cosine each was the longest part of making the lap's reference; at equally
-    /// spaced frequencies component `i`'s phasor `exp(2 pi j n_i x)` is the previous one's times
-    /// `exp(2 pi j dn x)`, so a sample costs a complex product per component and a sine and
-    /// cosine per 32 of them.
+    /// phases (a few ulps of `2 pi n x` per component). A lap's road is hundreds of components
+    /// at every one of its samples, and a cosine each would be most of the time it takes to
+    /// make the lap's reference; at equally spaced frequencies component `i`'s phasor
+    /// `exp(2 pi j n_i x)` is the previous one's times `exp(2 pi j dn x)`, so a sample costs a
+    /// complex product per component and a sine and cosine per 32 of them.
     pub fn heights(&self, xs: &[f64]) -> Vec<f64> {
         // a cos(theta + p) = (a cos p) cos theta - (a sin p) sin theta
         let weights: Vec<(f64, f64)> = self
