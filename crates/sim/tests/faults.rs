@@ -95,6 +95,14 @@ fn run_reference(
     (trace, s)
 }
 
+/// A configuration file of the project's `config/`.
+fn config_file(name: &str) -> Config {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../config")
+        .join(name);
+    Config::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
 fn assert_held(s: &SafetyStats, what: &str) {
     let (v, c) = s.worst();
     assert!(s.held(), "{what}: {} by {v:.3e}, {s:?}", c.name());
@@ -262,15 +270,19 @@ fn rti_with_loose_qps_keeps_the_platform_inside() {
 /// `config/six-dof.toml` (the 6-DoF default, its rti QPs stopped at looser tolerances than the
 /// paper's, docs/decisions.md D78) on the lap's first 20 s and on the heave and yaw events, and
 /// with its tolerances ten times looser still on the lap: every command sent holds every limit
-/// of the six degrees of freedom, and every leg its stroke.
+/// of the six degrees of freedom, and every leg its stroke. `config/serve.toml` runs the same
+/// tolerances.
 #[test]
 fn six_dof_rti_with_its_qp_tolerances_keeps_the_platform_and_the_legs_inside() {
-    let cfg = Config::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/six-dof.toml"
-    )))
-    .unwrap();
+    let cfg = config_file("six-dof.toml");
     assert!(cfg.nmpc.leg_limits && cfg.platform.dof == 6);
+    // `mca serve`'s file names the same tolerances, so these runs hold for it too
+    let serve = config_file("serve.toml");
+    assert_eq!(
+        (serve.nmpc.rti_qp_tol_mu, serve.nmpc.rti_qp_tol_residual),
+        (cfg.nmpc.rti_qp_tol_mu, cfg.nmpc.rti_qp_tol_residual),
+        "config/serve.toml and config/six-dof.toml"
+    );
     let lap = || Scenario::Track {
         path: None,
         duration_s: Some(20.0),
@@ -385,11 +397,7 @@ fn the_washout_baseline_goes_through_the_supervisor_on_the_lap() {
     };
     // the values tuned on multi-event alone leave the workspace by metres: the supervisor
     // brakes them
-    let classic = Config::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../config/washout-classic.toml"
-    )))
-    .unwrap();
+    let classic = config_file("washout-classic.toml");
     let mut w = ClassicalWashout::new(&classic.cueing());
     let (_, s) = run_on(&classic, &mut w, lap(), &Faults::none());
     assert_held(&s, "washout-classic on the lap");
