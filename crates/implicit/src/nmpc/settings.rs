@@ -141,6 +141,7 @@ impl NmpcSettings {
                 .flatten(),
             qp: IpmSettings {
                 max_iterations: n.qp_max_iterations.clamp(1, u32::MAX as i64) as u32,
+                objective: false,
                 ..IpmSettings::default()
             },
             qp_solver: n.qp,

@@ -656,7 +656,8 @@ pub struct QpInfo {
     pub iterations: u32,
     /// Final residuals.
     pub residuals: QpResiduals,
-    /// Objective value (with the slack penalties; NaN where no iterate is returned).
+    /// Objective value (with the slack penalties; NaN where no iterate is returned, or where
+    /// the interior point's settings leave it out).
     pub objective: f64,
 }
 

@@ -63,6 +63,9 @@ pub struct IpmSettings {
     /// slack and its multiplier equal to it (docs/decisions.md D52; a value that is not positive
     /// and finite is taken as the default's).
     pub cold_mu: f64,
+    /// Whether a solve computes [`QpInfo::objective`] (a pass over every stage's Hessian); where
+    /// not, it stays NaN (the NMPC reads a QP's step, not its objective).
+    pub objective: bool,
 }
 
 impl Default for IpmSettings {
@@ -75,6 +78,7 @@ impl Default for IpmSettings {
             infeasible_multiplier: 1e9,
             refine_below_mu: 1e-8,
             cold_mu: 3e-3,
+            objective: true,
         }
     }
 }
@@ -130,6 +134,8 @@ struct StageWork<const NX: usize, const NU: usize, const NZ: usize> {
     rnu: [f64; MAX_SIDES],
     rz: VecZ<NZ>,
     rdyn: VecX<NX>,
+    /// `P_{k+1} rdyn` of the last factorisation (see [`Self::vectors_from`]).
+    pb: VecX<NX>,
     gmod: VecZ<NZ>,
     hmod: MatZ<NZ>,
     f: riccati::StageFactor<NX, NU>,
@@ -177,6 +183,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
             rnu: z,
             rz: VecZ::<NZ>::zeros(),
             rdyn: VecX::<NX>::zeros(),
+            pb: VecX::<NX>::zeros(),
             gmod: VecZ::<NZ>::zeros(),
             hmod: MatZ::<NZ>::zeros(),
             f: riccati::StageFactor::new(),
@@ -454,20 +461,24 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
     }
 
     /// The vector recursion through this stage from the next one's: `k_ff`, and `p_k` where
-    /// `with_p` (not at stage 0, whose state is fixed).
+    /// `with_p` (not at stage 0, whose state is fixed). With `new_offset` the product
+    /// `P_{k+1} b_k` of the dynamics residual is computed and kept, else the kept one is used:
+    /// the corrector's system has the predictor's factors and dynamics residual, so the same
+    /// product.
     #[inline(always)]
-    fn vectors_from(&mut self, tr: &Transitions<NX, NU>, next: &Self, with_p: bool) {
+    fn vectors_from(
+        &mut self,
+        tr: &Transitions<NX, NU>,
+        next: &Self,
+        with_p: bool,
+        new_offset: bool,
+    ) {
+        if new_offset {
+            self.pb = riccati::mat_vec(&next.f.p, &self.rdyn);
+        }
+        let e = riccati::plus(self.pb, &next.pvec);
         let pvec = with_p.then_some(&mut self.pvec);
-        riccati::backward_stage(
-            tr,
-            &next.f.p,
-            &next.pvec,
-            Some(&self.rdyn),
-            &self.gmod,
-            &self.f,
-            &mut self.kff,
-            pvec,
-        );
+        riccati::backward_stage_from(tr, &e, &self.gmod, &self.f, &mut self.kff, pvec);
     }
 
     /// The complementarity residuals `rt = t lambda (+ dt dlambda) - target` (and `rnu` of the
@@ -773,13 +784,15 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             };
             report.status = QpStatus::AlmostSolved;
         }
-        if matches!(
-            report.status,
-            QpStatus::Solved
-                | QpStatus::AlmostSolved
-                | QpStatus::MaxIterations
-                | QpStatus::Deadline
-        ) {
+        if s.objective
+            && matches!(
+                report.status,
+                QpStatus::Solved
+                    | QpStatus::AlmostSolved
+                    | QpStatus::MaxIterations
+                    | QpStatus::Deadline
+            )
+        {
             report.objective = self.objective(qp);
         }
         report
@@ -983,7 +996,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                     {
                         return None;
                     }
-                    w.vectors_from(&self.tr, next, k > 0);
+                    w.vectors_from(&self.tr, next, k > 0, factor);
                 }
             }
         }
@@ -1125,7 +1138,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         }
         for k in (0..n).rev() {
             let (head, tail) = self.work.split_at_mut(k + 1);
-            head[k].vectors_from(&self.tr, &tail[0], k > 0);
+            head[k].vectors_from(&self.tr, &tail[0], k > 0, true);
         }
     }
 

@@ -549,6 +549,21 @@ pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
         Some(b) => plus(mat_vec(p_next, b), pvec_next),
         None => *pvec_next,
     };
+    backward_stage_from(tr, &e, g, f, kff, pvec);
+}
+
+/// [`backward_stage`] from its `e = P_{k+1} b_k + p_{k+1}` (for a solver that keeps
+/// `P_{k+1} b_k` between right-hand sides of one factorisation).
+#[inline(always)]
+pub(crate) fn backward_stage_from<const NX: usize, const NU: usize, const NZ: usize>(
+    tr: &Transitions<NX, NU>,
+    e: &VecX<NX>,
+    g: &VecZ<NZ>,
+    f: &StageFactor<NX, NU>,
+    kff: &mut VecU<NU>,
+    pvec: Option<&mut VecX<NX>>,
+) {
+    let e = *e;
     let mut btv = VecU::<NU>::zeros();
     tr.b.tr_mul_vec(&e, &mut btv);
     let re = plus(part::<NU, NZ>(g, NX), &btv);
