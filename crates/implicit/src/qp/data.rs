@@ -477,6 +477,49 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpStage<NX, NU, NZ> {
         (0..self.n_side_slots()).filter_map(|s| self.side(s).map(|d| (s, d)))
     }
 
+    /// Calls `f(slot, side)` for each present side, in the order of [`Self::sides`] and the
+    /// same sides, but the bounds apart from the rows (no branch per side on which it is: the
+    /// interior point packs the sides at the start of every solve).
+    #[inline(always)]
+    pub fn for_each_side(&self, mut f: impl FnMut(usize, Side)) {
+        let mut ends = |con: usize, lower: f64, upper: f64, soft: bool, weight: f64| {
+            // absent where the end is infinite (a NaN end stays present, as in `side`)
+            if upper != f64::INFINITY {
+                let ub = upper;
+                f(
+                    2 * con,
+                    Side {
+                        con,
+                        sign: 1.0,
+                        ub,
+                        soft,
+                        weight,
+                    },
+                );
+            }
+            if -lower != f64::INFINITY {
+                let ub = -lower;
+                f(
+                    2 * con + 1,
+                    Side {
+                        con,
+                        sign: -1.0,
+                        ub,
+                        soft,
+                        weight,
+                    },
+                );
+            }
+        };
+        let nb = self.n_bounds;
+        for (j, b) in self.bounds[..nb].iter().enumerate() {
+            ends(j, b.lower, b.upper, b.soft, b.weight);
+        }
+        for (j, r) in self.rows[..self.n_rows].iter().enumerate() {
+            ends(nb + j, r.lower, r.upper, r.soft, r.weight);
+        }
+    }
+
     /// `sign c' z - ub` of side `d`.
     #[inline(always)]
     pub fn side_value(&self, d: &Side, z: &VecZ<NZ>) -> f64 {
@@ -881,5 +924,17 @@ mod tests {
         // a NaN end stays, so that a solver reports it
         assert!(st.push_row(QpRow::new(&[(1, 1.0)], f64::NAN, 1.0, false)));
         assert!(st.side(7).is_some_and(|d| d.ub.is_nan()));
+        // the packing's walk finds the same sides in the same order
+        let mut walked = Vec::new();
+        st.for_each_side(|s, d| walked.push((s, d)));
+        let listed: Vec<(usize, Side)> = st.sides().collect();
+        assert_eq!(walked.len(), listed.len());
+        for ((s, d), (t, e)) in walked.iter().zip(&listed) {
+            assert_eq!(
+                (s, d.con, d.sign, d.soft, d.weight),
+                (t, e.con, e.sign, e.soft, e.weight)
+            );
+            assert_eq!(d.ub.to_bits(), e.ub.to_bits());
+        }
     }
 }

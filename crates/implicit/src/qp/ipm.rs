@@ -440,15 +440,17 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
             if soft {
                 self.n_hard = i;
             }
-            for (s, d) in st.sides().filter(|(_, d)| d.soft == soft) {
-                self.slot[i] = s as u8;
-                self.con[i] = d.con as u8;
-                self.sgn[i] = d.sign;
-                self.ub[i] = d.ub;
-                self.r1[i] = rho1 * d.weight;
-                self.r2[i] = rho2 * d.weight;
-                i += 1;
-            }
+            st.for_each_side(|s, d| {
+                if d.soft == soft {
+                    self.slot[i] = s as u8;
+                    self.con[i] = d.con as u8;
+                    self.sgn[i] = d.sign;
+                    self.ub[i] = d.ub;
+                    self.r1[i] = rho1 * d.weight;
+                    self.r2[i] = rho2 * d.weight;
+                    i += 1;
+                }
+            });
         }
         self.n_sides = i;
     }
@@ -926,8 +928,9 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             };
             let w = &mut self.work[k];
             w.net(Net::Lambda);
-            w.rz =
-                crate::qp::stationarity(qp, &self.tr, k, &st.g, Some(&w.z), &w.cg, &w.pi, &pi_next);
+            // at a zero iterate (the NMPC's QPs start from a zero step) `H z` is zero: not formed
+            let z = w.z.iter().any(|&v| v != 0.0).then_some(&w.z);
+            w.rz = crate::qp::stationarity(qp, &self.tr, k, &st.g, z, &w.cg, &w.pi, &pi_next);
             w.con_values(st, Vector::Iterate);
             let (ms, nh) = w.ranges();
             for i in 0..nh {
