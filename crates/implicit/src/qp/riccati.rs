@@ -504,23 +504,22 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
         // `atpa[(j, i)]` is A'PA's `(i, j)`
         tr.a.right_mul(&s.pat, &mut s.atpa);
         // stored in column c: P(c, r) = H(c, r) + A'PA(c, r) - sum_m Y_mc Y_mr (contiguous in
-        // `atpa` and in `Y`'s rows, the loops of a constant length), of which the triangle
-        // r >= c is kept and mirrored: the entries of P(i, j) for i <= j computed column by
-        // column, the same sums in the same order
+        // `atpa` and in `Y`'s rows), of which the triangle r >= c is kept and mirrored: the
+        // entries of P(i, j) for i <= j computed column by column, the same sums in the same
+        // order. Each column is computed from row `c` rounded down to a multiple of four (whole
+        // AVX2 registers), so about half the products; the rows above `c` it computes are
+        // overwritten by the mirror.
         let p = f.p.as_mut_slice();
         let (hs, atpa) = (h.as_slice(), s.atpa.as_slice());
         for c in 0..NX {
-            let mut col = [0.0f64; NX];
-            for (r, v) in col.iter_mut().enumerate() {
-                *v = hs[r * NZ + c] + atpa[c * NX + r];
+            // the start a constant of each copy, so that the loops keep a constant length
+            match c / 4 {
+                0 => p_column::<NX, NU, NZ, 0>(c, hs, atpa, &y, p),
+                1 => p_column::<NX, NU, NZ, 4>(c, hs, atpa, &y, p),
+                2 => p_column::<NX, NU, NZ, 8>(c, hs, atpa, &y, p),
+                3 => p_column::<NX, NU, NZ, 12>(c, hs, atpa, &y, p),
+                _ => p_column::<NX, NU, NZ, 16>(c, hs, atpa, &y, p),
             }
-            for ym in &y {
-                let ymc = ym[c];
-                for (v, &ymr) in col.iter_mut().zip(ym) {
-                    *v -= ymc * ymr;
-                }
-            }
-            p[c * NX..c * NX + NX].copy_from_slice(&col);
         }
         for c in 0..NX {
             for r in c + 1..NX {
@@ -529,6 +528,32 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
         }
     }
     true
+}
+
+/// Column `c` of `P` from row `R0` on (see [`factor_stage`]); `R0 <= c`, and `R0 < NX`
+/// wherever it is called.
+#[inline(always)]
+fn p_column<const NX: usize, const NU: usize, const NZ: usize, const R0: usize>(
+    c: usize,
+    hs: &[f64],
+    atpa: &[f64],
+    y: &[[f64; NX]; NU],
+    p: &mut [f64],
+) {
+    if R0 >= NX {
+        return;
+    }
+    let mut col = [0.0f64; NX];
+    for r in R0..NX {
+        col[r] = hs[r * NZ + c] + atpa[c * NX + r];
+    }
+    for ym in y {
+        let ymc = ym[c];
+        for r in R0..NX {
+            col[r] -= ymc * ym[r];
+        }
+    }
+    p[c * NX + R0..c * NX + NX].copy_from_slice(&col[R0..]);
 }
 
 /// One step of the backward vector pass: `k_ff` of stage `k` and, where asked, `p_k`, from
