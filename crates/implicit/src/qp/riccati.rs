@@ -448,7 +448,14 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
     tr.b.tr_mul(&s.pb, &mut s.btpb);
     // `btpat[(j, i)]` is B'PA's `(i, j)`
     tr.b.right_mul(&s.pat, &mut s.btpat);
-    let re = h.fixed_view::<NU, NU>(NX, NX) + s.btpb;
+    // R_e = H_uu + B'PB, entry by entry (nalgebra's `+` of a view is a call compiled for the
+    // baseline)
+    let mut re = s.btpb;
+    for j in 0..NU {
+        for i in 0..NU {
+            re[(i, j)] = h[(NX + i, NX + j)] + s.btpb[(i, j)];
+        }
+    }
     if !chol_u(&re, &mut f.l) {
         let d = 1e-12 * (1.0 + re.diagonal().amax());
         let reg = re + MatU::<NU>::identity() * d;
