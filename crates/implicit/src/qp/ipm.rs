@@ -378,6 +378,31 @@ fn lane_dot(a: &[f64], b: &[f64]) -> f64 {
     lane_sum(&acc)
 }
 
+/// The largest of 0 and `f(v_i)` over [`LANES`] lanes: the value of the fold
+/// `m.max(f(v_i))` from 0 (a NaN left out as there), where that fold is one chain of dependent
+/// maxima.
+#[inline(always)]
+fn lane_max(v: &[f64], f: impl Fn(f64) -> f64) -> f64 {
+    let mut acc = [0.0f64; LANES];
+    let full = v.len() / LANES * LANES;
+    for c in (0..full).step_by(LANES) {
+        let x = lanes(v, c);
+        for l in 0..LANES {
+            let y = f(x[l]);
+            if y > acc[l] {
+                acc[l] = y;
+            }
+        }
+    }
+    for (i, &x) in v[full..].iter().enumerate() {
+        let y = f(x);
+        if y > acc[i] {
+            acc[i] = y;
+        }
+    }
+    acc.iter().fold(0.0f64, |m, &x| if x > m { x } else { m })
+}
+
 #[inline(always)]
 fn lane_sum(v: &[f64; LANES]) -> f64 {
     (v[0] + v[1]) + (v[2] + v[3])
@@ -545,7 +570,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
 
 #[inline(always)]
 fn inf_norm<const D: usize>(v: &SVector<f64, D>) -> f64 {
-    v.iter().fold(0.0f64, |m, x| m.max(x.abs()))
+    lane_max(v.as_slice(), f64::abs)
 }
 
 impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
@@ -943,10 +968,10 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                 comp += w.xi[i] * w.nu[i];
             }
             for i in 0..ms {
-                ri = ri.max(w.rp[i].abs());
                 comp += w.t[i] * w.lam[i];
-                lam_max = lam_max.max(w.lam[i]);
             }
+            ri = ri.max(lane_max(&w.rp[..ms], f64::abs));
+            lam_max = lam_max.max(lane_max(&w.lam[..ms], |l| l));
             m += 2 * ms - nh;
             if k < n {
                 // dynamics residual
@@ -1247,9 +1272,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             }
             comp += lane_dot(&w.t[..ms], &w.lam[..ms]) + lane_dot(&w.xi[nh..ms], &w.nu[nh..ms]);
             m += 2 * ms - nh;
-            for &l in &w.lam[..ms] {
-                lam_max = lam_max.max(l);
-            }
+            lam_max = lam_max.max(lane_max(&w.lam[..ms], |l| l));
             if carry {
                 riccati::scale(&mut w.rz, c);
                 riccati::scale(&mut w.rdyn, c);
