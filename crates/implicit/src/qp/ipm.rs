@@ -505,7 +505,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> StageWork<NX, NU, NZ> {
         }
         let e = riccati::plus(self.pb, &next.pvec);
         let pvec = with_p.then_some(&mut self.pvec);
-        riccati::backward_stage_from(tr, &e, &self.gmod, &self.f, &mut self.kff, pvec);
+        riccati::backward_stage_from(tr, e, &self.gmod, &self.f, &mut self.kff, pvec);
     }
 
     /// The complementarity residuals `rt = t lambda (+ dt dlambda) - target` (and `rnu` of the

@@ -453,7 +453,7 @@ pub(crate) fn factor_stage<const NX: usize, const NU: usize, const NZ: usize>(
     let mut re = s.btpb;
     for j in 0..NU {
         for i in 0..NU {
-            re[(i, j)] = h[(NX + i, NX + j)] + s.btpb[(i, j)];
+            re[(i, j)] += h[(NX + i, NX + j)];
         }
     }
     if !chol_u(&re, &mut f.l) {
@@ -581,7 +581,7 @@ pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
         Some(b) => plus(mat_vec(p_next, b), pvec_next),
         None => *pvec_next,
     };
-    backward_stage_from(tr, &e, g, f, kff, pvec);
+    backward_stage_from(tr, e, g, f, kff, pvec);
 }
 
 /// [`backward_stage`] from its `e = P_{k+1} b_k + p_{k+1}` (for a solver that keeps
@@ -589,13 +589,12 @@ pub(crate) fn backward_stage<const NX: usize, const NU: usize, const NZ: usize>(
 #[inline(always)]
 pub(crate) fn backward_stage_from<const NX: usize, const NU: usize, const NZ: usize>(
     tr: &Transitions<NX, NU>,
-    e: &VecX<NX>,
+    e: VecX<NX>,
     g: &VecZ<NZ>,
     f: &StageFactor<NX, NU>,
     kff: &mut VecU<NU>,
     pvec: Option<&mut VecX<NX>>,
 ) {
-    let e = *e;
     let mut btv = VecU::<NU>::zeros();
     tr.b.tr_mul_vec(&e, &mut btv);
     let re = plus(part::<NU, NZ>(g, NX), &btv);
