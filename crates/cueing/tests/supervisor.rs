@@ -841,3 +841,69 @@ fn with_leg_limits_the_rule_holds_the_legs_and_the_law_keeps_them_to_rest() {
     }
     assert_eq!(certified, 40);
 }
+
+#[test]
+fn the_leg_rollout_that_skips_leg_checks_agrees_with_one_that_checks_every_step() {
+    // 6-DoF with the legs: the rule computes the legs only where its bound says one may have
+    // left the stroke; a plain rollout computes them at every step
+    let mut cfg = cfg();
+    cfg.model.platform.dof = 6;
+    cfg.nmpc.leg_limits = true;
+    let rule = SafetyRule::new(&cfg).unwrap();
+    let hex = mca_hexapod::Hexapod::new(&cfg.hexapod).unwrap();
+    let law = rule.law();
+    let model = PlatformModel::new(&cfg.model);
+    let tol = cfg.supervisor.tolerance;
+    let max_steps = (cfg.supervisor.stop_horizon_s / cfg.model.platform.ts_s).ceil() as usize;
+    let plain = |x0: &State| -> Result<(), usize> {
+        let mut x = *x0;
+        let mut u = Input::zeros();
+        let mut k = 0;
+        while !law.at_rest(&x) {
+            if k >= max_steps {
+                return Err(k);
+            }
+            law.command(&x, &mut u);
+            x = model.step(&x, &u);
+            k += 1;
+            // a NaN excess is a refusal too
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(hex.state_leg_excess(&x) <= tol) {
+                return Err(k);
+            }
+        }
+        Ok(())
+    };
+    let (mut ok, mut refused, mut late) = (0, 0, 0);
+    for seed in 0..600u64 {
+        let h = |i: u64| ((seed * 6007 + i * 7_368_787) % 10_007) as f64 / 5003.5 - 1.0;
+        let mut x = State::zeros();
+        x[ix::S_LONG] = 0.2 * h(1);
+        x[ix::S_LAT] = 0.2 * h(2);
+        x[ix::V_LONG] = 0.8 * h(3);
+        x[ix::V_LAT] = 0.8 * h(4);
+        x[ix::THETA_LONG] = 0.1 * h(5);
+        x[ix::THETA_LAT] = 0.1 * h(6);
+        x[ix::OMEGA_LONG] = 0.05 * h(7);
+        x[ix::OMEGA_LAT] = 0.045 * h(8);
+        x[ix::S_VERT] = 0.2 * h(9);
+        x[ix::V_VERT] = 0.3 * h(10);
+        x[ix::PSI] = 0.3 * h(11);
+        x[ix::OMEGA_YAW] = 0.3 * h(12);
+        let fast = rule.legs_on_the_way_to_stop(&x);
+        let slow = plain(&x);
+        match (fast, slow) {
+            (Ok(()), Ok(())) => ok += 1,
+            (Err(mca_cueing::supervisor::Refusal::NoWayToStop(a)), Err(b)) if a == b => {
+                refused += 1;
+                late += usize::from(a > 1);
+            }
+            (f, s) => panic!("seed {seed}: {f:?} against {s:?} from {x:?}"),
+        }
+    }
+    // both verdicts occur, and refusals after the first step (where the skips matter)
+    assert!(
+        ok > 50 && refused > 50 && late > 20,
+        "{ok} {refused} {late}"
+    );
+}

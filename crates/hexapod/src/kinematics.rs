@@ -178,6 +178,9 @@ pub struct Hexapod {
     pub leg_velocity_max: f64,
     /// Largest leg acceleration, m/s^2.
     pub leg_acceleration_max: f64,
+    /// The farthest a platform joint lies from the head, `max_i |a_i - head|`, m: how far a leg
+    /// can move per radian the platform turns about the head ([`Self::state_leg_motion_bound`]).
+    pub joint_reach: f64,
 }
 
 /// The joints' angles, deg: base joints in pairs about 0/120/240, platform joints in pairs about
@@ -219,16 +222,22 @@ impl Hexapod {
                 &format!("must be shorter than twice the neutral leg length ({neutral_leg:.4} m)"),
             ));
         }
+        let head = Vector3::new(0.0, 0.0, cfg.head_height_m);
+        let joint_reach = platform
+            .iter()
+            .map(|a| (a - head).norm())
+            .fold(0.0, f64::max);
         let hex = Self {
             base,
             platform,
             neutral_height: cfg.neutral_height_m,
-            head: Vector3::new(0.0, 0.0, cfg.head_height_m),
+            head,
             neutral_leg,
             leg_min: neutral_leg - half,
             leg_max: neutral_leg + half,
             leg_velocity_max: cfg.leg_velocity_max_mps,
             leg_acceleration_max: cfg.leg_acceleration_max_mps2,
+            joint_reach,
         };
         let j = hex.jacobian(&hex.neutral_pose());
         if j.determinant().abs() < 1e-9 {
@@ -528,7 +537,54 @@ impl Hexapod {
     /// The largest excess of a leg of the pose a model state `x` commands over its stroke, m
     /// (0 inside; NaN where the pose is not finite).
     pub fn state_leg_excess(&self, x: &State) -> f64 {
-        self.leg_excess(&self.legs(&self.mca_pose(x)))
+        self.leg_excess(&self.state_legs(x))
+    }
+
+    /// The leg lengths of the pose a model state commands, m: `legs(&mca_pose(x))` with the
+    /// rotation formed once (the same operations, so the same bits; the supervisor asks this
+    /// along its braking rollouts).
+    pub fn state_legs(&self, x: &State) -> [f64; 6] {
+        let pose = Pose {
+            position: Vector3::zeros(),
+            roll: -x[ix::THETA_LAT],
+            pitch: -x[ix::THETA_LONG],
+            yaw: x[ix::PSI],
+        };
+        let r = pose.rotation();
+        let head = Vector3::new(
+            x[ix::S_LONG],
+            x[ix::S_LAT],
+            self.neutral_height + self.head.z + x[ix::S_VERT],
+        );
+        let position = head - r * self.head;
+        std::array::from_fn(|i| (position + r * self.platform[i] - self.base[i]).norm())
+    }
+
+    /// The room of the leg nearest an end of its stroke, m: the least of `L_i - leg_min` and
+    /// `leg_max - L_i` (negative where a leg is out by that much; NaN where a leg is NaN).
+    pub fn leg_room(&self, legs: &[f64; 6]) -> f64 {
+        let mut room = f64::INFINITY;
+        for &l in legs {
+            if l.is_nan() {
+                return f64::NAN;
+            }
+            room = room.min(l - self.leg_min).min(self.leg_max - l);
+        }
+        room
+    }
+
+    /// A bound, m, on how much any leg's length differs between the poses of two model states:
+    /// `|d(s_long, s_lat, s_vert)| + joint_reach (|d theta_long| + |d theta_lat| + |d psi|)`.
+    /// Leg `i` is `l_i = c + R (a_i - head) - b_i` with `c` the head's position, so
+    /// `|dL_i| <= |dl_i| <= |dc| + |R_2 - R_1| |a_i - head|`; `|R_2 - R_1|` (the spectral norm)
+    /// is `2 sin(phi / 2) <= phi`, the angle of `R_1' R_2`, and that angle (a distance on the
+    /// rotations, the same from either side) is at most the sum of the three Euler angles'
+    /// changes. NaN where either state is not finite.
+    pub fn state_leg_motion_bound(&self, x: &State, y: &State) -> f64 {
+        let d = |i: usize| y[i] - x[i];
+        let shift = (d(ix::S_LONG).powi(2) + d(ix::S_LAT).powi(2) + d(ix::S_VERT).powi(2)).sqrt();
+        let turn = d(ix::THETA_LONG).abs() + d(ix::THETA_LAT).abs() + d(ix::PSI).abs();
+        shift + self.joint_reach * turn
     }
 
     /// How much of its half-stroke a leg uses (1: an end-stop).

@@ -47,8 +47,81 @@ fn the_rotation_is_z_y_x() {
     assert!((r - want).amax() < 1e-15);
 }
 
+/// A model state of the given pose coordinates `[s_long, s_lat, s_vert, theta_long,
+/// theta_lat, psi]`.
+fn state_of(q: &[f64; 6]) -> State {
+    let mut x = State::zeros();
+    for (i, v) in [
+        ix::S_LONG,
+        ix::S_LAT,
+        ix::S_VERT,
+        ix::THETA_LONG,
+        ix::THETA_LAT,
+        ix::PSI,
+    ]
+    .into_iter()
+    .zip(q)
+    {
+        x[i] = *v;
+    }
+    x
+}
+
+#[test]
+fn a_states_legs_are_its_poses_legs_bit_for_bit_and_their_room_is_signed() {
+    let h = hex();
+    let x = state_of(&[0.1, -0.2, 0.05, 0.2, -0.1, 0.3]);
+    let legs = h.state_legs(&x);
+    assert_eq!(legs, h.legs(&h.mca_pose(&x)));
+    assert_eq!(h.state_leg_excess(&x), h.leg_excess(&legs));
+    // the room is the nearest end's distance, negative outside
+    let mut legs = [h.neutral_leg; 6];
+    assert!((h.leg_room(&legs) - 0.5 * (h.leg_max - h.leg_min)).abs() < 1e-12);
+    legs[3] = h.leg_max + 0.01;
+    assert!((h.leg_room(&legs) + 0.01).abs() < 1e-12);
+    legs[1] = h.leg_min + 0.001;
+    assert!((h.leg_room(&legs) + 0.01).abs() < 1e-12);
+    legs[5] = f64::NAN;
+    assert!(h.leg_room(&legs).is_nan());
+    // a shift along a leg moves that leg by the whole shift: the bound's translation term is
+    // as small as it can be
+    let l0 = h.leg_vectors(&h.mca_pose(&State::zeros()))[0];
+    let n = l0 / l0.norm();
+    let t = 1e-3;
+    let moved = state_of(&[t * n.x, t * n.y, t * n.z, 0.0, 0.0, 0.0]);
+    let bound = h.state_leg_motion_bound(&State::zeros(), &moved);
+    assert!((bound - t).abs() < 1e-15, "{bound}");
+    let dl = h.state_legs(&moved)[0] - h.neutral_leg;
+    assert!((dl - t).abs() < 1e-6 * t, "{dl}");
+    // a state that is not finite has no bound
+    let mut y = x;
+    y[ix::PSI] = f64::NAN;
+    assert!(h.state_leg_motion_bound(&x, &y).is_nan());
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(200))]
+
+    #[test]
+    fn the_leg_motion_bound_bounds_every_legs_change(
+        a in prop::array::uniform6(-1.0f64..1.0),
+        d in prop::array::uniform6(-1.0f64..1.0),
+        scale in prop::sample::select(vec![1e-4, 1e-2, 0.1, 1.0]),
+    ) {
+        // two states of poses up to 0.5 m and 0.6 rad from neutral, apart by up to `scale` of
+        // that (the supervisor's rollout moves by small steps; the bound holds for any)
+        let h = hex();
+        let reach = [0.5, 0.5, 0.3, 0.6, 0.6, 0.6];
+        let qa: [f64; 6] = std::array::from_fn(|i| reach[i] * a[i]);
+        let qb: [f64; 6] = std::array::from_fn(|i| qa[i] + scale * reach[i] * d[i]);
+        let (xa, xb) = (state_of(&qa), state_of(&qb));
+        let bound = h.state_leg_motion_bound(&xa, &xb);
+        let (la, lb) = (h.state_legs(&xa), h.state_legs(&xb));
+        for i in 0..6 {
+            let moved = (lb[i] - la[i]).abs();
+            prop_assert!(moved <= bound * (1.0 + 1e-12) + 1e-15, "leg {i}: {moved} > {bound}");
+        }
+    }
 
     #[test]
     fn inverse_then_forward_returns_the_pose(q in near_neutral()) {

@@ -9,6 +9,11 @@ use mca_model::{Constraints, Input, PlatformModel, State, StateConstraint};
 use super::braking::{chains, BrakingLaw, HEAVE_CHAIN, YAW_CHAIN};
 use super::SupervisorError;
 
+/// What a computed leg length may be off by, m, far above its rounding (a few 1e-16 m of legs
+/// of a metre or two): the room [`SafetyRule::legs_on_the_way_to_stop`] keeps so that a skipped
+/// leg check would have passed as computed.
+pub const LEG_ROUNDING_M: f64 = 1e-9;
+
 /// The rule of the module docs.
 #[derive(Clone, Debug)]
 pub struct SafetyRule {
@@ -71,13 +76,22 @@ impl SafetyRule {
     /// The braking law's rollout from `x`, all four chains together, keeps every leg in its
     /// stroke until it reaches rest (the legs couple the chains that [`Self::way_to_stop`]
     /// rolls out apart).
+    ///
+    /// The legs are computed at a state only where the rollout may have left the stroke since
+    /// the last state they were computed at: while the [`mca_hexapod::Hexapod::state_leg_motion_bound`]
+    /// from that state stays below its room to the tolerance (less [`LEG_ROUNDING_M`]), every leg
+    /// is inside, and the answer is the one the legs would give at every step.
     pub fn legs_on_the_way_to_stop(&self, x: &State) -> Result<(), Refusal> {
-        if self.legs.is_none() {
+        let Some(hex) = &self.legs else {
             return Ok(());
-        }
+        };
         let mut x = *x;
         let mut u = Input::zeros();
         let mut k = 0;
+        // the last state whose legs were computed, and how far its legs may move before one
+        // can leave its stroke by more than the tolerance, less the rounding (none yet)
+        let mut anchor = x;
+        let mut room = f64::NEG_INFINITY;
         while !self.law.at_rest(&x) {
             if k >= self.max_stop_steps {
                 return Err(Refusal::NoWayToStop(k));
@@ -85,8 +99,13 @@ impl SafetyRule {
             self.law.command(&x, &mut u);
             x = self.model.step(&x, &u);
             k += 1;
-            if !(self.leg_excess(&x) <= self.tolerance) {
-                return Err(Refusal::NoWayToStop(k));
+            if !(hex.state_leg_motion_bound(&anchor, &x) < room) {
+                let legs = hex.state_legs(&x);
+                if !(hex.leg_excess(&legs) <= self.tolerance) {
+                    return Err(Refusal::NoWayToStop(k));
+                }
+                anchor = x;
+                room = self.tolerance + hex.leg_room(&legs) - LEG_ROUNDING_M;
             }
         }
         Ok(())
