@@ -52,6 +52,12 @@ section! {
         /// accepted at 100 times it: the QP's plan keeps its rows to that. `sqp` mode solves
         /// its QPs to 1e-9: its steps must be exact to converge.
         pub rti_qp_tol_residual: f64,
+        /// In `rti` mode, a step's first QP starts the interior point from the shifted
+        /// solution's multipliers at the sides on their bounds (each with the slack that keeps
+        /// the cold start's complementarity), the other sides from the cold start: fewer
+        /// iterations where the active sides' multipliers are far from the cold start's 1
+        /// (docs/decisions.md D80). Off: every side from the cold start.
+        pub rti_qp_duals_on_bounds: bool,
         /// In `rti` mode, the most QPs of one step: a further SQP iteration is taken while the
         /// next state leaves a circle by more than `rti_circle_tol_m` (1: plain real-time
         /// iteration).
@@ -157,6 +163,7 @@ impl Default for NmpcConfig {
             active_set_max_iterations: 1000,
             rti_qp_tol_mu: 1e-3,
             rti_qp_tol_residual: 1e-6,
+            rti_qp_duals_on_bounds: false,
             rti_max_iterations: 4,
             rti_circle_tol_m: 5e-4,
             qp: QpSolverKind::Auto,

@@ -691,3 +691,55 @@ fn polishing_the_discs_saves_iterations_at_the_same_optimum() {
     );
     eprintln!("polished {it_on} iterations ({corrected} corrections), without {it_off}");
 }
+
+/// rti's first QP of a step started from the shifted multipliers on the bounds
+/// (`rti_qp_duals_on_bounds`, docs/decisions.md D80) against the cold start, in closed loop on
+/// a reference that keeps the tilt rates and the circles active: every step solved either way,
+/// the tracking the same (the specific force's RMSE to 1%), fewer interior-point iterations in
+/// all. In `sqp` mode the setting changes nothing, to the bit.
+#[test]
+fn rti_started_from_the_duals_on_the_bounds_tracks_as_the_cold_start_in_fewer_iterations() {
+    let (cfg, nmpc) = (ModelConfig::default(), NmpcConfig::default());
+    let model = mca_model::PlatformModel::new(&cfg);
+    let run = |mode: Mode, on: bool| {
+        let settings = NmpcSettings {
+            mode,
+            rti_qp_duals_on_bounds: on,
+            ..NmpcSettings::from_config(&nmpc)
+        };
+        let mut s = <NmpcSolver>::new(NmpcProblem::new(&cfg, &nmpc).unwrap(), settings).unwrap();
+        let mut x = demanding_state();
+        let (mut inputs, mut qp_iterations, mut sq) = (Vec::new(), 0, 0.0);
+        for k in 0..150 {
+            if k > 0 {
+                s.shift();
+            }
+            let t = k as f64 * 0.01;
+            let r = mca_model::planar(6.0 * (4.0 * t).sin(), 5.0 * (3.0 * t).sin());
+            let rep = s.solve(&x, &[r]);
+            assert_eq!(
+                rep.status,
+                SolveStatus::Converged,
+                "step {k}, on {on}: {rep:?}"
+            );
+            qp_iterations += rep.qp_iterations;
+            let u = s.input(0);
+            inputs.push(u);
+            x = model.step(&x, &u);
+            let y = model.output(&x);
+            sq += (y[0] - r[0]).powi(2) + (y[1] - r[1]).powi(2);
+        }
+        (inputs, qp_iterations, sq.sqrt())
+    };
+    let (_, cold_iterations, cold_error) = run(Mode::Rti, false);
+    let (_, warm_iterations, warm_error) = run(Mode::Rti, true);
+    assert!(
+        (warm_error - cold_error).abs() <= 1e-2 * cold_error,
+        "tracking error {warm_error} against {cold_error} cold"
+    );
+    assert!(
+        warm_iterations < cold_iterations,
+        "{warm_iterations} interior-point iterations against {cold_iterations} cold"
+    );
+    assert_eq!(run(Mode::Sqp, true), run(Mode::Sqp, false));
+}

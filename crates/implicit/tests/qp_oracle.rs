@@ -223,3 +223,67 @@ proptest! {
         warm_check(seed, soft)?;
     }
 }
+
+/// A solve started from the cold start but for the sides on their bounds at the zero step,
+/// which take given multipliers (`RiccatiIpm::set_duals_on_bounds`, rti's first QP,
+/// docs/decisions.md D80), reaches Clarabel's solution from every start: the duals of the QP's
+/// own solution, of a neighbouring QP's, of only its first stages, and starts that are no guess
+/// at all (zeros, huge, negative, not finite); the start is for one solve only.
+fn on_bounds_check(seed: u64, soft: bool) -> Result<(), TestCaseError> {
+    let n = 8;
+    let qp = feasible_qp(seed, n, soft, 6);
+    let (cold, _) = solve_ipm(&qp);
+    let mut ipm = <RiccatiIpm>::new(n, &qp.a, &qp.bm, tight());
+    let _ = ipm.solve(&qp, None);
+    let own = (ipm.solution().lambda.clone(), ipm.solution().pi.clone());
+    let mut near = qp.clone();
+    for st in near.stages.iter_mut() {
+        st.g *= 1.1;
+    }
+    let _ = ipm.solve(&near, None);
+    let neighbour = (ipm.solution().lambda.clone(), ipm.solution().pi.clone());
+    let junk = |v: f64| {
+        (
+            vec![[v; mca_implicit::qp::MAX_SIDES]; n + 1],
+            vec![nalgebra::SVector::<f64, { mca_model::NX4 }>::repeat(v); n + 1],
+        )
+    };
+    let short = (own.0[..3].to_vec(), own.1[..3].to_vec());
+    let starts = [
+        ("own", own),
+        ("short", short),
+        ("neighbour", neighbour),
+        ("zeros", junk(0.0)),
+        ("huge", junk(1e12)),
+        ("negative", junk(-5.0)),
+        ("nan", junk(f64::NAN)),
+    ];
+    for (what, (lam, pi)) in starts {
+        for k in 0..=n {
+            ipm.set_primal(k, &VecZ::zeros());
+        }
+        ipm.set_duals_on_bounds(&lam, &pi);
+        let rep = ipm.solve(&qp, None);
+        let z: Vec<VecZ> = (0..=n).map(|k| ipm.solution().z[k]).collect();
+        check_against_clarabel(&qp, &rep, &z, 1e-6)
+            .map_err(|e| TestCaseError::fail(format!("start {what}: {e}")))?;
+    }
+    for k in 0..=n {
+        ipm.set_primal(k, &VecZ::zeros());
+    }
+    let again = ipm.solve(&qp, None);
+    prop_assert_eq!(again.iterations, cold.iterations);
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(16))]
+
+    #[test]
+    fn solves_started_from_the_duals_on_the_bounds_equal_clarabel(
+        seed in any::<u64>(),
+        soft in any::<bool>(),
+    ) {
+        on_bounds_check(seed, soft)?;
+    }
+}

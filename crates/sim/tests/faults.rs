@@ -268,10 +268,11 @@ fn rti_with_loose_qps_keeps_the_platform_inside() {
 }
 
 /// `config/six-dof.toml` (the 6-DoF default, its rti QPs stopped at looser tolerances than the
-/// paper's, docs/decisions.md D78) on the lap's first 20 s and on the heave and yaw events, and
-/// with its tolerances ten times looser still on the lap: every command sent holds every limit
-/// of the six degrees of freedom, and every leg its stroke. `config/serve.toml` runs the same
-/// tolerances.
+/// paper's, docs/decisions.md D78, and started from the shifted multipliers on their bounds,
+/// D80) on the lap's first 20 s and on the heave and yaw events, with the cold QP start on the
+/// lap, and with its tolerances ten times looser still on the lap: every command sent holds
+/// every limit of the six degrees of freedom, and every leg its stroke. `config/serve.toml`
+/// runs the same QP settings.
 #[test]
 fn six_dof_rti_with_its_qp_tolerances_keeps_the_platform_and_the_legs_inside() {
     let cfg = config_file("six-dof.toml");
@@ -279,10 +280,20 @@ fn six_dof_rti_with_its_qp_tolerances_keeps_the_platform_and_the_legs_inside() {
     // `mca serve`'s file names the same tolerances, so these runs hold for it too
     let serve = config_file("serve.toml");
     assert_eq!(
-        (serve.nmpc.rti_qp_tol_mu, serve.nmpc.rti_qp_tol_residual),
-        (cfg.nmpc.rti_qp_tol_mu, cfg.nmpc.rti_qp_tol_residual),
+        (
+            serve.nmpc.rti_qp_tol_mu,
+            serve.nmpc.rti_qp_tol_residual,
+            serve.nmpc.rti_qp_duals_on_bounds
+        ),
+        (
+            cfg.nmpc.rti_qp_tol_mu,
+            cfg.nmpc.rti_qp_tol_residual,
+            cfg.nmpc.rti_qp_duals_on_bounds
+        ),
         "config/serve.toml and config/six-dof.toml"
     );
+    // both starts of rti's QPs (D80 and the cold one of D52) are run below
+    assert!(cfg.nmpc.rti_qp_duals_on_bounds);
     let lap = || Scenario::Track {
         path: None,
         duration_s: Some(20.0),
@@ -294,8 +305,13 @@ fn six_dof_rti_with_its_qp_tolerances_keeps_the_platform_and_the_legs_inside() {
         rti_qp_tol_residual: 10.0 * base.rti_qp_tol_residual,
         ..base
     };
+    let cold = NmpcSettings {
+        rti_qp_duals_on_bounds: false,
+        ..base
+    };
     for (settings, scenario, what) in [
         (base, lap(), "six-dof.toml on the lap"),
+        (cold, lap(), "six-dof.toml, cold QP starts, on the lap"),
         (base, events, "six-dof.toml on multi-event-6dof"),
         (looser, lap(), "six-dof.toml, tolerances x10, on the lap"),
     ] {

@@ -87,6 +87,10 @@ pub struct NmpcSettings {
     /// In `rti` mode, the interior-point QP's residual tolerance (instead of
     /// `qp.tol_residual`; docs/decisions.md D42).
     pub rti_qp_tol_residual: f64,
+    /// In `rti` mode, a step's first QP starts the interior point's sides that are on their
+    /// bounds at the shifted solution from its multipliers, the rest from the cold start
+    /// (docs/decisions.md D80; off: every side from the cold start, D52).
+    pub rti_qp_duals_on_bounds: bool,
     /// In `rti` mode, the most QPs of one step: after the first, another SQP iteration
     /// (re-linearised at the new iterate) is taken while the next state `x_1` leaves one of the
     /// two circles by more than [`Self::rti_circle_tol_m`]. One QP linearises each circle at the
@@ -151,6 +155,7 @@ impl NmpcSettings {
             sqp_ipm_qps: n.sqp_ipm_qps.clamp(0, u32::MAX as i64) as u32,
             rti_qp_tol_mu: n.rti_qp_tol_mu,
             rti_qp_tol_residual: n.rti_qp_tol_residual,
+            rti_qp_duals_on_bounds: n.rti_qp_duals_on_bounds,
             rti_max_iterations: n.rti_max_iterations.clamp(1, 50) as u32,
             rti_circle_tol_m: n.rti_circle_tol_m,
             active: ActiveSetSettings {
@@ -177,6 +182,7 @@ impl NmpcSettings {
             sqp_ipm_qps: self.sqp_ipm_qps,
             qp_dual_warm_floor: self.qp_dual_warm_floor,
             qp_dual_warm_kkt: self.qp_dual_warm_kkt,
+            rti_duals_on_bounds: self.rti_qp_duals_on_bounds,
         }
     }
 

@@ -28,6 +28,10 @@
 //!    start never costs a QP that a cold start solves.
 //! 6. **Corrections.** A second-order correction's QP has the matrices of the QP before it:
 //!    the active set resumes from its factors where it solved that QP.
+//! 7. **Duals on the bounds.** With `rti_duals_on_bounds`, the interior point starts an `rti`
+//!    step's first QP from its cold start but for the sides on their bounds, which take the
+//!    shifted solution's multipliers ([`RiccatiIpm::set_duals_on_bounds`]); where that start
+//!    fails, a cold start solves it, as in rule 5.
 
 use std::time::Instant;
 
@@ -60,6 +64,9 @@ pub struct DispatchSettings {
     pub qp_dual_warm_floor: f64,
     /// Rule 5: the largest KKT residual at which a QP starts from the iterate's multipliers.
     pub qp_dual_warm_kkt: f64,
+    /// Rule 7: an rti step's first QP starts the interior point's sides on their bounds from
+    /// the shifted solution's multipliers.
+    pub rti_duals_on_bounds: bool,
 }
 
 /// How a QP of a solve starts.
@@ -230,9 +237,23 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpDispatch<NX, NU, NZ> {
                         && call.iteration > 0
                         && call.kkt <= self.settings.qp_dual_warm_kkt
                 });
-                let mut r = self.solve_ipm(qp, duals, deadline);
+                // rule 7
+                let on_bounds = call.duals.filter(|_| {
+                    duals.is_none()
+                        && self.settings.rti_duals_on_bounds
+                        && self.settings.mode == Mode::Rti
+                        && call.iteration == 0
+                });
+                let mut r = match on_bounds {
+                    Some((lam, pi)) => {
+                        self.zero_primal(qp);
+                        self.ipm.set_duals_on_bounds(lam, pi);
+                        self.ipm.solve(qp, deadline)
+                    }
+                    None => self.solve_ipm(qp, duals, deadline),
+                };
                 iterations += r.iterations;
-                if duals.is_some()
+                if (duals.is_some() || on_bounds.is_some())
                     && matches!(
                         r.status,
                         QpStatus::MaxIterations | QpStatus::Infeasible | QpStatus::NonFinite
@@ -332,6 +353,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpDispatch<NX, NU, NZ> {
         }
     }
 
+    /// The interior point's next solve starts from a zero step.
+    fn zero_primal(&mut self, qp: &OcpQp<NX, NU, NZ>) {
+        for k in 0..=qp.horizon() {
+            self.ipm.set_primal(k, &VecZ::<NZ>::zeros());
+        }
+    }
+
     /// One interior-point solve from a zero step, its duals from `duals` where given (rule 5),
     /// else from the solver's cold start.
     fn solve_ipm(
@@ -340,9 +368,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> QpDispatch<NX, NU, NZ> {
         duals: Option<Duals<'_, NX>>,
         deadline: Option<Instant>,
     ) -> QpInfo {
-        for k in 0..=qp.horizon() {
-            self.ipm.set_primal(k, &VecZ::<NZ>::zeros());
-        }
+        self.zero_primal(qp);
         if let Some((lam, pi)) = duals {
             self.ipm
                 .set_duals(lam, pi, self.settings.qp_dual_warm_floor);

@@ -428,11 +428,22 @@ pub struct RiccatiIpm<
     tr: Transitions<NX, NU>,
     scratch: riccati::Scratch<NX, NU>,
     solution: QpSolution<NX, NZ>,
-    /// Multipliers by slot and transition multipliers to start the next solve from, with
-    /// the floor that keeps them and the slacks inside (see [`Self::set_duals`]).
+    /// Multipliers by slot and transition multipliers to start the next solve from, and how
+    /// ([`Self::set_duals`], [`Self::set_duals_on_bounds`]).
     warm_lam: Vec<[f64; MAX_SIDES]>,
     warm_pi: Vec<VecX<NX>>,
-    warm_floor: Option<f64>,
+    warm: Option<WarmStart>,
+}
+
+/// How the next solve reads the multipliers it was given.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum WarmStart {
+    /// Every multiplier and slack from the given ones, kept at least this floor (D31).
+    Floored(f64),
+    /// The cold start, except that a side on or beyond its bound at the zero step starts from
+    /// its given multiplier where that is larger, its slack then the cold complementarity over
+    /// it (D80).
+    OnBounds,
 }
 
 /// Which side vector [`StageWork::net`] sums.
@@ -590,7 +601,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             solution: QpSolution::zeros(n),
             warm_lam: vec![[0.0; MAX_SIDES]; n + 1],
             warm_pi: vec![VecX::<NX>::zeros(); n + 1],
-            warm_floor: None,
+            warm: None,
         }
     }
 
@@ -605,7 +616,21 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
         for (k, w) in self.warm_pi.iter_mut().enumerate() {
             *w = pi.get(k).copied().unwrap_or(VecX::<NX>::repeat(f64::NAN));
         }
-        self.warm_floor = (floor > 0.0 && floor.is_finite()).then_some(floor);
+        self.warm = (floor > 0.0 && floor.is_finite()).then_some(WarmStart::Floored(floor));
+    }
+
+    /// Starts the next solve (only the next) from its cold start (D52) but for the sides on or
+    /// beyond their bound at the zero step, where the cold start guesses a multiplier of 1: such
+    /// a side starts from its given multiplier (by the QP's slot) where that is larger, capped
+    /// as [`Self::set_duals`] caps it (a soft side's at half its penalty, so that its slack's
+    /// bound multiplier stays positive), and its slack from the cold start's complementarity
+    /// over it, so that the start stays central. The transition multipliers start from `pi`.
+    /// A real-time iteration's shifted solution keeps most of its active sides, and their
+    /// multipliers' scale, which the cold start's 1 does not know: where it is far off, the
+    /// first steps are short and the QP creeps (D80). Entries as in [`Self::set_duals`].
+    pub fn set_duals_on_bounds(&mut self, lam: &[[f64; MAX_SIDES]], pi: &[VecX<NX>]) {
+        self.set_duals(lam, pi, 0.0);
+        self.warm = Some(WarmStart::OnBounds);
     }
 
     /// Horizon this workspace was made for.
@@ -855,11 +880,14 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
     #[inline(always)]
     fn initialise(&mut self, qp: &OcpQp<NX, NU, NZ>) {
         let n = self.horizon();
-        // warm: the floor and the cap of the given multipliers and slacks
-        let warm = self
-            .warm_floor
-            .take()
-            .map(|d| (d, self.settings.infeasible_multiplier.sqrt().max(d)));
+        // the cap of the given multipliers and slacks (with the floor of a floored start)
+        let start = self.warm.take();
+        let cap = |floor: f64| self.settings.infeasible_multiplier.sqrt().max(floor);
+        let warm = match start {
+            Some(WarmStart::Floored(d)) => Some((d, cap(d))),
+            _ => None,
+        };
+        let on_bounds = (start == Some(WarmStart::OnBounds)).then(|| cap(0.0));
         let mu0 = match self.settings.cold_mu {
             m if m > 0.0 && m.is_finite() => m,
             _ => IpmSettings::default().cold_mu,
@@ -875,7 +903,7 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
             }
             w.pi.fill(0.0);
             w.load_sides(st, qp.rho_l1, qp.rho_l2);
-            if warm.is_some() {
+            if start.is_some() {
                 w.pi = self.warm_pi[k].map(|v| if v.is_finite() { v } else { 0.0 });
             }
             let (m, nh) = w.ranges();
@@ -910,19 +938,42 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                         // side's `xi` is its violation plus `mu0 / rho1`, so that `nu`, which
                         // makes `rho1 + rho2 xi - lambda - nu` vanish (D9), keeps `xi nu`
                         // near `mu0`.
+                        // With `on_bounds` (D80), a side whose slack is at the floor `mu0`
+                        // (on or beyond its bound) takes its given multiplier where larger,
+                        // and the slack that keeps their product at `mu0`.
+                        let given = self.warm_lam[k][w.slot[i] as usize];
+                        let larger = |lam: f64, top: f64| match on_bounds {
+                            Some(cap) if given.is_finite() && given > lam => {
+                                Some(given.min(cap).min(top))
+                            }
+                            _ => None,
+                        };
                         if i >= nh {
                             let r1 = w.r1[i];
                             let xi = v.max(0.0) + (mu0 / r1.max(1.0)).max(COLD_XI_MIN);
-                            let t = (xi - v).max(mu0);
-                            let lam = mu0 / t;
+                            let mut t = (xi - v).max(mu0);
+                            let mut lam = mu0 / t;
+                            if xi - v <= mu0 {
+                                if let Some(l) = larger(lam, 0.5 * (r1 + w.r2[i] * xi)) {
+                                    lam = l;
+                                    t = mu0 / l;
+                                }
+                            }
                             w.xi[i] = xi;
                             w.t[i] = t;
                             w.lam[i] = lam;
                             w.nu[i] = (r1 + w.r2[i] * xi - lam).max(mu0 / xi);
                         } else {
-                            let t = (-v).max(mu0);
+                            let mut t = (-v).max(mu0);
+                            let mut lam = mu0 / t;
+                            if -v <= mu0 {
+                                if let Some(l) = larger(lam, f64::INFINITY) {
+                                    lam = l;
+                                    t = mu0 / l;
+                                }
+                            }
                             w.t[i] = t;
-                            w.lam[i] = mu0 / t;
+                            w.lam[i] = lam;
                         }
                     }
                 }
