@@ -122,7 +122,8 @@ if [ -n "$BASE" ]; then
     echo
     echo "This build against BASELINE_MCA, medians of alternating runs (\`scripts/speedup.sh\`, 5 runs, the"
     echo "lap 3; the built-in and the 6-DoF configuration's limits, every command inside them): the"
-    echo "ratios hold where this machine's speed drifts between runs of a day."
+    echo "ratios hold where this machine's speed drifts between runs of a day. The baseline reads the"
+    echo "6-DoF files less the keys it does not know, so a setting added since runs as its default."
     echo
     scripts/speedup.sh "$BASE" 5
 fi

@@ -16,6 +16,26 @@ trap 'rm -rf "$OUT"' EXIT
 SIX=config/six-dof.toml
 NOLEGS="$OUT/six-no-legs.toml"
 sed 's/^leg_limits = true /leg_limits = false/' "$SIX" > "$NOLEGS"
+# the baseline reads the same files less the keys it does not know (a setting added since runs
+# as the baseline's behaviour: its default)
+"$BASE" config show --keys | awk '{print $1}' > "$OUT/base-keys"
+for f in "$SIX" "$NOLEGS"; do
+    python3 - "$f" "$OUT/base-keys" "$OUT/base-$(basename "$f")" <<'PY'
+import re, sys
+src, keys, dst = sys.argv[1:4]
+known = set(open(keys).read().split())
+section, out = "", []
+for line in open(src):
+    m = re.match(r"\s*\[([^\]]+)\]", line)
+    if m:
+        section = m.group(1)
+    k = re.match(r"\s*([A-Za-z0-9_]+)\s*=", line)
+    if k and not m and f"{section}.{k.group(1)}" not in known:
+        continue
+    out.append(line)
+open(dst, "w").write("".join(out))
+PY
+done
 
 figure() { # binary args... -> "p50 p99 xrt"
     local bin=$1; shift
@@ -30,11 +50,13 @@ echo "| run | p50, us: new / baseline | p99, us: new / baseline | x real time: n
 echo "|---|---|---|---|---|"
 while IFS='|' read -r name runs args; do
     : > "$OUT/n"; : > "$OUT/b"
+    base_args=${args//$SIX/$OUT/base-six-dof.toml}
+    base_args=${base_args//$NOLEGS/$OUT/base-six-no-legs.toml}
     for _ in $(seq "$runs"); do
         # shellcheck disable=SC2086
         figure "$MCA" $args >> "$OUT/n"
         # shellcheck disable=SC2086
-        figure "$BASE" $args >> "$OUT/b"
+        figure "$BASE" $base_args >> "$OUT/b"
     done
     python3 - "$OUT/n" "$OUT/b" "$name" <<'PY'
 import statistics, sys
