@@ -12,7 +12,7 @@ use super::SupervisorError;
 /// What a computed leg length may be off by, m, far above its rounding (a few 1e-16 m of legs
 /// of a metre or two): the room [`SafetyRule::legs_on_the_way_to_stop`] keeps so that a skipped
 /// leg check would have passed as computed.
-pub const LEG_ROUNDING_M: f64 = 1e-9;
+const LEG_ROUNDING_M: f64 = 1e-9;
 
 /// The rule of the module docs.
 #[derive(Clone, Debug)]
@@ -79,7 +79,7 @@ impl SafetyRule {
     ///
     /// The legs are computed at a state only where the rollout may have left the stroke since
     /// the last state they were computed at: while the [`mca_hexapod::Hexapod::state_leg_motion_bound`]
-    /// from that state stays below its room to the tolerance (less [`LEG_ROUNDING_M`]), every leg
+    /// from that state stays below its room to the tolerance (less 1e-9 m for rounding), every leg
     /// is inside, and the answer is the one the legs would give at every step.
     pub fn legs_on_the_way_to_stop(&self, x: &State) -> Result<(), Refusal> {
         let Some(hex) = &self.legs else {
