@@ -219,9 +219,10 @@ fn supervised_steps_allocate_nothing() {
     }
 }
 
-/// A 6-DoF step allocates nothing either: the NMPC (both modes, the QP choices, the legs held)
-/// and the hybrid (its four-block table), on multi-event's heave and yaw events, and the
-/// supervised step around them.
+/// A 6-DoF step allocates nothing either: the NMPC (both modes, the QP choices, the legs held,
+/// rti's QPs started from the duals on their bounds as in `config/six-dof.toml`) and the hybrid
+/// (its four-block table), on multi-event's heave and yaw events, and the supervised step
+/// around them (its leg rollout included).
 #[test]
 fn six_dof_steps_allocate_nothing() {
     use mca_cueing::nmpc::NmpcController6;
@@ -230,6 +231,7 @@ fn six_dof_steps_allocate_nothing() {
     let mut cfg = CueingConfig::default();
     cfg.model.platform.dof = 6;
     cfg.nmpc.leg_limits = true;
+    cfg.nmpc.rti_qp_duals_on_bounds = true;
     let model = PlatformModel::new(&cfg.model);
     let reference = Scenario::parse("multi-event-6dof", &ScenarioParams::default())
         .unwrap()
