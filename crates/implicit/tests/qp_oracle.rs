@@ -137,6 +137,58 @@ fn degenerate_cases_at_the_accuracy_limit_say_so() {
     check(seed, 8, true, 10).unwrap();
 }
 
+/// A start of a solve: the primal steps, the row multipliers by slot, the transition
+/// multipliers.
+type Start = (
+    Vec<VecZ>,
+    Vec<[f64; mca_implicit::qp::MAX_SIDES]>,
+    Vec<nalgebra::SVector<f64, { mca_model::NX4 }>>,
+);
+
+/// The starts the warm solves are tried from, by name: the QP's own solution, a neighbouring
+/// QP's (gradients moved by a tenth, the next SQP iteration's), the own duals of the first
+/// three stages only (the rest from the default multipliers), and starts that are no guess at
+/// all (zeros, huge, negative, not finite). `ipm` is left having solved the neighbour.
+fn starts(qp: &mca_implicit::OcpQp, ipm: &mut RiccatiIpm) -> Vec<(&'static str, Start)> {
+    let n = qp.horizon();
+    let solved = |ipm: &RiccatiIpm| -> Start {
+        (
+            ipm.solution().z.clone(),
+            ipm.solution().lambda.clone(),
+            ipm.solution().pi.clone(),
+        )
+    };
+    let _ = ipm.solve(qp, None);
+    let own = solved(ipm);
+    let mut near = qp.clone();
+    for st in near.stages.iter_mut() {
+        st.g *= 1.1;
+    }
+    let _ = ipm.solve(&near, None);
+    let neighbour = solved(ipm);
+    let junk = |v: f64| -> Start {
+        (
+            vec![VecZ::zeros(); n + 1],
+            vec![[v; mca_implicit::qp::MAX_SIDES]; n + 1],
+            vec![nalgebra::SVector::<f64, { mca_model::NX4 }>::repeat(v); n + 1],
+        )
+    };
+    let short = (
+        vec![VecZ::zeros(); n + 1],
+        own.1[..3].to_vec(),
+        own.2[..3].to_vec(),
+    );
+    vec![
+        ("own", own),
+        ("short", short),
+        ("neighbour", neighbour),
+        ("zeros", junk(0.0)),
+        ("huge", junk(1e12)),
+        ("negative", junk(-5.0)),
+        ("nan", junk(f64::NAN)),
+    ]
+}
+
 /// A solve started from given multipliers (`RiccatiIpm::set_duals`, the SQP's later QPs,
 /// docs/decisions.md D31) reaches Clarabel's solution from every start: the duals of the QP's
 /// own solution, of a perturbed QP's solution, of only its first stages, and starts that are no
@@ -147,47 +199,9 @@ fn warm_check(seed: u64, soft: bool) -> Result<(), TestCaseError> {
     let qp = feasible_qp(seed, n, soft, 6);
     let (cold, _) = solve_ipm(&qp);
     let mut ipm = <RiccatiIpm>::new(n, &qp.a, &qp.bm, tight());
-    let _ = ipm.solve(&qp, None);
     // the SQP's QPs are in step form: near a solution the zero step is nearly optimal; here the
-    // primal start is the solution the duals come from
-    let own = (
-        ipm.solution().z.clone(),
-        ipm.solution().lambda.clone(),
-        ipm.solution().pi.clone(),
-    );
-    // a neighbouring QP (the next SQP iteration's): gradients moved by a tenth
-    let mut near = qp.clone();
-    for st in near.stages.iter_mut() {
-        st.g *= 1.1;
-    }
-    let _ = ipm.solve(&near, None);
-    let neighbour = (
-        ipm.solution().z.clone(),
-        ipm.solution().lambda.clone(),
-        ipm.solution().pi.clone(),
-    );
-    let junk = |v: f64| {
-        (
-            vec![VecZ::zeros(); n + 1],
-            vec![[v; mca_implicit::qp::MAX_SIDES]; n + 1],
-            vec![nalgebra::SVector::<f64, { mca_model::NX4 }>::repeat(v); n + 1],
-        )
-    };
-    // duals of the first three stages only: the rest start from the default multipliers
-    let short = (
-        vec![VecZ::zeros(); n + 1],
-        own.1[..3].to_vec(),
-        own.2[..3].to_vec(),
-    );
-    let starts = [
-        ("own", own.clone()),
-        ("short", short),
-        ("neighbour", neighbour),
-        ("zeros", junk(0.0)),
-        ("huge", junk(1e12)),
-        ("negative", junk(-5.0)),
-        ("nan", junk(f64::NAN)),
-    ];
+    // primal start of "own" is the solution the duals come from
+    let starts = starts(&qp, &mut ipm);
     for (what, (z0, lam, pi)) in starts {
         for (k, z) in z0.iter().enumerate() {
             ipm.set_primal(k, z);
@@ -234,31 +248,8 @@ fn on_bounds_check(seed: u64, soft: bool) -> Result<(), TestCaseError> {
     let qp = feasible_qp(seed, n, soft, 6);
     let (cold, _) = solve_ipm(&qp);
     let mut ipm = <RiccatiIpm>::new(n, &qp.a, &qp.bm, tight());
-    let _ = ipm.solve(&qp, None);
-    let own = (ipm.solution().lambda.clone(), ipm.solution().pi.clone());
-    let mut near = qp.clone();
-    for st in near.stages.iter_mut() {
-        st.g *= 1.1;
-    }
-    let _ = ipm.solve(&near, None);
-    let neighbour = (ipm.solution().lambda.clone(), ipm.solution().pi.clone());
-    let junk = |v: f64| {
-        (
-            vec![[v; mca_implicit::qp::MAX_SIDES]; n + 1],
-            vec![nalgebra::SVector::<f64, { mca_model::NX4 }>::repeat(v); n + 1],
-        )
-    };
-    let short = (own.0[..3].to_vec(), own.1[..3].to_vec());
-    let starts = [
-        ("own", own),
-        ("short", short),
-        ("neighbour", neighbour),
-        ("zeros", junk(0.0)),
-        ("huge", junk(1e12)),
-        ("negative", junk(-5.0)),
-        ("nan", junk(f64::NAN)),
-    ];
-    for (what, (lam, pi)) in starts {
+    let starts = starts(&qp, &mut ipm);
+    for (what, (_, lam, pi)) in starts {
         for k in 0..=n {
             ipm.set_primal(k, &VecZ::zeros());
         }
