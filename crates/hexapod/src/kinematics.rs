@@ -262,7 +262,11 @@ impl Hexapod {
 
     /// The leg vectors `l_i = p + R a_i - b_i`.
     pub fn leg_vectors(&self, pose: &Pose) -> [Vector3<f64>; 6] {
-        let r = pose.rotation();
+        self.leg_vectors_turned(pose, &pose.rotation())
+    }
+
+    /// [`Self::leg_vectors`] of a pose whose rotation `r` is at hand.
+    fn leg_vectors_turned(&self, pose: &Pose, r: &Matrix3<f64>) -> [Vector3<f64>; 6] {
         std::array::from_fn(|i| pose.position + r * self.platform[i] - self.base[i])
     }
 
@@ -440,19 +444,25 @@ impl Hexapod {
     /// `(s_long, s_lat, neutral + s_vert)`, `roll = -theta_lat`, `pitch = -theta_long`,
     /// `yaw = psi` (a 4-DoF state's heave and yaw are 0).
     pub fn mca_pose(&self, x: &State) -> Pose {
+        self.mca_pose_and_rotation(x).0
+    }
+
+    /// [`Self::mca_pose`] and its rotation, formed once for both.
+    fn mca_pose_and_rotation(&self, x: &State) -> (Pose, Matrix3<f64>) {
         let mut pose = Pose {
             position: Vector3::zeros(),
             roll: -x[ix::THETA_LAT],
             pitch: -x[ix::THETA_LONG],
             yaw: x[ix::PSI],
         };
+        let r = pose.rotation();
         let head = Vector3::new(
             x[ix::S_LONG],
             x[ix::S_LAT],
             self.neutral_height + self.head.z + x[ix::S_VERT],
         );
-        pose.position = head - pose.rotation() * self.head;
-        pose
+        pose.position = head - r * self.head;
+        (pose, r)
     }
 
     /// The motion the state commands: [`Self::mca_pose`] with the head's velocity
@@ -544,20 +554,8 @@ impl Hexapod {
     /// rotation formed once (the same operations, so the same bits; the supervisor asks this
     /// along its braking rollouts).
     pub fn state_legs(&self, x: &State) -> [f64; 6] {
-        let pose = Pose {
-            position: Vector3::zeros(),
-            roll: -x[ix::THETA_LAT],
-            pitch: -x[ix::THETA_LONG],
-            yaw: x[ix::PSI],
-        };
-        let r = pose.rotation();
-        let head = Vector3::new(
-            x[ix::S_LONG],
-            x[ix::S_LAT],
-            self.neutral_height + self.head.z + x[ix::S_VERT],
-        );
-        let position = head - r * self.head;
-        std::array::from_fn(|i| (position + r * self.platform[i] - self.base[i]).norm())
+        let (pose, r) = self.mca_pose_and_rotation(x);
+        self.leg_vectors_turned(&pose, &r).map(|l| l.norm())
     }
 
     /// The room of the leg nearest an end of its stroke, m: the least of `L_i - leg_min` and

@@ -941,12 +941,13 @@ impl<const NX: usize, const NU: usize, const NZ: usize> RiccatiIpm<NX, NU, NZ> {
                         // With `on_bounds` (D80), a side whose slack is at the floor `mu0`
                         // (on or beyond its bound) takes its given multiplier where larger,
                         // and the slack that keeps their product at `mu0`.
-                        let given = self.warm_lam[k][w.slot[i] as usize];
-                        let larger = |lam: f64, top: f64| match on_bounds {
-                            Some(cap) if given.is_finite() && given > lam => {
-                                Some(given.min(cap).min(top))
-                            }
-                            _ => None,
+                        let slot = w.slot[i] as usize;
+                        let larger = |lam: f64, top: f64| {
+                            let cap = on_bounds?;
+                            let given = self.warm_lam[k][slot];
+                            (given.is_finite() && given > lam)
+                                .then(|| given.min(cap).min(top))
+                                .filter(|&l| l > lam)
                         };
                         if i >= nh {
                             let r1 = w.r1[i];
